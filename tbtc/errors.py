@@ -1,0 +1,107 @@
+"""Typed errors.  Library code raises these; the CLI turns them into messages.
+
+Every error carries one or more :class:`Diagnostic` (a span, a message and an
+optional hint) so that several problems in one file are reported together.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Iterable
+
+if TYPE_CHECKING:  # pragma: no cover
+    from tbtc.ir import Span
+
+__all__ = [
+    "Diagnostic",
+    "TbtError",
+    "TbtSyntaxError",
+    "TbtCheckError",
+    "TraceError",
+    "UsageError",
+    "SolverUnavailable",
+    "RepairFailed",
+    "EncodingError",
+]
+
+
+@dataclass(frozen=True, slots=True)
+class Diagnostic:
+    """One problem: where, what, and (optionally) what to write instead."""
+
+    message: str
+    span: "Span | None" = None
+    hint: str | None = None
+    notes: tuple["Diagnostic", ...] = field(default=())
+
+
+class TbtError(Exception):
+    """Base of every error tbtc raises on bad input."""
+
+    def __init__(self, message: str | Iterable[Diagnostic], span: "Span | None" = None,
+                 hint: str | None = None) -> None:
+        if isinstance(message, str):
+            diags = (Diagnostic(message, span, hint),)
+        else:
+            diags = tuple(message)
+        self.diagnostics: tuple[Diagnostic, ...] = diags
+        super().__init__(self._summary())
+
+    def _summary(self) -> str:
+        parts = []
+        for d in self.diagnostics:
+            where = f"{d.span}: " if d.span is not None else ""
+            parts.append(where + d.message + (f" ({d.hint})" if d.hint else ""))
+        return "; ".join(parts)
+
+    @property
+    def message(self) -> str:
+        return self.diagnostics[0].message
+
+    @property
+    def span(self) -> "Span | None":
+        return self.diagnostics[0].span
+
+    @property
+    def hint(self) -> str | None:
+        return self.diagnostics[0].hint
+
+
+class TbtSyntaxError(TbtError):
+    """The text is not a well-formed .tbt file."""
+
+
+class TbtCheckError(TbtError):
+    """The file parses but is not a valid specification (names, kinds, intervals, ...)."""
+
+
+class UsageError(TbtError):
+    """A bad option or argument from the caller (CLI exit status 2)."""
+
+
+class TraceError(TbtError):
+    """A trace file or array does not fit the spec.  Carries file, row and column."""
+
+    def __init__(self, message: str, file: str | None = None, row: int | None = None,
+                 column: str | None = None, hint: str | None = None) -> None:
+        self.file, self.row, self.column = file, row, column
+        where = []
+        if file is not None:
+            where.append(str(file))
+        if row is not None:
+            where.append(f"row {row}")
+        if column is not None:
+            where.append(f"column {column!r}")
+        text = (", ".join(where) + ": " if where else "") + message
+        super().__init__(text, None, hint)
+
+
+class EncodingError(TbtError):
+    """A spec cannot be encoded as a linear program (non-linear predicate, unbounded signal)."""
+
+
+class SolverUnavailable(TbtError):
+    """The requested solver is not installed, not licensed, or cannot handle the model."""
+
+
+class RepairFailed(TbtError):
+    """No repaired trace could be found and verified."""

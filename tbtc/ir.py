@@ -1,0 +1,404 @@
+"""The checked intermediate representation of a TBT specification.
+
+Every node is a frozen, slotted dataclass with tuple children and a ``span``
+that is excluded from equality (two specs are equal when they mean the same
+thing, wherever they were written).  Names are resolved, macros expanded and
+constants folded: intervals are whole numbers, ``hi is None`` means ``inf``.
+
+Three kinds of node:
+
+* expressions (:data:`Expr`): real-valued functions of one sample;
+* formulas (:data:`Formula`): STL over signals, robustness per LANGUAGE.md §6;
+* trees (:data:`Tree`): behaviour-tree operators over formula leaves.
+"""
+from __future__ import annotations
+
+import enum
+from dataclasses import dataclass, field
+from typing import Union
+
+__all__ = [
+    "Span", "SigType", "ArithOp", "Func", "Cmp",
+    "Num", "Var", "Neg", "BinOp", "Call",
+    "BoolConst", "BoolVar", "Compare", "Not", "And", "Or", "Implies", "Iff",
+    "Next", "Eventually", "Always", "Until",
+    "Leaf", "Sequence", "Fallback", "Parallel", "Timeout", "Repeat",
+    "SignalDecl", "TreeDecl", "Spec",
+    "Expr", "Formula", "Tree", "EXPR_TYPES", "FORMULA_TYPES", "TREE_TYPES",
+]
+
+
+@dataclass(frozen=True, slots=True)
+class Span:
+    """A place in a source file (1-based line and column)."""
+
+    file: str
+    line: int
+    column: int
+    end_line: int = 0
+    end_column: int = 0
+
+    def __str__(self) -> str:
+        return f"{self.file}:{self.line}:{self.column}"
+
+
+def _span() -> Span | None:
+    return field(default=None, compare=False, repr=False)  # type: ignore[return-value]
+
+
+class SigType(enum.Enum):
+    REAL = "real"
+    INT = "int"
+    BOOL = "bool"
+
+
+class ArithOp(enum.Enum):
+    ADD = "+"
+    SUB = "-"
+    MUL = "*"
+    DIV = "/"
+    POW = "^"
+
+
+class Func(enum.Enum):
+    """Built-in functions of expressions, with their arity."""
+
+    ABS = ("abs", 1)
+    MIN = ("min", -2)     # two or more arguments
+    MAX = ("max", -2)
+    SQRT = ("sqrt", 1)
+    EXP = ("exp", 1)
+    LOG = ("log", 1)
+    SIN = ("sin", 1)
+    COS = ("cos", 1)
+    TAN = ("tan", 1)
+    ATAN2 = ("atan2", 2)
+    HYPOT = ("hypot", -2)
+    DEG = ("deg", 1)
+    RAD = ("rad", 1)
+
+    @property
+    def fname(self) -> str:
+        return self.value[0]
+
+    @property
+    def arity(self) -> int:
+        """Exact arity when positive; ``-k`` means at least ``k`` arguments."""
+        return self.value[1]
+
+    @classmethod
+    def by_name(cls, name: str) -> "Func | None":
+        for f in cls:
+            if f.fname == name:
+                return f
+        return None
+
+
+class Cmp(enum.Enum):
+    LT = "<"
+    LE = "<="
+    GT = ">"
+    GE = ">="
+    EQ = "=="
+    NE = "!="
+
+
+# --------------------------------------------------------------------- expressions
+@dataclass(frozen=True, slots=True)
+class Num:
+    value: float
+    span: Span | None = _span()
+
+
+@dataclass(frozen=True, slots=True)
+class Var:
+    """A signal's value at the current sample (bool signals read as 0/1)."""
+
+    name: str
+    span: Span | None = _span()
+
+
+@dataclass(frozen=True, slots=True)
+class Neg:
+    arg: "Expr"
+    span: Span | None = _span()
+
+
+@dataclass(frozen=True, slots=True)
+class BinOp:
+    op: ArithOp
+    left: "Expr"
+    right: "Expr"
+    span: Span | None = _span()
+
+
+@dataclass(frozen=True, slots=True)
+class Call:
+    func: Func
+    args: tuple["Expr", ...]
+    span: Span | None = _span()
+
+
+Expr = Union[Num, Var, Neg, BinOp, Call]
+EXPR_TYPES = (Num, Var, Neg, BinOp, Call)
+
+
+# --------------------------------------------------------------------- formulas
+@dataclass(frozen=True, slots=True)
+class BoolConst:
+    """``true`` (+inf) or ``false`` (-inf) on every trace."""
+
+    value: bool
+    span: Span | None = _span()
+
+
+@dataclass(frozen=True, slots=True)
+class BoolVar:
+    """A bool signal used as an atom: robustness 2b - 1."""
+
+    name: str
+    span: Span | None = _span()
+
+
+@dataclass(frozen=True, slots=True)
+class Compare:
+    op: Cmp
+    left: Expr
+    right: Expr
+    span: Span | None = _span()
+
+
+@dataclass(frozen=True, slots=True)
+class Not:
+    arg: "Formula"
+    span: Span | None = _span()
+
+
+@dataclass(frozen=True, slots=True)
+class And:
+    left: "Formula"
+    right: "Formula"
+    span: Span | None = _span()
+
+
+@dataclass(frozen=True, slots=True)
+class Or:
+    left: "Formula"
+    right: "Formula"
+    span: Span | None = _span()
+
+
+@dataclass(frozen=True, slots=True)
+class Implies:
+    left: "Formula"
+    right: "Formula"
+    span: Span | None = _span()
+
+
+@dataclass(frozen=True, slots=True)
+class Iff:
+    left: "Formula"
+    right: "Formula"
+    span: Span | None = _span()
+
+
+@dataclass(frozen=True, slots=True)
+class Next:
+    arg: "Formula"
+    span: Span | None = _span()
+
+
+@dataclass(frozen=True, slots=True)
+class Eventually:
+    """``F[lo, hi] arg``; ``hi is None`` is unbounded (i ranges up to m - 1)."""
+
+    lo: int
+    hi: int | None
+    arg: "Formula"
+    span: Span | None = _span()
+
+
+@dataclass(frozen=True, slots=True)
+class Always:
+    """``G[lo, hi] arg``; ``hi is None`` is unbounded (i ranges up to m - 1)."""
+
+    lo: int
+    hi: int | None
+    arg: "Formula"
+    span: Span | None = _span()
+
+
+@dataclass(frozen=True, slots=True)
+class Until:
+    """``left U[lo, hi] right``; ``hi is None`` is unbounded."""
+
+    lo: int
+    hi: int | None
+    left: "Formula"
+    right: "Formula"
+    span: Span | None = _span()
+
+
+Formula = Union[BoolConst, BoolVar, Compare, Not, And, Or, Implies, Iff,
+                Next, Eventually, Always, Until]
+FORMULA_TYPES = (BoolConst, BoolVar, Compare, Not, And, Or, Implies, Iff,
+                 Next, Eventually, Always, Until)
+
+
+# --------------------------------------------------------------------- trees
+# ``label`` is the name of the ``let`` that produced the node, if any; it names
+# the node in segmentation output and is part of equality.
+@dataclass(frozen=True, slots=True)
+class Leaf:
+    formula: Formula
+    label: str | None = None
+    span: Span | None = _span()
+
+
+@dataclass(frozen=True, slots=True)
+class Sequence:
+    """``seq(T1, ..., Tn)``, n >= 2, meaning the right-nested binary sequence."""
+
+    children: tuple["Tree", ...]
+    label: str | None = None
+    span: Span | None = _span()
+
+
+@dataclass(frozen=True, slots=True)
+class Fallback:
+    children: tuple["Tree", ...]
+    label: str | None = None
+    span: Span | None = _span()
+
+
+@dataclass(frozen=True, slots=True)
+class Parallel:
+    """``par[m](T1, ..., Tn)``: the m-th largest child value, 1 <= m <= n."""
+
+    m: int
+    children: tuple["Tree", ...]
+    label: str | None = None
+    span: Span | None = _span()
+
+
+@dataclass(frozen=True, slots=True)
+class Timeout:
+    t: int
+    child: "Tree"
+    label: str | None = None
+    span: Span | None = _span()
+
+
+@dataclass(frozen=True, slots=True)
+class Repeat:
+    """``repeat[lo, hi](T)``; ``hi is None`` means ``inf``."""
+
+    lo: int
+    hi: int | None
+    child: "Tree"
+    label: str | None = None
+    span: Span | None = _span()
+
+
+Tree = Union[Leaf, Sequence, Fallback, Parallel, Timeout, Repeat]
+TREE_TYPES = (Leaf, Sequence, Fallback, Parallel, Timeout, Repeat)
+
+
+# --------------------------------------------------------------------- the spec
+@dataclass(frozen=True, slots=True)
+class SignalDecl:
+    name: str
+    type: SigType
+    lo: float | None = None
+    hi: float | None = None
+    span: Span | None = _span()
+
+    @property
+    def bounds(self) -> tuple[float, float] | None:
+        """Declared bounds; a bool signal is always within [0, 1]."""
+        if self.type is SigType.BOOL:
+            return (0.0, 1.0)
+        if self.lo is None or self.hi is None:
+            return None
+        return (self.lo, self.hi)
+
+
+@dataclass(frozen=True, slots=True)
+class TreeDecl:
+    name: str
+    tree: Tree
+    span: Span | None = _span()
+
+
+@dataclass(frozen=True, slots=True)
+class Spec:
+    """A checked specification: its signals and its named trees.
+
+    Construct one with :func:`tbtc.load` or :func:`tbtc.loads`.  Methods
+    delegate to the backends (offline evaluation, online monitoring).
+    """
+
+    signals: tuple[SignalDecl, ...]
+    tbts: tuple[TreeDecl, ...]
+    params: tuple[tuple[str, float], ...] = ()
+    file: str | None = field(default=None, compare=False)
+
+    # ---- lookup
+    @property
+    def trees(self) -> list[str]:
+        """Names of the file's ``tbt`` statements, in order."""
+        return [d.name for d in self.tbts]
+
+    @property
+    def signal_names(self) -> list[str]:
+        return [s.name for s in self.signals]
+
+    def signal(self, name: str) -> SignalDecl:
+        for s in self.signals:
+            if s.name == name:
+                return s
+        raise KeyError(name)
+
+    def default_tree_name(self) -> str:
+        from tbtc.errors import UsageError
+
+        names = self.trees
+        if "main" in names:
+            return "main"
+        if len(names) == 1:
+            return names[0]
+        if not names:
+            raise UsageError(f"{self.file or 'the spec'} defines no `tbt`; add one, e.g. "
+                             "`tbt main = ...`")
+        raise UsageError(f"{self.file or 'the spec'} defines several trees and none is called "
+                         f"`main`; choose one with --tree (one of: {', '.join(names)})")
+
+    def tree(self, name: str | None = None) -> Tree:
+        """The tree called ``name`` (default: ``main``, else the only one)."""
+        from tbtc.errors import UsageError
+
+        name = self.default_tree_name() if name is None else name
+        for d in self.tbts:
+            if d.name == name:
+                return d.tree
+        raise UsageError(f"no tree called `{name}`" +
+                         (f"; the spec has: {', '.join(self.trees)}" if self.trees else ""))
+
+    # ---- backends (imported lazily so that ``import tbtc.ir`` stays light)
+    def robustness(self, trace, tree: str | None = None) -> float:
+        """ρ of the tree on the whole trace [0, n-1] (LANGUAGE.md §6)."""
+        from tbtc.api import robustness
+
+        return robustness(self, trace, tree)
+
+    def evaluate(self, trace, tree: str | None = None, segments: bool = True):
+        """Robustness, satisfaction and (optionally) the witness segmentation."""
+        from tbtc.api import evaluate
+
+        return evaluate(self, trace, tree, segments)
+
+    def monitor(self, tree: str | None = None, batch: int | None = None):
+        """An online monitor whose value after each sample is ρ of the prefix."""
+        from tbtc.api import monitor
+
+        return monitor(self, tree, batch)
