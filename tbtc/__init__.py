@@ -1,5 +1,28 @@
-"""tbtc: a compiler for Temporal Behavior Trees over Signal Temporal Logic."""
+"""tbtc: a compiler for Temporal Behavior Trees over Signal Temporal Logic.
+
+>>> import tbtc
+>>> spec = tbtc.loads("signal x : real\\ntbt main = G[0, 2] x > 0")
+>>> spec.trees
+['main']
+"""
 from __future__ import annotations
 
+from tbtc.api import evaluate, load, loads, robustness
+from tbtc.errors import (
+    EncodingError,
+    RepairFailed,
+    SolverUnavailable,
+    TbtCheckError,
+    TbtError,
+    TbtSyntaxError,
+    TraceError,
+    UsageError,
+)
+from tbtc.ir import Spec
+
 __version__ = "0.1.0"
-__all__ = ["__version__"]
+__all__ = [
+    "__version__", "load", "loads", "robustness", "evaluate", "Spec",
+    "TbtError", "TbtSyntaxError", "TbtCheckError", "TraceError", "UsageError",
+    "SolverUnavailable", "RepairFailed", "EncodingError",
+]

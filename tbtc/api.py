@@ -1,0 +1,62 @@
+"""The Python API (LANGUAGE.md §9): load specs, evaluate traces.
+
+>>> import tbtc
+>>> spec = tbtc.loads("signal x : real\\ntbt main = F x > 2")
+>>> spec.robustness({"x": [0.0, 1.0, 3.5]})
+1.5
+"""
+from __future__ import annotations
+
+from os import PathLike
+from pathlib import Path
+from typing import Any, Mapping
+
+from tbtc import ir
+from tbtc.check import check_file, check_text
+from tbtc.errors import TraceError
+
+__all__ = ["load", "loads", "as_trace", "robustness", "evaluate"]
+
+TraceLike = Any  # a Mapping name -> 1-D array, a tbtc.Trace, or a path
+
+
+def load(path: str | PathLike, params: Mapping[str, float] | None = None) -> ir.Spec:
+    """Parse and check a .tbt file (and its imports); ``params`` overrides ``param``s by name."""
+    return check_file(path, params)
+
+
+def loads(text: str, params: Mapping[str, float] | None = None,
+          file: str = "<string>") -> ir.Spec:
+    """Parse and check .tbt text; imports are relative to the current folder."""
+    return check_text(text, file, params)
+
+
+def as_trace(spec: ir.Spec, trace: TraceLike, allow_out_of_bounds: bool = False):
+    """A validated :class:`tbtc.trace.Trace` for the spec's signals."""
+    from tbtc.trace import Trace, load_trace, validate
+
+    if isinstance(trace, (str, PathLike)):
+        return load_trace(Path(trace), spec.signals, allow_out_of_bounds=allow_out_of_bounds)
+    if isinstance(trace, Trace):
+        return validate(dict(trace), spec.signals, trace.source, allow_out_of_bounds)
+    if isinstance(trace, Mapping):
+        return validate(trace, spec.signals, None, allow_out_of_bounds)
+    raise TraceError(f"a trace must be a mapping of signal names to arrays, a tbtc.Trace or a "
+                     f"path, not {type(trace).__name__}")
+
+
+def robustness(spec: ir.Spec, trace: TraceLike, tree: str | None = None) -> float:
+    """ρ of the chosen tree on the whole trace [0, n-1] (LANGUAGE.md §6)."""
+    from tbtc.eval.offline import robustness as fast
+
+    t = as_trace(spec, trace)
+    return float(fast(spec.tree(tree), t, t.length))
+
+
+def evaluate(spec: ir.Spec, trace: TraceLike, tree: str | None = None, segments: bool = True,
+             alternatives: int = 0):
+    """Robustness, satisfaction and the witness segmentation of the chosen tree."""
+    from tbtc.eval.offline import evaluate as fast
+
+    t = as_trace(spec, trace)
+    return fast(spec.tree(tree), t, t.length, segments=segments, alternatives=alternatives)

@@ -1,0 +1,232 @@
+"""The ``tbtc`` command.  Each subcommand parses its arguments, makes one library call
+and prints; every :class:`TbtError` becomes a message and an exit status:
+0 ok, 1 errors in specs or traces, 2 usage (bad options, missing files).
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import sys
+import tempfile
+from pathlib import Path
+from typing import Callable, Sequence
+
+from tbtc import __version__  # noqa: F401
+from tbtc.errors import TbtError, UsageError
+from tbtc.syntax.diagnostics import render_error
+
+__all__ = ["main"]
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message: str):  # argparse's own errors: usage line, message, exit 2
+        self.print_usage(sys.stderr)
+        self.exit(2, f"{self.prog}: error: {message}\n")
+
+
+def _report(err: TbtError) -> int:
+    print(render_error(err, getattr(err, "sources", {})), file=sys.stderr)
+    return 2 if isinstance(err, UsageError) else 1
+
+
+def _params(defs: Sequence[str]) -> dict[str, float]:
+    out: dict[str, float] = {}
+    for d in defs or ():
+        name, eq, value = d.partition("=")
+        if not eq or not name.strip():
+            raise UsageError(f"-D expects name=value, got {d!r}", None, "e.g. -D eps=0.3")
+        try:
+            v = float(value)
+        except ValueError:
+            raise UsageError(f"-D {name}: {value!r} is not a number", None, "e.g. -D eps=0.3") \
+                from None
+        if not math.isfinite(v):
+            raise UsageError(f"-D {name}: the value must be finite, not {value}")
+        out[name.strip()] = v
+    return out
+
+
+# ------------------------------------------------------------------ check
+def cmd_check(args) -> int:
+    from tbtc.check import check_file
+
+    status = 0
+    for f in args.files:
+        try:
+            spec = check_file(f)
+        except TbtError as err:
+            status = max(status, _report(err))
+            continue
+        trees = ", ".join(spec.trees) or "no trees"
+        print(f"{f}: ok ({len(spec.signals)} signal{'s' if len(spec.signals) != 1 else ''}; "
+              f"trees: {trees})")
+    return status
+
+
+# ------------------------------------------------------------------ fmt
+def _atomic_write(path: Path, text: str) -> None:
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8") as fh:
+            fh.write(text)
+        if path.exists():
+            os.chmod(tmp, path.stat().st_mode & 0o7777)
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+def cmd_fmt(args) -> int:
+    from tbtc.syntax.parser import parse
+    from tbtc.syntax.printer import format_module
+
+    status = 0
+    for f in args.files:
+        path = Path(f)
+        try:
+            text = path.read_text(encoding="utf-8")
+        except (OSError, UnicodeDecodeError) as err:
+            status = max(status, _report(UsageError(
+                f"{f}: cannot read it ({getattr(err, 'strerror', None) or err})")))
+            continue
+        try:
+            out = format_module(parse(text, f))
+        except TbtError as err:
+            err.sources = {f: text}  # type: ignore[attr-defined]
+            status = max(status, _report(err))
+            continue
+        if args.check:
+            if out != text:
+                print(f"{f}: would be reformatted", file=sys.stderr)
+                status = max(status, 1)
+        elif args.write:
+            if out != text:
+                _atomic_write(path, out)
+                print(f"{f}: reformatted")
+        else:
+            sys.stdout.write(out)
+    return status
+
+
+# ------------------------------------------------------------------ eval
+def _num(v: float):
+    if math.isinf(v):
+        return "inf" if v > 0 else "-inf"
+    return float(v)
+
+
+def cmd_eval(args) -> int:
+    from tbtc.api import as_trace, load
+    from tbtc.eval.offline import evaluate
+
+    if args.alternatives < 0:
+        raise UsageError("--alternatives must be a whole number >= 0")
+    spec = load(args.spec, _params(args.define))
+    tree_name = args.tree or spec.default_tree_name()
+    tree = spec.tree(tree_name)
+    trace = as_trace(spec, args.trace, allow_out_of_bounds=args.allow_out_of_bounds)
+    want_segments = args.segments or args.json or args.plot is not None
+    res = evaluate(tree, trace, trace.length, segments=want_segments,
+                   alternatives=args.alternatives)
+    if args.plot is not None:
+        from tbtc.plot import plot_segments
+
+        plot_segments(spec, trace, res, args.plot, title=f"{Path(args.spec).name}: {tree_name}")
+    if args.json:
+        obj = {"tree": tree_name, "length": trace.length, "robustness": _num(res.robustness),
+               "satisfied": bool(res.robustness > 0),
+               "segments": [_segment_json(s) for s in res.segments]}
+        if args.alternatives:
+            obj["alternatives"] = [[_segment_json(s) for s in alt] for alt in res.alternatives]
+        print(json.dumps(obj))
+        return 0
+    verdict = "satisfied" if res.robustness > 0 else "violated"
+    print(f"{tree_name}: robustness {_shown(res.robustness)} ({verdict}) on {trace.length} "
+          f"samples")
+    if args.segments:
+        _print_segments(res.segments)
+    for k, alt in enumerate(res.alternatives, 1):
+        print(f"\nalternative {k}:")
+        _print_segments(alt)
+    if args.plot is not None:
+        print(f"plot written to {args.plot}")
+    return 0
+
+
+def _segment_json(s) -> dict:
+    return {"node": s.node, "lower": int(s.lower), "upper": int(s.upper),
+            "robustness": _num(s.robustness)}
+
+
+def _shown(v: float) -> str:
+    return "inf" if v == math.inf else "-inf" if v == -math.inf else f"{v:.6g}"
+
+
+def _print_segments(segments) -> None:
+    rows = [(s.node, f"[{s.lower}, {s.upper}]", _shown(s.robustness)) for s in segments]
+    widths = [max([len(h)] + [len(r[i]) for r in rows]) for i, h in
+              enumerate(("node", "segment", "robustness"))]
+    print(f"{'node':<{widths[0]}}  {'segment':<{widths[1]}}  {'robustness':>{widths[2]}}")
+    for r in rows:
+        print(f"{r[0]:<{widths[0]}}  {r[1]:<{widths[1]}}  {r[2]:>{widths[2]}}")
+
+
+# ------------------------------------------------------------------ main
+def _build() -> argparse.ArgumentParser:
+    p = _Parser(prog="tbtc", description="Temporal Behavior Trees: check specs, score traces.")
+    p.add_argument("--version", action="version", version=f"tbtc {__version__}")
+    sub = p.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
+
+    c = sub.add_parser("check", help="check .tbt files; errors as FILE:LINE:COL")
+    c.add_argument("files", nargs="+", metavar="FILE")
+    c.set_defaults(func=cmd_check)
+
+    f = sub.add_parser("fmt", help="print .tbt files in canonical form")
+    f.add_argument("files", nargs="+", metavar="FILE")
+    g = f.add_mutually_exclusive_group()
+    g.add_argument("--check", action="store_true", help="exit 1 if a file is not formatted")
+    g.add_argument("--write", action="store_true", help="rewrite files in place (atomically)")
+    f.set_defaults(func=cmd_fmt)
+
+    e = sub.add_parser("eval", help="robustness of a trace (CSV, NPZ, JSON, JSON lines)")
+    e.add_argument("spec", metavar="SPEC")
+    e.add_argument("trace", metavar="TRACE")
+    e.add_argument("--tree", metavar="NAME", help="which tbt to evaluate (default: main)")
+    e.add_argument("-D", dest="define", action="append", metavar="NAME=VALUE",
+                   help="override a param")
+    e.add_argument("--json", action="store_true", help="one JSON object on stdout")
+    e.add_argument("--segments", action="store_true", help="print the witness segmentation")
+    e.add_argument("--alternatives", type=int, default=0, metavar="K",
+                   help="also the K next-best segmentations")
+    e.add_argument("--allow-out-of-bounds", action="store_true",
+                   help="accept values outside the declared signal bounds")
+    e.add_argument("--plot", metavar="PNG", help="plot the signals with the leaf segments")
+    e.set_defaults(func=cmd_eval)
+    return p
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = _build()
+    args = parser.parse_args(argv)
+    if getattr(args, "func", None) is None:
+        parser.print_help(sys.stderr)
+        return 2
+    func: Callable[[argparse.Namespace], int] = args.func
+    try:
+        return func(args)
+    except TbtError as err:
+        return _report(err)
+    except KeyboardInterrupt:
+        return 130
+    except BrokenPipeError:
+        return 0
+    except MemoryError:
+        print("tbtc: out of memory; try a shorter trace", file=sys.stderr)
+        return 1
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

@@ -1,0 +1,262 @@
+"""Elaboration: surface nodes -> IR nodes of a known kind (expression, formula or tree).
+
+A bool signal is both an expression (its 0/1 value) and a formula (the atom
+2b - 1); it takes its kind from where it is used.  A formula used where a tree
+is expected becomes a leaf, labelled with the ``let`` name it came from.
+"""
+from __future__ import annotations
+
+import difflib
+import enum
+import math
+from dataclasses import dataclass, replace
+from typing import Mapping
+
+import numpy as np
+
+from tbtc import ir
+from tbtc.errors import Diagnostic
+from tbtc.syntax import ast as A
+
+__all__ = ["Elaborator", "Fail", "Symbol", "Value", "Kind", "const_value", "suggest"]
+
+_KEYWORD_OPS = ("always", "eventually", "until", "next", "not", "and", "or", "implies", "iff",
+                "seq", "fallback", "par", "parallel", "timeout", "repeat", "leaf", "true", "false")
+
+
+class Fail(Exception):
+    """Abandons the current statement with one diagnostic (None: reported already)."""
+
+    def __init__(self, diag: Diagnostic | None) -> None:
+        super().__init__(diag.message if diag else "reported")
+        self.diag = diag
+
+
+@dataclass(frozen=True)
+class Symbol:
+    name: str
+    stmt: object
+    span: ir.Span | None
+
+
+class Kind(enum.Enum):
+    EXPR = "an expression"
+    BOOLSIG = "a bool signal"
+    FORMULA = "a formula"
+    TREE = "a tree"
+
+
+@dataclass(frozen=True)
+class Value:
+    kind: Kind
+    node: object
+    label: str | None = None
+
+
+def suggest(name: str, candidates, extra=()) -> str | None:
+    close = difflib.get_close_matches(name, list(candidates) + list(extra), n=1, cutoff=0.7)
+    return f"did you mean `{close[0]}`?" if close else None
+
+
+def const_value(e: ir.Expr) -> float | None:
+    """The value of an expression without signals, else None."""
+    match e:
+        case ir.Num(value=v):
+            return v
+        case ir.Var():
+            return None
+        case ir.Neg(arg=a):
+            v = const_value(a)
+            return None if v is None else -v
+        case ir.BinOp(op=op, left=l, right=r):
+            a, b = const_value(l), const_value(r)
+            if a is None or b is None:
+                return None
+            with np.errstate(all="ignore"):
+                x, y = np.float64(a), np.float64(b)
+                res = {ir.ArithOp.ADD: x + y, ir.ArithOp.SUB: x - y, ir.ArithOp.MUL: x * y,
+                       ir.ArithOp.DIV: x / y, ir.ArithOp.POW: np.power(x, y)}[op]
+            return float(res)
+        case ir.Call(func=f, args=args):
+            vals = [const_value(a) for a in args]
+            if any(v is None for v in vals):
+                return None
+            from tbtc.eval.expr import FUNCS  # numpy implementations shared with the evaluators
+            with np.errstate(all="ignore"):
+                return float(FUNCS[f](*[np.float64(v) for v in vals]))
+    return None
+
+
+class Elaborator:
+    """Resolves names against the module's symbols and builds IR values."""
+
+    def __init__(self, symbols: Mapping[str, Symbol]) -> None:
+        self.symbols = symbols
+        self.numbers: dict[str, float] = {}
+        self.signals: dict[str, ir.SignalDecl] = {}
+        self.trees: dict[str, ir.Tree] = {}
+        self.expanding: list[str] = []
+        self.lets: dict[str, Value] = {}
+        self.failed: set[str] = set()
+
+    # ---- definitions, in statement order
+    def define_number(self, name: str, v: float) -> None:
+        self.numbers[name] = v
+
+    def define_signal(self, decl: ir.SignalDecl) -> None:
+        self.signals[decl.name] = decl
+
+    def define_tree(self, name: str, tree: ir.Tree) -> None:
+        self.trees[name] = tree
+
+    # ---- numbers (consts, params, bounds, intervals)
+    def number(self, node: A.Node, what: str) -> float:
+        v = self.value(node, {})
+        if v.kind not in (Kind.EXPR, Kind.BOOLSIG) or (v.kind is Kind.BOOLSIG):
+            raise Fail(Diagnostic(f"{what} must be a number, found {v.kind.value}", node.span))
+        c = const_value(v.node)
+        if c is None:
+            raise Fail(Diagnostic(f"{what} must be a constant; it cannot depend on signals",
+                                  node.span, "use numbers, consts and params only"))
+        if not math.isfinite(c):
+            raise Fail(Diagnostic(f"{what} evaluates to {c}, not a finite number", node.span))
+        return c
+
+    def whole(self, node: A.Node, what: str, least: int = 0) -> int:
+        v = self.number(node, what)
+        if abs(v - round(v)) > 1e-9:
+            raise Fail(Diagnostic(f"{what} must be a whole number of samples, not {v:g}",
+                                  node.span, f"write {math.floor(v)} or {math.ceil(v)}"))
+        if round(v) < least:
+            raise Fail(Diagnostic(f"{what} must be at least {least}, not {round(v)}", node.span))
+        return int(round(v))
+
+    def interval(self, iv: A.Interval | None) -> tuple[int, int | None]:
+        if iv is None:
+            return 0, None
+        lo = self.whole(iv.lo, "an interval bound")
+        if isinstance(iv.hi, A.Inf):
+            return lo, None
+        hi = self.whole(iv.hi, "an interval bound")
+        if lo > hi:
+            raise Fail(Diagnostic(f"interval [{lo}, {hi}] is reversed", iv.span,
+                                  f"write [{hi}, {lo}]"))
+        return lo, hi
+
+    # ---- kinds
+    def as_expr(self, v: Value, span) -> ir.Expr:
+        if v.kind is Kind.EXPR:
+            return v.node
+        if v.kind is Kind.BOOLSIG:
+            return ir.Var(v.node.name, v.node.span)
+        raise Fail(Diagnostic(f"expected an expression, found {v.kind.value}", span,
+                              "arithmetic and comparisons take numbers and signals"))
+
+    def as_formula(self, v: Value, span) -> ir.Formula:
+        if v.kind is Kind.FORMULA:
+            return v.node
+        if v.kind is Kind.BOOLSIG:
+            return v.node
+        if v.kind is Kind.TREE:
+            raise Fail(Diagnostic("a tree cannot be used inside a formula", span,
+                                  "put tree operators (seq, fallback, par, ...) above formulas"))
+        if isinstance(v.node, ir.Var):
+            decl = self.signals.get(v.node.name)
+            typ = decl.type.value if decl else "real"
+            raise Fail(Diagnostic(f"`{v.node.name}` is a {typ} signal, not a formula", span,
+                                  f"compare it, e.g. `{v.node.name} > 0`, or declare it "
+                                  f"`signal {v.node.name} : bool`"))
+        raise Fail(Diagnostic("expected a formula, found an expression", span,
+                              "compare it with `<`, `<=`, `>`, `>=`, `==` or `!=`"))
+
+    def as_tree(self, v: Value, span) -> ir.Tree:
+        if v.kind is Kind.TREE:
+            return v.node
+        return ir.Leaf(self.as_formula(v, span), v.label, span)
+
+    # ---- elaboration
+    def value(self, node: A.Node, scope: Mapping[str, Value]) -> Value:
+        from tbtc.elaborate_rules import elaborate
+
+        return elaborate(self, node, scope)
+
+    def name(self, node: A.Name, scope: Mapping[str, Value]) -> Value:
+        if node.id in scope:
+            return scope[node.id]
+        sym = self.symbols.get(node.id)
+        if sym is None:
+            raise Fail(self._unknown(node.id, node.span, scope))
+        stmt = sym.stmt
+        match stmt:
+            case A.SignalStmt():
+                decl = self.signals.get(node.id)
+                if decl is None:
+                    raise Fail(Diagnostic(f"signal `{node.id}` is used before its declaration",
+                                          node.span, "move the `signal` statement up"))
+                if decl.type is ir.SigType.BOOL:
+                    return Value(Kind.BOOLSIG, ir.BoolVar(node.id, node.span))
+                return Value(Kind.EXPR, ir.Var(node.id, node.span))
+            case A.ConstStmt() | A.ParamStmt():
+                if node.id not in self.numbers:
+                    raise Fail(Diagnostic(f"`{node.id}` is used before its definition",
+                                          node.span, "define consts and params before using them"))
+                return Value(Kind.EXPR, ir.Num(self.numbers[node.id], node.span))
+            case A.LetStmt(formals=None):
+                return self.expand(stmt, (), node.span, scope)
+            case A.LetStmt(formals=formals):
+                raise Fail(Diagnostic(f"macro `{node.id}` takes {len(formals)} argument"
+                                      f"{'s' if len(formals) != 1 else ''}", node.span,
+                                      f"call it as `{node.id}({', '.join(formals)})`"))
+            case A.TbtStmt():
+                if node.id not in self.trees:
+                    raise Fail(Diagnostic(f"tree `{node.id}` is used before its definition",
+                                          node.span, "define it first, or use a `let`"))
+                return Value(Kind.TREE, _relabel(self.trees[node.id], node.id), node.id)
+        raise Fail(Diagnostic(f"`{node.id}` cannot be used here", node.span))
+
+    def expand(self, stmt: A.LetStmt, args: tuple[Value, ...], span, scope) -> Value:
+        if stmt.name in self.expanding:
+            chain = " -> ".join(self.expanding[self.expanding.index(stmt.name):] + [stmt.name])
+            raise Fail(Diagnostic(f"macro `{stmt.name}` is recursive: {chain}", span,
+                                  "a macro cannot refer to itself, directly or through others"))
+        if stmt.name in self.failed:
+            raise Fail(None)
+        if not args and stmt.name in self.lets:
+            return self.lets[stmt.name]
+        formals = stmt.formals or ()
+        if len(set(formals)) != len(formals):
+            raise Fail(Diagnostic(f"macro `{stmt.name}` names a parameter twice", stmt.name_span))
+        self.expanding.append(stmt.name)
+        try:
+            inner = self.value(stmt.body, dict(zip(formals, args)))
+        except Fail:
+            if not args:
+                self.failed.add(stmt.name)
+            raise
+        finally:
+            self.expanding.pop()
+        out = _labelled(inner, stmt.name)
+        if not args:
+            self.lets[stmt.name] = out
+        return out
+
+    def _unknown(self, name: str, span, scope) -> Diagnostic:
+        if name.lower() in _KEYWORD_OPS and name.lower() != name:
+            return Diagnostic(f"unknown name `{name}`", span, f"keywords are lower case: "
+                              f"did you mean `{name.lower()}`?")
+        hint = suggest(name, list(self.symbols) + list(scope), _KEYWORD_OPS + tuple(
+            f.fname for f in ir.Func))
+        return Diagnostic(f"unknown name `{name}`", span,
+                          hint or f"declare it, e.g. `signal {name} : real`")
+
+
+def _relabel(tree: ir.Tree, label: str) -> ir.Tree:
+    return replace(tree, label=label)
+
+
+def _labelled(v: Value, label: str) -> Value:
+    if v.kind is Kind.TREE:
+        return Value(Kind.TREE, _relabel(v.node, label), label)
+    if v.kind in (Kind.FORMULA, Kind.BOOLSIG):
+        return Value(v.kind, v.node, label)
+    return v

@@ -1,0 +1,56 @@
+"""Numpy implementations of expressions, shared by every backend that evaluates them."""
+from __future__ import annotations
+
+from typing import Callable, Mapping
+
+import numpy as np
+
+from tbtc import ir
+
+__all__ = ["FUNCS", "ARITH", "eval_expr"]
+
+
+def _min(*xs):
+    return np.minimum.reduce(np.broadcast_arrays(*xs))
+
+
+def _max(*xs):
+    return np.maximum.reduce(np.broadcast_arrays(*xs))
+
+
+def _hypot(*xs):
+    return np.sqrt(sum(np.square(x) for x in xs))
+
+
+FUNCS: dict[ir.Func, Callable[..., np.ndarray]] = {
+    ir.Func.ABS: np.abs, ir.Func.MIN: _min, ir.Func.MAX: _max, ir.Func.SQRT: np.sqrt,
+    ir.Func.EXP: np.exp, ir.Func.LOG: np.log, ir.Func.SIN: np.sin, ir.Func.COS: np.cos,
+    ir.Func.TAN: np.tan, ir.Func.ATAN2: np.arctan2, ir.Func.HYPOT: _hypot,
+    ir.Func.DEG: np.degrees, ir.Func.RAD: np.radians,
+}
+
+ARITH: dict[ir.ArithOp, Callable[[np.ndarray, np.ndarray], np.ndarray]] = {
+    ir.ArithOp.ADD: np.add, ir.ArithOp.SUB: np.subtract, ir.ArithOp.MUL: np.multiply,
+    ir.ArithOp.DIV: np.divide, ir.ArithOp.POW: np.power,
+}
+
+
+def eval_expr(e: ir.Expr, columns: Mapping[str, np.ndarray], length: int) -> np.ndarray:
+    """The expression at every sample, as a float64 array of ``length``."""
+    with np.errstate(all="ignore"):
+        return np.broadcast_to(np.asarray(_eval(e, columns), dtype=np.float64), (length,)).copy()
+
+
+def _eval(e: ir.Expr, columns: Mapping[str, np.ndarray]):
+    match e:
+        case ir.Num(value=v):
+            return np.float64(v)
+        case ir.Var(name=name):
+            return np.asarray(columns[name], dtype=np.float64)
+        case ir.Neg(arg=a):
+            return -_eval(a, columns)
+        case ir.BinOp(op=op, left=l, right=r):
+            return ARITH[op](_eval(l, columns), _eval(r, columns))
+        case ir.Call(func=f, args=args):
+            return FUNCS[f](*[_eval(a, columns) for a in args])
+    raise TypeError(f"not an expression: {e!r}")

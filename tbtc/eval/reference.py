@@ -1,0 +1,426 @@
+"""The definitional reference evaluator: LANGUAGE.md §6, transcribed line by line.
+
+Slow on purpose and the oracle of every other backend (offline, online,
+generated code, MILP).  Each rule below is one small function; the only
+liberty taken is memoization on ``(node, segment)`` within one top-level call.
+
+A trace is σ = σ_0 … σ_{n-1}; a segment [l, u] is inclusive, empty when
+l > u; σ^{[l,u]} is σ_l … σ_u re-indexed from 0.  max ∅ = −∞, min ∅ = +∞.
+
+Predicates on a trace s of length m, the expression evaluated at s_0::
+
+    ρ(e1 > e2) = ρ(e1 >= e2) = e1 − e2        ρ(e1 < e2) = ρ(e1 <= e2) = e2 − e1
+    ρ(e1 == e2) = −|e1 − e2|                  ρ(e1 != e2) = |e1 − e2|
+    ρ(b) = 2b − 1                             every predicate is −∞ when m = 0
+    ρ(true) = +∞, ρ(false) = −∞               on every trace, the empty one included
+
+Formulas on s (s[i:] is the suffix from i, empty when i ≥ m)::
+
+    ρ(not φ) = −ρ(φ)      ρ(φ and ψ) = min      ρ(φ or ψ) = max
+    ρ(φ -> ψ) = max(−ρ(φ), ρ(ψ))                ρ(φ iff ψ) = min(ρ(φ -> ψ), ρ(ψ -> φ))
+    ρ(X φ, s) = ρ(φ, s[1:])
+    ρ(F[a,b] φ, s) = max_{i∈[a,b]} ρ(φ, s[i:])  ρ(G[a,b] φ, s) = min_{i∈[a,b]} ρ(φ, s[i:])
+    ρ(φ U[a,b] ψ, s) = max_{i∈[a,b]} min(ρ(ψ, s[i:]), min_{j∈[0,i−1]} ρ(φ, s[j:]))
+    unbounded (b = inf): i ranges over [a, m−1] only
+
+Trees on [l, u]::
+
+    ρ(leaf φ, [l,u]) = ρ(φ, σ^{[l,u]})
+    ρ(seq(T1, T2), [l,u]) = max_{i∈[l,u]} min(ρ(T1, [l,i]), ρ(T2, [i+1,u]))
+    seq(T1, ..., Tn) = seq(T1, seq(T2, ... seq(Tn-1, Tn)))
+    ρ(fallback(T1..Tk), [l,u]) = max_{i∈[l,u]} max_j ρ(Tj, [i,u])
+    ρ(par[M](T1..Tk), [l,u]) = the M-th largest of ρ(Tj, [l,u])
+    ρ(timeout[t](T), [l,u]) = ρ(T, [l, min(u, l+t−1)])
+    ρ(repeat[a,b](T), [l,u]) = max_{k∈[a,b]} ρ(T^k, [l,u]),
+        T^0 = +∞ on the empty segment and −∞ otherwise, T^k = seq(T, T^{k−1}),
+        for b = inf, k ranges up to u−l+1
+
+Arithmetic follows numpy float64 semantics (division by zero gives ±inf or
+NaN, no exception).  A NaN anywhere in a min or max makes the result NaN, as
+``np.min``/``np.max`` do over arrays.
+"""
+from __future__ import annotations
+
+import functools
+import math
+from collections.abc import Iterable, Mapping
+from typing import Callable
+
+import numpy as np
+
+from tbtc import ir
+from tbtc.errors import TraceError
+
+__all__ = ["formula_robustness", "tree_robustness", "robustness"]
+
+INF = math.inf
+
+
+# --------------------------------------------------------------------- helpers
+def _max(values: Iterable[float]) -> float:
+    """max with max ∅ = −∞; NaN propagates."""
+    best = -INF
+    for v in values:
+        if math.isnan(v):
+            return math.nan
+        best = v if v > best else best
+    return best
+
+
+def _min(values: Iterable[float]) -> float:
+    """min with min ∅ = +∞; NaN propagates."""
+    best = INF
+    for v in values:
+        if math.isnan(v):
+            return math.nan
+        best = v if v < best else best
+    return best
+
+
+class _Context:
+    """One top-level evaluation: the columns, the trace length and the memo table."""
+
+    def __init__(self, columns: Mapping[str, np.ndarray], length: int) -> None:
+        self.columns = columns
+        self.n = length
+        self.memo: dict[tuple, float] = {}
+
+    def column(self, name: str) -> np.ndarray:
+        try:
+            return self.columns[name]
+        except KeyError:
+            raise TraceError(f"no column for signal {name!r}; the trace has: "
+                             f"{', '.join(sorted(self.columns)) or 'no columns'}",
+                             column=name) from None
+
+    def formula(self, phi: ir.Formula, lo: int, hi: int) -> float:
+        """ρ(φ, σ^{[lo,hi]}); every empty sub-trace is the same trace."""
+        if lo > hi:
+            lo, hi = 0, -1
+        key = ("f", id(phi), lo, hi)
+        if key not in self.memo:
+            self.memo[key] = float(_formula(phi, self, lo, hi))
+        return self.memo[key]
+
+    def tree(self, tree: ir.Tree, lo: int, hi: int) -> float:
+        """ρ(T, [lo, hi])."""
+        key = ("t", id(tree), lo, hi)
+        if key not in self.memo:
+            self.memo[key] = float(_tree(tree, self, lo, hi))
+        return self.memo[key]
+
+
+# --------------------------------------------------------------------- expressions
+_ARITH: dict[ir.ArithOp, Callable[[np.float64, np.float64], np.float64]] = {
+    ir.ArithOp.ADD: np.add,
+    ir.ArithOp.SUB: np.subtract,
+    ir.ArithOp.MUL: np.multiply,
+    ir.ArithOp.DIV: np.divide,
+    ir.ArithOp.POW: np.power,
+}
+
+_FUNCS: dict[ir.Func, Callable[..., np.float64]] = {
+    ir.Func.ABS: np.abs,
+    ir.Func.MIN: lambda *a: functools.reduce(np.minimum, a),
+    ir.Func.MAX: lambda *a: functools.reduce(np.maximum, a),
+    ir.Func.SQRT: np.sqrt,
+    ir.Func.EXP: np.exp,
+    ir.Func.LOG: np.log,
+    ir.Func.SIN: np.sin,
+    ir.Func.COS: np.cos,
+    ir.Func.TAN: np.tan,
+    ir.Func.ATAN2: np.arctan2,
+    ir.Func.HYPOT: lambda *a: functools.reduce(np.hypot, a),
+    ir.Func.DEG: np.degrees,
+    ir.Func.RAD: np.radians,
+}
+
+
+@functools.singledispatch
+def _expr(node: ir.Expr, ctx: _Context, k: int) -> np.float64:
+    """The value of an expression at sample k."""
+    raise TypeError(f"not an expression node: {type(node).__name__}")
+
+
+@_expr.register
+def _(node: ir.Num, ctx: _Context, k: int) -> np.float64:
+    return np.float64(node.value)
+
+
+@_expr.register
+def _(node: ir.Var, ctx: _Context, k: int) -> np.float64:
+    return np.float64(ctx.column(node.name)[k])
+
+
+@_expr.register
+def _(node: ir.Neg, ctx: _Context, k: int) -> np.float64:
+    return np.negative(_expr(node.arg, ctx, k))
+
+
+@_expr.register
+def _(node: ir.BinOp, ctx: _Context, k: int) -> np.float64:
+    return _ARITH[node.op](_expr(node.left, ctx, k), _expr(node.right, ctx, k))
+
+
+@_expr.register
+def _(node: ir.Call, ctx: _Context, k: int) -> np.float64:
+    return _FUNCS[node.func](*(_expr(a, ctx, k) for a in node.args))
+
+
+# --------------------------------------------------------------------- formulas
+# Each rule receives the sub-trace s = σ^{[lo,hi]} as absolute bounds; its length
+# is m = hi − lo + 1 and the suffix s[i:] is σ^{[lo+i, hi]}.
+_PREDICATE: dict[ir.Cmp, Callable[[np.float64, np.float64], np.float64]] = {
+    ir.Cmp.GT: lambda a, b: a - b,
+    ir.Cmp.GE: lambda a, b: a - b,
+    ir.Cmp.LT: lambda a, b: b - a,
+    ir.Cmp.LE: lambda a, b: b - a,
+    ir.Cmp.EQ: lambda a, b: -np.abs(a - b),
+    ir.Cmp.NE: lambda a, b: np.abs(a - b),
+}
+
+
+@functools.singledispatch
+def _formula(node: ir.Formula, ctx: _Context, lo: int, hi: int) -> float:
+    raise TypeError(f"not a formula node: {type(node).__name__}")
+
+
+@_formula.register
+def _(node: ir.BoolConst, ctx: _Context, lo: int, hi: int) -> float:
+    return INF if node.value else -INF
+
+
+@_formula.register
+def _(node: ir.BoolVar, ctx: _Context, lo: int, hi: int) -> float:
+    if lo > hi:
+        return -INF
+    return float(2.0 * np.float64(ctx.column(node.name)[lo]) - 1.0)
+
+
+@_formula.register
+def _(node: ir.Compare, ctx: _Context, lo: int, hi: int) -> float:
+    if lo > hi:
+        return -INF
+    return float(_PREDICATE[node.op](_expr(node.left, ctx, lo), _expr(node.right, ctx, lo)))
+
+
+@_formula.register
+def _(node: ir.Not, ctx: _Context, lo: int, hi: int) -> float:
+    return -ctx.formula(node.arg, lo, hi)
+
+
+@_formula.register
+def _(node: ir.And, ctx: _Context, lo: int, hi: int) -> float:
+    return _min([ctx.formula(node.left, lo, hi), ctx.formula(node.right, lo, hi)])
+
+
+@_formula.register
+def _(node: ir.Or, ctx: _Context, lo: int, hi: int) -> float:
+    return _max([ctx.formula(node.left, lo, hi), ctx.formula(node.right, lo, hi)])
+
+
+def _implies(a: float, b: float) -> float:
+    """ρ(φ -> ψ) = max(−ρ(φ), ρ(ψ))."""
+    return _max([-a, b])
+
+
+@_formula.register
+def _(node: ir.Implies, ctx: _Context, lo: int, hi: int) -> float:
+    return _implies(ctx.formula(node.left, lo, hi), ctx.formula(node.right, lo, hi))
+
+
+@_formula.register
+def _(node: ir.Iff, ctx: _Context, lo: int, hi: int) -> float:
+    a, b = ctx.formula(node.left, lo, hi), ctx.formula(node.right, lo, hi)
+    return _min([_implies(a, b), _implies(b, a)])
+
+
+@_formula.register
+def _(node: ir.Next, ctx: _Context, lo: int, hi: int) -> float:
+    return ctx.formula(node.arg, lo + 1, hi)
+
+
+def _positions(a: int, b: int | None, m: int) -> range:
+    """The i of a temporal operator: [a, b], or [a, m−1] when unbounded.
+
+    Every suffix s[i:] with i ≥ m is the empty trace, so a bounded window keeps
+    only the first of them: the others repeat its term in a max or min (for
+    until, a later i only adds terms to the inner min, which cannot raise it).
+    """
+    if b is None:
+        return range(a, m)
+    return range(a, min(b, m) + 1)
+
+
+@_formula.register
+def _(node: ir.Eventually, ctx: _Context, lo: int, hi: int) -> float:
+    m = hi - lo + 1
+    return _max(ctx.formula(node.arg, lo + i, hi) for i in _positions(node.lo, node.hi, m))
+
+
+@_formula.register
+def _(node: ir.Always, ctx: _Context, lo: int, hi: int) -> float:
+    m = hi - lo + 1
+    return _min(ctx.formula(node.arg, lo + i, hi) for i in _positions(node.lo, node.hi, m))
+
+
+@_formula.register
+def _(node: ir.Until, ctx: _Context, lo: int, hi: int) -> float:
+    m = hi - lo + 1
+
+    def term(i: int) -> float:
+        left = _min(ctx.formula(node.left, lo + j, hi) for j in range(i))
+        return _min([ctx.formula(node.right, lo + i, hi), left])
+
+    return _max(term(i) for i in _positions(node.lo, node.hi, m))
+
+
+# --------------------------------------------------------------------- trees
+@functools.singledispatch
+def _tree(node: ir.Tree, ctx: _Context, lo: int, hi: int) -> float:
+    raise TypeError(f"not a tree node: {type(node).__name__}")
+
+
+@_tree.register
+def _(node: ir.Leaf, ctx: _Context, lo: int, hi: int) -> float:
+    return ctx.formula(node.formula, lo, hi)
+
+
+def _seq(first: Callable[[int, int], float], rest: Callable[[int, int], float],
+         lo: int, hi: int) -> float:
+    """ρ(seq(T1, T2), [l,u]) = max_{i∈[l,u]} min(ρ(T1, [l,i]), ρ(T2, [i+1,u]))."""
+    return _max(_min([first(lo, i), rest(i + 1, hi)]) for i in range(lo, hi + 1))
+
+
+def _seq_suffix(ctx: _Context, node: ir.Sequence, start: int, lo: int, hi: int) -> float:
+    """ρ(seq(T_start, ..., T_n), [lo, hi]), right-nested, memoized per suffix."""
+    children = node.children
+    if start == len(children) - 1:
+        return ctx.tree(children[start], lo, hi)
+    key = ("seq", id(node), start, lo, hi)
+    if key not in ctx.memo:
+        ctx.memo[key] = _seq(lambda l, u: ctx.tree(children[start], l, u),
+                             lambda l, u: _seq_suffix(ctx, node, start + 1, l, u), lo, hi)
+    return ctx.memo[key]
+
+
+@_tree.register
+def _(node: ir.Sequence, ctx: _Context, lo: int, hi: int) -> float:
+    return _seq_suffix(ctx, node, 0, lo, hi)
+
+
+@_tree.register
+def _(node: ir.Fallback, ctx: _Context, lo: int, hi: int) -> float:
+    return _max(ctx.tree(child, i, hi) for i in range(lo, hi + 1) for child in node.children)
+
+
+@_tree.register
+def _(node: ir.Parallel, ctx: _Context, lo: int, hi: int) -> float:
+    values = [ctx.tree(child, lo, hi) for child in node.children]
+    if any(math.isnan(v) for v in values):
+        return math.nan
+    return sorted(values, reverse=True)[node.m - 1]
+
+
+@_tree.register
+def _(node: ir.Timeout, ctx: _Context, lo: int, hi: int) -> float:
+    return ctx.tree(node.child, lo, min(hi, lo + node.t - 1))
+
+
+def _power(ctx: _Context, node: ir.Repeat, k: int, lo: int, hi: int) -> float:
+    """ρ(T^k, [lo, hi]): T^0 = +∞ on ∅ and −∞ otherwise; T^k = seq(T, T^{k−1})."""
+    if k == 0:
+        return INF if lo > hi else -INF
+    key = ("pow", id(node), k, lo, hi)
+    if key not in ctx.memo:
+        ctx.memo[key] = _seq(lambda l, u: ctx.tree(node.child, l, u),
+                             lambda l, u: _power(ctx, node, k - 1, l, u), lo, hi)
+    return ctx.memo[key]
+
+
+@_tree.register
+def _(node: ir.Repeat, ctx: _Context, lo: int, hi: int) -> float:
+    length = hi - lo + 1
+    if node.hi is None:
+        ks = range(node.lo, length + 1)
+    else:
+        # T^k needs k non-empty segments, so every k > max(length, 0) gives −∞,
+        # a term that cannot change a max over a set that keeps at least one
+        # term; when none is kept, the max is −∞ either way.
+        ks = range(node.lo, min(node.hi, max(length, 0)) + 1)
+    return _max(_power(ctx, node, k, lo, hi) for k in ks)
+
+
+# --------------------------------------------------------------------- public API
+def _columns(columns: Mapping[str, np.ndarray]) -> dict[str, np.ndarray]:
+    return {name: np.asarray(col, dtype=np.float64) for name, col in columns.items()}
+
+
+def _common_length(columns: Mapping[str, np.ndarray]) -> int:
+    lengths = {name: len(col) for name, col in columns.items()}
+    if len(set(lengths.values())) > 1:
+        raise TraceError("columns have unequal lengths: " +
+                         ", ".join(f"{k}={v}" for k, v in lengths.items()))
+    return next(iter(lengths.values()), 0)
+
+
+def _check_segment(lo: int, hi: int, n: int) -> None:
+    if lo <= hi and (lo < 0 or hi >= n):
+        raise ValueError(f"segment [{lo}, {hi}] is outside the trace [0, {n - 1}]")
+
+
+def formula_robustness(phi: ir.Formula, columns: Mapping[str, np.ndarray],
+                       lo: int, hi: int) -> float:
+    """ρ(φ, σ^{[lo,hi]}): the formula on the sub-trace σ_lo … σ_hi re-indexed from 0.
+
+    The sub-trace is empty when lo > hi.
+
+    >>> p = ir.Compare(ir.Cmp.GT, ir.Var("x"), ir.Num(0.0))
+    >>> formula_robustness(ir.Always(0, None, p), {"x": np.array([3.0, 1.0, 2.0])}, 0, 2)
+    1.0
+    >>> formula_robustness(ir.Always(0, None, p), {"x": np.array([3.0])}, 1, 0)
+    inf
+    """
+    cols = _columns(columns)
+    n = _common_length(cols)
+    _check_segment(lo, hi, n)
+    with np.errstate(all="ignore"):
+        return _Context(cols, n).formula(phi, lo, hi)
+
+
+def tree_robustness(tree: ir.Tree, columns: Mapping[str, np.ndarray],
+                    lo: int, hi: int) -> float:
+    """ρ(T, [lo, hi]): the tree on the segment [lo, hi] of σ (empty when lo > hi).
+
+    >>> p = ir.Leaf(ir.Compare(ir.Cmp.GT, ir.Var("x"), ir.Num(0.0)))
+    >>> q = ir.Leaf(ir.Compare(ir.Cmp.LT, ir.Var("x"), ir.Num(0.0)))
+    >>> tree_robustness(ir.Sequence((p, q)), {"x": np.array([2.0, -1.0])}, 0, 1)
+    1.0
+    """
+    cols = _columns(columns)
+    n = _common_length(cols)
+    _check_segment(lo, hi, n)
+    with np.errstate(all="ignore"):
+        return _Context(cols, n).tree(tree, lo, hi)
+
+
+def robustness(node: ir.Formula | ir.Tree, columns: Mapping[str, np.ndarray],
+               length: int | None = None) -> float:
+    """ρ of a formula or tree on the whole trace, i.e. on the segment [0, n−1].
+
+    ``length`` is n; by default the common length of the columns (0 if there
+    are none, e.g. for a spec whose formulas use only ``true``/``false``).
+
+    >>> robustness(ir.Eventually(0, None, ir.BoolVar("b")), {"b": np.array([0.0, 1.0])})
+    1.0
+    """
+    cols = _columns(columns)
+    available = _common_length(cols)
+    n = available if length is None else length
+    if cols and n > available:
+        raise TraceError(f"length {n} exceeds the columns' length {available}")
+    ctx = _Context(cols, n)
+    with np.errstate(all="ignore"):
+        if isinstance(node, ir.TREE_TYPES):
+            return ctx.tree(node, 0, n - 1)
+        return ctx.formula(node, 0, n - 1)

@@ -1,0 +1,224 @@
+"""Parse .tbt text into the surface syntax tree (:mod:`tbtc.syntax.ast`).
+
+The grammar is ``grammar/tbt.lark`` (shipped in the wheel as ``tbtc/grammar/tbt.lark``).
+Every statement starts with a keyword that appears nowhere else, so the text is
+cut into statements before parsing: a syntax error in one statement does not
+hide the errors of the others, and all are reported together.
+"""
+from __future__ import annotations
+
+import functools
+import re
+from importlib import resources
+from pathlib import Path
+
+from lark import Lark, Token, Transformer, v_args
+from lark.exceptions import UnexpectedCharacters, UnexpectedEOF, UnexpectedInput, UnexpectedToken
+
+from tbtc.errors import Diagnostic, TbtSyntaxError
+from tbtc.ir import Span
+from tbtc.syntax import ast as A
+from tbtc.syntax.explain import explain_unexpected
+
+__all__ = ["parse", "grammar_text", "lark_parser"]
+
+_STMT_START = re.compile(r'"[^"\n]*"|#[^\n]*|\b(signal|const|param|let|tbt|import)\b')
+_COMMENT = re.compile(r'"[^"\n]*"|(#[^\n]*)')
+
+
+def grammar_text() -> str:
+    """The grammar, from the installed package data (or the source tree when run from a checkout)."""
+    packaged = resources.files("tbtc").joinpath("grammar/tbt.lark")
+    if packaged.is_file():
+        return packaged.read_text(encoding="utf-8")
+    source = Path(__file__).resolve().parents[2] / "grammar" / "tbt.lark"
+    return source.read_text(encoding="utf-8")
+
+
+@functools.cache
+def lark_parser() -> Lark:
+    return Lark(grammar_text(), parser="lalr", lexer="basic", propagate_positions=True,
+                maybe_placeholders=True, start="start")
+
+
+def _sp(file: str, meta) -> Span:
+    return Span(file, meta.line, meta.column, meta.end_line, meta.end_column)
+
+
+def _tok_span(file: str, tok: Token) -> Span:
+    return Span(file, tok.line, tok.column, tok.end_line or tok.line, tok.end_column or tok.column)
+
+
+_BIN = {"iff": A.BinKind.IFF, "implies": A.BinKind.IMPLIES, "or_": A.BinKind.OR,
+        "and_": A.BinKind.AND, "lt": A.BinKind.LT, "le": A.BinKind.LE, "gt": A.BinKind.GT,
+        "ge": A.BinKind.GE, "eq": A.BinKind.EQ, "ne": A.BinKind.NE, "add": A.BinKind.ADD,
+        "sub": A.BinKind.SUB, "mul": A.BinKind.MUL, "div": A.BinKind.DIV, "pow": A.BinKind.POW}
+
+
+@v_args(meta=True)
+class _ToAst(Transformer):
+    """Builds surface nodes from the lark tree; one method per grammar alias."""
+
+    def __init__(self, file: str) -> None:
+        super().__init__()
+        self.file = file
+
+    def __default__(self, data, children, meta):
+        kind = _BIN.get(str(data))
+        if kind is None:
+            raise AssertionError(f"grammar rule without a builder: {data}")
+        return A.Binary(kind, children[0], children[1], _sp(self.file, meta))
+
+    # ---- statements
+    def start(self, meta, children):
+        return [c for c in children if c is not None]
+
+    def import_stmt(self, meta, c):
+        return A.Import(c[0][1:-1], _sp(self.file, meta))
+
+    def signal_stmt(self, meta, c):
+        names, spans = c[0]
+        return A.SignalStmt(names, c[1], c[2], spans, _sp(self.file, meta))
+
+    def name_list(self, meta, c):
+        return tuple(str(t) for t in c), tuple(_tok_span(self.file, t) for t in c)
+
+    def sigtype(self, meta, c):
+        return str(c[0])
+
+    def bounds(self, meta, c):
+        return (c[0], c[1])
+
+    def const_stmt(self, meta, c):
+        return A.ConstStmt(str(c[0]), c[1], _tok_span(self.file, c[0]), _sp(self.file, meta))
+
+    def param_stmt(self, meta, c):
+        return A.ParamStmt(str(c[0]), c[1], _tok_span(self.file, c[0]), _sp(self.file, meta))
+
+    def let_stmt(self, meta, c):
+        return A.LetStmt(str(c[0]), c[1], c[2], _tok_span(self.file, c[0]), _sp(self.file, meta))
+
+    def formals(self, meta, c):
+        return tuple(str(t) for t in c if t is not None)
+
+    def tbt_stmt(self, meta, c):
+        return A.TbtStmt(str(c[0]), c[1], _tok_span(self.file, c[0]), _sp(self.file, meta))
+
+    # ---- formulas
+    def until(self, meta, c):
+        return A.UntilNode(c[1], c[0], c[2], _sp(self.file, meta))
+
+    def not_(self, meta, c):
+        return A.Unary(A.UnKind.NOT, c[0], _sp(self.file, meta))
+
+    def next_(self, meta, c):
+        return A.Unary(A.UnKind.NEXT, c[0], _sp(self.file, meta))
+
+    def neg(self, meta, c):
+        return A.Unary(A.UnKind.NEG, c[0], _sp(self.file, meta))
+
+    def always(self, meta, c):
+        return A.Temporal(A.TempKind.ALWAYS, c[0], c[1], _sp(self.file, meta))
+
+    def eventually(self, meta, c):
+        return A.Temporal(A.TempKind.EVENTUALLY, c[0], c[1], _sp(self.file, meta))
+
+    def interval(self, meta, c):
+        return A.Interval(c[0], c[1], _sp(self.file, meta))
+
+    def inf(self, meta, c):
+        return A.Inf(_sp(self.file, meta))
+
+    # ---- atoms
+    def number(self, meta, c):
+        return A.Number(float(c[0]), str(c[0]), _sp(self.file, meta))
+
+    def true(self, meta, c):
+        return A.Bool(True, _sp(self.file, meta))
+
+    def false(self, meta, c):
+        return A.Bool(False, _sp(self.file, meta))
+
+    def name(self, meta, c):
+        return A.Name(str(c[0]), _sp(self.file, meta))
+
+    def call(self, meta, c):
+        return A.Call(str(c[0]), c[1], _sp(self.file, meta))
+
+    def args(self, meta, c):
+        return tuple(x for x in c if x is not None)
+
+    def seq(self, meta, c):
+        return A.TreeCall(A.TreeKind.SEQ, (), c[0], _sp(self.file, meta))
+
+    def fallback(self, meta, c):
+        return A.TreeCall(A.TreeKind.FALLBACK, (), c[0], _sp(self.file, meta))
+
+    def par(self, meta, c):
+        return A.TreeCall(A.TreeKind.PAR, (c[0],), c[1], _sp(self.file, meta))
+
+    def timeout(self, meta, c):
+        return A.TreeCall(A.TreeKind.TIMEOUT, (c[0],), (c[1],), _sp(self.file, meta))
+
+    def repeat(self, meta, c):
+        return A.TreeCall(A.TreeKind.REPEAT, (c[0], c[1]), (c[2],), _sp(self.file, meta))
+
+    def leaf(self, meta, c):
+        return A.TreeCall(A.TreeKind.LEAF, (), (c[0],), _sp(self.file, meta))
+
+
+def _line_col(text: str, offset: int) -> tuple[int, int]:
+    line = text.count("\n", 0, offset) + 1
+    return line, offset - (text.rfind("\n", 0, offset) + 1) + 1
+
+
+def _chunks(text: str) -> list[tuple[int, int]]:
+    starts = [m.start(1) for m in _STMT_START.finditer(text) if m.group(1)]
+    if not starts:
+        return [(0, len(text))]
+    bounds = ([(0, starts[0])] if starts[0] > 0 else []) + \
+        [(s, e) for s, e in zip(starts, starts[1:] + [len(text)])]
+    return bounds
+
+
+def _comments(text: str) -> tuple[A.Comment, ...]:
+    out = []
+    for m in _COMMENT.finditer(text):
+        if m.group(1):
+            line, col = _line_col(text, m.start(1))
+            before = text[text.rfind("\n", 0, m.start(1)) + 1:m.start(1)]
+            out.append(A.Comment(m.group(1).rstrip(), line, before.strip() == ""))
+    return tuple(out)
+
+
+def _parse_chunk(text: str, start: int, end: int, file: str,
+                 diags: list[Diagnostic]) -> list[A.Stmt]:
+    line, col = _line_col(text, start)
+    padded = "\n" * (line - 1) + " " * (col - 1) + text[start:end]
+    try:
+        tree = lark_parser().parse(padded)
+    except UnexpectedInput as err:
+        diags.append(explain_unexpected(err, padded, file, lark_parser()))
+        return []
+    return _ToAst(file).transform(tree)
+
+
+def parse(text: str, file: str = "<string>") -> A.Module:
+    """Parse a whole .tbt file.
+
+    Raises :class:`TbtSyntaxError` carrying one diagnostic per broken statement.
+
+    >>> parse("signal x : real\\ntbt main = G x > 0").stmts[1].name
+    'main'
+    """
+    diags: list[Diagnostic] = []
+    stmts: list[A.Stmt] = []
+    for start, end in _chunks(text):
+        stmts.extend(_parse_chunk(text, start, end, file, diags))
+    if diags:
+        raise TbtSyntaxError(diags)
+    return A.Module(tuple(stmts), _comments(text), file)
+
+
+# re-exported for the explain module's users
+UNEXPECTED = (UnexpectedToken, UnexpectedCharacters, UnexpectedEOF)

@@ -1,0 +1,322 @@
+"""The canonical pretty-printer.
+
+:func:`format_module` prints a surface module (what ``tbtc fmt`` writes: macros,
+consts and comments kept); :func:`print_spec` prints a checked spec by first
+turning it back into a surface module (labels become ``let`` statements).
+Parentheses are inserted exactly where precedence needs them, so
+``parse(format_module(m)) == m`` and ``check(print_spec(s)) == s``.
+"""
+from __future__ import annotations
+
+from functools import singledispatch
+
+from tbtc import ir
+from tbtc.syntax import ast as A
+
+__all__ = ["format_module", "format_node", "print_spec", "spec_to_module", "WIDTH"]
+
+WIDTH = 88
+_P_UNTIL, _P_UNARY, _P_CMP, _P_SUM, _P_PRODUCT, _P_NEG, _P_POW, _P_ATOM = 5, 6, 7, 8, 9, 10, 11, 12
+_RIGHT_ASSOC = {A.BinKind.IMPLIES, A.BinKind.POW}
+
+
+def _num_text(v: float) -> str:
+    if float(v).is_integer() and abs(v) < 1e15:
+        return str(int(v))
+    return repr(float(v))
+
+
+def _prec(node) -> int:
+    match node:
+        case A.Binary(op=op):
+            return op.prec
+        case A.UntilNode():
+            return _P_UNTIL
+        case A.Temporal() | A.Unary(op=A.UnKind.NOT | A.UnKind.NEXT):
+            return _P_UNARY
+        case A.Unary(op=A.UnKind.NEG):
+            return _P_NEG
+    return _P_ATOM
+
+
+def _operand_prec(node: A.Binary) -> tuple[int, int]:
+    p = node.op.prec
+    if node.op in (A.BinKind.LT, A.BinKind.LE, A.BinKind.GT, A.BinKind.GE, A.BinKind.EQ,
+                   A.BinKind.NE):
+        return _P_SUM, _P_SUM
+    if node.op is A.BinKind.POW:
+        return _P_ATOM, _P_NEG
+    if node.op in _RIGHT_ASSOC:
+        return p + 1, p
+    return p, p + 1
+
+
+def format_node(node, need: int = 0, indent: int = 0) -> str:
+    """One node as text, parenthesised when its precedence is below ``need``."""
+    text = _fmt(node, indent)
+    return f"({text})" if _prec(node) < need else text
+
+
+def _interval(iv: A.Interval | None) -> str:
+    if iv is None:
+        return ""
+    hi = "inf" if isinstance(iv.hi, A.Inf) else format_node(iv.hi)
+    return f"[{format_node(iv.lo)}, {hi}]"
+
+
+@singledispatch
+def _fmt(node, indent: int) -> str:
+    raise TypeError(f"cannot print {node!r}")
+
+
+@_fmt.register
+def _(node: A.Number, indent):
+    return node.text or _num_text(node.value)
+
+
+@_fmt.register
+def _(node: A.Name, indent):
+    return node.id
+
+
+@_fmt.register
+def _(node: A.Bool, indent):
+    return "true" if node.value else "false"
+
+
+@_fmt.register
+def _(node: A.Inf, indent):
+    return "inf"
+
+
+@_fmt.register
+def _(node: A.Call, indent):
+    return f"{node.name}({', '.join(format_node(a, 0, indent) for a in node.args)})"
+
+
+@_fmt.register
+def _(node: A.Unary, indent):
+    if node.op is A.UnKind.NEG:
+        return "-" + format_node(node.arg, _P_NEG, indent)
+    return f"{node.op.value} " + format_node(node.arg, _P_UNARY, indent)
+
+
+@_fmt.register
+def _(node: A.Binary, indent):
+    lp, rp = _operand_prec(node)
+    return (f"{format_node(node.left, lp, indent)} {node.op.symbol} "
+            f"{format_node(node.right, rp, indent)}")
+
+
+@_fmt.register
+def _(node: A.Temporal, indent):
+    return f"{node.op.value}{_interval(node.interval)} " + format_node(node.arg, _P_UNARY, indent)
+
+
+@_fmt.register
+def _(node: A.UntilNode, indent):
+    return (f"{format_node(node.left, _P_UNARY, indent)} U{_interval(node.interval)} "
+            f"{format_node(node.right, _P_UNTIL, indent)}")
+
+
+@_fmt.register
+def _(node: A.TreeCall, indent):
+    params = ""
+    if node.params:
+        params = "[" + ", ".join(format_node(p) for p in node.params) + "]"
+    head = node.kind.value + params
+    inline = f"{head}({', '.join(format_node(a, 0, indent) for a in node.args)})"
+    if indent + len(inline) <= WIDTH and "\n" not in inline:
+        return inline
+    inner = indent + 4
+    args = [" " * inner + format_node(a, 0, inner) for a in node.args]
+    return f"{head}(\n" + ",\n".join(args) + "\n" + " " * indent + ")"
+
+
+# ------------------------------------------------------------------ statements
+def _bounds(b: tuple | None) -> str:
+    return "" if b is None else f" in [{format_node(b[0])}, {format_node(b[1])}]"
+
+
+@singledispatch
+def _stmt(stmt) -> str:
+    raise TypeError(f"cannot print {stmt!r}")
+
+
+@_stmt.register
+def _(s: A.Import):
+    return f'import "{s.path}"'
+
+
+@_stmt.register
+def _(s: A.SignalStmt):
+    return f"signal {', '.join(s.names)} : {s.type}{_bounds(s.bounds)}"
+
+
+@_stmt.register
+def _(s: A.ConstStmt):
+    return f"const {s.name} = {format_node(s.value)}"
+
+
+@_stmt.register
+def _(s: A.ParamStmt):
+    return f"param {s.name} = {format_node(s.value)}"
+
+
+@_stmt.register
+def _(s: A.LetStmt):
+    formals = "" if s.formals is None else f"({', '.join(s.formals)})"
+    return f"let {s.name}{formals} = {format_node(s.body, 0, 0)}"
+
+
+@_stmt.register
+def _(s: A.TbtStmt):
+    return f"tbt {s.name} = {format_node(s.body, 0, 0)}"
+
+
+def format_module(module: A.Module) -> str:
+    """Canonical text of a module: one statement per line, comments kept in place.
+
+    Own-line comments stay before the statement they precede; a comment at the end
+    of a statement's last line stays there; comments inside a multi-line statement
+    move above it.  One blank line is kept wherever the source had blank lines.
+    """
+    comments = sorted(module.comments, key=lambda c: c.line)
+    out: list[str] = []
+    ci = 0
+    prev_end = 0
+    for stmt in module.stmts:
+        start = stmt.span.line if stmt.span else prev_end + 1
+        end = stmt.span.end_line if stmt.span else start
+        lead = []
+        while ci < len(comments) and comments[ci].line < end or \
+                ci < len(comments) and comments[ci].line == end and comments[ci].own_line:
+            lead.append(comments[ci])
+            ci += 1
+        trailing = None
+        if ci < len(comments) and comments[ci].line == end:
+            trailing = comments[ci]
+            ci += 1
+        first_line = min([start] + [c.line for c in lead])
+        if out and first_line > prev_end + 1:
+            out.append("")
+        out.extend(c.text for c in lead)
+        text = _stmt(stmt)
+        out.append(text + (f"  {trailing.text}" if trailing else ""))
+        prev_end = end
+    rest = comments[ci:]
+    if rest and out and rest[0].line > prev_end + 1:
+        out.append("")
+    out.extend(c.text for c in rest)
+    return "\n".join(out) + "\n" if out else ""
+
+
+# ------------------------------------------------------------------ IR -> surface
+def _num(v: float) -> A.Node:
+    if v < 0 or (v == 0 and str(v).startswith("-")):
+        return A.Unary(A.UnKind.NEG, A.Number(-v, _num_text(-v)))
+    return A.Number(v, _num_text(v))
+
+
+def _iv(lo: int, hi: int | None) -> A.Interval | None:
+    if lo == 0 and hi is None:
+        return None
+    return A.Interval(A.Number(lo, str(lo)), A.Inf() if hi is None else A.Number(hi, str(hi)))
+
+
+_ARITH = {ir.ArithOp.ADD: A.BinKind.ADD, ir.ArithOp.SUB: A.BinKind.SUB,
+          ir.ArithOp.MUL: A.BinKind.MUL, ir.ArithOp.DIV: A.BinKind.DIV,
+          ir.ArithOp.POW: A.BinKind.POW}
+_CMP = {ir.Cmp.LT: A.BinKind.LT, ir.Cmp.LE: A.BinKind.LE, ir.Cmp.GT: A.BinKind.GT,
+        ir.Cmp.GE: A.BinKind.GE, ir.Cmp.EQ: A.BinKind.EQ, ir.Cmp.NE: A.BinKind.NE}
+_LOGIC = {ir.And: A.BinKind.AND, ir.Or: A.BinKind.OR, ir.Implies: A.BinKind.IMPLIES,
+          ir.Iff: A.BinKind.IFF}
+
+
+def _to_ast(node, lets: dict[str, tuple[object, A.LetStmt]], order: list[A.LetStmt]) -> A.Node:
+    label = getattr(node, "label", None)
+    if label is not None and (label not in lets or lets[label][0] == node):
+        if label not in lets:
+            body = _unlabelled(node, lets, order)
+            stmt = A.LetStmt(label, None, body)
+            lets[label] = (node, stmt)
+            order.append(stmt)
+        return A.Name(label)
+    return _unlabelled(node, lets, order)
+
+
+def _unlabelled(node, lets, order) -> A.Node:
+    r = lambda x: _to_ast(x, lets, order)  # noqa: E731
+    match node:
+        case ir.Num(value=v):
+            return _num(v)
+        case ir.Var(name=n) | ir.BoolVar(name=n):
+            return A.Name(n)
+        case ir.Neg(arg=a):
+            return A.Unary(A.UnKind.NEG, r(a))
+        case ir.BinOp(op=op, left=a, right=b):
+            return A.Binary(_ARITH[op], r(a), r(b))
+        case ir.Call(func=f, args=args):
+            return A.Call(f.fname, tuple(r(a) for a in args))
+        case ir.BoolConst(value=v):
+            return A.Bool(v)
+        case ir.Compare(op=op, left=a, right=b):
+            return A.Binary(_CMP[op], r(a), r(b))
+        case ir.Not(arg=a):
+            return A.Unary(A.UnKind.NOT, r(a))
+        case ir.Next(arg=a):
+            return A.Unary(A.UnKind.NEXT, r(a))
+        case ir.And() | ir.Or() | ir.Implies() | ir.Iff():
+            return A.Binary(_LOGIC[type(node)], r(node.left), r(node.right))
+        case ir.Always(lo=lo, hi=hi, arg=a):
+            return A.Temporal(A.TempKind.ALWAYS, _iv(lo, hi), r(a))
+        case ir.Eventually(lo=lo, hi=hi, arg=a):
+            return A.Temporal(A.TempKind.EVENTUALLY, _iv(lo, hi), r(a))
+        case ir.Until(lo=lo, hi=hi, left=a, right=b):
+            return A.UntilNode(_iv(lo, hi), r(a), r(b))
+        case ir.Leaf(formula=f):
+            return r(f)
+        case ir.Sequence(children=cs):
+            return A.TreeCall(A.TreeKind.SEQ, (), tuple(r(c) for c in cs))
+        case ir.Fallback(children=cs):
+            return A.TreeCall(A.TreeKind.FALLBACK, (), tuple(r(c) for c in cs))
+        case ir.Parallel(m=m, children=cs):
+            return A.TreeCall(A.TreeKind.PAR, (A.Number(m, str(m)),), tuple(r(c) for c in cs))
+        case ir.Timeout(t=t, child=c):
+            return A.TreeCall(A.TreeKind.TIMEOUT, (A.Number(t, str(t)),), (r(c),))
+        case ir.Repeat(lo=lo, hi=hi, child=c):
+            hi_node = A.Inf() if hi is None else A.Number(hi, str(hi))
+            return A.TreeCall(A.TreeKind.REPEAT, (A.Number(lo, str(lo)), hi_node), (r(c),))
+    raise TypeError(f"cannot print {node!r}")
+
+
+def spec_to_module(spec: ir.Spec) -> A.Module:
+    """A surface module whose check gives back ``spec`` (labels become ``let``s)."""
+    stmts: list[A.Stmt] = []
+    for s in spec.signals:
+        bounds = None
+        if s.lo is not None and s.hi is not None and s.type is not ir.SigType.BOOL:
+            bounds = (_num(s.lo), _num(s.hi))
+        stmts.append(A.SignalStmt((s.name,), s.type.value, bounds))
+    for name, value in spec.params:
+        stmts.append(A.ParamStmt(name, _num(value)))
+    lets: dict[str, tuple[object, A.LetStmt]] = {}
+    for decl in spec.tbts:
+        order: list[A.LetStmt] = []
+        body = _unlabelled(decl.tree, lets, order) if decl.tree.label is None else \
+            _to_ast(decl.tree, lets, order)
+        stmts.extend(order)
+        stmts.append(A.TbtStmt(decl.name, body))
+    return A.Module(tuple(stmts))
+
+
+def print_spec(spec: ir.Spec) -> str:
+    """Text that checks back to ``spec``.
+
+    >>> from tbtc.check import check_text
+    >>> s = check_text("signal x : real\\ntbt main = G[0, 3] (x > 0 or x < -1)")
+    >>> print(print_spec(s), end="")
+    signal x : real
+    tbt main = G[0, 3] (x > 0 or x < -1)
+    """
+    return "\n".join(_stmt(s) for s in spec_to_module(spec).stmts) + "\n"
