@@ -54,7 +54,7 @@ class Value:
 
 
 def suggest(name: str, candidates, extra=()) -> str | None:
-    close = difflib.get_close_matches(name, list(candidates) + list(extra), n=1, cutoff=0.7)
+    close = difflib.get_close_matches(name, list(candidates) + list(extra), n=1, cutoff=0.6)
     return f"did you mean `{close[0]}`?" if close else None
 
 

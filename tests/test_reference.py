@@ -136,6 +136,7 @@ def test_bounded_eventually_takes_the_best_position() -> None:
     assert robustness(ir.Eventually(0, 2, P), c) == 5.0
     assert robustness(ir.Eventually(2, 3, P), c) == 9.0
     assert robustness(ir.Eventually(5, 7, P), c) == -INF
+    assert robustness(ir.Eventually(5, 7, ir.Always(0, None, P)), c) == INF   # G on ∅
     assert robustness(ir.Eventually(3, 100, P), c) == 9.0
 
 
@@ -162,6 +163,8 @@ def test_one_sample_traces() -> None:
     assert robustness(ir.Always(1, 2, P), c) == -INF
     assert robustness(ir.Eventually(1, 2, P), c) == -INF
     assert robustness(ir.Always(1, 2, ir.Always(0, None, P)), c) == INF
+    assert robustness(ir.Eventually(3, 4, TRUE), c) == INF          # past the end, true is +inf
+    assert robustness(ir.Eventually(1, 1, TRUE), EMPTY) == INF
 
 
 # x = [1, 2, 3, -1]: ρ(x > 0) = 1, 2, 3, -1 and ρ(x < 0) = -1, -2, -3, 1
@@ -299,6 +302,13 @@ def test_repeat_zero_times_holds_only_on_the_empty_segment() -> None:
     assert robustness(ir.Repeat(0, 0, LP), cols(x=[1.0])) == -INF
 
 
+def test_repeat_gives_each_repetition_a_non_empty_segment() -> None:
+    star = ir.Repeat(0, None, LQ)                 # +inf on the empty segment
+    c = cols(x=[0.0])
+    assert robustness(ir.Sequence((star, star)), c) == 0.0        # second child gets ∅
+    assert robustness(ir.Repeat(2, 2, star), c) == -INF           # both need a sample
+
+
 def test_repeat_picks_the_best_split() -> None:
     # G x > 0 on [1, 2, -5, 4]: every partition has a part containing -5
     c = cols(x=[1.0, 2.0, -5.0, 4.0])
@@ -345,3 +355,109 @@ def test_memoization_keeps_deep_trees_fast() -> None:
     value = robustness(tree, c)
     assert time.perf_counter() - start < 1.0
     assert isinstance(value, float)
+
+
+# --------------------------------------------------------------------- laws (property tests)
+from hypothesis import given, settings  # noqa: E402
+from hypothesis import strategies as st  # noqa: E402
+
+from tbtc.testing import formulas, signals, traces, trees  # noqa: E402
+
+SIG_DECLS = (ir.SignalDecl("x", ir.SigType.REAL, -5.0, 5.0),
+             ir.SignalDecl("b1", ir.SigType.BOOL))
+FORMULAS = formulas(SIG_DECLS, max_depth=2)
+TREES = trees(SIG_DECLS, max_depth=2, formula_depth=1)
+TRACES = traces(SIG_DECLS, min_len=0, max_len=8)
+INTERVALS = st.integers(0, 3).flatmap(
+    lambda lo: st.tuples(st.just(lo), st.one_of(st.none(), st.integers(lo, lo + 3))))
+
+
+@given(FORMULAS, INTERVALS, TRACES)
+def test_always_is_dual_of_eventually(phi: ir.Formula, iv: tuple[int, int | None],
+                                      c: dict[str, np.ndarray]) -> None:
+    g = robustness(ir.Always(iv[0], iv[1], phi), c)
+    assert g == -robustness(ir.Eventually(iv[0], iv[1], ir.Not(phi)), c)
+
+
+@given(FORMULAS, INTERVALS, TRACES)
+def test_eventually_is_true_until(phi: ir.Formula, iv: tuple[int, int | None],
+                                  c: dict[str, np.ndarray]) -> None:
+    assert robustness(ir.Eventually(iv[0], iv[1], phi), c) == \
+        robustness(ir.Until(iv[0], iv[1], TRUE, phi), c)
+
+
+@given(FORMULAS, TRACES)
+def test_next_is_eventually_one_one(phi: ir.Formula, c: dict[str, np.ndarray]) -> None:
+    assert robustness(ir.Next(phi), c) == robustness(ir.Eventually(1, 1, phi), c)
+
+
+@given(FORMULAS, FORMULAS, TRACES)
+def test_iff_is_symmetric_and_implies_is_not_or(phi: ir.Formula, psi: ir.Formula,
+                                                c: dict[str, np.ndarray]) -> None:
+    assert robustness(ir.Iff(phi, psi), c) == robustness(ir.Iff(psi, phi), c)
+    assert robustness(ir.Implies(phi, psi), c) == robustness(ir.Or(ir.Not(phi), psi), c)
+
+
+@given(FORMULAS, TRACES)
+def test_leaf_on_the_whole_trace_is_its_formula(phi: ir.Formula,
+                                                c: dict[str, np.ndarray]) -> None:
+    assert robustness(ir.Leaf(phi), c) == robustness(phi, c)
+
+
+@settings(deadline=None)
+@given(st.lists(TREES, min_size=3, max_size=4), TRACES)
+def test_sequence_is_right_nested(kids: list[ir.Tree], c: dict[str, np.ndarray]) -> None:
+    nested = kids[-1]
+    for k in reversed(kids[:-1]):
+        nested = ir.Sequence((k, nested))
+    assert robustness(ir.Sequence(tuple(kids)), c) == robustness(nested, c)
+
+
+@settings(deadline=None)
+@given(TREES, st.integers(2, 4), TRACES)
+def test_repeat_k_times_is_a_sequence_of_k_copies_then_the_empty_segment(
+        t: ir.Tree, k: int, c: dict[str, np.ndarray]) -> None:
+    # T^0 is leaf(G false): +inf on the empty segment, -inf elsewhere; so every
+    # repetition gets a non-empty segment, unlike the last child of a plain seq
+    t0 = ir.Leaf(ir.Always(0, None, FALSE))
+    assert robustness(ir.Repeat(k, k, t), c) == robustness(ir.Sequence((t,) * k + (t0,)), c)
+
+
+@settings(deadline=None)
+@given(TREES, TRACES.filter(lambda c: len(c["x"]) > 0))
+def test_repeat_once_is_the_child_on_a_non_empty_segment(t: ir.Tree,
+                                                         c: dict[str, np.ndarray]) -> None:
+    assert robustness(ir.Repeat(1, 1, t), c) == robustness(t, c)
+
+
+@settings(deadline=None)
+@given(st.lists(TREES, min_size=1, max_size=3), TRACES)
+def test_parallel_one_is_max_and_parallel_n_is_min(kids: list[ir.Tree],
+                                                   c: dict[str, np.ndarray]) -> None:
+    values = [robustness(k, c) for k in kids]
+    assert robustness(ir.Parallel(1, tuple(kids)), c) == max(values)
+    assert robustness(ir.Parallel(len(kids), tuple(kids)), c) == min(values)
+
+
+@settings(deadline=None)
+@given(TREES, TRACES)
+def test_fallback_is_at_least_its_child_on_a_non_empty_trace(t: ir.Tree,
+                                                             c: dict[str, np.ndarray]) -> None:
+    if len(c["x"]) > 0:
+        assert robustness(ir.Fallback((t,)), c) >= robustness(t, c)
+
+
+@settings(deadline=None)
+@given(TREES, TRACES)
+def test_timeout_longer_than_the_trace_is_the_child(t: ir.Tree,
+                                                    c: dict[str, np.ndarray]) -> None:
+    assert robustness(ir.Timeout(max(1, len(c["x"])), t), c) == robustness(t, c)
+
+
+@settings(deadline=None)
+@given(signals().flatmap(lambda s: st.tuples(trees(s, max_depth=2), traces(s, max_len=6))))
+def test_a_prefix_length_equals_the_truncated_trace(case: tuple) -> None:
+    t, c = case
+    n = len(next(iter(c.values())))
+    for m in range(n + 1):
+        assert robustness(t, c, length=m) == robustness(t, {k: v[:m] for k, v in c.items()})

@@ -244,12 +244,13 @@ def _positions(a: int, b: int | None, m: int) -> range:
     """The i of a temporal operator: [a, b], or [a, m−1] when unbounded.
 
     Every suffix s[i:] with i ≥ m is the empty trace, so a bounded window keeps
-    only the first of them: the others repeat its term in a max or min (for
-    until, a later i only adds terms to the inner min, which cannot raise it).
+    only the first of them, max(a, m): the others repeat its term in a max or
+    min (for until, a later i only adds terms to the inner min, which cannot
+    raise it).
     """
     if b is None:
         return range(a, m)
-    return range(a, min(b, m) + 1)
+    return range(a, min(b, max(a, m)) + 1)
 
 
 @_formula.register

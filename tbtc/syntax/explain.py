@@ -228,6 +228,10 @@ def prev_is(c: _Ctx, text: str) -> bool:
 def _juxtaposed(c: _Ctx) -> Diagnostic | None:
     if c.prev is None:
         return None
+    if c.tok.type == "NAME":
+        close = difflib.get_close_matches(c.cur.lower(), OPERATOR_WORDS, n=1, cutoff=0.75)
+        if close:
+            return c.diag(f"unknown operator `{c.cur}`", f"did you mean `{close[0]}`?")
     ends = c.prev.type in _OPERAND_END or str(c.prev) in (")", "true", "false")
     starts = c.tok.type in ("NAME", "NUMBER") or c.cur in ("(", "true", "false") or \
         c.cur in _PREFIX

@@ -104,8 +104,21 @@ def _(node: A.Unary, indent):
 @_fmt.register
 def _(node: A.Binary, indent):
     lp, rp = _operand_prec(node)
-    return (f"{format_node(node.left, lp, indent)} {node.op.symbol} "
-            f"{format_node(node.right, rp, indent)}")
+    inline = (f"{format_node(node.left, lp, indent)} {node.op.symbol} "
+              f"{format_node(node.right, rp, indent)}")
+    if indent + len(inline) <= WIDTH or node.op not in (A.BinKind.AND, A.BinKind.OR):
+        return inline
+    # a long chain of `and` / `or`: one operand per line, the operator first
+    op, items, cur = node.op, [], node
+    while isinstance(cur, A.Binary) and cur.op is op:
+        items.append(cur.right)
+        cur = cur.left
+    items.append(cur)
+    items.reverse()
+    inner = indent + 4
+    lines = [format_node(items[0], lp, inner)] + \
+        [f"{op.symbol} {format_node(it, rp, inner)}" for it in items[1:]]
+    return ("\n" + " " * inner).join(lines)
 
 
 @_fmt.register
