@@ -461,3 +461,22 @@ def test_a_prefix_length_equals_the_truncated_trace(case: tuple) -> None:
     n = len(next(iter(c.values())))
     for m in range(n + 1):
         assert robustness(t, c, length=m) == robustness(t, {k: v[:m] for k, v in c.items()})
+
+
+@pytest.mark.parametrize("func, args, expected", [
+    (ir.Func.SQRT, (4.0,), 2.0), (ir.Func.EXP, (0.0,), 1.0), (ir.Func.LOG, (1.0,), 0.0),
+    (ir.Func.SIN, (0.0,), 0.0), (ir.Func.COS, (0.0,), 1.0), (ir.Func.TAN, (0.0,), 0.0),
+    (ir.Func.RAD, (180.0,), math.pi), (ir.Func.DEG, (math.pi,), 180.0),
+    (ir.Func.ATAN2, (0.0, 1.0), 0.0), (ir.Func.HYPOT, (2.0, 3.0, 6.0), 7.0),
+    (ir.Func.ABS, (-2.0,), 2.0), (ir.Func.MIN, (3.0, 1.0, 2.0), 1.0),
+    (ir.Func.MAX, (3.0, 1.0, 2.0), 3.0),
+])
+def test_every_builtin_function(func: ir.Func, args: tuple[float, ...], expected: float) -> None:
+    e = ir.Call(func, tuple(num(a) for a in args))
+    assert robustness(gt(e, 0), cols(x=[0.0])) == pytest.approx(expected)
+
+
+def test_every_builtin_function_is_covered() -> None:
+    from tbtc.eval.reference import _FUNCS
+
+    assert set(_FUNCS) == set(ir.Func)

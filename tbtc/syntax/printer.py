@@ -196,31 +196,30 @@ def format_module(module: A.Module) -> str:
     """
     comments = sorted(module.comments, key=lambda c: c.line)
     out: list[str] = []
-    ci = 0
-    prev_end = 0
-    for stmt in module.stmts:
-        start = stmt.span.line if stmt.span else prev_end + 1
-        end = stmt.span.end_line if stmt.span else start
-        lead = []
-        while ci < len(comments) and comments[ci].line < end or \
-                ci < len(comments) and comments[ci].line == end and comments[ci].own_line:
-            lead.append(comments[ci])
-            ci += 1
-        trailing = None
-        if ci < len(comments) and comments[ci].line == end:
-            trailing = comments[ci]
-            ci += 1
-        first_line = min([start] + [c.line for c in lead])
-        if out and first_line > prev_end + 1:
+    last = None          # the source line of what was emitted last
+
+    def emit(text: str, first: int, final: int) -> None:
+        nonlocal last
+        if last is not None and first > last + 1:
             out.append("")
-        out.extend(c.text for c in lead)
-        text = _stmt(stmt)
-        out.append(text + (f"  {trailing.text}" if trailing else ""))
-        prev_end = end
-    rest = comments[ci:]
-    if rest and out and rest[0].line > prev_end + 1:
-        out.append("")
-    out.extend(c.text for c in rest)
+        out.append(text)
+        last = max(final, last or 0)
+
+    ci = 0
+    for stmt in module.stmts:
+        start = stmt.span.line if stmt.span else (last or 0) + 1
+        end = stmt.span.end_line if stmt.span else start
+        while ci < len(comments) and (comments[ci].line < end or
+                                      comments[ci].line == end and comments[ci].own_line):
+            emit(comments[ci].text, comments[ci].line, comments[ci].line)
+            ci += 1
+        trailing = ""
+        if ci < len(comments) and comments[ci].line == end:
+            trailing = f"  {comments[ci].text}"
+            ci += 1
+        emit(_stmt(stmt) + trailing, start, end)
+    for c in comments[ci:]:
+        emit(c.text, c.line, c.line)
     return "\n".join(out) + "\n" if out else ""
 
 

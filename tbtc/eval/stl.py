@@ -1,0 +1,435 @@
+"""Vectorized STL robustness: whole robustness signals and truncated evaluation.
+
+The engine evaluates a formula on a *grid*: a 2-D array whose column c is the
+trace truncated at an end ``e_c`` (σ_0 … σ_{e_c}) and whose rows are
+consecutive positions; entry ``[r, c]`` is ρ(φ, σ[p : e_c + 1]) with p the row's
+position.  Operators act along axis 0 only, looking forward, so one code path
+gives
+
+* the robustness signal ``r[i] = ρ(φ, σ[i:])`` (one column, end n − 1),
+* the suffix family of a segment end u (one column, end u),
+* the *band* ρ(φ, σ^{[s, e]}) for e − s < H (skewed layout: column e holds
+  positions e − H + 1 … e), which is all a formula of horizon H needs beyond
+  its robustness signal: ρ(φ, σ^{[l,u]}) = r[l] whenever u − l ≥ H,
+* and the full table ρ(φ, σ^{[l,u]}) in blocks of ends (aligned layout).
+
+Past the end of its column a row holds ρ(φ, ε) (:func:`empty_robustness`), as
+LANGUAGE.md §6 says: a position past the end is the empty suffix.
+
+Cost per operator on an R × C grid (O(R·C) each, vectorized, no sample loop):
+predicates and boolean connectives elementwise; X a shift; F/G[a,b] a
+van Herk/Gil-Werman sliding max/min; unbounded F/G a reversed running
+max/min; U[a,b] = min(G[0,a−1] φ, (φ U[0,b−a] ψ) shifted by a) with the
+bounded until by binary doubling of (until-within-L, min-within-L) pairs,
+O(R·C·log b); unbounded U the backward recurrence
+U[i] = max(ψ[i], min(φ[i], U[i+1])) as a work-efficient scan.
+"""
+from __future__ import annotations
+
+import functools
+from collections.abc import Mapping
+
+import numpy as np
+
+from tbtc import ir
+from tbtc.eval.expr import eval_expr
+from tbtc.eval.windows import reverse_clamp_scan, shift, sliding
+
+__all__ = [
+    "Signals", "Grid", "empty_robustness", "horizon", "grid_robustness",
+    "robustness_signal", "truncated_robustness", "prefix_robustness",
+    "suffix_robustness", "robustness_table",
+]
+
+INF = np.inf
+_BLOCK = 1 << 22          # entries per grid block
+
+
+class Signals:
+    """A trace prepared for evaluation: float64 columns, a length, cached atom vectors."""
+
+    def __init__(self, columns: Mapping[str, np.ndarray], length: int) -> None:
+        self.columns = {k: np.asarray(v, dtype=np.float64) for k, v in columns.items()}
+        self.n = int(length)
+        self._atoms: dict[ir.Formula, np.ndarray] = {}
+        self._signals: dict[ir.Formula, np.ndarray] = {}
+
+    def atom(self, phi: ir.BoolVar | ir.Compare) -> np.ndarray:
+        """The atom's robustness at every sample (a predicate on the suffix from there)."""
+        vec = self._atoms.get(phi)
+        if vec is None:
+            vec = _atom_vector(phi, self.columns, self.n)
+            self._atoms[phi] = vec
+        return vec
+
+    def signal(self, phi: ir.Formula) -> np.ndarray:
+        """r[i] = ρ(φ, σ[i:]) for i ∈ [0, n−1], cached."""
+        vec = self._signals.get(phi)
+        if vec is None:
+            vec = grid_robustness(phi, Grid.aligned(self, 0, np.array([self.n - 1])))[:, 0] \
+                if self.n else np.empty(0)
+            self._signals[phi] = vec
+        return vec
+
+
+def _atom_vector(phi: ir.Formula, columns: Mapping[str, np.ndarray], n: int) -> np.ndarray:
+    with np.errstate(all="ignore"):
+        match phi:
+            case ir.BoolVar(name=name):
+                return 2.0 * np.asarray(columns[name][:n], dtype=np.float64) - 1.0
+            case ir.Compare(op=op, left=left, right=right):
+                a, b = eval_expr(left, columns, n), eval_expr(right, columns, n)
+                return _PREDICATE[op](a, b)
+    raise TypeError(f"not an atom: {phi!r}")
+
+
+_PREDICATE = {
+    ir.Cmp.GT: lambda a, b: a - b, ir.Cmp.GE: lambda a, b: a - b,
+    ir.Cmp.LT: lambda a, b: b - a, ir.Cmp.LE: lambda a, b: b - a,
+    ir.Cmp.EQ: lambda a, b: -np.abs(a - b), ir.Cmp.NE: lambda a, b: np.abs(a - b),
+}
+
+
+class Grid:
+    """Positions of a batch of truncated traces (see the module docstring).
+
+    ``aligned(sig, first, ends)``: rows are positions first … max(ends) for every
+    column; rows past a column's end are masked.  ``skewed(sig, ends, rows)``:
+    column c holds positions ends[c] − rows + 1 … ends[c] (rows before 0 hold
+    garbage that only rows before 0 can see, since operators look forward).
+    """
+
+    def __init__(self, sig: Signals, pos: np.ndarray, past: np.ndarray | None) -> None:
+        self.sig, self.pos, self.past = sig, pos, past
+        self.shape = pos.shape
+
+    @classmethod
+    def aligned(cls, sig: Signals, first: int, ends: np.ndarray) -> "Grid":
+        ends = np.asarray(ends, dtype=np.int64)
+        pos = np.arange(first, int(ends.max()) + 1)[:, None]
+        past = pos > ends[None, :]
+        pos = np.broadcast_to(pos, past.shape)
+        return cls(sig, pos, past if past.any() else None)
+
+    @classmethod
+    def skewed(cls, sig: Signals, ends: np.ndarray, rows: int) -> "Grid":
+        ends = np.asarray(ends, dtype=np.int64)
+        pos = ends[None, :] - rows + 1 + np.arange(rows)[:, None]
+        return cls(sig, pos, None)
+
+    def atom(self, phi: ir.BoolVar | ir.Compare) -> np.ndarray:
+        vec = self.sig.atom(phi)
+        out = vec[np.clip(self.pos, 0, max(self.sig.n - 1, 0))]
+        if self.past is not None:
+            out[self.past] = -INF
+        return out
+
+    def masked(self, x: np.ndarray, value: float) -> np.ndarray:
+        """x with the rows past each column's end set to ``value``."""
+        if self.past is None:
+            return x
+        return np.where(self.past, value, x)
+
+
+# --------------------------------------------------------------------- static facts
+@functools.singledispatch
+def empty_robustness(phi: ir.Formula) -> float:
+    """ρ(φ, ε): the value on the empty trace (and at every position past the end)."""
+    raise TypeError(f"not a formula node: {type(phi).__name__}")
+
+
+@empty_robustness.register
+def _(phi: ir.BoolConst) -> float:
+    return INF if phi.value else -INF
+
+
+@empty_robustness.register(ir.BoolVar)
+@empty_robustness.register(ir.Compare)
+def _(phi) -> float:
+    return -INF
+
+
+@empty_robustness.register
+def _(phi: ir.Not) -> float:
+    return -empty_robustness(phi.arg)
+
+
+@empty_robustness.register
+def _(phi: ir.And) -> float:
+    return min(empty_robustness(phi.left), empty_robustness(phi.right))
+
+
+@empty_robustness.register
+def _(phi: ir.Or) -> float:
+    return max(empty_robustness(phi.left), empty_robustness(phi.right))
+
+
+@empty_robustness.register
+def _(phi: ir.Implies) -> float:
+    return max(-empty_robustness(phi.left), empty_robustness(phi.right))
+
+
+@empty_robustness.register
+def _(phi: ir.Iff) -> float:
+    a, b = empty_robustness(phi.left), empty_robustness(phi.right)
+    return min(max(-a, b), max(-b, a))
+
+
+@empty_robustness.register
+def _(phi: ir.Next) -> float:
+    return empty_robustness(phi.arg)
+
+
+@empty_robustness.register(ir.Eventually)
+@empty_robustness.register(ir.Always)
+def _(phi) -> float:
+    if phi.hi is None:                       # i ∈ [a, −1]: max ∅ / min ∅
+        return -INF if isinstance(phi, ir.Eventually) else INF
+    return empty_robustness(phi.arg)
+
+
+@empty_robustness.register
+def _(phi: ir.Until) -> float:
+    if phi.hi is None:
+        return -INF
+    right = empty_robustness(phi.right)
+    return right if phi.lo == 0 else min(right, empty_robustness(phi.left))
+
+
+@functools.singledispatch
+def horizon(phi: ir.Formula) -> int | None:
+    """H such that ρ(φ, σ^{[l,u]}) = ρ(φ, σ[l:]) whenever u − l ≥ H; None if unbounded."""
+    raise TypeError(f"not a formula node: {type(phi).__name__}")
+
+
+@horizon.register(ir.BoolConst)
+@horizon.register(ir.BoolVar)
+@horizon.register(ir.Compare)
+def _(phi) -> int | None:
+    return 0
+
+
+@horizon.register
+def _(phi: ir.Not) -> int | None:
+    return horizon(phi.arg)
+
+
+@horizon.register(ir.And)
+@horizon.register(ir.Or)
+@horizon.register(ir.Implies)
+@horizon.register(ir.Iff)
+def _(phi) -> int | None:
+    a, b = horizon(phi.left), horizon(phi.right)
+    return None if a is None or b is None else max(a, b)
+
+
+@horizon.register
+def _(phi: ir.Next) -> int | None:
+    h = horizon(phi.arg)
+    return None if h is None else h + 1
+
+
+@horizon.register(ir.Eventually)
+@horizon.register(ir.Always)
+def _(phi) -> int | None:
+    h = horizon(phi.arg)
+    return None if h is None or phi.hi is None else h + phi.hi
+
+
+@horizon.register
+def _(phi: ir.Until) -> int | None:
+    a, b = horizon(phi.left), horizon(phi.right)
+    return None if a is None or b is None or phi.hi is None else phi.hi + max(a, b)
+
+
+# --------------------------------------------------------------------- the grid engine
+def grid_robustness(phi: ir.Formula, grid: Grid) -> np.ndarray:
+    """ρ(φ, σ[p : e_c + 1]) for every grid row p and column c (see :class:`Grid`)."""
+    with np.errstate(all="ignore"):
+        return _g(phi, grid)
+
+
+@functools.singledispatch
+def _g(phi: ir.Formula, grid: Grid) -> np.ndarray:
+    raise TypeError(f"not a formula node: {type(phi).__name__}")
+
+
+@_g.register
+def _(phi: ir.BoolConst, grid: Grid) -> np.ndarray:
+    return np.full(grid.shape, INF if phi.value else -INF)
+
+
+@_g.register(ir.BoolVar)
+@_g.register(ir.Compare)
+def _(phi, grid: Grid) -> np.ndarray:
+    return grid.atom(phi)
+
+
+@_g.register
+def _(phi: ir.Not, grid: Grid) -> np.ndarray:
+    return -_g(phi.arg, grid)
+
+
+@_g.register
+def _(phi: ir.And, grid: Grid) -> np.ndarray:
+    return np.minimum(_g(phi.left, grid), _g(phi.right, grid))
+
+
+@_g.register
+def _(phi: ir.Or, grid: Grid) -> np.ndarray:
+    return np.maximum(_g(phi.left, grid), _g(phi.right, grid))
+
+
+@_g.register
+def _(phi: ir.Implies, grid: Grid) -> np.ndarray:
+    return np.maximum(-_g(phi.left, grid), _g(phi.right, grid))
+
+
+@_g.register
+def _(phi: ir.Iff, grid: Grid) -> np.ndarray:
+    a, b = _g(phi.left, grid), _g(phi.right, grid)
+    return np.minimum(np.maximum(-a, b), np.maximum(-b, a))
+
+
+@_g.register
+def _(phi: ir.Next, grid: Grid) -> np.ndarray:
+    return shift(_g(phi.arg, grid), 1, empty_robustness(phi.arg))
+
+
+@_g.register(ir.Eventually)
+@_g.register(ir.Always)
+def _(phi, grid: Grid) -> np.ndarray:
+    is_f = isinstance(phi, ir.Eventually)
+    op = np.maximum if is_f else np.minimum
+    x = _g(phi.arg, grid)
+    if phi.hi is not None:
+        return sliding(x, phi.lo, phi.hi, empty_robustness(phi.arg), op)
+    neutral = -INF if is_f else INF          # i ranges over the trace only
+    x = grid.masked(x, neutral)
+    acc = np.flip(op.accumulate(np.flip(x, 0), axis=0), 0)
+    return shift(acc, phi.lo, neutral)
+
+
+@_g.register
+def _(phi: ir.Until, grid: Grid) -> np.ndarray:
+    left, right = _g(phi.left, grid), _g(phi.right, grid)
+    e_left, e_right = empty_robustness(phi.left), empty_robustness(phi.right)
+    a = phi.lo
+    R = grid.shape[0]
+    if phi.hi is None:
+        right = grid.masked(right, -INF)
+        inner = reverse_clamp_scan(right, left)          # φ U[0,∞) ψ
+        inner = shift(inner, a, -INF)
+    else:
+        a = min(a, R + 1)
+        w = min(phi.hi - phi.lo, R)
+        inner = shift(_until_window(left, right, w + 1, e_left, e_right), a, e_right)
+    if a == 0:
+        return inner
+    return np.minimum(sliding(left, 0, a - 1, e_left, np.minimum), inner)
+
+
+def _until_window(left: np.ndarray, right: np.ndarray, length: int,
+                  e_left: float, e_right: float) -> np.ndarray:
+    """φ U[0, length−1] ψ by doubling.
+
+    With U_L[p] = max_{k<L} min(ψ[p+k], min φ[p..p+k−1]) and P_L[p] = min φ[p..p+L−1]:
+    U_{L+M}[p] = max(U_L[p], min(P_L[p], U_M[p+L])), P_{L+M}[p] = min(P_L[p], P_M[p+L]).
+    """
+    u_pow, p_pow, size = right, left, 1
+    acc_u: np.ndarray | None = None
+    acc_p: np.ndarray | None = None
+    acc_len = 0
+    remaining = length
+    while True:
+        if remaining & 1:
+            if acc_u is None:
+                acc_u, acc_p = u_pow, p_pow
+            else:
+                acc_u = np.maximum(acc_u, np.minimum(acc_p, shift(u_pow, acc_len, e_right)))
+                acc_p = np.minimum(acc_p, shift(p_pow, acc_len, e_left))
+            acc_len += size
+        remaining >>= 1
+        if not remaining:
+            return acc_u
+        u_pow = np.maximum(u_pow, np.minimum(p_pow, shift(u_pow, size, e_right)))
+        p_pow = np.minimum(p_pow, shift(p_pow, size, e_left))
+        size *= 2
+
+
+# --------------------------------------------------------------------- public families
+def _signals(columns: Mapping[str, np.ndarray] | Signals, length: int | None) -> Signals:
+    if isinstance(columns, Signals):
+        return columns
+    if length is None:
+        length = len(next(iter(columns.values()))) if columns else 0
+    return Signals(columns, length)
+
+
+def robustness_signal(phi: ir.Formula, columns: Mapping[str, np.ndarray] | Signals,
+                      length: int | None = None) -> np.ndarray:
+    """r[i] = ρ(φ, σ[i:]) for i ∈ [0, n−1].
+
+    >>> p = ir.Compare(ir.Cmp.GT, ir.Var("x"), ir.Num(0.0))
+    >>> robustness_signal(ir.Eventually(0, 1, p), {"x": np.array([-1.0, 2.0, -3.0])}).tolist()
+    [2.0, 2.0, -3.0]
+    """
+    return _signals(columns, length).signal(phi).copy()
+
+
+def truncated_robustness(phi: ir.Formula, columns: Mapping[str, np.ndarray] | Signals,
+                         lower: int, upper: int, length: int | None = None) -> float:
+    """ρ(φ, σ^{[lower, upper]}) (the empty trace when lower > upper)."""
+    sig = _signals(columns, length)
+    if lower > upper:
+        return float(empty_robustness(phi))
+    return float(grid_robustness(phi, Grid.aligned(sig, lower, np.array([upper])))[0, 0])
+
+
+def suffix_robustness(phi: ir.Formula, columns: Mapping[str, np.ndarray] | Signals,
+                      upper: int, length: int | None = None) -> np.ndarray:
+    """v[l] = ρ(φ, σ^{[l, upper]}) for l ∈ [0, upper]: the signal of the trace cut at upper."""
+    sig = _signals(columns, length)
+    return grid_robustness(phi, Grid.aligned(sig, 0, np.array([upper])))[:, 0]
+
+
+def prefix_robustness(phi: ir.Formula, columns: Mapping[str, np.ndarray] | Signals,
+                      lower: int, length: int | None = None) -> np.ndarray:
+    """v[k] = ρ(φ, σ^{[lower, lower + k]}) for k ∈ [0, n − 1 − lower].
+
+    Ends at least H past ``lower`` take the robustness signal's value at lower;
+    only the first H ends are evaluated truncated (all of them, in blocks, when φ
+    is unbounded).
+    """
+    sig = _signals(columns, length)
+    n = sig.n
+    h = horizon(phi)
+    last = n - 1 if h is None else min(n - 1, lower + h - 1)
+    out = np.full(n - lower, sig.signal(phi)[lower] if lower < n else -INF)
+    for e0, e1 in _blocks(lower, last + 1, max(1, _BLOCK // max(1, last + 1 - lower))):
+        g = grid_robustness(phi, Grid.aligned(sig, lower, np.arange(e0, e1)))
+        out[e0 - lower:e1 - lower] = g[0]
+    return out
+
+
+def robustness_table(phi: ir.Formula, columns: Mapping[str, np.ndarray] | Signals,
+                     length: int | None = None) -> np.ndarray:
+    """T[l, u] = ρ(φ, σ^{[l,u]}) for all l, u ∈ [0, n−1] (ρ(φ, ε) where l > u). O(n²) memory."""
+    sig = _signals(columns, length)
+    n = sig.n
+    table = np.full((n, n), empty_robustness(phi))
+    for e0, e1 in _blocks(0, n, max(1, _BLOCK // max(n, 1))):
+        g = grid_robustness(phi, Grid.aligned(sig, 0, np.arange(e0, e1)))
+        table[: e1, e0:e1] = grid_masked_empty(g, e0, e1, empty_robustness(phi))
+    return table
+
+
+def grid_masked_empty(g: np.ndarray, e0: int, e1: int, empty: float) -> np.ndarray:
+    """An aligned block (rows 0.., ends e0..e1−1) with rows past each end set to ``empty``."""
+    rows = np.arange(g.shape[0])[:, None]
+    return np.where(rows > np.arange(e0, e1)[None, :], empty, g)
+
+
+def _blocks(start: int, stop: int, size: int):
+    for b in range(start, stop, size):
+        yield b, min(stop, b + size)
