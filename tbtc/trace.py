@@ -60,7 +60,7 @@ class Trace(Mapping[str, np.ndarray]):
                  source: str | None = None) -> None:
         self._columns: dict[str, np.ndarray] = {}
         for name, col in columns.items():
-            col = np.asarray(col, dtype=np.float64)
+            col = np.array(col, dtype=np.float64)     # a copy: the caller's array stays writable
             if col.shape != (length,):
                 raise TraceError(f"has shape {col.shape}, expected ({length},)",
                                  file=source, column=name)
@@ -116,22 +116,15 @@ def _describe(cell: Any) -> str:
 
 def _parse_cell(cell: Any, boolean: bool) -> float:
     """One cell as a float, or a ValueError saying why it is not one."""
-    if cell is None or (isinstance(cell, str) and not cell.strip()):
+    text = cell.strip() if isinstance(cell, str) else cell
+    if text is None or text == "":
         raise ValueError("empty cell")
-    if isinstance(cell, (str, np.str_)):
-        word = cell.strip().lower()
-        if word in _BOOL_WORDS:
-            if boolean:
-                return _BOOL_WORDS[word]
-            raise ValueError(f"{cell.strip()!r} is not a number")
-        try:
-            return float(word)
-        except ValueError:
-            raise ValueError(f"{cell.strip()!r} is not a number") from None
+    if boolean and isinstance(text, str) and text.lower() in _BOOL_WORDS:
+        return _BOOL_WORDS[text.lower()]
     try:
-        return float(cell)
+        return float(text)
     except (TypeError, ValueError):
-        raise ValueError(f"{cell!r} is not a number") from None
+        raise ValueError(f"{text!r} is not a number") from None
 
 
 def _error(message: str, source: str | None, row_of: RowOf, name: str, i: int,
@@ -222,10 +215,13 @@ def validate(columns: Mapping[str, Any], signals: Sequence[ir.SignalDecl],
     maps a sample index to the row named in errors (default: position + 1).
 
     >>> x = ir.SignalDecl("x", ir.SigType.REAL, 0.0, 1.0)
-    >>> validate({"x": [0.5, 2.0]}, [x])
-    Traceback (most recent call last):
-    ...
-    tbtc.errors.TraceError: row 2, column 'x': 2.0 is outside the bounds [0, 1] of signal 'x' (sample 1) (pass --allow-out-of-bounds to accept it)
+    >>> validate({"x": [0.5, 1.0]}, [x]).length
+    2
+    >>> try:
+    ...     validate({"x": [0.5, 2.0]}, [x])
+    ... except TraceError as e:
+    ...     print(e.row, e.column, e.hint)
+    2 x pass --allow-out-of-bounds to accept it
     """
     declared: dict[str, np.ndarray] = {}
     for decl in signals:
@@ -389,7 +385,7 @@ def _read_npz(path: Path, signals: Sequence[ir.SignalDecl], allow: bool) -> Trac
         with open(path, "rb") as f:
             if f.read(2) != b"PK":
                 raise TraceError("is not an NPZ archive (a zip of one .npy array per signal)",
-                                 file=source, hint="write one with numpy.savez(path, x=..., y=...)")
+                                 file=source, hint="numpy.savez(path, x=..., y=...) writes one")
         with np.load(path, allow_pickle=False) as archive:
             columns = {name: archive[name] for name in archive.files}
     except OSError as exc:

@@ -315,7 +315,7 @@ def test_repeat_picks_the_best_split() -> None:
     assert robustness(ir.Repeat(1, 2, GP), c) == -5.0
     inner = ir.Leaf(ir.Eventually(0, None, P))
     assert robustness(ir.Repeat(1, 1, inner), c) == 4.0       # F on [0, 3]
-    assert robustness(ir.Repeat(2, 2, inner), c) == 2.0       # F on [0, 1] (or [0, 2]), F on the rest
+    assert robustness(ir.Repeat(2, 2, inner), c) == 2.0       # F on [0, 1], F on [2, 3]
 
 
 def test_segment_of_a_tree_inside_a_longer_trace() -> None:

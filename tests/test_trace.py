@@ -58,6 +58,13 @@ def test_trace_columns_are_read_only() -> None:
         tr["x"][0] = 2.0
 
 
+def test_a_trace_copies_the_callers_arrays() -> None:
+    mine = np.array([1.0, 2.0])
+    tr = Trace.from_columns({"x": mine})
+    mine[0] = 7.0
+    assert mine.flags.writeable and tr["x"][0] == 1.0
+
+
 def test_from_columns_validates_against_spec_signals() -> None:
     tr = Trace.from_columns({"x": [1.0], "n": [2], "b": [True], "t": [0.0]}, spec_signals=SIGS)
     assert tr.names == ("x", "n", "b", "t")

@@ -240,8 +240,10 @@ def _table_forward(phi: ir.Formula, sig: Signals, D: np.ndarray) -> np.ndarray:
         cols = ends + 1
         if pts is not None:
             idx, vals = pts
-            rows = np.clip(idx - first, 0, g.shape[0] - 1)
-            out[cols] = np.minimum(g[rows].T, vals[None, :])
+            rows = idx - first
+            ok = (rows >= 0) & (rows < g.shape[0])
+            picked = g[np.clip(rows, 0, g.shape[0] - 1)].T
+            out[cols] = np.minimum(picked, np.where(ok, vals, -INF)[None, :])
             continue
         for k in range(D.shape[1]):      # a general vector per query: O(n²) each
             out[cols, k] = np.max(np.minimum(D[first:first + g.shape[0], k, None], g), axis=0)

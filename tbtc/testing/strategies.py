@@ -110,7 +110,7 @@ def expressions(signals: Sequence[ir.SignalDecl],
 
 # --------------------------------------------------------------------- formulas
 def _intervals() -> st.SearchStrategy[tuple[int, int | None]]:
-    """``(0, None)`` (no interval) first, then [lo, hi] with lo ∈ 0..3, hi ∈ lo..lo+3 or inf."""
+    """``(0, None)`` (no interval) first, then [lo, hi], lo ∈ 0..3, hi ∈ lo..lo+3 or inf."""
     bounded = st.integers(0, 3).flatmap(
         lambda lo: st.tuples(st.just(lo), st.one_of(st.integers(lo, lo + 3), st.none())))
     return st.one_of(st.just((0, None)), bounded)
@@ -293,7 +293,7 @@ def traces(draw: st.DrawFn, signals: Sequence[ir.SignalDecl], min_len: int = 1,
 def spec_and_trace(draw: st.DrawFn, max_depth: int = 4, min_len: int = 0, max_len: int = 12,
                    max_trees: int = 1, labels: bool = False,
                    ) -> tuple[ir.Spec, dict[str, np.ndarray]]:
-    """``(spec, columns)``: a drawn spec and a trace of its signals (length ``min_len..max_len``)."""
+    """``(spec, columns)``: a drawn spec and a trace of its signals, ``min_len..max_len`` long."""
     decls = draw(_signal_decls())
     spec = draw(specs(decls, max_depth=max_depth, max_trees=max_trees, labels=labels))
     return spec, draw(traces(decls, min_len=min_len, max_len=max_len))
