@@ -32,9 +32,12 @@ def main() -> int:
                           ("examples/traces/gridworld_bad.csv", 0)):
         failures += step(f"score {Path(trace).name} against the grid-world spec",
                          "eval", grid, trace, "--segments") != expect
+    failures += step("a ship-deck landing: which approach, where each phase starts and ends",
+                     "eval", "specs/shipdeck.tbt", "examples/traces/shipdeck_demo.csv",
+                     "--segments") != 0
     failures += step("the same as JSON, for scripts", "eval", grid,
                      "examples/traces/gridworld_bad.csv", "--json") != 0
-    print(f"\nsummary: {len(specs)} specs checked and formatted; 2 trajectories scored; "
+    print(f"\nsummary: {len(specs)} specs checked and formatted; 3 trajectories scored; "
           f"{'all steps ok' if not failures else f'{failures} step(s) failed'}")
     return 1 if failures else 0
 

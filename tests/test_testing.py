@@ -63,6 +63,8 @@ def assert_well_formed(node: object, numeric: set[str], boolean: set[str]) -> No
                 assert name in numeric
             case ir.BoolVar(name=name):
                 assert name in boolean
+            case ir.Neg(arg=arg):
+                assert not isinstance(arg, ir.Num)      # the checker folds -3 into Num(-3)
             case ir.BinOp(op=op):
                 assert op in (ir.ArithOp.ADD, ir.ArithOp.SUB, ir.ArithOp.MUL)
             case ir.Call(func=f, args=args):

@@ -32,6 +32,7 @@ from collections.abc import Mapping
 import numpy as np
 
 from tbtc import ir
+from tbtc.errors import TraceError
 from tbtc.eval.expr import eval_expr
 from tbtc.eval.windows import reverse_clamp_scan, shift, sliding
 
@@ -58,7 +59,12 @@ class Signals:
         """The atom's robustness at every sample (a predicate on the suffix from there)."""
         vec = self._atoms.get(phi)
         if vec is None:
-            vec = _atom_vector(phi, self.columns, self.n)
+            try:
+                vec = _atom_vector(phi, self.columns, self.n)
+            except KeyError as missing:
+                raise TraceError(f"no column for signal {missing.args[0]!r}; the trace has: "
+                                 f"{', '.join(sorted(self.columns)) or 'no columns'}",
+                                 column=missing.args[0]) from None
             self._atoms[phi] = vec
         return vec
 

@@ -84,6 +84,11 @@ def _boolean(signals: Sequence[ir.SignalDecl]) -> list[str]:
 _CONSTANTS = st.integers(-6, 6).map(lambda k: ir.Num(k / 2))
 
 
+def _negate(e: ir.Expr) -> ir.Expr:
+    """``-e`` as the checker builds it: a negated literal is folded into the number."""
+    return ir.Num(-e.value) if isinstance(e, ir.Num) else ir.Neg(e)
+
+
 def expressions(signals: Sequence[ir.SignalDecl],
                 max_leaves: int = 4) -> st.SearchStrategy[ir.Expr]:
     """Mostly affine expressions over the real and int signals of ``signals``.
@@ -97,7 +102,7 @@ def expressions(signals: Sequence[ir.SignalDecl],
 
     def extend(sub: st.SearchStrategy[ir.Expr]) -> st.SearchStrategy[ir.Expr]:
         return st.one_of(
-            st.builds(ir.Neg, sub),
+            sub.map(_negate),
             st.builds(ir.BinOp, st.sampled_from([ir.ArithOp.ADD, ir.ArithOp.SUB]), sub, sub),
             st.builds(ir.BinOp, st.just(ir.ArithOp.MUL), _CONSTANTS, sub),
             st.builds(lambda e: ir.Call(ir.Func.ABS, (e,)), sub),

@@ -1,0 +1,271 @@
+"""Trees in context: max-min products of a node's segment table with boundary vectors.
+
+With the boundary notation of :mod:`tbtc.eval.leaf` ([b1, b2) is σ_{b1} … σ_{b2−1})
+and T the node's table, every node answers, for (n + 1, K) arrays D and W,
+
+    forward(T, D)[b2]  = max_{b1 < b2} min(D[b1], T[b1, b2])     (non-empty segments)
+    backward(T, W)[b1] = max_{b2 > b1} min(T[b1, b2], W[b2])
+
+and has one value on every empty segment, :func:`empty` (LANGUAGE.md §6).  A
+prefix family [l, ·] is ``forward`` of the unit vector at l, a suffix family
+[·, u] ``backward`` of the unit vector at u + 1.  Max distributes over min,
+max_l min(A[l, i], B) = min(max_l A[l, i], B), so the distributive operators
+never build a table:
+
+* seq(T1, T2):  forward = forward'(T2, forward(T1, D)), backward likewise, where
+  the primed product also lets T2 take the empty segment (min(F, ρ(T2, ∅))); an
+  n-ary seq is the right-nested chain, a left-to-right DP over end positions.
+* fallback:     forward = max_j forward(Tj, running max of D);
+  backward = reversed running max of max_j backward(Tj, W).
+* repeat[a,b]:  F_k = forward(T, F_{k−1}), the max of F_k over k ∈ [max(a,1), b],
+  stopped as soon as F_k ≤ max_{j<k} F_j everywhere (then no later k can raise it).
+* par[1]:       max_j of the children's products.
+* par[M], M > 1, and timeout are not distributive: their rows T[s, ·] are
+  computed directly (par: the M-th largest of the children's rows; timeout:
+  the child's row read at min(b2, s + t)) and a general vector is combined
+  with rows of all its finite starts in blocks — O(n) rows of the child, the
+  general max-min product, with O(n · block) memory.
+
+Cost: a node costs the sum of its children's products, so a tree of leaves of
+horizon ≤ H costs O(|T| · n · H) per query when it has no par[M > 1] or
+timeout under a context with a free start, and O(|T| · n² · H) otherwise;
+leaves with nested unbounded operators cost O(n²) per product.
+"""
+from __future__ import annotations
+
+import functools
+
+import numpy as np
+
+from tbtc import ir
+from tbtc.eval import leaf
+from tbtc.eval.stl import Signals, empty_robustness
+
+__all__ = ["forward", "backward", "forward_incl_empty", "backward_incl_empty", "empty",
+           "rows", "unit", "chain"]
+
+INF = np.inf
+_BLOCK = 1 << 22
+
+
+def unit(n: int, where: int | np.ndarray, value: float = INF) -> np.ndarray:
+    """(n + 1, K) vectors that are ``value`` at the boundaries ``where`` and −∞ elsewhere."""
+    where = np.atleast_1d(np.asarray(where, dtype=np.int64))
+    out = np.full((n + 1, len(where)), -INF)
+    out[where, np.arange(len(where))] = value
+    return out
+
+
+def chain(children: tuple[ir.Tree, ...]) -> ir.Tree:
+    """The right-nested remainder seq(T_k, ..., T_n) as one node (itself when k = n)."""
+    return children[0] if len(children) == 1 else ir.Sequence(children)
+
+
+# --------------------------------------------------------------------- empty segments
+@functools.singledispatch
+def empty(node: ir.Tree) -> float:
+    """ρ(T, ∅): the node on an empty segment (the same for every empty segment)."""
+    raise TypeError(f"not a tree node: {type(node).__name__}")
+
+
+@empty.register
+def _(node: ir.Leaf) -> float:
+    return float(empty_robustness(node.formula))
+
+
+@empty.register(ir.Sequence)
+@empty.register(ir.Fallback)
+def _(node) -> float:
+    return -INF                                   # max over the empty set of split points
+
+
+@empty.register
+def _(node: ir.Parallel) -> float:
+    return sorted((empty(c) for c in node.children), reverse=True)[node.m - 1]
+
+
+@empty.register
+def _(node: ir.Timeout) -> float:
+    return empty(node.child)
+
+
+@empty.register
+def _(node: ir.Repeat) -> float:
+    return INF if node.lo == 0 else -INF          # only T^0 fits an empty segment
+
+
+# --------------------------------------------------------------------- products
+@functools.singledispatch
+def forward(node: ir.Tree, sig: Signals, D: np.ndarray) -> np.ndarray:
+    """max_{b1 < b2} min(D[b1], ρ(T, [b1, b2−1])) for every end boundary b2."""
+    raise TypeError(f"not a tree node: {type(node).__name__}")
+
+
+@functools.singledispatch
+def backward(node: ir.Tree, sig: Signals, W: np.ndarray) -> np.ndarray:
+    """max_{b2 > b1} min(ρ(T, [b1, b2−1]), W[b2]) for every start boundary b1."""
+    raise TypeError(f"not a tree node: {type(node).__name__}")
+
+
+def forward_incl_empty(node: ir.Tree, sig: Signals, D: np.ndarray) -> np.ndarray:
+    """``forward`` that also lets the node take the empty segment [b2, b2)."""
+    return np.maximum(forward(node, sig, D), np.minimum(D, empty(node)))
+
+
+def backward_incl_empty(node: ir.Tree, sig: Signals, W: np.ndarray) -> np.ndarray:
+    """``backward`` that also lets the node take the empty segment [b1, b1)."""
+    return np.maximum(backward(node, sig, W), np.minimum(W, empty(node)))
+
+
+@forward.register
+def _(node: ir.Leaf, sig: Signals, D: np.ndarray) -> np.ndarray:
+    return leaf.forward(node.formula, sig, D)
+
+
+@backward.register
+def _(node: ir.Leaf, sig: Signals, W: np.ndarray) -> np.ndarray:
+    return leaf.backward(node.formula, sig, W)
+
+
+@forward.register
+def _(node: ir.Sequence, sig: Signals, D: np.ndarray) -> np.ndarray:
+    *init, last = node.children
+    for child in init:
+        D = forward(child, sig, D)
+    return forward_incl_empty(last, sig, D)
+
+
+@backward.register
+def _(node: ir.Sequence, sig: Signals, W: np.ndarray) -> np.ndarray:
+    *init, last = node.children
+    W = backward_incl_empty(last, sig, W)
+    for child in reversed(init):
+        W = backward(child, sig, W)
+    return W
+
+
+@forward.register
+def _(node: ir.Fallback, sig: Signals, D: np.ndarray) -> np.ndarray:
+    start = np.maximum.accumulate(D, axis=0)      # any start at or after the segment's
+    return functools.reduce(np.maximum, (forward(c, sig, start) for c in node.children))
+
+
+@backward.register
+def _(node: ir.Fallback, sig: Signals, W: np.ndarray) -> np.ndarray:
+    best = functools.reduce(np.maximum, (backward(c, sig, W) for c in node.children))
+    return np.maximum.accumulate(best[::-1], axis=0)[::-1]
+
+
+def repeat_counts(node: ir.Repeat) -> tuple[int, int | None]:
+    """The counts k ≥ 1 of repeat[a, b] that can fit a non-empty segment: [max(a, 1), b]."""
+    return max(node.lo, 1), node.hi
+
+
+def _iterate(step, node: ir.Repeat, sig: Signals, V: np.ndarray) -> np.ndarray:
+    lo, hi = repeat_counts(node)
+    acc = None
+    k = 0
+    while (hi is None or k < hi) and k < sig.n:
+        k += 1
+        V = step(node.child, sig, V)
+        if k >= lo:
+            if acc is not None and np.all(V <= acc):
+                break                             # later powers cannot exceed acc
+            acc = V if acc is None else np.maximum(acc, V)
+        if not np.any(V > -INF):
+            break
+    return acc if acc is not None else np.full(V.shape, -INF)
+
+
+@forward.register
+def _(node: ir.Repeat, sig: Signals, D: np.ndarray) -> np.ndarray:
+    return _iterate(forward, node, sig, D)
+
+
+@backward.register
+def _(node: ir.Repeat, sig: Signals, W: np.ndarray) -> np.ndarray:
+    return _iterate(backward, node, sig, W)
+
+
+# --------------------------------------------------------------------- par and timeout: rows
+@functools.singledispatch
+def rows(node: ir.Tree, sig: Signals, starts: np.ndarray) -> np.ndarray:
+    """(n + 1, K): column k is ρ(T, [starts[k], b2 − 1]) for b2 > starts[k], −∞ before."""
+    return forward(node, sig, unit(sig.n, starts))
+
+
+@rows.register
+def _(node: ir.Parallel, sig: Signals, starts: np.ndarray) -> np.ndarray:
+    return _mth(node, [rows(c, sig, starts) for c in node.children])
+
+
+@rows.register
+def _(node: ir.Timeout, sig: Signals, starts: np.ndarray) -> np.ndarray:
+    inner = rows(node.child, sig, starts)
+    ends = np.minimum(np.arange(sig.n + 1)[:, None], np.asarray(starts)[None, :] + node.t)
+    return np.take_along_axis(inner, ends, axis=0)
+
+
+def _mth(node: ir.Parallel, values: list[np.ndarray]) -> np.ndarray:
+    if node.m == 1:
+        return functools.reduce(np.maximum, values)
+    if node.m == len(values):
+        return functools.reduce(np.minimum, values)
+    return -np.sort(-np.stack(values), axis=0)[node.m - 1]
+
+
+def _via_rows_forward(node: ir.Tree, sig: Signals, D: np.ndarray) -> np.ndarray:
+    pts = leaf.points(D)
+    if pts is not None:
+        idx, vals = pts
+        return np.minimum(rows(node, sig, idx), vals[None, :])
+    n = sig.n
+    out = np.full(D.shape, -INF)
+    live = np.nonzero((D[:n] > -INF).any(axis=1))[0]
+    step = max(1, _BLOCK // ((n + 1) * D.shape[1]))
+    for k in range(0, len(live), step):
+        block = live[k:k + step]
+        r = rows(node, sig, block)                # (n + 1, B)
+        part = np.max(np.minimum(r[:, :, None], D[block][None, :, :]), axis=1)
+        np.maximum(out, part, out=out)
+    return out
+
+
+def _via_rows_backward(node: ir.Tree, sig: Signals, W: np.ndarray) -> np.ndarray:
+    n = sig.n
+    out = np.full(W.shape, -INF)
+    step = max(1, _BLOCK // ((n + 1) * W.shape[1]))
+    for s in range(0, n, step):
+        block = np.arange(s, min(n, s + step))
+        r = rows(node, sig, block)                # (n + 1, B)
+        out[block] = np.max(np.minimum(r[:, :, None], W[:, None, :]), axis=0)
+    return out
+
+
+@forward.register
+def _(node: ir.Parallel, sig: Signals, D: np.ndarray) -> np.ndarray:
+    if node.m == 1:
+        return functools.reduce(np.maximum, (forward(c, sig, D) for c in node.children))
+    return _via_rows_forward(node, sig, D)
+
+
+@backward.register
+def _(node: ir.Parallel, sig: Signals, W: np.ndarray) -> np.ndarray:
+    if node.m == 1:
+        return functools.reduce(np.maximum, (backward(c, sig, W) for c in node.children))
+    pts = leaf.points(W)
+    if pts is not None:                           # suffix families: the M-th of the children's
+        idx, vals = pts
+        cols = [backward(c, sig, unit(sig.n, idx)) for c in node.children]
+        return np.minimum(_mth(node, cols), vals[None, :])
+    return _via_rows_backward(node, sig, W)
+
+
+@forward.register
+def _(node: ir.Timeout, sig: Signals, D: np.ndarray) -> np.ndarray:
+    return _via_rows_forward(node, sig, D)
+
+
+@backward.register
+def _(node: ir.Timeout, sig: Signals, W: np.ndarray) -> np.ndarray:
+    return _via_rows_backward(node, sig, W)
