@@ -15,7 +15,7 @@ from tbtc import ir
 from tbtc.check import check_file, check_text
 from tbtc.errors import TraceError
 
-__all__ = ["load", "loads", "as_trace", "robustness", "evaluate"]
+__all__ = ["load", "loads", "as_trace", "robustness", "evaluate", "monitor"]
 
 TraceLike = Any  # a Mapping name -> 1-D array, a tbtc.Trace, or a path
 
@@ -60,3 +60,13 @@ def evaluate(spec: ir.Spec, trace: TraceLike, tree: str | None = None, segments:
 
     t = as_trace(spec, trace)
     return fast(spec.tree(tree), t, t.length, segments=segments, alternatives=alternatives)
+
+
+def monitor(spec: ir.Spec, tree: str | None = None, batch: int | None = None):
+    """An online monitor: after each ``update(sample)`` its value is ρ of the prefix so far.
+
+    ``batch=N`` gives one monitor of N independent streams (arrays of shape (N, signals)).
+    """
+    from tbtc.online import make_monitor
+
+    return make_monitor(spec, tree, batch)

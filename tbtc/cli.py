@@ -174,6 +174,32 @@ def _print_segments(segments) -> None:
         print(f"{r[0]:<{widths[0]}}  {r[1]:<{widths[1]}}  {r[2]:>{widths[2]}}")
 
 
+# ------------------------------------------------------------------ monitor
+def cmd_monitor(args) -> int:
+    from tbtc.api import load
+    from tbtc.online import make_monitor
+    from tbtc.stream import read_rows
+
+    spec = load(args.spec, _params(args.define))
+    mon = make_monitor(spec, args.tree)
+    source = "<stdin>" if args.trace in (None, "-") else args.trace
+    fmt = args.format or ("jsonl" if source.endswith((".jsonl", ".ndjson")) else "csv")
+    try:
+        stream = sys.stdin if source == "<stdin>" else open(source, encoding="utf-8", newline="")
+    except OSError as err:
+        raise UsageError(f"{source}: cannot read it ({err.strerror})") from None
+    with stream:
+        for k, (row, sample) in enumerate(read_rows(stream, fmt, spec.signals, source)):
+            value = mon.update(sample)
+            if args.verdict:
+                lo, hi = mon.interval()
+                line = f"{k},{_shown(value)},{mon.verdict},{_shown(lo)},{_shown(hi)}"
+            else:
+                line = f"{k},{_shown(value)}"
+            print(line, flush=True)
+    return 0
+
+
 # ------------------------------------------------------------------ main
 def _build() -> argparse.ArgumentParser:
     p = _Parser(prog="tbtc", description="Temporal Behavior Trees: check specs, score traces.")
@@ -205,6 +231,19 @@ def _build() -> argparse.ArgumentParser:
                    help="accept values outside the declared signal bounds")
     e.add_argument("--plot", metavar="PNG", help="plot the signals with the leaf segments")
     e.set_defaults(func=cmd_eval)
+
+    m = sub.add_parser("monitor", help="robustness of the prefix after every row of a live trace")
+    m.add_argument("spec", metavar="SPEC")
+    m.add_argument("trace", metavar="TRACE", nargs="?", default="-",
+                   help="CSV or JSON lines file, or - for standard input (default)")
+    m.add_argument("--tree", metavar="NAME", help="which tbt to monitor (default: main)")
+    m.add_argument("-D", dest="define", action="append", metavar="NAME=VALUE",
+                   help="override a param")
+    m.add_argument("--format", choices=("csv", "jsonl"),
+                   help="input format (default: from the suffix, else csv)")
+    m.add_argument("--verdict", action="store_true",
+                   help="also print the verdict and the interval of possible final values")
+    m.set_defaults(func=cmd_monitor)
     return p
 
 

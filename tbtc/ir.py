@@ -396,3 +396,9 @@ class Spec:
         from tbtc.api import evaluate
 
         return evaluate(self, trace, tree, segments)
+
+    def monitor(self, tree: str | None = None, batch: int | None = None):
+        """An online monitor whose value after each sample is ρ of the prefix (LANGUAGE.md §6)."""
+        from tbtc.api import monitor
+
+        return monitor(self, tree, batch)

@@ -154,7 +154,10 @@ def _check_combination(tree: ir.Tree, segments) -> None:
                 assert kids[0].lower == seg.lower and kids[-1].upper == seg.upper
                 for a, b in zip(kids, kids[1:]):
                     assert b.lower == a.upper + 1
-                assert same(min(k.robustness for k in kids), seg.robustness)
+                if isinstance(node, ir.Sequence) and len(kids) < len(node.children):
+                    assert seg.robustness == -INF     # the remainder got ∅: max over no split
+                else:
+                    assert same(min(k.robustness for k in kids), seg.robustness)
             case ir.Fallback() if kids:
                 assert len(kids) == 1 and kids[0].upper == seg.upper
                 assert same(kids[0].robustness, seg.robustness)
@@ -227,7 +230,7 @@ def test_repeat_reports_every_repetition():
     res = offline.evaluate(tree, cols, segments=True)
     assert res.robustness == 1.0
     reps = [(s.node, s.lower, s.upper) for s in res.segments if s.path.count(".") == 2]
-    assert reps == [("loop.0.seq", 0, 1), ("loop.1.seq", 2, 3)]
+    assert reps == [("repeat.0.seq", 0, 1), ("repeat.1.seq", 2, 3)]   # paths ignore labels
     assert res.segments[0].node == "loop"
 
 

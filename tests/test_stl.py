@@ -164,7 +164,7 @@ def test_clamp_scan_solves_the_max_min_recurrence(pairs):
 def _rtamt(text: str, cols: dict[str, np.ndarray]) -> np.ndarray:
     rtamt = pytest.importorskip("rtamt", reason="rtamt is not installed")
     spec = rtamt.StlDiscreteTimeOfflineSpecification()
-    for name in cols:
+    for name in (*cols, "out"):
         spec.declare_var(name, "float")
     spec.spec = "out = " + text
     spec.parse()
@@ -189,7 +189,7 @@ RTAMT_CASES = [
 @given(st.integers(0, 10**6))
 def test_rtamt_agrees_where_the_windows_fit(text, phi, fit, seed):
     rng = np.random.default_rng(seed)
-    n = int(rng.integers(fit + 1, 40))
+    n = int(rng.integers(fit + 2, 40))       # RTAMT needs two samples
     cols = {"x": np.round(rng.normal(size=n), 1), "y": np.round(rng.normal(size=n), 1)}
     ours = stl.robustness_signal(phi, cols)
     theirs = _rtamt(text, cols)

@@ -37,7 +37,10 @@ def sliding(x: np.ndarray, a: int, b: int, fill: float, op: np.ufunc) -> np.ndar
 
     ``op`` is ``np.maximum`` or ``np.minimum``.  Windows longer than the array
     are clamped: once a window reaches past the end, more rows of ``fill``
-    change nothing.
+    change nothing.  Windows of up to 16 rows are reduced directly (w passes);
+    longer ones by van Herk/Gil-Werman: with blocks of w rows, prefix and
+    suffix accumulations inside each block give
+    out[t] = op(suffix[t], prefix[t + w − 1]) — three passes whatever w is.
     """
     R = x.shape[0]
     b = min(b, R)
@@ -50,10 +53,35 @@ def sliding(x: np.ndarray, a: int, b: int, fill: float, op: np.ufunc) -> np.ndar
     y = np.full((blocks * w,) + x.shape[1:], fill)
     m = max(0, R - a)
     y[:m] = x[a:a + m]
+    if w <= 16:
+        out = y[:R].copy()
+        for k in range(1, w):
+            op(out, y[k:k + R], out=out)
+        return out
     y = y.reshape((blocks, w) + x.shape[1:])
-    prefix = op.accumulate(y, axis=1).reshape((blocks * w,) + x.shape[1:])
-    suffix = op.accumulate(y[:, ::-1], axis=1)[:, ::-1].reshape((blocks * w,) + x.shape[1:])
-    return op(suffix[:R], prefix[w - 1:w - 1 + R])
+    prefix, suffix = _block_scans(y, op)
+    flat = (blocks * w,) + x.shape[1:]
+    return op(suffix.reshape(flat)[:R], prefix.reshape(flat)[w - 1:w - 1 + R])
+
+
+def _block_scans(y: np.ndarray, op: np.ufunc) -> tuple[np.ndarray, np.ndarray]:
+    """Prefix and suffix accumulations along axis 1 (the rows inside each block).
+
+    numpy's accumulate is slow along a short axis, so blocks that are short
+    relative to their count are scanned by a loop over the w rows of a block
+    (each step vectorized over all blocks); long blocks use accumulate.
+    """
+    w = y.shape[1]
+    if w > 256:
+        return op.accumulate(y, axis=1), op.accumulate(y[:, ::-1], axis=1)[:, ::-1]
+    prefix = np.empty_like(y)
+    suffix = np.empty_like(y)
+    prefix[:, 0] = y[:, 0]
+    suffix[:, w - 1] = y[:, w - 1]
+    for k in range(1, w):
+        op(prefix[:, k - 1], y[:, k], out=prefix[:, k])
+        op(suffix[:, w - k], y[:, w - k - 1], out=suffix[:, w - k - 1])
+    return prefix, suffix
 
 
 def clamp_scan(a: np.ndarray, b: np.ndarray) -> np.ndarray:

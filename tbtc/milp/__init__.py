@@ -1,0 +1,1 @@
+"""MILP/LP backend: a solver-neutral model, solver adapters, encodings, dynamics and repair."""

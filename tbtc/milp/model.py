@@ -1,0 +1,253 @@
+"""A solver-neutral mixed-integer linear (or convex quadratic) model.
+
+Variables and constraints are added in blocks from numpy arrays, never one
+Python object per coefficient:
+
+    m = Model()
+    x = m.add_vars(n, lb=0, ub=10, name="x")                  # indices, an int array
+    z = m.add_vars(n, vtype=VarType.BINARY, name="z")
+    m.add_rows(rows, cols, vals, lo, hi, name="dyn")          # lo <= A x <= hi, COO triplets
+    m.set_objective(cols, vals)                               # minimise c·x (+ constant)
+
+A solver adapter reads :meth:`Model.csr` (or :meth:`Model.csc`) and the bound
+and type arrays; nothing here knows about any solver.  Block names map a
+variable or row index back to what it means, for diagnostics and export.
+"""
+from __future__ import annotations
+
+import enum
+from dataclasses import dataclass, field
+
+import numpy as np
+import scipy.sparse as sp
+
+__all__ = ["VarType", "Model", "Status", "Solution", "INF"]
+
+INF = np.inf
+
+
+class VarType(enum.IntEnum):
+    CONTINUOUS = 0
+    INTEGER = 1
+    BINARY = 2
+
+
+class Status(enum.Enum):
+    """Outcome of a solve, the same for every solver."""
+
+    OPTIMAL = "optimal"
+    FEASIBLE = "feasible"            # a solution, not proven optimal (time limit, gap)
+    INFEASIBLE = "infeasible"
+    UNBOUNDED = "unbounded"
+    TIME_LIMIT = "time limit"        # stopped with no solution
+    ERROR = "error"
+
+    @property
+    def has_solution(self) -> bool:
+        return self in (Status.OPTIMAL, Status.FEASIBLE)
+
+
+@dataclass(frozen=True)
+class Solution:
+    status: Status
+    x: np.ndarray | None
+    objective: float | None
+    solver: str
+    runtime: float = 0.0
+    stats: dict = field(default_factory=dict)   # mip_gap, nodes, iterations, ...
+
+
+@dataclass(frozen=True)
+class _Block:
+    name: str
+    start: int
+    stop: int
+
+
+class Model:
+    """min c·x + ½ xᵀQx + constant  s.t.  lo ≤ A x ≤ hi,  lb ≤ x ≤ ub,  x_j integral for j ∈ I."""
+
+    def __init__(self, name: str = "tbtc") -> None:
+        self.name = name
+        self._lb: list[np.ndarray] = []
+        self._ub: list[np.ndarray] = []
+        self._vtype: list[np.ndarray] = []
+        self._rows: list[np.ndarray] = []
+        self._cols: list[np.ndarray] = []
+        self._vals: list[np.ndarray] = []
+        self._lo: list[np.ndarray] = []
+        self._hi: list[np.ndarray] = []
+        self.num_vars = 0
+        self.num_rows = 0
+        self.var_blocks: list[_Block] = []
+        self.row_blocks: list[_Block] = []
+        self.objective = np.zeros(0)
+        self.objective_constant = 0.0
+        self.quadratic: sp.coo_matrix | None = None
+        self._cache: dict[str, object] = {}
+
+    # ------------------------------------------------------------------ variables
+    def add_vars(self, n: int, lb=0.0, ub=INF, vtype: VarType = VarType.CONTINUOUS,
+                 name: str = "x") -> np.ndarray:
+        """``n`` new variables; ``lb``/``ub`` scalars or arrays of length n. Returns their indices."""
+        n = int(n)
+        lb = np.broadcast_to(np.asarray(lb, dtype=np.float64), (n,)).copy()
+        ub = np.broadcast_to(np.asarray(ub, dtype=np.float64), (n,)).copy()
+        if vtype is VarType.BINARY:
+            lb, ub = np.maximum(lb, 0.0), np.minimum(ub, 1.0)
+        if np.any(lb > ub):
+            raise ValueError(f"variable block {name!r}: a lower bound exceeds its upper bound")
+        self._lb.append(lb)
+        self._ub.append(ub)
+        self._vtype.append(np.full(n, int(vtype), dtype=np.int8))
+        idx = np.arange(self.num_vars, self.num_vars + n)
+        self.var_blocks.append(_Block(name, self.num_vars, self.num_vars + n))
+        self.num_vars += n
+        self._cache.clear()
+        return idx
+
+    def add_var(self, lb=0.0, ub=INF, vtype: VarType = VarType.CONTINUOUS, name: str = "x") -> int:
+        return int(self.add_vars(1, lb, ub, vtype, name)[0])
+
+    def fix(self, idx, value) -> None:
+        """Fix variables to values (lb = ub = value)."""
+        lb, ub = self.bounds()
+        lb[np.asarray(idx)] = value
+        ub[np.asarray(idx)] = value
+        self._lb, self._ub = [lb], [ub]
+        self._vtype = [self.vtypes()]
+        self._cache.clear()
+
+    def set_bounds(self, idx, lb=None, ub=None) -> None:
+        lbs, ubs = self.bounds()
+        if lb is not None:
+            lbs[np.asarray(idx)] = lb
+        if ub is not None:
+            ubs[np.asarray(idx)] = ub
+        self._lb, self._ub = [lbs], [ubs]
+        self._vtype = [self.vtypes()]
+        self._cache.clear()
+
+    # ------------------------------------------------------------------ constraints
+    def add_rows(self, rows, cols, vals, lo, hi, name: str = "c") -> np.ndarray:
+        """Rows ``lo[r] <= sum vals[k] * x[cols[k]] (rows[k] == r) <= hi[r]``.
+
+        ``rows`` are local (0 .. m-1, m = len(lo)); returns the global row indices.
+        ``lo``/``hi`` may be ±inf.  Duplicate (row, col) entries are summed.
+        """
+        lo = np.atleast_1d(np.asarray(lo, dtype=np.float64))
+        hi = np.broadcast_to(np.asarray(hi, dtype=np.float64), lo.shape).copy()
+        m = lo.shape[0]
+        rows = np.asarray(rows, dtype=np.int64)
+        cols = np.asarray(cols, dtype=np.int64)
+        vals = np.broadcast_to(np.asarray(vals, dtype=np.float64), rows.shape).copy()
+        if rows.size and (rows.min() < 0 or rows.max() >= m):
+            raise ValueError(f"constraint block {name!r}: a row index is out of range")
+        if cols.size and (cols.min() < 0 or cols.max() >= self.num_vars):
+            raise ValueError(f"constraint block {name!r}: a column index is out of range")
+        self._rows.append(rows + self.num_rows)
+        self._cols.append(cols)
+        self._vals.append(vals)
+        self._lo.append(lo)
+        self._hi.append(hi)
+        out = np.arange(self.num_rows, self.num_rows + m)
+        self.row_blocks.append(_Block(name, self.num_rows, self.num_rows + m))
+        self.num_rows += m
+        self._cache.clear()
+        return out
+
+    def add_row(self, cols, vals, lo=-INF, hi=INF, name: str = "c") -> int:
+        cols = np.atleast_1d(np.asarray(cols, dtype=np.int64))
+        return int(self.add_rows(np.zeros(cols.size, dtype=np.int64), cols, vals, [lo], [hi],
+                                 name)[0])
+
+    # ------------------------------------------------------------------ objective
+    def set_objective(self, cols, vals, constant: float = 0.0) -> None:
+        """Minimise ``sum vals[k] * x[cols[k]] + constant`` (duplicates summed)."""
+        c = np.zeros(self.num_vars)
+        np.add.at(c, np.asarray(cols, dtype=np.int64), np.asarray(vals, dtype=np.float64))
+        self.objective = c
+        self.objective_constant = float(constant)
+
+    def set_quadratic(self, rows, cols, vals) -> None:
+        """The ½ xᵀQx term, Q given as symmetric COO triplets (both triangles)."""
+        self.quadratic = sp.coo_matrix((np.asarray(vals, float), (np.asarray(rows),
+                                        np.asarray(cols))), shape=(self.num_vars,) * 2)
+
+    # ------------------------------------------------------------------ views for adapters
+    def bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        lb = np.concatenate(self._lb) if self._lb else np.zeros(0)
+        ub = np.concatenate(self._ub) if self._ub else np.zeros(0)
+        return lb, ub
+
+    def vtypes(self) -> np.ndarray:
+        return np.concatenate(self._vtype) if self._vtype else np.zeros(0, dtype=np.int8)
+
+    def row_bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        lo = np.concatenate(self._lo) if self._lo else np.zeros(0)
+        hi = np.concatenate(self._hi) if self._hi else np.zeros(0)
+        return lo, hi
+
+    def coo(self) -> sp.coo_matrix:
+        if "coo" not in self._cache:
+            rows = np.concatenate(self._rows) if self._rows else np.zeros(0, dtype=np.int64)
+            cols = np.concatenate(self._cols) if self._cols else np.zeros(0, dtype=np.int64)
+            vals = np.concatenate(self._vals) if self._vals else np.zeros(0)
+            self._cache["coo"] = sp.coo_matrix((vals, (rows, cols)),
+                                               shape=(self.num_rows, self.num_vars))
+        return self._cache["coo"]  # type: ignore[return-value]
+
+    def csr(self) -> sp.csr_matrix:
+        m = self.coo().tocsr()
+        m.sum_duplicates()
+        return m
+
+    def csc(self) -> sp.csc_matrix:
+        m = self.coo().tocsc()
+        m.sum_duplicates()
+        return m
+
+    def cost(self) -> np.ndarray:
+        c = np.zeros(self.num_vars)
+        c[: self.objective.size] = self.objective
+        return c
+
+    @property
+    def is_mip(self) -> bool:
+        return bool(np.any(self.vtypes() != VarType.CONTINUOUS))
+
+    @property
+    def num_integer(self) -> int:
+        return int(np.count_nonzero(self.vtypes() != VarType.CONTINUOUS))
+
+    # ------------------------------------------------------------------ diagnostics
+    def var_name(self, j: int) -> str:
+        for b in self.var_blocks:
+            if b.start <= j < b.stop:
+                return f"{b.name}[{j - b.start}]"
+        raise IndexError(j)
+
+    def row_name(self, r: int) -> str:
+        for b in self.row_blocks:
+            if b.start <= r < b.stop:
+                return f"{b.name}[{r - b.start}]"
+        raise IndexError(r)
+
+    def violation(self, x: np.ndarray, tol: float = 1e-6) -> list[str]:
+        """Names of the bounds and rows that ``x`` violates by more than ``tol`` (for tests)."""
+        out = []
+        lb, ub = self.bounds()
+        for j in np.flatnonzero((x < lb - tol) | (x > ub + tol)):
+            out.append(self.var_name(int(j)))
+        ints = self.vtypes() != VarType.CONTINUOUS
+        for j in np.flatnonzero(ints & (np.abs(x - np.round(x)) > tol)):
+            out.append(f"{self.var_name(int(j))} not integral")
+        ax = self.csr() @ x
+        lo, hi = self.row_bounds()
+        for r in np.flatnonzero((ax < lo - tol) | (ax > hi + tol)):
+            out.append(self.row_name(int(r)))
+        return out
+
+    def __repr__(self) -> str:
+        return (f"Model({self.name!r}: {self.num_vars} vars ({self.num_integer} integer), "
+                f"{self.num_rows} rows, {self.coo().nnz} nonzeros)")

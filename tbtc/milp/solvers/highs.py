@@ -1,0 +1,123 @@
+"""HiGHS through highspy: the whole model is passed at once as a column-wise sparse matrix."""
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from tbtc.errors import SolverUnavailable
+from tbtc.milp.model import Model, Solution, Status, VarType
+
+__all__ = ["HighsSolver"]
+
+
+def _quiet_highs(highspy):
+    """A Highs instance without the copyright banner that the first one prints on stdout."""
+    import os
+    import sys
+
+    sys.stdout.flush()
+    saved = os.dup(1)
+    try:
+        with open(os.devnull, "w") as null:
+            os.dup2(null.fileno(), 1)
+            return highspy.Highs()
+    finally:
+        os.dup2(saved, 1)
+        os.close(saved)
+
+
+class HighsSolver:
+    """Adapter: translate the model, run, map the status.  LP, MILP and convex QP (no MIQP)."""
+
+    NAME = "highs"
+    MIP_CAPABLE = True
+    QP_CAPABLE = True
+    MIQP_CAPABLE = False
+
+    @staticmethod
+    def importable() -> bool:
+        try:
+            import highspy  # noqa: F401
+        except ImportError:
+            return False
+        return True
+
+    def solve(self, model: Model, time_limit: float | None = None, mip_gap: float | None = None,
+              threads: int | None = None, verbose: bool = False) -> Solution:
+        try:
+            import highspy
+        except ImportError:
+            raise SolverUnavailable("HiGHS is not installed", None,
+                                    "pip install highspy") from None
+        if model.quadratic is not None and model.is_mip:
+            raise SolverUnavailable("HiGHS cannot solve a mixed-integer quadratic program", None,
+                                    "use --metric l1 or linf, or --solver gurobi for l2")
+        h = _quiet_highs(highspy) if not verbose else highspy.Highs()
+        h.setOptionValue("output_flag", bool(verbose))
+        if time_limit is not None:
+            h.setOptionValue("time_limit", float(time_limit))
+        if mip_gap is not None:
+            h.setOptionValue("mip_rel_gap", float(mip_gap))
+        if threads is not None:
+            h.setOptionValue("threads", int(threads))
+        h.passModel(self._lp(model, highspy))
+        if model.quadratic is not None:
+            q = model.quadratic.tocsc()
+            q.sum_duplicates()
+            lower = __import__("scipy.sparse", fromlist=["tril"]).tril(q).tocsc()
+            h.passHessian(model.num_vars, lower.nnz, highspy.HessianFormat.kTriangular,
+                          lower.indptr.astype(np.int32), lower.indices.astype(np.int32),
+                          lower.data)
+        t0 = time.perf_counter()
+        h.run()
+        runtime = time.perf_counter() - t0
+        return self._solution(h, highspy, model, runtime)
+
+    @staticmethod
+    def _lp(model: Model, highspy):
+        lp = highspy.HighsLp()
+        lp.num_col_ = model.num_vars
+        lp.num_row_ = model.num_rows
+        lp.col_cost_ = model.cost()
+        lb, ub = model.bounds()
+        lp.col_lower_, lp.col_upper_ = lb, ub
+        lo, hi = model.row_bounds()
+        lp.row_lower_, lp.row_upper_ = lo, hi
+        lp.offset_ = model.objective_constant
+        a = model.csc()
+        lp.a_matrix_.format_ = highspy.MatrixFormat.kColwise
+        lp.a_matrix_.start_ = a.indptr.astype(np.int32)
+        lp.a_matrix_.index_ = a.indices.astype(np.int32)
+        lp.a_matrix_.value_ = a.data
+        if model.is_mip:
+            kinds = model.vtypes()
+            lp.integrality_ = [highspy.HighsVarType.kContinuous if k == VarType.CONTINUOUS
+                               else highspy.HighsVarType.kInteger for k in kinds]
+        return lp
+
+    @staticmethod
+    def _solution(h, highspy, model: Model, runtime: float) -> Solution:
+        ms = h.getModelStatus()
+        S = highspy.HighsModelStatus
+        info = h.getInfo()
+        has_primal = info.primal_solution_status == 2   # kSolutionStatusFeasible
+        x = np.asarray(h.getSolution().col_value, dtype=np.float64) if has_primal else None
+        stats = {"mip_gap": float(info.mip_gap) if model.is_mip else 0.0,
+                 "nodes": int(info.mip_node_count) if model.is_mip else 0,
+                 "iterations": int(info.simplex_iteration_count),
+                 "status_text": h.modelStatusToString(ms)}
+        if ms == S.kOptimal:
+            status = Status.OPTIMAL
+        elif ms in (S.kInfeasible,):
+            status, x = Status.INFEASIBLE, None
+        elif ms in (S.kUnbounded, S.kUnboundedOrInfeasible):
+            status, x = (Status.UNBOUNDED, None)
+        elif ms in (S.kTimeLimit, S.kIterationLimit, S.kSolutionLimit, S.kInterrupt):
+            status = Status.FEASIBLE if x is not None else Status.TIME_LIMIT
+        elif ms == S.kModelEmpty:
+            status, x = Status.OPTIMAL, np.zeros(0)
+        else:
+            status = Status.ERROR
+        obj = float(info.objective_function_value) if x is not None else None
+        return Solution(status, x, obj, "highs", runtime, stats)

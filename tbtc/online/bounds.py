@@ -1,0 +1,214 @@
+"""Sound bounds on the robustness of every completion of a prefix.
+
+A *completion* of σ_0 … σ_{k−1} is the prefix itself or any longer trace whose
+new samples lie in the box of declared signal bounds.  ``root_interval``
+returns, per stream, [lo, hi] containing ρ(T, [0, m−1]) of every completion of
+length m ≥ k + 1 (the monitor adds "stopping now", the current value, and
+intersects with earlier intervals, which is sound because a longer prefix has
+fewer completions — so a verdict never flips).
+
+The rules, at position 0 of the root (where completions are non-empty):
+
+* a signal-mode operator of finite ``dirty`` d with k ≥ d: position 0 is final, the
+  interval is the value itself (bounded STL gets an exact verdict after its horizon);
+* ``G[a,∞) φ`` in first mode: [min(acc, J⁺(φ).lo), acc] with acc the min over final
+  positions (more samples only add terms); ``F`` dually; ``φ U[a,∞) ψ``:
+  [acc, max(acc, J⁺(ψ).hi)];
+* not/and/or/->/<->: interval arithmetic of the operands; par[M]: M-th largest of
+  the bounds; timeout: exact once its t samples are in, else the child's;
+* anything else: the static range J⁺(φ) of φ over all non-empty traces in the box
+  (from :func:`tbtc.online.expr.atom_range`), and (−∞, +∞) for seq, fallback, repeat.
+
+So the bounds are tight for bounded STL past its horizon and for the unbounded
+safety/reachability shapes (``G avoid`` is violated as soon as avoid is, ``F reach``
+satisfied as soon as reach is), and loose (often infinite) for undecided sequences.
+"""
+from __future__ import annotations
+
+import functools
+import math
+
+import numpy as np
+
+from tbtc import ir
+from tbtc.online.expr import Box, atom_range
+from tbtc.online.formula import (Connective, FirstUntil, FirstWindow, FormulaOp, Window,
+                                 combine)
+from tbtc.online.tree import LeafOp, ParallelOp, TimeoutOp, TreeOp
+
+__all__ = ["static_range", "root_interval"]
+
+INF = math.inf
+Pair = tuple[np.ndarray, np.ndarray]
+
+
+def _hull(*ivs: tuple[float, float]) -> tuple[float, float]:
+    return (min(i[0] for i in ivs), max(i[1] for i in ivs))
+
+
+@functools.singledispatch
+def static_range(node: ir.Formula, box: Box) -> tuple[float, float, float]:
+    """``(lo, hi, e)``: ρ(φ, s) ∈ [lo, hi] for every non-empty s in the box; e = ρ(φ, ε)."""
+    raise TypeError(f"not a formula node: {type(node).__name__}")
+
+
+@static_range.register
+def _(node: ir.BoolConst, box: Box) -> tuple[float, float, float]:
+    v = INF if node.value else -INF
+    return (v, v, v)
+
+
+@static_range.register(ir.Compare)
+@static_range.register(ir.BoolVar)
+def _(node: ir.Formula, box: Box) -> tuple[float, float, float]:
+    return (*atom_range(node, box), -INF)
+
+
+def _connective(node: ir.Formula, parts: list[tuple[float, float, float]]):
+    """Interval arithmetic of a connective: monotone in its operands, anti-monotone under not."""
+    e = float(combine(node, *(p[2] for p in parts)))
+    match node:
+        case ir.Not():
+            return (-parts[0][1], -parts[0][0], e)
+        case ir.And() | ir.Or():
+            f = min if isinstance(node, ir.And) else max
+            return (f(parts[0][0], parts[1][0]), f(parts[0][1], parts[1][1]), e)
+    # implies/iff: ρ = combine(a, b) is monotone in (−a, b); try the corners
+    corners = [float(combine(node, a, b)) for a in parts[0][:2] for b in parts[1][:2]]
+    if isinstance(node, ir.Iff):
+        return (-INF, INF, e)
+    return (min(corners), max(corners), e)
+
+
+@static_range.register(ir.Not)
+def _(node: ir.Not, box: Box):
+    return _connective(node, [static_range(node.arg, box)])
+
+
+@static_range.register(ir.And)
+@static_range.register(ir.Or)
+@static_range.register(ir.Implies)
+@static_range.register(ir.Iff)
+def _(node: ir.Formula, box: Box):
+    return _connective(node, [static_range(node.left, box), static_range(node.right, box)])
+
+
+@static_range.register
+def _(node: ir.Next, box: Box):
+    lo, hi, e = static_range(node.arg, box)
+    return (*_hull((lo, hi), (e, e)), e)
+
+
+@static_range.register(ir.Eventually)
+@static_range.register(ir.Always)
+def _(node: ir.Eventually | ir.Always, box: Box):
+    lo, hi, e = static_range(node.arg, box)
+    f, unit = (max, -INF) if isinstance(node, ir.Eventually) else (min, INF)
+    if node.hi is None:
+        if node.lo == 0:
+            return (lo, hi, unit)
+        return (*_hull((lo, hi), (unit, unit)), unit)
+    # terms i ∈ [a, b]: i = 0 is a non-empty suffix, i ≥ 1 may be empty
+    terms = ([(lo, hi)] if node.lo == 0 else []) + \
+        ([_hull((lo, hi), (e, e))] if node.hi >= max(node.lo, 1) else [])
+    return (f(t[0] for t in terms), f(t[1] for t in terms), e)
+
+
+@static_range.register
+def _(node: ir.Until, box: Box):
+    lo, hi, e = static_range(node.right, box)
+    _, _, el = static_range(node.left, box)
+    empty = -INF if node.hi is None else (min(e, el) if node.lo > 0 else e)
+    return (-INF, max(hi, e), empty)
+
+
+# --------------------------------------------------------------------- runtime, position 0
+@functools.singledispatch
+def _formula(op: FormulaOp, k: int, box: Box) -> Pair:
+    if op.has_sig and op.dirty is not None and k >= op.dirty:
+        v = op.first(k)
+        return v, v
+    lo, hi, _ = static_range(op.node, box)
+    return np.full(op.n, lo), np.full(op.n, hi)
+
+
+@_formula.register
+def _(op: Connective, k: int, box: Box) -> Pair:
+    if op.has_sig and op.dirty is not None and k >= op.dirty:
+        v = op.first(k)
+        return v, v
+    parts = [_formula(c, k, box) for c in op.children]
+    match op.node:
+        case ir.Not():
+            return -parts[0][1], -parts[0][0]
+        case ir.And():
+            return np.minimum(parts[0][0], parts[1][0]), np.minimum(parts[0][1], parts[1][1])
+        case ir.Or():
+            return np.maximum(parts[0][0], parts[1][0]), np.maximum(parts[0][1], parts[1][1])
+        case ir.Implies():
+            return np.maximum(-parts[0][1], parts[1][0]), np.maximum(-parts[0][0], parts[1][1])
+    return np.full(op.n, -INF), np.full(op.n, INF)
+
+
+@_formula.register
+def _(op: FirstWindow, k: int, box: Box) -> Pair:
+    lo, hi, _ = static_range(op.node.arg, box)
+    if isinstance(op.node, ir.Always):
+        return np.minimum(op.acc, lo), op.acc.copy()
+    return op.acc.copy(), np.maximum(op.acc, hi)
+
+
+@_formula.register
+def _(op: Window, k: int, box: Box) -> Pair:
+    """F/G[a,b] at 0: the final operand positions in [a, b] are fixed terms."""
+    if op.dirty is not None and k >= op.dirty:
+        v = op.first(k)
+        return v, v
+    child, a, b = op.children[0], op.node.lo, op.node.hi
+    lo, hi, e = static_range(child.node, box)
+    lo, hi = min(lo, e), max(hi, e)
+    fixed = child.sig.a[a:max(a, min(b, k - child.dirty) + 1)] if child.dirty is not None \
+        else child.sig.a[:0]
+    if isinstance(op.node, ir.Eventually):
+        got = fixed.max(axis=0) if fixed.shape[0] else np.full(op.n, -INF)
+        return got, np.maximum(got, hi)
+    got = fixed.min(axis=0) if fixed.shape[0] else np.full(op.n, INF)
+    return np.minimum(got, lo), got
+
+
+@_formula.register
+def _(op: FirstUntil, k: int, box: Box) -> Pair:
+    _, hi, _ = static_range(op.node.right, box)
+    return op.acc.copy(), np.maximum(op.acc, hi)
+
+
+@functools.singledispatch
+def _tree(op: TreeOp, k: int, box: Box) -> Pair:
+    return np.full(op.n, -INF), np.full(op.n, INF)
+
+
+@_tree.register
+def _(op: LeafOp, k: int, box: Box) -> Pair:
+    return _formula(op.formula, k, box)
+
+
+@_tree.register
+def _(op: ParallelOp, k: int, box: Box) -> Pair:
+    parts = [_tree(c, k, box) for c in op.children]
+    i = len(parts) - op.node.m
+    return (np.sort(np.stack([p[0] for p in parts]), axis=0)[i],
+            np.sort(np.stack([p[1] for p in parts]), axis=0)[i])
+
+
+@_tree.register
+def _(op: TimeoutOp, k: int, box: Box) -> Pair:
+    if k >= op.node.t:
+        return op.out.copy(), op.out.copy()
+    return _tree(op.children[0], k, box)
+
+
+def root_interval(root: TreeOp, k: int, box: Box) -> Pair:
+    """Bounds, per stream, on ρ(T, [0, m−1]) of every completion of length m > k."""
+    with np.errstate(all="ignore"):
+        lo, hi = _tree(root, k, box)
+    return np.where(np.isnan(lo), -INF, lo), np.where(np.isnan(hi), INF, hi)

@@ -1,0 +1,203 @@
+"""Expressions on one sample (vectorized over a batch) and their interval ranges.
+
+:func:`sample_value` evaluates an expression on the newest sample of every
+stream at once (arrays of shape ``(N,)``), with the float64 semantics of
+:mod:`tbtc.eval.reference`.  :func:`expr_range` is interval arithmetic over the
+box of declared signal bounds: for every sample inside the box the value lies
+in ``[lo, hi]`` (sound, not always tight: ``x - x`` gets ``[lo - hi, hi - lo]``).
+:func:`atom_range` lifts it to predicates, e.g. ``ρ(e1 > e2) ∈ [lo1 − hi2, hi1 − lo2]``.
+"""
+from __future__ import annotations
+
+import functools
+import math
+from collections.abc import Mapping
+from typing import Callable
+
+import numpy as np
+
+from tbtc import ir
+
+__all__ = ["sample_value", "atom_value", "expr_range", "atom_range", "Box"]
+
+INF = math.inf
+Box = Mapping[str, tuple[float, float]]
+
+_ARITH: dict[ir.ArithOp, Callable[[np.ndarray, np.ndarray], np.ndarray]] = {
+    ir.ArithOp.ADD: np.add, ir.ArithOp.SUB: np.subtract, ir.ArithOp.MUL: np.multiply,
+    ir.ArithOp.DIV: np.divide, ir.ArithOp.POW: np.power,
+}
+_FUNCS: dict[ir.Func, Callable[..., np.ndarray]] = {
+    ir.Func.ABS: np.abs, ir.Func.SQRT: np.sqrt, ir.Func.EXP: np.exp, ir.Func.LOG: np.log,
+    ir.Func.SIN: np.sin, ir.Func.COS: np.cos, ir.Func.TAN: np.tan, ir.Func.ATAN2: np.arctan2,
+    ir.Func.DEG: np.degrees, ir.Func.RAD: np.radians,
+    ir.Func.MIN: lambda *a: functools.reduce(np.minimum, a),
+    ir.Func.MAX: lambda *a: functools.reduce(np.maximum, a),
+    ir.Func.HYPOT: lambda *a: functools.reduce(np.hypot, a),
+}
+_PREDICATE: dict[ir.Cmp, Callable[[np.ndarray, np.ndarray], np.ndarray]] = {
+    ir.Cmp.GT: lambda a, b: a - b, ir.Cmp.GE: lambda a, b: a - b,
+    ir.Cmp.LT: lambda a, b: b - a, ir.Cmp.LE: lambda a, b: b - a,
+    ir.Cmp.EQ: lambda a, b: -np.abs(a - b), ir.Cmp.NE: lambda a, b: np.abs(a - b),
+}
+
+
+@functools.singledispatch
+def sample_value(node: ir.Expr, row: Mapping[str, np.ndarray]) -> np.ndarray:
+    """The expression on the newest sample of each stream (``row``: name → ``(N,)``)."""
+    raise TypeError(f"not an expression node: {type(node).__name__}")
+
+
+@sample_value.register
+def _(node: ir.Num, row: Mapping[str, np.ndarray]) -> np.ndarray:
+    return np.float64(node.value)
+
+
+@sample_value.register
+def _(node: ir.Var, row: Mapping[str, np.ndarray]) -> np.ndarray:
+    return row[node.name]
+
+
+@sample_value.register
+def _(node: ir.Neg, row: Mapping[str, np.ndarray]) -> np.ndarray:
+    return np.negative(sample_value(node.arg, row))
+
+
+@sample_value.register
+def _(node: ir.BinOp, row: Mapping[str, np.ndarray]) -> np.ndarray:
+    return _ARITH[node.op](sample_value(node.left, row), sample_value(node.right, row))
+
+
+@sample_value.register
+def _(node: ir.Call, row: Mapping[str, np.ndarray]) -> np.ndarray:
+    return _FUNCS[node.func](*(sample_value(a, row) for a in node.args))
+
+
+def atom_value(atom: ir.Compare | ir.BoolVar, row: Mapping[str, np.ndarray],
+               n: int) -> np.ndarray:
+    """ρ of a predicate on a trace starting at the newest sample, shape ``(n,)``."""
+    with np.errstate(all="ignore"):
+        if isinstance(atom, ir.BoolVar):
+            v = 2.0 * row[atom.name] - 1.0
+        else:
+            v = _PREDICATE[atom.op](sample_value(atom.left, row), sample_value(atom.right, row))
+    return np.broadcast_to(np.asarray(v, dtype=np.float64), (n,)).copy()
+
+
+# --------------------------------------------------------------------- interval arithmetic
+Interval = tuple[float, float]
+_WHOLE: Interval = (-INF, INF)
+
+
+def _hull(*xs: float) -> Interval:
+    if any(math.isnan(x) for x in xs):
+        return _WHOLE
+    return (min(xs), max(xs))
+
+
+def _monotone(f: Callable[[float], float], iv: Interval) -> Interval:
+    with np.errstate(all="ignore"):
+        return _hull(float(f(iv[0])), float(f(iv[1])))
+
+
+def _mul(a: Interval, b: Interval) -> Interval:
+    with np.errstate(all="ignore"):
+        return _hull(*(float(np.multiply(x, y)) for x in a for y in b))
+
+
+def _div(a: Interval, b: Interval) -> Interval:
+    if b[0] <= 0.0 <= b[1]:
+        return _WHOLE
+    return _mul(a, (1.0 / b[1], 1.0 / b[0]))
+
+
+def _abs(a: Interval) -> Interval:
+    if a[0] >= 0:
+        return a
+    if a[1] <= 0:
+        return (-a[1], -a[0])
+    return (0.0, max(-a[0], a[1]))
+
+
+def _call(func: ir.Func, args: list[Interval]) -> Interval:
+    match func:
+        case ir.Func.ABS:
+            return _abs(args[0])
+        case ir.Func.MIN:
+            return (min(a[0] for a in args), min(a[1] for a in args))
+        case ir.Func.MAX:
+            return (max(a[0] for a in args), max(a[1] for a in args))
+        case ir.Func.SQRT | ir.Func.EXP | ir.Func.DEG | ir.Func.RAD:
+            if func is ir.Func.SQRT and args[0][0] < 0:
+                return _WHOLE          # NaN is possible: claim nothing
+            return _monotone(_FUNCS[func], args[0])
+        case ir.Func.LOG:
+            return _monotone(np.log, args[0]) if args[0][0] > 0 else _WHOLE
+        case ir.Func.SIN | ir.Func.COS:
+            return (-1.0, 1.0)
+        case ir.Func.ATAN2:
+            return (-math.pi, math.pi)
+        case ir.Func.HYPOT:
+            return (0.0, math.hypot(*(max(abs(a[0]), abs(a[1])) for a in args)))
+    return _WHOLE
+
+
+@functools.singledispatch
+def expr_range(node: ir.Expr, box: Box) -> Interval:
+    """``[lo, hi]`` containing the expression's value on every sample inside ``box``."""
+    raise TypeError(f"not an expression node: {type(node).__name__}")
+
+
+@expr_range.register
+def _(node: ir.Num, box: Box) -> Interval:
+    return (node.value, node.value)
+
+
+@expr_range.register
+def _(node: ir.Var, box: Box) -> Interval:
+    return box.get(node.name, _WHOLE)
+
+
+@expr_range.register
+def _(node: ir.Neg, box: Box) -> Interval:
+    lo, hi = expr_range(node.arg, box)
+    return (-hi, -lo)
+
+
+@expr_range.register
+def _(node: ir.BinOp, box: Box) -> Interval:
+    a, b = expr_range(node.left, box), expr_range(node.right, box)
+    match node.op:
+        case ir.ArithOp.ADD:
+            return _hull(a[0] + b[0], a[1] + b[1])
+        case ir.ArithOp.SUB:
+            return _hull(a[0] - b[1], a[1] - b[0])
+        case ir.ArithOp.MUL:
+            return _mul(a, b)
+        case ir.ArithOp.DIV:
+            return _div(a, b)
+    return _WHOLE
+
+
+@expr_range.register
+def _(node: ir.Call, box: Box) -> Interval:
+    return _call(node.func, [expr_range(a, box) for a in node.args])
+
+
+def atom_range(atom: ir.Compare | ir.BoolVar, box: Box) -> Interval:
+    """``[lo, hi]`` containing ρ of the predicate on every non-empty trace inside ``box``."""
+    if isinstance(atom, ir.BoolVar):
+        return (-1.0, 1.0)
+    a, b = expr_range(atom.left, box), expr_range(atom.right, box)
+    d = _hull(a[0] - b[1], a[1] - b[0])
+    match atom.op:
+        case ir.Cmp.GT | ir.Cmp.GE:
+            return d
+        case ir.Cmp.LT | ir.Cmp.LE:
+            return (-d[1], -d[0])
+        case ir.Cmp.EQ:
+            lo, hi = _abs(d)
+            return (-hi, -lo)
+        case ir.Cmp.NE:
+            return _abs(d)
+    return _WHOLE

@@ -1,0 +1,377 @@
+"""Incremental STL: the robustness signal of the current prefix, one sample at a time.
+
+After k samples, an operator in *signal mode* holds ``sig[p] = ρ(φ, σ[p : k])`` for
+every position p < k (positions ≥ k are the empty suffix, worth ``empty``).  A
+formula's windows look forward only, so this is also ρ(φ, σ^{[p, k−1]}) — the
+leaf of a tree on every segment that ends now.  When sample k arrives only the
+last ``dirty`` positions can change (their windows reach the end)::
+
+    atoms, true/false: 1        not/and/or/->/<->: max over the operands
+    X φ: d(φ) + 1               F/G[a,b] φ: d(φ) + b        φ U[a,b] ψ: max(d(φ), d(ψ)) + b
+    unbounded F/G/U: every position (dirty = None)
+
+so signal mode costs, per sample and per stream (vectorized over the batch):
+atoms and connectives O(d); X O(d); F/G[a,b] O(d·(b−a)); U[a,b] O(d·b);
+unbounded F/G O(k) (a reversed running extremum); unbounded U O(k log k)
+(a clamp-composition scan of U[p] = max(ψ[p], min(φ[p], U[p+1]))).
+
+Where only position 0 is needed (the formula of a leaf at the root, through
+connectives), an unbounded F/G/U over operands of finite ``dirty`` runs in
+*first mode*: a running extremum over the positions that are final
+(p ≤ k − d) plus the O(d) tail that may still change — O(d) per sample::
+
+    ρ(G[a,∞) φ, σ[0:k]) = min(min_{a ≤ i ≤ k−d} φ[i], min_{k−d < i < k, i ≥ a} φ[i])
+"""
+from __future__ import annotations
+
+import functools
+import math
+from collections.abc import Mapping
+
+import numpy as np
+from numpy.lib.stride_tricks import sliding_window_view
+
+from tbtc import ir
+from tbtc.online.buffer import Buffer
+from tbtc.online.expr import atom_value
+
+__all__ = ["FormulaOp", "build_formula", "combine"]
+
+INF = math.inf
+Row = Mapping[str, np.ndarray]
+
+
+class FormulaOp:
+    """One operator of one formula occurrence, over a cohort of ``n`` streams."""
+
+    node: ir.Formula
+    children: tuple["FormulaOp", ...] = ()
+    empty: float = -INF
+    dirty: int | None = 1
+    has_sig: bool = True
+
+    def __init__(self, node: ir.Formula, n: int, children: tuple["FormulaOp", ...] = ()):
+        self.node, self.n, self.children = node, n, children
+        self.sig = Buffer(n)
+
+    def step(self, k: int, row: Row) -> None:
+        """Sample k − 1 has arrived: bring the operator to the prefix of length k."""
+        for c in self.children:
+            c.step(k, row)
+        start = 0 if self.dirty is None else max(0, k - self.dirty)
+        self.sig.ensure(k)[start:k] = self.tail(start, k, row)
+
+    def tail(self, start: int, k: int, row: Row) -> np.ndarray:
+        """Positions ``start … k−1`` of the signal, shape ``(k − start, n)``."""
+        raise NotImplementedError
+
+    def first(self, k: int) -> np.ndarray:
+        """ρ(φ, σ[0:k]) for every stream, shape ``(n,)``."""
+        if k == 0:
+            return np.full(self.n, self.empty)
+        return self.sig.a[0].copy()
+
+
+def _ext(op: FormulaOp, lo: int, hi: int, k: int) -> np.ndarray:
+    """Positions ``lo … hi`` of ``op``'s signal, those ≥ k being the empty suffix."""
+    out = np.full((max(hi - lo + 1, 0), op.n), op.empty)
+    top = min(hi + 1, k)
+    if top > lo:
+        out[: top - lo] = op.sig.a[lo:top]
+    return out
+
+
+def _max_dirty(ops: tuple[FormulaOp, ...]) -> int | None:
+    ds = [c.dirty for c in ops]
+    return None if any(d is None for d in ds) else max(ds)
+
+
+# --------------------------------------------------------------------- atoms, connectives
+class Atom(FormulaOp):
+    def __init__(self, node: ir.Formula, n: int) -> None:
+        super().__init__(node, n)
+        self.empty = (INF if node.value else -INF) if isinstance(node, ir.BoolConst) else -INF
+
+    def tail(self, start: int, k: int, row: Row) -> np.ndarray:
+        if isinstance(self.node, ir.BoolConst):
+            return np.full((k - start, self.n), self.empty)
+        return atom_value(self.node, row, self.n)[None]
+
+
+def combine(node: ir.Formula, *xs):
+    """The boolean connective ``node`` on operand values (floats or arrays)."""
+    match node:
+        case ir.Not():
+            return np.negative(xs[0])
+        case ir.And():
+            return np.minimum(xs[0], xs[1])
+        case ir.Or():
+            return np.maximum(xs[0], xs[1])
+        case ir.Implies():
+            return np.maximum(np.negative(xs[0]), xs[1])
+        case ir.Iff():
+            return np.minimum(np.maximum(np.negative(xs[0]), xs[1]),
+                              np.maximum(np.negative(xs[1]), xs[0]))
+    raise TypeError(f"not a connective: {type(node).__name__}")
+
+
+class Connective(FormulaOp):
+    """not, and, or, ->, <->: pointwise; in first mode only position 0."""
+
+    def __init__(self, node: ir.Formula, n: int, children: tuple[FormulaOp, ...]) -> None:
+        super().__init__(node, n, children)
+        self.empty = float(combine(node, *(c.empty for c in children)))
+        self.has_sig = all(c.has_sig for c in children)
+        self.dirty = _max_dirty(children)
+
+    def step(self, k: int, row: Row) -> None:
+        if self.has_sig:
+            super().step(k, row)
+        else:
+            for c in self.children:
+                c.step(k, row)
+
+    def tail(self, start: int, k: int, row: Row) -> np.ndarray:
+        return combine(self.node, *(c.sig.a[start:k] for c in self.children))
+
+    def first(self, k: int) -> np.ndarray:
+        if self.has_sig:
+            return super().first(k)
+        return combine(self.node, *(c.first(k) for c in self.children))
+
+
+# --------------------------------------------------------------------- temporal, signal mode
+class NextOp(FormulaOp):
+    """ρ(X φ)[p] = φ[p + 1]."""
+
+    def __init__(self, node: ir.Next, n: int, child: FormulaOp) -> None:
+        super().__init__(node, n, (child,))
+        self.empty = child.empty
+        self.dirty = None if child.dirty is None else child.dirty + 1
+
+    def tail(self, start: int, k: int, row: Row) -> np.ndarray:
+        return _ext(self.children[0], start + 1, k, k)
+
+
+def _reducer(node: ir.Eventually | ir.Always) -> tuple[np.ufunc, float]:
+    return (np.maximum, -INF) if isinstance(node, ir.Eventually) else (np.minimum, INF)
+
+
+class Window(FormulaOp):
+    """F/G[a,b]: ρ[p] = max/min_{a ≤ i ≤ b} φ[p + i] (past the end: ρ(φ, ε))."""
+
+    def __init__(self, node: ir.Eventually | ir.Always, n: int, child: FormulaOp) -> None:
+        super().__init__(node, n, (child,))
+        self.op, _ = _reducer(node)
+        self.empty = child.empty
+        self.dirty = None if child.dirty is None else child.dirty + node.hi
+
+    def tail(self, start: int, k: int, row: Row) -> np.ndarray:
+        a, b = self.node.lo, self.node.hi
+        e = _ext(self.children[0], start + a, k - 1 + b, k)
+        return self.op.reduce(sliding_window_view(e, b - a + 1, axis=0), axis=-1)
+
+
+class UnboundedWindow(FormulaOp):
+    """F/G[a,∞): ρ[p] = max/min_{p+a ≤ i < k} φ[i], a reversed running extremum."""
+
+    dirty = None
+
+    def __init__(self, node: ir.Eventually | ir.Always, n: int, child: FormulaOp) -> None:
+        super().__init__(node, n, (child,))
+        self.op, self.empty = _reducer(node)
+
+    def tail(self, start: int, k: int, row: Row) -> np.ndarray:
+        a = self.node.lo
+        out = np.full((k, self.n), self.empty)
+        if a < k:
+            x = self.children[0].sig.a[a:k]
+            out[: k - a] = self.op.accumulate(x[::-1], axis=0)[::-1]
+        return out
+
+
+def _until_empty(node: ir.Until, left: FormulaOp, right: FormulaOp) -> float:
+    if node.hi is None:
+        return -INF
+    return min(right.empty, left.empty) if node.lo > 0 else right.empty
+
+
+class BoundedUntil(FormulaOp):
+    """ρ[p] = max_{a ≤ i ≤ b} min(ψ[p+i], min_{j < i} φ[p+j])."""
+
+    def __init__(self, node: ir.Until, n: int, left: FormulaOp, right: FormulaOp) -> None:
+        super().__init__(node, n, (left, right))
+        self.empty = _until_empty(node, left, right)
+        d = _max_dirty((left, right))
+        self.dirty = None if d is None else d + node.hi
+
+    def tail(self, start: int, k: int, row: Row) -> np.ndarray:
+        a, b = self.node.lo, self.node.hi
+        rows = k - start
+        phi = _ext(self.children[0], start, k - 1 + b, k)
+        psi = _ext(self.children[1], start, k - 1 + b, k)
+        best = np.full((rows, self.n), -INF)
+        left = np.full((rows, self.n), INF)
+        for i in range(b + 1):
+            if i >= a:
+                best = np.maximum(best, np.minimum(psi[i:i + rows], left))
+            left = np.minimum(left, phi[i:i + rows])
+        return best
+
+
+def until_scan(phi: np.ndarray, psi: np.ndarray) -> np.ndarray:
+    """V[p] = max(ψ[p], min(φ[p], V[p+1])), V[len] = −∞, in O(log len) vectorized rounds.
+
+    Each step is the clamp f_p(x) = clip(x, ψ[p], max(φ[p], ψ[p])); clamps compose
+    into clamps, so a Hillis–Steele suffix scan of (lo, hi) pairs gives V = lo.
+    """
+    lo, hi = psi.copy(), np.maximum(phi, psi)
+    m, s = lo.shape[0], 1
+    while s < m:
+        l_, h_ = lo[: m - s].copy(), hi[: m - s].copy()
+        lo[: m - s] = np.minimum(np.maximum(lo[s:], l_), h_)
+        hi[: m - s] = np.minimum(np.maximum(hi[s:], l_), h_)
+        s *= 2
+    return lo
+
+
+class UnboundedUntil(FormulaOp):
+    """ρ[p] = min(min_{p ≤ j < p+a} φ[j], V[p+a]) for p + a < k, else −∞."""
+
+    dirty = None
+
+    def __init__(self, node: ir.Until, n: int, left: FormulaOp, right: FormulaOp) -> None:
+        super().__init__(node, n, (left, right))
+        self.empty = -INF
+
+    def tail(self, start: int, k: int, row: Row) -> np.ndarray:
+        a = self.node.lo
+        out = np.full((k, self.n), -INF)
+        if a >= k:
+            return out
+        phi, psi = self.children[0].sig.a[:k], self.children[1].sig.a[:k]
+        v = until_scan(phi, psi)
+        if a == 0:
+            return v
+        head = np.minimum.reduce(sliding_window_view(phi, a, axis=0)[: k - a], axis=-1)
+        out[: k - a] = np.minimum(head, v[a:])
+        return out
+
+
+# --------------------------------------------------------------------- first mode
+class FirstWindow(FormulaOp):
+    """F/G[a,∞) at position 0 only: running extremum of final positions plus the tail."""
+
+    has_sig = False
+    dirty = None
+
+    def __init__(self, node: ir.Eventually | ir.Always, n: int, child: FormulaOp) -> None:
+        super().__init__(node, n, (child,))
+        self.op, self.empty = _reducer(node)
+        self.acc = np.full(n, self.empty)
+        self.done = node.lo              # the next position to fold into acc
+
+    def step(self, k: int, row: Row) -> None:
+        child = self.children[0]
+        child.step(k, row)
+        final = min(k - child.dirty, k - 1)
+        if final >= self.done:
+            self.acc = self.op(self.acc, self.op.reduce(child.sig.a[self.done:final + 1], axis=0))
+            self.done = final + 1
+
+    def first(self, k: int) -> np.ndarray:
+        tail = self.children[0].sig.a[self.done:k]
+        if tail.shape[0] == 0:
+            return self.acc.copy()
+        return self.op(self.acc, self.op.reduce(tail, axis=0))
+
+
+class FirstUntil(FormulaOp):
+    """φ U[a,∞) ψ at position 0: max_{a ≤ i < k} min(ψ[i], min_{j<i} φ[j]), folded as final."""
+
+    has_sig = False
+    dirty = None
+
+    def __init__(self, node: ir.Until, n: int, left: FormulaOp, right: FormulaOp) -> None:
+        super().__init__(node, n, (left, right))
+        self.empty = -INF
+        self.acc = np.full(n, -INF)      # max of the folded terms
+        self.prefix = np.full(n, INF)    # min φ[0 … done−1]
+        self.done = 0
+
+    def _terms(self, lo: int, hi: int) -> tuple[np.ndarray, np.ndarray]:
+        """max of the terms i ∈ [lo, hi) with i ≥ a, and min φ[0 … hi−1]."""
+        phi = self.children[0].sig.a[lo:hi]
+        psi = self.children[1].sig.a[lo:hi]
+        before = np.minimum(self.prefix, np.minimum.accumulate(
+            np.concatenate([np.full((1, self.n), INF), phi[:-1]]), axis=0))
+        terms = np.minimum(psi, before)[max(0, self.node.lo - lo):]
+        best = terms.max(axis=0) if terms.shape[0] else np.full(self.n, -INF)
+        return np.maximum(self.acc, best), np.minimum(self.prefix, phi.min(axis=0))
+
+    def step(self, k: int, row: Row) -> None:
+        for c in self.children:
+            c.step(k, row)
+        final = min(k - _max_dirty(self.children), k - 1)
+        if final >= self.done:
+            self.acc, self.prefix = self._terms(self.done, final + 1)
+            self.done = final + 1
+
+    def first(self, k: int) -> np.ndarray:
+        if k <= self.done:
+            return self.acc.copy()
+        return self._terms(self.done, k)[0]
+
+
+# --------------------------------------------------------------------- construction
+@functools.singledispatch
+def build_formula(node: ir.Formula, n: int, first: bool = False) -> FormulaOp:
+    """The incremental operator for ``node``; ``first``: only position 0 is read."""
+    raise TypeError(f"not a formula node: {type(node).__name__}")
+
+
+@build_formula.register(ir.BoolConst)
+@build_formula.register(ir.BoolVar)
+@build_formula.register(ir.Compare)
+def _(node: ir.Formula, n: int, first: bool = False) -> FormulaOp:
+    return Atom(node, n)
+
+
+@build_formula.register
+def _(node: ir.Not, n: int, first: bool = False) -> FormulaOp:
+    return Connective(node, n, (build_formula(node.arg, n, first),))
+
+
+@build_formula.register(ir.And)
+@build_formula.register(ir.Or)
+@build_formula.register(ir.Implies)
+@build_formula.register(ir.Iff)
+def _(node: ir.Formula, n: int, first: bool = False) -> FormulaOp:
+    return Connective(node, n, (build_formula(node.left, n, first),
+                                build_formula(node.right, n, first)))
+
+
+@build_formula.register
+def _(node: ir.Next, n: int, first: bool = False) -> FormulaOp:
+    return NextOp(node, n, build_formula(node.arg, n))
+
+
+@build_formula.register(ir.Eventually)
+@build_formula.register(ir.Always)
+def _(node: ir.Eventually | ir.Always, n: int, first: bool = False) -> FormulaOp:
+    child = build_formula(node.arg, n)
+    if node.hi is not None:
+        return Window(node, n, child)
+    if first and child.dirty is not None:
+        return FirstWindow(node, n, child)
+    return UnboundedWindow(node, n, child)
+
+
+@build_formula.register
+def _(node: ir.Until, n: int, first: bool = False) -> FormulaOp:
+    left, right = build_formula(node.left, n), build_formula(node.right, n)
+    if node.hi is not None:
+        return BoundedUntil(node, n, left, right)
+    if first and _max_dirty((left, right)) is not None:
+        return FirstUntil(node, n, left, right)
+    return UnboundedUntil(node, n, left, right)

@@ -1,0 +1,90 @@
+"""`tbtc monitor`: one flushed line per row as rows arrive; bad rows stop with their row number."""
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import tbtc
+from tbtc.cli import main
+from tbtc.eval.reference import robustness as reference
+
+ROOT = Path(__file__).resolve().parents[1]
+GRID = str(ROOT / "specs" / "gridworld.tbt")
+BAD = ROOT / "examples" / "traces" / "gridworld_bad.csv"
+
+
+def test_every_printed_value_is_the_offline_value_of_that_prefix(capsys):
+    assert main(["monitor", GRID, str(BAD)]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    spec = tbtc.load(GRID)
+    data = np.genfromtxt(BAD, delimiter=",", names=True)
+    assert len(lines) == len(data)
+    for k, line in enumerate(lines):
+        idx, value = line.split(",")
+        cols = {"x": data["x"][:k + 1], "y": data["y"][:k + 1]}
+        assert int(idx) == k and float(value) == pytest.approx(reference(spec.tree(), cols, k + 1))
+
+
+def test_verdicts_never_flip_once_decided(capsys):
+    assert main(["monitor", GRID, str(BAD), "--verdict"]) == 0
+    verdicts = [line.split(",")[2] for line in capsys.readouterr().out.splitlines()]
+    first = next(i for i, v in enumerate(verdicts) if v != "undecided")
+    assert set(verdicts[first:]) == {"violated"}
+
+
+def test_jsonl_input_by_suffix(tmp_path, capsys):
+    f = tmp_path / "t.jsonl"
+    f.write_text("".join(json.dumps({"x": x, "y": 0}) + "\n" for x in range(3)))
+    assert main(["monitor", GRID, str(f)]) == 0
+    assert len(capsys.readouterr().out.splitlines()) == 3
+
+
+def test_a_pipe_gets_each_answer_before_the_next_row_is_sent():
+    proc = subprocess.Popen([sys.executable, "-m", "tbtc.cli", "monitor", GRID],
+                            stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True, bufsize=1)
+    try:
+        proc.stdin.write("x,y\n")
+        answers = []
+        for x in range(4):
+            proc.stdin.write(f"{x},0\n")
+            proc.stdin.flush()
+            answers.append(proc.stdout.readline().strip())   # would block if not flushed
+        proc.stdin.close()
+        assert proc.wait(timeout=30) == 0
+    finally:
+        proc.kill()
+    assert [a.split(",")[0] for a in answers] == ["0", "1", "2", "3"]
+
+
+def test_a_bad_row_stops_with_exit_1_and_keeps_earlier_lines(tmp_path):
+    f = tmp_path / "t.csv"
+    f.write_text("x,y\n0,0\n1,0\n2,oops\n3,0\n")
+    proc = subprocess.run([sys.executable, "-m", "tbtc.cli", "monitor", GRID, str(f)],
+                          capture_output=True, text=True)
+    assert proc.returncode == 1
+    assert proc.stdout.splitlines() == ["0,-17.5", "1,-16.5"]
+    assert "row 4" in proc.stderr and "'y'" in proc.stderr and "Traceback" not in proc.stderr
+
+
+@pytest.mark.parametrize("content,fragment", [
+    ("x\n1\n", "no column for signal 'y'"),
+    ("x,y\n1,2,3\n", "has 3 cells"),
+    ("x,y\n1,inf\n", "not a finite number"),
+])
+def test_bad_input_messages(tmp_path, capsys, content, fragment):
+    f = tmp_path / "t.csv"
+    f.write_text(content)
+    assert main(["monitor", GRID, str(f)]) == 1
+    assert fragment in capsys.readouterr().err
+
+
+def test_spec_monitor_api_matches_the_cli():
+    spec = tbtc.load(GRID)
+    mon = spec.monitor()
+    values = [mon.update({"x": x, "y": 0.0}) for x in range(3)]
+    assert values == [-17.5, -16.5, -15.5]

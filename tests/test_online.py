@@ -1,0 +1,184 @@
+"""tbtc.online: incremental monitors against the reference on every prefix."""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from budget import examples
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+import tbtc
+from tbtc import ir
+from tbtc.errors import TraceError
+from tbtc.eval.reference import robustness
+from tbtc.online import BatchMonitor, Monitor, make_monitor
+from tbtc.testing import signals, specs, traces
+
+SPECS = signals(max_real=2, max_bool=1).flatmap(
+    lambda s: st.tuples(specs(s, max_depth=3, max_trees=1), traces(s, min_len=0, max_len=9)))
+
+
+def same(a: float, b: float) -> bool:
+    if math.isinf(a) or math.isinf(b) or math.isnan(a) or math.isnan(b):
+        return a == b or (math.isnan(a) and math.isnan(b))
+    return abs(a - b) <= 1e-9 * max(1.0, abs(a), abs(b))
+
+
+def rows(spec: ir.Spec, cols: dict[str, np.ndarray]) -> np.ndarray:
+    n = len(next(iter(cols.values())))
+    return np.stack([cols[s] for s in spec.signal_names], axis=1).reshape(n, len(spec.signals))
+
+
+def expected(spec: ir.Spec, cols: dict[str, np.ndarray], k: int) -> float:
+    return robustness(spec.tree("main"), {name: v[:k] for name, v in cols.items()}, k)
+
+
+# --------------------------------------------------------------------- the law
+@settings(max_examples=examples(1000, 60), deadline=None)
+@given(SPECS)
+def test_online_equals_offline_on_every_prefix(case) -> None:
+    spec, cols = case
+    mon = make_monitor(spec)
+    assert same(mon.value, expected(spec, cols, 0))
+    for k, row in enumerate(rows(spec, cols), start=1):
+        got = mon.update(row)
+        assert same(got, expected(spec, cols, k)), (k, got, expected(spec, cols, k))
+        assert got == mon.value or (math.isnan(got) and math.isnan(mon.value))
+
+
+@settings(max_examples=examples(100, 30), deadline=None)
+@given(signals(max_real=2, max_bool=1).flatmap(lambda s: st.tuples(
+    specs(s, max_depth=3, max_trees=1), st.lists(traces(s, min_len=6, max_len=6),
+                                                  min_size=1, max_size=4))))
+def test_online_batched_equals_single_streams_on_every_prefix(case) -> None:
+    spec, batch = case
+    mon = make_monitor(spec, batch=len(batch))
+    data = np.stack([rows(spec, c) for c in batch], axis=1)       # (k, N, signals)
+    for k in range(data.shape[1 - 1]):
+        got = mon.update(data[k])
+        for j, cols in enumerate(batch):
+            assert same(got[j], expected(spec, cols, k + 1))
+
+
+# --------------------------------------------------------------------- sound verdicts
+@settings(max_examples=examples(200, 40), deadline=None)
+@given(signals(max_real=2, max_bool=1).flatmap(lambda s: st.tuples(
+    specs(s, max_depth=3, max_trees=1), traces(s, min_len=0, max_len=6),
+    st.lists(traces(s, min_len=0, max_len=5), min_size=1, max_size=3))))
+def test_online_interval_contains_every_completion(case) -> None:
+    spec, prefix, completions = case
+    mon = make_monitor(spec)
+    seen = []
+    for row in rows(spec, prefix):
+        mon.update(row)
+        seen.append(mon.interval())
+    lo, hi = mon.interval()
+    for extra in completions:
+        full = {n: np.concatenate([prefix[n], extra[n]]) for n in prefix}
+        r = robustness(spec.tree("main"), full, len(full[spec.signal_names[0]]))
+        assert lo <= r <= hi or math.isnan(r)
+    for (a, b), (c, d) in zip(seen, seen[1:]):
+        assert a <= c and d <= b                       # intervals only shrink
+
+
+@settings(max_examples=examples(100, 30), deadline=None)
+@given(SPECS)
+def test_online_verdicts_never_flip_once_decided(case) -> None:
+    spec, cols = case
+    mon = make_monitor(spec)
+    decided = None
+    for row in rows(spec, cols):
+        mon.update(row)
+        if decided is not None:
+            assert mon.verdict == decided
+        elif mon.verdict != "undecided":
+            decided = mon.verdict
+
+
+SAFE = tbtc.loads("signal x : real in [0, 10]\nsignal y : real in [0, 10]\n"
+                  "tbt main = par[2](F G x > 5, G y < 8)")
+
+
+def test_online_safety_violation_is_decided_at_once() -> None:
+    mon = make_monitor(SAFE)
+    mon.update({"x": 6.0, "y": 1.0})
+    assert mon.verdict == "undecided"
+    mon.update({"x": 6.0, "y": 9.0})
+    assert mon.verdict == "violated" and mon.interval()[1] < 0
+
+
+def test_online_bounded_formula_is_exact_after_its_horizon() -> None:
+    spec = tbtc.loads("signal x : real in [0, 1]\ntbt main = G[0, 2] x > 0.25")
+    mon = make_monitor(spec)
+    for v in (0.5, 0.75, 0.375):
+        mon.update({"x": v})
+    assert mon.interval() == (0.125, 0.125) and mon.verdict == "satisfied"
+
+
+def test_online_unbounded_signals_give_the_whole_line() -> None:
+    spec = tbtc.loads("signal x : real\ntbt main = F x > 0")
+    mon = make_monitor(spec)
+    mon.update({"x": -1.0})
+    assert mon.interval() == (-1.0, math.inf) and mon.verdict == "undecided"
+
+
+# --------------------------------------------------------------------- reset
+@settings(max_examples=examples(100, 20), deadline=None)
+@given(SPECS, SPECS)
+def test_online_reset_restores_the_fresh_state(case, other) -> None:
+    spec, cols = case
+    used = make_monitor(spec)
+    for row in rows(spec, cols):
+        used.update(row)
+    used.reset()
+    fresh = make_monitor(spec)
+    assert same(used.value, fresh.value) and used.interval() == fresh.interval()
+    for row in rows(spec, cols):
+        assert same(used.update(row), fresh.update(row))
+        assert used.interval() == fresh.interval()
+
+
+@settings(max_examples=examples(100, 20), deadline=None)
+@given(SPECS, st.lists(st.booleans(), min_size=3, max_size=3), st.integers(0, 6))
+def test_online_batched_reset_restarts_only_masked_streams(case, mask, when) -> None:
+    spec, cols = case
+    data = rows(spec, cols)
+    mon = make_monitor(spec, batch=3)
+    for k, row in enumerate(data):
+        if k == when:
+            mon.reset(np.array(mask))
+        got = mon.update(np.repeat(row[None], 3, axis=0))
+        for j in range(3):
+            start = when if (mask[j] and when <= k) else 0
+            sub = {n: v[start:k + 1] for n, v in cols.items()}
+            assert same(got[j], robustness(spec.tree("main"), sub, k + 1 - start))
+
+
+# --------------------------------------------------------------------- errors
+XY = tbtc.loads("signal x : real\nsignal b : bool\ntbt main = G (x > 0 and b)")
+
+
+@pytest.mark.parametrize("sample, match", [
+    ({"x": 1.0}, "'b'"), ([1.0], "shape"), ({"x": math.nan, "b": 1.0}, "not finite"),
+    ({"x": 1.0, "b": 0.5}, "0 or 1"), (np.ones((2, 2)), "1-D"),
+])
+def test_online_bad_sample_is_a_trace_error(sample, match) -> None:
+    mon = make_monitor(XY)
+    mon.update({"x": 1.0, "b": 1.0})
+    with pytest.raises(TraceError, match=match):
+        mon.update(sample)
+
+
+def test_online_bad_batch_is_a_trace_error_naming_the_stream() -> None:
+    mon = make_monitor(XY, batch=2)
+    with pytest.raises(TraceError, match="stream 1"):
+        mon.update(np.array([[1.0, 1.0], [math.inf, 0.0]]))
+    with pytest.raises(TraceError, match="shape"):
+        mon.update(np.ones((3, 2)))
+
+
+def test_online_make_monitor_types() -> None:
+    assert isinstance(make_monitor(XY), Monitor)
+    assert isinstance(make_monitor(XY, batch=4), BatchMonitor)
