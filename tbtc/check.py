@@ -22,7 +22,7 @@ from tbtc import ir
 from tbtc.errors import Diagnostic, TbtCheckError, TbtError, UsageError
 from tbtc.syntax import ast as A
 from tbtc.syntax.parser import parse
-from tbtc.elaborate import Elaborator, Fail, Symbol, const_value, suggest
+from tbtc.elaborate import Elaborator, Fail, Symbol, suggest
 
 __all__ = ["check_text", "check_file", "check_module"]
 

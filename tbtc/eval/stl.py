@@ -34,6 +34,7 @@ import numpy as np
 from tbtc import ir
 from tbtc.errors import TraceError
 from tbtc.eval.expr import eval_expr
+from tbtc.eval.facts import empty_robustness, horizon
 from tbtc.eval.windows import reverse_clamp_scan, shift, sliding
 
 __all__ = [
@@ -135,117 +136,6 @@ class Grid:
         if self.past is None:
             return x
         return np.where(self.past, value, x)
-
-
-# --------------------------------------------------------------------- static facts
-@functools.singledispatch
-def empty_robustness(phi: ir.Formula) -> float:
-    """ρ(φ, ε): the value on the empty trace (and at every position past the end)."""
-    raise TypeError(f"not a formula node: {type(phi).__name__}")
-
-
-@empty_robustness.register
-def _(phi: ir.BoolConst) -> float:
-    return INF if phi.value else -INF
-
-
-@empty_robustness.register(ir.BoolVar)
-@empty_robustness.register(ir.Compare)
-def _(phi) -> float:
-    return -INF
-
-
-@empty_robustness.register
-def _(phi: ir.Not) -> float:
-    return -empty_robustness(phi.arg)
-
-
-@empty_robustness.register
-def _(phi: ir.And) -> float:
-    return min(empty_robustness(phi.left), empty_robustness(phi.right))
-
-
-@empty_robustness.register
-def _(phi: ir.Or) -> float:
-    return max(empty_robustness(phi.left), empty_robustness(phi.right))
-
-
-@empty_robustness.register
-def _(phi: ir.Implies) -> float:
-    return max(-empty_robustness(phi.left), empty_robustness(phi.right))
-
-
-@empty_robustness.register
-def _(phi: ir.Iff) -> float:
-    a, b = empty_robustness(phi.left), empty_robustness(phi.right)
-    return min(max(-a, b), max(-b, a))
-
-
-@empty_robustness.register
-def _(phi: ir.Next) -> float:
-    return empty_robustness(phi.arg)
-
-
-@empty_robustness.register(ir.Eventually)
-@empty_robustness.register(ir.Always)
-def _(phi) -> float:
-    if phi.hi is None:                       # i ∈ [a, −1]: max ∅ / min ∅
-        return -INF if isinstance(phi, ir.Eventually) else INF
-    return empty_robustness(phi.arg)
-
-
-@empty_robustness.register
-def _(phi: ir.Until) -> float:
-    if phi.hi is None:
-        return -INF
-    right = empty_robustness(phi.right)
-    return right if phi.lo == 0 else min(right, empty_robustness(phi.left))
-
-
-@functools.singledispatch
-def horizon(phi: ir.Formula) -> int | None:
-    """H such that ρ(φ, σ^{[l,u]}) = ρ(φ, σ[l:]) whenever u − l ≥ H; None if unbounded."""
-    raise TypeError(f"not a formula node: {type(phi).__name__}")
-
-
-@horizon.register(ir.BoolConst)
-@horizon.register(ir.BoolVar)
-@horizon.register(ir.Compare)
-def _(phi) -> int | None:
-    return 0
-
-
-@horizon.register
-def _(phi: ir.Not) -> int | None:
-    return horizon(phi.arg)
-
-
-@horizon.register(ir.And)
-@horizon.register(ir.Or)
-@horizon.register(ir.Implies)
-@horizon.register(ir.Iff)
-def _(phi) -> int | None:
-    a, b = horizon(phi.left), horizon(phi.right)
-    return None if a is None or b is None else max(a, b)
-
-
-@horizon.register
-def _(phi: ir.Next) -> int | None:
-    h = horizon(phi.arg)
-    return None if h is None else h + 1
-
-
-@horizon.register(ir.Eventually)
-@horizon.register(ir.Always)
-def _(phi) -> int | None:
-    h = horizon(phi.arg)
-    return None if h is None or phi.hi is None else h + phi.hi
-
-
-@horizon.register
-def _(phi: ir.Until) -> int | None:
-    a, b = horizon(phi.left), horizon(phi.right)
-    return None if a is None or b is None or phi.hi is None else phi.hi + max(a, b)
 
 
 # --------------------------------------------------------------------- the grid engine
@@ -426,14 +316,9 @@ def robustness_table(phi: ir.Formula, columns: Mapping[str, np.ndarray] | Signal
     table = np.full((n, n), empty_robustness(phi))
     for e0, e1 in _blocks(0, n, max(1, _BLOCK // max(n, 1))):
         g = grid_robustness(phi, Grid.aligned(sig, 0, np.arange(e0, e1)))
-        table[: e1, e0:e1] = grid_masked_empty(g, e0, e1, empty_robustness(phi))
+        past = np.arange(g.shape[0])[:, None] > np.arange(e0, e1)[None, :]
+        table[: e1, e0:e1] = np.where(past, empty_robustness(phi), g)
     return table
-
-
-def grid_masked_empty(g: np.ndarray, e0: int, e1: int, empty: float) -> np.ndarray:
-    """An aligned block (rows 0.., ends e0..e1−1) with rows past each end set to ``empty``."""
-    rows = np.arange(g.shape[0])[:, None]
-    return np.where(rows > np.arange(e0, e1)[None, :], empty, g)
 
 
 def _blocks(start: int, stop: int, size: int):

@@ -4,6 +4,7 @@ from __future__ import annotations
 import time
 
 import numpy as np
+import scipy.sparse as sp
 
 from tbtc.errors import SolverUnavailable
 from tbtc.milp.model import Model, Solution, Status, VarType
@@ -65,12 +66,16 @@ class HighsSolver:
         if model.quadratic is not None:
             q = model.quadratic.tocsc()
             q.sum_duplicates()
-            lower = __import__("scipy.sparse", fromlist=["tril"]).tril(q).tocsc()
+            lower = sp.tril(q).tocsc()
             h.passHessian(model.num_vars, lower.nnz, highspy.HessianFormat.kTriangular,
                           lower.indptr.astype(np.int32), lower.indices.astype(np.int32),
                           lower.data)
         t0 = time.perf_counter()
         h.run()
+        if h.getModelStatus() == highspy.HighsModelStatus.kUnboundedOrInfeasible:
+            # presolve could not tell which; the simplex without it can
+            h.setOptionValue("presolve", "off")
+            h.run()
         runtime = time.perf_counter() - t0
         return self._solution(h, highspy, model, runtime)
 
@@ -109,10 +114,10 @@ class HighsSolver:
                  "status_text": h.modelStatusToString(ms)}
         if ms == S.kOptimal:
             status = Status.OPTIMAL
-        elif ms in (S.kInfeasible,):
+        elif ms == S.kInfeasible:
             status, x = Status.INFEASIBLE, None
         elif ms in (S.kUnbounded, S.kUnboundedOrInfeasible):
-            status, x = (Status.UNBOUNDED, None)
+            status, x = Status.UNBOUNDED, None
         elif ms in (S.kTimeLimit, S.kIterationLimit, S.kSolutionLimit, S.kInterrupt):
             status = Status.FEASIBLE if x is not None else Status.TIME_LIMIT
         elif ms == S.kModelEmpty:
