@@ -1,6 +1,7 @@
 """Numpy implementations of expressions, shared by every backend that evaluates them."""
 from __future__ import annotations
 
+import functools
 from typing import Callable, Mapping
 
 import numpy as np
@@ -19,7 +20,7 @@ def _max(*xs):
 
 
 def _hypot(*xs):
-    return np.sqrt(sum(np.square(x) for x in xs))
+    return functools.reduce(np.hypot, xs)
 
 
 FUNCS: dict[ir.Func, Callable[..., np.ndarray]] = {

@@ -54,6 +54,11 @@ class HighsSolver:
         if model.quadratic is not None and model.is_mip:
             raise SolverUnavailable("HiGHS cannot solve a mixed-integer quadratic program", None,
                                     "use --metric l1 or linf, or --solver gurobi for l2")
+        if model.num_vars == 0:
+            return Solution(Status.OPTIMAL, np.zeros(0), model.objective_constant, self.NAME)
+        if threads is not None:
+            # the thread count is fixed when HiGHS's global scheduler starts; restart it
+            highspy.Highs.resetGlobalScheduler(True)
         h = _quiet_highs(highspy) if not verbose else highspy.Highs()
         h.setOptionValue("output_flag", bool(verbose))
         if time_limit is not None:
