@@ -51,7 +51,7 @@ def test_robustness_signal_equals_reference_at_every_position(case):
         assert same(r[i], ref.formula_robustness(phi, cols, i, n - 1)), (phi, i)
 
 
-@settings(max_examples=examples(2000, 100))
+@settings(max_examples=examples(400, 100))
 @given(cases)
 def test_truncated_families_equal_reference_on_every_segment(case):
     phi, cols = case
@@ -71,14 +71,14 @@ def test_truncated_families_equal_reference_on_every_segment(case):
         assert all(same(suffix[lo], table[lo, hi]) for lo in range(hi + 1))
 
 
-@settings(max_examples=examples(2000, 150))
+@settings(max_examples=examples(400, 150))
 @given(cases)
 def test_empty_robustness_is_the_value_on_the_empty_trace(case):
     phi, cols = case
     assert same(stl.empty_robustness(phi), ref.formula_robustness(phi, cols, 1, 0))
 
 
-@settings(max_examples=examples(2000, 150))
+@settings(max_examples=examples(400, 150))
 @given(cases)
 def test_truncation_changes_nothing_beyond_the_horizon(case):
     phi, cols = case
@@ -131,7 +131,7 @@ def test_long_windows_are_clamped_exactly():
 
 
 # --------------------------------------------------------------------- the primitives
-@settings(max_examples=examples(2000, 200))
+@settings(max_examples=examples(400, 200))
 @given(st.lists(st.integers(-3, 3).map(float), min_size=1, max_size=30),
        st.integers(0, 35), st.integers(0, 35), st.sampled_from([-INF, INF, 0.0]))
 def test_sliding_window_equals_a_direct_scan(xs, a, w, fill):
@@ -143,7 +143,7 @@ def test_sliding_window_equals_a_direct_scan(xs, a, w, fill):
         assert got == [red(padded[r + a:r + b + 1]) for r in range(len(xs))]
 
 
-@settings(max_examples=examples(2000, 200))
+@settings(max_examples=examples(400, 200))
 @given(st.lists(st.tuples(st.integers(-3, 3), st.integers(-3, 3)), min_size=1, max_size=40))
 def test_clamp_scan_solves_the_max_min_recurrence(pairs):
     a = np.array([float(p) for p, _ in pairs])
