@@ -200,6 +200,45 @@ def cmd_monitor(args) -> int:
     return 0
 
 
+# ------------------------------------------------------------------ compile
+def cmd_compile(args) -> int:
+    from tbtc.api import load
+
+    spec = load(args.spec, _params(args.define))
+    target = args.target
+    if target in ("python", "gym", "json"):
+        from tbtc.codegen import generate_gym, generate_json, generate_python
+
+        text = {"python": lambda: generate_python(spec, args.tree),
+                "gym": lambda: generate_gym(spec, args.tree),
+                "json": lambda: generate_json(spec)}[target]()
+        if args.output in (None, "-"):
+            sys.stdout.write(text)
+        else:
+            out = Path(args.output)
+            if not out.parent.exists():
+                raise UsageError(f"cannot write {out}: folder {out.parent} does not exist")
+            _atomic_write(out, text)
+            print(f"wrote {out} ({target})", file=sys.stderr)
+        return 0
+    return _compile_milp(spec, args)
+
+
+def _compile_milp(spec, args) -> int:
+    try:
+        from tbtc.milp.compile import compile_model
+    except ImportError:
+        raise UsageError(f"--target {args.target} is not available in this version") from None
+    if args.output in (None, "-"):
+        raise UsageError(f"--target {args.target} needs -o FILE")
+    if args.length is None or args.model is None:
+        raise UsageError(f"--target {args.target} needs --length N and --model MODEL",
+                         None, "e.g. --length 50 --model grid:examples/maps/grid10.txt")
+    compile_model(spec, args.tree, args.model, args.length, args.output, args.target)
+    print(f"wrote {args.output} ({args.target})", file=sys.stderr)
+    return 0
+
+
 # ------------------------------------------------------------------ main
 def _build() -> argparse.ArgumentParser:
     p = _Parser(prog="tbtc", description="Temporal Behavior Trees: check specs, score traces.")
@@ -244,6 +283,17 @@ def _build() -> argparse.ArgumentParser:
     m.add_argument("--verdict", action="store_true",
                    help="also print the verdict and the interval of possible final values")
     m.set_defaults(func=cmd_monitor)
+
+    c = sub.add_parser("compile", help="generate code (python, gym, json) or a MILP (mps, lp)")
+    c.add_argument("spec", metavar="SPEC")
+    c.add_argument("--target", required=True, choices=("python", "gym", "json", "mps", "lp"))
+    c.add_argument("-o", "--output", metavar="FILE", help="output file (default: stdout)")
+    c.add_argument("--tree", metavar="NAME", help="which tbt (default: main)")
+    c.add_argument("-D", dest="define", action="append", metavar="NAME=VALUE",
+                   help="override a param")
+    c.add_argument("--length", type=int, metavar="N", help="trace length (mps, lp)")
+    c.add_argument("--model", metavar="MODEL", help="dynamics model (mps, lp), as for repair")
+    c.set_defaults(func=cmd_compile)
     return p
 
 

@@ -1,0 +1,201 @@
+"""The fixed part of every generated evaluator module (kept as text: the module is standalone).
+
+Each helper is one rule of LANGUAGE.md §6 over absolute segment bounds, with
+max ∅ = −∞, min ∅ = +∞ and NaN propagating as in :mod:`tbtc.eval.reference`.
+"""
+from __future__ import annotations
+
+__all__ = ["PRELUDE", "RUNTIME"]
+
+PRELUDE = '''
+import math
+from collections.abc import Mapping
+
+import numpy as np
+
+INF = math.inf
+NAN = math.nan
+
+
+def _max(values):
+    """max with max ∅ = −∞; NaN propagates."""
+    best = -INF
+    for v in values:
+        if v != v:
+            return NAN
+        best = v if v > best else best
+    return best
+
+
+def _min(values):
+    """min with min ∅ = +∞; NaN propagates."""
+    best = INF
+    for v in values:
+        if v != v:
+            return NAN
+        best = v if v < best else best
+    return best
+
+
+def _max2(a, b):
+    if a != a or b != b:
+        return NAN
+    r = a if a > -INF else -INF
+    return b if b > r else r
+
+
+def _min2(a, b):
+    if a != a or b != b:
+        return NAN
+    r = a if a < INF else INF
+    return b if b < r else r
+
+
+def _positions(a, b, m):
+    """The i of a temporal operator: [a, b] (cut at the first empty suffix), or [a, m−1]."""
+    if b is None:
+        return range(a, m)
+    return range(a, min(b, max(a, m)) + 1)
+
+
+def _until(left, right, ev, lo, hi, a, b):
+    """max_i min(ρ(ψ, s[i:]), min_{j<i} ρ(φ, s[j:])), the inner min kept as a running min."""
+    pos = _positions(a, b, hi - lo + 1)
+    if not len(pos):
+        return -INF
+    run = _min(left(ev, lo + j, hi) for j in range(pos.start))
+    best = -INF
+    for i in pos:
+        t = _min2(right(ev, lo + i, hi), run)
+        if t != t:
+            return NAN
+        best = t if t > best else best
+        run = _min2(run, left(ev, lo + i, hi))
+    return best
+
+
+def _seq(first, rest, ev, lo, hi):
+    """ρ(seq(T1, T2), [l,u]) = max_{i∈[l,u]} min(ρ(T1, [l,i]), ρ(T2, [i+1,u]))."""
+    return _max(_min2(first(ev, lo, i), rest(ev, i + 1, hi)) for i in range(lo, hi + 1))
+
+
+def _fallback(children, ev, lo, hi):
+    """ρ(fallback(T1..Tk), [l,u]) = max_{i∈[l,u]} max_j ρ(Tj, [i,u])."""
+    return _max(c(ev, i, hi) for i in range(lo, hi + 1) for c in children)
+
+
+def _par(m, values):
+    """The m-th largest child value (NaN if any is NaN)."""
+    if any(v != v for v in values):
+        return NAN
+    return sorted(values, reverse=True)[m - 1]
+
+
+def _repeat_counts(a, b, lo, hi):
+    length = hi - lo + 1
+    if b is None:
+        return range(a, length + 1)
+    return range(a, min(b, max(length, 0)) + 1)
+
+
+class _Eval:
+    """One evaluation: per-atom sample values and the memo of (node, segment) values.
+
+    A value on [lo, hi] reads only samples lo..hi, so the memo stays valid while
+    samples are appended (the online monitor keeps it across updates).
+    """
+
+    __slots__ = ("p", "memo")
+
+    def __init__(self, p):
+        self.p = p
+        self.memo = {}
+'''
+
+RUNTIME = '''
+
+def _columns(trace, length):
+    if not isinstance(trace, Mapping):
+        raise TypeError(f"a trace is a mapping of signal names to 1-D arrays, not "
+                        f"{type(trace).__name__}")
+    cols = {}
+    for name, col in trace.items():
+        col = np.asarray(col, dtype=np.float64)
+        if col.ndim != 1:
+            raise ValueError(f"column {name!r} must be 1-D, got shape {col.shape}")
+        cols[name] = col
+    missing = [name for name in USED if name not in cols]
+    if missing:
+        raise KeyError(f"the trace has no column for signal(s) {', '.join(missing)}; it has: "
+                       f"{', '.join(map(str, cols)) or 'no columns'}")
+    lengths = {len(c) for c in cols.values()}
+    if len(lengths) > 1:
+        raise ValueError("columns have unequal lengths: " +
+                         ", ".join(f"{k}={len(v)}" for k, v in cols.items()))
+    available = lengths.pop() if lengths else 0
+    n = available if length is None else int(length)
+    if cols and not 0 <= n <= available:
+        raise ValueError(f"length {n} is outside the columns' length [0, {available}]")
+    return {k: v[:n] for k, v in cols.items()}, n
+
+
+def robustness(trace, length=None):
+    """ρ of the tree on the whole trace [0, n−1]; ``trace`` maps signal names to 1-D arrays."""
+    cols, n = _columns(trace, length)
+    with np.errstate(all="ignore"):
+        p = [np.broadcast_to(np.asarray(v, dtype=np.float64), (n,)).tolist()
+             for v in _atoms(cols)]
+    return float(ROOT(_Eval(p), 0, n - 1))
+
+
+class Monitor:
+    """Online: after k updates, ``value`` is ρ of the prefix σ_0 … σ_{k−1} (exactly
+    ``robustness`` of it).  Samples are mappings name → number or 1-D arrays in
+    ``SIGNALS`` order.  Once k ≥ FREEZE (a bounded horizon at the root), the value
+    cannot change and updates cost O(1)."""
+
+    def __init__(self):
+        self.reset()
+
+    def reset(self):
+        """Forget every sample."""
+        self._p = [[] for _ in range(N_ATOMS)]
+        self._ev = _Eval(self._p)
+        self.length = 0
+        self._value = float(ROOT(self._ev, 0, -1))
+
+    @property
+    def value(self):
+        """ρ of the prefix seen so far (ρ on the empty trace before any sample)."""
+        return self._value
+
+    def _row(self, sample):
+        if isinstance(sample, Mapping):
+            missing = [name for name in USED if name not in sample]
+            if missing:
+                raise KeyError(f"sample {self.length} has no value for signal(s) "
+                               f"{', '.join(missing)}")
+            row = {name: np.float64(sample[name]) for name in USED}
+        else:
+            arr = np.asarray(sample, dtype=np.float64)
+            if arr.shape != (len(SIGNALS),):
+                raise ValueError(f"sample {self.length} must have shape ({len(SIGNALS)},) "
+                                 f"(one value per signal of {SIGNALS}), got {arr.shape}")
+            row = {name: arr[k] for k, name in enumerate(SIGNALS) if name in USED}
+        for name, v in row.items():
+            if not np.isfinite(v):
+                raise ValueError(f"sample {self.length}: value {v} of signal {name!r} is "
+                                 "not finite")
+        return row
+
+    def update(self, sample):
+        """Append one sample; returns ρ of the prefix so far."""
+        row = self._row(sample)
+        with np.errstate(all="ignore"):
+            for values, v in zip(self._p, _atoms(row)):
+                values.append(float(v))
+        self.length += 1
+        if FREEZE is None or self.length <= FREEZE:
+            self._value = float(ROOT(self._ev, 0, self.length - 1))
+        return self._value
+'''

@@ -1,0 +1,113 @@
+"""Lower a spec to a standalone gymnasium reward wrapper (numpy + gymnasium, no tbtc).
+
+The module is :func:`tbtc.codegen.python.generate_python`'s evaluator followed
+by ``TBTReward(gymnasium.Wrapper)``, the reward of
+:class:`tbtc.rl.wrapper.TBTRewardWrapper` without the KD-tree potentials::
+
+    r'_t = r_env,t + γ F(s_{t+1}) − F(s_t),   F(terminal) = 0,  F = 0 without a potential
+
+``r_env`` by ``mode``: ``robustness`` clip(ρ_t), ``increment`` clip(ρ_t) − clip(ρ_{t−1}),
+``sparse`` 1[ρ > 0] on an episode's last step (else 0), ``env`` the env's reward; ρ_t is
+ρ of the episode's prefix, the reset sample included.  ``potential`` is any callable
+sample → float (a sample maps signal names to values).
+
+>>> import tbtc
+>>> src = generate_gym(tbtc.loads("signal x : real\\ntbt main = F x > 2"))
+>>> "class TBTReward(gym.Wrapper)" in src and "import tbtc" not in src
+True
+"""
+from __future__ import annotations
+
+from tbtc import ir
+from tbtc.codegen.python import generate_python
+
+__all__ = ["generate_gym"]
+
+_WRAPPER = '''
+
+# --------------------------------------------------------------------- the wrapper
+import gymnasium as gym
+
+MODES = ("robustness", "increment", "sparse", "env")
+
+
+class TBTReward(gym.Wrapper):
+    """r' = r_env + gamma * F(s') - F(s), r_env from the TBT monitor (see ``mode``).
+
+    ``signal_map(obs, info, env)`` returns the sample (signal name -> number) of an
+    observation; the reset observation is the trace's first sample.  ``info`` gets
+    ``tbt_robustness`` (unclipped), ``reward_env``, ``reward_shaping`` and
+    ``reward_original`` (the env's own reward).
+    """
+
+    def __init__(self, env, signal_map, mode="robustness", potential=None, gamma=0.99,
+                 clip=(-10.0, 10.0)):
+        super().__init__(env)
+        if mode not in MODES:
+            raise ValueError(f"mode must be one of {MODES}, got {mode!r}")
+        if not callable(signal_map):
+            raise ValueError("signal_map must be a callable (obs, info, env) -> sample")
+        if potential is not None and not callable(potential):
+            raise ValueError("potential must be a callable sample -> float, or None")
+        if not 0.0 <= float(gamma) <= 1.0:
+            raise ValueError(f"gamma is a discount factor in [0, 1], got {gamma}")
+        lo, hi = (float(c) for c in clip)
+        if not (math.isfinite(lo) and math.isfinite(hi) and lo < hi):
+            raise ValueError(f"clip must be a finite range (lo < hi), got {clip}")
+        self.signal_map, self.mode, self.potential = signal_map, mode, potential
+        self.gamma, self.clip = float(gamma), (lo, hi)
+        self.monitor = Monitor()
+        self._started = False
+
+    def _sample(self, obs, info):
+        sample = self.signal_map(obs, info, self.env)
+        if not isinstance(sample, Mapping):
+            raise ValueError(f"signal_map must return a mapping signal -> value, got "
+                             f"{type(sample).__name__}")
+        return sample
+
+    def _phi(self, sample):
+        return 0.0 if self.potential is None else float(self.potential(sample))
+
+    def _clipped(self, rho):
+        return float(min(max(rho, self.clip[0]), self.clip[1])) if rho == rho else rho
+
+    def reset(self, **kwargs):
+        obs, info = self.env.reset(**kwargs)
+        self.monitor.reset()
+        sample = self._sample(obs, info)
+        rho = self.monitor.update(sample)
+        self._prev, self._f, self._started = self._clipped(rho), self._phi(sample), True
+        info = dict(info, tbt_robustness=rho)
+        return obs, info
+
+    def step(self, action):
+        if not self._started:
+            raise RuntimeError("call reset() before step()")
+        obs, reward, terminated, truncated, info = self.env.step(action)
+        sample = self._sample(obs, info)
+        rho = self.monitor.update(sample)
+        clipped = self._clipped(rho)
+        if self.mode == "robustness":
+            r_env = clipped
+        elif self.mode == "increment":
+            r_env = clipped - self._prev
+        elif self.mode == "sparse":
+            r_env = (1.0 if rho > 0 else 0.0) if (terminated or truncated) else 0.0
+        else:
+            r_env = float(reward)
+        f_next = 0.0 if terminated else self._phi(sample)
+        shaping = self.gamma * f_next - self._f
+        self._prev, self._f = clipped, f_next
+        info = dict(info, tbt_robustness=rho, reward_env=r_env, reward_shaping=shaping,
+                    reward_original=float(reward))
+        return obs, r_env + shaping, terminated, truncated, info
+'''
+
+
+def generate_gym(spec: ir.Spec, tree: str | None = None) -> str:
+    """The source of a module with the evaluator of ``spec.tree(tree)`` and ``TBTReward``."""
+    return generate_python(spec, tree).replace(
+        "__all__ = ['SIGNALS', 'USED', 'robustness', 'Monitor']",
+        "__all__ = ['SIGNALS', 'USED', 'robustness', 'Monitor', 'TBTReward', 'MODES']",
+    ) + _WRAPPER

@@ -1,0 +1,177 @@
+"""Generated code (tbtc.codegen) against the reference evaluator (LANGUAGE.md §6)."""
+from __future__ import annotations
+
+import json
+import math
+import sys
+
+import numpy as np
+import pytest
+from budget import examples
+from hypothesis import given, settings
+
+import tbtc
+from tbtc import ir
+from tbtc.codegen import TARGETS, generate_gym, generate_json, generate_python, spec_from_json
+from tbtc.codegen.json_ir import CHILDREN
+from tbtc.eval.reference import robustness as reference
+from tbtc.testing import spec_and_trace
+
+GRID = "specs/gridworld.tbt"
+
+
+def _module(source: str) -> dict:
+    """Exec generated source in a fresh namespace, with tbtc made unimportable."""
+    ns: dict = {"__name__": "generated"}
+    saved = {k: v for k, v in sys.modules.items() if k == "tbtc" or k.startswith("tbtc.")}
+    for k in saved:
+        sys.modules[k] = None  # type: ignore[assignment]
+    try:
+        exec(compile(source, "<generated>", "exec"), ns)
+    finally:
+        sys.modules.update(saved)
+    return ns
+
+
+def _same(a: float, b: float) -> bool:
+    return (math.isnan(a) and math.isnan(b)) or a == b
+
+
+@settings(max_examples=examples(300, 30), deadline=None)
+@given(spec_and_trace())
+def test_generated_robustness_equals_reference(case):
+    spec, columns = case
+    ns = _module(generate_python(spec))
+    n = len(next(iter(columns.values())))
+    assert _same(ns["robustness"](columns), reference(spec.tree("main"), columns, n))
+
+
+@settings(max_examples=examples(300, 30), deadline=None)
+@given(spec_and_trace(max_len=8))
+def test_generated_monitor_equals_reference_on_every_prefix(case):
+    spec, columns = case
+    ns = _module(generate_python(spec))
+    mon = ns["Monitor"]()
+    tree = spec.tree("main")
+    n = len(next(iter(columns.values())))
+    assert _same(mon.value, reference(tree, {k: v[:0] for k, v in columns.items()}, 0))
+    for k in range(n):
+        got = mon.update({name: col[k] for name, col in columns.items()})
+        want = reference(tree, {name: col[: k + 1] for name, col in columns.items()}, k + 1)
+        assert _same(got, want) and _same(mon.value, want), k
+    mon.reset()
+    assert mon.length == 0
+
+
+@settings(max_examples=examples(100, 20), deadline=None)
+@given(spec_and_trace(max_trees=2, labels=True))
+def test_json_round_trips_and_has_every_node(case):
+    spec, _ = case
+    text = generate_json(spec)
+    doc = json.loads(text)
+    assert spec_from_json(text) == spec
+
+    def count_ir(node) -> int:
+        return 1 + sum(count_ir(c) for k in CHILDREN[type(node)]
+                       for c in (getattr(node, k[1:]) if k.startswith("*")
+                                 else (getattr(node, k),)))
+
+    def count_json(node: dict) -> int:
+        return 1 + sum(count_json(c) for c in node["children"])
+
+    assert [t["name"] for t in doc["trees"]] == spec.trees
+    for decl, tree_doc in zip(spec.tbts, doc["trees"]):
+        assert count_json(tree_doc["root"]) == count_ir(decl.tree)
+    assert [s["name"] for s in doc["signals"]] == spec.signal_names
+
+
+def test_json_documents_signals_labels_and_infinite_bounds():
+    spec = tbtc.load(GRID)
+    doc = json.loads(generate_json(spec))
+    assert doc["format"] == "tbtc-ir" and doc["version"] == 1
+    assert doc["signals"] == [{"name": "x", "type": "int", "lo": 0, "hi": 9},
+                              {"name": "y", "type": "int", "lo": 0, "hi": 9}]
+    labels = set()
+
+    def walk(node: dict) -> None:
+        if node.get("label"):
+            labels.add(node["label"])
+        for c in node["children"]:
+            walk(c)
+
+    walk(doc["trees"][0]["root"])
+    assert {"reach", "safe"} <= labels
+    odd = ir.Spec((ir.SignalDecl("x", ir.SigType.REAL),),
+                  (ir.TreeDecl("main", ir.Leaf(ir.Compare(ir.Cmp.LT, ir.Var("x"),
+                                                          ir.Num(math.inf)))),))
+    text = generate_json(odd)
+    assert '"inf"' in text and spec_from_json(text) == odd
+
+
+def test_generated_module_on_the_grid_spec():
+    spec = tbtc.load(GRID)
+    ns = _module(generate_python(spec))
+    assert ns["SIGNALS"] == ("x", "y")
+    good = {"x": np.array([0, 1, 1, 1, 5, 9, 9.0]), "y": np.array([0, 0, 1, 3, 9, 9, 9.0])}
+    bad = {"x": np.array([0, 2, 2.0]), "y": np.array([0, 2, 2.0])}
+    for trace in (good, bad):
+        assert ns["robustness"](trace) == spec.robustness(trace)
+    mon = ns["Monitor"]()
+    for k in range(7):
+        assert mon.update({"x": good["x"][k], "y": good["y"][k]}) == \
+            spec.robustness({n: c[: k + 1] for n, c in good.items()})
+    mon.reset()
+    assert mon.value == reference(spec.tree(), {"x": good["x"][:0], "y": good["y"][:0]}, 0)
+    assert mon.update(np.array([0.0, 0.0])) == spec.robustness({"x": [0.0], "y": [0.0]})
+
+
+def test_generated_errors_name_the_signal():
+    ns = _module(generate_python(tbtc.load(GRID)))
+    with pytest.raises(KeyError, match="'?y'?"):
+        ns["robustness"]({"x": [1.0]})
+    with pytest.raises(ValueError, match="unequal"):
+        ns["robustness"]({"x": [1.0], "y": [1.0, 2.0]})
+    with pytest.raises(ValueError, match="signal 'x' is not finite"):
+        ns["Monitor"]().update({"x": math.nan, "y": 0.0})
+
+
+def test_bounded_monitor_stops_computing_after_its_horizon():
+    spec = tbtc.loads("signal x : real\ntbt main = G[0, 3] x > 0")
+    ns = _module(generate_python(spec))
+    assert ns["FREEZE"] == 4
+    mon = ns["Monitor"]()
+    for k in range(50):
+        mon.update({"x": float(k % 3) + 1.0})
+    assert len(mon._ev.memo) <= 30 and mon.value == 1.0
+
+
+def test_generated_gym_module_is_standalone():
+    gymnasium = pytest.importorskip("gymnasium", reason="the gym target needs gymnasium")
+    spec = tbtc.loads("signal x : real in [0, 10]\ntbt main = F x > 2")
+    ns = _module(generate_gym(spec))
+
+    class Line(gymnasium.Env):
+        observation_space = gymnasium.spaces.Box(0.0, 10.0, (1,))
+        action_space = gymnasium.spaces.Discrete(2)
+
+        def reset(self, seed=None, options=None):
+            self.x = 0.0
+            return np.array([self.x]), {}
+
+        def step(self, action):
+            self.x += float(action)
+            return np.array([self.x]), -1.0, self.x >= 3, False, {}
+
+    env = ns["TBTReward"](Line(), lambda obs, info, env: {"x": float(obs[0])}, mode="increment",
+                          potential=lambda s: s["x"], gamma=0.5)
+    _, info = env.reset()
+    assert info["tbt_robustness"] == -2.0
+    rewards = [env.step(1)[1] for _ in range(3)]
+    # increments of clip(ρ): -1 → -1, -1 → 0 (x = 2 not > 2: ρ = 0), 0 → 1; shaping 0.5 F' − F
+    assert rewards == [1.0 + 0.5 * 1 - 0, 1.0 + 0.5 * 2 - 1, 1.0 + 0.0 - 2]
+    with pytest.raises(ValueError, match="mode"):
+        ns["TBTReward"](Line(), lambda *a: {}, mode="dense")
+
+
+def test_targets():
+    assert TARGETS == ("python", "gym", "json")
