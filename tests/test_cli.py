@@ -95,3 +95,32 @@ def test_console_script_prints_no_traceback(tmp_path):
                           capture_output=True, text=True)
     assert proc.returncode == 2 and "Traceback" not in proc.stderr
     assert "cannot read it" in proc.stderr
+
+
+def test_compile_python_writes_a_standalone_module_equal_to_tbtc(tmp_path, capsys):
+    import importlib.util
+
+    import numpy as np
+
+    import tbtc
+
+    out = tmp_path / "gw.py"
+    grid = str(ROOT / "specs" / "gridworld.tbt")
+    assert main(["compile", grid, "--target", "python", "-o", str(out)]) == 0
+    src = out.read_text()
+    assert "import tbtc" not in src and "from tbtc" not in src
+    mod_spec = importlib.util.spec_from_file_location("gw", out)
+    mod = importlib.util.module_from_spec(mod_spec)
+    mod_spec.loader.exec_module(mod)
+    trace = {"x": np.array([0.0, 1, 2, 2, 2]), "y": np.array([0.0, 0, 0, 1, 2])}
+    assert mod.robustness(trace) == tbtc.load(grid).robustness(trace)
+
+
+def test_compile_json_and_usage_errors(tmp_path, capsys):
+    import json
+
+    grid = str(ROOT / "specs" / "gridworld.tbt")
+    assert main(["compile", grid, "--target", "json"]) == 0
+    assert json.loads(capsys.readouterr().out)["format"] == "tbtc-ir"
+    assert main(["compile", grid, "--target", "python", "-o", str(tmp_path / "no" / "x.py")]) == 2
+    assert main(["compile", grid, "--target", "python", "--tree", "nope"]) == 2
