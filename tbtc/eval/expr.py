@@ -12,11 +12,11 @@ __all__ = ["FUNCS", "ARITH", "eval_expr"]
 
 
 def _min(*xs):
-    return np.minimum.reduce(np.broadcast_arrays(*xs))
+    return functools.reduce(np.minimum, xs)
 
 
 def _max(*xs):
-    return np.maximum.reduce(np.broadcast_arrays(*xs))
+    return functools.reduce(np.maximum, xs)
 
 
 def _hypot(*xs):

@@ -49,6 +49,7 @@ from typing import Callable
 import numpy as np
 
 from tbtc import ir
+from tbtc.eval.expr import ARITH, FUNCS
 from tbtc.errors import TraceError
 
 __all__ = ["formula_robustness", "tree_robustness", "robustness"]
@@ -111,19 +112,8 @@ class _Context:
 
 
 # --------------------------------------------------------------------- expressions
-_ARITH: dict[ir.ArithOp, Callable[[np.float64, np.float64], np.float64]] = {
-    ir.ArithOp.ADD: np.add, ir.ArithOp.SUB: np.subtract, ir.ArithOp.MUL: np.multiply,
-    ir.ArithOp.DIV: np.divide, ir.ArithOp.POW: np.power,
-}
-
-_FUNCS: dict[ir.Func, Callable[..., np.float64]] = {
-    ir.Func.ABS: np.abs, ir.Func.SQRT: np.sqrt, ir.Func.EXP: np.exp, ir.Func.LOG: np.log,
-    ir.Func.SIN: np.sin, ir.Func.COS: np.cos, ir.Func.TAN: np.tan, ir.Func.ATAN2: np.arctan2,
-    ir.Func.DEG: np.degrees, ir.Func.RAD: np.radians,
-    ir.Func.MIN: lambda *a: functools.reduce(np.minimum, a),
-    ir.Func.MAX: lambda *a: functools.reduce(np.maximum, a),
-    ir.Func.HYPOT: lambda *a: functools.reduce(np.hypot, a),
-}
+# the numpy meaning of each operator and function is shared with every backend
+_ARITH, _FUNCS = ARITH, FUNCS
 
 
 @functools.singledispatch
