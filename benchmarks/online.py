@@ -1,8 +1,17 @@
 """Per-step latency of tbtc.online against RTAMT's discrete-time online monitor.
 
-Run: ``.venv/bin/python benchmarks/online.py [steps]``.  Prints, per formula, the
-ratio RTAMT / tbtc of median per-step latency first, then the raw numbers, the
-batched per-sample cost at N = 64 and the grid-world tree at horizon 1000.
+Run: ``.venv/bin/python benchmarks/online.py [steps] [repeats]`` (defaults 2000, 3).
+Every measurement runs ``repeats`` times and keeps the run with the best median
+(the machines are shared).  Prints ratios first (RTAMT / tbtc of the median
+per-step latency), then the raw numbers, the batched per-sample cost at N = 64,
+formulas that never settle, and the paper's trees at horizon 1000.
+
+What is compared: tbtc's value after k samples is ρ of the prefix at position 0
+(LANGUAGE.md §6); for a bounded formula it is final once the horizon H is in, and
+the monitor stops stepping the tree then, so the steady state is the input check.
+RTAMT (pastified) reports a fresh sliding-window value every step.  So the table
+also gives tbtc's median over the first H + 1 steps (before it settles), and the
+"never settle" section gives tbtc's steady cost on formulas whose value keeps moving.
 """
 from __future__ import annotations
 
@@ -15,12 +24,17 @@ import numpy as np
 import tbtc
 from tbtc.online import make_monitor
 
-CASES = [
-    ("G[0,10](x > 0.5)", "G[0, 10] x > 0.5", "always[0:10](x > 0.5)"),
+CASES = [   # name, tbtc text, RTAMT text, horizon
+    ("G[0,10](x > 0.5)", "G[0, 10] x > 0.5", "always[0:10](x > 0.5)", 10),
     ("F[0,100] G[0,20](x > 0 and y < 1)", "F[0, 100] G[0, 20] (x > 0 and y < 1)",
-     "eventually[0:100] always[0:20] ((x > 0) and (y < 1))"),
+     "eventually[0:100] always[0:20] ((x > 0) and (y < 1))", 120),
     ("(x > 0) U[0,50] (y > 0.5)", "(x > 0) U[0, 50] (y > 0.5)",
-     "(x > 0) until[0:50] (y > 0.5)"),
+     "(x > 0) until[0:50] (y > 0.5)", 50),
+]
+UNSETTLED = [
+    ("G (x > 0.5 -> F[0,10] y > 0.5)", "G (x > 0.5 -> F[0, 10] y > 0.5)"),
+    ("F (x > 1.9 and G[0,5] y < 0)", "F (x > 1.9 and G[0, 5] y < 0)"),
+    ("seq(x > 1.9, F[0,20] y > 1.9)", "seq(x > 1.9, F[0, 20] y > 1.9)"),
 ]
 HEADER = "signal x, y : real in [-1, 2]\n"
 
@@ -30,12 +44,17 @@ def _stats(ts: list[float]) -> tuple[float, float]:
     return statistics.median(ts) * 1e6, ts[int(0.99 * (len(ts) - 1))] * 1e6
 
 
-def tbtc_steps(text: str, xs: np.ndarray, ys: np.ndarray) -> list[float]:
-    mon = make_monitor(tbtc.loads(HEADER + f"tbt main = {text}"))
+def _best(run, repeats: int) -> list[float]:
+    """The per-step times of the run (of ``repeats``) with the lowest median."""
+    return min((run() for _ in range(repeats)), key=statistics.median)
+
+
+def tbtc_steps(spec, samples: list[dict]) -> list[float]:
+    mon = make_monitor(spec)
     out = []
-    for x, y in zip(xs, ys):
+    for s in samples:
         t = time.perf_counter()
-        mon.update({"x": x, "y": y})
+        mon.update(s)
         out.append(time.perf_counter() - t)
     return out
 
@@ -59,43 +78,92 @@ def rtamt_steps(text: str, xs: np.ndarray, ys: np.ndarray) -> list[float] | None
     return out
 
 
-def main(steps: int = 2000) -> None:
-    rng = np.random.default_rng(0)
-    xs, ys = rng.uniform(-1, 2, steps), rng.uniform(-1, 2, steps)
-    rows = []
-    for name, ours, theirs in CASES:
-        a = _stats(tbtc_steps(ours, xs, ys))
-        r = rtamt_steps(theirs, xs, ys)
-        rows.append((name, a, _stats(r) if r else None))
-    print("ratio RTAMT/tbtc (median per-step latency):")
-    for name, a, b in rows:
-        print(f"  {name:40s} {b[0] / a[0]:6.2f}x" if b else f"  {name:40s} (rtamt missing)")
-    print("\nper-step latency, µs (median / p99):")
-    for name, a, b in rows:
-        theirs = f"rtamt {b[0]:8.1f} / {b[1]:8.1f}" if b else "rtamt -"
-        print(f"  {name:40s} tbtc {a[0]:8.1f} / {a[1]:8.1f}   {theirs}")
-    print("\nbatched, N = 64 (µs per step / µs per sample):")
-    for name, ours, _ in CASES:
-        mon = make_monitor(tbtc.loads(HEADER + f"tbt main = {ours}"), batch=64)
-        data = rng.uniform(-1, 2, (steps, 64, 2))
+def batched(spec, data: np.ndarray, repeats: int) -> float:
+    """Best mean µs per call over the whole run, N streams per call."""
+    best = np.inf
+    for _ in range(repeats):
+        mon = make_monitor(spec, batch=data.shape[1])
         t = time.perf_counter()
         for row in data:
             mon.update(row)
-        per = (time.perf_counter() - t) / steps * 1e6
+        best = min(best, (time.perf_counter() - t) / data.shape[0] * 1e6)
+    return best
+
+
+def shipdeck_samples(steps: int) -> list[dict]:
+    """Fly to the aft gate, hold 15 samples, turn to heading 0, fly to the deck, descend."""
+    out = []
+    for k in range(steps):
+        u = k / steps
+        if u < 0.3:
+            f = u / 0.3
+            x, y, z, h = -60 + 40 * f, 30 - 30 * f, 30 - 20 * f, 0.8
+        elif k < 0.3 * steps + 15:
+            x, y, z, h = -20.0, 0.0, 10.0, 0.8
+        elif u < 0.7:
+            f = (u - 0.3) / 0.4
+            x, y, z, h = -20 + 20 * f, 0.0, 10.0, 0.0
+        else:
+            f = (u - 0.7) / 0.3
+            x, y, z, h = 0.0, 0.0, 10 * (1 - f), 0.0
+        out.append({"x": x, "y": y, "z": max(z, 0.0), "heading": h})
+    return out
+
+
+def main(steps: int = 2000, repeats: int = 3) -> None:
+    rng = np.random.default_rng(0)
+    xs, ys = rng.uniform(-1, 2, steps), rng.uniform(-1, 2, steps)
+    samples = [{"x": x, "y": y} for x, y in zip(xs, ys)]
+    rows = []
+    for name, ours, theirs, h in CASES:
+        spec = tbtc.loads(HEADER + f"tbt main = {ours}")
+        a = _best(lambda: tbtc_steps(spec, samples), repeats)
+        r = _best(lambda: rtamt_steps(theirs, xs, ys), repeats) \
+            if rtamt_steps(theirs, xs[:2], ys[:2]) is not None else None
+        rows.append((name, _stats(a), statistics.median(a[:h + 1]) * 1e6,
+                     _stats(r) if r else None))
+    print(f"ratio RTAMT/tbtc, median per-step latency (steps = {steps}, best of {repeats}):")
+    print(f"  {'formula':40s} {'all steps':>10s} {'first H+1':>10s}")
+    for name, a, pre, b in rows:
+        print(f"  {name:40s} {b[0] / a[0]:9.1f}x {b[0] / pre:9.1f}x" if b
+              else f"  {name:40s} (rtamt missing)")
+    print("\nper-step latency, µs (median / p99; tbtc's median over the first H+1 steps):")
+    for name, a, pre, b in rows:
+        theirs = f"rtamt {b[0]:7.1f} / {b[1]:7.1f}" if b else "rtamt -"
+        print(f"  {name:40s} tbtc {a[0]:6.2f} / {a[1]:7.1f} (first H+1: {pre:6.1f})   {theirs}")
+
+    print("\nbatched, N = 64, mean over the run (µs per call / µs per sample):")
+    data = rng.uniform(-1, 2, (steps, 64, 2))
+    for name, ours in [(c[0], c[1]) for c in CASES] + UNSETTLED[:1]:
+        per = batched(tbtc.loads(HEADER + f"tbt main = {ours}"), data, repeats)
         print(f"  {name:40s} {per:8.1f} / {per / 64:6.2f}")
+
+    print("\nnever settle (tbtc only; RTAMT cannot pastify unbounded future operators), µs:")
+    for name, ours in UNSETTLED:
+        a = _stats(_best(lambda: tbtc_steps(tbtc.loads(HEADER + f"tbt main = {ours}"),
+                                            samples), repeats))
+        print(f"  {name:40s} median {a[0]:6.1f}   p99 {a[1]:7.1f}")
+
     grid = tbtc.loads("signal x, y : real in [0, 10]\nlet reach = abs(x - 9) + abs(y - 9) <= 0.5\n"
                       "let avoid = abs(x - 5) + abs(y - 5) >= 1\n"
                       "tbt main = par[2](F G reach, G avoid)")
-    mon = make_monitor(grid)
-    ts = []
-    for k in range(1000):
-        t = time.perf_counter()
-        mon.update({"x": min(9.0, k / 50), "y": min(9.0, k / 50)})
-        ts.append(time.perf_counter() - t)
-    med, p99 = _stats(ts)
-    print(f"\ngrid world par[2](F G reach, G avoid), horizon 1000: median {med:.1f} µs, "
-          f"p99 {p99:.1f} µs, final ρ = {mon.value:.3f} ({mon.verdict})")
+    trees = [("grid world par[2](F G reach, G avoid)", grid,
+              [{"x": min(9.0, k / 50), "y": min(9.0, k / 50)} for k in range(1000)]),
+             ("grid world (specs/gridworld.tbt)", tbtc.load("specs/gridworld.tbt"),
+              [{"x": float(min(9, k // 50)), "y": float(min(9, k // 100))} for k in range(1000)]),
+             ("ship deck (specs/shipdeck.tbt)", tbtc.load("specs/shipdeck.tbt"),
+              shipdeck_samples(1000))]
+    print("\npaper trees, horizon 1000, µs per step (median / p99; median of steps "
+          "0-99 vs 900-999):")
+    for name, spec, trace in trees:
+        ts = _best(lambda: tbtc_steps(spec, trace), repeats)
+        (med, p99), early, late = _stats(ts), _stats(ts[:100])[0], _stats(ts[900:])[0]
+        mon = make_monitor(spec)
+        for s in trace:
+            mon.update(s)
+        print(f"  {name:40s} {med:7.1f} / {p99:7.1f}   {early:7.1f} vs {late:7.1f}   "
+              f"final ρ = {mon.value:.3f} ({mon.verdict})")
 
 
 if __name__ == "__main__":
-    main(int(sys.argv[1]) if len(sys.argv) > 1 else 2000)
+    main(*(int(a) for a in sys.argv[1:3]))

@@ -200,6 +200,15 @@ def cmd_monitor(args) -> int:
     return 0
 
 
+# ------------------------------------------------------------------ repair
+def cmd_repair(args) -> int:
+    from tbtc.repair_cli import run_repair
+
+    if args.time_limit is not None and args.time_limit <= 0:
+        raise UsageError("--time-limit must be a positive number of seconds")
+    return run_repair(args, _params(args.define))
+
+
 # ------------------------------------------------------------------ compile
 def cmd_compile(args) -> int:
     from tbtc.api import load
@@ -283,6 +292,28 @@ def _build() -> argparse.ArgumentParser:
     m.add_argument("--verdict", action="store_true",
                    help="also print the verdict and the interval of possible final values")
     m.set_defaults(func=cmd_monitor)
+
+    r = sub.add_parser("repair", help="the closest trace that satisfies the spec (MILP/LP)")
+    r.add_argument("spec", metavar="SPEC")
+    r.add_argument("trace", metavar="TRACE|DIR", help="a trace file, or a folder of them")
+    r.add_argument("--model", required=True, metavar="MODEL",
+                   help="grid:MAP[,stay=false] | integrator:v=..,dt=.. | dubins:v=..,w=..,dt=.. "
+                        "| lti:FILE")
+    r.add_argument("--out", required=True, metavar="OUT", help="output file, or folder for DIR")
+    r.add_argument("--tree", metavar="NAME", help="which tbt (default: main)")
+    r.add_argument("-D", dest="define", action="append", metavar="NAME=VALUE",
+                   help="override a param")
+    r.add_argument("--method", choices=("milp", "landmark"), default="milp")
+    r.add_argument("--metric", choices=("l1", "linf", "l2"), default="l1")
+    r.add_argument("--solver", choices=("highs", "gurobi"), default="highs")
+    r.add_argument("--time-limit", type=float, metavar="S", help="seconds per trace")
+    r.add_argument("--margin", type=float, help="required robustness (default: small, > 0)")
+    r.add_argument("--free-start", action="store_true", help="let the first sample move too")
+    r.add_argument("--jobs", type=int, default=0, metavar="N",
+                   help="worker processes for a folder (default: one per CPU)")
+    r.add_argument("--allow-out-of-bounds", action="store_true",
+                   help="accept input values outside the declared signal bounds")
+    r.set_defaults(func=cmd_repair)
 
     c = sub.add_parser("compile", help="generate code (python, gym, json) or a MILP (mps, lp)")
     c.add_argument("spec", metavar="SPEC")

@@ -196,9 +196,16 @@ def load_trace(path: str | os.PathLike[str], signals: Sequence[ir.SignalDecl],
 
 
 # --------------------------------------------------------------------- writers
+def _cell_texts(c: np.ndarray) -> list[str]:
+    """Whole-number columns (cells, bools, time) as integers; others exactly, as repr does."""
+    if c.size and np.all(np.isfinite(c)) and np.all(c == np.round(c)) and np.all(np.abs(c) < 2**53):
+        return [str(int(v)) for v in c.tolist()]
+    return list(map(repr, c.tolist()))
+
+
 def _write_csv(f: Any, cols: dict[str, np.ndarray]) -> None:
     text = [",".join(cols)]
-    strings = [list(map(repr, c.tolist())) for c in cols.values()]
+    strings = [_cell_texts(c) for c in cols.values()]
     text += [",".join(row) for row in zip(*strings)]
     f.write(("\n".join(text) + "\n").encode())
 
@@ -220,15 +227,16 @@ _WRITERS: dict[str, Callable[[Any, dict[str, np.ndarray]], None]] = {
 
 
 def write_trace(trace: Mapping[str, Any], path: str | os.PathLike[str],
-                like: Mapping[str, Any] | None = None) -> None:
+                like: Mapping[str, Any] | None = None, fmt: str | None = None) -> None:
     """Write ``trace`` in the format of ``path``'s suffix, atomically (temp file + rename).
 
+    ``fmt`` (a suffix such as ``".csv"``) overrides the format that the suffix gives.
     With ``like`` (e.g. the original of a repaired trace), its columns come first
     in its order, and those that ``trace`` lacks (such as a ``t`` column) are
     copied from it; it must have the same length.
     """
     p = Path(path)
-    writer = _WRITERS[_format(p)]
+    writer = _WRITERS[_format(Path(f"x{fmt}") if fmt else p)]
     cols = {n: np.asarray(c, dtype=np.float64) for n, c in trace.items()}
     if like is not None:
         cols = {n: cols[n] if n in cols else np.asarray(like[n], dtype=np.float64)

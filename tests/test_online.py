@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -12,10 +13,12 @@ from hypothesis import strategies as st
 import tbtc
 from tbtc import ir
 from tbtc.errors import TraceError
+from tbtc.eval.offline import evaluate
 from tbtc.eval.reference import robustness
 from tbtc.online import BatchMonitor, Monitor, make_monitor
 from tbtc.testing import signals, specs, traces
 
+SPECS_DIR = Path(__file__).resolve().parents[1] / "specs"
 SPECS = signals(max_real=2, max_bool=1).flatmap(
     lambda s: st.tuples(specs(s, max_depth=3, max_trees=1), traces(s, min_len=0, max_len=9)))
 
@@ -182,3 +185,87 @@ def test_online_bad_batch_is_a_trace_error_naming_the_stream() -> None:
 def test_online_make_monitor_types() -> None:
     assert isinstance(make_monitor(XY), Monitor)
     assert isinstance(make_monitor(XY, batch=4), BatchMonitor)
+
+
+# --------------------------------------------------------------------- segments
+@settings(max_examples=examples(300, 30), deadline=None)
+@given(signals(max_real=2, max_bool=1).flatmap(
+    lambda s: st.tuples(specs(s, max_depth=3, max_trees=1, labels=True),
+                        traces(s, min_len=0, max_len=7))))
+def test_online_segments_equal_offline_segments_on_every_prefix(case) -> None:
+    spec, cols = case
+    mon = make_monitor(spec)
+    assert mon.segments() == evaluate(spec.tree("main"), {n: v[:0] for n, v in cols.items()},
+                                      0, segments=True).segments
+    for k, row in enumerate(rows(spec, cols), start=1):
+        mon.update(row)
+        prefix = {n: v[:k] for n, v in cols.items()}
+        assert mon.segments() == evaluate(spec.tree("main"), prefix, k, segments=True).segments
+
+
+def test_online_segments_follow_reset() -> None:
+    spec = tbtc.loads("signal x : real\ntbt main = seq(x > 0, x < 0)")
+    mon = make_monitor(spec)
+    for v in (1.0, -1.0, 2.0):
+        mon.update({"x": v})
+    mon.reset()
+    mon.update({"x": 1.0})
+    assert [(s.lower, s.upper) for s in mon.segments()] == [(0, 0), (0, 0), (1, 0)]
+
+
+# --------------------------------------------------------------------- constant-time shapes
+def test_online_f_g_of_a_predicate_is_its_last_sample() -> None:
+    spec = tbtc.loads("signal x : real\ntbt main = F G x > 0")
+    mon = make_monitor(spec)
+    for v in (3.0, -1.0, 2.0, 0.5):
+        assert mon.update({"x": v}) == v
+
+
+def test_online_bounded_root_settles_after_its_horizon() -> None:
+    spec = tbtc.loads("signal x : real in [0, 1]\ntbt main = par[2](G[0, 2] x > 0.25, x < 1)")
+    mon = make_monitor(spec)
+    for v in (0.5, 0.75, 0.375):
+        mon.update({"x": v})
+    assert mon._cohort.settled                       # the tree is not stepped any more
+    assert [mon.update({"x": v}) for v in (0.0, 1.0)] == [0.125, 0.125]
+    assert mon.interval() == (0.125, 0.125) and mon.length == 5
+
+
+def _ops(op, seen=None) -> list:
+    """Every operator object reachable from ``op`` (tree, chain and formula operators)."""
+    seen = [] if seen is None else seen
+    seen.append(op)
+    for name in ("children", "kids", "powers"):
+        for c in getattr(op, name, ()):
+            _ops(c, seen)
+    for name in ("formula", "rest", "t1", "t2", "op", "psi", "ends", "star"):
+        if getattr(op, name, None) is not None and not isinstance(getattr(op, name), np.ufunc):
+            _ops(getattr(op, name), seen)
+    return seen
+
+
+@pytest.mark.parametrize("path", ["gridworld.tbt", "shipdeck.tbt"])
+def test_online_paper_trees_keep_no_state_that_grows_per_step(path) -> None:
+    from tbtc.online.chain import AllModeEnds
+    from tbtc.online.formula import UnboundedUntil, UnboundedWindow
+    from tbtc.online.tree import FallbackOp, RepeatOp, SequenceOp
+    spec = tbtc.load(str(SPECS_DIR / path))
+    kinds = {type(op) for op in _ops(make_monitor(spec)._cohort.root)}
+    linear = {AllModeEnds, UnboundedWindow, UnboundedUntil, SequenceOp, FallbackOp, RepeatOp}
+    assert not kinds & linear, kinds & linear
+
+
+def test_online_mapping_that_is_not_a_dict_takes_the_checked_path() -> None:
+    from types import MappingProxyType
+    mon = make_monitor(XY)
+    assert mon.update(MappingProxyType({"x": 2.0, "b": 1.0})) == 1.0
+    with pytest.raises(TraceError, match="'b'"):
+        mon.update(MappingProxyType({"x": 2.0}))
+
+
+def test_online_out_of_bounds_sample_gives_the_whole_line() -> None:
+    spec = tbtc.loads("signal x : real in [0, 1]\ntbt main = G[0, 1] x > 0.5")
+    mon = make_monitor(spec)
+    mon.update({"x": 0.75})
+    mon.update({"x": 5.0})
+    assert mon.value == 0.25 and mon.interval() == (-math.inf, math.inf)

@@ -3,17 +3,18 @@
 A *completion* of σ_0 … σ_{k−1} is the prefix itself or any longer trace whose
 new samples lie in the box of declared signal bounds.  ``root_interval``
 returns, per stream, [lo, hi] containing ρ(T, [0, m−1]) of every completion of
-length m ≥ k + 1 (the monitor adds "stopping now", the current value, and
-intersects with earlier intervals, which is sound because a longer prefix has
-fewer completions — so a verdict never flips).
+length m ≥ k + 1.  The monitor computes it only when asked, adds "stopping now"
+(the current value) and intersects it with the intervals it gave before, which is
+sound because a longer prefix has fewer completions — so a verdict never flips.
 
 The rules, at position 0 of the root (where completions are non-empty):
 
-* a signal-mode operator of finite ``dirty`` d with k ≥ d: position 0 is final, the
-  interval is the value itself (bounded STL gets an exact verdict after its horizon);
-* ``G[a,∞) φ`` in first mode: [min(acc, J⁺(φ).lo), acc] with acc the min over final
-  positions (more samples only add terms); ``F`` dually; ``φ U[a,∞) ψ``:
-  [acc, max(acc, J⁺(ψ).hi)];
+* an operator that has settled (k ≥ ``settle``, e.g. signal mode of finite ``dirty`` d
+  with k ≥ d): position 0 is final, the interval is the value itself (bounded STL gets
+  an exact verdict after its horizon; the monitor then skips this computation);
+* ``G[a,b] φ`` in first mode (b may be ∞): [min(acc, J⁺(φ).lo), acc] with acc the min
+  over final positions (more samples only add terms; for finite b, J⁺ also holds
+  ρ(φ, ε)); ``F`` dually; ``φ U[a,∞) ψ``: [acc, max(acc, J⁺(ψ).hi)];
 * not/and/or/->/<->: interval arithmetic of the operands; par[M]: M-th largest of
   the bounds; timeout: exact once its t samples are in, else the child's;
 * anything else: the static range J⁺(φ) of φ over all non-empty traces in the box
@@ -32,8 +33,8 @@ import numpy as np
 
 from tbtc import ir
 from tbtc.online.expr import Box, atom_range
-from tbtc.online.formula import (Connective, FirstUntil, FirstWindow, FormulaOp, Window,
-                                 combine)
+from tbtc.online.first import FirstUntil, FirstWindow
+from tbtc.online.formula import Connective, FormulaOp, Window, combine
 from tbtc.online.tree import LeafOp, ParallelOp, TimeoutOp, TreeOp
 
 __all__ = ["static_range", "root_interval"]
@@ -125,7 +126,7 @@ def _(node: ir.Until, box: Box):
 # --------------------------------------------------------------------- runtime, position 0
 @functools.singledispatch
 def _formula(op: FormulaOp, k: int, box: Box) -> Pair:
-    if op.has_sig and op.dirty is not None and k >= op.dirty:
+    if op.settle is not None and k >= op.settle:
         v = op.first(k)
         return v, v
     lo, hi, _ = static_range(op.node, box)
@@ -134,7 +135,7 @@ def _formula(op: FormulaOp, k: int, box: Box) -> Pair:
 
 @_formula.register
 def _(op: Connective, k: int, box: Box) -> Pair:
-    if op.has_sig and op.dirty is not None and k >= op.dirty:
+    if op.settle is not None and k >= op.settle:
         v = op.first(k)
         return v, v
     parts = [_formula(c, k, box) for c in op.children]
@@ -152,7 +153,13 @@ def _(op: Connective, k: int, box: Box) -> Pair:
 
 @_formula.register
 def _(op: FirstWindow, k: int, box: Box) -> Pair:
-    lo, hi, _ = static_range(op.node.arg, box)
+    """acc holds the final terms; the others, past the end ones included, lie in J⁺ ∪ {e}."""
+    if op.settle is not None and k >= op.settle:
+        v = op.first(k)
+        return v, v
+    lo, hi, e = static_range(op.node.arg, box)
+    if op.hi is not None:
+        lo, hi = min(lo, e), max(hi, e)
     if isinstance(op.node, ir.Always):
         return np.minimum(op.acc, lo), op.acc.copy()
     return op.acc.copy(), np.maximum(op.acc, hi)

@@ -1,8 +1,8 @@
-"""Expressions on one sample (vectorized over a batch) and their interval ranges.
+"""The numpy operator tables of expressions, and their interval ranges.
 
-:func:`sample_value` evaluates an expression on the newest sample of every
-stream at once (arrays of shape ``(N,)``), with the float64 semantics of
-:mod:`tbtc.eval.reference`.  :func:`expr_range` is interval arithmetic over the
+``ARITH``, ``FUNCS`` and ``PREDICATE`` give the float64 semantics of
+:mod:`tbtc.eval.reference` (compiled into closures by :mod:`tbtc.online.compile`).
+:func:`expr_range` is interval arithmetic over the
 box of declared signal bounds: for every sample inside the box the value lies
 in ``[lo, hi]`` (sound, not always tight: ``x - x`` gets ``[lo - hi, hi - lo]``).
 :func:`atom_range` lifts it to predicates, e.g. ``ρ(e1 > e2) ∈ [lo1 − hi2, hi1 − lo2]``.
@@ -18,16 +18,16 @@ import numpy as np
 
 from tbtc import ir
 
-__all__ = ["sample_value", "atom_value", "expr_range", "atom_range", "Box"]
+__all__ = ["expr_range", "atom_range", "Box", "ARITH", "FUNCS", "PREDICATE"]
 
 INF = math.inf
 Box = Mapping[str, tuple[float, float]]
 
-_ARITH: dict[ir.ArithOp, Callable[[np.ndarray, np.ndarray], np.ndarray]] = {
+ARITH: dict[ir.ArithOp, Callable[[np.ndarray, np.ndarray], np.ndarray]] = {
     ir.ArithOp.ADD: np.add, ir.ArithOp.SUB: np.subtract, ir.ArithOp.MUL: np.multiply,
     ir.ArithOp.DIV: np.divide, ir.ArithOp.POW: np.power,
 }
-_FUNCS: dict[ir.Func, Callable[..., np.ndarray]] = {
+FUNCS: dict[ir.Func, Callable[..., np.ndarray]] = {
     ir.Func.ABS: np.abs, ir.Func.SQRT: np.sqrt, ir.Func.EXP: np.exp, ir.Func.LOG: np.log,
     ir.Func.SIN: np.sin, ir.Func.COS: np.cos, ir.Func.TAN: np.tan, ir.Func.ATAN2: np.arctan2,
     ir.Func.DEG: np.degrees, ir.Func.RAD: np.radians,
@@ -35,53 +35,11 @@ _FUNCS: dict[ir.Func, Callable[..., np.ndarray]] = {
     ir.Func.MAX: lambda *a: functools.reduce(np.maximum, a),
     ir.Func.HYPOT: lambda *a: functools.reduce(np.hypot, a),
 }
-_PREDICATE: dict[ir.Cmp, Callable[[np.ndarray, np.ndarray], np.ndarray]] = {
+PREDICATE: dict[ir.Cmp, Callable[[np.ndarray, np.ndarray], np.ndarray]] = {
     ir.Cmp.GT: lambda a, b: a - b, ir.Cmp.GE: lambda a, b: a - b,
     ir.Cmp.LT: lambda a, b: b - a, ir.Cmp.LE: lambda a, b: b - a,
     ir.Cmp.EQ: lambda a, b: -np.abs(a - b), ir.Cmp.NE: lambda a, b: np.abs(a - b),
 }
-
-
-@functools.singledispatch
-def sample_value(node: ir.Expr, row: Mapping[str, np.ndarray]) -> np.ndarray:
-    """The expression on the newest sample of each stream (``row``: name → ``(N,)``)."""
-    raise TypeError(f"not an expression node: {type(node).__name__}")
-
-
-@sample_value.register
-def _(node: ir.Num, row: Mapping[str, np.ndarray]) -> np.ndarray:
-    return np.float64(node.value)
-
-
-@sample_value.register
-def _(node: ir.Var, row: Mapping[str, np.ndarray]) -> np.ndarray:
-    return row[node.name]
-
-
-@sample_value.register
-def _(node: ir.Neg, row: Mapping[str, np.ndarray]) -> np.ndarray:
-    return np.negative(sample_value(node.arg, row))
-
-
-@sample_value.register
-def _(node: ir.BinOp, row: Mapping[str, np.ndarray]) -> np.ndarray:
-    return _ARITH[node.op](sample_value(node.left, row), sample_value(node.right, row))
-
-
-@sample_value.register
-def _(node: ir.Call, row: Mapping[str, np.ndarray]) -> np.ndarray:
-    return _FUNCS[node.func](*(sample_value(a, row) for a in node.args))
-
-
-def atom_value(atom: ir.Compare | ir.BoolVar, row: Mapping[str, np.ndarray],
-               n: int) -> np.ndarray:
-    """ρ of a predicate on a trace starting at the newest sample, shape ``(n,)``."""
-    with np.errstate(all="ignore"):
-        if isinstance(atom, ir.BoolVar):
-            v = 2.0 * row[atom.name] - 1.0
-        else:
-            v = _PREDICATE[atom.op](sample_value(atom.left, row), sample_value(atom.right, row))
-    return np.broadcast_to(np.asarray(v, dtype=np.float64), (n,)).copy()
 
 
 # --------------------------------------------------------------------- interval arithmetic
@@ -130,7 +88,7 @@ def _call(func: ir.Func, args: list[Interval]) -> Interval:
         case ir.Func.SQRT | ir.Func.EXP | ir.Func.DEG | ir.Func.RAD:
             if func is ir.Func.SQRT and args[0][0] < 0:
                 return _WHOLE          # NaN is possible: claim nothing
-            return _monotone(_FUNCS[func], args[0])
+            return _monotone(FUNCS[func], args[0])
         case ir.Func.LOG:
             return _monotone(np.log, args[0]) if args[0][0] > 0 else _WHOLE
         case ir.Func.SIN | ir.Func.COS:
@@ -201,3 +159,4 @@ def atom_range(atom: ir.Compare | ir.BoolVar, box: Box) -> Interval:
         case ir.Cmp.NE:
             return _abs(d)
     return _WHOLE
+

@@ -1,6 +1,6 @@
-"""Incremental STL: the robustness signal of the current prefix, one sample at a time.
+"""Incremental STL in *signal mode*: the robustness signal of the current prefix.
 
-After k samples, an operator in *signal mode* holds ``sig[p] = ρ(φ, σ[p : k])`` for
+After k samples, an operator in signal mode holds ``sig[p] = ρ(φ, σ[p : k])`` for
 every position p < k (positions ≥ k are the empty suffix, worth ``empty``).  A
 formula's windows look forward only, so this is also ρ(φ, σ^{[p, k−1]}) — the
 leaf of a tree on every segment that ends now.  When sample k arrives only the
@@ -13,18 +13,14 @@ last ``dirty`` positions can change (their windows reach the end)::
 so signal mode costs, per sample and per stream (vectorized over the batch):
 atoms and connectives O(d); X O(d); F/G[a,b] O(d·(b−a)); U[a,b] O(d·b);
 unbounded F/G O(k) (a reversed running extremum); unbounded U O(k log k)
-(a clamp-composition scan of U[p] = max(ψ[p], min(φ[p], U[p+1]))).
+(a clamp-composition scan of U[p] = max(ψ[p], min(φ[p], U[p+1]))).  Position p is
+final once p ≤ k − d, so ρ(φ, σ[0:k]) is final from k = d on (``settle``).
 
-Where only position 0 is needed (the formula of a leaf at the root, through
-connectives), an unbounded F/G/U over operands of finite ``dirty`` runs in
-*first mode*: a running extremum over the positions that are final
-(p ≤ k − d) plus the O(d) tail that may still change — O(d) per sample::
-
-    ρ(G[a,∞) φ, σ[0:k]) = min(min_{a ≤ i ≤ k−d} φ[i], min_{k−d < i < k, i ≥ a} φ[i])
+Operators that compute position 0 only (*first mode*, a leaf at the root) and the
+construction that chooses between the two are in :mod:`tbtc.online.first`.
 """
 from __future__ import annotations
 
-import functools
 import math
 from collections.abc import Mapping
 
@@ -33,9 +29,11 @@ from numpy.lib.stride_tricks import sliding_window_view
 
 from tbtc import ir
 from tbtc.online.buffer import Buffer
-from tbtc.online.expr import atom_value
+from tbtc.eval.facts import empty_robustness
+from tbtc.online.compile import compile_atom
 
-__all__ = ["FormulaOp", "build_formula", "combine"]
+__all__ = ["FormulaOp", "combine", "Atom", "Connective", "NextOp", "Window", "UnboundedWindow",
+           "BoundedUntil", "UnboundedUntil", "ext", "max_dirty", "reducer"]
 
 INF = math.inf
 Row = Mapping[str, np.ndarray]
@@ -49,6 +47,11 @@ class FormulaOp:
     empty: float = -INF
     dirty: int | None = 1
     has_sig: bool = True
+
+    @property
+    def settle(self) -> int | None:
+        """The prefix length from which ρ(φ, σ[0:k]) is final (``None``: never)."""
+        return self.dirty if self.has_sig else None
 
     def __init__(self, node: ir.Formula, n: int, children: tuple["FormulaOp", ...] = ()):
         self.node, self.n, self.children = node, n, children
@@ -72,7 +75,7 @@ class FormulaOp:
         return self.sig.a[0].copy()
 
 
-def _ext(op: FormulaOp, lo: int, hi: int, k: int) -> np.ndarray:
+def ext(op: FormulaOp, lo: int, hi: int, k: int) -> np.ndarray:
     """Positions ``lo … hi`` of ``op``'s signal, those ≥ k being the empty suffix."""
     out = np.full((max(hi - lo + 1, 0), op.n), op.empty)
     top = min(hi + 1, k)
@@ -81,7 +84,7 @@ def _ext(op: FormulaOp, lo: int, hi: int, k: int) -> np.ndarray:
     return out
 
 
-def _max_dirty(ops: tuple[FormulaOp, ...]) -> int | None:
+def max_dirty(ops: tuple[FormulaOp, ...]) -> int | None:
     ds = [c.dirty for c in ops]
     return None if any(d is None for d in ds) else max(ds)
 
@@ -90,12 +93,11 @@ def _max_dirty(ops: tuple[FormulaOp, ...]) -> int | None:
 class Atom(FormulaOp):
     def __init__(self, node: ir.Formula, n: int) -> None:
         super().__init__(node, n)
-        self.empty = (INF if node.value else -INF) if isinstance(node, ir.BoolConst) else -INF
+        self.empty = float(empty_robustness(node))
+        self.value = compile_atom(node, n)
 
-    def tail(self, start: int, k: int, row: Row) -> np.ndarray:
-        if isinstance(self.node, ir.BoolConst):
-            return np.full((k - start, self.n), self.empty)
-        return atom_value(self.node, row, self.n)[None]
+    def step(self, k: int, row: Row) -> None:
+        self.sig.ensure(k)[k - 1] = self.value(row)
 
 
 def combine(node: ir.Formula, *xs):
@@ -122,7 +124,7 @@ class Connective(FormulaOp):
         super().__init__(node, n, children)
         self.empty = float(combine(node, *(c.empty for c in children)))
         self.has_sig = all(c.has_sig for c in children)
-        self.dirty = _max_dirty(children)
+        self.dirty = max_dirty(children)
 
     def step(self, k: int, row: Row) -> None:
         if self.has_sig:
@@ -139,6 +141,13 @@ class Connective(FormulaOp):
             return super().first(k)
         return combine(self.node, *(c.first(k) for c in self.children))
 
+    @property
+    def settle(self) -> int | None:
+        if self.has_sig:
+            return self.dirty
+        ds = [c.settle for c in self.children]
+        return None if None in ds else max(ds)
+
 
 # --------------------------------------------------------------------- temporal, signal mode
 class NextOp(FormulaOp):
@@ -150,10 +159,10 @@ class NextOp(FormulaOp):
         self.dirty = None if child.dirty is None else child.dirty + 1
 
     def tail(self, start: int, k: int, row: Row) -> np.ndarray:
-        return _ext(self.children[0], start + 1, k, k)
+        return ext(self.children[0], start + 1, k, k)
 
 
-def _reducer(node: ir.Eventually | ir.Always) -> tuple[np.ufunc, float]:
+def reducer(node: ir.Eventually | ir.Always) -> tuple[np.ufunc, float]:
     return (np.maximum, -INF) if isinstance(node, ir.Eventually) else (np.minimum, INF)
 
 
@@ -162,14 +171,32 @@ class Window(FormulaOp):
 
     def __init__(self, node: ir.Eventually | ir.Always, n: int, child: FormulaOp) -> None:
         super().__init__(node, n, (child,))
-        self.op, _ = _reducer(node)
+        self.op, _ = reducer(node)
         self.empty = child.empty
         self.dirty = None if child.dirty is None else child.dirty + node.hi
 
     def tail(self, start: int, k: int, row: Row) -> np.ndarray:
+        """Positions whose window is inside the prefix (p + b < k: as many as the child's
+        dirty) reduce it; the b others are a suffix extremum of the real part combined
+        with ρ(φ, ε) — O(d·(b − a) + b) rather than O(d·b·(b − a))."""
         a, b = self.node.lo, self.node.hi
-        e = _ext(self.children[0], start + a, k - 1 + b, k)
-        return self.op.reduce(sliding_window_view(e, b - a + 1, axis=0), axis=-1)
+        x, out = self.children[0].sig.a, np.empty((k - start, self.n))
+        full = max(0, k - b - start)                   # rows start … start + full − 1
+        if full == 1:
+            out[0] = self.op.reduce(x[start + a:start + b + 1], axis=0)
+        elif full:
+            e = x[start + a:k]                         # contiguous rows of the buffer
+            # the (full, w, n) sliding view, built directly: sliding_window_view costs ~20 µs
+            out[:full] = self.op.reduce(np.ndarray(
+                (full, b - a + 1, self.n), e.dtype, e, 0,
+                (e.strides[0], e.strides[0], e.strides[1])), axis=1)
+        p0 = start + full                              # windows reaching past the end
+        real = max(0, k - a - p0)                      # rows whose window meets the prefix
+        if real:
+            suffix = self.op.accumulate(x[p0 + a:k][::-1], axis=0)[::-1]
+            out[full:full + real] = self.op(suffix, self.empty)
+        out[full + real:] = self.empty
+        return out
 
 
 class UnboundedWindow(FormulaOp):
@@ -179,7 +206,7 @@ class UnboundedWindow(FormulaOp):
 
     def __init__(self, node: ir.Eventually | ir.Always, n: int, child: FormulaOp) -> None:
         super().__init__(node, n, (child,))
-        self.op, self.empty = _reducer(node)
+        self.op, self.empty = reducer(node)
 
     def tail(self, start: int, k: int, row: Row) -> np.ndarray:
         a = self.node.lo
@@ -202,14 +229,14 @@ class BoundedUntil(FormulaOp):
     def __init__(self, node: ir.Until, n: int, left: FormulaOp, right: FormulaOp) -> None:
         super().__init__(node, n, (left, right))
         self.empty = _until_empty(node, left, right)
-        d = _max_dirty((left, right))
+        d = max_dirty((left, right))
         self.dirty = None if d is None else d + node.hi
 
     def tail(self, start: int, k: int, row: Row) -> np.ndarray:
         a, b = self.node.lo, self.node.hi
         rows = k - start
-        phi = _ext(self.children[0], start, k - 1 + b, k)
-        psi = _ext(self.children[1], start, k - 1 + b, k)
+        phi = ext(self.children[0], start, k - 1 + b, k)
+        psi = ext(self.children[1], start, k - 1 + b, k)
         best = np.full((rows, self.n), -INF)
         left = np.full((rows, self.n), INF)
         for i in range(b + 1):
@@ -256,122 +283,3 @@ class UnboundedUntil(FormulaOp):
         head = np.minimum.reduce(sliding_window_view(phi, a, axis=0)[: k - a], axis=-1)
         out[: k - a] = np.minimum(head, v[a:])
         return out
-
-
-# --------------------------------------------------------------------- first mode
-class FirstWindow(FormulaOp):
-    """F/G[a,∞) at position 0 only: running extremum of final positions plus the tail."""
-
-    has_sig = False
-    dirty = None
-
-    def __init__(self, node: ir.Eventually | ir.Always, n: int, child: FormulaOp) -> None:
-        super().__init__(node, n, (child,))
-        self.op, self.empty = _reducer(node)
-        self.acc = np.full(n, self.empty)
-        self.done = node.lo              # the next position to fold into acc
-
-    def step(self, k: int, row: Row) -> None:
-        child = self.children[0]
-        child.step(k, row)
-        final = min(k - child.dirty, k - 1)
-        if final >= self.done:
-            self.acc = self.op(self.acc, self.op.reduce(child.sig.a[self.done:final + 1], axis=0))
-            self.done = final + 1
-
-    def first(self, k: int) -> np.ndarray:
-        tail = self.children[0].sig.a[self.done:k]
-        if tail.shape[0] == 0:
-            return self.acc.copy()
-        return self.op(self.acc, self.op.reduce(tail, axis=0))
-
-
-class FirstUntil(FormulaOp):
-    """φ U[a,∞) ψ at position 0: max_{a ≤ i < k} min(ψ[i], min_{j<i} φ[j]), folded as final."""
-
-    has_sig = False
-    dirty = None
-
-    def __init__(self, node: ir.Until, n: int, left: FormulaOp, right: FormulaOp) -> None:
-        super().__init__(node, n, (left, right))
-        self.empty = -INF
-        self.acc = np.full(n, -INF)      # max of the folded terms
-        self.prefix = np.full(n, INF)    # min φ[0 … done−1]
-        self.done = 0
-
-    def _terms(self, lo: int, hi: int) -> tuple[np.ndarray, np.ndarray]:
-        """max of the terms i ∈ [lo, hi) with i ≥ a, and min φ[0 … hi−1]."""
-        phi = self.children[0].sig.a[lo:hi]
-        psi = self.children[1].sig.a[lo:hi]
-        before = np.minimum(self.prefix, np.minimum.accumulate(
-            np.concatenate([np.full((1, self.n), INF), phi[:-1]]), axis=0))
-        terms = np.minimum(psi, before)[max(0, self.node.lo - lo):]
-        best = terms.max(axis=0) if terms.shape[0] else np.full(self.n, -INF)
-        return np.maximum(self.acc, best), np.minimum(self.prefix, phi.min(axis=0))
-
-    def step(self, k: int, row: Row) -> None:
-        for c in self.children:
-            c.step(k, row)
-        final = min(k - _max_dirty(self.children), k - 1)
-        if final >= self.done:
-            self.acc, self.prefix = self._terms(self.done, final + 1)
-            self.done = final + 1
-
-    def first(self, k: int) -> np.ndarray:
-        if k <= self.done:
-            return self.acc.copy()
-        return self._terms(self.done, k)[0]
-
-
-# --------------------------------------------------------------------- construction
-@functools.singledispatch
-def build_formula(node: ir.Formula, n: int, first: bool = False) -> FormulaOp:
-    """The incremental operator for ``node``; ``first``: only position 0 is read."""
-    raise TypeError(f"not a formula node: {type(node).__name__}")
-
-
-@build_formula.register(ir.BoolConst)
-@build_formula.register(ir.BoolVar)
-@build_formula.register(ir.Compare)
-def _(node: ir.Formula, n: int, first: bool = False) -> FormulaOp:
-    return Atom(node, n)
-
-
-@build_formula.register
-def _(node: ir.Not, n: int, first: bool = False) -> FormulaOp:
-    return Connective(node, n, (build_formula(node.arg, n, first),))
-
-
-@build_formula.register(ir.And)
-@build_formula.register(ir.Or)
-@build_formula.register(ir.Implies)
-@build_formula.register(ir.Iff)
-def _(node: ir.Formula, n: int, first: bool = False) -> FormulaOp:
-    return Connective(node, n, (build_formula(node.left, n, first),
-                                build_formula(node.right, n, first)))
-
-
-@build_formula.register
-def _(node: ir.Next, n: int, first: bool = False) -> FormulaOp:
-    return NextOp(node, n, build_formula(node.arg, n))
-
-
-@build_formula.register(ir.Eventually)
-@build_formula.register(ir.Always)
-def _(node: ir.Eventually | ir.Always, n: int, first: bool = False) -> FormulaOp:
-    child = build_formula(node.arg, n)
-    if node.hi is not None:
-        return Window(node, n, child)
-    if first and child.dirty is not None:
-        return FirstWindow(node, n, child)
-    return UnboundedWindow(node, n, child)
-
-
-@build_formula.register
-def _(node: ir.Until, n: int, first: bool = False) -> FormulaOp:
-    left, right = build_formula(node.left, n), build_formula(node.right, n)
-    if node.hi is not None:
-        return BoundedUntil(node, n, left, right)
-    if first and _max_dirty((left, right)) is not None:
-        return FirstUntil(node, n, left, right)
-    return UnboundedUntil(node, n, left, right)

@@ -9,18 +9,26 @@ After k samples a tree operator holds, for every stream of its cohort, either
 What each operator asks of its children (LANGUAGE.md §6)::
 
     leaf φ            the formula's prefix signal: ρ(φ, σ^{[s,k−1]}) = sig[s]
-    par[M]            the children in the same mode, M-th largest         O(c·k)
-    timeout[t]        the child, each start frozen once its t samples are in   O(k)
+    par[M]            the children in the same mode, M-th largest    O(c) first, O(c·k) all
+    timeout[t]        the child, each start frozen once its t samples are in  O(1) / O(k)
     seq(T1, T2)       ρ = max_{i ≥ s} min(ρ(T1, [s,i]), ρ(T2, [i+1,k−1])):
-                      T1's values are final once i < k, so they are kept as a history
-                      (first mode: a vector h[i], O(k) per sample; all mode: a table
-                      H[s,i], O(k²)); T2 in all mode
-    fallback          max_{i ≥ s} max_j ρ(Tj, [i,k−1]): a reversed running max   O(c·k)
-    repeat[a,b]       powers T^j = seq(T, T^{j−1}) on the child's history table,
-                      O(b·k²); b = ∞: the star S = max(T^0, seq(T, S)), O(k²) with a
-                      loop over starts, then a copies of seq
+                      first mode: T1 in first mode, T2 an *ends* stream of
+                      :mod:`tbtc.online.chain` (O(d) for leaves of bounded STL);
+                      all mode: T1's values are final once i < k, kept as a table
+                      H[s,i], O(k²); T2 in all mode
+    fallback          first mode: the chain's ends stream (O(Σ children));
+                      all mode: max_{i ≥ s} max_j ρ(Tj, [i,k−1]), a reversed running max  O(c·k)
+    repeat[a,b]       first mode: the chain's ends stream, one copy of T per count, O(b·T);
+                      all mode: powers T^j = seq(T, T^{j−1}) on the child's history
+                      table, O(b·k²); b = ∞: the star S = max(T^0, seq(T, S)), O(k²)
+                      with a loop over starts, then a copies of seq
 
-Every cost is per sample, vectorized over the n streams.
+Every cost is per sample, vectorized over the n streams, plus the children's.  All mode
+is only built where an ends stream has no cheaper form (below a seq/fallback/repeat:
+par[M > 1], timeout, or a leaf with an until or nested unbounded operators, see
+:class:`tbtc.online.chain.AllModeEnds`).  ``settle`` is the prefix
+length from which a first-mode value is final (bounded leaves under par/timeout/not/
+and/or); the monitor stops stepping a tree once it has settled.
 """
 from __future__ import annotations
 
@@ -31,7 +39,9 @@ import numpy as np
 
 from tbtc import ir
 from tbtc.online.buffer import Buffer, Table
-from tbtc.online.formula import FormulaOp, Row, build_formula
+from tbtc.online.chain import build_ends
+from tbtc.online.first import build_formula
+from tbtc.online.formula import FormulaOp, Row
 
 __all__ = ["TreeOp", "build_tree"]
 
@@ -60,6 +70,11 @@ class TreeOp:
     def compute(self, k: int) -> np.ndarray:
         raise NotImplementedError
 
+    @property
+    def settle(self) -> int | None:
+        """The prefix length from which ``out`` (first mode) is final; ``None``: never."""
+        return None
+
 
 class LeafOp(TreeOp):
     def __init__(self, node: ir.Leaf, n: int, first: bool) -> None:
@@ -79,12 +94,24 @@ class LeafOp(TreeOp):
         out[k] = f.empty
         return out
 
+    @property
+    def settle(self) -> int | None:
+        return self.formula.settle if self.first else None
+
 
 class ParallelOp(TreeOp):
     def compute(self, k: int) -> np.ndarray:
-        values = np.stack([c.out for c in self.children])
+        outs, m = [c.out for c in self.children], self.node.m
+        if m == 1 or m == len(outs):         # max / min: no sort (both propagate NaN)
+            return functools.reduce(np.maximum if m == 1 else np.minimum, outs)
+        values = np.stack(outs)
         best = np.sort(values, axis=0)[len(self.children) - self.node.m]
         return np.where(np.isnan(values).any(axis=0), np.nan, best)
+
+    @property
+    def settle(self) -> int | None:
+        ds = [c.settle for c in self.children]
+        return None if not self.first or None in ds else max(ds)
 
 
 class TimeoutOp(TreeOp):
@@ -111,6 +138,13 @@ class TimeoutOp(TreeOp):
             out[: s + 1] = a[: s + 1]
         return out
 
+    @property
+    def settle(self) -> int | None:
+        if not self.first:
+            return None
+        child = self.children[0].settle
+        return self.node.t if child is None else min(self.node.t, child)
+
 
 def _seq_all(table: np.ndarray, rest: np.ndarray, k: int) -> np.ndarray:
     """out[s] = max_{s ≤ i < k} min(H[s,i], rest[i+1]); out[k] = −∞ (H[s,i] = −∞ for i < s)."""
@@ -134,27 +168,58 @@ class History:
 
 
 class SequenceOp(TreeOp):
+    """All mode: out[s] = max_{s ≤ i < k} min(H[s,i], ρ(T2, [i+1, k−1]))."""
+
     def __init__(self, node: ir.Sequence, n: int, first: bool,
                  children: tuple[TreeOp, TreeOp]) -> None:
         super().__init__(node, n, first, children)
-        self.history: Buffer | History = Buffer(n) if first else History(n)
+        self.history = History(n)
 
     def compute(self, k: int) -> np.ndarray:
         t1, t2 = (c.out for c in self.children)
-        if self.first:
-            h = self.history.ensure(max(k, 1))
-            if k:
-                h[k - 1] = t1
-                return np.minimum(h[:k], t2[1:k + 1]).max(axis=0)
-            return np.full(self.n, -INF)
         return _seq_all(self.history.record(k, t1), t2, k)
 
 
+class SequenceFirst(TreeOp):
+    """First mode: max(E2[k−1], min(ρ(T1, [0,k−1]), ρ(T2, ∅))), E2 on w2[s] = ρ(T1, [0,s−1])."""
+
+    def __init__(self, node: ir.Sequence, n: int) -> None:
+        kids = node.children
+        super().__init__(node, n, True, (build_tree(kids[0], n, True),))
+        self.rest = build_ends(kids[1] if len(kids) == 2 else ir.Sequence(kids[1:]), n)
+        self.last = np.full(n, -INF)
+
+    def step(self, k: int, row: Row) -> None:
+        t1 = self.children[0]
+        t1.step(k, row)
+        e2 = self.rest.step(k, row, self.last)
+        self.last = t1.out.copy()
+        self.out = np.maximum(e2, np.minimum(self.last, self.rest.empty))
+
+    def compute(self, k: int) -> np.ndarray:
+        return np.full(self.n, -INF)            # k = 0: no split point
+
+
+class EndsFirst(TreeOp):
+    """First mode of any tree as its ends stream on w = (+∞, −∞, −∞, …): E[k−1] = ρ(T, [0, k−1])."""
+
+    def __init__(self, node: ir.Tree, n: int) -> None:
+        super().__init__(node, n, True)
+        self.ends = build_ends(node, n)
+        self.top, self.bottom = np.full(n, INF), np.full(n, -INF)
+
+    def step(self, k: int, row: Row) -> None:
+        self.out = self.ends.step(k, row, self.top if k == 1 else self.bottom)
+
+    def compute(self, k: int) -> np.ndarray:
+        return np.full(self.n, self.ends.empty)
+
+
 class FallbackOp(TreeOp):
+    """All mode: out[s] = max_{i ≥ s} max_j ρ(Tj, [i, k−1])."""
+
     def compute(self, k: int) -> np.ndarray:
         w = np.max(np.stack([c.out[:k] for c in self.children]), axis=0)
-        if self.first:
-            return w.max(axis=0) if k else np.full(self.n, -INF)
         out = np.full((k + 1, self.n), -INF)
         out[:k] = np.maximum.accumulate(w[::-1], axis=0)[::-1]
         return out
@@ -190,7 +255,7 @@ class RepeatOp(TreeOp):
                 power = _seq_all(table, power, k)
                 if j >= a:
                     best = np.maximum(best, power)
-        return best[0].copy() if self.first else best
+        return best
 
 
 # --------------------------------------------------------------------- construction
@@ -218,6 +283,8 @@ def _(node: ir.Timeout, n: int, first: bool = True) -> TreeOp:
 
 @build_tree.register
 def _(node: ir.Sequence, n: int, first: bool = True) -> TreeOp:
+    if first:
+        return SequenceFirst(node, n).start()
     kids = node.children
     rest = build_tree(ir.Sequence(kids[1:]), n, False) if len(kids) > 2 \
         else build_tree(kids[1], n, False)
@@ -226,10 +293,14 @@ def _(node: ir.Sequence, n: int, first: bool = True) -> TreeOp:
 
 @build_tree.register
 def _(node: ir.Fallback, n: int, first: bool = True) -> TreeOp:
+    if first:
+        return EndsFirst(node, n).start()
     kids = tuple(build_tree(c, n, False) for c in node.children)
     return FallbackOp(node, n, first, kids).start()
 
 
 @build_tree.register
 def _(node: ir.Repeat, n: int, first: bool = True) -> TreeOp:
+    if first:
+        return EndsFirst(node, n).start()
     return RepeatOp(node, n, first, build_tree(node.child, n, False)).start()

@@ -1,0 +1,1 @@
+"""The grid-world pipeline of the seed paper (see README.md): ``python -m examples.gridworld``."""

@@ -1,0 +1,487 @@
+"""System models that constrain a repaired trace: grid worlds, integrators, Dubins cars, LTI.
+
+The encoder creates one model variable per signal and time step (with the signal's declared
+bounds) and calls ``dynamics.constrain(m, states, original, length, free_start)``; the
+dynamics adds its own variables and rows.  Signals it does not govern stay fixed to the
+original trace (the encoder's job).  Unless ``free_start``, the first state equals the
+original trace's first sample.
+
+>>> from tbtc.milp.model import Model
+>>> m = Model(); x = m.add_vars(3, 0, 9, name="x")
+>>> SingleIntegrator(v=1.0, dt=1.0, signals=("x",)).constrain(
+...     m, {"x": x}, {"x": np.array([0.0, 1.0, 2.0])}, 3, free_start=False)
+>>> m.num_rows
+3
+"""
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+from typing import Mapping, Protocol, Sequence
+
+import numpy as np
+
+from tbtc.errors import EncodingError, UsageError
+from tbtc.ir import Span
+from tbtc.milp.model import INF, Model, VarType
+
+__all__ = ["Dynamics", "Grid", "SingleIntegrator", "Dubins", "LTI", "parse_model"]
+
+
+class Dynamics(Protocol):
+    """What the encoder needs from a system model."""
+
+    signals: tuple[str, ...]
+
+    def constrain(self, m: Model, states: Mapping[str, np.ndarray],
+                  original: Mapping[str, np.ndarray], length: int, free_start: bool) -> None:
+        ...
+
+
+def _columns(signals: Sequence[str], states: Mapping[str, np.ndarray], length: int,
+             who: str) -> list[np.ndarray]:
+    out = []
+    for s in signals:
+        if s not in states:
+            raise EncodingError(f"{who} governs signal {s!r}, which the spec does not declare",
+                                None, f"declare `signal {s}` or pass signals=... to the model")
+        idx = np.asarray(states[s], dtype=np.int64)
+        if idx.shape != (length,):
+            raise EncodingError(f"{who}: signal {s!r} has {idx.size} state variables, "
+                                f"expected {length}")
+        out.append(idx)
+    return out
+
+
+def _fix_start(m: Model, cols: list[np.ndarray], signals: Sequence[str],
+               original: Mapping[str, np.ndarray], name: str) -> None:
+    x0 = np.array([float(np.asarray(original[s])[0]) for s in signals])
+    m.add_rows(np.arange(len(cols)), [c[0] for c in cols], 1.0, x0, x0, name=f"{name}_start")
+
+
+def _differences(m: Model, a: np.ndarray, b: np.ndarray, lo, hi, name: str) -> None:
+    """Rows ``lo <= a[t+1] - b[t] <= hi`` for every step (a, b state index arrays)."""
+    k = a.size - 1
+    t = np.arange(k)
+    m.add_rows(np.r_[t, t], np.r_[a[1:], b[:-1]], np.r_[np.ones(k), -np.ones(k)],
+               np.broadcast_to(lo, (k,)), np.broadcast_to(hi, (k,)), name=name)
+
+
+# ----------------------------------------------------------------------------- grid world
+class Grid:
+    """A gym-simplegrid world: integer cells, x = column, y = row, origin top-left.
+
+    Each step moves to one of the 4 neighbours or stays (unless ``stay=False``), never onto an
+    obstacle or off the map.  Exact MILP formulation, x and y integer (integer copies are
+    added for real-valued states):
+
+    * moves: the diamond ``-1 <= (x_{t+1} - x_t) ± (y_{t+1} - y_t) <= 1``, whose integer points
+      are exactly the stays and the 4 neighbour moves and which is their convex hull, so no
+      move binaries; without stay, ``Δx + Δy = 2 p_t - 1`` with one binary p_t per step;
+    * cells: a disjoint cover of the free cells by rectangles (:meth:`boxes`, 13 for the
+      10×10 grid world), one-hot binaries ``z[t,k]`` per step and
+      ``Σ_k x_lo,k z[t,k] <= x_t <= Σ_k x_hi,k z[t,k]`` (the same for y).  A map without
+      obstacles needs no box binaries, only the bounds.
+
+    Measured with HiGHS on the grid-world spec, 50-step demos (benchmarks/repair.py): one-hot
+    cell occupancy with reachability rows is over 14× slower (time limits), row runs instead
+    of boxes 1.2× (milp) to 1.5× (landmark), four move binaries per step about 2×, and
+    box-adjacency cuts z[t+1,k] <= Σ_{k' ~ k} z[t,k'] about 2× slower too.
+    """
+
+    def __init__(self, obstacles: np.ndarray, stay: bool = True,
+                 signals: tuple[str, str] = ("x", "y")) -> None:
+        obstacles = np.asarray(obstacles, dtype=bool)
+        if obstacles.ndim != 2 or 0 in obstacles.shape:
+            raise UsageError("a grid map must be a non-empty rows × columns array")
+        if obstacles.all():
+            raise UsageError("a grid map needs at least one free cell")
+        if len(signals) != 2:
+            raise UsageError(f"a grid governs two signals (column, row), got {signals!r}")
+        self.obstacles = obstacles
+        self.stay = bool(stay)
+        self.signals = tuple(signals)
+        self._boxes: np.ndarray | None = None
+
+    @classmethod
+    def from_file(cls, path: str | Path, stay: bool = True,
+                  signals: tuple[str, str] = ("x", "y")) -> "Grid":
+        """Read a map: rows of 0/1 (1 = obstacle), digits separated by spaces or not."""
+        path = Path(path)
+        try:
+            text = path.read_text()
+        except OSError as e:
+            raise UsageError(f"cannot read grid map {str(path)!r}: {e.strerror}") from None
+        rows: list[list[bool]] = []
+        for n, line in enumerate(text.splitlines(), 1):
+            body = line.split("#", 1)[0].replace(" ", "").replace("\t", "")
+            if not body:
+                continue
+            bad = next((i for i, ch in enumerate(body) if ch not in "01"), None)
+            if bad is not None:
+                col = line.index(body[bad]) + 1
+                raise UsageError(f"unexpected {body[bad]!r} in grid map", Span(str(path), n, col),
+                                 "write each row as 0 (free) and 1 (obstacle) digits")
+            if rows and len(body) != len(rows[0]):
+                raise UsageError(f"row has {len(body)} cells, the first row has {len(rows[0])}",
+                                 Span(str(path), n, 1), "every row needs the same length")
+            rows.append([ch == "1" for ch in body])
+        if not rows:
+            raise UsageError(f"grid map {str(path)!r} has no rows", None,
+                             "write rows of 0 (free) and 1 (obstacle)")
+        return cls(np.array(rows, dtype=bool), stay, signals)
+
+    def boxes(self) -> np.ndarray:
+        """Free rectangles ``(x_lo, x_hi, y_lo, y_hi)`` whose union is the free cells.
+
+        Greedy: the largest free rectangle of cells not yet covered, until none is left; a
+        partition, because overlapping boxes make equivalent choices that slow branching.
+        13 boxes for the grid-world map instead of 90 cells or 17 row runs.
+        """
+        if self._boxes is None:
+            self._boxes = self._cover()
+        return self._boxes
+
+    def _cover(self) -> np.ndarray:
+        free = ~self.obstacles
+        rows, cols = free.shape
+        if rows * cols > 1024:                       # the enumeration below is (rows·cols)²
+            return self._row_runs()
+        r0, r1, c0, c1 = (a.ravel() for a in np.meshgrid(
+            np.arange(rows), np.arange(rows), np.arange(cols), np.arange(cols), indexing="ij"))
+        keep = (r0 <= r1) & (c0 <= c1)
+        r0, r1, c0, c1 = r0[keep], r1[keep] + 1, c0[keep], c1[keep] + 1
+
+        def count(mask: np.ndarray) -> np.ndarray:
+            p = np.zeros((rows + 1, cols + 1), dtype=np.int64)
+            p[1:, 1:] = mask.cumsum(0).cumsum(1)
+            return p[r1, c1] - p[r0, c1] - p[r1, c0] + p[r0, c0]
+        area = (r1 - r0) * (c1 - c0)
+        ok = count(self.obstacles) == 0
+        r0, r1, c0, c1, area = r0[ok], r1[ok], c0[ok], c1[ok], area[ok]
+        uncovered, out = free.copy(), []
+        while uncovered.any():
+            gain = np.where(count(uncovered) == area, area, -1)     # disjoint: no symmetry
+            k = int(np.argmax(gain))
+            out.append((c0[k], c1[k] - 1, r0[k], r1[k] - 1))
+            uncovered[r0[k]:r1[k], c0[k]:c1[k]] = False
+        return np.array(out, dtype=np.int64)
+
+    def _row_runs(self) -> np.ndarray:
+        out = []
+        for y, cells in enumerate(~self.obstacles):
+            padded = np.r_[False, cells, False]
+            starts = np.flatnonzero(~padded[:-1] & padded[1:])
+            stops = np.flatnonzero(padded[:-1] & ~padded[1:]) - 1
+            out.extend((a, b, y, y) for a, b in zip(starts, stops))
+        return np.array(out, dtype=np.int64)
+
+    def constrain(self, m: Model, states: Mapping[str, np.ndarray],
+                  original: Mapping[str, np.ndarray], length: int, free_start: bool) -> None:
+        xs, ys = _columns(self.signals, states, length, "the grid model")
+        rows, cols = self.obstacles.shape
+        m.set_bounds(xs, lb=np.maximum(m.bounds()[0][xs], 0),
+                     ub=np.minimum(m.bounds()[1][xs], cols - 1))
+        m.set_bounds(ys, lb=np.maximum(m.bounds()[0][ys], 0),
+                     ub=np.minimum(m.bounds()[1][ys], rows - 1))
+        self._integral(m, xs, cols - 1, "grid_cell_x")
+        self._integral(m, ys, rows - 1, "grid_cell_y")
+        if not free_start:
+            self._check_start(original)
+            _fix_start(m, [xs, ys], self.signals, original, "grid")
+        if length > 1:
+            self._moves(m, xs, ys, length)
+        self._free_cells(m, xs, ys, length)
+
+    def _check_start(self, original: Mapping[str, np.ndarray]) -> None:
+        x0, y0 = (float(np.asarray(original[s])[0]) for s in self.signals)
+        rows, cols = self.obstacles.shape
+        if not (x0.is_integer() and y0.is_integer() and 0 <= x0 < cols and 0 <= y0 < rows):
+            raise EncodingError(f"the trace starts at ({x0:g}, {y0:g}), not a cell of the "
+                                f"{cols}×{rows} map", None, "repair with --free-start")
+        if self.obstacles[int(y0), int(x0)]:
+            raise EncodingError(f"the trace starts on the obstacle ({x0:g}, {y0:g})", None,
+                                "repair with --free-start")
+
+    def _moves(self, m: Model, xs: np.ndarray, ys: np.ndarray, length: int) -> None:
+        # |Δx| + |Δy| <= 1 is the diamond -1 <= Δx ± Δy <= 1: integer points are exactly the
+        # stays and the 4 neighbour moves, and it is the convex hull of those moves.
+        k = length - 1
+        t = np.repeat(np.arange(k), 4)
+        for sign, name in ((1.0, "grid_step_sum"), (-1.0, "grid_step_diff")):
+            cols = np.c_[xs[1:], xs[:-1], ys[1:], ys[:-1]].ravel()
+            vals = np.tile([1.0, -1.0, sign, -sign], k)
+            if sign > 0 and not self.stay:
+                # Δx + Δy = 2 odd_t − 1 in {−1, 1}: no standing still
+                odd = m.add_vars(k, vtype=VarType.BINARY, name="grid_parity")
+                m.add_rows(np.r_[t, np.arange(k)], np.r_[cols, odd],
+                           np.r_[vals, np.full(k, -2.0)], -np.ones(k), -np.ones(k), name=name)
+            else:
+                m.add_rows(t, cols, vals, -np.ones(k), np.ones(k), name=name)
+
+    def _integral(self, m: Model, idx: np.ndarray, hi: int, name: str) -> None:
+        """Integer copies of continuous states (an int signal's states already are)."""
+        cont = idx[m.vtypes()[idx] == VarType.CONTINUOUS]
+        if cont.size:
+            copy = m.add_vars(cont.size, 0, hi, VarType.INTEGER, name=name)
+            r = np.arange(cont.size)
+            m.add_rows(np.r_[r, r], np.r_[cont, copy], np.r_[np.ones(r.size), -np.ones(r.size)],
+                       np.zeros(r.size), np.zeros(r.size), name=name)
+
+    def _free_cells(self, m: Model, xs: np.ndarray, ys: np.ndarray, length: int) -> None:
+        if not self.obstacles.any():
+            return
+        boxes = self.boxes().astype(float)
+        n = len(boxes)
+        z = m.add_vars(length * n, vtype=VarType.BINARY, name="grid_box").reshape(length, n)
+        t = np.arange(length)
+        zt = np.repeat(t, n)
+        m.add_rows(zt, z.ravel(), 1.0, np.ones(length), np.ones(length), name="grid_one_box")
+        rows = np.r_[zt, t]
+        for j, (name, target, lo, hi) in enumerate((("x_lo", xs, -INF, 0), ("x_hi", xs, 0, INF),
+                                                    ("y_lo", ys, -INF, 0), ("y_hi", ys, 0, INF))):
+            # Σ_k lo_k z[t,k] <= x_t <= Σ_k hi_k z[t,k]
+            m.add_rows(rows, np.r_[z.ravel(), target],
+                       np.r_[np.tile(boxes[:, j], length), -np.ones(length)],
+                       np.full(length, lo, dtype=float), np.full(length, hi, dtype=float),
+                       name=f"grid_box_{name}")
+
+
+# ----------------------------------------------------------------------------- continuous
+class SingleIntegrator:
+    """``|p_{t+1} − p_t| <= v·dt`` on every governed axis."""
+
+    def __init__(self, v: float, dt: float, signals: tuple[str, ...] = ("x", "y")) -> None:
+        if not (v >= 0 and dt > 0 and math.isfinite(v) and math.isfinite(dt)):
+            raise UsageError(f"integrator needs v >= 0 and dt > 0, got v={v}, dt={dt}")
+        self.v, self.dt, self.signals = float(v), float(dt), tuple(signals)
+
+    def constrain(self, m: Model, states: Mapping[str, np.ndarray],
+                  original: Mapping[str, np.ndarray], length: int, free_start: bool) -> None:
+        cols = _columns(self.signals, states, length, "the integrator model")
+        if not free_start:
+            _fix_start(m, cols, self.signals, original, "integrator")
+        step = self.v * self.dt
+        for s, c in zip(self.signals, cols):
+            if length > 1:
+                _differences(m, c, c, -step, step, name=f"integrator_{s}")
+
+
+class Dubins:
+    """Linearized Dubins car: the headings are data, only the speeds are decided.
+
+    With θ_t fixed, ``x_{t+1} = x_t + v_t cos θ_t dt``, ``y_{t+1} = y_t + v_t sin θ_t dt``,
+    ``0 <= v_t <= v`` is linear in (x, y, v_t).  θ_t is read from the ``heading`` column of the
+    original trace, which must then respect ``|wrap(θ_{t+1} − θ_t)| <= w·dt`` (checked).  With
+    ``heading=None`` θ_t is estimated from the original positions (atan2 of each step; a
+    standing step keeps the previous heading) and then rate-limited to ``w·dt`` per step,
+    so the fixed headings always satisfy the turn-rate bound.  The linearization is exactly
+    this freezing of θ: a repair cannot turn the car differently from the demonstration.
+    """
+
+    def __init__(self, v: float, w: float, dt: float, signals: tuple[str, str] = ("x", "y"),
+                 heading: str | None = "heading") -> None:
+        if not (v >= 0 and w >= 0 and dt > 0 and all(map(math.isfinite, (v, w, dt)))):
+            raise UsageError(f"dubins needs v >= 0, w >= 0 and dt > 0, got v={v}, w={w}, dt={dt}")
+        if len(signals) != 2:
+            raise UsageError(f"dubins governs two signals (x, y), got {signals!r}")
+        self.v, self.w, self.dt = float(v), float(w), float(dt)
+        self.signals, self.heading = tuple(signals), heading
+
+    def headings(self, original: Mapping[str, np.ndarray], length: int) -> np.ndarray:
+        """The fixed θ_t, t = 0 .. length-2."""
+        limit = self.w * self.dt
+        if self.heading is not None and self.heading in original:
+            th = np.asarray(original[self.heading], dtype=float)[: length]
+            turn = np.abs(_wrap(np.diff(th)))
+            bad = np.flatnonzero(turn > limit + 1e-9)
+            if bad.size:
+                raise EncodingError(f"heading {self.heading!r} turns by {turn[bad[0]]:.4g} rad "
+                                    f"at step {bad[0]}, more than w·dt = {limit:.4g}", None,
+                                    "raise w, or drop the heading column to estimate it")
+            return th[:-1]
+        if self.heading is not None and self.heading != "heading":
+            raise EncodingError(f"the trace has no heading column {self.heading!r}")
+        x, y = (np.asarray(original[s], dtype=float)[: length] for s in self.signals)
+        dx, dy = np.diff(x), np.diff(y)
+        raw = np.arctan2(dy, dx)
+        moving = np.hypot(dx, dy) > 1e-12
+        th = np.zeros(max(length - 1, 0))
+        prev = raw[moving][0] if moving.any() else 0.0
+        for t in range(th.size):        # a sequential clamp: each heading depends on the last
+            target = raw[t] if moving[t] else prev
+            prev = prev + float(np.clip(_wrap(target - prev), -limit, limit)) if t else target
+            th[t] = prev
+        return th
+
+    def constrain(self, m: Model, states: Mapping[str, np.ndarray],
+                  original: Mapping[str, np.ndarray], length: int, free_start: bool) -> None:
+        xs, ys = _columns(self.signals, states, length, "the dubins model")
+        if not free_start:
+            _fix_start(m, [xs, ys], self.signals, original, "dubins")
+        if length < 2:
+            return
+        th = self.headings(original, length)
+        k = length - 1
+        sp = m.add_vars(k, 0, self.v, name="dubins_speed")
+        t = np.arange(k)
+        for s, coef in ((xs, np.cos(th)), (ys, np.sin(th))):
+            m.add_rows(np.r_[t, t, t], np.r_[s[1:], s[:-1], sp],
+                       np.r_[np.ones(k), -np.ones(k), -coef * self.dt], np.zeros(k),
+                       np.zeros(k), name="dubins_step")
+
+
+def _wrap(a: np.ndarray | float) -> np.ndarray:
+    return (np.asarray(a) + np.pi) % (2 * np.pi) - np.pi
+
+
+class LTI:
+    """``x_{t+1} = A x_t + B u_t`` with ``u_min <= u_t <= u_max``; x is the governed signals."""
+
+    def __init__(self, A, B, u_lo, u_hi, signals: Sequence[str]) -> None:
+        self.A = np.atleast_2d(np.asarray(A, dtype=float))
+        self.B = np.asarray(B, dtype=float)
+        self.signals = tuple(signals)
+        n = len(self.signals)
+        if self.B.ndim == 1:
+            self.B = self.B.reshape(n, -1) if n else self.B.reshape(0, -1)
+        self.u_lo = np.atleast_1d(np.asarray(u_lo, dtype=float))
+        self.u_hi = np.atleast_1d(np.asarray(u_hi, dtype=float))
+        k = self.B.shape[1] if self.B.ndim == 2 else -1
+        problems = []
+        if n == 0:
+            problems.append("no signals")
+        if self.A.shape != (n, n):
+            problems.append(f"A is {_shape(self.A)}, expected {n}×{n} for {n} signals")
+        if self.B.ndim != 2 or self.B.shape[0] != n:
+            problems.append(f"B is {_shape(self.B)}, expected {n} rows")
+        if self.u_lo.shape != (k,) or self.u_hi.shape != (k,):
+            problems.append(f"u_min and u_max need {k} entries (B's columns), got "
+                            f"{self.u_lo.size} and {self.u_hi.size}")
+        elif np.any(self.u_lo > self.u_hi):
+            problems.append("u_min exceeds u_max")
+        if problems:
+            raise UsageError("LTI model: " + "; ".join(problems), None,
+                             'write {"signals": [...], "A": [[...]], "B": [[...]], '
+                             '"u_min": [...], "u_max": [...]}')
+
+    @classmethod
+    def from_file(cls, path: str | Path) -> "LTI":
+        """Read JSON ``{"signals", "A", "B", "u_min", "u_max"}`` or an .npz with those keys."""
+        path = Path(path)
+        try:
+            if path.suffix == ".npz":
+                with np.load(path, allow_pickle=False) as f:
+                    data = {k: f[k].tolist() for k in f.files}
+            else:
+                data = json.loads(path.read_text())
+        except FileNotFoundError:
+            raise UsageError(f"LTI model file {str(path)!r} does not exist") from None
+        except (OSError, ValueError) as e:
+            raise UsageError(f"cannot read LTI model {str(path)!r}: {e}") from None
+        keys = ("signals", "A", "B", "u_min", "u_max")
+        if not isinstance(data, dict) or any(k not in data for k in keys):
+            missing = [k for k in keys if not isinstance(data, dict) or k not in data]
+            raise UsageError(f"LTI model {str(path)!r} lacks {', '.join(missing)}", None,
+                             'write {"signals": [...], "A": [[...]], "B": [[...]], '
+                             '"u_min": [...], "u_max": [...]}')
+        try:
+            return cls(data["A"], data["B"], data["u_min"], data["u_max"],
+                       [str(s) for s in data["signals"]])
+        except (ValueError, TypeError) as e:
+            raise UsageError(f"LTI model {str(path)!r}: {e}") from None
+
+    def constrain(self, m: Model, states: Mapping[str, np.ndarray],
+                  original: Mapping[str, np.ndarray], length: int, free_start: bool) -> None:
+        cols = _columns(self.signals, states, length, "the LTI model")
+        if not free_start:
+            _fix_start(m, cols, self.signals, original, "lti")
+        if length < 2:
+            return
+        k, (n, p) = length - 1, self.B.shape
+        u = m.add_vars(k * p, np.tile(self.u_lo, k), np.tile(self.u_hi, k),
+                       name="lti_input").reshape(k, p)
+        x = np.stack(cols, axis=1)                                 # length × n indices
+        rows, cc, vals = [], [], []
+        # row (t, i): x_{t+1,i} − Σ_j A_ij x_{t,j} − Σ_l B_il u_{t,l} = 0
+        for i in range(n):
+            r = np.arange(k) * n + i
+            rows += [r, np.repeat(r, n), np.repeat(r, p)]
+            cc += [x[1:, i], x[:-1].ravel(), u.ravel()]
+            vals += [np.ones(k), np.tile(-self.A[i], k), np.tile(-self.B[i], k)]
+        m.add_rows(np.concatenate(rows), np.concatenate(cc), np.concatenate(vals),
+                   np.zeros(k * n), np.zeros(k * n), name="lti_step")
+
+
+def _shape(a: np.ndarray) -> str:
+    return "×".join(map(str, a.shape)) or "a scalar"
+
+
+# ----------------------------------------------------------------------------- CLI syntax
+_FORMS = {"grid": "grid:MAP[,stay=false][,signals=x+y]",
+          "integrator": "integrator:v=SPEED,dt=STEP[,signals=x+y]",
+          "dubins": "dubins:v=SPEED,w=TURN_RATE,dt=STEP[,signals=x+y][,heading=COLUMN]",
+          "lti": "lti:FILE.json|FILE.npz"}
+_PARAMS = {"grid": ({"stay", "signals"}, set()), "integrator": ({"signals"}, {"v", "dt"}),
+           "dubins": ({"signals", "heading"}, {"v", "w", "dt"}), "lti": (set(), set())}
+
+
+def parse_model(text: str, base: Path | None = None) -> Dynamics:
+    """The ``--model`` option: ``grid:MAP[,stay=false]``, ``integrator:v=..,dt=..``,
+    ``dubins:v=..,w=..,dt=..`` or ``lti:FILE``; relative files are found under ``base``.
+
+    >>> parse_model("integrator:v=0.5,dt=0.1").v
+    0.5
+    """
+    kind, sep, rest = text.strip().partition(":")
+    expected = "; ".join(_FORMS.values())
+    if kind not in _FORMS:
+        raise UsageError(f"unknown dynamics model {kind!r}" if sep else
+                         f"dynamics model {text!r} lacks its kind", None, f"write {expected}")
+    form = _FORMS[kind]
+    parts = [p.strip() for p in rest.split(",")] if rest.strip() else []
+    path = None
+    if kind in ("grid", "lti"):
+        if not parts or "=" in parts[0] or not parts[0]:
+            raise UsageError(f"{kind} model needs a file", None, f"write {form}")
+        path = Path(parts.pop(0))
+        if base is not None and not path.is_absolute():
+            path = Path(base) / path
+        if not path.is_file():
+            raise UsageError(f"{kind} model file {str(path)!r} does not exist", None,
+                             f"write {form}")
+    optional, required = _PARAMS[kind]
+    params: dict[str, str] = {}
+    for p in parts:
+        key, eq, value = (s.strip() for s in p.partition("="))
+        if not eq or not value:
+            raise UsageError(f"{kind} model: {p!r} is not key=value", None, f"write {form}")
+        if key not in optional | required:
+            raise UsageError(f"{kind} model has no parameter {key!r}", None, f"write {form}")
+        if key in params:
+            raise UsageError(f"{kind} model: {key!r} given twice", None, f"write {form}")
+        params[key] = value
+    missing = sorted(required - params.keys())
+    if missing:
+        raise UsageError(f"{kind} model needs {', '.join(missing)}", None, f"write {form}")
+    kw: dict[str, object] = {}
+    if "signals" in params:
+        kw["signals"] = tuple(s.strip() for s in params.pop("signals").split("+"))
+    if kind == "grid":
+        stay = params.pop("stay", "true").lower()
+        if stay not in ("true", "false"):
+            raise UsageError(f"grid model: stay={stay!r} is not true or false", None,
+                             f"write {form}")
+        return Grid.from_file(path, stay=stay == "true", **kw)  # type: ignore[arg-type]
+    if kind == "lti":
+        return LTI.from_file(path)  # type: ignore[arg-type]
+    if "heading" in params:
+        kw["heading"] = params.pop("heading")
+    for key, value in params.items():
+        try:
+            kw[key] = float(value)
+        except ValueError:
+            raise UsageError(f"{kind} model: {key}={value!r} is not a number", None,
+                             f"write {form}") from None
+    return (SingleIntegrator if kind == "integrator" else Dubins)(**kw)  # type: ignore[arg-type]

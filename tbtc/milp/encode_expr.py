@@ -1,0 +1,404 @@
+"""Linear terms, one-sided min/max and the exact lowering of predicate expressions.
+
+Every quantity of the encoding is an affine :class:`Lin` over model variables
+with interval bounds [lo, hi] that hold for *every* assignment inside the
+variable bounds (interval arithmetic, so each big-M is derived per row from
+declared signal bounds, never a constant).  The encoding is one-sided: a term
+L for a value v (robustness or expression) satisfies
+
+    LOWER:  L ≤ v in every feasible assignment, and L = v is attainable,
+    UPPER:  L ≥ v likewise,
+
+so max(a, b) from below and min(a, b) from above need one binary per
+argument (t ≤ a_k + M_k(1 − z_k), Σ z_k = 1, M_k = hi(t) − lo(a_k)), while
+min from below and max from above are plain LP rows (t ≤ a_k, t ≥ a_k).
+This is the standard MILP encoding of STL robustness (Raman et al., CDC 2014;
+Belta & Sadraddini, "Formal methods for control synthesis: an optimization
+perspective", 2019) with the big-M tightened per constraint.
+
+Euclidean norms ‖v‖ of two affine components (``hypot(a, b)``,
+``sqrt(a^2 + b^2)``) use K-gons (``sides``, default 16), both sound:
+UPPER uses the regular K-gon *inscribed* in the unit circle,
+‖v‖ ≤ max_k ⟨v, n_k⟩ / cos(π/K) (an LP), so "distance ≤ r" becomes "inside
+the K-gon inscribed in the circle of radius r"; LOWER uses the *circumscribed*
+K-gon, max_k ⟨v, n_k⟩ ≤ ‖v‖ (one binary per side), so "distance ≥ r" becomes
+"outside the K-gon circumscribed about it".  Other non-linear expressions
+raise :class:`~tbtc.errors.EncodingError` naming the predicate.
+"""
+from __future__ import annotations
+
+import enum
+import functools
+import math
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from tbtc import ir
+from tbtc.errors import EncodingError
+from tbtc.eval.expr import eval_expr
+from tbtc.milp.model import Model, VarType
+
+__all__ = ["Lin", "Sense", "Group", "Builder", "DEFAULT_SIDES"]
+
+INF = math.inf
+DEFAULT_SIDES = 16
+
+
+@dataclass(frozen=True, slots=True)
+class Lin:
+    """const + Σ vals[k]·x[cols[k]], whose value always lies in [lo, hi]."""
+
+    cols: tuple[int, ...]
+    vals: tuple[float, ...]
+    const: float
+    lo: float
+    hi: float
+
+    @staticmethod
+    def constant(c: float) -> "Lin":
+        return Lin((), (), float(c), float(c), float(c))
+
+    def __add__(self, other: "Lin") -> "Lin":
+        return Lin(self.cols + other.cols, self.vals + other.vals, self.const + other.const,
+                   self.lo + other.lo, self.hi + other.hi)
+
+    def scale(self, c: float) -> "Lin":
+        lo, hi = (c * self.lo, c * self.hi) if c >= 0 else (c * self.hi, c * self.lo)
+        if c == 0:
+            lo = hi = 0.0
+        return Lin(self.cols, tuple(c * v for v in self.vals), c * self.const, lo, hi)
+
+    def value(self, x: np.ndarray) -> float:
+        return self.const + float(np.dot(np.asarray(self.vals), x[list(self.cols)])) \
+            if self.cols else self.const
+
+
+class Sense(enum.Enum):
+    LOWER = 1
+    UPPER = -1
+
+    @property
+    def flip(self) -> "Sense":
+        return Sense.UPPER if self is Sense.LOWER else Sense.LOWER
+
+
+@dataclass(frozen=True)
+class Group:
+    """A set of binaries of which one (par: at least M) is chosen, and what they mean.
+
+    ``key`` says where it comes from (a tree node's path and segment, or a
+    formula position); ``values(columns)`` gives each option's value on a trace
+    (for landmarks: the witness is the argmax).  ``binaries[k]`` = 1 chooses
+    ``options[k]``, except for a two-way max, whose single binary chooses the
+    first option at 1 and the second at 0.
+    """
+
+    key: tuple
+    binaries: np.ndarray
+    options: tuple
+    values: Callable[[Mapping[str, np.ndarray]], np.ndarray] | None = None
+
+
+class Builder:
+    """Variables, rows (buffered, flushed as one block) and one-sided min/max over Lin."""
+
+    def __init__(self, model: Model, signals: Sequence[ir.SignalDecl], length: int,
+                 fixed: Mapping[str, np.ndarray], sides: int = DEFAULT_SIDES) -> None:
+        if sides < 3:
+            raise ValueError("a polygon needs at least 3 sides")
+        self.model, self.n, self.sides = model, length, sides
+        self.decls = {d.name: d for d in signals}
+        self.fixed = {k: np.asarray(v, dtype=np.float64) for k, v in fixed.items()}
+        self.states: dict[str, np.ndarray] = {}
+        self._bounds: dict[int, tuple[float, float]] = {}
+        self._rows: list[tuple[tuple[int, ...], tuple[float, ...], float, float]] = []
+        self.groups: list[Group] = []
+        self.predicate: ir.Formula | None = None
+        for d in signals:
+            if d.name in self.fixed:
+                continue
+            b = d.bounds or (-INF, INF)
+            vtype = {ir.SigType.REAL: VarType.CONTINUOUS, ir.SigType.INT: VarType.INTEGER,
+                     ir.SigType.BOOL: VarType.BINARY}[d.type]
+            idx = model.add_vars(length, b[0], b[1], vtype, name=d.name)
+            self.states[d.name] = idx
+            for j in idx:
+                self._bounds[int(j)] = b
+
+    # ------------------------------------------------------------------ primitives
+    def var(self, lo: float, hi: float, vtype: VarType = VarType.CONTINUOUS,
+            name: str = "aux") -> Lin:
+        j = self.model.add_var(lo, hi, vtype, name)
+        self._bounds[j] = (lo, hi)
+        return Lin((j,), (1.0,), 0.0, lo, hi)
+
+    def binaries(self, k: int, name: str) -> np.ndarray:
+        idx = self.model.add_vars(k, 0.0, 1.0, VarType.BINARY, name)
+        for j in idx:
+            self._bounds[int(j)] = (0.0, 1.0)
+        return idx
+
+    def row(self, lin: Lin, lo: float, hi: float) -> None:
+        """lo ≤ lin ≤ hi (the constant moved to the bounds)."""
+        self._rows.append((lin.cols, lin.vals, lo - lin.const, hi - lin.const))
+
+    def le(self, a: Lin, b: Lin) -> None:
+        """a ≤ b; nothing when the bounds already imply it."""
+        if a.hi > b.lo:
+            self.row(a + b.scale(-1.0), -INF, 0.0)
+
+    def le_unless(self, a: Lin, b: Lin, z: int | None, when: bool = True) -> None:
+        """a ≤ b + M(1 − z) (``when=False``: a ≤ b + M·z), M = hi(a) − lo(b); a ≤ b if z is None."""
+        if z is None:
+            self.le(a, b)
+            return
+        big_m = a.hi - b.lo
+        if big_m > 0:
+            if when:
+                self.row(a + b.scale(-1.0) + Lin((z,), (big_m,), 0.0, 0.0, big_m), -INF, big_m)
+            else:
+                self.row(a + b.scale(-1.0) + Lin((z,), (-big_m,), 0.0, -big_m, 0.0), -INF, 0.0)
+
+    def flush(self) -> None:
+        if not self._rows:
+            return
+        rows = np.concatenate([np.full(len(c), k, dtype=np.int64)
+                               for k, (c, _, _, _) in enumerate(self._rows)])
+        cols = np.concatenate([np.asarray(c, dtype=np.int64) for c, _, _, _ in self._rows])
+        vals = np.concatenate([np.asarray(v, dtype=np.float64) for _, v, _, _ in self._rows])
+        lo = np.array([r[2] for r in self._rows])
+        hi = np.array([r[3] for r in self._rows])
+        self.model.add_rows(rows, cols, vals, lo, hi, name="stl")
+        self._rows = []
+
+    # ------------------------------------------------------------------ one-sided min / max
+    def min_below(self, terms: Sequence[Lin | float]) -> Lin | float:
+        """A term L ≤ min(terms), attainable with equality (LP rows only)."""
+        finite = [t for t in terms if not (isinstance(t, float) and t == INF)]
+        if any(isinstance(t, float) for t in finite):
+            return -INF
+        if not finite:
+            return INF
+        if len(finite) == 1:
+            return finite[0]
+        t = self.var(min(a.lo for a in finite), min(a.hi for a in finite), name="min")
+        for a in finite:
+            self.le(t, a)
+        return t
+
+    def max_below(self, terms: Sequence[Lin | float], key: tuple,
+                  values: Callable | None = None) -> Lin | float:
+        """A term L ≤ max(terms), attainable: t ≤ a_k + M_k(1 − z_k), Σ z_k = 1.
+
+        The lower bound of t is min_k lo(a_k), so that fixing any one z_k (a
+        landmark) keeps the rows feasible.
+        """
+        keep = [k for k, t in enumerate(terms) if not (isinstance(t, float) and t == -INF)]
+        if any(isinstance(terms[k], float) for k in keep):
+            return INF
+        if not keep:
+            return -INF
+        if len(keep) == 1:
+            return terms[keep[0]]
+        finite = [terms[k] for k in keep]
+        for a in finite:      # an option that no other can exceed is the max: no binary
+            if all(a.lo >= b.hi for b in finite if b is not a):
+                return a
+        t = self.var(min(a.lo for a in finite), max(a.hi for a in finite), name="max")
+        if len(finite) == 2:  # z picks the first option, 1 − z the second
+            z = self.binaries(1, "choice")
+            self.le_unless(t, finite[0], int(z[0]))
+            self.le_unless(t, finite[1], int(z[0]), when=False)
+        else:
+            z = self.binaries(len(finite), "choice")
+            for a, zk in zip(finite, z):
+                self.le_unless(t, a, int(zk))
+            self.row(Lin(tuple(int(j) for j in z), (1.0,) * len(z), 0.0, 0, len(z)), 1.0, 1.0)
+        self.groups.append(Group(key, z, tuple(keep), values))
+        return t
+
+    def bound(self, e: ir.Expr, k: int, sense: Sense) -> Lin:
+        """A Lin L with L ≤ e (LOWER) or L ≥ e (UPPER) at sample k, attainable."""
+        return _bound(e, self, k, sense)
+
+    def value_at(self, e: ir.Expr, k: int) -> float | None:
+        """e at sample k when it reads no state variable (constants, fixed signals)."""
+        if not _reads_states(e, self):
+            cols = {name: col[k:k + 1] for name, col in self.fixed.items()}
+            return float(eval_expr(e, cols, 1)[0])
+        return None
+
+    def nonlinear(self, e: ir.Expr) -> EncodingError:
+        pred = self.predicate
+        where = pred.span if pred is not None and pred.span is not None else e.span
+        what = f"`{e.func.fname}(...)`" if isinstance(e, ir.Call) else \
+            f"`{e.op.value}`" if isinstance(e, ir.BinOp) else "an expression"
+        return EncodingError(
+            f"predicate is not linear in the signals: {what} over signals cannot be encoded "
+            "as a MILP", where,
+            "use affine expressions, abs, min, max, or hypot(a, b) / sqrt(a^2 + b^2) "
+            "(a polygon); products and functions of signals are not linear")
+
+
+def _reads_states(e: ir.Expr, b: Builder) -> bool:
+    match e:
+        case ir.Var(name=name):
+            return name not in b.fixed
+        case ir.Num():
+            return False
+        case ir.Neg(arg=a):
+            return _reads_states(a, b)
+        case ir.BinOp(left=l, right=r):
+            return _reads_states(l, b) or _reads_states(r, b)
+        case ir.Call(args=args):
+            return any(_reads_states(a, b) for a in args)
+    raise TypeError(f"not an expression node: {type(e).__name__}")
+
+
+# --------------------------------------------------------------------- expressions
+@functools.singledispatch
+def _bound(e: ir.Expr, b: Builder, k: int, sense: Sense) -> Lin:
+    raise TypeError(f"not an expression node: {type(e).__name__}")
+
+
+@_bound.register
+def _(e: ir.Num, b: Builder, k: int, sense: Sense) -> Lin:
+    return Lin.constant(e.value)
+
+
+@_bound.register
+def _(e: ir.Var, b: Builder, k: int, sense: Sense) -> Lin:
+    if e.name in b.fixed:
+        return Lin.constant(b.fixed[e.name][k])
+    decl = b.decls.get(e.name)
+    if decl is None or decl.bounds is None:
+        pred = b.predicate
+        where = pred.span if pred is not None and pred.span is not None else e.span
+        raise EncodingError(
+            f"signal {e.name!r} has no bounds, but the MILP encoding of a predicate over it "
+            "needs them (big-M)", where,
+            f"declare them, e.g. `signal {e.name} : real in [lo, hi]`")
+    j = int(b.states[e.name][k])
+    lo, hi = decl.bounds
+    return Lin((j,), (1.0,), 0.0, lo, hi)
+
+
+@_bound.register
+def _(e: ir.Neg, b: Builder, k: int, sense: Sense) -> Lin:
+    return _bound(e.arg, b, k, sense.flip).scale(-1.0)
+
+
+@_bound.register
+def _(e: ir.BinOp, b: Builder, k: int, sense: Sense) -> Lin:
+    const = b.value_at(e, k)
+    if const is not None:
+        return Lin.constant(const)
+    match e.op:
+        case ir.ArithOp.ADD:
+            return _bound(e.left, b, k, sense) + _bound(e.right, b, k, sense)
+        case ir.ArithOp.SUB:
+            return _bound(e.left, b, k, sense) + _bound(e.right, b, k, sense.flip).scale(-1.0)
+        case ir.ArithOp.MUL:
+            for c_expr, other in ((e.left, e.right), (e.right, e.left)):
+                c = b.value_at(c_expr, k)
+                if c is not None:
+                    return _scaled(other, c, b, k, sense)
+        case ir.ArithOp.DIV:
+            c = b.value_at(e.right, k)
+            if c is not None and c != 0:
+                return _scaled(e.left, 1.0 / c, b, k, sense)
+    raise b.nonlinear(e)
+
+
+def _scaled(e: ir.Expr, c: float, b: Builder, k: int, sense: Sense) -> Lin:
+    return _bound(e, b, k, sense if c >= 0 else sense.flip).scale(c)
+
+
+def _expr_values(exprs: Sequence[ir.Expr], k: int, sign: float = 1.0):
+    def values(columns: Mapping[str, np.ndarray]) -> np.ndarray:
+        cols = {name: np.asarray(col)[k:k + 1] for name, col in columns.items()}
+        return np.array([sign * float(eval_expr(a, cols, 1)[0]) for a in exprs])
+    return values
+
+
+def _max_above(terms: Sequence[Lin], b: Builder) -> Lin:
+    if len(terms) == 1:
+        return terms[0]
+    t = b.var(max(a.lo for a in terms), max(a.hi for a in terms), name="max")
+    for a in terms:
+        b.le(a, t)
+    return t
+
+
+@_bound.register
+def _(e: ir.Call, b: Builder, k: int, sense: Sense) -> Lin:
+    const = b.value_at(e, k)
+    if const is not None:
+        return Lin.constant(const)
+    match e.func:
+        case ir.Func.ABS:
+            return _bound(ir.Call(ir.Func.MAX, (e.args[0], ir.Neg(e.args[0])), e.span),
+                          b, k, sense)
+        case ir.Func.MAX if sense is Sense.UPPER:
+            return _max_above([_bound(a, b, k, sense) for a in e.args], b)
+        case ir.Func.MAX:
+            terms = [_bound(a, b, k, sense) for a in e.args]
+            return b.max_below(terms, ("max", id(e), k), _expr_values(e.args, k))
+        case ir.Func.MIN:   # min(a) = −max(−a)
+            neg = ir.Call(ir.Func.MAX, tuple(ir.Neg(a) for a in e.args), e.span)
+            return _bound(neg, b, k, sense.flip).scale(-1.0)
+        case ir.Func.DEG | ir.Func.RAD:
+            c = 180.0 / math.pi if e.func is ir.Func.DEG else math.pi / 180.0
+            return _scaled(e.args[0], c, b, k, sense)
+        case ir.Func.HYPOT:
+            return _norm(e, list(e.args), b, k, sense)
+        case ir.Func.SQRT:
+            parts = _squares(e.args[0])
+            if parts is not None:
+                return _norm(e, parts, b, k, sense)
+    raise b.nonlinear(e)
+
+
+def _squares(e: ir.Expr) -> list[ir.Expr] | None:
+    """[a, b, ...] when e is a^2 + b^2 + ... (a*a also counts), else None."""
+    match e:
+        case ir.BinOp(op=ir.ArithOp.ADD, left=l, right=r):
+            left, right = _squares(l), _squares(r)
+            return None if left is None or right is None else left + right
+        case ir.BinOp(op=ir.ArithOp.POW, left=a, right=ir.Num(value=2.0)):
+            return [a]
+        case ir.BinOp(op=ir.ArithOp.MUL, left=a, right=c) if a == c:
+            return [a]
+    return None
+
+
+def _norm(e: ir.Expr, parts: list[ir.Expr], b: Builder, k: int, sense: Sense) -> Lin:
+    """‖(a, b)‖ by K-gons: inscribed from above (LP), circumscribed from below (binaries)."""
+    if len(parts) == 1:
+        return _bound(ir.Call(ir.Func.ABS, (parts[0],), e.span), b, k, sense)
+    if len(parts) != 2:
+        raise b.nonlinear(e)
+    K = b.sides
+    angles = 2.0 * math.pi * np.arange(K) / K
+    normals = np.stack([np.cos(angles), np.sin(angles)], axis=1)
+    # ⟨v, n⟩ = cos θ·a + sin θ·b: each component bounded from whichever side its sign needs
+    sides = []
+    for c, s in normals:
+        side = _scaled(parts[0], float(c), b, k, sense) + _scaled(parts[1], float(s), b, k, sense)
+        sides.append(side)
+    if sense is Sense.UPPER:
+        inv = 1.0 / math.cos(math.pi / K)
+        scaled = [side.scale(inv) for side in sides]
+        t = b.var(0.0, max(max(s.hi for s in scaled), 0.0), name="norm")
+        for side in scaled:
+            b.le(side, t)
+        return t
+
+    components = _expr_values(parts, k)
+
+    def values(columns: Mapping[str, np.ndarray]) -> np.ndarray:
+        return normals @ components(columns)
+
+    return b.max_below(sides, ("norm", id(e), k), values)  # type: ignore[return-value]

@@ -1,0 +1,287 @@
+"""STL formulas as one-sided MILP terms: L(φ, p, e) ≤ ρ(φ, σ^{[p, e]}), attainable.
+
+For each subformula φ (in NNF, :func:`tbtc.passes.nnf`), position p and
+sub-trace end e (LANGUAGE.md §6; Raman et al., CDC 2014)::
+
+    atom                  the predicate's affine lowering at sample p (−∞ if p > e;
+                          a negated atom is +∞ there)
+    and, G[a,b]           t ≤ L_k for each operand / position     (no binaries)
+    or, F[a,b]            t ≤ L_k + M_k(1 − z_k), Σ z_k = 1       (a binary per option;
+                          one binary for two options)
+    φ U[a,b] ψ            max over i of min(L(ψ, p+i), L(φ, p+j) for j < i)
+    not (φ U ψ)           min over i of max(L(¬ψ, p+i), L(¬φ, p+j) for j < i)
+
+Unbounded G and release use the recursions of the semantics instead, so the
+terms of one end e are shared by every start p (the suffix family that a
+seq's later children need)::
+
+    G φ (s) = min(φ(s), G φ (s[1:]))                              (+∞ on ∅; LP rows)
+    not (φ U ψ) (s) = min(¬ψ(s), max(¬φ(s), not (φ U ψ) (s[1:])))  (+∞ on ∅; one binary)
+    G[a,∞) φ at p = G φ at p + a;  not (φ U[a,∞) ψ) likewise with max over ¬φ at p … p+a−1
+
+and the prefix family (fixed p, growing e) of a G over a formula of horizon 0
+extends G φ on [p, e−1] by φ(σ_e).  Unbounded F and U stay flat (one binary
+per position, Σ z = 1): the recursion max(φ(s), F φ (s[1:])) has fewer
+binaries but nests big-Ms, and its LP relaxation is much weaker (HiGHS on the
+30-step gridworld repair: 2075 branch-and-bound nodes and 5.5 s, against 20
+nodes and 1.7 s flat).
+
+Windows are cut at e exactly as §6 says: bounded positions are
+[a, min(b, max(a, m))] with m = e − p + 1, and a suffix past e is the empty
+trace, whose value is static (±∞), so ±∞ never reaches a row.  Terms are
+memoized by (φ, p, e), with e normalised to n − 1 when p + H(φ) ≤ e.
+"""
+from __future__ import annotations
+
+import functools
+import math
+from collections.abc import Callable, Mapping, Sequence
+
+import numpy as np
+
+from tbtc import ir
+from tbtc.eval.stl import truncated_robustness
+from tbtc.milp.encode_expr import Builder, Lin, Sense
+from tbtc.passes import horizon, negate, nnf
+
+__all__ = ["Encoder"]
+
+INF = math.inf
+
+_PREDICATE: dict[ir.Cmp, Callable[[ir.Expr, ir.Expr], ir.Expr]] = {
+    ir.Cmp.GT: lambda a, b: ir.BinOp(ir.ArithOp.SUB, a, b),
+    ir.Cmp.GE: lambda a, b: ir.BinOp(ir.ArithOp.SUB, a, b),
+    ir.Cmp.LT: lambda a, b: ir.BinOp(ir.ArithOp.SUB, b, a),
+    ir.Cmp.LE: lambda a, b: ir.BinOp(ir.ArithOp.SUB, b, a),
+    ir.Cmp.EQ: lambda a, b: ir.Neg(ir.Call(ir.Func.ABS, (ir.BinOp(ir.ArithOp.SUB, a, b),))),
+    ir.Cmp.NE: lambda a, b: ir.Call(ir.Func.ABS, (ir.BinOp(ir.ArithOp.SUB, a, b),)),
+}
+
+
+class Encoder(Builder):
+    """A Builder that also encodes formulas: :meth:`term` (memoized per (φ, p, e))."""
+
+    def __init__(self, *args, **kwargs) -> None:
+        super().__init__(*args, **kwargs)
+        self._memo: dict[tuple[int, int, int], Lin | float] = {}
+        self._keep: list[ir.Formula] = []
+        self._horizon: dict[int, float] = {}
+        self._negations: dict[tuple[int, int], tuple[ir.Formula, ir.Formula]] = {}
+        self._canon: dict[int, ir.Formula] = {}
+        self.requirements: list[tuple[Lin, int | None]] = []
+        self.impossible = False
+
+    def horizon_of(self, phi: ir.Formula) -> float:
+        h = self._horizon.get(id(phi))
+        if h is None:
+            h = self._horizon[id(phi)] = horizon(phi)
+            self._keep.append(phi)
+        return h
+
+    def term(self, phi: ir.Formula, p: int, e: int) -> Lin | float:
+        """L(φ, p, e) ≤ ρ(φ, σ^{[p, e]}), attainable; ±∞ when static."""
+        if p > e:
+            p, e = 0, -1
+        elif p + self.horizon_of(phi) <= e:
+            e = self.n - 1
+        key = (id(phi), p, e)
+        if key not in self._memo:
+            self._keep.append(phi)
+            self._memo[key] = _term(phi, self, p, e)
+        return self._memo[key]
+
+    def formula_max(self, options: Sequence[Sequence[tuple[ir.Formula, int, int]]],
+                    key: tuple) -> Lin | float:
+        """L ≤ max over options of min over its atoms (φ, p, e); binaries per option."""
+        terms = [self.min_below([self.term(f, q, e) for f, q, e in opt]) for opt in options]
+        frozen = tuple(tuple(opt) for opt in options)
+
+        def values(columns: Mapping[str, np.ndarray]) -> np.ndarray:
+            return np.array([min((truncated_robustness(f, columns, q, e) for f, q, e in opt),
+                                 default=INF) for opt in frozen])
+
+        return self.max_below(terms, key, values)
+
+    def require(self, phi: ir.Formula, l: int, u: int, y: int | None) -> None:
+        """ρ(φ, σ^{[l,u]}) ≥ r whenever y = 1 (always when y is None)."""
+        t = self.term(phi, l, u)
+        if isinstance(t, float):
+            if t == -INF:
+                if y is None:
+                    self.impossible = True
+                else:
+                    self.row(Lin((y,), (1.0,), 0.0, 0.0, 1.0), -INF, 0.0)
+            return
+        self.requirements.append((t, y))
+
+
+def _positions(a: int, b: int | None, m: int) -> range:
+    """The i of a window on a trace of m samples (LANGUAGE.md §6, as the reference)."""
+    if b is None:
+        return range(a, m)
+    return range(a, min(b, max(a, m)) + 1)
+
+
+# --------------------------------------------------------------------- formulas
+@functools.singledispatch
+def _term(phi: ir.Formula, enc: Encoder, p: int, e: int) -> Lin | float:
+    raise TypeError(f"not a formula node in NNF: {type(phi).__name__}")
+
+
+@_term.register
+def _(phi: ir.BoolConst, enc: Encoder, p: int, e: int) -> Lin | float:
+    return INF if phi.value else -INF
+
+
+@_term.register
+def _(phi: ir.BoolVar, enc: Encoder, p: int, e: int) -> Lin | float:
+    if p > e:
+        return -INF
+    return _atom(ir.BinOp(ir.ArithOp.SUB, ir.BinOp(ir.ArithOp.MUL, ir.Num(2.0), ir.Var(phi.name)),
+                          ir.Num(1.0)), phi, enc, p)
+
+
+@_term.register
+def _(phi: ir.Compare, enc: Encoder, p: int, e: int) -> Lin | float:
+    if p > e:
+        return -INF
+    return _atom(_PREDICATE[phi.op](phi.left, phi.right), phi, enc, p)
+
+
+def _atom(rho: ir.Expr, phi: ir.Formula, enc: Encoder, p: int) -> Lin:
+    enc.predicate = phi
+    try:
+        return enc.bound(rho, p, Sense.LOWER)
+    finally:
+        enc.predicate = None
+
+
+@_term.register
+def _(phi: ir.Not, enc: Encoder, p: int, e: int) -> Lin | float:
+    match phi.arg:
+        case ir.BoolVar(name=name):
+            return INF if p > e else _atom(
+                ir.BinOp(ir.ArithOp.SUB, ir.Num(1.0),
+                         ir.BinOp(ir.ArithOp.MUL, ir.Num(2.0), ir.Var(name))), phi, enc, p)
+        case ir.Compare(op=op, left=a, right=b):
+            return INF if p > e else _atom(ir.Neg(_PREDICATE[op](a, b)), phi, enc, p)
+        case ir.Until():
+            return _release(phi, enc, p, e)
+    return enc.term(nnf(phi), p, e)
+
+
+@_term.register
+def _(phi: ir.And, enc: Encoder, p: int, e: int) -> Lin | float:
+    return enc.min_below([enc.term(phi.left, p, e), enc.term(phi.right, p, e)])
+
+
+@_term.register
+def _(phi: ir.Or, enc: Encoder, p: int, e: int) -> Lin | float:
+    return enc.formula_max([[(phi.left, p, e)], [(phi.right, p, e)]], ("or", id(phi), p, e))
+
+
+@_term.register(ir.Implies)
+@_term.register(ir.Iff)
+def _(phi, enc: Encoder, p: int, e: int) -> Lin | float:
+    return enc.term(nnf(phi), p, e)
+
+
+@_term.register
+def _(phi: ir.Next, enc: Encoder, p: int, e: int) -> Lin | float:
+    return enc.term(phi.arg, p + 1, e)
+
+
+def _canonical(phi: ir.Formula, enc: Encoder) -> ir.Formula:
+    """The [0, ∞) window of an unbounded F, G, U or not U (one object each, so terms are shared)."""
+    c = enc._canon.get(id(phi))
+    if c is None:
+        match phi:
+            case ir.Eventually() | ir.Always():
+                c = type(phi)(0, None, phi.arg, phi.span)
+            case ir.Until():
+                c = ir.Until(0, None, phi.left, phi.right, phi.span)
+            case ir.Not(arg=u):
+                c = ir.Not(_canonical(u, enc), phi.span)
+        enc._canon[id(phi)] = c
+        enc._keep.extend((phi, c))
+    return c
+
+
+def _chain(phi: ir.Formula, enc: Encoder, p: int, e: int,
+           step: Callable[[int], Lin | float]) -> Lin | float:
+    """term(φ, p, e) of an unbounded window by its recursion ρ(φ, s) = step(ρ(φ, s[1:])).
+
+    The missing terms (q, e), q > p, are made from the end backwards, so each
+    costs one step (and the Python stack stays flat).
+    """
+    q = p + 1
+    while q <= e and (id(phi), q, e) not in enc._memo:
+        q += 1
+    for r in range(q - 1, p, -1):
+        enc._memo[(id(phi), r, e)] = step(r)
+    return step(p)
+
+
+def _prefix_step(phi: ir.Formula, enc: Encoder, p: int, e: int) -> bool:
+    """Whether to extend the term on [p, e−1]: it exists and φ reads one sample."""
+    return e > p and (id(phi), p, e - 1) in enc._memo and enc.horizon_of(phi.arg) == 0
+
+
+@_term.register
+def _(phi: ir.Eventually, enc: Encoder, p: int, e: int) -> Lin | float:
+    # flat even when unbounded: Σ z = 1 over the window relaxes far tighter than the
+    # chain max(φ(s), F φ(s[1:])), whose nested big-Ms HiGHS branches on for long
+    m = e - p + 1
+    options = [[(phi.arg, p + i, e)] for i in _positions(phi.lo, phi.hi, m)]
+    return enc.formula_max(options, ("F", id(phi), p, e))
+
+
+@_term.register
+def _(phi: ir.Always, enc: Encoder, p: int, e: int) -> Lin | float:
+    if phi.hi is not None:
+        m = e - p + 1
+        return enc.min_below([enc.term(phi.arg, p + i, e)
+                              for i in _positions(phi.lo, phi.hi, m)])
+    if p > e:
+        return INF
+    if phi.lo:
+        return enc.term(_canonical(phi, enc), p + phi.lo, e)
+    if _prefix_step(phi, enc, p, e):
+        return enc.min_below([enc.term(phi, p, e - 1), enc.term(phi.arg, e, e)])
+    return _chain(phi, enc, p, e, lambda q: enc.min_below(
+        [enc.term(phi.arg, q, e), enc.term(phi, q + 1, e)]))
+
+
+@_term.register
+def _(phi: ir.Until, enc: Encoder, p: int, e: int) -> Lin | float:
+    m = e - p + 1
+    options = [[(phi.right, p + i, e)] + [(phi.left, p + j, e) for j in range(i)]
+               for i in _positions(phi.lo, phi.hi, m)]
+    return enc.formula_max(options, ("U", id(phi), p, e))
+
+
+def _release(neg: ir.Not, enc: Encoder, p: int, e: int) -> Lin | float:
+    """ρ(not (φ U ψ)) = min_i max(ρ(¬ψ, s[i:]), max_{j<i} ρ(¬φ, s[j:])).
+
+    Unbounded: not (φ U ψ) (s) = min(¬ψ(s), max(¬φ(s), not (φ U ψ) (s[1:]))), +∞ on ∅.
+    """
+    phi = neg.arg
+    key = (id(phi.left), id(phi.right))
+    if key not in enc._negations:      # one object per operand, so terms are shared
+        enc._negations[key] = (negate(phi.left), negate(phi.right))
+        enc._keep.append(phi)
+    left, right = enc._negations[key]
+    if phi.hi is not None:
+        terms = []
+        for i in _positions(phi.lo, phi.hi, e - p + 1):
+            options = [[(right, p + i, e)]] + [[(left, p + j, e)] for j in range(i)]
+            terms.append(enc.formula_max(options, ("R", id(phi), p, e, i)))
+        return enc.min_below(terms)
+    if p > e:
+        return INF
+    if phi.lo:
+        options = [[(left, p + j, e)] for j in range(phi.lo)]
+        return enc.formula_max(options + [[(_canonical(neg, enc), p + phi.lo, e)]],
+                               ("R", id(phi), p, e))
+    return _chain(neg, enc, p, e, lambda q: enc.min_below([enc.term(right, q, e), enc.formula_max(
+        [[(left, q, e)], [(neg, q + 1, e)]], ("R", id(phi), q, e))]))

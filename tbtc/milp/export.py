@@ -1,0 +1,88 @@
+"""Write a model as a free-format MPS or CPLEX LP file, readable by any MILP solver.
+
+HiGHS writes the file (``Highs.writeModel`` after ``passModel``); names come from the
+model's blocks, ``block[i]`` becoming ``block_i`` with anything outside ``[A-Za-z0-9_]``
+replaced by ``_``, so that both formats parse them.  The file is written next to its
+destination and renamed over it, so a reader never sees half a file.
+"""
+from __future__ import annotations
+
+import os
+import re
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+from tbtc.errors import SolverUnavailable, UsageError
+from tbtc.milp.model import Model
+
+__all__ = ["write_model", "FORMATS"]
+
+FORMATS = ("mps", "lp")
+_UNSAFE = re.compile(r"[^A-Za-z0-9_]")
+
+
+def _names(blocks, total: int, prefix: str) -> list[str]:
+    """One unique, format-safe name per index; indices outside every block get ``prefix_i``."""
+    names = [f"{prefix}_{i}" for i in range(total)]
+    for b in blocks:
+        base = _UNSAFE.sub("_", b.name) or prefix
+        if not (base[0].isalpha() and base[0] not in "eE"):   # LP reads e1 as an exponent
+            base = f"{prefix}_{base}"
+        for i in range(b.stop - b.start):
+            names[b.start + i] = f"{base}_{i}"
+    seen: dict[str, int] = {}
+    for i, n in enumerate(names):           # two blocks may share a name: number the repeats
+        if n in seen:
+            seen[n] += 1
+            names[i] = f"{n}_{seen[n]}"
+        seen.setdefault(names[i], 0)
+    return names
+
+
+def write_model(model: Model, path: str | Path, fmt: str | None = None) -> Path:
+    """Write ``model`` to ``path`` as ``fmt`` ("mps" or "lp"; default: from the suffix, else mps).
+
+    Returns the path written.  The quadratic term, if any, is written too (QMATRIX / [ ]/2).
+    """
+    from tbtc.milp.solvers.highs import HighsSolver, _quiet_highs
+
+    path = Path(path)
+    if fmt is None:
+        fmt = path.suffix.lstrip(".").lower() if path.suffix.lower() in (".mps", ".lp") else "mps"
+    if fmt not in FORMATS:
+        raise UsageError(f"unknown model format {fmt!r}", None, "use mps or lp")
+    if not path.parent.is_dir():
+        raise UsageError(f"cannot write {str(path)!r}: no directory {str(path.parent)!r}")
+    try:
+        import highspy
+    except ImportError:
+        raise SolverUnavailable("writing MPS/LP files needs HiGHS", None,
+                                "pip install highspy") from None
+    lp = HighsSolver._lp(model, highspy)
+    lp.model_name_ = _UNSAFE.sub("_", model.name) or "tbtc"
+    lp.col_names_ = _names(model.var_blocks, model.num_vars, "x")
+    lp.row_names_ = _names(model.row_blocks, model.num_rows, "r")
+    h = _quiet_highs(highspy)
+    h.setOptionValue("output_flag", False)
+    h.passModel(lp)
+    if model.quadratic is not None:
+        import scipy.sparse as sp
+
+        q = model.quadratic.tocsc()
+        q.sum_duplicates()
+        lower = sp.tril(q).tocsc()
+        h.passHessian(model.num_vars, lower.nnz, highspy.HessianFormat.kTriangular,
+                      lower.indptr.astype(np.int32), lower.indices.astype(np.int32), lower.data)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=f".{fmt}", dir=path.parent)
+    os.close(fd)
+    try:
+        status = h.writeModel(tmp)
+        if status == highspy.HighsStatus.kError:
+            raise UsageError(f"HiGHS could not write {str(path)!r}")
+        os.replace(tmp, path)
+    finally:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+    return path

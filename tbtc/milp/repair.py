@@ -1,0 +1,288 @@
+"""Trace repair: the closest trace, under a dynamics model, that satisfies a TBT.
+
+Given a spec, a trace σ^R that violates it and a dynamics model governing some
+signals, :func:`repair` solves (seed paper, "trace repair via MILP/LP")
+
+    σ* = argmin_σ Σ_t d(σ_t, σ^R_t)   s.t.  ρ(T, σ) ≥ δ,  σ follows the dynamics,
+
+over the governed signals (the others stay as recorded).  Distances:
+``l1`` Σ_t Σ_k |Δ_{t,k}| (Manhattan on a grid; auxiliary |·| variables),
+``linf`` Σ_t max_k |Δ_{t,k}| (one max variable per step), ``l2`` Σ_t Σ_k Δ_{t,k}²
+(a QP: HiGHS solves it only without integer variables, i.e. landmark repair of
+real signals; otherwise :class:`~tbtc.errors.SolverUnavailable`).
+
+``method="milp"`` searches every discrete choice (optimal up to the solver's
+gap).  ``method="landmark"`` fixes all of them from the recorded trace — its
+witness segmentation and robustness witnesses (:mod:`tbtc.milp.encode_landmark`)
+— which leaves an LP; when that LP is infeasible it tries the next-best
+segmentations of the offline evaluator, then the same ones with only the tree
+and temporal choices fixed, until the time limit.
+
+Outcomes (``RepairResult.status``): ``"unchanged"`` (the trace already has
+ρ ≥ margin), ``"repaired"`` (a trace that the offline evaluator confirmed has
+ρ ≥ margin; integer and bool signals rounded first), ``"infeasible"``,
+``"time limit"`` (no verified trace in time; a trace found before the MILP's
+limit is "repaired", with ``solver_stats["status_solver"] == "feasible"``:
+verified, not proven optimal) and ``"failed"`` (the solver erred, or its
+trace did not verify — a bug: the message says which).  A spec the encoding
+cannot express raises :class:`~tbtc.errors.EncodingError`, a solver that
+cannot take the model :class:`~tbtc.errors.SolverUnavailable`.  Only
+"unchanged" and "repaired" carry a new trace; otherwise ``trace`` is the input.
+:meth:`RepairResult.raise_for_status` turns the others into
+:class:`~tbtc.errors.RepairFailed`.
+"""
+from __future__ import annotations
+
+import copy
+import time
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
+from typing import Protocol
+
+import numpy as np
+
+from tbtc import ir
+from tbtc.errors import RepairFailed, SolverUnavailable, UsageError
+from tbtc.eval.offline import evaluate
+from tbtc.milp.encode import DEFAULT_MARGIN, DEFAULT_SIDES, Encoding, encode, solve_exact
+from tbtc.milp.encode_landmark import fixings, witnesses
+from tbtc.milp.model import Model, Solution, Status, VarType
+from tbtc.passes import signals_of
+from tbtc.trace import Trace, validate
+
+__all__ = ["repair", "RepairResult", "Dynamics", "METRICS", "METHODS", "CUSHION"]
+
+METRICS = ("l1", "linf", "l2")
+METHODS = ("milp", "landmark")
+CUSHION = 1e-6
+"""Added to the margin in the model, so that LP tolerances cannot undercut the check."""
+
+
+class Dynamics(Protocol):
+    """What a dynamics model provides (implemented in :mod:`tbtc.milp.dynamics`)."""
+
+    signals: tuple[str, ...]
+
+    def constrain(self, m: Model, states: Mapping[str, np.ndarray],
+                  original: Mapping[str, np.ndarray], length: int,
+                  free_start: bool) -> None: ...
+
+
+@dataclass(frozen=True)
+class RepairResult:
+    """The repaired trace (or the input, when no repair was verified) and how it went."""
+
+    trace: Trace
+    cost: float
+    status: str
+    solver_stats: dict = field(default_factory=dict)
+    landmarks_tried: int = 0
+    robustness_before: float = float("nan")
+    robustness_after: float = float("nan")
+    runtime: float = 0.0
+    message: str = ""
+
+    @property
+    def ok(self) -> bool:
+        return self.status in ("repaired", "unchanged")
+
+    def raise_for_status(self) -> "RepairResult":
+        """Self when ok, else :class:`RepairFailed` with the message."""
+        if not self.ok:
+            raise RepairFailed(f"repair {self.status}: {self.message}")
+        return self
+
+
+def distance(repaired: Mapping[str, np.ndarray], original: Mapping[str, np.ndarray],
+             names: tuple[str, ...], metric: str) -> float:
+    """Σ_t d(σ_t, σ^R_t) over ``names``: l1, linf (Σ_t max_k) or l2 (Σ of squares)."""
+    if not names:
+        return 0.0
+    delta = np.stack([np.asarray(repaired[k], float) - np.asarray(original[k], float)
+                      for k in names])
+    if delta.size == 0:
+        return 0.0
+    match metric:
+        case "l1":
+            return float(np.abs(delta).sum())
+        case "linf":
+            return float(np.abs(delta).max(axis=0).sum())
+        case "l2":
+            return float((delta ** 2).sum())
+    raise UsageError(f"unknown metric {metric!r}", None, f"use one of {', '.join(METRICS)}")
+
+
+def _set_distance(m: Model, states: Mapping[str, np.ndarray],
+                  original: Mapping[str, np.ndarray], metric: str) -> None:
+    if not states:
+        m.set_objective([], [])
+        return
+    x = np.stack([np.asarray(states[k]) for k in states])           # k × n indices
+    v = np.stack([np.asarray(original[k], float) for k in states])
+    k, n = x.shape
+    if metric == "l2":
+        idx = x.ravel()
+        m.set_quadratic(idx, idx, np.full(idx.size, 2.0))
+        m.set_objective(idx, -2.0 * v.ravel(), float((v ** 2).sum()))
+        return
+    # |x − v| ≤ d as d − x ≥ −v and d + x ≥ v; linf shares one d per step
+    d = m.add_vars(k * n if metric == "l1" else n, 0.0, np.inf, name="distance")
+    dd = d.reshape(k, n) if metric == "l1" else np.broadcast_to(d, (k, n))
+    rows = np.repeat(np.arange(2 * k * n), 2)
+    cols = np.stack([np.concatenate([dd.ravel(), dd.ravel()]),
+                     np.concatenate([x.ravel(), x.ravel()])], axis=1).ravel()
+    vals = np.tile([1.0, -1.0], k * n).tolist() + np.tile([1.0, 1.0], k * n).tolist()
+    lo = np.concatenate([-v.ravel(), v.ravel()])
+    m.add_rows(rows, cols, vals, lo, np.inf, name="distance")
+    m.set_objective(d, np.ones(d.size))
+
+
+def _prepare(spec: ir.Spec, trace, tree) -> tuple[ir.Tree, Trace]:
+    node = tree if isinstance(tree, ir.TREE_TYPES) else spec.tree(tree)
+    tr = trace if isinstance(trace, Trace) else validate(trace, spec.signals)
+    return node, tr
+
+
+def _candidate(enc: Encoding, x: np.ndarray, tr: Trace, governed: tuple[str, ...]) -> Trace:
+    states = enc.trace(x)
+    cols = {name: (states[name] if name in governed else tr[name]) for name in tr.names}
+    return Trace(cols, tr.length, tr.source)
+
+
+def repair(spec: ir.Spec, trace: Trace | Mapping[str, np.ndarray], model: Dynamics | None = None,
+           tree: str | ir.Tree | None = None, method: str = "milp", metric: str = "l1",
+           solver: str = "highs", time_limit: float | None = None,
+           margin: float = DEFAULT_MARGIN, free_start: bool = False,
+           sides: int = DEFAULT_SIDES, alternatives: int = 8) -> RepairResult:
+    """The cheapest trace that satisfies ``tree`` with ρ ≥ ``margin`` under ``model``.
+
+    ``model`` is a :class:`Dynamics`; without one every signal the tree
+    reads is free within its bounds (the first sample still fixed unless
+    ``free_start``) and the others stay as recorded.  ``tree`` is a tree
+    name (default: the spec's default tree) or a tree.  See the module
+    docstring for methods, metrics and statuses; ``alternatives`` bounds the
+    next-best segmentations a landmark repair tries.
+
+    >>> import tbtc
+    >>> spec = tbtc.loads("signal x : real in [0, 10]; tbt main = F[0, 2] x >= 5")
+    >>> res = repair(spec, {"x": [1.0, 2.0, 4.0]}, margin=0.5)
+    >>> res.status, round(res.cost, 4), [round(float(v), 4) for v in res.trace["x"]]
+    ('repaired', 1.5, [1.0, 2.0, 5.5])
+    """
+    t0 = time.perf_counter()
+    if metric not in METRICS:
+        raise UsageError(f"unknown metric {metric!r}", None, f"use one of {', '.join(METRICS)}")
+    if method not in METHODS:
+        raise UsageError(f"unknown repair method {method!r}", None,
+                         f"use one of {', '.join(METHODS)}")
+    node, tr = _prepare(spec, trace, tree)
+    cols = {name: tr[name] for name in tr.names}
+    before = evaluate(node, cols).robustness
+    used = signals_of(node)
+    governed = tuple(model.signals) if model is not None else tuple(
+        s for s in spec.signal_names if s in used)
+    unknown = [s for s in governed if s not in spec.signal_names]
+    if unknown:
+        raise UsageError(f"the dynamics governs {', '.join(map(repr, unknown))}, which the "
+                         "spec does not declare", None, "declare them as signals")
+
+    def result(out: Trace, status: str, stats: dict, tried: int, message: str = ""):
+        after = evaluate(node, {k: out[k] for k in out.names}).robustness
+        return RepairResult(out, distance(out, tr, governed, metric), status, stats, tried,
+                            before, after, time.perf_counter() - t0, message)
+
+    if before >= margin:
+        return result(tr, "unchanged", {}, 0, f"ρ = {before:g} ≥ margin {margin:g} already")
+    fixed = {s: cols[s] for s in spec.signal_names if s not in governed}
+    enc = encode(node, spec.signals, tr.length, margin=margin + CUSHION, fixed=fixed,
+                 sides=sides)
+    if enc.static is not None:
+        return result(tr, "infeasible", {}, 0, f"ρ = {enc.static:g} on the empty trace")
+    states = {s: enc.states[s] for s in governed}
+    original = {s: cols[s] for s in governed}
+    if model is not None:
+        model.constrain(enc.model, states, original, tr.length, free_start)
+    elif not free_start:
+        for s in governed:
+            enc.model.fix(states[s][:1], original[s][:1])
+    _set_distance(enc.model, states, original, metric)
+    _check_solver(enc, metric, method, solver)
+    deadline = None if time_limit is None else t0 + time_limit
+
+    def attempt(m: Model) -> tuple[Solution, Trace | None, str]:
+        left = None if deadline is None else max(deadline - time.perf_counter(), 1e-3)
+        sol = solve_exact(m, solver, time_limit=left)
+        if not sol.status.has_solution:
+            return sol, None, ""
+        out = _candidate(enc, sol.x, tr, governed)
+        rho = evaluate(node, {k: out[k] for k in out.names}).robustness
+        if rho >= margin:
+            return sol, out, ""
+        return sol, None, (f"the solver's trace has ρ = {rho:g} < margin {margin:g} per the "
+                           "offline evaluator (an encoding bug: please report it)")
+
+    def stats(sol: Solution, m: Model) -> dict:
+        return dict(sol.stats, solver=sol.solver, status_solver=sol.status.value,
+                    objective=sol.objective, solve_time=sol.runtime, num_vars=m.num_vars,
+                    num_rows=m.num_rows, num_integer=m.num_integer)
+
+    if method == "milp":
+        sol, out, why = attempt(enc.model)
+        if out is not None:
+            return result(out, "repaired", stats(sol, enc.model), 0)
+        status = {Status.INFEASIBLE: "infeasible", Status.TIME_LIMIT: "time limit"}.get(
+            sol.status, "failed")
+        message = why or {"infeasible": "no trace under the dynamics satisfies the tree with "
+                          f"ρ ≥ {margin:g}", "time limit": "no solution within the time limit"
+                          }.get(status, f"the solver returned {sol.status.value}")
+        return result(tr, status, stats(sol, enc.model), 0, message)
+    return _landmark(enc, node, tr, cols, alternatives, attempt, stats, result, deadline)
+
+
+def _check_solver(enc: Encoding, metric: str, method: str, solver: str) -> None:
+    if metric != "l2" or solver != "highs":
+        return
+    kinds = enc.model.vtypes()
+    choice = np.zeros(kinds.size, dtype=bool)
+    for g in enc.groups:
+        choice[np.asarray(g.binaries)] = True
+    integer = kinds != VarType.CONTINUOUS
+    if (method == "milp" and integer.any()) or (method == "landmark" and (integer & ~choice).any()):
+        raise SolverUnavailable(
+            "HiGHS cannot solve the mixed-integer quadratic program of an l2 repair"
+            + (" with integer signals" if method == "landmark" else ""), None,
+            "use metric='l1' or 'linf', method='landmark' on real signals (an LP/QP), "
+            "or solver='gurobi'")
+
+
+def _landmark(enc: Encoding, node: ir.Tree, tr: Trace, cols: dict[str, np.ndarray],
+              alternatives: int, attempt: Callable, stats: Callable, result: Callable,
+              deadline: float | None) -> RepairResult:
+    """Landmarks in order: each segmentation fully fixed, then with the expression
+    choices free; the first verified trace wins."""
+    ev = evaluate(node, cols, segments=True, alternatives=alternatives)
+    segmentations = [ev.segments, *ev.alternatives]
+    seen: set[frozenset] = set()
+    tried, last, bug = 0, None, ""
+    for full in (True, False):
+        witness = witnesses(enc.groups, cols, expressions=full)
+        for segs in segmentations:
+            if deadline is not None and time.perf_counter() >= deadline:
+                return result(tr, "time limit", last or {}, tried,
+                              f"no landmark verified within the time limit ({tried} tried)")
+            fix = fixings(enc.groups, segs, witness)
+            if fix is None or frozenset(fix.items()) in seen:
+                continue
+            seen.add(frozenset(fix.items()))
+            m = copy.copy(enc.model)
+            if fix:
+                m.fix(np.fromiter(fix, dtype=np.int64), np.fromiter(fix.values(), dtype=float))
+            tried += 1
+            sol, out, why = attempt(m)
+            last, bug = stats(sol, m), bug or why
+            if out is not None:
+                return result(out, "repaired", last, tried)
+    status = "failed" if bug else "infeasible"
+    return result(tr, status, last or {}, tried, bug or (
+        f"none of the {tried} landmarks gave a feasible program; method='milp' searches "
+        "every choice"))

@@ -1,0 +1,292 @@
+"""Sequences and fallbacks online, by the max-min identity over candidate split points.
+
+An *ends* operator of a tree T takes a weight stream w (w[s]: the best value of
+whatever must precede a start at s, final when sample s arrives) and emits, for
+each new end t = k − 1, the final value
+
+    E[t] = max_{s ≤ t} min(w[s], ρ(T, [s, t])).
+
+Because max distributes over min, sequences and fallbacks compose as streams
+(DESIGN.md "Algorithms", the Viterbi-like chain DP, run forward in time)::
+
+    seq(T1, T2):   E1 = T1 on w;  E2 = T2 on w2[s] = E1[s − 1];
+                   E[t] = max(E2[t], min(E1[t], ρ(T2, ∅)))                O(E1 + E2)
+    fallback:      every child on the running max W[s] = max_{s' ≤ s} w[s']   O(Σ children)
+    par[1]:        the max of the children on w                           O(Σ children)
+    leaf φ, φ of finite dirty d: settled starts s ≤ k − d fold into a running max,
+                   the d newest are recomputed                           O(d)
+    leaf F[a,∞) ψ, ψ of finite dirty d: E[t] = max_{a ≤ p ≤ t} min(ψ_t[p], W[p − a]),
+                   the same fold over p                                  O(d)
+    leaf G[a,∞) ψ: the settled starts share one running value,
+                   M ← min(max(M, w[p − a]), ψ[p])                        O(d + a)
+    leaf F G φ, G F φ: the last sample's term (LANGUAGE.md §6 on finite
+                   segments), F F and G G merged into one window         O(1), G F O(a)
+    repeat[a,b]:   one copy of T per count j, T^j on w_j[s] = Q_{j−1}[s − 1]; b = ∞:
+                   a last copy fed back on its own output                O(b · T)
+    anything else: the all-mode operator of :mod:`tbtc.online.tree`, then
+                   max_s min(w[s], ρ(T, [s, t]))                         O(k) + its own
+
+At the root (first mode) a seq is its second child on w2[s] = ρ(T1, [0, s − 1]) with
+T1 in first mode, and a fallback or repeat is its ends stream on w = (+∞, −∞, −∞, …).
+So a seq, fallback or repeat at the root whose leaves are bounded STL, or unbounded
+F/G over bounded STL, costs O(Σ d) per sample, independent of k (the ship-deck tree);
+par[M > 1] and timeout below a seq/fallback/repeat fall back to all mode, O(k).
+Costs are per sample, vectorized over streams.
+"""
+from __future__ import annotations
+
+import functools
+import math
+
+import numpy as np
+
+from tbtc import ir
+from tbtc.eval.tree import empty as tree_empty
+from tbtc.online.buffer import Buffer
+from tbtc.online.first import build_formula
+from tbtc.online.formula import FormulaOp, Row
+
+__all__ = ["Ends", "build_ends"]
+
+INF = math.inf
+
+
+class Ends:
+    """E[t] for each new end t; ``empty`` is ρ(T, ∅), which E never covers."""
+
+    def __init__(self, node: ir.Tree, n: int) -> None:
+        self.node, self.n = node, n
+        self.empty = float(tree_empty(node))
+
+    def step(self, k: int, row: Row, w: np.ndarray) -> np.ndarray:
+        """Sample k − 1 has arrived with weight w = w[k − 1]; returns E[k − 1]."""
+        raise NotImplementedError
+
+
+class _Fold(Ends):
+    """max over terms min(W[p − lo], x[p]), p ≥ lo, where x[p] is final for p ≤ k − d.
+
+    One position settles per sample, so a step is one fold plus a tail of d − 1.
+    """
+
+    def __init__(self, node: ir.Tree, n: int, d: int, lo: int = 0) -> None:
+        super().__init__(node, n)
+        self.d, self.lo, self.done = d, lo, lo
+        self.acc = np.full(n, -INF)
+        self.weights = Buffer(n, -INF)
+
+    def fold(self, k: int, x: np.ndarray) -> np.ndarray:
+        """Fold the final terms into acc; return max(acc, the unsettled tail).  The
+        result is never written in place, so callers may keep it."""
+        W, lo, p = self.weights.a, self.lo, self.done
+        while p <= k - self.d:
+            self.acc = np.maximum(self.acc, np.minimum(W[p - lo], x[p]))
+            p += 1
+        self.done = p
+        if p >= k:
+            return self.acc
+        return np.maximum(self.acc, np.minimum(W[p - lo:k - lo], x[p:k]).max(axis=0))
+
+
+class BoundedLeaf(_Fold):
+    """A leaf φ of finite dirty d: ρ(φ, [s, t]) = sig[s] at step t + 1."""
+
+    def __init__(self, node: ir.Leaf, n: int, formula: FormulaOp) -> None:
+        super().__init__(node, n, formula.dirty)
+        self.formula = formula
+
+    def step(self, k: int, row: Row, w: np.ndarray) -> np.ndarray:
+        self.formula.step(k, row)
+        self.weights.ensure(k)[k - 1] = w
+        return self.fold(k, self.formula.sig.a)
+
+
+class EventuallyLeaf(_Fold):
+    """A leaf F[a,∞) ψ, ψ of finite dirty d: terms min(ψ[p], max_{s ≤ p − a} w[s])."""
+
+    def __init__(self, node: ir.Leaf, n: int, psi: FormulaOp) -> None:
+        super().__init__(node, n, psi.dirty, node.formula.lo)
+        self.psi, self.a = psi, node.formula.lo
+        self.best = np.full(n, -INF)
+
+    def step(self, k: int, row: Row, w: np.ndarray) -> np.ndarray:
+        self.psi.step(k, row)
+        self.best = np.maximum(self.best, w)
+        self.weights.ensure(k)[k - 1] = self.best      # W[q] = max_{s ≤ q} w[s]
+        if k <= self.a:
+            return np.full(self.n, -INF)
+        return self.fold(k, self.psi.sig.a)
+
+
+class AlwaysLeaf(Ends):
+    """A leaf G[a,∞) ψ, ψ of finite dirty d: ρ(G ψ, [s, t]) = min_{s+a ≤ p ≤ t} ψ_t[p].
+
+    Starts whose window begins in the final part (s + a ≤ F = k − d) share the tail
+    minimum, and min(·, v) distributes over their max, so settling position p gives
+    M ← min(max(M, w[p − a]), ψ[p]): O(1).  The others: windows inside the O(d) tail
+    (suffix minima) and the last a starts, whose window is empty (+∞): O(d + a).
+    """
+
+    def __init__(self, node: ir.Leaf, n: int, psi: FormulaOp) -> None:
+        super().__init__(node, n)
+        self.psi, self.a, self.d = psi, node.formula.lo, psi.dirty
+        self.M = np.full(n, -INF)
+        self.done = 0                                   # the next position to settle
+        self.weights = Buffer(n, -INF)
+
+    def step(self, k: int, row: Row, w: np.ndarray) -> np.ndarray:
+        self.psi.step(k, row)
+        W, x, a, t = self.weights.ensure(k), self.psi.sig.a, self.a, k - 1
+        W[t] = w
+        while self.done <= k - self.d:
+            p = self.done
+            self.M = np.minimum(np.maximum(self.M, W[p - a]) if p >= a else self.M, x[p])
+            self.done += 1
+        best, p0 = self.M, self.done
+        if p0 < k:                                      # the unsettled tail p0 … t
+            suf = np.minimum.accumulate(x[p0:k][::-1], axis=0)[::-1]
+            best = np.minimum(best, suf[0])
+            lo = max(p0, a)                             # window starts p = s + a in the tail
+            if lo <= t:
+                best = np.maximum(best, np.minimum(W[lo - a:k - a], suf[lo - p0:]).max(axis=0))
+        if a:
+            best = np.maximum(best, W[max(0, k - a):k].max(axis=0))
+        return best
+
+
+class NestedLeaf(Ends):
+    """A leaf F[a,∞) G[c,∞) φ (or G F), φ of finite dirty: on [s, t] it is the outer
+    empty value while t − s < a, else (c > 0: the inner empty value) φ_t[t] — the last
+    sample's term, as in first mode.  O(1) per sample (+ O(a) for G F)."""
+
+    def __init__(self, node: ir.Leaf, n: int, phi: FormulaOp) -> None:
+        super().__init__(node, n)
+        f = node.formula
+        self.phi, self.a, self.c = phi, f.lo, f.arg.lo
+        self.always = isinstance(f, ir.Always)
+        self.inner = np.full(n, -INF if self.always else INF)
+        self.best = np.full(n, -INF)
+        self.running = Buffer(n, -INF)                  # max_{s ≤ q} w[s]
+        self.weights = Buffer(n, -INF)
+
+    def step(self, k: int, row: Row, w: np.ndarray) -> np.ndarray:
+        self.phi.step(k, row)
+        self.best = np.maximum(self.best, w)
+        self.running.ensure(k)[k - 1] = self.best
+        self.weights.ensure(k)[k - 1] = w
+        a, t = self.a, k - 1
+        last = self.inner if self.c > 0 else self.phi.sig.a[t]
+        out = np.minimum(self.running.a[t - a], last) if t >= a else np.full(self.n, -INF)
+        if self.always and a:                           # G over fewer than a + 1 samples: +∞
+            out = np.maximum(out, self.weights.a[max(0, k - a):k].max(axis=0))
+        return out
+
+
+def _unbounded_leaf(node: ir.Leaf, n: int) -> Ends | None:
+    """F/G[a,∞) of a bounded ψ, or of an unbounded F/G of a bounded φ, in O(d)."""
+    f = node.formula
+    inner = f.arg
+    kind = EventuallyLeaf if isinstance(f, ir.Eventually) else AlwaysLeaf
+    if isinstance(inner, (ir.Eventually, ir.Always)) and inner.hi is None:
+        phi = build_formula(inner.arg, n)
+        if phi.dirty is None:
+            return None
+        if type(inner) is type(f):                      # F F = F[a+c,∞), G G = G[a+c,∞)
+            return kind(ir.Leaf(type(f)(f.lo + inner.lo, None, inner.arg)), n, phi)
+        return NestedLeaf(node, n, phi)
+    psi = build_formula(inner, n)
+    return kind(node, n, psi) if psi.dirty is not None else None
+
+
+class AllModeEnds(Ends):
+    """Any tree through its all-mode operator: max_{s < k} min(w[s], out[s]), O(k)."""
+
+    def __init__(self, node: ir.Tree, n: int) -> None:
+        from tbtc.online.tree import build_tree
+        super().__init__(node, n)
+        self.op = build_tree(node, n, first=False)
+        self.weights = Buffer(n, -INF)
+
+    def step(self, k: int, row: Row, w: np.ndarray) -> np.ndarray:
+        self.op.step(k, row)
+        W = self.weights.ensure(k)
+        W[k - 1] = w
+        return np.minimum(W[:k], self.op.out[:k]).max(axis=0)
+
+
+class SequenceEnds(Ends):
+    def __init__(self, node: ir.Sequence, n: int) -> None:
+        super().__init__(node, n)
+        kids = node.children
+        self.t1 = build_ends(kids[0], n)
+        self.t2 = build_ends(kids[1] if len(kids) == 2 else ir.Sequence(kids[1:]), n)
+        self.last = np.full(n, -INF)                  # E1[k − 2]
+
+    def step(self, k: int, row: Row, w: np.ndarray) -> np.ndarray:
+        e1 = self.t1.step(k, row, w)
+        e2 = self.t2.step(k, row, self.last)
+        self.last = e1
+        return np.maximum(e2, np.minimum(e1, self.t2.empty))
+
+
+class FallbackEnds(Ends):
+    def __init__(self, node: ir.Fallback | ir.Parallel, n: int) -> None:
+        super().__init__(node, n)
+        self.kids = [build_ends(c, n) for c in node.children]
+        self.running = isinstance(node, ir.Fallback)  # a fallback's child may start later
+        self.best = np.full(n, -INF)
+
+    def step(self, k: int, row: Row, w: np.ndarray) -> np.ndarray:
+        if self.running:
+            w = self.best = np.maximum(self.best, w)
+        return np.max([c.step(k, row, w) for c in self.kids], axis=0)
+
+
+class RepeatEnds(Ends):
+    """repeat[a,b](T): Q_j, T^j on nonempty segments (j ≥ 1 pieces), is T on
+    w_j[s] = Q_{j−1}[s − 1] (Q_0[s − 1] = w[s]): one copy of T per count, and for
+    b = ∞ a last copy Z fed back on max(Q_{a−1}[s − 1], Z[s − 1]) — at least a pieces.
+    O(b · T) per sample (O(a · T) for b = ∞); T^0 only fits the empty segment."""
+
+    def __init__(self, node: ir.Repeat, n: int) -> None:
+        super().__init__(node, n)
+        a, b = node.lo, node.hi
+        self.low = max(a, 1)
+        count = b if b is not None else self.low - 1
+        self.powers = [build_ends(node.child, n) for _ in range(count)]
+        self.star = build_ends(node.child, n) if b is None else None
+        self.last = [np.full(n, -INF) for _ in range(count + 1)]   # Q_j[k − 2], Z[k − 2]
+
+    def step(self, k: int, row: Row, w: np.ndarray) -> np.ndarray:
+        outs = [p.step(k, row, w if j == 0 else self.last[j - 1])
+                for j, p in enumerate(self.powers)]
+        best = functools.reduce(np.maximum, outs[self.low - 1:], np.full(self.n, -INF))
+        if self.star is not None:
+            feed = w if self.low == 1 else self.last[self.low - 2]
+            z = self.star.step(k, row, np.maximum(feed, self.last[-1]))
+            outs.append(z)
+            best = z
+        self.last = outs + self.last[len(outs):]
+        return best
+
+
+def build_ends(node: ir.Tree, n: int) -> Ends:
+    """The cheapest ends operator for ``node`` (see the module docstring)."""
+    match node:
+        case ir.Sequence():
+            return SequenceEnds(node, n)
+        case ir.Fallback():
+            return FallbackEnds(node, n)
+        case ir.Parallel(m=1):
+            return FallbackEnds(node, n)
+        case ir.Repeat():
+            return RepeatEnds(node, n)
+        case ir.Leaf(formula=ir.Eventually(hi=None) | ir.Always(hi=None)):
+            found = _unbounded_leaf(node, n)
+            if found is not None:
+                return found
+        case ir.Leaf():
+            phi = build_formula(node.formula, n)
+            if phi.dirty is not None:
+                return BoundedLeaf(node, n, phi)
+    return AllModeEnds(node, n)

@@ -1,0 +1,261 @@
+"""Incremental STL in *first mode*: ρ(φ, σ[0:k]) only, for a leaf at the root.
+
+A signal-mode operator (:mod:`tbtc.online.formula`) keeps every position; at the
+root only position 0 is read, which the operators here exploit, per sample and
+per stream (d: the operand's ``dirty``)::
+
+    F/G[a,b] φ, d finite     running extremum of final positions + the d-tail    O(d)
+    F/G[a,b] φ, d = None     one reduction over positions a … b                 O(b − a)
+    φ U[a,b] ψ               one pass over positions 0 … b                      O(b)
+    F/G[a,∞) φ, d finite     running extremum + tail                            O(d)
+    F/G[a,∞) G/F[c,∞) φ      the last sample's term (see :class:`FirstNested`)   O(1)
+    F F, G G                 one window F/G[a+c,∞)                              O(d)
+    φ U[a,∞) ψ, d finite     running max of final terms + tail                  O(d)
+    anything else            the signal-mode operator, read at position 0
+
+``settle`` is the prefix length from which the value is final (bounded operators:
+d + b); the monitor stops stepping a settled root.
+
+    ρ(G[a,∞) φ, σ[0:k]) = min(min_{a ≤ i ≤ k−d} φ[i], min_{k−d < i < k, i ≥ a} φ[i])
+"""
+from __future__ import annotations
+
+import functools
+import math
+
+import numpy as np
+
+from tbtc import ir
+from tbtc.online.compile import is_state
+from tbtc.online.formula import (Atom, BoundedUntil, Connective, FormulaOp, NextOp, Row,
+                                 UnboundedUntil, UnboundedWindow, Window, ext, max_dirty,
+                                 reducer)
+
+__all__ = ["build_formula", "FirstWindow", "FirstUntil", "FirstBoundedWindow",
+           "FirstBoundedUntil", "FirstNested"]
+
+INF = math.inf
+
+
+class FirstWindow(FormulaOp):
+    """F/G[a,b] (b may be ∞) at position 0, child of finite dirty d: a running extremum
+    of the final positions a … min(b, k − d) plus the O(d) tail, and ρ(φ, ε) while
+    positions of [a, b] are past the end.  O(d) per sample; final after d + b samples."""
+
+    has_sig = False
+    dirty = None
+
+    def __init__(self, node: ir.Eventually | ir.Always, n: int, child: FormulaOp) -> None:
+        super().__init__(node, n, (child,))
+        self.op, unit = reducer(node)
+        self.hi = node.hi
+        self.empty = unit if node.hi is None else child.empty
+        self.acc = np.full(n, unit)
+        self.past = np.full(n, child.empty)
+        self.done = node.lo              # the next position to fold into acc
+
+    def step(self, k: int, row: Row) -> None:
+        child = self.children[0]
+        child.step(k, row)
+        final = min(k - child.dirty, k - 1)
+        if self.hi is not None:
+            final = min(final, self.hi)
+        if final == self.done:               # the usual case: one position settles
+            self.acc = self.op(self.acc, child.sig.a[final])
+        elif final > self.done:
+            self.acc = self.op(self.acc, self.op.reduce(child.sig.a[self.done:final + 1], axis=0))
+        self.done = max(self.done, final + 1)
+
+    def first(self, k: int) -> np.ndarray:
+        top = k if self.hi is None else min(k, self.hi + 1)
+        out = self.acc if self.done >= top else \
+            self.op(self.acc, self.op.reduce(self.children[0].sig.a[self.done:top], axis=0))
+        if self.hi is not None and self.hi >= k:
+            out = self.op(out, self.past)
+        return out.copy() if out is self.acc else out
+
+    @property
+    def settle(self) -> int | None:
+        return None if self.hi is None else self.children[0].dirty + self.hi
+
+
+class FirstUntil(FormulaOp):
+    """φ U[a,∞) ψ at position 0: max_{a ≤ i < k} min(ψ[i], min_{j<i} φ[j]), folded as final."""
+
+    has_sig = False
+    dirty = None
+
+    def __init__(self, node: ir.Until, n: int, left: FormulaOp, right: FormulaOp) -> None:
+        super().__init__(node, n, (left, right))
+        self.empty = -INF
+        self.acc = np.full(n, -INF)      # max of the folded terms
+        self.prefix = np.full(n, INF)    # min φ[0 … done−1]
+        self.done = 0
+
+    def _terms(self, lo: int, hi: int) -> tuple[np.ndarray, np.ndarray]:
+        """max of the terms i ∈ [lo, hi) with i ≥ a, and min φ[0 … hi−1]."""
+        phi = self.children[0].sig.a[lo:hi]
+        psi = self.children[1].sig.a[lo:hi]
+        before = np.minimum(self.prefix, np.minimum.accumulate(
+            np.concatenate([np.full((1, self.n), INF), phi[:-1]]), axis=0))
+        terms = np.minimum(psi, before)[max(0, self.node.lo - lo):]
+        best = terms.max(axis=0) if terms.shape[0] else np.full(self.n, -INF)
+        return np.maximum(self.acc, best), np.minimum(self.prefix, phi.min(axis=0))
+
+    def step(self, k: int, row: Row) -> None:
+        for c in self.children:
+            c.step(k, row)
+        final = min(k - max_dirty(self.children), k - 1)
+        if final >= self.done:
+            self.acc, self.prefix = self._terms(self.done, final + 1)
+            self.done = final + 1
+
+    def first(self, k: int) -> np.ndarray:
+        if k <= self.done:
+            return self.acc.copy()
+        return self._terms(self.done, k)[0]
+
+
+class FirstBoundedWindow(Window):
+    """F/G[a,b] at position 0 over a child that never settles: a reduction over the
+    child's positions a … b, O(b − a) per sample."""
+
+    has_sig = False
+
+    def step(self, k: int, row: Row) -> None:
+        self.children[0].step(k, row)
+
+    def first(self, k: int) -> np.ndarray:
+        e = ext(self.children[0], self.node.lo, self.node.hi, k)
+        return self.op.reduce(e, axis=0)
+
+    @property
+    def settle(self) -> int | None:
+        return self.dirty
+
+
+class FirstBoundedUntil(BoundedUntil):
+    """φ U[a,b] ψ at position 0 only: O(b) per sample, final after d + b samples."""
+
+    has_sig = False
+
+    def step(self, k: int, row: Row) -> None:
+        for c in self.children:
+            c.step(k, row)
+
+    def first(self, k: int) -> np.ndarray:
+        a, b = self.node.lo, self.node.hi
+        phi = ext(self.children[0], 0, b, k)
+        psi = ext(self.children[1], 0, b, k)
+        left = np.minimum.accumulate(np.concatenate([np.full((1, self.n), INF), phi[:-1]]),
+                                     axis=0)
+        return np.minimum(psi, left)[a:].max(axis=0)
+
+    @property
+    def settle(self) -> int | None:
+        return self.dirty
+
+
+class FirstNested(FormulaOp):
+    """F[a,∞) G[c,∞) φ (or G F dually) at position 0, φ of finite ``dirty``: O(1).
+
+    The inner value min_{i+c ≤ p < k} φ[p] only grows with i, so the outer max is
+    its last term i = k − 1: φ[k − 1] when c = 0, the empty window (+∞) when c > 0,
+    and the empty outer range (−∞) while k ≤ a.
+    """
+
+    has_sig = False
+    dirty = None
+
+    def __init__(self, node: ir.Eventually | ir.Always, n: int, child: FormulaOp) -> None:
+        super().__init__(node, n, (child,))
+        _, self.empty = reducer(node)
+        _, inner = reducer(node.arg)
+        self.none, self.inner = np.full(n, self.empty), np.full(n, inner)
+
+    def step(self, k: int, row: Row) -> None:
+        self.children[0].step(k, row)
+
+    def first(self, k: int) -> np.ndarray:
+        if k <= self.node.lo:
+            return self.none.copy()
+        if self.node.arg.lo > 0:
+            return self.inner.copy()
+        return self.children[0].sig.a[k - 1].copy()
+
+
+def _first_unbounded(node: ir.Eventually | ir.Always, n: int) -> FormulaOp | None:
+    """O(1)-per-sample first mode for F/G[a,∞) over an unbounded F/G of a bounded φ."""
+    inner = node.arg
+    if not isinstance(inner, (ir.Eventually, ir.Always)) or inner.hi is not None:
+        return None
+    child = build_formula(inner.arg, n)
+    if child.dirty is None:
+        return None
+    if type(inner) is type(node):        # F F = F[a+c,∞), G G = G[a+c,∞)
+        return FirstWindow(type(node)(node.lo + inner.lo, None, inner.arg), n, child)
+    return FirstNested(node, n, child)
+
+
+# --------------------------------------------------------------------- construction
+@functools.singledispatch
+def build_formula(node: ir.Formula, n: int, first: bool = False) -> FormulaOp:
+    """The incremental operator for ``node``; ``first``: only position 0 is read."""
+    raise TypeError(f"not a formula node: {type(node).__name__}")
+
+
+@build_formula.register(ir.BoolConst)
+@build_formula.register(ir.BoolVar)
+@build_formula.register(ir.Compare)
+def _(node: ir.Formula, n: int, first: bool = False) -> FormulaOp:
+    return Atom(node, n)
+
+
+@build_formula.register
+def _(node: ir.Not, n: int, first: bool = False) -> FormulaOp:
+    if is_state(node):
+        return Atom(node, n)
+    return Connective(node, n, (build_formula(node.arg, n, first),))
+
+
+@build_formula.register(ir.And)
+@build_formula.register(ir.Or)
+@build_formula.register(ir.Implies)
+@build_formula.register(ir.Iff)
+def _(node: ir.Formula, n: int, first: bool = False) -> FormulaOp:
+    if is_state(node):                   # one compiled closure for the whole subtree
+        return Atom(node, n)
+    return Connective(node, n, (build_formula(node.left, n, first),
+                                build_formula(node.right, n, first)))
+
+
+@build_formula.register
+def _(node: ir.Next, n: int, first: bool = False) -> FormulaOp:
+    return NextOp(node, n, build_formula(node.arg, n))
+
+
+@build_formula.register(ir.Eventually)
+@build_formula.register(ir.Always)
+def _(node: ir.Eventually | ir.Always, n: int, first: bool = False) -> FormulaOp:
+    if first and node.hi is None:
+        nested = _first_unbounded(node, n)
+        if nested is not None:
+            return nested
+    child = build_formula(node.arg, n)
+    if node.hi is not None:
+        if not first:
+            return Window(node, n, child)
+        return (FirstWindow if child.dirty is not None else FirstBoundedWindow)(node, n, child)
+    if first and child.dirty is not None:
+        return FirstWindow(node, n, child)
+    return UnboundedWindow(node, n, child)
+
+
+@build_formula.register
+def _(node: ir.Until, n: int, first: bool = False) -> FormulaOp:
+    left, right = build_formula(node.left, n), build_formula(node.right, n)
+    if node.hi is not None:
+        return (FirstBoundedUntil if first else BoundedUntil)(node, n, left, right)
+    if first and max_dirty((left, right)) is not None:
+        return FirstUntil(node, n, left, right)
+    return UnboundedUntil(node, n, left, right)

@@ -1,0 +1,286 @@
+"""Pure IR → IR passes: negation normal form and the horizon of a formula.
+
+Negation normal form (NNF) pushes every ``not`` down to the atoms so that a
+backend sees only monotone operators (min, max over windows), which is what
+lets the MILP encoding of :mod:`tbtc.milp.encode` need no binaries for
+conjunctions (Raman et al., "Model predictive control with signal temporal
+logic specifications", CDC 2014).  The rewrite preserves robustness *exactly*
+on every trace (LANGUAGE.md §6), not only satisfaction::
+
+    ρ(not true) = −∞ = ρ(false)
+    ρ(not (φ and ψ)) = −min(a, b) = max(−a, −b)                 (De Morgan, and dually)
+    ρ(φ -> ψ) = max(−a, b) = ρ(not φ or ψ)
+    ρ(φ iff ψ) = min(max(−a, b), max(−b, a))
+    ρ(not X φ) = ρ(X not φ)   ρ(not F[a,b] φ) = ρ(G[a,b] not φ)   (same index sets,
+                                                                   so max ∅ / min ∅ swap too)
+
+Three negations stay.  A negated atom is an atom of its own: on a non-empty
+trace ρ(not (e1 > e2)) = e2 − e1, the value of ``e1 <= e2``, but on the empty
+trace every predicate is −∞ and its negation +∞, so rewriting ``not (e1 > e2)``
+to ``e1 <= e2`` would change ρ wherever a window reaches past the end of a
+(sub-)trace (``G[0,3] not p`` on two samples).  So ``not`` stays on
+comparisons and on bool signals (ρ = 1 − 2b, +∞ on the empty trace), and on
+``not (φ U ψ)`` (the *release* of the negations, which the IR lacks; its
+operands are in NNF and the encoder treats the pair as one operator).
+
+>>> from tbtc import ir
+>>> p = ir.Compare(ir.Cmp.GT, ir.Var("x"), ir.Num(1.0))
+>>> nnf(ir.Not(ir.Always(0, None, p))) == ir.Eventually(0, None, ir.Not(p))
+True
+>>> horizon(ir.Eventually(0, 3, ir.Next(p)))
+4
+"""
+from __future__ import annotations
+
+import functools
+import math
+
+from tbtc import ir
+
+__all__ = ["nnf", "negate", "horizon", "is_nnf", "signals_of"]
+
+# --------------------------------------------------------------------- nnf
+@functools.singledispatch
+def nnf(phi: ir.Formula) -> ir.Formula:
+    """The negation normal form of φ: ``not`` only on atoms and on until.
+
+    ρ(nnf(φ), s) = ρ(φ, s) on every trace s (see the module docstring).
+    """
+    raise TypeError(f"not a formula node: {type(phi).__name__}")
+
+
+@nnf.register(ir.BoolConst)
+@nnf.register(ir.BoolVar)
+@nnf.register(ir.Compare)
+def _(phi) -> ir.Formula:
+    return phi
+
+
+@nnf.register
+def _(phi: ir.Not) -> ir.Formula:
+    return negate(phi.arg)
+
+
+@nnf.register
+def _(phi: ir.And) -> ir.Formula:
+    return ir.And(nnf(phi.left), nnf(phi.right), phi.span)
+
+
+@nnf.register
+def _(phi: ir.Or) -> ir.Formula:
+    return ir.Or(nnf(phi.left), nnf(phi.right), phi.span)
+
+
+@nnf.register
+def _(phi: ir.Implies) -> ir.Formula:
+    return ir.Or(negate(phi.left), nnf(phi.right), phi.span)
+
+
+@nnf.register
+def _(phi: ir.Iff) -> ir.Formula:
+    left, right = nnf(phi.left), nnf(phi.right)
+    nleft, nright = negate(phi.left), negate(phi.right)
+    return ir.And(ir.Or(nleft, right, phi.span), ir.Or(nright, left, phi.span), phi.span)
+
+
+@nnf.register
+def _(phi: ir.Next) -> ir.Formula:
+    return ir.Next(nnf(phi.arg), phi.span)
+
+
+@nnf.register
+def _(phi: ir.Eventually) -> ir.Formula:
+    return ir.Eventually(phi.lo, phi.hi, nnf(phi.arg), phi.span)
+
+
+@nnf.register
+def _(phi: ir.Always) -> ir.Formula:
+    return ir.Always(phi.lo, phi.hi, nnf(phi.arg), phi.span)
+
+
+@nnf.register
+def _(phi: ir.Until) -> ir.Formula:
+    return ir.Until(phi.lo, phi.hi, nnf(phi.left), nnf(phi.right), phi.span)
+
+
+# --------------------------------------------------------------------- negation
+@functools.singledispatch
+def negate(phi: ir.Formula) -> ir.Formula:
+    """nnf(not φ): ρ(negate(φ), s) = −ρ(φ, s)."""
+    raise TypeError(f"not a formula node: {type(phi).__name__}")
+
+
+@negate.register
+def _(phi: ir.BoolConst) -> ir.Formula:
+    return ir.BoolConst(not phi.value, phi.span)
+
+
+@negate.register(ir.BoolVar)
+@negate.register(ir.Compare)
+def _(phi) -> ir.Formula:
+    return ir.Not(phi, phi.span)
+
+
+@negate.register
+def _(phi: ir.Not) -> ir.Formula:
+    return nnf(phi.arg)
+
+
+@negate.register
+def _(phi: ir.And) -> ir.Formula:
+    return ir.Or(negate(phi.left), negate(phi.right), phi.span)
+
+
+@negate.register
+def _(phi: ir.Or) -> ir.Formula:
+    return ir.And(negate(phi.left), negate(phi.right), phi.span)
+
+
+@negate.register
+def _(phi: ir.Implies) -> ir.Formula:
+    return ir.And(nnf(phi.left), negate(phi.right), phi.span)
+
+
+@negate.register
+def _(phi: ir.Iff) -> ir.Formula:
+    left, right = nnf(phi.left), nnf(phi.right)
+    nleft, nright = negate(phi.left), negate(phi.right)
+    return ir.Or(ir.And(left, nright, phi.span), ir.And(right, nleft, phi.span), phi.span)
+
+
+@negate.register
+def _(phi: ir.Next) -> ir.Formula:
+    return ir.Next(negate(phi.arg), phi.span)
+
+
+@negate.register
+def _(phi: ir.Eventually) -> ir.Formula:
+    return ir.Always(phi.lo, phi.hi, negate(phi.arg), phi.span)
+
+
+@negate.register
+def _(phi: ir.Always) -> ir.Formula:
+    return ir.Eventually(phi.lo, phi.hi, negate(phi.arg), phi.span)
+
+
+@negate.register
+def _(phi: ir.Until) -> ir.Formula:
+    return ir.Not(nnf(phi), phi.span)
+
+
+# --------------------------------------------------------------------- facts
+@functools.singledispatch
+def is_nnf(phi: ir.Formula) -> bool:
+    """Whether φ is in negation normal form (no implies/iff; not only on atoms and until)."""
+    raise TypeError(f"not a formula node: {type(phi).__name__}")
+
+
+@is_nnf.register(ir.BoolConst)
+@is_nnf.register(ir.BoolVar)
+@is_nnf.register(ir.Compare)
+def _(phi) -> bool:
+    return True
+
+
+@is_nnf.register
+def _(phi: ir.Not) -> bool:
+    return isinstance(phi.arg, (ir.BoolVar, ir.Compare)) or (
+        isinstance(phi.arg, ir.Until) and is_nnf(phi.arg))
+
+
+@is_nnf.register(ir.Implies)
+@is_nnf.register(ir.Iff)
+def _(phi) -> bool:
+    return False
+
+
+@is_nnf.register(ir.And)
+@is_nnf.register(ir.Or)
+@is_nnf.register(ir.Until)
+def _(phi) -> bool:
+    return is_nnf(phi.left) and is_nnf(phi.right)
+
+
+@is_nnf.register(ir.Next)
+@is_nnf.register(ir.Eventually)
+@is_nnf.register(ir.Always)
+def _(phi) -> bool:
+    return is_nnf(phi.arg)
+
+
+@functools.singledispatch
+def horizon(phi: ir.Formula) -> float:
+    """How many samples past the first φ may read: H(φ), ``math.inf`` when unbounded.
+
+    H(atom) = 0, H(X φ) = 1 + H(φ), H(F[a,b] φ) = H(G[a,b] φ) = b + H(φ),
+    H(φ U[a,b] ψ) = b + max(H(φ), H(ψ)), boolean connectives take the max.
+    So ρ(φ, σ^{[l,u]}) = ρ(φ, σ^{[l, n−1]}) whenever u − l ≥ H(φ): every
+    position φ reads, and every window it scans, lies inside the segment.
+    """
+    raise TypeError(f"not a formula node: {type(phi).__name__}")
+
+
+@horizon.register(ir.BoolConst)
+@horizon.register(ir.BoolVar)
+@horizon.register(ir.Compare)
+def _(phi) -> float:
+    return 0
+
+
+@horizon.register
+def _(phi: ir.Not) -> float:
+    return horizon(phi.arg)
+
+
+@horizon.register(ir.And)
+@horizon.register(ir.Or)
+@horizon.register(ir.Implies)
+@horizon.register(ir.Iff)
+def _(phi) -> float:
+    return max(horizon(phi.left), horizon(phi.right))
+
+
+@horizon.register
+def _(phi: ir.Next) -> float:
+    return 1 + horizon(phi.arg)
+
+
+@horizon.register(ir.Eventually)
+@horizon.register(ir.Always)
+def _(phi) -> float:
+    return math.inf if phi.hi is None else phi.hi + horizon(phi.arg)
+
+
+@horizon.register
+def _(phi: ir.Until) -> float:
+    return math.inf if phi.hi is None else phi.hi + max(horizon(phi.left), horizon(phi.right))
+
+
+def signals_of(node: ir.Tree | ir.Formula | ir.Expr) -> frozenset[str]:
+    """The names of the signals a tree, formula or expression reads.
+
+    >>> sorted(signals_of(ir.Leaf(ir.Or(ir.BoolVar("b"), ir.Compare(ir.Cmp.GT, ir.Var("x"),
+    ...                                                             ir.Num(0.0))))))
+    ['b', 'x']
+    """
+    match node:
+        case ir.Var(name=name) | ir.BoolVar(name=name):
+            return frozenset((name,))
+        case ir.Num() | ir.BoolConst():
+            return frozenset()
+        case ir.Leaf(formula=phi):
+            return signals_of(phi)
+        case ir.Sequence(children=kids) | ir.Fallback(children=kids) | ir.Parallel(children=kids):
+            return frozenset().union(*(signals_of(k) for k in kids))
+        case ir.Timeout(child=kid) | ir.Repeat(child=kid):
+            return signals_of(kid)
+        case ir.Call(args=args):
+            return frozenset().union(*(signals_of(a) for a in args))
+        case ir.Neg(arg=a) | ir.Not(arg=a) | ir.Next(arg=a) | ir.Eventually(arg=a) | \
+                ir.Always(arg=a):
+            return signals_of(a)
+        case ir.BinOp(left=l, right=r) | ir.Compare(left=l, right=r) | ir.And(left=l, right=r) | \
+                ir.Or(left=l, right=r) | ir.Implies(left=l, right=r) | ir.Iff(left=l, right=r) | \
+                ir.Until(left=l, right=r):
+            return signals_of(l) | signals_of(r)
+    raise TypeError(f"not an IR node: {type(node).__name__}")

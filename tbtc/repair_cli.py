@@ -1,0 +1,132 @@
+"""``tbtc repair``: one trace file, or every trace file of a folder in worker processes.
+
+A repaired trace is written in its input's format with the input's columns
+(atomically; an input is never overwritten).  A folder gets a progress bar and
+a summary table (repaired / unchanged / failed, median and p95 time).
+"""
+from __future__ import annotations
+
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Mapping
+
+from tbtc.errors import RepairFailed, UsageError
+
+__all__ = ["run_repair", "RepairWork"]
+
+
+@dataclass(frozen=True)
+class _Written:
+    """The batch runner's outcome: a repaired trace and how to write it."""
+
+    trace: object
+    original: object
+    changed: bool
+    fmt: str
+
+    def write(self, path: Path) -> None:
+        from tbtc.trace import write_trace
+
+        write_trace(self.trace, path, like=self.original, fmt=self.fmt)
+
+
+@dataclass(frozen=True)
+class RepairWork:
+    """A picklable job: load the spec once per process, repair one trace file."""
+
+    spec_path: str
+    params: Mapping[str, float]
+    tree: str | None
+    model: str
+    options: Mapping[str, object]
+    allow_out_of_bounds: bool = False
+
+    def setup(self):
+        from tbtc.api import load
+        from tbtc.milp.dynamics import parse_model
+
+        cache = _CACHE.get(self)
+        if cache is None:
+            cache = (load(self.spec_path, dict(self.params)), parse_model(self.model))
+            _CACHE[self] = cache
+        return cache
+
+    def run(self, path: Path):
+        from tbtc.milp.repair import repair
+        from tbtc.trace import load_trace
+
+        spec, dyn = self.setup()
+        trace = load_trace(path, spec.signals, allow_out_of_bounds=self.allow_out_of_bounds)
+        return trace, repair(spec, trace, dyn, tree=self.tree, **dict(self.options))
+
+    def __call__(self, path: Path) -> _Written:
+        trace, res = self.run(Path(path))
+        if not res.ok:
+            raise RepairFailed(f"{res.status}: {res.message}".rstrip(": "))
+        return _Written(res.trace, trace, res.status == "repaired", Path(path).suffix.lower())
+
+    def __hash__(self) -> int:
+        return hash((self.spec_path, self.tree, self.model, tuple(sorted(self.params.items()))))
+
+
+_CACHE: dict[RepairWork, tuple] = {}
+
+
+def _outputs(inp: Path, out: Path) -> list[tuple[Path, Path]]:
+    from tbtc.trace import SUFFIXES
+
+    if inp.is_dir():
+        files = sorted(p for p in inp.iterdir() if p.is_file() and p.suffix.lower() in SUFFIXES)
+        if not files:
+            raise UsageError(f"{inp} holds no trace files", None,
+                             f"trace files end in {', '.join(SUFFIXES)}")
+        if out.exists() and not out.is_dir():
+            raise UsageError(f"--out {out} must be a folder when repairing the folder {inp}")
+        return [(f, out / f.name) for f in files]
+    if not inp.exists():
+        raise UsageError(f"{inp}: no such file or folder")
+    target = out / inp.name if out.is_dir() else out
+    if target.suffix.lower() != inp.suffix.lower():
+        raise UsageError(f"--out {out} must keep the input's format ({inp.suffix})", None,
+                         f"e.g. --out repaired{inp.suffix}")
+    return [(inp, target)]
+
+
+def run_repair(args, params: Mapping[str, float]) -> int:
+    """The subcommand; returns the exit status."""
+    from tbtc.milp.batch import repair_many
+
+    inp, out = Path(args.trace), Path(args.out)
+    pairs = _outputs(inp, out)
+    options = {"method": args.method, "metric": args.metric, "solver": args.solver,
+               "time_limit": args.time_limit, "free_start": args.free_start}
+    if args.margin is not None:
+        options["margin"] = args.margin
+    work = RepairWork(args.spec, dict(params), args.tree, args.model, options,
+                      args.allow_out_of_bounds)
+    work.setup()                       # bad spec or model: one clear error before any work
+    if not inp.is_dir():
+        return _one(work, *pairs[0])
+    summary = repair_many(pairs, work, jobs=args.jobs, progress=True)
+    print(summary.table())
+    return 1 if summary.failed else 0
+
+
+def _one(work: RepairWork, inp: Path, out: Path) -> int:
+    from tbtc.milp.batch import _check_tasks, _write_atomically
+
+    _check_tasks([(inp, out)])
+    trace, res = work.run(inp)
+    print(f"{inp}: {res.status}; robustness {res.robustness_before:.6g} -> "
+          f"{res.robustness_after:.6g}; cost {res.cost:.6g}; {res.runtime:.3f} s"
+          + (f"; {res.landmarks_tried} landmark(s) tried" if res.landmarks_tried else ""))
+    if not res.ok:
+        print(f"tbtc: error: no repaired trace written: {res.message or res.status}",
+              file=sys.stderr)
+        return 1
+    out.parent.mkdir(parents=True, exist_ok=True)
+    _write_atomically(_Written(res.trace, trace, res.status == "repaired", inp.suffix.lower()),
+                      out)
+    print(f"written to {out}")
+    return 0

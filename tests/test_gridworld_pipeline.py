@@ -1,0 +1,66 @@
+"""Smoke test of examples/gridworld: the whole pipeline on tiny budgets, inline (no pool)."""
+from __future__ import annotations
+
+import importlib.util
+import json
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+MISSING = [m for m in ("gymnasium", "gym_simplegrid", "stable_baselines3", "torch", "matplotlib")
+           if importlib.util.find_spec(m) is None]
+pytestmark = pytest.mark.skipif(bool(MISSING), reason="the grid-world pipeline needs "
+                                f"{', '.join(MISSING)} (pip install 'tbtc[rl]' gym-simplegrid)")
+
+
+@pytest.fixture(scope="module")
+def outputs(tmp_path_factory):
+    if str(ROOT) not in sys.path:
+        sys.path.insert(0, str(ROOT))
+    from examples.gridworld.cli import main
+
+    base = tmp_path_factory.mktemp("gridworld")
+    results, out = base / "results", base / "out"
+    assert main(["--quick", "--seeds", "1", "--steps", "1024", "--expert-steps", "1024",
+                 "--checkpoints", "1", "--demos-per-checkpoint", "2", "--eval-episodes", "2",
+                 "--repair-time-limit", "5", "--workers", "1", "--results", str(results),
+                 "--out", str(out)]) == 0
+    return results, out
+
+
+def test_pipeline_writes_results_plots_and_demos(outputs):
+    results, out = outputs
+    for name in ("results.md", "results.json", "learning_curves.png",
+                 "potential_grid10_repaired.png", "potential_grid10_unrepaired.png"):
+        assert (results / name).stat().st_size > 0, name
+    assert len(list((out / "grid10" / "demos").glob("demo_*.csv"))) == 2
+    header = (out / "grid10" / "demos" / "demo_00.csv").read_text().splitlines()[0]
+    assert header.split(",") == ["t", "x", "y"]
+
+
+def test_results_json_has_every_step(outputs):
+    r = json.loads((outputs[0] / "results.json").read_text())
+    for key in ("env", "demos", "repair", "potential", "summary", "verdicts", "conditions_doc"):
+        assert key in r, key
+    assert r["demos"]["count"] == 2
+    assert {"status_counts", "runtime_median_s", "runtime_p95_s", "per_demo"} <= set(r["repair"])
+    assert set(r["summary"]) == {"grid10/sparse", "grid10/shaped"}
+    for s in r["summary"].values():
+        assert {"success_greedy_at_budget", "success_at_budget", "env_return_at_budget",
+                "steps_to_90_success_greedy", "steps_to_90_success"} <= set(s)
+        assert s["budget_steps"] == 1024
+    assert "grid10" in r["verdicts"]
+    assert "Verdict" in (outputs[0] / "results.md").read_text()
+
+
+def test_repair_statuses_are_honest(outputs):
+    r = json.loads((outputs[0] / "results.json").read_text())
+    for d, rep in zip(r["demos"]["per_demo"], r["repair"]["per_demo"]):
+        if not d["violates"]:
+            assert rep["status"] == "unchanged"
+        else:
+            assert rep["status"] != "unchanged"
+        if rep["status"] in ("repaired", "unchanged"):
+            assert rep["robustness_after"] > 0
