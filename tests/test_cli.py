@@ -124,3 +124,29 @@ def test_compile_json_and_usage_errors(tmp_path, capsys):
     assert json.loads(capsys.readouterr().out)["format"] == "tbtc-ir"
     assert main(["compile", grid, "--target", "python", "-o", str(tmp_path / "no" / "x.py")]) == 2
     assert main(["compile", grid, "--target", "python", "--tree", "nope"]) == 2
+
+
+@pytest.mark.parametrize("target", ["mps", "lp"])
+def test_compile_milp_writes_a_model_any_solver_reads(tmp_path, capsys, target):
+    import highspy
+
+    out = tmp_path / f"grid.{target}"
+    grid = str(ROOT / "specs" / "gridworld.tbt")
+    gmap = str(ROOT / "examples" / "maps" / "grid10.txt")
+    assert main(["compile", grid, "--target", target, "--length", "20", "--model",
+                 f"grid:{gmap}", "-o", str(out)]) == 0
+    h = highspy.Highs()
+    h.setOptionValue("output_flag", False)
+    h.readModel(str(out))
+    h.run()
+    assert h.modelStatusToString(h.getModelStatus()) == "Optimal"
+    # max robustness over 20 free-start steps: stand on the goal, away from obstacles -> 0.5
+    assert h.getInfo().objective_function_value == pytest.approx(-0.5)
+
+
+def test_compile_milp_needs_length_model_and_file(tmp_path, capsys):
+    grid = str(ROOT / "specs" / "gridworld.tbt")
+    assert main(["compile", grid, "--target", "mps", "-o", str(tmp_path / "a.mps")]) == 2
+    assert "--length N and --model" in capsys.readouterr().err
+    assert main(["compile", grid, "--target", "mps", "--length", "5",
+                 "--model", "grid:x.txt"]) == 2
