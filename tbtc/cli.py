@@ -250,7 +250,7 @@ def _compile_milp(spec, args) -> int:
 
 # ------------------------------------------------------------------ main
 def _build() -> argparse.ArgumentParser:
-    p = _Parser(prog="tbtc", description="Temporal Behavior Trees: check specs, score traces.")
+    p = _Parser(prog="tbtc", description="Temporal Behavior Trees: check specs, score and monitor traces, repair demonstrations, generate code.")
     p.add_argument("--version", action="version", version=f"tbtc {__version__}")
     sub = p.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
 

@@ -200,7 +200,7 @@ def _cell_texts(c: np.ndarray) -> list[str]:
     """Whole-number columns (cells, bools, time) as integers; others exactly, as repr does."""
     if c.size and np.all(np.isfinite(c)) and np.all(c == np.round(c)) and np.all(np.abs(c) < 2**53):
         return [str(int(v)) for v in c.tolist()]
-    return list(map(repr, c.tolist()))
+    return list(map(repr, (c + 0.0).tolist()))        # + 0.0 writes -0.0 as 0.0
 
 
 def _write_csv(f: Any, cols: dict[str, np.ndarray]) -> None:
