@@ -1,5 +1,5 @@
-"""The README's main command (for now): check and format the bundled specs, then score
-two recorded grid-world trajectories and show the witness segmentation.
+"""The README's main command (for now): check and format the bundled specs, score recorded
+trajectories with their witness segmentation, repair one and monitor the repair online.
 
 Run it with ``./run demo``.  Each step prints the ``tbtc`` command it stands for.
 """
@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import shlex
 import sys
+import tempfile
 from pathlib import Path
 
 from tbtc.cli import main as tbtc
@@ -37,7 +38,16 @@ def main() -> int:
                      "--segments") != 0
     failures += step("the same as JSON, for scripts", "eval", grid,
                      "examples/traces/gridworld_bad.csv", "--json") != 0
-    print(f"\nsummary: {len(specs)} specs checked and formatted; 3 trajectories scored; "
+    out = Path(tempfile.mkdtemp(prefix="tbtc-demo-")) / "repaired.csv"
+    failures += step("repair a demonstration that walks through an obstacle (grid MILP)",
+                     "repair", grid, "examples/traces/gridworld_obstacle.csv",
+                     "--model", "grid:examples/maps/grid10.txt", "--out", str(out)) != 0
+    failures += step("the repaired trace satisfies the spec", "eval", grid, str(out),
+                     "--segments") != 0
+    failures += step("watch it online, one sample at a time", "monitor", grid, str(out),
+                     "--verdict") != 0
+    print(f"\nsummary: {len(specs)} specs checked and formatted; 3 trajectories scored, "
+          f"one repaired and monitored; "
           f"{'all steps ok' if not failures else f'{failures} step(s) failed'}")
     return 1 if failures else 0
 
