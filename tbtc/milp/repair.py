@@ -37,7 +37,6 @@ import copy
 import time
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
-from typing import Protocol
 
 import numpy as np
 
@@ -45,6 +44,7 @@ from tbtc import ir
 from tbtc.errors import RepairFailed, SolverUnavailable, UsageError
 from tbtc.eval.offline import evaluate
 from tbtc.milp.encode import DEFAULT_MARGIN, DEFAULT_SIDES, Encoding, encode, solve_exact
+from tbtc.milp.dynamics import Dynamics
 from tbtc.milp.encode_landmark import fixings, witnesses
 from tbtc.milp.model import Model, Solution, Status, VarType
 from tbtc.passes import signals_of
@@ -56,16 +56,6 @@ METRICS = ("l1", "linf", "l2")
 METHODS = ("milp", "landmark")
 CUSHION = 1e-6
 """Added to the margin in the model, so that LP tolerances cannot undercut the check."""
-
-
-class Dynamics(Protocol):
-    """What a dynamics model provides (implemented in :mod:`tbtc.milp.dynamics`)."""
-
-    signals: tuple[str, ...]
-
-    def constrain(self, m: Model, states: Mapping[str, np.ndarray],
-                  original: Mapping[str, np.ndarray], length: int,
-                  free_start: bool) -> None: ...
 
 
 @dataclass(frozen=True)
