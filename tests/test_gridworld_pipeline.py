@@ -24,7 +24,8 @@ def outputs(tmp_path_factory):
     base = tmp_path_factory.mktemp("gridworld")
     results, out = base / "results", base / "out"
     assert main(["--quick", "--seeds", "1", "--steps", "1024", "--expert-steps", "1024",
-                 "--checkpoints", "1", "--demos-per-checkpoint", "2", "--eval-episodes", "2",
+                 "--checkpoints", "1", "--demos-per-checkpoint", "2", "--demo-policy", "sampled",
+                 "--eval-episodes", "2",
                  "--repair-time-limit", "5", "--workers", "1", "--results", str(results),
                  "--out", str(out)]) == 0
     return results, out
@@ -33,7 +34,7 @@ def outputs(tmp_path_factory):
 def test_pipeline_writes_results_plots_and_demos(outputs):
     results, out = outputs
     for name in ("results.md", "results.json", "learning_curves.png",
-                 "potential_grid10_repaired.png", "potential_grid10_unrepaired.png"):
+                 "potential_grid10_unrepaired.png"):
         assert (results / name).stat().st_size > 0, name
     assert len(list((out / "grid10" / "demos").glob("demo_*.csv"))) == 2
     header = (out / "grid10" / "demos" / "demo_00.csv").read_text().splitlines()[0]
@@ -46,7 +47,10 @@ def test_results_json_has_every_step(outputs):
         assert key in r, key
     assert r["demos"]["count"] == 2
     assert {"status_counts", "runtime_median_s", "runtime_p95_s", "per_demo"} <= set(r["repair"])
+    usable = any(d["status"] in ("repaired", "unchanged") for d in r["repair"]["per_demo"])
+    assert usable, "the seeded sampled demos include one that reaches the goal"
     assert set(r["summary"]) == {"grid10/sparse", "grid10/shaped"}
+    assert (outputs[0] / "potential_grid10_repaired.png").stat().st_size > 0
     for s in r["summary"].values():
         assert {"success_greedy_at_budget", "success_at_budget", "env_return_at_budget",
                 "steps_to_90_success_greedy", "steps_to_90_success"} <= set(s)

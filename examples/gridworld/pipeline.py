@@ -304,7 +304,7 @@ def _run(cfg: Config, command: str, pool, t_start: float) -> dict:
                and n.split("/", 1)[1] not in ("shaped",)}
         if len(abl) > 2:
             report.plot_curves(abl, cfg.results / f"ablations_grid{s}.png",
-                               f"grid{s}: ablations ({cfg.seeds} seeds)")
+                               f"grid{s}: ablations ({cfg.seeds} seeds, means)", bands=False)
             plots.append(_rel(cfg.results / f"ablations_grid{s}.png"))
     w10 = worlds[min(cfg.sizes)]
     d0 = experts[min(cfg.sizes)]["demos"]

@@ -64,8 +64,9 @@ def condition_summary(runs: list[dict]) -> dict[str, Any]:
     return out
 
 
-def plot_curves(groups: dict[str, list[dict]], path: Path, title: str) -> None:
-    """One row per metric; one line (mean) and 95% band per condition."""
+def plot_curves(groups: dict[str, list[dict]], path: Path, title: str,
+                bands: bool = True) -> None:
+    """One panel per metric; one line (mean) and its 95% band (``bands``) per condition."""
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -79,7 +80,8 @@ def plot_curves(groups: dict[str, list[dict]], path: Path, title: str) -> None:
             if key.startswith("success"):          # a rate: show the band within [0, 1]
                 lo, hi = np.clip(lo, 0, 1), np.clip(hi, 0, 1)
             line, = ax.plot(steps, mean, label=f"{name} (n={len(runs)})")
-            ax.fill_between(steps, lo, hi, color=line.get_color(), alpha=0.2)
+            if bands:
+                ax.fill_between(steps, lo, hi, color=line.get_color(), alpha=0.2)
         ax.set_xlabel("environment steps")
         ax.set_ylabel(label)
         if key.startswith("success"):
@@ -153,9 +155,11 @@ def rerender(path: Path) -> dict:
         else:
             main = {k: v for k, v in main.items() if k != "shaped"}
         seeds = len(next(iter(main.values())))
-        title = (f"{w}: ablations ({seeds} seeds)" if "ablations" in plot else
+        abl = "ablations" in plot
+        title = (f"{w}: ablations ({seeds} seeds, means)" if abl else
                  f"{w}: sparse vs shaped PPO ({seeds} seeds, 95% bands)")
-        plot_curves(main, root / plot if not Path(plot).is_absolute() else Path(plot), title)
+        plot_curves(main, root / plot if not Path(plot).is_absolute() else Path(plot), title,
+                    bands=not abl)
     write_results(r, path.parent)
     return r
 
@@ -187,6 +191,7 @@ def _steps(s: dict) -> str:
 def _markdown(r: dict) -> str:
     cfg, rep = r["config"], r["repair"]
     lines = [f"# Grid world: TBT-repaired demonstrations → shaped PPO ({r['mode']} mode)", "",
+             *([f"**{r['label']}**", ""] if r.get("label") else []),
              f"Command: `{r['command']}` — total wall time {r['wall_time_s']:.0f} s on "
              f"{r['machine']['cpus']} CPU(s), {cfg['workers']} worker process(es).", ""]
     lines += ["## Verdict", ""]
@@ -221,7 +226,12 @@ def _markdown(r: dict) -> str:
               f"{_num(rep['runtime_median_s'])} s, p95 {_num(rep['runtime_p95_s'])} s, max "
               f"{_num(rep['runtime_max_s'])} s; cost (l1) of repaired ones: median "
               f"{_num(rep['cost_median'])}, p95 {_num(rep['cost_p95'])}. Wall time of the "
-              f"step {rep['wall_time_s']:.1f} s.", "",
+              f"step {rep['wall_time_s']:.1f} s (all worlds).", "",
+              *[f"- {w}: {v['demos_violating']} of the demos violate; repair statuses "
+                f"{v['repair']['status_counts']}, time median "
+                f"{_num(v['repair']['runtime_median_s'])} s, p95 "
+                f"{_num(v['repair']['runtime_p95_s'])} s." for w, v in r.get("worlds", {}).items()],
+              "",
               "## Potentials (step 4)", "",
               f"{r['potential']['doc']} Demo poses cover: " + "; ".join(
                   f"{k}: {v['cells']} of {v['free_cells']} free cells"
