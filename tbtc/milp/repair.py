@@ -253,7 +253,7 @@ def _landmark(enc: Encoding, node: ir.Tree, tr: Trace, cols: dict[str, np.ndarra
     ev = evaluate(node, cols, segments=True, alternatives=alternatives)
     segmentations = [ev.segments, *ev.alternatives]
     seen: set[frozenset] = set()
-    tried, last, bug = 0, None, ""
+    tried, last, bug, timed_out = 0, None, "", False
     for full in (True, False):
         witness = witnesses(enc.groups, cols, expressions=full)
         for segs in segmentations:
@@ -270,8 +270,12 @@ def _landmark(enc: Encoding, node: ir.Tree, tr: Trace, cols: dict[str, np.ndarra
             tried += 1
             sol, out, why = attempt(m)
             last, bug = stats(sol, m), bug or why
+            timed_out = timed_out or sol.status is Status.TIME_LIMIT
             if out is not None:
                 return result(out, "repaired", last, tried)
+    if not bug and (timed_out or (deadline is not None and time.perf_counter() >= deadline)):
+        return result(tr, "time limit", last or {}, tried,
+                      f"no landmark verified within the time limit ({tried} tried)")
     status = "failed" if bug else "infeasible"
     return result(tr, status, last or {}, tried, bug or (
         f"none of the {tried} landmarks gave a feasible program; method='milp' searches "
