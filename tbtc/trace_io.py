@@ -192,6 +192,9 @@ def load_trace(path: str | os.PathLike[str], signals: Sequence[ir.SignalDecl],
     tbtc.errors.TraceError: missing.csv: cannot read the trace: No such file or directory
     """
     p = Path(path)
+    if p.is_dir():
+        raise TraceError("is a folder, not a trace file", file=str(p),
+                         hint=f"pass one file ({', '.join(SUFFIXES)})")
     return _READERS[_format(p)](p, signals, allow_out_of_bounds)
 
 
