@@ -229,9 +229,9 @@ def test_missing_file_is_an_error(tmp_path: Path) -> None:
     assert e.file.endswith("none.csv") and "No such file" in str(e)
 
 
-def test_a_directory_is_unreadable(tmp_path: Path) -> None:
+def test_a_directory_is_not_a_trace_file(tmp_path: Path) -> None:
     (tmp_path / "d.csv").mkdir()
-    assert "cannot read the trace" in str(error(tmp_path / "d.csv"))
+    assert "is a folder, not a trace file" in str(error(tmp_path / "d.csv"))
 
 
 @pytest.mark.skipif(os.name != "posix" or os.geteuid() == 0, reason="root reads anything")
