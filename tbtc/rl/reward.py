@@ -38,10 +38,18 @@ from tbtc import ir
 from tbtc.errors import TraceError, UsageError
 from tbtc.rl.potentials import Potential
 
-__all__ = ["MODES", "RewardConfig"]
+__all__ = ["MODES", "RewardConfig", "checked_signal_map"]
 
 MODES = ("robustness", "increment", "sparse", "env")
 VERDICTS = ("end", "step", "never")
+
+
+def checked_signal_map(signal_map: Any) -> Any:
+    """The signal map both wrappers take: a callable (obs, info, env) -> {signal: value}."""
+    if not callable(signal_map):
+        raise UsageError("signal_map must be a callable (obs, info, env) -> {signal: value}"
+                         f", got {type(signal_map).__name__}")
+    return signal_map
 
 
 def _spec(spec: Any) -> ir.Spec:

@@ -22,7 +22,7 @@ from stable_baselines3.common.vec_env import VecEnv, VecEnvWrapper
 
 from tbtc.errors import UsageError
 from tbtc.rl.potentials import Potential
-from tbtc.rl.reward import RewardConfig
+from tbtc.rl.reward import RewardConfig, checked_signal_map
 from tbtc.rl.signals import SignalMap
 
 __all__ = ["TBTVecRewardWrapper"]
@@ -100,12 +100,9 @@ class TBTVecRewardWrapper(VecEnvWrapper):
                  mode: str = "robustness", tree: str | None = None,
                  clip: tuple[float, float] = (-10.0, 10.0), verdicts: str = "end") -> None:
         super().__init__(venv)
-        if not callable(signal_map):
-            raise UsageError("signal_map must be a callable (obs, info, env) -> {signal: value}"
-                             f", got {type(signal_map).__name__}")
+        self.signal_map = checked_signal_map(signal_map)
         self.config = RewardConfig(spec, potential, alpha, beta, gamma, mode, tree, clip,
                                    verdicts)
-        self.signal_map = signal_map
         n = self.num_envs
         self.monitor = _Streams(self.config.spec, tree, n)
         self._prev = np.zeros(n)

@@ -26,7 +26,7 @@ import gymnasium as gym
 import numpy as np
 
 from tbtc.rl.potentials import Potential
-from tbtc.rl.reward import MODES, RewardConfig
+from tbtc.rl.reward import MODES, RewardConfig, checked_signal_map
 from tbtc.rl.signals import SignalMap
 
 __all__ = ["TBTRewardWrapper", "MODES"]
@@ -52,14 +52,9 @@ class TBTRewardWrapper(gym.Wrapper):
                  mode: str = "robustness", tree: str | None = None,
                  clip: tuple[float, float] = (-10.0, 10.0), verdicts: str = "end") -> None:
         super().__init__(env)
-        from tbtc.errors import UsageError
-
-        if not callable(signal_map):
-            raise UsageError("signal_map must be a callable (obs, info, env) -> {signal: value}"
-                             f", got {type(signal_map).__name__}")
+        self.signal_map = checked_signal_map(signal_map)
         self.config = RewardConfig(spec, potential, alpha, beta, gamma, mode, tree, clip,
                                    verdicts)
-        self.signal_map = signal_map
         self.monitor = self.config.spec.monitor(tree)
         self._n_spec = len(self.config.spec.signals)
         self._steps = -1                         # -1: no reset yet

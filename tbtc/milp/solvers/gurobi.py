@@ -15,6 +15,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from tbtc.errors import SolverUnavailable
+from tbtc.milp.solvers.base import SolverAdapter
 from tbtc.milp.model import Model, Solution, Status, VarType
 
 __all__ = ["GurobiSolver"]
@@ -42,7 +43,7 @@ def _env(gp) -> Any:
     return _env_cache["env"]
 
 
-class GurobiSolver:
+class GurobiSolver(SolverAdapter):
     """Adapter: translate the model, run, map the status.  LP, MILP, convex QP and MIQP."""
 
     NAME: ClassVar[str] = "gurobi"
@@ -66,14 +67,6 @@ class GurobiSolver:
         17: (Status.FEASIBLE, Status.TIME_LIMIT),     # MEM_LIMIT
     }
     _INF_OR_UNBD: ClassVar[int] = 4
-
-    @staticmethod
-    def importable() -> bool:
-        try:
-            import gurobipy  # noqa: F401
-        except ImportError:
-            return False
-        return True
 
     def solve(self, model: Model, time_limit: float | None = None, mip_gap: float | None = None,
               threads: int | None = None, verbose: bool = False) -> Solution:

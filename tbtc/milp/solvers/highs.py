@@ -7,6 +7,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from tbtc.errors import SolverUnavailable
+from tbtc.milp.solvers.base import SolverAdapter
 from tbtc.milp.model import Model, Solution, Status, VarType
 
 __all__ = ["HighsSolver"]
@@ -28,21 +29,14 @@ def _quiet_highs(highspy):
         os.close(saved)
 
 
-class HighsSolver:
+class HighsSolver(SolverAdapter):
     """Adapter: translate the model, run, map the status.  LP, MILP and convex QP (no MIQP)."""
 
+    REQUIRED_MODULES = ("highspy",)
     NAME = "highs"
     MIP_CAPABLE = True
     QP_CAPABLE = True
     MIQP_CAPABLE = False
-
-    @staticmethod
-    def importable() -> bool:
-        try:
-            import highspy  # noqa: F401
-        except ImportError:
-            return False
-        return True
 
     def solve(self, model: Model, time_limit: float | None = None, mip_gap: float | None = None,
               threads: int | None = None, verbose: bool = False) -> Solution:
