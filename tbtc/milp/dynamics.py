@@ -30,7 +30,12 @@ __all__ = ["Dynamics", "Grid", "SingleIntegrator", "Dubins", "LTI", "parse_model
 
 
 class Dynamics(Protocol):
-    """What the encoder needs from a system model."""
+    """What the encoder needs from a system model.
+
+    A model with finitely many states per step may also define ``domain() ->
+    {signal: column}`` listing them (:meth:`Grid.domain`); repair passes it to the
+    encoder, which then decides the atoms that hold on every state or on none.
+    """
 
     signals: tuple[str, ...]
 
@@ -176,6 +181,23 @@ class Grid:
             stops = np.flatnonzero(padded[:-1] & ~padded[1:]) - 1
             out.extend((a, b, y, y) for a, b in zip(starts, stops))
         return np.array(out, dtype=np.int64)
+
+    def domain(self) -> dict[str, np.ndarray]:
+        """Every state of a step: the free cells, as columns (x, y) — for the encoder,
+        which decides atoms that hold on all of them or on none (the obstacle atoms)."""
+        ys, xs = np.nonzero(~self.obstacles)
+        return {self.signals[0]: xs.astype(np.float64), self.signals[1]: ys.astype(np.float64)}
+
+    def steps(self) -> np.ndarray:
+        """Predecessors of each free cell (in :meth:`domain` order), padded with the
+        number of cells: its neighbours, and itself unless ``stay=False``."""
+        rows, cols = self.obstacles.shape
+        ys, xs = np.nonzero(~self.obstacles)
+        f = xs.size
+        where = np.full((rows + 2, cols + 2), f, dtype=np.int64)    # a border of "none"
+        where[ys + 1, xs + 1] = np.arange(f)
+        moves = ((0, 1), (0, -1), (1, 0), (-1, 0)) + (((0, 0),) if self.stay else ())
+        return np.stack([where[ys + 1 + dy, xs + 1 + dx] for dy, dx in moves], axis=1)
 
     def constrain(self, m: Model, states: Mapping[str, np.ndarray],
                   original: Mapping[str, np.ndarray], length: int, free_start: bool) -> None:

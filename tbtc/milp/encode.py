@@ -39,7 +39,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -75,6 +75,7 @@ class Encoding:
     cap: float
     static: float | None
     groups: tuple[Group, ...]
+    encoder: Encoder | None = field(default=None, compare=False, repr=False)
 
     def value(self, x: np.ndarray | None) -> float:
         """ρ read from a solution of the robustness mode (+∞ at the cap, −∞ if none)."""
@@ -100,18 +101,24 @@ class Encoding:
 def encode(node: ir.Tree | ir.Formula, signals: Sequence[ir.SignalDecl], length: int, *,
            margin: float = DEFAULT_MARGIN, maximize: bool = False,
            fixed: Mapping[str, np.ndarray] | None = None, model: Model | None = None,
-           sides: int = DEFAULT_SIDES) -> Encoding:
+           sides: int = DEFAULT_SIDES,
+           domain: Mapping[str, np.ndarray] | None = None) -> Encoding:
     """Encode "ρ(node, [0, n−1]) ≥ margin" (or, with ``maximize``, max r ≤ ρ) into a model.
 
     ``signals`` are the declarations (bounds give big-M and state bounds);
     ``fixed`` maps signal names to known columns (not variables); ``model``
     is extended in place when given (e.g. after dynamics added rows).  A
-    formula is read as ``leaf(φ)``.  Raises :class:`~tbtc.errors.EncodingError`
+    formula is read as ``leaf(φ)``.  ``domain`` (satisfaction mode) lists, as
+    equal-length columns, every state some signals can take at any step (a grid's
+    free cells, :meth:`~tbtc.milp.dynamics.Grid.domain`); an atom over those
+    signals that holds with margin on all of them, or on none, is decided
+    without rows or binaries (exact: see :meth:`Encoder.decided`).  Raises :class:`~tbtc.errors.EncodingError`
     for a non-linear predicate or a predicate over a signal without bounds.
     """
     tree = node if isinstance(node, ir.TREE_TYPES) else ir.Leaf(node)
     model = Model("tbt") if model is None else model
-    enc = Encoder(model, signals, length, fixed or {}, sides)
+    enc = Encoder(model, signals, length, fixed or {}, sides,
+                  margin=None if maximize else margin, domain=domain)
     if length == 0:
         from tbtc.eval.reference import tree_robustness
 
@@ -134,7 +141,7 @@ def encode(node: ir.Tree | ir.Formula, signals: Sequence[ir.SignalDecl], length:
         j = enc.var(0.0, 0.0, name="impossible").cols[0]
         model.add_row([j], [1.0], 1.0, INF, name="impossible")
     return Encoding(model, enc.states, length, None if maximize else margin,
-                    r.cols[0] if maximize else None, cap, None, tuple(enc.groups))
+                    r.cols[0] if maximize else None, cap, None, tuple(enc.groups), enc)
 
 
 def solve_exact(model: Model, solver: str = "highs", time_limit: float | None = None,

@@ -40,9 +40,10 @@ from collections.abc import Callable, Mapping, Sequence
 import numpy as np
 
 from tbtc import ir
+from tbtc.eval.expr import eval_expr
 from tbtc.eval.stl import truncated_robustness
 from tbtc.milp.encode_expr import Builder, Lin, Sense
-from tbtc.passes import horizon, negate, nnf
+from tbtc.passes import horizon, negate, nnf, signals_of
 
 __all__ = ["Encoder"]
 
@@ -61,8 +62,12 @@ _PREDICATE: dict[ir.Cmp, Callable[[ir.Expr, ir.Expr], ir.Expr]] = {
 class Encoder(Builder):
     """A Builder that also encodes formulas: :meth:`term` (memoized per (φ, p, e))."""
 
-    def __init__(self, *args, **kwargs) -> None:
+    def __init__(self, *args, margin: float | None = None,
+                 domain: Mapping[str, np.ndarray] | None = None, **kwargs) -> None:
         super().__init__(*args, **kwargs)
+        self.margin = margin
+        self.domain = _in_bounds(domain, self.decls) if domain and margin is not None else None
+        self._decided: dict[int, float | None] = {}
         self._memo: dict[tuple[int, int, int], Lin | float] = {}
         self._keep: list[ir.Formula] = []
         self._horizon: dict[int, float] = {}
@@ -70,6 +75,140 @@ class Encoder(Builder):
         self._canon: dict[int, ir.Formula] = {}
         self.requirements: list[tuple[Lin, int | None]] = []
         self.impossible = False
+        # what each term is, for :meth:`active_atoms`: atoms by id of their Lin, min/max
+        # variables by column, merged indicators by column, indicators forced to 0
+        self.atoms: dict[int, tuple[ir.Expr, int]] = {}
+        self.nodes: dict[int, tuple[str, tuple, tuple[int, ...]]] = {}
+        self.merged: dict[int, tuple[int, ...]] = {}
+        self.forbidden: list[int] = []
+        self.choices: list[tuple[tuple[int, ...], int | None, int]] = []   # Σ z = y, ≥ M·y
+
+    def min_below(self, terms: Sequence[Lin | float]) -> Lin | float:
+        t = super().min_below(terms)
+        if isinstance(t, Lin) and all(t is not a for a in terms):
+            self.nodes[t.cols[0]] = ("min", tuple(terms), ())
+        return t
+
+    def max_below(self, terms: Sequence[Lin | float], key: tuple,
+                  values: Callable | None = None) -> Lin | float:
+        t = super().max_below(terms, key, values)
+        if isinstance(t, Lin) and all(t is not a for a in terms):
+            g = self.groups[-1]
+            z = tuple(int(j) for j in g.binaries)
+            self.nodes[t.cols[0]] = ("max", tuple(terms[k] for k in g.options), z)
+            if len(z) > 1:
+                self.choices.append((z, None, 0))
+        return t
+
+    def active_atoms(self, fix: Mapping[int, float]) -> dict[int, list[ir.Expr]] | None:
+        """The atom instances that must hold (ρ ≥ δ) once the binaries are set to ``fix``.
+
+        With every tree, formula and temporal choice fixed, a satisfaction encoding
+        asks exactly this: each requirement whose indicator is 1 walks its min terms
+        (all operands) and max terms (the chosen operand) down to atoms, each at one
+        sample p; ρ(T) ≥ δ iff all of them hold, given that the fixed values meet the
+        choice rows (Σ z = y, Σ z ≥ M·y) and forced-0 indicators, which is checked.
+        Returns {p: [ρ expressions]}, or None when some choice on the way is not
+        fixed, or a term is not an atom, min or max of this encoder (then the model
+        must be solved).  Raises :class:`ValueError` when the fixing is infeasible.
+        """
+        if self.margin is None:
+            return None
+        memo: dict[int, float | None] = {}
+        # a merged indicator y ≥ each parent is the least such value, unless its node's
+        # choice row Σ z = y pins it (z fixed)
+        pinned = {y: z for z, y, at_least in self.choices if y in self.merged and not at_least}
+
+        def value(y: int | None) -> float | None:
+            if y is None:
+                return 1.0
+            if y in fix:
+                return fix[y]
+            if y in self.merged:
+                if y not in memo:
+                    parts = [value(j) for j in self.merged[y]]   # parents precede y
+                    least = None if None in parts else max(parts)
+                    if y in pinned and least is not None:
+                        vals = [fix.get(j) for j in pinned[y]]
+                        least = None if None in vals else max(least, sum(vals))
+                    memo[y] = least
+                return memo[y]
+            return None
+
+        if self.impossible:
+            raise ValueError("the encoding is infeasible")
+        for y in self.forbidden:
+            v = value(y)
+            if v is None:
+                return None
+            if v != 0.0:
+                raise ValueError("the fixed choices select an impossible segment")
+        for z, y, at_least in self.choices:
+            vals = [value(j) for j in z]
+            v = value(y)
+            if v is None or None in vals:
+                return None
+            if (sum(vals) < at_least * v) if at_least else (sum(vals) != v):
+                raise ValueError("the fixed choices break a choice row")
+        out: dict[int, list[ir.Expr]] = {}
+        seen: set[int] = set()
+        stack: list[Lin | float] = []
+        for t, y in self.requirements:
+            v = value(y)
+            if v is None:
+                return None
+            if v >= 0.5:
+                stack.append(t)
+        while stack:
+            t = stack.pop()
+            if isinstance(t, float):
+                if t == -INF:
+                    raise ValueError("the fixed choices require a false formula")
+                continue
+            if id(t) in seen:
+                continue
+            seen.add(id(t))
+            atom = self.atoms.get(id(t))
+            if atom is not None:
+                out.setdefault(atom[1], []).append(atom[0])
+                continue
+            node = self.nodes.get(t.cols[0]) if len(t.cols) == 1 else None
+            if node is None:
+                return None
+            kind, kids, z = node
+            if kind == "min":
+                stack.extend(kids)
+                continue
+            vals = [fix.get(j) for j in z]
+            if None in vals:
+                return None
+            if len(kids) == 2 and len(z) == 1:
+                stack.append(kids[0] if vals[0] >= 0.5 else kids[1])
+            else:
+                stack.extend(k for k, v in zip(kids, vals) if v >= 0.5)
+        return out
+
+    def decided(self, rho: ir.Expr, phi: ir.Formula) -> float | None:
+        """±∞ when the atom's requirement ρ ≥ δ holds (fails) at every state of the domain.
+
+        Satisfaction mode only: there ρ(T) ≥ δ is a monotone Boolean function of the
+        atoms' "ρ(atom) ≥ δ" (NNF: min/max only), so an atom that is ≥ δ on every state
+        the dynamics allows may read +∞ and one that is < δ on all of them −∞, exactly.
+        A grid's obstacle atoms are decided so: the dynamics already keeps off them.
+        """
+        key = id(phi)
+        if key not in self._decided:
+            self._keep.append(phi)
+            self._decided[key] = None
+            if self.domain is not None and signals_of(rho) <= self.domain.keys():
+                size = len(next(iter(self.domain.values())))
+                v = eval_expr(rho, self.domain, size)
+                if size and not np.isnan(v).any():
+                    if v.min() >= self.margin:
+                        self._decided[key] = INF
+                    elif v.max() < self.margin:
+                        self._decided[key] = -INF
+        return self._decided[key]
 
     def horizon_of(self, phi: ir.Formula) -> float:
         h = self._horizon.get(id(phi))
@@ -107,12 +246,30 @@ class Encoder(Builder):
         t = self.term(phi, l, u)
         if isinstance(t, float):
             if t == -INF:
-                if y is None:
-                    self.impossible = True
-                else:
-                    self.row(Lin((y,), (1.0,), 0.0, 0.0, 1.0), -INF, 0.0)
+                self.forbid(y)
             return
         self.requirements.append((t, y))
+
+    def forbid(self, y: int | None) -> None:
+        """Indicator y must be 0 (None: the encoding is infeasible)."""
+        if y is None:
+            self.impossible = True
+        else:
+            self.row(Lin((y,), (1.0,), 0.0, 0.0, 1.0), -INF, 0.0)
+            self.forbidden.append(y)
+
+
+def _in_bounds(domain: Mapping[str, np.ndarray],
+               decls: Mapping[str, ir.SignalDecl]) -> dict[str, np.ndarray]:
+    """The domain's states that lie inside the declared bounds of its signals."""
+    cols = {k: np.asarray(v, dtype=np.float64) for k, v in domain.items() if k in decls}
+    if not cols:
+        return {}
+    keep = np.ones(len(next(iter(cols.values()))), dtype=bool)
+    for k, v in cols.items():
+        lo, hi = decls[k].bounds or (-INF, INF)
+        keep &= (v >= lo) & (v <= hi)
+    return {k: v[keep] for k, v in cols.items()}
 
 
 def _positions(a: int, b: int | None, m: int) -> range:
@@ -148,12 +305,18 @@ def _(phi: ir.Compare, enc: Encoder, p: int, e: int) -> Lin | float:
     return _atom(_PREDICATE[phi.op](phi.left, phi.right), phi, enc, p)
 
 
-def _atom(rho: ir.Expr, phi: ir.Formula, enc: Encoder, p: int) -> Lin:
+def _atom(rho: ir.Expr, phi: ir.Formula, enc: Encoder, p: int) -> Lin | float:
+    decided = enc.decided(rho, phi)
+    if decided is not None:
+        return decided
     enc.predicate = phi
     try:
-        return enc.bound(rho, p, Sense.LOWER)
+        lin = enc.bound(rho, p, Sense.LOWER)
     finally:
         enc.predicate = None
+    enc.atoms[id(lin)] = (rho, p)
+    enc._keep.append(lin)
+    return lin
 
 
 @_term.register

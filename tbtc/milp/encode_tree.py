@@ -54,19 +54,13 @@ def encode_tree(tree: ir.Tree, enc: "Encoder") -> None:
     _run(tree, enc, OPERATOR_NAMES[type(tree)], {(0, enc.n - 1): [None]})
 
 
-def _forbid(enc: "Encoder", y: int | None) -> None:
-    if y is None:
-        enc.impossible = True
-    else:
-        enc.row(Lin((y,), (1.0,), 0.0, 0.0, 1.0), -math.inf, 0.0)
-
-
 def _merge(enc: "Encoder", inds: list[int | None]) -> int | None:
     if any(y is None for y in inds):
         return None
     if len(inds) == 1:
         return inds[0]
     y = enc.var(0.0, 1.0, name="active").cols[0]
+    enc.merged[y] = tuple(inds)
     for s in inds:
         enc.row(Lin((y, s), (1.0, -1.0), 0.0, -1.0, 1.0), 0.0, math.inf)
     return y
@@ -76,7 +70,7 @@ def _choose(enc: "Encoder", y: int | None, options: list, key: tuple,
             at_least: int = 0) -> list[int | None]:
     """Binaries for ``options`` with Σ = y (``at_least`` M: Σ ≥ M·y); one option reuses y."""
     if not options:
-        _forbid(enc, y)
+        enc.forbid(y)
         return []
     if len(options) == 1 and not at_least:
         return [y]
@@ -90,6 +84,7 @@ def _choose(enc: "Encoder", y: int | None, options: list, key: tuple,
         rhs = 1.0 if y is None else 0.0
         enc.row(Lin(cols, vals, 0.0, -INF, INF), rhs, rhs)
     enc.groups.append(Group(key, z, tuple(options)))
+    enc.choices.append((tuple(int(j) for j in z), y, at_least))
     return [int(j) for j in z]
 
 
@@ -99,7 +94,7 @@ def _run(node: ir.Tree, enc: "Encoder", path: str, acts: Acts) -> None:
         y = _merge(enc, inds)
         if l > u:
             if empty_value(node) < INF:
-                _forbid(enc, y)
+                enc.forbid(y)
             continue
         merged[(l, u)] = y
     if merged:

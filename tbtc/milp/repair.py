@@ -47,6 +47,7 @@ from tbtc.milp.encode import DEFAULT_MARGIN, DEFAULT_SIDES, Encoding, encode, so
 from tbtc.milp.dynamics import Dynamics
 from tbtc.milp.encode_landmark import fixings, witnesses
 from tbtc.milp.model import Model, Solution, Status, VarType
+from tbtc.milp.paths import PathSolver
 from tbtc.passes import signals_of
 from tbtc.trace import Trace, validate
 
@@ -184,8 +185,9 @@ def repair(spec: ir.Spec, trace: Trace | Mapping[str, np.ndarray], model: Dynami
     if before >= margin:
         return result(tr, "unchanged", {}, 0, f"ρ = {before:g} ≥ margin {margin:g} already")
     fixed = {s: cols[s] for s in spec.signal_names if s not in governed}
+    domain = getattr(model, "domain", None)
     enc = encode(node, spec.signals, tr.length, margin=margin + CUSHION, fixed=fixed,
-                 sides=sides)
+                 sides=sides, domain=domain() if domain is not None else None)
     if enc.static is not None:
         return result(tr, "infeasible", {}, 0, f"ρ = {enc.static:g} on the empty trace")
     states = {s: enc.states[s] for s in governed}
@@ -196,7 +198,10 @@ def repair(spec: ir.Spec, trace: Trace | Mapping[str, np.ndarray], model: Dynami
         for s in governed:
             enc.model.fix(states[s][:1], original[s][:1])
     _set_distance(enc.model, states, original, metric)
-    _check_solver(enc, metric, method, solver)
+    paths = PathSolver(enc.encoder, model, cols, governed, metric, margin + CUSHION,
+                       free_start) if method == "landmark" and PathSolver.applies(model) else None
+    if paths is None:      # a shortest path needs no QP for l2
+        _check_solver(enc, metric, method, solver)
     deadline = None if time_limit is None else t0 + time_limit
 
     def attempt(m: Model) -> tuple[Solution, Trace | None, str]:
@@ -226,7 +231,7 @@ def repair(spec: ir.Spec, trace: Trace | Mapping[str, np.ndarray], model: Dynami
                           f"ρ ≥ {margin:g}", "time limit": "no solution within the time limit"
                           }.get(status, f"the solver returned {sol.status.value}")
         return result(tr, status, stats(sol, enc.model), 0, message)
-    return _landmark(enc, node, tr, cols, alternatives, attempt, stats, result, deadline)
+    return _landmark(enc, node, tr, cols, alternatives, attempt, stats, result, deadline, paths)
 
 
 def _check_solver(enc: Encoding, metric: str, method: str, solver: str) -> None:
@@ -247,14 +252,16 @@ def _check_solver(enc: Encoding, metric: str, method: str, solver: str) -> None:
 
 def _landmark(enc: Encoding, node: ir.Tree, tr: Trace, cols: dict[str, np.ndarray],
               alternatives: int, attempt: Callable, stats: Callable, result: Callable,
-              deadline: float | None) -> RepairResult:
+              deadline: float | None, paths: PathSolver | None) -> RepairResult:
     """Landmarks in order: each segmentation fully fixed, then with the expression
-    choices free; the first verified trace wins."""
+    choices free; the first verified trace wins.  With ``paths`` (a finite-state
+    model) only the second round runs: a shortest path solves it exactly, and a
+    landmark it cannot read as atoms falls back to the solver."""
     ev = evaluate(node, cols, segments=True, alternatives=alternatives)
     segmentations = [ev.segments, *ev.alternatives]
     seen: set[frozenset] = set()
     tried, last, bug, timed_out = 0, None, "", False
-    for full in (True, False):
+    for full in (True, False) if paths is None else (False,):
         witness = witnesses(enc.groups, cols, expressions=full)
         for segs in segmentations:
             if deadline is not None and time.perf_counter() >= deadline:
@@ -264,6 +271,26 @@ def _landmark(enc: Encoding, node: ir.Tree, tr: Trace, cols: dict[str, np.ndarra
             if fix is None or frozenset(fix.items()) in seen:
                 continue
             seen.add(frozenset(fix.items()))
+            if paths is not None:
+                t1 = time.perf_counter()
+                found = paths.solve(fix)
+                if found is not NotImplemented:
+                    tried += 1
+                    last = {"solver": "paths", "status_solver": "optimal" if found else
+                            "infeasible", "solve_time": time.perf_counter() - t1,
+                            "num_vars": enc.model.num_vars, "num_rows": enc.model.num_rows,
+                            "num_integer": enc.model.num_integer}
+                    if found is None:
+                        continue
+                    out = Trace({k: (found[k] if k in found else tr[k]) for k in tr.names},
+                                tr.length, tr.source)
+                    rho = evaluate(node, {k: out[k] for k in out.names}).robustness
+                    if rho >= enc.margin - CUSHION:
+                        return result(out, "repaired", last, tried)
+                    bug = bug or (f"the shortest path has ρ = {rho:g} < margin "
+                                  f"{enc.margin - CUSHION:g} per the offline evaluator (a "
+                                  "bug: please report it)")
+                    continue
             m = copy.copy(enc.model)
             if fix:
                 m.fix(np.fromiter(fix, dtype=np.int64), np.fromiter(fix.values(), dtype=float))
