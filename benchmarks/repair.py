@@ -1,23 +1,25 @@
-"""Grid-world trace repair: time per repair and the grid formulations side by side.
+"""Grid-world trace repair: tbtc's shortest-path search against HiGHS on the same demos.
 
-    python benchmarks/repair.py [--demos 10] [--steps 50] [--method milp|landmark]
-                                [--solver highs] [--map examples/maps/grid10.txt]
-                                [--only boxes runs cells] [--time-limit 20]
+    python benchmarks/repair.py [--demos 50] [--steps 50] [--method milp landmark]
+                                [--map examples/maps/grid10.txt] [--time-limit 20]
+                                [--only paths pruned highs]
 
 Bad demonstrations are deterministic random monotone walks from (0, 0) towards the goal
 (with random stays), which ignore the obstacles; each is repaired against
-specs/gridworld.tbt under three exact grid formulations:
+specs/gridworld.tbt with tbtc's Grid model in three ways, interleaved:
 
-* ``boxes``   tbtc's Grid: the diamond ``-1 <= Δx ± Δy <= 1`` on integer cells (no move
-              binaries) and one-hot binaries over a disjoint cover of the free cells by
-              rectangles (13 for the 10×10 map);
-* ``runs``    the same with one-hot binaries over maximal free row runs (17);
-* ``cells``   one-hot occupancy binaries per free cell and step (90), each cell reachable
-              only from a neighbour occupied at the previous step.
+* ``paths``   tbtc as shipped: atoms decided on the free cells (the obstacle atoms vanish),
+              landmarks solved by a shortest path in the time-expanded grid and the MILP
+              by best-first branch and bound over the choices with shortest-path bounds
+              (tbtc.milp.paths);
+* ``pruned``  the same encoding solved by HiGHS (the Grid's rectangle-cover MILP);
+* ``highs``   the plain encoding (obstacle atoms with their abs binaries) on HiGHS, as
+              tbtc did before the shortest-path work.
 
-All three must reach the same repair cost (checked, unless one hits the time limit); times
-are printed as medians, p95 and the ratio to ``boxes`` (absolute times on a shared machine
-are noise, ratios less so).
+Every demo's MILP cost must agree across the three (checked, unless one hits the time
+limit); landmark costs may differ (paths and pruned leave the abs choices inside
+predicates free, so they are never worse).  Ratios first (median time of each way over
+``paths``), then medians and p95; absolute times on a shared machine are noise.
 """
 from __future__ import annotations
 
@@ -33,53 +35,19 @@ sys.path.insert(0, str(ROOT))
 
 import tbtc  # noqa: E402
 from tbtc.milp.dynamics import Grid  # noqa: E402
-from tbtc.milp.model import Model, VarType  # noqa: E402
 from tbtc.milp.repair import repair  # noqa: E402
 
 
-class RowRuns(Grid):
-    def boxes(self) -> np.ndarray:
-        return self._row_runs()
+class Pruned(Grid):
+    """The Grid without steps(): the encoding keeps the decided atoms, HiGHS solves it."""
+
+    steps = None
 
 
-class CellOccupancy(Grid):
-    """o[t, c] one-hot over free cells; o[t+1, c] <= Σ_{c' ∈ N(c) ∪ {c}} o[t, c']."""
+class Plain(Pruned):
+    """Neither domain() nor steps(): tbtc's encoding and HiGHS as before."""
 
-    def _moves(self, m: Model, xs, ys, length: int) -> None:
-        pass                                     # implied by the occupancy rows below
-
-    def _free_cells(self, m: Model, xs, ys, length: int) -> None:
-        rows, cols = self.obstacles.shape
-        free = np.flatnonzero(~self.obstacles.ravel())
-        f = free.size
-        where = -np.ones(rows * cols, dtype=np.int64)
-        where[free] = np.arange(f)
-        fy, fx = np.divmod(free, cols)
-        src, dst = [], []
-        steps = ((0, 0), (1, 0), (-1, 0), (0, 1), (0, -1)) if self.stay else \
-            ((1, 0), (-1, 0), (0, 1), (0, -1))
-        for k, (y, x) in enumerate(zip(fy, fx)):
-            for dy, dx in steps:
-                y2, x2 = y + dy, x + dx
-                if 0 <= y2 < rows and 0 <= x2 < cols and not self.obstacles[y2, x2]:
-                    src.append(k)
-                    dst.append(where[y2 * cols + x2])
-        src, dst = np.array(src), np.array(dst)
-        o = m.add_vars(length * f, vtype=VarType.BINARY, name="occ").reshape(length, f)
-        t = np.arange(length)
-        m.add_rows(np.repeat(t, f), o.ravel(), 1.0, np.ones(length), np.ones(length), "one")
-        for s, coord in ((xs, fx), (ys, fy)):
-            m.add_rows(np.r_[np.repeat(t, f), t], np.r_[o.ravel(), s],
-                       np.r_[np.tile(coord.astype(float), length), -np.ones(length)],
-                       np.zeros(length), np.zeros(length), "link")
-        k, e = length - 1, src.size
-        if k < 1:
-            return
-        r = np.repeat(np.arange(k), e) * f + np.tile(dst, k)
-        prev = o[:-1][:, src].ravel()
-        m.add_rows(np.r_[np.arange(k * f), r], np.r_[o[1:].ravel(), prev],
-                   np.r_[np.ones(k * f), -np.ones(k * e)], np.full(k * f, -np.inf),
-                   np.zeros(k * f), "reach")
+    domain = None
 
 
 def demo(steps: int, rng: np.random.Generator, n: int) -> dict[str, np.ndarray]:
@@ -98,47 +66,48 @@ def demo(steps: int, rng: np.random.Generator, n: int) -> dict[str, np.ndarray]:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--demos", type=int, default=10)
+    ap.add_argument("--demos", type=int, default=50)
     ap.add_argument("--steps", type=int, default=50)
-    ap.add_argument("--method", default="milp", choices=("milp", "landmark"))
-    ap.add_argument("--solver", default="highs")
+    ap.add_argument("--method", nargs="*", default=["milp", "landmark"],
+                    choices=("milp", "landmark"))
     ap.add_argument("--map", default=str(ROOT / "examples" / "maps" / "grid10.txt"))
-    ap.add_argument("--only", nargs="*", default=["boxes", "runs", "cells"])
+    ap.add_argument("--only", nargs="*", default=["paths", "pruned", "highs"],
+                    choices=("paths", "pruned", "highs"))
     ap.add_argument("--time-limit", type=float, default=20.0)
     args = ap.parse_args()
     spec = tbtc.load(ROOT / "specs" / "gridworld.tbt")
     base = Grid.from_file(args.map)
-    forms = {"boxes": base, "runs": RowRuns(base.obstacles), "cells": CellOccupancy(base.obstacles)}
+    ways = {"paths": base, "pruned": Pruned(base.obstacles), "highs": Plain(base.obstacles)}
     rng = np.random.default_rng(2024)
     demos = [demo(args.steps, rng, base.obstacles.shape[0]) for _ in range(args.demos)]
-    times: dict[str, list[float]] = {}
-    costs: dict[str, list[float]] = {}
-    sizes: dict[str, str] = {}
-    limited: dict[str, int] = {name: 0 for name in args.only}
-    for d in demos:                     # interleaved, so that a load change hits all alike
+    print(f"grid repair: {args.demos} demos × {args.steps} steps, {args.map}, HiGHS for the peers")
+    for method in args.method:
+        times: dict[str, list[float]] = {name: [] for name in args.only}
+        costs: dict[str, list] = {name: [] for name in args.only}
+        limited = dict.fromkeys(args.only, 0)
+        for d in demos:                 # interleaved, so that a load change hits all alike
+            for name in args.only:
+                t0 = time.perf_counter()
+                res = repair(spec, d, ways[name], method=method, time_limit=args.time_limit)
+                times[name].append(time.perf_counter() - t0)
+                costs[name].append(round(res.cost, 6) if res.ok else res.status)
+                limited[name] += res.solver_stats.get("status_solver") == "feasible" or \
+                    res.status == "time limit"
+        ref = np.median(times[args.only[0]])
+        print(f"\nmethod={method}")
+        print(f"{'way':<8}{'ratio':>8}{'median s':>10}{'p95 s':>9}{'limit':>7}")
         for name in args.only:
-            t0 = time.perf_counter()
-            res = repair(spec, d, forms[name], method=args.method, solver=args.solver,
-                         time_limit=args.time_limit)
-            times.setdefault(name, []).append(time.perf_counter() - t0)
-            costs.setdefault(name, []).append(round(res.cost, 6) if res.ok else res.status)
-            st = res.solver_stats
-            limited[name] += st.get("status_solver") == "feasible"
-            sizes[name] = f"{st.get('num_integer', '?')} int / {st.get('num_vars', '?')} vars"
-    ref = np.median(times[args.only[0]])
-    print(f"grid repair: {args.demos} demos × {args.steps} steps, {args.map}, "
-          f"method={args.method}, solver={args.solver}")
-    print(f"{'formulation':<12}{'ratio':>7}{'median s':>10}{'p95 s':>9}{'limit':>7}   model")
-    for name in args.only:
-        t = np.array(times[name])
-        print(f"{name:<12}{np.median(t) / ref:>7.2f}{np.median(t):>10.3f}"
-              f"{np.percentile(t, 95):>9.3f}{limited[name]:>7}   {sizes[name]}")
-    first = costs[args.only[0]]
-    for name in args.only[1:]:
-        if costs[name] != first and not any(limited.values()):
-            print(f"MISMATCH: {name} costs {costs[name]} != {first}")
-    print("limit: repairs stopped by --time-limit with a feasible, unproven trace")
-    print("costs:", first)
+            t = np.array(times[name])
+            print(f"{name:<8}{np.median(t) / ref:>8.1f}{np.median(t):>10.4f}"
+                  f"{np.percentile(t, 95):>9.4f}{limited[name]:>7}")
+        first = costs[args.only[0]]
+        if method == "milp" and not any(limited.values()):
+            for name in args.only[1:]:
+                bad = [i for i, (a, b) in enumerate(zip(first, costs[name])) if a != b]
+                print(f"costs {name} == {args.only[0]}: " + ("yes" if not bad else
+                                                           f"NO at demos {bad}"))
+        print("costs:", first)
+    print("\nlimit: repairs stopped by --time-limit (a feasible, unproven trace, or none)")
 
 
 if __name__ == "__main__":

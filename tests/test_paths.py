@@ -54,10 +54,9 @@ def _blocked(obstacles: np.ndarray) -> frozenset:
 @given(_cases())
 def test_milp_on_a_grid_with_obstacles_is_the_brute_force_minimum(case):
     obstacles, tree, (xs, ys), metric = case
-    assume(metric != "l2")                     # HiGHS has no MIQP
     spec = ir.Spec(_grid_signals(SIZE), (ir.TreeDecl("main", tree),))
     original = {"x": np.array(xs), "y": np.array(ys)}
-    res = repair(spec, original, Grid(obstacles), metric=metric)
+    res = repair(spec, original, Grid(obstacles), metric=metric)   # l2 too: no MIQP needed
     want = _brute_force(tree, original, SIZE, metric, False, _blocked(obstacles))
     if res.status == "unchanged":
         return
@@ -66,6 +65,7 @@ def test_milp_on_a_grid_with_obstacles_is_the_brute_force_minimum(case):
     else:
         assert res.status == "repaired", res.message
         assert res.cost == pytest.approx(want)
+    assert res.solver_stats["solver"] == "paths"          # branch and bound, not HiGHS
 
 
 def _landmark_both_ways(obstacles, tree, original, metric):
@@ -118,9 +118,8 @@ def test_landmark_repair_on_a_grid_is_verified_and_no_cheaper_than_milp(case):
         return
     assert res.robustness_after >= DEFAULT_MARGIN
     assert not any(obstacles[int(y), int(x)] for x, y in zip(res.trace["x"], res.trace["y"]))
-    if metric != "l2":
-        best = repair(spec, original, Grid(obstacles), metric=metric)
-        assert best.status == "repaired" and res.cost >= best.cost - 1e-6
+    best = repair(spec, original, Grid(obstacles), metric=metric)
+    assert best.status == "repaired" and res.cost >= best.cost - 1e-6
 
 
 @settings(max_examples=examples(100, 25), deadline=None)

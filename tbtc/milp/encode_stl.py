@@ -34,6 +34,7 @@ memoized by (φ, p, e), with e normalised to n − 1 when p + H(φ) ≤ e.
 from __future__ import annotations
 
 import functools
+import itertools
 import math
 from collections.abc import Callable, Mapping, Sequence
 
@@ -82,6 +83,7 @@ class Encoder(Builder):
         self.merged: dict[int, tuple[int, ...]] = {}
         self.forbidden: list[int] = []
         self.choices: list[tuple[tuple[int, ...], int | None, int]] = []   # Σ z = y, ≥ M·y
+        self._owner: dict[int, tuple[tuple[int, ...], int | None, int]] | None = None
 
     def min_below(self, terms: Sequence[Lin | float]) -> Lin | float:
         t = super().min_below(terms)
@@ -112,12 +114,21 @@ class Encoder(Builder):
         fixed, or a term is not an atom, min or max of this encoder (then the model
         must be solved).  Raises :class:`ValueError` when the fixing is infeasible.
         """
-        if self.margin is None:
-            return None
-        memo: dict[int, float | None] = {}
+        walked = self._walk(fix, relaxed=False)
+        return None if walked is None else walked[0]
+
+    def relaxed_atoms(self, fix: Mapping[int, float]) -> tuple[dict[int, list[ir.Expr]],
+                                                               int | None] | None:
+        """:meth:`active_atoms` of a partial fixing: the atoms that must hold whatever the
+        free binaries are (a relaxation: the requirements behind a free choice are left
+        out), and the first free binary met on the way (None: the walk needed none)."""
+        return self._walk(fix, relaxed=True)
+
+    def _value(self, fix: Mapping[int, float], memo: dict) -> Callable:
         # a merged indicator y ≥ each parent is the least such value, unless its node's
         # choice row Σ z = y pins it (z fixed)
-        pinned = {y: z for z, y, at_least in self.choices if y in self.merged and not at_least}
+        pinned = memo.setdefault("pinned", {y: z for z, y, at_least in self.choices
+                                            if y in self.merged and not at_least})
 
         def value(y: int | None) -> float | None:
             if y is None:
@@ -135,19 +146,46 @@ class Encoder(Builder):
                 return memo[y]
             return None
 
+        def free(y: int) -> int | None:
+            """A free binary that y's value waits on."""
+            if y in self.merged:
+                for j in self.merged[y]:
+                    if value(j) is None:
+                        return free(j)
+                return next((j for j in pinned.get(y, ()) if j not in fix), None)
+            return y
+
+        value.free = free
+        return value
+
+    def _walk(self, fix: Mapping[int, float], relaxed: bool):
+        if self.margin is None:
+            return None
+        value = self._value(fix, {})
+        unknown: list[int] = []
+
+        def wait(j: int | None) -> bool:
+            """Note a free binary; whether the walk may go on (relaxed) or must stop."""
+            if j is not None and not unknown:
+                unknown.append(j)
+            return relaxed
+
         if self.impossible:
             raise ValueError("the encoding is infeasible")
         for y in self.forbidden:
             v = value(y)
             if v is None:
-                return None
-            if v != 0.0:
+                if not wait(value.free(y)):
+                    return None
+            elif v != 0.0:
                 raise ValueError("the fixed choices select an impossible segment")
         for z, y, at_least in self.choices:
             vals = [value(j) for j in z]
             v = value(y)
             if v is None or None in vals:
-                return None
+                if not relaxed:
+                    return None
+                continue
             if (sum(vals) < at_least * v) if at_least else (sum(vals) != v):
                 raise ValueError("the fixed choices break a choice row")
         out: dict[int, list[ir.Expr]] = {}
@@ -156,8 +194,9 @@ class Encoder(Builder):
         for t, y in self.requirements:
             v = value(y)
             if v is None:
-                return None
-            if v >= 0.5:
+                if not wait(value.free(y)):
+                    return None
+            elif v >= 0.5:
                 stack.append(t)
         while stack:
             t = stack.pop()
@@ -181,12 +220,50 @@ class Encoder(Builder):
                 continue
             vals = [fix.get(j) for j in z]
             if None in vals:
-                return None
+                if not wait(next(j for j in z if j not in fix)):
+                    return None
+                continue
             if len(kids) == 2 and len(z) == 1:
                 stack.append(kids[0] if vals[0] >= 0.5 else kids[1])
             else:
                 stack.extend(k for k, v in zip(kids, vals) if v >= 0.5)
+        return out, (unknown[0] if unknown else None)
+
+    def branches(self, fix: Mapping[int, float], j: int) -> list[dict[int, float]]:
+        """Completions of ``fix`` that cover every choice of free binary j's group.
+
+        A tree choice under an indicator still free branches on that indicator's
+        group first; under an indicator at 0 its binaries are all 0; otherwise one
+        option each (Σ z = y), or each M-subset for par[M] (more chosen children only
+        add requirements).  A formula's two-way max binary is 1 or 0.
+        """
+        value = self._value(fix, {})
+        owner = self._owners()
+        z, y, at_least = owner.get(j, ((j,), None, -1))
+        if y is not None and value(y) is None:
+            k = value.free(y)
+            if k is not None and k != j:
+                return self.branches(fix, k)
+        free = [k for k in z if k not in fix]
+        active = 1.0 if y is None else value(y)
+        if active == 0.0:
+            return [dict.fromkeys(free, 0.0)]
+        if at_least == -1:
+            return [{j: 1.0}, {j: 0.0}]
+        picks = itertools.combinations(z, at_least) if at_least > 0 else ((k,) for k in z)
+        out = []
+        for pick in picks:
+            if all(fix.get(k, 1.0) == 1.0 for k in pick) and \
+                    all(fix.get(k, 0.0) == 0.0 for k in z if k not in pick):
+                out.append({k: (1.0 if k in pick else 0.0) for k in free})
+        if active is None:                       # the indicator may still be 0
+            out.append(dict.fromkeys(free, 0.0))
         return out
+
+    def _owners(self) -> dict[int, tuple[tuple[int, ...], int | None, int]]:
+        if self._owner is None:
+            self._owner = {k: (z, y, m) for z, y, m in self.choices for k in z}
+        return self._owner
 
     def decided(self, rho: ir.Expr, phi: ir.Formula) -> float | None:
         """±∞ when the atom's requirement ρ ≥ δ holds (fails) at every state of the domain.

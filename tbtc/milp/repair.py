@@ -199,8 +199,8 @@ def repair(spec: ir.Spec, trace: Trace | Mapping[str, np.ndarray], model: Dynami
             enc.model.fix(states[s][:1], original[s][:1])
     _set_distance(enc.model, states, original, metric)
     paths = PathSolver(enc.encoder, model, cols, governed, metric, margin + CUSHION,
-                       free_start) if method == "landmark" and PathSolver.applies(model) else None
-    if paths is None:      # a shortest path needs no QP for l2
+                       free_start) if PathSolver.applies(model) else None
+    if paths is None:      # shortest paths need no QP for l2
         _check_solver(enc, metric, method, solver)
     deadline = None if time_limit is None else t0 + time_limit
 
@@ -221,6 +221,26 @@ def repair(spec: ir.Spec, trace: Trace | Mapping[str, np.ndarray], model: Dynami
                     objective=sol.objective, solve_time=sol.runtime, num_vars=m.num_vars,
                     num_rows=m.num_rows, num_integer=m.num_integer)
 
+    if method == "milp" and paths is not None:
+        t1 = time.perf_counter()
+
+        def holds(found: dict[str, np.ndarray]) -> bool:
+            out = Trace({k: (found[k] if k in found else tr[k]) for k in tr.names}, tr.length)
+            return evaluate(node, {k: out[k] for k in out.names}).robustness >= margin + CUSHION
+
+        searched = paths.optimal(holds, deadline)
+        if searched is not NotImplemented:
+            found, nodes = searched
+            info = {"solver": "paths", "status_solver": "optimal" if found else "infeasible",
+                    "solve_time": time.perf_counter() - t1, "nodes": nodes,
+                    "num_vars": enc.model.num_vars, "num_rows": enc.model.num_rows,
+                    "num_integer": enc.model.num_integer}
+            if found is None:
+                return result(tr, "infeasible", info, 0, "no trace under the dynamics "
+                              f"satisfies the tree with ρ ≥ {margin:g}")
+            out = Trace({k: (found[k] if k in found else tr[k]) for k in tr.names},
+                        tr.length, tr.source)
+            return result(out, "repaired", info, 0)
     if method == "milp":
         sol, out, why = attempt(enc.model)
         if out is not None:
