@@ -36,33 +36,50 @@ __all__ = ["PathSolver", "cheapest_path"]
 
 
 def cheapest_path(cost: np.ndarray, allowed: np.ndarray, pred: np.ndarray,
-                  start: int | None) -> np.ndarray | None:
+                  start: int | None, like: tuple[np.ndarray, np.ndarray] | None = None,
+                  keep: list | None = None, read: bool = True):
     """State indices of the cheapest path through the allowed layers, None if none.
 
     ``cost`` and ``allowed`` are (n, f); ``pred[c]`` lists the states that may
-    precede c, padded with f; ``start`` pins the first state (None: any).
+    precede c, padded with f; ``start`` pins the first state (None: any).  The
+    forward pass keeps every layer's values; the path is read backwards from them
+    (the first cheapest predecessor), so each step is three array operations.
+    ``like`` = (allowed, values) of an earlier call with the same cost and start:
+    the layers before the first one whose allowed states differ are reused (a
+    branch that pins an eventually's witness at t recomputes only t … n−1).
+    ``keep``, a list, receives (allowed, values) for such reuse.  ``read=False``
+    returns the cheapest cost instead of the path (+∞ when there is none).
     """
     n, f = cost.shape
-    inf = np.inf
-    value = np.where(allowed[0], cost[0], inf)
-    if start is not None:
-        keep = value[start]
-        value = np.full(f, inf)
-        value[start] = keep
-    back = np.empty((max(n - 1, 0), f), dtype=np.int64)
-    for t in range(1, n):
-        padded = np.append(value, inf)[pred]               # (f, d): values of predecessors
-        k = np.argmin(padded, axis=1)
-        best = padded[np.arange(f), k]
-        back[t - 1] = pred[np.arange(f), k]
-        value = np.where(allowed[t], cost[t] + best, inf)
-    end = int(np.argmin(value))
-    if not np.isfinite(value[end]):
+    if like is not None:
+        differs = np.flatnonzero((like[0] != allowed).any(axis=1))
+        first = int(differs[0]) if differs.size else n
+    else:
+        first = 0
+    if first == 0:
+        value = np.full((n, f + 1), np.inf)       # column f: the padding, always +∞
+        layer0 = np.where(allowed[0], cost[0], np.inf)
+        if start is None:
+            value[0, :f] = layer0
+        else:
+            value[0, start] = layer0[start]
+        first = 1
+    else:
+        value = like[1].copy()
+    for t in range(first, n):
+        value[t, :f] = np.where(allowed[t], cost[t], np.inf) + value[t - 1][pred].min(axis=1)
+    if keep is not None:
+        keep.append((allowed, value))
+    end = int(np.argmin(value[-1, :f]))
+    if not read:
+        return float(value[-1, end])
+    if not np.isfinite(value[-1, end]):
         return None
     path = np.empty(n, dtype=np.int64)
     path[-1] = end
     for t in range(n - 1, 0, -1):
-        path[t - 1] = back[t - 1, path[t]]
+        options = pred[path[t]]
+        path[t - 1] = options[int(np.argmin(value[t - 1][options]))]
     return path
 
 
@@ -104,18 +121,24 @@ class PathSolver:
             hits = np.flatnonzero(at)
             self.start = int(hits[0]) if hits.size else -1
         self._static: dict[int, np.ndarray] = {}
+        self._names: dict[int, frozenset[str]] = {}
+        self._keep: list[ir.Expr] = []
 
     @staticmethod
     def applies(model) -> bool:
         return callable(getattr(model, "domain", None)) and callable(getattr(model, "steps", None))
 
     def _holds(self, rho: ir.Expr, p: int) -> np.ndarray | None:
-        names = signals_of(rho)
+        static = self._static.get(id(rho))
+        if static is not None:
+            return static
+        names = self._names.get(id(rho))
+        if names is None:
+            names = self._names[id(rho)] = signals_of(rho)
+            self._keep.append(rho)
         if not names <= self.domain.keys() | self.fixed.keys():
             return None
         reads_fixed = bool(names & self.fixed.keys())
-        if not reads_fixed and id(rho) in self._static:
-            return self._static[id(rho)]
         cols = dict(self.domain)
         cols.update({k: np.full(self.size, v[p]) for k, v in self.fixed.items() if k in names})
         ok = eval_expr(rho, cols, self.size) >= self.margin        # NaN: does not hold
@@ -170,7 +193,8 @@ class PathSolver:
             return None, 0
         rows = np.arange(self.n)
 
-        def bound(fix: dict[int, float]):
+        def bound(fix: dict[int, float], like=None):
+            """(cost, allowed, free binary) of a node, None if infeasible."""
             try:
                 walked = self.encoder.relaxed_atoms(fix)
             except ValueError:
@@ -180,10 +204,8 @@ class PathSolver:
             allowed = self._allowed(walked[0])
             if allowed is None:
                 return NotImplemented
-            path = cheapest_path(self.cost, allowed, self.pred, self.start)
-            if path is None:
-                return None
-            return float(self.cost[rows, path].sum()), path, walked[1]
+            cost = cheapest_path(self.cost, allowed, self.pred, self.start, like, read=False)
+            return None if cost == np.inf else (cost, allowed, walked[1])
 
         best_cost, best, nodes, tick = np.inf, None, 0, 0
         heap: list = []
@@ -193,12 +215,14 @@ class PathSolver:
         if first is not None:
             heap.append((first[0], tick, {}, first[1], first[2]))
         while heap:
-            cost, _, fix, path, free = heapq.heappop(heap)
+            cost, _, fix, allowed, free = heapq.heappop(heap)
             if cost >= best_cost:
                 break
             nodes += 1
             if nodes > max_nodes or (deadline is not None and time.perf_counter() > deadline):
                 return NotImplemented
+            layers: list = []
+            path = cheapest_path(self.cost, allowed, self.pred, self.start, keep=layers)
             cols = {k: col[path] for k, col in self.domain.items()}
             if holds(cols):
                 best_cost, best = cost, cols
@@ -207,7 +231,7 @@ class PathSolver:
                 return NotImplemented
             for option in self.encoder.branches(fix, free):
                 child = {**fix, **option}
-                found = bound(child)
+                found = bound(child, like=layers[0])
                 if found is NotImplemented:
                     return NotImplemented
                 if found is not None and found[0] < best_cost:
