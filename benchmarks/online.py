@@ -2,9 +2,12 @@
 
 Run: ``.venv/bin/python benchmarks/online.py [steps] [repeats]`` (defaults 2000, 3).
 Every measurement runs ``repeats`` times and keeps the run with the best median
-(the machines are shared).  Prints ratios first (RTAMT / tbtc of the median
-per-step latency), then the raw numbers, the batched per-sample cost at N = 64,
-formulas that never settle, and the paper's trees at horizon 1000.
+(the machines are shared); tbtc's median over its first H + 1 steps, a separate
+measurement of only H + 1 samples, keeps its own best run.  Prints ratios first
+(RTAMT / tbtc of the per-step latency: median over all steps, tbtc's median over
+the first H + 1 steps against RTAMT's median, p99 over all steps), then the raw
+numbers, the batched per-sample cost at N = 64, formulas that never settle, and the
+paper's trees at horizon 1000.
 
 What is compared: tbtc's value after k samples is ρ of the prefix at position 0
 (LANGUAGE.md §6); for a bounded formula it is final once the horizon H is in, and
@@ -117,15 +120,16 @@ def main(steps: int = 2000, repeats: int = 3) -> None:
     rows = []
     for name, ours, theirs, h in CASES:
         spec = tbtc.loads(HEADER + f"tbt main = {ours}")
-        a = _best(lambda: tbtc_steps(spec, samples), repeats)
+        runs = [tbtc_steps(spec, samples) for _ in range(repeats)]
+        a = min(runs, key=statistics.median)
+        warm = min(statistics.median(run[:h + 1]) for run in runs)   # its own best of
         r = _best(lambda: rtamt_steps(theirs, xs, ys), repeats) \
             if rtamt_steps(theirs, xs[:2], ys[:2]) is not None else None
-        rows.append((name, _stats(a), statistics.median(a[:h + 1]) * 1e6,
-                     _stats(r) if r else None))
-    print(f"ratio RTAMT/tbtc, median per-step latency (steps = {steps}, best of {repeats}):")
-    print(f"  {'formula':40s} {'all steps':>10s} {'first H+1':>10s}")
+        rows.append((name, _stats(a), warm * 1e6, _stats(r) if r else None))
+    print(f"ratio RTAMT/tbtc, per-step latency (steps = {steps}, best of {repeats}):")
+    print(f"  {'formula':40s} {'median':>10s} {'median H+1':>11s} {'p99':>8s}")
     for name, a, pre, b in rows:
-        print(f"  {name:40s} {b[0] / a[0]:9.1f}x {b[0] / pre:9.1f}x" if b
+        print(f"  {name:40s} {b[0] / a[0]:9.1f}x {b[0] / pre:10.1f}x {b[1] / a[1]:7.1f}x" if b
               else f"  {name:40s} (rtamt missing)")
     print("\nper-step latency, µs (median / p99; tbtc's median over the first H+1 steps):")
     for name, a, pre, b in rows:

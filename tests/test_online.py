@@ -12,7 +12,7 @@ from hypothesis import strategies as st
 
 import tbtc
 from tbtc import ir
-from tbtc.errors import TraceError
+from tbtc.errors import TraceError, UsageError
 from tbtc.eval.offline import evaluate
 from tbtc.eval.reference import robustness
 from tbtc.online import BatchMonitor, Monitor, make_monitor
@@ -159,6 +159,40 @@ def test_online_batched_reset_restarts_only_masked_streams(case, mask, when) -> 
             assert same(got[j], robustness(spec.tree("main"), sub, k + 1 - start))
 
 
+@settings(max_examples=examples(100, 25), deadline=None)
+@given(SPECS, st.lists(st.tuples(st.lists(st.booleans(), min_size=3, max_size=3),
+                                 st.booleans()), min_size=1, max_size=8))
+def test_online_batched_masked_update_advances_only_masked_streams(case, steps) -> None:
+    spec, cols = case
+    data = rows(spec, cols)
+    mon = make_monitor(spec, batch=3)
+    seen: list[list[np.ndarray]] = [[], [], []]            # each stream's samples
+    for t, (mask, restart) in enumerate(steps):
+        mask = np.array(mask)
+        if restart:
+            mon.reset(mask)
+            for j in np.flatnonzero(mask):
+                seen[j] = []
+        row = data[t % len(data)] if len(data) else np.zeros(len(spec.signals))
+        got = mon.update(np.repeat(row[None], 3, axis=0), mask)
+        for j in range(3):
+            if mask[j]:
+                seen[j].append(row)
+            sub = np.array(seen[j]).reshape(len(seen[j]), len(spec.signals))
+            want = robustness(spec.tree("main"), {n: sub[:, i] for i, n in
+                                                  enumerate(spec.signal_names)}, len(sub))
+            assert same(got[j], want), (t, j)
+        assert mon.lengths.tolist() == [len(s) for s in seen]
+
+
+def test_online_batched_masked_update_ignores_the_rows_it_masks_out() -> None:
+    mon = make_monitor(XY, batch=2)
+    got = mon.update(np.array([[1.0, 1.0], [math.nan, 0.5]]), np.array([True, False]))
+    assert got[0] == 1.0 and got[1] == math.inf and mon.lengths.tolist() == [1, 0]
+    with pytest.raises(UsageError, match="shape"):
+        mon.update(np.ones((2, 2)), np.array([True]))
+
+
 # --------------------------------------------------------------------- errors
 XY = tbtc.loads("signal x : real\nsignal b : bool\ntbt main = G (x > 0 and b)")
 
@@ -226,8 +260,10 @@ def test_online_bounded_root_settles_after_its_horizon() -> None:
     mon = make_monitor(spec)
     for v in (0.5, 0.75, 0.375):
         mon.update({"x": v})
-    assert mon._cohort.settled                       # the tree is not stepped any more
+    atom = mon._root.kids[1].kid                     # the float x < 1
+    assert mon._settled and len(atom.fin) == 3
     assert [mon.update({"x": v}) for v in (0.0, 1.0)] == [0.125, 0.125]
+    assert len(atom.fin) == 3                        # the tree is not stepped any more
     assert mon.interval() == (0.125, 0.125) and mon.length == 5
 
 
@@ -238,7 +274,7 @@ def _ops(op, seen=None) -> list:
     for name in ("children", "kids", "powers"):
         for c in getattr(op, name, ()):
             _ops(c, seen)
-    for name in ("formula", "rest", "t1", "t2", "op", "psi", "ends", "star"):
+    for name in ("formula", "rest", "t1", "t2", "op", "psi", "ends", "star", "kid", "phi"):
         if getattr(op, name, None) is not None and not isinstance(getattr(op, name), np.ufunc):
             _ops(getattr(op, name), seen)
     return seen
@@ -250,7 +286,8 @@ def test_online_paper_trees_keep_no_state_that_grows_per_step(path) -> None:
     from tbtc.online.formula import UnboundedUntil, UnboundedWindow
     from tbtc.online.tree import FallbackOp, RepeatOp, SequenceOp
     spec = tbtc.load(str(SPECS_DIR / path))
-    kinds = {type(op) for op in _ops(make_monitor(spec)._cohort.root)}
+    mon = make_monitor(spec)
+    kinds = {type(op) for op in _ops(mon._root or mon._cohort.root)}
     linear = {AllModeEnds, UnboundedWindow, UnboundedUntil, SequenceOp, FallbackOp, RepeatOp}
     assert not kinds & linear, kinds & linear
 

@@ -4,6 +4,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+import pytest
 from budget import examples
 from hypothesis import given, settings
 from hypothesis import strategies as st
@@ -12,7 +13,7 @@ import tbtc
 from tbtc.eval.reference import robustness
 from tbtc.online import make_monitor
 from tbtc.online.chain import (AllModeEnds, AlwaysLeaf, BoundedLeaf, EventuallyLeaf, NestedLeaf,
-                               build_ends)
+                               UntilLeaf, build_ends)
 
 HEADER = "signal x, y : real in [-2, 2]\n"
 # leaves of every ends kind: bounded (BoundedLeaf), F over bounded (EventuallyLeaf), the rest
@@ -20,7 +21,8 @@ LEAVES = ["x > 0", "y < 0.5", "G[0, 2] x > -0.5", "F[1, 3] y > 0", "X x > 0",
           "F x > 1", "F[2, inf] (x > 0 and y < 1)", "G y > -1", "x > 0 U[0, 2] y > 0",
           "F G x > 0", "true", "false", "G[1, inf] x > -1", "G F y > 0",
           "F[1, inf] G[2, inf] x > 0", "G[2, inf] F y > 1", "G G[1, inf] (y > 0 or x < 0)",
-          "F F[1, inf] x > 0.5", "G (F[0, 1] x > 0)", "G[0, 1] F y > 0"]
+          "F F[1, inf] x > 0.5", "G (F[0, 1] x > 0)", "G[0, 1] F y > 0", "x > -1 U y > 1",
+          "F[0, 1] x > 0 U[2, inf] X y > 0"]
 
 
 def _trees() -> st.SearchStrategy[str]:
@@ -82,7 +84,8 @@ def test_online_ends_kind_follows_the_leaf() -> None:
     assert kind("G G[1, inf] x > 0") is AlwaysLeaf
     assert kind("F F x > 0") is EventuallyLeaf
     assert kind("F G x > 0") is NestedLeaf and kind("G[2, inf] F x > 0") is NestedLeaf
-    assert kind("G (F x > 0 and y > 0)") is AllModeEnds
+    assert kind("x > 0 U y > 0") is UntilLeaf and kind("x > 0 U[1, inf] F[0, 2] y > 0") is UntilLeaf
+    assert kind("G (F x > 0 and y > 0)") is AllModeEnds and kind("x > 0 U F y > 0") is AllModeEnds
 
 
 def test_online_seq_at_the_root_reaches_then_stays() -> None:
@@ -96,7 +99,21 @@ def test_online_repeat_and_unbounded_leaves_keep_no_state_that_grows_per_step() 
     from test_online import _ops
     from tbtc.online.tree import RepeatOp, SequenceOp
     for text in ("repeat[1, inf](seq(x > 0, F[0, 2] y > 0))", "repeat[2, 4](fallback(x > 0, y < 0))",
-                 "seq(x > 1, G y > 0)", "fallback(seq(x > 0, F G y > 0), G[1, inf] F y > 1)"):
+                 "seq(x > 1, G y > 0)", "fallback(seq(x > 0, F G y > 0), G[1, inf] F y > 1)",
+                 "seq(x > 1, x > 0 U[2, inf] y > 0)"):
         mon = make_monitor(tbtc.loads(HEADER + f"tbt main = {text}"))
         kinds = {type(op) for op in _ops(mon._cohort.root)}
         assert not kinds & {AllModeEnds, RepeatOp, SequenceOp}, (text, kinds)
+
+
+@pytest.mark.parametrize("text", ["seq(G x > 1, x > -1 U y > 1)",
+                                  "seq(G x > 1, x > -1 U[1, inf] y > 1)",
+                                  "seq(x > 1, fallback(y > 5, x > -1 U X y > 1))"])
+def test_online_until_leaf_asks_its_left_operand_from_each_start(text) -> None:
+    spec = tbtc.loads(HEADER + f"tbt main = {text}")
+    xs = np.array([2.0, 2.0, -2.0, 0.0, 0.0, 2.0, -2.0, 0.0])   # φ fails between the starts
+    ys = np.array([0.0, 0.0, 0.0, 0.0, 2.0, 0.0, 0.0, 2.0])     # and ψ's peaks
+    mon = make_monitor(spec)
+    for k in range(1, len(xs) + 1):
+        got = mon.update({"x": xs[k - 1], "y": ys[k - 1]})
+        assert got == robustness(spec.tree("main"), {"x": xs[:k], "y": ys[:k]}, k), k

@@ -17,6 +17,8 @@ The rules, at position 0 of the root (where completions are non-empty):
   ρ(φ, ε)); ``F`` dually; ``φ U[a,∞) ψ``: [acc, max(acc, J⁺(ψ).hi)];
 * not/and/or/->/<->: interval arithmetic of the operands; par[M]: M-th largest of
   the bounds; timeout: exact once its t samples are in, else the child's;
+* ``φ U[a,b] ψ`` on floats (:mod:`tbtc.online.scalar_root`): [acc, max(acc, J⁺(ψ).hi,
+  ρ(ψ, ε))], acc the max of the final terms;
 * anything else: the static range J⁺(φ) of φ over all non-empty traces in the box
   (from :func:`tbtc.online.expr.atom_range`), and (−∞, +∞) for seq, fallback, repeat.
 
@@ -35,9 +37,12 @@ from tbtc import ir
 from tbtc.online.expr import Box, atom_range
 from tbtc.online.first import FirstUntil, FirstWindow
 from tbtc.online.formula import Connective, FormulaOp, Window, combine
+from tbtc.online.scalar_root import (FirstConnective, FirstUntil as FloatUntil,
+                                     FirstWindow as FloatWindow, Root, RootParallel,
+                                     RootTimeout)
 from tbtc.online.tree import LeafOp, ParallelOp, TimeoutOp, TreeOp
 
-__all__ = ["static_range", "root_interval"]
+__all__ = ["static_range", "root_interval", "float_interval"]
 
 INF = math.inf
 Pair = tuple[np.ndarray, np.ndarray]
@@ -219,3 +224,78 @@ def root_interval(root: TreeOp, k: int, box: Box) -> Pair:
     with np.errstate(all="ignore"):
         lo, hi = _tree(root, k, box)
     return np.where(np.isnan(lo), -INF, lo), np.where(np.isnan(hi), INF, hi)
+
+
+# --------------------------------------------------------------------- one stream, floats
+Bounds = tuple[float, float]
+
+
+@functools.singledispatch
+def _float(op: Root, k: int, box: Box) -> Bounds:
+    """The rules above, for the float roots of :mod:`tbtc.online.scalar_root`."""
+    if op.settle is not None and k >= op.settle:
+        v = op.first(k)
+        return v, v
+    lo, hi, _ = static_range(op.node, box)
+    return lo, hi
+
+
+@_float.register
+def _(op: FloatWindow, k: int, box: Box) -> Bounds:
+    if op.settle is not None and k >= op.settle:
+        v = op.first(k)
+        return v, v
+    lo, hi, e = static_range(op.node.arg, box)
+    if op.hi is not None:
+        lo, hi = min(lo, e), max(hi, e)
+    if op.always:
+        return min(op.acc, lo), op.acc
+    return op.acc, max(op.acc, hi)
+
+
+@_float.register
+def _(op: FloatUntil, k: int, box: Box) -> Bounds:
+    """Final terms stay; any other is at most ψ's value, in J⁺(ψ) (or ρ(ψ, ε) past the end)."""
+    if op.settle is not None and k >= op.settle:
+        v = op.first(k)
+        return v, v
+    _, hi, e = static_range(op.node.right, box)
+    return op.acc, max(op.acc, hi if op.b is None else max(hi, e))
+
+
+@_float.register
+def _(op: FirstConnective, k: int, box: Box) -> Bounds:
+    if op.settle is not None and k >= op.settle:
+        v = op.first(k)
+        return v, v
+    parts = [_float(c, k, box) for c in op.kids]
+    match op.node:
+        case ir.Not():
+            return -parts[0][1], -parts[0][0]
+        case ir.And():
+            return min(parts[0][0], parts[1][0]), min(parts[0][1], parts[1][1])
+        case ir.Or():
+            return max(parts[0][0], parts[1][0]), max(parts[0][1], parts[1][1])
+        case ir.Implies():
+            return max(-parts[0][1], parts[1][0]), max(-parts[0][0], parts[1][1])
+    return -INF, INF
+
+
+@_float.register
+def _(op: RootParallel, k: int, box: Box) -> Bounds:
+    parts = [_float(c, k, box) for c in op.kids]
+    i = len(parts) - op.node.m
+    return sorted(p[0] for p in parts)[i], sorted(p[1] for p in parts)[i]
+
+
+@_float.register
+def _(op: RootTimeout, k: int, box: Box) -> Bounds:
+    if k >= op.node.t:
+        return op.out, op.out
+    return _float(op.kid, k, box)
+
+
+def float_interval(root: Root, k: int, box: Box) -> Bounds:
+    """:func:`root_interval` of a float root after k samples."""
+    lo, hi = _float(root, k, box)
+    return (-INF if math.isnan(lo) else lo), (INF if math.isnan(hi) else hi)

@@ -19,6 +19,8 @@ Because max distributes over min, sequences and fallbacks compose as streams
                    the same fold over p                                  O(d)
     leaf G[a,∞) ψ: the settled starts share one running value,
                    M ← min(max(M, w[p − a]), ψ[p])                        O(d + a)
+    leaf φ U[a,∞) ψ: the starts share one scan over p of
+                   max_{s ≤ p − a} min(w[s], min φ[s … p − 1])             O(d · a)
     leaf F G φ, G F φ: the last sample's term (LANGUAGE.md §6 on finite
                    segments), F F and G G merged into one window         O(1), G F O(a)
     repeat[a,b]:   one copy of T per count j, T^j on w_j[s] = Q_{j−1}[s − 1]; b = ∞:
@@ -29,8 +31,9 @@ Because max distributes over min, sequences and fallbacks compose as streams
 At the root (first mode) a seq is its second child on w2[s] = ρ(T1, [0, s − 1]) with
 T1 in first mode, and a fallback or repeat is its ends stream on w = (+∞, −∞, −∞, …).
 So a seq, fallback or repeat at the root whose leaves are bounded STL, or unbounded
-F/G over bounded STL, costs O(Σ d) per sample, independent of k (the ship-deck tree);
-par[M > 1] and timeout below a seq/fallback/repeat fall back to all mode, O(k).
+F/G/U over bounded STL, costs O(Σ d) per sample, independent of k (the ship-deck tree);
+par[M > 1], timeout, and leaves with an unbounded operator below their top, below a
+seq/fallback/repeat fall back to all mode, O(k).
 Costs are per sample, vectorized over streams.
 """
 from __future__ import annotations
@@ -182,6 +185,52 @@ class NestedLeaf(Ends):
         return out
 
 
+class UntilLeaf(Ends):
+    """A leaf φ U[a,∞) ψ, φ and ψ of finite dirty: the starts share one scan,
+
+        E[t] = max_{p ≤ t} min(ψ_t[p], B(p)),
+        B(p) = max_{s ≤ p − a} min(w[s], min_{s ≤ j < p} φ_t[j])
+             = max(min(B(p − 1), φ[p − 1]), min(w[p − a], min φ[p − a … p − 1])),
+
+    since min(·, φ[p − 1]) distributes over the max of the older starts.  Positions
+    p ≤ k − d fold into a running max; the d newest are rescanned: O(d · a) per sample
+    (O(d) for a = 0)."""
+
+    def __init__(self, node: ir.Leaf, n: int, phi: FormulaOp, psi: FormulaOp) -> None:
+        super().__init__(node, n)
+        self.phi, self.psi, self.a = phi, psi, node.formula.lo
+        self.d = max(phi.dirty, psi.dirty)
+        self.acc = np.full(n, -INF)                     # max of the settled terms
+        self.scan = np.full(n, -INF)                    # B(done − 1)
+        self.done = 0                                   # the next position to settle
+        self.weights = Buffer(n, -INF)
+
+    def _scan(self, before: np.ndarray, p: int, x: np.ndarray) -> np.ndarray:
+        """B(p) from B(p − 1) = ``before``; x is φ's signal."""
+        a = self.a
+        out = np.minimum(before, x[p - 1]) if p else before
+        if p >= a:
+            start = self.weights.a[p - a]
+            out = np.maximum(out, start if a == 0 else np.minimum(start, x[p - a:p].min(axis=0)))
+        return out
+
+    def step(self, k: int, row: Row, w: np.ndarray) -> np.ndarray:
+        self.phi.step(k, row)
+        self.psi.step(k, row)
+        self.weights.ensure(k)[k - 1] = w
+        x, y = self.phi.sig.a, self.psi.sig.a
+        while self.done <= k - self.d:
+            p = self.done
+            self.scan = self._scan(self.scan, p, x)
+            self.acc = np.maximum(self.acc, np.minimum(y[p], self.scan))
+            self.done += 1
+        best, scan = self.acc, self.scan
+        for p in range(self.done, k):                  # the unsettled tail
+            scan = self._scan(scan, p, x)
+            best = np.maximum(best, np.minimum(y[p], scan))
+        return best
+
+
 def _unbounded_leaf(node: ir.Leaf, n: int) -> Ends | None:
     """F/G[a,∞) of a bounded ψ, or of an unbounded F/G of a bounded φ, in O(d)."""
     f = node.formula
@@ -285,6 +334,10 @@ def build_ends(node: ir.Tree, n: int) -> Ends:
             found = _unbounded_leaf(node, n)
             if found is not None:
                 return found
+        case ir.Leaf(formula=ir.Until(hi=None) as until):
+            phi, psi = build_formula(until.left, n), build_formula(until.right, n)
+            if phi.dirty is not None and psi.dirty is not None:
+                return UntilLeaf(node, n, phi, psi)
         case ir.Leaf():
             phi = build_formula(node.formula, n)
             if phi.dirty is not None:

@@ -1,7 +1,8 @@
 """The numpy operator tables of expressions, and their interval ranges.
 
-``ARITH``, ``FUNCS`` and ``PREDICATE`` give the float64 semantics of
-:mod:`tbtc.eval.reference` (compiled into closures by :mod:`tbtc.online.compile`).
+``ARITH`` and ``FUNCS`` (the tables of :mod:`tbtc.eval.expr`) and ``PREDICATE`` give
+the float64 semantics of :mod:`tbtc.eval.reference` (compiled into closures by
+:mod:`tbtc.online.compile`).
 :func:`expr_range` is interval arithmetic over the
 box of declared signal bounds: for every sample inside the box the value lies
 in ``[lo, hi]`` (sound, not always tight: ``x - x`` gets ``[lo - hi, hi - lo]``).
@@ -17,24 +18,13 @@ from typing import Callable
 import numpy as np
 
 from tbtc import ir
+from tbtc.eval.expr import ARITH, FUNCS
 
 __all__ = ["expr_range", "atom_range", "Box", "ARITH", "FUNCS", "PREDICATE"]
 
 INF = math.inf
 Box = Mapping[str, tuple[float, float]]
 
-ARITH: dict[ir.ArithOp, Callable[[np.ndarray, np.ndarray], np.ndarray]] = {
-    ir.ArithOp.ADD: np.add, ir.ArithOp.SUB: np.subtract, ir.ArithOp.MUL: np.multiply,
-    ir.ArithOp.DIV: np.divide, ir.ArithOp.POW: np.power,
-}
-FUNCS: dict[ir.Func, Callable[..., np.ndarray]] = {
-    ir.Func.ABS: np.abs, ir.Func.SQRT: np.sqrt, ir.Func.EXP: np.exp, ir.Func.LOG: np.log,
-    ir.Func.SIN: np.sin, ir.Func.COS: np.cos, ir.Func.TAN: np.tan, ir.Func.ATAN2: np.arctan2,
-    ir.Func.DEG: np.degrees, ir.Func.RAD: np.radians,
-    ir.Func.MIN: lambda *a: functools.reduce(np.minimum, a),
-    ir.Func.MAX: lambda *a: functools.reduce(np.maximum, a),
-    ir.Func.HYPOT: lambda *a: functools.reduce(np.hypot, a),
-}
 PREDICATE: dict[ir.Cmp, Callable[[np.ndarray, np.ndarray], np.ndarray]] = {
     ir.Cmp.GT: lambda a, b: a - b, ir.Cmp.GE: lambda a, b: a - b,
     ir.Cmp.LT: lambda a, b: b - a, ir.Cmp.LE: lambda a, b: b - a,

@@ -1,4 +1,4 @@
-"""Online monitors: one stream (:class:`Monitor`) or N streams at once (:class:`BatchMonitor`).
+"""Online monitors: one stream (:class:`Monitor`), or N at once (:class:`BatchMonitor`).
 
 After k samples, ``value`` is the offline robustness of the prefix,
 ρ(T, σ^{[0, k−1]}) (LANGUAGE.md §6), and ``interval()`` bounds ρ of every
@@ -7,18 +7,18 @@ completion of the prefix (see :mod:`tbtc.online.bounds`).
 Cost per update: the operator tree's own step (see :mod:`tbtc.online.formula`,
 :mod:`tbtc.online.first`, :mod:`tbtc.online.tree`, :mod:`tbtc.online.chain`) plus
 O(signals) input checks (one compiled call for a ``dict`` sample,
-:mod:`tbtc.online.sample`); a one-stream monitor runs its predicates on Python floats
-(:mod:`tbtc.online.compile`).
+:mod:`tbtc.online.sample`).  A one-stream monitor of a leaf, par or timeout over STL
+whose unbounded F/G/U (if any) sit at the root runs on Python floats, with no numpy call
+per sample (:mod:`tbtc.online.scalar`, :mod:`tbtc.online.scalar_root`; should an atom
+give NaN it replays its samples through the numpy operators once); any other tree steps
+the numpy operators with its predicates on floats (:mod:`tbtc.online.compile`).
 Nothing else runs per sample: the interval is computed only when ``interval()`` or
 ``verdict`` is asked (O(|T|)), and once the root's value is final — bounded STL past
 its horizon, under par/timeout/not/and/or — the tree is no longer stepped, so an
 update is the input check alone.  A :class:`Monitor` keeps its samples (O(k) memory)
 so that ``segments()`` can run the offline evaluator on demand.
 
-Streams of a batch that were (re)started together form a *cohort* that shares
-one prefix length and one vectorized operator tree; ``reset(mask)`` moves the
-masked streams into a fresh cohort (a cohort is dropped once none of its
-streams is live), so a batch that is reset all at once is one vectorized tree.
+N streams at once: :class:`tbtc.online.batch.BatchMonitor`.
 """
 from __future__ import annotations
 
@@ -29,194 +29,15 @@ from collections.abc import Mapping
 import numpy as np
 
 from tbtc import ir
-from tbtc.errors import TraceError, UsageError
+from tbtc.errors import TraceError
 from tbtc.eval.offline import Segment, evaluate
-from tbtc.online.bounds import root_interval
+from tbtc.online.batch import VERDICTS, BatchMonitor, Cohort, box
+from tbtc.online.bounds import float_interval
 from tbtc.online.sample import compile_reader, limits
-from tbtc.online.tree import TreeOp, build_tree
+from tbtc.online.scalar import NotANumber
+from tbtc.online.scalar_root import build_root
 
 __all__ = ["Monitor", "BatchMonitor", "make_monitor"]
-
-VERDICTS = ("violated", "undecided", "satisfied")
-
-
-class _Cohort:
-    """One operator tree over ``len(streams)`` streams that share a prefix length."""
-
-    def __init__(self, tree: ir.Tree, streams: np.ndarray) -> None:
-        self.streams = streams                      # stream index of each column
-        self.live = np.ones(len(streams), dtype=bool)
-        self.root: TreeOp = build_tree(tree, len(streams), first=True)
-        self.settle = self.root.settle
-        self.k = 0
-
-    @property
-    def settled(self) -> bool:
-        return self.settle is not None and self.k >= self.settle
-
-    def advance(self, row: Mapping[str, np.ndarray] | Mapping[str, float]) -> None:
-        """One sample per stream (floats for a one-stream cohort); a settled root keeps
-        its (final) value."""
-        if self.settled:
-            self.k += 1
-            return
-        self.k += 1
-        if self.root.n == 1:               # float atoms mute their own numpy calls
-            self.root.step(self.k, row)
-            return
-        with np.errstate(all="ignore"):
-            self.root.step(self.k, row)
-
-    def bounds(self, box) -> tuple[np.ndarray, np.ndarray]:
-        if self.settled:
-            return self.root.out, self.root.out
-        return root_interval(self.root, self.k, box)
-
-
-def _box(spec: ir.Spec) -> dict[str, tuple[float, float]]:
-    return {s.name: s.bounds for s in spec.signals if s.bounds is not None}
-
-
-class BatchMonitor:
-    """N independent online monitors of one tree, updated together.
-
-    >>> import tbtc
-    >>> spec = tbtc.loads("signal x : real in [0, 1]\\ntbt main = G x > 0.5")
-    >>> mon = make_monitor(spec, batch=2)
-    >>> mon.update(np.array([[0.75], [0.25]])).tolist()
-    [0.25, -0.25]
-    """
-
-    def __init__(self, spec: ir.Spec, tree: str | None, batch: int) -> None:
-        if batch < 1:
-            raise UsageError(f"batch must be at least 1, got {batch}")
-        self.spec, self.tree, self.n = spec, spec.tree(tree), batch
-        self.names = spec.signal_names
-        self._bools = np.array([s.type is ir.SigType.BOOL for s in spec.signals], dtype=bool)
-        self._box = _box(spec)
-        lo = [s.bounds[0] if s.bounds else -math.inf for s in spec.signals]
-        hi = [s.bounds[1] if s.bounds else math.inf for s in spec.signals]
-        self._lo, self._hi = np.array(lo), np.array(hi)
-        self._cohorts: list[_Cohort] = []
-        self._count = np.zeros(self.n, dtype=np.int64)
-        self._bound = np.full((2, self.n), [[-math.inf], [math.inf]])
-        self._inside = np.ones(self.n, dtype=bool)
-        self.reset()
-
-    # ---- state
-    def reset(self, mask: np.ndarray | None = None) -> None:
-        """Restart the streams where ``mask`` is true (all of them by default)."""
-        if mask is None:
-            mask = np.ones(self.n, dtype=bool)
-        mask = np.asarray(mask, dtype=bool)
-        if mask.shape != (self.n,):
-            raise UsageError(f"reset mask must have shape ({self.n},), got {mask.shape}")
-        streams = np.flatnonzero(mask)
-        if streams.size == 0:
-            return
-        for c in self._cohorts:
-            c.live &= ~mask[c.streams]
-        self._cohorts = [c for c in self._cohorts if c.live.any()]
-        self._cohorts.append(_Cohort(self.tree, streams))
-        self._count[streams] = 0
-        self._bound[0, streams], self._bound[1, streams] = -math.inf, math.inf
-        self._inside[streams] = True
-        self._gather()
-
-    def _gather(self) -> None:
-        if len(self._cohorts) == 1 and self._cohorts[0].streams.size == self.n:
-            self._value = self._cohorts[0].root.out
-            return
-        value = np.empty(self.n)
-        for c in self._cohorts:
-            value[c.streams[c.live]] = c.root.out[c.live]
-        self._value = value
-
-    # ---- input
-    def _rows(self, samples) -> np.ndarray:
-        if isinstance(samples, Mapping):
-            cols = []
-            for name in self.names:
-                if name not in samples:
-                    raise TraceError(f"sample {self._where()} has no value for signal "
-                                     f"{name!r}", column=name)
-                cols.append(np.broadcast_to(np.asarray(samples[name], dtype=np.float64),
-                                            (self.n,)))
-            rows = np.stack(cols, axis=1)
-        else:
-            rows = np.asarray(samples, dtype=np.float64)
-            if rows.shape != (self.n, len(self.names)):
-                raise TraceError(f"sample {self._where()} has shape {rows.shape}; expected "
-                                 f"{(self.n, len(self.names))} (streams × signals "
-                                 f"{', '.join(self.names)})")
-        finite = np.isfinite(rows)
-        if finite.all() and not (self._bools.any() and
-                                 ((rows[:, self._bools] != 0) & (rows[:, self._bools] != 1)).any()):
-            return rows
-        bad = ~finite | (self._bools & (rows != 0.0) & (rows != 1.0))
-        stream, sig = map(int, np.argwhere(bad)[0])
-        what = "is not finite" if not np.isfinite(rows[stream, sig]) else "is not 0 or 1"
-        raise TraceError(f"sample {self._count[stream]}{self._stream(stream)}: value "
-                         f"{rows[stream, sig]} of signal {self.names[sig]!r} {what}",
-                         row=int(self._count[stream]), column=self.names[sig])
-
-    def _where(self) -> str:
-        return str(int(self._count.max())) if self.n == 1 else "batch"
-
-    def _stream(self, stream: int) -> str:
-        return f" of stream {stream}" if self.n > 1 else ""
-
-    # ---- public
-    def update(self, samples) -> np.ndarray:
-        """Feed one sample per stream: an ``(N, n_signals)`` array in ``spec.signals``
-        order, or a mapping name → ``(N,)``; returns ρ of every stream's prefix."""
-        rows = self._rows(samples)
-        self._inside &= ((rows >= self._lo) & (rows <= self._hi)).all(axis=1)
-        for c in self._cohorts:
-            if c.settled:
-                c.k += 1
-                continue
-            if c.streams.size == 1:           # a one-stream cohort runs on floats
-                c.advance(dict(zip(self.names, rows[c.streams[0]].tolist())))
-                continue
-            part = rows if c.streams.size == self.n else rows[c.streams]
-            c.advance({name: part[:, j] for j, name in enumerate(self.names)})
-        self._count += 1
-        self._gather()
-        return self.value
-
-    @property
-    def value(self) -> np.ndarray:
-        """ρ(T, [0, k−1]) of every stream's prefix (ρ on ∅ before any sample)."""
-        return self._value.copy()
-
-    def interval(self) -> tuple[np.ndarray, np.ndarray]:
-        """(lo, hi): bounds on ρ of every completion of each stream's prefix, the prefix
-        itself included, assuming future samples within the declared signal bounds.
-
-        Computed when asked, O(|T|), and intersected with the intervals asked before
-        (a longer prefix has fewer completions), so intervals only shrink."""
-        lo, hi = np.empty(self.n), np.empty(self.n)
-        for c in self._cohorts:
-            cols = c.streams[c.live]
-            ilo, ihi = c.bounds(self._box)
-            lo[cols], hi[cols] = ilo[c.live], ihi[c.live]
-        value = self._value
-        lo, hi = np.minimum(lo, value), np.maximum(hi, value)
-        self._bound[0] = np.where(self._inside, np.maximum(self._bound[0], lo), -math.inf)
-        self._bound[1] = np.where(self._inside, np.minimum(self._bound[1], hi), math.inf)
-        return self._bound[0].copy(), self._bound[1].copy()
-
-    @property
-    def verdict(self) -> np.ndarray:
-        """Per stream: "satisfied" (lo > 0), "violated" (hi < 0) or "undecided"."""
-        lo, hi = self.interval()
-        return np.array(VERDICTS, dtype=object)[np.where(lo > 0, 2, np.where(hi < 0, 0, 1))]
-
-    @property
-    def lengths(self) -> np.ndarray:
-        """Samples seen by each stream since its last reset."""
-        return self._count.copy()
 
 
 class Monitor:
@@ -237,18 +58,36 @@ class Monitor:
         self._bools = [i for i, s in enumerate(spec.signals) if s.type is ir.SigType.BOOL]
         self._limits = limits(spec)
         self._fast = compile_reader(spec)
-        self._box = _box(spec)
+        self._box = box(spec)
         self.reset()
 
     def reset(self) -> None:
         """Forget every sample: the monitor is as new."""
-        self._cohort = _Cohort(self.tree, np.zeros(1, dtype=np.int64))
+        self._root = build_root(self.tree, self.names)      # floats, else numpy
+        if self._root is None:
+            self._cohort = Cohort(self.tree, np.zeros(1, dtype=np.int64))
+            self._value = float(self._cohort.root.out[0])
+            self._settled = self._cohort.settled
+        else:
+            self._cohort = None
+            self._stop = math.inf if self._root.settle is None else self._root.settle
+            self._value = self._root.first(0)
+            self._settled = self._stop <= 0
         self._samples = array("d")             # row-major, 8 bytes a value
         self._k = 0
-        self._value = float(self._cohort.root.out[0])
-        self._settled = self._cohort.settled
         self._bound = (-math.inf, math.inf)
         self._inside = True
+
+    def _to_numpy(self) -> float:
+        """An atom gave NaN: the numpy operators, which propagate it, replay the samples."""
+        self._root = None
+        self._cohort = c = Cohort(self.tree, np.zeros(1, dtype=np.int64))
+        m = len(self.names)
+        for k in range(self._k):
+            c.advance(dict(zip(self.names, self._samples[k * m:(k + 1) * m])))
+        self._settled = c.settled
+        self._value = v = float(c.root.out[0])
+        return v
 
     # ---- input
     def _read(self, sample) -> list[float]:
@@ -302,10 +141,19 @@ class Monitor:
         self._k += 1
         if self._settled:                    # the root's value is final
             return self._value
-        c = self._cohort
-        c.advance(dict(zip(self.names, vals)))
-        self._settled = c.settled
-        self._value = v = float(c.root.out[0])
+        root = self._root
+        if root is None:
+            c = self._cohort
+            c.advance(dict(zip(self.names, vals)))
+            self._settled = c.settled
+            self._value = v = float(c.root.out[0])
+            return v
+        try:
+            v = root.step(self._k, vals)
+        except NotANumber:
+            return self._to_numpy()
+        self._settled = self._k >= self._stop
+        self._value = v
         return v
 
     @property
@@ -318,8 +166,13 @@ class Monitor:
         if not self._inside:
             self._bound = (-math.inf, math.inf)
             return self._bound
-        lo, hi = self._cohort.bounds(self._box)
-        lo, hi = min(float(lo[0]), self._value), max(float(hi[0]), self._value)
+        if self._root is not None:
+            lo, hi = (self._value, self._value) if self._settled else \
+                float_interval(self._root, self._k, self._box)
+        else:
+            ilo, ihi = self._cohort.bounds(self._box)
+            lo, hi = float(ilo[0]), float(ihi[0])
+        lo, hi = min(lo, self._value), max(hi, self._value)
         if math.isnan(self._value):
             lo, hi = -math.inf, math.inf
         self._bound = (max(self._bound[0], lo), min(self._bound[1], hi))

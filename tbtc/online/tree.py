@@ -25,7 +25,7 @@ What each operator asks of its children (LANGUAGE.md §6)::
 
 Every cost is per sample, vectorized over the n streams, plus the children's.  All mode
 is only built where an ends stream has no cheaper form (below a seq/fallback/repeat:
-par[M > 1], timeout, or a leaf with an until or nested unbounded operators, see
+par[M > 1], timeout, or a leaf with an unbounded operator below its top, see
 :class:`tbtc.online.chain.AllModeEnds`).  ``settle`` is the prefix
 length from which a first-mode value is final (bounded leaves under par/timeout/not/
 and/or); the monitor stops stepping a tree once it has settled.

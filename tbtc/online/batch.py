@@ -1,0 +1,241 @@
+"""N online monitors of one tree, updated together (:class:`BatchMonitor`).
+
+Streams of a batch that were (re)started together form a *cohort* that shares
+one prefix length and one vectorized operator tree; ``reset(mask)`` moves the
+masked streams into a fresh cohort (a cohort is dropped once none of its
+streams is live), so a batch that is reset all at once is one vectorized tree.
+``update(samples, mask)`` advances the masked streams only; a cohort with live streams
+on both sides of the mask is split first, the masked ones getting a copy of its
+operator tree (after ``reset(mask)`` the masked streams are a cohort of their own, so
+the usual "restart, then feed the first sample" needs no copy).  Costs: see
+:mod:`tbtc.online.monitor`.
+"""
+from __future__ import annotations
+
+import copy
+import math
+from collections.abc import Mapping
+
+import numpy as np
+
+from tbtc import ir
+from tbtc.errors import TraceError, UsageError
+from tbtc.online.bounds import root_interval
+from tbtc.online.tree import TreeOp, build_tree
+
+__all__ = ["BatchMonitor", "Cohort", "VERDICTS", "box"]
+
+VERDICTS = ("violated", "undecided", "satisfied")
+
+
+class Cohort:
+    """One operator tree over ``len(streams)`` streams that share a prefix length."""
+
+    def __init__(self, tree: ir.Tree, streams: np.ndarray) -> None:
+        self.streams = streams                      # stream index of each column
+        self.live = np.ones(len(streams), dtype=bool)
+        self.root: TreeOp = build_tree(tree, len(streams), first=True)
+        self.settle = self.root.settle
+        self.k = 0
+
+    @property
+    def settled(self) -> bool:
+        return self.settle is not None and self.k >= self.settle
+
+    def advance(self, row: Mapping[str, np.ndarray] | Mapping[str, float]) -> None:
+        """One sample per stream (floats for a one-stream cohort); a settled root keeps
+        its (final) value."""
+        if self.settled:
+            self.k += 1
+            return
+        self.k += 1
+        if self.root.n == 1:               # float atoms mute their own numpy calls
+            self.root.step(self.k, row)
+            return
+        with np.errstate(all="ignore"):
+            self.root.step(self.k, row)
+
+    def bounds(self, box) -> tuple[np.ndarray, np.ndarray]:
+        if self.settled:
+            return self.root.out, self.root.out
+        return root_interval(self.root, self.k, box)
+
+
+def box(spec: ir.Spec) -> dict[str, tuple[float, float]]:
+    return {s.name: s.bounds for s in spec.signals if s.bounds is not None}
+
+
+class BatchMonitor:
+    """N independent online monitors of one tree, updated together.
+
+    >>> import tbtc
+    >>> spec = tbtc.loads("signal x : real in [0, 1]\\ntbt main = G x > 0.5")
+    >>> mon = BatchMonitor(spec, None, 2)
+    >>> mon.update(np.array([[0.75], [0.25]])).tolist()
+    [0.25, -0.25]
+    """
+
+    def __init__(self, spec: ir.Spec, tree: str | None, batch: int) -> None:
+        if batch < 1:
+            raise UsageError(f"batch must be at least 1, got {batch}")
+        self.spec, self.tree, self.n = spec, spec.tree(tree), batch
+        self.names = spec.signal_names
+        self._bools = np.array([s.type is ir.SigType.BOOL for s in spec.signals], dtype=bool)
+        self._box = box(spec)
+        lo = [s.bounds[0] if s.bounds else -math.inf for s in spec.signals]
+        hi = [s.bounds[1] if s.bounds else math.inf for s in spec.signals]
+        self._lo, self._hi = np.array(lo), np.array(hi)
+        self._cohorts: list[Cohort] = []
+        self._count = np.zeros(self.n, dtype=np.int64)
+        self._bound = np.full((2, self.n), [[-math.inf], [math.inf]])
+        self._inside = np.ones(self.n, dtype=bool)
+        self.reset()
+
+    # ---- state
+    def reset(self, mask: np.ndarray | None = None) -> None:
+        """Restart the streams where ``mask`` is true (all of them by default)."""
+        mask = self._mask(mask, "reset")
+        streams = np.flatnonzero(mask)
+        if streams.size == 0:
+            return
+        for c in self._cohorts:
+            c.live &= ~mask[c.streams]
+        self._cohorts = [c for c in self._cohorts if c.live.any()]
+        self._cohorts.append(Cohort(self.tree, streams))
+        self._count[streams] = 0
+        self._bound[0, streams], self._bound[1, streams] = -math.inf, math.inf
+        self._inside[streams] = True
+        self._gather()
+
+    def _mask(self, mask: np.ndarray | None, what: str) -> np.ndarray:
+        if mask is None:
+            return np.ones(self.n, dtype=bool)
+        mask = np.asarray(mask, dtype=bool)
+        if mask.shape != (self.n,):
+            raise UsageError(f"{what} mask must have shape ({self.n},), got {mask.shape}")
+        return mask
+
+    def _split(self, mask: np.ndarray) -> None:
+        """Give the masked streams of a cohort that also has live unmasked ones a copy of
+        its operator tree (O(its state), once per split), so that the two parts can take
+        samples at different steps; a cohort whose live streams are all masked, or none,
+        is left as it is."""
+        twins = []
+        for c in self._cohorts:
+            part = c.live & mask[c.streams]
+            if part.any() and (c.live & ~part).any():
+                twin = copy.deepcopy(c)
+                twin.live, c.live = part, c.live & ~part
+                twins.append(twin)
+        self._cohorts += twins
+
+    def _gather(self) -> None:
+        if len(self._cohorts) == 1 and self._cohorts[0].streams.size == self.n:
+            self._value = self._cohorts[0].root.out
+            return
+        value = np.empty(self.n)
+        for c in self._cohorts:
+            value[c.streams[c.live]] = c.root.out[c.live]
+        self._value = value
+
+    # ---- input
+    def _rows(self, samples, mask: np.ndarray | None) -> np.ndarray:
+        """The checked ``(N, n_signals)`` rows; masked-out streams' rows become 0 unchecked."""
+        if isinstance(samples, Mapping):
+            cols = []
+            for name in self.names:
+                if name not in samples:
+                    raise TraceError(f"sample {self._where()} has no value for signal "
+                                     f"{name!r}", column=name)
+                cols.append(np.broadcast_to(np.asarray(samples[name], dtype=np.float64),
+                                            (self.n,)))
+            rows = np.stack(cols, axis=1)
+        else:
+            rows = np.asarray(samples, dtype=np.float64)
+            if rows.shape != (self.n, len(self.names)):
+                raise TraceError(f"sample {self._where()} has shape {rows.shape}; expected "
+                                 f"{(self.n, len(self.names))} (streams × signals "
+                                 f"{', '.join(self.names)})")
+        if mask is not None:
+            rows = np.where(mask[:, None], rows, 0.0)
+        finite = np.isfinite(rows)
+        if finite.all() and not (self._bools.any() and
+                                 ((rows[:, self._bools] != 0) & (rows[:, self._bools] != 1)).any()):
+            return rows
+        bad = ~finite | (self._bools & (rows != 0.0) & (rows != 1.0))
+        stream, sig = map(int, np.argwhere(bad)[0])
+        what = "is not finite" if not np.isfinite(rows[stream, sig]) else "is not 0 or 1"
+        raise TraceError(f"sample {self._count[stream]}{self._stream(stream)}: value "
+                         f"{rows[stream, sig]} of signal {self.names[sig]!r} {what}",
+                         row=int(self._count[stream]), column=self.names[sig])
+
+    def _where(self) -> str:
+        return str(int(self._count.max())) if self.n == 1 else "batch"
+
+    def _stream(self, stream: int) -> str:
+        return f" of stream {stream}" if self.n > 1 else ""
+
+    # ---- public
+    def update(self, samples, mask: np.ndarray | None = None) -> np.ndarray:
+        """Feed one sample per stream: an ``(N, n_signals)`` array in ``spec.signals``
+        order, or a mapping name → ``(N,)``; returns ρ of every stream's prefix.  With a
+        boolean ``mask`` of shape ``(N,)`` only the streams where it is true take their
+        sample; the others' rows are ignored and their prefixes stay as they are."""
+        cohorts = self._cohorts
+        if mask is None:
+            rows = self._rows(samples, None)
+            self._inside &= ((rows >= self._lo) & (rows <= self._hi)).all(axis=1)
+        else:
+            mask = self._mask(mask, "update")
+            rows = self._rows(samples, mask)
+            self._inside &= ~mask | ((rows >= self._lo) & (rows <= self._hi)).all(axis=1)
+            self._split(mask)
+            cohorts = [c for c in self._cohorts if mask[c.streams[c.live]].any()]
+        for c in cohorts:
+            if c.settled:
+                c.k += 1
+                continue
+            if c.streams.size == 1:           # a one-stream cohort runs on floats
+                c.advance(dict(zip(self.names, rows[c.streams[0]].tolist())))
+                continue
+            part = rows if c.streams.size == self.n else rows[c.streams]
+            c.advance({name: part[:, j] for j, name in enumerate(self.names)})
+        if mask is None:
+            self._count += 1
+        else:
+            self._count[mask] += 1
+        self._gather()
+        return self.value
+
+    @property
+    def value(self) -> np.ndarray:
+        """ρ(T, [0, k−1]) of every stream's prefix (ρ on ∅ before any sample)."""
+        return self._value.copy()
+
+    def interval(self) -> tuple[np.ndarray, np.ndarray]:
+        """(lo, hi): bounds on ρ of every completion of each stream's prefix, the prefix
+        itself included, assuming future samples within the declared signal bounds.
+
+        Computed when asked, O(|T|), and intersected with the intervals asked before
+        (a longer prefix has fewer completions), so intervals only shrink."""
+        lo, hi = np.empty(self.n), np.empty(self.n)
+        for c in self._cohorts:
+            cols = c.streams[c.live]
+            ilo, ihi = c.bounds(self._box)
+            lo[cols], hi[cols] = ilo[c.live], ihi[c.live]
+        value = self._value
+        lo, hi = np.minimum(lo, value), np.maximum(hi, value)
+        self._bound[0] = np.where(self._inside, np.maximum(self._bound[0], lo), -math.inf)
+        self._bound[1] = np.where(self._inside, np.minimum(self._bound[1], hi), math.inf)
+        return self._bound[0].copy(), self._bound[1].copy()
+
+    @property
+    def verdict(self) -> np.ndarray:
+        """Per stream: "satisfied" (lo > 0), "violated" (hi < 0) or "undecided"."""
+        lo, hi = self.interval()
+        return np.array(VERDICTS, dtype=object)[np.where(lo > 0, 2, np.where(hi < 0, 0, 1))]
+
+    @property
+    def lengths(self) -> np.ndarray:
+        """Samples seen by each stream since its last reset."""
+        return self._count.copy()

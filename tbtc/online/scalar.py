@@ -1,0 +1,249 @@
+"""One stream of STL on Python floats, signal mode: no numpy call per sample.
+
+A numpy call costs about a microsecond whatever its size, so a one-stream monitor that
+steps the vectorized operators of :mod:`tbtc.online.formula` pays that a few times per
+operator and sample; here the same operators run on plain floats and lists.  The roots
+that read position 0 only, and the construction, are in :mod:`tbtc.online.scalar_root`.
+
+After k samples an operator holds ``fin[p] = ρ(φ, σ[p:k])`` for the final positions
+p ≤ k − d (d: its ``dirty``, as in :mod:`tbtc.online.formula`), then the explicit tail
+``mid``, then ``empty`` = ρ(φ, ε) at every position from ``end`` on.  The tail stops
+where it meets ``empty``: ``G[0,b] p`` has none at all, since every window that reaches
+past the end holds ρ(p, ε) = −∞.  ρ(φ, ε) is ±∞ for every φ, so it either absorbs a
+window's min/max or is its neutral element.  Per sample (t: the operands' explicit
+tails, t ≤ d − 1)::
+
+    atoms (one generated function)     O(1)
+    not/and/or/->/<->                  O(t)
+    X φ                                O(t)
+    F/G[a,b] φ                         O(1) amortized for the position that settles (a
+                                       monotone deque, Lemire), O(t + b − a) for the tail:
+                                       windows inside the operand's tail by van Herk/
+                                       Gil-Werman, then suffix extrema up to its end
+    φ U[a,b] ψ                         O(b) for the position that settles, O(t · b) tail
+
+min and max of floats select one of their arguments, so every value equals the offline
+evaluator's exactly (==; a zero may differ in sign) — except that Python's comparisons
+do not propagate NaN, so an atom that gives NaN raises :class:`NotANumber` (the monitor
+then replays its samples through the numpy operators, which do).
+"""
+from __future__ import annotations
+
+import math
+import operator
+from collections import deque
+from collections.abc import Callable, Mapping, Sequence
+from itertools import accumulate
+
+from tbtc import ir
+from tbtc.eval.facts import empty_robustness
+from tbtc.online.compile import compile_atom
+
+__all__ = ["NotANumber", "Signal", "Atom", "Connective", "NextOp", "Window", "Until",
+           "COMBINE", "sliding"]
+
+INF = math.inf
+Row = Sequence[float]
+Index = Mapping[str, int]
+Op = Callable[..., float]
+
+COMBINE: dict[type, Callable[..., float]] = {
+    ir.Not: operator.neg, ir.And: min, ir.Or: max,
+    ir.Implies: lambda a, b: max(-a, b),
+    ir.Iff: lambda a, b: min(max(-a, b), max(-b, a)),
+}
+
+
+class NotANumber(ArithmeticError):
+    """An atom gave NaN, which min and max on Python floats would not propagate."""
+
+
+def sliding(xs: list[float], w: int, op: Op) -> list[float]:
+    """``[op(xs[i:i + w]) for i in range(len(xs) − w + 1)]``: slices for short windows,
+    else van Herk/Gil-Werman (block prefix and suffix extrema: O(len), three passes)."""
+    count = len(xs) - w + 1
+    if w == 1:
+        return xs
+    if count * w <= 8 * (count + w):
+        return [op(xs[i:i + w]) for i in range(count)]
+    pre: list[float] = []
+    suf: list[float] = []
+    for s in range(0, len(xs), w):
+        block = xs[s:s + w]
+        pre += accumulate(block, op)
+        back = list(accumulate(reversed(block), op))
+        back.reverse()
+        suf += back
+    return list(map(op, suf[:count], pre[w - 1:]))
+
+
+def _trim(xs: list[float], empty: float) -> list[float] | tuple[()]:
+    while xs and xs[-1] == empty:
+        xs.pop()
+    return xs or ()
+
+
+class Signal:
+    """One operator in signal mode; ``fin``, ``mid``, ``end`` as in the module docstring
+    (an empty tail is the shared ``()``: no allocation per sample)."""
+
+    d: int = 1
+
+    def __init__(self, node: ir.Formula) -> None:
+        self.node = node
+        self.empty = float(empty_robustness(node))
+        self.fin: list[float] = []
+        self.mid: list[float] | tuple[()] = ()
+        self.end = 0
+
+    def step(self, k: int, row: Row) -> None:
+        """Sample k − 1 has arrived: bring the operator to the prefix of length k."""
+        raise NotImplementedError
+
+    def at(self, p: int) -> float:
+        n = len(self.fin)
+        if p < n:
+            return self.fin[p]
+        return self.mid[p - n] if p < self.end else self.empty
+
+    def values(self, lo: int, hi: int) -> list[float]:
+        """Positions ``lo … hi − 1``."""
+        n = len(self.fin)
+        out = self.fin[lo:hi] if lo < n else []
+        if hi > n:
+            out += self.mid[max(lo - n, 0):hi - n]
+        if len(out) < hi - lo:
+            out += [self.empty] * (hi - lo - len(out))
+        return out
+
+
+class Atom(Signal):
+    """A state formula: one generated float function, every position final at once."""
+
+    def __init__(self, node: ir.Formula, index: Index) -> None:
+        super().__init__(node)
+        self.value = compile_atom(node, 1, index)
+
+    def step(self, k: int, row: Row) -> None:
+        v = self.value(row)
+        if v != v:
+            raise NotANumber(self.node)
+        self.fin.append(v)
+        self.end = k
+
+
+class Connective(Signal):
+    """not/and/or/->/<-> over operands with a temporal operator: pointwise."""
+
+    def __init__(self, node: ir.Formula, kids: tuple[Signal, ...]) -> None:
+        super().__init__(node)
+        self.kids, self.f = kids, COMBINE[type(node)]
+        self.d = max(c.d for c in kids)
+
+    def step(self, k: int, row: Row) -> None:
+        kids = self.kids
+        for c in kids:
+            c.step(k, row)
+        p = k - self.d
+        if p >= 0:
+            self.fin.append(self.f(*[c.fin[p] for c in kids]))
+        lo, hi = len(self.fin), max(c.end for c in kids)
+        self.mid = _trim(list(map(self.f, *[c.values(lo, hi) for c in kids])),
+                         self.empty) if hi > lo else ()
+        self.end = lo + len(self.mid)
+
+
+class NextOp(Signal):
+    """ρ(X φ)[p] = φ[p + 1]."""
+
+    def __init__(self, node: ir.Next, kid: Signal) -> None:
+        super().__init__(node)
+        self.kid, self.d = kid, kid.d + 1
+
+    def step(self, k: int, row: Row) -> None:
+        c = self.kid
+        c.step(k, row)
+        if k >= self.d:
+            self.fin.append(c.fin[k - self.d + 1])
+        lo = len(self.fin) + 1
+        self.mid = c.values(lo, c.end) if c.end > lo else ()
+        self.end = len(self.fin) + len(self.mid)
+
+
+class Window(Signal):
+    """F/G[a,b] φ: ρ[p] = max/min_{a ≤ i ≤ b} φ[p + i].
+
+    The position p = q − b that settles with operand position q is the front of a
+    monotone deque over the operand's final values.  Tail positions whose window ends
+    before the operand's ``end`` slide over its values (:func:`sliding`); the others are
+    ``empty`` where ρ(φ, ε) absorbs (G and −∞, F and +∞), else suffix extrema."""
+
+    def __init__(self, node: ir.Eventually | ir.Always, kid: Signal) -> None:
+        super().__init__(node)
+        self.kid, self.a, self.b = kid, node.lo, node.hi
+        self.d = kid.d + node.hi
+        self.always = isinstance(node, ir.Always)
+        self.op: Op = min if self.always else max
+        self.absorbing = kid.empty == (-INF if self.always else INF)
+        self.pos: deque[int] = deque()
+        self.val: deque[float] = deque()
+
+    def step(self, k: int, row: Row) -> None:
+        c, a, b = self.kid, self.a, self.b
+        c.step(k, row)
+        q = k - c.d
+        if q >= 0:
+            x, pos, val = c.fin[q], self.pos, self.val
+            if self.always:
+                while val and val[-1] >= x:
+                    val.pop()
+                    pos.pop()
+            else:
+                while val and val[-1] <= x:
+                    val.pop()
+                    pos.pop()
+            val.append(x)
+            pos.append(q)
+            while pos[0] < q - b + a:
+                pos.popleft()
+                val.popleft()
+            if q >= b:
+                self.fin.append(val[0])
+        lo, g = len(self.fin), c.end
+        inner = g - b                      # the windows of p < inner end before g
+        mid = sliding(c.values(lo + a, g), b - a + 1, self.op) if inner > lo else ()
+        start = inner if inner > lo else lo
+        if not self.absorbing and g - a > start:
+            tail = list(accumulate(reversed(c.values(start + a, g)), self.op))
+            tail.reverse()
+            mid = mid + tail if mid else tail
+        self.mid = mid
+        self.end = lo + len(mid)
+
+
+def _until_at(phi: list[float], psi: list[float], a: int) -> float:
+    """max_{a ≤ i < len} min(ψ[i], min_{j < i} φ[j])."""
+    left = [INF]
+    left += accumulate(phi[:-1], min)
+    return max(map(min, psi[a:], left[a:]))
+
+
+class Until(Signal):
+    """φ U[a,b] ψ: ρ[p] = max_{a ≤ i ≤ b} min(ψ[p+i], min_{j < i} φ[p+j]), O(b) a position."""
+
+    def __init__(self, node: ir.Until, phi: Signal, psi: Signal) -> None:
+        super().__init__(node)
+        self.phi, self.psi, self.a, self.b = phi, psi, node.lo, node.hi
+        self.d = max(phi.d, psi.d) + node.hi
+
+    def step(self, k: int, row: Row) -> None:
+        phi, psi, a, w = self.phi, self.psi, self.a, self.b + 1
+        phi.step(k, row)
+        psi.step(k, row)
+        p = k - self.d
+        if p >= 0:
+            self.fin.append(_until_at(phi.fin[p:p + w], psi.fin[p:p + w], a))
+        lo, hi = len(self.fin), max(phi.end, psi.end)
+        self.mid = _trim([_until_at(phi.values(q, q + w), psi.values(q, q + w), a)
+                          for q in range(lo, hi)], self.empty)
+        self.end = lo + len(self.mid)

@@ -1,0 +1,338 @@
+"""One stream on Python floats at the root: operators read at position 0 only.
+
+The root of a one-stream monitor needs ρ(T, σ^{[0, k−1]}) alone.  Over the signal-mode
+float operators of :mod:`tbtc.online.scalar` (t: the operands' explicit tails)::
+
+    F/G[a,b] φ, F/G[a,∞) φ       running extremum of the final positions + tail   O(t)
+      φ a state formula          the same, the atom inline, its values not kept   O(1)
+    φ U[a,b] ψ, φ U[a,∞) ψ       running max of the final terms + tail            O(t)
+    F[a,∞) G[c,∞) φ, G F         the last sample's term                           O(1)
+    F F, G G                     one window F/G[a+c,∞)                            O(t)
+    not/and/or/->/<->            of the operands' values                          O(1)
+    leaf, par[M], timeout[t]     of the children's values, T frozen after t       O(c log c)
+
+So the three shapes of the issue's benchmark — ``G[0,b] p``, ``F[0,b] G[0,c] p`` and
+``p U[0,b] q`` — cost O(1) per sample before they settle.  ``settle`` is the prefix
+length from which the value is final; the monitor stops stepping a settled root.
+Memory: the signal-mode operators keep their final values, O(k) floats as the numpy
+operators' buffers are — at most the horizon for a root that settles.
+
+:func:`build_root` returns ``None`` for a tree with seq, fallback or repeat, or with an
+unbounded F/G/U anywhere but at the root (those stay on :mod:`tbtc.online.tree`).
+"""
+from __future__ import annotations
+
+import functools
+import math
+from collections.abc import Callable, Sequence
+
+from tbtc import ir
+from tbtc.eval.facts import empty_robustness
+from tbtc.online.compile import is_state
+from tbtc.online.scalar import (COMBINE, Atom, Connective, Index, NextOp, NotANumber, Row,
+                                Signal, Until, Window)
+
+__all__ = ["Root", "FirstWindow", "FirstWindowOfAtom", "FirstUntil", "FirstNested",
+           "FirstConnective", "SignalRoot", "RootParallel", "RootTimeout", "build_root"]
+
+INF = math.inf
+
+
+class Root:
+    """An operator read at position 0: ``step`` returns ρ(φ, σ[0:k]), ``first(k)`` gives
+    it again without stepping."""
+
+    node: ir.Formula | ir.Tree
+    settle: int | None = None            # the prefix length from which the value is final
+
+    def step(self, k: int, row: Row) -> float:
+        raise NotImplementedError
+
+    def first(self, k: int) -> float:
+        raise NotImplementedError
+
+
+class SignalRoot(Root):
+    """A signal-mode operator (an atom, X φ, ...) read at position 0."""
+
+    def __init__(self, kid: Signal) -> None:
+        self.node, self.kid, self.settle = kid.node, kid, kid.d
+
+    def step(self, k: int, row: Row) -> float:
+        self.kid.step(k, row)
+        return self.kid.at(0)
+
+    def first(self, k: int) -> float:
+        return self.kid.at(0)
+
+
+class FirstWindow(Root):
+    """F/G[a,b] φ (b may be ∞) at position 0: ``acc`` folds the final positions of
+    [a, b] as they settle (one per sample), then the operand's tail and ρ(φ, ε)."""
+
+    def __init__(self, node: ir.Eventually | ir.Always, kid: Signal) -> None:
+        self.node, self.kid = node, kid
+        self.always = isinstance(node, ir.Always)
+        self.op: Callable[..., float] = min if self.always else max
+        self.acc = INF if self.always else -INF
+        self.done = node.lo                 # the next position to fold into acc
+        self.hi = None if node.hi is None else node.hi + 1
+        self.absorbs = kid.empty == -self.acc
+        self.settle = None if node.hi is None else kid.d + node.hi
+
+    def step(self, k: int, row: Row) -> float:
+        c = self.kid
+        c.step(k, row)
+        fin, done = c.fin, self.done
+        hi = k if self.hi is None else self.hi
+        n = len(fin)
+        if done < n and done < hi:          # position done has settled (one per sample)
+            x, acc = fin[done], self.acc
+            self.acc = (x if x < acc else acc) if self.always else (x if x > acc else acc)
+            self.done = done = done + 1
+        acc = self.acc
+        if done < hi:                       # as in first(), inlined: this is the hot path
+            end = c.end
+            if done < end:
+                acc = self.op(acc, self.op(c.mid[done - n:hi - n]))
+            if hi > end and self.absorbs:
+                acc = c.empty
+        return acc
+
+    def first(self, k: int) -> float:
+        """acc, then positions done … hi − 1: the operand's tail, then ρ(φ, ε)."""
+        c, acc, done = self.kid, self.acc, self.done
+        hi = k if self.hi is None else self.hi
+        if done < hi:
+            n, end = len(c.fin), c.end
+            if done < end:
+                acc = self.op(acc, self.op(c.mid[done - n:hi - n]))
+            if hi > end and self.absorbs:
+                acc = c.empty
+        return acc
+
+
+class FirstWindowOfAtom(FirstWindow):
+    """:class:`FirstWindow` over a state formula, whose positions are final at once: the
+    atom's function inline and one fold, O(1) time and memory (its values are not kept)."""
+
+    kid: Atom
+
+    def step(self, k: int, row: Row) -> float:
+        c = self.kid
+        v = c.value(row)
+        if v != v:
+            raise NotANumber(c.node)
+        acc = self.acc
+        if self.done == k - 1 and (self.hi is None or k <= self.hi):   # k − 1 ∈ [a, b]
+            acc = (v if v < acc else acc) if self.always else (v if v > acc else acc)
+            self.acc, self.done = acc, k
+        return c.empty if self.hi is not None and self.hi > k and self.absorbs else acc
+
+    def first(self, k: int) -> float:
+        """Every position below k is folded; those of [a, b] at k or later are past the end."""
+        return self.kid.empty if self.hi is not None and self.hi > k and self.absorbs \
+            else self.acc
+
+
+class FirstUntil(Root):
+    """φ U[a,b] ψ (b may be ∞) at position 0: ``acc`` is the max of the final terms and
+    ``left`` = min φ[0 … done − 1]; the terms on the operands' tails are recomputed, and
+    past both tails only the first term can win (min φ only falls)."""
+
+    def __init__(self, node: ir.Until, phi: Signal, psi: Signal) -> None:
+        self.node, self.phi, self.psi, self.a, self.b = node, phi, psi, node.lo, node.hi
+        self.acc, self.left, self.done = -INF, INF, 0
+        self.stop = INF if node.hi is None else node.hi + 1
+        self.settle = None if node.hi is None else max(phi.d, psi.d) + node.hi
+
+    def step(self, k: int, row: Row) -> float:
+        phi, psi = self.phi, self.psi
+        phi.step(k, row)
+        psi.step(k, row)
+        pf, sf, i = phi.fin, psi.fin, self.done
+        if i < len(pf) and i < len(sf) and i < self.stop:   # term i has settled (one per sample)
+            left = self.left
+            if i >= self.a:
+                t = sf[i] if sf[i] < left else left
+                if t > self.acc:
+                    self.acc = t
+            self.left = pf[i] if pf[i] < left else left
+            self.done = i + 1
+        return self.first(k)
+
+    def first(self, k: int) -> float:
+        phi, psi, a = self.phi, self.psi, self.a
+        top = k - 1 if self.b is None else self.b          # the last term
+        best, left, i = self.acc, self.left, self.done
+        if i > top:
+            return best
+        g = max(phi.end, psi.end)
+        while i <= top and i < g:
+            if i >= a:
+                best = max(best, min(psi.at(i), left))
+            left = min(left, phi.at(i))
+            i += 1
+        j = max(i, a)
+        if j <= top:
+            if j > i:
+                left = min(left, phi.empty)
+            best = max(best, min(psi.empty, left))
+        return best
+
+
+class FirstNested(Root):
+    """F[a,∞) G[c,∞) φ (or G F): the inner value only improves with i, so the outer
+    extremum is its last term — φ[k − 1] (c = 0) or the empty window (c > 0)."""
+
+    def __init__(self, node: ir.Eventually | ir.Always, kid: Signal) -> None:
+        self.node, self.kid = node, kid
+        self.none = float(empty_robustness(node))
+        self.inner = INF if isinstance(node.arg, ir.Always) else -INF
+
+    def step(self, k: int, row: Row) -> float:
+        self.kid.step(k, row)
+        return self.first(k)
+
+    def first(self, k: int) -> float:
+        if k <= self.node.lo:
+            return self.none
+        return self.inner if self.node.arg.lo > 0 else self.kid.at(k - 1)
+
+
+class FirstConnective(Root):
+    """not/and/or/->/<-> of operands read at position 0."""
+
+    def __init__(self, node: ir.Formula, kids: tuple[Root, ...]) -> None:
+        self.node, self.kids, self.f = node, kids, COMBINE[type(node)]
+        ds = [c.settle for c in kids]
+        self.settle = None if None in ds else max(ds)
+
+    def step(self, k: int, row: Row) -> float:
+        return self.f(*[c.step(k, row) for c in self.kids])
+
+    def first(self, k: int) -> float:
+        return self.f(*[c.first(k) for c in self.kids])
+
+
+class RootParallel(Root):
+    """par[M]: the M-th largest of the children's values."""
+
+    def __init__(self, node: ir.Parallel, kids: tuple[Root, ...]) -> None:
+        self.node, self.kids = node, kids
+        ds = [c.settle for c in kids]
+        self.settle = None if None in ds else max(ds)
+        m, n = node.m, len(kids)
+        self.pick: Callable[[list[float]], float] = max if m == 1 else min if m == n \
+            else (lambda vs: sorted(vs)[n - m])
+
+    def step(self, k: int, row: Row) -> float:
+        return self.pick([c.step(k, row) for c in self.kids])
+
+    def first(self, k: int) -> float:
+        return self.pick([c.first(k) for c in self.kids])
+
+
+class RootTimeout(Root):
+    """timeout[t](T) = T on the first t samples, frozen from then on."""
+
+    def __init__(self, node: ir.Timeout, kid: Root) -> None:
+        self.node, self.kid, self.out = node, kid, kid.first(0)
+        self.settle = node.t if kid.settle is None else min(node.t, kid.settle)
+
+    def step(self, k: int, row: Row) -> float:
+        if k <= self.node.t:
+            self.out = self.kid.step(k, row)
+        return self.out
+
+    def first(self, k: int) -> float:
+        return self.out
+
+
+# --------------------------------------------------------------------- construction
+class _Unsupported(Exception):
+    """An operand of infinite dirty, or a tree operator without a float form."""
+
+
+@functools.singledispatch
+def _signal(node: ir.Formula, index: Index) -> Signal:
+    raise TypeError(f"not a formula node: {type(node).__name__}")
+
+
+@_signal.register(ir.BoolConst)
+@_signal.register(ir.BoolVar)
+@_signal.register(ir.Compare)
+@_signal.register(ir.Not)
+@_signal.register(ir.And)
+@_signal.register(ir.Or)
+@_signal.register(ir.Implies)
+@_signal.register(ir.Iff)
+def _(node: ir.Formula, index: Index) -> Signal:
+    if is_state(node):                   # one generated function for the whole subtree
+        return Atom(node, index)
+    kids = (node.arg,) if isinstance(node, ir.Not) else (node.left, node.right)
+    return Connective(node, tuple(_signal(c, index) for c in kids))
+
+
+@_signal.register
+def _(node: ir.Next, index: Index) -> Signal:
+    return NextOp(node, _signal(node.arg, index))
+
+
+@_signal.register(ir.Eventually)
+@_signal.register(ir.Always)
+def _(node: ir.Eventually | ir.Always, index: Index) -> Signal:
+    if node.hi is None:
+        raise _Unsupported(node)
+    return Window(node, _signal(node.arg, index))
+
+
+@_signal.register
+def _(node: ir.Until, index: Index) -> Signal:
+    if node.hi is None:
+        raise _Unsupported(node)
+    return Until(node, _signal(node.left, index), _signal(node.right, index))
+
+
+def _unbounded_window(node: ir.Formula) -> bool:
+    return isinstance(node, (ir.Eventually, ir.Always)) and node.hi is None
+
+
+def _first(node: ir.Formula, index: Index) -> Root:
+    """The operator for ``node`` read at position 0."""
+    match node:
+        case ir.Eventually(hi=None) | ir.Always(hi=None) if _unbounded_window(node.arg):
+            inner = node.arg
+            if type(inner) is type(node):          # F F = F[a+c,∞), G G = G[a+c,∞)
+                merged = type(node)(node.lo + inner.lo, None, inner.arg)
+                return FirstWindow(merged, _signal(inner.arg, index))
+            return FirstNested(node, _signal(inner.arg, index))
+        case ir.Eventually() | ir.Always():
+            kid = _signal(node.arg, index)
+            return (FirstWindowOfAtom if isinstance(kid, Atom) else FirstWindow)(node, kid)
+        case ir.Until():
+            return FirstUntil(node, _signal(node.left, index), _signal(node.right, index))
+        case ir.Not() | ir.And() | ir.Or() | ir.Implies() | ir.Iff() if not is_state(node):
+            parts = (node.arg,) if isinstance(node, ir.Not) else (node.left, node.right)
+            return FirstConnective(node, tuple(_first(c, index) for c in parts))
+    return SignalRoot(_signal(node, index))
+
+
+def _root(node: ir.Tree, index: Index) -> Root:
+    match node:
+        case ir.Leaf(formula=phi):
+            return _first(phi, index)
+        case ir.Parallel(children=kids):
+            return RootParallel(node, tuple(_root(c, index) for c in kids))
+        case ir.Timeout(child=kid):
+            return RootTimeout(node, _root(kid, index))
+    raise _Unsupported(node)
+
+
+def build_root(tree: ir.Tree, names: Sequence[str]) -> Root | None:
+    """The float root of ``tree`` over rows of floats in ``names`` order (``step(k, row)``
+    for k = 1, 2, …), or ``None`` where an operator has no float form (see above)."""
+    try:
+        return _root(tree, {name: i for i, name in enumerate(names)})
+    except _Unsupported:
+        return None
