@@ -243,4 +243,11 @@ def validate(columns: Mapping[str, Any], signals: Sequence[ir.SignalDecl],
     return Trace(out, length, source)
 
 
-from tbtc.trace_io import load_trace, write_trace  # noqa: E402  (the readers need Trace)
+def __getattr__(name: str):
+    """``load_trace`` and ``write_trace`` live in :mod:`tbtc.trace_io`, which needs Trace:
+    looked up on first use, so either module may be imported first."""
+    if name in ("load_trace", "write_trace"):
+        from tbtc import trace_io
+
+        return getattr(trace_io, name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

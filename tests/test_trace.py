@@ -3,6 +3,8 @@ from __future__ import annotations
 
 import json
 import os
+import subprocess
+import sys
 import time
 from pathlib import Path
 
@@ -337,3 +339,10 @@ def test_a_million_row_csv_loads_in_seconds(tmp_path: Path) -> None:
     elapsed = time.perf_counter() - start
     assert tr.length == n and tr.names == ("t", "x", "b")
     assert elapsed < 5.0, f"loading took {elapsed:.2f}s"
+
+
+@pytest.mark.parametrize("first", ["tbtc.trace_io", "tbtc.trace"])
+def test_either_trace_module_may_be_imported_first(first):
+    code = f"import {first}; from tbtc.trace import load_trace, write_trace; print('ok')"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert out.returncode == 0 and out.stdout.strip() == "ok", out.stderr

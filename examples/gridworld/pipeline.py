@@ -40,7 +40,7 @@ class Config:
     demos_per_checkpoint: int = 5
     demo_policy: str = "eps:0.2"
     eval_episodes: int = 10
-    repair_method: str = "landmark"
+    repair_method: str = "milp"
     repair_time_limit: float = 30.0
     alpha: float = 0.5
     beta: float = 0.5
@@ -376,12 +376,6 @@ def _notes(r: dict, cfg: Config) -> list[str]:
                        "free cells, so Φ_prox = 1 and Φ_safe = 0 on most of the grid: F is "
                        "nearly constant there and the shaping term is mostly the constant "
                        "(γ − 1)·F per step, not guidance towards the goal.")
-    timeouts = [d for d in r["repair"]["per_demo"]
-                if d["status"] == "infeasible" and d.get("hit_time_limit")]
-    if timeouts:
-        out.append(f"{len(timeouts)} repair(s) reported 'infeasible' after using the whole "
-                   f"{cfg.repair_time_limit:g} s limit: tbtc's landmark repair reports LPs "
-                   "that ran out of time as infeasible, so these are time-outs, not proofs.")
     n = len(r["summary"][next(iter(r["summary"]))]["seeds"])
     if n < 5:
         out.append(f"{n} seeds: the 95% bands are wide and one seed moves the verdict.")
