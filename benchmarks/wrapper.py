@@ -1,16 +1,26 @@
 """PPO wall time on the paper's 10×10 grid world with and without the TBT reward wrapper.
 
 Run: ``.venv/bin/python benchmarks/wrapper.py [--steps N] [--repeats R]`` (defaults
-8192 steps, 3 repeats; needs tbtc[rl] and gym-simplegrid).  Prints the overhead
-ratio wrapped / plain of the median PPO wall time first (target ≤ 1.10), then the
-raw times and the wrapper's own per-step cost on random actions.  Runs alternate
-(plain, wrapped, plain, ...) with the same seeds in one process; torch uses one
-thread.  The wrapper: specs/gridworld.tbt in ``increment`` mode plus the potential
-of a demonstration path (KD-tree, Manhattan, ε = 1).
+8192 steps, 3 repeats; needs tbtc[rl] and gym-simplegrid).  Prints first the overhead
+ratio wrapped / plain of the PPO wall time (target ≤ 1.10): the median over seeds of
+each seed's wrapped run against its plain run just before it, so that both ran under
+about the same load of this shared machine (CPU time too), then the raw times and
+episode counts.  PPO runs alternate (plain, wrapped, plain, ...) with the same seeds
+in one process, after one untimed warm-up run of each; torch uses one thread.
+
+Two finer figures follow, as the difference of two noisy PPO runs is a coarse
+measure of a few µs per step: one more wrapped run with the wrapper's own time
+(its step and reset minus the env's) and the online monitor's share (``update``,
+``reset``, ``verdict``) summed inside PPO; and ``env.step`` alone on random
+actions, plain and wrapped, the monitor's share replayed on the same samples.
+
+The wrapper: specs/gridworld.tbt in ``increment`` mode plus the potential of a
+demonstration path (KD-tree, Manhattan, ε = 1).
 """
 from __future__ import annotations
 
 import argparse
+import math
 import statistics
 import time
 from pathlib import Path
@@ -33,36 +43,146 @@ DEMO = {"x": np.array([p[0] for p in PATH], float), "y": np.array([p[1] for p in
 
 
 class FixedStart(gym.Wrapper):
+    """Every episode from (0, 0) to (9, 9); counts the episodes and times the env below."""
+
+    def __init__(self, env: gym.Env) -> None:
+        super().__init__(env)
+        self.episodes, self.env_s = 0, 0.0
+
     def reset(self, *, seed=None, options=None):
-        return self.env.reset(seed=seed, options={"start_loc": (0, 0), "goal_loc": (9, 9)})
+        self.episodes += 1
+        t = time.perf_counter()
+        out = self.env.reset(seed=seed, options={"start_loc": (0, 0), "goal_loc": (9, 9)})
+        self.env_s += time.perf_counter() - t
+        return out
+
+    def step(self, action):
+        t = time.perf_counter()
+        out = self.env.step(action)
+        self.env_s += time.perf_counter() - t
+        return out
 
 
-def make_env(wrapped: bool) -> gym.Env:
-    env = FixedStart(gym.make("SimpleGrid-v0", obstacle_map=MAP, max_episode_steps=100))
+class TimedMonitor:
+    """The wrapper's monitor, with the time of its update, reset and verdict summed."""
+
+    def __init__(self, monitor) -> None:
+        self._monitor, self.update_s, self.other_s = monitor, 0.0, 0.0
+
+    def update(self, sample):
+        t = time.perf_counter()
+        out = self._monitor.update(sample)
+        self.update_s += time.perf_counter() - t
+        return out
+
+    def reset(self) -> None:
+        t = time.perf_counter()
+        self._monitor.reset()
+        self.other_s += time.perf_counter() - t
+
+    @property
+    def verdict(self) -> str:
+        t = time.perf_counter()
+        out = self._monitor.verdict
+        self.other_s += time.perf_counter() - t
+        return out
+
+    def __getattr__(self, name):
+        return getattr(self._monitor, name)
+
+
+class TimedWrapper(TBTRewardWrapper):
+    """TBTRewardWrapper with the time of its step and reset summed (the env's included)."""
+
+    def __init__(self, *args, **kwargs) -> None:
+        super().__init__(*args, **kwargs)
+        self.monitor, self.total_s = TimedMonitor(self.monitor), 0.0
+
+    def reset(self, **kwargs):
+        t = time.perf_counter()
+        out = super().reset(**kwargs)
+        self.total_s += time.perf_counter() - t
+        return out
+
+    def step(self, action):
+        t = time.perf_counter()
+        out = super().step(action)
+        self.total_s += time.perf_counter() - t
+        return out
+
+
+def make_env(wrapped: bool, timed: bool = False) -> tuple[gym.Env, FixedStart]:
+    base = FixedStart(gym.make("SimpleGrid-v0", obstacle_map=MAP, max_episode_steps=100))
     if not wrapped:
-        return env
+        return base, base
     pot = Potential.from_demos([DEMO], metric="manhattan", eps=1.0)
-    return TBTRewardWrapper(env, SPEC, simplegrid_signals, potential=pot, mode="increment")
+    cls = TimedWrapper if timed else TBTRewardWrapper
+    return cls(base, SPEC, simplegrid_signals, potential=pot, mode="increment"), base
 
 
-def ppo_seconds(wrapped: bool, steps: int, seed: int) -> float:
-    model = PPO("MlpPolicy", make_env(wrapped), n_steps=512, batch_size=64, n_epochs=4,
+def ppo_seconds(wrapped: bool, steps: int, seed: int, timed: bool = False
+                ) -> tuple[float, float, int, gym.Env]:
+    """Wall and CPU time of ``PPO.learn``, the number of episodes it ran, and the env."""
+    env, base = make_env(wrapped, timed)
+    model = PPO("MlpPolicy", env, n_steps=512, batch_size=64, n_epochs=4,
                 seed=seed, device="cpu", policy_kwargs={"net_arch": [64, 64]}, verbose=0)
-    t = time.perf_counter()
+    t, c = time.perf_counter(), time.process_time()
     model.learn(total_timesteps=steps)
-    return time.perf_counter() - t
+    return time.perf_counter() - t, time.process_time() - c, base.episodes, env
 
 
-def env_step_us(wrapped: bool, steps: int = 5000) -> float:
-    env = make_env(wrapped)
-    rng = np.random.default_rng(0)
-    env.reset(seed=0)
+def _walk(env: gym.Env, actions: list[int]) -> tuple[float, list[list[int]]]:
+    """Seconds per step of ``env.step`` on ``actions``, and each episode's observations."""
+    obs, _ = env.reset(seed=0)
+    episodes = [[obs]]
     t = time.perf_counter()
-    for a in rng.integers(0, 4, size=steps):
-        _, _, term, trunc, _ = env.step(int(a))
+    for a in actions:
+        obs, _, term, trunc, _ = env.step(a)
+        episodes[-1].append(obs)
         if term or trunc:
-            env.reset()
-    return (time.perf_counter() - t) / steps * 1e6
+            obs, _ = env.reset()
+            episodes.append([obs])
+    return (time.perf_counter() - t) / len(actions), episodes
+
+
+def _monitor_seconds(episodes: list[list[int]], steps: int) -> tuple[float, float]:
+    """Seconds per step of the monitor's work in the wrapper on these episodes:
+    (update, reset + the verdicts at reset and at the episode's end)."""
+    env, _ = make_env(True)
+    samples = [[simplegrid_signals(o, {}, env) for o in ep] for ep in episodes]
+    mon = SPEC.monitor()
+    t_update = t_other = 0.0
+    for i, (first, *rest) in enumerate(samples):
+        t0 = time.perf_counter()
+        mon.reset()
+        mon.update(first)
+        mon.verdict
+        t1 = time.perf_counter()
+        for sample in rest:
+            mon.update(sample)
+        t2 = time.perf_counter()
+        if i < len(samples) - 1:             # the last episode did not end in the walk
+            mon.verdict
+        t3 = time.perf_counter()
+        t_update += t2 - t1
+        t_other += (t3 - t2) + (t1 - t0 if i > 0 else 0.0)   # the first reset is untimed
+    return t_update / steps, t_other / steps
+
+
+def step_costs(steps: int = 20000, repeats: int = 3) -> dict[str, float]:
+    """µs per env.step on random actions: plain, wrapped, and the wrapper's cost split into
+    the monitor's share and the rest (best of ``repeats``)."""
+    actions = np.random.default_rng(0).integers(0, 4, size=steps).tolist()
+    best: dict[str, float] = {}
+    for _ in range(repeats):
+        plain, episodes = _walk(make_env(False)[0], actions)
+        wrapped, _ = _walk(make_env(True)[0], actions)
+        update, other = _monitor_seconds(episodes, steps)
+        for key, value in (("plain", plain), ("wrapped", wrapped), ("update", update),
+                           ("reset+verdict", other)):
+            best[key] = min(best.get(key, math.inf), value * 1e6)
+    best["episodes"] = len(episodes) - 1
+    return best
 
 
 def main() -> None:
@@ -71,18 +191,38 @@ def main() -> None:
     ap.add_argument("--repeats", type=int, default=3)
     args = ap.parse_args()
     torch.set_num_threads(1)
+    ppo_seconds(False, 512, seed=0)                  # warm-up: torch's first-call costs
+    ppo_seconds(True, 512, seed=0)
     plain, wrapped = [], []
     for r in range(args.repeats):
         plain.append(ppo_seconds(False, args.steps, seed=r))
         wrapped.append(ppo_seconds(True, args.steps, seed=r))
-    mp, mw = statistics.median(plain), statistics.median(wrapped)
-    print(f"PPO overhead ratio wrapped / plain: {mw / mp:.3f}  (target ≤ 1.10; "
-          f"{args.steps} steps, median of {args.repeats})")
-    print(f"  plain   s: {', '.join(f'{t:.2f}' for t in plain)}")
-    print(f"  wrapped s: {', '.join(f'{t:.2f}' for t in wrapped)}")
-    sp, sw = env_step_us(False), env_step_us(True)
-    print(f"env.step µs (random actions): plain {sp:.1f}, wrapped {sw:.1f}, "
-          f"wrapper cost {sw - sp:.1f} µs/step")
+    # each seed's wrapped run against its plain run, just before it: the same seed and
+    # about the same load on this shared machine
+    wall, cpu = ([w[k] / p[k] for p, w in zip(plain, wrapped)] for k in (0, 1))
+    print(f"PPO overhead ratio wrapped / plain: {statistics.median(wall):.3f} wall time "
+          f"(target ≤ 1.10), {statistics.median(cpu):.3f} CPU time; median over "
+          f"{args.repeats} seeds of {args.steps} steps (per seed, wall: "
+          f"{', '.join(f'{r:.2f}' for r in wall)})")
+    for name, runs in (("plain  ", plain), ("wrapped", wrapped)):
+        print(f"  {name} wall s: {', '.join(f'{r[0]:.2f}' for r in runs)}   CPU s: "
+              f"{', '.join(f'{r[1]:.2f}' for r in runs)}   episodes: "
+              f"{', '.join(str(r[2]) for r in runs)}")
+    t_timed, _, _, env = ppo_seconds(True, args.steps, seed=0, timed=True)
+    own = env.total_s - env.env.env_s
+    mon = env.monitor.update_s + env.monitor.other_s
+    us = 1e6 / args.steps
+    print(f"inside PPO (one more wrapped run, timed): the wrapper's own time "
+          f"{own * us:.1f} µs/step = {own / t_timed:.1%} of that run; the monitor "
+          f"{mon * us:.1f} (update {env.monitor.update_s * us:.1f}, reset + verdict "
+          f"{env.monitor.other_s * us:.1f}), the rest {(own - mon) * us:.1f}")
+    c = step_costs()
+    cost = c["wrapped"] - c["plain"]
+    monitor = c["update"] + c["reset+verdict"]
+    print(f"env.step µs (random actions, {c['episodes']:.0f} episodes in 20000 steps): plain "
+          f"{c['plain']:.1f}, wrapped {c['wrapped']:.1f}, wrapper cost {cost:.1f} µs/step")
+    print(f"  of which the monitor {monitor:.1f} (update {c['update']:.1f}, reset + verdict "
+          f"{c['reset+verdict']:.1f}), the rest {cost - monitor:.1f}")
 
 
 if __name__ == "__main__":

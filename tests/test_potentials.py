@@ -9,6 +9,7 @@ from budget import examples
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+import tbtc
 from tbtc.errors import UsageError
 from tbtc.rl import Potential
 from tbtc.trace import Trace
@@ -110,3 +111,26 @@ def test_heatmap_is_a_png(tmp_path):
         pot.plot_heatmap(tmp_path / "x.png")
     with pytest.raises(UsageError, match="bounds"):
         pot.plot_heatmap(tmp_path / "x.png", bounds=((1.0, 0.0), (0.0, 1.0)))
+
+
+cells = st.tuples(st.integers(-6, 6), st.integers(-6, 6))
+
+
+@settings(max_examples=examples(200, 25), deadline=None)
+@given(poses, st.lists(cells, min_size=1, max_size=40), st.sampled_from(["euclidean", "manhattan"]),
+       st.booleans())
+def test_cached_potential_equals_the_kdtree_query_exactly(demo, walk, metric, as_floats):
+    """The single-env wrapper's per-pose cache of F (a lookup table on a grid) returns the
+    KD-tree query's own values: equal, not approximately, on first and repeated visits,
+    whether the pose comes as ints (a fast-path sample) or floats (a validated row)."""
+    from tbtc.rl.reward import RewardConfig
+
+    spec = tbtc.loads("signal x, y : real\ntbt main = F x > 0")
+    pot = Potential(np.array(demo), metric=metric, eps=0.75, alpha=0.3, beta=0.7)
+    cfg = RewardConfig(spec, pot)
+    for x, y in walk + walk[::-1]:                    # every pose is visited again
+        row = [float(x), float(y)] if as_floats else [x, y]
+        sample = dict(zip(cfg.names, row))
+        assert cfg.phi_one(row, sample) == pot(np.array([x, y], float))
+        assert cfg.phi_one(np.array(row, float), sample) == cfg.phi(np.array([row], float))[0]
+    assert len(cfg._cache) == len(set(walk))

@@ -2,9 +2,13 @@
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 
 import numpy as np
 import pytest
+from budget import examples
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 gym = pytest.importorskip("gymnasium", reason="the reward wrappers need gymnasium (tbtc[rl])")
 
@@ -197,6 +201,64 @@ def test_simplegrid_signals_decode_column_and_row():
     assert simplegrid_signals(obs, info, env) == {"x": 2.0, "y": 0.0}
     assert simplegrid_signals(obs, info, None) == {"x": 2.0, "y": 0.0}   # from info
     assert simplegrid_signals(np.array([1, 3]), {}, None) == {"x": 3.0, "y": 1.0}
+    for index in (np.int64(obs), np.array(obs), np.array([obs])):   # the fast path and not
+        assert simplegrid_signals(index, info, env) == {"x": 2.0, "y": 0.0}
+    assert simplegrid_signals(6, {}, None, ncol=4) == {"x": 2.0, "y": 1.0}
+
+
+# --------------------------------------------------------------------- the per-step fast path
+SPEC_B = tbtc.loads("signal x, y : real in [-5, 5]\nsignal b : bool\n"
+                    "tbt main = seq(G y <= 0.5, F (b and x > 2.5))")
+
+
+class _Frozen(Mapping):
+    """A mapping that is not a dict: the wrapper validates it through RewardConfig.row."""
+
+    def __init__(self, values):
+        self._values = values
+
+    def __getitem__(self, key):
+        return self._values[key]
+
+    def __iter__(self):
+        return iter(self._values)
+
+    def __len__(self):
+        return len(self._values)
+
+
+def _plain_sample(obs, info, env):
+    return {"x": float(obs[0]), "y": int(obs[1]), "b": int(obs[0] >= 2)}
+
+
+def _numpy_sample(obs, info, env):
+    return _Frozen({"x": np.float64(obs[0]), "y": np.array(obs[1]), "b": bool(obs[0] >= 2)})
+
+
+@settings(max_examples=examples(100, 20), deadline=None)
+@given(st.lists(st.integers(0, 3), max_size=16), st.sampled_from(MODES), st.booleans())
+def test_fast_path_and_validated_samples_give_identical_steps(actions, mode, shaped):
+    kwargs = dict(potential=POT if shaped else None, mode=mode, gamma=0.9, clip=(-2.0, 2.0),
+                  verdicts="step")
+    fast = TBTRewardWrapper(Walk(8), SPEC_B, _plain_sample, **kwargs)
+    slow = TBTRewardWrapper(Walk(8), SPEC_B, _numpy_sample, **kwargs)
+    obs = fast.reset()[0]
+    assert fast.config.fast_values(_plain_sample(obs, {}, None)) is not None
+    assert slow.config.fast_values(_numpy_sample(obs, {}, None)) is None
+    for a, b in zip(_episode(fast, actions), _episode(slow, actions)):
+        assert np.array_equal(a[0], b[0]) and a[1:4] == b[1:4]
+        assert a[4].keys() == b[4].keys()
+        assert all(a[4][k] == b[4][k] for k in a[4] if k != "pos")
+    assert fast.monitor.length == slow.monitor.length
+
+
+def test_fast_path_rejects_what_row_rejects():
+    for sample, match in [({"x": 1.0, "y": 0.0, "b": 2}, "bool signal 'b' is 2.0, not 0 or 1"),
+                          ({"x": math.inf, "y": 0.0, "b": 0}, "signal 'x' is inf, not finite"),
+                          ({"x": 1.0, "b": 0}, "no value for signal 'y'")]:
+        env = TBTRewardWrapper(Walk(), SPEC_B, _Map(sample))
+        with pytest.raises(TraceError, match=match):
+            env.reset()
 
 
 # --------------------------------------------------------------------- the VecEnv wrapper

@@ -28,8 +28,9 @@ array([2.])
 from __future__ import annotations
 
 import math
+import operator
 import os
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
 from typing import Any
 
 import numpy as np
@@ -98,7 +99,12 @@ class RewardConfig:
         self.names = self.spec.signal_names + [n for n in self.pose if n not in
                                                self.spec.signal_names]
         self._bools = [s.name for s in self.spec.signals if s.type is ir.SigType.BOOL]
+        self._bool_cols = tuple(self.names.index(n) for n in self._bools)
         self._pose_cols = [self.names.index(n) for n in self.pose]
+        cols = self._pose_cols
+        # the pose of a row as a tuple, the key of the per-pose cache of F
+        self._pose_key = (operator.itemgetter(*cols) if len(cols) > 1 else
+                          (lambda row, c=cols[0]: (row[c],)) if cols else None)
         self._cache: dict[tuple[float, ...], float] = {}
 
     def _potential(self, potential: Any, alpha: float | None, beta: float | None) -> None:
@@ -151,6 +157,24 @@ class RewardConfig:
             out[k] = v
         return out
 
+    def fast_values(self, sample: Any) -> list[float] | None:
+        """The sample in ``self.names`` order when it is a dict of finite Python numbers
+        (bools 0 or 1), what signal maps usually give; ``None`` sends the caller to
+        :meth:`row`, which validates anything else and names what is wrong."""
+        if type(sample) is not dict:
+            return None
+        try:
+            vals = [sample[name] for name in self.names]
+            for v in vals:
+                if (type(v) is not float and type(v) is not int) or not math.isfinite(v):
+                    return None
+        except (KeyError, OverflowError):
+            return None
+        for k in self._bool_cols:
+            if vals[k] != 0 and vals[k] != 1:
+                return None
+        return vals
+
     def spec_columns(self, rows: np.ndarray) -> np.ndarray:
         return rows[:, : len(self.spec.signals)]
 
@@ -165,18 +189,24 @@ class RewardConfig:
                                                                    -1.0, 0.0)
         return np.array([float(self.potential(s)) for s in samples or []], dtype=np.float64)
 
-    def phi_one(self, row: np.ndarray, sample: Mapping[str, Any]) -> float:
-        """F of one row; a Potential's values are cached per pose (grid worlds repeat them)."""
+    def phi_one(self, row: Sequence[float], sample: Mapping[str, Any]) -> float:
+        """F of one row (a list or array in ``self.names`` order).
+
+        A Potential's values are cached per pose: a grid world has few cells, so
+        after its first visit a cell's F is a dict lookup, the KD-tree query's own
+        value (exact, not an approximation).
+        """
         if self.potential is None:
             return 0.0
         if not isinstance(self.potential, Potential):
             return float(self.potential(sample))
-        key = tuple(row[self._pose_cols].tolist())
+        key = self._pose_key(row)
         value = self._cache.get(key)
         if value is None:
             if len(self._cache) >= 1 << 16:
                 self._cache.clear()
-            value = self._cache[key] = float(self.phi(row[None, :])[0])
+            arr = np.asarray(row, dtype=np.float64)[None, :]
+            value = self._cache[key] = float(self.phi(arr)[0])
         return value
 
     def clip_one(self, rho: float) -> float:

@@ -40,6 +40,11 @@ def simplegrid_signals(obs: Any, info: Mapping[str, Any], env: Any,
     default the env's ``unwrapped.model.ncol``); without an env, ``info["agent_xy"]``
     is used.  An observation that is already a pair is read as (row, col).
     """
+    if type(obs) is int or isinstance(obs, np.integer):     # the usual case, kept cheap
+        ncol = ncol if ncol is not None else _ncol(env)
+        if ncol is not None:
+            row, col = divmod(int(obs), ncol)
+            return {"x": float(col), "y": float(row)}
     arr = np.asarray(obs)
     if arr.shape == (2,):
         row, col = arr.tolist()

@@ -23,7 +23,6 @@ from collections.abc import Callable
 from typing import Any, SupportsFloat
 
 import gymnasium as gym
-import numpy as np
 
 from tbtc.rl.potentials import Potential
 from tbtc.rl.reward import MODES, RewardConfig, checked_signal_map
@@ -61,20 +60,24 @@ class TBTRewardWrapper(gym.Wrapper):
         self._prev = 0.0
         self._f = 0.0
 
-    def _observe(self, obs: Any, info: dict[str, Any]) -> tuple[np.ndarray, Any, float]:
+    def _observe(self, obs: Any, info: dict[str, Any]) -> tuple[list[float], Any, float]:
         sample = self.signal_map(obs, info, self.env)
-        row = self.config.row(sample, f"episode step {self._steps}")
-        rho = self.monitor.update(row[: self._n_spec])
-        return row, sample, rho
+        vals = self.config.fast_values(sample)
+        if vals is None:
+            vals = self.config.row(sample, f"episode step {self._steps}").tolist()
+            rho = self.monitor.update(vals[: self._n_spec])
+        else:                                # a plain dict: the monitor's own fast reader
+            rho = self.monitor.update(sample)
+        return vals, sample, rho
 
     def reset(self, *, seed: int | None = None,
               options: dict[str, Any] | None = None) -> tuple[Any, dict[str, Any]]:
         obs, info = self.env.reset(seed=seed, options=options)
         self.monitor.reset()
         self._steps = 0
-        row, sample, rho = self._observe(obs, info)
+        vals, sample, rho = self._observe(obs, info)
         self._prev = self.config.clip_one(rho)
-        self._f = self.config.phi_one(row, sample)
+        self._f = self.config.phi_one(vals, sample)
         info = dict(info, tbt_robustness=rho)
         if self.config.verdicts != "never":
             info["tbt_verdict"] = self.monitor.verdict
@@ -88,15 +91,16 @@ class TBTRewardWrapper(gym.Wrapper):
                              "reset state")
         obs, reward, terminated, truncated, info = self.env.step(action)
         self._steps += 1
-        row, sample, rho = self._observe(obs, info)
+        vals, sample, rho = self._observe(obs, info)
         cfg = self.config
         done = bool(terminated or truncated)
-        r_env = cfg.env_reward_one(rho, self._prev, done, float(reward))
-        f_next = 0.0 if terminated else cfg.phi_one(row, sample)
+        reward = float(reward)
+        r_env = cfg.env_reward_one(rho, self._prev, done, reward)
+        f_next = 0.0 if terminated else cfg.phi_one(vals, sample)
         shaping = cfg.gamma * f_next - self._f
         self._prev, self._f = cfg.clip_one(rho), f_next
         info = dict(info, tbt_robustness=rho, reward_env=r_env, reward_shaping=shaping,
-                    reward_original=float(reward))
-        if self.config.verdicts == "step" or (done and self.config.verdicts == "end"):
+                    reward_original=reward)
+        if cfg.verdicts == "step" or (done and cfg.verdicts == "end"):
             info["tbt_verdict"] = self.monitor.verdict
         return obs, r_env + shaping, terminated, truncated, info
