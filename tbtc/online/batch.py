@@ -21,6 +21,7 @@ import numpy as np
 from tbtc import ir
 from tbtc.errors import TraceError, UsageError
 from tbtc.online.bounds import root_interval
+from tbtc.online.expr import RangeBox
 from tbtc.online.tree import TreeOp, build_tree
 
 __all__ = ["BatchMonitor", "Cohort", "VERDICTS", "box"]
@@ -61,8 +62,8 @@ class Cohort:
         return root_interval(self.root, self.k, box)
 
 
-def box(spec: ir.Spec) -> dict[str, tuple[float, float]]:
-    return {s.name: s.bounds for s in spec.signals if s.bounds is not None}
+def box(spec: ir.Spec) -> RangeBox:
+    return RangeBox({s.name: s.bounds for s in spec.signals if s.bounds is not None})
 
 
 class BatchMonitor:

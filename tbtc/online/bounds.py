@@ -52,20 +52,33 @@ def _hull(*ivs: tuple[float, float]) -> tuple[float, float]:
     return (min(i[0] for i in ivs), max(i[1] for i in ivs))
 
 
-@functools.singledispatch
 def static_range(node: ir.Formula, box: Box) -> tuple[float, float, float]:
-    """``(lo, hi, e)``: ρ(φ, s) ∈ [lo, hi] for every non-empty s in the box; e = ρ(φ, ε)."""
+    """``(lo, hi, e)``: ρ(φ, s) ∈ [lo, hi] for every non-empty s in the box; e = ρ(φ, ε).
+
+    Memoised per node when the box is a :class:`~tbtc.online.expr.RangeBox` (the
+    monitors' box), so a verdict does not redo the interval arithmetic."""
+    cache = getattr(box, "ranges", None)
+    if cache is None:
+        return _static_range(node, box)
+    hit = cache.get(id(node))
+    if hit is None:
+        hit = cache[id(node)] = (_static_range(node, box), node)
+    return hit[0]
+
+
+@functools.singledispatch
+def _static_range(node: ir.Formula, box: Box) -> tuple[float, float, float]:
     raise TypeError(f"not a formula node: {type(node).__name__}")
 
 
-@static_range.register
+@_static_range.register
 def _(node: ir.BoolConst, box: Box) -> tuple[float, float, float]:
     v = INF if node.value else -INF
     return (v, v, v)
 
 
-@static_range.register(ir.Compare)
-@static_range.register(ir.BoolVar)
+@_static_range.register(ir.Compare)
+@_static_range.register(ir.BoolVar)
 def _(node: ir.Formula, box: Box) -> tuple[float, float, float]:
     return (*atom_range(node, box), -INF)
 
@@ -86,27 +99,27 @@ def _connective(node: ir.Formula, parts: list[tuple[float, float, float]]):
     return (min(corners), max(corners), e)
 
 
-@static_range.register(ir.Not)
+@_static_range.register(ir.Not)
 def _(node: ir.Not, box: Box):
     return _connective(node, [static_range(node.arg, box)])
 
 
-@static_range.register(ir.And)
-@static_range.register(ir.Or)
-@static_range.register(ir.Implies)
-@static_range.register(ir.Iff)
+@_static_range.register(ir.And)
+@_static_range.register(ir.Or)
+@_static_range.register(ir.Implies)
+@_static_range.register(ir.Iff)
 def _(node: ir.Formula, box: Box):
     return _connective(node, [static_range(node.left, box), static_range(node.right, box)])
 
 
-@static_range.register
+@_static_range.register
 def _(node: ir.Next, box: Box):
     lo, hi, e = static_range(node.arg, box)
     return (*_hull((lo, hi), (e, e)), e)
 
 
-@static_range.register(ir.Eventually)
-@static_range.register(ir.Always)
+@_static_range.register(ir.Eventually)
+@_static_range.register(ir.Always)
 def _(node: ir.Eventually | ir.Always, box: Box):
     lo, hi, e = static_range(node.arg, box)
     f, unit = (max, -INF) if isinstance(node, ir.Eventually) else (min, INF)
@@ -120,7 +133,7 @@ def _(node: ir.Eventually | ir.Always, box: Box):
     return (f(t[0] for t in terms), f(t[1] for t in terms), e)
 
 
-@static_range.register
+@_static_range.register
 def _(node: ir.Until, box: Box):
     lo, hi, e = static_range(node.right, box)
     _, _, el = static_range(node.left, box)

@@ -20,10 +20,19 @@ import numpy as np
 from tbtc import ir
 from tbtc.eval.expr import ARITH, FUNCS
 
-__all__ = ["expr_range", "atom_range", "Box", "ARITH", "FUNCS", "PREDICATE"]
+__all__ = ["expr_range", "atom_range", "Box", "RangeBox", "ARITH", "FUNCS", "PREDICATE"]
 
 INF = math.inf
 Box = Mapping[str, tuple[float, float]]
+
+
+class RangeBox(dict):
+    """A box (signal → declared bounds) that also memoises static ranges of formulas
+    (:func:`tbtc.online.bounds.static_range`) by node identity, the nodes kept alive."""
+
+    def __init__(self, *args, **kwargs) -> None:
+        super().__init__(*args, **kwargs)
+        self.ranges: dict[int, tuple] = {}
 
 PREDICATE: dict[ir.Cmp, Callable[[np.ndarray, np.ndarray], np.ndarray]] = {
     ir.Cmp.GT: lambda a, b: a - b, ir.Cmp.GE: lambda a, b: a - b,
