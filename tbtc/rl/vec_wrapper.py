@@ -37,51 +37,37 @@ def _take(obs: Any, i: int) -> Any:
 
 
 class _Streams:
-    """N monitored streams whose episodes start at different steps.
-
-    A stream that starts an episode inside a VecEnv step needs one more sample
-    (its reset state) than the others, which ``BatchMonitor.update`` (one sample
-    for every stream) cannot take.  So the streams that (re)start together get
-    a batched monitor of their own, and every step updates each live one with
-    its streams' rows; a monitor is dropped once all its streams restarted.
-    """
+    """N monitored streams whose episodes start at different steps: one
+    :class:`~tbtc.online.BatchMonitor`, restarted with ``reset(mask)`` and fed the
+    restarted streams' first samples with ``update(rows, mask)``."""
 
     def __init__(self, spec: Any, tree: str | None, n: int) -> None:
-        self.spec, self.tree, self.n = spec, tree, n
-        self.groups: list[tuple[np.ndarray, np.ndarray, Any]] = []   # (streams, live, monitor)
-        self.value = np.full(n, np.nan)
-        self.lengths = np.zeros(n, dtype=np.int64)
+        self.n = n
+        self.mon = spec.monitor(tree, batch=n)
+        self.value = self.mon.value
+        self.lengths = self.mon.lengths
 
     def start(self, idx: np.ndarray, rows: np.ndarray) -> None:
         """Restart the streams ``idx`` with their first samples ``rows`` (one row each)."""
-        for streams, live, _ in self.groups:
-            live &= ~np.isin(streams, idx)
-        self.groups = [g for g in self.groups if g[1].any()]
-        mon = self.spec.monitor(self.tree, batch=len(idx))
-        mon.update(rows)
-        self.groups.append((idx.copy(), np.ones(len(idx), dtype=bool), mon))
-        self._gather(self.groups[-1])
+        mask = np.zeros(self.n, dtype=bool)
+        mask[idx] = True
+        full = np.zeros((self.n, rows.shape[1]))
+        full[idx] = rows
+        self.mon.reset(mask)
+        self.mon.update(full, mask)
+        self.value, self.lengths = self.mon.value, self.mon.lengths
 
     def step(self, rows: np.ndarray) -> None:
         """One sample per stream (rows in stream order)."""
-        for group in self.groups:
-            group[2].update(rows[group[0]])
-            self._gather(group)
+        self.mon.update(rows)
+        self.value, self.lengths = self.mon.value, self.mon.lengths
 
     def verdicts(self, want: np.ndarray) -> np.ndarray:
-        """The monitors' verdicts of the streams where ``want`` (others: None)."""
+        """The monitor's verdicts of the streams where ``want`` (others: None)."""
         out = np.full(self.n, None, dtype=object)
-        for streams, live, mon in self.groups:
-            pick = live & want[streams]
-            if pick.any():
-                out[streams[pick]] = mon.verdict[pick]
+        if want.any():
+            out[want] = self.mon.verdict[want]
         return out
-
-    def _gather(self, group: tuple[np.ndarray, np.ndarray, Any]) -> None:
-        streams, live, mon = group
-        own = streams[live]
-        self.value[own] = mon.value[live]
-        self.lengths[own] = mon.lengths[live]
 
 
 class TBTVecRewardWrapper(VecEnvWrapper):
