@@ -253,3 +253,56 @@ def test_the_landmark_of_a_trace_admits_that_trace_with_its_robustness(case):
     assert sol.status is Status.OPTIMAL
     got = enc.value(sol.x)
     assert got == want if math.isinf(want) else got == pytest.approx(want, abs=TOL)
+
+
+# --------------------------------------------------------------------- box bounds
+_XY = [ir.SignalDecl("x", ir.SigType.REAL, -4.0, 4.0),
+       ir.SignalDecl("y", ir.SigType.REAL, -4.0, 4.0)]
+
+
+def _inside(x_lo: float, x_hi: float, y_lo: float, y_hi: float) -> ir.Formula:
+    x, y = ir.Var("x"), ir.Var("y")
+    sides = [ir.Compare(ir.Cmp.GE, x, ir.Num(x_lo)), ir.Compare(ir.Cmp.LE, x, ir.Num(x_hi)),
+             ir.Compare(ir.Cmp.GE, y, ir.Num(y_lo)), ir.Compare(ir.Cmp.LE, y, ir.Num(y_hi))]
+    out = sides[0]
+    for s in sides[1:]:
+        out = ir.And(out, s)
+    return out
+
+
+_BOXES = st.builds(lambda x, w, y, h: _inside(x / 2, (x + w) / 2, y / 2, (y + h) / 2),
+                   st.integers(-10, 8), st.integers(0, 12), st.integers(-10, 8), st.integers(0, 12))
+_BOX_FORMULAS = st.recursive(
+    st.one_of(_BOXES, _BOXES.map(ir.Not)),
+    lambda sub: st.one_of(st.builds(ir.And, sub, sub), st.builds(ir.Or, sub, sub),
+                          sub.map(lambda f: ir.Eventually(0, None, f)),
+                          sub.map(lambda f: ir.Always(0, None, f))),
+    max_leaves=4)
+
+
+@settings(max_examples=examples(300, 40), deadline=None)
+@given(_BOX_FORMULAS, traces(_XY, min_len=1, max_len=5))
+def test_box_bounds_never_cut_the_robustness_of_a_fixed_trace(phi, cols):
+    """The sides of a box share a variable, so their min gets the bound of their mean
+    (half the width, not the termwise bound): it must still never cut ρ off."""
+    _check_robustness_mode((_XY, phi, cols))
+
+
+@settings(max_examples=examples(100, 20), deadline=None)
+@given(_BOXES, st.integers(1, 6))
+def test_relaxation_of_reaching_a_box_is_its_half_width(box, n):
+    """max ρ(F inside(box)) is min(half width, half height) clipped by the signal bounds,
+    and the LP relaxation already says so: nothing is left to branch on."""
+    from tbtc.milp.encode import relaxed
+    from tbtc.milp.solvers import solve
+
+    enc = encode(ir.Eventually(0, None, box), _XY, n, maximize=True)
+    sides = [c.right.value for c in (box.left.left.left, box.left.left.right, box.left.right,
+                                     box.right)]
+    x_lo, x_hi, y_lo, y_hi = sides
+    reach = [min(4.0 - x_lo, x_hi + 4.0, (x_hi - x_lo) / 2),
+             min(4.0 - y_lo, y_hi + 4.0, (y_hi - y_lo) / 2)]
+    want = min(reach)
+    assert enc.value(solve_exact(enc.model).x) == pytest.approx(want, abs=TOL)
+    root = solve(relaxed(enc.model))
+    assert -root.objective == pytest.approx(want, abs=TOL)

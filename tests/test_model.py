@@ -1,8 +1,13 @@
 """The solver-neutral model: blocks, bounds, sparse views and violation reports."""
 from __future__ import annotations
 
+import copy
+
 import numpy as np
 import pytest
+from budget import examples
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from tbtc.milp.model import INF, Model, Status, VarType
 
@@ -95,3 +100,72 @@ def test_status_knows_which_outcomes_carry_a_solution() -> None:
     assert Status.OPTIMAL.has_solution and Status.FEASIBLE.has_solution
     assert not any(s.has_solution for s in (Status.INFEASIBLE, Status.UNBOUNDED,
                                             Status.TIME_LIMIT, Status.ERROR))
+
+
+_OPS = st.lists(st.one_of(
+    st.tuples(st.just("var"), st.integers(-3, 3), st.integers(0, 4), st.sampled_from(list(VarType)),
+              st.sampled_from("ab")),
+    st.tuples(st.just("vars"), st.integers(0, 20), st.integers(-3, 3), st.sampled_from("ab")),
+    st.tuples(st.just("fix"), st.integers(0, 30), st.integers(-3, 3)),
+    st.tuples(st.just("copy"))), max_size=30)
+
+
+@settings(max_examples=examples(400, 60))
+@given(_OPS)
+def test_buffered_scalar_variables_equal_one_block_per_variable(ops) -> None:
+    """add_var buffers Python floats; the arrays, names and copies must be as if each
+    variable were its own block, in the order added."""
+    m = Model()
+    lb: list[float] = []
+    ub: list[float] = []
+    kinds: list[int] = []
+    names: list[str] = []
+    copies = []
+    for op in ops:
+        if op[0] == "var":
+            _, lo, width, kind, name = op
+            hi = lo + width
+            if kind is VarType.BINARY:
+                lo, hi = min(lo, 0), max(hi, 1)
+            assert m.add_var(lo, hi, kind, name) == len(lb)
+            if kind is VarType.BINARY:
+                lo, hi = 0, 1
+            lb.append(lo)
+            ub.append(hi)
+            kinds.append(int(kind))
+            names.append(name)
+        elif op[0] == "vars":
+            _, n, lo, name = op
+            assert list(m.add_vars(n, lo, lo + 1.5, name=name)) == list(range(len(lb), len(lb) + n))
+            lb += [lo] * n
+            ub += [lo + 1.5] * n
+            kinds += [0] * n
+            names += [name] * n
+        elif op[0] == "fix" and lb:
+            j = op[1] % len(lb)
+            m.fix([j], op[2])
+            lb[j] = ub[j] = op[2]
+        elif op[0] == "copy":
+            copies.append((copy.copy(m), list(lb), list(ub)))
+    got_lb, got_ub = m.bounds()
+    np.testing.assert_array_equal(got_lb, lb)
+    np.testing.assert_array_equal(got_ub, ub)
+    assert list(m.vtypes()) == kinds and m.num_vars == len(lb)
+    assert [m.var_name(j).split("[")[0] for j in range(len(lb))] == names
+    for c, c_lb, c_ub in copies:              # a copy taken earlier did not move
+        np.testing.assert_array_equal(c.bounds()[0], c_lb)
+        np.testing.assert_array_equal(c.bounds()[1], c_ub)
+        assert c.num_vars == len(c_lb)
+
+
+def test_a_copy_and_its_original_grow_apart() -> None:
+    m = Model()
+    m.add_var(0, 1, name="a")
+    c = copy.copy(m)
+    m.add_var(2, 3, name="a")
+    c.add_vars(2, lb=5, ub=6, name="b")
+    c.add_rows([0], [2], [1.0], [0], [1])
+    np.testing.assert_array_equal(m.bounds()[0], [0, 2])
+    np.testing.assert_array_equal(c.bounds()[0], [0, 5, 5])
+    assert m.num_rows == 0 and c.num_rows == 1
+    assert [(b.name, b.start, b.stop) for b in m.var_blocks] == [("a", 0, 2)]

@@ -272,6 +272,16 @@ def test_metrics_on_real_signals_without_dynamics(metric):
     assert list(res.trace["w"]) == [0, 0, 0, 0]
 
 
+def test_l2_landmark_with_fixed_choices_is_a_qp_on_highs():
+    """The landmark fixes the F witness (the last sample, closest to 5): what is left is
+    a QP, which HiGHS solves although the model has binaries."""
+    spec = tbtc.loads("signal x : real in [0, 10]\ntbt main = F[0, 3] x >= 5")
+    res = repair(spec, {"x": np.array([1.0, 2.0, 3.0, 4.0])}, method="landmark", metric="l2")
+    assert res.status == "repaired"
+    assert res.cost == pytest.approx((1 + DEFAULT_MARGIN + CUSHION) ** 2, abs=1e-6)
+    np.testing.assert_allclose(res.trace["x"][:3], [1.0, 2.0, 3.0], atol=1e-5)   # QP tolerance
+
+
 def test_l2_milp_on_highs_is_unavailable_with_a_hint():
     spec = tbtc.loads(_GRID)
     with pytest.raises(SolverUnavailable, match="quadratic") as err:

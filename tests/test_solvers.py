@@ -62,6 +62,22 @@ def milp_integer() -> Reference:
     return Reference(m, Status.OPTIMAL, -3.2, (1, 2))
 
 
+def milp_fixed() -> Reference:
+    """The knapsack with every item fixed (a landmark's binaries): an LP -> items 0 and 2."""
+    m = milp_knapsack().model
+    m.fix([0, 1, 2, 3], [1, 0, 1, 0])
+    return Reference(m, Status.OPTIMAL, -17.0, (1, 0, 1, 0))
+
+
+def milp_fixed_fractional() -> Reference:
+    """An integer variable fixed to 0.5 has no integral value: infeasible, not an LP."""
+    m = Model("milp_fixed_fractional")
+    n = m.add_vars(1, lb=0, ub=3, vtype=VarType.INTEGER, name="n")
+    m.fix(n, 0.5)
+    m.set_objective(n, [1.0])
+    return Reference(m, Status.INFEASIBLE)
+
+
 def lp_infeasible() -> Reference:
     m = Model("lp_infeasible")
     x = m.add_vars(2, lb=0, ub=1, name="x")
@@ -104,8 +120,8 @@ def empty() -> Reference:
 
 
 LINEAR: dict[str, Callable[[], Reference]] = {
-    f.__name__: f for f in (lp_0, lp_eq_free, milp_knapsack, milp_integer, lp_infeasible,
-                            lp_unbounded, empty)}
+    f.__name__: f for f in (lp_0, lp_eq_free, milp_knapsack, milp_integer, milp_fixed,
+                            milp_fixed_fractional, lp_infeasible, lp_unbounded, empty)}
 ADAPTERS = {"highs": HighsSolver, "gurobi": GurobiSolver}
 
 
@@ -153,6 +169,21 @@ def test_miqp_is_solved_or_refused_by_capability(solver: str) -> None:
     else:
         with pytest.raises(SolverUnavailable, match="mixed-integer quadratic"):
             solve(ref.model, solver)
+
+
+@pytest.mark.parametrize("solver", [s for s in SOLVERS if ADAPTERS[s].QP_CAPABLE])
+def test_qp_with_every_integer_fixed_is_solved_by_a_qp_solver(solver: str) -> None:
+    ref = miqp_rounding()
+    ref.model.fix([0, 1], [1, 2])        # (1-0.6)^2 + (2-1.4)^2
+    _check(Reference(ref.model, Status.OPTIMAL, 0.52, (1, 2)), _solve_or_skip(ref, solver))
+
+
+def test_highs_passes_integrality_only_for_free_or_fractional_integers() -> None:
+    from tbtc.milp.solvers.highs import _needs_integrality
+
+    assert not _needs_integrality(milp_fixed().model) and not _needs_integrality(lp_0().model)
+    assert _needs_integrality(milp_knapsack().model)
+    assert _needs_integrality(milp_fixed_fractional().model)
 
 
 @pytest.mark.parametrize("solver", SOLVERS)

@@ -279,6 +279,8 @@ def truncated_robustness(phi: ir.Formula, columns: Mapping[str, np.ndarray] | Si
     sig = _signals(columns, length)
     if lower > upper:
         return float(empty_robustness(phi))
+    if upper == sig.n - 1:      # the whole suffix: the (cached) robustness signal, O(1) per call
+        return float(sig.signal(phi)[lower])
     return float(grid_robustness(phi, Grid.aligned(sig, lower, np.array([upper])))[0, 0])
 
 

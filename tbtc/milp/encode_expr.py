@@ -39,11 +39,14 @@ from tbtc import ir
 from tbtc.errors import EncodingError
 from tbtc.eval.expr import eval_expr
 from tbtc.milp.model import Model, VarType
+from tbtc.passes import signals_of
 
 __all__ = ["Lin", "Sense", "Group", "Builder", "DEFAULT_SIDES"]
 
 INF = math.inf
 DEFAULT_SIDES = 16
+_UNSEEN = object()
+_FLAT = 8           # operands of nested mins considered together for a pair bound
 
 
 @dataclass(frozen=True, slots=True)
@@ -68,7 +71,7 @@ class Lin:
         lo, hi = (c * self.lo, c * self.hi) if c >= 0 else (c * self.hi, c * self.lo)
         if c == 0:
             lo = hi = 0.0
-        return Lin(self.cols, tuple(c * v for v in self.vals), c * self.const, lo, hi)
+        return Lin(self.cols, tuple([c * v for v in self.vals]), c * self.const, lo, hi)
 
     def value(self, x: np.ndarray) -> float:
         return self.const + float(np.dot(np.asarray(self.vals), x[list(self.cols)])) \
@@ -113,7 +116,14 @@ class Builder:
         self.fixed = {k: np.asarray(v, dtype=np.float64) for k, v in fixed.items()}
         self.states: dict[str, np.ndarray] = {}
         self._bounds: dict[int, tuple[float, float]] = {}
-        self._rows: list[tuple[tuple[int, ...], tuple[float, ...], float, float]] = []
+        # rows as flat lists (entries, then per-row size and bounds), not a tuple per row:
+        # the garbage collector walks every tracked tuple, and with one per row its
+        # collections took up to half of a 1000-step encoding
+        self._row_cols: list[int] = []
+        self._row_vals: list[float] = []
+        self._row_size: list[int] = []
+        self._row_lo: list[float] = []
+        self._row_hi: list[float] = []
         self.groups: list[Group] = []
         self.predicate: ir.Formula | None = None
         for d in signals:
@@ -126,6 +136,9 @@ class Builder:
             self.states[d.name] = idx
             for j in idx:
                 self._bounds[int(j)] = b
+        self._columns = {name: idx.tolist() for name, idx in self.states.items()}
+        self._affine: dict[tuple[ir.Expr, Sense], tuple | None] = {}
+        self._operands: dict[int, list[Lin]] = {}     # min variable → the terms it is below
 
     # ------------------------------------------------------------------ primitives
     def var(self, lo: float, hi: float, vtype: VarType = VarType.CONTINUOUS,
@@ -142,12 +155,26 @@ class Builder:
 
     def row(self, lin: Lin, lo: float, hi: float) -> None:
         """lo ≤ lin ≤ hi (the constant moved to the bounds)."""
-        self._rows.append((lin.cols, lin.vals, lo - lin.const, hi - lin.const))
+        self._row_cols.extend(lin.cols)
+        self._row_vals.extend(lin.vals)
+        self._row_size.append(len(lin.cols))
+        self._row_lo.append(lo - lin.const)
+        self._row_hi.append(hi - lin.const)
 
     def le(self, a: Lin, b: Lin) -> None:
         """a ≤ b; nothing when the bounds already imply it."""
-        if a.hi > b.lo:
-            self.row(a + b.scale(-1.0), -INF, 0.0)
+        if a.hi > b.lo:     # the row a − b ≤ 0, built without intermediate Lins (hot)
+            self._difference(a, b)
+            self._row_lo.append(-INF)
+            self._row_hi.append(-(a.const - b.const))
+
+    def _difference(self, a: Lin, b: Lin, extra: int = 0) -> None:
+        """The entries of a − b for a new row (``extra`` more entries follow)."""
+        self._row_cols.extend(a.cols)
+        self._row_cols.extend(b.cols)
+        self._row_vals.extend(a.vals)
+        self._row_vals.extend([-v for v in b.vals])
+        self._row_size.append(len(a.cols) + len(b.cols) + extra)
 
     def le_unless(self, a: Lin, b: Lin, z: int | None, when: bool = True) -> None:
         """a ≤ b + M(1 − z) (``when=False``: a ≤ b + M·z), M = hi(a) − lo(b); a ≤ b if z is None."""
@@ -155,23 +182,24 @@ class Builder:
             self.le(a, b)
             return
         big_m = a.hi - b.lo
-        if big_m > 0:
-            if when:
-                self.row(a + b.scale(-1.0) + Lin((z,), (big_m,), 0.0, 0.0, big_m), -INF, big_m)
-            else:
-                self.row(a + b.scale(-1.0) + Lin((z,), (-big_m,), 0.0, -big_m, 0.0), -INF, 0.0)
+        if big_m > 0:       # a − b + M z ≤ M, or a − b − M z ≤ 0
+            self._difference(a, b, extra=1)
+            self._row_cols.append(z)
+            self._row_vals.append(big_m if when else -big_m)
+            self._row_lo.append(-INF)
+            self._row_hi.append((big_m if when else 0.0) - (a.const - b.const))
 
     def flush(self) -> None:
-        if not self._rows:
+        if not self._row_size:
             return
-        rows = np.concatenate([np.full(len(c), k, dtype=np.int64)
-                               for k, (c, _, _, _) in enumerate(self._rows)])
-        cols = np.concatenate([np.asarray(c, dtype=np.int64) for c, _, _, _ in self._rows])
-        vals = np.concatenate([np.asarray(v, dtype=np.float64) for _, v, _, _ in self._rows])
-        lo = np.array([r[2] for r in self._rows])
-        hi = np.array([r[3] for r in self._rows])
-        self.model.add_rows(rows, cols, vals, lo, hi, name="stl")
-        self._rows = []
+        sizes = np.array(self._row_size, dtype=np.int64)
+        self.model.add_rows(np.repeat(np.arange(sizes.size), sizes),
+                            np.array(self._row_cols, dtype=np.int64),
+                            np.array(self._row_vals, dtype=np.float64),
+                            np.array(self._row_lo, dtype=np.float64),
+                            np.array(self._row_hi, dtype=np.float64), name="stl")
+        self._row_cols, self._row_vals, self._row_size = [], [], []
+        self._row_lo, self._row_hi = [], []
 
     # ------------------------------------------------------------------ one-sided min / max
     def min_below(self, terms: Sequence[Lin | float]) -> Lin | float:
@@ -183,10 +211,62 @@ class Builder:
             return INF
         if len(finite) == 1:
             return finite[0]
-        t = self.var(min(a.lo for a in finite), min(a.hi for a in finite), name="min")
+        lo = min(a.lo for a in finite)
+        flat = self._flatten(finite)
+        hi = max(lo, min(min(a.hi for a in finite), self._pair_hi(flat)))
+        t = self.var(lo, hi, name="min")
+        if len(flat) <= _FLAT:
+            self._operands[t.cols[0]] = flat
         for a in finite:
             self.le(t, a)
         return t
+
+    def _flatten(self, terms: list[Lin]) -> list[Lin]:
+        """The operands of nested mins (a min variable stands for the terms it is below),
+        up to _FLAT of them: the sides of one box meet in one list whatever the nesting."""
+        out: list[Lin] = []
+        for a in terms:
+            inner = self._operands.get(a.cols[0]) if (
+                len(a.cols) == 1 and a.vals[0] == 1.0 and a.const == 0.0) else None
+            out.extend(inner if inner is not None else (a,))
+        return out if len(out) <= _FLAT else list(terms)
+
+    def _pair_hi(self, terms: Sequence[Lin], limit: int = 64) -> float:
+        """An upper bound on min(terms) that termwise bounds miss: max over the variable
+        box of (a + b)/2, for pairs sharing a variable, where it may cancel.
+
+        The two sides of a box, x − 7 and 8 − x, have upper bounds 3 and 8 for x in
+        [0, 10], but their minimum never exceeds (1)/2 = 0.5.  Every big-M and the
+        robustness variable above such a min inherit the bound: with it HiGHS proves a
+        reach-a-box optimum at once instead of branching until the relaxation, stuck at
+        the termwise bound, closes (benchmarks/synthesis.py: 34 s → 0.1 s for the single
+        integrator at T = 50).  Valid (min ≤ mean ≤ its maximum; a min variable is below
+        each of its flattened operands in every feasible point), so nothing is cut off.
+        """
+        cols = [c for a in terms for c in a.cols]
+        if len(set(cols)) == len(cols):        # no shared variable: nothing can cancel
+            return INF
+        seen: dict[int, list[int]] = {}
+        pairs: set[tuple[int, int]] = set()
+        for i, a in enumerate(terms):
+            for c in a.cols:
+                for j in seen.get(c, ()):
+                    if len(pairs) < limit:
+                        pairs.add((j, i))
+                seen.setdefault(c, []).append(i)
+        best = INF
+        for i, j in pairs:
+            a, b = terms[i], terms[j]
+            coef: dict[int, float] = {}
+            for c, v in zip(a.cols + b.cols, a.vals + b.vals):
+                coef[c] = coef.get(c, 0.0) + v
+            hi = a.const + b.const
+            for c, v in coef.items():
+                if v:
+                    lo_c, hi_c = self._bounds.get(c, (-INF, INF))
+                    hi += v * (hi_c if v > 0 else lo_c)
+            best = min(best, 0.5 * hi)
+        return best
 
     def max_below(self, terms: Sequence[Lin | float], key: tuple,
                   values: Callable | None = None) -> Lin | float:
@@ -220,8 +300,33 @@ class Builder:
         return t
 
     def bound(self, e: ir.Expr, k: int, sense: Sense) -> Lin:
-        """A Lin L with L ≤ e (LOWER) or L ≥ e (UPPER) at sample k, attainable."""
-        return _bound(e, self, k, sense)
+        """A Lin L with L ≤ e (LOWER) or L ≥ e (UPPER) at sample k, attainable.
+
+        An affine e over state signals only (most predicates) lowers to the same
+        coefficients at every sample, on that sample's state variables; it is lowered
+        once and then instantiated per sample (memoized by e's structure and sense).
+        """
+        key = (e, sense)
+        affine = self._affine.get(key, _UNSEEN)
+        if affine is _UNSEEN:
+            return self._lower_first(e, k, sense, key)
+        if affine is None:
+            return _bound(e, self, k, sense)
+        names, vals, const, lo, hi = affine
+        columns = self._columns
+        return Lin(tuple([columns[s][k] for s in names]), vals, const, lo, hi)
+
+    def _lower_first(self, e: ir.Expr, k: int, sense: Sense, key: tuple) -> Lin:
+        """Lower e at k and keep it as a template when it added nothing to the model and
+        reads only sample k's state variables (no fixed column, whose values vary)."""
+        before = (self.model.num_vars, len(self._row_size), len(self.groups))
+        lin = _bound(e, self, k, sense)
+        owner = {int(idx[k]): name for name, idx in self.states.items()}
+        plain = before == (self.model.num_vars, len(self._row_size), len(self.groups)) and \
+            all(c in owner for c in lin.cols) and not (signals_of(e) & self.fixed.keys())
+        self._affine[key] = (tuple(owner[c] for c in lin.cols), lin.vals, lin.const, lin.lo,
+                             lin.hi) if plain else None
+        return lin
 
     def value_at(self, e: ir.Expr, k: int) -> float | None:
         """e at sample k when it reads no state variable (constants, fixed signals)."""

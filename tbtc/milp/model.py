@@ -32,6 +32,9 @@ class VarType(enum.IntEnum):
     BINARY = 2
 
 
+_BINARY = VarType.BINARY
+
+
 class Status(enum.Enum):
     """Outcome of a solve, the same for every solver."""
 
@@ -85,12 +88,25 @@ class Model:
         self.objective_constant = 0.0
         self.quadratic: sp.coo_matrix | None = None
         self._cache: dict[str, object] = {}
+        self._scalars: list[tuple[float, float, int]] = []   # add_var's, not yet in _lb …
+
+    def __copy__(self) -> "Model":
+        """A copy that shares the arrays but not the lists, so either may grow or be fixed."""
+        out = object.__new__(Model)
+        out.__dict__.update(self.__dict__)
+        for key, value in self.__dict__.items():
+            if isinstance(value, (list, dict)):
+                setattr(out, key, type(value)(value))
+        return out
 
     # ------------------------------------------------------------------ variables
     def add_vars(self, n: int, lb=0.0, ub=INF, vtype: VarType = VarType.CONTINUOUS,
                  name: str = "x") -> np.ndarray:
         """``n`` new variables; ``lb``/``ub`` scalars or arrays of length n. Returns their indices."""
         n = int(n)
+        if n <= 16 and isinstance(lb, (int, float)) and isinstance(ub, (int, float)):
+            return np.array([self.add_var(lb, ub, vtype, name) for _ in range(n)], dtype=np.int64)
+        self._join_scalars()
         lb = np.broadcast_to(np.asarray(lb, dtype=np.float64), (n,)).copy()
         ub = np.broadcast_to(np.asarray(ub, dtype=np.float64), (n,)).copy()
         if vtype is VarType.BINARY:
@@ -107,7 +123,41 @@ class Model:
         return idx
 
     def add_var(self, lb=0.0, ub=INF, vtype: VarType = VarType.CONTINUOUS, name: str = "x") -> int:
-        return int(self.add_vars(1, lb, ub, vtype, name)[0])
+        """One new variable; its index.
+
+        The encoders add tens of thousands of these one at a time, so scalar bounds are
+        buffered as Python floats and joined into the arrays on the next view (an array
+        per call costs ~30 µs: half of a 1000-step encoding), and a variable named like
+        the block just before it extends that block.
+        """
+        if not (isinstance(lb, (int, float)) and isinstance(ub, (int, float))):
+            return int(self.add_vars(1, lb, ub, vtype, name)[0])
+        lb, ub = float(lb), float(ub)
+        if vtype == _BINARY:
+            lb, ub = max(lb, 0.0), min(ub, 1.0)
+        if lb > ub:
+            raise ValueError(f"variable block {name!r}: a lower bound exceeds its upper bound")
+        j = self.num_vars
+        self._scalars.append((lb, ub, int(vtype)))
+        last = self.var_blocks[-1] if self.var_blocks else None
+        if last is not None and last.name == name and last.stop == j:
+            self.var_blocks[-1] = _Block(name, last.start, j + 1)
+        else:
+            self.var_blocks.append(_Block(name, j, j + 1))
+        self.num_vars = j + 1
+        if self._cache:
+            self._cache.clear()
+        return j
+
+    def _join_scalars(self) -> None:
+        """Move the buffered add_var bounds into the block arrays."""
+        if not self._scalars:
+            return
+        a = np.array(self._scalars, dtype=np.float64).reshape(-1, 3)
+        self._lb.append(a[:, 0])
+        self._ub.append(a[:, 1])
+        self._vtype.append(a[:, 2].astype(np.int8))
+        self._scalars = []
 
     def fix(self, idx, value) -> None:
         """Fix variables to values (lb = ub = value)."""
@@ -176,12 +226,22 @@ class Model:
 
     # ------------------------------------------------------------------ views for adapters
     def bounds(self) -> tuple[np.ndarray, np.ndarray]:
-        lb = np.concatenate(self._lb) if self._lb else np.zeros(0)
-        ub = np.concatenate(self._ub) if self._ub else np.zeros(0)
-        return lb, ub
+        """Fresh arrays (a caller may change them)."""
+        self._join_scalars()
+        if not self._lb:
+            return np.zeros(0), np.zeros(0)
+        if len(self._lb) > 1:          # joined once, not on every view
+            self._lb, self._ub = [np.concatenate(self._lb)], [np.concatenate(self._ub)]
+        return self._lb[0].copy(), self._ub[0].copy()
 
     def vtypes(self) -> np.ndarray:
-        return np.concatenate(self._vtype) if self._vtype else np.zeros(0, dtype=np.int8)
+        """A fresh array of :class:`VarType` codes."""
+        self._join_scalars()
+        if not self._vtype:
+            return np.zeros(0, dtype=np.int8)
+        if len(self._vtype) > 1:
+            self._vtype = [np.concatenate(self._vtype)]
+        return self._vtype[0].copy()
 
     def row_bounds(self) -> tuple[np.ndarray, np.ndarray]:
         lo = np.concatenate(self._lo) if self._lo else np.zeros(0)

@@ -29,8 +29,22 @@ def _quiet_highs(highspy):
         os.close(saved)
 
 
+def _needs_integrality(model: Model) -> bool:
+    """Whether some integer variable is free: one fixed to an integer (lb = ub, a landmark's
+    binaries) is a continuous one with those bounds, and HiGHS solves the LP directly
+    instead of running its MIP machinery around it (2× on a 1000-step landmark repair)."""
+    kinds = model.vtypes()
+    ints = kinds != VarType.CONTINUOUS
+    if not ints.any():
+        return False
+    lb, ub = model.bounds()
+    lb, ub = lb[ints], ub[ints]
+    return bool(np.any((lb != ub) | (lb != np.round(lb))))
+
+
 class HighsSolver(SolverAdapter):
-    """Adapter: translate the model, run, map the status.  LP, MILP and convex QP (no MIQP)."""
+    """Adapter: translate the model, run, map the status.  LP, MILP and convex QP (no MIQP;
+    a QP whose integer variables are all fixed, an l2 landmark repair, is a QP)."""
 
     REQUIRED_MODULES = ("highspy",)
     NAME = "highs"
@@ -45,7 +59,8 @@ class HighsSolver(SolverAdapter):
         except ImportError:
             raise SolverUnavailable("HiGHS is not installed", None,
                                     "pip install highspy") from None
-        if model.quadratic is not None and model.is_mip:
+        mip = _needs_integrality(model)
+        if model.quadratic is not None and mip:
             raise SolverUnavailable("HiGHS cannot solve a mixed-integer quadratic program", None,
                                     "use --metric l1 or linf, or --solver gurobi for l2")
         if model.num_vars == 0:
@@ -61,7 +76,7 @@ class HighsSolver(SolverAdapter):
             h.setOptionValue("mip_rel_gap", float(mip_gap))
         if threads is not None:
             h.setOptionValue("threads", int(threads))
-        h.passModel(self._lp(model, highspy))
+        h.passModel(self._lp(model, highspy, integrality=mip))
         if model.quadratic is not None:
             q = model.quadratic.tocsc()
             q.sum_duplicates()
@@ -76,10 +91,10 @@ class HighsSolver(SolverAdapter):
             h.setOptionValue("presolve", "off")
             h.run()
         runtime = time.perf_counter() - t0
-        return self._solution(h, highspy, model, runtime)
+        return self._solution(h, highspy, mip, runtime)
 
     @staticmethod
-    def _lp(model: Model, highspy):
+    def _lp(model: Model, highspy, integrality: bool = True):
         lp = highspy.HighsLp()
         lp.num_col_ = model.num_vars
         lp.num_row_ = model.num_rows
@@ -94,21 +109,20 @@ class HighsSolver(SolverAdapter):
         lp.a_matrix_.start_ = a.indptr.astype(np.int32)
         lp.a_matrix_.index_ = a.indices.astype(np.int32)
         lp.a_matrix_.value_ = a.data
-        if model.is_mip:
-            kinds = model.vtypes()
-            lp.integrality_ = [highspy.HighsVarType.kContinuous if k == VarType.CONTINUOUS
-                               else highspy.HighsVarType.kInteger for k in kinds]
+        if integrality and model.is_mip:
+            kinds = (highspy.HighsVarType.kContinuous, highspy.HighsVarType.kInteger)
+            lp.integrality_ = [kinds[k] for k in (model.vtypes() != VarType.CONTINUOUS).tolist()]
         return lp
 
     @staticmethod
-    def _solution(h, highspy, model: Model, runtime: float) -> Solution:
+    def _solution(h, highspy, mip: bool, runtime: float) -> Solution:
         ms = h.getModelStatus()
         S = highspy.HighsModelStatus
         info = h.getInfo()
         has_primal = info.primal_solution_status == 2   # kSolutionStatusFeasible
         x = np.asarray(h.getSolution().col_value, dtype=np.float64) if has_primal else None
-        stats = {"mip_gap": float(info.mip_gap) if model.is_mip else 0.0,
-                 "nodes": int(info.mip_node_count) if model.is_mip else 0,
+        stats = {"mip_gap": float(info.mip_gap) if mip else 0.0,
+                 "nodes": int(info.mip_node_count) if mip else 0,
                  "iterations": int(info.simplex_iteration_count),
                  "status_text": h.modelStatusToString(ms)}
         if ms == S.kOptimal:
