@@ -178,12 +178,10 @@ def test_qp_with_every_integer_fixed_is_solved_by_a_qp_solver(solver: str) -> No
     _check(Reference(ref.model, Status.OPTIMAL, 0.52, (1, 2)), _solve_or_skip(ref, solver))
 
 
-def test_highs_passes_integrality_only_for_free_or_fractional_integers() -> None:
-    from tbtc.milp.solvers.highs import _needs_integrality
-
-    assert not _needs_integrality(milp_fixed().model) and not _needs_integrality(lp_0().model)
-    assert _needs_integrality(milp_knapsack().model)
-    assert _needs_integrality(milp_fixed_fractional().model)
+def test_only_free_or_fractional_integers_make_a_model_integral() -> None:
+    assert not milp_fixed().model.has_free_integers and not lp_0().model.has_free_integers
+    assert milp_knapsack().model.has_free_integers
+    assert milp_fixed_fractional().model.has_free_integers
 
 
 @pytest.mark.parametrize("solver", SOLVERS)

@@ -153,12 +153,13 @@ def solve_exact(model: Model, solver: str = "highs", time_limit: float | None = 
     into the continuous values (r = 0.500001 where ρ = 0.5).  The second solve
     is an LP (a QP for l2) with the integers fixed, so every row holds to the
     LP tolerance; its status replaces the first one's only when it has a
-    solution.  The stats of both are kept.
+    solution.  The stats of both are kept.  A model whose integers are all fixed
+    already (a landmark) is solved once.
     """
     from tbtc.milp.solvers import solve
 
     first = solve(model, solver, time_limit=time_limit, **options)
-    if not model.is_mip or first.x is None:
+    if not model.has_free_integers or first.x is None:   # fixed integers leak nothing
         return first
     second = solve(relaxed(model, first.x), solver, time_limit=time_limit, **options)
     stats = dict(first.stats, polish=second.status.value)

@@ -277,6 +277,17 @@ class Model:
         return bool(np.any(self.vtypes() != VarType.CONTINUOUS))
 
     @property
+    def has_free_integers(self) -> bool:
+        """Whether some integer variable is not fixed to an integer (lb = ub = round(lb)):
+        a model whose integers are all fixed (a landmark's binaries) is an LP in effect."""
+        ints = self.vtypes() != VarType.CONTINUOUS
+        if not ints.any():
+            return False
+        lb, ub = self.bounds()
+        lb, ub = lb[ints], ub[ints]
+        return bool(np.any((lb != ub) | (lb != np.round(lb))))
+
+    @property
     def num_integer(self) -> int:
         return int(np.count_nonzero(self.vtypes() != VarType.CONTINUOUS))
 

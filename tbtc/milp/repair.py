@@ -193,7 +193,8 @@ def repair(spec: ir.Spec, trace: Trace | Mapping[str, np.ndarray], model: Dynami
     states = {s: enc.states[s] for s in governed}
     original = {s: cols[s] for s in governed}
     if model is not None:
-        model.constrain(enc.model, states, original, tr.length, free_start)
+        model.constrain(enc.model, states, cols, tr.length, free_start)   # every column:
+        # a model may read more of the recording (Dubins: a heading column)
     elif not free_start:
         for s in governed:
             enc.model.fix(states[s][:1], original[s][:1])

@@ -29,19 +29,6 @@ def _quiet_highs(highspy):
         os.close(saved)
 
 
-def _needs_integrality(model: Model) -> bool:
-    """Whether some integer variable is free: one fixed to an integer (lb = ub, a landmark's
-    binaries) is a continuous one with those bounds, and HiGHS solves the LP directly
-    instead of running its MIP machinery around it (2× on a 1000-step landmark repair)."""
-    kinds = model.vtypes()
-    ints = kinds != VarType.CONTINUOUS
-    if not ints.any():
-        return False
-    lb, ub = model.bounds()
-    lb, ub = lb[ints], ub[ints]
-    return bool(np.any((lb != ub) | (lb != np.round(lb))))
-
-
 class HighsSolver(SolverAdapter):
     """Adapter: translate the model, run, map the status.  LP, MILP and convex QP (no MIQP;
     a QP whose integer variables are all fixed, an l2 landmark repair, is a QP)."""
@@ -59,7 +46,7 @@ class HighsSolver(SolverAdapter):
         except ImportError:
             raise SolverUnavailable("HiGHS is not installed", None,
                                     "pip install highspy") from None
-        mip = _needs_integrality(model)
+        mip = model.has_free_integers
         if model.quadratic is not None and mip:
             raise SolverUnavailable("HiGHS cannot solve a mixed-integer quadratic program", None,
                                     "use --metric l1 or linf, or --solver gurobi for l2")
