@@ -37,6 +37,7 @@ M = hi(r) − lo(L).
 """
 from __future__ import annotations
 
+import gc
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
@@ -125,7 +126,13 @@ def encode(node: ir.Tree | ir.Formula, signals: Sequence[ir.SignalDecl], length:
         rho = tree_robustness(tree, {}, 0, -1)
         return Encoding(model, enc.states, 0, None if maximize else margin, None, INF,
                         rho, ())
-    encode_tree.encode_tree(tree, enc)
+    paused = gc.isenabled()
+    gc.disable()        # the encoding allocates many small, long-lived tuples: no cycles
+    try:
+        encode_tree.encode_tree(tree, enc)
+    finally:
+        if paused:
+            gc.enable()
     finite = enc.requirements
     if maximize:
         lo = min((t.lo for t, _ in finite), default=0.0)

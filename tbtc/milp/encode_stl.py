@@ -412,12 +412,25 @@ def _(phi: ir.Not, enc: Encoder, p: int, e: int) -> Lin | float:
 
 @_term.register
 def _(phi: ir.And, enc: Encoder, p: int, e: int) -> Lin | float:
-    return enc.min_below([enc.term(phi.left, p, e), enc.term(phi.right, p, e)])
+    return enc.min_below([enc.term(f, p, e) for f in _operands(phi, ir.And)])
 
 
 @_term.register
 def _(phi: ir.Or, enc: Encoder, p: int, e: int) -> Lin | float:
-    return enc.formula_max([[(phi.left, p, e)], [(phi.right, p, e)]], ("or", id(phi), p, e))
+    return enc.formula_max([[(f, p, e)] for f in _operands(phi, ir.Or)], ("or", id(phi), p, e))
+
+
+def _operands(phi: ir.Formula, kind: type) -> list[ir.Formula]:
+    """The operands of a chain of ``kind`` (and / or), flattened: one n-ary min or max
+    instead of nested two-way ones (a box is one min, outside it one 4-way choice)."""
+    out, todo = [], [phi]
+    while todo:
+        f = todo.pop()
+        if isinstance(f, kind):
+            todo += (f.right, f.left)
+        else:
+            out.append(f)
+    return out
 
 
 @_term.register(ir.Implies)
@@ -488,8 +501,9 @@ def _(phi: ir.Always, enc: Encoder, p: int, e: int) -> Lin | float:
         return enc.term(_canonical(phi, enc), p + phi.lo, e)
     if _prefix_step(phi, enc, p, e):
         return enc.min_below([enc.term(phi, p, e - 1), enc.term(phi.arg, e, e)])
+    body = _operands(phi.arg, ir.And)         # min(φ1 ∧ φ2, G) as one min of φ1, φ2, G
     return _chain(phi, enc, p, e, lambda q: enc.min_below(
-        [enc.term(phi.arg, q, e), enc.term(phi, q + 1, e)]))
+        [enc.term(f, q, e) for f in body] + [enc.term(phi, q + 1, e)]))
 
 
 @_term.register
