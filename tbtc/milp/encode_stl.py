@@ -417,12 +417,14 @@ def _(phi: ir.And, enc: Encoder, p: int, e: int) -> Lin | float:
 
 @_term.register
 def _(phi: ir.Or, enc: Encoder, p: int, e: int) -> Lin | float:
-    return enc.formula_max([[(f, p, e)] for f in _operands(phi, ir.Or)], ("or", id(phi), p, e))
+    # two-way, nested: one binary per `or`; a flat k-way choice (k binaries, Σ = 1) made
+    # max-robustness synthesis 4-6x slower on HiGHS (benchmarks/synthesis.py, T = 50)
+    return enc.formula_max([[(phi.left, p, e)], [(phi.right, p, e)]], ("or", id(phi), p, e))
 
 
 def _operands(phi: ir.Formula, kind: type) -> list[ir.Formula]:
-    """The operands of a chain of ``kind`` (and / or), flattened: one n-ary min or max
-    instead of nested two-way ones (a box is one min, outside it one 4-way choice)."""
+    """The operands of a chain of ``kind`` (``and``), flattened: one n-ary min instead of
+    nested two-way ones (a box is one min variable, not three)."""
     out, todo = [], [phi]
     while todo:
         f = todo.pop()
