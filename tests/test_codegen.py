@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 from budget import examples
 from hypothesis import given, settings
+from hypothesis import strategies as st
 
 import tbtc
 from tbtc import ir
@@ -175,3 +176,46 @@ def test_generated_gym_module_is_standalone():
 
 def test_targets():
     assert TARGETS == ("python", "gym", "json")
+
+
+# Unbounded F/G/U and fallback are emitted as recursions over the segment start, and the
+# monitor drops memo entries that cannot be read again: check them under seq/par/fallback/
+# repeat/timeout on every prefix, NaN (0 / 0) included.
+UNBOUNDED = [
+    "seq(G[0, 1] x > 0, F x < 0)",
+    "par[2](F G x > 0, G x < 3)",
+    "seq(F G x > 0, seq(G F[1, inf] y > 0, x > 0 U y > 0))",
+    "fallback(seq(F x > 1, G y < 0), x / y > 0 U[2, inf] y > 0, G[1, inf] x / y < 1)",
+    "seq(repeat[1, inf](timeout[2](F y > 0)), par[1](F[2, inf] x / y > 0, G not x > 0))",
+    "par[2](fallback(F G x > 0), seq(x > 0, fallback(G[0, inf] y > 0, F x / y > 0)),"
+    " not (x > 0 U[1, inf] G y < 0))",
+    "seq(x > 0, x / y > 0 U y > 0)",            # φ on the last sample is never read
+    "par[1](x / y > 0 U[1, inf] y > 0, F x > 0)",
+]
+
+
+@pytest.mark.parametrize("tree", UNBOUNDED)
+@settings(max_examples=examples(200, 25), deadline=None)
+@given(xs=st.lists(st.sampled_from([-2.0, -1.0, 0.0, 0.5, 1.0, 3.0]), max_size=10),
+       ys=st.lists(st.sampled_from([-1.0, 0.0, 2.0]), min_size=10, max_size=10))
+def test_unbounded_operators_monitor_equals_reference_on_every_prefix(tree, xs, ys):
+    spec = tbtc.loads(f"signal x : real\nsignal y : real\ntbt main = {tree}")
+    ns = _module(generate_python(spec))
+    columns = {"x": np.array(xs), "y": np.array(ys[: len(xs)])}
+    mon = ns["Monitor"]()
+    for k in range(len(xs)):
+        got = mon.update({"x": xs[k], "y": ys[k]})
+        want = reference(spec.tree("main"), {n: c[: k + 1] for n, c in columns.items()}, k + 1)
+        assert _same(got, want), (k, got, want)
+    n = len(xs)
+    assert _same(ns["robustness"](columns), reference(spec.tree("main"), columns, n))
+
+
+@pytest.mark.parametrize("tree", UNBOUNDED[:2])
+def test_unbounded_monitor_memo_stays_linear(tree):
+    spec = tbtc.loads(f"signal x : real\nsignal y : real\ntbt main = {tree}")
+    ns = _module(generate_python(spec))
+    mon = ns["Monitor"]()
+    for k in range(200):
+        mon.update({"x": [1.0, 2.0, -1.0, 0.5][k % 4], "y": 0.0})
+    assert len(mon._ev.memo) + len(mon._ev.keep) <= 10 * 200

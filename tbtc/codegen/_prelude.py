@@ -74,6 +74,51 @@ def _until(left, right, ev, lo, hi, a, b):
     return best
 
 
+def _suffix(name, item, best, ev, lo, hi, empty):
+    """v(l) = best(item(l), v(l + 1)) on [l, hi], v = ``empty`` for l > hi, memoized per l.
+
+    ρ(F φ, [l,u]) = max(ρ(φ, [l,u]), ρ(F φ, [l+1,u])) (G: min; fallback: max over the
+    children): iterative from the nearest start already known, so all the starts
+    of one segment end cost O(hi − lo) together and no recursion depth is used.
+    """
+    if lo > hi:
+        return empty
+    memo = ev.memo
+    j = lo
+    while j <= hi and (name, j, hi) not in memo:
+        j += 1
+    acc = memo[(name, j, hi)] if j <= hi else empty
+    for i in range(j - 1, lo - 1, -1):
+        acc = memo[(name, i, hi)] = best(item(ev, i, hi), acc)
+    return acc
+
+
+def _until_suffix(name, left, right, ev, lo, hi):
+    """ρ(φ U ψ, [l,u]) = max(ρ(ψ, [l,u]), min(ρ(φ, [l,u]), ρ(φ U ψ, [l+1,u]))), and
+    ρ(ψ, [u,u]) at l = u (φ on the last sample is never read), as :func:`_suffix`."""
+    if lo > hi:
+        return -INF
+    memo = ev.memo
+    j = lo
+    while j <= hi and (name, j, hi) not in memo:
+        j += 1
+    if j > hi:
+        j = hi
+        acc = memo[(name, hi, hi)] = right(ev, hi, hi)
+    else:
+        acc = memo[(name, j, hi)]
+    for i in range(j - 1, lo - 1, -1):
+        acc = memo[(name, i, hi)] = _max2(right(ev, i, hi), _min2(left(ev, i, hi), acc))
+    return acc
+
+
+def _until_from(left, tail, ev, lo, hi, a):
+    """ρ(φ U[a, inf] ψ) = min(min_{j<a} ρ(φ, s[j:]), ρ(φ U ψ, s[a:])) when a < m, else −∞."""
+    if lo + a > hi:
+        return -INF
+    return _min2(_min(left(ev, lo + j, hi) for j in range(a)), tail(ev, lo + a, hi))
+
+
 def _seq(first, rest, ev, lo, hi):
     """ρ(seq(T1, T2), [l,u]) = max_{i∈[l,u]} min(ρ(T1, [l,i]), ρ(T2, [i+1,u]))."""
     return _max(_min2(first(ev, lo, i), rest(ev, i + 1, hi)) for i in range(lo, hi + 1))
@@ -99,17 +144,22 @@ def _repeat_counts(a, b, lo, hi):
 
 
 class _Eval:
-    """One evaluation: per-atom sample values and the memo of (node, segment) values.
+    """One evaluation: per-atom sample values and the memos of (node, segment) values.
 
-    A value on [lo, hi] reads only samples lo..hi, so the memo stays valid while
-    samples are appended (the online monitor keeps it across updates).
+    A value on [lo, hi] reads only samples lo..hi, so both stay valid while samples
+    are appended.  Every node reads its children on segments that end where its own
+    ends, except seq (its first child on [l, i], i ≤ u), repeat and timeout: those
+    reads go through ``keep``, which the online monitor keeps across updates; ``memo``
+    holds the rest, whose segments all end at the newest sample, and is cleared at
+    each update (nothing in it can be read again once the next sample is in).
     """
 
-    __slots__ = ("p", "memo")
+    __slots__ = ("p", "memo", "keep")
 
     def __init__(self, p):
         self.p = p
         self.memo = {}
+        self.keep = {}
 '''
 
 RUNTIME = '''
@@ -196,6 +246,7 @@ class Monitor:
                 values.append(float(v))
         self.length += 1
         if FREEZE is None or self.length <= FREEZE:
+            self._ev.memo.clear()
             self._value = float(ROOT(self._ev, 0, self.length - 1))
         return self._value
 '''

@@ -8,9 +8,14 @@ node and memoizes it, exactly as :mod:`tbtc.eval.reference` does.  Atoms
 (comparisons and bool signals) are vectorized: their values on every sample
 are computed once with numpy.  Equal sub-formulas (by value) share a function.
 
-The monitor keeps the memo across updates, because ρ on [lo, hi] reads only
-samples lo..hi: an update computes the segments that end at the new sample and
-nothing else.  A root whose value is fixed after H + 1 samples (a leaf with a
+Unbounded F, G and U and fallback are emitted as recursions over the segment
+start (ρ(F φ, [l,u]) = max(ρ(φ, [l,u]), ρ(F φ, [l+1,u])), −∞ on the empty
+segment; G with min and +∞), so all the segments that end at one sample cost
+O(k) together instead of O(k²).  The monitor keeps, across updates, only the
+values read on segments that end before their parent's (seq's first child,
+repeat, timeout; ``ev.keep``); the rest of the memo holds segments that end at
+the newest sample and is cleared at each update.  A seq, fallback or par of
+such operators at the root thus costs O(k) per update.  A root whose value is fixed after H + 1 samples (a leaf with a
 bounded formula of horizon H, a timeout) stops computing then.
 
 >>> import tbtc
@@ -199,9 +204,34 @@ def _(node: ir.Next, em: _Emitter) -> str:
     return _define(em, node, "f", f"{_sub(node.arg, em)}(ev, lo + 1, hi)", True)
 
 
+def _suffix_call(em: _Emitter, node: ir.Formula, kind: str, body: str, lo: int,
+                 empty: str) -> str:
+    """The function of an unbounded operator: a recursion over the suffix start
+    (``body`` with ``{name}``), shifted by ``lo`` when the window starts past 0."""
+    def make() -> str:
+        name = em.fresh("f")
+        em.defs.append(f"def {name}(ev, lo, hi):\n    # {kind}: recursion over the suffix "
+                       f"start\n    return {body.format(name=repr(name))}\n")
+        return name
+
+    key = node.arg if isinstance(node, (ir.Eventually, ir.Always)) else (node.left, node.right)
+    tail = em.memo(kind, key, make)
+    if lo == 0:
+        return tail
+    name = em.fresh("f")
+    em.defs.append(f"def {name}(ev, lo, hi):\n    # {_short(node)}[{lo}, inf]\n"
+                   f"    return {tail}(ev, lo + {lo}, hi) if lo <= hi else {empty}\n")
+    return name
+
+
 def _window(reduce: str):
     def emit(node, em: _Emitter) -> str:
         a = _sub(node.arg, em)
+        if node.hi is None:                     # O(1) amortized per (start, end)
+            best, empty = ("_max2", "-INF") if reduce == "_max" else ("_min2", "INF")
+            return _suffix_call(em, node, f"{type(node).__name__}[0, inf]",
+                                f"_suffix({{name}}, {a}, {best}, ev, lo, hi, {empty})",
+                                node.lo, empty)
         body = (f"{reduce}({a}(ev, lo + i, hi) for i in "
                 f"_positions({node.lo}, {node.hi!r}, hi - lo + 1))")
         return _define(em, node, "f", body, True)
@@ -215,6 +245,12 @@ _formula.register(ir.Always, _window("_min"))
 @_formula.register
 def _(node: ir.Until, em: _Emitter) -> str:
     a, b = _sub(node.left, em), _sub(node.right, em)
+    if node.hi is None:
+        tail = _suffix_call(em, ir.Until(0, None, node.left, node.right), "Until[0, inf]",
+                            f"_until_suffix({{name}}, {a}, {b}, ev, lo, hi)", 0, "-INF")
+        if node.lo == 0:
+            return tail
+        return _define(em, node, "f", f"_until_from({a}, {tail}, ev, lo, hi, {node.lo})", True)
     return _define(em, node, "f", f"_until({a}, {b}, ev, lo, hi, {node.lo}, {node.hi!r})", True)
 
 
@@ -228,6 +264,20 @@ def _subtree(node: ir.Tree, em: _Emitter) -> str:
     return em.memo("t", node, lambda: _tree(node, em))
 
 
+def _kept(node: ir.Tree, em: _Emitter) -> str:
+    """``node``'s function through ``ev.keep``: for reads on segments that end before
+    their parent's (seq's first child, repeat, timeout), kept across monitor updates."""
+    def make() -> str:
+        child = _subtree(node, em)
+        name = em.fresh("k")
+        em.defs.append(f"def {name}(ev, lo, hi):\n    # {_short(node)}, kept\n"
+                       f"    key = ({name!r}, lo, hi)\n    v = ev.keep.get(key)\n"
+                       f"    if v is None:\n        v = ev.keep[key] = {child}(ev, lo, hi)\n"
+                       f"    return v\n")
+        return name
+    return em.memo("k", node, make)
+
+
 @_tree.register
 def _(node: ir.Leaf, em: _Emitter) -> str:
     return _sub(node.formula, em)
@@ -235,7 +285,7 @@ def _(node: ir.Leaf, em: _Emitter) -> str:
 
 @_tree.register
 def _(node: ir.Sequence, em: _Emitter) -> str:
-    kids = [_subtree(c, em) for c in node.children]
+    kids = [_kept(c, em) for c in node.children[:-1]] + [_subtree(node.children[-1], em)]
     rest = kids[-1]
     for first in reversed(kids[:-1]):           # seq(T1, ..., Tn) nests to the right
         rest = _define(em, node, "t", f"_seq({first}, {rest}, ev, lo, hi)", False)
@@ -244,8 +294,15 @@ def _(node: ir.Sequence, em: _Emitter) -> str:
 
 @_tree.register
 def _(node: ir.Fallback, em: _Emitter) -> str:
-    kids = ", ".join(_subtree(c, em) for c in node.children)
-    return _define(em, node, "t", f"_fallback(({kids},), ev, lo, hi)", False)
+    kids = ", ".join(f"{_subtree(c, em)}(ev, lo, hi)" for c in node.children)
+    item = em.fresh("t") + "_at"
+    em.defs.append(f"def {item}(ev, lo, hi):\n    # max_j ρ(Tj, [lo, hi])\n"
+                   f"    return _max(({kids},))\n")
+    name = em.fresh("t")
+    em.defs.append(f"def {name}(ev, lo, hi):\n    # {_short(node)}: max over the start, "
+                   f"as a recursion over it\n"
+                   f"    return _suffix({name!r}, {item}, _max2, ev, lo, hi, -INF)\n")
+    return name
 
 
 @_tree.register
@@ -256,7 +313,7 @@ def _(node: ir.Parallel, em: _Emitter) -> str:
 
 @_tree.register
 def _(node: ir.Timeout, em: _Emitter) -> str:
-    child = _subtree(node.child, em)
+    child = _kept(node.child, em)
     name = em.fresh("t")
     em.defs.append(f"def {name}(ev, lo, hi):\n    # Timeout[{node.t}]\n"
                    f"    return {child}(ev, lo, min(hi, lo + {node.t - 1}))\n")
@@ -265,7 +322,7 @@ def _(node: ir.Timeout, em: _Emitter) -> str:
 
 @_tree.register
 def _(node: ir.Repeat, em: _Emitter) -> str:
-    child = _subtree(node.child, em)
+    child = _kept(node.child, em)
     power = em.fresh("t") + "_pow"
     em.defs.append(
         f"def {power}(ev, k, lo, hi):\n"
