@@ -137,7 +137,8 @@ class Builder:
             for j in idx:
                 self._bounds[int(j)] = b
         self._columns = {name: idx.tolist() for name, idx in self.states.items()}
-        self._affine: dict[tuple[ir.Expr, Sense], tuple | None] = {}
+        self._affine: dict[tuple[int, Sense], tuple | None] = {}
+        self._affine_keep: list[ir.Expr] = []
         self._operands: dict[int, list[Lin]] = {}     # min variable → the terms it is below
 
     # ------------------------------------------------------------------ primitives
@@ -304,9 +305,10 @@ class Builder:
 
         An affine e over state signals only (most predicates) lowers to the same
         coefficients at every sample, on that sample's state variables; it is lowered
-        once and then instantiated per sample (memoized by e's structure and sense).
+        once and then instantiated per sample (memoized by e's identity and sense: the
+        encoder passes one expression object per predicate, kept alive here).
         """
-        key = (e, sense)
+        key = (id(e), sense)        # by identity: hashing an IR tree walks all of it
         affine = self._affine.get(key, _UNSEEN)
         if affine is _UNSEEN:
             return self._lower_first(e, k, sense, key)
@@ -326,6 +328,7 @@ class Builder:
             all(c in owner for c in lin.cols) and not (signals_of(e) & self.fixed.keys())
         self._affine[key] = (tuple(owner[c] for c in lin.cols), lin.vals, lin.const, lin.lo,
                              lin.hi) if plain else None
+        self._affine_keep.append(e)             # its id stays its own
         return lin
 
     def value_at(self, e: ir.Expr, k: int) -> float | None:

@@ -69,6 +69,7 @@ class Encoder(Builder):
         self.margin = margin
         self.domain = _in_bounds(domain, self.decls) if domain and margin is not None else None
         self._decided: dict[int, float | None] = {}
+        self._rhos: dict[int, ir.Expr] = {}
         self._memo: dict[tuple[int, int, int], Lin | float] = {}
         self._keep: list[ir.Formula] = []
         self._horizon: dict[int, float] = {}
@@ -383,6 +384,7 @@ def _(phi: ir.Compare, enc: Encoder, p: int, e: int) -> Lin | float:
 
 
 def _atom(rho: ir.Expr, phi: ir.Formula, enc: Encoder, p: int) -> Lin | float:
+    rho = enc._rhos.setdefault(id(phi), rho)   # one object per predicate (caches by identity)
     decided = enc.decided(rho, phi)
     if decided is not None:
         return decided
