@@ -40,132 +40,53 @@ from tbtc import ir
 __all__ = ["nnf", "negate", "horizon", "is_nnf", "signals_of"]
 
 # --------------------------------------------------------------------- nnf
-@functools.singledispatch
 def nnf(phi: ir.Formula) -> ir.Formula:
     """The negation normal form of φ: ``not`` only on atoms and on until.
 
     ρ(nnf(φ), s) = ρ(φ, s) on every trace s (see the module docstring).
     """
-    raise TypeError(f"not a formula node: {type(phi).__name__}")
+    return _push(phi, False)
 
 
-@nnf.register(ir.BoolConst)
-@nnf.register(ir.BoolVar)
-@nnf.register(ir.Compare)
-def _(phi) -> ir.Formula:
-    return phi
-
-
-@nnf.register
-def _(phi: ir.Not) -> ir.Formula:
-    return negate(phi.arg)
-
-
-@nnf.register
-def _(phi: ir.And) -> ir.Formula:
-    return ir.And(nnf(phi.left), nnf(phi.right), phi.span)
-
-
-@nnf.register
-def _(phi: ir.Or) -> ir.Formula:
-    return ir.Or(nnf(phi.left), nnf(phi.right), phi.span)
-
-
-@nnf.register
-def _(phi: ir.Implies) -> ir.Formula:
-    return ir.Or(negate(phi.left), nnf(phi.right), phi.span)
-
-
-@nnf.register
-def _(phi: ir.Iff) -> ir.Formula:
-    left, right = nnf(phi.left), nnf(phi.right)
-    nleft, nright = negate(phi.left), negate(phi.right)
-    return ir.And(ir.Or(nleft, right, phi.span), ir.Or(nright, left, phi.span), phi.span)
-
-
-@nnf.register
-def _(phi: ir.Next) -> ir.Formula:
-    return ir.Next(nnf(phi.arg), phi.span)
-
-
-@nnf.register
-def _(phi: ir.Eventually) -> ir.Formula:
-    return ir.Eventually(phi.lo, phi.hi, nnf(phi.arg), phi.span)
-
-
-@nnf.register
-def _(phi: ir.Always) -> ir.Formula:
-    return ir.Always(phi.lo, phi.hi, nnf(phi.arg), phi.span)
-
-
-@nnf.register
-def _(phi: ir.Until) -> ir.Formula:
-    return ir.Until(phi.lo, phi.hi, nnf(phi.left), nnf(phi.right), phi.span)
-
-
-# --------------------------------------------------------------------- negation
-@functools.singledispatch
 def negate(phi: ir.Formula) -> ir.Formula:
     """nnf(not φ): ρ(negate(φ), s) = −ρ(φ, s)."""
+    return _push(phi, True)
+
+
+_DUAL = {ir.And: ir.Or, ir.Or: ir.And, ir.Eventually: ir.Always, ir.Always: ir.Eventually}
+
+
+def _push(phi: ir.Formula, neg: bool) -> ir.Formula:
+    """nnf(φ), or nnf(not φ) when ``neg``: one rewrite, with the duals swapped under not."""
+    match phi:
+        case ir.BoolConst(value=v):
+            return ir.BoolConst(not v, phi.span) if neg else phi
+        case ir.BoolVar() | ir.Compare():
+            return ir.Not(phi, phi.span) if neg else phi
+        case ir.Not(arg=a):
+            return _push(a, not neg)
+        case ir.And() | ir.Or():
+            kind = _DUAL[type(phi)] if neg else type(phi)
+            return kind(_push(phi.left, neg), _push(phi.right, neg), phi.span)
+        case ir.Implies():                   # φ -> ψ = not φ or ψ; negated: φ and not ψ
+            kind = ir.And if neg else ir.Or
+            return kind(_push(phi.left, not neg), _push(phi.right, neg), phi.span)
+        case ir.Iff():
+            left, right = _push(phi.left, False), _push(phi.right, False)
+            nleft, nright = _push(phi.left, True), _push(phi.right, True)
+            if neg:
+                return ir.Or(ir.And(left, nright, phi.span), ir.And(right, nleft, phi.span),
+                             phi.span)
+            return ir.And(ir.Or(nleft, right, phi.span), ir.Or(nright, left, phi.span), phi.span)
+        case ir.Next(arg=a):
+            return ir.Next(_push(a, neg), phi.span)
+        case ir.Eventually() | ir.Always():
+            kind = _DUAL[type(phi)] if neg else type(phi)
+            return kind(phi.lo, phi.hi, _push(phi.arg, neg), phi.span)
+        case ir.Until():
+            until = ir.Until(phi.lo, phi.hi, nnf(phi.left), nnf(phi.right), phi.span)
+            return ir.Not(until, phi.span) if neg else until
     raise TypeError(f"not a formula node: {type(phi).__name__}")
-
-
-@negate.register
-def _(phi: ir.BoolConst) -> ir.Formula:
-    return ir.BoolConst(not phi.value, phi.span)
-
-
-@negate.register(ir.BoolVar)
-@negate.register(ir.Compare)
-def _(phi) -> ir.Formula:
-    return ir.Not(phi, phi.span)
-
-
-@negate.register
-def _(phi: ir.Not) -> ir.Formula:
-    return nnf(phi.arg)
-
-
-@negate.register
-def _(phi: ir.And) -> ir.Formula:
-    return ir.Or(negate(phi.left), negate(phi.right), phi.span)
-
-
-@negate.register
-def _(phi: ir.Or) -> ir.Formula:
-    return ir.And(negate(phi.left), negate(phi.right), phi.span)
-
-
-@negate.register
-def _(phi: ir.Implies) -> ir.Formula:
-    return ir.And(nnf(phi.left), negate(phi.right), phi.span)
-
-
-@negate.register
-def _(phi: ir.Iff) -> ir.Formula:
-    left, right = nnf(phi.left), nnf(phi.right)
-    nleft, nright = negate(phi.left), negate(phi.right)
-    return ir.Or(ir.And(left, nright, phi.span), ir.And(right, nleft, phi.span), phi.span)
-
-
-@negate.register
-def _(phi: ir.Next) -> ir.Formula:
-    return ir.Next(negate(phi.arg), phi.span)
-
-
-@negate.register
-def _(phi: ir.Eventually) -> ir.Formula:
-    return ir.Always(phi.lo, phi.hi, negate(phi.arg), phi.span)
-
-
-@negate.register
-def _(phi: ir.Always) -> ir.Formula:
-    return ir.Eventually(phi.lo, phi.hi, negate(phi.arg), phi.span)
-
-
-@negate.register
-def _(phi: ir.Until) -> ir.Formula:
-    return ir.Not(nnf(phi), phi.span)
 
 
 # --------------------------------------------------------------------- facts

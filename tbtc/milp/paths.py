@@ -111,8 +111,8 @@ class PathSolver:
         self.inside = keep
         delta = np.stack([self.domain[s][None, :] - np.asarray(original[s], float)[:, None]
                           for s in governed])                   # (k, n, f)
-        self.cost = {"l1": np.abs(delta).sum(axis=0), "linf": np.abs(delta).max(axis=0),
-                     "l2": (delta ** 2).sum(axis=0)}[metric]
+        self.cost = (delta ** 2).sum(axis=0) if metric == "l2" else \
+            np.abs(delta).max(axis=0) if metric == "linf" else np.abs(delta).sum(axis=0)
         self.start = None
         if not free_start:
             at = np.ones(self.size, dtype=bool)

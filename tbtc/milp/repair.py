@@ -18,6 +18,12 @@ witness segmentation and robustness witnesses (:mod:`tbtc.milp.encode_landmark`)
 segmentations of the offline evaluator, then the same ones with only the tree
 and temporal choices fixed, until the time limit.
 
+A model with finitely many states per step (``domain()`` and ``steps()``: the
+grid) is searched without a MILP solver, whatever ``solver`` says: landmarks by
+shortest path, the MILP method by branch and bound over the tree's choices
+(:mod:`tbtc.milp.paths`; ``solver_stats["solver"] == "paths"``); the solver is
+used only where that search cannot read a bound as atoms.
+
 Outcomes (``RepairResult.status``): ``"unchanged"`` (the trace already has
 ρ ≥ margin), ``"repaired"`` (a trace that the offline evaluator confirmed has
 ρ ≥ margin; integer and bool signals rounded first), ``"infeasible"``,
@@ -140,6 +146,18 @@ def _candidate(enc: Encoding, x: np.ndarray, tr: Trace, governed: tuple[str, ...
     return Trace(cols, tr.length, tr.source)
 
 
+def _with(tr: Trace, found: Mapping[str, np.ndarray]) -> Trace:
+    """The recorded trace with the columns of a shortest-path solution in place."""
+    return Trace({k: (found[k] if k in found else tr[k]) for k in tr.names}, tr.length,
+                 tr.source)
+
+
+def _path_stats(enc: Encoding, found, since: float, **extra) -> dict:
+    return {"solver": "paths", "status_solver": "optimal" if found else "infeasible",
+            "solve_time": time.perf_counter() - since, **extra, "num_vars": enc.model.num_vars,
+            "num_rows": enc.model.num_rows, "num_integer": enc.model.num_integer}
+
+
 def repair(spec: ir.Spec, trace: Trace | Mapping[str, np.ndarray], model: Dynamics | None = None,
            tree: str | ir.Tree | None = None, method: str = "milp", metric: str = "l1",
            solver: str = "highs", time_limit: float | None = None,
@@ -226,22 +244,16 @@ def repair(spec: ir.Spec, trace: Trace | Mapping[str, np.ndarray], model: Dynami
         t1 = time.perf_counter()
 
         def holds(found: dict[str, np.ndarray]) -> bool:
-            out = Trace({k: (found[k] if k in found else tr[k]) for k in tr.names}, tr.length)
-            return evaluate(node, {k: out[k] for k in out.names}).robustness >= margin + CUSHION
+            return evaluate(node, {**cols, **found}).robustness >= margin + CUSHION
 
         searched = paths.optimal(holds, deadline)
         if searched is not NotImplemented:
             found, nodes = searched
-            info = {"solver": "paths", "status_solver": "optimal" if found else "infeasible",
-                    "solve_time": time.perf_counter() - t1, "nodes": nodes,
-                    "num_vars": enc.model.num_vars, "num_rows": enc.model.num_rows,
-                    "num_integer": enc.model.num_integer}
+            info = _path_stats(enc, found, t1, nodes=nodes)
             if found is None:
                 return result(tr, "infeasible", info, 0, "no trace under the dynamics "
                               f"satisfies the tree with ρ ≥ {margin:g}")
-            out = Trace({k: (found[k] if k in found else tr[k]) for k in tr.names},
-                        tr.length, tr.source)
-            return result(out, "repaired", info, 0)
+            return result(_with(tr, found), "repaired", info, 0)
     if method == "milp":
         sol, out, why = attempt(enc.model)
         if out is not None:
@@ -297,15 +309,11 @@ def _landmark(enc: Encoding, node: ir.Tree, tr: Trace, cols: dict[str, np.ndarra
                 found = paths.solve(fix)
                 if found is not NotImplemented:
                     tried += 1
-                    last = {"solver": "paths", "status_solver": "optimal" if found else
-                            "infeasible", "solve_time": time.perf_counter() - t1,
-                            "num_vars": enc.model.num_vars, "num_rows": enc.model.num_rows,
-                            "num_integer": enc.model.num_integer}
+                    last = _path_stats(enc, found, t1)
                     if found is None:
                         continue
-                    out = Trace({k: (found[k] if k in found else tr[k]) for k in tr.names},
-                                tr.length, tr.source)
-                    rho = evaluate(node, {k: out[k] for k in out.names}).robustness
+                    out = _with(tr, found)
+                    rho = evaluate(node, {**cols, **found}).robustness
                     if rho >= enc.margin - CUSHION:
                         return result(out, "repaired", last, tried)
                     bug = bug or (f"the shortest path has ρ = {rho:g} < margin "

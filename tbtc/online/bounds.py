@@ -157,16 +157,23 @@ def _(op: Connective, k: int, box: Box) -> Pair:
         v = op.first(k)
         return v, v
     parts = [_formula(c, k, box) for c in op.children]
-    match op.node:
+    out = _connective_bounds(op.node, parts, np.minimum, np.maximum)
+    return out if out is not None else (np.full(op.n, -INF), np.full(op.n, INF))
+
+
+def _connective_bounds(node: ir.Formula, parts: list, lower, upper):
+    """Interval arithmetic of not/and/or/-> on (lo, hi) pairs — arrays with np.minimum /
+    np.maximum, floats with min / max; None for iff (no useful bound)."""
+    match node:
         case ir.Not():
             return -parts[0][1], -parts[0][0]
         case ir.And():
-            return np.minimum(parts[0][0], parts[1][0]), np.minimum(parts[0][1], parts[1][1])
+            return lower(parts[0][0], parts[1][0]), lower(parts[0][1], parts[1][1])
         case ir.Or():
-            return np.maximum(parts[0][0], parts[1][0]), np.maximum(parts[0][1], parts[1][1])
+            return upper(parts[0][0], parts[1][0]), upper(parts[0][1], parts[1][1])
         case ir.Implies():
-            return np.maximum(-parts[0][1], parts[1][0]), np.maximum(-parts[0][0], parts[1][1])
-    return np.full(op.n, -INF), np.full(op.n, INF)
+            return upper(-parts[0][1], parts[1][0]), upper(-parts[0][0], parts[1][1])
+    return None
 
 
 @_formula.register
@@ -282,16 +289,8 @@ def _(op: FirstConnective, k: int, box: Box) -> Bounds:
         v = op.first(k)
         return v, v
     parts = [_float(c, k, box) for c in op.kids]
-    match op.node:
-        case ir.Not():
-            return -parts[0][1], -parts[0][0]
-        case ir.And():
-            return min(parts[0][0], parts[1][0]), min(parts[0][1], parts[1][1])
-        case ir.Or():
-            return max(parts[0][0], parts[1][0]), max(parts[0][1], parts[1][1])
-        case ir.Implies():
-            return max(-parts[0][1], parts[1][0]), max(-parts[0][0], parts[1][1])
-    return -INF, INF
+    out = _connective_bounds(op.node, parts, min, max)
+    return out if out is not None else (-INF, INF)
 
 
 @_float.register
