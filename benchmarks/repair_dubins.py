@@ -15,8 +15,10 @@ program is an LP.
 Printed per length: median and p95 wall time of ``tbtc.repair`` (the paper's figure is
 < 3 s, the issue's target < 0.3 s), the split of the median repair into its phases
 (offline evaluation — ρ before/after, landmark segmentations, the verification —, the
-encoding, the dynamics rows, landmark witnesses and fixings, model translation, HiGHS,
-the rest), statuses, costs, ρ before/after and the model size.  ``--profile`` prints the
+witness walk and its atom rows (:mod:`tbtc.milp.witness`: the first landmark, without
+encoding the formulas), the full encoding, landmark witnesses and fixings (only when
+the first landmark fails), the dynamics rows, model translation, HiGHS, the rest),
+statuses, costs, ρ before/after and the model size.  ``--profile`` prints the
 cProfile top functions of one repair per length.
 """
 from __future__ import annotations
@@ -97,8 +99,9 @@ def demos(spec: tbtc.Spec, steps: int, count: int, seed: int = 2024) -> list[dic
 class Phases:
     """Wall time per phase of ``repair``: its module-level helpers wrapped with timers."""
 
-    NAMES = {"evaluate": "offline ρ", "encode": "encode", "witnesses": "witnesses",
-             "fixings": "fixings", "solve_exact": "solve"}
+    NAMES = {"evaluate": "offline ρ", "witness_atoms": "walk", "encode_atoms": "atom rows",
+             "encode": "encode", "witnesses": "witnesses", "fixings": "fixings",
+             "solve_exact": "solve"}
 
     def __init__(self) -> None:
         self.t: dict[str, float] = defaultdict(float)
@@ -191,7 +194,7 @@ def main() -> None:
     print(f"Dubins reach-avoid repair: {args.demos} demos per length, method={args.method}, "
           f"solver={args.solver}, metric=l1, {SPEC.relative_to(ROOT)}")
     print(f"{'steps':>6}{'median s':>10}{'p95 s':>8}{'target':>8}   statuses   model "
-          "(vars / rows / integer, all fixed by the landmark)")
+          "(vars / rows / integer)")
     for steps, med, p95, statuses, nv, nr, ni in rows:
         ok = "met" if p95 < 0.3 else "missed"
         print(f"{steps:>6}{med:>10.3f}{p95:>8.3f}{ok:>8}   "

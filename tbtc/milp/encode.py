@@ -46,11 +46,12 @@ import numpy as np
 
 from tbtc import ir
 from tbtc.milp import encode_tree
-from tbtc.milp.encode_expr import DEFAULT_SIDES, Group, Lin
+from tbtc.milp.encode_expr import DEFAULT_SIDES, Builder, Group, Lin
 from tbtc.milp.encode_stl import Encoder
 from tbtc.milp.model import Model, Solution, Status, VarType
 
-__all__ = ["encode", "solve_exact", "relaxed", "Encoding", "DEFAULT_MARGIN", "DEFAULT_SIDES"]
+__all__ = ["encode", "encode_atoms", "solve_exact", "relaxed", "Encoding", "DEFAULT_MARGIN",
+           "DEFAULT_SIDES"]
 
 INF = math.inf
 
@@ -149,6 +150,34 @@ def encode(node: ir.Tree | ir.Formula, signals: Sequence[ir.SignalDecl], length:
         model.add_row([j], [1.0], 1.0, INF, name="impossible")
     return Encoding(model, enc.states, length, None if maximize else margin,
                     r.cols[0] if maximize else None, cap, None, tuple(enc.groups), enc)
+
+
+def encode_atoms(atoms: Mapping[int, tuple[ir.Formula, ir.Expr, np.ndarray]],
+                 signals: Sequence[ir.SignalDecl], length: int, *, margin: float,
+                 fixed: Mapping[str, np.ndarray] | None = None,
+                 sides: int = DEFAULT_SIDES) -> Encoding:
+    """"ρ ≥ margin" for each atom at each of its samples: a landmark's program, without
+    the formulas around the atoms (:func:`tbtc.milp.witness.witness_atoms` finds them).
+
+    Affine predicates over state signals are one block of rows each; others are
+    lowered per sample, and the abs/min/max/polygon choices that adds are the
+    ``groups`` (for :func:`~tbtc.milp.encode_landmark.witnesses` to fix).
+    """
+    model = Model("landmark")
+    b = Builder(model, signals, length, fixed or {}, sides)
+    possible = True
+    for phi, rho, samples in atoms.values():
+        if samples.size:
+            b.predicate = phi
+            try:
+                possible = b.at_least(rho, samples, margin) and possible
+            finally:
+                b.predicate = None
+    b.flush()
+    if not possible:
+        j = b.var(0.0, 0.0, name="impossible").cols[0]
+        model.add_row([j], [1.0], 1.0, INF, name="impossible")
+    return Encoding(model, b.states, length, margin, None, INF, None, tuple(b.groups))
 
 
 def solve_exact(model: Model, solver: str = "highs", time_limit: float | None = None,

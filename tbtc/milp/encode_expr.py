@@ -125,6 +125,7 @@ class Builder:
         self._row_lo: list[float] = []
         self._row_hi: list[float] = []
         self.groups: list[Group] = []
+        self.collapsed = 0      # max terms decided by bounds, without a binary
         self.predicate: ir.Formula | None = None
         for d in signals:
             if d.name in self.fixed:
@@ -286,6 +287,7 @@ class Builder:
         finite = [terms[k] for k in keep]
         for a in finite:      # an option that no other can exceed is the max: no binary
             if all(a.lo >= b.hi for b in finite if b is not a):
+                self.collapsed += 1
                 return a
         t = self.var(min(a.lo for a in finite), max(a.hi for a in finite), name="max")
         if len(finite) == 2:  # z picks the first option, 1 − z the second
@@ -317,6 +319,39 @@ class Builder:
         names, vals, const, lo, hi = affine
         columns = self._columns
         return Lin(tuple([columns[s][k] for s in names]), vals, const, lo, hi)
+
+    def at_least(self, e: ir.Expr, samples: np.ndarray, lo: float) -> bool:
+        """e ≥ lo at each of ``samples``: one block of rows when e is affine over state
+        signals (:meth:`bound`'s template), else a row per sample.  False when some
+        sample's e reads no variable and is below lo (the rows cannot all hold)."""
+        first = self.bound(e, int(samples[0]), Sense.LOWER)
+        template = self._affine.get((id(e), Sense.LOWER))
+        if template is None:
+            ok = True
+            for k in samples.tolist():
+                lin = first if k == samples[0] else self.bound(e, k, Sense.LOWER)
+                if lin.cols:
+                    self.row(lin, lo, INF)
+                else:
+                    ok = ok and lin.const >= lo
+            return ok
+        names, vals, const, lo_e, _ = template
+        if lo_e >= lo or not any(vals):        # implied by the bounds (or no variable)
+            return lo_e >= lo or const >= lo
+        k, width = samples.size, len(names)
+        if width == 1:                         # c·x ≥ lo − const: a bound on x
+            idx = self.states[names[0]][samples]
+            lb, ub = self.model.bounds()
+            limit = (lo - const) / vals[0]
+            if vals[0] > 0:
+                self.model.set_bounds(idx, lb=np.maximum(lb[idx], limit))
+            else:
+                self.model.set_bounds(idx, ub=np.minimum(ub[idx], limit))
+            return True
+        cols = np.stack([self.states[s][samples] for s in names], axis=1)
+        self.model.add_rows(np.repeat(np.arange(k), width), cols.ravel(), np.tile(vals, k),
+                            np.full(k, lo - const), INF, name="atom")
+        return True
 
     def _lower_first(self, e: ir.Expr, k: int, sense: Sense, key: tuple) -> Lin:
         """Lower e at k and keep it as a template when it added nothing to the model and

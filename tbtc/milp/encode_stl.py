@@ -46,7 +46,7 @@ from tbtc.eval.stl import truncated_robustness
 from tbtc.milp.encode_expr import Builder, Lin, Sense
 from tbtc.passes import horizon, negate, nnf, signals_of
 
-__all__ = ["Encoder"]
+__all__ = ["Encoder", "atom_rho"]
 
 INF = math.inf
 
@@ -159,18 +159,17 @@ class Encoder(Builder):
         value.free = free
         return value
 
-    def _walk(self, fix: Mapping[int, float], relaxed: bool):
-        if self.margin is None:
-            return None
+    def active_requirements(self, fix: Mapping[int, float], relaxed: bool = False,
+                            unknown: list[int] | None = None) -> list | None:
+        """The requirements (their terms, in order) whose indicator is 1 under ``fix``.
+
+        Checks the forced-0 indicators and the choice rows on the way (a
+        :class:`ValueError` when the fixing breaks one).  A requirement whose
+        indicator is still free stops the walk (None), or with ``relaxed`` is left
+        out; the first free binary met is appended to ``unknown``.
+        """
         value = self._value(fix, {})
-        unknown: list[int] = []
-
-        def wait(j: int | None) -> bool:
-            """Note a free binary; whether the walk may go on (relaxed) or must stop."""
-            if j is not None and not unknown:
-                unknown.append(j)
-            return relaxed
-
+        wait = _waiter([] if unknown is None else unknown, relaxed)
         if self.impossible:
             raise ValueError("the encoding is infeasible")
         for y in self.forbidden:
@@ -189,16 +188,27 @@ class Encoder(Builder):
                 continue
             if (sum(vals) < at_least * v) if at_least else (sum(vals) != v):
                 raise ValueError("the fixed choices break a choice row")
-        out: dict[int, list[ir.Expr]] = {}
-        seen: set[int] = set()
-        stack: list[Lin | float] = []
+        active = []
         for t, y in self.requirements:
             v = value(y)
             if v is None:
                 if not wait(value.free(y)):
                     return None
             elif v >= 0.5:
-                stack.append(t)
+                active.append(t)
+        return active
+
+    def _walk(self, fix: Mapping[int, float], relaxed: bool):
+        if self.margin is None:
+            return None
+        unknown: list[int] = []
+        active = self.active_requirements(fix, relaxed, unknown)
+        if active is None:
+            return None
+        out: dict[int, list[ir.Expr]] = {}
+        seen: set[int] = set()
+        stack: list[Lin | float] = list(active)
+        wait = _waiter(unknown, relaxed)
         while stack:
             t = stack.pop()
             if isinstance(t, float):
@@ -337,6 +347,32 @@ class Encoder(Builder):
             self.forbidden.append(y)
 
 
+def _waiter(unknown: list[int], relaxed: bool) -> Callable[[int | None], bool]:
+    """wait(j): note free binary j (the first one only); whether a walk may go on."""
+    def wait(j: int | None) -> bool:
+        if j is not None and not unknown:
+            unknown.append(j)
+        return relaxed
+    return wait
+
+
+def atom_rho(phi: ir.Formula) -> ir.Expr | None:
+    """The robustness expression of an atom of NNF (a predicate, a bool signal, or the
+    negation of one): ρ(φ) at a sample; None when φ is not an atom."""
+    match phi:
+        case ir.BoolVar(name=name):
+            return ir.BinOp(ir.ArithOp.SUB, ir.BinOp(ir.ArithOp.MUL, ir.Num(2.0), ir.Var(name)),
+                            ir.Num(1.0))
+        case ir.Compare(op=op, left=a, right=b):
+            return _PREDICATE[op](a, b)
+        case ir.Not(arg=ir.BoolVar(name=name)):
+            return ir.BinOp(ir.ArithOp.SUB, ir.Num(1.0),
+                            ir.BinOp(ir.ArithOp.MUL, ir.Num(2.0), ir.Var(name)))
+        case ir.Not(arg=ir.Compare(op=op, left=a, right=b)):
+            return ir.Neg(_PREDICATE[op](a, b))
+    return None
+
+
 def _in_bounds(domain: Mapping[str, np.ndarray],
                decls: Mapping[str, ir.SignalDecl]) -> dict[str, np.ndarray]:
     """The domain's states that lie inside the declared bounds of its signals."""
@@ -368,23 +404,16 @@ def _(phi: ir.BoolConst, enc: Encoder, p: int, e: int) -> Lin | float:
     return INF if phi.value else -INF
 
 
-@_term.register
-def _(phi: ir.BoolVar, enc: Encoder, p: int, e: int) -> Lin | float:
-    if p > e:
-        return -INF
-    return _atom(ir.BinOp(ir.ArithOp.SUB, ir.BinOp(ir.ArithOp.MUL, ir.Num(2.0), ir.Var(phi.name)),
-                          ir.Num(1.0)), phi, enc, p)
+@_term.register(ir.BoolVar)
+@_term.register(ir.Compare)
+def _(phi, enc: Encoder, p: int, e: int) -> Lin | float:
+    return -INF if p > e else _atom(phi, enc, p)
 
 
-@_term.register
-def _(phi: ir.Compare, enc: Encoder, p: int, e: int) -> Lin | float:
-    if p > e:
-        return -INF
-    return _atom(_PREDICATE[phi.op](phi.left, phi.right), phi, enc, p)
-
-
-def _atom(rho: ir.Expr, phi: ir.Formula, enc: Encoder, p: int) -> Lin | float:
-    rho = enc._rhos.setdefault(id(phi), rho)   # one object per predicate (caches by identity)
+def _atom(phi: ir.Formula, enc: Encoder, p: int) -> Lin | float:
+    rho = enc._rhos.get(id(phi))
+    if rho is None:        # one object per predicate (caches by identity)
+        rho = enc._rhos[id(phi)] = atom_rho(phi)
     decided = enc.decided(rho, phi)
     if decided is not None:
         return decided
@@ -401,12 +430,8 @@ def _atom(rho: ir.Expr, phi: ir.Formula, enc: Encoder, p: int) -> Lin | float:
 @_term.register
 def _(phi: ir.Not, enc: Encoder, p: int, e: int) -> Lin | float:
     match phi.arg:
-        case ir.BoolVar(name=name):
-            return INF if p > e else _atom(
-                ir.BinOp(ir.ArithOp.SUB, ir.Num(1.0),
-                         ir.BinOp(ir.ArithOp.MUL, ir.Num(2.0), ir.Var(name))), phi, enc, p)
-        case ir.Compare(op=op, left=a, right=b):
-            return INF if p > e else _atom(ir.Neg(_PREDICATE[op](a, b)), phi, enc, p)
+        case ir.BoolVar() | ir.Compare():
+            return INF if p > e else _atom(phi, enc, p)
         case ir.Until():
             return _release(phi, enc, p, e)
     return enc.term(nnf(phi), p, e)

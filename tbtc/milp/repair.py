@@ -16,7 +16,12 @@ gap).  ``method="landmark"`` fixes all of them from the recorded trace — its
 witness segmentation and robustness witnesses (:mod:`tbtc.milp.encode_landmark`)
 — which leaves an LP; when that LP is infeasible it tries the next-best
 segmentations of the offline evaluator, then the same ones with only the tree
-and temporal choices fixed, until the time limit.
+and temporal choices fixed, until the time limit.  The first landmark is built
+without encoding the formulas: the witness walk (:mod:`tbtc.milp.witness`)
+lists the atoms it requires, which become rows (or bounds) next to the
+dynamics, so a 1000-step continuous repair costs about its LP
+(``solver_stats["landmark"] == "witness atoms"``); the full encoding is built
+only when that landmark fails.
 
 A model with finitely many states per step (``domain()`` and ``steps()``: the
 grid) is searched without a MILP solver, whatever ``solver`` says: landmarks by
@@ -49,11 +54,13 @@ import numpy as np
 from tbtc import ir
 from tbtc.errors import RepairFailed, SolverUnavailable, UsageError
 from tbtc.eval.offline import evaluate
-from tbtc.milp.encode import DEFAULT_MARGIN, DEFAULT_SIDES, Encoding, encode, solve_exact
+from tbtc.milp.encode import (DEFAULT_MARGIN, DEFAULT_SIDES, Encoding, encode, encode_atoms,
+                              solve_exact)
 from tbtc.milp.dynamics import Dynamics
 from tbtc.milp.encode_landmark import fixings, witnesses
 from tbtc.milp.model import Model, Solution, Status, VarType
 from tbtc.milp.paths import PathSolver
+from tbtc.milp.witness import Infeasible, witness_atoms
 from tbtc.passes import signals_of
 from tbtc.trace import Trace, validate
 
@@ -203,25 +210,25 @@ def repair(spec: ir.Spec, trace: Trace | Mapping[str, np.ndarray], model: Dynami
     if before >= margin:
         return result(tr, "unchanged", {}, 0, f"ρ = {before:g} ≥ margin {margin:g} already")
     fixed = {s: cols[s] for s in spec.signal_names if s not in governed}
+    deadline = None if time_limit is None else t0 + time_limit
+    quick = 0
+    if method == "landmark" and not PathSolver.applies(model) and (
+            deadline is None or time.perf_counter() < deadline):
+        found = _witness_landmark(node, spec.signals, tr, cols, fixed, governed, model, metric,
+                                  solver, margin, sides, free_start, deadline)
+        if found is not None:
+            return result(found[0], "repaired", found[1], 1)
+        quick = 1
     domain = getattr(model, "domain", None)
     enc = encode(node, spec.signals, tr.length, margin=margin + CUSHION, fixed=fixed,
                  sides=sides, domain=domain() if domain is not None else None)
     if enc.static is not None:
         return result(tr, "infeasible", {}, 0, f"ρ = {enc.static:g} on the empty trace")
-    states = {s: enc.states[s] for s in governed}
-    original = {s: cols[s] for s in governed}
-    if model is not None:
-        model.constrain(enc.model, states, cols, tr.length, free_start)   # every column:
-        # a model may read more of the recording (Dubins: a heading column)
-    elif not free_start:
-        for s in governed:
-            enc.model.fix(states[s][:1], original[s][:1])
-    _set_distance(enc.model, states, original, metric)
+    _constrain(enc, model, governed, cols, tr.length, free_start, metric)
     paths = PathSolver(enc.encoder, model, cols, governed, metric, margin + CUSHION,
                        free_start) if PathSolver.applies(model) else None
     if paths is None:      # shortest paths need no QP for l2
         _check_solver(enc, metric, method, solver)
-    deadline = None if time_limit is None else t0 + time_limit
 
     def attempt(m: Model) -> tuple[Solution, Trace | None, str]:
         left = None if deadline is None else max(deadline - time.perf_counter(), 1e-3)
@@ -234,11 +241,6 @@ def repair(spec: ir.Spec, trace: Trace | Mapping[str, np.ndarray], model: Dynami
             return sol, out, ""
         return sol, None, (f"the solver's trace has ρ = {rho:g} < margin {margin:g} per the "
                            "offline evaluator (an encoding bug: please report it)")
-
-    def stats(sol: Solution, m: Model) -> dict:
-        return dict(sol.stats, solver=sol.solver, status_solver=sol.status.value,
-                    objective=sol.objective, solve_time=sol.runtime, num_vars=m.num_vars,
-                    num_rows=m.num_rows, num_integer=m.num_integer)
 
     if method == "milp" and paths is not None:
         t1 = time.perf_counter()
@@ -257,14 +259,71 @@ def repair(spec: ir.Spec, trace: Trace | Mapping[str, np.ndarray], model: Dynami
     if method == "milp":
         sol, out, why = attempt(enc.model)
         if out is not None:
-            return result(out, "repaired", stats(sol, enc.model), 0)
+            return result(out, "repaired", _solver_stats(sol, enc.model), 0)
         status = {Status.INFEASIBLE: "infeasible", Status.TIME_LIMIT: "time limit"}.get(
             sol.status, "failed")
         message = why or {"infeasible": "no trace under the dynamics satisfies the tree with "
                           f"ρ ≥ {margin:g}", "time limit": "no solution within the time limit"
                           }.get(status, f"the solver returned {sol.status.value}")
-        return result(tr, status, stats(sol, enc.model), 0, message)
-    return _landmark(enc, node, tr, cols, alternatives, attempt, stats, result, deadline, paths)
+        return result(tr, status, _solver_stats(sol, enc.model), 0, message)
+    return _landmark(enc, node, tr, cols, alternatives, attempt, result, deadline, paths, quick)
+
+
+def _constrain(enc: Encoding, model: Dynamics | None, governed: tuple[str, ...],
+               cols: Mapping[str, np.ndarray], length: int, free_start: bool,
+               metric: str) -> None:
+    """The dynamics (or a fixed first sample) and the distance objective on ``enc``."""
+    states = {s: enc.states[s] for s in governed}
+    original = {s: cols[s] for s in governed}
+    if model is not None:
+        model.constrain(enc.model, states, cols, length, free_start)   # every column:
+        # a model may read more of the recording (Dubins: a heading column)
+    elif not free_start:
+        for s in governed:
+            enc.model.fix(states[s][:1], original[s][:1])
+    _set_distance(enc.model, states, original, metric)
+
+
+def _solver_stats(sol: Solution, m: Model) -> dict:
+    return dict(sol.stats, solver=sol.solver, status_solver=sol.status.value,
+                objective=sol.objective, solve_time=sol.runtime, num_vars=m.num_vars,
+                num_rows=m.num_rows, num_integer=m.num_integer)
+
+
+def _witness_landmark(node: ir.Tree, signals, tr: Trace, cols: dict[str, np.ndarray],
+                      fixed: dict[str, np.ndarray], governed: tuple[str, ...],
+                      model: Dynamics | None, metric: str, solver: str, margin: float,
+                      sides: int, free_start: bool, deadline: float | None
+                      ) -> tuple[Trace, dict] | None:
+    """The first landmark — the trace's witness segmentation, every choice as the trace
+    makes it — as a program over just the atoms it requires (:mod:`tbtc.milp.witness`):
+    no formula is encoded, so a long trace costs little more than its LP.  The verified
+    trace and the solver's stats, or None when the landmark does not fit, is
+    infeasible or out of time (:func:`_landmark` then goes through every landmark)."""
+    if metric == "l2" and solver == "highs" and any(
+            d.type is not ir.SigType.REAL for d in signals if d.name in governed):
+        return None                       # integer states: a MIQP; the full path says so
+    ev = evaluate(node, cols, segments=True)
+    try:
+        atoms = witness_atoms(node, signals, cols, ev.segments, fixed)
+    except Infeasible:
+        return None
+    if atoms is None:
+        return None
+    enc = encode_atoms(atoms, signals, tr.length, margin=margin + CUSHION, fixed=fixed,
+                       sides=sides)
+    fix = witnesses(enc.groups, cols)
+    if fix:
+        enc.model.fix(np.fromiter(fix, dtype=np.int64), np.fromiter(fix.values(), dtype=float))
+    _constrain(enc, model, governed, cols, tr.length, free_start, metric)
+    left = None if deadline is None else max(deadline - time.perf_counter(), 1e-3)
+    sol = solve_exact(enc.model, solver, time_limit=left)
+    if not sol.status.has_solution:
+        return None
+    out = _candidate(enc, sol.x, tr, governed)
+    if evaluate(node, {k: out[k] for k in out.names}).robustness < margin:
+        return None
+    return out, dict(_solver_stats(sol, enc.model), landmark="witness atoms")
 
 
 def _check_solver(enc: Encoding, metric: str, method: str, solver: str) -> None:
@@ -284,8 +343,8 @@ def _check_solver(enc: Encoding, metric: str, method: str, solver: str) -> None:
 
 
 def _landmark(enc: Encoding, node: ir.Tree, tr: Trace, cols: dict[str, np.ndarray],
-              alternatives: int, attempt: Callable, stats: Callable, result: Callable,
-              deadline: float | None, paths: PathSolver | None) -> RepairResult:
+              alternatives: int, attempt: Callable, result: Callable,
+              deadline: float | None, paths: PathSolver | None, tried: int = 0) -> RepairResult:
     """Landmarks in order: each segmentation fully fixed, then with the expression
     choices free; the first verified trace wins.  With ``paths`` (a finite-state
     model) only the second round runs: a shortest path solves it exactly, and a
@@ -293,7 +352,7 @@ def _landmark(enc: Encoding, node: ir.Tree, tr: Trace, cols: dict[str, np.ndarra
     ev = evaluate(node, cols, segments=True, alternatives=alternatives)
     segmentations = [ev.segments, *ev.alternatives]
     seen: set[frozenset] = set()
-    tried, last, bug, timed_out = 0, None, "", False
+    last, bug, timed_out = None, "", False
     for full in (True, False) if paths is None else (False,):
         witness = witnesses(enc.groups, cols, expressions=full)
         for segs in segmentations:
@@ -325,7 +384,7 @@ def _landmark(enc: Encoding, node: ir.Tree, tr: Trace, cols: dict[str, np.ndarra
                 m.fix(np.fromiter(fix, dtype=np.int64), np.fromiter(fix.values(), dtype=float))
             tried += 1
             sol, out, why = attempt(m)
-            last, bug = stats(sol, m), bug or why
+            last, bug = _solver_stats(sol, m), bug or why
             timed_out = timed_out or sol.status is Status.TIME_LIMIT
             if out is not None:
                 return result(out, "repaired", last, tried)

@@ -1,0 +1,155 @@
+"""The witness walk (tbtc.milp.witness) against the encoder it stands in for, and the
+reference evaluator.
+
+Laws, on generated trees and traces with the trace's witness segmentation:
+the atoms the walk requires are exactly those the full satisfaction encoding
+requires once its binaries are fixed by the same landmark (``active_atoms``);
+the smallest of their values on the trace is ρ(T) (the witness of a max-min);
+and a repair that takes the walk's program costs what the fully encoded
+landmark costs.
+"""
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+from budget import examples
+from hypothesis import assume, given, note, settings
+from hypothesis import strategies as st
+
+import tbtc
+from tbtc import ir
+from tbtc.errors import EncodingError
+from tbtc.eval.expr import eval_expr
+from tbtc.eval.offline import evaluate
+from tbtc.eval.reference import tree_robustness
+from tbtc.milp.dynamics import Dubins, SingleIntegrator
+from tbtc.milp.encode import encode, solve_exact
+from tbtc.milp.encode_landmark import fixings, witnesses
+from tbtc.milp.repair import CUSHION, _constrain, repair
+from tbtc.milp.witness import Infeasible, witness_atoms
+from tbtc.testing import signals, traces, trees
+
+MARGIN = 0.25
+
+_SIGNALS = signals(max_real=2, max_int=1, max_bool=1)
+_CASES = _SIGNALS.flatmap(lambda s: st.tuples(
+    st.just(s), trees(s, max_depth=3, formula_depth=2), traces(s, min_len=1, max_len=9)))
+
+
+def _walk(tree, sigs, cols):
+    segs = evaluate(tree, cols, segments=True).segments
+    try:
+        return witness_atoms(tree, sigs, cols, segs), segs
+    except Infeasible:
+        return Infeasible, segs
+
+
+def _pairs(atoms) -> set:
+    return {(rho, int(p)) for _, rho, samples in atoms.values() for p in samples}
+
+
+@settings(max_examples=examples(400, 60), deadline=None)
+@given(_CASES)
+def test_the_walk_requires_the_atoms_of_the_fixed_encoding(case):
+    sigs, tree, cols = case
+    note(repr(tree))
+    n = len(next(iter(cols.values())))
+    walked, segs = _walk(tree, sigs, cols)
+    try:
+        enc = encode(tree, sigs, n, margin=MARGIN)
+    except EncodingError:
+        return
+    fix = fixings(enc.groups, segs, witnesses(enc.groups, cols))
+    if walked is None:
+        assert fix is None
+        return
+    assert fix is not None
+    try:
+        want = enc.encoder.active_atoms(fix)
+    except ValueError:
+        assert walked is Infeasible
+        return
+    assume(want is not None)
+    if enc.encoder.collapsed:     # a choice decided by bounds: the walk may pick its twin
+        assert walked is not Infeasible
+        return
+    assert walked is not Infeasible
+    assert _pairs(walked) == {(rho, p) for p, rhos in want.items() for rho in rhos}
+
+
+@settings(max_examples=examples(400, 60), deadline=None)
+@given(_CASES)
+def test_the_least_required_atom_on_the_trace_is_its_robustness(case):
+    sigs, tree, cols = case
+    note(repr(tree))
+    n = len(next(iter(cols.values())))
+    want = tree_robustness(tree, cols, 0, n - 1)
+    walked, _ = _walk(tree, sigs, cols)
+    if want == -math.inf:
+        assert walked is Infeasible or walked is None
+        return
+    assert walked is not Infeasible and walked is not None
+    values = [float(eval_expr(rho, cols, n)[p]) for rho, p in _pairs(walked)]
+    assert min(values, default=math.inf) == want
+
+
+# --------------------------------------------------------------------- the repair program
+_XY = """signal x, y : real in [-1, 11]
+let box(a, b, c, d) = x >= a and x <= b and y >= c and y <= d
+"""
+_SPECS = st.sampled_from([
+    "tbt main = par[2](F box(4, 6, 4, 6), G not box(2.5, 3.5, 1, 3))",
+    "tbt main = seq(F[0, 3] box(2, 4, 2, 4), G x <= 9)",
+    "tbt main = fallback(G[0, 4] y >= 6, F (box(0, 2, 8, 10) and X x >= 1))",
+    "tbt main = par[1](F[2, 5] abs(x - y) <= 1, (x <= 4) U[0, 6] (y >= 5))",
+    "tbt main = G ((x >= 5) or (y <= 2) or not (x + y >= 8))",
+    "tbt main = timeout[6](not ((x <= 4) U (y >= 3)))",
+])
+
+
+def _full_landmark_cost(spec, d, model, metric: str) -> float | None:
+    node = spec.tree("main")
+    n = len(d["x"])
+    enc = encode(node, spec.signals, n, margin=MARGIN + CUSHION)
+    _constrain(enc, model, ("x", "y"), d, n, False, metric)
+    fix = fixings(enc.groups, evaluate(node, d, segments=True).segments,
+                  witnesses(enc.groups, d))
+    if fix is None:
+        return None
+    if fix:
+        enc.model.fix(np.fromiter(fix, dtype=np.int64), np.fromiter(fix.values(), dtype=float))
+    sol = solve_exact(enc.model)
+    return sol.objective if sol.status.has_solution else None
+
+
+@settings(max_examples=examples(60, 15), deadline=None)
+@given(_SPECS, st.integers(4, 12), st.integers(0, 2**32 - 1), st.sampled_from(["l1", "linf"]),
+       st.booleans())
+def test_the_witness_program_costs_what_the_encoded_landmark_costs(text, n, seed, metric,
+                                                                   dubins):
+    spec = tbtc.loads(_XY + text)
+    rng = np.random.default_rng(seed)
+    d = {"x": np.cumsum(rng.uniform(-1, 1.5, n)) + 2, "y": np.cumsum(rng.uniform(-1, 1.5, n)) + 2}
+    d = {k: np.clip(v, -1, 11) for k, v in d.items()}
+    model = Dubins(2.0, 3.0, 0.5) if dubins else SingleIntegrator(1.5, 1.0)
+    res = repair(spec, d, model, method="landmark", metric=metric, margin=MARGIN)
+    assume(res.status != "unchanged")
+    want = _full_landmark_cost(spec, d, model, metric)
+    if res.solver_stats.get("landmark") == "witness atoms":
+        assert res.robustness_after >= MARGIN
+        assert want is not None and res.cost == pytest.approx(want, rel=1e-6, abs=1e-6)
+    else:             # the first landmark failed: so does its full encoding
+        assert want is None
+
+
+def test_a_long_dubins_repair_takes_the_witness_program():
+    spec = tbtc.load(Path(__file__).resolve().parent.parent / "specs" / "reach_avoid.tbt")
+    t = np.linspace(0, 0.6, 400)                  # towards the goal, above the obstacle,
+    d = {"x": 1 + 6.5 * t, "y": 6.5 + 2 * t}      # stopping short of it
+    res = repair(spec, d, Dubins(1.0, 1.5, 20 / 400), method="landmark")
+    assert res.status == "repaired" and res.robustness_after >= 1e-3
+    assert res.solver_stats["landmark"] == "witness atoms" and res.landmarks_tried == 1
+    assert res.solver_stats["num_integer"] == 0
