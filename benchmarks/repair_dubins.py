@@ -18,12 +18,17 @@ Printed per length: median and p95 wall time of ``tbtc.repair`` (the paper's fig
 witness walk and its atom rows (:mod:`tbtc.milp.witness`: the first landmark, without
 encoding the formulas), the full encoding, landmark witnesses and fixings (only when
 the first landmark fails), the dynamics rows, model translation, HiGHS, the rest),
-statuses, costs, ρ before/after and the model size.  ``--profile`` prints the
-cProfile top functions of one repair per length.
+statuses, costs, ρ before/after and the model size.  The peer, in the same run and on
+the same demos: the same first landmark solved through the full encoding (every
+formula encoded, its binaries fixed by the landmark — how ``repair`` solved it before the
+witness walk, and still does when that landmark fails); the script checks both costs
+agree and prints the time ratio.  ``--profile`` prints the cProfile top functions of
+one repair per length.
 """
 from __future__ import annotations
 
 import argparse
+import copy
 import cProfile
 import functools
 import math
@@ -42,6 +47,8 @@ import tbtc  # noqa: E402
 import tbtc.milp.repair as repair_module  # noqa: E402
 from tbtc.eval.offline import evaluate  # noqa: E402
 from tbtc.milp.dynamics import Dubins  # noqa: E402
+from tbtc.milp.encode import DEFAULT_MARGIN, encode, solve_exact  # noqa: E402
+from tbtc.milp.encode_landmark import fixings, witnesses  # noqa: E402
 
 SPEC = ROOT / "specs" / "reach_avoid.tbt"
 START = np.array([1.0, 2.0])
@@ -94,6 +101,23 @@ def demos(spec: tbtc.Spec, steps: int, count: int, seed: int = 2024) -> list[dic
         if tbtc.robustness(spec, d) < 1e-3:          # only demonstrations that violate
             out.append(d)
     return out
+
+
+def full_encoding_landmark(spec: tbtc.Spec, d: dict, model: Dubins) -> tuple[float, float]:
+    """The first landmark through the full encoding, verified: (seconds, l1 cost)."""
+    t0 = time.perf_counter()
+    node, n = spec.tree("main"), len(d["x"])
+    enc = encode(node, spec.signals, n, margin=DEFAULT_MARGIN + repair_module.CUSHION)
+    repair_module._constrain(enc, model, ("x", "y"), d, n, False, "l1")
+    fix = fixings(enc.groups, evaluate(node, d, segments=True).segments,
+                  witnesses(enc.groups, d))
+    m = copy.copy(enc.model)
+    m.fix(np.fromiter(fix, dtype=np.int64), np.fromiter(fix.values(), dtype=float))
+    sol = solve_exact(m)
+    out = enc.trace(sol.x)
+    if evaluate(node, out).robustness < DEFAULT_MARGIN:
+        raise SystemExit("the full encoding's landmark did not verify")
+    return time.perf_counter() - t0, float(sum(np.abs(out[k] - d[k]).sum() for k in out))
 
 
 class Phases:
@@ -172,6 +196,11 @@ def main() -> None:
             times.append(total)
             per_split.append(phases.split(total, model.elapsed))
             results.append(res)
+        peer = [full_encoding_landmark(spec, d, model) for d in batch]
+        for r, (_, cost) in zip(results, peer):
+            if r.ok and abs(r.cost - cost) > 1e-6 * max(1.0, cost):
+                raise SystemExit(f"costs differ: witness program {r.cost}, full encoding {cost}")
+        peer_t = np.array([p[0] for p in peer])
         t = np.array(times)
         mid = int(np.argsort(t)[len(t) // 2])
         splits[steps] = per_split[mid]
@@ -180,7 +209,8 @@ def main() -> None:
         for r in results:
             statuses[r.status] += 1
         rows.append((steps, np.median(t), np.percentile(t, 95), dict(statuses),
-                     st.get("num_vars"), st.get("num_rows"), st.get("num_integer")))
+                     st.get("num_vars"), st.get("num_rows"), st.get("num_integer"),
+                     np.median(peer_t), np.median(peer_t / t)))
         details[steps] = [(r, violation(spec, d)) for r, d in zip(results, batch)]
         if args.profile:
             pr = cProfile.Profile()
@@ -193,12 +223,14 @@ def main() -> None:
 
     print(f"Dubins reach-avoid repair: {args.demos} demos per length, method={args.method}, "
           f"solver={args.solver}, metric=l1, {SPEC.relative_to(ROOT)}")
-    print(f"{'steps':>6}{'median s':>10}{'p95 s':>8}{'target':>8}   statuses   model "
-          "(vars / rows / integer)")
-    for steps, med, p95, statuses, nv, nr, ni in rows:
+    print(f"{'steps':>6}{'median s':>10}{'p95 s':>8}{'target':>8}{'full enc. s':>13}"
+          f"{'ratio':>7}   statuses   model (vars / rows / integer)")
+    for steps, med, p95, statuses, nv, nr, ni, peer_med, ratio in rows:
         ok = "met" if p95 < 0.3 else "missed"
-        print(f"{steps:>6}{med:>10.3f}{p95:>8.3f}{ok:>8}   "
+        print(f"{steps:>6}{med:>10.3f}{p95:>8.3f}{ok:>8}{peer_med:>13.3f}{ratio:>6.1f}×   "
               f"{', '.join(f'{k} {v}' for k, v in statuses.items())}   {nv} / {nr} / {ni}")
+    print("(full enc.: the same landmark through the full encoding, same demos, same costs; "
+          "ratio: median of its time / the repair's)")
     names = list(next(iter(splits.values())))
     print("\nsplit of the median repair, seconds:")
     print(f"{'steps':>6}" + "".join(f"{n:>11}" for n in names))
