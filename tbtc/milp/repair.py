@@ -216,9 +216,9 @@ def repair(spec: ir.Spec, trace: Trace | Mapping[str, np.ndarray], model: Dynami
             deadline is None or time.perf_counter() < deadline):
         found = _witness_landmark(node, spec.signals, tr, cols, fixed, governed, model, metric,
                                   solver, margin, sides, free_start, deadline)
-        if found is not None:
+        if found:
             return result(found[0], "repaired", found[1], 1)
-        quick = 1
+        quick = int(found is not None)
     domain = getattr(model, "domain", None)
     enc = encode(node, spec.signals, tr.length, margin=margin + CUSHION, fixed=fixed,
                  sides=sides, domain=domain() if domain is not None else None)
@@ -294,12 +294,13 @@ def _witness_landmark(node: ir.Tree, signals, tr: Trace, cols: dict[str, np.ndar
                       fixed: dict[str, np.ndarray], governed: tuple[str, ...],
                       model: Dynamics | None, metric: str, solver: str, margin: float,
                       sides: int, free_start: bool, deadline: float | None
-                      ) -> tuple[Trace, dict] | None:
+                      ) -> tuple[Trace, dict] | bool | None:
     """The first landmark — the trace's witness segmentation, every choice as the trace
     makes it — as a program over just the atoms it requires (:mod:`tbtc.milp.witness`):
     no formula is encoded, so a long trace costs little more than its LP.  The verified
-    trace and the solver's stats, or None when the landmark does not fit, is
-    infeasible or out of time (:func:`_landmark` then goes through every landmark)."""
+    trace and the solver's stats; False when the landmark is infeasible or out of time;
+    None when it was not tried or did not verify (:func:`_landmark` then goes through
+    every landmark, this one included)."""
     if metric == "l2" and solver == "highs" and any(
             d.type is not ir.SigType.REAL for d in signals if d.name in governed):
         return None                       # integer states: a MIQP; the full path says so
@@ -307,8 +308,8 @@ def _witness_landmark(node: ir.Tree, signals, tr: Trace, cols: dict[str, np.ndar
     try:
         atoms = witness_atoms(node, signals, cols, ev.segments, fixed)
     except Infeasible:
-        return None
-    if atoms is None:
+        return False
+    if atoms is None:                     # the segmentation does not fit the encoding
         return None
     enc = encode_atoms(atoms, signals, tr.length, margin=margin + CUSHION, fixed=fixed,
                        sides=sides)
@@ -319,10 +320,10 @@ def _witness_landmark(node: ir.Tree, signals, tr: Trace, cols: dict[str, np.ndar
     left = None if deadline is None else max(deadline - time.perf_counter(), 1e-3)
     sol = solve_exact(enc.model, solver, time_limit=left)
     if not sol.status.has_solution:
-        return None
+        return False
     out = _candidate(enc, sol.x, tr, governed)
     if evaluate(node, {k: out[k] for k in out.names}).robustness < margin:
-        return None
+        return None       # a bug: the full encoding solves this landmark again and says so
     return out, dict(_solver_stats(sol, enc.model), landmark="witness atoms")
 
 
@@ -346,7 +347,8 @@ def _landmark(enc: Encoding, node: ir.Tree, tr: Trace, cols: dict[str, np.ndarra
               alternatives: int, attempt: Callable, result: Callable,
               deadline: float | None, paths: PathSolver | None, tried: int = 0) -> RepairResult:
     """Landmarks in order: each segmentation fully fixed, then with the expression
-    choices free; the first verified trace wins.  With ``paths`` (a finite-state
+    choices free; the first verified trace wins.  ``tried`` = 1: the first of them
+    already failed as a witness program, and is not solved again.  With ``paths`` (a finite-state
     model) only the second round runs: a shortest path solves it exactly, and a
     landmark it cannot read as atoms falls back to the solver."""
     ev = evaluate(node, cols, segments=True, alternatives=alternatives)
@@ -363,6 +365,8 @@ def _landmark(enc: Encoding, node: ir.Tree, tr: Trace, cols: dict[str, np.ndarra
             if fix is None or frozenset(fix.items()) in seen:
                 continue
             seen.add(frozenset(fix.items()))
+            if tried and full and segs is ev.segments:
+                continue        # the witness program (:func:`_witness_landmark`) failed it
             if paths is not None:
                 t1 = time.perf_counter()
                 found = paths.solve(fix)
