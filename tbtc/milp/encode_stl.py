@@ -125,40 +125,6 @@ class Encoder(Builder):
         out), and the first free binary met on the way (None: the walk needed none)."""
         return self._walk(fix, relaxed=True)
 
-    def _value(self, fix: Mapping[int, float], memo: dict) -> Callable:
-        # a merged indicator y ≥ each parent is the least such value, unless its node's
-        # choice row Σ z = y pins it (z fixed)
-        pinned = memo.setdefault("pinned", {y: z for z, y, at_least in self.choices
-                                            if y in self.merged and not at_least})
-
-        def value(y: int | None) -> float | None:
-            if y is None:
-                return 1.0
-            if y in fix:
-                return fix[y]
-            if y in self.merged:
-                if y not in memo:
-                    parts = [value(j) for j in self.merged[y]]   # parents precede y
-                    least = None if None in parts else max(parts)
-                    if y in pinned and least is not None:
-                        vals = [fix.get(j) for j in pinned[y]]
-                        least = None if None in vals else max(least, sum(vals))
-                    memo[y] = least
-                return memo[y]
-            return None
-
-        def free(y: int) -> int | None:
-            """A free binary that y's value waits on."""
-            if y in self.merged:
-                for j in self.merged[y]:
-                    if value(j) is None:
-                        return free(j)
-                return next((j for j in pinned.get(y, ()) if j not in fix), None)
-            return y
-
-        value.free = free
-        return value
-
     def active_requirements(self, fix: Mapping[int, float], relaxed: bool = False,
                             unknown: list[int] | None = None) -> list | None:
         """The requirements (their terms, in order) whose indicator is 1 under ``fix``.
@@ -168,7 +134,7 @@ class Encoder(Builder):
         indicator is still free stops the walk (None), or with ``relaxed`` is left
         out; the first free binary met is appended to ``unknown``.
         """
-        value = self._value(fix, {})
+        value = _Indicators(self, fix)
         wait = _waiter([] if unknown is None else unknown, relaxed)
         if self.impossible:
             raise ValueError("the encoding is infeasible")
@@ -248,7 +214,7 @@ class Encoder(Builder):
         option each (Σ z = y), or each M-subset for par[M] (more chosen children only
         add requirements).  A formula's two-way max binary is 1 or 0.
         """
-        value = self._value(fix, {})
+        value = _Indicators(self, fix)
         owner = self._owners()
         z, y, at_least = owner.get(j, ((j,), None, -1))
         if y is not None and value(y) is None:
@@ -345,6 +311,47 @@ class Encoder(Builder):
         else:
             self.row(Lin((y,), (1.0,), 0.0, 0.0, 1.0), -INF, 0.0)
             self.forbidden.append(y)
+
+
+class _Indicators:
+    """Called with an indicator y: its value under a partial fixing (None while undecided).
+
+    A merged indicator y ≥ each parent is the least such value, unless its node's
+    choice row Σ z = y pins it (z fixed).
+    """
+
+    def __init__(self, enc: Encoder, fix: Mapping[int, float]) -> None:
+        self.enc, self.fix = enc, fix
+        self.memo: dict[int, float | None] = {}
+        self.pinned = {y: z for z, y, at_least in enc.choices
+                       if y in enc.merged and not at_least}
+
+    def __call__(self, y: int | None) -> float | None:
+        if y is None:
+            return 1.0
+        if y in self.fix:
+            return self.fix[y]
+        merged = self.enc.merged
+        if y in merged:
+            if y not in self.memo:
+                parts = [self(j) for j in merged[y]]   # parents precede y
+                least = None if None in parts else max(parts)
+                if y in self.pinned and least is not None:
+                    vals = [self.fix.get(j) for j in self.pinned[y]]
+                    least = None if None in vals else max(least, sum(vals))
+                self.memo[y] = least
+            return self.memo[y]
+        return None
+
+    def free(self, y: int) -> int | None:
+        """A free binary that y's value waits on."""
+        merged = self.enc.merged
+        if y in merged:
+            for j in merged[y]:
+                if self(j) is None:
+                    return self.free(j)
+            return next((j for j in self.pinned.get(y, ()) if j not in self.fix), None)
+        return y
 
 
 def _waiter(unknown: list[int], relaxed: bool) -> Callable[[int | None], bool]:
