@@ -197,9 +197,11 @@ def main() -> None:
             per_split.append(phases.split(total, model.elapsed))
             results.append(res)
         peer = [full_encoding_landmark(spec, d, model) for d in batch]
-        for r, (_, cost) in zip(results, peer):
-            if r.ok and abs(r.cost - cost) > 1e-6 * max(1.0, cost):
-                raise SystemExit(f"costs differ: witness program {r.cost}, full encoding {cost}")
+        for r, (_, cost) in zip(results, peer):     # the MILP may only be cheaper
+            off = r.cost - cost if args.method == "milp" else abs(r.cost - cost)
+            if r.ok and off > 1e-6 * max(1.0, cost):
+                raise SystemExit(f"costs differ: {args.method} repair {r.cost}, the full "
+                                 f"encoding's landmark {cost}")
         peer_t = np.array([p[0] for p in peer])
         t = np.array(times)
         mid = int(np.argsort(t)[len(t) // 2])
