@@ -14,7 +14,10 @@ specs/gridworld.tbt with tbtc's Grid model in three ways, interleaved:
               (tbtc.milp.paths);
 * ``pruned``  the same encoding solved by HiGHS (the Grid's rectangle-cover MILP);
 * ``highs``   the plain encoding (obstacle atoms with their abs binaries) on HiGHS, as
-              tbtc did before the shortest-path work.
+              tbtc did before the shortest-path work; for landmarks that is now the
+              witness program (tbtc.milp.witness: the first landmark's atoms, abs choices
+              fixed, with the Grid's rows), the path tbtc takes for a model without a
+              domain.
 
 Every demo's MILP cost must agree across the three (checked, unless one hits the time
 limit); landmark costs may differ (paths and pruned leave the abs choices inside

@@ -212,14 +212,16 @@ def repair(spec: ir.Spec, trace: Trace | Mapping[str, np.ndarray], model: Dynami
     fixed = {s: cols[s] for s in spec.signal_names if s not in governed}
     deadline = None if time_limit is None else t0 + time_limit
     quick = 0
-    if method == "landmark" and not PathSolver.applies(model) and (
+    domain = getattr(model, "domain", None)
+    # the first landmark as a witness program, unless a domain decides atoms (only the
+    # full encoding knows which)
+    if method == "landmark" and domain is None and (
             deadline is None or time.perf_counter() < deadline):
         found = _witness_landmark(node, spec.signals, tr, cols, fixed, governed, model, metric,
                                   solver, margin, sides, free_start, deadline)
         if found:
             return result(found[0], "repaired", found[1], 1)
         quick = int(found is not None)
-    domain = getattr(model, "domain", None)
     enc = encode(node, spec.signals, tr.length, margin=margin + CUSHION, fixed=fixed,
                  sides=sides, domain=domain() if domain is not None else None)
     if enc.static is not None:
