@@ -191,6 +191,10 @@ UNBOUNDED = [
     " not (x > 0 U[1, inf] G y < 0))",
     "seq(x > 0, x / y > 0 U y > 0)",            # φ on the last sample is never read
     "par[1](x / y > 0 U[1, inf] y > 0, F x > 0)",
+    # seq whose first children have a bounded horizon (the ship-deck shape)
+    "seq(fallback(seq(x > 1, G[0, 2] y >= 0, x < 2), seq(y > 0, timeout[2](F x > 0), y < 2)),"
+    " F x < 0)",
+    "seq(par[2](G[0, 1] x > 0, F[0, 2] y > 0), G[1, 3] y < 2, F[2, inf] x < 1)",
 ]
 
 
@@ -219,3 +223,20 @@ def test_unbounded_monitor_memo_stays_linear(tree):
     for k in range(200):
         mon.update({"x": [1.0, 2.0, -1.0, 0.5][k % 4], "y": 0.0})
     assert len(mon._ev.memo) + len(mon._ev.keep) <= 10 * 200
+
+
+def test_a_seq_of_bounded_children_keeps_linear_memory():
+    """The ship-deck spec: each approach is seq(aligned, G[0, 10] holding, facing), so a
+    seq's splits past its first child's horizon are one running max (``_seq_fixed``), and
+    the values kept across updates grow with k·H, not k²."""
+    spec = tbtc.load(GRID.replace("gridworld", "shipdeck"))
+    ns = _module(generate_python(spec))
+    mon = ns["Monitor"]()
+    rng = np.random.default_rng(0)
+    rows = [{"x": rng.uniform(-25, 25), "y": rng.uniform(-25, 25), "z": rng.uniform(0, 12),
+             "heading": rng.uniform(-3, 3)} for _ in range(150)]
+    for row in rows:
+        mon.update(row)
+    columns = {k: np.array([r[k] for r in rows]) for k in rows[0]}
+    assert _same(mon.value, reference(spec.tree("main"), columns, len(rows)))
+    assert len(mon._ev.keep) <= 60 * len(rows)

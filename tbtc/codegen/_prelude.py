@@ -124,6 +124,19 @@ def _seq(first, rest, ev, lo, hi):
     return _max(_min2(first(ev, lo, i), rest(ev, i + 1, hi)) for i in range(lo, hi + 1))
 
 
+def _seq_fixed(first, rest, k, name, ev, lo, hi):
+    """_seq when ρ(T1, [l, i]) = ρ(T1, [l, l+k−1]) for every i ≥ l + k − 1 (T1 of bounded
+    horizon): those splits give min(ρ(T1, [l, l+k−1]), max_{t ≥ l+k} ρ(T2, [t, u])), the
+    max a recursion over t (``name``, as :func:`_suffix`; ρ(T2, ∅) past u), so a segment
+    costs O(k) and not O(u − l)."""
+    best = _max(_min2(first(ev, lo, i), rest(ev, i + 1, hi))
+                for i in range(lo, min(hi, lo + k - 2) + 1))
+    if lo + k - 1 <= hi:
+        later = _suffix(name, rest, _max2, ev, lo + k, hi, rest(ev, hi + 1, hi))
+        best = _max2(best, _min2(first(ev, lo, lo + k - 1), later))
+    return best
+
+
 def _fallback(children, ev, lo, hi):
     """ρ(fallback(T1..Tk), [l,u]) = max_{i∈[l,u]} max_j ρ(Tj, [i,u])."""
     return _max(c(ev, i, hi) for i in range(lo, hi + 1) for c in children)

@@ -15,8 +15,12 @@ O(k) together instead of O(k²).  The monitor keeps, across updates, only the
 values read on segments that end before their parent's (seq's first child,
 repeat, timeout; ``ev.keep``); the rest of the memo holds segments that end at
 the newest sample and is cleared at each update.  A seq, fallback or par of
-such operators at the root thus costs O(k) per update.  A root whose value is fixed after H + 1 samples (a leaf with a
-bounded formula of horizon H, a timeout) stops computing then.
+such operators at the root thus costs O(k) per update.  A seq whose first child's value
+is fixed after K samples (a leaf of horizon K − 1, a timeout) tries only the first K splits
+one by one; the later ones are min(that value, a running max of the rest over its
+start), so a chain of such children (the ship-deck approach, seq(aligned, G[0, 10] hold,
+facing)) costs O(K) per segment, not O(length).  A root whose value is fixed after H + 1
+samples (a leaf with a bounded formula of horizon H, a timeout) stops computing then.
 
 >>> import tbtc
 >>> spec = tbtc.loads("signal x : real\\ntbt main = seq(G[0, 1] x > 0, F x < 0)")
@@ -287,8 +291,14 @@ def _(node: ir.Leaf, em: _Emitter) -> str:
 def _(node: ir.Sequence, em: _Emitter) -> str:
     kids = [_kept(c, em) for c in node.children[:-1]] + [_subtree(node.children[-1], em)]
     rest = kids[-1]
-    for first in reversed(kids[:-1]):           # seq(T1, ..., Tn) nests to the right
-        rest = _define(em, node, "t", f"_seq({first}, {rest}, ev, lo, hi)", False)
+    for child, first in reversed(list(zip(node.children, kids[:-1]))):   # nests to the right
+        k = _freeze(child)
+        if k is None:
+            rest = _define(em, node, "t", f"_seq({first}, {rest}, ev, lo, hi)", False)
+        else:           # T1's value is fixed after k samples: the later splits are one max
+            name = em.fresh("s")
+            rest = _define(em, node, "t", f"_seq_fixed({first}, {rest}, {k}, {name!r}, ev, lo, "
+                           "hi)", False)
     return rest
 
 
