@@ -86,16 +86,18 @@ class Encoder(Builder):
         self.choices: list[tuple[tuple[int, ...], int | None, int]] = []   # Σ z = y, ≥ M·y
         self._owner: dict[int, tuple[tuple[int, ...], int | None, int]] | None = None
 
+    # the term structure below feeds :meth:`active_atoms` and its kin, which only a
+    # satisfaction encoding (margin given) has; a robustness encoding skips recording it
     def min_below(self, terms: Sequence[Lin | float]) -> Lin | float:
         t = super().min_below(terms)
-        if isinstance(t, Lin) and all(t is not a for a in terms):
+        if self.margin is not None and isinstance(t, Lin) and all(t is not a for a in terms):
             self.nodes[t.cols[0]] = ("min", tuple(terms), ())
         return t
 
     def max_below(self, terms: Sequence[Lin | float], key: tuple,
                   values: Callable | None = None) -> Lin | float:
         t = super().max_below(terms, key, values)
-        if isinstance(t, Lin) and all(t is not a for a in terms):
+        if self.margin is not None and isinstance(t, Lin) and all(t is not a for a in terms):
             g = self.groups[-1]
             z = tuple(int(j) for j in g.binaries)
             self.nodes[t.cols[0]] = ("max", tuple(terms[k] for k in g.options), z)
@@ -429,8 +431,9 @@ def _atom(phi: ir.Formula, enc: Encoder, p: int) -> Lin | float:
         lin = enc.bound(rho, p, Sense.LOWER)
     finally:
         enc.predicate = None
-    enc.atoms[id(lin)] = (rho, p)
-    enc._keep.append(lin)
+    if enc.margin is not None:
+        enc.atoms[id(lin)] = (rho, p)
+        enc._keep.append(lin)
     return lin
 
 
