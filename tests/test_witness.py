@@ -153,3 +153,29 @@ def test_a_long_dubins_repair_takes_the_witness_program():
     assert res.status == "repaired" and res.robustness_after >= 1e-3
     assert res.solver_stats["landmark"] == "witness atoms" and res.landmarks_tried == 1
     assert res.solver_stats["num_integer"] == 0
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_a_recorded_signal_the_model_does_not_govern_enters_as_data(seed):
+    """z is recorded, not repaired: its atoms read its column (rows per sample, not a
+    template), in the witness program as in the full encoding."""
+    spec = tbtc.loads("signal x, y, z : real in [-1, 11]\ntbt main = par[2](F (x + z >= 6 "
+                      "and y >= 4), G (abs(x - z) <= 4 or y >= 3))")
+    rng = np.random.default_rng(seed)
+    n = 15
+    d = {s: np.clip(np.cumsum(rng.uniform(-0.5, 1, n)), -1, 11) for s in ("x", "y")}
+    d["z"] = rng.uniform(0, 5, n)
+    model = SingleIntegrator(1.0, 1.0)
+    res = repair(spec, d, model, method="landmark")
+    node = spec.tree("main")
+    enc = encode(node, spec.signals, n, margin=1e-3 + CUSHION, fixed={"z": d["z"]})
+    _constrain(enc, model, ("x", "y"), d, n, False, "l1")
+    fix = fixings(enc.groups, evaluate(node, d, segments=True).segments,
+                  witnesses(enc.groups, d))
+    enc.model.fix(np.fromiter(fix, dtype=np.int64), np.fromiter(fix.values(), dtype=float))
+    sol = solve_exact(enc.model)
+    if res.solver_stats.get("landmark") == "witness atoms":
+        assert np.array_equal(res.trace["z"], d["z"])
+        assert res.cost == pytest.approx(sol.objective, rel=1e-6, abs=1e-6)
+    else:
+        assert res.status == "unchanged" or not sol.status.has_solution
