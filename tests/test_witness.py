@@ -20,7 +20,6 @@ from hypothesis import assume, given, note, settings
 from hypothesis import strategies as st
 
 import tbtc
-from tbtc import ir
 from tbtc.errors import EncodingError
 from tbtc.eval.expr import eval_expr
 from tbtc.eval.offline import evaluate
