@@ -182,12 +182,19 @@ def _(op: FirstWindow, k: int, box: Box) -> Pair:
     if op.settle is not None and k >= op.settle:
         v = op.first(k)
         return v, v
-    lo, hi, e = static_range(op.node.arg, box)
-    if op.hi is not None:
+    return _window_bounds(op.acc.copy(), op.node, op.hi is not None, box, np.minimum,
+                          np.maximum)
+
+
+def _window_bounds(acc, node: ir.Formula, bounded: bool, box: Box, lower, upper):
+    """F/G from position 0 with the final terms' extremum ``acc`` (an array, or a float):
+    every other term lies in the operand's static range, or is ρ(∅) past a bounded end."""
+    lo, hi, e = static_range(node.arg, box)
+    if bounded:
         lo, hi = min(lo, e), max(hi, e)
-    if isinstance(op.node, ir.Always):
-        return np.minimum(op.acc, lo), op.acc.copy()
-    return op.acc.copy(), np.maximum(op.acc, hi)
+    if isinstance(node, ir.Always):
+        return lower(acc, lo), acc
+    return acc, upper(acc, hi)
 
 
 @_formula.register
@@ -265,12 +272,7 @@ def _(op: FloatWindow, k: int, box: Box) -> Bounds:
     if op.settle is not None and k >= op.settle:
         v = op.first(k)
         return v, v
-    lo, hi, e = static_range(op.node.arg, box)
-    if op.hi is not None:
-        lo, hi = min(lo, e), max(hi, e)
-    if op.always:
-        return min(op.acc, lo), op.acc
-    return op.acc, max(op.acc, hi)
+    return _window_bounds(op.acc, op.node, op.hi is not None, box, min, max)
 
 
 @_float.register
