@@ -222,6 +222,9 @@ def repair(spec: ir.Spec, trace: Trace | Mapping[str, np.ndarray], model: Dynami
         if found:
             return result(found[0], "repaired", found[1], 1)
         quick = int(found is not None)
+    if method == "landmark" and deadline is not None and time.perf_counter() >= deadline:
+        return result(tr, "time limit", {}, quick, "no landmark verified within the time "
+                      f"limit ({quick} tried)")        # not worth the full encoding
     enc = encode(node, spec.signals, tr.length, margin=margin + CUSHION, fixed=fixed,
                  sides=sides, domain=domain() if domain is not None else None)
     if enc.static is not None:
