@@ -311,7 +311,7 @@ def _witness_landmark(node: ir.Tree, signals, tr: Trace, cols: dict[str, np.ndar
         return None                       # integer states: a MIQP; the full path says so
     ev = evaluate(node, cols, segments=True)
     try:
-        atoms = witness_atoms(node, signals, cols, ev.segments, fixed)
+        atoms = witness_atoms(node, signals, cols, ev.segments)
     except Infeasible:
         return False
     if atoms is None:                     # the segmentation does not fit the encoding

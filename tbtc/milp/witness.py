@@ -54,8 +54,7 @@ class _Leaves(Encoder):
 
 
 def witness_atoms(tree: ir.Tree, signals: Sequence[ir.SignalDecl],
-                  columns: Mapping[str, np.ndarray], segments: Sequence[Segment],
-                  fixed: Mapping[str, np.ndarray] | None = None
+                  columns: Mapping[str, np.ndarray], segments: Sequence[Segment]
                   ) -> dict[int, tuple[ir.Formula, ir.Expr, np.ndarray]] | None:
     """The atoms the landmark of ``segments`` on ``columns`` requires: {id: (atom, ρ, samples)}.
 
@@ -66,7 +65,8 @@ def witness_atoms(tree: ir.Tree, signals: Sequence[ir.SignalDecl],
     something false.
     """
     n = len(next(iter(columns.values()))) if columns else 0
-    enc = _Leaves(Model("tree"), signals, n, fixed or {}, margin=0.0)
+    known = {d.name: columns[d.name] for d in signals if d.name in columns}
+    enc = _Leaves(Model("tree"), signals, n, known, margin=0.0)   # the tree needs no states
     encode_tree.encode_tree(tree, enc)
     fix = fixings(enc.groups, segments, {})
     if fix is None:
