@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from os import PathLike
 from pathlib import Path
-from typing import Any, Mapping
+from typing import Any, Iterable, Mapping
 
 from tbtc import ir
 from tbtc.check import check_file, check_text
@@ -20,15 +20,21 @@ __all__ = ["load", "loads", "as_trace", "robustness", "evaluate", "monitor"]
 TraceLike = Any  # a Mapping name -> 1-D array, a tbtc.Trace, or a path
 
 
-def load(path: str | PathLike, params: Mapping[str, float] | None = None) -> ir.Spec:
-    """Parse and check a .tbt file (and its imports); ``params`` overrides ``param``s by name."""
-    return check_file(path, params)
+def load(path: str | PathLike, params: Mapping[str, float] | None = None,
+         include: Iterable[str | PathLike] = ()) -> ir.Spec:
+    """Parse and check a .tbt file (and its imports); ``params`` overrides ``param``s by name.
+
+    Imports are read only inside the file's folder and the ``include`` folders
+    (the environment's ``TBT_PATH`` is the command line's, not read here).
+    """
+    return check_file(path, params, include)
 
 
 def loads(text: str, params: Mapping[str, float] | None = None,
-          file: str = "<string>") -> ir.Spec:
-    """Parse and check .tbt text; imports are relative to the current folder."""
-    return check_text(text, file, params)
+          file: str = "<string>", include: Iterable[str | PathLike] = ()) -> ir.Spec:
+    """Parse and check .tbt text; imports are relative to, and confined to, the current
+    folder and the ``include`` folders."""
+    return check_text(text, file, params, None, include)
 
 
 def as_trace(spec: ir.Spec, trace: TraceLike, allow_out_of_bounds: bool = False):

@@ -3,6 +3,13 @@
 * Imports are spliced in at the place of the ``import`` (paths relative to the
   importing file); a file imported twice is read once; cycles and names defined
   twice are errors that name both places.
+* Imports are confined: an imported file must end in ``.tbt`` and lie, symlinks
+  resolved, inside the spec's root (the folder of the file given to
+  :func:`check_file`, or ``base`` for text) or an ``include`` folder; it must be
+  a regular file of at most :data:`MAX_SPEC_BYTES`, and a chain of imports may be
+  :data:`MAX_IMPORT_DEPTH` files deep.  Only .tbt files are ever read, so no
+  message can show a line of another file (``/etc/shadow``, ``/proc/self/environ``).
+  The library reads no environment variable: ``TBT_PATH`` is the command line's.
 * Consts and params are folded to numbers in statement order; params may be
   overridden by name, an unknown override is an error.
 * ``let`` macros are expanded at their use: arguments are elaborated in the
@@ -14,17 +21,24 @@
 from __future__ import annotations
 
 import math
+import os
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Mapping
+from typing import Iterable, Iterator, Mapping
 
 from tbtc import ir
 from tbtc.errors import Diagnostic, TbtCheckError, TbtError, UsageError
+from tbtc.files import FileRefused, read_bounded
 from tbtc.syntax import ast as A
 from tbtc.syntax.parser import parse
 from tbtc.elaborate import Elaborator, Fail, Symbol, suggest
 
-__all__ = ["check_text", "check_file", "check_module"]
+__all__ = ["check_text", "check_file", "check_module", "read_spec", "search_roots",
+           "MAX_SPEC_BYTES", "MAX_IMPORT_DEPTH"]
+
+
+MAX_SPEC_BYTES = 4 << 20          # a spec file, top-level or imported
+MAX_IMPORT_DEPTH = 100            # files in one chain of imports
 
 
 @dataclass
@@ -36,31 +50,122 @@ class _Program:
     diags: list[Diagnostic] = field(default_factory=list)
 
 
-def _splice(module: A.Module, base: Path, prog: _Program, stack: list[tuple[Path, ir.Span | None]],
-            done: set[Path]) -> None:
-    for stmt in module.stmts:
-        if not isinstance(stmt, A.Import):
-            prog.stmts.append((stmt, module.file))
+@dataclass(frozen=True)
+class _Frame:
+    """A file being spliced: its statements still to read, and the import that opened it."""
+
+    stmts: Iterator[A.Stmt]
+    file: str
+    path: Path
+    opened_by: ir.Span | None
+
+
+def search_roots(root: Path, include: Iterable[str | os.PathLike[str]] = ()) -> tuple[Path, ...]:
+    """The folders imports may read: ``root`` then every ``include`` folder, symlinks resolved."""
+    roots = [Path(os.path.realpath(root))]
+    for folder in include:
+        real = Path(os.path.realpath(folder))
+        if not real.is_dir():
+            raise UsageError(f"the include folder {str(folder)!r} does not exist or is not a "
+                             f"folder", None, "name an existing folder of .tbt files")
+        roots.append(real)
+    return tuple(dict.fromkeys(roots))
+
+
+def _inside(path: Path, roots: tuple[Path, ...]) -> bool:
+    return any(path.is_relative_to(r) for r in roots)
+
+
+def _resolve(written: str, folder: Path, roots: tuple[Path, ...]) -> Path | str:
+    """The real path of ``import "written"`` in a file of ``folder``, or why there is none.
+
+    A relative path is looked up next to the importing file, then in every include
+    folder; the first one that exists inside the roots wins.
+    """
+    if "\0" in written:
+        return "the path holds a NUL character"
+    if not written.endswith(".tbt"):
+        return "only .tbt files can be imported"
+    given = Path(written)
+    places = [given] if given.is_absolute() else [folder / given, *(r / given for r in roots)]
+    outside = False
+    for place in places:
+        real = Path(os.path.realpath(place))
+        if not _inside(real, roots):
+            outside = True
             continue
-        target = (base / stmt.path).resolve()
-        chain = [p for p, _ in stack]
+        if os.path.lexists(place):
+            if real.suffix != ".tbt":
+                return "it is a symlink to a file that is not a .tbt file"
+            return real
+    if outside:
+        return "it is outside the spec's folder and the include folders"
+    return "no such file"
+
+
+def _read_import(stmt: A.Import, target: Path, prog: _Program) -> str | None:
+    try:
+        return read_bounded(target, MAX_SPEC_BYTES).decode("utf-8")
+    except FileRefused as err:
+        reason = err.reason
+    except UnicodeDecodeError:
+        reason = "it is not UTF-8 text"
+    prog.diags.append(Diagnostic(f"cannot import \"{stmt.path}\": {reason}", stmt.span))
+    return None
+
+
+def _import_hint(reason: str, roots: tuple[Path, ...]) -> str:
+    if "outside" in reason or "no such file" in reason:
+        where = ", ".join(_shown_path(r) or "." for r in roots)
+        return (f"imports are read from {where}; a relative path starts at the importing "
+                "file; to import from another folder, add it to the search path (--include "
+                "DIR, TBT_PATH, or include=[...] in tbtc.load)")
+    return "import .tbt files only; rename the file or copy its definitions"
+
+
+def _splice(module: A.Module, top: Path, prog: _Program, roots: tuple[Path, ...]) -> None:
+    """Append the statements of ``module`` and of its imports, depth-first, in order.
+
+    Iterative (an explicit stack), so a long chain of imports ends in a message
+    at :data:`MAX_IMPORT_DEPTH`, never in Python's recursion limit.
+    """
+    stack = [_Frame(iter(module.stmts), module.file, top, None)]
+    done = {top}
+    while stack:
+        frame = stack[-1]
+        stmt = next(frame.stmts, None)
+        if stmt is None:
+            stack.pop()
+            continue
+        if not isinstance(stmt, A.Import):
+            prog.stmts.append((stmt, frame.file))
+            continue
+        target = _resolve(stmt.path, frame.path.parent, roots)
+        if isinstance(target, str):
+            prog.diags.append(Diagnostic(f"cannot import \"{stmt.path}\": {target}", stmt.span,
+                                         _import_hint(target, roots)))
+            continue
+        chain = [f.path for f in stack]
         if target in chain:
-            cycle = " -> ".join(p.name for p in chain[chain.index(target):]) + f" -> {target.name}"
-            first = stack[chain.index(target) + 1][1] if chain.index(target) + 1 < len(stack) else None
+            k = chain.index(target)
+            cycle = " -> ".join(p.name for p in chain[k:]) + f" -> {target.name}"
+            first = stack[k + 1].opened_by if k + 1 < len(stack) else None
             notes = (Diagnostic("the cycle starts with this import", first),) if first else ()
             prog.diags.append(Diagnostic(f"import cycle: {cycle}", stmt.span,
                                          "move the shared definitions into a third file", notes))
             continue
         if target in done:
             continue
-        try:
-            text = target.read_text(encoding="utf-8")
-        except (OSError, UnicodeDecodeError) as err:
-            reason = getattr(err, "strerror", None) or str(err)
-            prog.diags.append(Diagnostic(f"cannot import \"{stmt.path}\": {reason}", stmt.span,
-                                         f"the path is relative to {base}"))
+        if len(stack) >= MAX_IMPORT_DEPTH:
+            prog.diags.append(Diagnostic(
+                f"import chain too deep: more than {MAX_IMPORT_DEPTH} files import one another "
+                f"in a chain", stmt.span, "import the shared files from one file instead of "
+                "from each other"))
             continue
         done.add(target)
+        text = _read_import(stmt, target, prog)
+        if text is None:
+            continue
         shown = _shown_path(target)
         prog.sources[shown] = text
         try:
@@ -68,9 +173,7 @@ def _splice(module: A.Module, base: Path, prog: _Program, stack: list[tuple[Path
         except TbtError as err:
             prog.diags.extend(err.diagnostics)
             continue
-        stack.append((target, stmt.span))
-        _splice(sub, target.parent, prog, stack, done)
-        stack.pop()
+        stack.append(_Frame(iter(sub.stmts), shown, target, stmt.span))
 
 
 def _shown_path(path: Path) -> str:
@@ -82,14 +185,19 @@ def _shown_path(path: Path) -> str:
 
 def check_module(module: A.Module, params: Mapping[str, float] | None = None,
                  base: Path | None = None, sources: Mapping[str, str] | None = None,
-                 path: Path | None = None) -> ir.Spec:
-    """Lower a parsed module (and everything it imports) to a checked :class:`ir.Spec`."""
+                 path: Path | None = None,
+                 include: Iterable[str | os.PathLike[str]] = ()) -> ir.Spec:
+    """Lower a parsed module (and everything it imports) to a checked :class:`ir.Spec`.
+
+    Imports may read inside ``base`` (default: the current folder) and the ``include``
+    folders only.
+    """
     prog = _Program(sources=dict(sources or {}))
     base = base if base is not None else Path.cwd()
-    top = (path.resolve() if path is not None else base / "<string>")
-    _splice(module, base, prog, [(top, None)], {top})
-    spec = _lower(prog, dict(params or {}), module.file)
-    return spec
+    roots = search_roots(base, include)
+    top = Path(os.path.realpath(path)) if path is not None else roots[0] / "<string>"
+    _splice(module, top, prog, roots)
+    return _lower(prog, dict(params or {}), module.file)
 
 
 def _lower(prog: _Program, overrides: dict[str, float], file: str) -> ir.Spec:
@@ -190,43 +298,49 @@ def _num(v: float) -> str:
 
 
 def check_text(text: str, file: str = "<string>", params: Mapping[str, float] | None = None,
-               base: Path | None = None) -> ir.Spec:
-    """Parse and check .tbt text; imports are relative to ``base`` (default: the current folder).
+               base: Path | None = None,
+               include: Iterable[str | os.PathLike[str]] = ()) -> ir.Spec:
+    """Parse and check .tbt text; imports are relative to, and confined to, ``base``
+    (default: the current folder) and the ``include`` folders.
 
     >>> check_text("signal x : real\\ntbt main = G x > 0").trees
     ['main']
     """
-    try:
-        module = parse(text, file)
-    except TbtError as err:
-        err.sources = {file: text}  # type: ignore[attr-defined]
-        raise
-    try:
-        return check_module(module, params, base, {file: text})
-    except TbtError as err:
-        err.sources = {**getattr(err, "sources", {}), file: text}  # type: ignore[attr-defined]
-        raise
+    return _check_source(text, file, params, base, None, include)
 
 
-def check_file(path: str | Path, params: Mapping[str, float] | None = None) -> ir.Spec:
-    """Parse and check a .tbt file and its imports."""
+def read_spec(path: str | os.PathLike[str]) -> str:
+    """The text of a spec file the user named: a regular UTF-8 file of at most
+    :data:`MAX_SPEC_BYTES` (so ``/dev/zero`` or a FIFO is refused, not read)."""
+    try:
+        data = read_bounded(path, MAX_SPEC_BYTES)
+    except FileRefused as err:
+        raise UsageError(f"{path}: cannot read it: {err.reason}") from None
+    try:
+        return data.decode("utf-8")
+    except UnicodeDecodeError as err:
+        line = data[:err.start].count(b"\n") + 1
+        raise UsageError(f"{path}: cannot read it: line {line} is not UTF-8 text", None,
+                         "save the spec as UTF-8") from None
+
+
+def check_file(path: str | os.PathLike[str], params: Mapping[str, float] | None = None,
+               include: Iterable[str | os.PathLike[str]] = ()) -> ir.Spec:
+    """Parse and check a .tbt file and its imports, which are confined to the file's
+    folder and the ``include`` folders.  The file itself may be anywhere."""
     path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise UsageError(f"{path}: no such file") from None
-    except IsADirectoryError:
-        raise UsageError(f"{path}: is a directory, not a .tbt file") from None
-    except (OSError, UnicodeDecodeError) as err:
-        raise UsageError(f"{path}: cannot read it ({getattr(err, 'strerror', None) or err})") from None
-    shown = str(path)
+    return _check_source(read_spec(path), str(path), params, path.parent, path, include)
+
+
+def _check_source(text: str, shown: str, params: Mapping[str, float] | None, base: Path | None,
+                  path: Path | None, include: Iterable[str | os.PathLike[str]]) -> ir.Spec:
     try:
         module = parse(text, shown)
     except TbtError as err:
         err.sources = {shown: text}  # type: ignore[attr-defined]
         raise
     try:
-        return check_module(module, params, path.parent, {shown: text}, path)
+        return check_module(module, params, base, {shown: text}, path, include)
     except TbtError as err:
         err.sources = {**getattr(err, "sources", {}), shown: text}  # type: ignore[attr-defined]
         raise

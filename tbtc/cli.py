@@ -48,6 +48,20 @@ def _params(defs: Sequence[str]) -> dict[str, float]:
     return out
 
 
+def _search_path(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--include", action="append", default=[], metavar="DIR",
+                        help="also let imports read .tbt files in DIR (repeatable; after them, "
+                             "the folders of the TBT_PATH environment variable); by default "
+                             "imports are confined to the spec's own folder")
+
+
+def _include(args) -> list[str]:
+    """--include folders, then TBT_PATH's: the only places besides a spec's folder that its
+    imports may read."""
+    env = os.environ.get("TBT_PATH", "")
+    return [*args.include, *(d for d in env.split(os.pathsep) if d)]
+
+
 # ------------------------------------------------------------------ check
 def cmd_check(args) -> int:
     from tbtc.check import check_file
@@ -55,7 +69,7 @@ def cmd_check(args) -> int:
     status = 0
     for f in args.files:
         try:
-            spec = check_file(f)
+            spec = check_file(f, include=_include(args))
         except TbtError as err:
             status = max(status, _report(err))
             continue
@@ -80,6 +94,7 @@ def _atomic_write(path: Path, text: str) -> None:
 
 
 def cmd_fmt(args) -> int:
+    from tbtc.check import read_spec
     from tbtc.syntax.parser import parse
     from tbtc.syntax.printer import format_module
 
@@ -87,10 +102,9 @@ def cmd_fmt(args) -> int:
     for f in args.files:
         path = Path(f)
         try:
-            text = path.read_text(encoding="utf-8")
-        except (OSError, UnicodeDecodeError) as err:
-            status = max(status, _report(UsageError(
-                f"{f}: cannot read it ({getattr(err, 'strerror', None) or err})")))
+            text = read_spec(path)
+        except UsageError as err:
+            status = max(status, _report(err))
             continue
         try:
             out = format_module(parse(text, f))
@@ -124,7 +138,7 @@ def cmd_eval(args) -> int:
 
     if args.alternatives < 0:
         raise UsageError("--alternatives must be a whole number >= 0")
-    spec = load(args.spec, _params(args.define))
+    spec = load(args.spec, _params(args.define), _include(args))
     tree_name = args.tree or spec.default_tree_name()
     tree = spec.tree(tree_name)
     trace = as_trace(spec, args.trace, allow_out_of_bounds=args.allow_out_of_bounds)
@@ -180,8 +194,8 @@ def cmd_monitor(args) -> int:
     from tbtc.online import make_monitor
     from tbtc.stream import read_rows
 
-    spec = load(args.spec, _params(args.define))
-    mon = make_monitor(spec, args.tree)
+    spec = load(args.spec, _params(args.define), _include(args))
+    mon = make_monitor(spec, args.tree, allow_out_of_bounds=args.allow_out_of_bounds)
     source = "<stdin>" if args.trace in (None, "-") else args.trace
     fmt = args.format or ("jsonl" if source.endswith((".jsonl", ".ndjson")) else "csv")
     try:
@@ -189,7 +203,8 @@ def cmd_monitor(args) -> int:
     except OSError as err:
         raise UsageError(f"{source}: cannot read it ({err.strerror})") from None
     with stream:
-        for k, (row, sample) in enumerate(read_rows(stream, fmt, spec.signals, source)):
+        for k, (row, sample) in enumerate(read_rows(stream, fmt, spec.signals, source,
+                                                     args.allow_out_of_bounds)):
             value = mon.update(sample)
             if args.verdict:
                 lo, hi = mon.interval()
@@ -213,7 +228,7 @@ def cmd_repair(args) -> int:
 def cmd_compile(args) -> int:
     from tbtc.api import load
 
-    spec = load(args.spec, _params(args.define))
+    spec = load(args.spec, _params(args.define), _include(args))
     target = args.target
     if target in ("python", "gym", "json"):
         from tbtc.codegen import generate_gym, generate_json, generate_python
@@ -256,6 +271,7 @@ def _build() -> argparse.ArgumentParser:
 
     c = sub.add_parser("check", help="check .tbt files; errors as FILE:LINE:COL")
     c.add_argument("files", nargs="+", metavar="FILE")
+    _search_path(c)
     c.set_defaults(func=cmd_check)
 
     f = sub.add_parser("fmt", help="print .tbt files in canonical form")
@@ -278,6 +294,7 @@ def _build() -> argparse.ArgumentParser:
     e.add_argument("--allow-out-of-bounds", action="store_true",
                    help="accept values outside the declared signal bounds")
     e.add_argument("--plot", metavar="PNG", help="plot the signals with the leaf segments")
+    _search_path(e)
     e.set_defaults(func=cmd_eval)
 
     m = sub.add_parser("monitor", help="robustness of the prefix after every row of a live trace")
@@ -291,6 +308,9 @@ def _build() -> argparse.ArgumentParser:
                    help="input format (default: from the suffix, else csv)")
     m.add_argument("--verdict", action="store_true",
                    help="also print the verdict and the interval of possible final values")
+    m.add_argument("--allow-out-of-bounds", action="store_true",
+                   help="accept values outside the declared signal bounds")
+    _search_path(m)
     m.set_defaults(func=cmd_monitor)
 
     r = sub.add_parser("repair", help="the closest trace that satisfies the spec (MILP/LP)")
@@ -313,6 +333,7 @@ def _build() -> argparse.ArgumentParser:
                    help="worker processes for a folder (default: one per CPU)")
     r.add_argument("--allow-out-of-bounds", action="store_true",
                    help="accept input values outside the declared signal bounds")
+    _search_path(r)
     r.set_defaults(func=cmd_repair)
 
     c = sub.add_parser("compile", help="generate code (python, gym, json) or a MILP (mps, lp)")
@@ -324,6 +345,7 @@ def _build() -> argparse.ArgumentParser:
                    help="override a param")
     c.add_argument("--length", type=int, metavar="N", help="trace length (mps, lp)")
     c.add_argument("--model", metavar="MODEL", help="dynamics model (mps, lp), as for repair")
+    _search_path(c)
     c.set_defaults(func=cmd_compile)
     return p
 

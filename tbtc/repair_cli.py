@@ -41,6 +41,7 @@ class RepairWork:
     model: str
     options: Mapping[str, object]
     allow_out_of_bounds: bool = False
+    include: tuple[str, ...] = ()
 
     def setup(self):
         from tbtc.api import load
@@ -48,7 +49,8 @@ class RepairWork:
 
         cache = _CACHE.get(self)
         if cache is None:
-            cache = (load(self.spec_path, dict(self.params)), parse_model(self.model))
+            cache = (load(self.spec_path, dict(self.params), self.include),
+                     parse_model(self.model))
             _CACHE[self] = cache
         return cache
 
@@ -104,7 +106,7 @@ def run_repair(args, params: Mapping[str, float]) -> int:
     if args.margin is not None:
         options["margin"] = args.margin
     work = RepairWork(args.spec, dict(params), args.tree, args.model, options,
-                      args.allow_out_of_bounds)
+                      args.allow_out_of_bounds, tuple(args.include))
     work.setup()                       # bad spec or model: one clear error before any work
     if not inp.is_dir():
         return _one(work, *pairs[0])
