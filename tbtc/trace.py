@@ -3,8 +3,9 @@
 Formats, chosen by suffix: ``.csv`` (a header of column names, extra columns
 such as ``t``/``time`` are kept but not validated), ``.npz`` (one 1-D array per
 column), ``.json`` (an object of lists, or a list of objects) and ``.jsonl`` /
-``.ndjson`` (one object per line).  A trace with no rows is allowed: it is the
-empty trace of the semantics.
+``.ndjson`` (one object per line).  A trace *file* with no samples is an error
+(see :mod:`tbtc.trace_io`); the empty trace of the semantics is given as
+in-memory columns of length 0.
 
 Every problem is a :class:`~tbtc.errors.TraceError` naming the file, the row
 and the column.  ``row`` is the row as the user finds it in the file: for CSV
@@ -16,7 +17,6 @@ position in the list.  Messages about a value also give its ``sample`` index
 """
 from __future__ import annotations
 
-import math
 from collections.abc import Callable, Iterator, Mapping, Sequence
 from typing import Any
 
@@ -24,11 +24,12 @@ import numpy as np
 
 from tbtc import ir
 from tbtc.errors import TraceError
+from tbtc.sample_rules import SampleError, column_values
+from tbtc.samples import check_columns, trace_error
 
 __all__ = ["Trace", "load_trace", "validate", "write_trace", "SUFFIXES"]
 
 SUFFIXES = (".csv", ".npz", ".json", ".jsonl", ".ndjson")
-_BOOL_WORDS = {"true": 1.0, "false": 0.0}
 RowOf = Callable[[int], int]
 
 
@@ -70,7 +71,7 @@ class Trace(Mapping[str, np.ndarray]):
         """A trace from ``{name: 1-D array or list}``; validated when ``spec_signals`` is given."""
         if spec_signals is not None:
             return validate(columns, spec_signals, source, allow_out_of_bounds)
-        arrays = {n: _convert(n, c, None, source, _position) for n, c in columns.items()}
+        arrays = {n: _convert(n, c, source, _position) for n, c in columns.items()}
         return cls(arrays, _common_length(arrays, source, _position), source)
 
     @property
@@ -101,84 +102,19 @@ class Trace(Mapping[str, np.ndarray]):
 
 
 # --------------------------------------------------------------------- validation
-def _describe(cell: Any) -> str:
-    if isinstance(cell, (float, np.floating)):
-        return "NaN" if math.isnan(cell) else ("inf" if cell > 0 else "-inf")
-    return repr(cell.strip() if isinstance(cell, str) else cell)
-
-
-def _parse_cell(cell: Any, boolean: bool) -> float:
-    """One cell as a float, or a ValueError saying why it is not one."""
-    text = cell.strip() if isinstance(cell, str) else cell
-    if text is None or text == "":
-        raise ValueError("empty cell")
-    if boolean and isinstance(text, str) and text.lower() in _BOOL_WORDS:
-        return _BOOL_WORDS[text.lower()]
-    try:
-        return float(text)
-    except (TypeError, ValueError):
-        raise ValueError(f"{text!r} is not a number") from None
-
-
-def _error(message: str, source: str | None, row_of: RowOf, name: str, i: int,
-           hint: str | None = None) -> TraceError:
-    return TraceError(f"{message} (sample {i})", file=source, row=row_of(i), column=name,
-                      hint=hint)
-
-
-def _convert(name: str, values: Any, decl: ir.SignalDecl | None, source: str | None,
-             row_of: RowOf) -> np.ndarray:
-    """Bulk float64 conversion; on failure, find the offending cell to name it."""
-    boolean = decl is not None and decl.type is ir.SigType.BOOL
+def _convert(name: str, values: Any, source: str | None, row_of: RowOf) -> np.ndarray:
+    """An undeclared column as float64 (any float, NaN included: it is not checked)."""
     try:
         arr = np.asarray(values, dtype=np.float64)
-    except (TypeError, ValueError):
-        cells = list(values)
-        out = np.empty(len(cells))
-        for i, cell in enumerate(cells):
-            try:
-                out[i] = _parse_cell(cell, boolean)
-            except ValueError as exc:
-                hint = "use 0/1 or true/false" if boolean else None
-                raise _error(str(exc), source, row_of, name, i, hint) from None
-        return out
-    if arr.ndim != 1:
-        raise TraceError(f"has shape {arr.shape}; expected one value per sample",
-                         file=source, column=name)
+    except (TypeError, ValueError, OverflowError):
+        arr = None
+    if arr is None or arr.ndim != 1:
+        try:
+            return column_values(values, (name, "real", None, None), True)
+        except SampleError as err:
+            row = row_of(err.index) if err.index is not None else None
+            raise trace_error(err, source, row) from None
     return arr
-
-
-def _check_values(arr: np.ndarray, decl: ir.SignalDecl, values: Any, source: str | None,
-                  row_of: RowOf, allow_out_of_bounds: bool) -> None:
-    """Finite, of the declared type, within the declared bounds: vectorized, then located."""
-    name = decl.name
-    bad = np.flatnonzero(~np.isfinite(arr))
-    if bad.size:
-        i = int(bad[0])
-        cell = values[i] if isinstance(values, (list, tuple)) else arr[i]
-        message = "empty cell" if cell is None else f"{_describe(cell)} is not allowed"
-        raise _error(message, source, row_of, name, i, "a trace holds finite numbers")
-    kind_checks = {
-        ir.SigType.BOOL: (lambda a: (a != 0.0) & (a != 1.0), "is not a bool",
-                          "use 0/1 or true/false"),
-        ir.SigType.INT: (lambda a: a != np.round(a), "is not an integer",
-                         f"signal {name!r} is declared int"),
-    }
-    if decl.type in kind_checks:
-        test, what, hint = kind_checks[decl.type]
-        bad = np.flatnonzero(test(arr))
-        if bad.size:
-            i = int(bad[0])
-            raise _error(f"{float(arr[i])!r} {what}", source, row_of, name, i, hint)
-    if decl.bounds is None or allow_out_of_bounds or decl.type is ir.SigType.BOOL:
-        return
-    lo, hi = decl.bounds
-    bad = np.flatnonzero((arr < lo) | (arr > hi))
-    if bad.size:
-        i = int(bad[0])
-        raise _error(f"{float(arr[i])!r} is outside the bounds [{lo:g}, {hi:g}] of signal "
-                     f"{name!r}", source, row_of, name, i,
-                     "pass --allow-out-of-bounds to accept it")
 
 
 def _common_length(arrays: Mapping[str, np.ndarray], source: str | None,
@@ -203,7 +139,8 @@ def validate(columns: Mapping[str, Any], signals: Sequence[ir.SignalDecl],
 
     Every declared signal must be a column of finite numbers of its type (bool:
     0/1 or true/false; int: whole numbers) within its bounds, unless
-    ``allow_out_of_bounds``; all of one length.  Extra columns are kept when
+    ``allow_out_of_bounds``; all of one length (the rules of
+    :mod:`tbtc.sample_rules`, applied by :func:`tbtc.samples.check_columns`).  Extra columns are kept when
     they are numeric and of that length, and otherwise dropped.  ``row_of``
     maps a sample index to the row named in errors (default: position + 1).
 
@@ -213,19 +150,10 @@ def validate(columns: Mapping[str, Any], signals: Sequence[ir.SignalDecl],
     >>> try:
     ...     validate({"x": [0.5, 2.0]}, [x])
     ... except TraceError as e:
-    ...     print(e.row, e.column, e.hint)
-    2 x pass --allow-out-of-bounds to accept it
+    ...     print(e.row, e.column, e.hint.split(" (")[0])
+    2 x pass allow_out_of_bounds=True
     """
-    declared: dict[str, np.ndarray] = {}
-    for decl in signals:
-        if decl.name not in columns:
-            have = ", ".join(repr(c) for c in columns) or "none"
-            raise TraceError(f"no column for signal {decl.name!r}; the trace's columns are: "
-                             f"{have}", file=source, column=decl.name)
-        values = columns[decl.name]
-        arr = _convert(decl.name, values, decl, source, row_of)
-        _check_values(arr, decl, values, source, row_of, allow_out_of_bounds)
-        declared[decl.name] = arr
+    declared = check_columns(columns, signals, source, allow_out_of_bounds, row_of)
     length = _common_length(declared, source, row_of)
     if not declared:
         length = max((len(v) for v in columns.values()), default=0)

@@ -1,15 +1,27 @@
 """Reading and writing trace files (LANGUAGE.md §7); :mod:`tbtc.trace` re-exports the API.
 
 See :mod:`tbtc.trace` for the row and sample numbering used in messages.
+
+Hostile files end in a :class:`~tbtc.errors.TraceError`, never a traceback or a
+hang: only regular files of at most :data:`MAX_TRACE_BYTES` (1 GiB) are read (a
+FIFO or device is refused before a byte is read); JSON nested too deeply, numbers
+beyond float64 (``1e999``, or a 5000-digit integer), non-UTF-8 text are located
+errors; an NPZ member is read only as a ``.npy`` array of numbers (never
+unpickled; structured, object or corrupt members are errors) and the archive may
+unpack to at most :data:`MAX_TRACE_BYTES`.  A UTF-8 byte-order mark is accepted.
+A trace file with no samples is an error ("has no samples").
 """
 from __future__ import annotations
 
 import csv
+import io
 import json
+import math
 import os
 import tempfile
 import warnings
 import zipfile
+import zlib
 from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
@@ -18,14 +30,23 @@ import numpy as np
 
 from tbtc import ir
 from tbtc.errors import TraceError
+from tbtc.files import FileRefused, read_bounded, size_text
 from tbtc.trace import SUFFIXES, Trace, _common_length, _position, validate
 
-__all__ = ["load_trace", "write_trace"]
+__all__ = ["load_trace", "write_trace", "MAX_TRACE_BYTES"]
 
 
 # --------------------------------------------------------------------- readers
-def _open_error(path: Path, exc: OSError) -> TraceError:
-    return TraceError(f"cannot read the trace: {exc.strerror or exc}", file=str(path))
+MAX_TRACE_BYTES = 1 << 30     # a trace file, and the unpacked arrays of an NPZ archive
+
+
+def _text(path: Path, data: bytes) -> str:
+    try:
+        return data.decode("utf-8-sig")
+    except UnicodeDecodeError as err:
+        line = data[:err.start].count(b"\n") + 1
+        raise TraceError(f"is not UTF-8 text (byte {err.start} on line {line})", file=str(path),
+                         row=line, hint="save the trace as UTF-8") from None
 
 
 def _header(row: list[str], source: str) -> list[str]:
@@ -35,18 +56,19 @@ def _header(row: list[str], source: str) -> list[str]:
             raise TraceError(f"header cell {k + 1} is empty", file=source, row=1,
                              hint="the first line names the columns, e.g. t,x,y")
         if name in names[:k]:
-            raise TraceError("appears twice in the header", file=source, row=1, column=name)
+            raise TraceError("appears twice in the header", file=source, row=1, column=name,
+                             hint="give every column its own name")
     return names
 
 
-def _read_csv_fast(path: Path, names: list[str]) -> dict[str, np.ndarray] | None:
+def _read_csv_fast(lines: list[str], names: list[str]) -> dict[str, np.ndarray] | None:
     """The whole file through numpy's C parser, or None when a cell needs a closer look."""
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
-            data = np.loadtxt(path, delimiter=",", skiprows=1, dtype=np.float64,
-                              comments=None, ndmin=2, encoding="utf-8-sig")
-    except (ValueError, OSError):
+            data = np.loadtxt(lines, delimiter=",", skiprows=1, dtype=np.float64,
+                              comments=None, ndmin=2)
+    except ValueError:
         return None
     if data.shape[0] and data.shape[1] != len(names):
         return None
@@ -54,64 +76,70 @@ def _read_csv_fast(path: Path, names: list[str]) -> dict[str, np.ndarray] | None
     return {name: data[:, k] for k, name in enumerate(names)}
 
 
-def _read_csv(path: Path, signals: Sequence[ir.SignalDecl], allow: bool) -> Trace:
+def _no_samples(source: str) -> TraceError:
+    return TraceError("has no samples", file=source,
+                      hint="a trace file needs at least one sample after its header")
+
+
+def _read_csv(path: Path, data: bytes, signals: Sequence[ir.SignalDecl], allow: bool) -> Trace:
     source = str(path)
+    text = _text(path, data)
+    reader = csv.reader(io.StringIO(text, newline=""))
     try:
-        with open(path, newline="", encoding="utf-8-sig") as f:
-            reader = csv.reader(f)
-            head = next((r for r in reader if r), None)
-            if head is None:
-                raise TraceError("the file is empty; a CSV trace starts with a header of "
-                                 "column names", file=source, hint="e.g. t,x,y")
-            names = _header(head, source)
-            fast = _read_csv_fast(path, names)
-            if fast is not None:
-                try:
-                    return validate(fast, signals, source, allow, lambda i: i + 2)
-                except TraceError:
-                    pass        # re-read slowly to name the exact line
-            lines, rows = [], []
-            for row in reader:
-                if not row:
-                    continue
-                if len(row) != len(names):
-                    raise TraceError(f"has {len(row)} cells but the header has {len(names)} "
-                                     "columns", file=source, row=reader.line_num)
-                lines.append(reader.line_num)
-                rows.append(row)
-    except OSError as exc:
-        raise _open_error(path, exc) from None
-    except UnicodeDecodeError:
-        raise TraceError("is not a text file (expected UTF-8 CSV)", file=source) from None
-    cells = dict(zip(names, map(list, zip(*rows)))) if rows else {n: [] for n in names}
+        head = next((r for r in reader if r), None)
+        if head is None:
+            raise TraceError("the file is empty; a CSV trace starts with a header of "
+                             "column names", file=source, hint="e.g. t,x,y")
+        names = _header(head, source)
+        fast = _read_csv_fast(text.splitlines(), names)
+        if fast is not None and len(next(iter(fast.values()))):
+            try:
+                return validate(fast, signals, source, allow, lambda i: i + 2)
+            except TraceError:
+                pass        # re-read slowly to name the exact line
+        lines, rows = [], []
+        for row in reader:
+            if not row:
+                continue
+            if len(row) != len(names):
+                raise TraceError(f"has {len(row)} cells but the header has {len(names)} "
+                                 "columns", file=source, row=reader.line_num)
+            lines.append(reader.line_num)
+            rows.append(row)
+    except csv.Error as err:
+        raise TraceError(f"is not valid CSV: {err}", file=source, row=reader.line_num) from None
+    if not rows:
+        raise _no_samples(source)
+    cells = dict(zip(names, map(list, zip(*rows))))
     return validate(cells, signals, source, allow, lambda i: lines[i])
 
 
-def _json_text(path: Path) -> str:
-    try:
-        return path.read_text(encoding="utf-8-sig")
-    except OSError as exc:
-        raise _open_error(path, exc) from None
-    except UnicodeDecodeError:
-        raise TraceError("is not a UTF-8 text file", file=str(path)) from None
+def _json_int(text: str) -> int | str:
+    # a longer one would meet Python's limit on int digits; as text, it is "too large"
+    return int(text) if len(text) <= 300 else text
+
+
+def _json_float(text: str) -> float | str:
+    value = float(text)
+    return text if math.isinf(value) else value
 
 
 def _decode(text: str, source: str, line: int = 1) -> Any:
     try:
-        return json.loads(text)
+        return json.loads(text, parse_int=_json_int, parse_float=_json_float)
     except json.JSONDecodeError as exc:
         raise TraceError(f"not valid JSON: {exc.msg} (line {line + exc.lineno - 1}, "
                          f"column {exc.colno})", file=source, row=line + exc.lineno - 1) from None
+    except RecursionError:
+        raise TraceError("its JSON is nested too deeply", file=source, row=line,
+                         hint="a trace is an object of lists or a list of objects") from None
 
 
 def _objects_to_columns(objects: Sequence[Any], rows: Sequence[int], source: str,
                         signals: Sequence[ir.SignalDecl]) -> dict[str, list[Any]]:
-    """Rows of ``{name: value}`` as columns; a declared signal absent from a row is an error.
-
-    No rows at all is the empty trace, whatever the signals.
-    """
+    """Rows of ``{name: value}`` as columns; a declared signal absent from a row is an error."""
     if not objects:
-        return {decl.name: [] for decl in signals}
+        raise _no_samples(source)
     names: dict[str, None] = {}
     for obj, row in zip(objects, rows):
         if not isinstance(obj, dict):
@@ -126,25 +154,28 @@ def _objects_to_columns(objects: Sequence[Any], rows: Sequence[int], source: str
     return {n: [obj.get(n) for obj in objects] for n in names}
 
 
-def _read_json(path: Path, signals: Sequence[ir.SignalDecl], allow: bool) -> Trace:
+def _read_json(path: Path, data: bytes, signals: Sequence[ir.SignalDecl], allow: bool) -> Trace:
     source = str(path)
-    data = _decode(_json_text(path), source)
-    if isinstance(data, dict):
-        for name, values in data.items():
+    value = _decode(_text(path, data), source)
+    if isinstance(value, dict):
+        for name, values in value.items():
             if not isinstance(values, list):
                 raise TraceError(f"expected a list of numbers, got {type(values).__name__}",
                                  file=source, column=name)
-        return validate(data, signals, source, allow)
-    if isinstance(data, list):
-        rows = list(range(1, len(data) + 1))
-        return validate(_objects_to_columns(data, rows, source, signals), signals, source, allow)
+        if not any(value.values()):
+            raise _no_samples(source)
+        return validate(value, signals, source, allow)
+    if isinstance(value, list):
+        rows = list(range(1, len(value) + 1))
+        return validate(_objects_to_columns(value, rows, source, signals), signals, source,
+                        allow)
     raise TraceError("expected an object of lists or a list of objects", file=source)
 
 
-def _read_jsonl(path: Path, signals: Sequence[ir.SignalDecl], allow: bool) -> Trace:
+def _read_jsonl(path: Path, data: bytes, signals: Sequence[ir.SignalDecl], allow: bool) -> Trace:
     source = str(path)
     objects, lines = [], []
-    for number, line in enumerate(_json_text(path).splitlines(), start=1):
+    for number, line in enumerate(_text(path, data).splitlines(), start=1):
         if line.strip():
             objects.append(_decode(line, source, number))
             lines.append(number)
@@ -152,23 +183,49 @@ def _read_jsonl(path: Path, signals: Sequence[ir.SignalDecl], allow: bool) -> Tr
     return validate(columns, signals, source, allow, lambda i: lines[i])
 
 
-def _read_npz(path: Path, signals: Sequence[ir.SignalDecl], allow: bool) -> Trace:
+def _npz_columns(path: Path, data: bytes) -> dict[str, np.ndarray]:
+    """Every ``.npy`` member, read without unpickling; anything else in the zip is an error."""
     source = str(path)
-    try:
-        with open(path, "rb") as f:
-            if f.read(2) != b"PK":
-                raise TraceError("is not an NPZ archive (a zip of one .npy array per signal)",
+    columns = {}
+    with zipfile.ZipFile(io.BytesIO(data)) as archive:
+        members = archive.infolist()
+        if sum(m.file_size for m in members) > MAX_TRACE_BYTES:
+            raise TraceError(f"its arrays unpack to more than {size_text(MAX_TRACE_BYTES)}",
+                             file=source)
+        for member in members:
+            if not member.filename.endswith(".npy"):
+                raise TraceError(f"member {member.filename!r} is not a .npy array",
                                  file=source, hint="numpy.savez(path, x=..., y=...) writes one")
-        with np.load(path, allow_pickle=False) as archive:
-            columns = {name: archive[name] for name in archive.files}
-    except OSError as exc:
-        raise _open_error(path, exc) from None
-    except (ValueError, EOFError, zipfile.BadZipFile) as exc:
+            name = member.filename[:-4]
+            with archive.open(member) as f:
+                try:
+                    columns[name] = np.lib.format.read_array(f, allow_pickle=False)
+                except ValueError as exc:
+                    if "allow_pickle" in str(exc):
+                        raise TraceError("holds Python objects, which are not read (loading "
+                                         "them could run code)", file=source, column=name,
+                                         hint="save numbers: np.asarray(x, dtype=float)") \
+                            from None
+                    raise TraceError(f"is not a valid .npy array ({exc})", file=source,
+                                     column=name) from None
+    return columns
+
+
+def _read_npz(path: Path, data: bytes, signals: Sequence[ir.SignalDecl], allow: bool) -> Trace:
+    source = str(path)
+    if data[:2] != b"PK":
+        raise TraceError("is not an NPZ archive (a zip of one .npy array per signal)",
+                         file=source, hint="numpy.savez(path, x=..., y=...) writes one")
+    try:
+        columns = _npz_columns(path, data)
+    except (OSError, EOFError, zipfile.BadZipFile, zlib.error, NotImplementedError) as exc:
         raise TraceError(f"cannot read the NPZ archive: {exc}", file=source) from None
+    if columns and not any(np.size(c) for c in columns.values()):
+        raise _no_samples(source)
     return validate(columns, signals, source, allow)
 
 
-_READERS: dict[str, Callable[[Path, Sequence[ir.SignalDecl], bool], Trace]] = {
+_READERS: dict[str, Callable[[Path, bytes, Sequence[ir.SignalDecl], bool], Trace]] = {
     ".csv": _read_csv, ".npz": _read_npz, ".json": _read_json,
     ".jsonl": _read_jsonl, ".ndjson": _read_jsonl,
 }
@@ -189,13 +246,18 @@ def load_trace(path: str | os.PathLike[str], signals: Sequence[ir.SignalDecl],
     >>> load_trace("missing.csv", [])
     Traceback (most recent call last):
     ...
-    tbtc.errors.TraceError: missing.csv: cannot read the trace: No such file or directory
+    tbtc.errors.TraceError: missing.csv: cannot read the trace: no such file
     """
     p = Path(path)
     if p.is_dir():
         raise TraceError("is a folder, not a trace file", file=str(p),
                          hint=f"pass one file ({', '.join(SUFFIXES)})")
-    return _READERS[_format(p)](p, signals, allow_out_of_bounds)
+    reader = _READERS[_format(p)]
+    try:
+        data = read_bounded(p, MAX_TRACE_BYTES)
+    except FileRefused as err:
+        raise TraceError(f"cannot read the trace: {err.reason}", file=str(p)) from None
+    return reader(p, data, signals, allow_out_of_bounds)
 
 
 # --------------------------------------------------------------------- writers

@@ -128,9 +128,9 @@ def test_json_lines_load(tmp_path: Path, suffix: str) -> None:
     ("e.csv", "x,n,b\n"), ("e.json", '{"x": [], "n": [], "b": []}'), ("e.json", "[]"),
     ("e.jsonl", ""),
 ])
-def test_a_trace_with_no_rows_is_the_empty_trace(tmp_path: Path, name: str, text: str) -> None:
-    tr = load_trace(write(tmp_path, name, text), SIGS)
-    assert tr.length == 0 and tr["x"].shape == (0,)
+def test_a_trace_file_with_no_rows_is_an_error(tmp_path: Path, name: str, text: str) -> None:
+    e = error(write(tmp_path, name, text))
+    assert "has no samples" in str(e) and e.file.endswith(name)
 
 
 def test_unbounded_signal_accepts_any_finite_value(tmp_path: Path) -> None:
@@ -146,6 +146,7 @@ def test_missing_signal_lists_the_columns(tmp_path: Path) -> None:
 
 @pytest.mark.parametrize("cell, message", [
     ("abc", "'abc' is not a number"), ("", "empty cell"), ("nan", "'nan' is not allowed"),
+    ("1e999", "'1e999' is too large"), ("1_0", "'1_0' is not a number"),
     ("inf", "'inf' is not allowed"), ("-Infinity", "'-Infinity' is not allowed"),
     ("true", "'true' is not a number"),
 ])
@@ -228,7 +229,7 @@ def test_duplicate_header_column_is_an_error(tmp_path: Path) -> None:
 
 def test_missing_file_is_an_error(tmp_path: Path) -> None:
     e = error(tmp_path / "none.csv")
-    assert e.file.endswith("none.csv") and "No such file" in str(e)
+    assert e.file.endswith("none.csv") and "no such file" in str(e)
 
 
 def test_a_directory_is_not_a_trace_file(tmp_path: Path) -> None:
@@ -258,7 +259,8 @@ def test_out_of_bounds_names_signal_row_value_and_bounds(tmp_path: Path) -> None
     e = error(path)
     assert (e.row, e.column) == (3, "n")
     assert "11.0 is outside the bounds [0, 10] of signal 'n'" in str(e)
-    assert e.hint == "pass --allow-out-of-bounds to accept it"
+    assert e.hint == ("pass allow_out_of_bounds=True (--allow-out-of-bounds on the command "
+                      "line) to accept it")
     assert load_trace(path, SIGS, allow_out_of_bounds=True)["n"][1] == 11.0
 
 
@@ -283,10 +285,10 @@ def test_write_then_load_is_the_identity(tmp_path: Path, suffix: str) -> None:
 
 
 @pytest.mark.parametrize("suffix", SUFFIXES)
-def test_write_then_load_keeps_the_empty_trace(tmp_path: Path, suffix: str) -> None:
+def test_the_empty_trace_written_reads_back_as_no_samples(tmp_path: Path, suffix: str) -> None:
     path = tmp_path / f"out{suffix}"
     write_trace({"x": [], "n": [], "b": []}, path)
-    assert load_trace(path, SIGS).length == 0
+    assert "has no samples" in str(error(path))
 
 
 def test_write_like_copies_missing_columns_in_order(tmp_path: Path) -> None:
@@ -317,7 +319,7 @@ def test_every_generated_trace_round_trips_in_every_format(
         sigs: tuple[ir.SignalDecl, ...], suffix: str, data: st.DataObject) -> None:
     import tempfile
 
-    cols = data.draw(traces(sigs, min_len=0, max_len=6))
+    cols = data.draw(traces(sigs, min_len=1, max_len=6))
     tr = validate(cols, sigs)
     with tempfile.TemporaryDirectory() as d:
         path = Path(d) / f"t{suffix}"
