@@ -68,11 +68,14 @@ def evaluate(spec: ir.Spec, trace: TraceLike, tree: str | None = None, segments:
     return fast(spec.tree(tree), t, t.length, segments=segments, alternatives=alternatives)
 
 
-def monitor(spec: ir.Spec, tree: str | None = None, batch: int | None = None):
+def monitor(spec: ir.Spec, tree: str | None = None, batch: int | None = None,
+            allow_out_of_bounds: bool = False):
     """An online monitor: after each ``update(sample)`` its value is ρ of the prefix so far.
 
     ``batch=N`` gives one monitor of N independent streams (arrays of shape (N, signals)).
+    Samples follow the rules of trace files (LANGUAGE.md §7); a value outside the declared
+    bounds is an error unless ``allow_out_of_bounds``.
     """
     from tbtc.online import make_monitor
 
-    return make_monitor(spec, tree, batch)
+    return make_monitor(spec, tree, batch, allow_out_of_bounds)

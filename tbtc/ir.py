@@ -397,8 +397,9 @@ class Spec:
 
         return evaluate(self, trace, tree, segments)
 
-    def monitor(self, tree: str | None = None, batch: int | None = None):
+    def monitor(self, tree: str | None = None, batch: int | None = None,
+                allow_out_of_bounds: bool = False):
         """An online monitor whose value after each sample is ρ of the prefix (LANGUAGE.md §6)."""
         from tbtc.api import monitor
 
-        return monitor(self, tree, batch)
+        return monitor(self, tree, batch, allow_out_of_bounds)

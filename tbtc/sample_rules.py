@@ -174,14 +174,17 @@ def sample_values(sample, rules, allow, index=None):
                                     "every declared signal needs a value", rule[0], index)
             out.append(one_value(sample[rule[0]], rule, allow, index))
         return out
+    if isinstance(sample, np.ndarray) and sample.ndim != 1:
+        raise SampleError(f"must be 1-D (one value per signal), got shape {sample.shape}",
+                          None, None, index)
     try:
         cells = list(sample)
     except TypeError:
         raise SampleError(f"a sample is a mapping or a sequence of values, not "
                           f"{type(sample).__name__}", None, None, index) from None
     if len(cells) != len(rules):
-        raise SampleError(f"has {len(cells)} values but there are {len(rules)} signals ("
-                          f"{', '.join(r[0] for r in rules)})", None, None, index)
+        raise SampleError(f"has shape ({len(cells)},); expected ({len(rules)},): one value "
+                          f"per signal ({', '.join(r[0] for r in rules)})", None, None, index)
     return [one_value(c, r, allow, index) for c, r in zip(cells, rules)]
 
 

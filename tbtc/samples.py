@@ -13,16 +13,36 @@ from __future__ import annotations
 from collections.abc import Callable, Mapping, Sequence
 from typing import Any
 
+import json
+import math
+
 import numpy as np
 
 from tbtc import ir
 from tbtc.errors import TraceError
 from tbtc.sample_rules import SampleError, column_values, sample_values
 
-__all__ = ["Rule", "rules", "check_columns", "SampleReader", "trace_error"]
+__all__ = ["Rule", "rules", "check_columns", "SampleReader", "trace_error", "json_values"]
 
 Rule = tuple[str, str, "float | None", "float | None"]
 RowOf = Callable[[int], int]
+
+
+def _json_int(text: str) -> int | str:
+    # a longer one would meet Python's limit on int digits; kept as text, the rules say
+    # "too large for a 64-bit float" and where
+    return int(text) if len(text) <= 300 else text
+
+
+def _json_float(text: str) -> float | str:
+    value = float(text)
+    return text if math.isinf(value) else value
+
+
+def json_values(text: str) -> Any:
+    """``json.loads`` for samples: a number beyond float64 stays text, so that the sample
+    rules name it and its place; raises ``json.JSONDecodeError`` or ``RecursionError``."""
+    return json.loads(text, parse_int=_json_int, parse_float=_json_float)
 
 
 def rules(signals: Sequence[ir.SignalDecl]) -> tuple[Rule, ...]:

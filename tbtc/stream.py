@@ -1,69 +1,72 @@
 """Rows of a live trace, read as they arrive (``tbtc monitor``): CSV with a header, or JSON lines.
 
-Each row is parsed and checked on its own so that a bad row stops the stream
-with its row number, after every earlier row has been answered.
+Each row is parsed and checked on its own (the rules of :mod:`tbtc.sample_rules`,
+the same as for trace files) so that a bad row stops the stream with its row
+number, after every earlier row has been answered.  A line longer than
+:data:`MAX_LINE` characters is an error, so an input without newlines
+(``/dev/zero``) cannot fill the memory.
 """
 from __future__ import annotations
 
 import csv
-import json
-import math
 from typing import IO, Iterator, Sequence
 
 from tbtc import ir
 from tbtc.errors import TraceError
+from tbtc.samples import SampleReader, json_values
 
-__all__ = ["read_rows", "FORMATS"]
+__all__ = ["read_rows", "FORMATS", "MAX_LINE"]
 
 FORMATS = ("csv", "jsonl")
-_TRUE, _FALSE = {"1", "true", "1.0"}, {"0", "false", "0.0"}
+MAX_LINE = 1 << 20
 
 
-def _lines(stream: IO[str]) -> Iterator[str]:
+def _lines(stream: IO[str], source: str) -> Iterator[str]:
     # readline, not iteration: a pipe's lines are answered as soon as each one arrives
-    return iter(stream.readline, "")
-
-
-def _value(cell, decl: ir.SignalDecl, source: str, row: int) -> float:
-    if decl.type is ir.SigType.BOOL:
-        text = str(cell).strip().lower()
-        if isinstance(cell, bool):
-            return 1.0 if cell else 0.0
-        if text in _TRUE:
-            return 1.0
-        if text in _FALSE:
-            return 0.0
-        raise TraceError(f"{cell!r} is not a bool (0, 1, true or false)", source, row, decl.name)
-    if isinstance(cell, bool):
-        raise TraceError(f"{cell!r} is not a number", source, row, decl.name)
-    try:
-        v = float(cell)
-    except (TypeError, ValueError):
-        shown = "an empty cell" if str(cell).strip() == "" or cell is None else repr(cell)
-        raise TraceError(f"{shown} is not a number", source, row, decl.name) from None
-    if not math.isfinite(v):
-        raise TraceError(f"{cell!r} is not a finite number", source, row, decl.name)
-    return v
+    row = 0
+    while True:
+        line = stream.readline(MAX_LINE + 1)
+        row += 1
+        if not line:
+            return
+        if len(line) > MAX_LINE:
+            raise TraceError(f"is longer than {MAX_LINE} characters", source, row,
+                             hint="one sample per line")
+        yield line
 
 
 def read_rows(stream: IO[str], fmt: str, signals: Sequence[ir.SignalDecl],
-              source: str = "<stdin>") -> Iterator[tuple[int, dict[str, float]]]:
+              source: str = "<stdin>", allow_out_of_bounds: bool = False
+              ) -> Iterator[tuple[int, dict[str, float]]]:
     """Yield ``(row, {signal: value})`` per data row; ``row`` is the line number in the input."""
+    reader = SampleReader(signals, allow_out_of_bounds)
     if fmt == "csv":
-        yield from _csv_rows(stream, signals, source)
+        yield from _csv_rows(stream, signals, source, reader)
     elif fmt == "jsonl":
-        yield from _jsonl_rows(stream, signals, source)
+        yield from _jsonl_rows(stream, signals, source, reader)
     else:  # pragma: no cover - argparse restricts the choices
         raise TraceError(f"unknown format {fmt!r}; use one of {', '.join(FORMATS)}", source)
 
 
-def _csv_rows(stream, signals, source):
-    lines = _lines(stream)
+def _header(line: str, source: str, row: int) -> list[str]:
+    header = [h.strip() for h in next(csv.reader([line.lstrip("\ufeff")]))]
+    for k, name in enumerate(header):
+        if not name:
+            raise TraceError(f"header cell {k + 1} is empty", source, row,
+                             hint="the first line names the columns, e.g. t,x,y")
+        if name in header[:k]:
+            raise TraceError("appears twice in the header", source, row, name,
+                             hint="give every column its own name")
+    return header
+
+
+def _csv_rows(stream, signals, source, reader):
+    lines = _lines(stream, source)
     header_line = 0
     header: list[str] | None = None
     for header_line, line in enumerate(lines, 1):
         if line.strip():
-            header = [h.strip() for h in next(csv.reader([line]))]
+            header = _header(line, source, header_line)
             break
     if header is None:
         return
@@ -72,29 +75,34 @@ def _csv_rows(stream, signals, source):
         raise TraceError(f"no column for signal{'s' if len(missing) > 1 else ''} "
                          f"{', '.join(map(repr, missing))}; the header has: "
                          f"{', '.join(map(repr, header))}", source, header_line)
-    where = {d.name: header.index(d.name) for d in signals}
-    for row, line in enumerate(lines, header_line + 1):
-        if not line.strip():
-            continue
+    where = [header.index(d.name) for d in signals]
+    names = [d.name for d in signals]
+    for k, (row, line) in enumerate(_numbered(lines, header_line + 1)):
         cells = next(csv.reader([line]))
         if len(cells) != len(header):
             raise TraceError(f"has {len(cells)} cells but the header has {len(header)}",
                              source, row)
-        yield row, {d.name: _value(cells[where[d.name]], d, source, row) for d in signals}
+        vals = reader.values([cells[j] for j in where], k, source, row)
+        yield row, dict(zip(names, vals))
 
 
-def _jsonl_rows(stream, signals, source):
-    for row, line in enumerate(_lines(stream), 1):
-        if not line.strip():
-            continue
+def _numbered(lines: Iterator[str], first: int) -> Iterator[tuple[int, str]]:
+    for row, line in enumerate(lines, first):
+        if line.strip():
+            yield row, line
+
+
+def _jsonl_rows(stream, signals, source, reader):
+    names = [d.name for d in signals]
+    for k, (row, line) in enumerate(_numbered(_lines(stream, source), 1)):
         try:
-            obj = json.loads(line)
+            obj = json_values(line.lstrip("\ufeff") if k == 0 else line)
         except json.JSONDecodeError as err:
             raise TraceError(f"not valid JSON: {err.msg} (column {err.colno})", source, row) \
                 from None
+        except RecursionError:
+            raise TraceError("its JSON is nested too deeply", source, row,
+                             hint="each line is one object {signal: value}") from None
         if not isinstance(obj, dict):
             raise TraceError("each line must be a JSON object of signal values", source, row)
-        for d in signals:
-            if d.name not in obj:
-                raise TraceError(f"no value for signal {d.name!r}", source, row, d.name)
-        yield row, {d.name: _value(obj[d.name], d, source, row) for d in signals}
+        yield row, dict(zip(names, reader.values(obj, k, source, row)))

@@ -16,7 +16,6 @@ from __future__ import annotations
 import csv
 import io
 import json
-import math
 import os
 import tempfile
 import warnings
@@ -31,6 +30,7 @@ import numpy as np
 from tbtc import ir
 from tbtc.errors import TraceError
 from tbtc.files import FileRefused, read_bounded, size_text
+from tbtc.samples import json_values
 from tbtc.trace import SUFFIXES, Trace, _common_length, _position, validate
 
 __all__ = ["load_trace", "write_trace", "MAX_TRACE_BYTES"]
@@ -114,19 +114,9 @@ def _read_csv(path: Path, data: bytes, signals: Sequence[ir.SignalDecl], allow: 
     return validate(cells, signals, source, allow, lambda i: lines[i])
 
 
-def _json_int(text: str) -> int | str:
-    # a longer one would meet Python's limit on int digits; as text, it is "too large"
-    return int(text) if len(text) <= 300 else text
-
-
-def _json_float(text: str) -> float | str:
-    value = float(text)
-    return text if math.isinf(value) else value
-
-
 def _decode(text: str, source: str, line: int = 1) -> Any:
     try:
-        return json.loads(text, parse_int=_json_int, parse_float=_json_float)
+        return json_values(text)
     except json.JSONDecodeError as exc:
         raise TraceError(f"not valid JSON: {exc.msg} (line {line + exc.lineno - 1}, "
                          f"column {exc.colno})", file=source, row=line + exc.lineno - 1) from None

@@ -74,7 +74,7 @@ def test_a_bad_row_stops_with_exit_1_and_keeps_earlier_lines(tmp_path):
 @pytest.mark.parametrize("content,fragment", [
     ("x\n1\n", "no column for signal 'y'"),
     ("x,y\n1,2,3\n", "has 3 cells"),
-    ("x,y\n1,inf\n", "not a finite number"),
+    ("x,y\n1,inf\n", "'inf' is not allowed"),
 ])
 def test_bad_input_messages(tmp_path, capsys, content, fragment):
     f = tmp_path / "t.csv"

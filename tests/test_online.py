@@ -198,8 +198,8 @@ XY = tbtc.loads("signal x : real\nsignal b : bool\ntbt main = G (x > 0 and b)")
 
 
 @pytest.mark.parametrize("sample, match", [
-    ({"x": 1.0}, "'b'"), ([1.0], "shape"), ({"x": math.nan, "b": 1.0}, "not finite"),
-    ({"x": 1.0, "b": 0.5}, "0 or 1"), (np.ones((2, 2)), "1-D"),
+    ({"x": 1.0}, "'b'"), ([1.0], "shape"), ({"x": math.nan, "b": 1.0}, "NaN is not allowed"),
+    ({"x": 1.0, "b": 0.5}, "0.5 is not a bool"), (np.ones((2, 2)), "1-D"),
 ])
 def test_online_bad_sample_is_a_trace_error(sample, match) -> None:
     mon = make_monitor(XY)
@@ -300,9 +300,17 @@ def test_online_mapping_that_is_not_a_dict_takes_the_checked_path() -> None:
         mon.update(MappingProxyType({"x": 2.0}))
 
 
-def test_online_out_of_bounds_sample_gives_the_whole_line() -> None:
+def test_online_out_of_bounds_sample_is_an_error_unless_allowed() -> None:
     spec = tbtc.loads("signal x : real in [0, 1]\ntbt main = G[0, 1] x > 0.5")
     mon = make_monitor(spec)
+    mon.update({"x": 0.75})
+    with pytest.raises(TraceError, match=r"5.0 is outside the bounds \[0, 1\]"):
+        mon.update({"x": 5.0})
+
+
+def test_online_allowed_out_of_bounds_sample_gives_the_whole_line() -> None:
+    spec = tbtc.loads("signal x : real in [0, 1]\ntbt main = G[0, 1] x > 0.5")
+    mon = make_monitor(spec, allow_out_of_bounds=True)
     mon.update({"x": 0.75})
     mon.update({"x": 5.0})
     assert mon.value == 0.25 and mon.interval() == (-math.inf, math.inf)

@@ -23,6 +23,8 @@ from tbtc.errors import TraceError, UsageError
 from tbtc.online.bounds import root_interval
 from tbtc.online.expr import RangeBox
 from tbtc.online.tree import TreeOp, build_tree
+from tbtc.sample_rules import SampleError, column_values
+from tbtc.samples import rules
 
 __all__ = ["BatchMonitor", "Cohort", "VERDICTS", "box"]
 
@@ -76,12 +78,14 @@ class BatchMonitor:
     [0.25, -0.25]
     """
 
-    def __init__(self, spec: ir.Spec, tree: str | None, batch: int) -> None:
+    def __init__(self, spec: ir.Spec, tree: str | None, batch: int,
+                 allow_out_of_bounds: bool = False) -> None:
         if batch < 1:
             raise UsageError(f"batch must be at least 1, got {batch}")
         self.spec, self.tree, self.n = spec, spec.tree(tree), batch
         self.names = spec.signal_names
-        self._bools = np.array([s.type is ir.SigType.BOOL for s in spec.signals], dtype=bool)
+        self.allow_out_of_bounds = allow_out_of_bounds
+        self._rules = rules(spec.signals)
         self._box = box(spec)
         lo = [s.bounds[0] if s.bounds else -math.inf for s in spec.signals]
         hi = [s.bounds[1] if s.bounds else math.inf for s in spec.signals]
@@ -141,34 +145,40 @@ class BatchMonitor:
 
     # ---- input
     def _rows(self, samples, mask: np.ndarray | None) -> np.ndarray:
-        """The checked ``(N, n_signals)`` rows; masked-out streams' rows become 0 unchecked."""
+        """The ``(N, n_signals)`` rows, every column checked by the rules of LANGUAGE.md §7
+        (:func:`tbtc.sample_rules.column_values`); masked-out streams' rows become 0
+        unchecked."""
         if isinstance(samples, Mapping):
             cols = []
             for name in self.names:
                 if name not in samples:
                     raise TraceError(f"sample {self._where()} has no value for signal "
                                      f"{name!r}", column=name)
-                cols.append(np.broadcast_to(np.asarray(samples[name], dtype=np.float64),
-                                            (self.n,)))
-            rows = np.stack(cols, axis=1)
+                cols.append(np.broadcast_to(np.asarray(samples[name]), (self.n,)))
         else:
-            rows = np.asarray(samples, dtype=np.float64)
-            if rows.shape != (self.n, len(self.names)):
-                raise TraceError(f"sample {self._where()} has shape {rows.shape}; expected "
+            block = np.asarray(samples)
+            if block.shape != (self.n, len(self.names)):
+                raise TraceError(f"sample {self._where()} has shape {block.shape}; expected "
                                  f"{(self.n, len(self.names))} (streams × signals "
                                  f"{', '.join(self.names)})")
-        if mask is not None:
-            rows = np.where(mask[:, None], rows, 0.0)
-        finite = np.isfinite(rows)
-        if finite.all() and not (self._bools.any() and
-                                 ((rows[:, self._bools] != 0) & (rows[:, self._bools] != 1)).any()):
-            return rows
-        bad = ~finite | (self._bools & (rows != 0.0) & (rows != 1.0))
-        stream, sig = map(int, np.argwhere(bad)[0])
-        what = "is not finite" if not np.isfinite(rows[stream, sig]) else "is not 0 or 1"
-        raise TraceError(f"sample {self._count[stream]}{self._stream(stream)}: value "
-                         f"{rows[stream, sig]} of signal {self.names[sig]!r} {what}",
-                         row=int(self._count[stream]), column=self.names[sig])
+            cols = list(block.T)
+        streams = None if mask is None else np.flatnonzero(mask)
+        rows = np.zeros((self.n, len(self.names)))
+        for j, (col, rule) in enumerate(zip(cols, self._rules)):
+            part = col if streams is None else col[streams]
+            try:
+                checked = column_values(part, rule, self.allow_out_of_bounds)
+            except SampleError as err:
+                stream = int(err.index if streams is None else streams[err.index]) \
+                    if err.index is not None else 0
+                k = int(self._count[stream])
+                raise TraceError(f"{err.message} (sample {k}{self._stream(stream)})",
+                                 column=err.column, hint=err.hint) from None
+            if streams is None:
+                rows[:, j] = checked
+            else:
+                rows[streams, j] = checked
+        return rows
 
     def _where(self) -> str:
         return str(int(self._count.max())) if self.n == 1 else "batch"

@@ -24,18 +24,17 @@ from __future__ import annotations
 
 import math
 from array import array
-from collections.abc import Mapping
 
 import numpy as np
 
 from tbtc import ir
-from tbtc.errors import TraceError
 from tbtc.eval.offline import Segment, evaluate
 from tbtc.online.batch import VERDICTS, BatchMonitor, Cohort, box
 from tbtc.online.bounds import float_interval
-from tbtc.online.sample import compile_reader, limits
+from tbtc.online.sample import compile_reader
 from tbtc.online.scalar import NotANumber
 from tbtc.online.scalar_root import build_root
+from tbtc.samples import SampleReader
 
 __all__ = ["Monitor", "BatchMonitor", "make_monitor"]
 
@@ -52,12 +51,13 @@ class Monitor:
     (-0.25, 'violated')
     """
 
-    def __init__(self, spec: ir.Spec, tree: str | None = None) -> None:
+    def __init__(self, spec: ir.Spec, tree: str | None = None,
+                 allow_out_of_bounds: bool = False) -> None:
         self.spec, self.tree = spec, spec.tree(tree)
         self.names = spec.signal_names
-        self._bools = [i for i, s in enumerate(spec.signals) if s.type is ir.SigType.BOOL]
-        self._limits = limits(spec)
-        self._fast = compile_reader(spec)
+        self.allow_out_of_bounds = allow_out_of_bounds
+        self._reader = SampleReader(spec.signals, allow_out_of_bounds)
+        self._fast = compile_reader(spec.signals)
         self._box = box(spec)
         self.reset()
 
@@ -89,54 +89,21 @@ class Monitor:
         self._value = v = float(c.root.out[0])
         return v
 
-    # ---- input
-    def _read(self, sample) -> list[float]:
-        k = self._k
-        if isinstance(sample, Mapping):
-            try:
-                return [float(sample[name]) for name in self.names]
-            except KeyError:
-                name = next(n for n in self.names if n not in sample)
-                raise TraceError(f"sample {k} has no value for signal {name!r}",
-                                 column=name) from None
-            except (TypeError, ValueError) as err:
-                raise TraceError(f"sample {k}: {err}") from None
-        row = np.asarray(sample, dtype=np.float64)
-        if row.ndim != 1:
-            raise TraceError(f"sample {k} must be 1-D (one value per signal), "
-                             f"got shape {row.shape}")
-        if row.shape[0] != len(self.names):
-            raise TraceError(f"sample {k} has shape {row.shape}; expected "
-                             f"({len(self.names)},) (signals {', '.join(self.names)})")
-        return row.tolist()
-
-    def _check(self, vals: list[float]) -> None:
-        """Slow path of the input check: raise on a bad value, else note out-of-bounds."""
-        k = self._k
-        for i, v in enumerate(vals):
-            name = self.names[i]
-            if not math.isfinite(v):
-                raise TraceError(f"sample {k}: value {v} of signal {name!r} is not finite",
-                                 row=k, column=name)
-            if i in self._bools and v not in (0.0, 1.0):
-                raise TraceError(f"sample {k}: value {v} of signal {name!r} is not 0 or 1",
-                                 row=k, column=name)
-        self._inside = self._inside and all(
-            lo <= v <= hi for v, (lo, hi) in zip(vals, self._limits))
-
     # ---- public
     def update(self, sample) -> float:
-        """Feed one sample (mapping name → value, or 1-D array in ``spec.signals`` order)."""
-        ok = False
+        """Feed one sample (mapping name → value, or 1-D array in ``spec.signals`` order),
+        checked by the rules of LANGUAGE.md §7 (:mod:`tbtc.samples`); an out-of-bounds
+        value is an error unless ``allow_out_of_bounds``, and then widens ``interval()``
+        to the whole line."""
+        vals = None
         if type(sample) is dict:
             try:
-                vals, ok = self._fast(sample)
-            except (KeyError, TypeError, ValueError):
-                vals = self._read(sample)
-        else:
-            vals = self._read(sample)
-        if not ok:
-            self._check(vals)
+                vals = self._fast(sample)
+            except KeyError:
+                pass
+        if vals is None:
+            vals = self._reader.values(sample, self._k)
+            self._inside = self._inside and self._reader.inside(vals)
         self._samples.extend(vals)
         self._k += 1
         if self._settled:                    # the root's value is final
@@ -200,9 +167,10 @@ class Monitor:
         return evaluate(self.tree, cols, k, segments=True).segments
 
 
-def make_monitor(spec: ir.Spec, tree: str | None = None,
-                 batch: int | None = None) -> Monitor | BatchMonitor:
-    """An online monitor of ``spec.tree(tree)``; with ``batch=N``, N streams at once."""
+def make_monitor(spec: ir.Spec, tree: str | None = None, batch: int | None = None,
+                 allow_out_of_bounds: bool = False) -> Monitor | BatchMonitor:
+    """An online monitor of ``spec.tree(tree)``; with ``batch=N``, N streams at once.
+    Samples outside the declared bounds are an error unless ``allow_out_of_bounds``."""
     if batch is None:
-        return Monitor(spec, tree)
-    return BatchMonitor(spec, tree, batch)
+        return Monitor(spec, tree, allow_out_of_bounds)
+    return BatchMonitor(spec, tree, batch, allow_out_of_bounds)

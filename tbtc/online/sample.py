@@ -1,50 +1,58 @@
-"""The input check of one sample, compiled per spec: the whole fast path is one call.
+"""The fast path of a monitor's input check, compiled per spec: one call for a ``dict`` sample.
 
-:func:`compile_reader` builds (once, from the declarations) a function that reads a
-``dict`` sample and says whether every value is a finite float inside its declared
-bounds (bool signals: 0 or 1).  Any other outcome — a missing name, NaN, ±∞, an
-out-of-bounds value — falls back to the careful, message-producing path of the
-monitor, so the fast path never has to explain anything.
+:func:`compile_reader` builds (once, from the rule tuples of :mod:`tbtc.samples`) a
+function that reads a ``dict`` sample and returns its values when every one is a
+plain Python ``float`` or ``int`` that the rules of :mod:`tbtc.sample_rules`
+accept outright: finite, inside the declared bounds, whole for an int signal, 0
+or 1 for a bool signal.  Anything else — a missing name, a text, a bool, NaN, ±∞,
+an out-of-bounds value — returns ``None``, and the monitor takes the careful path
+of :class:`tbtc.samples.SampleReader`, which applies the same rules and says what
+is wrong, so the fast path never has to explain anything and cannot accept more.
 """
 from __future__ import annotations
 
 import sys
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
 
 from tbtc import ir
+from tbtc.samples import Rule, rules
 
-__all__ = ["compile_reader", "limits"]
+__all__ = ["compile_reader"]
 
 _BIG = sys.float_info.max
-Reader = Callable[[Mapping[str, float]], tuple[list[float], bool]]
+Reader = Callable[[Mapping[str, float]], "list[float] | None"]
 
 
-def limits(spec: ir.Spec) -> list[tuple[float, float]]:
-    """Declared bounds clipped to the finite floats, so that ±∞ and NaN fail ``lo <= v <= hi``."""
-    return [(max(s.bounds[0], -_BIG), min(s.bounds[1], _BIG)) if s.bounds else (-_BIG, _BIG)
-            for s in spec.signals]
+def _test(i: int, rule: Rule) -> str:
+    _, kind, lo, hi = rule
+    v = f"v{i}"
+    plain = f"(type({v}) is float or type({v}) is int)"
+    if kind == "bool":
+        return f"{plain} and ({v} == 0 or {v} == 1)"
+    lo = -_BIG if lo is None else max(lo, -_BIG)
+    hi = _BIG if hi is None else min(hi, _BIG)
+    whole = f" and {v} % 1 == 0" if kind == "int" else ""
+    return f"{plain} and {lo!r} <= {v} <= {hi!r}{whole}"
 
 
-def compile_reader(spec: ir.Spec) -> Reader:
-    """``read(sample) -> (values in spec.signals order, all finite and in bounds)``.
+def compile_reader(signals: Sequence[ir.SignalDecl]) -> Reader:
+    """``read(sample) -> values in signal order``, or ``None`` for the careful path
+    (a missing name raises ``KeyError``).
 
     >>> import tbtc
-    >>> read = compile_reader(tbtc.loads("signal x : real in [0, 1]\\ntbt main = x > 0"))
-    >>> read({"x": 0.5}), read({"x": 2.0})
-    (([0.5], True), ([2.0], False))
+    >>> spec = tbtc.loads("signal x : real in [0, 1]\\nsignal n : int\\ntbt main = x > 0")
+    >>> read = compile_reader(spec.signals)
+    >>> read({"x": 0.5, "n": 3}), read({"x": 2.0, "n": 3}), read({"x": 0.5, "n": 0.5})
+    ([0.5, 3.0], None, None)
     """
-    if not spec.signals:
-        return lambda sample: ([], True)
-    loads, tests = [], []
-    for i, (s, (lo, hi)) in enumerate(zip(spec.signals, limits(spec))):
-        loads.append(f"v{i} = float(sample[{s.name!r}])")
-        if s.type is ir.SigType.BOOL:
-            tests.append(f"(v{i} == 0.0 or v{i} == 1.0)")
-        else:
-            tests.append(f"({lo!r} <= v{i} <= {hi!r})")
-    values = ", ".join(f"v{i}" for i in range(len(spec.signals)))
+    table = rules(signals)
+    if not table:
+        return lambda sample: []
+    loads = [f"v{i} = sample[{r[0]!r}]" for i, r in enumerate(table)]
+    tests = " and ".join(f"({_test(i, r)})" for i, r in enumerate(table))
+    values = ", ".join(f"float(v{i})" for i in range(len(table)))
     source = ("def read(sample):\n    " + "\n    ".join(loads) +
-              f"\n    return [{values}], {' and '.join(tests)}\n")
+              f"\n    if {tests}:\n        return [{values}]\n    return None\n")
     scope: dict = {}
     exec(compile(source, "<tbtc.online.sample>", "exec"), scope)   # noqa: S102 - our own text
     return scope["read"]
