@@ -139,9 +139,9 @@ class _Map:
 
 @pytest.mark.parametrize("sample, match", [
     ({"x": 1.0}, "no value for signal 'y'"),
-    ({"x": 1.0, "y": [1.0, 2.0]}, "signal 'y' must be one number"),
-    ({"x": math.nan, "y": 0.0}, "signal 'x' is nan, not finite"),
-    ({"x": "a", "y": 0.0}, "signal 'x' is 'a', not a number"),
+    ({"x": 1.0, "y": [1.0, 2.0]}, "column 'y': must be one number"),
+    ({"x": math.nan, "y": 0.0}, "column 'x': NaN is not allowed"),
+    ({"x": "a", "y": 0.0}, "column 'x': 'a' is not a number"),
     ([1.0, 2.0], "must return a mapping"),
 ])
 def test_signal_map_errors_name_the_signal(sample, match):
@@ -253,8 +253,8 @@ def test_fast_path_and_validated_samples_give_identical_steps(actions, mode, sha
 
 
 def test_fast_path_rejects_what_row_rejects():
-    for sample, match in [({"x": 1.0, "y": 0.0, "b": 2}, "bool signal 'b' is 2.0, not 0 or 1"),
-                          ({"x": math.inf, "y": 0.0, "b": 0}, "signal 'x' is inf, not finite"),
+    for sample, match in [({"x": 1.0, "y": 0.0, "b": 2}, "column 'b': 2.0 is not a bool"),
+                          ({"x": math.inf, "y": 0.0, "b": 0}, "column 'x': inf is not allowed"),
                           ({"x": 1.0, "b": 0}, "no value for signal 'y'")]:
         env = TBTRewardWrapper(Walk(), SPEC_B, _Map(sample))
         with pytest.raises(TraceError, match=match):

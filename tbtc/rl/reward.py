@@ -37,7 +37,9 @@ import numpy as np
 
 from tbtc import ir
 from tbtc.errors import TraceError, UsageError
+from tbtc.online.sample import compile_reader
 from tbtc.rl.potentials import Potential
+from tbtc.samples import SampleReader
 
 __all__ = ["MODES", "RewardConfig", "checked_signal_map"]
 
@@ -69,8 +71,10 @@ class RewardConfig:
     def __init__(self, spec: Any, potential: Potential | Callable | None = None,
                  alpha: float | None = None, beta: float | None = None, gamma: float = 0.99,
                  mode: str = "robustness", tree: str | None = None,
-                 clip: tuple[float, float] = (-10.0, 10.0), verdicts: str = "end") -> None:
+                 clip: tuple[float, float] = (-10.0, 10.0), verdicts: str = "end",
+                 allow_out_of_bounds: bool = False) -> None:
         self.spec = _spec(spec)
+        self.allow_out_of_bounds = allow_out_of_bounds
         self.tree = tree
         self.spec.tree(tree)                     # an unknown tree fails here, not at reset
         if mode not in MODES:
@@ -98,8 +102,11 @@ class RewardConfig:
         self._potential(potential, alpha, beta)
         self.names = self.spec.signal_names + [n for n in self.pose if n not in
                                                self.spec.signal_names]
-        self._bools = [s.name for s in self.spec.signals if s.type is ir.SigType.BOOL]
-        self._bool_cols = tuple(self.names.index(n) for n in self._bools)
+        # a pose coordinate the spec does not declare is a plain real
+        decls = [*self.spec.signals, *(ir.SignalDecl(n, ir.SigType.REAL)
+                                       for n in self.names[len(self.spec.signals):])]
+        self._reader = SampleReader(decls, allow_out_of_bounds)
+        self._fast = compile_reader(decls)
         self._pose_cols = [self.names.index(n) for n in self.pose]
         cols = self._pose_cols
         # the pose of a row as a tuple, the key of the per-pose cache of F
@@ -125,55 +132,24 @@ class RewardConfig:
 
     # ---- samples
     def row(self, sample: Any, where: str) -> np.ndarray:
-        """The sample (a signal map's output) as a float row in ``self.names`` order."""
+        """The sample (a signal map's output) as a float row in ``self.names`` order,
+        checked by the rules of LANGUAGE.md §7 (:mod:`tbtc.samples`)."""
         if not isinstance(sample, Mapping):
             raise TraceError(f"{where}: the signal map must return a mapping signal → value, "
                              f"got {type(sample).__name__}")
-        out = np.empty(len(self.names))
-        for k, name in enumerate(self.names):
-            v = sample.get(name) if isinstance(sample, dict) else None
-            if type(v) is float or type(v) is int:          # the common case, kept cheap
-                if math.isfinite(v) and (name not in self._bools or v in (0, 1)):
-                    out[k] = v
-                    continue
-            if name not in sample:
-                raise TraceError(f"{where}: the signal map gave no value for signal {name!r} "
-                                 f"(it gave: {', '.join(map(str, sample)) or 'nothing'})",
-                                 column=name)
-            try:
-                value = np.asarray(sample[name], dtype=np.float64)
-            except (TypeError, ValueError):
-                raise TraceError(f"{where}: signal {name!r} is {sample[name]!r}, not a number",
-                                 column=name) from None
-            if value.size != 1:
-                raise TraceError(f"{where}: signal {name!r} must be one number, got shape "
-                                 f"{value.shape}", column=name)
-            v = float(value.reshape(()))
-            if not math.isfinite(v):
-                raise TraceError(f"{where}: signal {name!r} is {v}, not finite", column=name)
-            if name in self._bools and v not in (0.0, 1.0):
-                raise TraceError(f"{where}: bool signal {name!r} is {v}, not 0 or 1",
-                                 column=name)
-            out[k] = v
-        return out
+        return np.array(self._reader.values(sample, source=where))
 
     def fast_values(self, sample: Any) -> list[float] | None:
-        """The sample in ``self.names`` order when it is a dict of finite Python numbers
-        (bools 0 or 1), what signal maps usually give; ``None`` sends the caller to
-        :meth:`row`, which validates anything else and names what is wrong."""
+        """The sample in ``self.names`` order when it is a dict of plain Python numbers that
+        the rules accept outright (the monitor's compiled fast path,
+        :mod:`tbtc.online.sample`); ``None`` sends the caller to :meth:`row`, which
+        validates anything else and names what is wrong."""
         if type(sample) is not dict:
             return None
         try:
-            vals = [sample[name] for name in self.names]
-            for v in vals:
-                if (type(v) is not float and type(v) is not int) or not math.isfinite(v):
-                    return None
-        except (KeyError, OverflowError):
+            return self._fast(sample)
+        except KeyError:
             return None
-        for k in self._bool_cols:
-            if vals[k] != 0 and vals[k] != 1:
-                return None
-        return vals
 
     def spec_columns(self, rows: np.ndarray) -> np.ndarray:
         return rows[:, : len(self.spec.signals)]

@@ -41,9 +41,9 @@ class _Streams:
     :class:`~tbtc.online.BatchMonitor`, restarted with ``reset(mask)`` and fed the
     restarted streams' first samples with ``update(rows, mask)``."""
 
-    def __init__(self, spec: Any, tree: str | None, n: int) -> None:
+    def __init__(self, spec: Any, tree: str | None, n: int, allow_out_of_bounds: bool) -> None:
         self.n = n
-        self.mon = spec.monitor(tree, batch=n)
+        self.mon = spec.monitor(tree, batch=n, allow_out_of_bounds=allow_out_of_bounds)
         self.value = self.mon.value
         self.lengths = self.mon.lengths
 
@@ -84,13 +84,14 @@ class TBTVecRewardWrapper(VecEnvWrapper):
                  potential: Potential | Callable[[Any], float] | None = None,
                  alpha: float | None = None, beta: float | None = None, gamma: float = 0.99,
                  mode: str = "robustness", tree: str | None = None,
-                 clip: tuple[float, float] = (-10.0, 10.0), verdicts: str = "end") -> None:
+                 clip: tuple[float, float] = (-10.0, 10.0), verdicts: str = "end",
+                 allow_out_of_bounds: bool = False) -> None:
         super().__init__(venv)
         self.signal_map = checked_signal_map(signal_map)
         self.config = RewardConfig(spec, potential, alpha, beta, gamma, mode, tree, clip,
-                                   verdicts)
+                                   verdicts, allow_out_of_bounds)
         n = self.num_envs
-        self.monitor = _Streams(self.config.spec, tree, n)
+        self.monitor = _Streams(self.config.spec, tree, n, allow_out_of_bounds)
         self._prev = np.zeros(n)
         self._f = np.zeros(n)
         self._steps = np.zeros(n, dtype=np.int64)

@@ -42,19 +42,22 @@ class TBTRewardWrapper(gym.Wrapper):
     / undecided, from bounds on every completion of the prefix) is added at
     reset and on an episode's last step with ``verdicts="end"``, on every step
     with ``"step"`` (it costs more than the monitor update), never with ``"never"``.  ``reset()`` clears the
-    monitor and the previous potential.
+    monitor and the previous potential.  A sample follows the rules of trace files
+    (LANGUAGE.md §7): a value outside the spec's declared bounds is an error unless
+    ``allow_out_of_bounds``.
     """
 
     def __init__(self, env: gym.Env, spec: Any, signal_map: SignalMap,
                  potential: Potential | Callable[[Any], float] | None = None,
                  alpha: float | None = None, beta: float | None = None, gamma: float = 0.99,
                  mode: str = "robustness", tree: str | None = None,
-                 clip: tuple[float, float] = (-10.0, 10.0), verdicts: str = "end") -> None:
+                 clip: tuple[float, float] = (-10.0, 10.0), verdicts: str = "end",
+                 allow_out_of_bounds: bool = False) -> None:
         super().__init__(env)
         self.signal_map = checked_signal_map(signal_map)
         self.config = RewardConfig(spec, potential, alpha, beta, gamma, mode, tree, clip,
-                                   verdicts)
-        self.monitor = self.config.spec.monitor(tree)
+                                   verdicts, allow_out_of_bounds)
+        self.monitor = self.config.spec.monitor(tree, allow_out_of_bounds=allow_out_of_bounds)
         self._n_spec = len(self.config.spec.signals)
         self._steps = -1                         # -1: no reset yet
         self._prev = 0.0
