@@ -249,5 +249,5 @@ def column_values(values, rule, allow):
 
 
 # what the generated module holds, in order (tbtc.codegen.python prints their source)
-EMBEDDED = (_FINITE, SampleError, MissingSignal, describe, cell_number, check_value, one_value,
-            sample_values, _numbers, column_values)
+EMBEDDED = ("_FINITE", "SampleError", "MissingSignal", "describe", "cell_number",
+            "check_value", "one_value", "sample_values", "_numbers", "column_values")

@@ -132,7 +132,7 @@ def test_generated_errors_name_the_signal():
         ns["robustness"]({"x": [1.0]})
     with pytest.raises(ValueError, match="unequal"):
         ns["robustness"]({"x": [1.0], "y": [1.0, 2.0]})
-    with pytest.raises(ValueError, match="signal 'x' is not finite"):
+    with pytest.raises(ValueError, match="signal 'x': NaN is not allowed"):
         ns["Monitor"]().update({"x": math.nan, "y": 0.0})
 
 

@@ -5,7 +5,34 @@ max ∅ = −∞, min ∅ = +∞ and NaN propagating as in :mod:`tbtc.eval.refer
 """
 from __future__ import annotations
 
-__all__ = ["PRELUDE", "RUNTIME"]
+import inspect
+import math
+from collections.abc import Sequence
+
+from tbtc import ir, sample_rules
+from tbtc.samples import rules
+
+__all__ = ["PRELUDE", "RUNTIME", "sample_rules_source", "rules_source"]
+
+
+def rules_source(signals: Sequence[ir.SignalDecl]) -> str:
+    """The sample rule tuples of :func:`tbtc.samples.rules` as Python source (±∞ as INF)."""
+    def bound(v: float | None) -> str:
+        if v is None:
+            return "None"
+        return repr(float(v)) if math.isfinite(v) else ("INF" if v > 0 else "-INF")
+    items = [f"({n!r}, {k!r}, {bound(lo)}, {bound(hi)})" for n, k, lo, hi in rules(signals)]
+    return "(" + ", ".join(items) + ("," if len(items) == 1 else "") + ")"
+
+
+def sample_rules_source() -> str:
+    """The sample rules of :mod:`tbtc.sample_rules`, printed from their own source, so the
+    generated module checks samples exactly as tbtc does (no copy kept by hand)."""
+    parts = ["# the sample rules of LANGUAGE.md §7, printed from tbtc.sample_rules"]
+    for name in sample_rules.EMBEDDED:
+        obj = getattr(sample_rules, name)
+        parts.append(inspect.getsource(obj).rstrip() if callable(obj) else f"{name} = {obj!r}")
+    return "\n\n\n".join(parts) + "\n"
 
 PRELUDE = '''
 import math
@@ -177,20 +204,17 @@ class _Eval:
 
 RUNTIME = '''
 
-def _columns(trace, length):
+def _columns(trace, length, allow_out_of_bounds):
     if not isinstance(trace, Mapping):
         raise TypeError(f"a trace is a mapping of signal names to 1-D arrays, not "
                         f"{type(trace).__name__}")
     cols = {}
-    for name, col in trace.items():
-        col = np.asarray(col, dtype=np.float64)
-        if col.ndim != 1:
-            raise ValueError(f"column {name!r} must be 1-D, got shape {col.shape}")
-        cols[name] = col
-    missing = [name for name in USED if name not in cols]
-    if missing:
-        raise KeyError(f"the trace has no column for signal(s) {', '.join(missing)}; it has: "
-                       f"{', '.join(map(str, cols)) or 'no columns'}")
+    for rule in RULES:
+        if rule[0] not in trace:
+            raise MissingSignal(f"the trace has no column for signal {rule[0]!r}; it has: "
+                                f"{', '.join(map(str, trace)) or 'no columns'}",
+                                "every declared signal needs a column", rule[0])
+        cols[rule[0]] = column_values(trace[rule[0]], rule, allow_out_of_bounds)
     lengths = {len(c) for c in cols.values()}
     if len(lengths) > 1:
         raise ValueError("columns have unequal lengths: " +
@@ -202,9 +226,10 @@ def _columns(trace, length):
     return {k: v[:n] for k, v in cols.items()}, n
 
 
-def robustness(trace, length=None):
-    """ρ of the tree on the whole trace [0, n−1]; ``trace`` maps signal names to 1-D arrays."""
-    cols, n = _columns(trace, length)
+def robustness(trace, length=None, allow_out_of_bounds=False):
+    """ρ of the tree on the whole trace [0, n−1]; ``trace`` maps signal names to 1-D arrays,
+    checked by the rules of LANGUAGE.md §7 (a SampleError names the sample and signal)."""
+    cols, n = _columns(trace, length, allow_out_of_bounds)
     with np.errstate(all="ignore"):
         p = [np.broadcast_to(np.asarray(v, dtype=np.float64), (n,)).tolist()
              for v in _atoms(cols)]
@@ -214,10 +239,11 @@ def robustness(trace, length=None):
 class Monitor:
     """Online: after k updates, ``value`` is ρ of the prefix σ_0 … σ_{k−1} (exactly
     ``robustness`` of it).  Samples are mappings name → number or 1-D arrays in
-    ``SIGNALS`` order.  Once k ≥ FREEZE (a bounded horizon at the root), the value
+    ``SIGNALS`` order, checked by the rules of LANGUAGE.md §7.  Once k ≥ FREEZE (a bounded horizon at the root), the value
     cannot change and updates cost O(1)."""
 
-    def __init__(self):
+    def __init__(self, allow_out_of_bounds=False):
+        self.allow_out_of_bounds = allow_out_of_bounds
         self.reset()
 
     def reset(self):
@@ -233,23 +259,8 @@ class Monitor:
         return self._value
 
     def _row(self, sample):
-        if isinstance(sample, Mapping):
-            missing = [name for name in USED if name not in sample]
-            if missing:
-                raise KeyError(f"sample {self.length} has no value for signal(s) "
-                               f"{', '.join(missing)}")
-            row = {name: np.float64(sample[name]) for name in USED}
-        else:
-            arr = np.asarray(sample, dtype=np.float64)
-            if arr.shape != (len(SIGNALS),):
-                raise ValueError(f"sample {self.length} must have shape ({len(SIGNALS)},) "
-                                 f"(one value per signal of {SIGNALS}), got {arr.shape}")
-            row = {name: arr[k] for k, name in enumerate(SIGNALS) if name in USED}
-        for name, v in row.items():
-            if not np.isfinite(v):
-                raise ValueError(f"sample {self.length}: value {v} of signal {name!r} is "
-                                 "not finite")
-        return row
+        vals = sample_values(sample, RULES, self.allow_out_of_bounds, self.length)
+        return {name: v for name, v in zip(SIGNALS, vals) if name in USED}
 
     def update(self, sample):
         """Append one sample; returns ρ of the prefix so far."""

@@ -38,7 +38,7 @@ import functools
 import math
 
 from tbtc import ir
-from tbtc.codegen._prelude import PRELUDE, RUNTIME
+from tbtc.codegen._prelude import PRELUDE, RUNTIME, rules_source, sample_rules_source
 from tbtc.eval.facts import horizon
 
 __all__ = ["generate_python"]
@@ -390,10 +390,11 @@ def generate_python(spec: ir.Spec, tree: str | None = None) -> str:
     consts = (f"__all__ = ['SIGNALS', 'USED', 'robustness', 'Monitor']\n\n"
               f"SIGNALS = {tuple(spec.signal_names)!r}\n"
               f"USED = {tuple(sorted(em.used))!r}\n"
+              f"RULES = {rules_source(spec.signals)}\n"
               f"N_ATOMS = {len(em.atoms)}\nFREEZE = {freeze!r}\n")
     atom_fn = ("\n\ndef _atoms(C):\n    \"\"\"ρ of every atom on each sample of C "
                "(arrays or one sample's scalars).\"\"\"\n"
                f"    return [\n        {atoms}{',' if em.atoms else ''}\n    ]\n")
     body = "\n\n".join(em.defs)
-    return (header + PRELUDE + "\n\n" + consts + atom_fn + "\n\n" + body +
-            f"\n\nROOT = {root}\n" + RUNTIME)
+    return (header + PRELUDE + "\n\n" + sample_rules_source() + "\n\n" + consts + atom_fn +
+            "\n\n" + body + f"\n\nROOT = {root}\n" + RUNTIME)
