@@ -73,10 +73,11 @@ def describe(cell):
         return repr(float(cell))
     if isinstance(cell, str):
         text = cell.strip()
+        if len(text) > 40 and text.lstrip("+-").isdigit():
+            return f"a {len(text.lstrip('+-'))}-digit integer"
         return repr(text) if len(text) <= 40 else repr(text[:30]) + f"… ({len(text)} characters)"
     if isinstance(cell, (int, np.integer)) and not isinstance(cell, (bool, np.bool_)):
-        text = str(int(cell)) if abs(int(cell)) < 10 ** 40 else f"a {len(str(int(cell)))}-digit integer"
-        return text
+        return describe(str(int(cell))) if abs(int(cell)) >= 10 ** 40 else str(int(cell))
     text = repr(cell)
     return text if len(text) <= 40 else text[:30] + "…"
 
@@ -189,7 +190,8 @@ def sample_values(sample, rules, allow, index=None):
 
 
 def _numbers(values, rule):
-    """A column as float64: in one numpy call when it holds plain numbers, else cell by cell."""
+    """A column as float64: in one numpy call when it holds plain numbers, else cell by cell;
+    a cell that is not a number gives ``(the values before it, its SampleError)``."""
     kind = rule[1]
     if not isinstance(values, (list, tuple, np.ndarray)):
         values = np.asarray(values)
@@ -219,18 +221,19 @@ def _numbers(values, rule):
         try:
             out[i] = cell_number(cell, kind)
         except SampleError as err:
-            raise err.located(rule[0], i) from None
+            return out[:i], err.located(rule[0], i)
     return out
 
 
 def column_values(values, rule, allow):
-    """A whole column of signal ``rule`` as a checked float64 array; the first bad value
-    raises the SampleError that :func:`check_value` gives it, at its position."""
+    """A whole column of signal ``rule`` as a checked float64 array; the first bad value,
+    in sample order, raises the SampleError that :func:`one_value` would give it."""
     name, kind, lo, hi = rule
     try:
         arr = _numbers(values, rule)
     except SampleError as err:
         raise err.located(name, None) from None
+    arr, unreadable = arr if isinstance(arr, tuple) else (arr, None)
     bad = ~np.isfinite(arr)
     if kind == "bool":
         bad |= (arr != 0.0) & (arr != 1.0)
@@ -245,6 +248,8 @@ def column_values(values, rule, allow):
             check_value(float(arr[i]), rule, allow)
         except SampleError as err:
             raise err.located(name, i) from None
+    if unreadable is not None:
+        raise unreadable
     return arr
 
 
