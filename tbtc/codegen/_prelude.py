@@ -28,7 +28,7 @@ def rules_source(signals: Sequence[ir.SignalDecl]) -> str:
 def sample_rules_source() -> str:
     """The sample rules of :mod:`tbtc.sample_rules`, printed from their own source, so the
     generated module checks samples exactly as tbtc does (no copy kept by hand)."""
-    parts = ["# the sample rules of LANGUAGE.md §7, printed from tbtc.sample_rules"]
+    parts = ["# the sample rules of LANGUAGE.md §7: the source of the sample_rules module"]
     for name in sample_rules.EMBEDDED:
         obj = getattr(sample_rules, name)
         parts.append(inspect.getsource(obj).rstrip() if callable(obj) else f"{name} = {obj!r}")
