@@ -140,8 +140,9 @@ def validate(columns: Mapping[str, Any], signals: Sequence[ir.SignalDecl],
     Every declared signal must be a column of finite numbers of its type (bool:
     0/1 or true/false; int: whole numbers) within its bounds, unless
     ``allow_out_of_bounds``; all of one length (the rules of
-    :mod:`tbtc.sample_rules`, applied by :func:`tbtc.samples.check_columns`).  Extra columns are kept when
-    they are numeric and of that length, and otherwise dropped.  ``row_of``
+    :mod:`tbtc.sample_rules`, applied by :func:`tbtc.samples.check_columns`).
+    Extra columns are kept when they are numeric and of that length, and
+    otherwise dropped.  ``row_of``
     maps a sample index to the row named in errors (default: position + 1).
 
     >>> x = ir.SignalDecl("x", ir.SigType.REAL, 0.0, 1.0)

@@ -239,8 +239,8 @@ def robustness(trace, length=None, allow_out_of_bounds=False):
 class Monitor:
     """Online: after k updates, ``value`` is ρ of the prefix σ_0 … σ_{k−1} (exactly
     ``robustness`` of it).  Samples are mappings name → number or 1-D arrays in
-    ``SIGNALS`` order, checked by the rules of LANGUAGE.md §7.  Once k ≥ FREEZE (a bounded horizon at the root), the value
-    cannot change and updates cost O(1)."""
+    ``SIGNALS`` order, checked by the rules of LANGUAGE.md §7.  Once k ≥ FREEZE (a
+    bounded horizon at the root), the value cannot change and updates cost O(1)."""
 
     def __init__(self, allow_out_of_bounds=False):
         self.allow_out_of_bounds = allow_out_of_bounds
