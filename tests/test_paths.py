@@ -65,7 +65,7 @@ def test_milp_on_a_grid_with_obstacles_is_the_brute_force_minimum(case):
     else:
         assert res.status == "repaired", res.message
         assert res.cost == pytest.approx(want)
-    assert res.solver_stats["solver"] == "paths"          # branch and bound, not HiGHS
+    assert res.solver_stats["solver"] == "automaton"      # the exact shortest path, not HiGHS
 
 
 def _landmark_both_ways(obstacles, tree, original, metric):

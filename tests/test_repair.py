@@ -145,7 +145,7 @@ def _check_optimal(case, size: int, free_start: bool) -> None:
     tree, (xs, ys), metric = case
     spec = ir.Spec(_grid_signals(size), (ir.TreeDecl("main", tree),))
     original = {"x": np.array(xs), "y": np.array(ys)}
-    res = repair(spec, original, Grid(), metric=metric, free_start=free_start)
+    res = repair(spec, original, Grid(), method="milp", metric=metric, free_start=free_start)
     want = _brute_force(tree, original, size, metric, free_start)
     if res.status == "unchanged":
         assert res.robustness_before >= DEFAULT_MARGIN and res.cost == 0
@@ -186,7 +186,7 @@ def test_landmark_repair_is_verified_and_no_cheaper_than_milp(case):
     assert res.status in ("unchanged", "repaired", "infeasible"), res.message
     if res.status == "repaired":
         assert res.robustness_after >= DEFAULT_MARGIN
-        best = repair(spec, original, Grid(), metric=metric)
+        best = repair(spec, original, Grid(), method="milp", metric=metric)
         assert best.status == "repaired" and res.cost >= best.cost - 1e-6
     elif res.status == "infeasible":
         assert res.message and res.trace == Trace(original, len(xs))
@@ -206,7 +206,7 @@ _DETOUR = {"x": np.array([0, 1, 1, 1, 2, 2, 3.]), "y": np.array([0, 0, 1, 2, 2, 
 @pytest.mark.parametrize("tree", ["main", "tour"])
 def test_grid_example_is_the_brute_force_minimum(tree, metric):
     spec = tbtc.loads(_GRID)
-    res = repair(spec, _DETOUR, Grid(), tree=tree, metric=metric)
+    res = repair(spec, _DETOUR, Grid(), tree=tree, method="milp", metric=metric)
     assert res.status == "repaired"
     assert res.cost == _brute_force(spec.tree(tree), _DETOUR, 4, metric, False)
     assert res.trace.names == ("x", "y") and res.trace["x"][0] == 0 and res.trace["y"][0] == 0
@@ -242,7 +242,7 @@ def test_extra_columns_and_ungoverned_signals_stay_as_recorded():
     spec = tbtc.loads(_GRID + "signal b : bool\ntbt flag = G (b or x >= 0.5)\n")
     tr = {"x": np.array([0, 0, 1.]), "y": np.array([0, 0, 0.]), "b": np.array([1, 0, 0.]),
           "t": np.array([0.0, 0.1, 0.2])}
-    res = repair(spec, tr, Grid(), tree="flag")
+    res = repair(spec, tr, Grid(), tree="flag", method="milp")
     assert res.status == "repaired" and res.trace.names == ("x", "y", "b", "t")
     assert list(res.trace["b"]) == [1, 0, 0] and list(res.trace["t"]) == [0.0, 0.1, 0.2]
     assert list(res.trace["x"]) == [0, 1, 1] and res.cost == 1
@@ -285,7 +285,7 @@ def test_l2_landmark_with_fixed_choices_is_a_qp_on_highs():
 def test_l2_milp_on_highs_is_unavailable_with_a_hint():
     spec = tbtc.loads(_GRID)
     with pytest.raises(SolverUnavailable, match="quadratic") as err:
-        repair(spec, _DETOUR, Grid(), metric="l2")
+        repair(spec, _DETOUR, Grid(), method="milp", metric="l2")
     assert "gurobi" in err.value.hint
 
 

@@ -34,7 +34,6 @@ memoized by (φ, p, e), with e normalised to n − 1 when p + H(φ) ≤ e.
 from __future__ import annotations
 
 import functools
-import itertools
 import math
 from collections.abc import Callable, Mapping, Sequence
 
@@ -84,7 +83,6 @@ class Encoder(Builder):
         self.merged: dict[int, tuple[int, ...]] = {}
         self.forbidden: list[int] = []
         self.choices: list[tuple[tuple[int, ...], int | None, int]] = []   # Σ z = y, ≥ M·y
-        self._owner: dict[int, tuple[tuple[int, ...], int | None, int]] | None = None
 
     # the term structure below feeds :meth:`active_atoms` and its kin, which only a
     # satisfaction encoding (margin given) has; a robustness encoding skips recording it
@@ -119,13 +117,6 @@ class Encoder(Builder):
         """
         walked = self._walk(fix, relaxed=False)
         return None if walked is None else walked[0]
-
-    def relaxed_atoms(self, fix: Mapping[int, float]) -> tuple[dict[int, list[ir.Expr]],
-                                                               int | None] | None:
-        """:meth:`active_atoms` of a partial fixing: the atoms that must hold whatever the
-        free binaries are (a relaxation: the requirements behind a free choice are left
-        out), and the first free binary met on the way (None: the walk needed none)."""
-        return self._walk(fix, relaxed=True)
 
     def active_requirements(self, fix: Mapping[int, float], relaxed: bool = False,
                             unknown: list[int] | None = None) -> list | None:
@@ -207,42 +198,6 @@ class Encoder(Builder):
             else:
                 stack.extend(k for k, v in zip(kids, vals) if v >= 0.5)
         return out, (unknown[0] if unknown else None)
-
-    def branches(self, fix: Mapping[int, float], j: int) -> list[dict[int, float]]:
-        """Completions of ``fix`` that cover every choice of free binary j's group.
-
-        A tree choice under an indicator still free branches on that indicator's
-        group first; under an indicator at 0 its binaries are all 0; otherwise one
-        option each (Σ z = y), or each M-subset for par[M] (more chosen children only
-        add requirements).  A formula's two-way max binary is 1 or 0.
-        """
-        value = _Indicators(self, fix)
-        owner = self._owners()
-        z, y, at_least = owner.get(j, ((j,), None, -1))
-        if y is not None and value(y) is None:
-            k = value.free(y)
-            if k is not None and k != j:
-                return self.branches(fix, k)
-        free = [k for k in z if k not in fix]
-        active = 1.0 if y is None else value(y)
-        if active == 0.0:
-            return [dict.fromkeys(free, 0.0)]
-        if at_least == -1:
-            return [{j: 1.0}, {j: 0.0}]
-        picks = itertools.combinations(z, at_least) if at_least > 0 else ((k,) for k in z)
-        out = []
-        for pick in picks:
-            if all(fix.get(k, 1.0) == 1.0 for k in pick) and \
-                    all(fix.get(k, 0.0) == 0.0 for k in z if k not in pick):
-                out.append({k: (1.0 if k in pick else 0.0) for k in free})
-        if active is None:                       # the indicator may still be 0
-            out.append(dict.fromkeys(free, 0.0))
-        return out
-
-    def _owners(self) -> dict[int, tuple[tuple[int, ...], int | None, int]]:
-        if self._owner is None:
-            self._owner = {k: (z, y, m) for z, y, m in self.choices for k in z}
-        return self._owner
 
     def decided(self, rho: ir.Expr, phi: ir.Formula) -> float | None:
         """±∞ when the atom's requirement ρ ≥ δ holds (fails) at every state of the domain.

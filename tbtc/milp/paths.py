@@ -22,9 +22,7 @@ checks every result before it is called repaired.
 """
 from __future__ import annotations
 
-import heapq
-import time
-from collections.abc import Callable, Mapping
+from collections.abc import Mapping
 
 import numpy as np
 
@@ -171,70 +169,3 @@ class PathSolver:
         if path is None:
             return None
         return {k: col[path] for k, col in self.domain.items()}
-
-    def optimal(self, holds: Callable[[dict[str, np.ndarray]], bool],
-                deadline: float | None = None, max_nodes: int = 20000):
-        """The optimal repair over every choice, by best-first branch and bound.
-
-        A node fixes some binaries; its bound is the cheapest path meeting the atoms
-        that every completion requires (:meth:`Encoder.relaxed_atoms`), a valid lower
-        bound.  When that path satisfies the tree (``holds``: the offline evaluator,
-        ρ ≥ the model's δ) the node is solved; otherwise it branches on the first
-        free choice the walk met (:meth:`Encoder.branches`, which cover every
-        completion).  Nodes are taken cheapest first, so the first bound at or above
-        the best solved cost ends the search: the result is optimal.
-
-        Returns ``(columns or None, nodes)`` — None when no path satisfies the tree
-        — or ``NotImplemented`` (the model must be solved instead) when a bound
-        cannot be read as atoms, a node's path fails ``holds`` with no free choice
-        left, or ``max_nodes`` or the deadline is reached.
-        """
-        if self.start == -1:
-            return None, 0
-        rows = np.arange(self.n)
-
-        def bound(fix: dict[int, float], like=None):
-            """(cost, allowed, free binary) of a node, None if infeasible."""
-            try:
-                walked = self.encoder.relaxed_atoms(fix)
-            except ValueError:
-                return None
-            if walked is None:
-                return NotImplemented
-            allowed = self._allowed(walked[0])
-            if allowed is None:
-                return NotImplemented
-            cost = cheapest_path(self.cost, allowed, self.pred, self.start, like, read=False)
-            return None if cost == np.inf else (cost, allowed, walked[1])
-
-        best_cost, best, nodes, tick = np.inf, None, 0, 0
-        heap: list = []
-        first = bound({})
-        if first is NotImplemented:
-            return NotImplemented
-        if first is not None:
-            heap.append((first[0], tick, {}, first[1], first[2]))
-        while heap:
-            cost, _, fix, allowed, free = heapq.heappop(heap)
-            if cost >= best_cost:
-                break
-            nodes += 1
-            if nodes > max_nodes or (deadline is not None and time.perf_counter() > deadline):
-                return NotImplemented
-            layers: list = []
-            path = cheapest_path(self.cost, allowed, self.pred, self.start, keep=layers)
-            cols = {k: col[path] for k, col in self.domain.items()}
-            if holds(cols):
-                best_cost, best = cost, cols
-                continue
-            if free is None:
-                return NotImplemented
-            for option in self.encoder.branches(fix, free):
-                child = {**fix, **option}
-                found = bound(child, like=layers[0])
-                if found is NotImplemented:
-                    return NotImplemented
-                if found is not None and found[0] < best_cost:
-                    tick += 1
-                    heapq.heappush(heap, (found[0], tick, child, found[1], found[2]))
-        return best, nodes

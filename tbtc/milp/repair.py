@@ -11,8 +11,13 @@ over the governed signals (the others stay as recorded).  Distances:
 (a QP: HiGHS solves it only without integer variables, i.e. landmark repair of
 real signals; otherwise :class:`~tbtc.errors.SolverUnavailable`).
 
-``method="milp"`` searches every discrete choice (optimal up to the solver's
-gap).  ``method="landmark"`` fixes all of them from the recorded trace — its
+``method="auto"`` (the default) takes the exact method where it is cheap and a
+verified landmark with a proven lower bound where it is not: on a finite-state
+model the exact shortest path (below); otherwise the landmark LP, then — with a
+``time_limit`` — the full MILP improving on it until the limit (without one, for
+a short budget), whose proven bound (``RepairResult.bound``) says how far from
+the optimum the answer can be.  ``method="milp"`` searches every discrete choice (optimal up to the
+solver's gap; on a continuous model that can take minutes).  ``method="landmark"`` fixes all of them from the recorded trace — its
 witness segmentation and robustness witnesses (:mod:`tbtc.milp.encode_landmark`)
 — which leaves an LP; when that LP is infeasible it tries the next-best
 segmentations of the offline evaluator, then the same ones with only the tree
@@ -24,17 +29,20 @@ dynamics, so a 1000-step continuous repair costs about its LP
 only when that landmark fails.
 
 A model with finitely many states per step (``domain()`` and ``steps()``: the
-grid) is searched without a MILP solver, whatever ``solver`` says: landmarks by
-shortest path, the MILP method by branch and bound over the tree's choices
-(:mod:`tbtc.milp.paths`; ``solver_stats["solver"] == "paths"``); the solver is
-used only where that search cannot read a bound as atoms.
+grid) is searched without a MILP solver, whatever ``solver`` says: the exact
+repair is a shortest path through cells × the tree's automaton
+(:mod:`tbtc.milp.finite`; ``solver_stats["solver"] == "automaton"``), landmarks
+are shortest paths in the time-expanded grid (:mod:`tbtc.milp.paths`); a tree
+whose automaton is over budget is left to the solver.  The strategies, in the
+order they are offered the problem, are in :mod:`tbtc.milp.strategies`.
 
-Outcomes (``RepairResult.status``): ``"unchanged"`` (the trace already has
-ρ ≥ margin), ``"repaired"`` (a trace that the offline evaluator confirmed has
+Outcomes (``RepairResult.status``, a :class:`~tbtc.milp.problem.Status`):
+``"unchanged"`` (the trace already has ρ ≥ margin and follows the model; a trace
+off a grid's cells or moves is repaired even when it satisfies the tree),
+``"repaired"`` (a trace that the offline evaluator confirmed has
 ρ ≥ margin; integer and bool signals rounded first), ``"infeasible"``,
-``"time limit"`` (no verified trace in time; a trace found before the MILP's
-limit is "repaired", with ``solver_stats["status_solver"] == "feasible"``:
-verified, not proven optimal) and ``"failed"`` (the solver erred, or its
+``"time limit"`` (no verified trace in time; a trace found before the limit is
+"repaired" with ``optimal`` False and its ``gap`` to the proven bound) and ``"failed"`` (the solver erred, or its
 trace did not verify — a bug: the message says which).  A spec the encoding
 cannot express raises :class:`~tbtc.errors.EncodingError`, a solver that
 cannot take the model :class:`~tbtc.errors.SolverUnavailable`.  Only
@@ -44,51 +52,93 @@ cannot take the model :class:`~tbtc.errors.SolverUnavailable`.  Only
 """
 from __future__ import annotations
 
-import copy
+import math
 import time
-from collections.abc import Callable, Mapping
-from dataclasses import dataclass, field
+from collections.abc import Mapping
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
 from tbtc import ir
 from tbtc.errors import RepairFailed, SolverUnavailable, UsageError
 from tbtc.eval.offline import evaluate
-from tbtc.milp.encode import (DEFAULT_MARGIN, DEFAULT_SIDES, Encoding, encode, encode_atoms,
-                              solve_exact)
 from tbtc.milp.dynamics import Dynamics
-from tbtc.milp.encode_landmark import fixings, witnesses
-from tbtc.milp.model import Model, Solution, Status, VarType
-from tbtc.milp.paths import PathSolver
-from tbtc.milp.witness import Infeasible, witness_atoms
+from tbtc.milp.encode import DEFAULT_MARGIN, DEFAULT_SIDES
+from tbtc.milp.problem import (CUSHION, METRICS, Declined, Outcome, RepairProblem, Status,
+                               constrain, distance, set_distance)
+from tbtc.milp.strategies import ExactMILP, FiniteState, Landmarks, WitnessLandmark
 from tbtc.passes import signals_of
 from tbtc.trace import Trace, validate
 
-__all__ = ["repair", "RepairResult", "Dynamics", "METRICS", "METHODS", "CUSHION"]
+__all__ = ["repair", "RepairResult", "RepairProblem", "Status", "Dynamics", "METRICS",
+           "METHODS", "CUSHION", "distance"]
 
-METRICS = ("l1", "linf", "l2")
-METHODS = ("milp", "landmark")
-CUSHION = 1e-6
-"""Added to the margin in the model, so that LP tolerances cannot undercut the check."""
+METHODS = ("auto", "milp", "landmark")
+AUTO_BUDGET = 0.15
+"""Seconds the default method gives the MILP after a landmark, without a time limit."""
+_set_distance = set_distance          # the names the tests and benchmarks have used
+
+
+def _constrain(enc, model, governed, cols, length, free_start, metric) -> None:
+    """:func:`tbtc.milp.problem.constrain` for callers that hold no problem."""
+    states = {s: enc.states[s] for s in governed}
+    if model is not None:
+        model.constrain(enc.model, states, cols, length, free_start)
+    elif not free_start:
+        for s in governed:
+            enc.model.fix(states[s][:1], np.asarray(cols[s])[:1])
+    set_distance(enc.model, states, {s: cols[s] for s in governed}, metric)
 
 
 @dataclass(frozen=True)
 class RepairResult:
-    """The repaired trace (or the input, when no repair was verified) and how it went."""
+    """The repaired trace (or the input, when no repair was verified) and how it went.
+
+    ``bound`` is a proven lower bound on the optimal cost (None: none known); a
+    repaired trace is ``optimal`` when its cost meets it (within 1e-6, relative).
+    """
 
     trace: Trace
     cost: float
-    status: str
+    status: Status
     solver_stats: dict = field(default_factory=dict)
     landmarks_tried: int = 0
     robustness_before: float = float("nan")
     robustness_after: float = float("nan")
     runtime: float = 0.0
     message: str = ""
+    bound: float | None = None
 
     @property
     def ok(self) -> bool:
-        return self.status in ("repaired", "unchanged")
+        return self.status in (Status.REPAIRED, Status.UNCHANGED)
+
+    @property
+    def optimal(self) -> bool:
+        """Whether the cost is proven optimal (``unchanged`` costs 0, the least there is)."""
+        if self.status is Status.UNCHANGED:
+            return True
+        return self.status is Status.REPAIRED and self.bound is not None and \
+            self.cost <= self.bound + 1e-6 * max(1.0, abs(self.bound))
+
+    @property
+    def gap(self) -> float | None:
+        """(cost − bound) / cost of a repaired trace, None without a bound."""
+        if self.status is not Status.REPAIRED or self.bound is None:
+            return None
+        return 0.0 if self.optimal else (self.cost - self.bound) / max(abs(self.cost), 1e-12)
+
+    def describe(self) -> str:
+        """The status in words: ``repaired (optimal)``, ``repaired (not proven optimal,
+        gap 3.2%)``, ``infeasible: ...``."""
+        if self.status is Status.REPAIRED:
+            if self.optimal:
+                return "repaired (optimal)"
+            if self.bound is None:
+                return "repaired (not proven optimal)"
+            return f"repaired (not proven optimal, lower bound {self.bound:.6g}, gap " \
+                   f"{100 * self.gap:.3g}%)"
+        return f"{self.status.value}: {self.message}" if self.message else self.status.value
 
     def raise_for_status(self) -> "RepairResult":
         """Self when ok, else :class:`RepairFailed` with the message."""
@@ -97,76 +147,53 @@ class RepairResult:
         return self
 
 
-def distance(repaired: Mapping[str, np.ndarray], original: Mapping[str, np.ndarray],
-             names: tuple[str, ...], metric: str) -> float:
-    """Σ_t d(σ_t, σ^R_t) over ``names``: l1, linf (Σ_t max_k) or l2 (Σ of squares)."""
-    if not names:
-        return 0.0
-    delta = np.stack([np.asarray(repaired[k], float) - np.asarray(original[k], float)
-                      for k in names])
-    if delta.size == 0:
-        return 0.0
-    match metric:
-        case "l1":
-            return float(np.abs(delta).sum())
-        case "linf":
-            return float(np.abs(delta).max(axis=0).sum())
-        case "l2":
-            return float((delta ** 2).sum())
-    raise UsageError(f"unknown metric {metric!r}", None, f"use one of {', '.join(METRICS)}")
-
-
-def _set_distance(m: Model, states: Mapping[str, np.ndarray],
-                  original: Mapping[str, np.ndarray], metric: str) -> None:
-    if not states:
-        m.set_objective([], [])
-        return
-    x = np.stack([np.asarray(states[k]) for k in states])           # k × n indices
-    v = np.stack([np.asarray(original[k], float) for k in states])
-    k, n = x.shape
-    if metric == "l2":
-        idx = x.ravel()
-        m.set_quadratic(idx, idx, np.full(idx.size, 2.0))
-        m.set_objective(idx, -2.0 * v.ravel(), float((v ** 2).sum()))
-        return
-    # |x − v| ≤ d as d − x ≥ −v and d + x ≥ v; linf shares one d per step
-    d = m.add_vars(k * n if metric == "l1" else n, 0.0, np.inf, name="distance")
-    dd = d.reshape(k, n) if metric == "l1" else np.broadcast_to(d, (k, n))
-    rows = np.repeat(np.arange(2 * k * n), 2)
-    cols = np.stack([np.concatenate([dd.ravel(), dd.ravel()]),
-                     np.concatenate([x.ravel(), x.ravel()])], axis=1).ravel()
-    vals = np.tile([1.0, -1.0], k * n).tolist() + np.tile([1.0, 1.0], k * n).tolist()
-    lo = np.concatenate([-v.ravel(), v.ravel()])
-    m.add_rows(rows, cols, vals, lo, np.inf, name="distance")
-    m.set_objective(d, np.ones(d.size))
-
-
-def _prepare(spec: ir.Spec, trace, tree) -> tuple[ir.Tree, Trace]:
+def _problem(spec: ir.Spec, trace, model, tree, metric: str, solver: str,
+             time_limit: float | None, margin: float, free_start: bool, sides: int,
+             alternatives: int, t0: float) -> RepairProblem:
+    if metric not in METRICS:
+        raise UsageError(f"unknown metric {metric!r}", None, f"use one of {', '.join(METRICS)}")
+    if not (isinstance(margin, (int, float)) and math.isfinite(margin) and margin > 0):
+        raise UsageError(f"margin={margin!r} is not a positive number", None,
+                         "the repaired trace must reach ρ ≥ margin > 0; use e.g. margin=1e-3")
+    if time_limit is not None and not (math.isfinite(time_limit) and time_limit >= 0):
+        raise UsageError(f"time_limit={time_limit!r} is not a number of seconds ≥ 0")
     node = tree if isinstance(tree, ir.TREE_TYPES) else spec.tree(tree)
     tr = trace if isinstance(trace, Trace) else validate(trace, spec.signals)
-    return node, tr
+    used = signals_of(node)
+    governed = tuple(model.signals) if model is not None else tuple(
+        s for s in spec.signal_names if s in used)
+    unknown = [s for s in governed if s not in spec.signal_names]
+    if unknown:
+        raise UsageError(f"the dynamics governs {', '.join(map(repr, unknown))}, which the "
+                         "spec does not declare", None, "declare them as signals")
+    return RepairProblem(node, tuple(spec.signals), tr, governed, model, metric, solver,
+                         margin, free_start, sides, alternatives,
+                         None if time_limit is None else t0 + time_limit, t0)
 
 
-def _candidate(enc: Encoding, x: np.ndarray, tr: Trace, governed: tuple[str, ...]) -> Trace:
-    states = enc.trace(x)
-    cols = {name: (states[name] if name in governed else tr[name]) for name in tr.names}
-    return Trace(cols, tr.length, tr.source)
-
-
-def _with(tr: Trace, found: Mapping[str, np.ndarray]) -> Trace:
-    """The recorded trace with the columns of a shortest-path solution in place."""
-    return Trace({k: (found[k] if k in found else tr[k]) for k in tr.names}, tr.length,
-                 tr.source)
-
-
-def _path_stats(enc: Encoding, found, since: float, **extra) -> dict:
-    return {"solver": "paths", "status_solver": "optimal" if found else "infeasible",
-            "solve_time": time.perf_counter() - since, **extra, "num_vars": enc.model.num_vars,
-            "num_rows": enc.model.num_rows, "num_integer": enc.model.num_integer}
+def _off_model(p: RepairProblem) -> str | None:
+    """Why the recording does not follow a finite-state model (None: it does, or the
+    model is not finite-state)."""
+    if not p.finite or p.trace.length == 0:
+        return None
+    domain = p.model.domain()
+    keys = np.stack([np.asarray(domain[s], float) for s in p.governed], axis=1)
+    rec = np.stack([np.asarray(p.trace[s], float) for s in p.governed], axis=1)
+    where = {tuple(k): i for i, k in enumerate(keys.tolist())}
+    cells = [where.get(tuple(r)) for r in rec.tolist()]
+    for t, c in enumerate(cells):
+        if c is None:
+            at = ", ".join(f"{v:g}" for v in rec[t])
+            return f"sample {t} ({at}) is not a free cell of the model"
+    pred = np.asarray(p.model.steps())
+    for t in range(1, len(cells)):
+        if cells[t - 1] not in pred[cells[t]]:
+            return f"samples {t - 1} → {t} are not a move of the model"
+    return None
 
 
 def repair(spec: ir.Spec, trace: Trace | Mapping[str, np.ndarray], model: Dynamics | None = None,
-           tree: str | ir.Tree | None = None, method: str = "milp", metric: str = "l1",
+           tree: str | ir.Tree | None = None, method: str = "auto", metric: str = "l1",
            solver: str = "highs", time_limit: float | None = None,
            margin: float = DEFAULT_MARGIN, free_start: bool = False,
            sides: int = DEFAULT_SIDES, alternatives: int = 8) -> RepairResult:
@@ -182,225 +209,95 @@ def repair(spec: ir.Spec, trace: Trace | Mapping[str, np.ndarray], model: Dynami
     >>> import tbtc
     >>> spec = tbtc.loads("signal x : real in [0, 10]; tbt main = F[0, 2] x >= 5")
     >>> res = repair(spec, {"x": [1.0, 2.0, 4.0]}, margin=0.5)
-    >>> res.status, round(res.cost, 4), [round(float(v), 4) for v in res.trace["x"]]
+    >>> str(res.status), round(res.cost, 4), [round(float(v), 4) for v in res.trace["x"]]
     ('repaired', 1.5, [1.0, 2.0, 5.5])
+    >>> res.describe()           # the landmark meets the LP relaxation's bound
+    'repaired (optimal)'
+
     """
     t0 = time.perf_counter()
-    if metric not in METRICS:
-        raise UsageError(f"unknown metric {metric!r}", None, f"use one of {', '.join(METRICS)}")
     if method not in METHODS:
         raise UsageError(f"unknown repair method {method!r}", None,
                          f"use one of {', '.join(METHODS)}")
-    node, tr = _prepare(spec, trace, tree)
-    cols = {name: tr[name] for name in tr.names}
-    before = evaluate(node, cols).robustness
-    used = signals_of(node)
-    governed = tuple(model.signals) if model is not None else tuple(
-        s for s in spec.signal_names if s in used)
-    unknown = [s for s in governed if s not in spec.signal_names]
-    if unknown:
-        raise UsageError(f"the dynamics governs {', '.join(map(repr, unknown))}, which the "
-                         "spec does not declare", None, "declare them as signals")
+    p = _problem(spec, trace, model, tree, metric, solver, time_limit, margin, free_start,
+                 sides, alternatives, t0)
+    before = evaluate(p.node, p.columns).robustness
 
-    def result(out: Trace, status: str, stats: dict, tried: int, message: str = ""):
-        after = evaluate(node, {k: out[k] for k in out.names}).robustness
-        return RepairResult(out, distance(out, tr, governed, metric), status, stats, tried,
-                            before, after, time.perf_counter() - t0, message)
+    def result(out: Outcome) -> RepairResult:
+        final = out.trace if out.trace is not None else p.trace
+        after = p.robustness(final)
+        cost = p.cost(final) if out.trace is not None else 0.0
+        return RepairResult(final, cost, out.status, out.stats, out.tried, before, after,
+                            time.perf_counter() - t0, out.message, out.bound)
 
-    if before >= margin:
-        return result(tr, "unchanged", {}, 0, f"ρ = {before:g} ≥ margin {margin:g} already")
-    fixed = {s: cols[s] for s in spec.signal_names if s not in governed}
-    deadline = None if time_limit is None else t0 + time_limit
-    quick = 0
-    domain = getattr(model, "domain", None)
-    # the first landmark as a witness program, unless a domain decides atoms (only the
-    # full encoding knows which)
-    if method == "landmark" and domain is None and (
-            deadline is None or time.perf_counter() < deadline):
-        found = _witness_landmark(node, spec.signals, tr, cols, fixed, governed, model, metric,
-                                  solver, margin, sides, free_start, deadline)
-        if found:
-            return result(found[0], "repaired", found[1], 1)
-        quick = int(found is not None)
-    if method == "landmark" and deadline is not None and time.perf_counter() >= deadline:
-        return result(tr, "time limit", {}, quick, "no landmark verified within the time "
-                      f"limit ({quick} tried)")        # not worth the full encoding
-    enc = encode(node, spec.signals, tr.length, margin=margin + CUSHION, fixed=fixed,
-                 sides=sides, domain=domain() if domain is not None else None)
-    if enc.static is not None:
-        return result(tr, "infeasible", {}, 0, f"ρ = {enc.static:g} on the empty trace")
-    _constrain(enc, model, governed, cols, tr.length, free_start, metric)
-    paths = PathSolver(enc.encoder, model, cols, governed, metric, margin + CUSHION,
-                       free_start) if PathSolver.applies(model) else None
-    if paths is None:      # shortest paths need no QP for l2
-        _check_solver(enc, metric, method, solver)
+    off = _off_model(p)
+    if before >= margin and off is None:
+        return result(Outcome(Status.UNCHANGED, p.trace, bound=0.0,
+                              message=f"ρ = {before:g} ≥ margin {margin:g} already"))
+    if method == "landmark":
+        return result(_landmark_chain(p))
+    if method == "milp" or p.finite:
+        return result(_exact_chain(p))
+    return result(_auto_chain(p))
 
-    def attempt(m: Model) -> tuple[Solution, Trace | None, str]:
-        left = None if deadline is None else max(deadline - time.perf_counter(), 1e-3)
-        sol = solve_exact(m, solver, time_limit=left)
-        if not sol.status.has_solution:
-            return sol, None, ""
-        out = _candidate(enc, sol.x, tr, governed)
-        rho = evaluate(node, {k: out[k] for k in out.names}).robustness
-        if rho >= margin:
-            return sol, out, ""
-        return sol, None, (f"the solver's trace has ρ = {rho:g} < margin {margin:g} per the "
-                           "offline evaluator (an encoding bug: please report it)")
 
-    if method == "milp" and paths is not None:
-        t1 = time.perf_counter()
+def _exact_chain(p: RepairProblem) -> Outcome:
+    declined = []
+    if FiniteState.accepts(p):
+        try:
+            return FiniteState.apply(p)
+        except Declined as why:
+            declined.append(f"{FiniteState.name}: {why}")
+    out = ExactMILP.apply(p)
+    if declined:
+        out.stats["declined"] = declined
+    return out
 
-        def holds(found: dict[str, np.ndarray]) -> bool:
-            return evaluate(node, {**cols, **found}).robustness >= margin + CUSHION
 
-        searched = paths.optimal(holds, deadline)
-        if searched is not NotImplemented:
-            found, nodes = searched
-            info = _path_stats(enc, found, t1, nodes=nodes)
-            if found is None:
-                return result(tr, "infeasible", info, 0, "no trace under the dynamics "
-                              f"satisfies the tree with ρ ≥ {margin:g}")
-            return result(_with(tr, found), "repaired", info, 0)
-    if method == "milp":
-        sol, out, why = attempt(enc.model)
+def _landmark_chain(p: RepairProblem) -> Outcome:
+    skip = False
+    if p.expired():
+        return Outcome(Status.TIME_LIMIT, message="no landmark verified within the time "
+                       "limit (0 tried)")
+    if WitnessLandmark.accepts(p):
+        try:
+            out = WitnessLandmark.apply(p)
+        except Declined:
+            out = None
         if out is not None:
-            return result(out, "repaired", _solver_stats(sol, enc.model), 0)
-        status = {Status.INFEASIBLE: "infeasible", Status.TIME_LIMIT: "time limit"}.get(
-            sol.status, "failed")
-        message = why or {"infeasible": "no trace under the dynamics satisfies the tree with "
-                          f"ρ ≥ {margin:g}", "time limit": "no solution within the time limit"
-                          }.get(status, f"the solver returned {sol.status.value}")
-        return result(tr, status, _solver_stats(sol, enc.model), 0, message)
-    return _landmark(enc, node, tr, cols, alternatives, attempt, result, deadline, paths, quick)
+            if out.status is Status.REPAIRED:
+                return out
+            if out.status is Status.TIME_LIMIT or p.expired():
+                return Outcome(Status.TIME_LIMIT, stats=out.stats, tried=out.tried, message=(
+                    f"no landmark verified within the time limit ({out.tried} tried)"))
+            skip = True
+    return Landmarks.apply(p, skip_first=skip)
 
 
-def _constrain(enc: Encoding, model: Dynamics | None, governed: tuple[str, ...],
-               cols: Mapping[str, np.ndarray], length: int, free_start: bool,
-               metric: str) -> None:
-    """The dynamics (or a fixed first sample) and the distance objective on ``enc``."""
-    states = {s: enc.states[s] for s in governed}
-    original = {s: cols[s] for s in governed}
-    if model is not None:
-        model.constrain(enc.model, states, cols, length, free_start)   # every column:
-        # a model may read more of the recording (Dubins: a heading column)
-    elif not free_start:
-        for s in governed:
-            enc.model.fix(states[s][:1], original[s][:1])
-    _set_distance(enc.model, states, original, metric)
-
-
-def _solver_stats(sol: Solution, m: Model) -> dict:
-    return dict(sol.stats, solver=sol.solver, status_solver=sol.status.value,
-                objective=sol.objective, solve_time=sol.runtime, num_vars=m.num_vars,
-                num_rows=m.num_rows, num_integer=m.num_integer)
-
-
-def _witness_landmark(node: ir.Tree, signals, tr: Trace, cols: dict[str, np.ndarray],
-                      fixed: dict[str, np.ndarray], governed: tuple[str, ...],
-                      model: Dynamics | None, metric: str, solver: str, margin: float,
-                      sides: int, free_start: bool, deadline: float | None
-                      ) -> tuple[Trace, dict] | bool | None:
-    """The first landmark — the trace's witness segmentation, every choice as the trace
-    makes it — as a program over just the atoms it requires (:mod:`tbtc.milp.witness`):
-    no formula is encoded, so a long trace costs little more than its LP.  The verified
-    trace and the solver's stats; False when the landmark is infeasible or out of time;
-    None when it was not tried or did not verify (:func:`_landmark` then goes through
-    every landmark, this one included)."""
-    if metric == "l2" and solver == "highs" and any(
-            d.type is not ir.SigType.REAL for d in signals if d.name in governed):
-        return None                       # integer states: a MIQP; the full path says so
-    ev = evaluate(node, cols, segments=True)
+def _auto_chain(p: RepairProblem) -> Outcome:
+    """A verified landmark in LP time, then the MILP improving on it until the time limit
+    (without one, for a short budget: 3× the landmark's time, at least 0.15 s), whose
+    proven bound says how far from the optimum the answer can be."""
+    first = _landmark_chain(p)
+    if first.status is not Status.REPAIRED:
+        if p.expired():
+            return first
+        return ExactMILP.apply(p)          # landmarks prove nothing: search every choice
+    if p.expired():
+        return first
+    budget = p.deadline
+    if budget is None:
+        now = time.perf_counter()
+        budget = now + max(AUTO_BUDGET, 3 * (now - p.started))
     try:
-        atoms = witness_atoms(node, signals, cols, ev.segments)
-    except Infeasible:
-        return False
-    if atoms is None:                     # the segmentation does not fit the encoding
-        return None
-    enc = encode_atoms(atoms, signals, tr.length, margin=margin + CUSHION, fixed=fixed,
-                       sides=sides)
-    fix = witnesses(enc.groups, cols)
-    if fix:
-        enc.model.fix(np.fromiter(fix, dtype=np.int64), np.fromiter(fix.values(), dtype=float))
-    _constrain(enc, model, governed, cols, tr.length, free_start, metric)
-    left = None if deadline is None else max(deadline - time.perf_counter(), 1e-3)
-    sol = solve_exact(enc.model, solver, time_limit=left)
-    if not sol.status.has_solution:
-        return False
-    out = _candidate(enc, sol.x, tr, governed)
-    if evaluate(node, {k: out[k] for k in out.names}).robustness < margin:
-        return None       # a bug: the full encoding solves this landmark again and says so
-    return out, dict(_solver_stats(sol, enc.model), landmark="witness atoms")
-
-
-def _check_solver(enc: Encoding, metric: str, method: str, solver: str) -> None:
-    if metric != "l2" or solver != "highs":
-        return
-    kinds = enc.model.vtypes()
-    choice = np.zeros(kinds.size, dtype=bool)
-    for g in enc.groups:
-        choice[np.asarray(g.binaries)] = True
-    integer = kinds != VarType.CONTINUOUS
-    if (method == "milp" and integer.any()) or (method == "landmark" and (integer & ~choice).any()):
-        raise SolverUnavailable(
-            "HiGHS cannot solve the mixed-integer quadratic program of an l2 repair"
-            + (" with integer signals" if method == "landmark" else ""), None,
-            "use metric='l1' or 'linf', method='landmark' on real signals (an LP/QP), "
-            "or solver='gurobi'")
-
-
-def _landmark(enc: Encoding, node: ir.Tree, tr: Trace, cols: dict[str, np.ndarray],
-              alternatives: int, attempt: Callable, result: Callable,
-              deadline: float | None, paths: PathSolver | None, tried: int = 0) -> RepairResult:
-    """Landmarks in order: each segmentation fully fixed, then with the expression
-    choices free; the first verified trace wins.  ``tried`` = 1: the first of them
-    already failed as a witness program, and is not solved again.  With ``paths`` (a finite-state
-    model) only the second round runs: a shortest path solves it exactly, and a
-    landmark it cannot read as atoms falls back to the solver."""
-    ev = evaluate(node, cols, segments=True, alternatives=alternatives)
-    segmentations = [ev.segments, *ev.alternatives]
-    seen: set[frozenset] = set()
-    last, bug, timed_out = None, "", False
-    for full in (True, False) if paths is None else (False,):
-        witness = witnesses(enc.groups, cols, expressions=full)
-        for segs in segmentations:
-            if deadline is not None and time.perf_counter() >= deadline:
-                return result(tr, "time limit", last or {}, tried,
-                              f"no landmark verified within the time limit ({tried} tried)")
-            fix = fixings(enc.groups, segs, witness)
-            if fix is None or frozenset(fix.items()) in seen:
-                continue
-            seen.add(frozenset(fix.items()))
-            if tried and full and segs is ev.segments:
-                continue        # the witness program (:func:`_witness_landmark`) failed it
-            if paths is not None:
-                t1 = time.perf_counter()
-                found = paths.solve(fix)
-                if found is not NotImplemented:
-                    tried += 1
-                    last = _path_stats(enc, found, t1)
-                    if found is None:
-                        continue
-                    out = _with(tr, found)
-                    rho = evaluate(node, {**cols, **found}).robustness
-                    if rho >= enc.margin - CUSHION:
-                        return result(out, "repaired", last, tried)
-                    bug = bug or (f"the shortest path has ρ = {rho:g} < margin "
-                                  f"{enc.margin - CUSHION:g} per the offline evaluator (a "
-                                  "bug: please report it)")
-                    continue
-            m = copy.copy(enc.model)
-            if fix:
-                m.fix(np.fromiter(fix, dtype=np.int64), np.fromiter(fix.values(), dtype=float))
-            tried += 1
-            sol, out, why = attempt(m)
-            last, bug = _solver_stats(sol, m), bug or why
-            timed_out = timed_out or sol.status is Status.TIME_LIMIT
-            if out is not None:
-                return result(out, "repaired", last, tried)
-    if not bug and (timed_out or (deadline is not None and time.perf_counter() >= deadline)):
-        return result(tr, "time limit", last or {}, tried,
-                      f"no landmark verified within the time limit ({tried} tried)")
-    status = "failed" if bug else "infeasible"
-    return result(tr, status, last or {}, tried, bug or (
-        f"none of the {tried} landmarks gave a feasible program; method='milp' searches "
-        "every choice"))
+        better = ExactMILP.apply(replace(p, deadline=budget))
+    except SolverUnavailable:               # l2 with integer choices on HiGHS: no MIQP
+        return first
+    if better.status is Status.REPAIRED and p.cost(better.trace) < p.cost(first.trace) - 1e-9:
+        better.tried = first.tried
+        better.stats["landmark_cost"] = p.cost(first.trace)
+        return better
+    first.bound = better.bound
+    if better.status is Status.REPAIRED and better.stats.get("status_solver") == "optimal":
+        first.bound = p.cost(better.trace)
+    return first

@@ -138,7 +138,13 @@ class GurobiSolver(SolverAdapter):
         if model.is_mip:
             stats["nodes"] = int(g.NodeCount)
             stats["mip_gap"] = float(g.MIPGap) if has_x else float("inf")
+            try:
+                stats["bound"] = float(g.ObjBound)     # proven lower bound (minimisation)
+            except Exception:                          # noqa: BLE001 — no bound: none known
+                pass
         else:
             stats["mip_gap"] = 0.0
         obj = float(g.ObjVal) if has_x else None
+        if obj is not None and "bound" not in stats and status is Status.OPTIMAL:
+            stats["bound"] = obj
         return Solution(status, values, obj, self.NAME, runtime, stats)

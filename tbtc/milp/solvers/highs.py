@@ -125,4 +125,8 @@ class HighsSolver(SolverAdapter):
         else:
             status = Status.ERROR
         obj = float(info.objective_function_value) if x is not None else None
+        if mip and np.isfinite(info.mip_dual_bound):
+            stats["bound"] = float(info.mip_dual_bound)     # proven lower bound (minimisation)
+        elif status is Status.OPTIMAL and obj is not None:
+            stats["bound"] = obj
         return Solution(status, x, obj, "highs", runtime, stats)

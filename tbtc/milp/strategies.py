@@ -1,0 +1,271 @@
+"""Repair strategies: each says what it accepts and returns a typed :class:`Outcome`.
+
+In the order :func:`tbtc.milp.repair.repair` offers a problem to them:
+
+* :class:`FiniteState` — a model with ``domain()`` and ``steps()`` (a grid): the
+  exact optimum as a shortest path through cells × the tree's automaton
+  (:mod:`tbtc.milp.finite`); declines a tree whose automaton is over budget.
+* :class:`WitnessLandmark` — a continuous model: the trace's own choices (its
+  witness segmentation and robustness witnesses) as an LP over just the atoms they
+  require (:mod:`tbtc.milp.witness`), no formula encoded.
+* :class:`Landmarks` — the full encoding with every choice fixed by a segmentation
+  (the trace's, then the next-best ones, then with expression choices free); on a
+  grid each landmark is a shortest path (:mod:`tbtc.milp.paths`).
+* :class:`ExactMILP` — the full encoding, every choice free, on the solver; under a
+  deadline the best verified solution so far, with the solver's gap.
+"""
+from __future__ import annotations
+
+import copy
+import time
+
+import numpy as np
+
+from tbtc import ir
+from tbtc.errors import SolverUnavailable
+from tbtc.eval.offline import evaluate
+from tbtc.milp.encode import Encoding, encode, encode_atoms, solve_exact
+from tbtc.milp.encode_landmark import fixings, witnesses
+from tbtc.milp.finite import TimeUp, TooLarge, finite_repair
+from tbtc.milp.model import Model, Solution, Status as SolverStatus, VarType
+from tbtc.milp.paths import PathSolver
+from tbtc.milp.problem import CUSHION, Declined, Outcome, RepairProblem, Status, constrain
+from tbtc.milp.witness import Infeasible, witness_atoms
+
+__all__ = ["FiniteState", "WitnessLandmark", "Landmarks", "ExactMILP", "full_encoding",
+           "solver_stats"]
+
+
+def solver_stats(sol: Solution, m: Model) -> dict:
+    return dict(sol.stats, solver=sol.solver, status_solver=sol.status.value,
+                objective=sol.objective, solve_time=sol.runtime, num_vars=m.num_vars,
+                num_rows=m.num_rows, num_integer=m.num_integer)
+
+
+def _infeasible_message(p: RepairProblem) -> str:
+    return f"no trace under the dynamics satisfies the tree with ρ ≥ {p.margin:g}"
+
+
+class FiniteState:
+    """Exact DP on a finite-state model; every metric, no solver."""
+
+    name = "finite-state"
+
+    @staticmethod
+    def accepts(p: RepairProblem) -> bool:
+        return p.finite
+
+    @staticmethod
+    def apply(p: RepairProblem) -> Outcome:
+        t0 = time.perf_counter()
+        try:
+            found = finite_repair(p.node, p.decls, p.columns, p.model.domain(), p.model.steps(),
+                                  p.governed, p.metric, p.level, p.free_start, p.deadline)
+        except TooLarge as why:
+            raise Declined(str(why)) from None
+        except TimeUp as why:
+            return Outcome(Status.TIME_LIMIT, stats={"solver": "automaton"}, message=str(why))
+        stats = {"solver": "automaton", "status_solver": "optimal" if found.columns is not None
+                 else "infeasible", "solve_time": time.perf_counter() - t0,
+                 "automaton_states": found.states, "letters": found.letters}
+        if found.columns is None:
+            return Outcome(Status.INFEASIBLE, stats=stats, message=_infeasible_message(p))
+        out = p.with_columns(found.columns)
+        if not p.verified(out):
+            return Outcome(Status.FAILED, stats=stats, message=(
+                f"the finite-state optimum has ρ = {p.robustness(out):g} < margin {p.margin:g} "
+                "per the offline evaluator (a bug: please report it)"))
+        return Outcome(Status.REPAIRED, out, stats, bound=found.cost)
+
+
+def full_encoding(p: RepairProblem) -> Encoding:
+    """The satisfaction encoding of the tree at the problem's level, with the dynamics."""
+    domain = getattr(p.model, "domain", None)
+    enc = encode(p.node, p.signals, p.trace.length, margin=p.level, fixed=p.fixed,
+                 sides=p.sides, domain=domain() if domain is not None else None)
+    if enc.static is None:
+        constrain(p, enc.model, enc.states)
+    return enc
+
+
+def _check_solver(enc: Encoding, p: RepairProblem, landmark: bool) -> None:
+    """l2 with integers is a MIQP, which HiGHS cannot solve: say so before trying."""
+    if p.metric != "l2" or p.solver != "highs":
+        return
+    kinds = enc.model.vtypes()
+    choice = np.zeros(kinds.size, dtype=bool)
+    for g in enc.groups:
+        choice[np.asarray(g.binaries)] = True
+    integer = kinds != VarType.CONTINUOUS
+    if (not landmark and integer.any()) or (landmark and (integer & ~choice).any()):
+        raise SolverUnavailable(
+            "HiGHS cannot solve the mixed-integer quadratic program of an l2 repair"
+            + (" with integer signals" if landmark else ""), None,
+            "use metric='l1' or 'linf', method='landmark' on real signals (an LP/QP), "
+            "or solver='gurobi'")
+
+
+def _attempt(p: RepairProblem, enc: Encoding, m: Model) -> tuple[Solution, object, str]:
+    """Solve ``m`` within the time left; (solution, verified trace or None, why not)."""
+    sol = solve_exact(m, p.solver, time_limit=p.left())
+    if not sol.status.has_solution:
+        return sol, None, ""
+    states = enc.trace(sol.x)
+    out = p.with_columns({k: states[k] for k in p.governed})
+    rho = p.robustness(out)
+    if rho >= p.margin:
+        return sol, out, ""
+    return sol, None, (f"the solver's trace has ρ = {rho:g} < margin {p.margin:g} per the "
+                       "offline evaluator (an encoding bug: please report it)")
+
+
+class ExactMILP:
+    """Every choice free: optimal up to the solver's gap, or the best found in time."""
+
+    name = "milp"
+
+    @staticmethod
+    def accepts(p: RepairProblem) -> bool:
+        return True
+
+    @staticmethod
+    def apply(p: RepairProblem, enc: Encoding | None = None) -> Outcome:
+        enc = enc or full_encoding(p)
+        if enc.static is not None:
+            return Outcome(Status.INFEASIBLE, message=f"ρ = {enc.static:g} on the empty trace")
+        _check_solver(enc, p, landmark=False)
+        sol, out, why = _attempt(p, enc, enc.model)
+        stats = solver_stats(sol, enc.model)
+        bound = sol.stats.get("bound")
+        if out is not None:
+            return Outcome(Status.REPAIRED, out, stats, bound=bound)
+        status = {SolverStatus.INFEASIBLE: Status.INFEASIBLE,
+                  SolverStatus.TIME_LIMIT: Status.TIME_LIMIT}.get(sol.status, Status.FAILED)
+        message = why or {Status.INFEASIBLE: _infeasible_message(p),
+                          Status.TIME_LIMIT: "no solution within the time limit"}.get(
+            status, f"the solver returned {sol.status.value}")
+        return Outcome(Status.FAILED if why else status, stats=stats, message=message,
+                       bound=bound)
+
+
+class WitnessLandmark:
+    """The first landmark as a program over just the atoms it requires."""
+
+    name = "witness landmark"
+
+    @staticmethod
+    def accepts(p: RepairProblem) -> bool:
+        if getattr(p.model, "domain", None) is not None:
+            return False          # a domain decides atoms, which only the full encoding knows
+        return not (p.metric == "l2" and p.solver == "highs" and any(
+            d.type is not ir.SigType.REAL for d in p.signals if d.name in p.governed))
+
+    @staticmethod
+    def apply(p: RepairProblem) -> Outcome:
+        cols = p.columns
+        ev = evaluate(p.node, cols, segments=True)
+        try:
+            atoms = witness_atoms(p.node, p.signals, cols, ev.segments)
+        except Infeasible:
+            return Outcome(Status.INFEASIBLE, tried=1, message="the trace's own landmark is "
+                           "infeasible under the dynamics")
+        if atoms is None:                 # the segmentation does not fit the encoding
+            raise Declined("the witness segmentation does not fit the encoding")
+        enc = encode_atoms(atoms, p.signals, p.trace.length, margin=p.level, fixed=p.fixed,
+                           sides=p.sides)
+        fix = witnesses(enc.groups, cols)
+        if fix:
+            enc.model.fix(np.fromiter(fix, dtype=np.int64), np.fromiter(fix.values(), dtype=float))
+        constrain(p, enc.model, enc.states)
+        sol = solve_exact(enc.model, p.solver, time_limit=p.left())
+        if not sol.status.has_solution:
+            status = Status.TIME_LIMIT if sol.status is SolverStatus.TIME_LIMIT \
+                else Status.INFEASIBLE
+            return Outcome(status, stats=solver_stats(sol, enc.model), tried=1,
+                           message="the trace's own landmark is infeasible under the dynamics")
+        states = enc.trace(sol.x)
+        out = p.with_columns({k: states[k] for k in p.governed})
+        if not p.verified(out):       # a bug: the full encoding solves this landmark again
+            raise Declined("the witness program's trace did not verify")
+        return Outcome(Status.REPAIRED, out, dict(solver_stats(sol, enc.model),
+                                                  landmark="witness atoms"), tried=1)
+
+
+class Landmarks:
+    """Landmarks in order through the full encoding; the first verified trace wins.
+
+    Each segmentation fully fixed, then with the expression choices free; ``skip_first``:
+    the trace's own landmark already failed as a witness program.  On a finite-state
+    model only the second round runs: a shortest path solves it exactly, and a landmark
+    it cannot read as atoms falls back to the solver."""
+
+    name = "landmarks"
+
+    @staticmethod
+    def accepts(p: RepairProblem) -> bool:
+        return True
+
+    @staticmethod
+    def apply(p: RepairProblem, skip_first: bool = False) -> Outcome:
+        tried = int(skip_first)
+        if p.expired():
+            return Outcome(Status.TIME_LIMIT, tried=tried, message=(
+                f"no landmark verified within the time limit ({tried} tried)"))
+        enc = full_encoding(p)
+        if enc.static is not None:
+            return Outcome(Status.INFEASIBLE, message=f"ρ = {enc.static:g} on the empty trace")
+        cols = p.columns
+        paths = PathSolver(enc.encoder, p.model, cols, p.governed, p.metric, p.level,
+                           p.free_start) if p.finite else None
+        if paths is None:
+            _check_solver(enc, p, landmark=True)
+        ev = evaluate(p.node, cols, segments=True, alternatives=p.alternatives)
+        segmentations = [ev.segments, *ev.alternatives]
+        seen: set[frozenset] = set()
+        last, bug, timed_out = None, "", False
+        for full in (True, False) if paths is None else (False,):
+            witness = witnesses(enc.groups, cols, expressions=full)
+            for segs in segmentations:
+                if p.expired():
+                    return Outcome(Status.TIME_LIMIT, stats=last or {}, tried=tried, message=(
+                        f"no landmark verified within the time limit ({tried} tried)"))
+                fix = fixings(enc.groups, segs, witness)
+                if fix is None or frozenset(fix.items()) in seen:
+                    continue
+                seen.add(frozenset(fix.items()))
+                if skip_first and full and segs is ev.segments:
+                    continue
+                if paths is not None:
+                    t1 = time.perf_counter()
+                    found = paths.solve(fix)
+                    if found is not NotImplemented:
+                        tried += 1
+                        last = {"solver": "paths", "status_solver": "optimal" if found
+                                else "infeasible", "solve_time": time.perf_counter() - t1,
+                                "num_vars": enc.model.num_vars, "num_rows": enc.model.num_rows,
+                                "num_integer": enc.model.num_integer}
+                        if found is None:
+                            continue
+                        out = p.with_columns(found)
+                        if p.robustness(out) >= p.level - CUSHION:
+                            return Outcome(Status.REPAIRED, out, last, tried)
+                        bug = bug or (f"the shortest path has ρ = {p.robustness(out):g} < "
+                                      f"margin {p.margin:g} per the offline evaluator (a bug: "
+                                      "please report it)")
+                        continue
+                m = copy.copy(enc.model)
+                if fix:
+                    m.fix(np.fromiter(fix, dtype=np.int64), np.fromiter(fix.values(), dtype=float))
+                tried += 1
+                sol, out, why = _attempt(p, enc, m)
+                last, bug = solver_stats(sol, m), bug or why
+                timed_out = timed_out or sol.status is SolverStatus.TIME_LIMIT
+                if out is not None:
+                    return Outcome(Status.REPAIRED, out, last, tried)
+        if not bug and (timed_out or p.expired()):
+            return Outcome(Status.TIME_LIMIT, stats=last or {}, tried=tried, message=(
+                f"no landmark verified within the time limit ({tried} tried)"))
+        status = Status.FAILED if bug else Status.INFEASIBLE
+        return Outcome(status, stats=last or {}, tried=tried, message=bug or (
+            f"none of the {tried} landmarks gave a feasible program; method='milp' searches "
+            "every choice"))
