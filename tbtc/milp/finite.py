@@ -56,18 +56,24 @@ class FiniteResult:
     cost: float
     states: int
     letters: int
+    reason: str = ""
 
 
 def step_costs(domain: Mapping[str, np.ndarray], original: Mapping[str, np.ndarray],
                governed: tuple[str, ...], metric: str) -> np.ndarray:
     """d_t(c): the distance of cell c to the recorded sample t, (n, cells)."""
-    delta = np.stack([np.asarray(domain[s], float)[None, :] - np.asarray(original[s], float)[:, None]
-                      for s in governed])
-    if metric == "l2":
-        return (delta ** 2).sum(axis=0)
-    if metric == "linf":
-        return np.abs(delta).max(axis=0)
-    return np.abs(delta).sum(axis=0)
+    out = None
+    for s in governed:
+        d = np.abs(np.asarray(domain[s], float)[None, :] - np.asarray(original[s], float)[:, None])
+        if metric == "l2":
+            np.square(d, out=d)
+        if out is None:
+            out = d
+        elif metric == "linf":
+            np.maximum(out, d, out=out)
+        else:
+            out += d
+    return out
 
 
 def start_cell(domain: Mapping[str, np.ndarray], original: Mapping[str, np.ndarray],
@@ -172,13 +178,87 @@ def finite_repair(tree: ir.Tree, decls: Mapping[str, ir.SignalDecl],
     if n * q * f * (1 + np.dtype(qtype).itemsize) > max_bytes:
         raise TooLarge(f"{n} steps × {f} cells × {q} automaton states need more than "
                        f"{max_bytes >> 20} MB of back-pointers")
-    if (not free_start and start is None) or n == 0:
-        return FiniteResult(None, np.inf, q, len(rows))
+    if not free_start and start is None:
+        at = ", ".join(f"{s} = {float(np.asarray(original[s])[0]):g}" for s in governed)
+        return FiniteResult(None, np.inf, q, len(rows), f"the recording starts at {at}, "
+                            "which is not a free cell of the model (off the map or on an "
+                            "obstacle); repair with a free start, or fix the first sample")
+    if n == 0:
+        return FiniteResult(None, np.inf, q, len(rows), "the recording has no samples")
     found = _search(edges, np.asarray(accepting), letter, cost, pred, start, deadline, qtype)
     if found is None:
-        return FiniteResult(None, np.inf, q, len(rows))
+        why = ""
+        if letter.ndim == 1:         # atoms of the cell alone: lengths can be compared
+            why = _why_infeasible(tree, atoms, rows, letter, pred, inside, start, n,
+                                  max_states, deadline)
+        return FiniteResult(None, np.inf, q, len(rows), why)
     path, total = found
     return FiniteResult({k: v[path] for k, v in domain.items()}, total, q, len(rows))
+
+
+def _shortest(edges, accepting: np.ndarray, letter: np.ndarray, pred: np.ndarray,
+              inside: np.ndarray, starts: np.ndarray, limit: int,
+              deadline: float | None) -> int | None:
+    """The fewest samples of a path from ``starts`` that the automaton accepts (breadth
+    first over cells × states), None when there is none of at most ``limit``."""
+    f = letter.size
+    q = len(edges)
+    e = _Edges(edges, letter, f)
+    pred_t = np.ascontiguousarray(pred.T)
+    seen = np.zeros(q * f, dtype=bool)
+    reach = np.zeros((q, f + 1), dtype=bool)
+    reach[0, :f] = starts & inside
+    frontier = reach[:, :f]
+    for length in range(1, limit + 1):
+        if deadline is not None and time.perf_counter() > deadline:
+            return None
+        if length > 1:
+            frontier = reach[:, pred_t].any(axis=1) & inside
+        nxt = np.zeros(q * f, dtype=bool)
+        if e.src.size:
+            nxt[e.dst] = np.logical_or.reduceat(frontier.ravel()[e.src], e.starts)
+        nxt &= ~seen
+        if not nxt.any():
+            return None
+        if nxt.reshape(q, f)[accepting].any():
+            return length
+        seen |= nxt
+        reach[:, :f] = nxt.reshape(q, f)
+    return None
+
+
+def _why_infeasible(tree: ir.Tree, atoms, rows, letter: np.ndarray, pred: np.ndarray,
+                    inside: np.ndarray, start: int | None, n: int, max_states: int,
+                    deadline: float | None) -> str:
+    """Why no repair exists, where a search of lengths can tell cheaply: the tree needs
+    more samples than the recording has (the goal is too far), or it cannot be satisfied
+    from the recorded start, or on this model at all."""
+    f = letter.size
+    limit = max(4 * n, 4 * f)
+    try:
+        auto = TreeAutomaton(tree, 10 ** 9, atoms, rows, max_states)
+        edges, accepting = auto.explore(range(len(rows)))
+    except TooLarge:
+        return ""
+    accepting = np.asarray(accepting)
+    here = np.zeros(f, dtype=bool)
+    if start is None:
+        here[:] = True
+    else:
+        here[start] = True
+    m = _shortest(edges, accepting, letter, pred, inside, here, limit, deadline)
+    if m is not None and m > n:
+        return (f"from the recorded start the tree needs at least {m} samples (the goal is "
+                f"farther than the recording is long: it has {n})")
+    if m is not None:
+        return (f"no trace of exactly {n} samples satisfies the tree, though one of {m} "
+                "would (a move or a stay the model lacks?)")
+    if start is not None and _shortest(edges, accepting, letter, pred, inside,
+                                       np.ones(f, dtype=bool), limit, deadline) is not None:
+        return ("no trace from the recorded start satisfies the tree, of any length up to "
+                f"{limit}; from another start one does")
+    return (f"no trace on this model satisfies the tree, from any start and of any length up "
+            f"to {limit}: the tree is unsatisfiable here (check its atoms against the map)")
 
 
 def _search(edges, accepting: np.ndarray, letter: np.ndarray, cost: np.ndarray,
@@ -198,6 +278,7 @@ def _search(edges, accepting: np.ndarray, letter: np.ndarray, cost: np.ndarray,
             e = cache[key] = _Edges(edges, row, f)
         return e
 
+    pred_t = np.ascontiguousarray(pred.T)      # moves first: reductions run over rows
     moves = np.empty((n, q, f), dtype=np.uint8)
     back = np.zeros((n, q, f), dtype=qtype)
     best = np.full((q, f + 1), np.inf)        # column f: the padding of pred, always +∞
@@ -211,9 +292,9 @@ def _search(edges, accepting: np.ndarray, letter: np.ndarray, cost: np.ndarray,
         if deadline is not None and time.perf_counter() > deadline:
             raise TimeUp(f"the finite-state search passed its deadline at step {t} of {n}")
         if t > 0:
-            options = best[:, pred]                                  # (q, f, moves)
-            options.argmin(axis=2, out=moves[t])
-            value = options.min(axis=2)
+            options = best[:, pred_t]                                # (q, moves, f)
+            options.argmin(axis=1, out=moves[t])
+            value = options.min(axis=1)
         e = layer_edges(t)
         nxt.fill(np.inf)
         if e.src.size:

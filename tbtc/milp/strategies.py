@@ -69,7 +69,8 @@ class FiniteState:
                  else "infeasible", "solve_time": time.perf_counter() - t0,
                  "automaton_states": found.states, "letters": found.letters}
         if found.columns is None:
-            return Outcome(Status.INFEASIBLE, stats=stats, message=_infeasible_message(p))
+            message = _infeasible_message(p) + (f": {found.reason}" if found.reason else "")
+            return Outcome(Status.INFEASIBLE, stats=stats, message=message, bound=np.inf)
         out = p.with_columns(found.columns)
         if not p.verified(out):
             return Outcome(Status.FAILED, stats=stats, message=(
