@@ -7,7 +7,7 @@
 """
 from __future__ import annotations
 
-from tbtc.api import evaluate, load, loads, robustness
+from tbtc.api import evaluate, load, loads, repair, robustness
 from tbtc.errors import (
     EncodingError,
     RepairFailed,
@@ -22,7 +22,7 @@ from tbtc.ir import Spec
 
 __version__ = "0.1.0"
 __all__ = [
-    "__version__", "load", "loads", "robustness", "evaluate", "Spec",
+    "__version__", "load", "loads", "robustness", "evaluate", "repair", "Spec",
     "TbtError", "TbtSyntaxError", "TbtCheckError", "TraceError", "UsageError",
     "SolverUnavailable", "RepairFailed", "EncodingError",
 ]

@@ -15,7 +15,7 @@ from tbtc import ir
 from tbtc.check import check_file, check_text
 from tbtc.errors import TraceError
 
-__all__ = ["load", "loads", "as_trace", "robustness", "evaluate", "monitor"]
+__all__ = ["load", "loads", "as_trace", "robustness", "evaluate", "monitor", "repair"]
 
 TraceLike = Any  # a Mapping name -> 1-D array, a tbtc.Trace, or a path
 
@@ -70,3 +70,25 @@ def monitor(spec: ir.Spec, tree: str | None = None, batch: int | None = None):
     from tbtc.online import make_monitor
 
     return make_monitor(spec, tree, batch)
+
+
+def repair(spec: ir.Spec, trace: TraceLike, model=None, tree: str | None = None, **options):
+    """The closest trace under ``model`` that satisfies the tree with ρ ≥ margin.
+
+    ``model`` is a :mod:`tbtc.models` instance or its CLI form (``"grid:MAP"``,
+    ``"dubins:v=1,w=1.5,dt=0.1"``, ...; files relative to the current folder); the
+    options are those of :func:`tbtc.milp.repair.repair` (``method="auto"``,
+    ``metric="l1"``, ``solver``, ``time_limit``, ``margin``, ``free_start``).
+
+    >>> import tbtc
+    >>> spec = tbtc.loads("signal x : real in [0, 10]\\ntbt main = F[0, 2] x >= 5")
+    >>> res = spec.repair({"x": [1.0, 2.0, 4.0]}, margin=0.5)
+    >>> res.describe(), round(res.cost, 4)
+    ('repaired (optimal)', 1.5)
+    """
+    from tbtc.milp.dynamics import parse_model
+    from tbtc.milp.repair import repair as run
+
+    if isinstance(model, str):
+        model = parse_model(model)
+    return run(spec, as_trace(spec, trace), model, tree=tree, **options)

@@ -402,3 +402,9 @@ class Spec:
         from tbtc.api import monitor
 
         return monitor(self, tree, batch)
+
+    def repair(self, trace, model=None, tree: str | None = None, **options):
+        """The closest trace under ``model`` that satisfies the tree (:func:`tbtc.api.repair`)."""
+        from tbtc.api import repair
+
+        return repair(self, trace, model, tree, **options)
