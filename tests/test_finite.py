@@ -14,9 +14,7 @@ from tbtc.eval.offline import evaluate
 from tbtc.eval.reference import robustness
 from tbtc.milp.automaton import TreeAutomaton, atoms_of
 from tbtc.milp.dynamics import Grid
-from tbtc.milp.encode_stl import atom_rho
-from tbtc.eval.expr import eval_expr
-from tbtc.milp.finite import TooLarge, finite_repair, step_costs
+from tbtc.milp.finite import TooLarge, finite_repair, propositional_values, step_costs
 from tbtc.testing import traces, trees
 
 SIGS = (ir.SignalDecl("x", ir.SigType.REAL, -3.0, 3.0),
@@ -30,7 +28,7 @@ def accepts(tree: ir.Tree, columns: dict[str, np.ndarray], delta: float) -> bool
     """Run the automaton on the trace's letters by set simulation."""
     n = len(next(iter(columns.values())))
     atoms = atoms_of(tree)
-    vals = np.array([[eval_expr(atom_rho(a), columns, n)[t] >= delta for a in atoms]
+    vals = np.array([[propositional_values(a, columns, n)[t] >= delta for a in atoms]
                      for t in range(n)], dtype=bool).reshape(n, len(atoms))
     table, letters = np.unique(vals, axis=0, return_inverse=True) if n else (vals, [])
     auto = TreeAutomaton(tree, n, atoms, table)

@@ -36,7 +36,7 @@ from collections.abc import Iterable
 from tbtc import ir
 from tbtc.passes import negate, nnf
 
-__all__ = ["TreeAutomaton", "TooLarge", "holds_on_empty", "atoms_of"]
+__all__ = ["TreeAutomaton", "TooLarge", "holds_on_empty", "atoms_of", "is_propositional"]
 
 Conj = frozenset          # a conjunction of obligations
 Dnf = tuple               # a disjunction of conjunctions; () is false, (frozenset(),) true
@@ -87,13 +87,28 @@ def holds_on_empty(phi: ir.Formula) -> bool:
     raise TypeError(f"not an NNF formula: {type(phi).__name__}")
 
 
+def is_propositional(phi: ir.Formula) -> bool:
+    """Whether φ reads one sample only (no X, F, G, U)."""
+    match phi:
+        case ir.BoolConst() | ir.BoolVar() | ir.Compare():
+            return True
+        case ir.Not(arg=a):
+            return is_propositional(a)
+        case ir.And(left=a, right=b) | ir.Or(left=a, right=b):
+            return is_propositional(a) and is_propositional(b)
+    return False
+
+
 def atoms_of(tree: ir.Tree) -> list[ir.Formula]:
-    """The NNF atoms of every leaf (including those that negating an until's operands
-    makes), each once, in a fixed order."""
+    """The letters' questions: every maximal propositional NNF subformula of the leaves
+    (an obstacle test ``not (at(2, 2) or at(3, 2) …)`` is one question, not one per
+    obstacle), including those that negating an until's operands makes; each once."""
     seen: dict[ir.Formula, None] = {}
 
     def formula(phi: ir.Formula) -> None:
-        if is_atom(phi):
+        if isinstance(phi, ir.BoolConst):
+            return
+        if is_propositional(phi):
             seen.setdefault(phi)
             return
         match phi:

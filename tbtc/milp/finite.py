@@ -86,13 +86,30 @@ def start_cell(domain: Mapping[str, np.ndarray], original: Mapping[str, np.ndarr
     return int(hits[0]) if hits.size else None
 
 
+def propositional_values(phi: ir.Formula, columns: Mapping[str, np.ndarray],
+                         size: int) -> np.ndarray:
+    """ρ of a propositional NNF formula at every sample (min for and, max for or)."""
+    match phi:
+        case ir.BoolConst(value=v):
+            return np.full(size, np.inf if v else -np.inf)
+        case ir.And(left=a, right=b):
+            return np.minimum(propositional_values(a, columns, size),
+                              propositional_values(b, columns, size))
+        case ir.Or(left=a, right=b):
+            return np.maximum(propositional_values(a, columns, size),
+                              propositional_values(b, columns, size))
+    rho = atom_rho(phi)
+    if rho is None:
+        raise TypeError(f"not a propositional NNF formula: {type(phi).__name__}")
+    return eval_expr(rho, columns, size)
+
+
 def _valuations(atoms: list[ir.Formula], domain: Mapping[str, np.ndarray],
                 fixed: Mapping[str, np.ndarray], n: int, margin: float) -> np.ndarray:
     """[ρ(atom) ≥ δ] per atom: (cells, atoms) when no atom reads a recorded signal, else
     (n, cells, atoms)."""
     f = len(next(iter(domain.values())))
-    rhos = [atom_rho(a) for a in atoms]
-    dynamic = any(signals_of(r) & fixed.keys() for r in rhos)
+    dynamic = any(signals_of(a) & fixed.keys() for a in atoms)
     shape = (n, f) if dynamic else (f,)
     out = np.empty(shape + (len(atoms),), dtype=bool)
     if dynamic:
@@ -101,12 +118,14 @@ def _valuations(atoms: list[ir.Formula], domain: Mapping[str, np.ndarray],
     else:
         cols = {k: np.asarray(v, float) for k, v in domain.items()}
     size = n * f if dynamic else f
-    for j, rho in enumerate(rhos):
-        missing = signals_of(rho) - cols.keys()
+    for j, atom in enumerate(atoms):
+        missing = signals_of(atom) - cols.keys()
         if missing:
             raise TooLarge(f"an atom reads {', '.join(sorted(missing))}, which neither the "
                            "model nor the recording gives")
-        out[..., j] = (eval_expr(rho, cols, size) >= margin).reshape(shape)   # NaN: fails
+        with np.errstate(invalid="ignore"):
+            ok = propositional_values(atom, cols, size) >= margin           # NaN: fails
+        out[..., j] = ok.reshape(shape)
     return out
 
 
