@@ -403,3 +403,9 @@ class Spec:
         from tbtc.api import monitor
 
         return monitor(self, tree, batch, allow_out_of_bounds)
+
+    def repair(self, trace, model=None, tree: str | None = None, **options):
+        """The closest trace under ``model`` that satisfies the tree (:func:`tbtc.api.repair`)."""
+        from tbtc.api import repair
+
+        return repair(self, trace, model, tree, **options)
