@@ -141,7 +141,7 @@ def cmd_eval(args) -> int:
                "segments": [_segment_json(s) for s in res.segments]}
         if args.alternatives:
             obj["alternatives"] = [[_segment_json(s) for s in alt] for alt in res.alternatives]
-        print(json.dumps(obj))
+        print(json.dumps(obj, allow_nan=False))   # NaN is not JSON; the NaN rule keeps it out
         return 0
     verdict = "satisfied" if res.robustness > 0 else "violated"
     print(f"{tree_name}: robustness {_shown(res.robustness)} ({verdict}) on {trace.length} "

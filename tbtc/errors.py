@@ -17,6 +17,7 @@ __all__ = [
     "TbtSyntaxError",
     "TbtCheckError",
     "TraceError",
+    "EvaluationError",
     "UsageError",
     "SolverUnavailable",
     "RepairFailed",
@@ -93,6 +94,24 @@ class TraceError(TbtError):
             where.append(f"column {column!r}")
         text = (", ".join(where) + ": " if where else "") + message
         super().__init__(text, None, hint)
+
+
+class EvaluationError(TraceError):
+    """A predicate of the spec is NaN at a sample of the trace (LANGUAGE.md §6).
+
+    Carries the sample index (``row``, ``sample``), the stream of a batch monitor
+    (``stream``, else ``None``) and the predicate's text; the span is the predicate's.
+    """
+
+    def __init__(self, message: str, span: "Span | None" = None, hint: str | None = None,
+                 sample: int = 0, stream: int | None = None, predicate: str = "") -> None:
+        TbtError.__init__(self, message, span, hint)
+        self.file, self.row, self.column = None, sample, None
+        self.sample, self.stream, self.predicate = sample, stream, predicate
+
+    def __reduce__(self):     # keep the fields across processes (batch --jobs)
+        return (type(self), (self.message, self.span, self.hint, self.sample, self.stream,
+                             self.predicate))
 
 
 class EncodingError(TbtError):

@@ -1,8 +1,6 @@
 """tbtc.online.scalar_root: the one-stream float monitor against the reference on every prefix."""
 from __future__ import annotations
 
-import math
-
 import numpy as np
 import pytest
 from budget import examples
@@ -11,6 +9,7 @@ from hypothesis import strategies as st
 
 import tbtc
 from tbtc import ir
+from tbtc.errors import EvaluationError
 from tbtc.eval.reference import robustness
 from tbtc.online import make_monitor
 from tbtc.online.scalar_root import build_root
@@ -134,17 +133,21 @@ def test_float_root_takes_stl_whose_unbounded_operators_are_at_the_root(text, fl
     assert (build_root(spec.tree("main"), spec.signal_names) is not None) is floats
 
 
-# --------------------------------------------------------------------- NaN: numpy takes over
+# --------------------------------------------------------------------- NaN: the sample is refused
 NAN = tbtc.loads("signal x : real\ntbt main = F[0, 3] (G[0, 1] sqrt(x) > 1 or x > 5)")
 
 
-def test_float_monitor_hands_over_to_numpy_when_an_atom_gives_nan() -> None:
+def test_float_monitor_refuses_a_sample_whose_predicate_is_nan_and_keeps_its_state() -> None:
     mon = make_monitor(NAN)
-    xs = [4.0, 9.0, -1.0, 16.0, 1.0, 25.0]
-    for k in range(1, len(xs) + 1):
-        got = mon.update({"x": xs[k - 1]})
-        want = robustness(NAN.tree("main"), {"x": np.array(xs[:k])}, k)
-        assert got == want or (math.isnan(got) and math.isnan(want)), (k, got, want)
-        assert (mon._root is None) is (k >= 3)         # numpy from the NaN on
-    mon.reset()
-    assert mon._root is not None and mon.update({"x": 4.0}) == -1.0      # x > 5
+    assert mon._root is not None                       # the float engine
+    for x in (4.0, 9.0):
+        mon.update({"x": x})
+    with pytest.raises(EvaluationError, match="sample 2: predicate `sqrt.x. > 1` is NaN"):
+        mon.update({"x": -1.0})
+    with pytest.raises(EvaluationError) as offline:
+        robustness(NAN.tree("main"), {"x": np.array([4.0, 9.0, -1.0])})
+    assert str(offline.value) == "<string>:2:29: " + offline.value.message + \
+        f" ({offline.value.hint})" and offline.value.sample == 2
+    assert mon.length == 2 and mon._root is not None   # refused: nothing stepped
+    want = robustness(NAN.tree("main"), {"x": np.array([4.0, 9.0, 16.0])})
+    assert mon.update({"x": 16.0}) == want

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from tbtc import ir
-from tbtc.errors import TraceError
+from tbtc.errors import EvaluationError, TraceError
 from tbtc.eval.reference import formula_robustness, robustness, tree_robustness
 
 INF = math.inf
@@ -80,8 +80,24 @@ def test_expressions_use_float64_semantics() -> None:
     assert robustness(gt(ir.Call(ir.Func.DEG, (ir.Call(ir.Func.ATAN2, (num(1), num(1))),)), 0),
                       c) == pytest.approx(45.0)
     assert robustness(gt(ir.BinOp(ir.ArithOp.DIV, x, num(0)), 0), c) == INF
-    assert math.isnan(robustness(gt(ir.BinOp(ir.ArithOp.DIV, num(0), num(0)), 0), c))
-    assert math.isnan(robustness(gt(ir.Call(ir.Func.SQRT, (num(-1),)), 0), c))
+    with pytest.raises(EvaluationError, match="sample 0: predicate `0 / 0 > 0` is NaN"):
+        robustness(gt(ir.BinOp(ir.ArithOp.DIV, num(0), num(0)), 0), c)
+    with pytest.raises(EvaluationError, match="sqrt of a negative number"):
+        robustness(gt(ir.Call(ir.Func.SQRT, (num(-1),)), 0), c)
+
+
+def test_a_predicate_nan_at_any_sample_is_an_error_even_where_no_window_reads() -> None:
+    root = gt(ir.Call(ir.Func.SQRT, (x,)), 0)
+    log = gt(ir.Call(ir.Func.LOG, (y,)), 0)
+    c = cols(x=[1.0, 4.0, -1.0], y=[1.0, -1.0, 1.0])
+    with pytest.raises(EvaluationError) as err:          # G[0, 0] reads sample 0 only
+        robustness(ir.Always(0, 0, ir.And(root, log)), c)
+    assert (err.value.sample, err.value.predicate) == (1, "log(y) > 0")
+    c = cols(x=[1.0, -1.0], y=[1.0, -1.0])               # both at 1: the first in order
+    with pytest.raises(EvaluationError) as err:
+        tree_robustness(ir.Sequence((ir.Leaf(log), ir.Leaf(root))), c, 0, 0)
+    assert (err.value.sample, err.value.predicate) == (1, "log(y) > 0")
+    assert robustness(gt(ir.Call(ir.Func.LOG, (num(0),)), 0), c) == -INF   # ±inf is a value
 
 
 # --------------------------------------------------------------------- boolean operators
@@ -105,11 +121,12 @@ def test_iff_is_min_of_both_implications() -> None:
     assert robustness(ir.Iff(P, gt(x, -1)), c) == 2.0          # min(max(-2,3), max(-3,2))
 
 
-def test_nan_propagates_through_min_and_max() -> None:
+def test_a_nan_predicate_is_an_error_even_under_an_absorbing_constant() -> None:
     nan = gt(ir.BinOp(ir.ArithOp.DIV, num(0), num(0)), 0)
     c = cols(x=[1.0])
-    assert math.isnan(robustness(ir.And(FALSE, nan), c))
-    assert math.isnan(robustness(ir.Or(nan, TRUE), c))
+    for phi in (ir.And(FALSE, nan), ir.Or(nan, TRUE)):
+        with pytest.raises(EvaluationError, match="0 / 0 or inf / inf"):
+            robustness(phi, c)
 
 
 # --------------------------------------------------------------------- temporal operators

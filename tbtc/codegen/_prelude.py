@@ -202,13 +202,33 @@ def _columns(trace, length):
     return {k: v[:n] for k, v in cols.items()}, n
 
 
+class NanPredicateError(ValueError):
+    """A predicate is NaN at a sample (LANGUAGE.md §6: an error, whatever reads it)."""
+
+    def __init__(self, message, sample):
+        super().__init__(message)
+        self.sample = sample
+
+
+def _nan_error(check, sample):
+    return NanPredicateError(check[1] + str(sample) + check[2], sample)
+
+
 def robustness(trace, length=None):
-    """ρ of the tree on the whole trace [0, n−1]; ``trace`` maps signal names to 1-D arrays."""
+    """ρ of the tree on the whole trace [0, n−1]; ``trace`` maps signal names to 1-D arrays.
+    A predicate NaN at a sample raises NanPredicateError (the earliest sample, and there
+    the first predicate in NAN_CHECKS order)."""
     cols, n = _columns(trace, length)
     with np.errstate(all="ignore"):
-        p = [np.broadcast_to(np.asarray(v, dtype=np.float64), (n,)).tolist()
-             for v in _atoms(cols)]
-    return float(ROOT(_Eval(p), 0, n - 1))
+        p = [np.broadcast_to(np.asarray(v, dtype=np.float64), (n,)) for v in _atoms(cols)]
+    first = None
+    for check in NAN_CHECKS:
+        nan = np.isnan(p[check[0]])
+        if nan.any() and (first is None or int(np.argmax(nan)) < first[0]):
+            first = (int(np.argmax(nan)), check)
+    if first is not None:
+        raise _nan_error(first[1], first[0])
+    return float(ROOT(_Eval([v.tolist() for v in p]), 0, n - 1))
 
 
 class Monitor:
@@ -252,11 +272,16 @@ class Monitor:
         return row
 
     def update(self, sample):
-        """Append one sample; returns ρ of the prefix so far."""
+        """Append one sample; returns ρ of the prefix so far.  A predicate NaN on the
+        sample raises NanPredicateError and the sample is not taken."""
         row = self._row(sample)
         with np.errstate(all="ignore"):
-            for values, v in zip(self._p, _atoms(row)):
-                values.append(float(v))
+            vals = [float(v) for v in _atoms(row)]
+        for check in NAN_CHECKS:
+            if vals[check[0]] != vals[check[0]]:
+                raise _nan_error(check, self.length)
+        for values, v in zip(self._p, vals):
+            values.append(v)
         self.length += 1
         if FREEZE is None or self.length <= FREEZE:
             self._ev.memo.clear()

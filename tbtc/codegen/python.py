@@ -40,6 +40,7 @@ import math
 from tbtc import ir
 from tbtc.codegen._prelude import PRELUDE, RUNTIME
 from tbtc.eval.facts import horizon
+from tbtc.eval.nan import message_parts, predicates
 
 __all__ = ["generate_python"]
 
@@ -71,6 +72,7 @@ class _Emitter:
 
     def __init__(self) -> None:
         self.atoms: list[str] = []
+        self.atom_of: dict[ir.Formula, int] = {}
         self.defs: list[str] = []
         self.names: dict[tuple[str, object], str] = {}
         self.used: set[str] = set()
@@ -149,6 +151,7 @@ def _formula(node: ir.Formula, em: _Emitter) -> str:
 
 def _atom_function(em: _Emitter, node: ir.Formula, text: str) -> str:
     k = em.atom(text)
+    em.atom_of.setdefault(node, k)
     name = em.fresh("f")
     em.defs.append(f"def {name}(ev, lo, hi):\n    # {type(node).__name__}: atom {k}\n"
                    f"    return -INF if lo > hi else ev.p[{k}][lo]\n")
@@ -371,11 +374,18 @@ def _(node: ir.Parallel) -> int | None:
     return None if any(k is None for k in ks) else max(ks)  # type: ignore[type-var]
 
 
+def _nan_checks(tree: ir.Tree, em: _Emitter) -> tuple[tuple[int, str, str], ...]:
+    """(atom, text before the sample, text after) of each predicate, in the order of the
+    NaN rule (:mod:`tbtc.eval.nan`), so the module raises tbtc's own message."""
+    return tuple((em.atom_of[a],) + message_parts(a) for a in predicates(tree))
+
+
 def generate_python(spec: ir.Spec, tree: str | None = None) -> str:
     """The source of a standalone module evaluating ``spec.tree(tree)`` (numpy only).
 
     Exports ``SIGNALS`` (declared, in order), ``USED`` (read by the tree),
-    ``robustness(trace, length=None) -> float`` and ``Monitor``.
+    ``robustness(trace, length=None) -> float``, ``Monitor`` and ``NanPredicateError``
+    (a ``ValueError``: a predicate NaN at a sample, tbtc's message).
     """
     name = tree or spec.default_tree_name()
     root_node = spec.tree(name)
@@ -387,10 +397,11 @@ def generate_python(spec: ir.Spec, tree: str | None = None) -> str:
               f'edit.\n\nLANGUAGE.md §6: robustness(trace) offline, Monitor online (after k '
               f'updates,\nits value is ρ of the k-sample prefix).\n"""\n'
               "from __future__ import annotations\n")
-    consts = (f"__all__ = ['SIGNALS', 'USED', 'robustness', 'Monitor']\n\n"
+    consts = (f"__all__ = ['SIGNALS', 'USED', 'robustness', 'Monitor', 'NanPredicateError']\n\n"
               f"SIGNALS = {tuple(spec.signal_names)!r}\n"
               f"USED = {tuple(sorted(em.used))!r}\n"
-              f"N_ATOMS = {len(em.atoms)}\nFREEZE = {freeze!r}\n")
+              f"N_ATOMS = {len(em.atoms)}\nFREEZE = {freeze!r}\n"
+              f"NAN_CHECKS = {_nan_checks(root_node, em)!r}\n")
     atom_fn = ("\n\ndef _atoms(C):\n    \"\"\"ρ of every atom on each sample of C "
                "(arrays or one sample's scalars).\"\"\"\n"
                f"    return [\n        {atoms}{',' if em.atoms else ''}\n    ]\n")

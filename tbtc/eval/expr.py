@@ -8,7 +8,7 @@ import numpy as np
 
 from tbtc import ir
 
-__all__ = ["FUNCS", "ARITH", "eval_expr"]
+__all__ = ["FUNCS", "ARITH", "PREDICATE", "eval_expr", "atom_values"]
 
 
 def _min(*xs):
@@ -36,6 +36,14 @@ ARITH: dict[ir.ArithOp, Callable[[np.ndarray, np.ndarray], np.ndarray]] = {
 }
 
 
+# ρ(e1 ~ e2) from a = e1, b = e2 (LANGUAGE.md §6)
+PREDICATE: dict[ir.Cmp, Callable[[np.ndarray, np.ndarray], np.ndarray]] = {
+    ir.Cmp.GT: lambda a, b: a - b, ir.Cmp.GE: lambda a, b: a - b,
+    ir.Cmp.LT: lambda a, b: b - a, ir.Cmp.LE: lambda a, b: b - a,
+    ir.Cmp.EQ: lambda a, b: -np.abs(a - b), ir.Cmp.NE: lambda a, b: np.abs(a - b),
+}
+
+
 def eval_expr(e: ir.Expr, columns: Mapping[str, np.ndarray], length: int) -> np.ndarray:
     """The expression at every sample, as a float64 array of ``length``."""
     with np.errstate(all="ignore"):
@@ -55,3 +63,21 @@ def _eval(e: ir.Expr, columns: Mapping[str, np.ndarray]):
         case ir.Call(func=f, args=args):
             return FUNCS[f](*[_eval(a, columns) for a in args])
     raise TypeError(f"not an expression: {e!r}")
+
+
+def atom_values(atom: ir.BoolVar | ir.Compare, columns: Mapping[str, np.ndarray],
+                length: int) -> np.ndarray:
+    """ρ of a predicate (a comparison or a bool signal) at every sample, float64 of ``length``.
+
+    >>> x_below_1 = ir.Compare(ir.Cmp.LT, ir.Var("x"), ir.Num(1.0))
+    >>> atom_values(x_below_1, {"x": np.array([0.5, 3.0])}, 2)
+    array([ 0.5, -2. ])
+    """
+    with np.errstate(all="ignore"):
+        match atom:
+            case ir.BoolVar(name=name):
+                return 2.0 * np.asarray(columns[name][:length], dtype=np.float64) - 1.0
+            case ir.Compare(op=op, left=left, right=right):
+                return PREDICATE[op](eval_expr(left, columns, length),
+                                     eval_expr(right, columns, length))
+    raise TypeError(f"not a predicate: {atom!r}")

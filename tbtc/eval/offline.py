@@ -94,6 +94,7 @@ def evaluate(tree: ir.Tree, columns: Mapping[str, np.ndarray] | Signals,
     (1.0, [('seq', 0, 1, 1.0), ('seq.0.leaf', 0, 0, 2.0), ('seq.1.leaf', 1, 1, 1.0)])
     """
     sig = _prepare(columns, length)
+    sig.check(tree)                      # the NaN rule, before any segment is read
     root = OPERATOR_NAMES[type(tree)]
     record = segments or alternatives > 0
     walk = Walk(sig, record)
@@ -130,6 +131,7 @@ def robustness(node: ir.Tree | ir.Formula, columns: Mapping[str, np.ndarray] | S
     1.0
     """
     sig = _prepare(columns, length)
+    sig.check(node)
     if isinstance(node, ir.TREE_TYPES):
         return evaluate(node, sig).robustness
     if sig.n == 0:

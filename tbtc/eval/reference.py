@@ -36,8 +36,10 @@ Trees on [l, u]::
         for b = inf, k ranges up to u−l+1
 
 Arithmetic follows numpy float64 semantics (division by zero gives ±inf or
-NaN, no exception).  A NaN anywhere in a min or max makes the result NaN, as
-``np.min``/``np.max`` do over arrays.
+NaN, no exception).  A predicate that is NaN at any sample of the trace is an
+error (:class:`~tbtc.errors.EvaluationError`), checked before evaluating: the
+earliest such sample, and there the first such predicate in
+:func:`tbtc.eval.nan.predicates` order.  So no robustness is ever NaN.
 """
 from __future__ import annotations
 
@@ -50,6 +52,7 @@ import numpy as np
 
 from tbtc import ir
 from tbtc.eval.expr import ARITH, FUNCS
+from tbtc.eval.nan import nan_error, predicates
 from tbtc.errors import TraceError
 
 __all__ = ["formula_robustness", "tree_robustness", "robustness"]
@@ -350,6 +353,25 @@ def _check_segment(lo: int, hi: int, n: int) -> None:
         raise ValueError(f"segment [{lo}, {hi}] is outside the trace [0, {n - 1}]")
 
 
+def _check_nan(node: ir.Formula | ir.Tree, ctx: _Context) -> None:
+    """The NaN rule, sample by sample with the predicate rule above."""
+    atoms = predicates(node)
+    for k in range(ctx.n):
+        for atom in atoms:
+            if math.isnan(_formula(atom, ctx, k, ctx.n - 1)):
+                raise nan_error(atom, k)
+
+
+def _evaluate(node: ir.Formula | ir.Tree, cols: dict[str, np.ndarray], n: int,
+              lo: int, hi: int) -> float:
+    ctx = _Context(cols, n)
+    with np.errstate(all="ignore"):
+        _check_nan(node, ctx)
+        if isinstance(node, ir.TREE_TYPES):
+            return ctx.tree(node, lo, hi)
+        return ctx.formula(node, lo, hi)
+
+
 def formula_robustness(phi: ir.Formula, columns: Mapping[str, np.ndarray],
                        lo: int, hi: int) -> float:
     """ρ(φ, σ^{[lo,hi]}): the formula on the sub-trace σ_lo … σ_hi re-indexed from 0.
@@ -365,8 +387,7 @@ def formula_robustness(phi: ir.Formula, columns: Mapping[str, np.ndarray],
     cols = _columns(columns)
     n = _common_length(cols)
     _check_segment(lo, hi, n)
-    with np.errstate(all="ignore"):
-        return _Context(cols, n).formula(phi, lo, hi)
+    return _evaluate(phi, cols, n, lo, hi)
 
 
 def tree_robustness(tree: ir.Tree, columns: Mapping[str, np.ndarray],
@@ -381,8 +402,7 @@ def tree_robustness(tree: ir.Tree, columns: Mapping[str, np.ndarray],
     cols = _columns(columns)
     n = _common_length(cols)
     _check_segment(lo, hi, n)
-    with np.errstate(all="ignore"):
-        return _Context(cols, n).tree(tree, lo, hi)
+    return _evaluate(tree, cols, n, lo, hi)
 
 
 def robustness(node: ir.Formula | ir.Tree, columns: Mapping[str, np.ndarray],
@@ -400,8 +420,4 @@ def robustness(node: ir.Formula | ir.Tree, columns: Mapping[str, np.ndarray],
     n = available if length is None else length
     if cols and n > available:
         raise TraceError(f"length {n} exceeds the columns' length {available}")
-    ctx = _Context(cols, n)
-    with np.errstate(all="ignore"):
-        if isinstance(node, ir.TREE_TYPES):
-            return ctx.tree(node, 0, n - 1)
-        return ctx.formula(node, 0, n - 1)
+    return _evaluate(node, cols, n, 0, n - 1)

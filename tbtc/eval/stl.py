@@ -33,8 +33,9 @@ import numpy as np
 
 from tbtc import ir
 from tbtc.errors import TraceError
-from tbtc.eval.expr import eval_expr
+from tbtc.eval.expr import atom_values
 from tbtc.eval.facts import empty_robustness, horizon
+from tbtc.eval.nan import check_vectors, predicates
 from tbtc.eval.windows import reverse_clamp_scan, shift, sliding
 
 __all__ = [
@@ -55,19 +56,35 @@ class Signals:
         self.n = int(length)
         self._atoms: dict[ir.Formula, np.ndarray] = {}
         self._signals: dict[ir.Formula, np.ndarray] = {}
+        self._checked: dict[int, ir.Formula | ir.Tree] = {}     # by id, the nodes kept
+
+    def _values(self, phi: ir.BoolVar | ir.Compare) -> np.ndarray:
+        try:
+            return atom_values(phi, self.columns, self.n)
+        except KeyError as missing:
+            raise TraceError(f"no column for signal {missing.args[0]!r}; the trace has: "
+                             f"{', '.join(sorted(self.columns)) or 'no columns'}",
+                             column=missing.args[0]) from None
 
     def atom(self, phi: ir.BoolVar | ir.Compare) -> np.ndarray:
-        """The atom's robustness at every sample (a predicate on the suffix from there)."""
+        """The atom's robustness at every sample (a predicate on the suffix from there);
+        NaN at a sample is an :class:`~tbtc.errors.EvaluationError` (:mod:`tbtc.eval.nan`)."""
         vec = self._atoms.get(phi)
         if vec is None:
-            try:
-                vec = _atom_vector(phi, self.columns, self.n)
-            except KeyError as missing:
-                raise TraceError(f"no column for signal {missing.args[0]!r}; the trace has: "
-                                 f"{', '.join(sorted(self.columns)) or 'no columns'}",
-                                 column=missing.args[0]) from None
+            vec = self._values(phi)
+            check_vectors([(phi, vec)])
             self._atoms[phi] = vec
         return vec
+
+    def check(self, node: ir.Formula | ir.Tree) -> None:
+        """The NaN rule for every predicate of ``node`` on the whole trace: the earliest
+        NaN sample, the first predicate there (:mod:`tbtc.eval.nan`), before evaluating."""
+        if id(node) in self._checked:
+            return
+        pending = [(a, self._values(a)) for a in predicates(node) if a not in self._atoms]
+        check_vectors(pending)
+        self._atoms.update(pending)
+        self._checked[id(node)] = node
 
     def signal(self, phi: ir.Formula) -> np.ndarray:
         """r[i] = ρ(φ, σ[i:]) for i ∈ [0, n−1], cached."""
@@ -77,24 +94,6 @@ class Signals:
                 if self.n else np.empty(0)
             self._signals[phi] = vec
         return vec
-
-
-def _atom_vector(phi: ir.Formula, columns: Mapping[str, np.ndarray], n: int) -> np.ndarray:
-    with np.errstate(all="ignore"):
-        match phi:
-            case ir.BoolVar(name=name):
-                return 2.0 * np.asarray(columns[name][:n], dtype=np.float64) - 1.0
-            case ir.Compare(op=op, left=left, right=right):
-                a, b = eval_expr(left, columns, n), eval_expr(right, columns, n)
-                return _PREDICATE[op](a, b)
-    raise TypeError(f"not an atom: {phi!r}")
-
-
-_PREDICATE = {
-    ir.Cmp.GT: lambda a, b: a - b, ir.Cmp.GE: lambda a, b: a - b,
-    ir.Cmp.LT: lambda a, b: b - a, ir.Cmp.LE: lambda a, b: b - a,
-    ir.Cmp.EQ: lambda a, b: -np.abs(a - b), ir.Cmp.NE: lambda a, b: np.abs(a - b),
-}
 
 
 class Grid:
@@ -254,12 +253,17 @@ def _until_window(left: np.ndarray, right: np.ndarray, length: int,
 
 
 # --------------------------------------------------------------------- public families
-def _signals(columns: Mapping[str, np.ndarray] | Signals, length: int | None) -> Signals:
+def _signals(phi: ir.Formula, columns: Mapping[str, np.ndarray] | Signals,
+             length: int | None) -> Signals:
+    """The prepared trace, with φ's predicates checked on it (:meth:`Signals.check`)."""
     if isinstance(columns, Signals):
-        return columns
-    if length is None:
-        length = len(next(iter(columns.values()))) if columns else 0
-    return Signals(columns, length)
+        sig = columns
+    else:
+        if length is None:
+            length = len(next(iter(columns.values()))) if columns else 0
+        sig = Signals(columns, length)
+    sig.check(phi)
+    return sig
 
 
 def robustness_signal(phi: ir.Formula, columns: Mapping[str, np.ndarray] | Signals,
@@ -270,13 +274,13 @@ def robustness_signal(phi: ir.Formula, columns: Mapping[str, np.ndarray] | Signa
     >>> robustness_signal(ir.Eventually(0, 1, p), {"x": np.array([-1.0, 2.0, -3.0])}).tolist()
     [2.0, 2.0, -3.0]
     """
-    return _signals(columns, length).signal(phi).copy()
+    return _signals(phi, columns, length).signal(phi).copy()
 
 
 def truncated_robustness(phi: ir.Formula, columns: Mapping[str, np.ndarray] | Signals,
                          lower: int, upper: int, length: int | None = None) -> float:
     """ρ(φ, σ^{[lower, upper]}) (the empty trace when lower > upper)."""
-    sig = _signals(columns, length)
+    sig = _signals(phi, columns, length)
     if lower > upper:
         return float(empty_robustness(phi))
     if upper == sig.n - 1:      # the whole suffix: the (cached) robustness signal, O(1) per call
@@ -287,7 +291,7 @@ def truncated_robustness(phi: ir.Formula, columns: Mapping[str, np.ndarray] | Si
 def suffix_robustness(phi: ir.Formula, columns: Mapping[str, np.ndarray] | Signals,
                       upper: int, length: int | None = None) -> np.ndarray:
     """v[l] = ρ(φ, σ^{[l, upper]}) for l ∈ [0, upper]: the signal of the trace cut at upper."""
-    sig = _signals(columns, length)
+    sig = _signals(phi, columns, length)
     return grid_robustness(phi, Grid.aligned(sig, 0, np.array([upper])))[:, 0]
 
 
@@ -299,7 +303,7 @@ def prefix_robustness(phi: ir.Formula, columns: Mapping[str, np.ndarray] | Signa
     only the first H ends are evaluated truncated (all of them, in blocks, when φ
     is unbounded).
     """
-    sig = _signals(columns, length)
+    sig = _signals(phi, columns, length)
     n = sig.n
     h = horizon(phi)
     last = n - 1 if h is None else min(n - 1, lower + h - 1)
@@ -313,7 +317,7 @@ def prefix_robustness(phi: ir.Formula, columns: Mapping[str, np.ndarray] | Signa
 def robustness_table(phi: ir.Formula, columns: Mapping[str, np.ndarray] | Signals,
                      length: int | None = None) -> np.ndarray:
     """T[l, u] = ρ(φ, σ^{[l,u]}) for all l, u ∈ [0, n−1] (ρ(φ, ε) where l > u). O(n²) memory."""
-    sig = _signals(columns, length)
+    sig = _signals(phi, columns, length)
     n = sig.n
     table = np.full((n, n), empty_robustness(phi))
     for e0, e1 in _blocks(0, n, max(1, _BLOCK // max(n, 1))):

@@ -22,6 +22,7 @@ from tbtc import ir
 from tbtc.errors import TraceError, UsageError
 from tbtc.online.bounds import root_interval
 from tbtc.online.expr import RangeBox
+from tbtc.online.guard import guard
 from tbtc.online.tree import TreeOp, build_tree
 
 __all__ = ["BatchMonitor", "Cohort", "VERDICTS", "box"]
@@ -83,6 +84,7 @@ class BatchMonitor:
         self.names = spec.signal_names
         self._bools = np.array([s.type is ir.SigType.BOOL for s in spec.signals], dtype=bool)
         self._box = box(spec)
+        self._guard = guard(self.tree, self.names, batch)
         lo = [s.bounds[0] if s.bounds else -math.inf for s in spec.signals]
         hi = [s.bounds[1] if s.bounds else math.inf for s in spec.signals]
         self._lo, self._hi = np.array(lo), np.array(hi)
@@ -181,14 +183,18 @@ class BatchMonitor:
         """Feed one sample per stream: an ``(N, n_signals)`` array in ``spec.signals``
         order, or a mapping name → ``(N,)``; returns ρ of every stream's prefix.  With a
         boolean ``mask`` of shape ``(N,)`` only the streams where it is true take their
-        sample; the others' rows are ignored and their prefixes stay as they are."""
+        sample; the others' rows are ignored and their prefixes stay as they are.  A bad
+        value, or a predicate NaN on a stream's sample, raises before any stream changes
+        (the error names the lowest such stream)."""
         cohorts = self._cohorts
+        if mask is not None:
+            mask = self._mask(mask, "update")
+        rows = self._rows(samples, mask)
+        if self._guard is not None:
+            self._guard.rows(rows, self._count, mask, self.n > 1)
         if mask is None:
-            rows = self._rows(samples, None)
             self._inside &= ((rows >= self._lo) & (rows <= self._hi)).all(axis=1)
         else:
-            mask = self._mask(mask, "update")
-            rows = self._rows(samples, mask)
             self._inside &= ~mask | ((rows >= self._lo) & (rows <= self._hi)).all(axis=1)
             self._split(mask)
             cohorts = [c for c in self._cohorts if mask[c.streams[c.live]].any()]

@@ -9,9 +9,10 @@ Cost per update: the operator tree's own step (see :mod:`tbtc.online.formula`,
 O(signals) input checks (one compiled call for a ``dict`` sample,
 :mod:`tbtc.online.sample`).  A one-stream monitor of a leaf, par or timeout over STL
 whose unbounded F/G/U (if any) sit at the root runs on Python floats, with no numpy call
-per sample (:mod:`tbtc.online.scalar`, :mod:`tbtc.online.scalar_root`; should an atom
-give NaN it replays its samples through the numpy operators once); any other tree steps
-the numpy operators with its predicates on floats (:mod:`tbtc.online.compile`).
+per sample (:mod:`tbtc.online.scalar`, :mod:`tbtc.online.scalar_root`); any other tree
+steps the numpy operators with its predicates on floats (:mod:`tbtc.online.compile`).
+A predicate that is NaN on a new sample is an :class:`~tbtc.errors.EvaluationError`
+before anything steps (:mod:`tbtc.online.guard`): the sample is refused, the state kept.
 Nothing else runs per sample: the interval is computed only when ``interval()`` or
 ``verdict`` is asked (O(|T|)), and once the root's value is final — bounded STL past
 its horizon, under par/timeout/not/and/or — the tree is no longer stepped, so an
@@ -33,8 +34,8 @@ from tbtc.errors import TraceError
 from tbtc.eval.offline import Segment, evaluate
 from tbtc.online.batch import VERDICTS, BatchMonitor, Cohort, box
 from tbtc.online.bounds import float_interval
+from tbtc.online.guard import guard
 from tbtc.online.sample import compile_reader, limits
-from tbtc.online.scalar import NotANumber
 from tbtc.online.scalar_root import build_root
 
 __all__ = ["Monitor", "BatchMonitor", "make_monitor"]
@@ -59,6 +60,7 @@ class Monitor:
         self._limits = limits(spec)
         self._fast = compile_reader(spec)
         self._box = box(spec)
+        self._guard = guard(self.tree, self.names)
         self.reset()
 
     def reset(self) -> None:
@@ -77,17 +79,6 @@ class Monitor:
         self._k = 0
         self._bound = (-math.inf, math.inf)
         self._inside = True
-
-    def _to_numpy(self) -> float:
-        """An atom gave NaN: the numpy operators, which propagate it, replay the samples."""
-        self._root = None
-        self._cohort = c = Cohort(self.tree, np.zeros(1, dtype=np.int64))
-        m = len(self.names)
-        for k in range(self._k):
-            c.advance(dict(zip(self.names, self._samples[k * m:(k + 1) * m])))
-        self._settled = c.settled
-        self._value = v = float(c.root.out[0])
-        return v
 
     # ---- input
     def _read(self, sample) -> list[float]:
@@ -126,7 +117,10 @@ class Monitor:
 
     # ---- public
     def update(self, sample) -> float:
-        """Feed one sample (mapping name → value, or 1-D array in ``spec.signals`` order)."""
+        """Feed one sample (mapping name → value, or 1-D array in ``spec.signals`` order).
+
+        A bad value, or a predicate that is NaN on the sample, raises before the monitor
+        changes: the sample is not taken."""
         ok = False
         if type(sample) is dict:
             try:
@@ -137,6 +131,8 @@ class Monitor:
             vals = self._read(sample)
         if not ok:
             self._check(vals)
+        if self._guard is not None:
+            self._guard.floats(vals, self._k)
         self._samples.extend(vals)
         self._k += 1
         if self._settled:                    # the root's value is final
@@ -148,10 +144,7 @@ class Monitor:
             self._settled = c.settled
             self._value = v = float(c.root.out[0])
             return v
-        try:
-            v = root.step(self._k, vals)
-        except NotANumber:
-            return self._to_numpy()
+        v = root.step(self._k, vals)
         self._settled = self._k >= self._stop
         self._value = v
         return v
@@ -173,8 +166,6 @@ class Monitor:
             ilo, ihi = self._cohort.bounds(self._box)
             lo, hi = float(ilo[0]), float(ihi[0])
         lo, hi = min(lo, self._value), max(hi, self._value)
-        if math.isnan(self._value):
-            lo, hi = -math.inf, math.inf
         self._bound = (max(self._bound[0], lo), min(self._bound[1], hi))
         return self._bound
 

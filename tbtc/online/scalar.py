@@ -23,9 +23,9 @@ tails, t ≤ d − 1)::
     φ U[a,b] ψ                         O(b) for the position that settles, O(t · b) tail
 
 min and max of floats select one of their arguments, so every value equals the offline
-evaluator's exactly (==; a zero may differ in sign) — except that Python's comparisons
-do not propagate NaN, so an atom that gives NaN raises :class:`NotANumber` (the monitor
-then replays its samples through the numpy operators, which do).
+evaluator's exactly (==; a zero may differ in sign).  Python's comparisons do not
+propagate NaN, but no atom is NaN here: the monitor refuses such a sample before it
+steps (:mod:`tbtc.online.guard`).
 """
 from __future__ import annotations
 
@@ -39,7 +39,7 @@ from tbtc import ir
 from tbtc.eval.facts import empty_robustness
 from tbtc.online.compile import compile_atom
 
-__all__ = ["NotANumber", "Signal", "Atom", "Connective", "NextOp", "Window", "Until",
+__all__ = ["Signal", "Atom", "Connective", "NextOp", "Window", "Until",
            "COMBINE", "sliding"]
 
 INF = math.inf
@@ -52,10 +52,6 @@ COMBINE: dict[type, Callable[..., float]] = {
     ir.Implies: lambda a, b: max(-a, b),
     ir.Iff: lambda a, b: min(max(-a, b), max(-b, a)),
 }
-
-
-class NotANumber(ArithmeticError):
-    """An atom gave NaN, which min and max on Python floats would not propagate."""
 
 
 def sliding(xs: list[float], w: int, op: Op) -> list[float]:
@@ -125,10 +121,7 @@ class Atom(Signal):
         self.value = compile_atom(node, 1, index)
 
     def step(self, k: int, row: Row) -> None:
-        v = self.value(row)
-        if v != v:
-            raise NotANumber(self.node)
-        self.fin.append(v)
+        self.fin.append(self.value(row))
         self.end = k
 
 

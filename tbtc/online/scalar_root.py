@@ -29,7 +29,7 @@ from collections.abc import Callable, Sequence
 from tbtc import ir
 from tbtc.eval.facts import empty_robustness
 from tbtc.online.compile import is_state
-from tbtc.online.scalar import (COMBINE, Atom, Connective, Index, NextOp, NotANumber, Row,
+from tbtc.online.scalar import (COMBINE, Atom, Connective, Index, NextOp, Row,
                                 Signal, Until, Window)
 
 __all__ = ["Root", "FirstWindow", "FirstWindowOfAtom", "FirstUntil", "FirstNested",
@@ -121,8 +121,6 @@ class FirstWindowOfAtom(FirstWindow):
     def step(self, k: int, row: Row) -> float:
         c = self.kid
         v = c.value(row)
-        if v != v:
-            raise NotANumber(c.node)
         acc = self.acc
         if self.done == k - 1 and (self.hi is None or k <= self.hi):   # k − 1 ∈ [a, b]
             acc = (v if v < acc else acc) if self.always else (v if v > acc else acc)

@@ -102,11 +102,9 @@ class LeafOp(TreeOp):
 class ParallelOp(TreeOp):
     def compute(self, k: int) -> np.ndarray:
         outs, m = [c.out for c in self.children], self.node.m
-        if m == 1 or m == len(outs):         # max / min: no sort (both propagate NaN)
+        if m == 1 or m == len(outs):         # max / min: no sort
             return functools.reduce(np.maximum if m == 1 else np.minimum, outs)
-        values = np.stack(outs)
-        best = np.sort(values, axis=0)[len(self.children) - self.node.m]
-        return np.where(np.isnan(values).any(axis=0), np.nan, best)
+        return np.sort(np.stack(outs), axis=0)[len(self.children) - self.node.m]
 
     @property
     def settle(self) -> int | None:

@@ -13,7 +13,7 @@ from functools import singledispatch
 from tbtc import ir
 from tbtc.syntax import ast as A
 
-__all__ = ["format_module", "format_node", "print_spec", "spec_to_module", "WIDTH"]
+__all__ = ["format_module", "format_node", "print_node", "print_spec", "spec_to_module", "WIDTH"]
 
 WIDTH = 88
 _P_UNTIL, _P_UNARY, _P_CMP, _P_SUM, _P_PRODUCT, _P_NEG, _P_POW, _P_ATOM = 5, 6, 7, 8, 9, 10, 11, 12
@@ -300,6 +300,15 @@ def _unlabelled(node, lets, order) -> A.Node:
             hi_node = A.Inf() if hi is None else A.Number(hi, str(hi))
             return A.TreeCall(A.TreeKind.REPEAT, (A.Number(lo, str(lo)), hi_node), (r(c),))
     raise TypeError(f"cannot print {node!r}")
+
+
+def print_node(node: ir.Expr | ir.Formula) -> str:
+    """An IR expression or formula as source text.
+
+    >>> print_node(ir.Compare(ir.Cmp.GT, ir.Call(ir.Func.SQRT, (ir.Var("x"),)), ir.Num(0.0)))
+    'sqrt(x) > 0'
+    """
+    return format_node(_unlabelled(node, {}, []))
 
 
 def spec_to_module(spec: ir.Spec) -> A.Module:

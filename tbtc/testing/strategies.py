@@ -4,7 +4,9 @@ Every recursive strategy lists its simplest alternatives first, so that
 hypothesis shrinks a failing example towards a small spec and a short trace.
 The generated IR is checked (intervals valid, 1 ≤ M ≤ n, ...) and its
 expressions are mostly affine and never produce NaN: no division, no
-``sqrt``/``log``/``^``.
+``sqrt``/``log``/``^`` — unless asked for with ``nan_prone=True``, which adds
+those operators, so that predicates are NaN on some samples (the NaN rule of
+LANGUAGE.md §6: an error naming the sample).
 
 >>> from hypothesis import given, settings
 >>> from tbtc.eval.reference import robustness
@@ -89,26 +91,37 @@ def _negate(e: ir.Expr) -> ir.Expr:
     return ir.Num(-e.value) if isinstance(e, ir.Num) else ir.Neg(e)
 
 
-def expressions(signals: Sequence[ir.SignalDecl],
-                max_leaves: int = 4) -> st.SearchStrategy[ir.Expr]:
+def expressions(signals: Sequence[ir.SignalDecl], max_leaves: int = 4,
+                nan_prone: bool = False) -> st.SearchStrategy[ir.Expr]:
     """Mostly affine expressions over the real and int signals of ``signals``.
 
     Leaves are numbers (integers and halves in [-3, 3]) and signals; the
     operators are unary minus, ``+``, ``-``, ``number * e``, ``abs``, ``min``
-    and ``max``.  Nothing here can produce NaN or ±inf on finite inputs.
+    and ``max``.  Nothing here can produce NaN or ±inf on finite inputs.  With
+    ``nan_prone=True`` also ``sqrt``, ``log``, ``/`` and ``^`` (by 0.5, 2, -1 or an
+    expression), which give NaN (and ±inf) on some samples.
     """
     names = _numeric(signals)
     leaves = st.one_of(st.sampled_from(names).map(ir.Var), _CONSTANTS) if names else _CONSTANTS
 
     def extend(sub: st.SearchStrategy[ir.Expr]) -> st.SearchStrategy[ir.Expr]:
-        return st.one_of(
+        options = [
             sub.map(_negate),
             st.builds(ir.BinOp, st.sampled_from([ir.ArithOp.ADD, ir.ArithOp.SUB]), sub, sub),
             st.builds(ir.BinOp, st.just(ir.ArithOp.MUL), _CONSTANTS, sub),
             st.builds(lambda e: ir.Call(ir.Func.ABS, (e,)), sub),
             st.builds(lambda f, a, b: ir.Call(f, (a, b)),
                       st.sampled_from([ir.Func.MIN, ir.Func.MAX]), sub, sub),
-        )
+        ]
+        if nan_prone:
+            options += [
+                st.builds(lambda f, e: ir.Call(f, (e,)),
+                          st.sampled_from([ir.Func.SQRT, ir.Func.LOG]), sub),
+                st.builds(ir.BinOp, st.just(ir.ArithOp.DIV), sub, sub),
+                st.builds(ir.BinOp, st.just(ir.ArithOp.POW), sub,
+                          st.one_of(st.sampled_from([0.5, 2.0, -1.0]).map(ir.Num), sub)),
+            ]
+        return st.one_of(*options)
 
     return st.recursive(leaves, extend, max_leaves=max_leaves)
 
@@ -121,27 +134,30 @@ def _intervals() -> st.SearchStrategy[tuple[int, int | None]]:
     return st.one_of(st.just((0, None)), bounded)
 
 
-def _atoms(signals: Sequence[ir.SignalDecl]) -> st.SearchStrategy[ir.Formula]:
+def _atoms(signals: Sequence[ir.SignalDecl],
+           nan_prone: bool = False) -> st.SearchStrategy[ir.Formula]:
     simple = st.builds(ir.Compare, st.sampled_from(list(ir.Cmp)),
                        st.sampled_from(_numeric(signals)).map(ir.Var) if _numeric(signals)
                        else _CONSTANTS, _CONSTANTS)
     general = st.builds(ir.Compare, st.sampled_from(list(ir.Cmp)),
-                        expressions(signals), expressions(signals))
+                        expressions(signals, nan_prone=nan_prone),
+                        expressions(signals, nan_prone=nan_prone))
     options = [simple, st.builds(ir.BoolConst, st.booleans())]
     if _boolean(signals):
         options.insert(1, st.sampled_from(_boolean(signals)).map(ir.BoolVar))
     return st.one_of(*options, general)
 
 
-def formulas(signals: Sequence[ir.SignalDecl],
-             max_depth: int = 3) -> st.SearchStrategy[ir.Formula]:
+def formulas(signals: Sequence[ir.SignalDecl], max_depth: int = 3,
+             nan_prone: bool = False) -> st.SearchStrategy[ir.Formula]:
     """STL formulas over ``signals`` of operator depth at most ``max_depth``.
 
     Atoms: comparisons (every operator), bool signals, ``true``/``false``.
     Operators: not, and, or, implies, iff, X, F and G (with and without an
-    interval), until (with and without an interval).
+    interval), until (with and without an interval).  ``nan_prone``: see
+    :func:`expressions`.
     """
-    atoms = _atoms(signals)
+    atoms = _atoms(signals, nan_prone)
     level: st.SearchStrategy[ir.Formula] = atoms
     for _ in range(max_depth):
         sub = level
@@ -175,8 +191,8 @@ def _repeat(sub: st.SearchStrategy[ir.Tree]) -> st.SearchStrategy[ir.Repeat]:
 
 
 def _unlabelled_trees(signals: Sequence[ir.SignalDecl], max_depth: int,
-                      formula_depth: int) -> st.SearchStrategy[ir.Tree]:
-    leaves = st.builds(ir.Leaf, formulas(signals, formula_depth))
+                      formula_depth: int, nan_prone: bool = False) -> st.SearchStrategy[ir.Tree]:
+    leaves = st.builds(ir.Leaf, formulas(signals, formula_depth, nan_prone))
     level: st.SearchStrategy[ir.Tree] = leaves
     for _ in range(max_depth):
         sub = level
@@ -234,15 +250,16 @@ def _labelled(draw: st.DrawFn, trees_: st.SearchStrategy[tuple[ir.Tree, ...]],
 
 
 def trees(signals: Sequence[ir.SignalDecl], max_depth: int = 4, formula_depth: int = 2,
-          labels: bool = False) -> st.SearchStrategy[ir.Tree]:
+          labels: bool = False, nan_prone: bool = False) -> st.SearchStrategy[ir.Tree]:
     """Behaviour trees over ``signals`` of tree depth at most ``max_depth``.
 
     Leaves hold :func:`formulas` of depth ``formula_depth``.  Operators:
     seq (2–3 children), fallback (1–3), par[M] (1 ≤ M ≤ n ≤ 3), timeout[t]
     (t ∈ 1..4) and repeat[a, b] (a ∈ 0..2, b ∈ a..a+2 or inf).  With
-    ``labels=True`` some nodes are labelled ``n0``, ``n1``, ... (unique).
+    ``labels=True`` some nodes are labelled ``n0``, ``n1``, ... (unique);
+    ``nan_prone``: see :func:`expressions`.
     """
-    plain = _unlabelled_trees(signals, max_depth, formula_depth)
+    plain = _unlabelled_trees(signals, max_depth, formula_depth, nan_prone)
     if not labels:
         return plain
     return _labelled(plain.map(lambda t: (t,))).map(lambda ts: ts[0])
@@ -250,14 +267,15 @@ def trees(signals: Sequence[ir.SignalDecl], max_depth: int = 4, formula_depth: i
 
 @st.composite
 def specs(draw: st.DrawFn, signals: Sequence[ir.SignalDecl] | None = None, max_depth: int = 4,
-          max_trees: int = 2, labels: bool = False, formula_depth: int = 2) -> ir.Spec:
+          max_trees: int = 2, labels: bool = False, formula_depth: int = 2,
+          nan_prone: bool = False) -> ir.Spec:
     """A checked :class:`ir.Spec` with 1..``max_trees`` trees, the first called ``main``.
 
     ``signals`` defaults to a draw from :func:`signals`.  Labels, when asked for,
-    are unique within the spec.
+    are unique within the spec; ``nan_prone``: see :func:`expressions`.
     """
     decls = tuple(signals) if signals is not None else draw(_signal_decls())
-    plain = st.lists(_unlabelled_trees(decls, max_depth, formula_depth), min_size=1,
+    plain = st.lists(_unlabelled_trees(decls, max_depth, formula_depth, nan_prone), min_size=1,
                      max_size=max_trees).map(tuple)
     tree_list = draw(_labelled(plain) if labels else plain)
     names = ["main"] + [f"t{k}" for k in range(1, len(tree_list))]
@@ -296,9 +314,11 @@ def traces(draw: st.DrawFn, signals: Sequence[ir.SignalDecl], min_len: int = 1,
 
 @st.composite
 def spec_and_trace(draw: st.DrawFn, max_depth: int = 4, min_len: int = 0, max_len: int = 12,
-                   max_trees: int = 1, labels: bool = False,
+                   max_trees: int = 1, labels: bool = False, nan_prone: bool = False,
                    ) -> tuple[ir.Spec, dict[str, np.ndarray]]:
-    """``(spec, columns)``: a drawn spec and a trace of its signals, ``min_len..max_len`` long."""
+    """``(spec, columns)``: a drawn spec and a trace of its signals, ``min_len..max_len`` long
+    (``nan_prone``: see :func:`expressions`)."""
     decls = draw(_signal_decls())
-    spec = draw(specs(decls, max_depth=max_depth, max_trees=max_trees, labels=labels))
+    spec = draw(specs(decls, max_depth=max_depth, max_trees=max_trees, labels=labels,
+                      nan_prone=nan_prone))
     return spec, draw(traces(decls, min_len=min_len, max_len=max_len))
