@@ -8,6 +8,7 @@ import sys
 import numpy as np
 import pytest
 from budget import examples
+from outcome import outcome
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -39,16 +40,18 @@ def _same(a: float, b: float) -> bool:
 
 
 @settings(max_examples=examples(300, 30), deadline=None)
-@given(spec_and_trace())
+@given(st.one_of(spec_and_trace(), spec_and_trace(nan_prone=True)))
 def test_generated_robustness_equals_reference(case):
+    """Values, or the NaN rule's error with tbtc's own message."""
     spec, columns = case
     ns = _module(generate_python(spec))
     n = len(next(iter(columns.values())))
-    assert _same(ns["robustness"](columns), reference(spec.tree("main"), columns, n))
+    got = outcome(lambda: ns["robustness"](columns))
+    assert got == outcome(lambda: reference(spec.tree("main"), columns, n))
 
 
 @settings(max_examples=examples(300, 30), deadline=None)
-@given(spec_and_trace(max_len=8))
+@given(st.one_of(spec_and_trace(max_len=8), spec_and_trace(max_len=8, nan_prone=True)))
 def test_generated_monitor_equals_reference_on_every_prefix(case):
     spec, columns = case
     ns = _module(generate_python(spec))
@@ -57,9 +60,14 @@ def test_generated_monitor_equals_reference_on_every_prefix(case):
     n = len(next(iter(columns.values())))
     assert _same(mon.value, reference(tree, {k: v[:0] for k, v in columns.items()}, 0))
     for k in range(n):
-        got = mon.update({name: col[k] for name, col in columns.items()})
-        want = reference(tree, {name: col[: k + 1] for name, col in columns.items()}, k + 1)
-        assert _same(got, want) and _same(mon.value, want), k
+        got = outcome(lambda: mon.update({name: col[k] for name, col in columns.items()}))
+        want = outcome(lambda: reference(tree, {name: col[: k + 1]
+                                                for name, col in columns.items()}, k + 1))
+        assert got == want, k
+        if got[0] == "nan":
+            assert mon.length == k                  # refused
+            break
+        assert _same(mon.value, want[1])
     mon.reset()
     assert mon.length == 0
 
@@ -208,11 +216,15 @@ def test_unbounded_operators_monitor_equals_reference_on_every_prefix(tree, xs, 
     columns = {"x": np.array(xs), "y": np.array(ys[: len(xs)])}
     mon = ns["Monitor"]()
     for k in range(len(xs)):
-        got = mon.update({"x": xs[k], "y": ys[k]})
-        want = reference(spec.tree("main"), {n: c[: k + 1] for n, c in columns.items()}, k + 1)
-        assert _same(got, want), (k, got, want)
+        got = outcome(lambda: mon.update({"x": xs[k], "y": ys[k]}))
+        want = outcome(lambda: reference(spec.tree("main"),
+                                         {n: c[: k + 1] for n, c in columns.items()}, k + 1))
+        assert got == want, (k, got, want)
+        if got[0] == "nan":                         # x / y at 0 / 0
+            break
     n = len(xs)
-    assert _same(ns["robustness"](columns), reference(spec.tree("main"), columns, n))
+    assert outcome(lambda: ns["robustness"](columns)) == \
+        outcome(lambda: reference(spec.tree("main"), columns, n))
 
 
 @pytest.mark.parametrize("tree", UNBOUNDED[:2])

@@ -150,3 +150,19 @@ def test_no_traceback_from_the_console_script(tmp_path, spec_file):
     proc = subprocess.run([sys.executable, "-m", "tbtc.cli", "eval", str(spec_file), str(trace)],
                           capture_output=True, text=True)
     assert proc.returncode == 1 and "Traceback" not in proc.stderr
+
+
+# --------------------------------------------------------------------- the NaN rule
+@pytest.mark.parametrize("flags", [(), ("--json",), ("--segments",)])
+def test_a_nan_predicate_is_a_located_error_exit_1_and_no_json(tmp_path, flags):
+    """`seq(x > 0, sqrt(x) > 0)` on [1, -4] (issue 11): not "satisfied", not a bare NaN."""
+    spec = tmp_path / "s.tbt"
+    spec.write_text("signal x : real\ntbt main = seq(x > 0, sqrt(x) > 0)\n")
+    trace = tmp_path / "t.csv"
+    trace.write_text("x\n1\n-4\n")
+    proc = subprocess.run([sys.executable, "-m", "tbtc.cli", "eval", str(spec), str(trace),
+                           *flags], capture_output=True, text=True, cwd=ROOT)
+    assert proc.returncode == 1 and proc.stdout == ""
+    assert "Traceback" not in proc.stderr
+    assert f"{spec}:2:23: error: sample 1: predicate `sqrt(x) > 0` is NaN" in proc.stderr
+    assert "hint: sqrt of a negative number? guard it, e.g. sqrt(max(x, 0))" in proc.stderr

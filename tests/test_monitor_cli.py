@@ -88,3 +88,14 @@ def test_spec_monitor_api_matches_the_cli():
     mon = spec.monitor()
     values = [mon.update({"x": x, "y": 0.0}) for x in range(3)]
     assert values == [-17.5, -16.5, -15.5]
+
+
+def test_a_nan_predicate_stops_with_exit_1_after_the_earlier_lines(tmp_path, capsys):
+    spec = tmp_path / "s.tbt"
+    spec.write_text("signal x : real\ntbt main = G[0, 1] log(x) > -1\n")
+    trace = tmp_path / "t.csv"
+    trace.write_text("x\n1\n2\n-1\n4\n")
+    assert main(["monitor", str(spec), str(trace)]) == 1
+    out = capsys.readouterr()
+    assert out.out.splitlines() == ["0,-inf", "1,1"]       # settled, yet sample 2 is checked
+    assert "sample 2: predicate `log(x) > -1` is NaN" in out.err

@@ -7,6 +7,7 @@ import numpy as np
 from hypothesis import given, settings, strategies as st
 
 from budget import examples
+from outcome import agree, outcome
 from tbtc import ir
 from tbtc.eval import leaf, offline, stl
 from tbtc.eval import reference as ref
@@ -117,12 +118,26 @@ def test_fast_robustness_equals_reference(case):
     assert same(offline.robustness(tree, cols, n), ref.robustness(tree, cols, n)), tree
 
 
+@settings(max_examples=examples(1000, 150))
+@given(signals().flatmap(lambda s: st.tuples(trees(s, 4, nan_prone=True), traces(s, 0, 12))))
+def test_fast_and_reference_raise_the_same_nan_error_or_agree(case):
+    tree, cols = case
+    n = length_of(cols)
+    want = outcome(lambda: ref.robustness(tree, cols, n))
+    assert agree(outcome(lambda: offline.robustness(tree, cols, n)), want, 1e-9), tree
+    got = outcome(lambda: offline.evaluate(tree, cols, n, segments=True, alternatives=2)
+                  .robustness)
+    assert agree(got, want, 1e-9), tree
+
+
 @settings(max_examples=examples(400, 200))
-@given(signals().flatmap(lambda s: st.tuples(formulas(s, 4), traces(s, 0, 12))))
+@given(signals().flatmap(lambda s: st.tuples(formulas(s, 4, nan_prone=True),
+                                             traces(s, 0, 12))))
 def test_formula_robustness_is_the_value_at_position_zero(case):
     phi, cols = case
     n = length_of(cols)
-    assert same(offline.robustness(phi, cols, n), ref.robustness(phi, cols, n)), phi
+    assert agree(outcome(lambda: offline.robustness(phi, cols, n)),
+                 outcome(lambda: ref.robustness(phi, cols, n)), 1e-9), phi
 
 
 # --------------------------------------------------------------------- segmentation laws

@@ -7,12 +7,13 @@ from pathlib import Path
 import numpy as np
 import pytest
 from budget import examples
+from outcome import agree, outcome
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import tbtc
 from tbtc import ir
-from tbtc.errors import TraceError, UsageError
+from tbtc.errors import EvaluationError, TraceError, UsageError
 from tbtc.eval.offline import evaluate
 from tbtc.eval.reference import robustness
 from tbtc.online import BatchMonitor, Monitor, make_monitor
@@ -21,6 +22,8 @@ from tbtc.testing import signals, specs, traces
 SPECS_DIR = Path(__file__).resolve().parents[1] / "specs"
 SPECS = signals(max_real=2, max_bool=1).flatmap(
     lambda s: st.tuples(specs(s, max_depth=3, max_trees=1), traces(s, min_len=0, max_len=9)))
+NAN_SPECS = signals(max_real=2, max_bool=1).flatmap(lambda s: st.tuples(
+    specs(s, max_depth=3, max_trees=1, nan_prone=True), traces(s, min_len=0, max_len=9)))
 
 
 def same(a: float, b: float) -> bool:
@@ -40,29 +43,47 @@ def expected(spec: ir.Spec, cols: dict[str, np.ndarray], k: int) -> float:
 
 # --------------------------------------------------------------------- the law
 @settings(max_examples=examples(1000, 60), deadline=None)
-@given(SPECS)
+@given(st.one_of(SPECS, NAN_SPECS))
 def test_online_equals_offline_on_every_prefix(case) -> None:
+    """Values, and the NaN rule's error: at exactly the first sample where the
+    reference on that prefix raises it, the same error, the sample refused."""
     spec, cols = case
     mon = make_monitor(spec)
     assert same(mon.value, expected(spec, cols, 0))
     for k, row in enumerate(rows(spec, cols), start=1):
-        got = mon.update(row)
-        assert same(got, expected(spec, cols, k)), (k, got, expected(spec, cols, k))
-        assert got == mon.value or (math.isnan(got) and math.isnan(mon.value))
+        want = outcome(lambda: expected(spec, cols, k))
+        got = outcome(lambda: mon.update(row))
+        assert agree(got, want, 1e-9), (k, got, want)
+        if got[0] == "nan":
+            assert mon.length == k - 1
+            return
+        assert got[1] == mon.value
 
 
 @settings(max_examples=examples(100, 30), deadline=None)
 @given(signals(max_real=2, max_bool=1).flatmap(lambda s: st.tuples(
-    specs(s, max_depth=3, max_trees=1), st.lists(traces(s, min_len=6, max_len=6),
-                                                  min_size=1, max_size=4))))
+    specs(s, max_depth=3, max_trees=1, nan_prone=True),
+    st.lists(traces(s, min_len=6, max_len=6), min_size=1, max_size=4))))
 def test_online_batched_equals_single_streams_on_every_prefix(case) -> None:
+    """A NaN predicate on a stream's sample: the error names the lowest such stream."""
     spec, batch = case
     mon = make_monitor(spec, batch=len(batch))
     data = np.stack([rows(spec, c) for c in batch], axis=1)       # (k, N, signals)
     for k in range(data.shape[1 - 1]):
+        want = [outcome(lambda: expected(spec, cols, k + 1)) for cols in batch]
+        nan = [j for j, w in enumerate(want) if w[0] == "nan"]
+        if nan:
+            j = nan[0]
+            with pytest.raises(EvaluationError) as err:
+                mon.update(data[k])
+            named = j if len(batch) > 1 else None
+            assert (err.value.sample, err.value.stream) == (k, named)
+            stream = f" of stream {j}" if named is not None else ""
+            assert str(err.value) == want[j][3].replace(f"sample {k}:", f"sample {k}{stream}:")
+            return
         got = mon.update(data[k])
         for j, cols in enumerate(batch):
-            assert same(got[j], expected(spec, cols, k + 1))
+            assert same(got[j], want[j][1])
 
 
 # --------------------------------------------------------------------- sound verdicts

@@ -4,6 +4,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from budget import examples
+from outcome import outcome
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -27,7 +28,7 @@ def atoms() -> st.SearchStrategy[ir.Formula]:
                        st.sampled_from(["x", "y"]).map(ir.Var),
                        st.integers(-4, 4).map(lambda v: ir.Num(v / 2)))
     general = st.builds(ir.Compare, st.sampled_from(list(ir.Cmp)),
-                        expressions(DECLS, 3), expressions(DECLS, 3))
+                        expressions(DECLS, 3, nan_prone=True), expressions(DECLS, 3))
     return st.one_of(simple, st.just(ir.BoolVar("b")), st.builds(ir.BoolConst, st.booleans()),
                      general)
 
@@ -84,8 +85,11 @@ def test_float_monitor_equals_reference_on_every_prefix(case) -> None:
     assert mon._root is not None                      # the float engine, not numpy
     assert mon.value == prefix(spec, cols, 0)
     for k, sample in enumerate(rows(cols), start=1):
-        got = mon.update(sample)
-        assert got == prefix(spec, cols, k), (k, got, prefix(spec, cols, k))
+        want = outcome(lambda: prefix(spec, cols, k))
+        got = outcome(lambda: mon.update(sample))
+        assert got == want, (k, got, want)
+        if got[0] == "nan":
+            return
 
 
 @settings(max_examples=examples(200, 40), deadline=None)

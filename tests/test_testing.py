@@ -201,3 +201,27 @@ def test_reference_evaluates_every_generated_case_to_a_non_nan_float(
     for name in spec.trees:
         value = robustness(spec.tree(name), columns)
         assert isinstance(value, float) and not math.isnan(value)
+
+
+# --------------------------------------------------------------------- NaN-prone expressions
+NAN_PRONE = [ir.ArithOp.DIV, ir.ArithOp.POW, ir.Func.SQRT, ir.Func.LOG]
+
+
+@pytest.mark.parametrize("op", NAN_PRONE, ids=str)
+def test_nan_prone_expressions_draw_every_nan_prone_operator(op) -> None:
+    find(expressions(SIGS, nan_prone=True),
+         lambda e: any(getattr(n, "op", None) is op or getattr(n, "func", None) is op
+                       for n in walk(e)), settings=FOUND)
+
+
+def test_nan_prone_specs_have_traces_on_which_a_predicate_is_nan() -> None:
+    from tbtc.errors import EvaluationError
+
+    def raises(case: tuple[ir.Spec, dict[str, np.ndarray]]) -> bool:
+        try:
+            robustness(case[0].tree("main"), case[1])
+        except EvaluationError:
+            return True
+        return False
+
+    find(spec_and_trace(nan_prone=True), raises, settings=FOUND)

@@ -14,6 +14,7 @@ so there only :func:`nan_prone` predicates need a check.
 """
 from __future__ import annotations
 
+import math
 from collections.abc import Iterable, Mapping
 
 import numpy as np
@@ -66,34 +67,58 @@ def predicates(node: ir.Formula | ir.Tree) -> tuple[Atom, ...]:
 
 
 def _finite(e: ir.Expr) -> bool:
-    """e is finite whenever its signals are: it cannot overflow, nor make NaN."""
+    """e is finite whenever its signals are."""
     match e:
         case ir.Num(value=v):
-            return bool(np.isfinite(v))
+            return math.isfinite(v)
         case ir.Var():
             return True
         case ir.Neg(arg=a):
             return _finite(a)
         case ir.Call(func=ir.Func.ABS | ir.Func.MIN | ir.Func.MAX | ir.Func.SIN | ir.Func.COS
-                     | ir.Func.ATAN2, args=args):
+                     | ir.Func.TAN | ir.Func.ATAN2, args=args):
             return all(_finite(a) for a in args)
+    return False
+
+
+def _sure(e: ir.Expr) -> bool:
+    """e is never NaN (but may overflow to ±∞) whenever its signals are finite."""
+    if _finite(e):
+        return True
+    match e:
+        case ir.Num(value=v):
+            return not math.isnan(v)
+        case ir.Neg(arg=a) | ir.Call(func=ir.Func.EXP | ir.Func.DEG | ir.Func.RAD, args=(a,)):
+            return _sure(a)
+        case ir.Call(func=ir.Func.ABS | ir.Func.MIN | ir.Func.MAX | ir.Func.HYPOT
+                     | ir.Func.ATAN2, args=args):
+            return all(_sure(a) for a in args)
+        case ir.BinOp(op=ir.ArithOp.ADD | ir.ArithOp.SUB, left=a, right=b):
+            return (_finite(a) and _sure(b)) or (_sure(a) and _finite(b))   # no ∞ − ∞
+        case ir.BinOp(op=ir.ArithOp.MUL, left=a, right=b):                  # no 0 · ∞
+            return (_finite(a) and _finite(b)) or any(
+                isinstance(c, ir.Num) and c.value != 0 and math.isfinite(c.value) and _sure(d)
+                for c, d in ((a, b), (b, a)))
     return False
 
 
 def nan_prone(atom: Atom) -> bool:
     """Whether the predicate can be NaN on a sample of finite values.
 
-    ``e1 ~ e2`` with both sides built from numbers, signals, unary minus, abs, min, max,
-    sin, cos and atan2 is a difference of two finite values: finite or ±∞, never NaN.
+    ρ(e1 ~ e2) is a difference of e1 and e2 (or its absolute value): never NaN when
+    one side is finite and the other never NaN (:func:`_finite`, :func:`_sure`: no
+    sqrt, log, ``/`` or ``^``, no ∞ − ∞ or 0 · ∞ inside).
 
-    >>> nan_prone(ir.Compare(ir.Cmp.GT, ir.Var("x"), ir.Num(1.0)))
+    >>> nan_prone(ir.Compare(ir.Cmp.LT, ir.Call(ir.Func.ABS, (ir.BinOp(ir.ArithOp.SUB,
+    ...     ir.Var("x"), ir.Var("y")),)), ir.Num(1.0)))
     False
     >>> nan_prone(ir.Compare(ir.Cmp.GT, ir.Call(ir.Func.SQRT, (ir.Var("x"),)), ir.Num(1.0)))
     True
     """
     if isinstance(atom, ir.BoolVar):
         return False
-    return not (_finite(atom.left) and _finite(atom.right))
+    a, b = atom.left, atom.right
+    return not ((_finite(a) and _sure(b)) or (_sure(a) and _finite(b)))
 
 
 def _text(node: ir.Expr | ir.Formula) -> str:

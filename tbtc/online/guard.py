@@ -37,8 +37,7 @@ class Guard:
                  prone: Sequence[Atom]) -> None:
         self.atoms, self.names, self.n = predicates(tree), tuple(names), n
         self.prone = tuple(prone)
-        index = {name: i for i, name in enumerate(self.names)} if n == 1 else None
-        self.value = compile_atom(_all(prone), n, index)
+        self.value = compile_atom(_all(prone), n, {name: i for i, name in enumerate(names)})
 
     def floats(self, vals: Sequence[float], sample: int) -> None:
         """One stream's sample, floats in ``names`` order."""
@@ -51,11 +50,16 @@ class Guard:
         """One sample per stream, ``(n, signals)``; ``mask``: the streams that take it."""
         if self.n == 1:
             v = self.value(rows[0].tolist())
-            bad = np.array([v != v])
+            if v == v:
+                return
+            bad = np.array([True])
         else:
             with np.errstate(all="ignore"):
-                bad = np.isnan(self.value({name: rows[:, j] for j, name in
-                                           enumerate(self.names)}))
+                v = self.value(rows.T)                  # row[j]: signal j of every stream
+                square = np.dot(v, v)                   # NaN iff some v is: a sum of v²
+            if square == square:
+                return
+            bad = np.isnan(v)
         if mask is not None:
             bad &= mask
         if bad.any():

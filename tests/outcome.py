@@ -1,0 +1,40 @@
+"""What one backend call gave, for differential tests under the NaN rule (LANGUAGE.md §6):
+a value, or the error of a predicate NaN at a sample — which every backend must raise
+alike (same sample, same message) where one does."""
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+
+from tbtc.errors import EvaluationError
+
+__all__ = ["outcome", "agree"]
+
+Outcome = tuple
+
+
+def outcome(call: Callable[[], float]) -> Outcome:
+    """``("value", v)``, or ``("nan", sample, stream, message)`` for the NaN rule's error
+    (tbtc's :class:`EvaluationError` or a generated module's ``NanPredicateError``)."""
+    try:
+        return ("value", float(call()))
+    except EvaluationError as err:
+        return ("nan", err.sample, err.stream, str(err))
+    except ValueError as err:
+        if type(err).__name__ != "NanPredicateError":
+            raise
+        return ("nan", err.sample, None, str(err))
+
+
+def agree(a: Outcome, b: Outcome, rel: float = 0.0) -> bool:
+    """The same error, or values equal up to ``rel`` (±∞ exactly; NaN is never a value)."""
+    if a[0] != b[0]:
+        return False
+    if a[0] == "nan":
+        return a[1:] == b[1:]
+    x, y = a[1], b[1]
+    if math.isnan(x) or math.isnan(y):
+        return False
+    if math.isinf(x) or math.isinf(y):
+        return x == y
+    return abs(x - y) <= rel * max(1.0, abs(x), abs(y))
