@@ -250,3 +250,12 @@ def test_repair_reads_the_trace_robustness_under_the_same_rule():
                       "tbt main = G (x > sqrt(d))")
     with pytest.raises(EvaluationError, match="sample 1: predicate `x > sqrt.d.` is NaN"):
         repair(spec, {"x": np.array([1.0, 2.0]), "d": np.array([0.0, -1.0])})
+
+
+def test_the_encoder_names_a_predicate_that_fixed_data_make_nan():
+    from tbtc.milp.encode import encode
+
+    spec = tbtc.loads("signal x : real in [-5, 5]\nsignal d : real\n"
+                      "tbt main = G (x > sqrt(d) + 1)")
+    with pytest.raises(EvaluationError, match="sample 2: predicate `x > sqrt.d. . 1` is NaN"):
+        encode(spec.tree("main"), spec.signals, 3, fixed={"d": np.array([1.0, 4.0, -1.0])})

@@ -87,6 +87,9 @@ def evaluate(tree: ir.Tree, columns: Mapping[str, np.ndarray] | Signals,
              alternatives: int = 0) -> Evaluation:
     """ρ(T, [0, n−1]), satisfaction (ρ > 0) and optionally the witness segmentation.
 
+    A predicate NaN at any sample raises :class:`~tbtc.errors.EvaluationError`
+    (:mod:`tbtc.eval.nan`), so no value here is NaN.
+
     >>> p = ir.Leaf(ir.Compare(ir.Cmp.GT, ir.Var("x"), ir.Num(0.0)))
     >>> q = ir.Leaf(ir.Compare(ir.Cmp.LT, ir.Var("x"), ir.Num(0.0)))
     >>> res = evaluate(ir.Sequence((p, q)), {"x": np.array([2.0, -1.0])}, segments=True)

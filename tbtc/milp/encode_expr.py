@@ -38,6 +38,7 @@ import numpy as np
 from tbtc import ir
 from tbtc.errors import EncodingError
 from tbtc.eval.expr import eval_expr
+from tbtc.eval.nan import nan_error
 from tbtc.milp.model import Model, VarType
 from tbtc.passes import signals_of
 
@@ -367,10 +368,20 @@ class Builder:
         return lin
 
     def value_at(self, e: ir.Expr, k: int) -> float | None:
-        """e at sample k when it reads no state variable (constants, fixed signals)."""
+        """e at sample k when it reads no state variable (constants, fixed signals).
+
+        NaN there makes the predicate NaN at k whatever the states (every linear
+        operator propagates it): the NaN rule's error (:mod:`tbtc.eval.nan`)."""
         if not _reads_states(e, self):
             cols = {name: col[k:k + 1] for name, col in self.fixed.items()}
-            return float(eval_expr(e, cols, 1)[0])
+            v = float(eval_expr(e, cols, 1)[0])
+            if math.isnan(v):
+                pred = self.predicate.arg if isinstance(self.predicate, ir.Not) \
+                    else self.predicate
+                if isinstance(pred, (ir.Compare, ir.BoolVar)):
+                    raise nan_error(pred, k)
+                raise EncodingError(f"sample {k}: the expression is NaN", e.span)
+            return v
         return None
 
     def nonlinear(self, e: ir.Expr) -> EncodingError:

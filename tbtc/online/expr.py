@@ -18,7 +18,7 @@ from typing import Callable
 import numpy as np
 
 from tbtc import ir
-from tbtc.eval.expr import ARITH, FUNCS
+from tbtc.eval.expr import ARITH, FUNCS, PREDICATE
 
 __all__ = ["expr_range", "atom_range", "Box", "RangeBox", "ARITH", "FUNCS", "PREDICATE"]
 
@@ -33,12 +33,6 @@ class RangeBox(dict):
     def __init__(self, *args, **kwargs) -> None:
         super().__init__(*args, **kwargs)
         self.ranges: dict[int, tuple] = {}
-
-PREDICATE: dict[ir.Cmp, Callable[[np.ndarray, np.ndarray], np.ndarray]] = {
-    ir.Cmp.GT: lambda a, b: a - b, ir.Cmp.GE: lambda a, b: a - b,
-    ir.Cmp.LT: lambda a, b: b - a, ir.Cmp.LE: lambda a, b: b - a,
-    ir.Cmp.EQ: lambda a, b: -np.abs(a - b), ir.Cmp.NE: lambda a, b: np.abs(a - b),
-}
 
 
 # --------------------------------------------------------------------- interval arithmetic
