@@ -1,7 +1,7 @@
 """The fixed part of every generated evaluator module (kept as text: the module is standalone).
 
 Each helper is one rule of LANGUAGE.md §6 over absolute segment bounds, with
-max ∅ = −∞, min ∅ = +∞ and NaN propagating as in :mod:`tbtc.eval.reference`.
+max ∅ = −∞ and min ∅ = +∞; no value is NaN (the NaN rule is checked on the atoms first).
 """
 from __future__ import annotations
 
@@ -18,37 +18,21 @@ NAN = math.nan
 
 
 def _max(values):
-    """max with max ∅ = −∞; NaN propagates."""
-    best = -INF
-    for v in values:
-        if v != v:
-            return NAN
-        best = v if v > best else best
-    return best
+    """max with max ∅ = −∞."""
+    return max(values, default=-INF)
 
 
 def _min(values):
-    """min with min ∅ = +∞; NaN propagates."""
-    best = INF
-    for v in values:
-        if v != v:
-            return NAN
-        best = v if v < best else best
-    return best
+    """min with min ∅ = +∞."""
+    return min(values, default=INF)
 
 
 def _max2(a, b):
-    if a != a or b != b:
-        return NAN
-    r = a if a > -INF else -INF
-    return b if b > r else r
+    return b if b > a else a
 
 
 def _min2(a, b):
-    if a != a or b != b:
-        return NAN
-    r = a if a < INF else INF
-    return b if b < r else r
+    return b if b < a else a
 
 
 def _positions(a, b, m):
@@ -67,8 +51,6 @@ def _until(left, right, ev, lo, hi, a, b):
     best = -INF
     for i in pos:
         t = _min2(right(ev, lo + i, hi), run)
-        if t != t:
-            return NAN
         best = t if t > best else best
         run = _min2(run, left(ev, lo + i, hi))
     return best
@@ -143,9 +125,7 @@ def _fallback(children, ev, lo, hi):
 
 
 def _par(m, values):
-    """The m-th largest child value (NaN if any is NaN)."""
-    if any(v != v for v in values):
-        return NAN
+    """The m-th largest child value."""
     return sorted(values, reverse=True)[m - 1]
 
 

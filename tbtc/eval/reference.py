@@ -62,23 +62,13 @@ INF = math.inf
 
 # --------------------------------------------------------------------- helpers
 def _max(values: Iterable[float]) -> float:
-    """max with max ∅ = −∞; NaN propagates."""
-    best = -INF
-    for v in values:
-        if math.isnan(v):
-            return math.nan
-        best = v if v > best else best
-    return best
+    """max with max ∅ = −∞ (no value is NaN: the NaN rule is checked first)."""
+    return max(values, default=-INF)
 
 
 def _min(values: Iterable[float]) -> float:
-    """min with min ∅ = +∞; NaN propagates."""
-    best = INF
-    for v in values:
-        if math.isnan(v):
-            return math.nan
-        best = v if v < best else best
-    return best
+    """min with min ∅ = +∞."""
+    return min(values, default=INF)
 
 
 class _Context:
@@ -301,8 +291,6 @@ def _(node: ir.Fallback, ctx: _Context, lo: int, hi: int) -> float:
 @_tree.register
 def _(node: ir.Parallel, ctx: _Context, lo: int, hi: int) -> float:
     values = [ctx.tree(child, lo, hi) for child in node.children]
-    if any(math.isnan(v) for v in values):
-        return math.nan
     return sorted(values, reverse=True)[node.m - 1]
 
 
