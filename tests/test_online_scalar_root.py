@@ -99,12 +99,15 @@ def test_float_monitor_interval_contains_every_completion(case, completions) -> 
     mon = make_monitor(spec)
     seen = [mon.interval()]
     for sample in rows(cols):
-        mon.update(sample)
+        if outcome(lambda: mon.update(sample))[0] == "nan":
+            break                                      # refused: the prefix stays
         seen.append(mon.interval())
     lo, hi = seen[-1]
-    for extra in completions:
-        full = {n: np.concatenate([cols[n], extra[n]]) for n in cols}
-        assert lo <= robustness(spec.tree("main"), full, len(full["x"])) <= hi
+    k = mon.length
+    for extra in completions:                          # those with a robustness (NaN rule)
+        full = {n: np.concatenate([cols[n][:k], extra[n]]) for n in cols}
+        got = outcome(lambda: robustness(spec.tree("main"), full, len(full["x"])))
+        assert got[0] == "nan" or lo <= got[1] <= hi
     for (a, b), (c, d) in zip(seen, seen[1:]):
         assert a <= c and d <= b                       # intervals only shrink
 
