@@ -1,7 +1,7 @@
 """The fixed part of every generated evaluator module (kept as text: the module is standalone).
 
 Each helper is one rule of LANGUAGE.md §6 over absolute segment bounds, with
-max ∅ = −∞, min ∅ = +∞ and NaN propagating as in :mod:`tbtc.eval.reference`.
+max ∅ = −∞ and min ∅ = +∞; no value is NaN (the NaN rule is checked on the atoms first).
 """
 from __future__ import annotations
 
@@ -45,37 +45,21 @@ NAN = math.nan
 
 
 def _max(values):
-    """max with max ∅ = −∞; NaN propagates."""
-    best = -INF
-    for v in values:
-        if v != v:
-            return NAN
-        best = v if v > best else best
-    return best
+    """max with max ∅ = −∞."""
+    return max(values, default=-INF)
 
 
 def _min(values):
-    """min with min ∅ = +∞; NaN propagates."""
-    best = INF
-    for v in values:
-        if v != v:
-            return NAN
-        best = v if v < best else best
-    return best
+    """min with min ∅ = +∞."""
+    return min(values, default=INF)
 
 
 def _max2(a, b):
-    if a != a or b != b:
-        return NAN
-    r = a if a > -INF else -INF
-    return b if b > r else r
+    return b if b > a else a
 
 
 def _min2(a, b):
-    if a != a or b != b:
-        return NAN
-    r = a if a < INF else INF
-    return b if b < r else r
+    return b if b < a else a
 
 
 def _positions(a, b, m):
@@ -94,8 +78,6 @@ def _until(left, right, ev, lo, hi, a, b):
     best = -INF
     for i in pos:
         t = _min2(right(ev, lo + i, hi), run)
-        if t != t:
-            return NAN
         best = t if t > best else best
         run = _min2(run, left(ev, lo + i, hi))
     return best
@@ -170,9 +152,7 @@ def _fallback(children, ev, lo, hi):
 
 
 def _par(m, values):
-    """The m-th largest child value (NaN if any is NaN)."""
-    if any(v != v for v in values):
-        return NAN
+    """The m-th largest child value."""
     return sorted(values, reverse=True)[m - 1]
 
 
@@ -226,14 +206,34 @@ def _columns(trace, length, allow_out_of_bounds):
     return {k: v[:n] for k, v in cols.items()}, n
 
 
+class NanPredicateError(ValueError):
+    """A predicate is NaN at a sample (LANGUAGE.md §6: an error, whatever reads it)."""
+
+    def __init__(self, message, sample):
+        super().__init__(message)
+        self.sample = sample
+
+
+def _nan_error(check, sample):
+    return NanPredicateError(check[1] + str(sample) + check[2], sample)
+
+
 def robustness(trace, length=None, allow_out_of_bounds=False):
     """ρ of the tree on the whole trace [0, n−1]; ``trace`` maps signal names to 1-D arrays,
-    checked by the rules of LANGUAGE.md §7 (a SampleError names the sample and signal)."""
+    checked by the rules of LANGUAGE.md §7 (a SampleError names the sample and signal).
+    A predicate NaN at a sample raises NanPredicateError (the earliest sample, and there
+    the first predicate in NAN_CHECKS order)."""
     cols, n = _columns(trace, length, allow_out_of_bounds)
     with np.errstate(all="ignore"):
-        p = [np.broadcast_to(np.asarray(v, dtype=np.float64), (n,)).tolist()
-             for v in _atoms(cols)]
-    return float(ROOT(_Eval(p), 0, n - 1))
+        p = [np.broadcast_to(np.asarray(v, dtype=np.float64), (n,)) for v in _atoms(cols)]
+    first = None
+    for check in NAN_CHECKS:
+        nan = np.isnan(p[check[0]])
+        if nan.any() and (first is None or int(np.argmax(nan)) < first[0]):
+            first = (int(np.argmax(nan)), check)
+    if first is not None:
+        raise _nan_error(first[1], first[0])
+    return float(ROOT(_Eval([v.tolist() for v in p]), 0, n - 1))
 
 
 class Monitor:
@@ -263,11 +263,16 @@ class Monitor:
         return {name: v for name, v in zip(SIGNALS, vals) if name in USED}
 
     def update(self, sample):
-        """Append one sample; returns ρ of the prefix so far."""
+        """Append one sample; returns ρ of the prefix so far.  A predicate NaN on the
+        sample raises NanPredicateError and the sample is not taken."""
         row = self._row(sample)
         with np.errstate(all="ignore"):
-            for values, v in zip(self._p, _atoms(row)):
-                values.append(float(v))
+            vals = [float(v) for v in _atoms(row)]
+        for check in NAN_CHECKS:
+            if vals[check[0]] != vals[check[0]]:
+                raise _nan_error(check, self.length)
+        for values, v in zip(self._p, vals):
+            values.append(v)
         self.length += 1
         if FREEZE is None or self.length <= FREEZE:
             self._ev.memo.clear()

@@ -87,6 +87,9 @@ def evaluate(tree: ir.Tree, columns: Mapping[str, np.ndarray] | Signals,
              alternatives: int = 0) -> Evaluation:
     """ρ(T, [0, n−1]), satisfaction (ρ > 0) and optionally the witness segmentation.
 
+    A predicate NaN at any sample raises :class:`~tbtc.errors.EvaluationError`
+    (:mod:`tbtc.eval.nan`), so no value here is NaN.
+
     >>> p = ir.Leaf(ir.Compare(ir.Cmp.GT, ir.Var("x"), ir.Num(0.0)))
     >>> q = ir.Leaf(ir.Compare(ir.Cmp.LT, ir.Var("x"), ir.Num(0.0)))
     >>> res = evaluate(ir.Sequence((p, q)), {"x": np.array([2.0, -1.0])}, segments=True)
@@ -94,6 +97,7 @@ def evaluate(tree: ir.Tree, columns: Mapping[str, np.ndarray] | Signals,
     (1.0, [('seq', 0, 1, 1.0), ('seq.0.leaf', 0, 0, 2.0), ('seq.1.leaf', 1, 1, 1.0)])
     """
     sig = _prepare(columns, length)
+    sig.check(tree)                      # the NaN rule, before any segment is read
     root = OPERATOR_NAMES[type(tree)]
     record = segments or alternatives > 0
     walk = Walk(sig, record)
@@ -130,6 +134,7 @@ def robustness(node: ir.Tree | ir.Formula, columns: Mapping[str, np.ndarray] | S
     1.0
     """
     sig = _prepare(columns, length)
+    sig.check(node)
     if isinstance(node, ir.TREE_TYPES):
         return evaluate(node, sig).robustness
     if sig.n == 0:
