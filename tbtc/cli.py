@@ -1,20 +1,26 @@
 """The ``tbtc`` command.  Each subcommand parses its arguments, makes one library call
-and prints; every :class:`TbtError` becomes a message and an exit status:
-0 ok, 1 errors in specs or traces, 2 usage (bad options, missing files).
+and prints; every :class:`TbtError` becomes a message (library phrases rewritten as
+flags, :func:`tbtc.cli_help.to_flags`) and an exit status of the one table in
+:mod:`tbtc.exit_status` (0 ok, 1 bad input, 2 usage, 3 the answer is no, 4 a bug,
+130 interrupted), which ``--help`` prints.
 """
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import math
 import os
 import sys
-import tempfile
 from pathlib import Path
 from typing import Callable, Sequence
 
 from tbtc import __version__  # noqa: F401
-from tbtc.errors import TbtError, UsageError
+from tbtc.cli_help import (DESCRIPTIONS, EPILOGS, MAIN_EPILOG, MODEL_HELP, HelpFormatter,
+                           positive_float, positive_int, to_flags, whole_number)
+from tbtc.errors import TbtError, TraceError, UsageError
+from tbtc.exit_status import TABLE, ExitStatus, status_of
+from tbtc.fileio import atomic_write, check_output
 from tbtc.syntax.diagnostics import render_error
 
 __all__ = ["main"]
@@ -27,8 +33,25 @@ class _Parser(argparse.ArgumentParser):
 
 
 def _report(err: TbtError) -> int:
-    print(render_error(err, getattr(err, "sources", {})), file=sys.stderr)
-    return 2 if isinstance(err, UsageError) else 1
+    """Print ``err`` as the command's user reads it and return its exit status."""
+    diags = tuple(dataclasses.replace(d, message=to_flags(d.message),
+                                      hint=to_flags(d.hint) if d.hint else d.hint)
+                  for d in err.diagnostics)
+    shown = TbtError(diags)
+    print(render_error(shown, getattr(err, "sources", {})), file=sys.stderr)
+    return status_of(err)
+
+
+def _input_file(path: str, what: str) -> str:
+    """``path``, or a usage error when no file can be read there (same status everywhere)."""
+    p = Path(path)
+    if not p.exists():
+        raise UsageError(f"{path}: no such {what} file", None, "check the path")
+    if p.is_dir():
+        raise UsageError(f"{path}: is a folder, not a {what} file", None, "pass one file")
+    if not os.access(p, os.R_OK):
+        raise UsageError(f"{path}: no permission to read it")
+    return path
 
 
 def _params(defs: Sequence[str]) -> dict[str, float]:
@@ -66,19 +89,6 @@ def cmd_check(args) -> int:
 
 
 # ------------------------------------------------------------------ fmt
-def _atomic_write(path: Path, text: str) -> None:
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8") as fh:
-            fh.write(text)
-        if path.exists():
-            os.chmod(tmp, path.stat().st_mode & 0o7777)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-
-
 def cmd_fmt(args) -> int:
     from tbtc.syntax.parser import parse
     from tbtc.syntax.printer import format_module
@@ -104,7 +114,7 @@ def cmd_fmt(args) -> int:
                 status = max(status, 1)
         elif args.write:
             if out != text:
-                _atomic_write(path, out)
+                atomic_write(path, out)
                 print(f"{f}: reformatted")
         else:
             sys.stdout.write(out)
@@ -122,12 +132,16 @@ def cmd_eval(args) -> int:
     from tbtc.api import as_trace, load
     from tbtc.eval.offline import evaluate
 
-    if args.alternatives < 0:
-        raise UsageError("--alternatives must be a whole number >= 0")
+    if args.plot is not None:
+        check_output(args.plot)
     spec = load(args.spec, _params(args.define))
     tree_name = args.tree or spec.default_tree_name()
     tree = spec.tree(tree_name)
-    trace = as_trace(spec, args.trace, allow_out_of_bounds=args.allow_out_of_bounds)
+    trace = as_trace(spec, _input_file(args.trace, "trace"),
+                     allow_out_of_bounds=args.allow_out_of_bounds)
+    if trace.length == 0:
+        raise TraceError("the trace has no samples", file=args.trace,
+                         hint="a trace needs at least one row (after the CSV header)")
     want_segments = args.segments or args.json or args.plot is not None
     res = evaluate(tree, trace, trace.length, segments=want_segments,
                    alternatives=args.alternatives)
@@ -142,7 +156,7 @@ def cmd_eval(args) -> int:
         if args.alternatives:
             obj["alternatives"] = [[_segment_json(s) for s in alt] for alt in res.alternatives]
         print(json.dumps(obj))
-        return 0
+        return _verdict_status(args, res.robustness)
     verdict = "satisfied" if res.robustness > 0 else "violated"
     print(f"{tree_name}: robustness {_shown(res.robustness)} ({verdict}) on {trace.length} "
           f"samples")
@@ -153,7 +167,12 @@ def cmd_eval(args) -> int:
         _print_segments(alt)
     if args.plot is not None:
         print(f"plot written to {args.plot}")
-    return 0
+    return _verdict_status(args, res.robustness)
+
+
+def _verdict_status(args, robustness: float) -> int:
+    """``--check``: a violated tree (ρ <= 0) is the answer no."""
+    return ExitStatus.NEGATIVE if args.check and not robustness > 0 else ExitStatus.OK
 
 
 def _segment_json(s) -> dict:
@@ -182,12 +201,13 @@ def cmd_monitor(args) -> int:
 
     spec = load(args.spec, _params(args.define))
     mon = make_monitor(spec, args.tree)
-    source = "<stdin>" if args.trace in (None, "-") else args.trace
+    source = "<stdin>" if args.trace in (None, "-") else _input_file(args.trace, "trace")
     fmt = args.format or ("jsonl" if source.endswith((".jsonl", ".ndjson")) else "csv")
     try:
         stream = sys.stdin if source == "<stdin>" else open(source, encoding="utf-8", newline="")
     except OSError as err:
         raise UsageError(f"{source}: cannot read it ({err.strerror})") from None
+    k = -1
     with stream:
         for k, (row, sample) in enumerate(read_rows(stream, fmt, spec.signals, source)):
             value = mon.update(sample)
@@ -197,6 +217,10 @@ def cmd_monitor(args) -> int:
             else:
                 line = f"{k},{_shown(value)}"
             print(line, flush=True)
+    if k < 0:
+        where = "on stdin" if source == "<stdin>" else f"in {source}"
+        raise TraceError(f"no samples {where}", None, hint="send a header line, then one row "
+                         "per sample" if fmt == "csv" else "send one JSON object per line")
     return 0
 
 
@@ -204,8 +228,9 @@ def cmd_monitor(args) -> int:
 def cmd_repair(args) -> int:
     from tbtc.repair_cli import run_repair
 
-    if args.time_limit is not None and args.time_limit <= 0:
-        raise UsageError("--time-limit must be a positive number of seconds")
+    _input_file(args.spec, "spec")
+    if not Path(args.trace).is_dir():
+        _input_file(args.trace, "trace")
     return run_repair(args, _params(args.define))
 
 
@@ -224,10 +249,8 @@ def cmd_compile(args) -> int:
         if args.output in (None, "-"):
             sys.stdout.write(text)
         else:
-            out = Path(args.output)
-            if not out.parent.exists():
-                raise UsageError(f"cannot write {out}: folder {out.parent} does not exist")
-            _atomic_write(out, text)
+            out = check_output(args.output)
+            atomic_write(out, text)
             print(f"wrote {out} ({target})", file=sys.stderr)
         return 0
     return _compile_milp(spec, args)
@@ -243,109 +266,155 @@ def _compile_milp(spec, args) -> int:
     if args.length is None or args.model is None:
         raise UsageError(f"--target {args.target} needs --length N and --model MODEL",
                          None, "e.g. --length 50 --model grid:examples/maps/grid10.txt")
+    check_output(args.output)
     compile_model(spec, args.tree, args.model, args.length, args.output, args.target)
     print(f"wrote {args.output} ({args.target})", file=sys.stderr)
     return 0
 
 
 # ------------------------------------------------------------------ main
+def _command(sub, name: str, summary: str) -> argparse.ArgumentParser:
+    return sub.add_parser(name, help=summary, description=DESCRIPTIONS[name],
+                          epilog=EPILOGS.get(name, TABLE),
+                          formatter_class=HelpFormatter)
+
+
+def _spec_options(c: argparse.ArgumentParser, verb: str) -> None:
+    c.add_argument("spec", metavar="SPEC", help="the .tbt file")
+    c.add_argument("--tree", metavar="NAME",
+                   help=f"which tbt to {verb} (default: main, else the only one)")
+    c.add_argument("-D", dest="define", action="append", metavar="NAME=VALUE",
+                   help="override a param of the spec, e.g. -D eps=0.3 (repeatable)")
+
+
 def _build() -> argparse.ArgumentParser:
-    p = _Parser(prog="tbtc", description="Temporal Behavior Trees: check specs, score and monitor traces, repair demonstrations, generate code.")
-    p.add_argument("--version", action="version", version=f"tbtc {__version__}")
+    p = _Parser(prog="tbtc", description="Temporal Behavior Trees: check specs, score and "
+                "monitor traces, repair demonstrations, generate code.", epilog=MAIN_EPILOG,
+                formatter_class=HelpFormatter)
+    p.add_argument("--version", action="version", version=f"tbtc {__version__}",
+                   help="print the version and exit")
     sub = p.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
 
-    c = sub.add_parser("check", help="check .tbt files; errors as FILE:LINE:COL")
-    c.add_argument("files", nargs="+", metavar="FILE")
+    c = _command(sub, "check", "check .tbt files; errors as FILE:LINE:COL")
+    c.add_argument("files", nargs="+", metavar="FILE", help=".tbt files to check")
     c.set_defaults(func=cmd_check)
 
-    f = sub.add_parser("fmt", help="print .tbt files in canonical form")
-    f.add_argument("files", nargs="+", metavar="FILE")
+    f = _command(sub, "fmt", "print .tbt files in canonical form")
+    f.add_argument("files", nargs="+", metavar="FILE", help=".tbt files to format")
     g = f.add_mutually_exclusive_group()
-    g.add_argument("--check", action="store_true", help="exit 1 if a file is not formatted")
+    g.add_argument("--check", action="store_true",
+                   help="write nothing; exit 1 if a file is not in canonical form")
     g.add_argument("--write", action="store_true", help="rewrite files in place (atomically)")
     f.set_defaults(func=cmd_fmt)
 
-    e = sub.add_parser("eval", help="robustness of a trace (CSV, NPZ, JSON, JSON lines)")
-    e.add_argument("spec", metavar="SPEC")
-    e.add_argument("trace", metavar="TRACE")
-    e.add_argument("--tree", metavar="NAME", help="which tbt to evaluate (default: main)")
-    e.add_argument("-D", dest="define", action="append", metavar="NAME=VALUE",
-                   help="override a param")
-    e.add_argument("--json", action="store_true", help="one JSON object on stdout")
-    e.add_argument("--segments", action="store_true", help="print the witness segmentation")
-    e.add_argument("--alternatives", type=int, default=0, metavar="K",
-                   help="also the K next-best segmentations")
+    e = _command(sub, "eval", "robustness of a trace (CSV, NPZ, JSON, JSON lines)")
+    _spec_options(e, "evaluate")
+    e.add_argument("trace", metavar="TRACE",
+                   help="the trace: .csv (with a header), .npz, .json, .jsonl or .ndjson")
+    e.add_argument("--json", action="store_true",
+                   help="one JSON object on stdout: tree, length, robustness, satisfied, "
+                        "segments")
+    e.add_argument("--segments", action="store_true",
+                   help="also print the witness segmentation (node, segment, robustness)")
+    e.add_argument("--alternatives", type=whole_number, default=0, metavar="K",
+                   help="also the K next-best segmentations (default 0)")
     e.add_argument("--allow-out-of-bounds", action="store_true",
                    help="accept values outside the declared signal bounds")
-    e.add_argument("--plot", metavar="PNG", help="plot the signals with the leaf segments")
+    e.add_argument("--plot", metavar="PNG",
+                   help="write a plot of the signals with the leaf segments (.png, .pdf, .svg)")
+    e.add_argument("--check", action="store_true",
+                   help="exit 3 when the tree is violated (robustness <= 0)")
     e.set_defaults(func=cmd_eval)
 
-    m = sub.add_parser("monitor", help="robustness of the prefix after every row of a live trace")
-    m.add_argument("spec", metavar="SPEC")
+    m = _command(sub, "monitor", "robustness of the prefix after every row of a live trace")
+    _spec_options(m, "monitor")
     m.add_argument("trace", metavar="TRACE", nargs="?", default="-",
                    help="CSV or JSON lines file, or - for standard input (default)")
-    m.add_argument("--tree", metavar="NAME", help="which tbt to monitor (default: main)")
-    m.add_argument("-D", dest="define", action="append", metavar="NAME=VALUE",
-                   help="override a param")
     m.add_argument("--format", choices=("csv", "jsonl"),
-                   help="input format (default: from the suffix, else csv)")
+                   help="input format (default: jsonl for .jsonl/.ndjson files, else csv)")
     m.add_argument("--verdict", action="store_true",
-                   help="also print the verdict and the interval of possible final values")
+                   help="also print the verdict and the interval [lo, hi] of possible final "
+                        "values: k,ρ,verdict,lo,hi")
     m.set_defaults(func=cmd_monitor)
 
-    r = sub.add_parser("repair", help="the closest trace that satisfies the spec (MILP/LP)")
-    r.add_argument("spec", metavar="SPEC")
+    r = _command(sub, "repair", "the closest trace that satisfies the spec (MILP/LP)")
+    _spec_options(r, "satisfy")
     r.add_argument("trace", metavar="TRACE|DIR", help="a trace file, or a folder of them")
-    r.add_argument("--model", required=True, metavar="MODEL",
-                   help="grid:MAP[,stay=false] | integrator:v=..,dt=.. | dubins:v=..,w=..,dt=.. "
-                        "| lti:FILE")
-    r.add_argument("--out", required=True, metavar="OUT", help="output file, or folder for DIR")
-    r.add_argument("--tree", metavar="NAME", help="which tbt (default: main)")
-    r.add_argument("-D", dest="define", action="append", metavar="NAME=VALUE",
-                   help="override a param")
-    r.add_argument("--method", choices=("milp", "landmark"), default="milp")
-    r.add_argument("--metric", choices=("l1", "linf", "l2"), default="l1")
-    r.add_argument("--solver", choices=("highs", "gurobi"), default="highs")
-    r.add_argument("--time-limit", type=float, metavar="S", help="seconds per trace")
-    r.add_argument("--margin", type=float, help="required robustness (default: small, > 0)")
-    r.add_argument("--free-start", action="store_true", help="let the first sample move too")
-    r.add_argument("--jobs", type=int, default=0, metavar="N",
+    r.add_argument("--model", required=True, metavar="MODEL", help=MODEL_HELP)
+    r.add_argument("--out", required=True, metavar="OUT",
+                   help="output file (in the input's format), or a folder for DIR; an input "
+                        "is never overwritten")
+    r.add_argument("--method", choices=("milp", "landmark"), default="milp",
+                   help="milp: search every discrete choice (optimal up to the solver's gap); "
+                        "landmark: fix the choices from the recorded trace's witness "
+                        "segmentations, an LP, faster and possibly costlier (default milp)")
+    r.add_argument("--metric", choices=("l1", "linf", "l2"), default="l1",
+                   help="the distance to the recording: l1 = sum of |change| over samples and "
+                        "signals, linf = sum over samples of the largest |change|, l2 = sum of "
+                        "squares (HiGHS: only with --method landmark on real signals) "
+                        "(default l1)")
+    r.add_argument("--solver", choices=("highs", "gurobi"), default="highs",
+                   help="the MILP solver: highs (bundled) or gurobi (needs gurobipy and a "
+                        "licence) (default highs)")
+    r.add_argument("--time-limit", type=positive_float, metavar="S",
+                   help="seconds per trace; past it the trace is reported as 'time limit' "
+                        "(default: none)")
+    r.add_argument("--margin", type=positive_float, metavar="DELTA",
+                   help="the robustness the repaired trace must reach, a finite number > 0 "
+                        "(default 0.001)")
+    r.add_argument("--free-start", action="store_true",
+                   help="let the first sample move too (default: it stays as recorded)")
+    r.add_argument("--jobs", type=positive_int, default=None, metavar="N",
                    help="worker processes for a folder (default: one per CPU)")
     r.add_argument("--allow-out-of-bounds", action="store_true",
                    help="accept input values outside the declared signal bounds")
     r.set_defaults(func=cmd_repair)
 
-    c = sub.add_parser("compile", help="generate code (python, gym, json) or a MILP (mps, lp)")
-    c.add_argument("spec", metavar="SPEC")
-    c.add_argument("--target", required=True, choices=("python", "gym", "json", "mps", "lp"))
-    c.add_argument("-o", "--output", metavar="FILE", help="output file (default: stdout)")
-    c.add_argument("--tree", metavar="NAME", help="which tbt (default: main)")
-    c.add_argument("-D", dest="define", action="append", metavar="NAME=VALUE",
-                   help="override a param")
-    c.add_argument("--length", type=int, metavar="N", help="trace length (mps, lp)")
+    c = _command(sub, "compile", "generate code (python, gym, json) or a MILP (mps, lp)")
+    _spec_options(c, "compile")
+    c.add_argument("--target", required=True, choices=("python", "gym", "json", "mps", "lp"),
+                   help="python: a standalone module; gym: a reward wrapper; json: the IR; "
+                        "mps, lp: the MILP for any solver")
+    c.add_argument("-o", "--output", metavar="FILE",
+                   help="output file, written atomically (default: stdout; mps and lp need one)")
+    c.add_argument("--length", type=positive_int, metavar="N",
+                   help="trace length, a whole number >= 1 (mps, lp)")
     c.add_argument("--model", metavar="MODEL", help="dynamics model (mps, lp), as for repair")
     c.set_defaults(func=cmd_compile)
     return p
 
 
 def main(argv: Sequence[str] | None = None) -> int:
+    """Run the command; returns its exit status (:mod:`tbtc.exit_status`), never raises."""
     parser = _build()
-    args = parser.parse_args(argv)
+    try:
+        args = parser.parse_args(argv)
+    except SystemExit as done:            # --help, --version, or a usage error (printed)
+        return int(done.code or 0) if not isinstance(done.code, str) else ExitStatus.USAGE
     if getattr(args, "func", None) is None:
         parser.print_help(sys.stderr)
-        return 2
+        return ExitStatus.USAGE
     func: Callable[[argparse.Namespace], int] = args.func
     try:
-        return func(args)
+        return int(func(args))
     except TbtError as err:
         return _report(err)
     except KeyboardInterrupt:
-        return 130
+        print("tbtc: interrupted", file=sys.stderr)
+        return ExitStatus.INTERRUPTED
     except BrokenPipeError:
-        return 0
+        return ExitStatus.OK
     except MemoryError:
-        print("tbtc: out of memory; try a shorter trace", file=sys.stderr)
-        return 1
+        print("tbtc: error: out of memory; try a shorter trace or a smaller spec",
+              file=sys.stderr)
+        return ExitStatus.BAD_INPUT
+    except Exception as err:              # a bug: one paragraph, not a traceback
+        if os.environ.get("TBTC_DEBUG"):
+            raise
+        print(f"tbtc: internal error: {type(err).__name__}: {err}\n  hint: this is a bug in "
+              "tbtc; please report it with the command line (TBTC_DEBUG=1 shows the "
+              "traceback)", file=sys.stderr)
+        return ExitStatus.INTERNAL
 
 
 if __name__ == "__main__":  # pragma: no cover

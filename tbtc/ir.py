@@ -371,7 +371,7 @@ class Spec:
             raise UsageError(f"{self.file or 'the spec'} defines no `tbt`; add one, e.g. "
                              "`tbt main = ...`")
         raise UsageError(f"{self.file or 'the spec'} defines several trees and none is called "
-                         f"`main`; choose one with --tree (one of: {', '.join(names)})")
+                         f"`main`; choose one with tree=NAME (one of: {', '.join(names)})")
 
     def tree(self, name: str | None = None) -> Tree:
         """The tree called ``name`` (default: ``main``, else the only one)."""

@@ -8,13 +8,13 @@ here (the ``plot`` extra).
 from __future__ import annotations
 
 import os
-import tempfile
 from pathlib import Path
 
 import numpy as np
 
 from tbtc import ir
 from tbtc.errors import UsageError
+from tbtc.fileio import atomic_path, check_output
 
 __all__ = ["plot_segments"]
 
@@ -33,11 +33,9 @@ def plot_segments(spec: ir.Spec, trace, result, path: str | os.PathLike, title: 
         matplotlib.use("Agg")
         import matplotlib.pyplot as plt
     except ImportError:
-        raise UsageError("--plot needs matplotlib", None,
+        raise UsageError("plotting needs matplotlib", None,
                          "install it with: pip install 'tbtc[plot]'") from None
-    out = Path(path)
-    if not out.parent.exists():
-        raise UsageError(f"cannot write the plot: folder {out.parent} does not exist")
+    out = check_output(path)
     names = [s.name for s in spec.signals][:_MAX_SIGNALS]
     leaves = _leaves(result.segments)
     t = np.arange(trace.length)
@@ -67,14 +65,12 @@ def plot_segments(spec: ir.Spec, trace, result, path: str | os.PathLike, title: 
         ax.grid(alpha=0.3)
     axes[-1, 0].set_xlabel("sample")
     fig.tight_layout()
-    fd, tmp = tempfile.mkstemp(dir=out.parent, prefix=f".{out.name}.", suffix=out.suffix or ".png")
-    os.close(fd)
     try:
-        fig.savefig(tmp, dpi=110)
-        os.replace(tmp, out)
-    except (OSError, ValueError) as err:
-        Path(tmp).unlink(missing_ok=True)
-        raise UsageError(f"cannot write the plot {out}: {err}") from None
+        with atomic_path(out, suffix=out.suffix or ".png") as tmp:
+            fig.savefig(tmp, dpi=110, format=out.suffix.lstrip(".").lower() or "png")
+    except ValueError as err:                 # a format matplotlib does not know
+        raise UsageError(f"cannot write the plot {str(out)!r}: {err}", None,
+                         "name a .png, .pdf or .svg file") from None
     finally:
         plt.close(fig)
     return out

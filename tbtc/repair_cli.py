@@ -2,7 +2,9 @@
 
 A repaired trace is written in its input's format with the input's columns
 (atomically; an input is never overwritten).  A folder gets a progress bar and
-a summary table (repaired / unchanged / failed, median and p95 time).
+a summary table (repaired / unchanged / failed, median and p95 time), and exits with
+the worst status of its files (:func:`batch_status`); Ctrl-C prints the files that
+finished and exits 130.
 """
 from __future__ import annotations
 
@@ -11,9 +13,11 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Mapping
 
-from tbtc.errors import RepairFailed, UsageError
+from tbtc.cli_help import to_flags
+from tbtc.errors import RepairFailed, TbtError, UsageError
+from tbtc.exit_status import ExitStatus, status_of
 
-__all__ = ["run_repair", "RepairWork"]
+__all__ = ["run_repair", "RepairWork", "batch_status"]
 
 
 @dataclass(frozen=True)
@@ -95,10 +99,13 @@ def _outputs(inp: Path, out: Path) -> list[tuple[Path, Path]]:
 
 def run_repair(args, params: Mapping[str, float]) -> int:
     """The subcommand; returns the exit status."""
-    from tbtc.milp.batch import repair_many
+    from tbtc.fileio import check_output
+    from tbtc.milp.batch import BatchInterrupted, repair_many
 
     inp, out = Path(args.trace), Path(args.out)
     pairs = _outputs(inp, out)
+    if not inp.is_dir():
+        check_output(pairs[0][1])
     options = {"method": args.method, "metric": args.metric, "solver": args.solver,
                "time_limit": args.time_limit, "free_start": args.free_start}
     if args.margin is not None:
@@ -108,13 +115,38 @@ def run_repair(args, params: Mapping[str, float]) -> int:
     work.setup()                       # bad spec or model: one clear error before any work
     if not inp.is_dir():
         return _one(work, *pairs[0])
-    summary = repair_many(pairs, work, jobs=args.jobs, progress=True)
-    print(summary.table())
-    return 1 if summary.failed else 0
+    try:
+        summary = repair_many(pairs, work, jobs=args.jobs or 0, progress=True)
+    except BatchInterrupted as stop:
+        print(to_flags(stop.summary.table()))
+        print(f"tbtc: interrupted after {stop.summary.total} of {stop.total} files; the "
+              "others were not written", file=sys.stderr)
+        return ExitStatus.INTERRUPTED
+    print(to_flags(summary.table()))
+    return batch_status(summary)
+
+
+_WORST = (ExitStatus.INTERNAL, ExitStatus.BAD_INPUT, ExitStatus.USAGE, ExitStatus.NEGATIVE)
+
+
+def batch_status(summary) -> ExitStatus:
+    """The worst status of a folder's files: a bug, bad input, usage, then no repair."""
+    found = set()
+    for r in summary.results:
+        if r.status != "failed":
+            continue
+        kind = r.error_type
+        if isinstance(kind, type) and issubclass(kind, TbtError):
+            found.add(status_of(kind))
+        elif kind is MemoryError:
+            found.add(ExitStatus.BAD_INPUT)
+        else:
+            found.add(ExitStatus.INTERNAL)
+    return next((s for s in _WORST if s in found), ExitStatus.OK)
 
 
 def _one(work: RepairWork, inp: Path, out: Path) -> int:
-    from tbtc.milp.batch import _check_tasks, _write_atomically
+    from tbtc.milp.batch import _check_tasks, write_outcome
 
     _check_tasks([(inp, out)])
     trace, res = work.run(inp)
@@ -122,11 +154,10 @@ def _one(work: RepairWork, inp: Path, out: Path) -> int:
           f"{res.robustness_after:.6g}; cost {res.cost:.6g}; {res.runtime:.3f} s"
           + (f"; {res.landmarks_tried} landmark(s) tried" if res.landmarks_tried else ""))
     if not res.ok:
-        print(f"tbtc: error: no repaired trace written: {res.message or res.status}",
+        print(f"tbtc: error: no repaired trace written: {to_flags(res.message or res.status)}",
               file=sys.stderr)
-        return 1
-    out.parent.mkdir(parents=True, exist_ok=True)
-    _write_atomically(_Written(res.trace, trace, res.status == "repaired", inp.suffix.lower()),
-                      out)
+        return ExitStatus.NEGATIVE
+    write_outcome(_Written(res.trace, trace, res.status == "repaired", inp.suffix.lower()),
+                  out)
     print(f"written to {out}")
-    return 0
+    return ExitStatus.OK

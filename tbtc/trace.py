@@ -178,7 +178,7 @@ def _check_values(arr: np.ndarray, decl: ir.SignalDecl, values: Any, source: str
         i = int(bad[0])
         raise _error(f"{float(arr[i])!r} is outside the bounds [{lo:g}, {hi:g}] of signal "
                      f"{name!r}", source, row_of, name, i,
-                     "pass --allow-out-of-bounds to accept it")
+                     "pass allow_out_of_bounds=True to accept it")
 
 
 def _common_length(arrays: Mapping[str, np.ndarray], source: str | None,
@@ -214,7 +214,7 @@ def validate(columns: Mapping[str, Any], signals: Sequence[ir.SignalDecl],
     ...     validate({"x": [0.5, 2.0]}, [x])
     ... except TraceError as e:
     ...     print(e.row, e.column, e.hint)
-    2 x pass --allow-out-of-bounds to accept it
+    2 x pass allow_out_of_bounds=True to accept it
     """
     declared: dict[str, np.ndarray] = {}
     for decl in signals:

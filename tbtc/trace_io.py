@@ -7,7 +7,6 @@ from __future__ import annotations
 import csv
 import json
 import os
-import tempfile
 import warnings
 import zipfile
 from collections.abc import Callable, Mapping, Sequence
@@ -18,6 +17,7 @@ import numpy as np
 
 from tbtc import ir
 from tbtc.errors import TraceError
+from tbtc.fileio import atomic_path
 from tbtc.trace import SUFFIXES, Trace, _common_length, _position, validate
 
 __all__ = ["load_trace", "write_trace"]
@@ -231,7 +231,7 @@ _WRITERS: dict[str, Callable[[Any, dict[str, np.ndarray]], None]] = {
 
 def write_trace(trace: Mapping[str, Any], path: str | os.PathLike[str],
                 like: Mapping[str, Any] | None = None, fmt: str | None = None) -> None:
-    """Write ``trace`` in the format of ``path``'s suffix, atomically (temp file + rename).
+    """Write ``trace`` in the format of ``path``'s suffix, atomically (:mod:`tbtc.fileio`).
 
     ``fmt`` (a suffix such as ``".csv"``) overrides the format that the suffix gives.
     With ``like`` (e.g. the original of a repaired trace), its columns come first
@@ -245,16 +245,5 @@ def write_trace(trace: Mapping[str, Any], path: str | os.PathLike[str],
         cols = {n: cols[n] if n in cols else np.asarray(like[n], dtype=np.float64)
                 for n in [*like, *(n for n in cols if n not in like)]}
     _common_length(cols, str(p), _position)
-    tmp = None
-    try:
-        with tempfile.NamedTemporaryFile(dir=p.parent, prefix=f".{p.name}.", suffix=".tmp",
-                                         delete=False) as f:
-            tmp = f.name
-            writer(f, cols)
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, p)
-    except OSError as exc:
-        if tmp is not None and os.path.exists(tmp):
-            os.unlink(tmp)
-        raise TraceError(f"cannot write the trace: {exc.strerror or exc}", file=str(p)) from None
+    with atomic_path(p) as tmp, open(tmp, "wb") as f:
+        writer(f, cols)

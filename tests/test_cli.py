@@ -48,23 +48,15 @@ def test_check_exit_codes(tmp_path, capsys):
     assert run(capsys, "check", str(good), str(syntax))[0] == 1
 
 
-def test_usage_errors_exit_2(capsys):
-    with pytest.raises(SystemExit) as info:
-        main(["check"])
-    assert info.value.code == 2
-    with pytest.raises(SystemExit) as info:
-        main(["frobnicate"])
-    assert info.value.code == 2
+def test_usage_errors_exit_2_and_main_returns_instead_of_exiting(capsys):
+    assert main(["check"]) == 2
+    assert main(["frobnicate"]) == 2
     assert main([]) == 2
 
 
-def test_version_and_help(capsys):
-    with pytest.raises(SystemExit) as info:
-        main(["--version"])
-    assert info.value.code == 0 and capsys.readouterr().out.startswith("tbtc ")
-    with pytest.raises(SystemExit) as info:
-        main(["--help"])
-    assert info.value.code == 0 and "check" in capsys.readouterr().out
+def test_version_and_help_return_0(capsys):
+    assert main(["--version"]) == 0 and capsys.readouterr().out.startswith("tbtc ")
+    assert main(["--help"]) == 0 and "check" in capsys.readouterr().out
 
 
 def test_fmt_check_write_and_stdout(tmp_path, capsys):

@@ -47,9 +47,9 @@ def test_one_file_is_repaired_verified_and_written_with_its_columns(setup, capsy
     assert (fixed["x"][0], fixed["y"][0]) == (0, 0)              # the start is kept
 
 
-def test_infeasible_trace_exits_1_and_writes_nothing(setup, capsys):
+def test_infeasible_trace_exits_3_and_writes_nothing(setup, capsys):
     out = setup / "fixed.csv"
-    assert main(args(setup, str(setup / "traces" / "short.csv"), "--out", str(out))) == 1
+    assert main(args(setup, str(setup / "traces" / "short.csv"), "--out", str(out))) == 3
     assert "infeasible" in capsys.readouterr().out and not out.exists()
 
 
@@ -57,7 +57,7 @@ def test_a_folder_in_worker_processes_with_a_summary(setup, capsys):
     out = setup / "out"
     code = main(args(setup, str(setup / "traces"), "--out", str(out), "--jobs", "2"))
     captured = capsys.readouterr()
-    assert code == 1                                              # short.csv fails
+    assert code == 3                                              # short.csv: no repair
     assert sorted(p.name for p in out.iterdir()) == ["bad.csv", "good.csv"]
     assert "repaired       1" in captured.out and "unchanged      1" in captured.out
     assert "failed         1" in captured.out and "short.csv" in captured.out

@@ -14,7 +14,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from tbtc import ir
-from tbtc.errors import TraceError
+from tbtc.errors import TraceError, UsageError
 from tbtc.testing import signals, traces
 from tbtc.trace import SUFFIXES, Trace, load_trace, validate, write_trace
 
@@ -307,7 +307,7 @@ def test_write_replaces_an_existing_file(tmp_path: Path) -> None:
 def test_write_to_an_unknown_suffix_or_missing_directory_is_an_error(tmp_path: Path) -> None:
     with pytest.raises(TraceError, match="unknown trace format"):
         write_trace({"x": [1.0]}, tmp_path / "r.txt")
-    with pytest.raises(TraceError, match="cannot write"):
+    with pytest.raises(UsageError, match="cannot write .* does not exist"):
         write_trace({"x": [1.0]}, tmp_path / "no" / "r.csv")
 
 

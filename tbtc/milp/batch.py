@@ -6,6 +6,9 @@ pair in a process pool; ``work`` returns an :class:`Outcome` (``changed`` and
 over it, so an output is either complete or absent.  One file's failure is recorded and the
 others go on; a worker process that dies is retried alone, so only its own file fails.
 Progress goes to stderr: updated in place on a terminal, one line per 10 % otherwise.
+Ctrl-C (KeyboardInterrupt in this process; the workers ignore SIGINT) stops the workers at
+once, removes their temporary files and raises :class:`BatchInterrupted` with the files
+that finished.
 
 >>> s = repair_many([], TextOutput, jobs=1, progress=False)
 >>> s.total, s.failed
@@ -16,8 +19,8 @@ from __future__ import annotations
 import multiprocessing
 import os
 import pickle
+import signal
 import sys
-import tempfile
 import time
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from concurrent.futures.process import BrokenProcessPool
@@ -28,10 +31,12 @@ from typing import Callable, Protocol, Sequence, TextIO
 import numpy as np
 
 from tbtc.errors import UsageError
+from tbtc.fileio import atomic_path, remove_temporaries
 
 _CONTEXT = multiprocessing.get_context("spawn")
 
-__all__ = ["Outcome", "TextOutput", "FileResult", "BatchSummary", "repair_many"]
+__all__ = ["Outcome", "TextOutput", "FileResult", "BatchSummary", "BatchInterrupted",
+           "repair_many"]
 
 REPAIRED, UNCHANGED, FAILED = "repaired", "unchanged", "failed"
 
@@ -63,6 +68,7 @@ class FileResult:
     status: str                  # repaired | unchanged | failed
     seconds: float
     error: str | None = None
+    error_type: type[BaseException] | None = None     # the class of the failure, if any
 
 
 @dataclass
@@ -116,15 +122,10 @@ class BatchSummary:
         return "\n".join(lines)
 
 
-def _write_atomically(outcome: Outcome, path: Path) -> None:
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    os.close(fd)
-    try:
-        outcome.write(Path(tmp))
-        os.replace(tmp, path)
-    finally:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
+def write_outcome(outcome: Outcome, path: Path) -> None:
+    """``outcome.write`` to a temporary file renamed over ``path`` (:mod:`tbtc.fileio`)."""
+    with atomic_path(path) as tmp:
+        outcome.write(tmp)
 
 
 def _run_one(work: Callable[[Path], Outcome], inp: Path, out: Path) -> FileResult:
@@ -133,11 +134,21 @@ def _run_one(work: Callable[[Path], Outcome], inp: Path, out: Path) -> FileResul
         outcome = work(inp)
         if not callable(getattr(outcome, "write", None)):
             raise TypeError(f"work returned {type(outcome).__name__}, not an Outcome")
-        _write_atomically(outcome, out)
+        write_outcome(outcome, out)
         status = REPAIRED if outcome.changed else UNCHANGED
         return FileResult(inp, out, status, time.perf_counter() - t0)
     except Exception as e:                     # one file's failure must not stop the batch
-        return FileResult(inp, out, FAILED, time.perf_counter() - t0, f"{type(e).__name__}: {e}")
+        return FileResult(inp, out, FAILED, time.perf_counter() - t0, f"{type(e).__name__}: {e}",
+                          type(e))
+
+
+class BatchInterrupted(KeyboardInterrupt):
+    """Ctrl-C during :func:`repair_many`: ``summary`` holds the files that finished (in
+    input order), ``total`` how many there were; the others have no output file."""
+
+    def __init__(self, summary: "BatchSummary", total: int) -> None:
+        super().__init__(f"interrupted after {summary.total} of {total} files")
+        self.summary, self.total = summary, total
 
 
 class _Progress:
@@ -175,7 +186,7 @@ def _check_tasks(tasks: Sequence[tuple[Path, Path]]) -> list[tuple[Path, Path]]:
         ro = o.resolve()
         if ro in inputs:
             raise UsageError(f"output {str(o)!r} would overwrite an input", None,
-                             "choose an --out directory apart from the inputs")
+                             "write the outputs to a folder apart from the inputs")
         if ro in seen:
             raise UsageError(f"{str(seen[ro])!r} and {str(i)!r} would both write {str(o)!r}")
         seen[ro] = i
@@ -194,28 +205,66 @@ def repair_many(tasks: Sequence[tuple[str | Path, str | Path]],
     """
     pairs = _check_tasks(tasks)
     for out in {o.parent for _, o in pairs}:
-        out.mkdir(parents=True, exist_ok=True)
+        try:
+            out.mkdir(parents=True, exist_ok=True)
+        except OSError as err:
+            raise UsageError(f"cannot create the folder {str(out)!r}: "
+                             f"{err.strerror or type(err).__name__}") from None
     jobs = (os.cpu_count() or 1) if jobs <= 0 else int(jobs)
     bar = _Progress(len(pairs), stream, progress)
     results: dict[int, FileResult] = {}
-    if jobs == 1 or len(pairs) <= 1:
-        for k, (i, o) in enumerate(pairs):
-            results[k] = _run_one(work, i, o)
-            bar.update(len(results))
-    else:
+    if jobs > 1 and len(pairs) > 1:
         try:
             pickle.dumps(work)
         except Exception as e:
             raise UsageError(f"work {work!r} cannot be sent to worker processes: {e}", None,
                              "pass a module-level function, or jobs=1") from None
-        broken = _pool(work, pairs, range(len(pairs)), min(jobs, len(pairs)), results, bar)
-        for k in broken:                       # isolate each so a crash fails only its file
-            _pool(work, pairs, [k], 1, results, bar)
+    try:
+        _run_all(work, pairs, jobs, results, bar)
+    except KeyboardInterrupt:
+        for k, (_, o) in enumerate(pairs):
             if k not in results:
-                i, o = pairs[k]
-                results[k] = FileResult(i, o, FAILED, 0.0, "worker process died")
-                bar.update(len(results))
+                remove_temporaries(o)          # a worker killed while writing leaves one
+        raise BatchInterrupted(BatchSummary([results[k] for k in sorted(results)]),
+                               len(pairs)) from None
     return BatchSummary([results[k] for k in range(len(pairs))])
+
+
+def _run_all(work, pairs: list[tuple[Path, Path]], jobs: int,
+             results: dict[int, FileResult], bar: _Progress) -> None:
+    if jobs == 1 or len(pairs) <= 1:
+        for k, (i, o) in enumerate(pairs):
+            results[k] = _run_one(work, i, o)
+            bar.update(len(results))
+        return
+    broken = _pool(work, pairs, range(len(pairs)), min(jobs, len(pairs)), results, bar)
+    for k in broken:                           # isolate each so a crash fails only its file
+        _pool(work, pairs, [k], 1, results, bar)
+        if k not in results:
+            i, o = pairs[k]
+            results[k] = FileResult(i, o, FAILED, 0.0, "worker process died", BrokenProcessPool)
+            bar.update(len(results))
+
+
+def _ignore_sigint() -> None:
+    # Ctrl-C reaches the whole process group: the parent stops the workers, which must not
+    # each print a KeyboardInterrupt traceback
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+def _stop(pool: ProcessPoolExecutor) -> None:
+    """End the pool's worker processes now: terminate, then kill what does not stop (a
+    worker inside a solver's C code does not run Python signal handlers)."""
+    procs = list((getattr(pool, "_processes", None) or {}).values())   # no public API in 3.11
+    pool.shutdown(wait=False, cancel_futures=True)
+    for p in procs:
+        p.terminate()
+    deadline = time.monotonic() + 1.0
+    for p in procs:
+        p.join(max(deadline - time.monotonic(), 0.0))
+        if p.is_alive():
+            p.kill()
+            p.join()
 
 
 def _pool(work, pairs, indices, workers: int, results: dict[int, FileResult],
@@ -223,7 +272,9 @@ def _pool(work, pairs, indices, workers: int, results: dict[int, FileResult],
     """Run ``indices`` in a pool; returns those lost to a dead worker process."""
     lost = []
     # spawn, not fork: a solver's thread pool (HiGHS) does not survive a fork of its process
-    with ProcessPoolExecutor(max_workers=workers, mp_context=_CONTEXT) as pool:
+    pool = ProcessPoolExecutor(max_workers=workers, mp_context=_CONTEXT,
+                               initializer=_ignore_sigint)
+    try:
         futures = {pool.submit(_run_one, work, *pairs[k]): k for k in indices}
         for fut in as_completed(futures):
             try:
@@ -232,4 +283,8 @@ def _pool(work, pairs, indices, workers: int, results: dict[int, FileResult],
                 lost.append(futures[fut])
                 continue
             bar.update(len(results))
+    except BaseException:
+        _stop(pool)
+        raise
+    pool.shutdown()
     return sorted(lost)

@@ -23,7 +23,7 @@ def compile_model(spec: ir.Spec, tree: str | None, model_text: str, length: int,
     from tbtc.milp.export import write_model
 
     if length < 1:
-        raise UsageError("--length must be at least 1")
+        raise UsageError(f"length must be a whole number >= 1, not {length!r}")
     dynamics = parse_model(model_text)
     node = spec.tree(tree)
     enc = encode(node, spec.signals, length, maximize=True)

@@ -221,10 +221,10 @@ class Grid:
         rows, cols = self.obstacles.shape
         if not (x0.is_integer() and y0.is_integer() and 0 <= x0 < cols and 0 <= y0 < rows):
             raise EncodingError(f"the trace starts at ({x0:g}, {y0:g}), not a cell of the "
-                                f"{cols}×{rows} map", None, "repair with --free-start")
+                                f"{cols}×{rows} map", None, "repair with free_start=True")
         if self.obstacles[int(y0), int(x0)]:
             raise EncodingError(f"the trace starts on the obstacle ({x0:g}, {y0:g})", None,
-                                "repair with --free-start")
+                                "repair with free_start=True")
 
     def _moves(self, m: Model, xs: np.ndarray, ys: np.ndarray, length: int) -> None:
         # |Δx| + |Δy| <= 1 is the diamond -1 <= Δx ± Δy <= 1: integer points are exactly the

@@ -2,19 +2,18 @@
 
 HiGHS writes the file (``Highs.writeModel`` after ``passModel``); names come from the
 model's blocks, ``block[i]`` becoming ``block_i`` with anything outside ``[A-Za-z0-9_]``
-replaced by ``_``, so that both formats parse them.  The file is written next to its
-destination and renamed over it, so a reader never sees half a file.
+replaced by ``_``, so that both formats parse them.  The file is written atomically
+(:func:`tbtc.fileio.atomic_path`), so a reader never sees half a file.
 """
 from __future__ import annotations
 
-import os
 import re
-import tempfile
 from pathlib import Path
 
 import numpy as np
 
 from tbtc.errors import SolverUnavailable, UsageError
+from tbtc.fileio import atomic_path, check_output
 from tbtc.milp.model import Model
 
 __all__ = ["write_model", "FORMATS"]
@@ -53,8 +52,7 @@ def write_model(model: Model, path: str | Path, fmt: str | None = None) -> Path:
         fmt = path.suffix.lstrip(".").lower() if path.suffix.lower() in (".mps", ".lp") else "mps"
     if fmt not in FORMATS:
         raise UsageError(f"unknown model format {fmt!r}", None, "use mps or lp")
-    if not path.parent.is_dir():
-        raise UsageError(f"cannot write {str(path)!r}: no directory {str(path.parent)!r}")
+    check_output(path)
     try:
         import highspy
     except ImportError:
@@ -75,14 +73,7 @@ def write_model(model: Model, path: str | Path, fmt: str | None = None) -> Path:
         lower = sp.tril(q).tocsc()
         h.passHessian(model.num_vars, lower.nnz, highspy.HessianFormat.kTriangular,
                       lower.indptr.astype(np.int32), lower.indices.astype(np.int32), lower.data)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=f".{fmt}", dir=path.parent)
-    os.close(fd)
-    try:
-        status = h.writeModel(tmp)
-        if status == highspy.HighsStatus.kError:
+    with atomic_path(path, suffix=f".{fmt}") as tmp:     # HiGHS reads the format from it
+        if h.writeModel(str(tmp)) == highspy.HighsStatus.kError:
             raise UsageError(f"HiGHS could not write {str(path)!r}")
-        os.replace(tmp, path)
-    finally:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
     return path

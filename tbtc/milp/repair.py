@@ -45,6 +45,7 @@ cannot take the model :class:`~tbtc.errors.SolverUnavailable`.  Only
 from __future__ import annotations
 
 import copy
+import math
 import time
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
@@ -186,11 +187,7 @@ def repair(spec: ir.Spec, trace: Trace | Mapping[str, np.ndarray], model: Dynami
     ('repaired', 1.5, [1.0, 2.0, 5.5])
     """
     t0 = time.perf_counter()
-    if metric not in METRICS:
-        raise UsageError(f"unknown metric {metric!r}", None, f"use one of {', '.join(METRICS)}")
-    if method not in METHODS:
-        raise UsageError(f"unknown repair method {method!r}", None,
-                         f"use one of {', '.join(METHODS)}")
+    _check_options(method, metric, margin, time_limit)
     node, tr = _prepare(spec, trace, tree)
     cols = {name: tr[name] for name in tr.names}
     before = evaluate(node, cols).robustness
@@ -274,6 +271,23 @@ def repair(spec: ir.Spec, trace: Trace | Mapping[str, np.ndarray], model: Dynami
     return _landmark(enc, node, tr, cols, alternatives, attempt, result, deadline, paths, quick)
 
 
+def _check_options(method: str, metric: str, margin: float, time_limit: float | None) -> None:
+    if metric not in METRICS:
+        raise UsageError(f"unknown metric {metric!r}", None, f"use one of {', '.join(METRICS)}")
+    if method not in METHODS:
+        raise UsageError(f"unknown repair method {method!r}", None,
+                         f"use one of {', '.join(METHODS)}")
+    # a margin <= 0 would call a violated trace (ρ <= 0) repaired; inf or NaN break the model
+    for name, v, hint in (("margin", margin, "margin=0.01"), ("time_limit", time_limit,
+                                                             "time_limit=60 (seconds)")):
+        if v is None and name == "time_limit":
+            continue
+        if isinstance(v, bool) or not isinstance(v, (int, float, np.number)) \
+                or not (math.isfinite(v) and v > 0):
+            raise UsageError(f"{name} must be a finite number > 0, not {v!r}", None,
+                             f"e.g. {hint}")
+
+
 def _constrain(enc: Encoding, model: Dynamics | None, governed: tuple[str, ...],
                cols: Mapping[str, np.ndarray], length: int, free_start: bool,
                metric: str) -> None:
@@ -344,8 +358,8 @@ def _check_solver(enc: Encoding, metric: str, method: str, solver: str) -> None:
         raise SolverUnavailable(
             "HiGHS cannot solve the mixed-integer quadratic program of an l2 repair"
             + (" with integer signals" if method == "landmark" else ""), None,
-            "use metric='l1' or 'linf', method='landmark' on real signals (an LP/QP), "
-            "or solver='gurobi'")
+            "use metric=\"l1\" or metric=\"linf\", method=\"landmark\" on real signals "
+            "(an LP/QP), or solver=\"gurobi\"")
 
 
 def _landmark(enc: Encoding, node: ir.Tree, tr: Trace, cols: dict[str, np.ndarray],
@@ -402,5 +416,5 @@ def _landmark(enc: Encoding, node: ir.Tree, tr: Trace, cols: dict[str, np.ndarra
                       f"no landmark verified within the time limit ({tried} tried)")
     status = "failed" if bug else "infeasible"
     return result(tr, status, last or {}, tried, bug or (
-        f"none of the {tried} landmarks gave a feasible program; method='milp' searches "
+        f"none of the {tried} landmarks gave a feasible program; method=\"milp\" searches "
         "every choice"))

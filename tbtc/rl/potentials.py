@@ -24,11 +24,13 @@ from __future__ import annotations
 import math
 from collections.abc import Iterable, Mapping, Sequence
 from os import PathLike
+from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from tbtc.errors import UsageError
+from tbtc.fileio import atomic_path
 
 __all__ = ["Potential", "METRICS"]
 
@@ -219,5 +221,8 @@ class Potential:
             fig.colorbar(image, ax=ax)
         axes[0].legend(loc="upper right", fontsize="small")
         fig.tight_layout()
-        fig.savefig(path, dpi=100)
-        plt.close(fig)
+        try:
+            with atomic_path(path, suffix=Path(path).suffix or ".png") as tmp:
+                fig.savefig(tmp, dpi=100, format=Path(path).suffix.lstrip(".").lower() or "png")
+        finally:
+            plt.close(fig)

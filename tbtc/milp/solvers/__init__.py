@@ -18,7 +18,7 @@ def _adapter(name: str):
         from tbtc.milp.solvers.gurobi import GurobiSolver
 
         return GurobiSolver
-    raise SolverUnavailable(f"unknown solver {name!r}", None, "use --solver highs or gurobi")
+    raise SolverUnavailable(f"unknown solver {name!r}", None, 'use solver="highs" or solver="gurobi"')
 
 
 SOLVERS = ("highs", "gurobi")

@@ -20,7 +20,7 @@ from tbtc.milp.model import Model, Solution, Status, VarType
 
 __all__ = ["GurobiSolver"]
 
-_INSTALL_HINT = "pip install 'tbtc[gurobi]' or use --solver highs"
+_INSTALL_HINT = "pip install 'tbtc[gurobi]' or use solver=\"highs\""
 _LICENCE_ERRORS = {10009, 10010, 10030, 10032}   # no licence, size limit, expired, ...
 _env_cache: dict[str, Any] = {}
 
@@ -38,7 +38,7 @@ def _env(gp) -> Any:
             env.start()
         except gp.GurobiError as e:
             raise SolverUnavailable(f"Gurobi could not start: {e}", None,
-                                    "check the Gurobi licence or use --solver highs") from None
+                                    "check the Gurobi licence or use solver=\"highs\"") from None
         _env_cache["env"], _env_cache["pid"] = env, os.getpid()
     return _env_cache["env"]
 
@@ -99,8 +99,8 @@ class GurobiSolver(SolverAdapter):
                 raise SolverUnavailable(
                     f"the Gurobi licence cannot solve this model ({model.num_vars} variables, "
                     f"{model.num_rows} rows): {e}", None,
-                    "use --solver highs, or install a full Gurobi licence") from None
-            raise SolverUnavailable(f"Gurobi failed: {e}", None, "use --solver highs") from None
+                    "use solver=\"highs\", or install a full Gurobi licence") from None
+            raise SolverUnavailable(f"Gurobi failed: {e}", None, "use solver=\"highs\"") from None
 
     @staticmethod
     def _build(model: Model, gp) -> tuple[Any, Any]:

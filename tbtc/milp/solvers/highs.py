@@ -29,6 +29,25 @@ def _quiet_highs(highspy):
         os.close(saved)
 
 
+def _run(h) -> None:
+    """``h.run()``, stopped by Ctrl-C: the solve runs in highspy's thread while this one
+    waits in Python, so KeyboardInterrupt arrives at once; HiGHS is asked to stop (its
+    interrupt callback), waited for, and the KeyboardInterrupt goes on."""
+    if not hasattr(h, "startSolve"):                  # highspy < 1.8: not interruptible
+        h.run()
+        return
+    h.HandleUserInterrupt = True
+    thread = h.startSolve()
+    try:
+        while not h.wait(0.05)[0]:
+            pass
+    except KeyboardInterrupt:
+        h.cancelSolve()
+        thread.join()
+        raise
+    thread.join()
+
+
 class HighsSolver(SolverAdapter):
     """Adapter: translate the model, run, map the status.  LP, MILP and convex QP (no MIQP;
     a QP whose integer variables are all fixed, an l2 landmark repair, is a QP)."""
@@ -49,7 +68,7 @@ class HighsSolver(SolverAdapter):
         mip = model.has_free_integers
         if model.quadratic is not None and mip:
             raise SolverUnavailable("HiGHS cannot solve a mixed-integer quadratic program", None,
-                                    "use --metric l1 or linf, or --solver gurobi for l2")
+                                    'use metric="l1" or metric="linf", or solver="gurobi" for l2')
         if model.num_vars == 0:
             return Solution(Status.OPTIMAL, np.zeros(0), model.objective_constant, self.NAME)
         if threads is not None:
@@ -72,11 +91,11 @@ class HighsSolver(SolverAdapter):
                           lower.indptr.astype(np.int32), lower.indices.astype(np.int32),
                           lower.data)
         t0 = time.perf_counter()
-        h.run()
+        _run(h)
         if h.getModelStatus() == highspy.HighsModelStatus.kUnboundedOrInfeasible:
             # presolve could not tell which; the simplex without it can
             h.setOptionValue("presolve", "off")
-            h.run()
+            _run(h)
         runtime = time.perf_counter() - t0
         return self._solution(h, highspy, mip, runtime)
 

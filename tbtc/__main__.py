@@ -1,0 +1,4 @@
+from tbtc.cli import main
+import sys
+
+sys.exit(main())
