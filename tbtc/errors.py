@@ -21,6 +21,7 @@ __all__ = [
     "SolverUnavailable",
     "RepairFailed",
     "EncodingError",
+    "ModelError",
 ]
 
 
@@ -97,6 +98,10 @@ class TraceError(TbtError):
 
 class EncodingError(TbtError):
     """A spec cannot be encoded as a linear program (non-linear predicate, unbounded signal)."""
+
+
+class ModelError(TbtError):
+    """A dynamics model's file or data is not valid (a grid map, an LTI system)."""
 
 
 class SolverUnavailable(TbtError):

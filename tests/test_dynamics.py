@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from tbtc.errors import EncodingError, UsageError
+from tbtc.errors import EncodingError, ModelError, UsageError
 from tbtc.milp.dynamics import LTI, Dubins, Grid, SingleIntegrator, parse_model
 from tbtc.milp.model import Model, Status
 from tbtc.milp.solvers import solve
@@ -137,7 +137,7 @@ def test_map_files_allow_spaces_comments_and_blank_lines(tmp_path: Path) -> None
 def test_map_file_errors_name_the_file_and_line(tmp_path: Path, text, line, match) -> None:
     f = tmp_path / "bad.txt"
     f.write_text(text)
-    with pytest.raises(UsageError, match=match) as info:
+    with pytest.raises(ModelError, match=match) as info:
         Grid.from_file(f)
     if line is not None:
         assert info.value.span.file == str(f) and info.value.span.line == line
@@ -242,7 +242,7 @@ def test_lti_shape_errors_say_what_is_expected(tmp_path: Path, change, match) ->
     spec = {"signals": ["p", "v"], "A": [[1, 0.1], [0, 1]], "B": [[0.005], [0.1]],
             "u_min": [-1], "u_max": [1], **change}
     (tmp_path / "m.json").write_text(json.dumps(spec))
-    with pytest.raises(UsageError, match=re.escape(match)):
+    with pytest.raises(ModelError, match=re.escape(match)):
         LTI.from_file(tmp_path / "m.json")
 
 
@@ -250,10 +250,10 @@ def test_lti_file_errors(tmp_path: Path) -> None:
     with pytest.raises(UsageError, match="does not exist"):
         LTI.from_file(tmp_path / "none.json")
     (tmp_path / "bad.json").write_text("{not json")
-    with pytest.raises(UsageError, match="cannot read"):
+    with pytest.raises(ModelError, match="not valid JSON"):
         LTI.from_file(tmp_path / "bad.json")
     (tmp_path / "part.json").write_text('{"A": [[1]]}')
-    with pytest.raises(UsageError, match="lacks signals, B, u_min, u_max"):
+    with pytest.raises(ModelError, match="lacks signals, B, u_min, u_max"):
         LTI.from_file(tmp_path / "part.json")
 
 

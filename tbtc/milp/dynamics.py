@@ -15,16 +15,15 @@ original trace's first sample.
 """
 from __future__ import annotations
 
-import json
 import math
 from pathlib import Path
 from typing import Mapping, Protocol, Sequence
 
 import numpy as np
 
-from tbtc.errors import EncodingError, UsageError
-from tbtc.ir import Span
+from tbtc.errors import EncodingError, ModelError, UsageError
 from tbtc.milp.model import INF, Model, VarType
+from tbtc.milp.model_files import LTI_FORM, read_lti, read_map
 
 __all__ = ["Dynamics", "Grid", "SingleIntegrator", "Dubins", "LTI", "parse_model"]
 
@@ -99,9 +98,9 @@ class Grid:
                  signals: tuple[str, str] = ("x", "y")) -> None:
         obstacles = np.asarray(obstacles, dtype=bool)
         if obstacles.ndim != 2 or 0 in obstacles.shape:
-            raise UsageError("a grid map must be a non-empty rows × columns array")
+            raise ModelError("a grid map must be a non-empty rows × columns array")
         if obstacles.all():
-            raise UsageError("a grid map needs at least one free cell")
+            raise ModelError("a grid map needs at least one free cell")
         if len(signals) != 2:
             raise UsageError(f"a grid governs two signals (column, row), got {signals!r}")
         self.obstacles = obstacles
@@ -112,30 +111,9 @@ class Grid:
     @classmethod
     def from_file(cls, path: str | Path, stay: bool = True,
                   signals: tuple[str, str] = ("x", "y")) -> "Grid":
-        """Read a map: rows of 0/1 (1 = obstacle), digits separated by spaces or not."""
-        path = Path(path)
-        try:
-            text = path.read_text()
-        except OSError as e:
-            raise UsageError(f"cannot read grid map {str(path)!r}: {e.strerror}") from None
-        rows: list[list[bool]] = []
-        for n, line in enumerate(text.splitlines(), 1):
-            body = line.split("#", 1)[0].replace(" ", "").replace("\t", "")
-            if not body:
-                continue
-            bad = next((i for i, ch in enumerate(body) if ch not in "01"), None)
-            if bad is not None:
-                col = line.index(body[bad]) + 1
-                raise UsageError(f"unexpected {body[bad]!r} in grid map", Span(str(path), n, col),
-                                 "write each row as 0 (free) and 1 (obstacle) digits")
-            if rows and len(body) != len(rows[0]):
-                raise UsageError(f"row has {len(body)} cells, the first row has {len(rows[0])}",
-                                 Span(str(path), n, 1), "every row needs the same length")
-            rows.append([ch == "1" for ch in body])
-        if not rows:
-            raise UsageError(f"grid map {str(path)!r} has no rows", None,
-                             "write rows of 0 (free) and 1 (obstacle)")
-        return cls(np.array(rows, dtype=bool), stay, signals)
+        """Read a map: rows of 0/1 (1 = obstacle), digits separated by spaces or not
+        (:func:`tbtc.milp.model_files.read_map`)."""
+        return cls(read_map(path), stay, signals)
 
     def boxes(self) -> np.ndarray:
         """Free rectangles ``(x_lo, x_hi, y_lo, y_hi)`` whose union is the free cells.
@@ -362,14 +340,18 @@ class LTI:
     """``x_{t+1} = A x_t + B u_t`` with ``u_min <= u_t <= u_max``; x is the governed signals."""
 
     def __init__(self, A, B, u_lo, u_hi, signals: Sequence[str]) -> None:
-        self.A = np.atleast_2d(np.asarray(A, dtype=float))
-        self.B = np.asarray(B, dtype=float)
         self.signals = tuple(signals)
         n = len(self.signals)
-        if self.B.ndim == 1:
-            self.B = self.B.reshape(n, -1) if n else self.B.reshape(0, -1)
-        self.u_lo = np.atleast_1d(np.asarray(u_lo, dtype=float))
-        self.u_hi = np.atleast_1d(np.asarray(u_hi, dtype=float))
+        try:
+            self.A = np.atleast_2d(np.asarray(A, dtype=float))
+            self.B = np.asarray(B, dtype=float)
+            if self.B.ndim == 1:
+                self.B = self.B.reshape(n, -1) if n and self.B.size % n == 0 else \
+                    self.B.reshape(1, -1)
+            self.u_lo = np.atleast_1d(np.asarray(u_lo, dtype=float))
+            self.u_hi = np.atleast_1d(np.asarray(u_hi, dtype=float))
+        except (TypeError, ValueError) as e:      # ragged or not numbers
+            raise ModelError(f"LTI model: {e}", None, LTI_FORM) from None
         k = self.B.shape[1] if self.B.ndim == 2 else -1
         problems = []
         if n == 0:
@@ -383,36 +365,19 @@ class LTI:
                             f"{self.u_lo.size} and {self.u_hi.size}")
         elif np.any(self.u_lo > self.u_hi):
             problems.append("u_min exceeds u_max")
+        for name, arr in (("A", self.A), ("B", self.B), ("u_min", self.u_lo),
+                          ("u_max", self.u_hi)):
+            if not np.isfinite(arr).all():     # NaN makes HiGHS run past its time limit
+                problems.append(f"{name} has entries that are not finite numbers")
         if problems:
-            raise UsageError("LTI model: " + "; ".join(problems), None,
-                             'write {"signals": [...], "A": [[...]], "B": [[...]], '
-                             '"u_min": [...], "u_max": [...]}')
+            raise ModelError("LTI model: " + "; ".join(problems), None, LTI_FORM)
 
     @classmethod
     def from_file(cls, path: str | Path) -> "LTI":
-        """Read JSON ``{"signals", "A", "B", "u_min", "u_max"}`` or an .npz with those keys."""
-        path = Path(path)
-        try:
-            if path.suffix == ".npz":
-                with np.load(path, allow_pickle=False) as f:
-                    data = {k: f[k].tolist() for k in f.files}
-            else:
-                data = json.loads(path.read_text())
-        except FileNotFoundError:
-            raise UsageError(f"LTI model file {str(path)!r} does not exist") from None
-        except (OSError, ValueError) as e:
-            raise UsageError(f"cannot read LTI model {str(path)!r}: {e}") from None
-        keys = ("signals", "A", "B", "u_min", "u_max")
-        if not isinstance(data, dict) or any(k not in data for k in keys):
-            missing = [k for k in keys if not isinstance(data, dict) or k not in data]
-            raise UsageError(f"LTI model {str(path)!r} lacks {', '.join(missing)}", None,
-                             'write {"signals": [...], "A": [[...]], "B": [[...]], '
-                             '"u_min": [...], "u_max": [...]}')
-        try:
-            return cls(data["A"], data["B"], data["u_min"], data["u_max"],
-                       [str(s) for s in data["signals"]])
-        except (ValueError, TypeError) as e:
-            raise UsageError(f"LTI model {str(path)!r}: {e}") from None
+        """Read JSON ``{"signals", "A", "B", "u_min", "u_max"}`` or an .npz with those keys
+        (:func:`tbtc.milp.model_files.read_lti`: finite numbers, rectangular arrays)."""
+        d = read_lti(path)
+        return cls(d["A"], d["B"], d["u_min"], d["u_max"], d["signals"])
 
     def constrain(self, m: Model, states: Mapping[str, np.ndarray],
                   original: Mapping[str, np.ndarray], length: int, free_start: bool) -> None:
@@ -470,7 +435,7 @@ def parse_model(text: str, base: Path | None = None) -> Dynamics:
         path = Path(parts.pop(0))
         if base is not None and not path.is_absolute():
             path = Path(base) / path
-        if not path.is_file():
+        if not path.exists():          # other problems: the readers (tbtc.milp.model_files)
             raise UsageError(f"{kind} model file {str(path)!r} does not exist", None,
                              f"write {form}")
     optional, required = _PARAMS[kind]
