@@ -88,7 +88,8 @@ def atomic_path(path: str | os.PathLike[str], suffix: str | None = None) -> Iter
                                     suffix=suffix if suffix is not None else
                                     (target.suffix or ".tmp"))
     except OSError as err:
-        raise UsageError(f"cannot write {str(target)!r}: {_why(err)}") from None
+        raise UsageError(f"cannot write {str(target)!r}: cannot create a file in "
+                         f"{str(target.parent)!r} ({_why(err)})") from None
     os.close(fd)
     tmp = Path(name)
     try:

@@ -106,7 +106,12 @@ def generate_json(spec: ir.Spec, indent: int | None = 2) -> str:
         "params": [{"name": n, "value": _number(v)} for n, v in spec.params],
         "trees": [{"name": d.name, "root": _encode(d.tree)} for d in spec.tbts],
     }
-    return json.dumps(doc, indent=indent, ensure_ascii=False, allow_nan=False)
+    text = json.dumps(doc, indent=indent, ensure_ascii=False, allow_nan=False)
+    try:
+        text.encode("utf-8")
+    except UnicodeEncodeError:       # a file name that is not UTF-8: \u escapes instead
+        text = json.dumps(doc, indent=indent, ensure_ascii=True, allow_nan=False)
+    return text
 
 
 def _enum_field(cls: type, name: str, v: Any) -> Any:

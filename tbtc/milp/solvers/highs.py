@@ -32,7 +32,8 @@ def _quiet_highs(highspy):
 def _run(h) -> None:
     """``h.run()``, stopped by Ctrl-C: the solve runs in highspy's thread while this one
     waits in Python, so KeyboardInterrupt arrives at once; HiGHS is asked to stop (its
-    interrupt callback), waited for, and the KeyboardInterrupt goes on."""
+    interrupt callbacks), waited for a second, and the KeyboardInterrupt goes on — a
+    presolve, which has no callback, is left to finish in its daemon thread."""
     if not hasattr(h, "startSolve"):                  # highspy < 1.8: not interruptible
         h.run()
         return
@@ -43,7 +44,7 @@ def _run(h) -> None:
             pass
     except KeyboardInterrupt:
         h.cancelSolve()
-        thread.join()
+        thread.join(1.0)
         raise
     thread.join()
 
