@@ -97,9 +97,8 @@ def whole_number(text: str) -> int:
 # ------------------------------------------------------------------ texts
 MAIN_EPILOG = ("Run `tbtc COMMAND --help` for a command's options and output.\n\n" + TABLE)
 
-MODEL_HELP = ("the dynamics the repaired trace follows: grid:MAP[,stay=false][,signals=x+y], "
-              "integrator:v=SPEED,dt=STEP[,signals=..], dubins:v=SPEED,w=TURN_RATE,dt=STEP"
-              "[,signals=..][,heading=COLUMN] or lti:FILE (see models below)")
+MODEL_HELP = ("the dynamics the repaired trace follows: grid:MAP, integrator:v=..,dt=.., "
+              "dubins:v=..,w=..,dt=.. or lti:FILE; every key is listed under models below")
 
 MODELS = """models (--model):
   grid:MAP[,stay=false][,signals=x+y]  a grid world read from the file MAP: rows of 0 (free) and 1 (obstacle), x = column, y = row, origin top-left; each step moves to one of the 4 neighbours, or stays (unless stay=false); signals names the two governed signals (default x+y)

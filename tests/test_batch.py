@@ -135,3 +135,25 @@ def test_summary_reports_median_and_p95_of_completed_files() -> None:
     assert "repaired      20" in table and "failed         1" in table
     assert "median 10.500 s" in table and "x: boom" in table
     assert "median -" in BatchSummary([]).table()
+
+
+def interrupted_at_c(path: Path) -> TextOutput:
+    if path.name == "c.csv":
+        raise KeyboardInterrupt
+    return upper(path)
+
+
+def test_ctrl_c_raises_batch_interrupted_with_the_finished_files(tmp_path: Path) -> None:
+    from tbtc.milp.batch import BatchInterrupted
+
+    tasks = make(tmp_path, ["a.csv", "b.csv", "c.csv", "d.csv"])
+    with pytest.raises(BatchInterrupted) as info:
+        repair_many(tasks, interrupted_at_c, jobs=1, progress=False)
+    assert [r.input.name for r in info.value.summary.results] == ["a.csv", "b.csv"]
+    assert info.value.total == 4 and isinstance(info.value, KeyboardInterrupt)
+    assert sorted(os.listdir(tmp_path / "out")) == ["a.csv", "b.csv"]     # no temporary
+
+
+def test_a_failure_records_the_class_of_its_error(tmp_path: Path) -> None:
+    s = repair_many(make(tmp_path, ["bad.csv"]), picky, jobs=1, progress=False)
+    assert s.results[0].error_type is RepairFailed

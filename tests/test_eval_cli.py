@@ -125,7 +125,7 @@ def test_out_of_bounds_is_accepted_on_request(tmp_path, spec_file, capsys):
 
 
 def test_missing_trace_file_and_unknown_format(tmp_path, spec_file, capsys):
-    assert run(capsys, "eval", str(spec_file), str(tmp_path / "none.csv"))[0] in (1, 2)
+    assert run(capsys, "eval", str(spec_file), str(tmp_path / "none.csv"))[0] == 2
     odd = tmp_path / "t.xlsx"
     odd.write_text("x")
     code, _, err = run(capsys, "eval", str(spec_file), str(odd))
@@ -150,3 +150,51 @@ def test_no_traceback_from_the_console_script(tmp_path, spec_file):
     proc = subprocess.run([sys.executable, "-m", "tbtc.cli", "eval", str(spec_file), str(trace)],
                           capture_output=True, text=True)
     assert proc.returncode == 1 and "Traceback" not in proc.stderr
+
+
+def test_check_exits_3_when_the_tree_is_violated(capsys):
+    code, out, _ = run(capsys, "eval", GRID, BAD, "--check")
+    assert code == 3 and "violated" in out
+
+
+def test_check_exits_0_when_the_tree_is_satisfied(capsys):
+    assert run(capsys, "eval", GRID, GOOD, "--check")[0] == 0
+
+
+def test_check_with_json_still_prints_the_object(capsys):
+    code, out, _ = run(capsys, "eval", GRID, BAD, "--check", "--json")
+    assert code == 3 and json.loads(out)["satisfied"] is False
+
+
+def test_without_check_a_violated_tree_exits_0(capsys):
+    assert run(capsys, "eval", GRID, BAD)[0] == 0
+
+
+def test_a_csv_with_a_header_and_no_rows_is_an_error(tmp_path, spec_file, capsys):
+    trace = tmp_path / "t.csv"
+    trace.write_text("x,b\n")
+    code, out, err = run(capsys, "eval", str(spec_file), str(trace))
+    assert code == 1 and out == ""
+    assert str(trace) in err and ("no samples" in err or "no rows" in err or "empty" in err)
+
+
+def test_plot_to_a_folder_is_a_usage_error_before_evaluating(tmp_path, spec_file, capsys):
+    trace = tmp_path / "t.csv"
+    trace.write_text("x,b\n1,1\n")
+    code, out, err = run(capsys, "eval", str(spec_file), str(trace), "--plot", str(tmp_path))
+    assert code == 2 and out == "" and "it is a folder" in err and ".png" not in err
+
+
+def test_a_written_plot_gets_the_umask_permissions(tmp_path, spec_file, capsys):
+    import os
+    import stat
+
+    trace = tmp_path / "t.csv"
+    trace.write_text("x,b\n1,1\n6,0\n")
+    old = os.umask(0o077)
+    try:
+        assert main(["eval", str(spec_file), str(trace), "--plot", str(tmp_path / "p.png")]) == 0
+    finally:
+        os.umask(old)
+    assert stat.S_IMODE((tmp_path / "p.png").stat().st_mode) == 0o600
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["p.png", "s.tbt", "t.csv"]

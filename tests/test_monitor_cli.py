@@ -88,3 +88,24 @@ def test_spec_monitor_api_matches_the_cli():
     mon = spec.monitor()
     values = [mon.update({"x": x, "y": 0.0}) for x in range(3)]
     assert values == [-17.5, -16.5, -15.5]
+
+
+def test_empty_stdin_says_no_samples_and_exits_1():
+    proc = subprocess.run([sys.executable, "-m", "tbtc", "monitor", GRID], input="",
+                          capture_output=True, text=True)
+    assert proc.returncode == 1 and proc.stdout == ""
+    assert "no samples on stdin" in proc.stderr and "Traceback" not in proc.stderr
+
+
+def test_a_header_without_rows_says_no_samples(tmp_path, capsys):
+    f = tmp_path / "t.csv"
+    f.write_text("x,y\n")
+    assert main(["monitor", GRID, str(f)]) == 1
+    assert f"no samples in {f}" in capsys.readouterr().err
+
+
+def test_an_empty_jsonl_file_says_no_samples(tmp_path, capsys):
+    f = tmp_path / "t.jsonl"
+    f.write_text("")
+    assert main(["monitor", GRID, str(f)]) == 1
+    assert "no samples" in capsys.readouterr().err

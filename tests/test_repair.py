@@ -345,3 +345,21 @@ def test_repair_with_the_grid_dynamics_of_tbtc_milp_dynamics(tree, method):
         assert res.cost == want
     else:
         assert res.cost >= want
+
+
+@pytest.mark.parametrize("margin", [0, 0.0, -5, math.inf, math.nan, "0.1", True])
+def test_repair_refuses_a_margin_that_is_not_a_finite_number_above_0(margin):
+    from tbtc.errors import UsageError
+
+    spec = tbtc.loads("signal x : real in [0, 10]; tbt main = F[0, 2] x >= 5")
+    with pytest.raises(UsageError, match="margin must be a finite number > 0"):
+        repair(spec, {"x": [1.0, 2.0, 4.0]}, margin=margin)
+
+
+@pytest.mark.parametrize("limit", [0, -1, math.inf, math.nan])
+def test_repair_refuses_a_time_limit_that_is_not_a_finite_number_above_0(limit):
+    from tbtc.errors import UsageError
+
+    spec = tbtc.loads("signal x : real in [0, 10]; tbt main = F[0, 2] x >= 5")
+    with pytest.raises(UsageError, match="time_limit must be a finite number > 0"):
+        repair(spec, {"x": [1.0, 2.0, 4.0]}, time_limit=limit)
