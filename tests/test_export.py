@@ -72,5 +72,5 @@ def test_write_is_atomic_and_leaves_no_temporary_files(tmp_path: Path) -> None:
 def test_bad_format_or_directory_is_a_usage_error(tmp_path: Path) -> None:
     with pytest.raises(UsageError, match="unknown model format"):
         write_model(lp_0().model, tmp_path / "m.mps", fmt="xlsx")
-    with pytest.raises(UsageError, match="no directory"):
+    with pytest.raises(UsageError, match="does not exist"):
         write_model(lp_0().model, tmp_path / "none" / "m.mps")

@@ -356,10 +356,10 @@ def test_repair_refuses_a_margin_that_is_not_a_finite_number_above_0(margin):
         repair(spec, {"x": [1.0, 2.0, 4.0]}, margin=margin)
 
 
-@pytest.mark.parametrize("limit", [0, -1, math.inf, math.nan])
-def test_repair_refuses_a_time_limit_that_is_not_a_finite_number_above_0(limit):
+@pytest.mark.parametrize("limit", [-1, math.inf, math.nan, "5"])
+def test_repair_refuses_a_time_limit_that_is_not_a_finite_number_of_seconds(limit):
     from tbtc.errors import UsageError
 
     spec = tbtc.loads("signal x : real in [0, 10]; tbt main = F[0, 2] x >= 5")
-    with pytest.raises(UsageError, match="time_limit must be a finite number > 0"):
+    with pytest.raises(UsageError, match="time_limit must be a finite number of seconds"):
         repair(spec, {"x": [1.0, 2.0, 4.0]}, time_limit=limit)

@@ -219,7 +219,7 @@ def test_missing_gurobipy_says_how_to_install(monkeypatch) -> None:
     assert not GurobiSolver.importable()
     with pytest.raises(SolverUnavailable, match="gurobipy is not installed") as info:
         solve(lp_0().model, "gurobi")
-    assert "tbtc[gurobi]" in info.value.hint and "--solver highs" in info.value.hint
+    assert "tbtc[gurobi]" in info.value.hint and 'solver="highs"' in info.value.hint
 
 
 def test_model_over_the_gurobi_licence_names_its_size() -> None:
@@ -232,7 +232,7 @@ def test_model_over_the_gurobi_licence_names_its_size() -> None:
     try:
         sol = solve(m, "gurobi")
     except SolverUnavailable as e:
-        assert "3000 variables" in str(e) and "--solver highs" in str(e)
+        assert "3000 variables" in str(e) and 'solver="highs"' in str(e)
     else:                                        # an unrestricted licence solves it
         assert sol.status is Status.OPTIMAL and sol.objective == pytest.approx(-10)
 

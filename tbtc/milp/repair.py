@@ -278,14 +278,17 @@ def _check_options(method: str, metric: str, margin: float, time_limit: float | 
         raise UsageError(f"unknown repair method {method!r}", None,
                          f"use one of {', '.join(METHODS)}")
     # a margin <= 0 would call a violated trace (ρ <= 0) repaired; inf or NaN break the model
-    for name, v, hint in (("margin", margin, "margin=0.01"), ("time_limit", time_limit,
-                                                             "time_limit=60 (seconds)")):
-        if v is None and name == "time_limit":
-            continue
-        if isinstance(v, bool) or not isinstance(v, (int, float, np.number)) \
-                or not (math.isfinite(v) and v > 0):
-            raise UsageError(f"{name} must be a finite number > 0, not {v!r}", None,
-                             f"e.g. {hint}")
+    if not _number(margin) or not (math.isfinite(margin) and margin > 0):
+        raise UsageError(f"margin must be a finite number > 0, not {margin!r}", None,
+                         "e.g. margin=0.01")
+    if time_limit is not None and not (_number(time_limit) and math.isfinite(time_limit)
+                                       and time_limit >= 0):
+        raise UsageError(f"time_limit must be a finite number of seconds >= 0 or None, not "
+                         f"{time_limit!r}", None, "e.g. time_limit=60")
+
+
+def _number(v: object) -> bool:
+    return isinstance(v, (int, float, np.number)) and not isinstance(v, bool)
 
 
 def _constrain(enc: Encoding, model: Dynamics | None, governed: tuple[str, ...],
