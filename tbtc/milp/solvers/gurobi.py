@@ -52,6 +52,7 @@ class GurobiSolver(SolverAdapter):
     MIQP_CAPABLE: ClassVar[bool] = True
     REQUIRED_MODULES: ClassVar[tuple[str, ...]] = ("gurobipy",)
     # GRB status code -> (status with a solution, status without one)
+    _INTERRUPTED: ClassVar[int] = 11
     STATUS_MAP: ClassVar[dict[int, tuple[Status, Status]]] = {
         2: (Status.OPTIMAL, Status.ERROR),            # OPTIMAL
         3: (Status.INFEASIBLE, Status.INFEASIBLE),    # INFEASIBLE
@@ -92,6 +93,8 @@ class GurobiSolver(SolverAdapter):
                 # presolve could not tell which; without dual reductions it can
                 g.Params.DualReductions = 0
                 g.optimize()
+            if g.Status == self._INTERRUPTED:     # Gurobi catches Ctrl-C itself: pass it on
+                raise KeyboardInterrupt
             runtime = time.perf_counter() - t0
             return self._solution(g, x, model, runtime)
         except gp.GurobiError as e:
