@@ -42,8 +42,8 @@ def main() -> int:
     failures += step("repair a demonstration that walks through an obstacle (grid MILP)",
                      "repair", grid, "examples/traces/gridworld_obstacle.csv",
                      "--model", "grid:examples/maps/grid10.txt", "--out", str(out)) != 0
-    failures += step("the repaired trace satisfies the spec", "eval", grid, str(out),
-                     "--segments") != 0
+    failures += step("the repaired trace satisfies the spec (--check: exit 3 if not)", "eval",
+                     grid, str(out), "--segments", "--check") != 0
     failures += step("watch it online, one sample at a time", "monitor", grid, str(out),
                      "--verdict") != 0
     print(f"\nsummary: {len(specs)} specs checked and formatted; 3 trajectories scored, "

@@ -342,8 +342,9 @@ def _build() -> argparse.ArgumentParser:
     r.add_argument("trace", metavar="TRACE|DIR", help="a trace file, or a folder of them")
     r.add_argument("--model", required=True, metavar="MODEL", help=MODEL_HELP)
     r.add_argument("--out", required=True, metavar="OUT",
-                   help="output file (in the input's format), or a folder for DIR; an input "
-                        "is never overwritten")
+                   help="output file in the input's format, or an existing folder to write "
+                        "it into under the input's name; for DIR, the folder of the outputs "
+                        "(created if missing). An input is never overwritten")
     r.add_argument("--method", choices=("milp", "landmark"), default="milp",
                    help="milp: search every discrete choice (optimal up to the solver's gap); "
                         "landmark: fix the choices from the recorded trace's witness "
@@ -384,6 +385,15 @@ def _build() -> argparse.ArgumentParser:
     return p
 
 
+def _tolerant_stdout() -> None:
+    # a file name that is not UTF-8 (lone surrogates in Python) is printed as its bytes, as
+    # ls does, instead of failing in the middle of the output
+    out = sys.stdout
+    if out is sys.__stdout__ and getattr(out, "errors", None) == "strict" and \
+            hasattr(out, "reconfigure"):
+        out.reconfigure(errors="surrogateescape")
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the command; returns its exit status (:mod:`tbtc.exit_status`), never raises."""
     parser = _build()
@@ -395,6 +405,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         parser.print_help(sys.stderr)
         return ExitStatus.USAGE
     func: Callable[[argparse.Namespace], int] = args.func
+    _tolerant_stdout()
     try:
         return int(func(args))
     except TbtError as err:

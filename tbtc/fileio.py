@@ -8,7 +8,8 @@ new one, never half of one.  On any failure — an exception, a full disk, Ctrl-
 temporary file is removed and the target is left as it was.
 
 A target that exists and is not a regular file (``/dev/null``, ``/dev/stdout``, a FIFO) is
-written in place: renaming over a device would replace it.
+written in place: renaming over a device would replace it.  A symbolic link stays one:
+the file it points to is replaced.
 
 A path that cannot be written raises :class:`~tbtc.errors.UsageError` naming that path
 (never the temporary file) and saying why: a folder, a missing folder, no permission.
@@ -79,6 +80,8 @@ def atomic_path(path: str | os.PathLike[str], suffix: str | None = None) -> Iter
     format from it (HiGHS, matplotlib).  The caller writes the file at the yielded path.
     """
     target = Path(path)
+    if target.is_symlink():
+        target = target.resolve()                  # replace the file, keep the link
     if target.exists() and not target.is_file() and not target.is_dir():
         yield target                               # a device or FIFO: no rename over it
         return

@@ -96,3 +96,12 @@ def test_leftover_temporaries_of_a_target_are_removed_and_nothing_else(tmp_path:
         p.write_text("")
     assert sorted(remove_temporaries(target)) == sorted(mine)
     assert sorted(tmp_path.iterdir()) == sorted(others)
+
+
+def test_a_symbolic_link_stays_a_link_to_the_new_content(tmp_path: Path) -> None:
+    real = tmp_path / "real.txt"
+    real.write_text("old")
+    link = tmp_path / "link.txt"
+    link.symlink_to(real)
+    atomic_write(link, "new")
+    assert link.is_symlink() and real.read_text() == "new"
