@@ -398,3 +398,15 @@ def test_no_library_message_mentions_a_flag():
             if isinstance(node, ast.Constant) and isinstance(node.value, str) \
                     and id(node) not in docs and flag.search(node.value):
                 raise AssertionError(f"{path.relative_to(ROOT)}:{node.lineno}: {node.value!r}")
+
+
+def test_doctests_of_the_cli_modules():
+    import doctest
+
+    import tbtc.cli_help
+    import tbtc.codegen.literals
+    import tbtc.exit_status
+    import tbtc.fileio
+
+    for module in (tbtc.cli_help, tbtc.exit_status, tbtc.fileio, tbtc.codegen.literals):
+        assert doctest.testmod(module).failed == 0, module.__name__
