@@ -22,6 +22,7 @@ __all__ = [
     "SolverUnavailable",
     "RepairFailed",
     "EncodingError",
+    "ModelError",
 ]
 
 
@@ -116,6 +117,10 @@ class EvaluationError(TraceError):
 
 class EncodingError(TbtError):
     """A spec cannot be encoded as a linear program (non-linear predicate, unbounded signal)."""
+
+
+class ModelError(TbtError):
+    """A dynamics model's file or data is not valid (a grid map, an LTI system)."""
 
 
 class SolverUnavailable(TbtError):

@@ -99,3 +99,24 @@ def test_a_nan_predicate_stops_with_exit_1_after_the_earlier_lines(tmp_path, cap
     out = capsys.readouterr()
     assert out.out.splitlines() == ["0,-inf", "1,1"]       # settled, yet sample 2 is checked
     assert "sample 2: predicate `log(x) > -1` is NaN" in out.err
+
+
+def test_empty_stdin_says_no_samples_and_exits_1():
+    proc = subprocess.run([sys.executable, "-m", "tbtc", "monitor", GRID], input="",
+                          capture_output=True, text=True)
+    assert proc.returncode == 1 and proc.stdout == ""
+    assert "no samples on stdin" in proc.stderr and "Traceback" not in proc.stderr
+
+
+def test_a_header_without_rows_says_no_samples(tmp_path, capsys):
+    f = tmp_path / "t.csv"
+    f.write_text("x,y\n")
+    assert main(["monitor", GRID, str(f)]) == 1
+    assert f"no samples in {f}" in capsys.readouterr().err
+
+
+def test_an_empty_jsonl_file_says_no_samples(tmp_path, capsys):
+    f = tmp_path / "t.jsonl"
+    f.write_text("")
+    assert main(["monitor", GRID, str(f)]) == 1
+    assert "no samples" in capsys.readouterr().err

@@ -152,11 +152,14 @@ def _problem(spec: ir.Spec, trace, model, tree, metric: str, solver: str,
              alternatives: int, t0: float) -> RepairProblem:
     if metric not in METRICS:
         raise UsageError(f"unknown metric {metric!r}", None, f"use one of {', '.join(METRICS)}")
-    if not (isinstance(margin, (int, float)) and math.isfinite(margin) and margin > 0):
-        raise UsageError(f"margin={margin!r} is not a positive number", None,
-                         "the repaired trace must reach ρ ≥ margin > 0; use e.g. margin=1e-3")
-    if time_limit is not None and not (math.isfinite(time_limit) and time_limit >= 0):
-        raise UsageError(f"time_limit={time_limit!r} is not a number of seconds ≥ 0")
+    # a margin <= 0 would call a violated trace (ρ <= 0) repaired; inf or NaN break the model
+    if not _number(margin) or not (math.isfinite(margin) and margin > 0):
+        raise UsageError(f"margin must be a finite number > 0, not {margin!r}", None,
+                         "e.g. margin=0.01")
+    if time_limit is not None and not (_number(time_limit) and math.isfinite(time_limit)
+                                       and time_limit >= 0):
+        raise UsageError(f"time_limit must be a finite number of seconds >= 0 or None, not "
+                         f"{time_limit!r}", None, "e.g. time_limit=60")
     node = tree if isinstance(tree, ir.TREE_TYPES) else spec.tree(tree)
     tr = trace if isinstance(trace, Trace) else validate(trace, spec.signals)
     used = signals_of(node)
@@ -169,6 +172,10 @@ def _problem(spec: ir.Spec, trace, model, tree, metric: str, solver: str,
     return RepairProblem(node, tuple(spec.signals), tr, governed, model, metric, solver,
                          margin, free_start, sides, alternatives,
                          None if time_limit is None else t0 + time_limit, t0)
+
+
+def _number(v: object) -> bool:
+    return isinstance(v, (int, float, np.number)) and not isinstance(v, bool)
 
 
 def _off_model(p: RepairProblem) -> str | None:

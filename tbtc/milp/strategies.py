@@ -102,8 +102,8 @@ def _check_solver(enc: Encoding, p: RepairProblem, landmark: bool) -> None:
         raise SolverUnavailable(
             "HiGHS cannot solve the mixed-integer quadratic program of an l2 repair"
             + (" with integer signals" if landmark else ""), None,
-            "use metric='l1' or 'linf', method='landmark' on real signals (an LP/QP), "
-            "or solver='gurobi'")
+            "use metric=\"l1\" or metric=\"linf\", method=\"landmark\" on real signals "
+            "(an LP/QP), or solver=\"gurobi\"")
 
 
 def _attempt(p: RepairProblem, enc: Encoding, m: Model) -> tuple[Solution, object, str]:
@@ -268,5 +268,5 @@ class Landmarks:
                 f"no landmark verified within the time limit ({tried} tried)"))
         status = Status.FAILED if bug else Status.INFEASIBLE
         return Outcome(status, stats=last or {}, tried=tried, message=bug or (
-            f"none of the {tried} landmarks gave a feasible program; method='milp' searches "
+            f"none of the {tried} landmarks gave a feasible program; method=\"milp\" searches "
             "every choice"))
