@@ -290,7 +290,8 @@ def test_the_exit_status_table_covers_every_error_class():
     from tbtc.exit_status import ExitStatus, status_of
 
     expected = {"TbtSyntaxError": 1, "TbtCheckError": 1, "TraceError": 1, "EncodingError": 1,
-                "ModelError": 1, "UsageError": 2, "SolverUnavailable": 2, "RepairFailed": 3}
+                "ModelError": 1, "EvaluationError": 1, "UsageError": 2,
+                "SolverUnavailable": 2, "RepairFailed": 3}
     for name in errors.__all__:
         cls = getattr(errors, name)
         if isinstance(cls, type) and issubclass(cls, errors.TbtError) and cls is not \
