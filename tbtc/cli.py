@@ -383,8 +383,9 @@ def _build() -> argparse.ArgumentParser:
                    help="the MILP solver: highs (bundled) or gurobi (needs gurobipy and a "
                         "licence) (default highs)")
     r.add_argument("--time-limit", type=positive_float, metavar="S",
-                   help="seconds per trace; past it the trace is reported as 'time limit' "
-                        "(default: none)")
+                   help="seconds per trace: the repair stops within it and keeps the best "
+                        "verified trace found so far (reported with its gap to the proven "
+                        "bound), else 'time limit' (default: none)")
     r.add_argument("--margin", type=positive_float, metavar="DELTA",
                    help="the robustness the repaired trace must reach, a finite number > 0 "
                         "(default 0.001)")

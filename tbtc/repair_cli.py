@@ -152,9 +152,15 @@ def _one(work: RepairWork, inp: Path, out: Path) -> int:
 
     _check_tasks([(inp, out)])
     trace, res = work.run(inp)
-    print(f"{inp}: {res.status}; robustness {res.robustness_before:.6g} -> "
-          f"{res.robustness_after:.6g}; cost {res.cost:.6g}; {res.runtime:.3f} s"
-          + (f"; {res.landmarks_tried} landmark(s) tried" if res.landmarks_tried else ""))
+    if not res.ok:
+        print(f"{inp}: {res.status}; robustness {res.robustness_before:.6g}; "
+              f"{res.runtime:.3f} s"
+              + (f"; {res.landmarks_tried} landmark(s) tried" if res.landmarks_tried else ""))
+    else:
+        head = res.describe() if res.status == "repaired" else str(res.status)
+        print(f"{inp}: {head}; robustness {res.robustness_before:.6g} -> "
+              f"{res.robustness_after:.6g}; cost {res.cost:.6g}; {res.runtime:.3f} s"
+              + (f"; {res.landmarks_tried} landmark(s) tried" if res.landmarks_tried else ""))
     if not res.ok:
         print(f"tbtc: error: no repaired trace written: {to_flags(res.message or res.status)}",
               file=sys.stderr)
