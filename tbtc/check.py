@@ -10,6 +10,8 @@
   so no name in the body can capture a caller's name (hygiene); recursion is an
   error.  The kind of a macro (expression, formula or tree) is that of its body.
 * Every error is collected; the check goes on with the next statement.
+* A macro expands once per distinct argument list, so the IR is a DAG of shared
+  nodes; specs past the limits of :mod:`tbtc.limits` are refused ("spec too large").
 """
 from __future__ import annotations
 
@@ -22,7 +24,9 @@ from tbtc import ir
 from tbtc.errors import Diagnostic, TbtCheckError, TbtError, UsageError
 from tbtc.syntax import ast as A
 from tbtc.syntax.parser import parse
+from tbtc.deep import deep
 from tbtc.elaborate import Elaborator, Fail, Symbol, suggest
+from tbtc.limits import check_tree_size
 
 __all__ = ["check_text", "check_file", "check_module"]
 
@@ -80,6 +84,7 @@ def _shown_path(path: Path) -> str:
         return str(path)
 
 
+@deep     # elaboration recurses as deep as the spec nests
 def check_module(module: A.Module, params: Mapping[str, float] | None = None,
                  base: Path | None = None, sources: Mapping[str, str] | None = None,
                  path: Path | None = None) -> ir.Spec:
@@ -128,6 +133,9 @@ def _lower(prog: _Program, overrides: dict[str, float], file: str) -> ir.Spec:
                     elab.value(A.Name(stmt.name, stmt.name_span), {})
                 case A.TbtStmt(name=name, body=body):
                     tree = elab.as_tree(elab.value(body, {}), body.span)
+                    too_big = check_tree_size(name, tree, stmt.name_span)
+                    if too_big is not None:
+                        raise Fail(too_big)
                     tbts.append(ir.TreeDecl(name, tree, stmt.name_span))
                     elab.define_tree(name, tree)
         except Fail as fail:
@@ -189,6 +197,7 @@ def _num(v: float) -> str:
     return str(int(v)) if float(v).is_integer() else repr(v)
 
 
+@deep     # elaboration recurses as deep as the spec nests
 def check_text(text: str, file: str = "<string>", params: Mapping[str, float] | None = None,
                base: Path | None = None) -> ir.Spec:
     """Parse and check .tbt text; imports are relative to ``base`` (default: the current folder).
@@ -208,6 +217,7 @@ def check_text(text: str, file: str = "<string>", params: Mapping[str, float] | 
         raise
 
 
+@deep     # elaboration recurses as deep as the spec nests
 def check_file(path: str | Path, params: Mapping[str, float] | None = None) -> ir.Spec:
     """Parse and check a .tbt file and its imports."""
     path = Path(path)

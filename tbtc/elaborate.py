@@ -16,6 +16,7 @@ import numpy as np
 
 from tbtc import ir
 from tbtc.errors import Diagnostic
+from tbtc.limits import MAX_NODES, too_large
 from tbtc.syntax import ast as A
 
 __all__ = ["Elaborator", "Fail", "Symbol", "Value", "Kind", "const_value", "suggest"]
@@ -96,8 +97,26 @@ class Elaborator:
         self.signals: dict[str, ir.SignalDecl] = {}
         self.trees: dict[str, ir.Tree] = {}
         self.expanding: list[str] = []
+        self.expanding_set: set[str] = set()
         self.lets: dict[str, Value] = {}
+        # a macro with the same arguments expands to the same (shared) IR: built once
+        self.expansions: dict[tuple[str, tuple[Value, ...]], Value] = {}
+        self.tree_refs: dict[str, ir.Tree] = {}
         self.failed: set[str] = set()
+        self.steps = 0
+        self.over_budget = False
+
+    def step(self, span) -> None:
+        """Count one surface node elaborated; refuse past :data:`MAX_NODES` of them."""
+        self.steps += 1
+        if self.steps > MAX_NODES:
+            if self.over_budget:
+                raise Fail(None)
+            self.over_budget = True
+            raise Fail(too_large("checking it builds more than "
+                                 f"{MAX_NODES:,} nodes", MAX_NODES, span,
+                                 "macros whose expansions double at every level grow "
+                                 "exponentially; give them fewer distinct arguments"))
 
     # ---- definitions, in statement order
     def define_number(self, name: str, v: float) -> None:
@@ -211,11 +230,14 @@ class Elaborator:
                 if node.id not in self.trees:
                     raise Fail(Diagnostic(f"tree `{node.id}` is used before its definition",
                                           node.span, "define it first, or use a `let`"))
-                return Value(Kind.TREE, _relabel(self.trees[node.id], node.id), node.id)
+                ref = self.tree_refs.get(node.id)
+                if ref is None:
+                    ref = self.tree_refs[node.id] = _relabel(self.trees[node.id], node.id)
+                return Value(Kind.TREE, ref, node.id)
         raise Fail(Diagnostic(f"`{node.id}` cannot be used here", node.span))
 
     def expand(self, stmt: A.LetStmt, args: tuple[Value, ...], span, scope) -> Value:
-        if stmt.name in self.expanding:
+        if stmt.name in self.expanding_set:
             chain = " -> ".join(self.expanding[self.expanding.index(stmt.name):] + [stmt.name])
             raise Fail(Diagnostic(f"macro `{stmt.name}` is recursive: {chain}", span,
                                   "a macro cannot refer to itself, directly or through others"))
@@ -223,10 +245,14 @@ class Elaborator:
             raise Fail(None)
         if not args and stmt.name in self.lets:
             return self.lets[stmt.name]
+        key = (stmt.name, args)
+        if args and key in self.expansions:
+            return self.expansions[key]
         formals = stmt.formals or ()
         if len(set(formals)) != len(formals):
             raise Fail(Diagnostic(f"macro `{stmt.name}` names a parameter twice", stmt.name_span))
         self.expanding.append(stmt.name)
+        self.expanding_set.add(stmt.name)
         try:
             inner = self.value(stmt.body, dict(zip(formals, args)))
         except Fail:
@@ -235,9 +261,13 @@ class Elaborator:
             raise
         finally:
             self.expanding.pop()
+            self.expanding_set.discard(stmt.name)
         out = _labelled(inner, stmt.name)
         if not args:
             self.lets[stmt.name] = out
+        else:
+            # sound: the body sees only its formals, and a name it resolved stays defined
+            self.expansions[key] = out
         return out
 
     def _unknown(self, name: str, span, scope) -> Diagnostic:

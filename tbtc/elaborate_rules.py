@@ -26,27 +26,32 @@ def elaborate(el: Elaborator, node: A.Node, scope: Scope) -> Value:
     return _elab(node, el, scope)
 
 
-@singledispatch
 def _elab(node, el: Elaborator, scope: Scope) -> Value:
+    el.step(getattr(node, "span", None))
+    return _rule(node, el, scope)
+
+
+@singledispatch
+def _rule(node, el: Elaborator, scope: Scope) -> Value:
     raise Fail(Diagnostic("this cannot be used here", getattr(node, "span", None)))
 
 
-@_elab.register
+@_rule.register
 def _(node: A.Number, el, scope):
     return Value(Kind.EXPR, ir.Num(node.value, node.span))
 
 
-@_elab.register
+@_rule.register
 def _(node: A.Bool, el, scope):
     return Value(Kind.FORMULA, ir.BoolConst(node.value, node.span))
 
 
-@_elab.register
+@_rule.register
 def _(node: A.Name, el, scope):
     return el.name(node, scope)
 
 
-@_elab.register
+@_rule.register
 def _(node: A.Call, el, scope):
     func = ir.Func.by_name(node.name)
     if func is not None and node.name not in scope:
@@ -83,7 +88,7 @@ def _builtin(func: ir.Func, node: A.Call, el, scope) -> Value:
     return Value(Kind.EXPR, ir.Call(func, args, node.span))
 
 
-@_elab.register
+@_rule.register
 def _(node: A.Unary, el, scope):
     v = _elab(node.arg, el, scope)
     match node.op:
@@ -99,7 +104,7 @@ def _(node: A.Unary, el, scope):
     raise AssertionError(node.op)
 
 
-@_elab.register
+@_rule.register
 def _(node: A.Binary, el, scope):
     left, right = _elab(node.left, el, scope), _elab(node.right, el, scope)
     if node.op in _LOGIC:
@@ -112,7 +117,7 @@ def _(node: A.Binary, el, scope):
     return Value(Kind.EXPR, ir.BinOp(_ARITH[node.op], a, b, node.span))
 
 
-@_elab.register
+@_rule.register
 def _(node: A.Temporal, el, scope):
     lo, hi = el.interval(node.interval)
     arg = el.as_formula(_elab(node.arg, el, scope), node.arg.span)
@@ -120,7 +125,7 @@ def _(node: A.Temporal, el, scope):
     return Value(Kind.FORMULA, cls(lo, hi, arg, node.span))
 
 
-@_elab.register
+@_rule.register
 def _(node: A.UntilNode, el, scope):
     lo, hi = el.interval(node.interval)
     left = el.as_formula(_elab(node.left, el, scope), node.left.span)
@@ -128,7 +133,7 @@ def _(node: A.UntilNode, el, scope):
     return Value(Kind.FORMULA, ir.Until(lo, hi, left, right, node.span))
 
 
-@_elab.register
+@_rule.register
 def _(node: A.TreeCall, el, scope):
     if node.kind is A.TreeKind.LEAF:
         v = _elab(node.args[0], el, scope)

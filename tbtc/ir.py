@@ -13,12 +13,13 @@ Three kinds of node:
 """
 from __future__ import annotations
 
+import dataclasses
 import enum
 from dataclasses import dataclass, field
 from typing import Union
 
 __all__ = [
-    "Span", "SigType", "ArithOp", "Func", "Cmp",
+    "Span", "Node", "SigType", "ArithOp", "Func", "Cmp",
     "Num", "Var", "Neg", "BinOp", "Call",
     "BoolConst", "BoolVar", "Compare", "Not", "And", "Or", "Implies", "Iff",
     "Next", "Eventually", "Always", "Until",
@@ -44,6 +45,89 @@ class Span:
 
 def _span() -> Span | None:
     return field(default=None, compare=False, repr=False)  # type: ignore[return-value]
+
+
+class Node:
+    """The base of expression, formula and tree nodes: a hash and a depth fixed at birth.
+
+    Macros make the IR a DAG (``let a1 = a0 and a0`` holds ``a0`` twice), so the
+    dataclass-generated ``__hash__``/``__eq__``, which recurse into every child,
+    would take time exponential in the number of macros, and recurse as deep as
+    the spec nests.  Here the hash and the depth are computed once from the
+    children's (O(1) per node), and equality walks pairs of nodes with an explicit
+    stack, visiting each pair once: O(size of the DAG), no recursion.
+    """
+
+    __slots__ = ("_hash", "_depth")
+    _keys: tuple[str, ...] = ()          # the fields that take part in equality
+
+    def __post_init__(self) -> None:
+        values = tuple(getattr(self, k) for k in self._keys)
+        depth = 0
+        for v in values:
+            if isinstance(v, Node):
+                depth = max(depth, v._depth)
+            elif isinstance(v, tuple):
+                for x in v:
+                    if isinstance(x, Node):
+                        depth = max(depth, x._depth)
+        object.__setattr__(self, "_hash", hash((type(self).__name__,) + values))
+        object.__setattr__(self, "_depth", depth + 1)
+
+    @property
+    def depth(self) -> int:
+        """Nodes on the longest path from here to a leaf (an atom has depth 1)."""
+        return self._depth
+
+    def __hash__(self) -> int:
+        return self._hash
+
+    def __eq__(self, other: object) -> bool:
+        if self is other:
+            return True
+        if other.__class__ is not self.__class__:
+            return NotImplemented
+        return self._hash == other._hash and _same(self, other)  # type: ignore[attr-defined]
+
+    def __setstate__(self, state: list) -> None:
+        # string hashes differ between processes: a node unpickled elsewhere rehashes
+        for f, v in zip(dataclasses.fields(self), state):  # type: ignore[arg-type]
+            object.__setattr__(self, f.name, v)
+        Node.__post_init__(self)
+
+
+def _same(a: Node, b: Node) -> bool:
+    """Structural equality of two DAGs, each pair of nodes compared once."""
+    seen: set[tuple[int, int]] = set()
+    stack: list[tuple[object, object]] = [(a, b)]
+    while stack:
+        x, y = stack.pop()
+        if x is y:
+            continue
+        if isinstance(x, Node):
+            if x.__class__ is not y.__class__ or x._hash != y._hash:  # type: ignore[attr-defined]
+                return False
+            pair = (id(x), id(y))
+            if pair not in seen:
+                seen.add(pair)
+                stack.extend((getattr(x, k), getattr(y, k)) for k in x._keys)
+        elif isinstance(x, tuple):
+            if not isinstance(y, tuple) or len(x) != len(y):
+                return False
+            stack.extend(zip(x, y))
+        elif isinstance(y, (Node, tuple)) or not x == y:
+            return False
+    return True
+
+
+def _node(cls: type) -> type:
+    """A frozen, slotted dataclass whose hash, depth and equality are :class:`Node`'s."""
+    cls = dataclass(frozen=True, slots=True)(cls)
+    cls._keys = tuple(f.name for f in dataclasses.fields(cls) if f.compare)
+    cls.__hash__ = Node.__hash__        # dataclass generated recursive ones; take ours back
+    cls.__eq__ = Node.__eq__
+    cls.__setstate__ = Node.__setstate__
+    return cls
 
 
 class SigType(enum.Enum):
@@ -104,36 +188,36 @@ class Cmp(enum.Enum):
 
 
 # --------------------------------------------------------------------- expressions
-@dataclass(frozen=True, slots=True)
-class Num:
+@_node
+class Num(Node):
     value: float
     span: Span | None = _span()
 
 
-@dataclass(frozen=True, slots=True)
-class Var:
+@_node
+class Var(Node):
     """A signal's value at the current sample (bool signals read as 0/1)."""
 
     name: str
     span: Span | None = _span()
 
 
-@dataclass(frozen=True, slots=True)
-class Neg:
+@_node
+class Neg(Node):
     arg: "Expr"
     span: Span | None = _span()
 
 
-@dataclass(frozen=True, slots=True)
-class BinOp:
+@_node
+class BinOp(Node):
     op: ArithOp
     left: "Expr"
     right: "Expr"
     span: Span | None = _span()
 
 
-@dataclass(frozen=True, slots=True)
-class Call:
+@_node
+class Call(Node):
     func: Func
     args: tuple["Expr", ...]
     span: Span | None = _span()
@@ -144,72 +228,72 @@ EXPR_TYPES = (Num, Var, Neg, BinOp, Call)
 
 
 # --------------------------------------------------------------------- formulas
-@dataclass(frozen=True, slots=True)
-class BoolConst:
+@_node
+class BoolConst(Node):
     """``true`` (+inf) or ``false`` (-inf) on every trace."""
 
     value: bool
     span: Span | None = _span()
 
 
-@dataclass(frozen=True, slots=True)
-class BoolVar:
+@_node
+class BoolVar(Node):
     """A bool signal used as an atom: robustness 2b - 1."""
 
     name: str
     span: Span | None = _span()
 
 
-@dataclass(frozen=True, slots=True)
-class Compare:
+@_node
+class Compare(Node):
     op: Cmp
     left: Expr
     right: Expr
     span: Span | None = _span()
 
 
-@dataclass(frozen=True, slots=True)
-class Not:
+@_node
+class Not(Node):
     arg: "Formula"
     span: Span | None = _span()
 
 
-@dataclass(frozen=True, slots=True)
-class And:
+@_node
+class And(Node):
     left: "Formula"
     right: "Formula"
     span: Span | None = _span()
 
 
-@dataclass(frozen=True, slots=True)
-class Or:
+@_node
+class Or(Node):
     left: "Formula"
     right: "Formula"
     span: Span | None = _span()
 
 
-@dataclass(frozen=True, slots=True)
-class Implies:
+@_node
+class Implies(Node):
     left: "Formula"
     right: "Formula"
     span: Span | None = _span()
 
 
-@dataclass(frozen=True, slots=True)
-class Iff:
+@_node
+class Iff(Node):
     left: "Formula"
     right: "Formula"
     span: Span | None = _span()
 
 
-@dataclass(frozen=True, slots=True)
-class Next:
+@_node
+class Next(Node):
     arg: "Formula"
     span: Span | None = _span()
 
 
-@dataclass(frozen=True, slots=True)
-class Eventually:
+@_node
+class Eventually(Node):
     """``F[lo, hi] arg``; ``hi is None`` is unbounded (i ranges up to m - 1)."""
 
     lo: int
@@ -218,8 +302,8 @@ class Eventually:
     span: Span | None = _span()
 
 
-@dataclass(frozen=True, slots=True)
-class Always:
+@_node
+class Always(Node):
     """``G[lo, hi] arg``; ``hi is None`` is unbounded (i ranges up to m - 1)."""
 
     lo: int
@@ -228,8 +312,8 @@ class Always:
     span: Span | None = _span()
 
 
-@dataclass(frozen=True, slots=True)
-class Until:
+@_node
+class Until(Node):
     """``left U[lo, hi] right``; ``hi is None`` is unbounded."""
 
     lo: int
@@ -248,15 +332,15 @@ FORMULA_TYPES = (BoolConst, BoolVar, Compare, Not, And, Or, Implies, Iff,
 # --------------------------------------------------------------------- trees
 # ``label`` is the name of the ``let`` that produced the node, if any; it names
 # the node in segmentation output and is part of equality.
-@dataclass(frozen=True, slots=True)
-class Leaf:
+@_node
+class Leaf(Node):
     formula: Formula
     label: str | None = None
     span: Span | None = _span()
 
 
-@dataclass(frozen=True, slots=True)
-class Sequence:
+@_node
+class Sequence(Node):
     """``seq(T1, ..., Tn)``, n >= 2, meaning the right-nested binary sequence."""
 
     children: tuple["Tree", ...]
@@ -264,15 +348,15 @@ class Sequence:
     span: Span | None = _span()
 
 
-@dataclass(frozen=True, slots=True)
-class Fallback:
+@_node
+class Fallback(Node):
     children: tuple["Tree", ...]
     label: str | None = None
     span: Span | None = _span()
 
 
-@dataclass(frozen=True, slots=True)
-class Parallel:
+@_node
+class Parallel(Node):
     """``par[m](T1, ..., Tn)``: the m-th largest child value, 1 <= m <= n."""
 
     m: int
@@ -281,16 +365,16 @@ class Parallel:
     span: Span | None = _span()
 
 
-@dataclass(frozen=True, slots=True)
-class Timeout:
+@_node
+class Timeout(Node):
     t: int
     child: "Tree"
     label: str | None = None
     span: Span | None = _span()
 
 
-@dataclass(frozen=True, slots=True)
-class Repeat:
+@_node
+class Repeat(Node):
     """``repeat[lo, hi](T)``; ``hi is None`` means ``inf``."""
 
     lo: int

@@ -24,6 +24,7 @@ comparisons and on bool signals (ρ = 1 − 2b, +∞ on the empty trace), and on
 operands are in NNF and the encoder treats the pair as one operator).
 
 >>> from tbtc import ir
+from tbtc.dag import node_fact
 >>> p = ir.Compare(ir.Cmp.GT, ir.Var("x"), ir.Num(1.0))
 >>> nnf(ir.Not(ir.Always(0, None, p))) == ir.Eventually(0, None, ir.Not(p))
 True
@@ -56,6 +57,7 @@ def negate(phi: ir.Formula) -> ir.Formula:
 _DUAL = {ir.And: ir.Or, ir.Or: ir.And, ir.Eventually: ir.Always, ir.Always: ir.Eventually}
 
 
+@functools.lru_cache(maxsize=1 << 17)     # a shared subformula is rewritten once (tbtc.dag)
 def _push(phi: ir.Formula, neg: bool) -> ir.Formula:
     """nnf(φ), or nnf(not φ) when ``neg``: one rewrite, with the duals swapped under not."""
     match phi:
@@ -90,46 +92,51 @@ def _push(phi: ir.Formula, neg: bool) -> ir.Formula:
 
 
 # --------------------------------------------------------------------- facts
-@functools.singledispatch
+@node_fact
 def is_nnf(phi: ir.Formula) -> bool:
     """Whether φ is in negation normal form (no implies/iff; not only on atoms and until)."""
+    return _is_nnf(phi)
+
+
+@functools.singledispatch
+def _is_nnf(phi: ir.Formula) -> bool:
     raise TypeError(f"not a formula node: {type(phi).__name__}")
 
 
-@is_nnf.register(ir.BoolConst)
-@is_nnf.register(ir.BoolVar)
-@is_nnf.register(ir.Compare)
+@_is_nnf.register(ir.BoolConst)
+@_is_nnf.register(ir.BoolVar)
+@_is_nnf.register(ir.Compare)
 def _(phi) -> bool:
     return True
 
 
-@is_nnf.register
+@_is_nnf.register
 def _(phi: ir.Not) -> bool:
     return isinstance(phi.arg, (ir.BoolVar, ir.Compare)) or (
         isinstance(phi.arg, ir.Until) and is_nnf(phi.arg))
 
 
-@is_nnf.register(ir.Implies)
-@is_nnf.register(ir.Iff)
+@_is_nnf.register(ir.Implies)
+@_is_nnf.register(ir.Iff)
 def _(phi) -> bool:
     return False
 
 
-@is_nnf.register(ir.And)
-@is_nnf.register(ir.Or)
-@is_nnf.register(ir.Until)
+@_is_nnf.register(ir.And)
+@_is_nnf.register(ir.Or)
+@_is_nnf.register(ir.Until)
 def _(phi) -> bool:
     return is_nnf(phi.left) and is_nnf(phi.right)
 
 
-@is_nnf.register(ir.Next)
-@is_nnf.register(ir.Eventually)
-@is_nnf.register(ir.Always)
+@_is_nnf.register(ir.Next)
+@_is_nnf.register(ir.Eventually)
+@_is_nnf.register(ir.Always)
 def _(phi) -> bool:
     return is_nnf(phi.arg)
 
 
-@functools.singledispatch
+@node_fact
 def horizon(phi: ir.Formula) -> float:
     """How many samples past the first φ may read: H(φ), ``math.inf`` when unbounded.
 
@@ -138,45 +145,51 @@ def horizon(phi: ir.Formula) -> float:
     So ρ(φ, σ^{[l,u]}) = ρ(φ, σ^{[l, n−1]}) whenever u − l ≥ H(φ): every
     position φ reads, and every window it scans, lies inside the segment.
     """
+    return _horizon(phi)
+
+
+@functools.singledispatch
+def _horizon(phi: ir.Formula) -> float:
     raise TypeError(f"not a formula node: {type(phi).__name__}")
 
 
-@horizon.register(ir.BoolConst)
-@horizon.register(ir.BoolVar)
-@horizon.register(ir.Compare)
+@_horizon.register(ir.BoolConst)
+@_horizon.register(ir.BoolVar)
+@_horizon.register(ir.Compare)
 def _(phi) -> float:
     return 0
 
 
-@horizon.register
+@_horizon.register
 def _(phi: ir.Not) -> float:
     return horizon(phi.arg)
 
 
-@horizon.register(ir.And)
-@horizon.register(ir.Or)
-@horizon.register(ir.Implies)
-@horizon.register(ir.Iff)
+@_horizon.register(ir.And)
+@_horizon.register(ir.Or)
+@_horizon.register(ir.Implies)
+@_horizon.register(ir.Iff)
 def _(phi) -> float:
     return max(horizon(phi.left), horizon(phi.right))
 
 
-@horizon.register
+@_horizon.register
 def _(phi: ir.Next) -> float:
     return 1 + horizon(phi.arg)
 
 
-@horizon.register(ir.Eventually)
-@horizon.register(ir.Always)
+@_horizon.register(ir.Eventually)
+@_horizon.register(ir.Always)
 def _(phi) -> float:
     return math.inf if phi.hi is None else phi.hi + horizon(phi.arg)
 
 
-@horizon.register
+@_horizon.register
 def _(phi: ir.Until) -> float:
     return math.inf if phi.hi is None else phi.hi + max(horizon(phi.left), horizon(phi.right))
 
 
+@node_fact
 def signals_of(node: ir.Tree | ir.Formula | ir.Expr) -> frozenset[str]:
     """The names of the signals a tree, formula or expression reads.
 

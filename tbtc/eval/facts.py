@@ -11,69 +11,75 @@ import functools
 import numpy as np
 
 from tbtc import ir
+from tbtc.dag import node_fact
 
 __all__ = ["empty_robustness", "horizon"]
 
 INF = np.inf
 
 
-@functools.singledispatch
+@node_fact          # a DAG: each shared node once (tbtc.dag)
 def empty_robustness(phi: ir.Formula) -> float:
     """ρ(φ, ε): the value on the empty trace (and at every position past the end)."""
+    return _empty(phi)
+
+
+@functools.singledispatch
+def _empty(phi: ir.Formula) -> float:
     raise TypeError(f"not a formula node: {type(phi).__name__}")
 
 
-@empty_robustness.register
+@_empty.register
 def _(phi: ir.BoolConst) -> float:
     return INF if phi.value else -INF
 
 
-@empty_robustness.register(ir.BoolVar)
-@empty_robustness.register(ir.Compare)
+@_empty.register(ir.BoolVar)
+@_empty.register(ir.Compare)
 def _(phi) -> float:
     return -INF
 
 
-@empty_robustness.register
+@_empty.register
 def _(phi: ir.Not) -> float:
     return -empty_robustness(phi.arg)
 
 
-@empty_robustness.register
+@_empty.register
 def _(phi: ir.And) -> float:
     return min(empty_robustness(phi.left), empty_robustness(phi.right))
 
 
-@empty_robustness.register
+@_empty.register
 def _(phi: ir.Or) -> float:
     return max(empty_robustness(phi.left), empty_robustness(phi.right))
 
 
-@empty_robustness.register
+@_empty.register
 def _(phi: ir.Implies) -> float:
     return max(-empty_robustness(phi.left), empty_robustness(phi.right))
 
 
-@empty_robustness.register
+@_empty.register
 def _(phi: ir.Iff) -> float:
     a, b = empty_robustness(phi.left), empty_robustness(phi.right)
     return min(max(-a, b), max(-b, a))
 
 
-@empty_robustness.register
+@_empty.register
 def _(phi: ir.Next) -> float:
     return empty_robustness(phi.arg)
 
 
-@empty_robustness.register(ir.Eventually)
-@empty_robustness.register(ir.Always)
+@_empty.register(ir.Eventually)
+@_empty.register(ir.Always)
 def _(phi) -> float:
     if phi.hi is None:                       # i ∈ [a, −1]: max ∅ / min ∅
         return -INF if isinstance(phi, ir.Eventually) else INF
     return empty_robustness(phi.arg)
 
 
-@empty_robustness.register
+@_empty.register
 def _(phi: ir.Until) -> float:
     if phi.hi is None:
         return -INF
@@ -81,47 +87,52 @@ def _(phi: ir.Until) -> float:
     return right if phi.lo == 0 else min(right, empty_robustness(phi.left))
 
 
-@functools.singledispatch
+@node_fact
 def horizon(phi: ir.Formula) -> int | None:
     """H such that ρ(φ, σ^{[l,u]}) = ρ(φ, σ[l:]) whenever u − l ≥ H; None if unbounded."""
+    return _horizon(phi)
+
+
+@functools.singledispatch
+def _horizon(phi: ir.Formula) -> int | None:
     raise TypeError(f"not a formula node: {type(phi).__name__}")
 
 
-@horizon.register(ir.BoolConst)
-@horizon.register(ir.BoolVar)
-@horizon.register(ir.Compare)
+@_horizon.register(ir.BoolConst)
+@_horizon.register(ir.BoolVar)
+@_horizon.register(ir.Compare)
 def _(phi) -> int | None:
     return 0
 
 
-@horizon.register
+@_horizon.register
 def _(phi: ir.Not) -> int | None:
     return horizon(phi.arg)
 
 
-@horizon.register(ir.And)
-@horizon.register(ir.Or)
-@horizon.register(ir.Implies)
-@horizon.register(ir.Iff)
+@_horizon.register(ir.And)
+@_horizon.register(ir.Or)
+@_horizon.register(ir.Implies)
+@_horizon.register(ir.Iff)
 def _(phi) -> int | None:
     a, b = horizon(phi.left), horizon(phi.right)
     return None if a is None or b is None else max(a, b)
 
 
-@horizon.register
+@_horizon.register
 def _(phi: ir.Next) -> int | None:
     h = horizon(phi.arg)
     return None if h is None else h + 1
 
 
-@horizon.register(ir.Eventually)
-@horizon.register(ir.Always)
+@_horizon.register(ir.Eventually)
+@_horizon.register(ir.Always)
 def _(phi) -> int | None:
     h = horizon(phi.arg)
     return None if h is None or phi.hi is None else h + phi.hi
 
 
-@horizon.register
+@_horizon.register
 def _(phi: ir.Until) -> int | None:
     a, b = horizon(phi.left), horizon(phi.right)
     return None if a is None or b is None or phi.hi is None else phi.hi + max(a, b)

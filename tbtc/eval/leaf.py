@@ -25,6 +25,7 @@ from __future__ import annotations
 import numpy as np
 
 from tbtc import ir
+from tbtc.deep import deep_if
 from tbtc.eval.stl import Grid, Signals, grid_robustness, horizon
 from tbtc.eval.windows import clamp_scan, reverse_clamp_scan, revcummax, shift, sliding
 
@@ -57,33 +58,54 @@ def _delay(D: np.ndarray, a: int) -> np.ndarray:
 
 def forward(phi: ir.Formula, sig: Signals, D: np.ndarray) -> np.ndarray:
     """max_{b1 < b2} min(D[b1], ρ(φ, σ^{[b1, b2−1]})) for every b2 (see the module docstring)."""
+    return deep_if(phi.depth, _product, phi, sig, D, True, {})
+
+
+def backward(phi: ir.Formula, sig: Signals, W: np.ndarray) -> np.ndarray:
+    """max_{b2 > b1} min(ρ(φ, σ^{[b1, b2−1]}), W[b2]) for every b1."""
+    return deep_if(phi.depth, _product, phi, sig, W, False, {})
+
+
+def _product(phi: ir.Formula, sig: Signals, V: np.ndarray, fwd: bool, memo: dict) -> np.ndarray:
+    """forward (``fwd``) or backward; ``memo`` holds each (subformula, vector) done once,
+    and the vector itself so that its id stays its own."""
+    key = (id(phi), id(V))
+    if key not in memo:
+        memo[key] = (V, (_forward if fwd else _backward)(phi, sig, V, memo))
+    return memo[key][1]
+
+
+def _forward(phi: ir.Formula, sig: Signals, D: np.ndarray, memo: dict) -> np.ndarray:
+    h = horizon(phi)
     match phi:
-        case ir.Or(left=l, right=r):
-            return np.maximum(forward(l, sig, D), forward(r, sig, D))
-        case ir.Implies(left=l, right=r):
-            return np.maximum(forward(ir.Not(l), sig, D), forward(r, sig, D))
+        # max distributes over min: split a disjunction when a side is unbounded (a bounded
+        # one is cheaper as one band than as one band per disjunct: a 10⁵-term `or` chain)
+        case ir.Or(left=l, right=r) if h is None:
+            return np.maximum(_product(l, sig, D, True, memo), _product(r, sig, D, True, memo))
+        case ir.Implies(left=l, right=r) if h is None:
+            return np.maximum(_product(ir.Not(l), sig, D, True, memo),
+                              _product(r, sig, D, True, memo))
         case ir.Eventually(lo=a, hi=None, arg=psi):
-            return forward(psi, sig, _delay(np.maximum.accumulate(D, axis=0), a))
+            return _product(psi, sig, _delay(np.maximum.accumulate(D, axis=0), a), True, memo)
         case ir.Always(lo=a, hi=None, arg=psi) if horizon(psi) is not None:
             return _always_forward(a, psi, sig, D)
-    h = horizon(phi)
     if h is not None:
         return _band_forward(phi, sig, D, min(h, sig.n))
     return _table_forward(phi, sig, D)
 
 
-def backward(phi: ir.Formula, sig: Signals, W: np.ndarray) -> np.ndarray:
-    """max_{b2 > b1} min(ρ(φ, σ^{[b1, b2−1]}), W[b2]) for every b1."""
+def _backward(phi: ir.Formula, sig: Signals, W: np.ndarray, memo: dict) -> np.ndarray:
+    h = horizon(phi)
     match phi:
-        case ir.Or(left=l, right=r):
-            return np.maximum(backward(l, sig, W), backward(r, sig, W))
-        case ir.Implies(left=l, right=r):
-            return np.maximum(backward(ir.Not(l), sig, W), backward(r, sig, W))
+        case ir.Or(left=l, right=r) if h is None:
+            return np.maximum(_product(l, sig, W, False, memo), _product(r, sig, W, False, memo))
+        case ir.Implies(left=l, right=r) if h is None:
+            return np.maximum(_product(ir.Not(l), sig, W, False, memo),
+                              _product(r, sig, W, False, memo))
         case ir.Eventually(lo=a, hi=None, arg=psi):
-            return shift(revcummax(backward(psi, sig, W)), a, -INF)
+            return shift(revcummax(_product(psi, sig, W, False, memo)), a, -INF)
         case ir.Always(lo=a, hi=None, arg=psi) if horizon(psi) is not None:
             return _always_backward(a, psi, sig, W)
-    h = horizon(phi)
     if h is not None:
         return _band_backward(phi, sig, W, min(h, sig.n))
     return _table_backward(phi, sig, W)

@@ -48,6 +48,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from tbtc import ir
+from tbtc.deep import deep_if
 from tbtc.errors import TraceError
 from tbtc.eval.segments import OPERATOR_NAMES, Segment, Walk, choice_node, choices
 from tbtc.eval.stl import Signals, empty_robustness, truncated_robustness
@@ -93,6 +94,11 @@ def evaluate(tree: ir.Tree, columns: Mapping[str, np.ndarray] | Signals,
     >>> res.robustness, [(s.node, s.lower, s.upper, s.robustness) for s in res.segments]
     (1.0, [('seq', 0, 1, 1.0), ('seq.0.leaf', 0, 0, 2.0), ('seq.1.leaf', 1, 1, 1.0)])
     """
+    return deep_if(tree.depth, _evaluate, tree, columns, length, segments, alternatives)
+
+
+def _evaluate(tree: ir.Tree, columns: Mapping[str, np.ndarray] | Signals, length: int | None,
+              segments: bool, alternatives: int) -> Evaluation:
     sig = _prepare(columns, length)
     root = OPERATOR_NAMES[type(tree)]
     record = segments or alternatives > 0
@@ -133,6 +139,6 @@ def robustness(node: ir.Tree | ir.Formula, columns: Mapping[str, np.ndarray] | S
     if isinstance(node, ir.TREE_TYPES):
         return evaluate(node, sig).robustness
     if sig.n == 0:
-        return float(empty_robustness(node))
+        return float(deep_if(node.depth, empty_robustness, node))
     with np.errstate(all="ignore"):
-        return truncated_robustness(node, sig, 0, sig.n - 1)
+        return deep_if(node.depth, truncated_robustness, node, sig, 0, sig.n - 1)

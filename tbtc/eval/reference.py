@@ -49,6 +49,7 @@ from typing import Callable
 import numpy as np
 
 from tbtc import ir
+from tbtc.deep import deep_if
 from tbtc.eval.expr import ARITH, FUNCS
 from tbtc.errors import TraceError
 
@@ -84,7 +85,7 @@ class _Context:
     def __init__(self, columns: Mapping[str, np.ndarray], length: int) -> None:
         self.columns = columns
         self.n = length
-        self.memo: dict[tuple, float] = {}
+        self.memo: dict[tuple, float] = {}     # by id: the IR is a DAG of shared nodes
 
     def column(self, name: str) -> np.ndarray:
         try:
@@ -116,33 +117,41 @@ class _Context:
 _ARITH, _FUNCS = ARITH, FUNCS
 
 
-@functools.singledispatch
 def _expr(node: ir.Expr, ctx: _Context, k: int) -> np.float64:
-    """The value of an expression at sample k."""
+    """The value of an expression at sample k (memoized: an expression macro used twice
+    is one shared node)."""
+    key = ("e", id(node), k)
+    if key not in ctx.memo:
+        ctx.memo[key] = _expr_rule(node, ctx, k)
+    return ctx.memo[key]  # type: ignore[return-value]
+
+
+@functools.singledispatch
+def _expr_rule(node: ir.Expr, ctx: _Context, k: int) -> np.float64:
     raise TypeError(f"not an expression node: {type(node).__name__}")
 
 
-@_expr.register
+@_expr_rule.register
 def _(node: ir.Num, ctx: _Context, k: int) -> np.float64:
     return np.float64(node.value)
 
 
-@_expr.register
+@_expr_rule.register
 def _(node: ir.Var, ctx: _Context, k: int) -> np.float64:
     return np.float64(ctx.column(node.name)[k])
 
 
-@_expr.register
+@_expr_rule.register
 def _(node: ir.Neg, ctx: _Context, k: int) -> np.float64:
     return np.negative(_expr(node.arg, ctx, k))
 
 
-@_expr.register
+@_expr_rule.register
 def _(node: ir.BinOp, ctx: _Context, k: int) -> np.float64:
     return _ARITH[node.op](_expr(node.left, ctx, k), _expr(node.right, ctx, k))
 
 
-@_expr.register
+@_expr_rule.register
 def _(node: ir.Call, ctx: _Context, k: int) -> np.float64:
     return _FUNCS[node.func](*(_expr(a, ctx, k) for a in node.args))
 
@@ -366,7 +375,7 @@ def formula_robustness(phi: ir.Formula, columns: Mapping[str, np.ndarray],
     n = _common_length(cols)
     _check_segment(lo, hi, n)
     with np.errstate(all="ignore"):
-        return _Context(cols, n).formula(phi, lo, hi)
+        return deep_if(phi.depth, _Context(cols, n).formula, phi, lo, hi)
 
 
 def tree_robustness(tree: ir.Tree, columns: Mapping[str, np.ndarray],
@@ -382,7 +391,7 @@ def tree_robustness(tree: ir.Tree, columns: Mapping[str, np.ndarray],
     n = _common_length(cols)
     _check_segment(lo, hi, n)
     with np.errstate(all="ignore"):
-        return _Context(cols, n).tree(tree, lo, hi)
+        return deep_if(tree.depth, _Context(cols, n).tree, tree, lo, hi)
 
 
 def robustness(node: ir.Formula | ir.Tree, columns: Mapping[str, np.ndarray],
@@ -403,5 +412,5 @@ def robustness(node: ir.Formula | ir.Tree, columns: Mapping[str, np.ndarray],
     ctx = _Context(cols, n)
     with np.errstate(all="ignore"):
         if isinstance(node, ir.TREE_TYPES):
-            return ctx.tree(node, 0, n - 1)
-        return ctx.formula(node, 0, n - 1)
+            return deep_if(node.depth, ctx.tree, node, 0, n - 1)
+        return deep_if(node.depth, ctx.formula, node, 0, n - 1)

@@ -32,6 +32,8 @@ from collections.abc import Mapping
 import numpy as np
 
 from tbtc import ir
+from tbtc.dag import shared
+from tbtc.deep import deep_if
 from tbtc.errors import TraceError
 from tbtc.eval.expr import eval_expr
 from tbtc.eval.facts import empty_robustness, horizon
@@ -109,6 +111,8 @@ class Grid:
     def __init__(self, sig: Signals, pos: np.ndarray, past: np.ndarray | None) -> None:
         self.sig, self.pos, self.past = sig, pos, past
         self.shape = pos.shape
+        self.shared: frozenset[int] = frozenset()
+        self.memo: dict[int, np.ndarray] = {}
 
     @classmethod
     def aligned(cls, sig: Signals, first: int, ends: np.ndarray) -> "Grid":
@@ -140,9 +144,22 @@ class Grid:
 
 # --------------------------------------------------------------------- the grid engine
 def grid_robustness(phi: ir.Formula, grid: Grid) -> np.ndarray:
-    """ρ(φ, σ[p : e_c + 1]) for every grid row p and column c (see :class:`Grid`)."""
+    """ρ(φ, σ[p : e_c + 1]) for every grid row p and column c (see :class:`Grid`).
+
+    A subformula with several parents (a macro used twice) is evaluated once per
+    call: its array is kept until the call ends (:func:`tbtc.dag.shared`)."""
+    grid.shared, grid.memo = shared(phi), {}
     with np.errstate(all="ignore"):
+        return deep_if(phi.depth, _sub, phi, grid)
+
+
+def _sub(phi: ir.Formula, grid: Grid) -> np.ndarray:
+    if id(phi) not in grid.shared:
         return _g(phi, grid)
+    out = grid.memo.get(id(phi))
+    if out is None:
+        out = grid.memo[id(phi)] = _g(phi, grid)
+    return out
 
 
 @functools.singledispatch
@@ -163,33 +180,33 @@ def _(phi, grid: Grid) -> np.ndarray:
 
 @_g.register
 def _(phi: ir.Not, grid: Grid) -> np.ndarray:
-    return -_g(phi.arg, grid)
+    return -_sub(phi.arg, grid)
 
 
 @_g.register
 def _(phi: ir.And, grid: Grid) -> np.ndarray:
-    return np.minimum(_g(phi.left, grid), _g(phi.right, grid))
+    return np.minimum(_sub(phi.left, grid), _sub(phi.right, grid))
 
 
 @_g.register
 def _(phi: ir.Or, grid: Grid) -> np.ndarray:
-    return np.maximum(_g(phi.left, grid), _g(phi.right, grid))
+    return np.maximum(_sub(phi.left, grid), _sub(phi.right, grid))
 
 
 @_g.register
 def _(phi: ir.Implies, grid: Grid) -> np.ndarray:
-    return np.maximum(-_g(phi.left, grid), _g(phi.right, grid))
+    return np.maximum(-_sub(phi.left, grid), _sub(phi.right, grid))
 
 
 @_g.register
 def _(phi: ir.Iff, grid: Grid) -> np.ndarray:
-    a, b = _g(phi.left, grid), _g(phi.right, grid)
+    a, b = _sub(phi.left, grid), _sub(phi.right, grid)
     return np.minimum(np.maximum(-a, b), np.maximum(-b, a))
 
 
 @_g.register
 def _(phi: ir.Next, grid: Grid) -> np.ndarray:
-    return shift(_g(phi.arg, grid), 1, empty_robustness(phi.arg))
+    return shift(_sub(phi.arg, grid), 1, empty_robustness(phi.arg))
 
 
 @_g.register(ir.Eventually)
@@ -197,7 +214,7 @@ def _(phi: ir.Next, grid: Grid) -> np.ndarray:
 def _(phi, grid: Grid) -> np.ndarray:
     is_f = isinstance(phi, ir.Eventually)
     op = np.maximum if is_f else np.minimum
-    x = _g(phi.arg, grid)
+    x = _sub(phi.arg, grid)
     if phi.hi is not None:
         return sliding(x, phi.lo, phi.hi, empty_robustness(phi.arg), op)
     neutral = -INF if is_f else INF          # i ranges over the trace only
@@ -208,7 +225,7 @@ def _(phi, grid: Grid) -> np.ndarray:
 
 @_g.register
 def _(phi: ir.Until, grid: Grid) -> np.ndarray:
-    left, right = _g(phi.left, grid), _g(phi.right, grid)
+    left, right = _sub(phi.left, grid), _sub(phi.right, grid)
     e_left, e_right = empty_robustness(phi.left), empty_robustness(phi.right)
     a = phi.lo
     R = grid.shape[0]

@@ -12,11 +12,12 @@ import re
 from importlib import resources
 from pathlib import Path
 
-from lark import Lark, Token, Transformer, v_args
+from lark import Lark, Token, Transformer_NonRecursive, v_args
 from lark.exceptions import UnexpectedCharacters, UnexpectedEOF, UnexpectedInput, UnexpectedToken
 
 from tbtc.errors import Diagnostic, TbtSyntaxError
 from tbtc.ir import Span
+from tbtc.limits import MAX_DEPTH, syntax_depth, too_large
 from tbtc.syntax import ast as A
 from tbtc.syntax.explain import explain_unexpected
 
@@ -41,12 +42,39 @@ def lark_parser() -> Lark:
                 maybe_placeholders=True, start="start")
 
 
+class _Where(str):
+    """The file name, and where in it the statement being parsed starts: lark counts
+    lines and columns from the start of the statement's own text, so positions are
+    moved by that offset (the first line's columns also by the statement's column)."""
+
+    line0: int = 0
+    col0: int = 0
+
+    def at(self, line: int, column: int) -> tuple[int, int]:
+        return line + self.line0, column + (self.col0 if line == 1 else 0)
+
+
+def _where(file: str, line: int, col: int) -> _Where:
+    w = _Where(file)
+    w.line0, w.col0 = line - 1, col - 1
+    return w
+
+
 def _sp(file: str, meta) -> Span:
-    return Span(file, meta.line, meta.column, meta.end_line, meta.end_column)
+    line, col = file.at(meta.line, meta.column) if isinstance(file, _Where) else \
+        (meta.line, meta.column)
+    end_line, end_col = file.at(meta.end_line, meta.end_column) if isinstance(file, _Where) \
+        else (meta.end_line, meta.end_column)
+    return Span(str(file), line, col, end_line, end_col)
 
 
 def _tok_span(file: str, tok: Token) -> Span:
-    return Span(file, tok.line, tok.column, tok.end_line or tok.line, tok.end_column or tok.column)
+    end_line, end_col = tok.end_line or tok.line, tok.end_column or tok.column
+    if isinstance(file, _Where):
+        (line, col), (end_line, end_col) = file.at(tok.line, tok.column), \
+            file.at(end_line, end_col)
+        return Span(str(file), line, col, end_line, end_col)
+    return Span(file, tok.line, tok.column, end_line, end_col)
 
 
 _BIN = {"iff": A.BinKind.IFF, "implies": A.BinKind.IMPLIES, "or_": A.BinKind.OR,
@@ -56,8 +84,10 @@ _BIN = {"iff": A.BinKind.IFF, "implies": A.BinKind.IMPLIES, "or_": A.BinKind.OR,
 
 
 @v_args(meta=True)
-class _ToAst(Transformer):
-    """Builds surface nodes from the lark tree; one method per grammar alias."""
+class _ToAst(Transformer_NonRecursive):
+    """Builds surface nodes from the lark tree; one method per grammar alias.
+
+    Non-recursive: a 10⁵-term chain is a 10⁵-deep lark tree (LALR itself is iterative)."""
 
     def __init__(self, file: str) -> None:
         super().__init__()
@@ -194,19 +224,32 @@ def _comments(text: str) -> tuple[A.Comment, ...]:
 def _parse_chunk(text: str, start: int, end: int, file: str,
                  diags: list[Diagnostic]) -> list[A.Stmt]:
     line, col = _line_col(text, start)
-    padded = "\n" * (line - 1) + " " * (col - 1) + text[start:end]
     try:
-        tree = lark_parser().parse(padded)
-    except UnexpectedInput as err:
-        diags.append(explain_unexpected(err, padded, file, lark_parser()))
+        tree = lark_parser().parse(text[start:end])
+    except UnexpectedInput:
+        # errors are explained on the text padded to its place (O(file) per broken statement)
+        padded = "\n" * (line - 1) + " " * (col - 1) + text[start:end]
+        try:
+            lark_parser().parse(padded)
+        except UnexpectedInput as err:
+            diags.append(explain_unexpected(err, padded, file, lark_parser()))
         return []
-    return _ToAst(file).transform(tree)
+    stmts = _ToAst(_where(file, line, col)).transform(tree)
+    for stmt in stmts:
+        depth, node = syntax_depth(stmt)
+        if depth > MAX_DEPTH:
+            diags.append(too_large(f"this statement nests {depth:,} levels deep", MAX_DEPTH,
+                                   getattr(node, "span", None) or stmt.span,
+                                   "split it into macros, or shorten the chain"))
+            return []
+    return stmts
 
 
 def parse(text: str, file: str = "<string>") -> A.Module:
     """Parse a whole .tbt file.
 
-    Raises :class:`TbtSyntaxError` carrying one diagnostic per broken statement.
+    Raises :class:`TbtSyntaxError` carrying one diagnostic per broken statement (a
+    statement nested deeper than :data:`tbtc.limits.MAX_DEPTH` is one: "spec too large").
 
     >>> parse("signal x : real\\ntbt main = G x > 0").stmts[1].name
     'main'

@@ -1,0 +1,83 @@
+"""Walking the IR as the DAG it is: children, shared nodes, and cached facts.
+
+A macro used twice is one node with two parents (:mod:`tbtc.elaborate`), so a
+walk that recurses into every child visits a node once per *path* to it —
+2^k times at the bottom of ``let a{i} = a{i-1} and a{i-1}`` for k lines.  Walks
+that compute one value per node therefore either go through :func:`node_fact`
+(a cache keyed by the node: O(1) per lookup since hashes are fixed at birth) or
+keep a memo of the nodes :func:`shared` reports.
+"""
+from __future__ import annotations
+
+import functools
+from typing import Callable, Iterator, TypeVar
+
+from tbtc import ir
+
+__all__ = ["children", "shared", "node_fact", "walk"]
+
+T = TypeVar("T")
+
+_FACTS = 1 << 17      # nodes per cached fact: a bound on memory in long-lived processes
+
+
+def children(node: ir.Node) -> Iterator[ir.Node]:
+    """The node's children, in field order (tuples of children flattened)."""
+    for k in node._keys:
+        v = getattr(node, k)
+        if isinstance(v, ir.Node):
+            yield v
+        elif isinstance(v, tuple):
+            for x in v:
+                if isinstance(x, ir.Node):
+                    yield x
+
+
+def walk(root: ir.Node) -> Iterator[ir.Node]:
+    """Every distinct node reachable from ``root`` once, children before parents."""
+    seen: set[int] = set()
+    stack: list[tuple[ir.Node, bool]] = [(root, False)]
+    while stack:
+        node, done = stack.pop()
+        if done:
+            yield node
+            continue
+        if id(node) in seen:
+            continue
+        seen.add(id(node))
+        stack.append((node, True))
+        stack.extend((c, False) for c in children(node) if id(c) not in seen)
+
+
+@functools.lru_cache(maxsize=1024)
+def shared(root: ir.Node) -> frozenset[int]:
+    """``id``s of the nodes under ``root`` reached through two or more parents.
+
+    A walk that memoizes these (and only these) does O(distinct nodes) work and
+    keeps no more results alive than there are shared nodes.  The cache holds
+    ``root``, so the ids stay those of live nodes.
+    """
+    parents: dict[int, int] = {}
+    out: set[int] = set()
+    seen: set[int] = set()
+    stack = [root]
+    while stack:
+        node = stack.pop()
+        if id(node) in seen:
+            continue
+        seen.add(id(node))
+        for c in children(node):
+            parents[id(c)] = parents.get(id(c), 0) + 1
+            if parents[id(c)] == 2:
+                out.add(id(c))
+            stack.append(c)
+    return frozenset(out)
+
+
+def node_fact(fn: Callable[[ir.Node], T]) -> Callable[[ir.Node], T]:
+    """A per-node fact computed from the children's facts, cached by node.
+
+    The function's recursive calls must go through the decorated name, so each
+    distinct node is computed once (children first, hence O(1) each).
+    """
+    return functools.lru_cache(maxsize=_FACTS)(fn)  # type: ignore[return-value]

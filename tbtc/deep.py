@@ -1,0 +1,117 @@
+"""Run a recursive walk of a deep spec on a thread with a large stack.
+
+Every walk of the IR and of the syntax tree is a recursive function of the node,
+one Python frame (or a few) per level.  A spec nests as deep as its text does
+(``not not … p``, a 10⁵-term ``and`` chain is a 10⁵-deep binary tree) and deeper
+through macros, far past Python's default limit of 1000 frames and past what
+the main thread's 8 MiB C stack holds.  Rewriting every backend iteratively is
+a larger change than the limit warrants, so the deep cases run here instead: on
+a worker thread whose stack is reserved large (address space only: the pages a
+walk does not touch cost nothing) with the recursion limit raised while it runs.
+
+Ordinary specs never pay for the thread: the entry points call :func:`deep_if`
+with the depth of what they walk (``ir.Node.depth`` is O(1)), and only a depth
+over :data:`SHALLOW` moves the work to the thread.  The depth a spec may have
+at all is bounded by the checker (:mod:`tbtc.limits`), so :data:`RECURSION_LIMIT`
+frames always suffice.
+
+>>> call_deep(sum, [1, 2, 3])
+6
+"""
+from __future__ import annotations
+
+import functools
+import sys
+import threading
+from typing import Callable, TypeVar
+
+__all__ = ["call_deep", "deep", "deep_if", "in_deep_thread", "SHALLOW", "RECURSION_LIMIT"]
+
+T = TypeVar("T")
+
+SHALLOW = 100
+"""Up to this depth a walk runs where it is called (a few frames per level fit in 1000)."""
+
+RECURSION_LIMIT = 2_000_000
+"""Frames allowed on the deep thread: the checker's depth limit times a few frames a level."""
+
+STACK_BYTES = 1 << 30
+"""The deep thread's stack: ~ 2 KiB of C stack per frame at the deepest nesting allowed."""
+
+_state = threading.local()
+_lock = threading.Lock()
+_active = 0
+_saved_limit = 0
+
+
+def in_deep_thread() -> bool:
+    """Whether the caller already runs on a deep thread (calls then run directly)."""
+    return getattr(_state, "deep", False)
+
+
+def _raise_limit() -> None:
+    global _active, _saved_limit
+    with _lock:
+        if _active == 0:
+            _saved_limit = sys.getrecursionlimit()
+            sys.setrecursionlimit(max(_saved_limit, RECURSION_LIMIT))
+        _active += 1
+
+
+def _restore_limit() -> None:
+    global _active
+    with _lock:
+        _active -= 1
+        if _active == 0:
+            sys.setrecursionlimit(_saved_limit)
+
+
+def call_deep(fn: Callable[..., T], *args, **kwargs) -> T:
+    """``fn(*args, **kwargs)`` on a thread with a large stack; its exception is re-raised here.
+
+    Re-entrant: from the deep thread itself the call runs directly.  The thread is
+    a daemon and the caller waits on it interruptibly, so Ctrl-C in the main
+    thread still ends a command line tool.
+    """
+    if in_deep_thread():
+        return fn(*args, **kwargs)
+    box: dict[str, object] = {}
+
+    def work() -> None:
+        _state.deep = True
+        try:
+            box["value"] = fn(*args, **kwargs)
+        except BaseException as err:      # noqa: BLE001 - handed to the caller as is
+            box["error"] = err
+
+    _raise_limit()
+    try:
+        with _lock:                       # stack_size is process-wide; set it only around start
+            old = threading.stack_size(STACK_BYTES)
+            try:
+                worker = threading.Thread(target=work, name="tbtc-deep", daemon=True)
+                worker.start()
+            finally:
+                threading.stack_size(old)
+        worker.join()
+    finally:
+        _restore_limit()
+    if "error" in box:
+        err = box["error"]
+        raise err.with_traceback(err.__traceback__)  # type: ignore[union-attr]
+    return box["value"]  # type: ignore[return-value]
+
+
+def deep_if(depth: int, fn: Callable[..., T], *args, **kwargs) -> T:
+    """``fn(*args, **kwargs)``, on the deep thread when ``depth`` exceeds :data:`SHALLOW`."""
+    if depth > SHALLOW and not in_deep_thread():
+        return call_deep(fn, *args, **kwargs)
+    return fn(*args, **kwargs)
+
+
+def deep(fn: Callable[..., T]) -> Callable[..., T]:
+    """Decorator: the function always runs on the deep thread (for walks of unknown depth)."""
+    @functools.wraps(fn)
+    def wrapper(*args, **kwargs):
+        return call_deep(fn, *args, **kwargs)
+    return wrapper

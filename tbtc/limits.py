@@ -1,0 +1,99 @@
+"""The sizes a spec may have, in one place, and the checks that refuse bigger ones.
+
+The IR is a DAG: a macro used twice is one node (:mod:`tbtc.elaborate` builds
+each expansion once), and every backend evaluates a shared node once.  So the
+work a spec costs is proportional to its *distinct* nodes, not to the size of
+its expansion as a tree, with two exceptions that these limits bound:
+
+* the depth: walks recurse once per level (on the deep thread of
+  :mod:`tbtc.deep`), so the depth of any node is at most :data:`MAX_DEPTH` —
+  twice a 10⁵-term chain, since ``and``, ``or``, ``+`` and ``U`` are binary;
+* a *tree* is evaluated per segment of its context, so a subtree shared by two
+  parents is evaluated on two segment families and reported twice in a
+  segmentation: a tree's expanded size is bounded by :data:`MAX_TREE_NODES`;
+* elaboration (checking, expanding macros) builds at most :data:`MAX_NODES`
+  nodes, which bounds the time of a check to seconds.
+
+Interval and repeat bounds need no limit: every backend clamps a bound to the
+length of the trace it has seen (an ``F[0, 10¹⁸]`` on n samples is ``F[0, n]``,
+exactly), so a huge bound costs nothing.
+"""
+from __future__ import annotations
+
+from tbtc import ir
+from tbtc.errors import Diagnostic
+
+__all__ = ["MAX_DEPTH", "MAX_NODES", "MAX_TREE_NODES", "too_large", "check_tree_size",
+           "syntax_depth"]
+
+MAX_DEPTH = 200_000
+"""Nesting depth of an expression, formula or tree (after macro expansion)."""
+
+MAX_NODES = 1_000_000
+"""Nodes that elaboration may build for a whole spec (shared nodes count once)."""
+
+MAX_TREE_NODES = 100_000
+"""Tree operators and leaves of one ``tbt`` when its shared subtrees are expanded."""
+
+
+def too_large(what: str, limit: int, span: ir.Span | None, hint: str) -> Diagnostic:
+    """The diagnostic of a spec over a limit: what, the limit, and how to shrink it."""
+    return Diagnostic(f"spec too large: {what} (limit {limit:,})", span, hint)
+
+
+def check_tree_size(name: str, tree: ir.Tree, span: ir.Span | None) -> Diagnostic | None:
+    """A diagnostic when ``tree`` nests deeper than :data:`MAX_DEPTH` or expands to more
+    than :data:`MAX_TREE_NODES` tree nodes, else None.  O(distinct nodes)."""
+    if tree.depth > MAX_DEPTH:
+        return too_large(f"`{name}` nests {tree.depth:,} levels deep", MAX_DEPTH, span,
+                         "split the formula into macros used at different places, or "
+                         "shorten the chain")
+    size = expanded_tree_size(tree)
+    if size > MAX_TREE_NODES:
+        return too_large(f"tree `{name}` has {size:,} nodes when expanded", MAX_TREE_NODES,
+                         span, "every use of a tree is evaluated on its own segments; "
+                         "share formulas (let) rather than trees, or use repeat[a, b](T) "
+                         "instead of spelling out seq(T, T, ...)")
+    return None
+
+
+def expanded_tree_size(tree: ir.Tree) -> int:
+    """Tree nodes (operators and leaves) of ``tree`` with every shared subtree copied."""
+    size: dict[int, int] = {}
+    stack: list[tuple[ir.Tree, bool]] = [(tree, False)]
+    while stack:
+        node, done = stack.pop()
+        if id(node) in size:
+            continue
+        kids = _tree_children(node)
+        if done:
+            size[id(node)] = 1 + sum(size[id(k)] for k in kids)
+        else:
+            stack.append((node, True))
+            stack.extend((k, False) for k in kids if id(k) not in size)
+    return size[id(tree)]
+
+
+def _tree_children(node: ir.Tree) -> tuple[ir.Tree, ...]:
+    match node:
+        case ir.Sequence(children=kids) | ir.Fallback(children=kids) | ir.Parallel(children=kids):
+            return kids
+        case ir.Timeout(child=kid) | ir.Repeat(child=kid):
+            return (kid,)
+    return ()
+
+
+def syntax_depth(root: object) -> tuple[int, object]:
+    """The depth of a surface syntax tree and its deepest node, without recursion."""
+    best, deepest = 0, root
+    stack: list[tuple[object, int]] = [(root, 1)]
+    while stack:
+        node, d = stack.pop()
+        if d > best:
+            best, deepest = d, node
+        for name in getattr(node, "__dataclass_fields__", ()):
+            v = getattr(node, name)
+            for x in (v if isinstance(v, tuple) else (v,)):
+                if hasattr(x, "__dataclass_fields__") and not isinstance(x, ir.Span):
+                    stack.append((x, d + 1))
+    return best, deepest
