@@ -10,11 +10,12 @@ keep a memo of the nodes :func:`shared` reports.
 from __future__ import annotations
 
 import functools
+import threading
 from typing import Callable, Iterator, TypeVar
 
 from tbtc import ir
 
-__all__ = ["children", "shared", "node_fact", "walk"]
+__all__ = ["children", "shared", "node_fact", "memo_walk", "walk"]
 
 T = TypeVar("T")
 
@@ -81,3 +82,34 @@ def node_fact(fn: Callable[[ir.Node], T]) -> Callable[[ir.Node], T]:
     distinct node is computed once (children first, hence O(1) each).
     """
     return functools.lru_cache(maxsize=_FACTS)(fn)  # type: ignore[return-value]
+
+
+def memo_walk(fn: Callable[..., T], share: Callable[[T], T] | None = None) -> Callable[..., T]:
+    """``fn(node, *args)`` memoized by ``(id(node), args)`` while the outermost call runs.
+
+    For builders that turn a DAG into another DAG (an operator per node): a node
+    shared by two parents gets one result, built once; ``share`` wraps a result
+    the second time it is handed out (an operator stepped by two parents must
+    step once).  The memo lives only as long as the outermost call, and holds
+    each node so that its id stays its own.
+    """
+    _active = threading.local()
+
+    @functools.wraps(fn)
+    def wrapper(node, *args):
+        memo = getattr(_active, "memo", None)
+        top = memo is None
+        if top:
+            memo = _active.memo = {}
+        try:
+            key = (id(node), args)
+            hit = memo.get(key)
+            if hit is None:
+                hit = memo[key] = [node, fn(node, *args), False]
+            elif share is not None and not hit[2]:
+                hit[1], hit[2] = share(hit[1]), True
+            return hit[1]
+        finally:
+            if top:
+                _active.memo = None
+    return wrapper

@@ -6,7 +6,7 @@ one Python frame (or a few) per level.  A spec nests as deep as its text does
 through macros, far past Python's default limit of 1000 frames and past what
 the main thread's 8 MiB C stack holds.  Rewriting every backend iteratively is
 a larger change than the limit warrants, so the deep cases run here instead: on
-a worker thread whose stack is reserved large (address space only: the pages a
+one worker thread whose stack is reserved large (address space only: the pages a
 walk does not touch cost nothing) with the recursion limit raised while it runs.
 
 Ordinary specs never pay for the thread: the entry points call :func:`deep_if`
@@ -21,6 +21,7 @@ frames always suffice.
 from __future__ import annotations
 
 import functools
+import queue
 import sys
 import threading
 from typing import Callable, TypeVar
@@ -40,60 +41,79 @@ STACK_BYTES = 1 << 30
 
 _state = threading.local()
 _lock = threading.Lock()
-_active = 0
+_jobs: "queue.SimpleQueue[tuple[Callable, tuple, dict, dict, threading.Event]]" = queue.SimpleQueue()
+_worker: threading.Thread | None = None
+_running = 0              # calls in progress; the recursion limit is raised while any is
 _saved_limit = 0
 
 
-def in_deep_thread() -> bool:
-    """Whether the caller already runs on a deep thread (calls then run directly)."""
-    return getattr(_state, "deep", False)
-
-
 def _raise_limit() -> None:
-    global _active, _saved_limit
+    global _running, _saved_limit
     with _lock:
-        if _active == 0:
+        if _running == 0:
             _saved_limit = sys.getrecursionlimit()
             sys.setrecursionlimit(max(_saved_limit, RECURSION_LIMIT))
-        _active += 1
+        _running += 1
 
 
 def _restore_limit() -> None:
-    global _active
+    global _running
     with _lock:
-        _active -= 1
-        if _active == 0:
+        _running -= 1
+        if _running == 0:
             sys.setrecursionlimit(_saved_limit)
 
 
-def call_deep(fn: Callable[..., T], *args, **kwargs) -> T:
-    """``fn(*args, **kwargs)`` on a thread with a large stack; its exception is re-raised here.
+def in_deep_thread() -> bool:
+    """Whether the caller already runs on the deep thread (calls then run directly)."""
+    return getattr(_state, "deep", False)
 
-    Re-entrant: from the deep thread itself the call runs directly.  The thread is
-    a daemon and the caller waits on it interruptibly, so Ctrl-C in the main
-    thread still ends a command line tool.
-    """
-    if in_deep_thread():
-        return fn(*args, **kwargs)
-    box: dict[str, object] = {}
 
-    def work() -> None:
-        _state.deep = True
+def _serve() -> None:
+    _state.deep = True
+    while True:
+        fn, args, kwargs, box, done = _jobs.get()
         try:
             box["value"] = fn(*args, **kwargs)
         except BaseException as err:      # noqa: BLE001 - handed to the caller as is
             box["error"] = err
+        finally:
+            done.set()
 
+
+def _start() -> None:
+    global _worker
+    with _lock:
+        if _worker is not None and _worker.is_alive():
+            return
+        old = threading.stack_size(STACK_BYTES)   # process-wide: set only around the start
+        try:
+            _worker = threading.Thread(target=_serve, name="tbtc-deep", daemon=True)
+            _worker.start()
+        finally:
+            threading.stack_size(old)
+
+
+def call_deep(fn: Callable[..., T], *args, **kwargs) -> T:
+    """``fn(*args, **kwargs)`` on the deep thread; its exception is re-raised here.
+
+    One thread, started on first use and kept (a thread per call would cost ~0.1 ms
+    and a stack reservation each time); callers from several threads take turns.
+    Re-entrant: from the deep thread itself the call runs directly.  The thread is a
+    daemon and the caller waits interruptibly, so Ctrl-C still ends a command line
+    tool.  The recursion limit is per interpreter: it is raised only while a call
+    runs (a thread with an ordinary stack could not use it: it would crash where it
+    now gets a RecursionError).
+    """
+    if in_deep_thread():
+        return fn(*args, **kwargs)
+    _start()
+    box: dict[str, object] = {}
+    done = threading.Event()
     _raise_limit()
     try:
-        with _lock:                       # stack_size is process-wide; set it only around start
-            old = threading.stack_size(STACK_BYTES)
-            try:
-                worker = threading.Thread(target=work, name="tbtc-deep", daemon=True)
-                worker.start()
-            finally:
-                threading.stack_size(old)
-        worker.join()
+        _jobs.put((fn, args, kwargs, box, done))
+        done.wait()
     finally:
         _restore_limit()
     if "error" in box:

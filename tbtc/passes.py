@@ -24,7 +24,6 @@ comparisons and on bool signals (ρ = 1 − 2b, +∞ on the empty trace), and on
 operands are in NNF and the encoder treats the pair as one operator).
 
 >>> from tbtc import ir
-from tbtc.dag import node_fact
 >>> p = ir.Compare(ir.Cmp.GT, ir.Var("x"), ir.Num(1.0))
 >>> nnf(ir.Not(ir.Always(0, None, p))) == ir.Eventually(0, None, ir.Not(p))
 True
@@ -37,6 +36,7 @@ import functools
 import math
 
 from tbtc import ir
+from tbtc.dag import node_fact
 
 __all__ = ["nnf", "negate", "horizon", "is_nnf", "signals_of"]
 

@@ -13,12 +13,14 @@ the usual "restart, then feed the first sample" needs no copy).  Costs: see
 from __future__ import annotations
 
 import copy
+import functools
 import math
 from collections.abc import Mapping
 
 import numpy as np
 
 from tbtc import ir
+from tbtc.deep import SHALLOW, call_deep
 from tbtc.errors import TraceError, UsageError
 from tbtc.online.bounds import root_interval
 from tbtc.online.expr import RangeBox
@@ -90,6 +92,9 @@ class BatchMonitor:
         self._count = np.zeros(self.n, dtype=np.int64)
         self._bound = np.full((2, self.n), [[-math.inf], [math.inf]])
         self._inside = np.ones(self.n, dtype=bool)
+        if self.tree.depth > SHALLOW:         # as Monitor: a deep tree steps on the deep thread
+            for name in ("reset", "update", "interval"):
+                setattr(self, name, functools.partial(call_deep, getattr(self, name)))
         self.reset()
 
     # ---- state

@@ -295,16 +295,47 @@ class RepeatEnds(Ends):
     """repeat[a,b](T): Q_j, T^j on nonempty segments (j ≥ 1 pieces), is T on
     w_j[s] = Q_{j−1}[s − 1] (Q_0[s − 1] = w[s]): one copy of T per count, and for
     b = ∞ a last copy Z fed back on max(Q_{a−1}[s − 1], Z[s − 1]) — at least a pieces.
-    O(b · T) per sample (O(a · T) for b = ∞); T^0 only fits the empty segment."""
+    O(b · T) per sample (O(a · T) for b = ∞); T^0 only fits the empty segment.
+
+    Copies are made as they are needed, so a bound far past the stream costs nothing
+    (``repeat[0, 1e18]``): copy j + 1 is fed −∞ until copy j's output is first finite
+    (T^j needs j samples), and an ends operator fed −∞ outputs −∞, so the copy is made
+    then, replaying the rows seen so far with w = −∞ — the state it would have had."""
 
     def __init__(self, node: ir.Repeat, n: int) -> None:
         super().__init__(node, n)
         a, b = node.lo, node.hi
         self.low = max(a, 1)
-        count = b if b is not None else self.low - 1
-        self.powers = [build_ends(node.child, n) for _ in range(count)]
-        self.star = build_ends(node.child, n) if b is None else None
-        self.last = [np.full(n, -INF) for _ in range(count + 1)]   # Q_j[k − 2], Z[k − 2]
+        self.count = b if b is not None else self.low - 1     # copies T^1 … T^count
+        self.powers: list[Ends] = []
+        self.star: Ends | None = None
+        self.last: list[np.ndarray] = []                     # Q_j[k − 2], then Z[k − 2]
+        self.rows: list[Row] = []                            # kept while copies are due
+        self._grow(0)
+
+    def _copy(self, k: int) -> Ends:
+        op = build_ends(self.node.child, self.n)
+        never = np.full(self.n, -INF)
+        for j, row in enumerate(self.rows, 1):
+            op.step(j, row, never)
+        return op
+
+    def _grow(self, k: int) -> None:
+        """Make the next copy (or the star) once the copy before it has a finite output."""
+        while True:
+            if len(self.powers) < self.count:
+                if self.powers and not np.any(self.last[len(self.powers) - 1] > -INF):
+                    return
+                self.powers.append(self._copy(k))
+                self.last.insert(len(self.powers) - 1, np.full(self.n, -INF))
+                continue
+            if self.node.hi is None and self.star is None:
+                if self.low > 1 and not np.any(self.last[self.low - 2] > -INF):
+                    return
+                self.star = self._copy(k)
+                self.last.append(np.full(self.n, -INF))
+            self.rows = []                                   # every copy exists
+            return
 
     def step(self, k: int, row: Row, w: np.ndarray) -> np.ndarray:
         outs = [p.step(k, row, w if j == 0 else self.last[j - 1])
@@ -316,6 +347,9 @@ class RepeatEnds(Ends):
             outs.append(z)
             best = z
         self.last = outs + self.last[len(outs):]
+        if self.star is None and (len(self.powers) < self.count or self.node.hi is None):
+            self.rows.append(row)
+            self._grow(k)
         return best
 
 

@@ -20,7 +20,10 @@ from collections.abc import Callable, Mapping
 import numpy as np
 
 from tbtc import ir
+from tbtc.dag import node_fact, shared
+from tbtc.deep import SHALLOW
 from tbtc.online.expr import ARITH, FUNCS, PREDICATE
+from tbtc.online.flat import flat_state
 
 __all__ = ["compile_atom", "is_state"]
 
@@ -85,6 +88,7 @@ def _body(atom: ir.Compare | ir.BoolVar, key: Key) -> Compiled:
     return lambda row: pred(left(row), right(row))
 
 
+@node_fact
 def is_state(phi: ir.Formula) -> bool:
     """No temporal operator: ρ on a non-empty trace depends on its first sample only."""
     match phi:
@@ -118,6 +122,27 @@ def _state(phi: ir.Formula, key: Key) -> Compiled:
             return lambda row: np.maximum(-a(row), b(row))
     return lambda row: np.minimum(np.maximum(-a(row), b(row)),     # iff
                                   np.maximum(-b(row), a(row)))
+
+
+def _flat(atom: ir.Formula, n: int, key: Key) -> Compiled:
+    """A state formula that shares subformulas or nests deeply: one step per distinct node
+    (:mod:`tbtc.online.flat`) instead of one closure or expression per path."""
+    vector, source, scope = flat_state(atom, key, _SCALAR_FUNCS, _ARITH_SOURCE,
+                                       _PREDICATE_SOURCE)
+    if n > 1:
+        def value(row):
+            out = np.empty(n)
+            out[:] = vector(row)
+            return out
+        return value
+
+    def numpy(row):
+        with np.errstate(all="ignore"):
+            return float(vector(row))
+
+    scope.update({"_fmin": _fmin, "_fmax": _fmax, "_pow": math.pow, "_numpy": numpy})
+    exec(compile(source, "<tbtc.online.compile>", "exec"), scope)   # noqa: S102 - ours
+    return scope["value"]
 
 
 def _bind(scope: dict, value: object) -> str:
@@ -197,6 +222,8 @@ def compile_atom(atom: ir.Formula, n: int,
 @functools.lru_cache(maxsize=4096)
 def _compiled(atom: ir.Formula, n: int, index: tuple[tuple[str, int], ...] | None) -> Compiled:
     key: Key = (lambda name: name) if index is None else dict(index).__getitem__
+    if shared(atom) or atom.depth > SHALLOW:
+        return _flat(atom, n, key)
     vector = _state(atom, key)
     if n > 1:
         def value(row):

@@ -26,7 +26,9 @@ import math
 import numpy as np
 
 from tbtc import ir
+from tbtc.dag import memo_walk
 from tbtc.online.compile import is_state
+from tbtc.online.share import Shared
 from tbtc.online.formula import (Atom, BoundedUntil, Connective, FormulaOp, NextOp, Row,
                                  UnboundedUntil, UnboundedWindow, Window, ext, max_dirty,
                                  reducer)
@@ -198,50 +200,59 @@ def _first_unbounded(node: ir.Eventually | ir.Always, n: int) -> FormulaOp | Non
 
 
 # --------------------------------------------------------------------- construction
-@functools.singledispatch
 def build_formula(node: ir.Formula, n: int, first: bool = False) -> FormulaOp:
-    """The incremental operator for ``node``; ``first``: only position 0 is read."""
+    """The incremental operator for ``node``; ``first``: only position 0 is read.
+
+    A subformula with several parents gets one operator (see :mod:`tbtc.online.share`)."""
+    return _build(node, n, first)
+
+
+@functools.singledispatch
+def _rule(node: ir.Formula, n: int, first: bool = False) -> FormulaOp:
     raise TypeError(f"not a formula node: {type(node).__name__}")
 
 
-@build_formula.register(ir.BoolConst)
-@build_formula.register(ir.BoolVar)
-@build_formula.register(ir.Compare)
+_build = memo_walk(_rule, Shared)
+
+
+@_rule.register(ir.BoolConst)
+@_rule.register(ir.BoolVar)
+@_rule.register(ir.Compare)
 def _(node: ir.Formula, n: int, first: bool = False) -> FormulaOp:
     return Atom(node, n)
 
 
-@build_formula.register
+@_rule.register
 def _(node: ir.Not, n: int, first: bool = False) -> FormulaOp:
     if is_state(node):
         return Atom(node, n)
-    return Connective(node, n, (build_formula(node.arg, n, first),))
+    return Connective(node, n, (_build(node.arg, n, first),))
 
 
-@build_formula.register(ir.And)
-@build_formula.register(ir.Or)
-@build_formula.register(ir.Implies)
-@build_formula.register(ir.Iff)
+@_rule.register(ir.And)
+@_rule.register(ir.Or)
+@_rule.register(ir.Implies)
+@_rule.register(ir.Iff)
 def _(node: ir.Formula, n: int, first: bool = False) -> FormulaOp:
     if is_state(node):                   # one compiled closure for the whole subtree
         return Atom(node, n)
-    return Connective(node, n, (build_formula(node.left, n, first),
-                                build_formula(node.right, n, first)))
+    return Connective(node, n, (_build(node.left, n, first),
+                                _build(node.right, n, first)))
 
 
-@build_formula.register
+@_rule.register
 def _(node: ir.Next, n: int, first: bool = False) -> FormulaOp:
-    return NextOp(node, n, build_formula(node.arg, n))
+    return NextOp(node, n, _build(node.arg, n))
 
 
-@build_formula.register(ir.Eventually)
-@build_formula.register(ir.Always)
+@_rule.register(ir.Eventually)
+@_rule.register(ir.Always)
 def _(node: ir.Eventually | ir.Always, n: int, first: bool = False) -> FormulaOp:
     if first and node.hi is None:
         nested = _first_unbounded(node, n)
         if nested is not None:
             return nested
-    child = build_formula(node.arg, n)
+    child = _build(node.arg, n)
     if node.hi is not None:
         if not first:
             return Window(node, n, child)
@@ -251,9 +262,9 @@ def _(node: ir.Eventually | ir.Always, n: int, first: bool = False) -> FormulaOp
     return UnboundedWindow(node, n, child)
 
 
-@build_formula.register
+@_rule.register
 def _(node: ir.Until, n: int, first: bool = False) -> FormulaOp:
-    left, right = build_formula(node.left, n), build_formula(node.right, n)
+    left, right = _build(node.left, n), _build(node.right, n)
     if node.hi is not None:
         return (FirstBoundedUntil if first else BoundedUntil)(node, n, left, right)
     if first and max_dirty((left, right)) is not None:

@@ -22,6 +22,7 @@ N streams at once: :class:`tbtc.online.batch.BatchMonitor`.
 """
 from __future__ import annotations
 
+import functools
 import math
 from array import array
 from collections.abc import Mapping
@@ -29,6 +30,7 @@ from collections.abc import Mapping
 import numpy as np
 
 from tbtc import ir
+from tbtc.deep import SHALLOW, call_deep
 from tbtc.errors import TraceError
 from tbtc.eval.offline import Segment, evaluate
 from tbtc.online.batch import VERDICTS, BatchMonitor, Cohort, box
@@ -59,6 +61,11 @@ class Monitor:
         self._limits = limits(spec)
         self._fast = compile_reader(spec)
         self._box = box(spec)
+        if self.tree.depth > SHALLOW:
+            # operators recurse once per level: a deep tree steps on the deep thread, and
+            # only a deep one (a shallow tree's update pays nothing for it)
+            for name in ("reset", "update", "interval", "segments", "_to_numpy"):
+                setattr(self, name, functools.partial(call_deep, getattr(self, name)))
         self.reset()
 
     def reset(self) -> None:

@@ -27,8 +27,10 @@ import math
 from collections.abc import Callable, Sequence
 
 from tbtc import ir
+from tbtc.dag import memo_walk
 from tbtc.eval.facts import empty_robustness
 from tbtc.online.compile import is_state
+from tbtc.online.share import Shared
 from tbtc.online.scalar import (COMBINE, Atom, Connective, Index, NextOp, NotANumber, Row,
                                 Signal, Until, Window)
 
@@ -255,18 +257,33 @@ class _Unsupported(Exception):
 
 
 @functools.singledispatch
-def _signal(node: ir.Formula, index: Index) -> Signal:
+def _rule(node: ir.Formula, index: Index) -> Signal:
     raise TypeError(f"not a formula node: {type(node).__name__}")
 
 
-@_signal.register(ir.BoolConst)
-@_signal.register(ir.BoolVar)
-@_signal.register(ir.Compare)
-@_signal.register(ir.Not)
-@_signal.register(ir.And)
-@_signal.register(ir.Or)
-@_signal.register(ir.Implies)
-@_signal.register(ir.Iff)
+def _signal(node: ir.Formula, index: Index) -> Signal:
+    """A subformula with several parents gets one operator (:mod:`tbtc.online.share`)."""
+    return _memo_signal(node, index)
+
+
+class _Index(dict):
+    """The index as a memo key: one per build, compared by identity."""
+
+    __hash__ = object.__hash__
+    __eq__ = object.__eq__
+
+
+_memo_signal = memo_walk(lambda node, index: _rule(node, index), Shared)
+
+
+@_rule.register(ir.BoolConst)
+@_rule.register(ir.BoolVar)
+@_rule.register(ir.Compare)
+@_rule.register(ir.Not)
+@_rule.register(ir.And)
+@_rule.register(ir.Or)
+@_rule.register(ir.Implies)
+@_rule.register(ir.Iff)
 def _(node: ir.Formula, index: Index) -> Signal:
     if is_state(node):                   # one generated function for the whole subtree
         return Atom(node, index)
@@ -274,20 +291,20 @@ def _(node: ir.Formula, index: Index) -> Signal:
     return Connective(node, tuple(_signal(c, index) for c in kids))
 
 
-@_signal.register
+@_rule.register
 def _(node: ir.Next, index: Index) -> Signal:
     return NextOp(node, _signal(node.arg, index))
 
 
-@_signal.register(ir.Eventually)
-@_signal.register(ir.Always)
+@_rule.register(ir.Eventually)
+@_rule.register(ir.Always)
 def _(node: ir.Eventually | ir.Always, index: Index) -> Signal:
     if node.hi is None:
         raise _Unsupported(node)
     return Window(node, _signal(node.arg, index))
 
 
-@_signal.register
+@_rule.register
 def _(node: ir.Until, index: Index) -> Signal:
     if node.hi is None:
         raise _Unsupported(node)
@@ -333,6 +350,6 @@ def build_root(tree: ir.Tree, names: Sequence[str]) -> Root | None:
     """The float root of ``tree`` over rows of floats in ``names`` order (``step(k, row)``
     for k = 1, 2, …), or ``None`` where an operator has no float form (see above)."""
     try:
-        return _root(tree, {name: i for i, name in enumerate(names)})
+        return _root(tree, _Index({name: i for i, name in enumerate(names)}))
     except _Unsupported:
         return None
