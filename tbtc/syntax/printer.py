@@ -11,6 +11,7 @@ from __future__ import annotations
 from functools import singledispatch
 
 from tbtc import ir
+from tbtc.deep import deep
 from tbtc.syntax import ast as A
 
 __all__ = ["format_module", "format_node", "print_spec", "spec_to_module", "WIDTH"]
@@ -103,22 +104,32 @@ def _(node: A.Unary, indent):
 
 @_fmt.register
 def _(node: A.Binary, indent):
-    lp, rp = _operand_prec(node)
-    inline = (f"{format_node(node.left, lp, indent)} {node.op.symbol} "
-              f"{format_node(node.right, rp, indent)}")
-    if indent + len(inline) <= WIDTH or node.op not in (A.BinKind.AND, A.BinKind.OR):
+    # The left spine of operators that need no parentheses on their left operand, as one
+    # line: a 10⁵-term chain is formatted once, not once per prefix (O(n²) text).  Each
+    # operand is formatted once, at the indent a broken chain would give it; a text of
+    # one line is the same at any indent, and one that breaks there cannot fit inline.
+    spine, cur = [], node
+    while True:
+        lp, rp = _operand_prec(cur)
+        spine.append((cur, rp))
+        if not (isinstance(cur.left, A.Binary) and _prec(cur.left) >= lp):
+            break
+        cur = cur.left
+    inner = indent + 4
+    first = format_node(cur.left, lp, inner)
+    rights = [(c.op, format_node(c.right, r, inner)) for c, r in reversed(spine)]
+    inline = first + "".join(f" {op.symbol} {t}" for op, t in rights)
+    if (indent + len(inline) <= WIDTH and "\n" not in inline) or \
+            node.op not in (A.BinKind.AND, A.BinKind.OR):
         return inline
     # a long chain of `and` / `or`: one operand per line, the operator first
-    op, items, cur = node.op, [], node
-    while isinstance(cur, A.Binary) and cur.op is op:
-        items.append(cur.right)
-        cur = cur.left
-    items.append(cur)
-    items.reverse()
-    inner = indent + 4
-    lines = [format_node(items[0], lp, inner)] + \
-        [f"{op.symbol} {format_node(it, rp, inner)}" for it in items[1:]]
-    return ("\n" + " " * inner).join(lines)
+    k = next((i for i, (c, _) in enumerate(spine) if c.op is not node.op), len(spine))
+    if k == len(spine):
+        head = first
+    else:                               # the chain of this operator ends at spine[k - 1]
+        head = format_node(spine[k - 1][0].left, _operand_prec(spine[k - 1][0])[0], inner)
+    items = [head] + [t for _, t in rights[len(spine) - k:]]
+    return ("\n" + " " * inner).join([items[0]] + [f"{node.op.symbol} {t}" for t in items[1:]])
 
 
 @_fmt.register
@@ -138,11 +149,13 @@ def _(node: A.TreeCall, indent):
     if node.params:
         params = "[" + ", ".join(format_node(p) for p in node.params) + "]"
     head = node.kind.value + params
-    inline = f"{head}({', '.join(format_node(a, 0, indent) for a in node.args)})"
+    inner = indent + 4
+    # each child formatted once (twice per level would be 2^depth): see the Binary rule
+    texts = [format_node(a, 0, inner) for a in node.args]
+    inline = f"{head}({', '.join(texts)})"
     if indent + len(inline) <= WIDTH and "\n" not in inline:
         return inline
-    inner = indent + 4
-    args = [" " * inner + format_node(a, 0, inner) for a in node.args]
+    args = [" " * inner + t for t in texts]
     return f"{head}(\n" + ",\n".join(args) + "\n" + " " * indent + ")"
 
 
@@ -187,6 +200,7 @@ def _(s: A.TbtStmt):
     return f"tbt {s.name} = {format_node(s.body, 0, 0)}"
 
 
+@deep      # the printer recurses once per level of nesting (tbtc.deep)
 def format_module(module: A.Module) -> str:
     """Canonical text of a module: one statement per line, comments kept in place.
 
@@ -322,6 +336,7 @@ def spec_to_module(spec: ir.Spec) -> A.Module:
     return A.Module(tuple(stmts))
 
 
+@deep
 def print_spec(spec: ir.Spec) -> str:
     """Text that checks back to ``spec``.
 
