@@ -135,6 +135,7 @@ def _lower(prog: _Program, overrides: dict[str, float], file: str) -> ir.Spec:
                     tree = elab.as_tree(elab.value(body, {}), body.span)
                     too_big = check_tree_size(name, tree, stmt.name_span)
                     if too_big is not None:
+                        elab.failed.add(name)
                         raise Fail(too_big)
                     tbts.append(ir.TreeDecl(name, tree, stmt.name_span))
                     elab.define_tree(name, tree)

@@ -102,9 +102,16 @@ class Elaborator:
         # a macro with the same arguments expands to the same (shared) IR: built once
         self.expansions: dict[tuple[str, tuple[Value, ...]], Value] = {}
         self.tree_refs: dict[str, ir.Tree] = {}
+        self.canonical: dict[Value, Value] = {}
         self.failed: set[str] = set()
         self.steps = 0
         self.over_budget = False
+
+    def canon(self, v: Value) -> Value:
+        """The first-seen argument equal to ``v``: macro arguments are hash-consed, so the
+        arguments they build (``m(a + 1)``) have identical children and the expansion memo
+        compares them in O(1), not O(size)."""
+        return self.canonical.setdefault(v, v)
 
     def step(self, span) -> None:
         """Count one surface node elaborated; refuse past :data:`MAX_NODES` of them."""
@@ -228,6 +235,8 @@ class Elaborator:
                                       f"call it as `{node.id}({', '.join(formals)})`"))
             case A.TbtStmt():
                 if node.id not in self.trees:
+                    if node.id in self.failed:          # reported at its own statement
+                        raise Fail(None)
                     raise Fail(Diagnostic(f"tree `{node.id}` is used before its definition",
                                           node.span, "define it first, or use a `let`"))
                 ref = self.tree_refs.get(node.id)

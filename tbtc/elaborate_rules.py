@@ -74,7 +74,7 @@ def _(node: A.Call, el, scope):
                               f"{'s' if len(formals) != 1 else ''}, given {len(node.args)}",
                               node.span, f"call it as `{node.name}({', '.join(formals)})`",
                               (Diagnostic(f"`{node.name}` is defined here", sym.span),)))
-    args = tuple(_elab(a, el, scope) for a in node.args)
+    args = tuple(el.canon(_elab(a, el, scope)) for a in node.args)
     return el.expand(sym.stmt, args, node.span, scope)
 
 

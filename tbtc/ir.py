@@ -89,6 +89,9 @@ class Node:
             return NotImplemented
         return self._hash == other._hash and _same(self, other)  # type: ignore[attr-defined]
 
+    def _short_repr(self) -> str:
+        return f"{type(self).__name__}(... {self._depth} levels deep, shared or long ...)"
+
     def __setstate__(self, state: list) -> None:
         # string hashes differ between processes: a node unpickled elsewhere rehashes
         for f, v in zip(dataclasses.fields(self), state):  # type: ignore[arg-type]
@@ -120,10 +123,29 @@ def _same(a: Node, b: Node) -> bool:
     return True
 
 
+def _expands_within(node: Node, cap: int) -> bool:
+    """Whether ``node`` written out as a tree has at most ``cap`` nodes."""
+    stack, count = [node], 0
+    while stack:
+        x = stack.pop()
+        count += 1
+        if count > cap:
+            return False
+        for k in x._keys:
+            v = getattr(x, k)
+            stack.extend(c for c in (v if isinstance(v, tuple) else (v,)) if isinstance(c, Node))
+    return True
+
+
 def _node(cls: type) -> type:
     """A frozen, slotted dataclass whose hash, depth and equality are :class:`Node`'s."""
     cls = dataclass(frozen=True, slots=True)(cls)
     cls._keys = tuple(f.name for f in dataclasses.fields(cls) if f.compare)
+    full = cls.__repr__
+
+    def __repr__(self) -> str:       # a DAG written out can be exponential, and deep
+        return full(self) if _expands_within(self, 2000) else self._short_repr()
+    cls.__repr__ = __repr__
     cls.__hash__ = Node.__hash__        # dataclass generated recursive ones; take ours back
     cls.__eq__ = Node.__eq__
     cls.__setstate__ = Node.__setstate__
