@@ -21,10 +21,11 @@ exactly), so a huge bound costs nothing.
 from __future__ import annotations
 
 from tbtc import ir
+from tbtc.dag import children, walk
 from tbtc.errors import Diagnostic
 
 __all__ = ["MAX_DEPTH", "MAX_NODES", "MAX_TREE_NODES", "too_large", "check_tree_size",
-           "syntax_depth"]
+           "syntax_depth", "refuse_for_target", "CODEGEN_DEPTH", "JSON_NODES"]
 
 MAX_DEPTH = 200_000
 """Nesting depth of an expression, formula or tree (after macro expansion)."""
@@ -97,3 +98,34 @@ def syntax_depth(root: object) -> tuple[int, object]:
                 if hasattr(x, "__dataclass_fields__") and not isinstance(x, ir.Span):
                     stack.append((x, d + 1))
     return best, deepest
+
+
+CODEGEN_DEPTH = 150
+"""Nesting the generated Python module takes: it recurses once per level at run time on an
+ordinary stack, and Python's parser refuses expressions nested ~200 deep."""
+
+JSON_NODES = 1_000_000
+"""Nodes of the JSON IR, which writes shared subtrees out in full."""
+
+
+def refuse_for_target(target: str, tree: ir.Node, name: str) -> None:
+    """Raise "spec too large" when ``target`` cannot represent ``tree``."""
+    from tbtc.errors import TbtCheckError
+
+    if tree.depth > CODEGEN_DEPTH:
+        raise TbtCheckError([too_large(
+            f"`--target {target}` writes `{name}` as code nested {tree.depth:,} levels deep",
+            CODEGEN_DEPTH, None, "evaluate it with `tbtc eval`/`tbtc monitor`, which take "
+            f"nesting up to {MAX_DEPTH:,}")])
+    if target == "json" and _expanded_nodes(tree, JSON_NODES) > JSON_NODES:
+        raise TbtCheckError([too_large(
+            f"the JSON IR of `{name}` writes out more than {JSON_NODES:,} nodes "
+            "(shared subformulas are copied)", JSON_NODES, None,
+            "use --target python, or share fewer macros")])
+
+
+def _expanded_nodes(root: ir.Node, cap: int) -> int:
+    size: dict[int, int] = {}
+    for node in walk(root):
+        size[id(node)] = min(cap + 1, 1 + sum(size[id(c)] for c in children(node)))
+    return size[id(root)]

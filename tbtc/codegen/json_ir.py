@@ -39,6 +39,7 @@ from typing import Any
 
 from tbtc import ir
 from tbtc.errors import UsageError
+from tbtc.limits import refuse_for_target
 
 __all__ = ["generate_json", "spec_from_json", "CHILDREN", "SCHEMA_VERSION"]
 
@@ -98,6 +99,8 @@ def _encode(node: Any) -> dict:
 
 def generate_json(spec: ir.Spec, indent: int | None = 2) -> str:
     """The IR of ``spec`` (every tree, every signal) as JSON text of the schema above."""
+    for d in spec.tbts:
+        refuse_for_target("json", d.tree, d.name)
     doc = {
         "format": "tbtc-ir", "version": SCHEMA_VERSION, "file": spec.file,
         "signals": [{"name": s.name, "type": s.type.value, "lo": _number(s.lo) if s.lo is not None

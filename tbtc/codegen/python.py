@@ -40,6 +40,7 @@ import math
 from tbtc import ir
 from tbtc.codegen._prelude import PRELUDE, RUNTIME
 from tbtc.eval.facts import horizon
+from tbtc.limits import refuse_for_target
 
 __all__ = ["generate_python"]
 
@@ -379,6 +380,7 @@ def generate_python(spec: ir.Spec, tree: str | None = None) -> str:
     """
     name = tree or spec.default_tree_name()
     root_node = spec.tree(name)
+    refuse_for_target("python", root_node, name)
     em = _Emitter()
     root = _subtree(root_node, em)
     atoms = ",\n        ".join(em.atoms)

@@ -263,7 +263,7 @@ def _rule(node: ir.Formula, index: Index) -> Signal:
 
 def _signal(node: ir.Formula, index: Index) -> Signal:
     """A subformula with several parents gets one operator (:mod:`tbtc.online.share`)."""
-    return _memo_signal(node, index)
+    return _memo_signal(node, index if isinstance(index, _Index) else _Index(index))
 
 
 class _Index(dict):

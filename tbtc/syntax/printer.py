@@ -52,6 +52,14 @@ def _operand_prec(node: A.Binary) -> tuple[int, int]:
     return p, p + 1
 
 
+MAX_INDENT = 160
+"""Indentation stops growing here: 10⁴ nested seqs would otherwise print O(depth²) spaces."""
+
+
+def _deeper(indent: int) -> int:
+    return indent + 4 if indent < MAX_INDENT else indent
+
+
 def format_node(node, need: int = 0, indent: int = 0) -> str:
     """One node as text, parenthesised when its precedence is below ``need``."""
     text = _fmt(node, indent)
@@ -115,7 +123,7 @@ def _(node: A.Binary, indent):
         if not (isinstance(cur.left, A.Binary) and _prec(cur.left) >= lp):
             break
         cur = cur.left
-    inner = indent + 4
+    inner = _deeper(indent)
     first = format_node(cur.left, lp, inner)
     rights = [(c.op, format_node(c.right, r, inner)) for c, r in reversed(spine)]
     inline = first + "".join(f" {op.symbol} {t}" for op, t in rights)
@@ -149,14 +157,14 @@ def _(node: A.TreeCall, indent):
     if node.params:
         params = "[" + ", ".join(format_node(p) for p in node.params) + "]"
     head = node.kind.value + params
-    inner = indent + 4
+    inner = _deeper(indent)
     # each child formatted once (twice per level would be 2^depth): see the Binary rule
     texts = [format_node(a, 0, inner) for a in node.args]
-    inline = f"{head}({', '.join(texts)})"
-    if indent + len(inline) <= WIDTH and "\n" not in inline:
-        return inline
-    args = [" " * inner + t for t in texts]
-    return f"{head}(\n" + ",\n".join(args) + "\n" + " " * indent + ")"
+    width = len(head) + 2 + sum(len(t) + 2 for t in texts) - 2
+    if indent + width <= WIDTH and not any("\n" in t for t in texts):   # lengths first:
+        return f"{head}({', '.join(texts)})"                           # no O(n) scans
+    pad = ",\n" + " " * inner
+    return f"{head}(\n" + " " * inner + pad.join(texts) + "\n" + " " * indent + ")"
 
 
 # ------------------------------------------------------------------ statements
