@@ -135,11 +135,12 @@ def _lower(prog: _Program, overrides: dict[str, float], file: str) -> ir.Spec:
                     tree = elab.as_tree(elab.value(body, {}), body.span)
                     too_big = check_tree_size(name, tree, stmt.name_span)
                     if too_big is not None:
-                        elab.failed.add(name)
                         raise Fail(too_big)
                     tbts.append(ir.TreeDecl(name, tree, stmt.name_span))
                     elab.define_tree(name, tree)
         except Fail as fail:
+            if isinstance(stmt, A.TbtStmt):      # its users stay silent (Elaborator.name)
+                elab.failed.add(stmt.name)
             if fail.diag is not None and fail.diag not in diags:
                 diags.append(fail.diag)
     if diags:

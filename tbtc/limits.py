@@ -104,6 +104,9 @@ CODEGEN_DEPTH = 150
 """Nesting the generated Python module takes: it recurses once per level at run time on an
 ordinary stack, and Python's parser refuses expressions nested ~200 deep."""
 
+ATOM_NODES = 100_000
+"""Nodes of one predicate's expression as generated Python writes it (shared ones copied)."""
+
 JSON_NODES = 1_000_000
 """Nodes of the JSON IR, which writes shared subtrees out in full."""
 
@@ -117,6 +120,13 @@ def refuse_for_target(target: str, tree: ir.Node, name: str) -> None:
             f"`--target {target}` writes `{name}` as code nested {tree.depth:,} levels deep",
             CODEGEN_DEPTH, None, "evaluate it with `tbtc eval`/`tbtc monitor`, which take "
             f"nesting up to {MAX_DEPTH:,}")])
+    if target != "json":                 # python writes each atom's expression out in full
+        for node in walk(tree):
+            if isinstance(node, ir.Compare) and _expanded_nodes(node, ATOM_NODES) > ATOM_NODES:
+                raise TbtCheckError([too_large(
+                    f"`--target {target}` writes an expression of `{name}` out in more than "
+                    f"{ATOM_NODES:,} nodes (shared subexpressions are copied)", ATOM_NODES,
+                    node.span, "evaluate it with `tbtc eval`/`tbtc monitor`, which share them")])
     if target == "json" and _expanded_nodes(tree, JSON_NODES) > JSON_NODES:
         raise TbtCheckError([too_large(
             f"the JSON IR of `{name}` writes out more than {JSON_NODES:,} nodes "
