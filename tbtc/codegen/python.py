@@ -42,6 +42,7 @@ from tbtc.codegen._prelude import PRELUDE, RUNTIME, rules_source, sample_rules_s
 from tbtc.codegen.literals import docstring
 from tbtc.eval.facts import horizon
 from tbtc.eval.nan import message_parts, predicates
+from tbtc.limits import refuse_for_target
 
 __all__ = ["generate_python"]
 
@@ -390,6 +391,7 @@ def generate_python(spec: ir.Spec, tree: str | None = None) -> str:
     """
     name = tree or spec.default_tree_name()
     root_node = spec.tree(name)
+    refuse_for_target("python", root_node, name)
     em = _Emitter()
     root = _subtree(root_node, em)
     atoms = ",\n        ".join(em.atoms)

@@ -51,6 +51,7 @@ from typing import Callable
 import numpy as np
 
 from tbtc import ir
+from tbtc.deep import deep_if
 from tbtc.eval.expr import ARITH, FUNCS
 from tbtc.eval.nan import nan_error, predicates
 from tbtc.errors import TraceError
@@ -77,7 +78,7 @@ class _Context:
     def __init__(self, columns: Mapping[str, np.ndarray], length: int) -> None:
         self.columns = columns
         self.n = length
-        self.memo: dict[tuple, float] = {}
+        self.memo: dict[tuple, float] = {}     # by id: the IR is a DAG of shared nodes
 
     def column(self, name: str) -> np.ndarray:
         try:
@@ -109,33 +110,41 @@ class _Context:
 _ARITH, _FUNCS = ARITH, FUNCS
 
 
-@functools.singledispatch
 def _expr(node: ir.Expr, ctx: _Context, k: int) -> np.float64:
-    """The value of an expression at sample k."""
+    """The value of an expression at sample k (memoized: an expression macro used twice
+    is one shared node)."""
+    key = ("e", id(node), k)
+    if key not in ctx.memo:
+        ctx.memo[key] = _expr_rule(node, ctx, k)
+    return ctx.memo[key]  # type: ignore[return-value]
+
+
+@functools.singledispatch
+def _expr_rule(node: ir.Expr, ctx: _Context, k: int) -> np.float64:
     raise TypeError(f"not an expression node: {type(node).__name__}")
 
 
-@_expr.register
+@_expr_rule.register
 def _(node: ir.Num, ctx: _Context, k: int) -> np.float64:
     return np.float64(node.value)
 
 
-@_expr.register
+@_expr_rule.register
 def _(node: ir.Var, ctx: _Context, k: int) -> np.float64:
     return np.float64(ctx.column(node.name)[k])
 
 
-@_expr.register
+@_expr_rule.register
 def _(node: ir.Neg, ctx: _Context, k: int) -> np.float64:
     return np.negative(_expr(node.arg, ctx, k))
 
 
-@_expr.register
+@_expr_rule.register
 def _(node: ir.BinOp, ctx: _Context, k: int) -> np.float64:
     return _ARITH[node.op](_expr(node.left, ctx, k), _expr(node.right, ctx, k))
 
 
-@_expr.register
+@_expr_rule.register
 def _(node: ir.Call, ctx: _Context, k: int) -> np.float64:
     return _FUNCS[node.func](*(_expr(a, ctx, k) for a in node.args))
 
@@ -356,8 +365,8 @@ def _evaluate(node: ir.Formula | ir.Tree, cols: dict[str, np.ndarray], n: int,
     with np.errstate(all="ignore"):
         _check_nan(node, ctx)
         if isinstance(node, ir.TREE_TYPES):
-            return ctx.tree(node, lo, hi)
-        return ctx.formula(node, lo, hi)
+            return deep_if(node.depth, ctx.tree, node, lo, hi)
+        return deep_if(node.depth, ctx.formula, node, lo, hi)
 
 
 def formula_robustness(phi: ir.Formula, columns: Mapping[str, np.ndarray],

@@ -23,12 +23,14 @@ N streams at once: :class:`tbtc.online.batch.BatchMonitor`.
 """
 from __future__ import annotations
 
+import functools
 import math
 from array import array
 
 import numpy as np
 
 from tbtc import ir
+from tbtc.deep import SHALLOW, call_deep
 from tbtc.eval.offline import Segment, evaluate
 from tbtc.online.batch import VERDICTS, BatchMonitor, Cohort, box
 from tbtc.online.bounds import float_interval
@@ -61,6 +63,11 @@ class Monitor:
         self._fast = compile_reader(spec.signals)
         self._box = box(spec)
         self._guard = guard(self.tree, self.names)
+        if self.tree.depth > SHALLOW:
+            # operators recurse once per level: a deep tree steps on the deep thread, and
+            # only a deep one (a shallow tree's update pays nothing for it)
+            for name in ("reset", "update", "interval", "segments"):
+                setattr(self, name, functools.partial(call_deep, getattr(self, name)))
         self.reset()
 
     def reset(self) -> None:
