@@ -93,9 +93,11 @@ def run_case(name: str, spec, grid: Grid, demos: list[dict], peers: int,
         peer = f"{np.median(peer_t):>9.3f}{peer_note:>7}{ratio:>9.0f}×"
     else:
         peer = f"{'—':>9}{'':>7}{'—':>10}"
+    check = (f"COSTS DIFFER at {mismatch}" if mismatch else
+             "peer unproven: costs not compared" if peer_note else
+             "costs equal" if peer_t else "")
     print(f"{name:<34}{np.median(t):>9.4f}{np.percentile(t, 95):>9.4f}{peer}"
-          f"{peak:>9.1f}{states:>7}   " + ("costs equal" if not mismatch and peer_t else
-                                          f"COSTS DIFFER at {mismatch}" if mismatch else ""))
+          f"{peak:>9.1f}{states:>7}   {check}")
     if mismatch:
         raise SystemExit("a cost differs from the peer's: a bug")
 
