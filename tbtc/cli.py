@@ -447,6 +447,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         print("tbtc: error: out of memory; try a shorter trace or a smaller spec",
               file=sys.stderr)
         return ExitStatus.BAD_INPUT
+    except RecursionError:                # a walk the deep thread does not cover: too deep
+        print("tbtc: error: spec too large: it nests deeper than tbtc can walk here; split "
+              "long chains and deep nesting into named lets", file=sys.stderr)
+        return ExitStatus.BAD_INPUT
     except Exception as err:              # a bug: one paragraph, not a traceback
         if os.environ.get("TBTC_DEBUG"):
             raise

@@ -143,7 +143,7 @@ def test_tree_selection():
     two = check_text(HEAD + "tbt a = b\ntbt main = b\n")
     assert two.default_tree_name() == "main"
     many = check_text(HEAD + "tbt a = b\ntbt c = b\n")
-    with pytest.raises(UsageError, match="choose one with --tree"):
+    with pytest.raises(UsageError, match="choose one with tree=NAME"):
         many.tree()
     with pytest.raises(UsageError, match="no tree called `zz`"):
         many.tree("zz")
