@@ -160,11 +160,16 @@ def test_unbounded_repeat_is_drawn() -> None:
          settings=FOUND)
 
 
-def test_shrinking_finds_the_smallest_sequence() -> None:
-    tree = find(trees(SIGS), lambda t: isinstance(t, ir.Sequence))
-    assert len(tree.children) == 2
+def test_the_smallest_sequence_is_drawn() -> None:
+    # Found by generation alone (FOUND has no shrink phase and no database): a law about what
+    # the strategy draws, not about how well hypothesis's shrinker does on a given release.
     atoms = (ir.Compare, ir.BoolVar, ir.BoolConst)
-    assert all(isinstance(k, ir.Leaf) and isinstance(k.formula, atoms) for k in tree.children)
+    tree = find(trees(SIGS),
+                lambda t: isinstance(t, ir.Sequence) and len(t.children) == 2
+                and all(isinstance(k, ir.Leaf) and isinstance(k.formula, atoms)
+                        for k in t.children),
+                settings=FOUND)
+    assert len(tree.children) == 2
 
 
 # --------------------------------------------------------------------- traces
