@@ -6,6 +6,7 @@ import sys
 from pathlib import Path
 
 import pytest
+from budget import IN_CI
 
 from tbtc.cli import main
 
@@ -133,14 +134,16 @@ def test_compile_milp_writes_a_model_any_solver_reads(tmp_path, capsys, target):
     out = tmp_path / f"grid.{target}"
     grid = str(ROOT / "specs" / "gridworld.tbt")
     gmap = str(ROOT / "examples" / "maps" / "grid10.txt")
-    assert main(["compile", grid, "--target", target, "--length", "20", "--model",
+    # HiGHS needs 15-30 s for the 20-step model and about 1 s for 8 steps (same optimum)
+    length = 20 if IN_CI else 8
+    assert main(["compile", grid, "--target", target, "--length", str(length), "--model",
                  f"grid:{gmap}", "-o", str(out)]) == 0
     h = highspy.Highs()
     h.setOptionValue("output_flag", False)
     h.readModel(str(out))
     h.run()
     assert h.modelStatusToString(h.getModelStatus()) == "Optimal"
-    # max robustness over 20 free-start steps: stand on the goal, away from obstacles -> 0.5
+    # max robustness over the free-start steps: stand on the goal, away from obstacles -> 0.5
     assert h.getInfo().objective_function_value == pytest.approx(-0.5)
 
 
