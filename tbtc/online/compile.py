@@ -28,12 +28,14 @@ Compiled = Callable[[Mapping[str, object]], object]
 Key = Callable[[str], object]         # a signal's name -> its key in a row
 
 
+# On a tie these return b, as np.minimum / np.maximum do: min(0.0, -0.0) is -0.0 in both
+# engines, so atan2(0, min(x, y)) cannot be 0 here and π in numpy.
 def _fmin(a: float, b: float) -> float:
-    return a if a <= b else b if b < a else math.nan
+    return a if a < b else b if b <= a else math.nan
 
 
 def _fmax(a: float, b: float) -> float:
-    return a if a >= b else b if b > a else math.nan
+    return a if a > b else b if b >= a else math.nan
 
 
 def _quiet(f: Callable[..., np.ndarray]) -> Callable[..., np.ndarray]:
