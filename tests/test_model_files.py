@@ -53,7 +53,8 @@ def test_a_hostile_lti_json_is_a_model_error(tmp_path: Path, text: str, match: s
         LTI.from_file(lti_json(tmp_path, text))
 
 
-@pytest.mark.parametrize("data", [b"\xff\xfe{", os.urandom(64) + b"\xff"])
+@pytest.mark.parametrize("data", [b"\xff\xfe{", bytes(range(128, 256)) + b"\xff"],
+                         ids=["bom-utf16", "high-bytes"])
 def test_an_lti_file_that_is_not_utf8_is_a_model_error(tmp_path: Path, data: bytes) -> None:
     with pytest.raises(ModelError, match="not UTF-8"):
         LTI.from_file(lti_json(tmp_path, data))
