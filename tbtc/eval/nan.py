@@ -56,9 +56,13 @@ def predicates(node: ir.Formula | ir.Tree) -> tuple[Atom, ...]:
     ['>']
     """
     seen: dict[Atom, None] = {}
+    visited: set[int] = set()
     stack = [node]
     while stack:                           # iterative: specs may nest deeply
         n = stack.pop()
+        if id(n) in visited:               # a shared subterm: its predicates are in already
+            continue
+        visited.add(id(n))
         if isinstance(n, (ir.BoolVar, ir.Compare)):
             seen.setdefault(n, None)
         else:
@@ -66,47 +70,74 @@ def predicates(node: ir.Formula | ir.Tree) -> tuple[Atom, ...]:
     return tuple(seen)
 
 
-def _finite(e: ir.Expr) -> bool:
-    """e is finite whenever its signals are."""
+_BOUNDED = (ir.Func.ABS, ir.Func.MIN, ir.Func.MAX, ir.Func.SIN, ir.Func.COS, ir.Func.TAN,
+            ir.Func.ATAN2)
+
+
+def _expr_children(e: ir.Expr) -> tuple[ir.Expr, ...]:
     match e:
-        case ir.Num(value=v):
-            return math.isfinite(v)
-        case ir.Var():
-            return True
         case ir.Neg(arg=a):
-            return _finite(a)
-        case ir.Call(func=ir.Func.ABS | ir.Func.MIN | ir.Func.MAX | ir.Func.SIN | ir.Func.COS
-                     | ir.Func.TAN | ir.Func.ATAN2, args=args):
-            return all(_finite(a) for a in args)
-    return False
+            return (a,)
+        case ir.BinOp(left=a, right=b):
+            return (a, b)
+        case ir.Call(args=args):
+            return tuple(args)
+    return ()
 
 
-def _sure(e: ir.Expr) -> bool:
-    """e is never NaN (but may overflow to ±∞) whenever its signals are finite."""
-    if _finite(e):
-        return True
-    match e:
-        case ir.Num(value=v):
-            return not math.isnan(v)
-        case ir.Neg(arg=a) | ir.Call(func=ir.Func.EXP | ir.Func.DEG | ir.Func.RAD, args=(a,)):
-            return _sure(a)
-        case ir.Call(func=ir.Func.ABS | ir.Func.MIN | ir.Func.MAX | ir.Func.HYPOT
-                     | ir.Func.ATAN2, args=args):
-            return all(_sure(a) for a in args)
-        case ir.BinOp(op=ir.ArithOp.ADD | ir.ArithOp.SUB, left=a, right=b):
-            return (_finite(a) and _sure(b)) or (_sure(a) and _finite(b))   # no ∞ − ∞
-        case ir.BinOp(op=ir.ArithOp.MUL, left=a, right=b):                  # no 0 · ∞
-            return (_finite(a) and _finite(b)) or any(
-                isinstance(c, ir.Num) and c.value != 0 and math.isfinite(c.value) and _sure(d)
-                for c, d in ((a, b), (b, a)))
-    return False
+def _facts(root: ir.Expr) -> dict[int, tuple[bool, bool]]:
+    """(finite, sure) of every node below ``root``, children first, each node once (an
+    explicit stack: expressions may nest 10⁴ deep and share subterms).
+
+    finite: e is finite whenever its signals are; sure: e is never NaN (but may overflow
+    to ±∞) whenever its signals are finite."""
+    out: dict[int, tuple[bool, bool]] = {}
+    stack: list[tuple[ir.Expr, bool]] = [(root, False)]
+    while stack:
+        e, ready = stack.pop()
+        if id(e) in out:
+            continue
+        kids = _expr_children(e)
+        if not ready:
+            stack.append((e, True))
+            stack.extend((k, False) for k in kids if id(k) not in out)
+            continue
+        fin = {id(k): out[id(k)][0] for k in kids}
+        sure = {id(k): out[id(k)][1] for k in kids}
+        match e:
+            case ir.Num(value=v):
+                f, s = math.isfinite(v), not math.isnan(v)
+            case ir.Var():
+                f, s = True, True
+            case ir.Neg(arg=a):
+                f, s = fin[id(a)], sure[id(a)]
+            case ir.Call(func=func, args=args) if func in _BOUNDED:
+                f = all(fin[id(k)] for k in args)
+                s = f or (func in (ir.Func.ABS, ir.Func.MIN, ir.Func.MAX, ir.Func.ATAN2)
+                          and all(sure[id(k)] for k in args))
+            case ir.Call(func=ir.Func.HYPOT, args=args):
+                f, s = False, all(sure[id(k)] for k in args)
+            case ir.Call(func=ir.Func.EXP | ir.Func.DEG | ir.Func.RAD, args=(a,)):
+                f, s = False, sure[id(a)]
+            case ir.BinOp(op=ir.ArithOp.ADD | ir.ArithOp.SUB, left=a, right=b):
+                f = False
+                s = (fin[id(a)] and sure[id(b)]) or (sure[id(a)] and fin[id(b)])  # no ∞ − ∞
+            case ir.BinOp(op=ir.ArithOp.MUL, left=a, right=b):                      # no 0 · ∞
+                f = False
+                s = (fin[id(a)] and fin[id(b)]) or any(
+                    isinstance(c, ir.Num) and c.value != 0 and math.isfinite(c.value)
+                    and sure[id(d)] for c, d in ((a, b), (b, a)))
+            case _:
+                f, s = False, False
+        out[id(e)] = (f, s)
+    return out
 
 
 def nan_prone(atom: Atom) -> bool:
     """Whether the predicate can be NaN on a sample of finite values.
 
     ρ(e1 ~ e2) is a difference of e1 and e2 (or its absolute value): never NaN when
-    one side is finite and the other never NaN (:func:`_finite`, :func:`_sure`: no
+    one side is finite and the other never NaN (:func:`_facts`: no
     sqrt, log, ``/`` or ``^``, no ∞ − ∞ or 0 · ∞ inside).
 
     >>> nan_prone(ir.Compare(ir.Cmp.LT, ir.Call(ir.Func.ABS, (ir.BinOp(ir.ArithOp.SUB,
@@ -118,7 +149,8 @@ def nan_prone(atom: Atom) -> bool:
     if isinstance(atom, ir.BoolVar):
         return False
     a, b = atom.left, atom.right
-    return not ((_finite(a) and _sure(b)) or (_sure(a) and _finite(b)))
+    fa, fb = _facts(a)[id(a)], _facts(b)[id(b)]
+    return not ((fa[0] and fb[1]) or (fa[1] and fb[0]))
 
 
 def _text(node: ir.Expr | ir.Formula) -> str:
@@ -129,8 +161,12 @@ def _text(node: ir.Expr | ir.Formula) -> str:
 def _cause(e: ir.Expr) -> str | None:
     """What makes NaN in ``e`` (the first NaN-prone operation in pre-order), with a guard."""
     stack = [e]
+    visited: set[int] = set()
     while stack:
         n = stack.pop()
+        if id(n) in visited:
+            continue
+        visited.add(id(n))
         match n:
             case ir.Call(func=ir.Func.SQRT, args=(a,)):
                 return f"sqrt of a negative number? guard it, e.g. sqrt(max({_text(a)}, 0))"
