@@ -117,21 +117,21 @@ def refuse_for_target(target: str, tree: ir.Node, name: str) -> None:
 
     if tree.depth > CODEGEN_DEPTH:
         raise TbtCheckError([too_large(
-            f"`--target {target}` writes `{name}` as code nested {tree.depth:,} levels deep",
+            f"the {target} target writes `{name}` as code nested {tree.depth:,} levels deep",
             CODEGEN_DEPTH, None, "evaluate it with `tbtc eval`/`tbtc monitor`, which take "
             f"nesting up to {MAX_DEPTH:,}")])
     if target != "json":                 # python writes each atom's expression out in full
         for node in walk(tree):
             if isinstance(node, ir.Compare) and _expanded_nodes(node, ATOM_NODES) > ATOM_NODES:
                 raise TbtCheckError([too_large(
-                    f"`--target {target}` writes an expression of `{name}` out in more than "
+                    f"the {target} target writes an expression of `{name}` out in more than "
                     f"{ATOM_NODES:,} nodes (shared subexpressions are copied)", ATOM_NODES,
                     node.span, "evaluate it with `tbtc eval`/`tbtc monitor`, which share them")])
     if target == "json" and _expanded_nodes(tree, JSON_NODES) > JSON_NODES:
         raise TbtCheckError([too_large(
             f"the JSON IR of `{name}` writes out more than {JSON_NODES:,} nodes "
             "(shared subformulas are copied)", JSON_NODES, None,
-            "use --target python, or share fewer macros")])
+            "generate Python instead of JSON, or share fewer macros")])
 
 
 def _expanded_nodes(root: ir.Node, cap: int) -> int:

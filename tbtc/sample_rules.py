@@ -149,8 +149,7 @@ def check_value(value, rule, allow):
                           "the signal is declared int; write a whole number")
     if not allow and lo is not None and not lo <= value <= hi:
         raise SampleError(f"{value!r} is outside the bounds [{lo:g}, {hi:g}] of signal {name!r}",
-                          "pass allow_out_of_bounds=True (--allow-out-of-bounds on the "
-                          "command line) to accept it")
+                          "pass allow_out_of_bounds=True to accept it")
 
 
 def one_value(cell, rule, allow, index=None):

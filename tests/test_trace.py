@@ -259,8 +259,7 @@ def test_out_of_bounds_names_signal_row_value_and_bounds(tmp_path: Path) -> None
     e = error(path)
     assert (e.row, e.column) == (3, "n")
     assert "11.0 is outside the bounds [0, 10] of signal 'n'" in str(e)
-    assert e.hint == ("pass allow_out_of_bounds=True (--allow-out-of-bounds on the command "
-                      "line) to accept it")
+    assert e.hint == "pass allow_out_of_bounds=True to accept it"
     assert load_trace(path, SIGS, allow_out_of_bounds=True)["n"][1] == 11.0
 
 
