@@ -30,6 +30,7 @@ from tbtc.milp.finite import TimeUp, TooLarge, finite_repair
 from tbtc.milp.model import Model, Solution, Status as SolverStatus, VarType
 from tbtc.milp.paths import PathSolver
 from tbtc.milp.problem import CUSHION, Declined, Outcome, RepairProblem, Status, constrain
+from tbtc.milp.solvers import capabilities
 from tbtc.milp.witness import Infeasible, witness_atoms
 
 __all__ = ["FiniteState", "WitnessLandmark", "Landmarks", "ExactMILP", "full_encoding",
@@ -90,8 +91,9 @@ def full_encoding(p: RepairProblem) -> Encoding:
 
 
 def _check_solver(enc: Encoding, p: RepairProblem, landmark: bool) -> None:
-    """l2 with integers is a MIQP, which HiGHS cannot solve: say so before trying."""
-    if p.metric != "l2" or p.solver != "highs":
+    """l2 with integers is a MIQP: say so before trying a solver whose adapter says it
+    cannot solve one (HiGHS)."""
+    if p.metric != "l2" or capabilities(p.solver).MIQP_CAPABLE:
         return
     kinds = enc.model.vtypes()
     choice = np.zeros(kinds.size, dtype=bool)
@@ -100,7 +102,8 @@ def _check_solver(enc: Encoding, p: RepairProblem, landmark: bool) -> None:
     integer = kinds != VarType.CONTINUOUS
     if (not landmark and integer.any()) or (landmark and (integer & ~choice).any()):
         raise SolverUnavailable(
-            "HiGHS cannot solve the mixed-integer quadratic program of an l2 repair"
+            f"solver=\"{p.solver}\" cannot solve the mixed-integer quadratic program of an "
+            "l2 repair"
             + (" with integer signals" if landmark else ""), None,
             "use metric=\"l1\" or metric=\"linf\", method=\"landmark\" on real signals "
             "(an LP/QP), or solver=\"gurobi\"")
@@ -158,7 +161,7 @@ class WitnessLandmark:
     def accepts(p: RepairProblem) -> bool:
         if getattr(p.model, "domain", None) is not None:
             return False          # a domain decides atoms, which only the full encoding knows
-        return not (p.metric == "l2" and p.solver == "highs" and any(
+        return not (p.metric == "l2" and not capabilities(p.solver).MIQP_CAPABLE and any(
             d.type is not ir.SigType.REAL for d in p.signals if d.name in p.governed))
 
     @staticmethod

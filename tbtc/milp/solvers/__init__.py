@@ -6,7 +6,7 @@ from __future__ import annotations
 from tbtc.errors import SolverUnavailable
 from tbtc.milp.model import Model, Solution
 
-__all__ = ["solve", "SOLVERS", "available"]
+__all__ = ["solve", "SOLVERS", "available", "capabilities"]
 
 
 def _adapter(name: str):
@@ -22,6 +22,12 @@ def _adapter(name: str):
 
 
 SOLVERS = ("highs", "gurobi")
+
+
+def capabilities(name: str):
+    """The adapter class of a solver, whose ``MIP_CAPABLE``, ``QP_CAPABLE`` and
+    ``MIQP_CAPABLE`` say what it can solve (without importing the solver's package)."""
+    return _adapter(name)
 
 
 def available(name: str) -> bool:
