@@ -111,3 +111,19 @@ def test_bad_margins_and_time_limits_are_usage_errors():
             repair(spec, trace, margin=margin)
     with pytest.raises(UsageError, match="time_limit"):
         repair(spec, trace, time_limit=-1.0)
+
+
+def test_the_time_limit_holds_on_a_grid_too():
+    """The finite-state search polls the deadline every layer: a long demo stops on time."""
+    spec = tbtc.load(GRID_SPEC)
+    rng = np.random.default_rng(0)
+    steps = rng.integers(0, 2, 20000)
+    xs = np.clip(np.cumsum(steps), 0, 9).astype(float)
+    demo = {"x": np.r_[0.0, xs[:-1]], "y": np.zeros(20000)}
+    limit = 0.2
+    t0 = time.perf_counter()
+    res = repair(spec, demo, Grid.from_file(GRID_MAP), time_limit=limit)
+    assert time.perf_counter() - t0 <= 1.1 * limit + 0.5 + 0.5   # + building the inputs
+    assert res.status in (Status.TIME_LIMIT, Status.REPAIRED)
+    if res.status is Status.TIME_LIMIT:
+        assert "deadline" in res.message and not res.ok
