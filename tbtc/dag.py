@@ -101,11 +101,16 @@ def memo_walk(fn: Callable[..., T], share: Callable[[T], T] | None = None) -> Ca
         top = memo is None
         if top:
             memo = _active.memo = {}
+            # wrap a node with several parents on its first handout too: the first parent
+            # must not hold the bare operator, which steps on every call
+            _active.shared = shared(node) if share is not None else frozenset()
         try:
             key = (id(node), args)
             hit = memo.get(key)
             if hit is None:
-                hit = memo[key] = [node, fn(node, *args), False]
+                result = fn(node, *args)
+                wrapped = share is not None and id(node) in _active.shared
+                hit = memo[key] = [node, share(result) if wrapped else result, wrapped]
             elif share is not None and not hit[2]:
                 hit[1], hit[2] = share(hit[1]), True
             return hit[1]
