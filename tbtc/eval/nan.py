@@ -20,6 +20,7 @@ from collections.abc import Iterable, Mapping
 import numpy as np
 
 from tbtc import ir
+from tbtc.dag import children
 from tbtc.errors import EvaluationError
 from tbtc.eval.expr import atom_values
 from tbtc.syntax.printer import print_node
@@ -29,22 +30,6 @@ __all__ = ["Atom", "predicates", "nan_prone", "nan_error", "message_parts", "fir
 
 Atom = ir.BoolVar | ir.Compare
 _TEXT_LIMIT = 72
-
-
-def _children(node: ir.Formula | ir.Tree) -> tuple:
-    match node:
-        case ir.Leaf(formula=f):
-            return (f,)
-        case ir.Sequence(children=kids) | ir.Fallback(children=kids) | \
-                ir.Parallel(children=kids):
-            return kids
-        case ir.Timeout(child=kid) | ir.Repeat(child=kid):
-            return (kid,)
-        case ir.Not(arg=a) | ir.Next(arg=a) | ir.Eventually(arg=a) | ir.Always(arg=a):
-            return (a,)
-        case ir.And() | ir.Or() | ir.Implies() | ir.Iff() | ir.Until():
-            return (node.left, node.right)
-    return ()
 
 
 def predicates(node: ir.Formula | ir.Tree) -> tuple[Atom, ...]:
@@ -66,23 +51,12 @@ def predicates(node: ir.Formula | ir.Tree) -> tuple[Atom, ...]:
         if isinstance(n, (ir.BoolVar, ir.Compare)):
             seen.setdefault(n, None)
         else:
-            stack.extend(reversed(_children(n)))
+            stack.extend(reversed(tuple(children(n))))
     return tuple(seen)
 
 
 _BOUNDED = (ir.Func.ABS, ir.Func.MIN, ir.Func.MAX, ir.Func.SIN, ir.Func.COS, ir.Func.TAN,
             ir.Func.ATAN2)
-
-
-def _expr_children(e: ir.Expr) -> tuple[ir.Expr, ...]:
-    match e:
-        case ir.Neg(arg=a):
-            return (a,)
-        case ir.BinOp(left=a, right=b):
-            return (a, b)
-        case ir.Call(args=args):
-            return tuple(args)
-    return ()
 
 
 def _facts(root: ir.Expr) -> dict[int, tuple[bool, bool]]:
@@ -97,7 +71,7 @@ def _facts(root: ir.Expr) -> dict[int, tuple[bool, bool]]:
         e, ready = stack.pop()
         if id(e) in out:
             continue
-        kids = _expr_children(e)
+        kids = tuple(children(e))
         if not ready:
             stack.append((e, True))
             stack.extend((k, False) for k in kids if id(k) not in out)

@@ -126,17 +126,22 @@ def _state(phi: ir.Formula, key: Key) -> Compiled:
                                   np.maximum(-b(row), a(row)))
 
 
+def _batched(vector: Compiled, n: int) -> Compiled:
+    """A state formula's values as a fresh array of the batch's n streams."""
+    def value(row):
+        out = np.empty(n)
+        out[:] = vector(row)
+        return out
+    return value
+
+
 def _flat(atom: ir.Formula, n: int, key: Key) -> Compiled:
     """A state formula that shares subformulas or nests deeply: one step per distinct node
     (:mod:`tbtc.online.flat`) instead of one closure or expression per path."""
     vector, source, scope = flat_state(atom, key, _SCALAR_FUNCS, _ARITH_SOURCE,
                                        _PREDICATE_SOURCE)
     if n > 1:
-        def value(row):
-            out = np.empty(n)
-            out[:] = vector(row)
-            return out
-        return value
+        return _batched(vector, n)
 
     def numpy(row):
         with np.errstate(all="ignore"):
@@ -228,9 +233,5 @@ def _compiled(atom: ir.Formula, n: int, index: tuple[tuple[str, int], ...] | Non
         return _flat(atom, n, key)
     vector = _state(atom, key)
     if n > 1:
-        def value(row):
-            out = np.empty(n)
-            out[:] = vector(row)
-            return out
-        return value
+        return _batched(vector, n)
     return _scalar(atom, vector, key)
