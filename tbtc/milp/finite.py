@@ -36,12 +36,18 @@ from tbtc.milp.automaton import TooLarge, TreeAutomaton, atoms_of
 from tbtc.milp.encode_stl import atom_rho
 from tbtc.passes import signals_of
 
-__all__ = ["FiniteResult", "finite_repair", "TooLarge", "TimeUp", "MAX_STATES", "MAX_BYTES"]
+__all__ = ["FiniteResult", "finite_repair", "TooLarge", "InstanceTooLarge", "TimeUp",
+           "MAX_STATES", "MAX_BYTES"]
 
 MAX_STATES = 20000
 """Automaton states past which a tree is left to the MILP."""
 MAX_BYTES = 1 << 30
 """Back-pointer memory past which an instance is left to the MILP."""
+
+
+class InstanceTooLarge(TooLarge):
+    """The trace × cells × states product is over the memory budget (no method can help:
+    the MILP of such an instance is larger still)."""
 
 
 class TimeUp(Exception):
@@ -180,6 +186,8 @@ def finite_repair(tree: ir.Tree, decls: Mapping[str, ir.SignalDecl],
     f = len(next(iter(domain.values())))
     pred = np.asarray(pred, dtype=np.int64)
     fixed = {k: np.asarray(v, dtype=np.float64) for k, v in original.items() if k not in governed}
+    if n * f * 11 > max_bytes:               # step costs (8 bytes) and the least back-pointers
+        raise InstanceTooLarge(f"{n} steps × {f} cells need more than {max_bytes >> 20} MB")
     cost = step_costs(domain, original, governed, metric)
     inside = np.ones(f, dtype=bool)
     for name, col in domain.items():
@@ -195,7 +203,7 @@ def finite_repair(tree: ir.Tree, decls: Mapping[str, ir.SignalDecl],
     q = len(edges)
     qtype = np.uint16 if q < 1 << 16 else np.int32
     if n * q * f * (1 + np.dtype(qtype).itemsize) > max_bytes:
-        raise TooLarge(f"{n} steps × {f} cells × {q} automaton states need more than "
+        raise InstanceTooLarge(f"{n} steps × {f} cells × {q} automaton states need more than "
                        f"{max_bytes >> 20} MB of back-pointers")
     if not free_start and start is None:
         at = ", ".join(f"{s} = {float(np.asarray(original[s])[0]):g}" for s in governed)

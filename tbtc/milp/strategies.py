@@ -22,11 +22,11 @@ import time
 import numpy as np
 
 from tbtc import ir
-from tbtc.errors import SolverUnavailable
+from tbtc.errors import SolverUnavailable, UsageError
 from tbtc.eval.offline import evaluate
 from tbtc.milp.encode import Encoding, encode, encode_atoms, solve_exact
 from tbtc.milp.encode_landmark import fixings, witnesses
-from tbtc.milp.finite import TimeUp, TooLarge, finite_repair
+from tbtc.milp.finite import InstanceTooLarge, TimeUp, TooLarge, finite_repair
 from tbtc.milp.model import Model, Solution, Status as SolverStatus, VarType
 from tbtc.milp.paths import PathSolver
 from tbtc.milp.problem import CUSHION, Declined, Outcome, RepairProblem, Status, constrain
@@ -62,6 +62,9 @@ class FiniteState:
         try:
             found = finite_repair(p.node, p.decls, p.columns, p.model.domain(), p.model.steps(),
                                   p.governed, p.metric, p.level, p.free_start, p.deadline)
+        except InstanceTooLarge as why:
+            raise UsageError(f"repair too large: {why}", None, "repair shorter pieces of the "
+                             "trace, or a smaller map") from None
         except TooLarge as why:
             raise Declined(str(why)) from None
         except TimeUp as why:
