@@ -18,7 +18,8 @@ Printed per length: median and p95 wall time of ``tbtc.repair`` (the paper's fig
 witness walk and its atom rows (:mod:`tbtc.milp.witness`: the first landmark, without
 encoding the formulas), the full encoding, landmark witnesses and fixings (only when
 the first landmark fails), the dynamics rows, model translation, HiGHS, the rest),
-statuses, costs, ρ before/after and the model size.  The peer, in the same run and on
+statuses, costs next to the proven lower bound (:mod:`tbtc.milp.bound`: the repair without
+dynamics), ρ before/after and the model size.  The peer, in the same run and on
 the same demos: the same first landmark solved through the full encoding (every
 formula encoded, its binaries fixed by the landmark — how ``repair`` solved it before the
 witness walk, and still does when that landmark fails); the script checks both costs
@@ -44,7 +45,9 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
 import tbtc  # noqa: E402
+import tbtc.milp.problem as problem_module  # noqa: E402
 import tbtc.milp.repair as repair_module  # noqa: E402
+import tbtc.milp.strategies as strategies_module  # noqa: E402
 from tbtc.eval.offline import evaluate  # noqa: E402
 from tbtc.milp.dynamics import Dubins  # noqa: E402
 from tbtc.milp.encode import DEFAULT_MARGIN, encode, solve_exact  # noqa: E402
@@ -130,8 +133,10 @@ class Phases:
     def __init__(self) -> None:
         self.t: dict[str, float] = defaultdict(float)
         self.highs = 0.0
-        for name in self.NAMES:
-            setattr(repair_module, name, self._wrap(name, getattr(repair_module, name)))
+        for name in self.NAMES:                # wherever the repair's modules call it
+            for module in (repair_module, strategies_module, problem_module):
+                if hasattr(module, name):
+                    setattr(module, name, self._wrap(name, getattr(module, name)))
 
     def _wrap(self, name: str, fn):
         @functools.wraps(fn)
@@ -241,8 +246,9 @@ def main() -> None:
     for steps, results in details.items():
         print(f"\n{steps} steps: cost (l1) and ρ before → after per demo")
         for r, wrong in results:
-            print(f"  {r.status:<10} cost {r.cost:8.3f}   ρ {r.robustness_before:+.3f} → "
-                  f"{r.robustness_after:+.4f}   landmarks {r.landmarks_tried}   ({wrong})")
+            bound = "" if r.bound is None else f"   bound {r.bound:7.3f}"
+            print(f"  {r.status:<10} cost {r.cost:8.3f}{bound}   ρ {r.robustness_before:+.3f} "
+                  f"→ {r.robustness_after:+.4f}   landmarks {r.landmarks_tried}   ({wrong})")
 
 
 if __name__ == "__main__":

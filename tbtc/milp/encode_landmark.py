@@ -5,7 +5,7 @@ the choice a given trace makes (the trace-repair "landmarks" of the seed
 paper): the tree's split points, fallback start and child, par choice and
 repetition counts from a witness segmentation (:mod:`tbtc.eval.segments`),
 and every disjunction, eventually/until witness and abs/min/max/polygon side
-from the argmax on the trace (ties to the first).  Groups of tree nodes off
+from the argmax on the trace (ties to the first, for an eventually to the last).  Groups of tree nodes off
 the witness path get no choice (all zero).  With all binaries fixed the
 model is an LP over the continuous states (integer states, e.g. grid cells,
 stay integral).
@@ -113,10 +113,18 @@ def witnesses(groups: Iterable[Group], columns: Mapping[str, np.ndarray],
         if kind in TREE_KINDS or (kind in EXPR_KINDS and not expressions) or g.values is None:
             continue
         values = g.values(cols if kind in EXPR_KINDS else sig)[list(g.options)]
-        best = int(np.argmax(values))
+        best = _latest_argmax(values) if kind == "F" else int(np.argmax(values))
         for k, j in enumerate(g.binaries):   # a two-way max has one binary: option 0 at 1
             out[int(j)] = 1.0 if k == best else 0.0
     return out
+
+
+def _latest_argmax(values: np.ndarray) -> int:
+    """The last of the best options: an eventually's witness among equal samples is the
+    latest, which leaves a repair the most samples to get there (a demonstration that
+    stops short of the goal ties on every sample after it stops; the first of them would
+    make the repair reach the goal by the moment it stopped)."""
+    return int(values.size - 1 - np.argmax(values[::-1]))
 
 
 def fixings(groups: Iterable[Group], segments: Iterable[Segment],

@@ -62,6 +62,7 @@ import numpy as np
 from tbtc import ir
 from tbtc.errors import RepairFailed, SolverUnavailable, UsageError
 from tbtc.eval.offline import evaluate
+from tbtc.milp.bound import describe_node, separable_bound, unsatisfiable_part
 from tbtc.milp.dynamics import Dynamics
 from tbtc.milp.encode import DEFAULT_MARGIN, DEFAULT_SIDES
 from tbtc.milp.problem import (CUSHION, METRICS, Declined, Outcome, RepairProblem, Status,
@@ -241,11 +242,38 @@ def repair(spec: ir.Spec, trace: Trace | Mapping[str, np.ndarray], model: Dynami
     if before >= margin and off is None:
         return result(Outcome(Status.UNCHANGED, p.trace, bound=0.0,
                               message=f"ρ = {before:g} ≥ margin {margin:g} already"))
-    if method == "landmark":
-        return result(_landmark_chain(p))
-    if method == "milp" or p.finite:
+    if p.finite:
         return result(_exact_chain(p))
-    return result(_auto_chain(p))
+    sep = separable_bound(p.node, p.decls, p.columns, p.governed, p.metric, p.margin,
+                          p.free_start, p.deadline)
+    if sep is not None and sep.value == math.inf:
+        return result(Outcome(Status.INFEASIBLE, stats={"bound_time": sep.seconds},
+                              message=_unsatisfiable(p), bound=math.inf))
+    chain = {"landmark": _landmark_chain, "milp": _exact_chain}.get(method, _auto_chain)
+    out = chain(p)
+    if sep is not None:
+        out.stats["separable_bound"] = sep.value
+        out.stats["bound_time"] = sep.seconds
+        if out.status is Status.REPAIRED:
+            out.bound = max(sep.value, out.bound if out.bound is not None else 0.0)
+    return result(out)
+
+
+def _unsatisfiable(p: RepairProblem) -> str:
+    """Why no trace can satisfy the tree, found without the dynamics: the part of the
+    tree that no trace within the signals' bounds satisfies, or the recorded start."""
+    free = separable_bound(p.node, p.decls, p.columns, p.governed, p.metric, p.margin,
+                           True, p.deadline)
+    if not p.free_start and free is not None and free.value < math.inf:
+        at = ", ".join(f"{s} = {float(p.trace[s][0]):g}" for s in p.governed)
+        return (f"no trace that starts as recorded ({at}) satisfies the tree with "
+                f"ρ ≥ {p.margin:g}, whatever the dynamics; repair with a free start, or "
+                "fix the first sample")
+    part = unsatisfiable_part(p.node, p.decls, p.columns, p.governed, p.margin, p.deadline)
+    where = "the tree" if part is p.node else describe_node(part)
+    return (f"no trace within the signals' declared bounds satisfies {where} with "
+            f"ρ ≥ {p.margin:g}, whatever the dynamics (check its predicates against the "
+            "bounds)")
 
 
 def _exact_chain(p: RepairProblem) -> Outcome:

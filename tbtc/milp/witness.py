@@ -14,6 +14,7 @@ encoder's witnesses read), one numpy step per subformula and set of positions::
     atom                  the positions themselves
     and, G[a, b], G       every operand, every position of the window
     or, F, U, release     the option with the largest value on the trace, per position
+                          (ties: the first; for F the last)
 
 and a requirement that is −∞ on the way (a window past the end, ``false``)
 makes the landmark infeasible.  The encoder collapses a choice without a
@@ -32,7 +33,7 @@ from tbtc.eval.facts import empty_robustness
 from tbtc.eval.segments import Segment
 from tbtc.eval.stl import Signals, suffix_robustness
 from tbtc.milp import encode_tree
-from tbtc.milp.encode_landmark import fixings
+from tbtc.milp.encode_landmark import _latest_argmax, fixings
 from tbtc.milp.encode_stl import Encoder, atom_rho
 from tbtc.milp.model import Model
 from tbtc.passes import negate, nnf
@@ -161,8 +162,8 @@ class _Walk:
                 self.formula(a, self._suffix_argmax(a, e)[P + lo], e)
             case ir.Eventually(lo=lo, hi=hi, arg=a):
                 v = self.values(a, e)
-                best = [p + lo + int(np.argmax(v[np.minimum(np.arange(
-                    p + lo, p + min(hi, max(lo, e - p + 1)) + 1), e + 1)])) for p in P.tolist()]
+                best = [p + lo + _latest_argmax(v[np.minimum(np.arange(
+                    p + lo, p + min(hi, max(lo, e - p + 1)) + 1), e + 1)]) for p in P.tolist()]
                 self.formula(a, np.unique(best), e)
             case ir.Until():
                 self._until(phi, P, e)
@@ -177,14 +178,15 @@ class _Walk:
         entry[2].append(P)
 
     def _suffix_argmax(self, phi: ir.Formula, e: int) -> np.ndarray:
-        """best[q] = the first argmax of ρ(φ, σ^{[·, e]}) over [q, e], for q ∈ [0, e].
+        """best[q] = the last argmax of ρ(φ, σ^{[·, e]}) over [q, e], for q ∈ [0, e]
+        (an eventually's witness: ties to the latest, as :func:`_latest_argmax`).
 
-        The first argmax from q is the first "record from the right" (a value ≥
-        every later one) at or after q: one reversed running minimum of indices.
+        The last argmax from q is the first "strict record from the right" (a value
+        > every later one) at or after q: one reversed running minimum of indices.
         """
         v = self.values(phi, e)[: e + 1]
         later = np.append(np.maximum.accumulate(v[::-1])[::-1][1:], -INF)
-        record = np.where(v >= later, np.arange(e + 1), e + 1)
+        record = np.where(v > later, np.arange(e + 1), e + 1)
         return np.minimum.accumulate(record[::-1])[::-1]
 
     def _until(self, phi: ir.Until, P: np.ndarray, e: int) -> None:
