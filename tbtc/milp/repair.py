@@ -75,7 +75,7 @@ __all__ = ["repair", "RepairResult", "RepairProblem", "Status", "Dynamics", "MET
            "METHODS", "CUSHION", "distance"]
 
 METHODS = ("auto", "milp", "landmark")
-AUTO_BUDGET = 0.15
+AUTO_BUDGET = 0.1
 """Seconds the default method gives the MILP after a landmark, without a time limit."""
 _set_distance = set_distance          # the names the tests and benchmarks have used
 
@@ -249,8 +249,10 @@ def repair(spec: ir.Spec, trace: Trace | Mapping[str, np.ndarray], model: Dynami
     if sep is not None and sep.value == math.inf:
         return result(Outcome(Status.INFEASIBLE, stats={"bound_time": sep.seconds},
                               message=_unsatisfiable(p), bound=math.inf))
-    chain = {"landmark": _landmark_chain, "milp": _exact_chain}.get(method, _auto_chain)
-    out = chain(p)
+    if method == "auto":
+        out = _auto_chain(p, sep.value if sep is not None else 0.0)
+    else:
+        out = _landmark_chain(p) if method == "landmark" else _exact_chain(p)
     if sep is not None:
         out.stats["separable_bound"] = sep.value
         out.stats["bound_time"] = sep.seconds
@@ -309,16 +311,17 @@ def _landmark_chain(p: RepairProblem) -> Outcome:
     return Landmarks.apply(p, skip_first=skip)
 
 
-def _auto_chain(p: RepairProblem) -> Outcome:
+def _auto_chain(p: RepairProblem, bound: float = 0.0) -> Outcome:
     """A verified landmark in LP time, then the MILP improving on it until the time limit
-    (without one, for a short budget: 3× the landmark's time, at least 0.15 s), whose
+    (without one, for a short budget: 3× the landmark's time, at least 0.1 s), whose
     proven bound says how far from the optimum the answer can be."""
     first = _landmark_chain(p)
     if first.status is not Status.REPAIRED:
         if p.expired():
             return first
         return ExactMILP.apply(p)          # landmarks prove nothing: search every choice
-    if p.expired():
+    cost = p.cost(first.trace)
+    if p.expired() or cost <= bound + 1e-6 * max(1.0, abs(bound)):   # proven optimal
         return first
     budget = p.deadline
     if budget is None:
