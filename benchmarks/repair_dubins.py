@@ -24,7 +24,9 @@ the same demos: the same first landmark solved through the full encoding (every
 formula encoded, its binaries fixed by the landmark — how ``repair`` solved it before the
 witness walk, and still does when that landmark fails); the script checks both costs
 agree and prints the time ratio.  ``--profile`` prints the cProfile top functions of
-one repair per length.
+one repair per length.  ``--vs-milp`` instead prints, per demo, the default method's time,
+cost and proven bound next to the MILP's optimum (``--steps 120 --demos 6`` for the README's
+figures).
 """
 from __future__ import annotations
 
@@ -181,8 +183,13 @@ def main() -> None:
     ap.add_argument("--solver", default="highs")
     ap.add_argument("--time-limit", type=float, default=20.0)
     ap.add_argument("--profile", action="store_true")
+    ap.add_argument("--vs-milp", action="store_true",
+                    help="instead: the default method (auto, no time limit) against the "
+                    "MILP's proven optimum, per demo")
     args = ap.parse_args()
     spec = tbtc.load(SPEC)
+    if args.vs_milp:
+        return vs_milp(spec, args)
     phases = Phases()
     rows, splits, details = [], {}, {}
     for steps in args.steps:
@@ -249,6 +256,27 @@ def main() -> None:
             bound = "" if r.bound is None else f"   bound {r.bound:7.3f}"
             print(f"  {r.status:<10} cost {r.cost:8.3f}{bound}   ρ {r.robustness_before:+.3f} "
                   f"→ {r.robustness_after:+.4f}   landmarks {r.landmarks_tried}   ({wrong})")
+
+
+def vs_milp(spec: tbtc.Spec, args) -> None:
+    """The default repair (``method="auto"``, no time limit) next to the MILP optimum."""
+    print(f"Dubins reach-avoid: method=auto (no time limit) vs method=milp "
+          f"(time limit {args.time_limit:g} s), {args.demos} demos per length")
+    print(f"{'steps':>6}{'auto s':>8}{'auto cost':>11}{'bound':>9}{'milp s':>8}"
+          f"{'milp cost':>11}{'auto/opt':>10}")
+    for steps in args.steps:
+        model = Dubins(V_MAX, TURN_RATE, HORIZON / steps)
+        for d in demos(spec, steps, args.demos):
+            t0 = time.perf_counter()
+            auto = repair_module.repair(spec, d, model, solver=args.solver)
+            ta = time.perf_counter() - t0
+            t0 = time.perf_counter()
+            best = repair_module.repair(spec, d, model, method="milp", solver=args.solver,
+                                        time_limit=args.time_limit)
+            tm = time.perf_counter() - t0
+            tag = "" if best.optimal else " (not proven)"
+            print(f"{steps:>6}{ta:>8.3f}{auto.cost:>11.3f}{auto.bound or 0:>9.3f}{tm:>8.2f}"
+                  f"{best.cost:>11.3f}{auto.cost / max(best.cost, 1e-12):>10.4f}{tag}")
 
 
 if __name__ == "__main__":
