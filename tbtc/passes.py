@@ -1,4 +1,5 @@
-"""Pure IR → IR passes: negation normal form and the horizon of a formula.
+"""Pure IR → IR passes: negation normal form (duals from :mod:`tbtc.semantics`, which also
+has the horizon, re-exported here), signals read.
 
 Negation normal form (NNF) pushes every ``not`` down to the atoms so that a
 backend sees only monotone operators (min, max over windows), which is what
@@ -33,10 +34,10 @@ True
 from __future__ import annotations
 
 import functools
-import math
 
 from tbtc import ir
 from tbtc.dag import node_fact
+from tbtc.semantics import DUAL, horizon
 
 __all__ = ["nnf", "negate", "horizon", "is_nnf", "signals_of"]
 
@@ -54,9 +55,6 @@ def negate(phi: ir.Formula) -> ir.Formula:
     return _push(phi, True)
 
 
-_DUAL = {ir.And: ir.Or, ir.Or: ir.And, ir.Eventually: ir.Always, ir.Always: ir.Eventually}
-
-
 @functools.lru_cache(maxsize=1 << 17)     # a shared subformula is rewritten once (tbtc.dag)
 def _push(phi: ir.Formula, neg: bool) -> ir.Formula:
     """nnf(φ), or nnf(not φ) when ``neg``: one rewrite, with the duals swapped under not."""
@@ -68,7 +66,7 @@ def _push(phi: ir.Formula, neg: bool) -> ir.Formula:
         case ir.Not(arg=a):
             return _push(a, not neg)
         case ir.And() | ir.Or():
-            kind = _DUAL[type(phi)] if neg else type(phi)
+            kind = DUAL[type(phi)] if neg else type(phi)
             return kind(_push(phi.left, neg), _push(phi.right, neg), phi.span)
         case ir.Implies():                   # φ -> ψ = not φ or ψ; negated: φ and not ψ
             kind = ir.And if neg else ir.Or
@@ -83,7 +81,7 @@ def _push(phi: ir.Formula, neg: bool) -> ir.Formula:
         case ir.Next(arg=a):
             return ir.Next(_push(a, neg), phi.span)
         case ir.Eventually() | ir.Always():
-            kind = _DUAL[type(phi)] if neg else type(phi)
+            kind = DUAL[type(phi)] if neg else type(phi)
             return kind(phi.lo, phi.hi, _push(phi.arg, neg), phi.span)
         case ir.Until():
             until = ir.Until(phi.lo, phi.hi, nnf(phi.left), nnf(phi.right), phi.span)
@@ -134,59 +132,6 @@ def _(phi) -> bool:
 @_is_nnf.register(ir.Always)
 def _(phi) -> bool:
     return is_nnf(phi.arg)
-
-
-@node_fact
-def horizon(phi: ir.Formula) -> float:
-    """How many samples past the first φ may read: H(φ), ``math.inf`` when unbounded.
-
-    H(atom) = 0, H(X φ) = 1 + H(φ), H(F[a,b] φ) = H(G[a,b] φ) = b + H(φ),
-    H(φ U[a,b] ψ) = b + max(H(φ), H(ψ)), boolean connectives take the max.
-    So ρ(φ, σ^{[l,u]}) = ρ(φ, σ^{[l, n−1]}) whenever u − l ≥ H(φ): every
-    position φ reads, and every window it scans, lies inside the segment.
-    """
-    return _horizon(phi)
-
-
-@functools.singledispatch
-def _horizon(phi: ir.Formula) -> float:
-    raise TypeError(f"not a formula node: {type(phi).__name__}")
-
-
-@_horizon.register(ir.BoolConst)
-@_horizon.register(ir.BoolVar)
-@_horizon.register(ir.Compare)
-def _(phi) -> float:
-    return 0
-
-
-@_horizon.register
-def _(phi: ir.Not) -> float:
-    return horizon(phi.arg)
-
-
-@_horizon.register(ir.And)
-@_horizon.register(ir.Or)
-@_horizon.register(ir.Implies)
-@_horizon.register(ir.Iff)
-def _(phi) -> float:
-    return max(horizon(phi.left), horizon(phi.right))
-
-
-@_horizon.register
-def _(phi: ir.Next) -> float:
-    return 1 + horizon(phi.arg)
-
-
-@_horizon.register(ir.Eventually)
-@_horizon.register(ir.Always)
-def _(phi) -> float:
-    return math.inf if phi.hi is None else phi.hi + horizon(phi.arg)
-
-
-@_horizon.register
-def _(phi: ir.Until) -> float:
-    return math.inf if phi.hi is None else phi.hi + max(horizon(phi.left), horizon(phi.right))
 
 
 @node_fact

@@ -84,7 +84,7 @@ def test_truncation_changes_nothing_beyond_the_horizon(case):
     phi, cols = case
     h = stl.horizon(phi)
     n = length_of(cols)
-    if h is None:
+    if h == math.inf:
         return
     r = stl.robustness_signal(phi, cols)
     for lo in range(n):

@@ -9,6 +9,7 @@ import numpy as np
 from tbtc import ir
 from tbtc.dag import shared
 from tbtc.deep import deep_if
+from tbtc.semantics import predicate
 
 __all__ = ["FUNCS", "ARITH", "PREDICATE", "eval_expr", "atom_values"]
 
@@ -38,12 +39,10 @@ ARITH: dict[ir.ArithOp, Callable[[np.ndarray, np.ndarray], np.ndarray]] = {
 }
 
 
-# ρ(e1 ~ e2) from a = e1, b = e2 (LANGUAGE.md §6)
+# ρ(e1 ~ e2) from a = e1, b = e2, on numpy vectors (the rule: tbtc.semantics)
 PREDICATE: dict[ir.Cmp, Callable[[np.ndarray, np.ndarray], np.ndarray]] = {
-    ir.Cmp.GT: lambda a, b: a - b, ir.Cmp.GE: lambda a, b: a - b,
-    ir.Cmp.LT: lambda a, b: b - a, ir.Cmp.LE: lambda a, b: b - a,
-    ir.Cmp.EQ: lambda a, b: -np.abs(a - b), ir.Cmp.NE: lambda a, b: np.abs(a - b),
-}
+    op: functools.partial(predicate, op, sub=np.subtract, absolute=np.abs, neg=np.negative)
+    for op in ir.Cmp}
 
 
 def eval_expr(e: ir.Expr, columns: Mapping[str, np.ndarray], length: int) -> np.ndarray:

@@ -80,16 +80,16 @@ def _forward(phi: ir.Formula, sig: Signals, D: np.ndarray, memo: dict) -> np.nda
     match phi:
         # max distributes over min: split a disjunction when a side is unbounded (a bounded
         # one is cheaper as one band than as one band per disjunct: a 10⁵-term `or` chain)
-        case ir.Or(left=l, right=r) if h is None:
+        case ir.Or(left=l, right=r) if h == INF:
             return np.maximum(_product(l, sig, D, True, memo), _product(r, sig, D, True, memo))
-        case ir.Implies(left=l, right=r) if h is None:
+        case ir.Implies(left=l, right=r) if h == INF:
             return np.maximum(_product(ir.Not(l), sig, D, True, memo),
                               _product(r, sig, D, True, memo))
         case ir.Eventually(lo=a, hi=None, arg=psi):
             return _product(psi, sig, _delay(np.maximum.accumulate(D, axis=0), a), True, memo)
-        case ir.Always(lo=a, hi=None, arg=psi) if horizon(psi) is not None:
+        case ir.Always(lo=a, hi=None, arg=psi) if horizon(psi) < INF:
             return _always_forward(a, psi, sig, D)
-    if h is not None:
+    if h < INF:
         return _band_forward(phi, sig, D, min(h, sig.n))
     return _table_forward(phi, sig, D)
 
@@ -97,16 +97,16 @@ def _forward(phi: ir.Formula, sig: Signals, D: np.ndarray, memo: dict) -> np.nda
 def _backward(phi: ir.Formula, sig: Signals, W: np.ndarray, memo: dict) -> np.ndarray:
     h = horizon(phi)
     match phi:
-        case ir.Or(left=l, right=r) if h is None:
+        case ir.Or(left=l, right=r) if h == INF:
             return np.maximum(_product(l, sig, W, False, memo), _product(r, sig, W, False, memo))
-        case ir.Implies(left=l, right=r) if h is None:
+        case ir.Implies(left=l, right=r) if h == INF:
             return np.maximum(_product(ir.Not(l), sig, W, False, memo),
                               _product(r, sig, W, False, memo))
         case ir.Eventually(lo=a, hi=None, arg=psi):
             return shift(revcummax(_product(psi, sig, W, False, memo)), a, -INF)
-        case ir.Always(lo=a, hi=None, arg=psi) if horizon(psi) is not None:
+        case ir.Always(lo=a, hi=None, arg=psi) if horizon(psi) < INF:
             return _always_backward(a, psi, sig, W)
-    if h is not None:
+    if h < INF:
         return _band_backward(phi, sig, W, min(h, sig.n))
     return _table_backward(phi, sig, W)
 

@@ -45,6 +45,7 @@ from __future__ import annotations
 
 import functools
 import math
+import operator
 from collections.abc import Iterable, Mapping
 from typing import Callable
 
@@ -52,9 +53,10 @@ import numpy as np
 
 from tbtc import ir
 from tbtc.deep import deep_if
+from tbtc.errors import TraceError
 from tbtc.eval.expr import ARITH, FUNCS
 from tbtc.eval.nan import nan_error, predicates
-from tbtc.errors import TraceError
+from tbtc.semantics import predicate
 
 __all__ = ["formula_robustness", "tree_robustness", "robustness"]
 
@@ -153,13 +155,8 @@ def _(node: ir.Call, ctx: _Context, k: int) -> np.float64:
 # Each rule receives the sub-trace s = σ^{[lo,hi]} as absolute bounds; its length
 # is m = hi − lo + 1 and the suffix s[i:] is σ^{[lo+i, hi]}.
 _PREDICATE: dict[ir.Cmp, Callable[[np.float64, np.float64], np.float64]] = {
-    ir.Cmp.GT: lambda a, b: a - b,
-    ir.Cmp.GE: lambda a, b: a - b,
-    ir.Cmp.LT: lambda a, b: b - a,
-    ir.Cmp.LE: lambda a, b: b - a,
-    ir.Cmp.EQ: lambda a, b: -np.abs(a - b),
-    ir.Cmp.NE: lambda a, b: np.abs(a - b),
-}
+    op: functools.partial(predicate, op, sub=operator.sub, absolute=np.abs, neg=operator.neg)
+    for op in ir.Cmp}                     # the rule itself: tbtc.semantics.PREDICATES
 
 
 @functools.singledispatch

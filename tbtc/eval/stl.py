@@ -36,9 +36,9 @@ from tbtc.dag import shared
 from tbtc.deep import deep_if
 from tbtc.errors import TraceError
 from tbtc.eval.expr import atom_values
-from tbtc.eval.facts import empty_robustness, horizon
 from tbtc.eval.nan import check_vectors, predicates
 from tbtc.eval.windows import reverse_clamp_scan, shift, sliding
+from tbtc.semantics import empty_robustness, horizon
 
 __all__ = [
     "Signals", "Grid", "empty_robustness", "horizon", "grid_robustness",
@@ -323,7 +323,7 @@ def prefix_robustness(phi: ir.Formula, columns: Mapping[str, np.ndarray] | Signa
     sig = _signals(phi, columns, length)
     n = sig.n
     h = horizon(phi)
-    last = n - 1 if h is None else min(n - 1, lower + h - 1)
+    last = n - 1 if h == INF else min(n - 1, lower + h - 1)
     out = np.full(n - lower, sig.signal(phi)[lower] if lower < n else -INF)
     for e0, e1 in _blocks(lower, last + 1, max(1, _BLOCK // max(1, last + 1 - lower))):
         g = grid_robustness(phi, Grid.aligned(sig, lower, np.arange(e0, e1)))

@@ -24,6 +24,7 @@ from tbtc.dag import node_fact, shared
 from tbtc.deep import SHALLOW
 from tbtc.online.expr import ARITH, FUNCS, PREDICATE
 from tbtc.online.flat import flat_state
+from tbtc.semantics import predicate
 
 __all__ = ["compile_atom", "is_state"]
 
@@ -57,9 +58,10 @@ _SCALAR_FUNCS: dict[ir.Func, Callable[..., float]] = {
 _ARITH_SOURCE = {ir.ArithOp.ADD: "({} + {})", ir.ArithOp.SUB: "({} - {})",
                  ir.ArithOp.MUL: "({} * {})", ir.ArithOp.DIV: "({} / {})",
                  ir.ArithOp.POW: "_pow({}, {})"}
-_PREDICATE_SOURCE = {ir.Cmp.GT: "({0} - {1})", ir.Cmp.GE: "({0} - {1})",
-                     ir.Cmp.LT: "({1} - {0})", ir.Cmp.LE: "({1} - {0})",
-                     ir.Cmp.EQ: "(-abs({0} - {1}))", ir.Cmp.NE: "abs({0} - {1})"}
+# ρ(e1 ~ e2) as a format string of {0} = e1, {1} = e2 (the rule: tbtc.semantics)
+_PREDICATE_SOURCE = {op: predicate(op, "{0}", "{1}", sub=lambda a, b: f"({a} - {b})",
+                                   absolute=lambda d: f"abs({d})", neg=lambda d: f"(-{d})")
+                     for op in ir.Cmp}
 
 
 def _expr(node: ir.Expr, key: Key) -> Compiled:

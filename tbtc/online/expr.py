@@ -19,6 +19,7 @@ import numpy as np
 
 from tbtc import ir
 from tbtc.eval.expr import ARITH, FUNCS, PREDICATE
+from tbtc.semantics import predicate
 
 __all__ = ["expr_range", "atom_range", "Box", "RangeBox", "ARITH", "FUNCS", "PREDICATE"]
 
@@ -139,17 +140,7 @@ def atom_range(atom: ir.Compare | ir.BoolVar, box: Box) -> Interval:
     """``[lo, hi]`` containing ρ of the predicate on every non-empty trace inside ``box``."""
     if isinstance(atom, ir.BoolVar):
         return (-1.0, 1.0)
-    a, b = expr_range(atom.left, box), expr_range(atom.right, box)
-    d = _hull(a[0] - b[1], a[1] - b[0])
-    match atom.op:
-        case ir.Cmp.GT | ir.Cmp.GE:
-            return d
-        case ir.Cmp.LT | ir.Cmp.LE:
-            return (-d[1], -d[0])
-        case ir.Cmp.EQ:
-            lo, hi = _abs(d)
-            return (-hi, -lo)
-        case ir.Cmp.NE:
-            return _abs(d)
-    return _WHOLE
+    return predicate(atom.op, expr_range(atom.left, box), expr_range(atom.right, box),
+                     sub=lambda a, b: _hull(a[0] - b[1], a[1] - b[0]), absolute=_abs,
+                     neg=lambda d: (-d[1], -d[0]))
 

@@ -29,7 +29,7 @@ from numpy.lib.stride_tricks import sliding_window_view
 
 from tbtc import ir
 from tbtc.online.buffer import Buffer
-from tbtc.eval.facts import empty_robustness
+from tbtc.semantics import empty_robustness
 from tbtc.online.compile import compile_atom
 
 __all__ = ["FormulaOp", "combine", "Atom", "Connective", "NextOp", "Window", "UnboundedWindow",

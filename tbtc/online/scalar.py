@@ -36,7 +36,7 @@ from collections.abc import Callable, Mapping, Sequence
 from itertools import accumulate
 
 from tbtc import ir
-from tbtc.eval.facts import empty_robustness
+from tbtc.semantics import empty_robustness
 from tbtc.online.compile import compile_atom
 
 __all__ = ["Signal", "Atom", "Connective", "NextOp", "Window", "Until",

@@ -28,7 +28,7 @@ from collections.abc import Callable, Sequence
 
 from tbtc import ir
 from tbtc.dag import memo_walk
-from tbtc.eval.facts import empty_robustness
+from tbtc.semantics import empty_robustness
 from tbtc.online.compile import is_state
 from tbtc.online.share import Shared
 from tbtc.online.scalar import (COMBINE, Atom, Connective, Index, NextOp, Row,

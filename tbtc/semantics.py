@@ -1,0 +1,163 @@
+"""What each operator means, written once: every backend reads this table.
+
+LANGUAGE.md §6 defines robustness by one rule per operator.  The parts of those
+rules that do not depend on how a backend computes (vectors, a stream, a MILP,
+generated code) live here, keyed by IR type:
+
+* ρ(e1 ~ e2), the value of a comparison, as a combination of a difference, an
+  absolute value and a sign (:data:`PREDICATES`); :func:`predicate` applies it
+  in any algebra — numbers, numpy vectors, IR expressions, source text;
+* per formula operator (:data:`FORMULAS`): how it combines its operands
+  (:class:`Combine`), its value on the empty trace ρ(φ, ε) from theirs (what
+  every position past the end of a trace contributes), its horizon H(φ) — how
+  many samples past the first it may read, ``math.inf`` when unbounded — and its
+  dual under negation, used by negation normal form (:mod:`tbtc.passes`).
+
+>>> from tbtc import ir
+>>> p = ir.Compare(ir.Cmp.GT, ir.Var("x"), ir.Num(1.0))
+>>> horizon(ir.Eventually(0, 3, ir.Next(p))), empty_robustness(ir.Always(0, None, p))
+(4, inf)
+>>> predicate(ir.Cmp.EQ, 3.0, 5.0, sub=lambda a, b: a - b, absolute=abs, neg=lambda v: -v)
+-2.0
+"""
+from __future__ import annotations
+
+import enum
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import TypeVar
+
+from tbtc import ir
+from tbtc.dag import node_fact
+
+__all__ = ["Predicate", "PREDICATES", "predicate", "Combine", "FormulaRule", "FORMULAS",
+           "DUAL", "empty_robustness", "horizon", "formula_children"]
+
+INF = math.inf
+V = TypeVar("V")
+
+
+# --------------------------------------------------------------------- predicates
+@dataclass(frozen=True)
+class Predicate:
+    """ρ(a ~ b) = sign · f(d), d = a − b (b − a when ``swap``), f = |·| when ``absolute``."""
+
+    swap: bool
+    absolute: bool
+    negative: bool
+
+
+PREDICATES: dict[ir.Cmp, Predicate] = {
+    ir.Cmp.GT: Predicate(swap=False, absolute=False, negative=False),     # a − b
+    ir.Cmp.GE: Predicate(swap=False, absolute=False, negative=False),     # a − b
+    ir.Cmp.LT: Predicate(swap=True, absolute=False, negative=False),      # b − a
+    ir.Cmp.LE: Predicate(swap=True, absolute=False, negative=False),      # b − a
+    ir.Cmp.EQ: Predicate(swap=False, absolute=True, negative=True),       # −|a − b|
+    ir.Cmp.NE: Predicate(swap=False, absolute=True, negative=False),      # |a − b|
+}
+
+
+def predicate(op: ir.Cmp, a: V, b: V, *, sub: Callable[[V, V], V], absolute: Callable[[V], V],
+              neg: Callable[[V], V]) -> V:
+    """ρ(a ~ b) in the algebra given by ``sub``, ``absolute`` and ``neg``."""
+    rule = PREDICATES[op]
+    d = sub(b, a) if rule.swap else sub(a, b)
+    if rule.absolute:
+        d = absolute(d)
+    return neg(d) if rule.negative else d
+
+
+# --------------------------------------------------------------------- formula operators
+class Combine(enum.Enum):
+    """How an operator combines the values it reads."""
+
+    LEAF = "leaf"        # reads the trace (an atom, a constant)
+    NEGATE = "negate"    # −ρ
+    MIN = "min"          # and, G: the least
+    MAX = "max"          # or, F: the greatest
+    SHIFT = "shift"      # X: the operand one sample later
+    UNTIL = "until"      # max over i of min(ψ at i, φ before i)
+    DERIVED = "derived"  # implies, iff: written with the others (nnf removes them)
+
+
+@dataclass(frozen=True)
+class FormulaRule:
+    """One row of :data:`FORMULAS`; ``empty`` and ``horizon`` get the node and its
+    children's values (in :func:`formula_children` order)."""
+
+    combine: Combine
+    empty: Callable[[ir.Formula, tuple[float, ...]], float]
+    horizon: Callable[[ir.Formula, tuple[float, ...]], float]
+
+
+def _window(phi, h: tuple[float, ...]) -> float:
+    return INF if phi.hi is None else phi.hi + max(h)
+
+
+def _until_empty(phi: ir.Until, e: tuple[float, float]) -> float:
+    left, right = e
+    if phi.hi is None:
+        return -INF
+    return right if phi.lo == 0 else min(right, left)
+
+
+_LEAF_H = (lambda phi, h: 0)
+FORMULAS: dict[type, FormulaRule] = {
+    ir.BoolConst: FormulaRule(Combine.LEAF, lambda phi, e: INF if phi.value else -INF, _LEAF_H),
+    ir.BoolVar: FormulaRule(Combine.LEAF, lambda phi, e: -INF, _LEAF_H),
+    ir.Compare: FormulaRule(Combine.LEAF, lambda phi, e: -INF, _LEAF_H),
+    ir.Not: FormulaRule(Combine.NEGATE, lambda phi, e: -e[0], lambda phi, h: h[0]),
+    ir.And: FormulaRule(Combine.MIN, lambda phi, e: min(e), lambda phi, h: max(h)),
+    ir.Or: FormulaRule(Combine.MAX, lambda phi, e: max(e), lambda phi, h: max(h)),
+    ir.Implies: FormulaRule(Combine.DERIVED, lambda phi, e: max(-e[0], e[1]),
+                            lambda phi, h: max(h)),
+    ir.Iff: FormulaRule(Combine.DERIVED, lambda phi, e: min(max(-e[0], e[1]), max(-e[1], e[0])),
+                        lambda phi, h: max(h)),
+    ir.Next: FormulaRule(Combine.SHIFT, lambda phi, e: e[0], lambda phi, h: 1 + h[0]),
+    # i ∈ [a, −1] on the empty trace: max ∅ = −∞, min ∅ = +∞ when unbounded
+    ir.Eventually: FormulaRule(Combine.MAX, lambda phi, e: -INF if phi.hi is None else e[0],
+                               _window),
+    ir.Always: FormulaRule(Combine.MIN, lambda phi, e: INF if phi.hi is None else e[0], _window),
+    ir.Until: FormulaRule(Combine.UNTIL, _until_empty, _window),
+}
+
+DUAL: dict[type, type] = {ir.And: ir.Or, ir.Or: ir.And, ir.Eventually: ir.Always,
+                          ir.Always: ir.Eventually}
+"""The operator that ``not`` turns each into (same operands negated, same interval)."""
+
+
+def formula_children(phi: ir.Formula) -> tuple[ir.Formula, ...]:
+    """The formula operands of φ (an atom has none: its expressions are not formulas)."""
+    match phi:
+        case ir.Not(arg=a) | ir.Next(arg=a) | ir.Eventually(arg=a) | ir.Always(arg=a):
+            return (a,)
+        case ir.And(left=a, right=b) | ir.Or(left=a, right=b) | ir.Implies(left=a, right=b) | \
+                ir.Iff(left=a, right=b) | ir.Until(left=a, right=b):
+            return (a, b)
+    return ()
+
+
+def _rule(phi: ir.Formula) -> FormulaRule:
+    rule = FORMULAS.get(type(phi))
+    if rule is None:
+        raise TypeError(f"not a formula node: {type(phi).__name__}")
+    return rule
+
+
+@node_fact          # a DAG: each shared node once (tbtc.dag)
+def empty_robustness(phi: ir.Formula) -> float:
+    """ρ(φ, ε): the value on the empty trace (and at every position past the end)."""
+    return _rule(phi).empty(phi, tuple(empty_robustness(c) for c in formula_children(phi)))
+
+
+@node_fact
+def horizon(phi: ir.Formula) -> float:
+    """H(φ): how many samples past the first φ may read, ``math.inf`` when unbounded.
+
+    H(atom) = 0, H(X φ) = 1 + H(φ), H(F[a,b] φ) = H(G[a,b] φ) = b + H(φ),
+    H(φ U[a,b] ψ) = b + max(H(φ), H(ψ)), boolean connectives take the max.
+    So ρ(φ, σ^{[l,u]}) = ρ(φ, σ^{[l, n−1]}) whenever u − l ≥ H(φ): every
+    position φ reads, and every window it scans, lies inside the segment.
+    """
+    return _rule(phi).horizon(phi, tuple(horizon(c) for c in formula_children(phi)))
