@@ -45,9 +45,11 @@ from tbtc.eval.stl import truncated_robustness
 from tbtc.milp.encode_expr import Builder, Lin, Sense
 from tbtc.passes import horizon, negate, nnf, signals_of
 
-__all__ = ["Encoder", "atom_rho"]
+__all__ = ["Encoder", "atom_rho", "operands", "FLAT_OR"]
 
 INF = math.inf
+FLAT_OR = 8
+"""Operands from which an `or` chain is encoded as one k-way choice instead of nested pairs."""
 
 _PREDICATE: dict[ir.Cmp, Callable[[ir.Expr, ir.Expr], ir.Expr]] = {
     ir.Cmp.GT: lambda a, b: ir.BinOp(ir.ArithOp.SUB, a, b),
@@ -404,22 +406,32 @@ def _(phi: ir.Not, enc: Encoder, p: int, e: int) -> Lin | float:
 
 @_term.register
 def _(phi: ir.And, enc: Encoder, p: int, e: int) -> Lin | float:
-    return enc.min_below([enc.term(f, p, e) for f in _operands(phi, ir.And)])
+    return enc.min_below([enc.term(f, p, e) for f in operands(phi, ir.And)])
 
 
 @_term.register
 def _(phi: ir.Or, enc: Encoder, p: int, e: int) -> Lin | float:
     # two-way, nested: one binary per `or`; a flat k-way choice (k binaries, Σ = 1) made
-    # max-robustness synthesis 4-6x slower on HiGHS (benchmarks/synthesis.py, T = 50)
-    return enc.formula_max([[(phi.left, p, e)], [(phi.right, p, e)]], ("or", id(phi), p, e))
+    # max-robustness synthesis 4-6x slower on HiGHS (benchmarks/synthesis.py, T = 50).
+    # A long chain is one flat choice all the same: nested, its k − 1 terms recurse k
+    # deep and each two-way witness evaluates the rest of the chain (O(k²) per position)
+    ops = operands(phi, ir.Or)
+    if len(ops) < FLAT_OR:
+        ops = [phi.left, phi.right]
+    return enc.formula_max([[(f, p, e)] for f in ops], ("or", id(phi), p, e))
 
 
-def _operands(phi: ir.Formula, kind: type) -> list[ir.Formula]:
+def operands(phi: ir.Formula, kind: type) -> list[ir.Formula]:
     """The operands of a chain of ``kind`` (``and``), flattened: one n-ary min instead of
-    nested two-way ones (a box is one min variable, not three)."""
-    out, todo = [], [phi]
+    nested two-way ones (a box is one min variable, not three).  Each distinct operand
+    once: min and max are idempotent, and a macro doubled per line (``let a2 = a1 and
+    a1``) would otherwise list 2^k copies."""
+    out, todo, seen = [], [phi], set()
     while todo:
         f = todo.pop()
+        if id(f) in seen:
+            continue
+        seen.add(id(f))
         if isinstance(f, kind):
             todo += (f.right, f.left)
         else:
@@ -495,7 +507,7 @@ def _(phi: ir.Always, enc: Encoder, p: int, e: int) -> Lin | float:
         return enc.term(_canonical(phi, enc), p + phi.lo, e)
     if _prefix_step(phi, enc, p, e):
         return enc.min_below([enc.term(phi, p, e - 1), enc.term(phi.arg, e, e)])
-    body = _operands(phi.arg, ir.And)         # min(φ1 ∧ φ2, G) as one min of φ1, φ2, G
+    body = operands(phi.arg, ir.And)         # min(φ1 ∧ φ2, G) as one min of φ1, φ2, G
     return _chain(phi, enc, p, e, lambda q: enc.min_below(
         [enc.term(f, q, e) for f in body] + [enc.term(phi, q + 1, e)]))
 

@@ -60,6 +60,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from tbtc import ir
+from tbtc.deep import deep_if
 from tbtc.errors import RepairFailed, SolverUnavailable, UsageError
 from tbtc.eval.offline import evaluate
 from tbtc.milp.bound import describe_node, separable_bound, unsatisfiable_part
@@ -224,6 +225,13 @@ def repair(spec: ir.Spec, trace: Trace | Mapping[str, np.ndarray], model: Dynami
 
     """
     t0 = time.perf_counter()
+    node = tree if isinstance(tree, ir.TREE_TYPES) else spec.tree(tree)
+    return deep_if(node.depth, _repair, spec, trace, model, node, method, metric, solver,
+                   time_limit, margin, free_start, sides, alternatives, t0)
+
+
+def _repair(spec, trace, model, tree, method, metric, solver, time_limit, margin, free_start,
+            sides, alternatives, t0) -> RepairResult:
     if method not in METHODS:
         raise UsageError(f"unknown repair method {method!r}", None,
                          f"use one of {', '.join(METHODS)}")

@@ -34,7 +34,7 @@ from tbtc.eval.segments import Segment
 from tbtc.eval.stl import Signals, suffix_robustness
 from tbtc.milp import encode_tree
 from tbtc.milp.encode_landmark import _latest_argmax, fixings
-from tbtc.milp.encode_stl import Encoder, atom_rho
+from tbtc.milp.encode_stl import Encoder, atom_rho, operands
 from tbtc.milp.model import Model
 from tbtc.passes import negate, nnf
 
@@ -142,13 +142,14 @@ class _Walk:
                 self._release(u, P, e)
             case ir.Not() | ir.Implies() | ir.Iff():
                 self.formula(self.normal(phi), P, e)
-            case ir.And(left=a, right=b):
-                self.formula(a, P, e)
-                self.formula(b, P, e)
-            case ir.Or(left=a, right=b):
-                left = self.at(a, e, P) >= self.at(b, e, P)       # ties to the first
-                self.formula(a, P[left], e)
-                self.formula(b, P[~left], e)
+            case ir.And():
+                for f in operands(phi, ir.And):
+                    self.formula(f, P, e)
+            case ir.Or():               # a chain at once: each operand's vector once
+                ops = operands(phi, ir.Or)
+                best = np.argmax(np.stack([self.at(f, e, P) for f in ops]), axis=0)
+                for k, f in enumerate(ops):                     # ties to the first
+                    self.formula(f, P[best == k], e)
             case ir.Next(arg=a):
                 self.formula(a, P + 1, e)
             case ir.Always(lo=lo, hi=None, arg=a):
