@@ -306,3 +306,19 @@ def test_relaxation_of_reaching_a_box_is_its_half_width(box, n):
     assert enc.value(solve_exact(enc.model).x) == pytest.approx(want, abs=TOL)
     root = solve(relaxed(enc.model))
     assert -root.objective == pytest.approx(want, abs=TOL)
+
+
+def test_a_long_or_chain_is_one_flat_choice_with_the_evaluators_robustness():
+    """1500 terms nest past the default stack; the encoder walks the chain once, as one
+    k-way choice (nested pairs would read the rest of the chain at every level)."""
+    from tbtc.eval.offline import evaluate
+
+    k = 1500
+    chain = " or ".join(f"x - {i} >= 2 * y" for i in range(k))
+    spec = tbtc.loads(f"signal x, y : real in [0, 2000]\ntbt main = F[0, 1] ({chain})")
+    groups = [g for g in encode(spec.tree(), spec.signals, 3).groups if g.key[0] == "or"]
+    assert len(groups) == 2 and all(len(g.binaries) == k for g in groups)
+    cols = {"x": np.array([3.0, 1500.5, 7.0]), "y": np.array([1.0, 700.0, 2.0])}
+    enc = encode(spec.tree(), spec.signals, 3, maximize=True, fixed=cols)
+    want = evaluate(spec.tree(), cols).robustness
+    assert enc.value(solve_exact(enc.model).x) == pytest.approx(want, abs=TOL)

@@ -146,3 +146,28 @@ def test_a_repeat_bound_past_the_trace_costs_nothing_extra():
                         grid.steps(), ("x", "y"), "l1", 1e-3)
     assert got.states < 10
     assert got.cost == brute_force(tree, grid, original, "l1", 1e-3) == 3.0   # x = 1, 2 at the end
+
+
+def test_obstacles_spelt_as_a_long_and_cost_what_obstacles_in_the_map_cost():
+    """253 `not (x == c and y == r)` terms over a serpentine 24 × 24 map (the shape of a
+    grid spec over a large map): repairing against them on a free grid costs exactly
+    what repairing without them on the map that blocks those cells costs."""
+    import tbtc
+    from tbtc.milp.repair import repair
+
+    n = 24
+    walls = np.zeros((n, n), dtype=bool)
+    for r in range(1, n - 1, 2):
+        walls[r] = True
+        walls[r, n - 1 if r % 4 == 1 else 0] = False
+    head = f"signal x, y : int in [0, {n - 1}]\nlet goal = abs(x - {n - 1}) + abs(y - {n - 1}) < 0.5\n"
+    safe = " and ".join(f"not (x == {c} and y == {r})" for r, c in np.argwhere(walls))
+    in_spec = tbtc.loads(head + f"tbt main = par[2](F G goal, G ({safe}))")
+    in_map = tbtc.loads(head + "tbt main = F G goal")
+    steps = np.minimum(np.arange(n * n // 2 + 2 * n), n - 1).astype(float)
+    demo = {"x": steps, "y": steps}
+    a = repair(in_spec, demo, Grid(np.zeros((n, n), dtype=bool)))
+    b = repair(in_map, demo, Grid(walls))
+    assert a.status == b.status == "repaired" and a.optimal and b.optimal
+    assert a.cost == b.cost
+    assert evaluate(in_spec.tree(), a.trace).robustness > 0

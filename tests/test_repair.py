@@ -363,3 +363,20 @@ def test_repair_refuses_a_time_limit_that_is_not_a_finite_number_of_seconds(limi
     spec = tbtc.loads("signal x : real in [0, 10]; tbt main = F[0, 2] x >= 5")
     with pytest.raises(UsageError, match="time_limit must be a finite number of seconds"):
         repair(spec, {"x": [1.0, 2.0, 4.0]}, time_limit=limit)
+
+
+@pytest.mark.parametrize("method", ["landmark", "auto", "milp"])
+def test_an_or_chain_deeper_than_the_recursion_limit_is_repaired_and_verified(method):
+    """600 terms nest past Python's default stack (a RecursionError before): the repair
+    walks on the deep thread and the encoder takes the chain as one flat choice.  The
+    cheapest repair lifts one sample to the weakest term, x > 0, with the margin."""
+    chain = " or ".join(f"x > {i}" for i in range(600))
+    spec = tbtc.loads(f"signal x : real in [-5, 5000]\ntbt main = F ({chain})")
+    assert spec.tree().depth > 600
+    res = repair(spec, {"x": np.full(4, -1.0)}, method=method, margin=0.5, time_limit=2)
+    assert res.status == "repaired"
+    assert evaluate(spec.tree(), res.trace).robustness >= 0.5 - CUSHION
+    assert res.cost >= 1.5 - 1e-4
+    if method != "milp":        # the MILP's relaxation bound is 0: in 2 s it may not get there
+        assert res.cost == pytest.approx(1.5, abs=1e-4)
+        assert sorted(np.round(res.trace["x"], 4)) == [-1.0, -1.0, -1.0, 0.5]

@@ -45,6 +45,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from tbtc import ir
+from tbtc.deep import deep_if
 from tbtc.milp import encode_tree
 from tbtc.milp.encode_expr import DEFAULT_SIDES, Builder, Group, Lin
 from tbtc.milp.encode_stl import Encoder
@@ -117,6 +118,11 @@ def encode(node: ir.Tree | ir.Formula, signals: Sequence[ir.SignalDecl], length:
     without rows or binaries (exact: see :meth:`Encoder.decided`).  Raises :class:`~tbtc.errors.EncodingError`
     for a non-linear predicate or a predicate over a signal without bounds.
     """
+    return deep_if(node.depth, _encode, node, signals, length, margin, maximize, fixed, model,
+                   sides, domain)
+
+
+def _encode(node, signals, length, margin, maximize, fixed, model, sides, domain) -> Encoding:
     tree = node if isinstance(node, ir.TREE_TYPES) else ir.Leaf(node)
     model = Model("tbt") if model is None else model
     enc = Encoder(model, signals, length, fixed or {}, sides,
