@@ -43,7 +43,8 @@ from tbtc import ir
 from tbtc.eval.expr import eval_expr
 from tbtc.eval.stl import truncated_robustness
 from tbtc.milp.encode_expr import Builder, Lin, Sense
-from tbtc.passes import horizon, negate, nnf, signals_of
+from tbtc.passes import negate, nnf, signals_of
+from tbtc.semantics import horizon, predicate
 
 __all__ = ["Encoder", "atom_rho", "operands", "FLAT_OR"]
 
@@ -51,14 +52,12 @@ INF = math.inf
 FLAT_OR = 8
 """Operands from which an `or` chain is encoded as one k-way choice instead of nested pairs."""
 
+# ρ(e1 ~ e2) as an IR expression, which the encoder lowers like any other (the rule:
+# tbtc.semantics)
 _PREDICATE: dict[ir.Cmp, Callable[[ir.Expr, ir.Expr], ir.Expr]] = {
-    ir.Cmp.GT: lambda a, b: ir.BinOp(ir.ArithOp.SUB, a, b),
-    ir.Cmp.GE: lambda a, b: ir.BinOp(ir.ArithOp.SUB, a, b),
-    ir.Cmp.LT: lambda a, b: ir.BinOp(ir.ArithOp.SUB, b, a),
-    ir.Cmp.LE: lambda a, b: ir.BinOp(ir.ArithOp.SUB, b, a),
-    ir.Cmp.EQ: lambda a, b: ir.Neg(ir.Call(ir.Func.ABS, (ir.BinOp(ir.ArithOp.SUB, a, b),))),
-    ir.Cmp.NE: lambda a, b: ir.Call(ir.Func.ABS, (ir.BinOp(ir.ArithOp.SUB, a, b),)),
-}
+    op: functools.partial(predicate, op, sub=lambda a, b: ir.BinOp(ir.ArithOp.SUB, a, b),
+                          absolute=lambda d: ir.Call(ir.Func.ABS, (d,)), neg=ir.Neg)
+    for op in ir.Cmp}
 
 
 class Encoder(Builder):

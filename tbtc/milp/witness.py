@@ -29,7 +29,6 @@ from collections.abc import Mapping, Sequence
 import numpy as np
 
 from tbtc import ir
-from tbtc.eval.facts import empty_robustness
 from tbtc.eval.segments import Segment
 from tbtc.eval.stl import Signals, suffix_robustness
 from tbtc.milp import encode_tree
@@ -37,6 +36,7 @@ from tbtc.milp.encode_landmark import _latest_argmax, fixings
 from tbtc.milp.encode_stl import Encoder, atom_rho, operands
 from tbtc.milp.model import Model
 from tbtc.passes import negate, nnf
+from tbtc.semantics import empty_robustness
 
 __all__ = ["Infeasible", "witness_atoms"]
 
