@@ -11,7 +11,9 @@ generated code) live here, keyed by IR type:
   (:class:`Combine`), its value on the empty trace ρ(φ, ε) from theirs (what
   every position past the end of a trace contributes), its horizon H(φ) — how
   many samples past the first it may read, ``math.inf`` when unbounded — and its
-  dual under negation, used by negation normal form (:mod:`tbtc.passes`).
+  dual under negation, used by negation normal form (:mod:`tbtc.passes`);
+* per tree operator (:data:`TREES`): its value on an empty segment from its
+  children's (what ``seq``'s last child and the segment ends of §6 read).
 
 >>> from tbtc import ir
 >>> p = ir.Compare(ir.Cmp.GT, ir.Var("x"), ir.Num(1.0))
@@ -31,8 +33,9 @@ from typing import TypeVar
 from tbtc import ir
 from tbtc.dag import node_fact
 
-__all__ = ["Predicate", "PREDICATES", "predicate", "Combine", "FormulaRule", "FORMULAS",
-           "DUAL", "empty_robustness", "horizon", "formula_children"]
+__all__ = ["Predicate", "PREDICATES", "predicate", "Combine", "IDENTITY", "FormulaRule",
+           "FORMULAS", "DUAL", "TREES", "empty_robustness", "horizon", "formula_children",
+           "tree_empty"]
 
 INF = math.inf
 V = TypeVar("V")
@@ -79,6 +82,10 @@ class Combine(enum.Enum):
     SHIFT = "shift"      # X: the operand one sample later
     UNTIL = "until"      # max over i of min(ψ at i, φ before i)
     DERIVED = "derived"  # implies, iff: written with the others (nnf removes them)
+
+
+IDENTITY: dict[Combine, float] = {Combine.MIN: INF, Combine.MAX: -INF}
+"""The value of min ∅ and max ∅: a window with no position left."""
 
 
 @dataclass(frozen=True)
@@ -161,3 +168,37 @@ def horizon(phi: ir.Formula) -> float:
     position φ reads, and every window it scans, lies inside the segment.
     """
     return _rule(phi).horizon(phi, tuple(horizon(c) for c in formula_children(phi)))
+
+
+# --------------------------------------------------------------------- tree operators
+def _kth_largest(node: ir.Parallel, e: tuple[float, ...]) -> float:
+    return sorted(e, reverse=True)[node.m - 1]
+
+
+TREES: dict[type, Callable[[ir.Tree, tuple[float, ...]], float]] = {
+    ir.Leaf: lambda node, e: float(empty_robustness(node.formula)),
+    ir.Sequence: lambda node, e: -INF,             # max over the empty set of split points
+    ir.Fallback: lambda node, e: -INF,
+    ir.Parallel: _kth_largest,                      # the M-th best child
+    ir.Timeout: lambda node, e: e[0],
+    ir.Repeat: lambda node, e: INF if node.lo == 0 else -INF,   # only T^0 fits ∅
+}
+"""ρ(T, ∅) of each tree operator from its children's."""
+
+
+def _tree_children(node: ir.Tree) -> tuple[ir.Tree, ...]:
+    match node:
+        case ir.Sequence(children=k) | ir.Fallback(children=k) | ir.Parallel(children=k):
+            return k
+        case ir.Timeout(child=c) | ir.Repeat(child=c):
+            return (c,)
+    return ()
+
+
+@node_fact
+def tree_empty(node: ir.Tree) -> float:
+    """ρ(T, ∅): the node on an empty segment (the same for every empty segment)."""
+    rule = TREES.get(type(node))
+    if rule is None:
+        raise TypeError(f"not a tree node: {type(node).__name__}")
+    return rule(node, tuple(tree_empty(c) for c in _tree_children(node)))

@@ -13,6 +13,7 @@ from tbtc.eval import leaf, offline, stl
 from tbtc.eval import reference as ref
 from tbtc.eval import tree as tr
 from tbtc.testing import formulas, signals, traces, trees
+from tbtc.semantics import tree_empty
 
 INF = math.inf
 X = ir.Var("x")
@@ -104,7 +105,7 @@ def test_tree_products_equal_the_reference_table_products(case, data):
     sig = stl.Signals(cols, n)
     M = boundary_table(tree, cols, n, formula=False)
     V = data.draw(vectors(n))
-    assert same(tr.empty(tree), ref.tree_robustness(tree, cols, 1, 0))
+    assert same(tree_empty(tree), ref.tree_robustness(tree, cols, 1, 0))
     assert all_same(tr.forward(tree, sig, V), product(M, V, True)), tree
     assert all_same(tr.backward(tree, sig, V), product(M, V, False)), tree
 

@@ -29,6 +29,7 @@ import numpy as np
 from tbtc import ir
 from tbtc.eval import tree as tr
 from tbtc.eval.stl import Signals, truncated_robustness
+from tbtc.semantics import tree_empty
 
 __all__ = ["Segment", "Walk", "OPERATOR_NAMES", "choices", "choice_node"]
 
@@ -222,7 +223,7 @@ def _(node: ir.Timeout, walk: Walk, b1: int, b2: int, path: str) -> float:
 @_visit.register
 def _(node: ir.Repeat, walk: Walk, b1: int, b2: int, path: str) -> float:
     if b1 >= b2:
-        return tr.empty(node)
+        return tree_empty(node)
     forced = walk.force.get(path)
     if forced:
         count, first_end = forced

@@ -6,7 +6,7 @@ and T the node's table, every node answers, for (n + 1, K) arrays D and W,
     forward(T, D)[b2]  = max_{b1 < b2} min(D[b1], T[b1, b2])     (non-empty segments)
     backward(T, W)[b1] = max_{b2 > b1} min(T[b1, b2], W[b2])
 
-and has one value on every empty segment, :func:`empty` (LANGUAGE.md §6).  A
+and has one value on every empty segment, :func:`tbtc.semantics.tree_empty` (LANGUAGE.md §6).  A
 prefix family [l, ·] is ``forward`` of the unit vector at l, a suffix family
 [·, u] ``backward`` of the unit vector at u + 1.  Max distributes over min,
 max_l min(A[l, i], B) = min(max_l A[l, i], B), so the distributive operators
@@ -39,9 +39,10 @@ import numpy as np
 
 from tbtc import ir
 from tbtc.eval import leaf
-from tbtc.eval.stl import Signals, empty_robustness
+from tbtc.eval.stl import Signals
+from tbtc.semantics import tree_empty
 
-__all__ = ["forward", "backward", "forward_incl_empty", "backward_incl_empty", "empty",
+__all__ = ["forward", "backward", "forward_incl_empty", "backward_incl_empty",
            "rows", "unit", "chain"]
 
 INF = np.inf
@@ -61,39 +62,6 @@ def chain(children: tuple[ir.Tree, ...]) -> ir.Tree:
     return children[0] if len(children) == 1 else ir.Sequence(children)
 
 
-# --------------------------------------------------------------------- empty segments
-@functools.singledispatch
-def empty(node: ir.Tree) -> float:
-    """ρ(T, ∅): the node on an empty segment (the same for every empty segment)."""
-    raise TypeError(f"not a tree node: {type(node).__name__}")
-
-
-@empty.register
-def _(node: ir.Leaf) -> float:
-    return float(empty_robustness(node.formula))
-
-
-@empty.register(ir.Sequence)
-@empty.register(ir.Fallback)
-def _(node) -> float:
-    return -INF                                   # max over the empty set of split points
-
-
-@empty.register
-def _(node: ir.Parallel) -> float:
-    return sorted((empty(c) for c in node.children), reverse=True)[node.m - 1]
-
-
-@empty.register
-def _(node: ir.Timeout) -> float:
-    return empty(node.child)
-
-
-@empty.register
-def _(node: ir.Repeat) -> float:
-    return INF if node.lo == 0 else -INF          # only T^0 fits an empty segment
-
-
 # --------------------------------------------------------------------- products
 @functools.singledispatch
 def forward(node: ir.Tree, sig: Signals, D: np.ndarray) -> np.ndarray:
@@ -109,12 +77,12 @@ def backward(node: ir.Tree, sig: Signals, W: np.ndarray) -> np.ndarray:
 
 def forward_incl_empty(node: ir.Tree, sig: Signals, D: np.ndarray) -> np.ndarray:
     """``forward`` that also lets the node take the empty segment [b2, b2)."""
-    return np.maximum(forward(node, sig, D), np.minimum(D, empty(node)))
+    return np.maximum(forward(node, sig, D), np.minimum(D, tree_empty(node)))
 
 
 def backward_incl_empty(node: ir.Tree, sig: Signals, W: np.ndarray) -> np.ndarray:
     """``backward`` that also lets the node take the empty segment [b1, b1)."""
-    return np.maximum(backward(node, sig, W), np.minimum(W, empty(node)))
+    return np.maximum(backward(node, sig, W), np.minimum(W, tree_empty(node)))
 
 
 @forward.register

@@ -41,6 +41,7 @@ from tbtc.online.scalar_root import (FirstConnective, FirstUntil as FloatUntil,
                                      FirstWindow as FloatWindow, Root, RootParallel,
                                      RootTimeout)
 from tbtc.online.tree import LeafOp, ParallelOp, TimeoutOp, TreeOp
+from tbtc.semantics import empty_robustness
 
 __all__ = ["static_range", "root_interval", "float_interval"]
 
@@ -137,8 +138,7 @@ def _(node: ir.Eventually | ir.Always, box: Box):
 def _(node: ir.Until, box: Box):
     lo, hi, e = static_range(node.right, box)
     _, _, el = static_range(node.left, box)
-    empty = -INF if node.hi is None else (min(e, el) if node.lo > 0 else e)
-    return (-INF, max(hi, e), empty)
+    return (-INF, max(hi, e), empty_robustness(node))
 
 
 # --------------------------------------------------------------------- runtime, position 0

@@ -44,10 +44,10 @@ import math
 import numpy as np
 
 from tbtc import ir
-from tbtc.eval.tree import empty as tree_empty
 from tbtc.online.buffer import Buffer
 from tbtc.online.first import build_formula
 from tbtc.online.formula import FormulaOp, Row
+from tbtc.semantics import tree_empty
 
 __all__ = ["Ends", "build_ends"]
 

@@ -32,6 +32,7 @@ from tbtc.online.share import Shared
 from tbtc.online.formula import (Atom, BoundedUntil, Connective, FormulaOp, NextOp, Row,
                                  UnboundedUntil, UnboundedWindow, Window, ext, max_dirty,
                                  reducer)
+from tbtc.semantics import empty_robustness
 
 __all__ = ["build_formula", "FirstWindow", "FirstUntil", "FirstBoundedWindow",
            "FirstBoundedUntil", "FirstNested"]
@@ -51,7 +52,7 @@ class FirstWindow(FormulaOp):
         super().__init__(node, n, (child,))
         self.op, unit = reducer(node)
         self.hi = node.hi
-        self.empty = unit if node.hi is None else child.empty
+        self.empty = empty_robustness(node)
         self.acc = np.full(n, unit)
         self.past = np.full(n, child.empty)
         self.done = node.lo              # the next position to fold into acc
@@ -89,7 +90,7 @@ class FirstUntil(FormulaOp):
 
     def __init__(self, node: ir.Until, n: int, left: FormulaOp, right: FormulaOp) -> None:
         super().__init__(node, n, (left, right))
-        self.empty = -INF
+        self.empty = empty_robustness(node)
         self.acc = np.full(n, -INF)      # max of the folded terms
         self.prefix = np.full(n, INF)    # min φ[0 … done−1]
         self.done = 0

@@ -29,7 +29,7 @@ from numpy.lib.stride_tricks import sliding_window_view
 
 from tbtc import ir
 from tbtc.online.buffer import Buffer
-from tbtc.semantics import empty_robustness
+from tbtc.semantics import FORMULAS, IDENTITY, Combine, empty_robustness
 from tbtc.online.compile import compile_atom
 
 __all__ = ["FormulaOp", "combine", "Atom", "Connective", "NextOp", "Window", "UnboundedWindow",
@@ -163,7 +163,12 @@ class NextOp(FormulaOp):
 
 
 def reducer(node: ir.Eventually | ir.Always) -> tuple[np.ufunc, float]:
-    return (np.maximum, -INF) if isinstance(node, ir.Eventually) else (np.minimum, INF)
+    """The operator's combine rule as a ufunc and its identity (tbtc.semantics)."""
+    combine = FORMULAS[type(node)].combine
+    return _UFUNC[combine], IDENTITY[combine]
+
+
+_UFUNC = {Combine.MAX: np.maximum, Combine.MIN: np.minimum}
 
 
 class Window(FormulaOp):
