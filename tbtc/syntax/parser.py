@@ -20,6 +20,7 @@ from tbtc.ir import Span
 from tbtc.limits import MAX_DEPTH, syntax_depth, too_large
 from tbtc.syntax import ast as A
 from tbtc.syntax.explain import explain_unexpected
+from tbtc.syntax.fastparse import fast_parse
 
 __all__ = ["parse", "grammar_text", "lark_parser"]
 
@@ -197,9 +198,17 @@ class _ToAst(Transformer_NonRecursive):
         return A.TreeCall(A.TreeKind.LEAF, (), (c[0],), _sp(self.file, meta))
 
 
-def _line_col(text: str, offset: int) -> tuple[int, int]:
-    line = text.count("\n", 0, offset) + 1
-    return line, offset - (text.rfind("\n", 0, offset) + 1) + 1
+class _Lines:
+    """Line and column of offsets visited in increasing order, in O(text) for all of them
+    (counting from the start of the text for each would be quadratic in a long file)."""
+
+    def __init__(self, text: str) -> None:
+        self.text, self.offset, self.line = text, 0, 1
+
+    def at(self, offset: int) -> tuple[int, int]:
+        self.line += self.text.count("\n", self.offset, offset)
+        self.offset = offset
+        return self.line, offset - (self.text.rfind("\n", 0, offset) + 1) + 1
 
 
 def _chunks(text: str) -> list[tuple[int, int]]:
@@ -213,28 +222,32 @@ def _chunks(text: str) -> list[tuple[int, int]]:
 
 def _comments(text: str) -> tuple[A.Comment, ...]:
     out = []
+    lines = _Lines(text)
     for m in _COMMENT.finditer(text):
         if m.group(1):
-            line, col = _line_col(text, m.start(1))
+            line, _ = lines.at(m.start(1))
             before = text[text.rfind("\n", 0, m.start(1)) + 1:m.start(1)]
             out.append(A.Comment(m.group(1).rstrip(), line, before.strip() == ""))
     return tuple(out)
 
 
-def _parse_chunk(text: str, start: int, end: int, file: str,
+def _parse_chunk(text: str, start: int, end: int, where: tuple[int, int], file: str,
                  diags: list[Diagnostic]) -> list[A.Stmt]:
-    line, col = _line_col(text, start)
-    try:
-        tree = lark_parser().parse(text[start:end])
-    except UnexpectedInput:
-        # errors are explained on the text padded to its place (O(file) per broken statement)
-        padded = "\n" * (line - 1) + " " * (col - 1) + text[start:end]
+    line, col = where
+    stmts = fast_parse(text[start:end], file, line, col)
+    if stmts is None:
         try:
-            lark_parser().parse(padded)
-        except UnexpectedInput as err:
-            diags.append(explain_unexpected(err, padded, file, lark_parser()))
-        return []
-    stmts = _ToAst(_where(file, line, col)).transform(tree)
+            tree = lark_parser().parse(text[start:end])
+        except UnexpectedInput:
+            # errors are explained on the text padded to its place (O(file) per broken
+            # statement)
+            padded = "\n" * (line - 1) + " " * (col - 1) + text[start:end]
+            try:
+                lark_parser().parse(padded)
+            except UnexpectedInput as err:
+                diags.append(explain_unexpected(err, padded, file, lark_parser()))
+            return []
+        stmts = _ToAst(_where(file, line, col)).transform(tree)
     for stmt in stmts:
         depth, node = syntax_depth(stmt)
         if depth > MAX_DEPTH:
@@ -256,8 +269,9 @@ def parse(text: str, file: str = "<string>") -> A.Module:
     """
     diags: list[Diagnostic] = []
     stmts: list[A.Stmt] = []
+    lines = _Lines(text)
     for start, end in _chunks(text):
-        stmts.extend(_parse_chunk(text, start, end, file, diags))
+        stmts.extend(_parse_chunk(text, start, end, lines.at(start), file, diags))
     if diags:
         raise TbtSyntaxError(diags)
     return A.Module(tuple(stmts), _comments(text), file)
