@@ -8,6 +8,7 @@ from hypothesis import strategies as st
 from lark.exceptions import UnexpectedInput
 
 from budget import examples
+from tbtc.deep import call_deep
 from tbtc.syntax import parser as P
 from tbtc.syntax.fastparse import KEYWORDS, PUNCTUATION, fast_parse
 
@@ -113,10 +114,12 @@ def test_fast_parser_knows_every_string_of_the_grammar():
     assert strings == set(KEYWORDS) | set(PUNCTUATION)
 
 
-def test_nesting_past_the_recursion_limit_is_left_to_lark():
-    text = "tbt t = " + "(" * 5000 + "x" + ")" * 5000
-    assert fast_parse(text, "f.tbt") is None
-    assert P.parse(text).stmts[0].body == P.parse("tbt t = x").stmts[0].body
+def test_nesting_past_a_thread_stack_is_parsed_on_the_deep_thread_as_lark_parses_it():
+    text = "tbt t = " + "seq((" * 3000 + "x" + "))" * 3000
+    assert fast_parse(text, "f.tbt") is not None
+    same = call_deep(lambda: (lambda slow, fast: fast == slow and slow[0] is not None)(
+        *_both(text)))
+    assert same
 
 
 def test_a_long_chain_parses_with_the_spans_lark_gives():

@@ -9,15 +9,16 @@ token stream and builds the surface nodes directly, with the spans lark's
 expression's container is its outermost pair of parentheses.
 
 It only ever *accepts*.  On anything it does not recognize (a token outside the
-grammar, a token out of place, nesting deeper than the current recursion limit)
-it returns ``None`` and the caller parses the statement with lark, whose errors
-(:mod:`tbtc.syntax.explain`) stay the only ones a user sees.  The test suite
+grammar, a token out of place, nesting deeper than even the deep thread's stack of
+:mod:`tbtc.deep` holds) it returns ``None`` and the caller parses the statement with
+lark, whose errors (:mod:`tbtc.syntax.explain`) stay the only ones a user sees.  The test suite
 checks that both parsers build the same nodes with the same spans.
 """
 from __future__ import annotations
 
 import re
 
+from tbtc.deep import call_deep, in_deep_thread
 from tbtc.ir import Span
 from tbtc.syntax import ast as A
 
@@ -340,7 +341,8 @@ class _Parser:
 
 def fast_parse(text: str, file: str, line: int = 1, col: int = 1) -> list[A.Stmt] | None:
     """The statements of ``text`` (which starts at ``line``:``col`` of ``file``), or None
-    where the text is not well formed or nests too deep for this thread's stack.
+    where the text is not well formed (a statement nested deeper than a
+    thread's default stack allows is parsed again on the deep thread).
 
     >>> [s.name for s in fast_parse("signal x : real; tbt main = F x > 0", "a.tbt")][1:]
     ['main']
@@ -349,5 +351,9 @@ def fast_parse(text: str, file: str, line: int = 1, col: int = 1) -> list[A.Stmt
     """
     try:
         return _Parser(_tokens(text, line, col), file).module()
-    except (_Reject, RecursionError):
+    except _Reject:
         return None
+    except RecursionError:
+        if in_deep_thread():
+            return None
+        return call_deep(fast_parse, text, file, line, col)

@@ -60,21 +60,71 @@ def _deeper(indent: int) -> int:
     return indent + 4 if indent < MAX_INDENT else indent
 
 
+class _Doc:
+    """Text kept as its pieces (strings and smaller docs), with its length and whether it
+    breaks lines: a parent measures and wraps its children's text without copying it, and
+    the characters are joined once (:func:`_flat`).  Copying the text at every level was
+    O(depth × length): 10⁴ nested seqs took seconds."""
+
+    __slots__ = ("parts", "size", "broken")
+
+    def __init__(self, parts: list[str | _Doc]) -> None:
+        self.parts = parts
+        self.size = sum(_size(p) for p in parts)
+        self.broken = any(_broken(p) for p in parts)
+
+
+def _size(text: str | _Doc) -> int:
+    return len(text) if isinstance(text, str) else text.size
+
+
+def _broken(text: str | _Doc) -> bool:
+    return "\n" in text if isinstance(text, str) else text.broken
+
+
+def _joined(items: list[str | _Doc], sep: str) -> list[str | _Doc]:
+    out: list[str | _Doc] = []
+    for i, item in enumerate(items):
+        if i:
+            out.append(sep)
+        out.append(item)
+    return out
+
+
+def _flat(text: str | _Doc) -> str:
+    """The characters of a doc, in one pass without recursion."""
+    if isinstance(text, str):
+        return text
+    out: list[str] = []
+    stack: list[str | _Doc] = [text]
+    while stack:
+        top = stack.pop()
+        if isinstance(top, str):
+            out.append(top)
+        else:
+            stack.extend(reversed(top.parts))
+    return "".join(out)
+
+
 def format_node(node, need: int = 0, indent: int = 0) -> str:
     """One node as text, parenthesised when its precedence is below ``need``."""
+    return _flat(_node(node, need, indent))
+
+
+def _node(node, need: int = 0, indent: int = 0) -> str | _Doc:
     text = _fmt(node, indent)
-    return f"({text})" if _prec(node) < need else text
+    return _Doc(["(", text, ")"]) if _prec(node) < need else text
 
 
-def _interval(iv: A.Interval | None) -> str:
+def _interval(iv: A.Interval | None) -> str | _Doc:
     if iv is None:
         return ""
-    hi = "inf" if isinstance(iv.hi, A.Inf) else format_node(iv.hi)
-    return f"[{format_node(iv.lo)}, {hi}]"
+    hi = "inf" if isinstance(iv.hi, A.Inf) else _node(iv.hi)
+    return _Doc(["[", _node(iv.lo), ", ", hi, "]"])
 
 
 @singledispatch
-def _fmt(node, indent: int) -> str:
+def _fmt(node, indent: int) -> str | _Doc:
     raise TypeError(f"cannot print {node!r}")
 
 
@@ -100,14 +150,15 @@ def _(node: A.Inf, indent):
 
 @_fmt.register
 def _(node: A.Call, indent):
-    return f"{node.name}({', '.join(format_node(a, 0, indent) for a in node.args)})"
+    return _Doc([f"{node.name}(", *_joined([_node(a, 0, indent) for a in node.args], ", "),
+                 ")"])
 
 
 @_fmt.register
 def _(node: A.Unary, indent):
     if node.op is A.UnKind.NEG:
-        return "-" + format_node(node.arg, _P_NEG, indent)
-    return f"{node.op.value} " + format_node(node.arg, _P_UNARY, indent)
+        return _Doc(["-", _node(node.arg, _P_NEG, indent)])
+    return _Doc([f"{node.op.value} ", _node(node.arg, _P_UNARY, indent)])
 
 
 @_fmt.register
@@ -124,10 +175,10 @@ def _(node: A.Binary, indent):
             break
         cur = cur.left
     inner = _deeper(indent)
-    first = format_node(cur.left, lp, inner)
-    rights = [(c.op, format_node(c.right, r, inner)) for c, r in reversed(spine)]
-    inline = first + "".join(f" {op.symbol} {t}" for op, t in rights)
-    if (indent + len(inline) <= WIDTH and "\n" not in inline) or \
+    first = _node(cur.left, lp, inner)
+    rights = [(c.op, _node(c.right, r, inner)) for c, r in reversed(spine)]
+    inline = _Doc([first, *(p for op, t in rights for p in (f" {op.symbol} ", t))])
+    if (indent + inline.size <= WIDTH and not inline.broken) or \
             node.op not in (A.BinKind.AND, A.BinKind.OR):
         return inline
     # a long chain of `and` / `or`: one operand per line, the operator first
@@ -135,20 +186,22 @@ def _(node: A.Binary, indent):
     if k == len(spine):
         head = first
     else:                               # the chain of this operator ends at spine[k - 1]
-        head = format_node(spine[k - 1][0].left, _operand_prec(spine[k - 1][0])[0], inner)
+        head = _node(spine[k - 1][0].left, _operand_prec(spine[k - 1][0])[0], inner)
     items = [head] + [t for _, t in rights[len(spine) - k:]]
-    return ("\n" + " " * inner).join([items[0]] + [f"{node.op.symbol} {t}" for t in items[1:]])
+    sep = "\n" + " " * inner + node.op.symbol + " "
+    return _Doc(_joined(items, sep))
 
 
 @_fmt.register
 def _(node: A.Temporal, indent):
-    return f"{node.op.value}{_interval(node.interval)} " + format_node(node.arg, _P_UNARY, indent)
+    return _Doc([node.op.value, _interval(node.interval), " ",
+                 _node(node.arg, _P_UNARY, indent)])
 
 
 @_fmt.register
 def _(node: A.UntilNode, indent):
-    return (f"{format_node(node.left, _P_UNARY, indent)} U{_interval(node.interval)} "
-            f"{format_node(node.right, _P_UNTIL, indent)}")
+    return _Doc([_node(node.left, _P_UNARY, indent), " U", _interval(node.interval), " ",
+                 _node(node.right, _P_UNTIL, indent)])
 
 
 @_fmt.register
@@ -159,12 +212,12 @@ def _(node: A.TreeCall, indent):
     head = node.kind.value + params
     inner = _deeper(indent)
     # each child formatted once (twice per level would be 2^depth): see the Binary rule
-    texts = [format_node(a, 0, inner) for a in node.args]
-    width = len(head) + 2 + sum(len(t) + 2 for t in texts) - 2
-    if indent + width <= WIDTH and not any("\n" in t for t in texts):   # lengths first:
-        return f"{head}({', '.join(texts)})"                           # no O(n) scans
-    pad = ",\n" + " " * inner
-    return f"{head}(\n" + " " * inner + pad.join(texts) + "\n" + " " * indent + ")"
+    texts = [_node(a, 0, inner) for a in node.args]
+    width = len(head) + 2 + sum(_size(t) + 2 for t in texts) - 2
+    if indent + width <= WIDTH and not any(_broken(t) for t in texts):
+        return _Doc([f"{head}(", *_joined(texts, ", "), ")"])
+    return _Doc([f"{head}(\n" + " " * inner, *_joined(texts, ",\n" + " " * inner),
+                 "\n" + " " * indent + ")"])
 
 
 # ------------------------------------------------------------------ statements
