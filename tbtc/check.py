@@ -208,6 +208,7 @@ def check_module(module: A.Module, params: Mapping[str, float] | None = None,
 def _lower(prog: _Program, overrides: dict[str, float], file: str) -> ir.Spec:
     diags = prog.diags
     symbols: dict[str, Symbol] = {}
+    refused: set[str] = set()
     for stmt, _ in prog.stmts:
         for name, span in _defined_names(stmt):
             if name in symbols and symbols[name].stmt is not stmt:
@@ -218,11 +219,13 @@ def _lower(prog: _Program, overrides: dict[str, float], file: str) -> ir.Spec:
             if ir.Func.by_name(name) is not None:
                 diags.append(Diagnostic(f"`{name}` is a built-in function and cannot be redefined",
                                         span, f"choose another name, e.g. `my_{name}`"))
+                refused.add(name)
                 continue
             symbols[name] = Symbol(name, stmt, span)
     _check_overrides(symbols, overrides)
 
     elab = Elaborator(symbols)
+    elab.failed.update(refused)      # reported where it is defined; its uses stay silent
     signals: list[ir.SignalDecl] = []
     tbts: list[ir.TreeDecl] = []
     params: list[tuple[str, float]] = []

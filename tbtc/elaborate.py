@@ -55,7 +55,8 @@ class Value:
 
 
 def suggest(name: str, candidates, extra=()) -> str | None:
-    close = difflib.get_close_matches(name, list(candidates) + list(extra), n=1, cutoff=0.6)
+    names = [c for c in (*candidates, *extra) if c != name]  # never the name itself
+    close = difflib.get_close_matches(name, names, n=1, cutoff=0.6)
     return f"did you mean `{close[0]}`?" if close else None
 
 
@@ -211,6 +212,8 @@ class Elaborator:
             return scope[node.id]
         sym = self.symbols.get(node.id)
         if sym is None:
+            if node.id in self.failed:      # a refused definition, reported there
+                raise Fail(None)
             raise Fail(self._unknown(node.id, node.span, scope))
         stmt = sym.stmt
         match stmt:
@@ -283,6 +286,12 @@ class Elaborator:
         if name.lower() in _KEYWORD_OPS and name.lower() != name:
             return Diagnostic(f"unknown name `{name}`", span, f"keywords are lower case: "
                               f"did you mean `{name.lower()}`?")
+        func = ir.Func.by_name(name)
+        if func is not None:
+            example = ", ".join(["x", "y"][:abs(func.arity)])
+            return Diagnostic(f"`{name}` is a built-in function, not a value", span,
+                              f"call it, e.g. `{name}({example})`; a name of your own needs "
+                              f"another spelling, e.g. `my_{name}`")
         hint = suggest(name, list(self.symbols) + list(scope), _KEYWORD_OPS + tuple(
             f.fname for f in ir.Func))
         return Diagnostic(f"unknown name `{name}`", span,

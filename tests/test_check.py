@@ -60,6 +60,22 @@ def test_name_defined_twice_names_both_places():
     assert diag.notes[0].span.line == 3 and "first defined here" in diag.notes[0].message
 
 
+def test_redefining_a_builtin_is_one_error_and_its_uses_stay_silent():
+    diags = error("let abs = 3\ntbt main = x > abs")
+    assert [(d.message, d.span.line, d.span.column) for d in diags] == [
+        ("`abs` is a built-in function and cannot be redefined", 3, 5)]
+    assert diags[0].hint == "choose another name, e.g. `my_abs`"
+
+
+@pytest.mark.parametrize("name,call", [("abs", "abs(x)"), ("max", "max(x, y)"),
+                                       ("atan2", "atan2(x, y)")])
+def test_a_builtin_used_as_a_value_says_so_without_suggesting_itself(name, call):
+    diag, = error(f"tbt main = x > {name}")
+    assert diag.message == f"`{name}` is a built-in function, not a value"
+    assert f"`{call}`" in diag.hint and "did you mean" not in diag.hint
+    assert (diag.span.line, diag.span.column) == (3, 16)
+
+
 def test_recursive_macro_is_an_error_reported_once():
     diags = error("let p = q\nlet q = p\ntbt main = p")
     assert len(diags) == 1 and "recursive" in diags[0].message and "p -> q -> p" in \

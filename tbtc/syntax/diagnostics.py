@@ -22,6 +22,32 @@ def _source_line(span, sources: Mapping[str, str]) -> str | None:
     return None
 
 
+EXCERPT_WIDTH = 100
+"""Characters of a source line that a diagnostic shows; a longer line is cut to a window
+around the caret, ``…`` marking each cut (a 10⁴-deep one-line spec would print 40 KB)."""
+
+_CONTEXT = 40
+"""Characters kept before the caret when the line is cut."""
+
+
+def _excerpt(line: str, col: int, width: int) -> list[str]:
+    """The source line and its caret line, cut to :data:`EXCERPT_WIDTH` characters.
+
+    >>> src, caret = _excerpt("x" * 50 + "@" + "y" * 200, 51, 1)
+    >>> len(src) - 2, src[2], src[-1], src.index("@") == caret.index("^")
+    (102, '…', '…', True)
+    """
+    start, end = 0, len(line)
+    if len(line) > EXCERPT_WIDTH:
+        start = max(0, min(col - 1 - _CONTEXT, len(line) - EXCERPT_WIDTH))
+        end = start + EXCERPT_WIDTH
+        width = max(1, min(width, end - (col - 1)))
+    shown = ("…" if start else "") + line[start:end] + ("…" if end < len(line) else "")
+    pad = (" " if start else "") + "".join(ch if ch == "\t" else " "
+                                           for ch in line[start:col - 1])
+    return ["  " + shown, "  " + pad + "^" + "~" * (width - 1)]
+
+
 def render(diag: Diagnostic, sources: Mapping[str, str] = {}, severity: str = "error") -> str:
     """One diagnostic (and its notes) as text, without a trailing newline.
 
@@ -44,9 +70,7 @@ def render(diag: Diagnostic, sources: Mapping[str, str] = {}, severity: str = "e
             if span.end_line == span.line and span.end_column > span.column:
                 width = span.end_column - span.column
             width = max(1, min(width, len(line) - col + 1)) if line else 1
-            pad = "".join(ch if ch == "\t" else " " for ch in line[:col - 1])
-            out.append("  " + line)
-            out.append("  " + pad + "^" + "~" * (width - 1))
+            out.extend(_excerpt(line, col, width))
     if diag.hint:
         out.append(f"  hint: {diag.hint}")
     for note in diag.notes:
