@@ -28,7 +28,8 @@ def elaborate(el: Elaborator, node: A.Node, scope: Scope) -> Value:
 
 def _elab(node, el: Elaborator, scope: Scope) -> Value:
     el.step(getattr(node, "span", None))
-    return _rule(node, el, scope)
+    # the registry read directly: singledispatch's own lookup was a fifth of a check
+    return _RULES.get(node.__class__, _rule)(node, el, scope)
 
 
 @singledispatch
@@ -107,13 +108,14 @@ def _(node: A.Unary, el, scope):
 @_rule.register
 def _(node: A.Binary, el, scope):
     left, right = _elab(node.left, el, scope), _elab(node.right, el, scope)
-    if node.op in _LOGIC:
-        return Value(Kind.FORMULA, _LOGIC[node.op](el.as_formula(left, node.left.span),
-                                                   el.as_formula(right, node.right.span),
-                                                   node.span))
+    logic = _LOGIC.get(node.op)          # one lookup per node: an enum hashes in Python
+    if logic is not None:
+        return Value(Kind.FORMULA, logic(el.as_formula(left, node.left.span),
+                                         el.as_formula(right, node.right.span), node.span))
     a, b = el.as_expr(left, node.left.span), el.as_expr(right, node.right.span)
-    if node.op in _CMP:
-        return Value(Kind.FORMULA, ir.Compare(_CMP[node.op], a, b, node.span))
+    cmp = _CMP.get(node.op)
+    if cmp is not None:
+        return Value(Kind.FORMULA, ir.Compare(cmp, a, b, node.span))
     return Value(Kind.EXPR, ir.BinOp(_ARITH[node.op], a, b, node.span))
 
 
@@ -163,3 +165,6 @@ def _(node: A.TreeCall, el, scope):
             lo, hi = el.interval(A.Interval(node.params[0], node.params[1], node.span))
             return Value(Kind.TREE, ir.Repeat(lo, hi, kids[0], None, node.span))
     raise AssertionError(node.kind)
+
+
+_RULES = dict(_rule.registry)
