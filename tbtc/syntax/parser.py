@@ -248,6 +248,10 @@ def _parse_chunk(text: str, start: int, end: int, where: tuple[int, int], file: 
                 diags.append(explain_unexpected(err, padded, file, lark_parser()))
             return []
         stmts = _ToAst(_where(file, line, col)).transform(tree)
+    if end - start <= MAX_DEPTH:
+        # every node takes a token of its own and every token a character, so a statement
+        # nests at most as deep as its text is long: short ones need no walk
+        return stmts
     for stmt in stmts:
         depth, node = syntax_depth(stmt)
         if depth > MAX_DEPTH:
