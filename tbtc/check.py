@@ -33,7 +33,7 @@ from tbtc.errors import Diagnostic, TbtCheckError, TbtError, UsageError
 from tbtc.files import FileRefused, read_bounded
 from tbtc.syntax import ast as A
 from tbtc.syntax.parser import parse
-from tbtc.deep import deep
+from tbtc.deep import deep, paused_gc
 from tbtc.elaborate import Elaborator, Fail, Symbol, suggest
 from tbtc.limits import check_tree_size
 
@@ -202,7 +202,8 @@ def check_module(module: A.Module, params: Mapping[str, float] | None = None,
     roots = search_roots(base, include)
     top = Path(os.path.realpath(path)) if path is not None else roots[0] / "<string>"
     _splice(module, top, prog, roots)
-    return _lower(prog, dict(params or {}), module.file)
+    with paused_gc():        # it builds acyclic IR; the collector's passes were a quarter
+        return _lower(prog, dict(params or {}), module.file)
 
 
 def _lower(prog: _Program, overrides: dict[str, float], file: str) -> ir.Spec:

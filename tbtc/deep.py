@@ -20,13 +20,16 @@ frames always suffice.
 """
 from __future__ import annotations
 
+import contextlib
 import functools
+import gc
 import queue
 import sys
 import threading
-from typing import Callable, TypeVar
+from typing import Callable, Iterator, TypeVar
 
-__all__ = ["call_deep", "deep", "deep_if", "in_deep_thread", "SHALLOW", "RECURSION_LIMIT"]
+__all__ = ["call_deep", "deep", "deep_if", "in_deep_thread", "paused_gc", "SHALLOW",
+           "RECURSION_LIMIT"]
 
 T = TypeVar("T")
 
@@ -135,3 +138,21 @@ def deep(fn: Callable[..., T]) -> Callable[..., T]:
     def wrapper(*args, **kwargs):
         return call_deep(fn, *args, **kwargs)
     return wrapper
+
+
+@contextlib.contextmanager
+def paused_gc(pause: bool = True) -> Iterator[None]:
+    """The cyclic garbage collector paused inside the block when ``pause`` (and it runs).
+
+    For code that builds acyclic trees by the million (parsing, elaborating a big spec):
+    the collector's passes over the young nodes cost a quarter to a half of that time
+    and would free nothing.  Reference counting still frees everything as usual.
+    """
+    pause = pause and gc.isenabled()
+    if pause:
+        gc.disable()
+    try:
+        yield
+    finally:
+        if pause:
+            gc.enable()

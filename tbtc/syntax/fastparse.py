@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import re
 
-from tbtc.deep import call_deep, in_deep_thread
+from tbtc.deep import call_deep, in_deep_thread, paused_gc
 from tbtc.ir import Span
 from tbtc.syntax import ast as A
 
@@ -54,6 +54,11 @@ _PREFIX = {"not": A.UnKind.NOT, "X": A.UnKind.NEXT}
 _TEMPORAL = {"G": A.TempKind.ALWAYS, "F": A.TempKind.EVENTUALLY}
 _TREES = {"seq": A.TreeKind.SEQ, "fallback": A.TreeKind.FALLBACK}
 _STMT_NAMED = {"const": A.ConstStmt, "param": A.ParamStmt, "tbt": A.TbtStmt}
+
+
+_PAUSE_GC_AT = 10_000
+"""Characters of a statement from which the cyclic garbage collector pauses while it is
+parsed (:func:`tbtc.deep.paused_gc`): its passes were 40% of a 10⁵-term chain's parse."""
 
 
 class _Reject(Exception):
@@ -344,13 +349,14 @@ def fast_parse(text: str, file: str, line: int = 1, col: int = 1) -> list[A.Stmt
     where the text is not well formed (a statement nested deeper than a
     thread's default stack allows is parsed again on the deep thread).
 
-    >>> [s.name for s in fast_parse("signal x : real; tbt main = F x > 0", "a.tbt")][1:]
-    ['main']
+    >>> [type(s).__name__ for s in fast_parse("signal x : real; tbt main = F x > 0", "a.tbt")]
+    ['SignalStmt', 'TbtStmt']
     >>> fast_parse("tbt main = x >", "a.tbt") is None
     True
     """
     try:
-        return _Parser(_tokens(text, line, col), file).module()
+        with paused_gc(len(text) > _PAUSE_GC_AT):
+            return _Parser(_tokens(text, line, col), file).module()
     except _Reject:
         return None
     except RecursionError:
