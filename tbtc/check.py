@@ -33,7 +33,7 @@ from tbtc.errors import Diagnostic, TbtCheckError, TbtError, UsageError
 from tbtc.files import FileRefused, read_bounded
 from tbtc.syntax import ast as A
 from tbtc.syntax.parser import parse
-from tbtc.deep import deep
+from tbtc.deep import deep, paused_gc
 from tbtc.elaborate import Elaborator, Fail, Symbol, suggest
 from tbtc.limits import check_tree_size
 
@@ -202,12 +202,14 @@ def check_module(module: A.Module, params: Mapping[str, float] | None = None,
     roots = search_roots(base, include)
     top = Path(os.path.realpath(path)) if path is not None else roots[0] / "<string>"
     _splice(module, top, prog, roots)
-    return _lower(prog, dict(params or {}), module.file)
+    with paused_gc():        # it builds acyclic IR; the collector's passes were a quarter
+        return _lower(prog, dict(params or {}), module.file)
 
 
 def _lower(prog: _Program, overrides: dict[str, float], file: str) -> ir.Spec:
     diags = prog.diags
     symbols: dict[str, Symbol] = {}
+    refused: set[str] = set()
     for stmt, _ in prog.stmts:
         for name, span in _defined_names(stmt):
             if name in symbols and symbols[name].stmt is not stmt:
@@ -218,11 +220,13 @@ def _lower(prog: _Program, overrides: dict[str, float], file: str) -> ir.Spec:
             if ir.Func.by_name(name) is not None:
                 diags.append(Diagnostic(f"`{name}` is a built-in function and cannot be redefined",
                                         span, f"choose another name, e.g. `my_{name}`"))
+                refused.add(name)
                 continue
             symbols[name] = Symbol(name, stmt, span)
     _check_overrides(symbols, overrides)
 
     elab = Elaborator(symbols)
+    elab.failed.update(refused)      # reported where it is defined; its uses stay silent
     signals: list[ir.SignalDecl] = []
     tbts: list[ir.TreeDecl] = []
     params: list[tuple[str, float]] = []
