@@ -1,0 +1,1 @@
+"""Safety-Gymnasium Racecar reach-avoid (issue #14); needs .venv-sg (./run sg-setup)."""

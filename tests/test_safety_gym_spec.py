@@ -1,0 +1,82 @@
+"""examples/safety_gym/spec.py: the generated Racecar reach-avoid spec and its signal map.
+
+Needs only tbtc (no safety-gymnasium): it runs in the main .venv and in .venv-sg.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from budget import examples
+
+import tbtc
+from examples.safety_gym.spec import SPEC_PATH, racecar_spec, signals
+
+GOAL_R, HAZARD_R, VASE_R = 0.3, 0.2, 0.35
+
+
+def _info(x, y, goal, hazards, vases, yaw=0.0):
+    return {"x": x, "y": y, "yaw": yaw, "goal": np.asarray(goal, dtype=float),
+            "hazards": np.asarray(hazards, dtype=float).reshape(-1, 2),
+            "vases": np.asarray(vases, dtype=float).reshape(-1, 2)}
+
+
+def _trace(infos):
+    samples = [signals(i) for i in infos]
+    return {name: np.array([s[name] for s in samples]) for name in samples[0]}
+
+
+def test_the_committed_spec_is_the_generated_one():
+    assert SPEC_PATH.read_text(encoding="utf-8") == racecar_spec()
+
+
+def test_signals_are_exactly_the_specs_signals():
+    spec = tbtc.load(SPEC_PATH)
+    info = _info(0.0, 0.0, [1.0, 1.0], np.zeros((20, 2)), np.zeros((1, 2)))
+    assert set(signals(info)) == {s.name for s in spec.signals}
+
+
+def _by_hand(infos, hazards, vases):
+    """ρ of par[2](F G reach, G avoid) as min of the two children, from the distances."""
+    goal = [GOAL_R - math.hypot(i["x"] - i["goal"][0], i["y"] - i["goal"][1]) for i in infos]
+    reach = max(min(goal[t:]) for t in range(len(goal)))
+    clear = [min([math.hypot(i["x"] - hx, i["y"] - hy) - HAZARD_R for hx, hy in i["hazards"]]
+                 + [math.hypot(i["x"] - vx, i["y"] - vy) - VASE_R for vx, vy in i["vases"]])
+             for i in infos]
+    return min(reach, min(clear))
+
+
+coord = st.floats(-2.5, 2.5, allow_nan=False)
+
+
+@settings(max_examples=examples(40, 15), deadline=None)
+@given(k=st.integers(1, 4), m=st.integers(0, 2), n=st.integers(1, 6), data=st.data())
+def test_robustness_is_the_goal_and_obstacle_distance_margin(k, m, n, data):
+    spec = tbtc.loads(racecar_spec(k, m))
+    goal = data.draw(st.tuples(coord, coord))
+    hazards = data.draw(st.lists(st.tuples(coord, coord), min_size=k, max_size=k))
+    vases = data.draw(st.lists(st.tuples(coord, coord), min_size=m, max_size=m))
+    path = data.draw(st.lists(st.tuples(coord, coord), min_size=n, max_size=n))
+    infos = [_info(x, y, goal, hazards, vases) for x, y in path]
+    assert spec.robustness(_trace(infos)) == pytest.approx(_by_hand(infos, hazards, vases),
+                                                           abs=1e-9)
+
+
+def test_a_run_into_the_goal_past_the_hazards_satisfies_it():
+    spec = tbtc.load(SPEC_PATH)
+    hazards = [(-2.0 + 0.2 * i, 2.0) for i in range(20)]
+    path = [(0.1 * t, 0.0) for t in range(11)]
+    infos = [_info(x, y, [1.0, 0.0], hazards, [[-1.0, -1.0]]) for x, y in path]
+    assert spec.robustness(_trace(infos)) > 0
+    on_hazard = [_info(x, y, [1.0, 0.0], [(0.5, 0.0)] + hazards[1:], [[-1.0, -1.0]])
+                 for x, y in path]
+    assert spec.robustness(_trace(on_hazard)) == pytest.approx(-HAZARD_R)
+
+
+def test_negative_counts_are_refused():
+    with pytest.raises(ValueError, match="≥ 0"):
+        racecar_spec(-1, 0)
