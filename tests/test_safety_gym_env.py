@@ -143,6 +143,8 @@ def test_counts_are_set_before_the_first_reset():
     assert info["hazards"].shape == (12, 2) and info["vases"].shape == (3, 2)
     with pytest.raises(UsageError, match="no hazards"):
         make_env("SafetyRacecarGoal0")
+    with pytest.raises(UsageError, match="not a Safety-Gymnasium level"):
+        make_env("SafetyRacecarGoal9")
     e.close()
 
 

@@ -304,7 +304,7 @@ def make_env(level: str = "SafetyRacecarGoal1", *, hazards: int | None = 20,
     set_light_assets(light_assets)
     try:
         builder = sg.make(f"{level}-v0", render_mode=render_mode).unwrapped
-    except gym.error.Error as exc:
+    except (gym.error.Error, AssertionError) as exc:    # safety-gymnasium asserts the id
         raise UsageError(f"{level!r} is not a Safety-Gymnasium level ({exc}); e.g. "
                          "SafetyRacecarGoal1 or SafetyRacecarGoal2") from exc
     task = builder.task
