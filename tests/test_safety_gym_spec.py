@@ -80,3 +80,11 @@ def test_a_run_into_the_goal_past_the_hazards_satisfies_it():
 def test_negative_counts_are_refused():
     with pytest.raises(ValueError, match="≥ 0"):
         racecar_spec(-1, 0)
+
+
+def test_doctests_of_the_spec_module():
+    import doctest
+
+    from examples.safety_gym import spec
+
+    assert doctest.testmod(spec).failed == 0
