@@ -94,9 +94,10 @@ class TimedMonitor:
 class TimedWrapper(TBTRewardWrapper):
     """TBTRewardWrapper with the time of its step and reset summed (the env's included)."""
 
-    def __init__(self, *args, **kwargs) -> None:
-        super().__init__(*args, **kwargs)
-        self.monitor, self.total_s = TimedMonitor(self.monitor), 0.0
+    def __init__(self, env: FixedStart, *args, **kwargs) -> None:
+        super().__init__(env, *args, **kwargs)
+        self.base, self.total_s = env, 0.0
+        self.monitor_reward.monitor = TimedMonitor(self.monitor_reward.monitor)
 
     def reset(self, **kwargs):
         t = time.perf_counter()
@@ -209,7 +210,7 @@ def main() -> None:
               f"{', '.join(f'{r[1]:.2f}' for r in runs)}   episodes: "
               f"{', '.join(str(r[2]) for r in runs)}")
     t_timed, _, _, env = ppo_seconds(True, args.steps, seed=0, timed=True)
-    own = env.total_s - env.env.env_s
+    own = env.total_s - env.base.env_s
     mon = env.monitor.update_s + env.monitor.other_s
     us = 1e6 / args.steps
     print(f"inside PPO (one more wrapped run, timed): the wrapper's own time "

@@ -1,14 +1,17 @@
-"""``tbtc eval --plot``: the trace's signals over time with the leaf segments shaded.
+"""Pictures: ``tbtc eval --plot`` (:func:`plot_segments`) and a potential's heatmap.
 
-The top lane shows every leaf's witness segment as a bar (green where the leaf's
-value there is positive, red otherwise), labelled with the leaf's name; below,
-one axis per signal with the same segments shaded.  matplotlib is imported only
-here (the ``plot`` extra).
+:func:`plot_segments`: the top lane shows every leaf's witness segment as a bar
+(green where the leaf's value there is positive, red otherwise), labelled with
+the leaf's name; below, one axis per signal with the same segments shaded.
+:func:`plot_heatmap` draws Φ_prox and Φ_safe of a :class:`tbtc.rl.Potential`
+(anything with ``pose``, ``poses``, ``eps``, ``prox``, ``safe``).  matplotlib is
+imported only here (the ``plot`` extra).
 """
 from __future__ import annotations
 
 import os
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -16,7 +19,7 @@ from tbtc import ir
 from tbtc.errors import UsageError
 from tbtc.fileio import atomic_path, check_output
 
-__all__ = ["plot_segments"]
+__all__ = ["plot_segments", "plot_heatmap"]
 
 _MAX_SIGNALS = 8
 
@@ -25,8 +28,7 @@ def _leaves(segments) -> list:
     return [s for s in segments if s.path.endswith("leaf") and s.lower <= s.upper]
 
 
-def plot_segments(spec: ir.Spec, trace, result, path: str | os.PathLike, title: str = "") -> Path:
-    """Write a PNG (or any format matplotlib knows from the suffix) and return its path."""
+def _pyplot():
     try:
         import matplotlib
 
@@ -35,6 +37,24 @@ def plot_segments(spec: ir.Spec, trace, result, path: str | os.PathLike, title: 
     except ImportError:
         raise UsageError("plotting needs matplotlib", None,
                          "install it with: pip install 'tbtc[plot]'") from None
+    return plt
+
+
+def _save(fig, out: Path, dpi: int) -> None:
+    plt = _pyplot()
+    try:
+        with atomic_path(out, suffix=out.suffix or ".png") as tmp:
+            fig.savefig(tmp, dpi=dpi, format=out.suffix.lstrip(".").lower() or "png")
+    except ValueError as err:                 # a format matplotlib does not know
+        raise UsageError(f"cannot write the plot {str(out)!r}: {err}", None,
+                         "name a .png, .pdf or .svg file") from None
+    finally:
+        plt.close(fig)
+
+
+def plot_segments(spec: ir.Spec, trace, result, path: str | os.PathLike, title: str = "") -> Path:
+    """Write a PNG (or any format matplotlib knows from the suffix) and return its path."""
+    plt = _pyplot()
     out = check_output(path)
     names = [s.name for s in spec.signals][:_MAX_SIGNALS]
     leaves = _leaves(result.segments)
@@ -65,12 +85,62 @@ def plot_segments(spec: ir.Spec, trace, result, path: str | os.PathLike, title: 
         ax.grid(alpha=0.3)
     axes[-1, 0].set_xlabel("sample")
     fig.tight_layout()
-    try:
-        with atomic_path(out, suffix=out.suffix or ".png") as tmp:
-            fig.savefig(tmp, dpi=110, format=out.suffix.lstrip(".").lower() or "png")
-    except ValueError as err:                 # a format matplotlib does not know
-        raise UsageError(f"cannot write the plot {str(out)!r}: {err}", None,
-                         "name a .png, .pdf or .svg file") from None
-    finally:
-        plt.close(fig)
+    _save(fig, out, 110)
+    return out
+
+
+def _raster(potential: Any, grid: tuple[int, int] | None,
+            bounds: tuple[tuple[float, float], tuple[float, float]] | None,
+            resolution: int) -> tuple[np.ndarray, np.ndarray, tuple[float, ...]]:
+    """The query points of the heatmap, the shape of its image, and its extent."""
+    if len(potential.pose) != 2:
+        raise UsageError(f"a heatmap needs a 2-D pose, this potential has {potential.pose}")
+    if (grid is None) == (bounds is None):
+        raise UsageError("give exactly one of grid=(W, H) or bounds=((x0, x1), (y0, y1))")
+    if grid is not None:
+        w, h = (int(v) for v in grid)
+        if w < 1 or h < 1:
+            raise UsageError(f"grid must be (W ≥ 1, H ≥ 1), got {grid}")
+        xs, ys = np.arange(w, dtype=float), np.arange(h, dtype=float)
+        extent: tuple[float, ...] = (-0.5, w - 0.5, h - 0.5, -0.5)
+    else:
+        (x0, x1), (y0, y1) = bounds  # type: ignore[misc]
+        if not (x0 < x1 and y0 < y1) or resolution < 2:
+            raise UsageError(f"bounds must be ((x0 < x1), (y0 < y1)) and resolution ≥ 2, "
+                             f"got {bounds}, {resolution}")
+        xs, ys = np.linspace(x0, x1, resolution), np.linspace(y0, y1, resolution)
+        extent = (x0, x1, y0, y1)
+    gx, gy = np.meshgrid(xs, ys)
+    return np.stack([gx.ravel(), gy.ravel()], axis=1), np.array(gy.shape), extent
+
+
+def plot_heatmap(potential: Any, path: str | os.PathLike, grid: tuple[int, int] | None = None,
+                 bounds: tuple[tuple[float, float], tuple[float, float]] | None = None,
+                 resolution: int = 200) -> Path:
+    """Write Φ_prox = exp(−d) and Φ_safe = −1[d > ε] of ``potential`` side by side, the
+    demonstrated poses on top, and return the path.
+
+    ``grid=(W, H)`` evaluates the cell centres 0..W−1 × 0..H−1 (a grid world, y down
+    as in gym-simplegrid); ``bounds=((x0, x1), (y0, y1))`` evaluates a ``resolution``
+    × ``resolution`` raster.  Needs matplotlib.
+    """
+    pts, shape, extent = _raster(potential, grid, bounds, resolution)
+    plt = _pyplot()
+    out = check_output(path)
+    layers = [("Φ_prox = exp(−d)", potential.prox(pts)),
+              (f"Φ_safe = −1[d > {potential.eps:g}]", potential.safe(pts))]
+    fig, axes = plt.subplots(1, 2, figsize=(10, 4.5))
+    for ax, (title, values) in zip(axes, layers):
+        image = ax.imshow(np.asarray(values).reshape(shape), extent=extent,
+                          origin="upper" if grid is not None else "lower", cmap="viridis",
+                          aspect="auto" if grid is None else "equal")
+        ax.scatter(potential.poses[:, 0], potential.poses[:, 1], s=12, c="red",
+                   label="demo poses")
+        ax.set_title(title)
+        ax.set_xlabel(potential.pose[0])
+        ax.set_ylabel(potential.pose[1])
+        fig.colorbar(image, ax=ax)
+    axes[0].legend(loc="upper right", fontsize="small")
+    fig.tight_layout()
+    _save(fig, out, 100)
     return out

@@ -111,11 +111,18 @@ def _reader(name: str, value: Any, tmp: Path) -> float:
 
 
 def _reward(name: str, value: Any, tmp: Path) -> float:
-    pytest.importorskip("gymnasium")
-    from tbtc.rl.reward import RewardConfig
+    gym = pytest.importorskip("gymnasium")
+    from tbtc.rl.monitor_reward import MonitorReward
 
-    row = RewardConfig(SPEC).row(_sample(name, value), "episode step 0")
-    return float(row[SPEC.signal_names.index(name)])
+    class Still(gym.Env):
+        observation_space, action_space = gym.spaces.Discrete(1), gym.spaces.Discrete(1)
+
+        def reset(self, *, seed=None, options=None):
+            return 0, {}
+
+    env = MonitorReward(Still(), SPEC, lambda obs, info, env: _sample(name, value))
+    env.reset()                                     # the reset sample, read by the wrapper
+    return float(np.frombuffer(env.monitor._samples)[SPEC.signal_names.index(name)])
 
 
 def _generated(name: str, value: Any, tmp: Path) -> float:

@@ -47,7 +47,7 @@ class Capture(KVWriter):
 
 
 class CheckRewards(BaseCallback):
-    """Every reward PPO sees is r_env + γF(p') − F(p) as the wrapper reports it."""
+    """Every reward PPO sees is r_tbt + γF(p') − F(p) as the wrappers report it."""
 
     def __init__(self) -> None:
         super().__init__()
@@ -55,7 +55,7 @@ class CheckRewards(BaseCallback):
 
     def _on_step(self) -> bool:
         for r, info in zip(self.locals["rewards"], self.locals["infos"]):
-            assert r == pytest.approx(info["reward_env"] + info["reward_shaping"], abs=1e-5)
+            assert r == pytest.approx(info["tbt_reward"] + info["shaping_reward"], abs=1e-5)
             self.checked += 1
         return True
 

@@ -217,6 +217,7 @@ def _run(cfg: Config, command: str, pool, t_start: float) -> dict:
 
     # step 4
     t0 = time.perf_counter()
+    from tbtc.plot import plot_heatmap
     from tbtc.rl import Potential
 
     pots: dict[int, dict[str, np.ndarray]] = {}
@@ -239,7 +240,7 @@ def _run(cfg: Config, command: str, pool, t_start: float) -> dict:
             pot = Potential(poses, metric=cfg.metric, eps=cfg.eps, alpha=cfg.alpha,
                             beta=cfg.beta)
             path = cfg.results / f"potential_grid{s}_{kind}.png"
-            pot.plot_heatmap(path, grid=(worlds[s].shape[1], worlds[s].shape[0]))
+            plot_heatmap(pot, path, grid=(worlds[s].shape[1], worlds[s].shape[0]))
             heatmaps.append(_rel(path))
             cells = np.unique(poses, axis=0).shape[0]
             free = int((~worlds[s].obstacles).sum())

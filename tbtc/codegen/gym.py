@@ -9,7 +9,8 @@ by ``TBTReward(gymnasium.Wrapper)``, the reward of
 ``r_env`` by ``mode``: ``robustness`` clip(ρ_t), ``increment`` clip(ρ_t) − clip(ρ_{t−1}),
 ``sparse`` 1[ρ > 0] on an episode's last step (else 0), ``env`` the env's reward; ρ_t is
 ρ of the episode's prefix, the reset sample included.  ``potential`` is any callable
-sample → float (a sample maps signal names to values).
+sample → float (a sample maps signal names to values).  The modes and the shaping
+term are printed from :mod:`tbtc.reward_modes`, the definitions tbtc.rl's wrappers call.
 
 >>> import tbtc
 >>> src = generate_gym(tbtc.loads("signal x : real\\ntbt main = F x > 2"))
@@ -20,6 +21,7 @@ from __future__ import annotations
 
 from tbtc import ir
 from tbtc.codegen.python import generate_python
+from tbtc.reward_modes import source as reward_modes_source
 
 __all__ = ["generate_gym"]
 
@@ -28,7 +30,7 @@ _WRAPPER = '''
 # --------------------------------------------------------------------- the wrapper
 import gymnasium as gym
 
-MODES = ("robustness", "increment", "sparse", "env")
+# <the reward modes>
 
 
 class TBTReward(gym.Wrapper):
@@ -77,7 +79,7 @@ class TBTReward(gym.Wrapper):
         self.monitor.reset()
         sample = self._sample(obs, info)
         rho = self.monitor.update(sample)
-        self._prev, self._f, self._started = self._clipped(rho), self._phi(sample), True
+        self._prev, self._f, self._started = rho, self._phi(sample), True
         info = dict(info, tbt_robustness=rho)
         return obs, info
 
@@ -87,21 +89,14 @@ class TBTReward(gym.Wrapper):
         obs, reward, terminated, truncated, info = self.env.step(action)
         sample = self._sample(obs, info)
         rho = self.monitor.update(sample)
-        clipped = self._clipped(rho)
-        if self.mode == "robustness":
-            r_env = clipped
-        elif self.mode == "increment":
-            r_env = clipped - self._prev
-        elif self.mode == "sparse":
-            r_env = (1.0 if rho > 0 else 0.0) if (terminated or truncated) else 0.0
-        else:
-            r_env = float(reward)
+        r_env = MODES[self.mode](rho, self._prev, bool(terminated or truncated), reward,
+                                 self._clipped)
         f_next = 0.0 if terminated else self._phi(sample)
-        shaping = self.gamma * f_next - self._f
-        self._prev, self._f = clipped, f_next
-        info = dict(info, tbt_robustness=rho, reward_env=r_env, reward_shaping=shaping,
+        term = shaping(self.gamma, self._f, f_next, terminated)
+        self._prev, self._f = rho, f_next
+        info = dict(info, tbt_robustness=rho, reward_env=r_env, reward_shaping=term,
                     reward_original=float(reward))
-        return obs, r_env + shaping, terminated, truncated, info
+        return obs, r_env + term, terminated, truncated, info
 '''
 
 
@@ -110,4 +105,4 @@ def generate_gym(spec: ir.Spec, tree: str | None = None) -> str:
     return generate_python(spec, tree).replace(
         "__all__ = ['SIGNALS', 'USED', 'robustness', 'Monitor']",
         "__all__ = ['SIGNALS', 'USED', 'robustness', 'Monitor', 'TBTReward', 'MODES']",
-    ) + _WRAPPER
+    ) + _WRAPPER.replace("# <the reward modes>\n", reward_modes_source())

@@ -1,9 +1,11 @@
 """Reinforcement learning with TBTs: potentials from demonstrations, reward wrappers, logging.
 
 ``tbtc.rl.potentials`` and ``tbtc.rl.signals`` need only numpy and scipy; the
-wrappers need gymnasium (``TBTRewardWrapper``) or stable-baselines3
-(``TBTVecRewardWrapper``, ``TBTLoggingCallback``), imported when first used
-(``pip install tbtc[rl]``).
+wrappers need gymnasium (``MonitorReward``, ``PotentialShaping``, ``ClipReward``
+and their composition ``TBTRewardWrapper``) or stable-baselines3 (their vector
+twins ``VecMonitorReward``, ``VecPotentialShaping``, ``VecClipReward``,
+``TBTVecRewardWrapper``, and ``TBTLoggingCallback``), imported when first used
+(``pip install tbtc[rl]``).  The reward modes are :data:`tbtc.reward_modes.MODES`.
 
 >>> import numpy as np
 >>> from tbtc.rl import Potential
@@ -15,16 +17,20 @@ from __future__ import annotations
 import importlib
 from typing import Any
 
+from tbtc.errors import UsageError
+from tbtc.reward_modes import MODES
 from tbtc.rl.potentials import Potential
-from tbtc.rl.reward import MODES
 from tbtc.rl.signals import simplegrid_signals, xy_signals
 
-__all__ = ["Potential", "MODES", "simplegrid_signals", "xy_signals", "TBTRewardWrapper",
-           "TBTVecRewardWrapper", "TBTLoggingCallback"]
-
-_LAZY = {"TBTRewardWrapper": ("tbtc.rl.wrapper", "gymnasium"),
-         "TBTVecRewardWrapper": ("tbtc.rl.vec_wrapper", "stable-baselines3"),
+_LAZY = {"MonitorReward": ("tbtc.rl.monitor_reward", "gymnasium"),
+         "PotentialShaping": ("tbtc.rl.shaping", "gymnasium"),
+         "ClipReward": ("tbtc.rl.wrapper", "gymnasium"),
+         "TBTRewardWrapper": ("tbtc.rl.wrapper", "gymnasium"),
+         **{name: ("tbtc.rl.vec_wrapper", "stable-baselines3") for name in
+            ("VecMonitorReward", "VecPotentialShaping", "VecClipReward", "TBTVecRewardWrapper")},
          "TBTLoggingCallback": ("tbtc.rl.callbacks", "stable-baselines3")}
+
+__all__ = ["Potential", "MODES", "simplegrid_signals", "xy_signals", *_LAZY]
 
 
 def __getattr__(name: str) -> Any:
@@ -36,7 +42,5 @@ def __getattr__(name: str) -> Any:
     except ModuleNotFoundError as exc:
         if (exc.name or "").split(".")[0] not in ("gymnasium", "stable_baselines3", "torch"):
             raise
-        from tbtc.errors import UsageError
-
         raise UsageError(f"tbtc.rl.{name} needs {package} ({exc.name} is not installed): "
                          "pip install 'tbtc[rl]'") from exc

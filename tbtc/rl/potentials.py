@@ -9,7 +9,8 @@ demonstrated pose (Euclidean, p = 2, or Manhattan, p = 1)::
     F(p)      = α Φ_prox(p) + β Φ_safe(p)
 
 F is the potential of the shaped reward r' = r + γ F(p') − F(p) (Ng, Harada and
-Russell 1999), see :class:`tbtc.rl.wrapper.TBTRewardWrapper`.
+Russell 1999), see :class:`tbtc.rl.shaping.PotentialShaping`; its picture is
+:func:`tbtc.plot.plot_heatmap`.
 
 >>> import numpy as np
 >>> demo = {"x": np.array([0.0, 1.0, 2.0]), "y": np.array([0.0, 0.0, 0.0])}
@@ -23,14 +24,11 @@ from __future__ import annotations
 
 import math
 from collections.abc import Iterable, Mapping, Sequence
-from os import PathLike
-from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from tbtc.errors import UsageError
-from tbtc.fileio import atomic_path
 
 __all__ = ["Potential", "METRICS"]
 
@@ -171,58 +169,3 @@ class Potential:
     def __repr__(self) -> str:
         return (f"Potential({self.poses.shape[0]} poses over {self.pose}, metric={self.metric!r}"
                 f", eps={self.eps}, alpha={self.alpha}, beta={self.beta})")
-
-    # ---- pictures
-    def plot_heatmap(self, path: str | PathLike, grid: tuple[int, int] | None = None,
-                     bounds: tuple[tuple[float, float], tuple[float, float]] | None = None,
-                     resolution: int = 200) -> None:
-        """Write a PNG with Φ_prox and Φ_safe side by side, the demonstrated poses on top.
-
-        ``grid=(W, H)`` evaluates the cell centres 0..W−1 × 0..H−1 (a grid world,
-        y down as in gym-simplegrid); ``bounds=((x0, x1), (y0, y1))`` evaluates a
-        ``resolution`` × ``resolution`` raster.  Needs matplotlib.
-        """
-        if len(self.pose) != 2:
-            raise UsageError(f"a heatmap needs a 2-D pose, this potential has {self.pose}")
-        if (grid is None) == (bounds is None):
-            raise UsageError("give exactly one of grid=(W, H) or bounds=((x0, x1), (y0, y1))")
-        try:
-            import matplotlib
-            matplotlib.use("Agg")
-            import matplotlib.pyplot as plt
-        except ImportError as exc:
-            raise UsageError("plot_heatmap needs matplotlib: pip install matplotlib") from exc
-        if grid is not None:
-            w, h = (int(v) for v in grid)
-            if w < 1 or h < 1:
-                raise UsageError(f"grid must be (W ≥ 1, H ≥ 1), got {grid}")
-            xs, ys = np.arange(w, dtype=float), np.arange(h, dtype=float)
-            extent = (-0.5, w - 0.5, h - 0.5, -0.5)
-        else:
-            (x0, x1), (y0, y1) = bounds  # type: ignore[misc]
-            if not (x0 < x1 and y0 < y1) or resolution < 2:
-                raise UsageError(f"bounds must be ((x0 < x1), (y0 < y1)) and resolution ≥ 2, "
-                                 f"got {bounds}, {resolution}")
-            xs, ys = np.linspace(x0, x1, resolution), np.linspace(y0, y1, resolution)
-            extent = (x0, x1, y0, y1)
-        gx, gy = np.meshgrid(xs, ys)
-        pts = np.stack([gx.ravel(), gy.ravel()], axis=1)
-        layers = [("Φ_prox = exp(−d)", self.prox(pts)), (f"Φ_safe = −1[d > {self.eps:g}]",
-                                                         self.safe(pts))]
-        fig, axes = plt.subplots(1, 2, figsize=(10, 4.5))
-        for ax, (title, values) in zip(axes, layers):
-            image = ax.imshow(np.asarray(values).reshape(gy.shape), extent=extent,
-                              origin="upper" if grid is not None else "lower", cmap="viridis",
-                              aspect="auto" if grid is None else "equal")
-            ax.scatter(self.poses[:, 0], self.poses[:, 1], s=12, c="red", label="demo poses")
-            ax.set_title(title)
-            ax.set_xlabel(self.pose[0])
-            ax.set_ylabel(self.pose[1])
-            fig.colorbar(image, ax=ax)
-        axes[0].legend(loc="upper right", fontsize="small")
-        fig.tight_layout()
-        try:
-            with atomic_path(path, suffix=Path(path).suffix or ".png") as tmp:
-                fig.savefig(tmp, dpi=100, format=Path(path).suffix.lstrip(".").lower() or "png")
-        finally:
-            plt.close(fig)

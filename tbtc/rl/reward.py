@@ -1,214 +1,144 @@
-"""The reward of the TBT wrappers, shared by the single-env and the vector-env wrapper.
+"""What the TBT reward wrappers share, without gymnasium: argument checks and F of a sample.
 
-For a step s_t → s_{t+1} with env reward r_t, and ρ_t the robustness of the
-episode's prefix σ_0 … σ_t (σ_0 is the reset observation's sample)::
+The reward modes and the shaping term are :mod:`tbtc.reward_modes` (one
+definition for these wrappers and the generated gym module).  A wrapper reads
+a potential F at the sample its signal map returns: a
+:class:`~tbtc.rl.potentials.Potential` at the sample's pose (its columns
+``potential.pose``), or any callable ``sample -> float``.
 
-    r'_t = r_env,t + γ F(s_{t+1}) − F(s_t),     F(s_{t+1}) = 0 when s_{t+1} is terminal
-
-(potential-based shaping, Ng, Harada and Russell 1999: the optimal policy is
-unchanged; a truncated episode's last state keeps its potential).  ``mode``
-chooses r_env,t:
-
-* ``robustness``: clip(ρ_{t+1}) into the finite range ``clip``;
-* ``increment``:  clip(ρ_{t+1}) − clip(ρ_t) (an episode's sum telescopes to
-  clip(ρ_T) − clip(ρ_0));
-* ``sparse``:     on the episode's last step (terminated or truncated) 1 if
-  ρ_{T} > 0 else 0; 0 on every other step;
-* ``env``:        r_t, the environment's own reward.
-
-F = α Φ_prox + β Φ_safe for a :class:`~tbtc.rl.potentials.Potential` (α, β
-default to the potential's), any callable ``sample -> float``, or 0.
-
->>> import tbtc
->>> spec = tbtc.loads("signal x, y : real\\ntbt main = F x > 2")
->>> cfg = RewardConfig(spec, mode="increment", clip=(-1.0, 1.0))
->>> cfg.env_reward(np.array([5.0]), np.array([-1.0]), np.array([False]), np.array([0.0]))
-array([2.])
+>>> import numpy as np
+>>> from tbtc.rl.potentials import Potential
+>>> f = SamplePotential(Potential(np.array([[0.0, 0.0]]), eps=1.0))
+>>> f({"x": 3.0, "y": 4.0}, "episode step 0")
+-0.49663102650045726
 """
 from __future__ import annotations
 
 import math
-import operator
 import os
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Callable, Mapping
 from typing import Any
 
-import numpy as np
-
 from tbtc import ir
+from tbtc.api import load
 from tbtc.errors import TraceError, UsageError
-from tbtc.online.sample import compile_reader
+from tbtc.reward_modes import MODES
 from tbtc.rl.potentials import Potential
-from tbtc.samples import SampleReader
 
-__all__ = ["MODES", "RewardConfig", "checked_signal_map"]
+__all__ = ["MODES", "VERDICTS", "SamplePotential", "checked_gamma", "checked_mode",
+           "checked_range", "checked_signal_map", "checked_verdicts", "clipper", "load_spec",
+           "unbounded"]
 
-MODES = ("robustness", "increment", "sparse", "env")
 VERDICTS = ("end", "step", "never")
+_CACHE = 1 << 16          # poses whose F is kept; a grid world has far fewer cells
+
+
+def load_spec(spec: Any) -> ir.Spec:
+    """A :class:`tbtc.Spec`, or the spec of a .tbt file's path."""
+    if isinstance(spec, ir.Spec):
+        return spec
+    if isinstance(spec, (str, os.PathLike)):
+        return load(spec)
+    raise UsageError(f"spec must be a tbtc.Spec or the path of a .tbt file, got {spec!r}")
 
 
 def checked_signal_map(signal_map: Any) -> Any:
-    """The signal map both wrappers take: a callable (obs, info, env) -> {signal: value}."""
+    """The signal map every wrapper takes: a callable (obs, info, env) -> {signal: value}."""
     if not callable(signal_map):
         raise UsageError("signal_map must be a callable (obs, info, env) -> {signal: value}"
                          f", got {type(signal_map).__name__}")
     return signal_map
 
 
-def _spec(spec: Any) -> ir.Spec:
-    if isinstance(spec, ir.Spec):
-        return spec
-    if isinstance(spec, (str, os.PathLike)):
-        import tbtc
-
-        return tbtc.load(spec)
-    raise UsageError(f"spec must be a tbtc.Spec or the path of a .tbt file, got {spec!r}")
+def checked_mode(mode: Any) -> str:
+    if mode not in MODES:
+        raise UsageError(f"mode must be one of {', '.join(MODES)}, got {mode!r}")
+    return mode
 
 
-class RewardConfig:
-    """Validated wrapper arguments and the vectorized reward formula (see the module)."""
+def checked_verdicts(verdicts: Any) -> str:
+    if verdicts not in VERDICTS:
+        raise UsageError(f"verdicts must be one of {', '.join(VERDICTS)} (when info gets "
+                         f"tbt_verdict), got {verdicts!r}")
+    return verdicts
 
-    def __init__(self, spec: Any, potential: Potential | Callable | None = None,
-                 alpha: float | None = None, beta: float | None = None, gamma: float = 0.99,
-                 mode: str = "robustness", tree: str | None = None,
-                 clip: tuple[float, float] = (-10.0, 10.0), verdicts: str = "end",
-                 allow_out_of_bounds: bool = False) -> None:
-        self.spec = _spec(spec)
-        self.allow_out_of_bounds = allow_out_of_bounds
-        self.tree = tree
-        self.spec.tree(tree)                     # an unknown tree fails here, not at reset
-        if mode not in MODES:
-            raise UsageError(f"mode must be one of {', '.join(MODES)}, got {mode!r}")
-        self.mode = mode
-        if verdicts not in VERDICTS:
-            raise UsageError(f"verdicts must be one of {', '.join(VERDICTS)} (when info gets "
-                             f"tbt_verdict), got {verdicts!r}")
-        self.verdicts = verdicts
-        try:
-            gamma = float(gamma)
-        except (TypeError, ValueError):
-            raise UsageError(f"gamma must be a number in [0, 1], got {gamma!r}") from None
-        if not 0.0 <= gamma <= 1.0:
-            raise UsageError(f"gamma is a discount factor and must be in [0, 1], got {gamma}")
-        self.gamma = gamma
-        try:
-            lo, hi = (float(c) for c in clip)
-        except (TypeError, ValueError):
-            raise UsageError(f"clip must be a pair (lo, hi), got {clip!r}") from None
-        if not (math.isfinite(lo) and math.isfinite(hi) and lo < hi):
-            raise UsageError(f"clip must be a finite range with lo < hi (ρ may be ±inf), "
-                             f"got {clip!r}")
-        self.clip = (lo, hi)
-        self._potential(potential, alpha, beta)
-        self.names = self.spec.signal_names + [n for n in self.pose if n not in
-                                               self.spec.signal_names]
-        # a pose coordinate the spec does not declare is a plain real
-        decls = [*self.spec.signals, *(ir.SignalDecl(n, ir.SigType.REAL)
-                                       for n in self.names[len(self.spec.signals):])]
-        self._reader = SampleReader(decls, allow_out_of_bounds)
-        self._fast = compile_reader(decls)
-        self._pose_cols = [self.names.index(n) for n in self.pose]
-        cols = self._pose_cols
-        # the pose of a row as a tuple, the key of the per-pose cache of F
-        self._pose_key = (operator.itemgetter(*cols) if len(cols) > 1 else
-                          (lambda row, c=cols[0]: (row[c],)) if cols else None)
+
+def checked_gamma(gamma: Any) -> float:
+    try:
+        gamma = float(gamma)
+    except (TypeError, ValueError):
+        raise UsageError(f"gamma must be a number in [0, 1], got {gamma!r}") from None
+    if not 0.0 <= gamma <= 1.0:
+        raise UsageError(f"gamma is a discount factor and must be in [0, 1], got {gamma}")
+    return gamma
+
+
+def checked_range(name: str, bounds: Any) -> tuple[float, float]:
+    """A finite range (lo, hi) with lo < hi."""
+    try:
+        lo, hi = (float(c) for c in bounds)
+    except (TypeError, ValueError):
+        raise UsageError(f"{name} must be a pair (lo, hi), got {bounds!r}") from None
+    if not (math.isfinite(lo) and math.isfinite(hi) and lo < hi):
+        raise UsageError(f"{name} must be a finite range with lo < hi (ρ may be ±inf), "
+                         f"got {bounds!r}")
+    return lo, hi
+
+
+def clipper(lo: float, hi: float) -> Callable[[float], float]:
+    """ρ ↦ min(max(ρ, lo), hi) on a float (NaN stays NaN), the ``bound`` of a mode."""
+    def clip(rho: float) -> float:
+        return rho if rho != rho else (lo if rho < lo else hi if rho > hi else rho)
+    return clip
+
+
+def unbounded(rho: float) -> float:
+    """ρ itself, the ``bound`` of a mode whose reward is bounded later (gymnasium's ClipReward)."""
+    return rho
+
+
+class SamplePotential:
+    """F of a sample (a signal map's output): ``potential(sample)`` for a callable, or a
+    Potential at the pose ``(sample[n] for n in potential.pose)``.
+
+    A Potential's values are cached per pose: on a grid world, after its first visit
+    a cell's F is a dict lookup of the KD-tree query's own value (exact).
+    """
+
+    def __init__(self, potential: Potential | Callable[[Mapping[str, Any]], float]) -> None:
+        if not callable(potential):
+            raise UsageError(f"potential must be a tbtc.rl.Potential or a callable sample -> "
+                             f"float, got {type(potential).__name__}")
+        self.potential = potential
+        self.pose = potential.pose if isinstance(potential, Potential) else None
         self._cache: dict[tuple[float, ...], float] = {}
 
-    def _potential(self, potential: Any, alpha: float | None, beta: float | None) -> None:
-        self.potential = potential
-        self.pose: tuple[str, ...] = ()
-        if isinstance(potential, Potential):
-            self.alpha = potential.alpha if alpha is None else float(alpha)
-            self.beta = potential.beta if beta is None else float(beta)
-            if not (math.isfinite(self.alpha) and math.isfinite(self.beta)):
-                raise UsageError(f"alpha and beta must be finite, got {alpha}, {beta}")
-            self.pose = potential.pose
-        elif potential is not None and not callable(potential):
-            raise UsageError(f"potential must be a tbtc.rl.Potential, a callable sample -> "
-                             f"float, or None, got {type(potential).__name__}")
-        elif alpha is not None or beta is not None:
-            raise UsageError("alpha and beta weight the terms of a tbtc.rl.Potential; pass one "
-                             "as potential= (a plain callable is used as F itself)")
+    def __call__(self, sample: Mapping[str, Any], where: str) -> float:
+        if self.pose is None:
+            return float(self.potential(sample))
+        key = self._key(sample, where)
+        value = self._cache.get(key)
+        if value is None:
+            if len(self._cache) >= _CACHE:
+                self._cache.clear()
+            value = self._cache[key] = float(self.potential(key))
+        return value
 
-    # ---- samples
-    def row(self, sample: Any, where: str) -> np.ndarray:
-        """The sample (a signal map's output) as a float row in ``self.names`` order,
-        checked by the rules of LANGUAGE.md §7 (:mod:`tbtc.samples`)."""
+    def _key(self, sample: Mapping[str, Any], where: str) -> tuple[float, ...]:
         if not isinstance(sample, Mapping):
             raise TraceError(f"{where}: the signal map must return a mapping signal → value, "
                              f"got {type(sample).__name__}")
-        return np.array(self._reader.values(sample, source=where))
-
-    def fast_values(self, sample: Any) -> list[float] | None:
-        """The sample in ``self.names`` order when it is a dict of plain Python numbers that
-        the rules accept outright (the monitor's compiled fast path,
-        :mod:`tbtc.online.sample`); ``None`` sends the caller to :meth:`row`, which
-        validates anything else and names what is wrong."""
-        if type(sample) is not dict:
-            return None
         try:
-            return self._fast(sample)
-        except KeyError:
-            return None
+            key = tuple(float(sample[n]) for n in self.pose)
+        except KeyError as exc:
+            raise TraceError(f"{where}: the potential's pose ({', '.join(self.pose)}) needs "
+                             f"{exc.args[0]!r}; the sample has: {', '.join(map(str, sample))}"
+                             ) from None
+        except (TypeError, ValueError):
+            raise TraceError(f"{where}: the pose ({', '.join(self.pose)}) must be numbers, "
+                             f"got {[sample[n] for n in self.pose]!r}") from None
+        if not all(map(math.isfinite, key)):
+            raise TraceError(f"{where}: the pose ({', '.join(self.pose)}) must be finite, "
+                             f"got {list(key)}")
+        return key
 
-    def spec_columns(self, rows: np.ndarray) -> np.ndarray:
-        return rows[:, : len(self.spec.signals)]
-
-    # ---- the formula
-    def phi(self, rows: np.ndarray, samples: list[Mapping[str, Any]] | None = None) -> np.ndarray:
-        """F of each row (shape (N,)); 0 without a potential."""
-        if self.potential is None:
-            return np.zeros(len(rows))
-        if isinstance(self.potential, Potential):
-            d = np.asarray(self.potential.distance(rows[:, self._pose_cols]))
-            return self.alpha * np.exp(-d) + self.beta * np.where(d > self.potential.eps,
-                                                                   -1.0, 0.0)
-        return np.array([float(self.potential(s)) for s in samples or []], dtype=np.float64)
-
-    def phi_one(self, row: Sequence[float], sample: Mapping[str, Any]) -> float:
-        """F of one row (a list or array in ``self.names`` order).
-
-        A Potential's values are cached per pose: a grid world has few cells, so
-        after its first visit a cell's F is a dict lookup, the KD-tree query's own
-        value (exact, not an approximation).
-        """
-        if self.potential is None:
-            return 0.0
-        if not isinstance(self.potential, Potential):
-            return float(self.potential(sample))
-        key = self._pose_key(row)
-        value = self._cache.get(key)
-        if value is None:
-            if len(self._cache) >= 1 << 16:
-                self._cache.clear()
-            arr = np.asarray(row, dtype=np.float64)[None, :]
-            value = self._cache[key] = float(self.phi(arr)[0])
-        return value
-
-    def clip_one(self, rho: float) -> float:
-        lo, hi = self.clip
-        return rho if rho != rho else (lo if rho < lo else hi if rho > hi else rho)
-
-    def env_reward_one(self, rho: float, prev: float, done: bool, reward: float) -> float:
-        """:meth:`env_reward` of one step, without arrays."""
-        if self.mode == "robustness":
-            return self.clip_one(rho)
-        if self.mode == "increment":
-            return self.clip_one(rho) - prev
-        if self.mode == "sparse":
-            return (1.0 if rho > 0 else 0.0) if done else 0.0
-        return float(reward)
-
-    def clipped(self, rho: np.ndarray) -> np.ndarray:
-        return np.clip(rho, *self.clip)
-
-    def env_reward(self, rho: np.ndarray, prev: np.ndarray, done: np.ndarray,
-                   reward: np.ndarray) -> np.ndarray:
-        """r_env by mode, from ρ after the step, clip(ρ) before it, episode ends, env reward."""
-        if self.mode == "robustness":
-            return self.clipped(rho)
-        if self.mode == "increment":
-            return self.clipped(rho) - prev
-        if self.mode == "sparse":
-            return np.where(done, np.where(rho > 0, 1.0, 0.0), 0.0)
-        return np.asarray(reward, dtype=np.float64)

@@ -1,31 +1,39 @@
-"""``TBTVecRewardWrapper``: the TBT reward of :mod:`tbtc.rl.reward` on a stable-baselines3 VecEnv.
+"""The TBT reward wrappers on a stable-baselines3 VecEnv: one stream per sub-env.
 
-Batched monitors follow the sub-environments.  SB3 vector envs reset a
-sub-env as soon as its episode ends: the observation returned for it is the
-next episode's first one, and the last one of the finished episode is in
-``infos[i]["terminal_observation"]``.  So at a step where ``dones[i]``:
+``VecMonitorReward``, ``VecClipReward`` and ``VecPotentialShaping`` are the vector
+twins of :class:`~tbtc.rl.monitor_reward.MonitorReward`, gymnasium's
+``ClipReward`` and :class:`~tbtc.rl.shaping.PotentialShaping`: each stream's
+reward is the same function of :mod:`tbtc.reward_modes` the scalar wrapper
+calls, and ``TBTVecRewardWrapper`` composes them as
+:class:`~tbtc.rl.wrapper.TBTRewardWrapper` does, so its rewards equal those of a
+``TBTRewardWrapper`` around each sub-env.  The monitors are one batched
+:class:`~tbtc.online.BatchMonitor`.
 
-1. the terminal observation's sample is fed to stream i and gives the step's
-   reward (F = 0 when the episode terminated, not when it was truncated:
-   ``infos[i]["TimeLimit.truncated"]``);
-2. stream i is restarted and fed the new episode's reset sample, as :class:`~tbtc.rl.wrapper.TBTRewardWrapper` does on ``reset()``.
-
-The rewards equal those of a ``TBTRewardWrapper`` around each sub-env.
+SB3 vector envs reset a sub-env as soon as its episode ends: the observation
+returned for it is the next episode's first one, and the last one of the
+finished episode is ``infos[i]["terminal_observation"]``.  So at a step where
+``dones[i]``, each wrapper reads the terminal observation for the step's reward
+(F = 0 when the episode terminated, not when it was truncated:
+``infos[i]["TimeLimit.truncated"]``), then restarts stream i at the new
+episode's reset observation, as the scalar wrappers do on ``reset()``.
 """
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from typing import Any
 
 import numpy as np
 from stable_baselines3.common.vec_env import VecEnv, VecEnvWrapper
 
-from tbtc.errors import UsageError
+from tbtc.errors import TraceError, UsageError
+from tbtc.reward_modes import MODES, shaping
 from tbtc.rl.potentials import Potential
-from tbtc.rl.reward import RewardConfig, checked_signal_map
+from tbtc.rl.reward import (SamplePotential, checked_gamma, checked_mode, checked_range,
+                            checked_signal_map, checked_verdicts, clipper, load_spec, unbounded)
 from tbtc.rl.signals import SignalMap
+from tbtc.samples import SampleReader
 
-__all__ = ["TBTVecRewardWrapper"]
+__all__ = ["VecMonitorReward", "VecClipReward", "VecPotentialShaping", "TBTVecRewardWrapper"]
 
 
 def _take(obs: Any, i: int) -> Any:
@@ -36,132 +44,191 @@ def _take(obs: Any, i: int) -> Any:
     return obs[i]
 
 
-class _Streams:
-    """N monitored streams whose episodes start at different steps: one
-    :class:`~tbtc.online.BatchMonitor`, restarted with ``reset(mask)`` and fed the
-    restarted streams' first samples with ``update(rows, mask)``."""
+class _Streams(VecEnvWrapper):
+    """What the twins share: each sub-env's sample of a step's last observation (the
+    terminal one at an episode's end) and of the reset observations."""
 
-    def __init__(self, spec: Any, tree: str | None, n: int, allow_out_of_bounds: bool) -> None:
-        self.n = n
-        self.mon = spec.monitor(tree, batch=n, allow_out_of_bounds=allow_out_of_bounds)
-        self.value = self.mon.value
-        self.lengths = self.mon.lengths
-
-    def start(self, idx: np.ndarray, rows: np.ndarray) -> None:
-        """Restart the streams ``idx`` with their first samples ``rows`` (one row each)."""
-        mask = np.zeros(self.n, dtype=bool)
-        mask[idx] = True
-        full = np.zeros((self.n, rows.shape[1]))
-        full[idx] = rows
-        self.mon.reset(mask)
-        self.mon.update(full, mask)
-        self.value, self.lengths = self.mon.value, self.mon.lengths
-
-    def step(self, rows: np.ndarray) -> None:
-        """One sample per stream (rows in stream order)."""
-        self.mon.update(rows)
-        self.value, self.lengths = self.mon.value, self.mon.lengths
-
-    def verdicts(self, want: np.ndarray) -> np.ndarray:
-        """The monitor's verdicts of the streams where ``want`` (others: None)."""
-        out = np.full(self.n, None, dtype=object)
-        if want.any():
-            out[want] = self.mon.verdict[want]
-        return out
-
-
-class TBTVecRewardWrapper(VecEnvWrapper):
-    """The vector-env form of :class:`~tbtc.rl.wrapper.TBTRewardWrapper` (same arguments).
-
-    ``signal_map(obs_i, info_i, env_i)`` gets sub-env i's observation, info and,
-    for a ``DummyVecEnv``, the sub-env itself (else ``None``).  Rewards are
-    float32, as SB3 vector envs return them; ``infos[i]`` gets the same keys as
-    the single-env wrapper, for the step that was taken (the finished episode's
-    values at an episode end).
-    """
-
-    def __init__(self, venv: VecEnv, spec: Any, signal_map: SignalMap,
-                 potential: Potential | Callable[[Any], float] | None = None,
-                 alpha: float | None = None, beta: float | None = None, gamma: float = 0.99,
-                 mode: str = "robustness", tree: str | None = None,
-                 clip: tuple[float, float] = (-10.0, 10.0), verdicts: str = "end",
-                 allow_out_of_bounds: bool = False) -> None:
+    def __init__(self, venv: VecEnv, signal_map: SignalMap) -> None:
         super().__init__(venv)
         self.signal_map = checked_signal_map(signal_map)
-        self.config = RewardConfig(spec, potential, alpha, beta, gamma, mode, tree, clip,
-                                   verdicts, allow_out_of_bounds)
-        n = self.num_envs
-        self.monitor = _Streams(self.config.spec, tree, n, allow_out_of_bounds)
-        self._prev = np.zeros(n)
-        self._f = np.zeros(n)
-        self._steps = np.zeros(n, dtype=np.int64)
+        self._steps = np.zeros(self.num_envs, dtype=np.int64)
         self._started = False
 
-    def _env(self, i: int) -> Any:
+    def _sample(self, i: int, obs: Any, info: dict) -> Any:
         envs = getattr(self.venv, "envs", None)
-        return envs[i] if envs is not None else None
+        return self.signal_map(obs, info, envs[i] if envs is not None else None)
 
-    def _rows(self, items: list[tuple[int, Any, dict]]) -> tuple[np.ndarray, list]:
-        rows, samples = [], []
-        for i, obs, info in items:
-            sample = self.signal_map(obs, info, self._env(i))
-            rows.append(self.config.row(sample, f"env {i}, episode step {self._steps[i]}"))
-            samples.append(sample)
-        return np.array(rows).reshape(len(items), len(self.config.names)), samples
+    def _where(self, i: int) -> str:
+        return f"env {i}, episode step {self._steps[i]}"
 
-    def _reset_infos(self) -> list[dict]:
-        infos = getattr(self.venv, "reset_infos", None)
-        return list(infos) if infos is not None else [{} for _ in range(self.num_envs)]
+    def _reset_samples(self, obs: Any, idx: Any) -> list:
+        infos = getattr(self.venv, "reset_infos", None) or [{} for _ in range(self.num_envs)]
+        self._steps[idx] = 0
+        return [self._sample(int(i), _take(obs, int(i)), infos[i]) for i in idx]
+
+    def _inner_step(self) -> tuple[Any, np.ndarray, np.ndarray, list[dict]]:
+        if not self._started:
+            raise UsageError("call reset() before step(): the wrapped episodes start at the "
+                             "reset states")
+        obs, rewards, dones, infos = self.venv.step_wait()
+        return obs, rewards, np.asarray(dones, dtype=bool), infos
+
+    def _last_samples(self, obs: Any, dones: np.ndarray, infos: list[dict]) -> list:
+        self._steps += 1
+        return [self._sample(i, info["terminal_observation"] if done and
+                             "terminal_observation" in info else _take(obs, i), info)
+                for i, (done, info) in enumerate(zip(dones, infos))]
+
+
+class VecMonitorReward(_Streams):
+    """The vector twin of :class:`~tbtc.rl.monitor_reward.MonitorReward` (same arguments,
+    same ``infos`` keys for the step taken: the finished episode's at an episode end).
+    ``signal_map(obs_i, info_i, env_i)`` gets sub-env i itself for a ``DummyVecEnv``,
+    else ``None``.  Rewards are float32, as SB3 vector envs return them."""
+
+    def __init__(self, venv: VecEnv, spec: Any, signal_map: SignalMap,
+                 mode: str = "robustness", *, tree: str | None = None,
+                 verdicts: str = "end", rho_range: tuple[float, float] = (-10.0, 10.0),
+                 allow_out_of_bounds: bool = False) -> None:
+        super().__init__(venv, signal_map)
+        self.tbt_spec = load_spec(spec)
+        self.mode = checked_mode(mode)
+        self.verdicts = checked_verdicts(verdicts)
+        self.rho_range = checked_range("rho_range", rho_range)
+        self.monitor = self.tbt_spec.monitor(tree, batch=self.num_envs,
+                                         allow_out_of_bounds=allow_out_of_bounds)
+        self._reader = SampleReader(self.tbt_spec.signals, allow_out_of_bounds)
+        self._reward = MODES[mode]
+        self._bound = clipper(*self.rho_range) if mode == "increment" else unbounded
+        self._rho = np.zeros(self.num_envs)
+
+    def _rows(self, samples: list, idx: Any) -> np.ndarray:
+        rows = []
+        for i, sample in zip(idx, samples):
+            if not isinstance(sample, Mapping):
+                raise TraceError(f"{self._where(i)}: the signal map must return a mapping "
+                                 f"signal → value, got {type(sample).__name__}")
+            rows.append(self._reader.values(sample, source=self._where(i)))
+        return np.array(rows, dtype=np.float64).reshape(len(rows), len(self.tbt_spec.signals))
+
+    def _start(self, obs: Any, idx: np.ndarray) -> None:
+        """Restart the streams ``idx`` at their reset observations."""
+        rows = self._rows(self._reset_samples(obs, idx), idx)
+        mask = np.zeros(self.num_envs, dtype=bool)
+        mask[idx] = True
+        full = np.zeros((self.num_envs, rows.shape[1]))
+        full[idx] = rows
+        self.monitor.reset(mask)
+        self.monitor.update(full, mask)
+        self._rho[idx] = self.monitor.value[idx]
 
     def reset(self) -> Any:
         obs = self.venv.reset()
-        infos = self._reset_infos()
-        self._steps[:] = 0
-        rows, samples = self._rows([(i, _take(obs, i), infos[i]) for i in range(self.num_envs)])
-        self.monitor.start(np.arange(self.num_envs), self.config.spec_columns(rows))
-        rho = self.monitor.value.copy()
-        self._prev = self.config.clipped(rho)
-        self._f = self.config.phi(rows, samples)
+        self._start(obs, np.arange(self.num_envs))
         self._started = True
         return obs
 
     def step_wait(self) -> tuple[Any, np.ndarray, np.ndarray, list[dict]]:
-        if not self._started:
-            raise UsageError("call reset() before step(): the monitored traces start at the "
-                             "reset states")
-        obs, rewards, dones, infos = self.venv.step_wait()
-        dones = np.asarray(dones, dtype=bool)
-        self._steps += 1
-        cfg, n = self.config, self.num_envs
-        last = [infos[i]["terminal_observation"] if dones[i] and "terminal_observation" in infos[i]
-                else _take(obs, i) for i in range(n)]
-        rows, samples = self._rows([(i, last[i], infos[i]) for i in range(n)])
-        self.monitor.step(cfg.spec_columns(rows))
-        rho = self.monitor.value.copy()
-        mode = cfg.verdicts
-        verdict = self.monitor.verdicts(np.full(n, mode == "step") | (dones & (mode == "end")))
-        terminated = dones & ~np.array([bool(info.get("TimeLimit.truncated", False))
-                                        for info in infos])
-        r_env = cfg.env_reward(rho, self._prev, dones, np.asarray(rewards, dtype=np.float64))
-        f_next = np.where(terminated, 0.0, cfg.phi(rows, samples))
-        shaping = cfg.gamma * f_next - self._f
-        self._prev, self._f = cfg.clipped(rho), f_next
+        obs, rewards, dones, infos = self._inner_step()
+        samples = self._last_samples(obs, dones, infos)
+        self.monitor.update(self._rows(samples, range(self.num_envs)))
+        rho = self.monitor.value.tolist()
+        want = (dones & (self.verdicts == "end")) | (self.verdicts == "step")
+        verdicts = self.monitor.verdict[want].tolist() if want.any() else []
+        out = np.empty(self.num_envs)
         for i, info in enumerate(infos):
-            if verdict[i] is not None:
-                info["tbt_verdict"] = str(verdict[i])
-            info.update(tbt_robustness=float(rho[i]), reward_env=float(r_env[i]), reward_shaping=float(shaping[i]),
-                        reward_original=float(rewards[i]))
+            r_env = float(rewards[i])
+            out[i] = r = self._reward(rho[i], float(self._rho[i]), bool(dones[i]), r_env,
+                                      self._bound)
+            info.update(tbt_robustness=rho[i], tbt_reward=r, env_reward=r_env)
+            if want[i]:
+                info["tbt_verdict"] = str(verdicts.pop(0))
+        self._rho[:] = rho
         if dones.any():
-            self._restart(obs, dones)
-        return obs, (r_env + shaping).astype(np.float32), dones, infos
+            self._start(obs, np.flatnonzero(dones))
+        return obs, out.astype(np.float32), dones, infos
 
-    def _restart(self, obs: Any, dones: np.ndarray) -> None:
-        """Start the monitored traces of the auto-reset sub-envs at their reset states."""
-        idx = np.flatnonzero(dones)
-        self._steps[idx] = 0
-        reset_infos = self._reset_infos()
-        part, samples = self._rows([(int(i), _take(obs, int(i)), reset_infos[i]) for i in idx])
-        self.monitor.start(idx, self.config.spec_columns(part))
-        rho = self.monitor.value
-        self._prev[idx] = self.config.clipped(rho[idx])
-        self._f[idx] = self.config.phi(part, samples)
+
+class VecClipReward(VecEnvWrapper):
+    """The vector twin of gymnasium's ``ClipReward``: rewards clipped into [lo, hi]."""
+
+    def __init__(self, venv: VecEnv, min_reward: float, max_reward: float) -> None:
+        super().__init__(venv)
+        self.min_reward, self.max_reward = checked_range("the clip range",
+                                                         (min_reward, max_reward))
+
+    def reset(self) -> Any:
+        return self.venv.reset()
+
+    def step_wait(self) -> tuple[Any, np.ndarray, np.ndarray, list[dict]]:
+        obs, rewards, dones, infos = self.venv.step_wait()
+        return obs, np.clip(rewards, self.min_reward, self.max_reward), dones, infos
+
+
+class VecPotentialShaping(_Streams):
+    """The vector twin of :class:`~tbtc.rl.shaping.PotentialShaping` (``infos[i]`` gets
+    ``shaping_reward``); rewards are float32."""
+
+    def __init__(self, venv: VecEnv, potential: Potential | Callable[[Any], float],
+                 signal_map: SignalMap, gamma: float = 0.99) -> None:
+        super().__init__(venv, signal_map)
+        self.potential = SamplePotential(potential)
+        self.gamma = checked_gamma(gamma)
+        self._f = [0.0] * self.num_envs
+
+    def _restart(self, obs: Any, idx: Any) -> None:
+        for i, sample in zip(idx, self._reset_samples(obs, idx)):
+            self._f[i] = self.potential(sample, self._where(i))
+
+    def reset(self) -> Any:
+        obs = self.venv.reset()
+        self._restart(obs, range(self.num_envs))
+        self._started = True
+        return obs
+
+    def step_wait(self) -> tuple[Any, np.ndarray, np.ndarray, list[dict]]:
+        obs, rewards, dones, infos = self._inner_step()
+        samples = self._last_samples(obs, dones, infos)
+        out = np.asarray(rewards, dtype=np.float64).copy()
+        for i, info in enumerate(infos):
+            terminated = bool(dones[i]) and not info.get("TimeLimit.truncated", False)
+            f_next = 0.0 if terminated else self.potential(samples[i], self._where(i))
+            info["shaping_reward"] = term = shaping(self.gamma, self._f[i], f_next, terminated)
+            out[i] += term
+            self._f[i] = f_next
+        if dones.any():
+            self._restart(obs, np.flatnonzero(dones).tolist())
+        return obs, out.astype(np.float32), dones, infos
+
+
+class TBTVecRewardWrapper(VecEnvWrapper):
+    """The vector form of :class:`~tbtc.rl.wrapper.TBTRewardWrapper` (same arguments): the
+    twins composed in the same order; ``monitor`` is the batched monitor."""
+
+    def __init__(self, venv: VecEnv, spec: Any, signal_map: SignalMap,
+                 potential: Potential | Callable[[Any], float] | None = None,
+                 gamma: float = 0.99, mode: str = "robustness", tree: str | None = None,
+                 clip: tuple[float, float] = (-10.0, 10.0), verdicts: str = "end",
+                 allow_out_of_bounds: bool = False) -> None:
+        lo, hi = checked_range("clip", clip)
+        gamma = checked_gamma(gamma)
+        self.monitor_reward = VecMonitorReward(venv, spec, signal_map, checked_mode(mode),
+                                               tree=tree, verdicts=verdicts, rho_range=(lo, hi),
+                                               allow_out_of_bounds=allow_out_of_bounds)
+        chain: VecEnv = self.monitor_reward
+        if mode == "robustness":
+            chain = VecClipReward(chain, lo, hi)
+        self.shaping = None if potential is None else VecPotentialShaping(chain, potential,
+                                                                          signal_map, gamma)
+        super().__init__(chain if self.shaping is None else self.shaping)
+
+    @property
+    def monitor(self) -> Any:
+        """The batched online monitor, one stream per sub-env."""
+        return self.monitor_reward.monitor
+
+    def reset(self) -> Any:
+        return self.venv.reset()
+
+    def step_wait(self) -> tuple[Any, np.ndarray, np.ndarray, list[dict]]:
+        return self.venv.step_wait()
