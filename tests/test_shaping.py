@@ -88,5 +88,5 @@ def test_cached_potential_equals_the_kdtree_query_exactly(demo, walk, metric, as
     f = SamplePotential(pot)
     for x, y in walk + walk[::-1]:                    # every pose is visited again
         sample = {"x": float(x), "y": float(y)} if as_floats else {"x": x, "y": y}
-        assert f(sample, "step") == pot(np.array([x, y], float))
+        assert f(sample, lambda: "step") == pot(np.array([x, y], float))
     assert len(f._cache) == len(set(walk))

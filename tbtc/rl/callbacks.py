@@ -47,7 +47,7 @@ class TBTLoggingCallback(BaseCallback):
             if "tbt_robustness" not in info:
                 if not self._warned and self.verbose:
                     print("TBTLoggingCallback: no tbt_robustness in info; wrap the env with "
-                          "TBTRewardWrapper or TBTVecRewardWrapper")
+                          "MonitorReward or VecMonitorReward (or TBT[Vec]RewardWrapper)")
                 self._warned = True
                 continue
             self.episode_robustness.append(float(info["tbt_robustness"]))

@@ -52,6 +52,7 @@ class MonitorReward(gym.Wrapper):
     completion of the prefix) is added at reset and on an episode's last step
     with ``verdicts="end"``, on every step with ``"step"`` (it costs more than the
     monitor update), never with ``"never"``.  ``reset()`` restarts the monitor.
+    ``tbt_spec`` is the spec and ``monitor`` its online monitor (``spec`` is gymnasium's).
     """
 
     def __init__(self, env: gym.Env, spec: Any, signal_map: SignalMap,

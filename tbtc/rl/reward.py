@@ -9,12 +9,13 @@ a potential F at the sample its signal map returns: a
 >>> import numpy as np
 >>> from tbtc.rl.potentials import Potential
 >>> f = SamplePotential(Potential(np.array([[0.0, 0.0]]), eps=1.0))
->>> f({"x": 3.0, "y": 4.0}, "episode step 0")
+>>> f({"x": 3.0, "y": 4.0}, lambda: "episode step 0")
 -0.49663102650045726
 """
 from __future__ import annotations
 
 import math
+import operator
 import os
 from collections.abc import Callable, Mapping
 from typing import Any
@@ -102,7 +103,9 @@ class SamplePotential:
     Potential at the pose ``(sample[n] for n in potential.pose)``.
 
     A Potential's values are cached per pose: on a grid world, after its first visit
-    a cell's F is a dict lookup of the KD-tree query's own value (exact).
+    a cell's F is a dict lookup of the KD-tree query's own value (exact).  Only poses
+    that passed the checks are cached (finite numbers), so a lookup by the sample's own
+    values (1 and 1.0 are one key) needs no check.  ``where()`` names the step in an error.
     """
 
     def __init__(self, potential: Potential | Callable[[Mapping[str, Any]], float]) -> None:
@@ -111,34 +114,38 @@ class SamplePotential:
                              f"float, got {type(potential).__name__}")
         self.potential = potential
         self.pose = potential.pose if isinstance(potential, Potential) else None
+        if self.pose is not None:
+            self._raw = (operator.itemgetter(*self.pose) if len(self.pose) > 1 else
+                         lambda sample, n=self.pose[0]: (sample[n],))
         self._cache: dict[tuple[float, ...], float] = {}
 
-    def __call__(self, sample: Mapping[str, Any], where: str) -> float:
+    def __call__(self, sample: Mapping[str, Any], where: Callable[[], str]) -> float:
         if self.pose is None:
             return float(self.potential(sample))
-        key = self._key(sample, where)
-        value = self._cache.get(key)
+        try:
+            value = self._cache.get(self._raw(sample))
+        except (KeyError, TypeError):        # a missing name, not a mapping, unhashable values
+            value = None
         if value is None:
+            key = self._key(sample, where)
             if len(self._cache) >= _CACHE:
                 self._cache.clear()
             value = self._cache[key] = float(self.potential(key))
         return value
 
-    def _key(self, sample: Mapping[str, Any], where: str) -> tuple[float, ...]:
+    def _key(self, sample: Mapping[str, Any], where: Callable[[], str]) -> tuple[float, ...]:
         if not isinstance(sample, Mapping):
-            raise TraceError(f"{where}: the signal map must return a mapping signal → value, "
+            raise TraceError(f"{where()}: the signal map must return a mapping signal → value, "
                              f"got {type(sample).__name__}")
+        pose = ", ".join(self.pose)
         try:
             key = tuple(float(sample[n]) for n in self.pose)
         except KeyError as exc:
-            raise TraceError(f"{where}: the potential's pose ({', '.join(self.pose)}) needs "
-                             f"{exc.args[0]!r}; the sample has: {', '.join(map(str, sample))}"
-                             ) from None
+            raise TraceError(f"{where()}: the potential's pose ({pose}) needs {exc.args[0]!r}; "
+                             f"the sample has: {', '.join(map(str, sample))}") from None
         except (TypeError, ValueError):
-            raise TraceError(f"{where}: the pose ({', '.join(self.pose)}) must be numbers, "
-                             f"got {[sample[n] for n in self.pose]!r}") from None
+            raise TraceError(f"{where()}: the pose ({pose}) must be numbers, got "
+                             f"{[sample[n] for n in self.pose]!r}") from None
         if not all(map(math.isfinite, key)):
-            raise TraceError(f"{where}: the pose ({', '.join(self.pose)}) must be finite, "
-                             f"got {list(key)}")
+            raise TraceError(f"{where()}: the pose ({pose}) must be finite, got {list(key)}")
         return key
-

@@ -51,8 +51,11 @@ class PotentialShaping(gym.Wrapper):
         self._f: float | None = None             # None: no reset yet
         self._steps = 0
 
+    def _where(self) -> str:
+        return f"episode step {self._steps}"
+
     def _phi(self, obs: Any, info: dict[str, Any]) -> float:
-        return self.potential(self.signal_map(obs, info, self.env), f"episode step {self._steps}")
+        return self.potential(self.signal_map(obs, info, self.env), self._where)
 
     def reset(self, *, seed: int | None = None,
               options: dict[str, Any] | None = None) -> tuple[Any, dict[str, Any]]:

@@ -178,7 +178,7 @@ class VecPotentialShaping(_Streams):
 
     def _restart(self, obs: Any, idx: Any) -> None:
         for i, sample in zip(idx, self._reset_samples(obs, idx)):
-            self._f[i] = self.potential(sample, self._where(i))
+            self._f[i] = self.potential(sample, lambda i=i: self._where(i))
 
     def reset(self) -> Any:
         obs = self.venv.reset()
@@ -192,7 +192,7 @@ class VecPotentialShaping(_Streams):
         out = np.asarray(rewards, dtype=np.float64).copy()
         for i, info in enumerate(infos):
             terminated = bool(dones[i]) and not info.get("TimeLimit.truncated", False)
-            f_next = 0.0 if terminated else self.potential(samples[i], self._where(i))
+            f_next = 0.0 if terminated else self.potential(samples[i], lambda i=i: self._where(i))
             info["shaping_reward"] = term = shaping(self.gamma, self._f[i], f_next, terminated)
             out[i] += term
             self._f[i] = f_next
