@@ -250,8 +250,8 @@ def _repair(spec, trace, model, tree, method, metric, solver, time_limit, margin
     if before >= margin and off is None:
         return result(Outcome(Status.UNCHANGED, p.trace, bound=0.0,
                               message=f"ρ = {before:g} ≥ margin {margin:g} already"))
-    if p.finite:
-        return result(_exact_chain(p))
+    if p.finite:                       # exact without a solver; landmarks are shortest paths
+        return result(_landmark_chain(p) if method == "landmark" else _exact_chain(p))
     sep = separable_bound(p.node, p.decls, p.columns, p.governed, p.metric, p.margin,
                           p.free_start, p.deadline)
     if sep is not None and sep.value == math.inf:
