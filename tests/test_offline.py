@@ -12,8 +12,8 @@ from tbtc import ir
 from tbtc.eval import leaf, offline, stl
 from tbtc.eval import reference as ref
 from tbtc.eval import tree as tr
-from tbtc.testing import formulas, signals, traces, trees
 from tbtc.semantics import tree_empty
+from tbtc.testing import formulas, signals, traces, trees
 
 INF = math.inf
 X = ir.Var("x")
@@ -238,6 +238,34 @@ def test_fallback_witness_is_the_earliest_start_then_the_first_child():
                            segments=True)
     assert [(s.path, s.lower, s.upper) for s in res.segments] == \
         [("fallback", 0, 2), ("fallback.0.leaf", 0, 2)]
+
+
+REPEAT_SIGS = (ir.SignalDecl("x", ir.SigType.REAL, -3.0, 3.0),)
+bounds = st.integers(0, 3).flatmap(
+    lambda a: st.tuples(st.just(a), st.one_of(st.none(), st.integers(max(a, 1), a + 3))))
+
+
+@settings(max_examples=examples(300, 60), deadline=None)
+@given(st.lists(bounds, min_size=2, max_size=4), trees(REPEAT_SIGS, 1, 1),
+       traces(REPEAT_SIGS, 1, 9))
+def test_nested_repeats_evaluated_as_one_equal_the_reference(nest, inner, cols):
+    """repeat[a, b](repeat[c, d](T)) folded into one repeat (tr.flat_counts) where the
+    counts form an interval, including nests with gaps (c ≥ 2) that must not fold."""
+    tree = inner
+    for lo, hi in nest:
+        tree = ir.Repeat(lo, hi, tree)
+    assert same(offline.robustness(tree, cols), ref.robustness(tree, cols))
+
+
+def test_deeply_nested_repeats_cost_one_power_per_count():
+    """40 nested repeat[0, 2] were 2^40 powers of the leaf before flat_counts."""
+    leaf_ = ir.Leaf(ir.Eventually(0, None, ir.Compare(ir.Cmp.GT, ir.Var("x"), ir.Num(0.0))))
+    tree = leaf_
+    for _ in range(40):
+        tree = ir.Repeat(0, 2, tree)
+    assert tr.flat_counts(tree) == (1, 2 ** 40, leaf_)
+    cols = {"x": np.array([-1.0, 2.0, -1.0, 3.0, 1.0, -2.0])}
+    assert offline.robustness(tree, cols) == 3.0
 
 
 def test_repeat_reports_every_repetition():

@@ -129,13 +129,35 @@ def repeat_counts(node: ir.Repeat) -> tuple[int, int | None]:
     return max(node.lo, 1), node.hi
 
 
-def _iterate(step, node: ir.Repeat, sig: Signals, V: np.ndarray) -> np.ndarray:
+def flat_counts(node: ir.Repeat) -> tuple[int, int | None, ir.Tree]:
+    """(lo, hi, T): directly nested repeats as one, when the counts form an interval.
+
+    A non-empty piece of repeat[c, d](T) is T^m, m ∈ [max(c, 1), d], so j such pieces
+    are T^m for m ∈ [j·c', j·d] and repeat[a, b](repeat[c, d](T)) is T^m for m in the
+    union over j ∈ [max(a, 1), b] — one interval when consecutive ones touch,
+    (j + 1)·c' ≤ j·d + 1, which holds for every j from the first on when it holds
+    there.  Evaluating the nest as one repeat costs one power per count instead of a
+    power of the inner repeat per power of the outer (2^depth for depth nested
+    ``repeat[0, 2]``).
+    """
     lo, hi = repeat_counts(node)
+    child = node.child
+    while isinstance(child, ir.Repeat):
+        c, d = repeat_counts(child)
+        if d is not None and hi != lo and lo * (d - c) < c - 1:
+            break                                     # gaps between the counts
+        lo, hi = lo * c, (None if d is None or hi is None else hi * d)
+        child = child.child
+    return lo, hi, child
+
+
+def _iterate(step, node: ir.Repeat, sig: Signals, V: np.ndarray) -> np.ndarray:
+    lo, hi, child = flat_counts(node)
     acc = None
     k = 0
     while (hi is None or k < hi) and k < sig.n:
         k += 1
-        V = step(node.child, sig, V)
+        V = step(child, sig, V)
         if k >= lo:
             if acc is not None and np.all(V <= acc):
                 break                             # later powers cannot exceed acc
