@@ -20,12 +20,15 @@ exactly), so a huge bound costs nothing.
 """
 from __future__ import annotations
 
+from collections.abc import Iterable
+
 from tbtc import ir
 from tbtc.dag import children, walk
-from tbtc.errors import Diagnostic
+from tbtc.errors import Diagnostic, TbtCheckError
 
 __all__ = ["MAX_DEPTH", "MAX_NODES", "MAX_TREE_NODES", "too_large", "check_tree_size",
-           "syntax_depth", "refuse_for_target", "CODEGEN_DEPTH", "JSON_NODES"]
+           "syntax_depth", "refuse_for_target", "refuse_code_depth", "refuse_long_messages",
+           "CODEGEN_DEPTH", "ATOM_NODES", "JSON_NODES"]
 
 MAX_DEPTH = 200_000
 """Nesting depth of an expression, formula or tree (after macro expansion)."""
@@ -100,38 +103,48 @@ def syntax_depth(root: object) -> tuple[int, object]:
     return best, deepest
 
 
-CODEGEN_DEPTH = 150
-"""Nesting the generated Python module takes: it recurses once per level at run time on an
-ordinary stack, and Python's parser refuses expressions nested ~200 deep."""
+CODEGEN_DEPTH = 100_000
+"""Nesting of the functions a generated Python module calls at run time (on its deep
+thread).  An ``and``/``or`` chain is one function there, so this bounds what still nests:
+``F F … φ``, ``not not …``, ``seq(φ, seq(…))``."""
 
 ATOM_NODES = 100_000
-"""Nodes of one predicate's expression as generated Python writes it (shared ones copied)."""
+"""Nodes of a NaN-prone predicate as its NaN message prints it (shared ones copied): the
+generated module holds that message, written out before any sample is seen."""
 
 JSON_NODES = 1_000_000
-"""Nodes of the JSON IR, which writes shared subtrees out in full."""
+"""Rows of the JSON IR's node table (one per distinct node of every tree)."""
+
+
+def refuse_code_depth(target: str, depth: int, name: str) -> None:
+    """Raise "spec too large" when the ``target`` module of ``name`` nests ``depth`` deep."""
+    if depth > CODEGEN_DEPTH:
+        raise TbtCheckError([too_large(
+            f"the {target} target writes `{name}` as functions nested {depth:,} levels deep",
+            CODEGEN_DEPTH, None, "evaluate it with `tbtc eval`/`tbtc monitor`, which take "
+            f"nesting up to {MAX_DEPTH:,}")])
+
+
+def refuse_long_messages(target: str, atoms: Iterable[ir.Node], name: str) -> None:
+    """Raise "spec too large" when one of ``atoms`` prints in more than :data:`ATOM_NODES`
+    nodes (a ``let e2 = e1 + e1`` ladder doubles per line)."""
+    for atom in atoms:
+        if _expanded_nodes(atom, ATOM_NODES) > ATOM_NODES:
+            raise TbtCheckError([too_large(
+                f"the {target} target writes the NaN message of a predicate of `{name}`, "
+                f"which prints more than {ATOM_NODES:,} nodes (shared subexpressions are "
+                "copied)", ATOM_NODES, atom.span, "evaluate it with `tbtc eval`/"
+                "`tbtc monitor`, which print it only when it is NaN")])
 
 
 def refuse_for_target(target: str, tree: ir.Node, name: str) -> None:
-    """Raise "spec too large" when ``target`` cannot represent ``tree``."""
-    from tbtc.errors import TbtCheckError
-
-    if tree.depth > CODEGEN_DEPTH:
+    """Raise "spec too large" when ``target`` cannot represent ``tree`` (the JSON IR: more
+    than :data:`JSON_NODES` distinct nodes; the Python targets: see :func:`refuse_code_depth`,
+    known once the module is laid out)."""
+    if target == "json" and sum(1 for _ in walk(tree)) > JSON_NODES:
         raise TbtCheckError([too_large(
-            f"the {target} target writes `{name}` as code nested {tree.depth:,} levels deep",
-            CODEGEN_DEPTH, None, "evaluate it with `tbtc eval`/`tbtc monitor`, which take "
-            f"nesting up to {MAX_DEPTH:,}")])
-    if target != "json":                 # python writes each atom's expression out in full
-        for node in walk(tree):
-            if isinstance(node, ir.Compare) and _expanded_nodes(node, ATOM_NODES) > ATOM_NODES:
-                raise TbtCheckError([too_large(
-                    f"the {target} target writes an expression of `{name}` out in more than "
-                    f"{ATOM_NODES:,} nodes (shared subexpressions are copied)", ATOM_NODES,
-                    node.span, "evaluate it with `tbtc eval`/`tbtc monitor`, which share them")])
-    if target == "json" and _expanded_nodes(tree, JSON_NODES) > JSON_NODES:
-        raise TbtCheckError([too_large(
-            f"the JSON IR of `{name}` writes out more than {JSON_NODES:,} nodes "
-            "(shared subformulas are copied)", JSON_NODES, None,
-            "generate Python instead of JSON, or share fewer macros")])
+            f"the JSON IR of `{name}` has more than {JSON_NODES:,} distinct nodes",
+            JSON_NODES, None, "generate Python instead of JSON")])
 
 
 def _expanded_nodes(root: ir.Node, cap: int) -> int:

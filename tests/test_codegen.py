@@ -7,15 +7,18 @@ import sys
 
 import numpy as np
 import pytest
-from budget import examples
+from budget import IN_CI, examples
 from outcome import outcome
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import tbtc
-from tbtc import ir
+from tbtc import ir, limits
+from tbtc.check import check_text
 from tbtc.codegen import TARGETS, generate_gym, generate_json, generate_python, spec_from_json
-from tbtc.codegen.json_ir import CHILDREN
+from tbtc.dag import children, walk
+from tbtc.deep import call_deep
+from tbtc.errors import TbtCheckError
 from tbtc.eval.reference import robustness as reference
 from tbtc.testing import spec_and_trace
 
@@ -74,47 +77,42 @@ def test_generated_monitor_equals_reference_on_every_prefix(case):
 
 @settings(max_examples=examples(100, 20), deadline=None)
 @given(spec_and_trace(max_trees=2, labels=True))
-def test_json_round_trips_and_has_every_node(case):
+def test_json_round_trips_with_one_row_per_distinct_node(case):
     spec, _ = case
     text = generate_json(spec)
     doc = json.loads(text)
     assert spec_from_json(text) == spec
-
-    def count_ir(node) -> int:
-        return 1 + sum(count_ir(c) for k in CHILDREN[type(node)]
-                       for c in (getattr(node, k[1:]) if k.startswith("*")
-                                 else (getattr(node, k),)))
-
-    def count_json(node: dict) -> int:
-        return 1 + sum(count_json(c) for c in node["children"])
-
+    order = _table_order(spec)
+    assert len(doc["nodes"]) == len(order)
+    for i, (node, row) in enumerate(zip(order, doc["nodes"])):
+        assert row["node"] == type(node).__name__
+        assert all(0 <= c < i for c in row["children"])      # children first
+        assert [id(order[c]) for c in row["children"]] == [id(c) for c in children(node)]
+    assert [order[t["root"]] for t in doc["trees"]] == [d.tree for d in spec.tbts]
     assert [t["name"] for t in doc["trees"]] == spec.trees
-    for decl, tree_doc in zip(spec.tbts, doc["trees"]):
-        assert count_json(tree_doc["root"]) == count_ir(decl.tree)
     assert [s["name"] for s in doc["signals"]] == spec.signal_names
+    assert spec_from_json(json.dumps(_version_1(doc))) == spec
 
 
-def test_json_documents_signals_labels_and_infinite_bounds():
-    spec = tbtc.load(GRID)
-    doc = json.loads(generate_json(spec))
-    assert doc["format"] == "tbtc-ir" and doc["version"] == 1
-    assert doc["signals"] == [{"name": "x", "type": "int", "lo": 0, "hi": 9},
-                              {"name": "y", "type": "int", "lo": 0, "hi": 9}]
-    labels = set()
+def _table_order(spec: ir.Spec) -> list[ir.Node]:
+    """Every distinct node of every tree once, children first (the writer's order)."""
+    seen: set[int] = set()
+    out = []
+    for d in spec.tbts:
+        for n in walk(d.tree):
+            if id(n) not in seen:
+                seen.add(id(n))
+                out.append(n)
+    return out
 
-    def walk(node: dict) -> None:
-        if node.get("label"):
-            labels.add(node["label"])
-        for c in node["children"]:
-            walk(c)
 
-    walk(doc["trees"][0]["root"])
-    assert {"reach", "safe"} <= labels
-    odd = ir.Spec((ir.SignalDecl("x", ir.SigType.REAL),),
-                  (ir.TreeDecl("main", ir.Leaf(ir.Compare(ir.Cmp.LT, ir.Var("x"),
-                                                          ir.Num(math.inf)))),))
-    text = generate_json(odd)
-    assert '"inf"' in text and spec_from_json(text) == odd
+def _version_1(doc: dict) -> dict:
+    """The same document in version 1: each node holds its children's nodes."""
+    nested: list[dict] = []
+    for row in doc["nodes"]:
+        nested.append(dict(row, children=[nested[c] for c in row["children"]]))
+    return dict(doc, version=1, nodes=None,
+                trees=[{"name": t["name"], "root": nested[t["root"]]} for t in doc["trees"]])
 
 
 def test_generated_module_on_the_grid_spec():
@@ -158,6 +156,7 @@ def test_generated_gym_module_is_standalone():
     gymnasium = pytest.importorskip("gymnasium", reason="the gym target needs gymnasium")
     spec = tbtc.loads("signal x : real in [0, 10]\ntbt main = F x > 2")
     ns = _module(generate_gym(spec))
+    assert {"TBTReward", "MODES", "Monitor"} <= set(ns["__all__"])
 
     class Line(gymnasium.Env):
         observation_space = gymnasium.spaces.Box(0.0, 10.0, (1,))
@@ -252,3 +251,103 @@ def test_a_seq_of_bounded_children_keeps_linear_memory():
     columns = {k: np.array([r[k] for r in rows]) for k in rows[0]}
     assert _same(mon.value, reference(spec.tree("main"), columns, len(rows)))
     assert len(mon._ev.keep) <= 60 * len(rows)
+
+
+# Long chains and deep nesting (issue #11): an and/or chain is one n-ary function, its atoms
+# one vectorized atom; what still nests runs on the module's deep thread.  Sizes as in
+# test_large_specs: the issue's in CI, smaller here.
+LONG = 100_000 if IN_CI else 3_000
+DEEP = 10_000 if IN_CI else 1_000
+HEAD = "signal x, y : real\n"
+TRACE = {"x": np.array([0.5, 3.0, -1.0, 2.0, 7.0, 0.25]),
+         "y": np.array([4.0, 1.0, 6.0, 2.0, 3.0, 5.0])}
+
+
+def _nest(prefix: str, n: int, core: str = "x > 0", suffix: str = "") -> str:
+    return HEAD + "tbt main = " + prefix * n + core + suffix * n + "\n"
+
+
+LARGE = {
+    "or-chain": lambda: HEAD + "tbt main = fallback(" +
+    " or ".join(f"x > {i}" for i in range(LONG)) + ")\n",
+    "and-chain": lambda: HEAD + "tbt main = " + " and ".join(
+        f"F y < {i % 5}" if i % 3 == 0 else f"x > {i / 10}" for i in range(LONG)) + "\n",
+    "plus-chain": lambda: HEAD + "tbt main = " + " + ".join("x" for _ in range(LONG)) + " > 0\n",
+    "until-chain": lambda: HEAD + "tbt main = " + " U ".join(
+        f"x > {i % 7}" for i in range(LONG // 5)) + "\n",
+    "F-nest": lambda: _nest("F ", DEEP), "not-nest": lambda: _nest("not ", DEEP),
+    "X-nest": lambda: _nest("X ", DEEP), "G-window-nest": lambda: _nest("G[0, 1] ", DEEP),
+    "minus-nest": lambda: _nest("-", DEEP, "x < 0"),
+    "iff-nest": lambda: _nest("(y > 2 <-> ", DEEP, "x > 0", ")"),
+    "seq-nest": lambda: _nest("seq(x > 0, ", DEEP, "F x > 1", ")"),
+}
+
+
+@pytest.mark.parametrize("name", sorted(LARGE))
+def test_a_long_or_deep_spec_generates_a_module_equal_to_the_reference(name):
+    spec = call_deep(check_text, LARGE[name]())
+    ns = _module(generate_python(spec))
+    tree = spec.tree()
+    want = [call_deep(reference, tree, {k: v[:m] for k, v in TRACE.items()}, m)
+            for m in range(1, 7)]
+    assert [ns["robustness"]({k: v[:m] for k, v in TRACE.items()}) for m in range(1, 7)] == want
+    mon = ns["Monitor"]()
+    assert [mon.update({k: float(v[m]) for k, v in TRACE.items()}) for m in range(6)] == want
+    if name.endswith("-chain") and name != "until-chain":
+        assert ns["DEPTH"] <= 3                     # the chain is one function
+
+
+def test_a_module_nested_past_the_limit_is_too_large(monkeypatch):
+    monkeypatch.setattr(limits, "CODEGEN_DEPTH", 50)
+    chain = HEAD + "tbt main = " + " or ".join(f"F x > {i}" for i in range(200)) + "\n"
+    assert _module(generate_python(tbtc.loads(chain)))["DEPTH"] <= 4
+    with pytest.raises(TbtCheckError, match="spec too large: the python target writes `main` "
+                                            "as functions nested 61 levels deep"):
+        generate_python(tbtc.loads(_nest("F ", 60)))
+
+
+@st.composite
+def _chains(draw) -> ir.Formula:
+    """and/or chains of every grouping over atoms and temporal leaves, with a chain shared
+    by two parents (folded once, kept as its own function)."""
+    x, y = ir.Var("x"), ir.Var("y")
+    pool = [ir.Compare(ir.Cmp.GT, x, ir.Num(0.0)), ir.Compare(ir.Cmp.LT, y, ir.Num(1.0)),
+            ir.BoolVar("b"), ir.Eventually(0, None, ir.Compare(ir.Cmp.GT, y, ir.Num(0.0))),
+            ir.Not(ir.Compare(ir.Cmp.GE, x, y)), ir.Always(0, 1, ir.Compare(ir.Cmp.GT, x, y))]
+    leaves = st.sampled_from(pool)
+
+    def join(sub):
+        return st.builds(lambda op, a, b: op(a, b), st.sampled_from([ir.And, ir.Or]), sub, sub)
+    chain = st.recursive(leaves, join, max_leaves=10)
+    shared, a, b = draw(chain), draw(chain), draw(chain)
+    op1, op2, op3 = (draw(st.sampled_from([ir.And, ir.Or])) for _ in range(3))
+    return op1(op2(a, shared), op3(shared, ir.Next(op2(shared, b))))
+
+
+@settings(max_examples=examples(300, 30), deadline=None)
+@given(_chains(), st.lists(st.tuples(st.sampled_from([-1.0, 0.0, 0.5, 2.0]),
+                                     st.sampled_from([-1.0, 0.0, 1.0, 3.0]), st.booleans()),
+                           max_size=6))
+def test_folded_chains_equal_the_reference_on_every_prefix(phi, rows):
+    spec = ir.Spec((ir.SignalDecl("x", ir.SigType.REAL), ir.SignalDecl("y", ir.SigType.REAL),
+                    ir.SignalDecl("b", ir.SigType.BOOL)), (ir.TreeDecl("main", ir.Leaf(phi)),))
+    ns = _module(generate_python(spec))
+    cols = {"x": np.array([r[0] for r in rows]), "y": np.array([r[1] for r in rows]),
+            "b": np.array([float(r[2]) for r in rows])}
+    mon = ns["Monitor"]()
+    for m in range(len(rows)):
+        want = reference(spec.tree(), {k: v[: m + 1] for k, v in cols.items()}, m + 1)
+        assert mon.update({k: v[m] for k, v in cols.items()}) == want
+    assert ns["robustness"](cols) == reference(spec.tree(), cols, len(rows))
+
+
+@pytest.mark.parametrize("name", ["or-chain", "F-nest", "seq-nest"])
+def test_the_json_of_a_long_or_deep_spec_nests_a_few_levels(name):
+    spec = call_deep(check_text, LARGE[name]())
+    text = generate_json(spec, indent=None)
+    doc = json.loads(text)                          # the default recursion limit suffices
+    assert spec_from_json(text) == spec
+    old = call_deep(json.dumps, _version_1(doc))    # version 1 nests per level: still read
+    with pytest.raises(RecursionError):
+        json.loads(old)
+    assert spec_from_json(old) == spec

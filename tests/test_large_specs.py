@@ -85,6 +85,10 @@ SPECS = {
 }
 
 
+# 2^39 x: the generated module would hold the NaN message of `e39 > 0` written out in full
+NAN_MESSAGE_TOO_LONG = {"doubling-exprs"}
+
+
 def _limited() -> None:
     _, hard = resource.getrlimit(resource.RLIMIT_AS)
     cap = 3 << 30 if hard == resource.RLIM_INFINITY else min(3 << 30, hard)
@@ -112,9 +116,19 @@ def test_every_command_finishes_on_a_large_spec(name, tmp_path):
     out = tmp_path / "m.py"
     deadline = 240 if IN_CI else 60
     for args in (["check", str(spec)], ["fmt", str(spec)], ["eval", str(spec), str(trace)],
-                 ["monitor", str(spec), str(trace)],
-                 ["compile", str(spec), "--target", "python", "-o", str(out)]):
+                 ["monitor", str(spec), str(trace)]):
         _finishes_cleanly(_cli(args, deadline))
+    for target, path in (("json", tmp_path / "ir.json"), ("python", out)):
+        res = _cli(["compile", str(spec), "--target", target, "-o", str(path)], deadline)
+        if name in NAN_MESSAGE_TOO_LONG and target == "python":
+            assert res.returncode == 1 and "spec too large: the python target writes the NaN " \
+                "message" in res.stderr, res.stderr[-2000:]
+            return
+        assert res.returncode == 0, res.stderr[-2000:]     # the generators nest no deeper
+    ns: dict = {"__name__": "generated"}
+    exec(compile(out.read_text(encoding="utf-8"), str(out), "exec"), ns)  # noqa: S102
+    want = call_deep(reference, check_text(SPECS[name]()).tree(), TRACE)
+    assert ns["robustness"](TRACE) == pytest.approx(want, nan_ok=True)
 
 
 @pytest.mark.parametrize("name", sorted(SPECS))

@@ -9,10 +9,10 @@ import inspect
 import math
 from collections.abc import Sequence
 
-from tbtc import ir, sample_rules
+from tbtc import deep, ir, sample_rules
 from tbtc.samples import rules
 
-__all__ = ["PRELUDE", "RUNTIME", "sample_rules_source", "rules_source"]
+__all__ = ["PRELUDE", "RUNTIME", "sample_rules_source", "rules_source", "deep_source"]
 
 
 def rules_source(signals: Sequence[ir.SignalDecl]) -> str:
@@ -33,6 +33,15 @@ def sample_rules_source() -> str:
         obj = getattr(sample_rules, name)
         parts.append(inspect.getsource(obj).rstrip() if callable(obj) else f"{name} = {obj!r}")
     return "\n\n\n".join(parts) + "\n"
+
+
+def deep_source() -> str:
+    """The source of :mod:`tbtc.deep` (stdlib only) past its ``__future__`` import, so the
+    generated module runs a deep evaluation on a large stack exactly as tbtc does."""
+    text = inspect.getsource(deep)
+    marker = "from __future__ import annotations\n"
+    return ("# the deep thread (LANGUAGE.md §10): the source of the deep module\n"
+            + text[text.index(marker) + len(marker):])
 
 PRELUDE = '''
 import math
@@ -60,6 +69,19 @@ def _max2(a, b):
 
 def _min2(a, b):
     return b if b < a else a
+
+
+def _fold(f, values):
+    """((v0 f v1) f v2) …: a chain of one connective as one atom."""
+    acc = values[0]
+    for v in values[1:]:
+        acc = f(acc, v)
+    return acc
+
+
+def _iff(a, b):
+    """ρ(φ ↔ ψ) = min(max(−ρφ, ρψ), max(−ρψ, ρφ))."""
+    return _min2(_max2(-a, b), _max2(-b, a))
 
 
 def _positions(a, b, m):
@@ -184,6 +206,11 @@ class _Eval:
 
 RUNTIME = '''
 
+def _root(ev, lo, hi):
+    """ρ(ROOT, [lo, hi]); on the deep thread when the functions nest DEPTH > SHALLOW deep."""
+    return deep_if(DEPTH, ROOT, ev, lo, hi)
+
+
 def _columns(trace, length, allow_out_of_bounds):
     if not isinstance(trace, Mapping):
         raise TypeError(f"a trace is a mapping of signal names to 1-D arrays, not "
@@ -233,7 +260,7 @@ def robustness(trace, length=None, allow_out_of_bounds=False):
             first = (int(np.argmax(nan)), check)
     if first is not None:
         raise _nan_error(first[1], first[0])
-    return float(ROOT(_Eval([v.tolist() for v in p]), 0, n - 1))
+    return float(_root(_Eval([v.tolist() for v in p]), 0, n - 1))
 
 
 class Monitor:
@@ -251,7 +278,7 @@ class Monitor:
         self._p = [[] for _ in range(N_ATOMS)]
         self._ev = _Eval(self._p)
         self.length = 0
-        self._value = float(ROOT(self._ev, 0, -1))
+        self._value = float(_root(self._ev, 0, -1))
 
     @property
     def value(self):
@@ -276,6 +303,6 @@ class Monitor:
         self.length += 1
         if FREEZE is None or self.length <= FREEZE:
             self._ev.memo.clear()
-            self._value = float(ROOT(self._ev, 0, self.length - 1))
+            self._value = float(_root(self._ev, 0, self.length - 1))
         return self._value
 '''

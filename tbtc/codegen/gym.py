@@ -19,7 +19,7 @@ True
 from __future__ import annotations
 
 from tbtc import ir
-from tbtc.codegen.python import generate_python
+from tbtc.codegen.python import EXPORTS, generate_python
 
 __all__ = ["generate_gym"]
 
@@ -107,7 +107,4 @@ class TBTReward(gym.Wrapper):
 
 def generate_gym(spec: ir.Spec, tree: str | None = None) -> str:
     """The source of a module with the evaluator of ``spec.tree(tree)`` and ``TBTReward``."""
-    return generate_python(spec, tree).replace(
-        "__all__ = ['SIGNALS', 'USED', 'robustness', 'Monitor']",
-        "__all__ = ['SIGNALS', 'USED', 'robustness', 'Monitor', 'TBTReward', 'MODES']",
-    ) + _WRAPPER
+    return generate_python(spec, tree, EXPORTS + ("TBTReward", "MODES")) + _WRAPPER

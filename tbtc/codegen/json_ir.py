@@ -1,30 +1,38 @@
-"""The checked IR as JSON: a stable, documented schema (version 1), and its inverse.
+"""The checked IR as JSON: a stable, documented schema (version 2), and its inverse.
 
 Schema::
 
-    {"format": "tbtc-ir", "version": 1, "file": str | null,
+    {"format": "tbtc-ir", "version": 2, "file": str | null,
      "signals": [{"name": str, "type": "real" | "int" | "bool",
                   "lo": number | null, "hi": number | null}, ...],
      "params":  [{"name": str, "value": number}, ...],
-     "trees":   [{"name": str, "root": NODE}, ...]}
+     "nodes":   [NODE, ...],
+     "trees":   [{"name": str, "root": ID}, ...]}
 
     NODE = {"node": the IR class name (Num, Var, Neg, BinOp, Call, BoolConst, BoolVar,
                     Compare, Not, And, Or, Implies, Iff, Next, Eventually, Always, Until,
                     Leaf, Sequence, Fallback, Parallel, Timeout, Repeat),
             "fields": {the node's scalar fields, e.g. "op": "+", "lo": 0, "hi": null},
-            "children": [NODE, ...]   (in the order of CHILDREN[node]),
+            "children": [ID, ...]     (in the order of CHILDREN[node]),
             "label": str | null       (tree nodes only),
             "span": {"file", "line", "column", "end_line", "end_column"} (when known)}
 
-Enum fields are their source spelling (``"+"``, ``"<="``, ``"abs"``); an
-unbounded ``hi`` is ``null``; a non-finite number is the string ``"inf"``,
-``"-inf"`` or ``"nan"``, so the output is strict JSON.
+An ID is a node's index in ``nodes``; every node comes after its children, and
+a node shared by several parents (a macro used twice) is one entry.  So the
+document is as large as the DAG and nests a few levels whatever the spec does
+(a reader needs no recursion: a 10⁵-term ``and`` chain is 10⁵ rows).  Enum
+fields are their source spelling (``"+"``, ``"<="``, ``"abs"``); an unbounded
+``hi`` is ``null``; a non-finite number is the string ``"inf"``, ``"-inf"`` or
+``"nan"``, so the output is strict JSON.  :func:`spec_from_json` also reads
+version 1, where each NODE held its children's NODEs in place of their IDs and a
+tree's ``root`` was its NODE.
 
 >>> import tbtc
 >>> spec = tbtc.loads("signal x : real in [0, 1]\\ntbt main = F[0, 3] x > 0.5")
 >>> import json
 >>> doc = json.loads(generate_json(spec))
->>> doc["trees"][0]["root"]["node"], doc["trees"][0]["root"]["children"][0]["fields"]
+>>> root = doc["nodes"][doc["trees"][0]["root"]]
+>>> root["node"], doc["nodes"][root["children"][0]]["fields"]
 ('Leaf', {'lo': 0, 'hi': 3})
 >>> spec_from_json(generate_json(spec)) == spec
 True
@@ -38,12 +46,14 @@ import math
 from typing import Any
 
 from tbtc import ir
+from tbtc.dag import walk
+from tbtc.deep import call_deep
 from tbtc.errors import UsageError
 from tbtc.limits import refuse_for_target
 
 __all__ = ["generate_json", "spec_from_json", "CHILDREN", "SCHEMA_VERSION"]
 
-SCHEMA_VERSION = 1
+SCHEMA_VERSION = 2
 
 # The child fields of every node, in order; a starred name is a tuple of nodes.
 CHILDREN: dict[type, tuple[str, ...]] = {
@@ -72,7 +82,8 @@ def _span(span: ir.Span | None) -> dict | None:
     return None if span is None else dataclasses.asdict(span)
 
 
-def _encode(node: Any) -> dict:
+def _encode(node: Any, ids: dict[int, int]) -> dict:
+    """The NODE of ``node``, whose children have their IDs in ``ids`` already."""
     kids = CHILDREN[type(node)]
     names = {k.lstrip("*") for k in kids} | {"span", "label"}
     out: dict[str, Any] = {"node": type(node).__name__, "fields": {}}
@@ -85,11 +96,8 @@ def _encode(node: Any) -> dict:
         elif isinstance(v, enum.Enum):
             v = v.value
         out["fields"][f.name] = _number(v)
-    children: list[dict] = []
-    for k in kids:
-        v = getattr(node, k.lstrip("*"))
-        children.extend(_encode(c) for c in (v if k.startswith("*") else (v,)))
-    out["children"] = children
+    out["children"] = [ids[id(c)] for k in kids
+                       for c in _values(getattr(node, k.lstrip("*")), k)]
     if isinstance(node, ir.TREE_TYPES):
         out["label"] = node.label
     if node.span is not None:
@@ -97,17 +105,39 @@ def _encode(node: Any) -> dict:
     return out
 
 
+def _values(v: Any, key: str) -> tuple:
+    return v if key.startswith("*") else (v,)
+
+
+def _table(spec: ir.Spec) -> tuple[list[dict], list[dict]]:
+    """(nodes, trees): every distinct node of every tree once, children first."""
+    ids: dict[int, int] = {}
+    nodes: list[dict] = []
+    keep: list[ir.Node] = []                # ids stay those of live nodes
+    trees = []
+    for d in spec.tbts:
+        for node in walk(d.tree):
+            if id(node) not in ids:
+                nodes.append(_encode(node, ids))
+                ids[id(node)] = len(keep)
+                keep.append(node)
+        trees.append({"name": d.name, "root": ids[id(d.tree)]})
+    return nodes, trees
+
+
 def generate_json(spec: ir.Spec, indent: int | None = 2) -> str:
     """The IR of ``spec`` (every tree, every signal) as JSON text of the schema above."""
     for d in spec.tbts:
         refuse_for_target("json", d.tree, d.name)
+    nodes, trees = _table(spec)
     doc = {
         "format": "tbtc-ir", "version": SCHEMA_VERSION, "file": spec.file,
         "signals": [{"name": s.name, "type": s.type.value, "lo": _number(s.lo) if s.lo is not None
                      else None, "hi": _number(s.hi) if s.hi is not None else None}
                     for s in spec.signals],
         "params": [{"name": n, "value": _number(v)} for n, v in spec.params],
-        "trees": [{"name": d.name, "root": _encode(d.tree)} for d in spec.tbts],
+        "nodes": nodes,
+        "trees": trees,
     }
     text = json.dumps(doc, indent=indent, ensure_ascii=False, allow_nan=False)
     try:
@@ -130,18 +160,20 @@ def _enum_field(cls: type, name: str, v: Any) -> Any:
     return v
 
 
-def _decode(doc: dict) -> Any:
+def _decode(doc: Any, children: list[Any]) -> Any:
+    """The node of NODE ``doc`` whose children (decoded) are ``children``."""
     try:
         cls = _BY_NAME[doc["node"]]
-    except KeyError:
+    except (KeyError, TypeError):
         raise UsageError(f"not a tbtc-ir node: {str(doc)[:80]}") from None
     kwargs = {k: _enum_field(cls, k, v) for k, v in doc.get("fields", {}).items()}
-    children = [_decode(c) for c in doc.get("children", [])]
     for k in CHILDREN[cls]:
         if k.startswith("*"):
             kwargs[k[1:]], children = tuple(children), []
-        else:
+        elif children:
             kwargs[k] = children.pop(0)
+        else:
+            raise UsageError(f"a tbtc-ir {cls.__name__} node lacks its `{k}`")
     if isinstance(doc.get("span"), dict):
         kwargs["span"] = ir.Span(**doc["span"])
     if "label" in doc:
@@ -149,13 +181,55 @@ def _decode(doc: dict) -> Any:
     return cls(**kwargs)
 
 
+def _decode_table(rows: list) -> list[Any]:
+    """Version 2: the node of every row; a child is an earlier row."""
+    out: list[Any] = []
+    for i, row in enumerate(rows):
+        kids = row.get("children", []) if isinstance(row, dict) else None
+        if not isinstance(kids, list) or not all(isinstance(c, int) and 0 <= c < i
+                                                 for c in kids):
+            raise UsageError(f"tbtc-ir node {i}: children must be IDs of earlier nodes")
+        out.append(_decode(row, [out[c] for c in kids]))
+    return out
+
+
+def _decode_nested(root: dict) -> Any:
+    """Version 1: a NODE holding its children's NODEs, decoded children first (no
+    recursion: a version-1 document nests as deep as the spec)."""
+    done: list[Any] = []
+    stack: list[tuple[dict, bool]] = [(root, False)]
+    while stack:
+        doc, ready = stack.pop()
+        kids = doc.get("children", []) if isinstance(doc, dict) else []
+        if ready:
+            values = done[len(done) - len(kids):] if kids else []
+            del done[len(done) - len(kids):]
+            done.append(_decode(doc, values))
+        else:
+            stack.append((doc, True))
+            stack.extend((c, False) for c in reversed(kids))
+    return done[0]
+
+
+def _parse(text: str) -> Any:
+    try:
+        return json.loads(text)
+    except RecursionError:           # a deep version-1 document: json nests per level
+        return call_deep(json.loads, text)
+
+
 def spec_from_json(text: str) -> ir.Spec:
     """The :class:`ir.Spec` of a ``generate_json`` document (equal to the original)."""
-    doc = json.loads(text)
-    if doc.get("format") != "tbtc-ir" or doc.get("version") != SCHEMA_VERSION:
-        raise UsageError(f"not a tbtc-ir version {SCHEMA_VERSION} document")
+    doc = _parse(text)
+    version = doc.get("version") if isinstance(doc, dict) else None
+    if version not in (1, SCHEMA_VERSION) or doc.get("format") != "tbtc-ir":
+        raise UsageError(f"not a tbtc-ir document of version 1 or {SCHEMA_VERSION}")
     signals = tuple(ir.SignalDecl(s["name"], ir.SigType(s["type"]), _unnumber(s["lo"]),
                                   _unnumber(s["hi"])) for s in doc["signals"])
-    trees = tuple(ir.TreeDecl(t["name"], _decode(t["root"])) for t in doc["trees"])
+    if version == 1:
+        trees = tuple(ir.TreeDecl(t["name"], _decode_nested(t["root"])) for t in doc["trees"])
+    else:
+        nodes = _decode_table(doc["nodes"])
+        trees = tuple(ir.TreeDecl(t["name"], nodes[t["root"]]) for t in doc["trees"])
     params = tuple((p["name"], _unnumber(p["value"])) for p in doc["params"])
     return ir.Spec(signals, trees, params, doc.get("file"))
