@@ -130,21 +130,32 @@ def generate_json(spec: ir.Spec, indent: int | None = 2) -> str:
     for d in spec.tbts:
         refuse_for_target("json", d.tree, d.name)
     nodes, trees = _table(spec)
-    doc = {
+    head = {
         "format": "tbtc-ir", "version": SCHEMA_VERSION, "file": spec.file,
         "signals": [{"name": s.name, "type": s.type.value, "lo": _number(s.lo) if s.lo is not None
                      else None, "hi": _number(s.hi) if s.hi is not None else None}
                     for s in spec.signals],
         "params": [{"name": n, "value": _number(v)} for n, v in spec.params],
-        "nodes": nodes,
-        "trees": trees,
     }
-    text = json.dumps(doc, indent=indent, ensure_ascii=False, allow_nan=False)
+    text = _layout(head, nodes, trees, indent, ascii=False)
     try:
         text.encode("utf-8")
     except UnicodeEncodeError:       # a file name that is not UTF-8: \u escapes instead
-        text = json.dumps(doc, indent=indent, ensure_ascii=True, allow_nan=False)
+        text = _layout(head, nodes, trees, indent, ascii=True)
     return text
+
+
+def _layout(head: dict, nodes: list[dict], trees: list[dict], indent: int | None,
+            ascii: bool) -> str:
+    """The document; with ``indent``, one line per node row (the C encoder's speed)."""
+    def dump(v: Any, ind: int | None) -> str:
+        return json.dumps(v, indent=ind, ensure_ascii=ascii, allow_nan=False)
+    if indent is None:
+        return dump(dict(head, nodes=nodes, trees=trees), None)
+    pad = " " * indent
+    rows = f",\n{pad * 2}".join(dump(r, None) for r in nodes)
+    return (dump(head, indent)[:-2] + f",\n{pad}\"nodes\": [\n{pad * 2}{rows}\n{pad}],\n"
+            f"{pad}\"trees\": {dump(trees, None)}\n}}")
 
 
 def _enum_field(cls: type, name: str, v: Any) -> Any:
