@@ -17,14 +17,14 @@ import functools
 from tbtc import ir
 from tbtc.codegen._emitter import TABLE_AT, Emitter
 from tbtc.dag import children, walk
+from tbtc.semantics import predicate
 
 __all__ = ["emit_formula", "interior_links", "memoized"]
 
-# ρ(e1 ~ e2) from a = e1, b = e2 (LANGUAGE.md §6)
-_PREDICATE = {ir.Cmp.GT: "np.subtract({a}, {b})", ir.Cmp.GE: "np.subtract({a}, {b})",
-              ir.Cmp.LT: "np.subtract({b}, {a})", ir.Cmp.LE: "np.subtract({b}, {a})",
-              ir.Cmp.EQ: "np.negative(np.abs(np.subtract({a}, {b})))",
-              ir.Cmp.NE: "np.abs(np.subtract({a}, {b}))"}
+# ρ(e1 ~ e2) from a = e1, b = e2 as numpy source (the rule: tbtc.semantics)
+_PREDICATE = {op: predicate(op, "{a}", "{b}", sub=lambda a, b: f"np.subtract({a}, {b})",
+                            absolute=lambda d: f"np.abs({d})", neg=lambda d: f"np.negative({d})")
+              for op in ir.Cmp}
 
 
 def interior_links(root: ir.Node) -> frozenset[int]:

@@ -9,12 +9,14 @@ recurses.
 """
 from __future__ import annotations
 
+
 import functools
+import math
 
 from tbtc import ir
 from tbtc.codegen._emitter import TABLE_AT, Emitter
 from tbtc.codegen._formulas import memoized
-from tbtc.eval.facts import horizon
+from tbtc.semantics import horizon
 
 __all__ = ["emit_tree"]
 
@@ -52,7 +54,7 @@ def _calls(em: Emitter, names: list[str]) -> str:
 @emit_tree.register
 def _(node: ir.Leaf, em: Emitter, frozen: Frozen) -> tuple[str, int | None]:
     h = horizon(node.formula)
-    return em.fn(node.formula), None if h is None else h + 1
+    return em.fn(node.formula), None if h == math.inf else int(h) + 1
 
 
 @emit_tree.register
