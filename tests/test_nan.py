@@ -259,3 +259,14 @@ def test_the_encoder_names_a_predicate_that_fixed_data_make_nan():
                       "tbt main = G (x > sqrt(d) + 1)")
     with pytest.raises(EvaluationError, match="sample 2: predicate `x > sqrt.d. . 1` is NaN"):
         encode(spec.tree("main"), spec.signals, 3, fixed={"d": np.array([1.0, 4.0, -1.0])})
+
+
+def test_the_nan_message_of_a_doubling_macro_is_short():
+    """e_i = e_{i-1} + e_{i-1}: 2^39 terms written out; the message shows its first ones."""
+    lines = ["signal x : real", "let e0 = sqrt(x)"]
+    lines += [f"let e{i} = e{i - 1} + e{i - 1}" for i in range(1, 40)]
+    spec = tbtc.loads("\n".join(lines + ["tbt main = F e39 > 0"]))
+    with pytest.raises(EvaluationError) as err:
+        spec.robustness({"x": np.array([1.0, -1.0])})
+    text = str(err.value)
+    assert "sample 1" in text and "sqrt(x) + sqrt(x)" in text and len(text) < 400

@@ -9,7 +9,6 @@ recurses.
 """
 from __future__ import annotations
 
-
 import functools
 import math
 

@@ -14,6 +14,7 @@ so there only :func:`nan_prone` predicates need a check.
 """
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Iterable, Mapping
 
@@ -128,8 +129,28 @@ def nan_prone(atom: Atom) -> bool:
 
 
 def _text(node: ir.Expr | ir.Formula) -> str:
-    text = print_node(node)
+    text = print_node(_pruned(node, [_TEXT_LIMIT]))
     return text if len(text) <= _TEXT_LIMIT else text[:_TEXT_LIMIT - 3] + "..."
+
+
+def _pruned(node: ir.Node, budget: list[int]) -> ir.Node:
+    """``node`` with the subterms past the first ``budget`` nodes (preorder) shown as `…`:
+    a shared subterm is printed once per use, so a doubling macro (e_i = e_{i-1} + e_{i-1})
+    would print 2^depth terms for a message that shows 72 characters."""
+    budget[0] -= 1
+    kids = list(children(node))
+    if not kids:
+        return node
+    if budget[0] <= 0:
+        return ir.Var("…")
+    changes = {}
+    for k in node._keys:
+        v = getattr(node, k)
+        if isinstance(v, ir.Node):
+            changes[k] = _pruned(v, budget)
+        elif isinstance(v, tuple) and any(isinstance(x, ir.Node) for x in v):
+            changes[k] = tuple(_pruned(x, budget) if isinstance(x, ir.Node) else x for x in v)
+    return dataclasses.replace(node, **changes)
 
 
 def _cause(e: ir.Expr) -> str | None:
