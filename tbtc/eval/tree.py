@@ -142,7 +142,7 @@ def flat_counts(node: ir.Repeat) -> tuple[int, int | None, ir.Tree]:
     """
     lo, hi = repeat_counts(node)
     child = node.child
-    while isinstance(child, ir.Repeat):
+    while isinstance(child, ir.Repeat) and (hi is None or lo <= hi):   # else: no counts
         c, d = repeat_counts(child)
         if d is not None and hi != lo and lo * (d - c) < c - 1:
             break                                     # gaps between the counts
