@@ -7,7 +7,7 @@
 """
 from __future__ import annotations
 
-from tbtc.api import evaluate, load, loads, repair, robustness
+from tbtc.api import Spec, evaluate, load, loads, repair, robustness
 from tbtc.errors import (
     EncodingError,
     RepairFailed,
@@ -18,7 +18,6 @@ from tbtc.errors import (
     TraceError,
     UsageError,
 )
-from tbtc.ir import Spec
 
 __version__ = "0.1.0"
 __all__ = [

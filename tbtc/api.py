@@ -1,5 +1,8 @@
 """The Python API (LANGUAGE.md §9): load specs, evaluate traces.
 
+This is the facade: it imports the front end and every backend, and :class:`Spec` is the
+checked IR (:class:`tbtc.ir.Spec`, plain data) with the backends as methods.
+
 >>> import tbtc
 >>> spec = tbtc.loads("signal x : real\\ntbt main = F x > 2")
 >>> spec.robustness({"x": [0.0, 1.0, 3.5]})
@@ -7,6 +10,7 @@
 """
 from __future__ import annotations
 
+import dataclasses
 from os import PathLike
 from pathlib import Path
 from typing import Any, Iterable, Mapping
@@ -14,33 +18,77 @@ from typing import Any, Iterable, Mapping
 from tbtc import ir
 from tbtc.check import check_file, check_text
 from tbtc.errors import TraceError
+from tbtc.eval import offline
+from tbtc.milp import repair as milp_repair
+from tbtc.model_syntax import parse_model
+from tbtc.online import make_monitor
+from tbtc.trace import Trace, load_trace, validate
 
-__all__ = ["load", "loads", "as_trace", "robustness", "evaluate", "monitor", "repair"]
+__all__ = ["Spec", "as_spec", "load", "loads", "as_trace", "robustness", "evaluate", "monitor",
+           "repair"]
 
 TraceLike = Any  # a Mapping name -> 1-D array, a tbtc.Trace, or a path
 
 
+class Spec(ir.Spec):
+    """A checked specification: its signals, its named trees, and what can be done with them.
+
+    Construct one with :func:`tbtc.load` or :func:`tbtc.loads`; the methods are the
+    functions of this module (:func:`robustness`, :func:`evaluate`, :func:`monitor`,
+    :func:`repair`) with the spec as their first argument.
+
+    >>> import tbtc
+    >>> spec = tbtc.loads("signal x : real\\ntbt main = G[0, 1] x > 0")
+    >>> spec.robustness({"x": [2.0, 0.5]}), spec.monitor().update({"x": 2.0})
+    (0.5, 2.0)
+    """
+
+    __slots__ = ()
+
+    def robustness(self, trace: TraceLike, tree: str | None = None) -> float:
+        """ρ of the tree on the whole trace [0, n-1] (LANGUAGE.md §6)."""
+        return robustness(self, trace, tree)
+
+    def evaluate(self, trace: TraceLike, tree: str | None = None, segments: bool = True):
+        """Robustness, satisfaction and (optionally) the witness segmentation."""
+        return evaluate(self, trace, tree, segments)
+
+    def monitor(self, tree: str | None = None, batch: int | None = None,
+                allow_out_of_bounds: bool = False):
+        """An online monitor whose value after each sample is ρ of the prefix (LANGUAGE.md §6)."""
+        return monitor(self, tree, batch, allow_out_of_bounds)
+
+    def repair(self, trace: TraceLike, model=None, tree: str | None = None, **options):
+        """The closest trace under ``model`` that satisfies the tree (:func:`repair`)."""
+        return repair(self, trace, model, tree, **options)
+
+
+def as_spec(spec: ir.Spec) -> Spec:
+    """``spec`` with the methods of :class:`Spec` (the same object when it has them)."""
+    if isinstance(spec, Spec):
+        return spec
+    return Spec(**{f.name: getattr(spec, f.name) for f in dataclasses.fields(ir.Spec)})
+
+
 def load(path: str | PathLike, params: Mapping[str, float] | None = None,
-         include: Iterable[str | PathLike] = ()) -> ir.Spec:
+         include: Iterable[str | PathLike] = ()) -> Spec:
     """Parse and check a .tbt file (and its imports); ``params`` overrides ``param``s by name.
 
     Imports are read only inside the file's folder and the ``include`` folders
     (the environment's ``TBT_PATH`` is the command line's, not read here).
     """
-    return check_file(path, params, include)
+    return as_spec(check_file(path, params, include))
 
 
 def loads(text: str, params: Mapping[str, float] | None = None,
-          file: str = "<string>", include: Iterable[str | PathLike] = ()) -> ir.Spec:
+          file: str = "<string>", include: Iterable[str | PathLike] = ()) -> Spec:
     """Parse and check .tbt text; imports are relative to, and confined to, the current
     folder and the ``include`` folders."""
-    return check_text(text, file, params, None, include)
+    return as_spec(check_text(text, file, params, None, include))
 
 
-def as_trace(spec: ir.Spec, trace: TraceLike, allow_out_of_bounds: bool = False):
+def as_trace(spec: ir.Spec, trace: TraceLike, allow_out_of_bounds: bool = False) -> Trace:
     """A validated :class:`tbtc.trace.Trace` for the spec's signals."""
-    from tbtc.trace import Trace, load_trace, validate
-
     if isinstance(trace, (str, PathLike)):
         return load_trace(Path(trace), spec.signals, allow_out_of_bounds=allow_out_of_bounds)
     if isinstance(trace, Trace):
@@ -53,19 +101,16 @@ def as_trace(spec: ir.Spec, trace: TraceLike, allow_out_of_bounds: bool = False)
 
 def robustness(spec: ir.Spec, trace: TraceLike, tree: str | None = None) -> float:
     """ρ of the chosen tree on the whole trace [0, n-1] (LANGUAGE.md §6)."""
-    from tbtc.eval.offline import robustness as fast
-
     t = as_trace(spec, trace)
-    return float(fast(spec.tree(tree), t, t.length))
+    return float(offline.robustness(spec.tree(tree), t, t.length))
 
 
 def evaluate(spec: ir.Spec, trace: TraceLike, tree: str | None = None, segments: bool = True,
              alternatives: int = 0):
     """Robustness, satisfaction and the witness segmentation of the chosen tree."""
-    from tbtc.eval.offline import evaluate as fast
-
     t = as_trace(spec, trace)
-    return fast(spec.tree(tree), t, t.length, segments=segments, alternatives=alternatives)
+    return offline.evaluate(spec.tree(tree), t, t.length, segments=segments,
+                            alternatives=alternatives)
 
 
 def monitor(spec: ir.Spec, tree: str | None = None, batch: int | None = None,
@@ -76,8 +121,6 @@ def monitor(spec: ir.Spec, tree: str | None = None, batch: int | None = None,
     Samples follow the rules of trace files (LANGUAGE.md §7); a value outside the declared
     bounds is an error unless ``allow_out_of_bounds``.
     """
-    from tbtc.online import make_monitor
-
     return make_monitor(spec, tree, batch, allow_out_of_bounds)
 
 
@@ -95,9 +138,6 @@ def repair(spec: ir.Spec, trace: TraceLike, model=None, tree: str | None = None,
     >>> res.describe(), round(res.cost, 4)
     ('repaired (optimal)', 1.5)
     """
-    from tbtc.milp.dynamics import parse_model
-    from tbtc.milp.repair import repair as run
-
     if isinstance(model, str):
         model = parse_model(model)
-    return run(spec, as_trace(spec, trace), model, tree=tree, **options)
+    return milp_repair.repair(spec, as_trace(spec, trace), model, tree=tree, **options)

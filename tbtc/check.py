@@ -122,8 +122,8 @@ def _import_hint(reason: str, roots: tuple[Path, ...]) -> str:
     if "outside" in reason or "no such file" in reason:
         where = ", ".join(_shown_path(r) or "." for r in roots)
         return (f"imports are read from {where}; a relative path starts at the importing "
-                "file; to import from another folder, add it to the search path (--include "
-                "DIR, TBT_PATH, or include=[...] in tbtc.load)")
+                "file; to import from another folder, add it to the search path with "
+                "include=DIR")
     return "import .tbt files only; rename the file or copy its definitions"
 
 

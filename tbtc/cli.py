@@ -16,12 +16,24 @@ from pathlib import Path
 from typing import Callable, Sequence
 
 from tbtc import __version__  # noqa: F401
+from tbtc.api import as_trace, load
+from tbtc.check import check_file, read_spec
 from tbtc.cli_help import (DESCRIPTIONS, EPILOGS, MAIN_EPILOG, MODEL_HELP, HelpFormatter,
                            positive_float, positive_int, to_flags, whole_number)
+from tbtc.codegen import generate_gym, generate_json, generate_python
 from tbtc.errors import TbtError, TraceError, UsageError
+from tbtc.eval.offline import evaluate
 from tbtc.exit_status import TABLE, ExitStatus, status_of
 from tbtc.fileio import atomic_write, check_output
+from tbtc.milp.compile import compile_model
+from tbtc.model_syntax import parse_model
+from tbtc.online import make_monitor
+from tbtc.plot import plot_segments
+from tbtc.repair_cli import run_repair
+from tbtc.stream import read_rows
 from tbtc.syntax.diagnostics import render_error
+from tbtc.syntax.parser import parse
+from tbtc.syntax.printer import format_module
 
 __all__ = ["main"]
 
@@ -87,8 +99,6 @@ def _include(args) -> list[str]:
 
 # ------------------------------------------------------------------ check
 def cmd_check(args) -> int:
-    from tbtc.check import check_file
-
     status = 0
     for f in args.files:
         try:
@@ -104,10 +114,6 @@ def cmd_check(args) -> int:
 
 # ------------------------------------------------------------------ fmt
 def cmd_fmt(args) -> int:
-    from tbtc.check import read_spec
-    from tbtc.syntax.parser import parse
-    from tbtc.syntax.printer import format_module
-
     status = 0
     for f in args.files:
         path = Path(f)
@@ -143,9 +149,6 @@ def _num(v: float):
 
 
 def cmd_eval(args) -> int:
-    from tbtc.api import as_trace, load
-    from tbtc.eval.offline import evaluate
-
     if args.plot is not None:
         check_output(args.plot)
     spec = load(args.spec, _params(args.define), _include(args))
@@ -160,8 +163,6 @@ def cmd_eval(args) -> int:
     res = evaluate(tree, trace, trace.length, segments=want_segments,
                    alternatives=args.alternatives)
     if args.plot is not None:
-        from tbtc.plot import plot_segments
-
         plot_segments(spec, trace, res, args.plot, title=f"{Path(args.spec).name}: {tree_name}")
     if args.json:
         obj = {"tree": tree_name, "length": trace.length, "robustness": _num(res.robustness),
@@ -209,10 +210,6 @@ def _print_segments(segments) -> None:
 
 # ------------------------------------------------------------------ monitor
 def cmd_monitor(args) -> int:
-    from tbtc.api import load
-    from tbtc.online import make_monitor
-    from tbtc.stream import read_rows
-
     spec = load(args.spec, _params(args.define), _include(args))
     mon = make_monitor(spec, args.tree, allow_out_of_bounds=args.allow_out_of_bounds)
     source = "<stdin>" if args.trace in (None, "-") else _input_file(args.trace, "trace")
@@ -241,8 +238,6 @@ def cmd_monitor(args) -> int:
 
 # ------------------------------------------------------------------ repair
 def cmd_repair(args) -> int:
-    from tbtc.repair_cli import run_repair
-
     _input_file(args.spec, "spec")
     if not Path(args.trace).is_dir():
         _input_file(args.trace, "trace")
@@ -251,13 +246,9 @@ def cmd_repair(args) -> int:
 
 # ------------------------------------------------------------------ compile
 def cmd_compile(args) -> int:
-    from tbtc.api import load
-
     spec = load(args.spec, _params(args.define), _include(args))
     target = args.target
     if target in ("python", "gym", "json"):
-        from tbtc.codegen import generate_gym, generate_json, generate_python
-
         text = {"python": lambda: generate_python(spec, args.tree),
                 "gym": lambda: generate_gym(spec, args.tree),
                 "json": lambda: generate_json(spec)}[target]()
@@ -272,17 +263,14 @@ def cmd_compile(args) -> int:
 
 
 def _compile_milp(spec, args) -> int:
-    try:
-        from tbtc.milp.compile import compile_model
-    except ImportError:
-        raise UsageError(f"--target {args.target} is not available in this version") from None
     if args.output in (None, "-"):
         raise UsageError(f"--target {args.target} needs -o FILE")
     if args.length is None or args.model is None:
         raise UsageError(f"--target {args.target} needs --length N and --model MODEL",
                          None, "e.g. --length 50 --model grid:examples/maps/grid10.txt")
     check_output(args.output)
-    compile_model(spec, args.tree, args.model, args.length, args.output, args.target)
+    compile_model(spec, args.tree, parse_model(args.model), args.length, args.output,
+                  args.target)
     print(f"wrote {args.output} ({args.target})", file=sys.stderr)
     return 0
 

@@ -21,7 +21,7 @@ __all__ = ["HelpFormatter", "to_flags", "positive_float", "positive_int", "whole
 
 # keyword arguments of the library that are options of the command, under the same name
 _OPTIONS = ("allow_out_of_bounds", "free_start", "tree", "method", "metric", "solver", "margin",
-            "time_limit", "jobs", "length", "model", "alternatives", "segments")
+            "time_limit", "jobs", "length", "model", "alternatives", "segments", "include")
 _KEYWORD = re.compile(r"\b(" + "|".join(_OPTIONS) + r")=(True\b|\"[^\"]*\"|'[^']*'|[A-Z][A-Z_]*\b"
                       r"|-?\d[\w.+-]*)")
 
@@ -31,7 +31,9 @@ def _flag(match: re.Match[str]) -> str:
     value = match.group(2)
     if value == "True":
         return flag
-    return f"{flag} {value.strip(chr(34) + chr(39))}"
+    shown = f"{flag} {value.strip(chr(34) + chr(39))}"
+    # the command also searches TBT_PATH, which the library does not read
+    return f"{shown} or TBT_PATH" if match.group(1) == "include" else shown
 
 
 def to_flags(text: str) -> str:

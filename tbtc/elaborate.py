@@ -6,15 +6,13 @@ is expected becomes a leaf, labelled with the ``let`` name it came from.
 """
 from __future__ import annotations
 
-import difflib
-import enum
 import math
-from dataclasses import dataclass, replace
+from dataclasses import replace
 from typing import Mapping
 
-import numpy as np
-
 from tbtc import ir
+from tbtc.elaborate_base import Fail, Kind, Symbol, Value, const_value, suggest
+from tbtc.elaborate_rules import elaborate
 from tbtc.errors import Diagnostic
 from tbtc.limits import MAX_NODES, too_large
 from tbtc.syntax import ast as A
@@ -23,70 +21,6 @@ __all__ = ["Elaborator", "Fail", "Symbol", "Value", "Kind", "const_value", "sugg
 
 _KEYWORD_OPS = ("always", "eventually", "until", "next", "not", "and", "or", "implies", "iff",
                 "seq", "fallback", "par", "parallel", "timeout", "repeat", "leaf", "true", "false")
-
-
-class Fail(Exception):
-    """Abandons the current statement with one diagnostic (None: reported already)."""
-
-    def __init__(self, diag: Diagnostic | None) -> None:
-        super().__init__(diag.message if diag else "reported")
-        self.diag = diag
-
-
-@dataclass(frozen=True)
-class Symbol:
-    name: str
-    stmt: object
-    span: ir.Span | None
-
-
-class Kind(enum.Enum):
-    EXPR = "an expression"
-    BOOLSIG = "a bool signal"
-    FORMULA = "a formula"
-    TREE = "a tree"
-
-
-@dataclass(frozen=True)
-class Value:
-    kind: Kind
-    node: object
-    label: str | None = None
-
-
-def suggest(name: str, candidates, extra=()) -> str | None:
-    names = [c for c in (*candidates, *extra) if c != name]  # never the name itself
-    close = difflib.get_close_matches(name, names, n=1, cutoff=0.6)
-    return f"did you mean `{close[0]}`?" if close else None
-
-
-def const_value(e: ir.Expr) -> float | None:
-    """The value of an expression without signals, else None."""
-    match e:
-        case ir.Num(value=v):
-            return v
-        case ir.Var():
-            return None
-        case ir.Neg(arg=a):
-            v = const_value(a)
-            return None if v is None else -v
-        case ir.BinOp(op=op, left=l, right=r):
-            a, b = const_value(l), const_value(r)
-            if a is None or b is None:
-                return None
-            with np.errstate(all="ignore"):
-                x, y = np.float64(a), np.float64(b)
-                res = {ir.ArithOp.ADD: x + y, ir.ArithOp.SUB: x - y, ir.ArithOp.MUL: x * y,
-                       ir.ArithOp.DIV: x / y, ir.ArithOp.POW: np.power(x, y)}[op]
-            return float(res)
-        case ir.Call(func=f, args=args):
-            vals = [const_value(a) for a in args]
-            if any(v is None for v in vals):
-                return None
-            from tbtc.eval.expr import FUNCS  # numpy implementations shared with the evaluators
-            with np.errstate(all="ignore"):
-                return float(FUNCS[f](*[np.float64(v) for v in vals]))
-    return None
 
 
 class Elaborator:
@@ -203,8 +137,6 @@ class Elaborator:
 
     # ---- elaboration
     def value(self, node: A.Node, scope: Mapping[str, Value]) -> Value:
-        from tbtc.elaborate_rules import elaborate
-
         return elaborate(self, node, scope)
 
     def name(self, node: A.Name, scope: Mapping[str, Value]) -> Value:

@@ -5,7 +5,7 @@ from functools import singledispatch
 from typing import Mapping
 
 from tbtc import ir
-from tbtc.elaborate import Elaborator, Fail, Kind, Value
+from tbtc.elaborate_base import Fail, Kind, Lowering, Value
 from tbtc.errors import Diagnostic
 from tbtc.syntax import ast as A
 
@@ -21,19 +21,19 @@ _ARITH = {A.BinKind.ADD: ir.ArithOp.ADD, A.BinKind.SUB: ir.ArithOp.SUB,
 Scope = Mapping[str, Value]
 
 
-def elaborate(el: Elaborator, node: A.Node, scope: Scope) -> Value:
+def elaborate(el: Lowering, node: A.Node, scope: Scope) -> Value:
     """The IR value of a surface node in a macro scope."""
     return _elab(node, el, scope)
 
 
-def _elab(node, el: Elaborator, scope: Scope) -> Value:
+def _elab(node, el: Lowering, scope: Scope) -> Value:
     el.step(getattr(node, "span", None))
     # the registry read directly: singledispatch's own lookup was a fifth of a check
     return _RULES.get(node.__class__, _rule)(node, el, scope)
 
 
 @singledispatch
-def _rule(node, el: Elaborator, scope: Scope) -> Value:
+def _rule(node, el: Lowering, scope: Scope) -> Value:
     raise Fail(Diagnostic("this cannot be used here", getattr(node, "span", None)))
 
 

@@ -6,10 +6,9 @@ optional hint) so that several problems in one file are reported together.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, Iterable
+from typing import Iterable
 
-if TYPE_CHECKING:  # pragma: no cover
-    from tbtc.ir import Span
+from tbtc.span import Span
 
 __all__ = [
     "Diagnostic",
@@ -31,7 +30,7 @@ class Diagnostic:
     """One problem: where, what, and (optionally) what to write instead."""
 
     message: str
-    span: "Span | None" = None
+    span: Span | None = None
     hint: str | None = None
     notes: tuple["Diagnostic", ...] = field(default=())
 
@@ -39,7 +38,7 @@ class Diagnostic:
 class TbtError(Exception):
     """Base of every error tbtc raises on bad input."""
 
-    def __init__(self, message: str | Iterable[Diagnostic], span: "Span | None" = None,
+    def __init__(self, message: str | Iterable[Diagnostic], span: Span | None = None,
                  hint: str | None = None) -> None:
         if isinstance(message, str):
             diags = (Diagnostic(message, span, hint),)
@@ -60,7 +59,7 @@ class TbtError(Exception):
         return self.diagnostics[0].message
 
     @property
-    def span(self) -> "Span | None":
+    def span(self) -> Span | None:
         return self.diagnostics[0].span
 
     @property
@@ -104,7 +103,7 @@ class EvaluationError(TraceError):
     (``stream``, else ``None``) and the predicate's text; the span is the predicate's.
     """
 
-    def __init__(self, message: str, span: "Span | None" = None, hint: str | None = None,
+    def __init__(self, message: str, span: Span | None = None, hint: str | None = None,
                  sample: int = 0, stream: int | None = None, predicate: str = "") -> None:
         TbtError.__init__(self, message, span, hint)
         self.file, self.row, self.column = None, sample, None

@@ -18,6 +18,9 @@ import enum
 from dataclasses import dataclass, field
 from typing import Union
 
+from tbtc.errors import UsageError
+from tbtc.span import Span
+
 __all__ = [
     "Span", "Node", "SigType", "ArithOp", "Func", "Cmp",
     "Num", "Var", "Neg", "BinOp", "Call",
@@ -27,20 +30,6 @@ __all__ = [
     "SignalDecl", "TreeDecl", "Spec",
     "Expr", "Formula", "Tree", "EXPR_TYPES", "FORMULA_TYPES", "TREE_TYPES",
 ]
-
-
-@dataclass(frozen=True, slots=True)
-class Span:
-    """A place in a source file (1-based line and column)."""
-
-    file: str
-    line: int
-    column: int
-    end_line: int = 0
-    end_column: int = 0
-
-    def __str__(self) -> str:
-        return f"{self.file}:{self.line}:{self.column}"
 
 
 def _span() -> Span | None:
@@ -436,18 +425,31 @@ class TreeDecl:
     span: Span | None = _span()
 
 
-@dataclass(frozen=True, slots=True)
+@dataclass(frozen=True, slots=True, eq=False)
 class Spec:
-    """A checked specification: its signals and its named trees.
+    """A checked specification as data: its signals and its named trees.
 
-    Construct one with :func:`tbtc.load` or :func:`tbtc.loads`.  Methods
-    delegate to the backends (offline evaluation, online monitoring).
+    :func:`tbtc.load` and :func:`tbtc.loads` return a :class:`tbtc.Spec`, this data with
+    the backends' methods (``robustness``, ``evaluate``, ``monitor``, ``repair``); the IR
+    itself imports nothing above it.  Two specs are equal when their signals, trees and
+    parameters are, whichever of the two classes holds them and wherever they were read.
     """
 
     signals: tuple[SignalDecl, ...]
     tbts: tuple[TreeDecl, ...]
     params: tuple[tuple[str, float], ...] = ()
     file: str | None = field(default=None, compare=False)
+
+    def _key(self) -> tuple:
+        return (self.signals, self.tbts, self.params)
+
+    def __eq__(self, other: object) -> bool:
+        if not isinstance(other, Spec):
+            return NotImplemented
+        return self._key() == other._key()
+
+    def __hash__(self) -> int:
+        return hash(self._key())
 
     # ---- lookup
     @property
@@ -466,8 +468,6 @@ class Spec:
         raise KeyError(name)
 
     def default_tree_name(self) -> str:
-        from tbtc.errors import UsageError
-
         names = self.trees
         if "main" in names:
             return "main"
@@ -481,37 +481,9 @@ class Spec:
 
     def tree(self, name: str | None = None) -> Tree:
         """The tree called ``name`` (default: ``main``, else the only one)."""
-        from tbtc.errors import UsageError
-
         name = self.default_tree_name() if name is None else name
         for d in self.tbts:
             if d.name == name:
                 return d.tree
         raise UsageError(f"no tree called `{name}`" +
                          (f"; the spec has: {', '.join(self.trees)}" if self.trees else ""))
-
-    # ---- backends (imported lazily so that ``import tbtc.ir`` stays light)
-    def robustness(self, trace, tree: str | None = None) -> float:
-        """ρ of the tree on the whole trace [0, n-1] (LANGUAGE.md §6)."""
-        from tbtc.api import robustness
-
-        return robustness(self, trace, tree)
-
-    def evaluate(self, trace, tree: str | None = None, segments: bool = True):
-        """Robustness, satisfaction and (optionally) the witness segmentation."""
-        from tbtc.api import evaluate
-
-        return evaluate(self, trace, tree, segments)
-
-    def monitor(self, tree: str | None = None, batch: int | None = None,
-                allow_out_of_bounds: bool = False):
-        """An online monitor whose value after each sample is ρ of the prefix (LANGUAGE.md §6)."""
-        from tbtc.api import monitor
-
-        return monitor(self, tree, batch, allow_out_of_bounds)
-
-    def repair(self, trace, model=None, tree: str | None = None, **options):
-        """The closest trace under ``model`` that satisfies the tree (:func:`tbtc.api.repair`)."""
-        from tbtc.api import repair
-
-        return repair(self, trace, model, tree, **options)

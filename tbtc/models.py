@@ -8,6 +8,7 @@
 """
 from __future__ import annotations
 
-from tbtc.milp.dynamics import LTI, Dubins, Dynamics, Grid, SingleIntegrator, parse_model
+from tbtc.milp.dynamics import LTI, Dubins, Dynamics, Grid, SingleIntegrator
+from tbtc.model_syntax import parse_model
 
 __all__ = ["Dynamics", "Grid", "SingleIntegrator", "Dubins", "LTI", "parse_model"]

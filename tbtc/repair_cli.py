@@ -13,9 +13,15 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Mapping
 
+from tbtc.api import load
 from tbtc.cli_help import to_flags
 from tbtc.errors import RepairFailed, TbtError, UsageError
 from tbtc.exit_status import ExitStatus, status_of
+from tbtc.file_runner import BatchInterrupted, check_tasks, repair_many, write_outcome
+from tbtc.fileio import check_output
+from tbtc.milp.repair import repair
+from tbtc.model_syntax import parse_model
+from tbtc.trace import SUFFIXES, load_trace, write_trace
 
 __all__ = ["run_repair", "RepairWork", "batch_status"]
 
@@ -30,8 +36,6 @@ class _Written:
     fmt: str
 
     def write(self, path: Path) -> None:
-        from tbtc.trace import write_trace
-
         write_trace(self.trace, path, like=self.original, fmt=self.fmt)
 
 
@@ -48,9 +52,6 @@ class RepairWork:
     include: tuple[str, ...] = ()
 
     def setup(self):
-        from tbtc.api import load
-        from tbtc.milp.dynamics import parse_model
-
         cache = _CACHE.get(self)
         if cache is None:
             cache = (load(self.spec_path, dict(self.params), self.include),
@@ -59,9 +60,6 @@ class RepairWork:
         return cache
 
     def run(self, path: Path):
-        from tbtc.milp.repair import repair
-        from tbtc.trace import load_trace
-
         spec, dyn = self.setup()
         trace = load_trace(path, spec.signals, allow_out_of_bounds=self.allow_out_of_bounds)
         return trace, repair(spec, trace, dyn, tree=self.tree, **dict(self.options))
@@ -80,8 +78,6 @@ _CACHE: dict[RepairWork, tuple] = {}
 
 
 def _outputs(inp: Path, out: Path) -> list[tuple[Path, Path]]:
-    from tbtc.trace import SUFFIXES
-
     if inp.is_dir():
         files = sorted(p for p in inp.iterdir() if p.is_file() and p.suffix.lower() in SUFFIXES)
         if not files:
@@ -101,9 +97,6 @@ def _outputs(inp: Path, out: Path) -> list[tuple[Path, Path]]:
 
 def run_repair(args, params: Mapping[str, float]) -> int:
     """The subcommand; returns the exit status."""
-    from tbtc.fileio import check_output
-    from tbtc.milp.batch import BatchInterrupted, repair_many
-
     inp, out = Path(args.trace), Path(args.out)
     pairs = _outputs(inp, out)
     if not inp.is_dir():
@@ -148,9 +141,7 @@ def batch_status(summary) -> ExitStatus:
 
 
 def _one(work: RepairWork, inp: Path, out: Path) -> int:
-    from tbtc.milp.batch import _check_tasks, write_outcome
-
-    _check_tasks([(inp, out)])
+    check_tasks([(inp, out)])
     trace, res = work.run(inp)
     if not res.ok:
         print(f"{inp}: {res.status}; robustness {res.robustness_before:.6g}; "

@@ -31,7 +31,7 @@ from tbtc.errors import TraceError
 from tbtc.files import FileRefused, read_bounded, size_text
 from tbtc.samples import json_values
 from tbtc.fileio import atomic_path
-from tbtc.trace import SUFFIXES, Trace, _common_length, _position, validate
+from tbtc.trace_data import SUFFIXES, Trace, _common_length, _position, validate
 
 __all__ = ["load_trace", "write_trace", "MAX_TRACE_BYTES"]
 

@@ -347,7 +347,7 @@ def test_monitor_help_names_its_output_columns():
 
 
 def test_repair_help_describes_every_model_and_every_key():
-    from tbtc.milp.dynamics import _PARAMS
+    from tbtc.model_syntax import _PARAMS
 
     text = " ".join(_subparsers()[1]["repair"].format_help().split())
     for kind, (optional, required) in _PARAMS.items():
@@ -374,6 +374,8 @@ def test_library_keywords_become_flags():
     assert to_flags("choose one with tree=NAME") == "choose one with --tree NAME"
     assert to_flags("e.g. margin=0.01 or time_limit=60") == "e.g. --margin 0.01 or --time-limit 60"
     assert to_flags("grid(stay=false), x=3") == "grid(stay=false), x=3"     # not options
+    assert to_flags("the search path with include=DIR") == \
+        "the search path with --include DIR or TBT_PATH"          # the command reads TBT_PATH too
 
 
 def test_a_library_message_naming_a_keyword_reaches_the_cli_as_a_flag(tmp_path, capsys):

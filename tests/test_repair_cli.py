@@ -154,7 +154,7 @@ def test_a_grid_map_that_is_not_utf8_is_a_clear_error(setup, capsys):
 # ------------------------------------------------------------------ folders: status, Ctrl-C
 def test_a_folder_exits_with_the_worst_status_of_its_files():
     from tbtc.errors import RepairFailed, TraceError
-    from tbtc.milp.batch import BatchSummary, FileResult
+    from tbtc.file_runner import BatchSummary, FileResult
     from tbtc.repair_cli import batch_status
 
     def summary(*kinds):

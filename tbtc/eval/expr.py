@@ -1,4 +1,4 @@
-"""Numpy implementations of expressions, shared by every backend that evaluates them."""
+"""Expressions and predicates on numpy vectors, from the one table of :mod:`tbtc.arith`."""
 from __future__ import annotations
 
 import functools
@@ -7,36 +7,12 @@ from typing import Callable, Mapping
 import numpy as np
 
 from tbtc import ir
+from tbtc.arith import ARITH, FUNCS
 from tbtc.dag import shared
 from tbtc.deep import deep_if
 from tbtc.semantics import predicate
 
 __all__ = ["FUNCS", "ARITH", "PREDICATE", "eval_expr", "atom_values"]
-
-
-def _min(*xs):
-    return functools.reduce(np.minimum, xs)
-
-
-def _max(*xs):
-    return functools.reduce(np.maximum, xs)
-
-
-def _hypot(*xs):
-    return functools.reduce(np.hypot, xs)
-
-
-FUNCS: dict[ir.Func, Callable[..., np.ndarray]] = {
-    ir.Func.ABS: np.abs, ir.Func.MIN: _min, ir.Func.MAX: _max, ir.Func.SQRT: np.sqrt,
-    ir.Func.EXP: np.exp, ir.Func.LOG: np.log, ir.Func.SIN: np.sin, ir.Func.COS: np.cos,
-    ir.Func.TAN: np.tan, ir.Func.ATAN2: np.arctan2, ir.Func.HYPOT: _hypot,
-    ir.Func.DEG: np.degrees, ir.Func.RAD: np.radians,
-}
-
-ARITH: dict[ir.ArithOp, Callable[[np.ndarray, np.ndarray], np.ndarray]] = {
-    ir.ArithOp.ADD: np.add, ir.ArithOp.SUB: np.subtract, ir.ArithOp.MUL: np.multiply,
-    ir.ArithOp.DIV: np.divide, ir.ArithOp.POW: np.power,
-}
 
 
 # ρ(e1 ~ e2) from a = e1, b = e2, on numpy vectors (the rule: tbtc.semantics)

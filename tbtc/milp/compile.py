@@ -11,20 +11,18 @@ from pathlib import Path
 
 from tbtc import ir
 from tbtc.errors import UsageError
+from tbtc.milp.dynamics import Dynamics
+from tbtc.milp.encode import encode
+from tbtc.milp.export import write_model
 
 __all__ = ["compile_model"]
 
 
-def compile_model(spec: ir.Spec, tree: str | None, model_text: str, length: int,
+def compile_model(spec: ir.Spec, tree: str | None, dynamics: Dynamics, length: int,
                   output: str | Path, target: str) -> Path:
     """Encode ``spec``'s tree over ``length`` steps under the dynamics and write it."""
-    from tbtc.milp.dynamics import parse_model
-    from tbtc.milp.encode import encode
-    from tbtc.milp.export import write_model
-
     if length < 1:
         raise UsageError(f"length must be a whole number >= 1, not {length!r}")
-    dynamics = parse_model(model_text)
     node = spec.tree(tree)
     enc = encode(node, spec.signals, length, maximize=True)
     unknown = [s for s in dynamics.signals if s not in enc.states]

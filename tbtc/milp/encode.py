@@ -46,10 +46,12 @@ import numpy as np
 
 from tbtc import ir
 from tbtc.deep import deep_if
+from tbtc.eval.reference import tree_robustness
 from tbtc.milp import encode_tree
 from tbtc.milp.encode_expr import DEFAULT_SIDES, Builder, Group, Lin
 from tbtc.milp.encode_stl import Encoder
 from tbtc.milp.model import Model, Solution, Status, VarType
+from tbtc.milp.solvers import solve
 
 __all__ = ["encode", "encode_atoms", "solve_exact", "relaxed", "Encoding", "DEFAULT_MARGIN",
            "DEFAULT_SIDES"]
@@ -128,8 +130,6 @@ def _encode(node, signals, length, margin, maximize, fixed, model, sides, domain
     enc = Encoder(model, signals, length, fixed or {}, sides,
                   margin=None if maximize else margin, domain=domain)
     if length == 0:
-        from tbtc.eval.reference import tree_robustness
-
         rho = tree_robustness(tree, {}, 0, -1)
         return Encoding(model, enc.states, 0, None if maximize else margin, None, INF,
                         rho, ())
@@ -198,8 +198,6 @@ def solve_exact(model: Model, solver: str = "highs", time_limit: float | None = 
     solution.  The stats of both are kept.  A model whose integers are all fixed
     already (a landmark) is solved once.
     """
-    from tbtc.milp.solvers import solve
-
     first = solve(model, solver, time_limit=time_limit, **options)
     if not model.has_free_integers or first.x is None:   # fixed integers leak nothing
         return first

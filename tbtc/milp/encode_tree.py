@@ -25,15 +25,13 @@ from __future__ import annotations
 import functools
 import math
 from collections import defaultdict
-from typing import TYPE_CHECKING
 
 from tbtc import ir
+from tbtc.eval.reference import tree_robustness
 from tbtc.eval.segments import OPERATOR_NAMES, child_path
 from tbtc.milp.encode_expr import Group, Lin
+from tbtc.milp.encode_stl import Encoder
 from tbtc.passes import nnf
-
-if TYPE_CHECKING:  # pragma: no cover
-    from tbtc.milp.encode import Encoder
 
 __all__ = ["encode_tree", "empty_value"]
 
@@ -44,17 +42,15 @@ Acts = dict[tuple[int, int], list[int | None]]
 @functools.lru_cache(maxsize=4096)
 def empty_value(node: ir.Tree) -> float:
     """ρ(node, ∅), from the reference evaluator (always ±∞)."""
-    from tbtc.eval.reference import tree_robustness
-
     return tree_robustness(node, {}, 0, -1)
 
 
-def encode_tree(tree: ir.Tree, enc: "Encoder") -> None:
+def encode_tree(tree: ir.Tree, enc: Encoder) -> None:
     """Require ρ(tree, [0, n−1]) ≥ r (rows in ``enc``; r is applied by the caller)."""
     _run(tree, enc, OPERATOR_NAMES[type(tree)], {(0, enc.n - 1): [None]})
 
 
-def _merge(enc: "Encoder", inds: list[int | None]) -> int | None:
+def _merge(enc: Encoder, inds: list[int | None]) -> int | None:
     if any(y is None for y in inds):
         return None
     if len(inds) == 1:
@@ -66,7 +62,7 @@ def _merge(enc: "Encoder", inds: list[int | None]) -> int | None:
     return y
 
 
-def _choose(enc: "Encoder", y: int | None, options: list, key: tuple,
+def _choose(enc: Encoder, y: int | None, options: list, key: tuple,
             at_least: int = 0) -> list[int | None]:
     """Binaries for ``options`` with Σ = y (``at_least`` M: Σ ≥ M·y); one option reuses y."""
     if not options:
@@ -88,7 +84,7 @@ def _choose(enc: "Encoder", y: int | None, options: list, key: tuple,
     return [int(j) for j in z]
 
 
-def _run(node: ir.Tree, enc: "Encoder", path: str, acts: Acts) -> None:
+def _run(node: ir.Tree, enc: Encoder, path: str, acts: Acts) -> None:
     merged: dict[tuple[int, int], int | None] = {}
     for (l, u), inds in acts.items():
         y = _merge(enc, inds)
@@ -102,13 +98,13 @@ def _run(node: ir.Tree, enc: "Encoder", path: str, acts: Acts) -> None:
 
 
 @functools.singledispatch
-def _expand(node: ir.Tree, enc: "Encoder", path: str,
+def _expand(node: ir.Tree, enc: Encoder, path: str,
             acts: dict[tuple[int, int], int | None]) -> None:
     raise TypeError(f"not a tree node: {type(node).__name__}")
 
 
 @_expand.register(ir.Leaf)
-def _(node: ir.Leaf, enc: "Encoder", path: str, acts) -> None:
+def _(node: ir.Leaf, enc: Encoder, path: str, acts) -> None:
     phi = nnf(node.formula)
     enc._keep.append(phi)
     for (l, u), y in acts.items():
@@ -116,7 +112,7 @@ def _(node: ir.Leaf, enc: "Encoder", path: str, acts) -> None:
 
 
 @_expand.register(ir.Sequence)
-def _(node: ir.Sequence, enc: "Encoder", path: str, acts) -> None:
+def _(node: ir.Sequence, enc: Encoder, path: str, acts) -> None:
     kids = node.children
     current = acts
     for s in range(len(kids) - 1):
@@ -138,7 +134,7 @@ def _(node: ir.Sequence, enc: "Encoder", path: str, acts) -> None:
 
 
 @_expand.register(ir.Fallback)
-def _(node: ir.Fallback, enc: "Encoder", path: str, acts) -> None:
+def _(node: ir.Fallback, enc: Encoder, path: str, acts) -> None:
     child_acts: list[Acts] = [defaultdict(list) for _ in node.children]
     paths = tuple(child_path(path, j, c) for j, c in enumerate(node.children))
     for (l, u), y in acts.items():
@@ -151,7 +147,7 @@ def _(node: ir.Fallback, enc: "Encoder", path: str, acts) -> None:
 
 
 @_expand.register(ir.Parallel)
-def _(node: ir.Parallel, enc: "Encoder", path: str, acts) -> None:
+def _(node: ir.Parallel, enc: Encoder, path: str, acts) -> None:
     k = len(node.children)
     child_acts: list[Acts] = [defaultdict(list) for _ in node.children]
     for (l, u), y in acts.items():
@@ -168,7 +164,7 @@ def _(node: ir.Parallel, enc: "Encoder", path: str, acts) -> None:
 
 
 @_expand.register(ir.Timeout)
-def _(node: ir.Timeout, enc: "Encoder", path: str, acts) -> None:
+def _(node: ir.Timeout, enc: Encoder, path: str, acts) -> None:
     child: Acts = defaultdict(list)
     for (l, u), y in acts.items():
         child[(l, min(u, l + node.t - 1))].append(y)
@@ -176,7 +172,7 @@ def _(node: ir.Timeout, enc: "Encoder", path: str, acts) -> None:
 
 
 @_expand.register(ir.Repeat)
-def _(node: ir.Repeat, enc: "Encoder", path: str, acts) -> None:
+def _(node: ir.Repeat, enc: Encoder, path: str, acts) -> None:
     powers: dict[int, Acts] = defaultdict(lambda: defaultdict(list))
     rep_path = child_path(path, 0, node.child)
     for (l, u), y in acts.items():

@@ -15,6 +15,7 @@ import numpy as np
 from tbtc.errors import SolverUnavailable, UsageError
 from tbtc.fileio import atomic_path, check_output
 from tbtc.milp.model import Model
+from tbtc.milp.solvers.highs import HighsSolver, _quiet_highs
 
 __all__ = ["write_model", "FORMATS"]
 
@@ -45,8 +46,6 @@ def write_model(model: Model, path: str | Path, fmt: str | None = None) -> Path:
 
     Returns the path written.  The quadratic term, if any, is written too (QMATRIX / [ ]/2).
     """
-    from tbtc.milp.solvers.highs import HighsSolver, _quiet_highs
-
     path = Path(path)
     if fmt is None:
         fmt = path.suffix.lstrip(".").lower() if path.suffix.lower() in (".mps", ".lp") else "mps"

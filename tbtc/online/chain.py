@@ -25,7 +25,7 @@ Because max distributes over min, sequences and fallbacks compose as streams
                    segments), F F and G G merged into one window         O(1), G F O(a)
     repeat[a,b]:   one copy of T per count j, T^j on w_j[s] = Q_{j−1}[s − 1]; b = ∞:
                    a last copy fed back on its own output                O(b · T)
-    anything else: the all-mode operator of :mod:`tbtc.online.tree`, then
+    anything else: the all-mode operator of :mod:`tbtc.online.tree_ops`, then
                    max_s min(w[s], ρ(T, [s, t]))                         O(k) + its own
 
 At the root (first mode) a seq is its second child on w2[s] = ρ(T1, [0, s − 1]) with
@@ -47,6 +47,7 @@ from tbtc import ir
 from tbtc.online.buffer import Buffer
 from tbtc.online.first import build_formula
 from tbtc.online.formula import FormulaOp, Row
+from tbtc.online.tree_ops import build_all
 from tbtc.semantics import tree_empty
 
 __all__ = ["Ends", "build_ends"]
@@ -251,9 +252,8 @@ class AllModeEnds(Ends):
     """Any tree through its all-mode operator: max_{s < k} min(w[s], out[s]), O(k)."""
 
     def __init__(self, node: ir.Tree, n: int) -> None:
-        from tbtc.online.tree import build_tree
         super().__init__(node, n)
-        self.op = build_tree(node, n, first=False)
+        self.op = build_all(node, n)
         self.weights = Buffer(n, -INF)
 
     def step(self, k: int, row: Row, w: np.ndarray) -> np.ndarray:

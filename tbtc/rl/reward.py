@@ -21,7 +21,7 @@ from collections.abc import Callable, Mapping
 from typing import Any
 
 from tbtc import ir
-from tbtc.api import load
+from tbtc.api import Spec, as_spec, load
 from tbtc.errors import TraceError, UsageError
 from tbtc.reward_modes import MODES
 from tbtc.rl.potentials import Potential
@@ -34,10 +34,10 @@ VERDICTS = ("end", "step", "never")
 _CACHE = 1 << 16          # poses whose F is kept; a grid world has far fewer cells
 
 
-def load_spec(spec: Any) -> ir.Spec:
+def load_spec(spec: Any) -> Spec:
     """A :class:`tbtc.Spec`, or the spec of a .tbt file's path."""
     if isinstance(spec, ir.Spec):
-        return spec
+        return as_spec(spec)
     if isinstance(spec, (str, os.PathLike)):
         return load(spec)
     raise UsageError(f"spec must be a tbtc.Spec or the path of a .tbt file, got {spec!r}")

@@ -28,6 +28,7 @@ import numpy as np
 from hypothesis import strategies as st
 
 from tbtc import ir
+from tbtc.api import Spec
 
 __all__ = [
     "REAL_NAMES", "INT_NAMES", "BOOL_NAMES",
@@ -268,8 +269,8 @@ def trees(signals: Sequence[ir.SignalDecl], max_depth: int = 4, formula_depth: i
 @st.composite
 def specs(draw: st.DrawFn, signals: Sequence[ir.SignalDecl] | None = None, max_depth: int = 4,
           max_trees: int = 2, labels: bool = False, formula_depth: int = 2,
-          nan_prone: bool = False) -> ir.Spec:
-    """A checked :class:`ir.Spec` with 1..``max_trees`` trees, the first called ``main``.
+          nan_prone: bool = False) -> Spec:
+    """A checked :class:`tbtc.Spec` with 1..``max_trees`` trees, the first called ``main``.
 
     ``signals`` defaults to a draw from :func:`signals`.  Labels, when asked for,
     are unique within the spec; ``nan_prone``: see :func:`expressions`.
@@ -279,7 +280,7 @@ def specs(draw: st.DrawFn, signals: Sequence[ir.SignalDecl] | None = None, max_d
                      max_size=max_trees).map(tuple)
     tree_list = draw(_labelled(plain) if labels else plain)
     names = ["main"] + [f"t{k}" for k in range(1, len(tree_list))]
-    return ir.Spec(decls, tuple(ir.TreeDecl(n, t) for n, t in zip(names, tree_list)))
+    return Spec(decls, tuple(ir.TreeDecl(n, t) for n, t in zip(names, tree_list)))
 
 
 # --------------------------------------------------------------------- traces

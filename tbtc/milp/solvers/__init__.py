@@ -5,18 +5,16 @@ from __future__ import annotations
 
 from tbtc.errors import SolverUnavailable
 from tbtc.milp.model import Model, Solution
+from tbtc.milp.solvers.gurobi import GurobiSolver
+from tbtc.milp.solvers.highs import HighsSolver
 
 __all__ = ["solve", "SOLVERS", "available", "capabilities"]
 
 
 def _adapter(name: str):
     if name == "highs":
-        from tbtc.milp.solvers.highs import HighsSolver
-
         return HighsSolver
     if name == "gurobi":
-        from tbtc.milp.solvers.gurobi import GurobiSolver
-
         return GurobiSolver
     raise SolverUnavailable(f"unknown solver {name!r}", None, 'use solver="highs" or solver="gurobi"')
 

@@ -8,7 +8,7 @@ from pathlib import Path
 import pytest
 
 from tbtc.errors import RepairFailed, UsageError
-from tbtc.milp.batch import BatchSummary, FileResult, TextOutput, repair_many
+from tbtc.file_runner import BatchSummary, FileResult, TextOutput, repair_many
 
 
 def upper(path: Path) -> TextOutput:
@@ -144,7 +144,7 @@ def interrupted_at_c(path: Path) -> TextOutput:
 
 
 def test_ctrl_c_raises_batch_interrupted_with_the_finished_files(tmp_path: Path) -> None:
-    from tbtc.milp.batch import BatchInterrupted
+    from tbtc.file_runner import BatchInterrupted
 
     tasks = make(tmp_path, ["a.csv", "b.csv", "c.csv", "d.csv"])
     with pytest.raises(BatchInterrupted) as info:

@@ -1,4 +1,7 @@
-"""Repair many trace files in parallel: the engine behind ``tbtc repair SPEC DIR --out OUT``.
+"""Run one function over many files in parallel, each output written whole or not at all.
+
+The application layer's runner, behind ``tbtc repair SPEC DIR --out OUT``: it knows files,
+workers and progress, not what the work does (the command passes the repair of one trace).
 
 ``repair_many(tasks, work, jobs=N)`` calls ``work(input_path)`` for every (input, output)
 pair in a process pool; ``work`` returns an :class:`Outcome` (``changed`` and
@@ -36,7 +39,7 @@ from tbtc.fileio import atomic_path, remove_temporaries
 _CONTEXT = multiprocessing.get_context("spawn")
 
 __all__ = ["Outcome", "TextOutput", "FileResult", "BatchSummary", "BatchInterrupted",
-           "repair_many"]
+           "check_tasks", "repair_many", "write_outcome"]
 
 REPAIRED, UNCHANGED, FAILED = "repaired", "unchanged", "failed"
 
@@ -178,7 +181,7 @@ class _Progress:
         self.stream.flush()
 
 
-def _check_tasks(tasks: Sequence[tuple[Path, Path]]) -> list[tuple[Path, Path]]:
+def check_tasks(tasks: Sequence[tuple[Path, Path]]) -> list[tuple[Path, Path]]:
     pairs = [(Path(i), Path(o)) for i, o in tasks]
     inputs = {i.resolve() for i, _ in pairs}
     seen: dict[Path, Path] = {}
@@ -203,7 +206,7 @@ def repair_many(tasks: Sequence[tuple[str | Path, str | Path]],
     :class:`UsageError` before starting if an output equals an input or two outputs clash.
     Results are in input order.
     """
-    pairs = _check_tasks(tasks)
+    pairs = check_tasks(tasks)
     for out in {o.parent for _, o in pairs}:
         try:
             out.mkdir(parents=True, exist_ok=True)

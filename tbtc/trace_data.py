@@ -1,0 +1,158 @@
+"""A trace as data: named float64 columns of equal length, and their validation against the
+spec's signals (:mod:`tbtc.trace` is the public module; the files are :mod:`tbtc.trace_io`'s).
+"""
+from __future__ import annotations
+
+from collections.abc import Callable, Iterator, Mapping, Sequence
+from typing import Any
+
+import numpy as np
+
+from tbtc import ir
+from tbtc.errors import TraceError
+from tbtc.sample_rules import SampleError, column_values
+from tbtc.samples import check_columns, trace_error
+
+__all__ = ["Trace", "validate", "SUFFIXES"]
+
+SUFFIXES = (".csv", ".npz", ".json", ".jsonl", ".ndjson")
+RowOf = Callable[[int], int]
+
+
+def _position(i: int) -> int:
+    return i + 1
+
+
+class Trace(Mapping[str, np.ndarray]):
+    """Named, read-only float64 columns of one length: σ = σ_0 … σ_{n-1}.
+
+    A ``Mapping`` from column name to column, so ``len(trace)`` is the number of
+    columns; the number of samples is :attr:`length`.
+
+    >>> tr = Trace.from_columns({"x": [1, 2, 3], "t": [0.0, 0.1, 0.2]})
+    >>> tr.length, tr.names, float(tr["x"][2])
+    (3, ('x', 't'), 3.0)
+    """
+
+    __slots__ = ("_columns", "length", "source")
+
+    def __init__(self, columns: Mapping[str, np.ndarray], length: int,
+                 source: str | None = None) -> None:
+        self._columns: dict[str, np.ndarray] = {}
+        for name, col in columns.items():
+            col = np.array(col, dtype=np.float64)     # a copy: the caller's array stays writable
+            if col.shape != (length,):
+                raise TraceError(f"has shape {col.shape}, expected ({length},)",
+                                 file=source, column=name)
+            col.setflags(write=False)
+            self._columns[name] = col
+        self.length: int = length
+        self.source: str | None = source
+
+    @classmethod
+    def from_columns(cls, columns: Mapping[str, Any],
+                     spec_signals: Sequence[ir.SignalDecl] | None = None,
+                     source: str | None = None,
+                     allow_out_of_bounds: bool = False) -> Trace:
+        """A trace from ``{name: 1-D array or list}``; validated when ``spec_signals`` is given."""
+        if spec_signals is not None:
+            return validate(columns, spec_signals, source, allow_out_of_bounds)
+        arrays = {n: _convert(n, c, source, _position) for n, c in columns.items()}
+        return cls(arrays, _common_length(arrays, source, _position), source)
+
+    @property
+    def names(self) -> tuple[str, ...]:
+        """Column names, in file order."""
+        return tuple(self._columns)
+
+    def __getitem__(self, name: str) -> np.ndarray:
+        return self._columns[name]
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(self._columns)
+
+    def __len__(self) -> int:
+        return len(self._columns)
+
+    def __eq__(self, other: object) -> bool:
+        if not isinstance(other, Trace):
+            return NotImplemented
+        return self.length == other.length and self.names == other.names and all(
+            np.array_equal(self[n], other[n]) for n in self.names)
+
+    __hash__ = None  # type: ignore[assignment]
+
+    def __repr__(self) -> str:
+        where = f", source={self.source!r}" if self.source else ""
+        return f"Trace(length={self.length}, names={list(self.names)}{where})"
+
+
+# --------------------------------------------------------------------- validation
+def _convert(name: str, values: Any, source: str | None, row_of: RowOf) -> np.ndarray:
+    """An undeclared column as float64 (any float, NaN included: it is not checked)."""
+    try:
+        arr = np.asarray(values, dtype=np.float64)
+    except (TypeError, ValueError, OverflowError):
+        arr = None
+    if arr is None or arr.ndim != 1:
+        try:
+            return column_values(values, (name, "real", None, None), True)
+        except SampleError as err:
+            row = row_of(err.index) if err.index is not None else None
+            raise trace_error(err, source, row) from None
+    return arr
+
+
+def _common_length(arrays: Mapping[str, np.ndarray], source: str | None,
+                   row_of: RowOf) -> int:
+    names = list(arrays)
+    if not names:
+        return 0
+    first = names[0]
+    for name in names[1:]:
+        if len(arrays[name]) != len(arrays[first]):
+            short = min(len(arrays[name]), len(arrays[first]))
+            raise TraceError(f"has {len(arrays[name])} samples but column {first!r} has "
+                             f"{len(arrays[first])}", file=source, row=row_of(short),
+                             column=name, hint="every column needs one value per sample")
+    return len(arrays[first])
+
+
+def validate(columns: Mapping[str, Any], signals: Sequence[ir.SignalDecl],
+             source: str | None = None, allow_out_of_bounds: bool = False,
+             row_of: RowOf = _position) -> Trace:
+    """Check in-memory columns (``{name: list or array}``) against declared signals.
+
+    Every declared signal must be a column of finite numbers of its type (bool:
+    0/1 or true/false; int: whole numbers) within its bounds, unless
+    ``allow_out_of_bounds``; all of one length (the rules of
+    :mod:`tbtc.sample_rules`, applied by :func:`tbtc.samples.check_columns`).
+    Extra columns are kept when they are numeric and of that length, and
+    otherwise dropped.  ``row_of``
+    maps a sample index to the row named in errors (default: position + 1).
+
+    >>> x = ir.SignalDecl("x", ir.SigType.REAL, 0.0, 1.0)
+    >>> validate({"x": [0.5, 1.0]}, [x]).length
+    2
+    >>> try:
+    ...     validate({"x": [0.5, 2.0]}, [x])
+    ... except TraceError as e:
+    ...     print(e.row, e.column, e.hint.split(" (")[0])
+    2 x pass allow_out_of_bounds=True
+    """
+    declared = check_columns(columns, signals, source, allow_out_of_bounds, row_of)
+    length = _common_length(declared, source, row_of)
+    if not declared:
+        length = max((len(v) for v in columns.values()), default=0)
+    out: dict[str, np.ndarray] = {}
+    for name, values in columns.items():
+        if name in declared:
+            out[name] = declared[name]
+            continue
+        try:
+            extra = np.asarray(values, dtype=np.float64)
+        except (TypeError, ValueError):
+            continue
+        if extra.shape == (length,):
+            out[name] = extra
+    return Trace(out, length, source)
