@@ -38,9 +38,9 @@ class Spec(ir.Spec):
     :func:`repair`) with the spec as their first argument.
 
     >>> import tbtc
-    >>> spec = tbtc.loads("signal x : real\\ntbt main = G[0, 1] x > 0")
-    >>> spec.robustness({"x": [2.0, 0.5]}), spec.monitor().update({"x": 2.0})
-    (0.5, 2.0)
+    >>> spec = tbtc.loads("signal x : real\\ntbt main = F x > 1")
+    >>> spec.robustness({"x": [0.0, 3.0]}), spec.monitor().update({"x": 3.0})
+    (2.0, 2.0)
     """
 
     __slots__ = ()
