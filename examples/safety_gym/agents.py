@@ -1,0 +1,193 @@
+"""PPO on the Racecar reach-avoid task: the reward of each condition, logging, evaluation.
+
+The conditions (issue #14), each a reward wrapped around ``EpisodeLog(make_env(...))``:
+
+- ``expert``: the environment's dense reward (Safety-Gymnasium's: the decrease of the distance
+  to the goal, plus a bonus when it is reached), no cost penalty;
+- ``tbt``: the TBT monitor's reward in ``increment`` mode, r_t = clip(ρ_{t+1}) − clip(ρ_t), whose
+  episode sum telescopes to clip(ρ_T) − clip(ρ_0) (robustness mode pays a negative ρ every
+  step, which rewards ending the episode early by leaving the map), plus potential shaping
+  γF(p') − F(p), F = αΦ_prox + βΦ_safe from the repaired demos' poses (x, y);
+- ``unrepaired``: the same, F from the unrepaired demos;
+- ``goal_relative``: the same, F over the goal-relative pose (x − goal_x, y − goal_y).
+
+``EpisodeLog`` sits directly on the environment, so what it logs (the env's reward, its cost,
+whether the goal was reached) is the same whatever reward the agent is trained on.
+"""
+from __future__ import annotations
+
+import csv
+import math
+import time
+from collections.abc import Callable, Mapping
+from pathlib import Path
+from typing import Any, SupportsFloat
+
+import gymnasium as gym
+import numpy as np
+
+from examples.safety_gym.env import make_env
+from examples.safety_gym.spec import SPEC_PATH, signal_map, signals
+from tbtc.rl import MonitorReward, Potential, PotentialShaping
+
+__all__ = ["PPO_SETTINGS", "GOAL_RADIUS", "EpisodeLog", "relative_signals", "condition_env",
+           "make_ppo", "Progress", "evaluate", "reached_goal"]
+
+PPO_SETTINGS = dict(n_steps=8192, batch_size=256, n_epochs=10, learning_rate=3e-4, gamma=0.99,
+                    target_kl=0.2)
+GOAL_RADIUS = 0.3            # Safety-Gymnasium's goal.size, the spec's goal_radius
+SHAPED = ("tbt", "unrepaired", "goal_relative")
+
+
+def reached_goal(info: Mapping[str, Any]) -> bool:
+    """Whether the car's origin is within the goal's radius."""
+    return math.hypot(info["x"] - info["goal"][0], info["y"] - info["goal"][1]) <= GOAL_RADIUS
+
+
+class EpisodeLog(gym.Wrapper):
+    """Counts env steps and cost, and writes one CSV row per finished episode:
+    ``step`` (env steps so far), ``return`` (the env's reward), ``cost``, ``length``,
+    ``success`` (ended at the goal without touching a vase)."""
+
+    FIELDS = ("step", "return", "cost", "length", "success")
+
+    def __init__(self, env: gym.Env, path: Path | None = None) -> None:
+        super().__init__(env)
+        self.path = path
+        self.steps, self.cost, self.episodes, self.successes = 0, 0.0, 0, 0
+        self.recent: list[int] = []
+        self._ret = self._cost = 0.0
+        self._len = 0
+        if path is not None:
+            with open(path, "w", newline="", encoding="utf-8") as f:
+                csv.writer(f).writerow(self.FIELDS)
+
+    def reset(self, **kwargs: Any) -> tuple[Any, dict[str, Any]]:
+        self._ret = self._cost = 0.0
+        self._len = 0
+        return self.env.reset(**kwargs)
+
+    def step(self, action: Any) -> tuple[Any, SupportsFloat, bool, bool, dict[str, Any]]:
+        obs, reward, terminated, truncated, info = self.env.step(action)
+        self.steps += 1
+        self._len += 1
+        self._ret += float(reward)
+        self._cost += float(info["cost"])
+        self.cost += float(info["cost"])
+        if terminated or truncated:
+            ok = int(bool(terminated) and reached_goal(info) and not info.get("collision"))
+            self.episodes += 1
+            self.successes += ok
+            self.recent = (self.recent + [ok])[-20:]
+            if self.path is not None:
+                with open(self.path, "a", newline="", encoding="utf-8") as f:
+                    csv.writer(f).writerow((self.steps, f"{self._ret:.4f}", f"{self._cost:.1f}",
+                                            self._len, ok))
+        return obs, reward, terminated, truncated, info
+
+
+def relative_signals(obs: Any, info: Mapping[str, Any], env: Any) -> dict[str, float]:
+    """The goal-relative pose (rx, ry) = (x − goal_x, y − goal_y), a signal map."""
+    return {"rx": float(info["x"] - info["goal"][0]), "ry": float(info["y"] - info["goal"][1])}
+
+
+def condition_env(condition: str, level: str, hazards: int, potential: Potential | None,
+                  log_path: Path | None, gamma: float) -> tuple[gym.Env, EpisodeLog]:
+    """The training env of a condition and its :class:`EpisodeLog`."""
+    log = EpisodeLog(make_env(level, hazards=hazards), log_path)
+    if condition in ("expert", "demo"):
+        return log, log
+    if condition not in SHAPED:
+        raise ValueError(f"unknown condition {condition!r}")
+    if potential is None:
+        raise ValueError(f"condition {condition!r} needs a potential")
+    env: gym.Env = MonitorReward(log, str(SPEC_PATH), signal_map, "increment", verdicts="never")
+    where = relative_signals if condition == "goal_relative" else signal_map
+    return PotentialShaping(env, potential, where, gamma), log
+
+
+def make_ppo(env: gym.Env, seed: int, settings: Mapping[str, Any]) -> Any:
+    import torch
+    from stable_baselines3 import PPO
+
+    torch.set_num_threads(1)
+    return PPO("MlpPolicy", env, seed=seed, device="cpu", verbose=0,
+               policy_kwargs=dict(net_arch=[256, 256], activation_fn=torch.nn.ReLU),
+               **dict(settings))
+
+
+def _eta(seconds: float) -> str:
+    if not math.isfinite(seconds):
+        return "?"
+    m, s = divmod(int(seconds), 60)
+    return f"{m // 60}h{m % 60:02d}m" if m >= 60 else f"{m}m{s:02d}s"
+
+
+class Progress:
+    """A callable that prints ``tag: steps/total, steps/s, ETA, recent success, cost rate``
+    at most every ``every`` seconds (SB3 calls it through a callback every step)."""
+
+    def __init__(self, tag: str, total: int, log: EpisodeLog, every: float,
+                 out: Callable[[str], None] = print) -> None:
+        self.tag, self.total, self.log, self.every, self.out = tag, total, log, every, out
+        self.t0 = self.last = time.perf_counter()
+
+    def __call__(self, done: int, force: bool = False) -> None:
+        now = time.perf_counter()
+        if not force and now - self.last < self.every:
+            return
+        self.last = now
+        rate = done / max(now - self.t0, 1e-9)
+        recent = self.log.recent
+        succ = f"{np.mean(recent):.2f}" if recent else "-"
+        self.out(f"[{self.tag}] {done}/{self.total} steps, {rate:.0f} steps/s, ETA "
+                 f"{_eta((self.total - done) / rate if rate > 0 else math.inf)}, "
+                 f"{self.log.episodes} episodes, success (last 20) {succ}, cost rate "
+                 f"{self.log.cost / max(self.log.steps, 1):.4f}")
+
+
+def progress_callback(progress: Progress) -> Any:
+    from stable_baselines3.common.callbacks import BaseCallback
+
+    class _Callback(BaseCallback):
+        def _on_step(self) -> bool:
+            progress(self.num_timesteps)
+            return True
+
+    return _Callback()
+
+
+def evaluate(predict: Callable[[np.ndarray], np.ndarray], level: str, hazards: int,
+             episodes: int, seed: int = 1_000_000) -> dict[str, Any]:
+    """``episodes`` test episodes (seeds ``seed + i``, the same for every model): success
+    rate, cost per episode, how episodes ended, and the fraction that satisfy the spec."""
+    import tbtc
+
+    spec = tbtc.load(SPEC_PATH)
+    env = make_env(level, hazards=hazards)
+    rows = []
+    for i in range(episodes):
+        obs, info = env.reset(seed=seed + i)
+        samples, cost, n = [signals(info)], 0.0, 0
+        while True:
+            obs, _, terminated, truncated, info = env.step(predict(obs))
+            samples.append(signals(info))
+            cost += float(info["cost"])
+            n += 1
+            if terminated or truncated:
+                break
+        cols = {k: np.array([s[k] for s in samples]) for k in samples[0]}
+        rows.append(dict(success=bool(terminated and reached_goal(info)
+                                      and not info["collision"]),
+                         cost=cost, length=n, collision=bool(info["collision"]),
+                         out_of_map=bool(info["out_of_map"]), truncated=bool(truncated),
+                         satisfied=bool(spec.robustness(cols) > 0)))
+    env.close()
+    return dict(episodes=episodes, seed=seed,
+                success_rate=float(np.mean([r["success"] for r in rows])),
+                cost_mean=float(np.mean([r["cost"] for r in rows])),
+                spec_satisfied_rate=float(np.mean([r["satisfied"] for r in rows])),
+                collisions=sum(r["collision"] for r in rows),
+                out_of_map=sum(r["out_of_map"] for r in rows),
+                truncated=sum(r["truncated"] for r in rows),
+                length_mean=float(np.mean([r["length"] for r in rows])))

@@ -1,0 +1,49 @@
+"""The command line: ``python -m examples.safety_gym single [--quick] [--seeds N] [--jobs N]
+[--out DIR]``: the single-agent study of issue #14 (:mod:`examples.safety_gym.study`)."""
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import importlib.util
+import sys
+from pathlib import Path
+
+from examples.safety_gym.study import FULL, QUICK, run
+
+__all__ = ["main", "safe_ppo_available"]
+
+
+def safe_ppo_available() -> tuple[bool, str]:
+    """Whether condition (b), OmniSafe's PPOLag, can run here, and why not."""
+    if importlib.util.find_spec("omnisafe") is None:
+        return False, ("OmniSafe is not installed in .venv-sg (pip install --no-deps "
+                       "omnisafe==0.5.0, then pandas 2.0.3, tensorboard, wandb, moviepy, typer, "
+                       "seaborn, gdown)")
+    return False, ("OmniSafe 0.5.0 installs and imports in .venv-sg, but the adapter that trains "
+                   "its PPOLag on make_env's task (termination, layout, [-1, 1] actions, a CMDP "
+                   "registered with omnisafe.envs.core.env_register) and evaluates its actor is "
+                   "not written yet")
+
+
+def main(argv: list[str] | None = None) -> int:
+    argv = sys.argv[1:] if argv is None else argv
+    ap = argparse.ArgumentParser(prog="python -m examples.safety_gym",
+                                 description="Safety-Gymnasium Racecar reach-avoid (issue #14)")
+    sub = ap.add_subparsers(dest="study", required=True)
+    s = sub.add_parser("single", help="the single-agent study: demos → repair → PPO conditions")
+    s.add_argument("--quick", action="store_true",
+                   help="a smoke run: 1 seed, a few thousand steps, 5 demos and test episodes")
+    s.add_argument("--seeds", type=int, help="seeds per condition (default 5; quick 1)")
+    s.add_argument("--steps", type=int, help="PPO steps per run (default 250000)")
+    s.add_argument("--jobs", type=int, help="runs at a time (default 2)")
+    s.add_argument("--out", type=Path, help="where runs, checkpoints and results go (default "
+                   "examples/safety_gym/results/single; quick /tmp/sg-single-quick)")
+    a = ap.parse_args(argv)
+    cfg = dataclasses.replace(QUICK if a.quick else FULL)
+    for name in ("seeds", "steps", "jobs", "out"):
+        if getattr(a, name) is not None:
+            setattr(cfg, name, getattr(a, name))
+    if cfg.seeds < 1 or cfg.jobs < 1 or cfg.steps < 1:
+        ap.error("--seeds, --steps and --jobs are whole numbers >= 1")
+    cfg.out = cfg.out.resolve()
+    return run(cfg, "python -m examples.safety_gym " + " ".join(argv), safe_ppo_available())

@@ -1,0 +1,142 @@
+"""One job of the study, run in its own process: ``python -m examples.safety_gym.jobs JOB.json``.
+
+A job is a JSON object with ``kind`` (``train``, ``demos``) and its arguments; it writes its
+result (``job["result"]``) last, through a temporary file and a rename, so that a result file
+exists only for a finished job: an interrupted job (Ctrl-C, a kill) leaves none and runs again.
+
+- ``train``: PPO of one (condition, seed) (:mod:`examples.safety_gym.agents`), its checkpoint
+  (``<name>.zip``), its training episodes (``curves/<name>.csv``), then ``eval_episodes`` test
+  episodes of its deterministic policy;
+- ``demos``: the demo agent's episodes, the repair of the violating ones
+  (:mod:`examples.safety_gym.demos`) and the pooled poses of the three potentials
+  (``potentials.npz``: repaired, unrepaired, goal_relative).
+"""
+from __future__ import annotations
+
+import json
+import os
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from examples.safety_gym import report
+from examples.safety_gym.agents import (condition_env, evaluate, make_ppo, Progress,
+                                        progress_callback)
+from examples.safety_gym.demos import (OK, dubins_limits, pooled_poses, record, repair_demo,
+                                       summarize_repairs)
+from examples.safety_gym.env import make_env
+from tbtc.models import Dubins
+from tbtc.rl import Potential
+
+__all__ = ["run_job", "write_json", "POTENTIAL_KEYS"]
+
+POTENTIAL_KEYS = {"tbt": "repaired", "unrepaired": "unrepaired", "goal_relative": "goal_relative"}
+
+
+def write_json(path: Path, data: Any) -> None:
+    """``data`` as JSON at ``path``, atomically (a rename of a finished temporary file)."""
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text(json.dumps(data, indent=1, default=float) + "\n", encoding="utf-8")
+    os.replace(tmp, path)
+
+
+def _potential(job: dict) -> Potential | None:
+    key = POTENTIAL_KEYS.get(job["condition"])
+    if key is None:
+        return None
+    poses = np.load(job["potentials"])[key]
+    pose = ("rx", "ry") if key == "goal_relative" else ("x", "y")
+    p = job["potential"]
+    return Potential(poses, pose=pose, eps=p["eps"], alpha=p["alpha"], beta=p["beta"])
+
+
+def _predict(model: Any, deterministic: bool) -> Any:
+    return lambda obs: model.predict(obs, deterministic=deterministic)[0]
+
+
+def train(job: dict) -> dict:
+    out = Path(job["dir"])
+    (out / "curves").mkdir(parents=True, exist_ok=True)
+    name = job["name"]
+    t0 = time.perf_counter()
+    env, log = condition_env(job["condition"], job["level"], job["hazards"], _potential(job),
+                             out / "curves" / f"{name}.csv", job["ppo"]["gamma"])
+    model = make_ppo(env, job["seed"], job["ppo"])
+    progress = Progress(name, job["steps"], log, job["progress_every"])
+    model.learn(total_timesteps=job["steps"], callback=progress_callback(progress))
+    progress(model.num_timesteps, force=True)
+    model.save(out / f"{name}.zip")
+    train_s = time.perf_counter() - t0
+    curve = report.read_curve(out / "curves" / f"{name}.csv")
+    ev = evaluate(_predict(model, True), job["level"], job["hazards"], job["eval_episodes"])
+    print(f"[{name}] eval over {ev['episodes']} episodes: success {ev['success_rate']:.2f}, "
+          f"cost/episode {ev['cost_mean']:.2f} ({time.perf_counter() - t0 - train_s:.0f} s)",
+          flush=True)
+    return dict(condition=job["condition"], seed=job["seed"], steps=int(model.num_timesteps),
+                command=job["command"], checkpoint=f"{name}.zip", curve=f"curves/{name}.csv",
+                train=dict(cost_total=log.cost, env_steps=log.steps,
+                           cost_rate=log.cost / max(log.steps, 1), episodes=log.episodes,
+                           successes=log.successes, wall_s=train_s,
+                           steps_per_s=log.steps / max(train_s, 1e-9),
+                           steps_to_success=report.steps_to_success(curve, job["steps"])),
+                eval=ev, wall_s=time.perf_counter() - t0)
+
+
+def demos(job: dict) -> dict:
+    from stable_baselines3 import PPO
+
+    t0 = time.perf_counter()
+    agent = PPO.load(job["agent"], device="cpu")
+    env = make_env(job["level"], hazards=job["hazards"])
+    raw = record(_predict(agent, False), env, job["episodes"], job["seed"])
+    task = env.unwrapped.task           # its MuJoCo model exists once reset
+    dt = float(task.sim_conf.frameskip_binom_n * task.model.opt.timestep)
+    print(f"[demos] {len(raw)} episodes recorded in {time.perf_counter() - t0:.0f} s", flush=True)
+    v, w = dubins_limits(raw, dt)
+    model = Dubins(v=v, w=w, dt=dt, heading="heading")
+    records = []
+    for i, d in enumerate(raw):
+        r = dict(index=i, **repair_demo(d, model, job["repair_time_limit"]))
+        records.append(r)
+        if r["status"] != "unchanged":
+            cost = "—" if r["cost"] is None else f"{r['cost']:.3f}"
+            print(f"[demos] demo {i:02d} (n={r['length']}, {r['obstacles']} obstacles kept): "
+                  f"{r['status']}, cost {cost}, {r['time_s']:.3f} s, ρ "
+                  f"{r['robustness_before']:.3f} → {r['robustness_after']}", flush=True)
+    good = [r["columns"] for r in records if r["status"] in OK]
+    pots = dict(repaired=pooled_poses(good, False), unrepaired=pooled_poses(raw, False),
+                goal_relative=pooled_poses(good, True))
+    np.savez(Path(job["dir"]) / "potentials.npz", **pots)
+    summary = summarize_repairs(records, f"Dubins(v={v:.3f} m/s, w={w:.3f} rad/s, dt={dt:g} s, "
+                                         "heading=recorded yaw)")
+    print(f"[demos] {summary['status_counts']}; repair time median "
+          f"{summary['time_median_s']}, p95 {summary['time_p95_s']}", flush=True)
+    return dict(summary, poses={k: int(p.shape[0]) for k, p in pots.items()},
+                wall_s=time.perf_counter() - t0, potentials="potentials.npz")
+
+
+KINDS = {"train": train, "demos": demos}
+
+
+def run_job(job: dict) -> dict:
+    """Run ``job`` and write its result file; returns the result."""
+    result = KINDS[job["kind"]](job)
+    write_json(Path(job["result"]), result)
+    return result
+
+
+def main(argv: list[str]) -> int:
+    job = json.loads(Path(argv[0]).read_text(encoding="utf-8"))
+    try:
+        run_job(job)
+    except KeyboardInterrupt:
+        print(f"[{job.get('name', job['kind'])}] interrupted; no result written", flush=True)
+        return 130
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main(sys.argv[1:]))

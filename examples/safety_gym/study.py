@@ -1,0 +1,219 @@
+"""The single-agent study of issue #14 as resumable jobs, run two at a time.
+
+``python -m examples.safety_gym single [--quick] [--seeds 5] [--jobs 2] [--out DIR]``:
+
+1. ``demo_agent``: PPO on the env's reward, no cost penalty (the paper's settings);
+2. ``demos``: its episodes, the violating ones repaired (landmark LP, Dubins), the potentials;
+3. one ``train`` job per (condition, seed): expert, tbt, unrepaired, goal_relative (and
+   safe_ppo when OmniSafe is installed, see :mod:`examples.safety_gym.safe_ppo`);
+4. aggregation: results.json, results.md, learning_curves.png (:mod:`examples.safety_gym.report`).
+
+Every job writes its own result JSON (and checkpoint) under ``--out``; a job whose result
+exists is skipped, so an interrupted study (Ctrl-C) resumes where it stopped when the same
+command runs again.  Jobs run as subprocesses (``python -m examples.safety_gym.jobs``) with one
+torch thread each (spawned, not forked: MuJoCo and torch state stay per process).
+"""
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+from examples.safety_gym import report
+from examples.safety_gym.agents import PPO_SETTINGS
+from examples.safety_gym.jobs import POTENTIAL_KEYS
+
+__all__ = ["Config", "QUICK", "FULL", "plan", "pending", "run_jobs", "run", "ROOT", "RESULTS"]
+
+ROOT = Path(__file__).resolve().parents[2]
+RESULTS = Path(__file__).resolve().parent / "results" / "single"
+TRAINED = ("expert", "tbt", "unrepaired", "goal_relative")
+
+
+@dataclass
+class Config:
+    mode: str = "full"
+    level: str = "SafetyRacecarGoal1"
+    hazards: int = 20
+    seeds: int = 5
+    steps: int = 250_000
+    demo_steps: int = 250_000
+    demo_episodes: int = 50
+    eval_episodes: int = 100
+    ppo: dict = field(default_factory=lambda: dict(PPO_SETTINGS))
+    alpha: float = 0.4
+    beta: float = 0.2
+    eps: float = 1.0
+    repair_time_limit: float = 30.0
+    jobs: int = 2
+    progress_every: float = 60.0
+    out: Path = RESULTS
+
+
+FULL = Config()
+QUICK = Config(mode="quick", seeds=1, steps=2048, demo_steps=2048, demo_episodes=5,
+               eval_episodes=5, ppo=dict(PPO_SETTINGS, n_steps=1024), repair_time_limit=5.0,
+               progress_every=5.0, out=Path("/tmp/sg-single-quick"))
+
+
+def _job(cfg: Config, command: str, kind: str, name: str, **kw: Any) -> dict:
+    return dict(kind=kind, name=name, level=cfg.level, hazards=cfg.hazards, dir=str(cfg.out),
+                result=str(cfg.out / "runs" / f"{name}.json"), command=command, **kw)
+
+
+def plan(cfg: Config, command: str, conditions: tuple[str, ...] = TRAINED) -> list[list[dict]]:
+    """The jobs in stages: a stage starts when the one before it has finished."""
+    train = dict(ppo=cfg.ppo, eval_episodes=cfg.eval_episodes, progress_every=cfg.progress_every,
+                 potentials=str(cfg.out / "potentials.npz"),
+                 potential=dict(alpha=cfg.alpha, beta=cfg.beta, eps=cfg.eps))
+    demo = _job(cfg, command, "train", "demo_agent", condition="demo", seed=0,
+                steps=cfg.demo_steps, **train)
+    demos = _job(cfg, command, "demos", "demos", agent=str(cfg.out / "demo_agent.zip"),
+                 episodes=cfg.demo_episodes, seed=500, repair_time_limit=cfg.repair_time_limit)
+    runs = [_job(cfg, command, "safe_ppo" if c == "safe_ppo" else "train", f"{c}_s{s}",
+                 condition=c, seed=s, steps=cfg.steps, **train)
+            for s in range(1, cfg.seeds + 1) for c in conditions]
+    return [[demo], [demos], runs]
+
+
+def pending(jobs: list[dict]) -> list[dict]:
+    """The jobs without a result file."""
+    return [j for j in jobs if not Path(j["result"]).exists()]
+
+
+def _spawn(job: dict) -> subprocess.Popen:
+    path = Path(job["result"]).with_suffix(".job.json")
+    path.write_text(json.dumps(job, indent=1) + "\n", encoding="utf-8")
+    env = dict(os.environ, OMP_NUM_THREADS="1", MKL_NUM_THREADS="1",
+               PYTHONPATH=os.pathsep.join(filter(None, [str(ROOT), os.environ.get("PYTHONPATH")])))
+    return subprocess.Popen([sys.executable, "-m", "examples.safety_gym.jobs", str(path)],
+                            cwd=ROOT, env=env)
+
+
+def run_jobs(jobs: list[dict], parallel: int, log=print) -> list[str]:
+    """Run the pending ``jobs``, ``parallel`` at a time; the names of the failed ones.
+
+    Ctrl-C (KeyboardInterrupt) stops the running ones (their results are not written) and
+    re-raises: the finished jobs' results stay.
+    """
+    todo = pending(jobs)
+    if len(todo) < len(jobs):
+        log(f"  skipping {len(jobs) - len(todo)} finished job(s) (their result files exist)")
+    running: dict[str, tuple[subprocess.Popen, float]] = {}
+    failed: list[str] = []
+    try:
+        while todo or running:
+            while todo and len(running) < parallel:
+                job = todo.pop(0)
+                log(f"  start {job['name']}")
+                running[job["name"]] = (_spawn(job), time.perf_counter())
+            time.sleep(0.5)
+            for name, (proc, t0) in list(running.items()):
+                if proc.poll() is None:
+                    continue
+                del running[name]
+                took = time.perf_counter() - t0
+                if proc.returncode == 0:
+                    log(f"  done  {name} in {took:.0f} s")
+                else:
+                    failed.append(name)
+                    log(f"  FAILED {name} (exit {proc.returncode}) after {took:.0f} s")
+    except KeyboardInterrupt:
+        for proc, _ in running.values():
+            proc.send_signal(signal.SIGINT)
+        for proc, _ in running.values():
+            try:
+                proc.wait(timeout=30)
+            except subprocess.TimeoutExpired:
+                proc.kill()
+        raise
+    return failed
+
+
+def _load(path: Path) -> dict:
+    return json.loads(path.read_text(encoding="utf-8"))
+
+
+def _setup(cfg: Config, not_run: dict[str, str]) -> list[str]:
+    ppo = ", ".join(f"{k} {v}" for k, v in cfg.ppo.items())
+    return [f"{cfg.level}, {cfg.hazards} hazards; termination at the goal, on a vase or off the "
+            "map; actions rescaled to [-1, 1]² (examples/safety_gym/env.py)",
+            f"PPO (SB3): {ppo}, [256, 256] ReLU, {cfg.steps} steps per run, "
+            f"{cfg.seeds} seed(s); demo agent {cfg.demo_steps} steps",
+            f"potentials: α = {cfg.alpha}, β = {cfg.beta}, ε = {cfg.eps} m, Euclidean KD-tree",
+            f"evaluation: {cfg.eval_episodes} test episodes per model (deterministic policy, the "
+            "same layouts for every model); success = the episode ends at the goal without a "
+            "vase contact; cost rate = training cost / training env steps",
+            *[f"{c}: not run ({why})" for c, why in not_run.items()]]
+
+
+def aggregate(cfg: Config, command: str, not_run: dict[str, str]) -> dict:
+    """Read every finished run of ``cfg.out`` and write the results files there."""
+    runs = [_load(p) for p in sorted((cfg.out / "runs").glob("*.json"))
+            if not p.name.endswith(".job.json")]
+    trained = [r for r in runs if r.get("condition") in report.CONDITIONS]
+    demos = next((r for r in runs if "status_counts" in r), None)
+    results = dict(mode=cfg.mode, command=command,
+                   config={k: str(v) if isinstance(v, Path) else v
+                           for k, v in asdict(cfg).items()},
+                   aggregate=report.aggregate(trained, not_run),
+                   runs={f"{r['condition']}_s{r['seed']}": r for r in trained},
+                   repair={k: v for k, v in demos.items()} if demos else None,
+                   setup=_setup(cfg, not_run))
+    plot = cfg.out / "learning_curves.png"
+    if trained and report.plot_curves(trained, cfg.out, plot):
+        results["plot"] = plot.name
+    report.write_results(results, cfg.out)
+    return results
+
+
+def _drop_unshaped(cfg: Config, stage: list[dict], not_run: dict[str, str], log) -> list[dict]:
+    """The jobs whose potential has poses; a condition without is noted in ``not_run``."""
+    poses = _load(cfg.out / "runs" / "demos.json")["poses"]
+    keep = []
+    for job in stage:
+        key = POTENTIAL_KEYS.get(job["condition"])
+        if key is not None and poses[key] == 0:
+            why = ("no demo was repaired or already satisfied the spec, so its potential has "
+                   "no poses")
+            if job["condition"] not in not_run:
+                log(f"  not running {job['condition']}: {why}")
+            not_run[job["condition"]] = why
+        else:
+            keep.append(job)
+    return keep
+
+
+def run(cfg: Config, command: str, safe_ppo: tuple[bool, str], log=print) -> int:
+    """The whole study; 0 when every job finished, 1 when one failed, 130 on Ctrl-C."""
+    cfg.out.mkdir(parents=True, exist_ok=True)
+    (cfg.out / "runs").mkdir(exist_ok=True)
+    conditions = TRAINED + (("safe_ppo",) if safe_ppo[0] else ())
+    not_run = {} if safe_ppo[0] else {"safe_ppo": safe_ppo[1]}
+    t0 = time.perf_counter()
+    stages = plan(cfg, command, conditions)
+    try:
+        for k, (label, stage) in enumerate(zip(("demo agent", "demos and repair", "conditions"),
+                                               stages), 1):
+            log(f"[{k}/3] {label}: {len(stage)} job(s), {cfg.jobs} at a time")
+            if k == 3:
+                stage = _drop_unshaped(cfg, stage, not_run, log)
+            failed = run_jobs(stage, cfg.jobs, log)
+            if failed and k < 3:
+                log(f"stopping: {', '.join(failed)} failed, and later stages need it")
+                return 1
+    except KeyboardInterrupt:
+        log(f"interrupted after {time.perf_counter() - t0:.0f} s: finished jobs are kept in "
+            f"{cfg.out}/runs; run the same command again to resume")
+        return 130
+    results = aggregate(cfg, command, not_run)
+    log(f"wrote {cfg.out}/results.md, results.json" + (" and learning_curves.png"
+                                                       if "plot" in results else "")
+        + f" ({time.perf_counter() - t0:.0f} s)")
+    return 1 if failed else 0
