@@ -104,15 +104,17 @@ def test_the_plan_names_one_result_file_per_job(tmp_path):
     cfg = study.Config(out=tmp_path, seeds=2)
     stages = study.plan(cfg, "cmd")
     names = [j["name"] for stage in stages for j in stage]
-    assert names[:2] == ["demo_agent", "demos"]
-    assert sorted(names[2:]) == sorted(f"{c}_s{s}" for c in study.TRAINED for s in (1, 2))
+    assert [j["name"] for j in stages[0]] == ["demo_agent", "expert_s1", "expert_s2"]
+    assert [j["name"] for j in stages[1]] == ["demos"]
+    assert sorted(names) == sorted(["demo_agent", "demos"] + [
+        f"{c}_s{s}" for c in study.TRAINED for s in (1, 2)])
     assert len({j["result"] for stage in stages for j in stage}) == len(names)
 
 
 def test_jobs_with_a_result_file_are_skipped(tmp_path, monkeypatch):
     cfg = study.Config(out=tmp_path, seeds=1)
     (tmp_path / "runs").mkdir()
-    jobs = study.plan(cfg, "cmd")[2]
+    jobs = study.plan(cfg, "cmd")[2] + study.plan(cfg, "cmd")[0]
     for j in jobs[1:]:
         Path(j["result"]).write_text("{}")
     assert study.pending(jobs) == jobs[:1]

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import json
 import os
+import signal
 import sys
 import time
 from pathlib import Path
@@ -31,7 +32,7 @@ from examples.safety_gym.env import make_env
 from tbtc.models import Dubins
 from tbtc.rl import Potential
 
-__all__ = ["run_job", "write_json", "POTENTIAL_KEYS"]
+__all__ = ["run_job", "write_json", "POTENTIAL_KEYS", "interruptible"]
 
 POTENTIAL_KEYS = {"tbt": "repaired", "unrepaired": "unrepaired", "goal_relative": "goal_relative"}
 
@@ -41,6 +42,17 @@ def write_json(path: Path, data: Any) -> None:
     tmp = path.with_name(path.name + ".tmp")
     tmp.write_text(json.dumps(data, indent=1, default=float) + "\n", encoding="utf-8")
     os.replace(tmp, path)
+
+
+def _interrupt(signum: int, frame: Any) -> None:
+    raise KeyboardInterrupt
+
+
+def interruptible() -> None:
+    """Ctrl-C and SIGTERM raise KeyboardInterrupt, also in a process started with SIGINT
+    ignored (a background job of a shell, or a child of one)."""
+    signal.signal(signal.SIGINT, signal.default_int_handler)
+    signal.signal(signal.SIGTERM, _interrupt)
 
 
 def _potential(job: dict) -> Potential | None:
@@ -130,6 +142,7 @@ def run_job(job: dict) -> dict:
 
 def main(argv: list[str]) -> int:
     job = json.loads(Path(argv[0]).read_text(encoding="utf-8"))
+    interruptible()
     try:
         run_job(job)
     except KeyboardInterrupt:

@@ -2,9 +2,10 @@
 
 ``python -m examples.safety_gym single [--quick] [--seeds 5] [--jobs 2] [--out DIR]``:
 
-1. ``demo_agent``: PPO on the env's reward, no cost penalty (the paper's settings);
+1. ``demo_agent``: PPO on the env's reward, no cost penalty (the paper's settings), next to the
+   ``expert`` runs (the same reward, other seeds), which need no demos;
 2. ``demos``: its episodes, the violating ones repaired (landmark LP, Dubins), the potentials;
-3. one ``train`` job per (condition, seed): expert, tbt, unrepaired, goal_relative (and
+3. one ``train`` job per (condition, seed): tbt, unrepaired, goal_relative (and
    safe_ppo when OmniSafe is installed, see :mod:`examples.safety_gym.safe_ppo`);
 4. aggregation: results.json, results.md, learning_curves.png (:mod:`examples.safety_gym.report`).
 
@@ -27,7 +28,7 @@ from typing import Any
 
 from examples.safety_gym import report
 from examples.safety_gym.agents import PPO_SETTINGS
-from examples.safety_gym.jobs import POTENTIAL_KEYS
+from examples.safety_gym.jobs import POTENTIAL_KEYS, interruptible
 
 __all__ = ["Config", "QUICK", "FULL", "plan", "pending", "run_jobs", "run", "ROOT", "RESULTS"]
 
@@ -79,7 +80,8 @@ def plan(cfg: Config, command: str, conditions: tuple[str, ...] = TRAINED) -> li
     runs = [_job(cfg, command, "safe_ppo" if c == "safe_ppo" else "train", f"{c}_s{s}",
                  condition=c, seed=s, steps=cfg.steps, **train)
             for s in range(1, cfg.seeds + 1) for c in conditions]
-    return [[demo], [demos], runs]
+    first = [j for j in runs if j["condition"] == "expert"]     # they need no demos
+    return [[demo] + first, [demos], [j for j in runs if j["condition"] != "expert"]]
 
 
 def pending(jobs: list[dict]) -> list[dict]:
@@ -197,16 +199,20 @@ def run(cfg: Config, command: str, safe_ppo: tuple[bool, str], log=print) -> int
     conditions = TRAINED + (("safe_ppo",) if safe_ppo[0] else ())
     not_run = {} if safe_ppo[0] else {"safe_ppo": safe_ppo[1]}
     t0 = time.perf_counter()
+    interruptible()
     stages = plan(cfg, command, conditions)
+    failed: list[str] = []
     try:
-        for k, (label, stage) in enumerate(zip(("demo agent", "demos and repair", "conditions"),
+        for k, (label, stage) in enumerate(zip(("demo agent and expert runs", "demos and repair",
+                                                "shaped conditions"),
                                                stages), 1):
             log(f"[{k}/3] {label}: {len(stage)} job(s), {cfg.jobs} at a time")
             if k == 3:
                 stage = _drop_unshaped(cfg, stage, not_run, log)
-            failed = run_jobs(stage, cfg.jobs, log)
-            if failed and k < 3:
-                log(f"stopping: {', '.join(failed)} failed, and later stages need it")
+            failed += run_jobs(stage, cfg.jobs, log)
+            needed = [n for n in failed if n in ("demo_agent", "demos")]
+            if needed:
+                log(f"stopping: {', '.join(needed)} failed, and later stages need it")
                 return 1
     except KeyboardInterrupt:
         log(f"interrupted after {time.perf_counter() - t0:.0f} s: finished jobs are kept in "
