@@ -178,3 +178,29 @@ def test_a_recorded_signal_the_model_does_not_govern_enters_as_data(seed):
         assert res.cost == pytest.approx(sol.objective, rel=1e-6, abs=1e-6)
     else:
         assert res.status == "unchanged" or not sol.status.has_solution
+
+
+_DISKS = """signal x, y : real in [-3, 3]
+signal hx, hy : real
+tbt main = par[2](F (x >= 1.5), G (hypot(x - hx, y - hy) > 0.3 and sqrt((x - 0.5)^2 + y^2) < 2.5))
+"""
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_a_disk_obstacle_landmark_is_an_lp_that_verifies_and_costs_at_least_the_milp(seed):
+    """Outside a disk is one tangent row at the recorded point, inside one the inscribed
+    K-gon: no integer variable, a verified repair, never below the MILP's optimum."""
+    spec = tbtc.loads(_DISKS)
+    rng = np.random.default_rng(seed)
+    n = 10
+    d = {"x": np.linspace(0.0, 1.2, n), "y": rng.uniform(-0.05, 0.05, n),
+         "hx": np.full(n, 0.6 + rng.uniform(-0.1, 0.1)), "hy": np.full(n, rng.uniform(-0.1, 0.1))}
+    model = SingleIntegrator(1.0, 1.0)
+    res = repair(spec, d, model, method="landmark", margin=MARGIN)
+    assert res.status == "repaired"
+    assert res.solver_stats["landmark"] == "witness atoms"
+    assert res.solver_stats["num_integer"] == 0
+    assert evaluate(spec.tree("main"), res.trace).robustness >= MARGIN
+    best = repair(spec, d, model, method="milp", margin=MARGIN)
+    assert best.status == "repaired"
+    assert res.cost >= best.cost - 1e-6

@@ -39,6 +39,7 @@ from __future__ import annotations
 
 import gc
 import math
+import time
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 
@@ -50,6 +51,8 @@ from tbtc.eval.reference import tree_robustness
 from tbtc.milp import encode_tree
 from tbtc.milp.encode_expr import DEFAULT_SIDES, Builder, Group, Lin
 from tbtc.milp.encode_stl import Encoder
+from tbtc.milp.finite import TimeUp
+from tbtc.milp.witness_rows import Context, add_at_least
 from tbtc.milp.model import Model, Solution, Status, VarType
 from tbtc.milp.solvers import solve
 
@@ -161,29 +164,58 @@ def _encode(node, signals, length, margin, maximize, fixed, model, sides, domain
 def encode_atoms(atoms: Mapping[int, tuple[ir.Formula, ir.Expr, np.ndarray]],
                  signals: Sequence[ir.SignalDecl], length: int, *, margin: float,
                  fixed: Mapping[str, np.ndarray] | None = None,
-                 sides: int = DEFAULT_SIDES) -> Encoding:
+                 sides: int = DEFAULT_SIDES,
+                 recorded: Mapping[str, np.ndarray] | None = None,
+                 deadline: float | None = None) -> Encoding:
     """"ρ ≥ margin" for each atom at each of its samples: a landmark's program, without
     the formulas around the atoms (:func:`tbtc.milp.witness.witness_atoms` finds them).
 
-    Affine predicates over state signals are one block of rows each; others are
-    lowered per sample, and the abs/min/max/polygon choices that adds are the
-    ``groups`` (for :func:`~tbtc.milp.encode_landmark.witnesses` to fix).
+    Affine predicates over state signals are one block of rows each.  With the
+    ``recorded`` trace, abs/min/max and norm choices are taken from it while lowering
+    (:mod:`tbtc.milp.witness_rows`: "outside a disk" is one tangent row, no binary);
+    otherwise, and for what that cannot lower, atoms are lowered per sample and the
+    choices that adds are the ``groups`` (for
+    :func:`~tbtc.milp.encode_landmark.witnesses` to fix).  Raises
+    :class:`~tbtc.milp.finite.TimeUp` once ``deadline`` (``time.perf_counter()``) passes.
     """
     model = Model("landmark")
     b = Builder(model, signals, length, fixed or {}, sides)
+    bounded = frozenset(d.name for d in signals if d.bounds is not None)
     possible = True
     for phi, rho, samples in atoms.values():
-        if samples.size:
-            b.predicate = phi
-            try:
-                possible = b.at_least(rho, samples, margin) and possible
-            finally:
-                b.predicate = None
+        if deadline is not None and time.perf_counter() >= deadline:
+            raise TimeUp("the time limit passed while building the landmark's atom rows")
+        if not samples.size:
+            continue
+        done = None
+        if recorded is not None:
+            ctx = Context(model, samples, {k: v[samples] for k, v in b.states.items()},
+                          bounded, {k: np.asarray(v)[samples] for k, v in recorded.items()},
+                          sides)
+            done = add_at_least(ctx, rho, margin)
+        if done is None:
+            done = _at_least(b, phi, rho, samples, margin, deadline)
+        possible = done and possible
     b.flush()
     if not possible:
         j = b.var(0.0, 0.0, name="impossible").cols[0]
         model.add_row([j], [1.0], 1.0, INF, name="impossible")
     return Encoding(model, b.states, length, margin, None, INF, None, tuple(b.groups))
+
+
+def _at_least(b: Builder, phi: ir.Formula, rho: ir.Expr, samples: np.ndarray,
+              margin: float, deadline: float | None, chunk: int = 128) -> bool:
+    """The Builder's rows for one atom, a chunk of samples at a time between deadline polls."""
+    b.predicate = phi
+    try:
+        ok = True
+        for start in range(0, samples.size, chunk):
+            if deadline is not None and time.perf_counter() >= deadline:
+                raise TimeUp("the time limit passed while building the landmark's atom rows")
+            ok = b.at_least(rho, samples[start:start + chunk], margin) and ok
+        return ok
+    finally:
+        b.predicate = None
 
 
 def solve_exact(model: Model, solver: str = "highs", time_limit: float | None = None,

@@ -178,8 +178,11 @@ class WitnessLandmark:
                            "infeasible under the dynamics")
         if atoms is None:                 # the segmentation does not fit the encoding
             raise Declined("the witness segmentation does not fit the encoding")
-        enc = encode_atoms(atoms, p.signals, p.trace.length, margin=p.level, fixed=p.fixed,
-                           sides=p.sides)
+        try:
+            enc = encode_atoms(atoms, p.signals, p.trace.length, margin=p.level,
+                               fixed=p.fixed, sides=p.sides, recorded=cols, deadline=p.deadline)
+        except TimeUp as why:
+            return Outcome(Status.TIME_LIMIT, tried=1, message=str(why))
         fix = witnesses(enc.groups, cols)
         if fix:
             enc.model.fix(np.fromiter(fix, dtype=np.int64), np.fromiter(fix.values(), dtype=float))

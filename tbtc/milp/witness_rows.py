@@ -1,0 +1,232 @@
+"""A landmark's atom rows with every expression choice read off the recorded trace.
+
+In a landmark program (:mod:`tbtc.milp.witness`) each abs/min/max and polygon side
+would be a binary fixed to the option the recorded trace takes; building those
+binaries and rows only for presolve to remove them dominated a 1000-step repair
+(16 binaries and rows per norm and sample).  Here the choice is made while lowering,
+one numpy step per expression node over all the atom's samples:
+
+* max(a_1, …, a_m) from below: the a_k largest on the recorded trace (ties: the first),
+  a valid restriction, since a_k ≤ max;
+* ‖v‖ from below (``hypot(a, b)``, ``sqrt(a^2 + b^2)``): the tangent ⟨u, v⟩ with u the
+  unit vector of v on the recorded trace ((1, 0) where it is 0); ⟨u, v⟩ ≤ ‖u‖‖v‖ = ‖v‖
+  (Cauchy–Schwarz), with equality at the recorded point.  So "outside the disk of
+  radius r about c" is the single row u·(p − c) ≥ r + δ, the half-plane tangent to
+  the disk where the recorded position looks at it;
+* ‖v‖ from above: the inscribed K-gon as in :mod:`tbtc.milp.encode_expr`, an LP
+  (one variable and K rows per sample, no binary): "inside a disk" is convex.
+
+Every restriction is sound (a solution satisfies the real atom; the offline evaluator
+checks the repair anyway).  An expression this cannot lower (a product with a factor
+of varying sign around a choice, a NaN in a data column) returns None, and the caller
+lowers it per sample with :class:`~tbtc.milp.encode_expr.Builder`.
+"""
+from __future__ import annotations
+
+import functools
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass
+
+import numpy as np
+
+from tbtc import ir
+from tbtc.eval.expr import eval_expr
+from tbtc.milp.encode_expr import Sense, _squares
+from tbtc.milp.model import Model
+from tbtc.passes import signals_of
+
+__all__ = ["Rows", "Context", "lower", "add_at_least"]
+
+INF = math.inf
+
+
+@dataclass(frozen=True, slots=True)
+class Rows:
+    """Per sample i: const[i] + Σ_t vals_t[i]·x[cols_t[i]]; ``exact``: no choice was made
+    (the same term bounds the expression from both sides)."""
+
+    terms: tuple[tuple[np.ndarray, np.ndarray], ...]
+    const: np.ndarray
+    exact: bool
+
+    def scale(self, c: np.ndarray | float) -> "Rows":
+        return Rows(tuple((cols, c * vals) for cols, vals in self.terms), c * self.const,
+                    self.exact)
+
+    def __add__(self, other: "Rows") -> "Rows":
+        return Rows(self.terms + other.terms, self.const + other.const,
+                    self.exact and other.exact)
+
+
+@dataclass(frozen=True)
+class Context:
+    """The atom's samples, the state variables there and the recorded columns there."""
+
+    model: Model
+    samples: np.ndarray
+    states: Mapping[str, np.ndarray]        # signal → its variable at each sample
+    bounded: frozenset[str]                 # state signals with declared bounds
+    recorded: Mapping[str, np.ndarray]      # every column, at the samples
+    sides: int
+
+    def value(self, e: ir.Expr) -> np.ndarray:
+        return eval_expr(e, self.recorded, self.samples.size)
+
+    def reads_states(self, e: ir.Expr) -> bool:
+        return bool(signals_of(e) & self.states.keys())
+
+
+def add_at_least(ctx: Context, rho: ir.Expr, lo: float) -> bool | None:
+    """Rows ρ ≥ lo at every sample of ``ctx``; False when a sample's ρ reads no variable
+    and is below lo, None when ρ cannot be lowered here (nothing was added)."""
+    rows = lower(rho, ctx, Sense.LOWER)      # on None, a K-gon's rows may stay: t ≥ sides
+    if rows is None:                           # with t unbounded above, always feasible
+        return None
+    k = ctx.samples.size
+    cols = np.stack([c for c, _ in rows.terms], axis=1) if rows.terms else \
+        np.empty((k, 0), dtype=np.int64)
+    vals = np.stack([v for _, v in rows.terms], axis=1) if rows.terms else np.empty((k, 0))
+    live = vals != 0
+    empty = ~live.any(axis=1)
+    if (rows.const[empty] < lo).any():
+        return False
+    keep = ~empty
+    cols, vals, live = cols[keep], vals[keep], live[keep]
+    if cols.shape[0]:
+        r = np.repeat(np.arange(cols.shape[0]), cols.shape[1]).reshape(cols.shape)
+        ctx.model.add_rows(r[live], cols[live], vals[live], lo - rows.const[keep], INF,
+                           name="atom")
+    return True
+
+
+@functools.singledispatch
+def lower(e: ir.Expr, ctx: Context, sense: Sense) -> Rows | None:
+    """A bound on e from ``sense``'s side at every sample, choices from the recorded trace."""
+    return None
+
+
+def _constant(e: ir.Expr, ctx: Context) -> Rows | None:
+    v = ctx.value(e)
+    return None if np.isnan(v).any() else Rows((), v, True)
+
+
+@lower.register
+def _(e: ir.Num, ctx: Context, sense: Sense) -> Rows | None:
+    return Rows((), np.full(ctx.samples.size, e.value), True)
+
+
+@lower.register
+def _(e: ir.Var, ctx: Context, sense: Sense) -> Rows | None:
+    if e.name not in ctx.states:
+        return _constant(e, ctx)
+    if e.name not in ctx.bounded:        # the Builder says what to declare
+        return None
+    return Rows(((ctx.states[e.name], np.ones(ctx.samples.size)),),
+                np.zeros(ctx.samples.size), True)
+
+
+@lower.register
+def _(e: ir.Neg, ctx: Context, sense: Sense) -> Rows | None:
+    out = lower(e.arg, ctx, sense.flip)
+    return None if out is None else out.scale(-1.0)
+
+
+def _scaled(e: ir.Expr, c: np.ndarray, ctx: Context, sense: Sense) -> Rows | None:
+    """c·e for a per-sample factor c: a choice inside e needs one sign of c throughout."""
+    if np.isnan(c).any() or np.isinf(c).any():
+        return None
+    if (c >= 0).all() or (c <= 0).all():
+        out = lower(e, ctx, sense if (c >= 0).all() else sense.flip)
+    else:
+        out = lower(e, ctx, sense)
+        out = out if out is not None and out.exact else None
+    return None if out is None else out.scale(c)
+
+
+@lower.register
+def _(e: ir.BinOp, ctx: Context, sense: Sense) -> Rows | None:
+    if not ctx.reads_states(e):
+        return _constant(e, ctx)
+    match e.op:
+        case ir.ArithOp.ADD | ir.ArithOp.SUB:
+            left = lower(e.left, ctx, sense)
+            right = lower(e.right, ctx, sense if e.op is ir.ArithOp.ADD else sense.flip)
+            if left is None or right is None:
+                return None
+            return left + (right if e.op is ir.ArithOp.ADD else right.scale(-1.0))
+        case ir.ArithOp.MUL:
+            for c, other in ((e.left, e.right), (e.right, e.left)):
+                if not ctx.reads_states(c):
+                    return _scaled(other, ctx.value(c), ctx, sense)
+        case ir.ArithOp.DIV if not ctx.reads_states(e.right):
+            c = ctx.value(e.right)
+            if (c != 0).all():
+                return _scaled(e.left, 1.0 / c, ctx, sense)
+    return None
+
+
+def _choose(options: list[Rows], values: np.ndarray) -> Rows:
+    """Per sample the option with the largest recorded value (ties: the first)."""
+    best = np.argmax(values, axis=0)
+    terms, const = [], np.zeros(best.size)
+    for k, opt in enumerate(options):
+        pick = best == k
+        terms.extend((cols, np.where(pick, vals, 0.0)) for cols, vals in opt.terms)
+        const = np.where(pick, opt.const, const)
+    return Rows(tuple(terms), const, all(o.exact for o in options) and len(options) == 1)
+
+
+@lower.register
+def _(e: ir.Call, ctx: Context, sense: Sense) -> Rows | None:
+    if not ctx.reads_states(e):
+        return _constant(e, ctx)
+    match e.func:
+        case ir.Func.ABS:
+            return lower(ir.Call(ir.Func.MAX, (e.args[0], ir.Neg(e.args[0])), e.span), ctx,
+                         sense)
+        case ir.Func.MAX if sense is Sense.LOWER:
+            options = [lower(a, ctx, sense) for a in e.args]
+            if any(o is None for o in options):
+                return None
+            return _choose(options, np.stack([ctx.value(a) for a in e.args]))
+        case ir.Func.MIN:   # min(a) = −max(−a)
+            neg = ir.Call(ir.Func.MAX, tuple(ir.Neg(a) for a in e.args), e.span)
+            out = lower(neg, ctx, sense.flip)
+            return None if out is None else out.scale(-1.0)
+        case ir.Func.DEG | ir.Func.RAD:
+            c = 180.0 / math.pi if e.func is ir.Func.DEG else math.pi / 180.0
+            return _scaled(e.args[0], np.full(ctx.samples.size, c), ctx, sense)
+        case ir.Func.HYPOT:
+            return _norm(list(e.args), ctx, sense)
+        case ir.Func.SQRT:
+            parts = _squares(e.args[0])
+            if parts is not None:
+                return _norm(parts, ctx, sense)
+    return None
+
+
+def _norm(parts: list[ir.Expr], ctx: Context, sense: Sense) -> Rows | None:
+    """‖(a, b)‖: the recorded tangent from below, the inscribed K-gon from above."""
+    if len(parts) != 2:
+        return None
+    comps = [lower(a, ctx, sense) for a in parts]
+    if any(c is None or not c.exact for c in comps):
+        return None
+    if sense is Sense.LOWER:
+        v = np.stack([ctx.value(a) for a in parts])
+        size = np.hypot(v[0], v[1])
+        flat = size == 0
+        u = np.where(flat, np.array([[1.0], [0.0]]), v / np.where(flat, 1.0, size))
+        out = comps[0].scale(u[0]) + comps[1].scale(u[1])
+        return Rows(out.terms, out.const, False)
+    k, K = ctx.samples.size, ctx.sides
+    t = ctx.model.add_vars(k, 0.0, INF, name="norm")
+    inv = 1.0 / math.cos(math.pi / K)
+    for th in 2.0 * math.pi * np.arange(K) / K:      # side_θ / cos(π/K) − t ≤ 0
+        side = (comps[0].scale(inv * math.cos(th)) + comps[1].scale(inv * math.sin(th)))
+        cols = np.stack([c for c, _ in side.terms] + [t], axis=1)
+        vals = np.stack([v for _, v in side.terms] + [-np.ones(k)], axis=1)
+        ctx.model.add_rows(np.repeat(np.arange(k), cols.shape[1]), cols.ravel(),
+                           vals.ravel(), np.full(k, -INF), -side.const, name="norm")
+    return Rows(((t, np.ones(k)),), np.zeros(k), False)
