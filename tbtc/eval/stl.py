@@ -88,6 +88,13 @@ class Signals:
         self._atoms.update(pending)
         self._checked[id(node)] = node
 
+    def window(self, lo: int, hi: int) -> "Signals":
+        """Samples lo … hi − 1 as a trace of their own: segments inside it read only those
+        samples (LANGUAGE.md §6), and atoms are per sample, so theirs are sliced."""
+        sub = Signals({k: v[lo:hi] for k, v in self.columns.items()}, hi - lo)
+        sub._atoms = {phi: vec[lo:hi] for phi, vec in self._atoms.items()}
+        return sub
+
     def signal(self, phi: ir.Formula) -> np.ndarray:
         """r[i] = ρ(φ, σ[i:]) for i ∈ [0, n−1], cached."""
         vec = self._signals.get(phi)

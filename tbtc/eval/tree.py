@@ -38,15 +38,18 @@ import functools
 import numpy as np
 
 from tbtc import ir
+from tbtc.eval import band as bd
 from tbtc.eval import leaf
-from tbtc.eval.stl import Signals
+from tbtc.eval.stl import Grid, Signals, grid_robustness, horizon
 from tbtc.semantics import tree_empty
 
 __all__ = ["forward", "backward", "forward_incl_empty", "backward_incl_empty",
-           "rows", "unit", "chain"]
+           "rows", "reach", "band", "unit", "chain"]
 
 INF = np.inf
 _BLOCK = 1 << 22
+_GROUP = 128              # starts per window of a band (each window costs (G + L)·G)
+_LEAF_BAND = 64           # up to this reach a leaf's band is one skewed grid
 
 
 def unit(n: int, where: int | np.ndarray, value: float = INF) -> np.ndarray:
@@ -142,7 +145,7 @@ def flat_counts(node: ir.Repeat) -> tuple[int, int | None, ir.Tree]:
     """
     lo, hi = repeat_counts(node)
     child = node.child
-    while isinstance(child, ir.Repeat):
+    while isinstance(child, ir.Repeat) and (hi is None or lo <= hi):   # hi = 0: only ∅
         c, d = repeat_counts(child)
         if d is not None and hi != lo and lo * (d - c) < c - 1:
             break                                     # gaps between the counts
@@ -177,6 +180,119 @@ def _(node: ir.Repeat, sig: Signals, W: np.ndarray) -> np.ndarray:
     return _iterate(backward, node, sig, W)
 
 
+# --------------------------------------------------------------------- reach and bands
+@functools.singledispatch
+def reach(node: ir.Tree) -> float:
+    """L with ρ(T, [s, s + d)) = ρ(T, [s, s + L)) for every d ≥ L (:mod:`tbtc.eval.band`)."""
+    return INF
+
+
+@reach.register
+def _(node: ir.Leaf) -> float:
+    return horizon(node.formula) + 1          # from there every window is inside the segment
+
+
+@reach.register
+def _(node: ir.Timeout) -> float:
+    return min(node.t, reach(node.child))
+
+
+@reach.register
+def _(node: ir.Parallel) -> float:
+    return max(reach(c) for c in node.children)
+
+
+def band(node: ir.Tree, sig: Signals, L: int, starts: np.ndarray) -> np.ndarray:
+    """(K, L): entry [k, d − 1] is ρ(T, [starts[k], starts[k] + d − 1]), −∞ past the trace."""
+    own = int(min(L, reach(node)))
+    return bd.extend(_band(node, sig, own, starts), L, starts, sig.n)
+
+
+@functools.singledispatch
+def _band(node: ir.Tree, sig: Signals, L: int, starts: np.ndarray) -> np.ndarray:
+    """In windows: ρ(T, [s, s + d)) reads only σ_s … σ_{s+d−1}, so the starts of one bin
+    of G share a window of G + L − 1 samples where their prefix families are forward
+    products of unit vectors: O(n·(G + L)) in all.  Where a window would not be much
+    shorter than the trace (the windows of a nested timeout) the trace is the window."""
+    n = sig.n
+    out = np.full((len(starts), L), -INF)
+    group = max(1, min(max(_GROUP, L), _BLOCK // (L + _GROUP)))
+    if n <= 2 * (group + L):
+        step = max(1, _BLOCK // (n + 1))
+        for k in range(0, len(starts), step):
+            part = starts[k:k + step]
+            out[k:k + step] = _read(forward(node, sig, unit(n, part)), part, L)
+        return out
+    order = np.argsort(starts, kind="stable")
+    bins = starts[order] // group
+    for which in np.split(order, np.flatnonzero(np.diff(bins)) + 1):
+        lo = int(starts[which[0]]) // group * group
+        hi = min(n, lo + group + L - 1)
+        local = starts[which] - lo
+        out[which] = _read(forward(node, sig.window(lo, hi), unit(hi - lo, local)), local, L)
+    return out
+
+
+def _read(R: np.ndarray, local: np.ndarray, L: int) -> np.ndarray:
+    """B[k, d − 1] = R[local[k] + d, k] (−∞ past R's end) from prefix families R."""
+    idx = local[:, None] + np.arange(1, L + 1)[None, :]
+    got = R[np.minimum(idx, R.shape[0] - 1), np.arange(len(local))[:, None]]
+    return np.where(idx < R.shape[0], got, -INF)
+
+
+@_band.register
+def _(node: ir.Leaf, sig: Signals, L: int, starts: np.ndarray) -> np.ndarray:
+    phi = node.formula
+    if L == 1 and horizon(phi) == 0:
+        return sig.signal(phi)[starts][:, None]
+    if L > _LEAF_BAND:
+        return _band.dispatch(object)(node, sig, L, starts)
+    out = np.empty((len(starts), L))
+    step = max(1, _BLOCK // (L * L))
+    d = np.arange(1, L + 1)[None, :]
+    for k in range(0, len(starts), step):         # a skewed grid over the ends they need
+        e = starts[k:k + step, None] + d - 1
+        ends = np.unique(np.minimum(e, sig.n - 1))
+        g = grid_robustness(phi, Grid.skewed(sig, ends, L))   # g[L − d, c]: [e_c − d + 1, e_c]
+        got = g[L - d, np.searchsorted(ends, np.minimum(e, sig.n - 1))]
+        out[k:k + step] = np.where(e < sig.n, got, -INF)
+    return out
+
+
+@_band.register
+def _(node: ir.Timeout, sig: Signals, L: int, starts: np.ndarray) -> np.ndarray:
+    return band(node.child, sig, L, starts)       # L ≤ t: the child's own band
+
+
+@_band.register
+def _(node: ir.Parallel, sig: Signals, L: int, starts: np.ndarray) -> np.ndarray:
+    return _mth(node, [band(c, sig, L, starts) for c in node.children])
+
+
+def _blocks(node: ir.Tree, sig: Signals, L: int, starts: np.ndarray):
+    step = max(1, _BLOCK // (8 * L))
+    for k in range(0, len(starts), step):
+        part = starts[k:k + step]
+        yield part, band(node, sig, L, part)
+
+
+def _banded(node: ir.Tree, sig: Signals) -> int | None:
+    """The node's reach when it is shorter than the trace (else its band is its table)."""
+    L = reach(node)
+    return int(L) if L < sig.n else None
+
+
+def _band_forward(node: ir.Tree, sig: Signals, D: np.ndarray, L: int) -> np.ndarray:
+    live = np.nonzero((D[:sig.n] > -INF).any(axis=1))[0]
+    return bd.forward(_blocks(node, sig, L, live), D, L)
+
+
+def _band_backward(node: ir.Tree, sig: Signals, W: np.ndarray, L: int) -> np.ndarray:
+    ends = np.nonzero((W[1:] > -INF).any(axis=1))[0]
+    starts = np.arange(int(ends[-1]) + 1 if len(ends) else 0)
+    return bd.backward(_blocks(node, sig, L, starts), W, L)
+
+
 # --------------------------------------------------------------------- par and timeout: rows
 @functools.singledispatch
 def rows(node: ir.Tree, sig: Signals, starts: np.ndarray) -> np.ndarray:
@@ -184,16 +300,16 @@ def rows(node: ir.Tree, sig: Signals, starts: np.ndarray) -> np.ndarray:
     return forward(node, sig, unit(sig.n, starts))
 
 
-@rows.register
-def _(node: ir.Parallel, sig: Signals, starts: np.ndarray) -> np.ndarray:
+@rows.register(ir.Parallel)
+@rows.register(ir.Timeout)
+def _(node: ir.Parallel | ir.Timeout, sig: Signals, starts: np.ndarray) -> np.ndarray:
+    starts = np.asarray(starts, dtype=np.int64)
+    L = _banded(node, sig)
+    if L is not None:
+        return bd.rows(band(node, sig, L, starts), starts, sig.n)
+    if isinstance(node, ir.Timeout):              # t ≥ n: every segment fits the timeout
+        return rows(node.child, sig, starts)
     return _mth(node, [rows(c, sig, starts) for c in node.children])
-
-
-@rows.register
-def _(node: ir.Timeout, sig: Signals, starts: np.ndarray) -> np.ndarray:
-    inner = rows(node.child, sig, starts)
-    ends = np.minimum(np.arange(sig.n + 1)[:, None], np.asarray(starts)[None, :] + node.t)
-    return np.take_along_axis(inner, ends, axis=0)
 
 
 def _mth(node: ir.Parallel, values: list[np.ndarray]) -> np.ndarray:
@@ -236,7 +352,8 @@ def _via_rows_backward(node: ir.Tree, sig: Signals, W: np.ndarray) -> np.ndarray
 def _(node: ir.Parallel, sig: Signals, D: np.ndarray) -> np.ndarray:
     if node.m == 1:
         return functools.reduce(np.maximum, (forward(c, sig, D) for c in node.children))
-    return _via_rows_forward(node, sig, D)
+    L = _banded(node, sig)
+    return _via_rows_forward(node, sig, D) if L is None else _band_forward(node, sig, D, L)
 
 
 @backward.register
@@ -248,14 +365,17 @@ def _(node: ir.Parallel, sig: Signals, W: np.ndarray) -> np.ndarray:
         idx, vals = pts
         cols = [backward(c, sig, unit(sig.n, idx)) for c in node.children]
         return np.minimum(_mth(node, cols), vals[None, :])
-    return _via_rows_backward(node, sig, W)
+    L = _banded(node, sig)
+    return _via_rows_backward(node, sig, W) if L is None else _band_backward(node, sig, W, L)
 
 
 @forward.register
 def _(node: ir.Timeout, sig: Signals, D: np.ndarray) -> np.ndarray:
-    return _via_rows_forward(node, sig, D)
+    L = _banded(node, sig)                        # None: t ≥ n, the timeout never cuts
+    return forward(node.child, sig, D) if L is None else _band_forward(node, sig, D, L)
 
 
 @backward.register
 def _(node: ir.Timeout, sig: Signals, W: np.ndarray) -> np.ndarray:
-    return _via_rows_backward(node, sig, W)
+    L = _banded(node, sig)
+    return backward(node.child, sig, W) if L is None else _band_backward(node, sig, W, L)
