@@ -67,7 +67,7 @@ def test_banded_products_equal_the_reference_table_products(case, sizes, data):
         sig = stl.Signals(cols, n)
         assert all_same(tr.forward(tree, sig, V), product(M, V, True)), tree
         assert all_same(tr.backward(tree, sig, V), product(M, V, False)), tree
-        starts = np.array(data.draw(st.lists(st.integers(0, n - 1), min_size=1, max_size=4,
+        starts = np.array(data.draw(st.lists(st.integers(0, n), min_size=1, max_size=4,
                                              unique=True)))
         assert all_same(tr.rows(tree, sig, starts).T, M[starts]), tree
 

@@ -62,16 +62,32 @@ class Walk:
     def __init__(self, sig: Signals, record: bool, force: dict[str, tuple] | None = None):
         self.sig, self.record, self.force = sig, record, force or {}
         self.segments: list[Segment | None] = []
+        self.offset = 0                           # of self.sig's samples in the trace's
 
     def visit(self, node: ir.Tree, b1: int, b2: int, path: str) -> float:
         """ρ(node, [b1, b2 − 1]), recording the node's segment and its children's."""
         slot = len(self.segments)
         if self.record:
             self.segments.append(None)
-        value = float(_visit(node, self, b1, b2, path))
+        value = float(self._narrowed(node, b1, b2, path))
         if self.record:
-            self.segments[slot] = Segment(node.label or path, b1, b2 - 1, value, path)
+            self.segments[slot] = Segment(node.label or path, b1 + self.offset,
+                                          b2 - 1 + self.offset, value, path)
         return value
+
+    def _narrowed(self, node: ir.Tree, b1: int, b2: int, path: str) -> float:
+        """The node on a segment of at most half the trace is walked on that segment's
+        samples alone (its value and choices read no others, LANGUAGE.md §6), so a
+        subtree under a timeout costs its segment's length, not the trace's, per level."""
+        if isinstance(node, ir.Leaf) or not 0 < 2 * (b2 - b1) <= self.sig.n or any(
+                p == path or p.startswith(path + ".") for p in self.force):
+            return _visit(node, self, b1, b2, path)
+        sig, offset = self.sig, self.offset
+        self.sig, self.offset = sig.window(b1, b2), offset + b1
+        try:
+            return _visit(node, self, 0, b2 - b1, path)
+        finally:
+            self.sig, self.offset = sig, offset
 
 
 # --------------------------------------------------------------------- the choices

@@ -59,6 +59,7 @@ class Signals:
         self._atoms: dict[ir.Formula, np.ndarray] = {}
         self._signals: dict[ir.Formula, np.ndarray] = {}
         self._checked: dict[int, ir.Formula | ir.Tree] = {}     # by id, the nodes kept
+        self.memo: dict[tuple, tuple] = {}   # small tree results (tbtc.eval.tree), node kept
 
     def _values(self, phi: ir.BoolVar | ir.Compare) -> np.ndarray:
         try:

@@ -49,6 +49,7 @@ __all__ = ["forward", "backward", "forward_incl_empty", "backward_incl_empty",
 INF = np.inf
 _BLOCK = 1 << 22
 _GROUP = 128              # starts per window of a band (each window costs (G + L)·G)
+_MEMO = 1 << 10           # products and bands up to this size are kept on the trace
 _LEAF_BAND = 64           # up to this reach a leaf's band is one skewed grid
 
 
@@ -66,15 +67,36 @@ def chain(children: tuple[ir.Tree, ...]) -> ir.Tree:
 
 
 # --------------------------------------------------------------------- products
-@functools.singledispatch
 def forward(node: ir.Tree, sig: Signals, D: np.ndarray) -> np.ndarray:
     """max_{b1 < b2} min(D[b1], ρ(T, [b1, b2−1])) for every end boundary b2."""
+    return _kept(_forward, "forward", node, sig, D)
+
+
+def backward(node: ir.Tree, sig: Signals, W: np.ndarray) -> np.ndarray:
+    """max_{b2 > b1} min(ρ(T, [b1, b2−1]), W[b2]) for every start boundary b1."""
+    return _kept(_backward, "backward", node, sig, W)
+
+
+def _kept(product, name: str, node: ir.Tree, sig: Signals, V: np.ndarray) -> np.ndarray:
+    """Small products are kept on the trace (read-only): the witness walk asks a nest of
+    timeouts on one short window for the same deeper products once per level."""
+    if V.size > _MEMO:
+        return product(node, sig, V)
+    key = (name, id(node), V.shape, V.tobytes())
+    if key not in sig.memo:
+        out = product(node, sig, V)
+        out.flags.writeable = False
+        sig.memo[key] = (node, out)
+    return sig.memo[key][1]
+
+
+@functools.singledispatch
+def _forward(node: ir.Tree, sig: Signals, D: np.ndarray) -> np.ndarray:
     raise TypeError(f"not a tree node: {type(node).__name__}")
 
 
 @functools.singledispatch
-def backward(node: ir.Tree, sig: Signals, W: np.ndarray) -> np.ndarray:
-    """max_{b2 > b1} min(ρ(T, [b1, b2−1]), W[b2]) for every start boundary b1."""
+def _backward(node: ir.Tree, sig: Signals, W: np.ndarray) -> np.ndarray:
     raise TypeError(f"not a tree node: {type(node).__name__}")
 
 
@@ -88,17 +110,17 @@ def backward_incl_empty(node: ir.Tree, sig: Signals, W: np.ndarray) -> np.ndarra
     return np.maximum(backward(node, sig, W), np.minimum(W, tree_empty(node)))
 
 
-@forward.register
+@_forward.register
 def _(node: ir.Leaf, sig: Signals, D: np.ndarray) -> np.ndarray:
     return leaf.forward(node.formula, sig, D)
 
 
-@backward.register
+@_backward.register
 def _(node: ir.Leaf, sig: Signals, W: np.ndarray) -> np.ndarray:
     return leaf.backward(node.formula, sig, W)
 
 
-@forward.register
+@_forward.register
 def _(node: ir.Sequence, sig: Signals, D: np.ndarray) -> np.ndarray:
     *init, last = node.children
     for child in init:
@@ -106,7 +128,7 @@ def _(node: ir.Sequence, sig: Signals, D: np.ndarray) -> np.ndarray:
     return forward_incl_empty(last, sig, D)
 
 
-@backward.register
+@_backward.register
 def _(node: ir.Sequence, sig: Signals, W: np.ndarray) -> np.ndarray:
     *init, last = node.children
     W = backward_incl_empty(last, sig, W)
@@ -115,13 +137,13 @@ def _(node: ir.Sequence, sig: Signals, W: np.ndarray) -> np.ndarray:
     return W
 
 
-@forward.register
+@_forward.register
 def _(node: ir.Fallback, sig: Signals, D: np.ndarray) -> np.ndarray:
     start = np.maximum.accumulate(D, axis=0)      # any start at or after the segment's
     return functools.reduce(np.maximum, (forward(c, sig, start) for c in node.children))
 
 
-@backward.register
+@_backward.register
 def _(node: ir.Fallback, sig: Signals, W: np.ndarray) -> np.ndarray:
     best = functools.reduce(np.maximum, (backward(c, sig, W) for c in node.children))
     return np.maximum.accumulate(best[::-1], axis=0)[::-1]
@@ -170,12 +192,12 @@ def _iterate(step, node: ir.Repeat, sig: Signals, V: np.ndarray) -> np.ndarray:
     return acc if acc is not None else np.full(V.shape, -INF)
 
 
-@forward.register
+@_forward.register
 def _(node: ir.Repeat, sig: Signals, D: np.ndarray) -> np.ndarray:
     return _iterate(forward, node, sig, D)
 
 
-@backward.register
+@_backward.register
 def _(node: ir.Repeat, sig: Signals, W: np.ndarray) -> np.ndarray:
     return _iterate(backward, node, sig, W)
 
@@ -204,8 +226,18 @@ def _(node: ir.Parallel) -> float:
 
 def band(node: ir.Tree, sig: Signals, L: int, starts: np.ndarray) -> np.ndarray:
     """(K, L): entry [k, d − 1] is ρ(T, [starts[k], starts[k] + d − 1]), −∞ past the trace."""
+    inside = starts < sig.n
+    if not inside.all():                          # a start at n has no non-empty segment
+        out = np.full((len(starts), L), -INF)
+        out[inside] = band(node, sig, L, starts[inside])
+        return out
     own = int(min(L, reach(node)))
-    return bd.extend(_band(node, sig, own, starts), L, starts, sig.n)
+    if len(starts) * own > _MEMO:
+        return bd.extend(_band(node, sig, own, starts), L, starts, sig.n)
+    key = (id(node), own, starts.tobytes())       # small: a window's, asked once per level
+    if key not in sig.memo:                       # of a nest of timeouts in the walk
+        sig.memo[key] = (node, _band(node, sig, own, starts))
+    return bd.extend(sig.memo[key][1], L, starts, sig.n)
 
 
 @functools.singledispatch
@@ -348,7 +380,7 @@ def _via_rows_backward(node: ir.Tree, sig: Signals, W: np.ndarray) -> np.ndarray
     return out
 
 
-@forward.register
+@_forward.register
 def _(node: ir.Parallel, sig: Signals, D: np.ndarray) -> np.ndarray:
     if node.m == 1:
         return functools.reduce(np.maximum, (forward(c, sig, D) for c in node.children))
@@ -356,7 +388,7 @@ def _(node: ir.Parallel, sig: Signals, D: np.ndarray) -> np.ndarray:
     return _via_rows_forward(node, sig, D) if L is None else _band_forward(node, sig, D, L)
 
 
-@backward.register
+@_backward.register
 def _(node: ir.Parallel, sig: Signals, W: np.ndarray) -> np.ndarray:
     if node.m == 1:
         return functools.reduce(np.maximum, (backward(c, sig, W) for c in node.children))
@@ -369,13 +401,13 @@ def _(node: ir.Parallel, sig: Signals, W: np.ndarray) -> np.ndarray:
     return _via_rows_backward(node, sig, W) if L is None else _band_backward(node, sig, W, L)
 
 
-@forward.register
+@_forward.register
 def _(node: ir.Timeout, sig: Signals, D: np.ndarray) -> np.ndarray:
     L = _banded(node, sig)                        # None: t ≥ n, the timeout never cuts
     return forward(node.child, sig, D) if L is None else _band_forward(node, sig, D, L)
 
 
-@backward.register
+@_backward.register
 def _(node: ir.Timeout, sig: Signals, W: np.ndarray) -> np.ndarray:
     L = _banded(node, sig)
     return backward(node.child, sig, W) if L is None else _band_backward(node, sig, W, L)
