@@ -24,7 +24,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from tbtc import ir  # noqa: E402
 from tbtc.eval import offline, stl  # noqa: E402
-from tbtc.eval.tree import empty  # noqa: E402
+from tbtc.semantics import tree_empty as empty  # noqa: E402
 
 INF = math.inf
 V = ir.Var
@@ -251,6 +251,33 @@ def bench_tbt(sizes: list[int], large: list[int]) -> tuple[list[tuple], list[tup
     return rows, big
 
 
+# --------------------------------------------------------------------- timeouts on long traces
+def timeout_specs() -> list[tuple[str, ir.Tree]]:
+    x = V("x")
+    gt = lambda c: leaf(cmp(">", x, num(c)))          # noqa: E731
+    lt = lambda c: leaf(cmp("<", x, num(c)))          # noqa: E731
+    return [("fallback(x > 2, timeout[3](x > 0))", ir.Fallback((gt(2), ir.Timeout(3, gt(0))))),
+            ("fallback(x > 2, timeout[5](seq(x > 0, x < 1)))",
+             ir.Fallback((gt(2), ir.Timeout(5, ir.Sequence((gt(0), lt(1))))))),
+            ("seq(x > −1, par[2](timeout[4](x > 0), timeout[6](x < 2), x < 3))",
+             ir.Sequence((gt(-1), ir.Parallel(2, (ir.Timeout(4, gt(0)), ir.Timeout(6, lt(2)),
+                                                  lt(3))))))]
+
+
+def bench_timeout(sizes: list[int]) -> list[tuple]:
+    """ρ + segmentation per sample; a timeout[t] costs O(n·t), so the ratio stays near 1."""
+    rows = []
+    for name, tree in timeout_specs():
+        first = None
+        for n in sizes:
+            cols = {"x": np.sin(np.arange(n) / 50.0) * 3}
+            res, t = cpu(lambda: offline.evaluate(tree, cols, segments=True))
+            per = t / n
+            first = first or per
+            rows.append((name, n, t, per * 1e6, per / first, res.robustness))
+    return rows
+
+
 # --------------------------------------------------------------------- output
 def fmt(v, spec=".3f"):
     return "—" if v is None else format(v, spec)
@@ -263,6 +290,7 @@ def main() -> None:
     stl_sizes = [1000, 10000] if args.quick else [1000, 10000, 100000, 1000000]
     tbt_sizes = [100, 250] if args.quick else [250, 500, 1000, 2000]
     tbt_large = [2000] if args.quick else [10000, 100000]
+    timeout_sizes = [1000, 10000] if args.quick else [1000, 10000, 100000]
 
     print("## STL: tbtc robustness signal vs RTAMT offline discrete-time (CPU time)\n")
     print("| formula | n | RTAMT / tbtc | tbtc s | RTAMT s | check |")
@@ -283,6 +311,11 @@ def main() -> None:
     print("|---|---:|---:|---:|---:|---:|")
     for name, n, t_ours, peak, t_seg, value in big:
         print(f"| {name} | {n:.0e} | {t_ours:.3f} | {peak:.1f} | {t_seg:.3f} | {value:.4g} |")
+    print("\n## TBT: timeouts on long traces (ρ + segmentation, CPU time)\n")
+    print("| spec | n | s | µs / sample | per-sample cost / at the first n | ρ |")
+    print("|---|---:|---:|---:|---:|---:|")
+    for name, n, t, per, ratio, value in bench_timeout(timeout_sizes):
+        print(f"| `{name}` | {n:.0e} | {t:.4f} | {per:.2f} | {ratio:.2f} | {value:.4g} |")
     rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     print(f"\nprocess max RSS: {rss:.0f} MiB")
 

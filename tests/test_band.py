@@ -26,14 +26,14 @@ SIZES = st.fixed_dictionaries({"_GROUP": st.sampled_from([1, 2, 5, 128]),
 
 @contextlib.contextmanager
 def window_sizes(sizes: dict[str, int]):
-    old = {k: getattr(tr, k) for k in sizes}
-    for k, v in sizes.items():
-        setattr(tr, k, v)
+    old = [(m, k, getattr(m, k)) for m in (tr, bd) for k in sizes if hasattr(m, k)]
+    for m, k, _ in old:
+        setattr(m, k, sizes[k])
     try:
         yield
     finally:
-        for k, v in old.items():
-            setattr(tr, k, v)
+        for m, k, v in old:
+            setattr(m, k, v)
 
 
 def short(sub: st.SearchStrategy[ir.Tree]) -> st.SearchStrategy[ir.Tree]:
@@ -88,11 +88,11 @@ def test_banded_robustness_and_segments_equal_the_reference(case, sizes):
 def test_reach_of_timeouts_par_and_bounded_leaves():
     x = ir.Compare(ir.Cmp.GT, ir.Var("x"), ir.Num(0.0))
     leaf = ir.Leaf(ir.Always(0, 4, x))
-    assert tr.reach(leaf) == 5
-    assert tr.reach(ir.Timeout(3, leaf)) == 3
-    assert tr.reach(ir.Parallel(2, (ir.Timeout(3, leaf), ir.Timeout(7, leaf)))) == 5
-    assert tr.reach(ir.Timeout(3, ir.Sequence((leaf, leaf)))) == 3
-    assert tr.reach(ir.Sequence((leaf, leaf))) == np.inf
+    assert bd.reach(leaf) == 5
+    assert bd.reach(ir.Timeout(3, leaf)) == 3
+    assert bd.reach(ir.Parallel(2, (ir.Timeout(3, leaf), ir.Timeout(7, leaf)))) == 5
+    assert bd.reach(ir.Timeout(3, ir.Sequence((leaf, leaf)))) == 3
+    assert bd.reach(ir.Sequence((leaf, leaf))) == np.inf
 
 
 def test_band_rows_repeat_the_last_column_past_the_reach():

@@ -16,16 +16,55 @@ T[s, ·] for given starts, what par[M] combines) are read off the band the same 
 """
 from __future__ import annotations
 
+import functools
 from collections.abc import Iterable
 
 import numpy as np
 
+from tbtc import ir
+from tbtc.eval.stl import Grid, Signals, grid_robustness, horizon
 from tbtc.eval.windows import revcummax
 
-__all__ = ["forward", "backward", "rows", "extend"]
+__all__ = ["reach", "leaf_band", "forward", "backward", "rows", "extend"]
 
 INF = np.inf
+_BLOCK = 1 << 22
 Blocks = Iterable[tuple[np.ndarray, np.ndarray]]     # (starts, band at those starts)
+
+
+@functools.singledispatch
+def reach(node: ir.Tree) -> float:
+    """L with ρ(T, [s, s + d)) = ρ(T, [s, s + L)) for every d ≥ L (see the module docstring)."""
+    return INF
+
+
+@reach.register
+def _(node: ir.Leaf) -> float:
+    return horizon(node.formula) + 1          # from there every window is inside the segment
+
+
+@reach.register
+def _(node: ir.Timeout) -> float:
+    return min(node.t, reach(node.child))
+
+
+@reach.register
+def _(node: ir.Parallel) -> float:
+    return max(reach(c) for c in node.children)
+
+
+def leaf_band(phi: ir.Formula, sig: Signals, L: int, starts: np.ndarray) -> np.ndarray:
+    """(K, L): [k, d − 1] = ρ(φ, σ^{[s_k, s_k + d − 1]}) from skewed grids over the ends."""
+    out = np.empty((len(starts), L))
+    step = max(1, _BLOCK // (L * L))
+    d = np.arange(1, L + 1)[None, :]
+    for k in range(0, len(starts), step):         # a skewed grid over the ends they need
+        e = starts[k:k + step, None] + d - 1
+        ends = np.unique(np.minimum(e, sig.n - 1))
+        g = grid_robustness(phi, Grid.skewed(sig, ends, L))   # g[L − d, c]: [e_c − d + 1, e_c]
+        got = g[L - d, np.searchsorted(ends, np.minimum(e, sig.n - 1))]
+        out[k:k + step] = np.where(e < sig.n, got, -INF)
+    return out
 
 
 def forward(blocks: Blocks, D: np.ndarray, L: int) -> np.ndarray:

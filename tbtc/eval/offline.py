@@ -21,14 +21,17 @@ leaf, F[a,∞) ψ / G[a,∞) ψ, ψ bnd   O(n·H) (+ an O(n) max-min scan for G)
 leaf, other unbounded nesting      O(n²) (the table in blocks of ends)
 seq, fallback, repeat[a,b], par[1] sum of the children's (repeat: × the counts
                                    tried, stopping when no count can improve)
-par[M>1], timeout, single segment  the children's prefix families
-par[M>1], timeout, free start      O(n) child prefix families (max-min product)
-witness segmentation               the same products along the witness path
+timeout[t], par[M] of reach L < n  the band: ρ on segments of length ≤ L,
+                                   O(n·(G + L)) per node below (G = 128)
+par[M>1] over an unbounded child   O(n) child prefix families (max-min product)
+witness segmentation               the same products along the witness path,
+                                   on a segment's samples once it is short
 =================================  =========================================
 
-So the usual specs (leaves of small horizon, no par[M>1]/timeout under a free
-start) cost O(|T|·n·H) and O(n·H) memory; the worst case is O(|T|·n²·H)
-time with memory bounded by blocks (never an n × n table per node).
+So the usual specs (leaves of small horizon, timeouts, no par[M>1] over an
+unbounded child under a free start) cost O(|T|·n·(H + t)) and O(n·H) memory;
+the worst case is O(|T|·n²·H) time with memory bounded by blocks (never an
+n × n table per node).
 
 Segmentation and alternatives: see :mod:`tbtc.eval.segments` for the labels.
 ``alternatives=K`` returns the K next-best segmentations: the witness walk

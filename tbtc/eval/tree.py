@@ -20,16 +20,20 @@ never build a table:
 * repeat[a,b]:  F_k = forward(T, F_{k−1}), the max of F_k over k ∈ [max(a,1), b],
   stopped as soon as F_k ≤ max_{j<k} F_j everywhere (then no later k can raise it).
 * par[1]:       max_j of the children's products.
-* par[M], M > 1, and timeout are not distributive: their rows T[s, ·] are
-  computed directly (par: the M-th largest of the children's rows; timeout:
-  the child's row read at min(b2, s + t)) and a general vector is combined
-  with rows of all its finite starts in blocks — O(n) rows of the child, the
-  general max-min product, with O(n · block) memory.
+* par[M], M > 1, and timeout are not distributive, but timeout[t] has *reach*
+  ≤ t — its value on [s, s + d) no longer changes for d ≥ t — and par[M] the
+  largest of its children's (a bounded leaf: H + 1).  A node of reach L < n is
+  multiplied through its band, ρ on the segments of length ≤ L
+  (:mod:`tbtc.eval.band`), which a subtree gives in windows of G + L − 1 samples
+  (a segment reads only its own samples); timeout[t] with t ≥ n is its child.
+  Only par[M] over a child of unbounded reach still combines the rows of its
+  finite starts in blocks — O(n) rows of the children, O(n · block) memory.
 
 Cost: a node costs the sum of its children's products, so a tree of leaves of
-horizon ≤ H costs O(|T| · n · H) per query when it has no par[M > 1] or
-timeout under a context with a free start, and O(|T| · n² · H) otherwise;
-leaves with nested unbounded operators cost O(n²) per product.
+horizon ≤ H costs O(|T| · n · H) per query, with timeout[t] O(n · (G + t)) per
+node below it (G = ``_GROUP``), and O(|T| · n² · H) only for par[M > 1] over an
+unbounded child under a context with a free start; leaves with nested unbounded
+operators cost O(n²) per product.
 """
 from __future__ import annotations
 
@@ -40,11 +44,11 @@ import numpy as np
 from tbtc import ir
 from tbtc.eval import band as bd
 from tbtc.eval import leaf
-from tbtc.eval.stl import Grid, Signals, grid_robustness, horizon
+from tbtc.eval.stl import Signals, horizon
 from tbtc.semantics import tree_empty
 
 __all__ = ["forward", "backward", "forward_incl_empty", "backward_incl_empty",
-           "rows", "reach", "band", "unit", "chain"]
+           "rows", "band", "unit", "chain"]
 
 INF = np.inf
 _BLOCK = 1 << 22
@@ -203,27 +207,6 @@ def _(node: ir.Repeat, sig: Signals, W: np.ndarray) -> np.ndarray:
 
 
 # --------------------------------------------------------------------- reach and bands
-@functools.singledispatch
-def reach(node: ir.Tree) -> float:
-    """L with ρ(T, [s, s + d)) = ρ(T, [s, s + L)) for every d ≥ L (:mod:`tbtc.eval.band`)."""
-    return INF
-
-
-@reach.register
-def _(node: ir.Leaf) -> float:
-    return horizon(node.formula) + 1          # from there every window is inside the segment
-
-
-@reach.register
-def _(node: ir.Timeout) -> float:
-    return min(node.t, reach(node.child))
-
-
-@reach.register
-def _(node: ir.Parallel) -> float:
-    return max(reach(c) for c in node.children)
-
-
 def band(node: ir.Tree, sig: Signals, L: int, starts: np.ndarray) -> np.ndarray:
     """(K, L): entry [k, d − 1] is ρ(T, [starts[k], starts[k] + d − 1]), −∞ past the trace."""
     inside = starts < sig.n
@@ -231,7 +214,7 @@ def band(node: ir.Tree, sig: Signals, L: int, starts: np.ndarray) -> np.ndarray:
         out = np.full((len(starts), L), -INF)
         out[inside] = band(node, sig, L, starts[inside])
         return out
-    own = int(min(L, reach(node)))
+    own = int(min(L, bd.reach(node)))
     if len(starts) * own > _MEMO:
         return bd.extend(_band(node, sig, own, starts), L, starts, sig.n)
     key = (id(node), own, starts.tobytes())       # small: a window's, asked once per level
@@ -279,16 +262,7 @@ def _(node: ir.Leaf, sig: Signals, L: int, starts: np.ndarray) -> np.ndarray:
         return sig.signal(phi)[starts][:, None]
     if L > _LEAF_BAND:
         return _band.dispatch(object)(node, sig, L, starts)
-    out = np.empty((len(starts), L))
-    step = max(1, _BLOCK // (L * L))
-    d = np.arange(1, L + 1)[None, :]
-    for k in range(0, len(starts), step):         # a skewed grid over the ends they need
-        e = starts[k:k + step, None] + d - 1
-        ends = np.unique(np.minimum(e, sig.n - 1))
-        g = grid_robustness(phi, Grid.skewed(sig, ends, L))   # g[L − d, c]: [e_c − d + 1, e_c]
-        got = g[L - d, np.searchsorted(ends, np.minimum(e, sig.n - 1))]
-        out[k:k + step] = np.where(e < sig.n, got, -INF)
-    return out
+    return bd.leaf_band(phi, sig, L, starts)
 
 
 @_band.register
@@ -310,7 +284,7 @@ def _blocks(node: ir.Tree, sig: Signals, L: int, starts: np.ndarray):
 
 def _banded(node: ir.Tree, sig: Signals) -> int | None:
     """The node's reach when it is shorter than the trace (else its band is its table)."""
-    L = reach(node)
+    L = bd.reach(node)
     return int(L) if L < sig.n else None
 
 
