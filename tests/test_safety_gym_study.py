@@ -134,3 +134,15 @@ def test_binned_success_carries_the_last_rate_over_empty_bins():
     ends, rates = report.binned_success(curve, 400, bins=4)
     assert ends.tolist() == [100.0, 200.0, 300.0, 400.0]
     assert rates.tolist() == [0.5, 0.5, 0.5, 0.5]
+
+
+def test_without_its_environment_the_study_says_so_before_starting_a_job(tmp_path, capsys):
+    import importlib.util
+
+    from examples.safety_gym import cli
+    if importlib.util.find_spec("safety_gymnasium") is not None:
+        pytest.skip("safety_gymnasium is installed here: the study would run")
+    assert cli.main(["single", "--quick", "--out", str(tmp_path / "out")]) == 2
+    err = capsys.readouterr().err
+    assert "./run sg-setup" in err and "Traceback" not in err
+    assert not (tmp_path / "out").exists()

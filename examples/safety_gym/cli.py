@@ -45,5 +45,12 @@ def main(argv: list[str] | None = None) -> int:
             setattr(cfg, name, getattr(a, name))
     if cfg.seeds < 1 or cfg.jobs < 1 or cfg.steps < 1:
         ap.error("--seeds, --steps and --jobs are whole numbers >= 1")
+    missing = [m for m in ("safety_gymnasium", "mujoco", "stable_baselines3")
+               if importlib.util.find_spec(m) is None]
+    if missing:                      # before any job starts: one message, no job tracebacks
+        print(f"python -m examples.safety_gym: error: {', '.join(missing)} not installed in "
+              f"this Python ({sys.executable}); the experiment has its own environment: "
+              "./run sg-setup, then ./run sg-single", file=sys.stderr)
+        return 2
     cfg.out = cfg.out.resolve()
     return run(cfg, "python -m examples.safety_gym " + " ".join(argv), safe_ppo_available())
