@@ -25,6 +25,7 @@ from collections.abc import Iterable
 from tbtc import ir
 from tbtc.dag import children, walk
 from tbtc.errors import Diagnostic, TbtCheckError
+from tbtc.semantics import tree_children
 
 __all__ = ["MAX_DEPTH", "MAX_NODES", "MAX_TREE_NODES", "too_large", "check_tree_size",
            "syntax_depth", "refuse_for_target", "refuse_code_depth", "refuse_long_messages",
@@ -69,22 +70,13 @@ def expanded_tree_size(tree: ir.Tree) -> int:
         node, done = stack.pop()
         if id(node) in size:
             continue
-        kids = _tree_children(node)
+        kids = tree_children(node)
         if done:
             size[id(node)] = 1 + sum(size[id(k)] for k in kids)
         else:
             stack.append((node, True))
             stack.extend((k, False) for k in kids if id(k) not in size)
     return size[id(tree)]
-
-
-def _tree_children(node: ir.Tree) -> tuple[ir.Tree, ...]:
-    match node:
-        case ir.Sequence(children=kids) | ir.Fallback(children=kids) | ir.Parallel(children=kids):
-            return kids
-        case ir.Timeout(child=kid) | ir.Repeat(child=kid):
-            return (kid,)
-    return ()
 
 
 def syntax_depth(root: object) -> tuple[int, object]:

@@ -35,7 +35,7 @@ from tbtc.dag import node_fact
 
 __all__ = ["Predicate", "PREDICATES", "predicate", "Combine", "IDENTITY", "FormulaRule",
            "FORMULAS", "DUAL", "TREES", "empty_robustness", "horizon", "formula_children",
-           "tree_empty"]
+           "tree_empty", "tree_children"]
 
 INF = math.inf
 V = TypeVar("V")
@@ -186,7 +186,8 @@ TREES: dict[type, Callable[[ir.Tree, tuple[float, ...]], float]] = {
 """ρ(T, ∅) of each tree operator from its children's."""
 
 
-def _tree_children(node: ir.Tree) -> tuple[ir.Tree, ...]:
+def tree_children(node: ir.Tree) -> tuple[ir.Tree, ...]:
+    """The tree operands of a tree node (a leaf has none: its formula is not a tree)."""
     match node:
         case ir.Sequence(children=k) | ir.Fallback(children=k) | ir.Parallel(children=k):
             return k
@@ -201,4 +202,4 @@ def tree_empty(node: ir.Tree) -> float:
     rule = TREES.get(type(node))
     if rule is None:
         raise TypeError(f"not a tree node: {type(node).__name__}")
-    return rule(node, tuple(tree_empty(c) for c in _tree_children(node)))
+    return rule(node, tuple(tree_empty(c) for c in tree_children(node)))

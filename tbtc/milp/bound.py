@@ -38,6 +38,7 @@ from tbtc.milp.automaton import TooLarge, TreeAutomaton, atoms_of
 from tbtc.milp.encode_stl import atom_rho
 from tbtc.milp.finite import propositional_values
 from tbtc.passes import signals_of
+from tbtc.semantics import tree_children
 
 __all__ = ["separable_bound", "unsatisfiable_part", "describe_node", "Bound", "MAX_ATOMS",
            "MAX_TERMS"]
@@ -267,15 +268,6 @@ def separable_bound(tree: ir.Tree, decls: Mapping[str, ir.SignalDecl],
 
 
 
-def _kids(node: ir.Tree) -> tuple[ir.Tree, ...]:
-    match node:
-        case ir.Sequence(children=k) | ir.Fallback(children=k) | ir.Parallel(children=k):
-            return k
-        case ir.Timeout(child=c) | ir.Repeat(child=c):
-            return (c,)
-    return ()
-
-
 def unsatisfiable_part(tree: ir.Tree, decls: Mapping[str, ir.SignalDecl],
                        columns: Mapping[str, np.ndarray], governed: tuple[str, ...],
                        level: float, deadline: float | None = None) -> ir.Tree:
@@ -284,7 +276,7 @@ def unsatisfiable_part(tree: ir.Tree, decls: Mapping[str, ir.SignalDecl],
     part that no trace within the bounds can satisfy."""
     node = tree
     while True:
-        for kid in _kids(node):
+        for kid in tree_children(node):
             b = separable_bound(kid, decls, columns, governed, "l1", level, True, deadline)
             if b is not None and b.value == np.inf:
                 node = kid
