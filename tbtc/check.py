@@ -26,7 +26,7 @@ import math
 import os
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Iterable, Iterator, Mapping
+from typing import Callable, Iterable, Iterator, Mapping
 
 from tbtc import ir
 from tbtc.errors import Diagnostic, TbtCheckError, TbtError, UsageError
@@ -38,7 +38,7 @@ from tbtc.elaborate import Elaborator, Fail, Symbol, suggest
 from tbtc.limits import check_tree_size
 
 __all__ = ["check_text", "check_file", "check_module", "read_spec", "search_roots",
-           "MAX_SPEC_BYTES", "MAX_IMPORT_DEPTH"]
+           "resolve_import", "MAX_SPEC_BYTES", "MAX_IMPORT_DEPTH"]
 
 
 MAX_SPEC_BYTES = 4 << 20          # a spec file, top-level or imported
@@ -105,6 +105,12 @@ def _resolve(written: str, folder: Path, roots: tuple[Path, ...]) -> Path | str:
     if outside:
         return "it is outside the spec's folder and the include folders"
     return "no such file"
+
+
+def resolve_import(written: str, folder: Path, roots: tuple[Path, ...]) -> Path | str:
+    """Where ``import "written"`` in a file of ``folder`` reads, as the check does, or why
+    it reads nothing (the language server follows imports with it)."""
+    return _resolve(written, folder, roots)
 
 
 def _read_import(stmt: A.Import, target: Path, prog: _Program) -> str | None:
@@ -191,11 +197,14 @@ def _shown_path(path: Path) -> str:
 def check_module(module: A.Module, params: Mapping[str, float] | None = None,
                  base: Path | None = None, sources: Mapping[str, str] | None = None,
                  path: Path | None = None,
-                 include: Iterable[str | os.PathLike[str]] = ()) -> ir.Spec:
+                 include: Iterable[str | os.PathLike[str]] = (),
+                 observe: Callable[[Elaborator], None] | None = None) -> ir.Spec:
     """Lower a parsed module (and everything it imports) to a checked :class:`ir.Spec`.
 
     Imports may read inside ``base`` (default: the current folder) and the ``include``
-    folders only.
+    folders only.  ``observe`` is given the elaborator once every statement is lowered,
+    also when some failed (the language server reads folded numbers, the kinds of lets
+    and the trees from it).
     """
     prog = _Program(sources=dict(sources or {}))
     base = base if base is not None else Path.cwd()
@@ -203,10 +212,11 @@ def check_module(module: A.Module, params: Mapping[str, float] | None = None,
     top = Path(os.path.realpath(path)) if path is not None else roots[0] / "<string>"
     _splice(module, top, prog, roots)
     with paused_gc():        # it builds acyclic IR; the collector's passes were a quarter
-        return _lower(prog, dict(params or {}), module.file)
+        return _lower(prog, dict(params or {}), module.file, observe)
 
 
-def _lower(prog: _Program, overrides: dict[str, float], file: str) -> ir.Spec:
+def _lower(prog: _Program, overrides: dict[str, float], file: str,
+           observe: Callable[[Elaborator], None] | None = None) -> ir.Spec:
     diags = prog.diags
     symbols: dict[str, Symbol] = {}
     refused: set[str] = set()
@@ -255,6 +265,8 @@ def _lower(prog: _Program, overrides: dict[str, float], file: str) -> ir.Spec:
                 elab.failed.add(stmt.name)
             if fail.diag is not None and fail.diag not in diags:
                 diags.append(fail.diag)
+    if observe is not None:
+        observe(elab)
     if diags:
         err = TbtCheckError(diags)
         err.sources = prog.sources  # type: ignore[attr-defined]

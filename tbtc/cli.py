@@ -141,6 +141,23 @@ def cmd_fmt(args) -> int:
     return status
 
 
+# ------------------------------------------------------------------ lsp
+_LSP_DEPENDENCIES = ("pygls", "lsprotocol", "cattrs", "attrs")
+
+
+def cmd_lsp(args) -> int:
+    try:
+        # the server's module loads pygls and lsprotocol (~0.3 s, optional): only `tbtc lsp`
+        from tbtc.lsp.server import serve
+    except ImportError as err:
+        if (err.name or "").split(".")[0] not in _LSP_DEPENDENCIES:
+            raise
+        raise UsageError(f"`tbtc lsp` needs pygls and lsprotocol, and {err.name} is not "
+                         "installed", None, "install the language server's extra: "
+                         "pip install 'tbtc[lsp]'") from None
+    return serve()
+
+
 # ------------------------------------------------------------------ eval
 def _num(v: float):
     if math.isinf(v):
@@ -398,6 +415,9 @@ def _build() -> argparse.ArgumentParser:
     c.add_argument("--model", metavar="MODEL", help="dynamics model (mps, lp), as for repair")
     _search_path(c)
     c.set_defaults(func=cmd_compile)
+
+    s = _command(sub, "lsp", "run the language server on stdin/stdout (for editors)")
+    s.set_defaults(func=cmd_lsp)
     return p
 
 

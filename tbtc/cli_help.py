@@ -137,6 +137,10 @@ DESCRIPTIONS = {
                "robustness(trace) and a Monitor, numpy only), a gymnasium reward wrapper "
                "(gym), the checked IR as JSON (json), or the robustness-maximising MILP over "
                "--length steps under --model (mps, lp) for any solver.",
+    "lsp": "Run the language server on stdin/stdout, for an editor to start (diagnostics, "
+           "hover, go to definition, references, rename, formatting, completion, symbols, "
+           "semantic tokens; editors/vscode/README.md). Imports may also read the folders "
+           "of TBT_PATH. Needs the lsp extra: pip install 'tbtc[lsp]'.",
 }
 
 EPILOGS = {

@@ -26,7 +26,10 @@ PACKAGE = Path(__file__).resolve().parents[1] / "tbtc"
 ALLOWED_CIRCLES: list[frozenset[str]] = []
 
 # Function-local own imports that stay lazy on purpose: (module, imported module, why).
-ALLOWED_LOCAL: list[tuple[str, str, str]] = []
+ALLOWED_LOCAL: list[tuple[str, str, str]] = [
+    ("tbtc.cli", "tbtc.lsp.server", "it imports pygls and lsprotocol, optional and slow to "
+     "load: only `tbtc lsp` loads them"),
+]
 
 
 @dataclass(frozen=True)
@@ -197,7 +200,7 @@ def test_the_ir_is_data_and_imports_only_its_errors() -> None:
 # the application layer and the backends, which neither the front end nor a backend's
 # evaluator may reach (each backend may use the evaluators below it)
 APPLICATION = ("tbtc.api", "tbtc.cli", "tbtc.cli_help", "tbtc.repair_cli", "tbtc.file_runner",
-               "tbtc.model_syntax", "tbtc.models", "tbtc.exit_status")
+               "tbtc.model_syntax", "tbtc.models", "tbtc.exit_status", "tbtc.lsp")
 BACKENDS = ("tbtc.eval", "tbtc.online", "tbtc.milp", "tbtc.rl", "tbtc.codegen")
 
 

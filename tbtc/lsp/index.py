@@ -1,0 +1,243 @@
+"""What the language server knows of one .tbt file: its tokens, its definitions and every
+occurrence of a name, with positions as an editor counts them.
+
+Nothing here needs pygls: the server (:mod:`tbtc.lsp.server`) only translates these
+plain values into protocol messages.  Positions inside this package are tbtc's (1-based
+line and column, columns in characters, an end column one past the last character);
+:class:`Source` converts them to the protocol's (0-based, columns in UTF-16 code units).
+"""
+from __future__ import annotations
+
+import re
+from dataclasses import dataclass, field, fields
+from pathlib import Path
+
+from tbtc.span import Span
+from tbtc.syntax import ast as A
+from tbtc.syntax.fastparse import KEYWORDS
+
+__all__ = ["Source", "Token", "tokens", "Def", "Occurrence", "FileIndex", "index_module",
+           "OPERATOR_KEYWORDS", "FUTURE_KEYWORDS", "word_at"]
+
+# keywords that other branches are adding to the grammar (past time, quantifiers,
+# release): highlighted and completed already, and harmless while the parser lacks them
+FUTURE_KEYWORDS = frozenset("Y O H S previous once historically since period all any sum "
+                            "release R".split())
+OPERATOR_KEYWORDS = frozenset(KEYWORDS - {"import", "signal", "const", "param", "let", "tbt",
+                                          "real", "int", "bool"}) | FUTURE_KEYWORDS
+
+_TOKEN = re.compile(
+    r"(?P<comment>#[^\n]*)|(?P<string>\"[^\"\n]*\")"
+    r"|(?P<number>(?:\d+\.\d*|\.\d+|\d+)(?:[eE][+-]?\d+)?)"
+    r"|(?P<name>[A-Za-z_][A-Za-z0-9_]*)"
+    r"|(?P<operator><->|->|<=|>=|==|!=|[-+*/^<>!&|])"
+    r"|(?P<punct>[()\[\],;:=])|(?P<ws>[ \t\f\r\n]+)|(?P<other>.)")
+_WORD = re.compile(r"[A-Za-z_][A-Za-z0-9_]*")
+
+
+class Source:
+    """A file's text, cut into lines, and the conversion of its positions to the protocol's."""
+
+    def __init__(self, text: str) -> None:
+        self.text = text
+        self.lines = text.split("\n")
+
+    def line(self, line: int) -> str:
+        return self.lines[line - 1] if 1 <= line <= len(self.lines) else ""
+
+    def to_lsp(self, line: int, column: int) -> tuple[int, int]:
+        """tbtc's (line, column) to the protocol's (line, UTF-16 character)."""
+        text = self.line(line)
+        head = text[:max(column - 1, 0)]
+        units = len(head) if head.isascii() else len(head.encode("utf-16-le")) // 2
+        return max(line - 1, 0), units
+
+    def from_lsp(self, line: int, character: int) -> tuple[int, int]:
+        """The protocol's (line, UTF-16 character) to tbtc's (line, column)."""
+        text = self.line(line + 1)
+        if text.isascii():
+            return line + 1, min(character, len(text)) + 1
+        units = 0
+        for i, ch in enumerate(text):
+            if units >= character:
+                return line + 1, i + 1
+            units += 2 if ord(ch) > 0xFFFF else 1
+        return line + 1, len(text) + 1
+
+    def span_range(self, span: Span | None) -> tuple[tuple[int, int], tuple[int, int]]:
+        """A span as the protocol's (start, end); a span without an end covers its word."""
+        if span is None:
+            return (0, 0), (0, 0)
+        start = self.to_lsp(span.line, span.column)
+        if span.end_line and (span.end_line, span.end_column) > (span.line, span.column):
+            return start, self.to_lsp(span.end_line, span.end_column)
+        word = _WORD.match(self.line(span.line), max(span.column - 1, 0))
+        width = word.end() - word.start() if word else 1
+        return start, self.to_lsp(span.line, span.column + width)
+
+
+@dataclass(frozen=True, slots=True)
+class Token:
+    kind: str            # comment, string, number, name, operator, punct
+    text: str
+    line: int
+    column: int
+
+
+def tokens(text: str) -> list[Token]:
+    """Every token but white space, at tbtc positions (a token never spans lines)."""
+    out: list[Token] = []
+    line, line_start = 1, 0
+    for m in _TOKEN.finditer(text):
+        kind = m.lastgroup or "other"
+        if kind == "ws":
+            newlines = m.group().count("\n")
+            if newlines:
+                line += newlines
+                line_start = m.start() + m.group().rindex("\n") + 1
+            continue
+        out.append(Token(kind, m.group(), line, m.start() - line_start + 1))
+    return out
+
+
+def word_at(source: Source, line: int, column: int) -> tuple[str, int] | None:
+    """The name or keyword under (or just before) the cursor, and the column it starts at."""
+    text = source.line(line)
+    for m in _WORD.finditer(text):
+        if m.start() + 1 <= column <= m.end() + 1:
+            return m.group(), m.start() + 1
+    return None
+
+
+@dataclass(frozen=True, slots=True)
+class Def:
+    """A definition: a signal, const, param, let, tbt, or a macro's formal parameter."""
+
+    name: str
+    kind: str            # signal, const, param, let, tbt, formal
+    span: Span           # of the name
+    stmt: A.Stmt
+    owner: str | None = None      # the let a formal belongs to
+
+
+@dataclass(frozen=True, slots=True)
+class Occurrence:
+    """A name written in the file; ``formal_of`` is the let whose parameter it names."""
+
+    name: str
+    span: Span
+    is_def: bool
+    formal_of: str | None = None
+
+    @property
+    def key(self) -> tuple[str, str | None]:
+        return (self.name, self.formal_of)
+
+
+@dataclass
+class FileIndex:
+    path: Path | None
+    source: Source
+    module: A.Module
+    defs: dict[str, Def] = field(default_factory=dict)
+    formals: dict[tuple[str, str], Def] = field(default_factory=dict)   # (let, name)
+    occurrences: list[Occurrence] = field(default_factory=list)
+    nodes: list[tuple[Span, object, str | None]] = field(default_factory=list)  # node, let
+
+    def occurrence_at(self, line: int, column: int) -> Occurrence | None:
+        for occ in self.occurrences:
+            s = occ.span
+            if s.line == line and s.column <= column <= s.end_column:
+                return occ
+        return None
+
+
+def _name_span(file: str, line: int, column: int, name: str) -> Span:
+    return Span(file, line, column, line, column + len(name))
+
+
+def _children(node: object) -> list[object]:
+    out: list[object] = []
+    for f in fields(node):  # type: ignore[arg-type]
+        if f.name == "span":
+            continue
+        v = getattr(node, f.name)
+        for x in (v if isinstance(v, tuple) else (v,)):
+            if hasattr(x, "__dataclass_fields__") and not isinstance(x, (str, Span)):
+                out.append(x)
+    return out
+
+
+def _formal_spans(stmt: A.LetStmt, source: Source, toks: dict[tuple[int, int], int],
+                  all_toks: list[Token]) -> list[Span]:
+    """Where the formals of ``let name(a, b) = ...`` are written (the AST keeps names only)."""
+    if not stmt.formals or stmt.name_span is None:
+        return []
+    k = toks.get((stmt.name_span.line, stmt.name_span.column))
+    if k is None:
+        return []
+    out = []
+    for tok in all_toks[k + 1:]:
+        if tok.text in (")", "="):
+            break
+        if tok.kind == "name":
+            out.append(_name_span(stmt.name_span.file, tok.line, tok.column, tok.text))
+    return out if len(out) == len(stmt.formals) else []
+
+
+def index_module(module: A.Module, source: Source, path: Path | None) -> FileIndex:
+    """The definitions and name occurrences of one parsed file (its imports not followed)."""
+    index = FileIndex(path, source, module)
+    all_toks = tokens(source.text)
+    at = {(t.line, t.column): i for i, t in enumerate(all_toks)}
+    occ = index.occurrences
+    for stmt in module.stmts:
+        named: list[tuple[str, Span | None, str]] = []
+        match stmt:
+            case A.SignalStmt(names=names, name_spans=spans):
+                named = [(n, s, "signal") for n, s in zip(names, spans or ())]
+            case A.ConstStmt() | A.ParamStmt() | A.LetStmt() | A.TbtStmt():
+                kind = type(stmt).__name__.removesuffix("Stmt").lower()
+                named = [(stmt.name, stmt.name_span, kind)]
+        for name, span, kind in named:
+            if span is not None:
+                index.defs.setdefault(name, Def(name, kind, span, stmt))
+                occ.append(Occurrence(name, span, True))
+        formals: tuple[str, ...] = ()
+        owner = None
+        if isinstance(stmt, A.LetStmt):
+            formals, owner = stmt.formals or (), stmt.name
+            for name, span in zip(formals, _formal_spans(stmt, source, at, all_toks)):
+                index.formals[(stmt.name, name)] = Def(name, "formal", span, stmt, stmt.name)
+                occ.append(Occurrence(name, span, True, stmt.name))
+        for root in _roots(stmt):
+            _walk(root, index, set(formals), owner)
+    occ.sort(key=lambda o: (o.span.line, o.span.column))
+    return index
+
+
+def _roots(stmt: A.Stmt) -> list[object]:
+    match stmt:
+        case A.SignalStmt(bounds=bounds):
+            return list(bounds or ())
+        case A.ConstStmt(value=v) | A.ParamStmt(value=v):
+            return [v]
+        case A.LetStmt(body=b) | A.TbtStmt(body=b):
+            return [b]
+    return []
+
+
+def _walk(root: object, index: FileIndex, formals: set[str], owner: str | None) -> None:
+    stack = [root]
+    while stack:
+        node = stack.pop()
+        span = getattr(node, "span", None)
+        if isinstance(node, (A.Name, A.Call)) and span is not None:
+            name = node.id if isinstance(node, A.Name) else node.name
+            local = owner if name in formals else None
+            index.occurrences.append(Occurrence(
+                name, _name_span(span.file, span.line, span.column, name), False, local))
+        elif span is not None and isinstance(node, (A.Temporal, A.UntilNode, A.TreeCall,
+                                                     A.Unary, A.Binary)):
+            index.nodes.append((span, node, owner))
+        stack.extend(_children(node))
