@@ -156,40 +156,45 @@ def _name_span(file: str, line: int, column: int, name: str) -> Span:
     return Span(file, line, column, line, column + len(name))
 
 
+_NODE_TYPES = (A.Number, A.Name, A.Call, A.Bool, A.Inf, A.Interval, A.Unary, A.Binary,
+               A.Temporal, A.UntilNode, A.TreeCall)
+_FIELDS: dict[type, tuple[str, ...]] = {
+    t: tuple(f.name for f in fields(t) if f.name != "span") for t in _NODE_TYPES}
+
+
 def _children(node: object) -> list[object]:
     out: list[object] = []
-    for f in fields(node):  # type: ignore[arg-type]
-        if f.name == "span":
-            continue
-        v = getattr(node, f.name)
-        for x in (v if isinstance(v, tuple) else (v,)):
-            if hasattr(x, "__dataclass_fields__") and not isinstance(x, (str, Span)):
-                out.append(x)
+    for name in _FIELDS.get(type(node), ()):
+        v = getattr(node, name)
+        if isinstance(v, tuple):
+            out.extend(x for x in v if isinstance(x, _NODE_TYPES))
+        elif isinstance(v, _NODE_TYPES):
+            out.append(v)
     return out
 
 
-def _formal_spans(stmt: A.LetStmt, source: Source, toks: dict[tuple[int, int], int],
-                  all_toks: list[Token]) -> list[Span]:
-    """Where the formals of ``let name(a, b) = ...`` are written (the AST keeps names only)."""
+def _formal_spans(stmt: A.LetStmt, source: Source) -> list[Span]:
+    """Where the formals of ``let name(a, b) = ...`` are written (the AST keeps names only):
+    the names between the parentheses after the macro's name."""
     if not stmt.formals or stmt.name_span is None:
         return []
-    k = toks.get((stmt.name_span.line, stmt.name_span.column))
-    if k is None:
-        return []
-    out = []
-    for tok in all_toks[k + 1:]:
-        if tok.text in (")", "="):
+    out: list[Span] = []
+    line, start = stmt.name_span.line, stmt.name_span.end_column - 1
+    while len(out) < len(stmt.formals) and line <= len(source.lines):
+        text = source.line(line)
+        stop = text.find(")", start)
+        for m in _WORD.finditer(text, start, len(text) if stop < 0 else stop):
+            out.append(_name_span(stmt.name_span.file, line, m.start() + 1, m.group()))
+        if stop >= 0:
             break
-        if tok.kind == "name":
-            out.append(_name_span(stmt.name_span.file, tok.line, tok.column, tok.text))
-    return out if len(out) == len(stmt.formals) else []
+        line, start = line + 1, 0
+    return out if [s.end_column - s.column for s in out] == [len(f) for f in stmt.formals] \
+        else []
 
 
 def index_module(module: A.Module, source: Source, path: Path | None) -> FileIndex:
     """The definitions and name occurrences of one parsed file (its imports not followed)."""
     index = FileIndex(path, source, module)
-    all_toks = tokens(source.text)
-    at = {(t.line, t.column): i for i, t in enumerate(all_toks)}
     occ = index.occurrences
     for stmt in module.stmts:
         named: list[tuple[str, Span | None, str]] = []
@@ -207,7 +212,7 @@ def index_module(module: A.Module, source: Source, path: Path | None) -> FileInd
         owner = None
         if isinstance(stmt, A.LetStmt):
             formals, owner = stmt.formals or (), stmt.name
-            for name, span in zip(formals, _formal_spans(stmt, source, at, all_toks)):
+            for name, span in zip(formals, _formal_spans(stmt, source)):
                 index.formals[(stmt.name, name)] = Def(name, "formal", span, stmt, stmt.name)
                 occ.append(Occurrence(name, span, True, stmt.name))
         for root in _roots(stmt):

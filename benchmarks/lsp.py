@@ -1,0 +1,143 @@
+"""The language server's re-check latency on a generated spec of N lines (default 2,000):
+what an editor waits for between a keystroke and its diagnostics.
+
+For an edit in the middle of the spec it prints the median wall time of each phase of
+:meth:`tbtc.lsp.analysis.Workspace.analyse` (parse, index, check), of the whole re-check,
+of the semantic tokens, and the ratio of the re-check to the 100 ms budget of issue #18;
+with --server, also the time from didChange to publishDiagnostics through ``tbtc lsp``
+over stdio (needs pygls).
+
+    .venv/bin/python benchmarks/lsp.py                 # 2,000 lines
+    .venv/bin/python benchmarks/lsp.py --lines 500 --server
+"""
+from __future__ import annotations
+
+import argparse
+import asyncio
+import statistics
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from tbtc.check import check_module  # noqa: E402
+from tbtc.deep import call_deep  # noqa: E402
+from tbtc.lsp.analysis import Workspace  # noqa: E402
+from tbtc.lsp.features import semantic_tokens  # noqa: E402
+from tbtc.lsp.index import Source, index_module  # noqa: E402
+from tbtc.syntax.parser import parse  # noqa: E402
+
+BUDGET_MS = 100.0
+
+
+def spec(lines: int) -> str:
+    """Signals, a macro, then blocks of a comment, two lets and a tree, as people write."""
+    out = ["signal x, y : real in [-10, 10]", "signal ok : bool", "const lo = 1",
+           "param eps = 0.5", "let near(a, b) = abs(x - a) + abs(y - b) < eps"]
+    i = 0
+    while len(out) < lines - 1:
+        out += [f"# block {i}",
+                f"let p{i} = near({i % 7}, {i % 5}) and G[0, {i % 9 + 1}] (x > lo - {i})",
+                f"let q{i} = F[{i % 3}, {i % 3 + 4}] (p{i} or ok) U[0, 5] y < {i}",
+                f"tbt t{i} = seq(p{i}, fallback(q{i}, leaf(G x > -{i})), timeout[{i % 4 + 2}]"
+                f"(q{i}))"]
+        i += 1
+    out.append("tbt main = par[1](" + ", ".join(f"t{k}" for k in range(0, i, 50)) + ")")
+    return "\n".join(out) + "\n"
+
+
+def _median_ms(fn, repeat: int) -> float:
+    times = []
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        fn()
+        times.append((time.perf_counter() - t0) * 1000)
+    return statistics.median(times)
+
+
+def phases(text: str, path: Path, repeat: int) -> None:
+    ws = Workspace()
+    edited = text.replace("y < 7\n", "y < 8\n", 1)
+    versions = [text, edited]
+
+    def recheck(k=[0]) -> None:
+        k[0] += 1
+        ws.open(path, versions[k[0] % 2])
+        ws.analyse(path)
+
+    module = parse(text, str(path))
+    rows = [
+        ("parse", lambda: call_deep(parse, text, str(path))),
+        ("index", lambda: index_module(module, Source(text), path)),
+        ("check (elaborate)", lambda: check_module(module, None, path.parent, {}, path)),
+        ("re-check (all of analyse)", recheck),
+        ("semantic tokens", lambda: semantic_tokens(ws.analyses[path])),
+    ]
+    recheck()
+    for name, fn in rows:
+        ms = _median_ms(fn, repeat)
+        ratio = f"  {ms / BUDGET_MS:5.2f} x budget" if name.startswith("re-check") else ""
+        print(f"  {name:28s} {ms:8.1f} ms{ratio}")
+
+
+def through_server(text: str, path: Path, repeat: int) -> None:
+    from lsprotocol import types as T              # optional: the lsp extra
+    from pygls.lsp.client import LanguageClient
+
+    async def run() -> list[float]:
+        client = LanguageClient("bench", "1")
+        got: dict[int, float] = {}
+
+        @client.feature(T.TEXT_DOCUMENT_PUBLISH_DIAGNOSTICS)
+        def published(params: T.PublishDiagnosticsParams) -> None:
+            got[params.version or 0] = time.perf_counter()
+
+        await client.start_io(sys.executable, "-m", "tbtc", "lsp", cwd=str(path.parent))
+        await client.initialize_async(T.InitializeParams(capabilities=T.ClientCapabilities()))
+        client.initialized(T.InitializedParams())
+        uri = path.as_uri()
+        client.text_document_did_open(T.DidOpenTextDocumentParams(
+            T.TextDocumentItem(uri, "tbt", 1, text)))
+        while 1 not in got:
+            await asyncio.sleep(0.001)
+        line = text.count("\n") // 2
+        waits = []
+        for v in range(2, repeat + 2):
+            sent = time.perf_counter()
+            client.text_document_did_change(T.DidChangeTextDocumentParams(
+                T.VersionedTextDocumentIdentifier(v, uri),
+                [T.TextDocumentContentChangePartial(
+                    T.Range(T.Position(line, 0), T.Position(line, 0)), "#")]))
+            while v not in got:
+                await asyncio.sleep(0.0005)
+            waits.append((got[v] - sent) * 1000)
+        await client.shutdown_async(None)
+        client.exit(None)
+        await client.stop()
+        return waits
+
+    ms = statistics.median(asyncio.run(run()))
+    print(f"  {'didChange -> diagnostics':28s} {ms:8.1f} ms  {ms / BUDGET_MS:5.2f} x budget")
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--lines", type=int, default=2000)
+    ap.add_argument("--repeat", type=int, default=9)
+    ap.add_argument("--server", action="store_true", help="also through `tbtc lsp` over stdio")
+    args = ap.parse_args()
+    text = spec(args.lines)
+    with tempfile.TemporaryDirectory() as folder:
+        path = Path(folder).resolve() / "big.tbt"
+        path.write_text(text)
+        print(f"re-check of a {text.count(chr(10)):,}-line spec "
+              f"({len(text):,} characters), median of {args.repeat}:")
+        phases(text, path, args.repeat)
+        if args.server:
+            through_server(text, path, args.repeat)
+
+
+if __name__ == "__main__":
+    main()
