@@ -213,6 +213,23 @@ def decode(data: list[int]) -> dict[tuple[int, int], tuple[str, int]]:
     return out
 
 
+def test_a_burst_of_edits_is_applied_in_order_and_the_last_text_is_checked(
+        editor: Editor) -> None:
+    path = editor.folder / "burst.tbt"
+    uri = editor.open(path, "signal x : real\ntbt main = G x > 0\n")
+    assert editor.diagnostics_of(uri, 1) == []
+    end = pos(1, 18)
+    for version, typed in enumerate((" and", " z", " < 1"), start=2):    # no wait between
+        editor.change(uri, version, T.Range(end, end), typed)
+        end = pos(1, end.character + len(typed))
+    [diag] = editor.diagnostics_of(uri, 4)
+    assert diag.message.startswith("unknown name `z`")
+    assert (diag.range.start, diag.range.end) == (pos(1, 23), pos(1, 24))
+    hover = editor.run(editor.client.text_document_hover_async(T.HoverParams(
+        T.TextDocumentIdentifier(uri), pos(1, 11))))
+    assert "horizon: unbounded" in hover.contents.value
+
+
 def test_a_bad_document_gets_diagnostics_and_the_server_keeps_answering(editor: Editor) -> None:
     path = editor.folder / "bad.tbt"
     uri = editor.open(path, "tbt main = seq(\n")

@@ -17,6 +17,7 @@ from tbtc.check import MAX_SPEC_BYTES, check_module, resolve_import, search_root
 from tbtc.elaborate import Elaborator
 from tbtc.errors import Diagnostic, TbtError
 from tbtc.files import FileRefused, read_bounded
+from tbtc.lsp.incremental import IncrementalParser
 from tbtc.lsp.index import FileIndex, Source, index_module
 from tbtc.span import Span
 from tbtc.syntax import ast as A
@@ -71,6 +72,7 @@ class Workspace:
         self.texts: dict[Path, str] = {}
         self.analyses: dict[Path, Analysis] = {}
         self._parsed: dict[Path, tuple[str, FileIndex | None]] = {}
+        self._parsers: dict[Path, IncrementalParser] = {}
 
     # ---- documents
     def open(self, path: Path, text: str) -> None:
@@ -79,6 +81,7 @@ class Workspace:
     def close(self, path: Path) -> None:
         self.texts.pop(path, None)
         self.analyses.pop(path, None)
+        self._parsers.pop(path, None)
 
     def text_of(self, path: Path) -> str | None:
         """The editor's text of an open file, else the file's on disk (None: unreadable)."""
@@ -112,35 +115,33 @@ class Workspace:
             return (Path(os.path.realpath(path.parent)),)
 
     def analyse(self, path: Path, version: int | None = None) -> Analysis:
-        """Check the open document ``path`` and index it with its imports."""
+        """Check the open document ``path`` and index it with its imports.
+
+        A statement with a syntax error is left out of the index (the others stay
+        answerable) and only the syntax errors are reported, as ``tbtc check`` does."""
         text = self.texts[path]
         source = Source(text)
         shown = str(path)
-        problems: list[Problem] = []
-        try:
-            module = parse(text, shown)
-        except TbtError as err:
-            old = self.analyses.get(path)
-            index = old.index if old is not None else \
-                index_module(A.Module((), (), shown), source, path)
-            analysis = Analysis(path, version, index, dict(old.files) if old else {path: index},
-                                dict(old.brought_by) if old else {}, parsed=False,
-                                elab=old.elab if old else None)
-            analysis.problems = [self._problem(d, analysis, source) for d in err.diagnostics]
-            self.analyses[path] = analysis
-            return analysis
-        index = index_module(module, source, path)
+        parser = self._parsers.setdefault(path, IncrementalParser())
+        module, syntax = parser.parse_partial(text, shown)
+        old = self.analyses.get(path)
+        index = index_module(module, source, path, old.index.parts if old else None)
         self._parsed[path] = (text, index)
-        analysis = Analysis(path, version, index)
+        analysis = Analysis(path, version, index, parsed=not syntax)
         self._follow_imports(analysis)
         seen: list[Elaborator] = []
-        try:
-            check_module(module, None, path.parent, {shown: text},
-                         path if path.exists() else None, self.include, observe=seen.append)
-        except TbtError as err:
-            problems = [self._problem(d, analysis, source) for d in err.diagnostics]
-        analysis.problems = problems
-        analysis.elab = seen[0] if seen else None
+        diags: tuple[Diagnostic, ...] = tuple(syntax)
+        if not syntax:
+            try:
+                check_module(module, None, path.parent, {shown: text},
+                             path if path.exists() else None, self.include,
+                             observe=seen.append)
+            except TbtError as err:
+                diags = err.diagnostics
+            analysis.elab = seen[0] if seen else None
+        elif old is not None:
+            analysis.elab = old.elab
+        analysis.problems = [self._problem(d, analysis, source) for d in diags]
         self.analyses[path] = analysis
         return analysis
 

@@ -10,6 +10,7 @@ from pathlib import Path
 
 from tbtc import ir
 from tbtc.elaborate import Fail, Kind
+from tbtc.errors import TbtError
 from tbtc.lsp.analysis import Analysis, Range, Workspace
 from tbtc.lsp.index import (FUTURE_KEYWORDS, Def, FileIndex, Occurrence, Source, tokens,
                             word_at)
@@ -18,6 +19,7 @@ from tbtc.semantics import horizon, tree_children
 from tbtc.span import Span
 from tbtc.syntax import ast as A
 from tbtc.syntax.fastparse import KEYWORDS
+from tbtc.syntax.parser import parse
 from tbtc.syntax.printer import format_module
 
 __all__ = ["Location", "hover", "definition", "references", "rename", "completions",
@@ -256,7 +258,10 @@ def formatted(a: Analysis) -> str | None:
     """The document as ``tbtc fmt`` prints it; None when it does not parse."""
     if not a.parsed:
         return None
-    return format_module(a.index.module)
+    try:
+        return format_module(parse(a.index.source.text, str(a.path)))   # comments too
+    except TbtError:
+        return None
 
 
 # ------------------------------------------------------------------ semantic tokens

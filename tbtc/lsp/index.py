@@ -16,7 +16,8 @@ from tbtc.span import Span
 from tbtc.syntax import ast as A
 from tbtc.syntax.fastparse import KEYWORDS
 
-__all__ = ["Source", "Token", "tokens", "Def", "Occurrence", "FileIndex", "index_module",
+__all__ = ["Source", "Token", "tokens", "Def", "Occurrence", "FileIndex", "StmtIndex",
+           "index_module", "index_statement",
            "OPERATOR_KEYWORDS", "FUTURE_KEYWORDS", "word_at"]
 
 # keywords that other branches are adding to the grammar (past time, quantifiers,
@@ -31,7 +32,7 @@ _TOKEN = re.compile(
     r"|(?P<number>(?:\d+\.\d*|\.\d+|\d+)(?:[eE][+-]?\d+)?)"
     r"|(?P<name>[A-Za-z_][A-Za-z0-9_]*)"
     r"|(?P<operator><->|->|<=|>=|==|!=|[-+*/^<>!&|])"
-    r"|(?P<punct>[()\[\],;:=])|(?P<ws>[ \t\f\r\n]+)|(?P<other>.)")
+    r"|(?P<punct>[()\[\],;:=])|(?P<other>[^ \t\f\r\n])")
 _WORD = re.compile(r"[A-Za-z_][A-Za-z0-9_]*")
 
 
@@ -41,14 +42,16 @@ class Source:
     def __init__(self, text: str) -> None:
         self.text = text
         self.lines = text.split("\n")
+        self.ascii = text.isascii()      # then a column is a UTF-16 offset, plus one
 
     def line(self, line: int) -> str:
         return self.lines[line - 1] if 1 <= line <= len(self.lines) else ""
 
     def to_lsp(self, line: int, column: int) -> tuple[int, int]:
         """tbtc's (line, column) to the protocol's (line, UTF-16 character)."""
-        text = self.line(line)
-        head = text[:max(column - 1, 0)]
+        if self.ascii:
+            return max(line - 1, 0), max(column - 1, 0)
+        head = self.line(line)[:max(column - 1, 0)]
         units = len(head) if head.isascii() else len(head.encode("utf-16-le")) // 2
         return max(line - 1, 0), units
 
@@ -87,16 +90,16 @@ class Token:
 def tokens(text: str) -> list[Token]:
     """Every token but white space, at tbtc positions (a token never spans lines)."""
     out: list[Token] = []
-    line, line_start = 1, 0
+    line, line_start, last = 1, 0, 0
+    count, rfind = text.count, text.rfind
     for m in _TOKEN.finditer(text):
-        kind = m.lastgroup or "other"
-        if kind == "ws":
-            newlines = m.group().count("\n")
-            if newlines:
-                line += newlines
-                line_start = m.start() + m.group().rindex("\n") + 1
-            continue
-        out.append(Token(kind, m.group(), line, m.start() - line_start + 1))
+        start = m.start()
+        newlines = count("\n", last, start)
+        if newlines:
+            line += newlines
+            line_start = rfind("\n", last, start) + 1
+        last = start
+        out.append(Token(m.lastgroup or "other", m.group(), line, start - line_start + 1))
     return out
 
 
@@ -143,6 +146,7 @@ class FileIndex:
     formals: dict[tuple[str, str], Def] = field(default_factory=dict)   # (let, name)
     occurrences: list[Occurrence] = field(default_factory=list)
     nodes: list[tuple[Span, object, str | None]] = field(default_factory=list)  # node, let
+    parts: dict[int, tuple[A.Stmt, "StmtIndex"]] = field(default_factory=dict)
 
     def occurrence_at(self, line: int, column: int) -> Occurrence | None:
         for occ in self.occurrences:
@@ -158,6 +162,7 @@ def _name_span(file: str, line: int, column: int, name: str) -> Span:
 
 _NODE_TYPES = (A.Number, A.Name, A.Call, A.Bool, A.Inf, A.Interval, A.Unary, A.Binary,
                A.Temporal, A.UntilNode, A.TreeCall)
+_OPERATOR_NODES = (A.Temporal, A.UntilNode, A.TreeCall, A.Unary, A.Binary)
 _FIELDS: dict[type, tuple[str, ...]] = {
     t: tuple(f.name for f in fields(t) if f.name != "span") for t in _NODE_TYPES}
 
@@ -192,32 +197,58 @@ def _formal_spans(stmt: A.LetStmt, source: Source) -> list[Span]:
         else []
 
 
-def index_module(module: A.Module, source: Source, path: Path | None) -> FileIndex:
-    """The definitions and name occurrences of one parsed file (its imports not followed)."""
-    index = FileIndex(path, source, module)
-    occ = index.occurrences
-    for stmt in module.stmts:
-        named: list[tuple[str, Span | None, str]] = []
-        match stmt:
-            case A.SignalStmt(names=names, name_spans=spans):
-                named = [(n, s, "signal") for n, s in zip(names, spans or ())]
-            case A.ConstStmt() | A.ParamStmt() | A.LetStmt() | A.TbtStmt():
-                kind = type(stmt).__name__.removesuffix("Stmt").lower()
-                named = [(stmt.name, stmt.name_span, kind)]
-        for name, span, kind in named:
-            if span is not None:
-                index.defs.setdefault(name, Def(name, kind, span, stmt))
-                occ.append(Occurrence(name, span, True))
-        formals: tuple[str, ...] = ()
-        owner = None
-        if isinstance(stmt, A.LetStmt):
-            formals, owner = stmt.formals or (), stmt.name
-            for name, span in zip(formals, _formal_spans(stmt, source)):
-                index.formals[(stmt.name, name)] = Def(name, "formal", span, stmt, stmt.name)
-                occ.append(Occurrence(name, span, True, stmt.name))
-        for root in _roots(stmt):
-            _walk(root, index, set(formals), owner)
+@dataclass(frozen=True, slots=True)
+class StmtIndex:
+    """What one statement defines and names, in the order written."""
+
+    defs: tuple[Def, ...]
+    formals: tuple[Def, ...]
+    occurrences: tuple[Occurrence, ...]
+    nodes: tuple[tuple[Span, object, str | None], ...]
+
+
+def index_statement(stmt: A.Stmt, source: Source) -> StmtIndex:
+    named: list[tuple[str, Span | None, str]] = []
+    match stmt:
+        case A.SignalStmt(names=names, name_spans=spans):
+            named = [(n, s, "signal") for n, s in zip(names, spans or ())]
+        case A.ConstStmt() | A.ParamStmt() | A.LetStmt() | A.TbtStmt():
+            kind = type(stmt).__name__.removesuffix("Stmt").lower()
+            named = [(stmt.name, stmt.name_span, kind)]
+    defs = [Def(name, kind, span, stmt) for name, span, kind in named if span is not None]
+    occ = [Occurrence(d.name, d.span, True) for d in defs]
+    formals: list[Def] = []
+    owner = None
+    if isinstance(stmt, A.LetStmt) and stmt.formals:
+        owner = stmt.name
+        for name, span in zip(stmt.formals, _formal_spans(stmt, source)):
+            formals.append(Def(name, "formal", span, stmt, owner))
+            occ.append(Occurrence(name, span, True, owner))
+    nodes: list[tuple[Span, object, str | None]] = []
+    for root in _roots(stmt):
+        _walk(root, occ, nodes, set(getattr(stmt, "formals", None) or ()), owner)
     occ.sort(key=lambda o: (o.span.line, o.span.column))
+    return StmtIndex(tuple(defs), tuple(formals), tuple(occ), tuple(nodes))
+
+
+def index_module(module: A.Module, source: Source, path: Path | None,
+                 known: dict[int, tuple[A.Stmt, StmtIndex]] | None = None) -> FileIndex:
+    """The definitions and name occurrences of one parsed file (its imports not followed).
+
+    ``known`` holds the statements indexed before (by ``id``): a statement the incremental
+    parser kept is the same object, with the same positions, and is not walked again."""
+    index = FileIndex(path, source, module)
+    known = known or {}
+    for stmt in module.stmts:
+        got = known.get(id(stmt))
+        part = got[1] if got is not None and got[0] is stmt else index_statement(stmt, source)
+        index.parts[id(stmt)] = (stmt, part)
+        for d in part.defs:
+            index.defs.setdefault(d.name, d)
+        for d in part.formals:
+            index.formals[(d.owner or "", d.name)] = d
+        index.occurrences.extend(part.occurrences)
+        index.nodes.extend(part.nodes)
     return index
 
 
@@ -232,7 +263,8 @@ def _roots(stmt: A.Stmt) -> list[object]:
     return []
 
 
-def _walk(root: object, index: FileIndex, formals: set[str], owner: str | None) -> None:
+def _walk(root: object, occ: list[Occurrence], nodes: list[tuple[Span, object, str | None]],
+          formals: set[str], owner: str | None) -> None:
     stack = [root]
     while stack:
         node = stack.pop()
@@ -240,9 +272,8 @@ def _walk(root: object, index: FileIndex, formals: set[str], owner: str | None) 
         if isinstance(node, (A.Name, A.Call)) and span is not None:
             name = node.id if isinstance(node, A.Name) else node.name
             local = owner if name in formals else None
-            index.occurrences.append(Occurrence(
+            occ.append(Occurrence(
                 name, _name_span(span.file, span.line, span.column, name), False, local))
-        elif span is not None and isinstance(node, (A.Temporal, A.UntilNode, A.TreeCall,
-                                                     A.Unary, A.Binary)):
-            index.nodes.append((span, node, owner))
+        elif span is not None and isinstance(node, _OPERATOR_NODES):
+            nodes.append((span, node, owner))
         stack.extend(_children(node))

@@ -2,11 +2,14 @@
 
 Every handler is guarded: an exception in one is logged (to the editor's log and to
 stderr) and answered with nothing, so the server never dies on a document.  Text sync is
-incremental (pygls applies the edits); each change re-checks the document, each save
-re-checks the open documents that import it.
+incremental (pygls applies the edits).  A change re-checks the document once the changes
+already received are applied: a burst of keystrokes costs one check, of the last text
+(the check is scheduled on the event loop, which runs it when no message is waiting).
+A save re-checks the open documents that import the file.
 """
 from __future__ import annotations
 
+import asyncio
 import functools
 import logging
 import os
@@ -44,6 +47,7 @@ class TbtServer(LanguageServer):
         env = os.environ.get("TBT_PATH", "")
         self.ws = Workspace([d for d in env.split(os.pathsep) if d])
         self.uris: dict[Path, str] = {}
+        self.pending: dict[str, int | None] = {}      # uri -> version, changed, not checked
 
     # ---- paths
     def path_of(self, uri: str) -> Path:
@@ -57,13 +61,37 @@ class TbtServer(LanguageServer):
         return self.uris.get(path) or from_fs_path(str(path)) or path.as_uri()
 
     def analysis(self, uri: str) -> Analysis | None:
+        """The document's analysis, of its latest text (a request after a change waits for
+        the check of the change)."""
+        self.flush(uri)
         return self.ws.analyses.get(self.path_of(uri))
 
     # ---- checking
     def refresh(self, uri: str, version: int | None = None) -> None:
+        self.pending.pop(uri, None)
         path = self.path_of(uri)
         self.ws.open(path, self.workspace.get_text_document(uri).source)
         self.publish(self.ws.analyse(path, version))
+
+    def schedule(self, uri: str, version: int | None) -> None:
+        """Check ``uri`` after the messages already read (once for a burst of changes)."""
+        first = uri not in self.pending
+        self.pending[uri] = version
+        if not first:
+            return
+        try:
+            asyncio.get_running_loop().call_soon(self.flush, uri)
+        except RuntimeError:                 # no loop (a direct call): check now
+            self.flush(uri)
+
+    def flush(self, uri: str) -> None:
+        if uri not in self.pending:
+            return
+        version = self.pending.pop(uri)
+        try:
+            self.refresh(uri, version)
+        except Exception:                     # noqa: BLE001 - logged; the server stays up
+            log.exception("checking %s failed", uri)
 
     def publish(self, a: Analysis) -> None:
         self.text_document_publish_diagnostics(T.PublishDiagnosticsParams(
@@ -127,7 +155,7 @@ def build_server() -> TbtServer:
     @feature(T.TEXT_DOCUMENT_DID_CHANGE)
     @_guard
     def did_change(ls: TbtServer, params: T.DidChangeTextDocumentParams) -> None:
-        ls.refresh(params.text_document.uri, params.text_document.version)
+        ls.schedule(params.text_document.uri, params.text_document.version)
 
     @feature(T.TEXT_DOCUMENT_DID_SAVE)
     @_guard

@@ -22,7 +22,7 @@ from tbtc.syntax import ast as A
 from tbtc.syntax.explain import explain_unexpected
 from tbtc.syntax.fastparse import fast_parse
 
-__all__ = ["parse", "grammar_text", "lark_parser"]
+__all__ = ["parse", "grammar_text", "lark_parser", "statement_pieces"]
 
 _STMT_START = re.compile(r'"[^"\n]*"|#[^\n]*|\b(signal|const|param|let|tbt|import)\b')
 _COMMENT = re.compile(r'"[^"\n]*"|(#[^\n]*)')
@@ -260,6 +260,17 @@ def _parse_chunk(text: str, start: int, end: int, where: tuple[int, int], file: 
                                    "split it into macros, or shorten the chain"))
             return []
     return stmts
+
+
+def statement_pieces(text: str) -> list[tuple[int, int]]:
+    """The (start, end) offsets of the pieces :func:`parse` parses one by one: one statement
+    each, but a first piece before any statement (comments, white space).  The language
+    server re-parses only the pieces an edit changed.
+
+    >>> statement_pieces("# c\\nsignal x : real; tbt main = G x > 0")
+    [(0, 4), (4, 21), (21, 39)]
+    """
+    return _chunks(text)
 
 
 def parse(text: str, file: str = "<string>") -> A.Module:
