@@ -1,10 +1,11 @@
 """The language server's re-check latency on a generated spec of N lines (default 2,000):
 what an editor waits for between a keystroke and its diagnostics.
 
-For an edit in the middle of the spec it prints the best and the median wall time of
-each phase of
-:meth:`tbtc.lsp.analysis.Workspace.analyse` (parse, index, check), of the whole re-check,
-of the semantic tokens, and the ratio of the re-check to the 100 ms budget of issue #18;
+It prints the best and the median wall time of each phase of
+:meth:`tbtc.lsp.analysis.Workspace.analyse` (parse, index, check), of the whole re-check
+after an edit inside a line (one statement is parsed again) and after a new line in the
+middle (every statement below moves, so it is parsed again), of the semantic tokens, and
+the ratio of the re-check to the 100 ms budget of issue #18;
 with --server, also the time from didChange to publishDiagnostics through ``tbtc lsp``
 over stdio (needs pygls).
 
@@ -27,6 +28,7 @@ from tbtc.check import check_module  # noqa: E402
 from tbtc.deep import call_deep  # noqa: E402
 from tbtc.lsp.analysis import Workspace  # noqa: E402
 from tbtc.lsp.features import semantic_tokens  # noqa: E402
+from tbtc.lsp.incremental import IncrementalParser  # noqa: E402
 from tbtc.lsp.index import Source, index_module  # noqa: E402
 from tbtc.syntax.parser import parse  # noqa: E402
 
@@ -62,23 +64,28 @@ def _times_ms(fn, repeat: int) -> tuple[float, float]:
 
 def phases(text: str, path: Path, repeat: int) -> None:
     ws = Workspace()
-    edited = text.replace("y < 7\n", "y < 8\n", 1)
-    versions = [text, edited]
+    middle = text.index("\n", len(text) // 2) + 1
+    same_lines = [text, text.replace("y < 7\n", "y < 8\n", 1)]     # one statement changes
+    new_line = [text, text[:middle] + "# a new line\n" + text[middle:]]  # the rest moves
 
-    def recheck(k=[0]) -> None:
+    def recheck(versions: list[str], k=[0]) -> None:
         k[0] += 1
         ws.open(path, versions[k[0] % 2])
         ws.analyse(path)
 
     module = parse(text, str(path))
+    inc = IncrementalParser()
     rows = [
-        ("parse", lambda: call_deep(parse, text, str(path))),
-        ("index", lambda: index_module(module, Source(text), path)),
+        ("parse (whole text)", lambda: call_deep(parse, text, str(path))),
+        ("parse (incremental)", lambda k=[0]: inc.parse(same_lines[k.append(0) or len(k) % 2],
+                                                       str(path))),
+        ("index (whole)", lambda: index_module(module, Source(text), path)),
         ("check (elaborate)", lambda: check_module(module, None, path.parent, {}, path)),
-        ("re-check (all of analyse)", recheck),
+        ("re-check, edit in a line", lambda: recheck(same_lines)),
+        ("re-check, new line", lambda: recheck(new_line)),
         ("semantic tokens", lambda: semantic_tokens(ws.analyses[path])),
     ]
-    recheck()
+    recheck(same_lines)
     print(f"  {'':28s} {'best':>8s}    {'median':>8s}")
     for name, fn in rows:
         best, median = _times_ms(fn, repeat)

@@ -110,6 +110,21 @@ def test_an_error_is_published_with_its_range_and_message_and_cleared_when_fixed
     assert editor.diagnostics_of(uri, 2) == []
 
 
+def test_an_error_in_an_imported_file_is_shown_at_the_import_with_a_link_to_it(
+        editor: Editor) -> None:
+    (editor.folder / "badlib.tbt").write_text("signal x : real\nlet up = x > nope\n")
+    path = editor.folder / "uses_bad.tbt"
+    text = '# uses a broken library\nimport "badlib.tbt"\ntbt main = G up\n'
+    path.write_text(text)
+    uri = editor.open(path, text)
+    [diag] = editor.diagnostics_of(uri, 1)
+    assert (diag.range.start, diag.range.end) == (pos(1, 0), pos(1, 19))
+    assert "badlib.tbt:2:14: unknown name `nope`" in diag.message
+    [link] = diag.related_information
+    assert link.location.uri == (editor.folder / "badlib.tbt").resolve().as_uri()
+    assert link.location.range.start == pos(1, 13)
+
+
 def test_hover_gives_a_signals_type_and_bounds_and_an_operators_meaning_and_horizon(
         editor: Editor) -> None:
     uri = editor.open(editor.folder / "main.tbt", MAIN)
@@ -125,6 +140,26 @@ def test_hover_gives_a_signals_type_and_bounds_and_an_operators_meaning_and_hori
     on_seq = editor.run(editor.client.text_document_hover_async(T.HoverParams(
         T.TextDocumentIdentifier(uri), pos(3, 12))))
     assert on_seq.contents.value.startswith("**seq**: seq(T1, ..., Tn)")
+
+
+def test_hover_gives_values_kinds_and_horizons_of_every_kind_of_name(editor: Editor) -> None:
+    text = ("signal s : int in [0, 9]\nconst k = 2 * 3\nlet e = s + k\n"
+            "let f = F[0, k] s > e\ntbt main = seq(f, f)\n")
+    path = editor.folder / "kinds.tbt"
+    path.write_text(text)
+    uri = editor.open(path, text)
+    assert editor.diagnostics_of(uri, 1) == []
+
+    def hover(line: int, character: int) -> str:
+        return editor.run(editor.client.text_document_hover_async(T.HoverParams(
+            T.TextDocumentIdentifier(uri), pos(line, character)))).contents.value
+
+    assert "int signal, bounds [0, 9]" in hover(2, 8)
+    assert "const = 6" in hover(3, 13)
+    assert "let: an expression" in hover(3, 20)
+    assert "let: a formula" in hover(4, 15) and "horizon: 6 samples" in hover(4, 15)
+    assert "tree of 3 nodes" in hover(4, 5)
+    assert "horizon: 6 samples" in hover(3, 8)          # on F: its formula's horizon
 
 
 def test_definition_of_a_name_from_an_import_is_in_the_imported_file(editor: Editor) -> None:
