@@ -416,3 +416,12 @@ def test_doctests_of_the_cli_modules():
 
     for module in (tbtc.cli_help, tbtc.exit_status, tbtc.fileio, tbtc.codegen.literals):
         assert doctest.testmod(module).failed == 0, module.__name__
+
+
+def test_without_pygls_the_command_says_how_to_install_it_and_fails() -> None:
+    code = "import sys; sys.modules['pygls'] = None; from tbtc.cli import main; " \
+           "sys.exit(main(['lsp']))"
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True,
+                          text=True)
+    assert done.returncode == 2
+    assert "pip install 'tbtc[lsp]'" in done.stderr and "Traceback" not in done.stderr

@@ -279,10 +279,19 @@ def test_a_bad_document_gets_diagnostics_and_the_server_keeps_answering(editor: 
     assert items.items
 
 
-def test_without_pygls_the_command_says_how_to_install_it_and_fails() -> None:
-    code = "import sys; sys.modules['pygls'] = None; from tbtc.cli import main; " \
-           "sys.exit(main(['lsp']))"
-    done = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True,
-                          text=True)
-    assert done.returncode == 2
-    assert "pip install 'tbtc[lsp]'" in done.stderr and "Traceback" not in done.stderr
+
+def test_rename_refuses_a_keyword_a_taken_name_and_a_name_a_parameter_would_capture(
+        editor: Editor) -> None:
+    uri = editor.open(editor.folder / "main.tbt", MAIN)
+    editor.diagnostics_of(uri, 1)
+    for new in ("seq", "x", "a", "2b"):                 # keyword, lib's signal, near's formal
+        before = len(editor.messages)
+        got = editor.run(editor.client.text_document_rename_async(T.RenameParams(
+            T.TextDocumentIdentifier(uri), pos(1, 7), new)))
+        assert got is None, new
+
+        async def said() -> None:
+            while len(editor.messages) == before:
+                await asyncio.sleep(0.01)
+        editor.run(said())
+        assert f"`{new}`" in editor.messages[-1]

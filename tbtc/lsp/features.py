@@ -111,6 +111,11 @@ def rename(ws: Workspace, a: Analysis, line: int, column: int,
     taken = [f for f in a.files.values() if new in f.defs]
     if taken:
         raise RenameRefused(f"`{new}` is already defined in {taken[0].path}")
+    # a macro's parameter of the new name would capture the renamed name in its body
+    formals = {(owner, name) for f in a.files.values() for owner, name in f.formals}
+    if (occ.formal_of, new) in formals or \
+            occ.formal_of is None and any(name == new for _, name in formals):
+        raise RenameRefused(f"`{new}` is the name of a macro's parameter")
     out: dict[Path, list[Range]] = {}
     for loc in references(ws, a, line, column):
         out.setdefault(loc.path, []).append(loc.range)
