@@ -1,7 +1,7 @@
 """The language server's re-check latency on a generated spec of N lines (default 2,000):
 what an editor waits for between a keystroke and its diagnostics.
 
-It prints the best and the median wall time of each phase of
+It prints the best and the median wall time and the best CPU time of each phase of
 :meth:`tbtc.lsp.analysis.Workspace.analyse` (parse, index, check), of the whole re-check
 after an edit inside a line (one statement is parsed again) and after a new line in the
 middle (every statement below moves, so it is parsed again), of the semantic tokens, and
@@ -51,15 +51,17 @@ def spec(lines: int) -> str:
     return "\n".join(out) + "\n"
 
 
-def _times_ms(fn, repeat: int) -> tuple[float, float]:
-    """The best and the median wall time: on a shared machine the best is the cost of the
-    work itself, the median what an editor sees there."""
-    times = []
+def _times_ms(fn, repeat: int) -> tuple[float, float, float]:
+    """The best and the median wall time and the best CPU time (the process's, the deep
+    thread's included): on a shared machine the CPU time is the cost of the work itself,
+    the median wall time what an editor sees there."""
+    times, cpu = [], []
     for _ in range(repeat):
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         fn()
         times.append((time.perf_counter() - t0) * 1000)
-    return min(times), statistics.median(times)
+        cpu.append((time.process_time() - c0) * 1000)
+    return min(times), statistics.median(times), min(cpu)
 
 
 def phases(text: str, path: Path, repeat: int) -> None:
@@ -86,11 +88,11 @@ def phases(text: str, path: Path, repeat: int) -> None:
         ("semantic tokens", lambda: semantic_tokens(ws.analyses[path])),
     ]
     recheck(same_lines)
-    print(f"  {'':28s} {'best':>8s}    {'median':>8s}")
+    print(f"  {'':28s} {'wall best':>11s} {'median':>11s} {'CPU best':>11s}")
     for name, fn in rows:
-        best, median = _times_ms(fn, repeat)
-        ratio = f"  best = {best / BUDGET_MS:4.2f} x budget" if name.startswith("re-") else ""
-        print(f"  {name:28s} {best:8.1f} ms {median:8.1f} ms{ratio}")
+        best, median, cpu = _times_ms(fn, repeat)
+        ratio = f"  CPU = {cpu / BUDGET_MS:4.2f} x budget" if name.startswith("re-") else ""
+        print(f"  {name:28s} {best:8.1f} ms {median:8.1f} ms {cpu:8.1f} ms{ratio}")
 
 
 def through_server(text: str, path: Path, repeat: int) -> None:
@@ -113,14 +115,16 @@ def through_server(text: str, path: Path, repeat: int) -> None:
             T.TextDocumentItem(uri, "tbt", 1, text)))
         while 1 not in got:
             await asyncio.sleep(0.001)
-        line = text.count("\n") // 2
+        at = text.index("y < 7\n")                 # the edit of the in-line re-check
+        line = text.count("\n", 0, at)
+        col = at - text.rfind("\n", 0, at) - 1 + 4
         waits = []
         for v in range(2, repeat + 2):
             sent = time.perf_counter()
             client.text_document_did_change(T.DidChangeTextDocumentParams(
                 T.VersionedTextDocumentIdentifier(v, uri),
                 [T.TextDocumentContentChangePartial(
-                    T.Range(T.Position(line, 0), T.Position(line, 0)), "#")]))
+                    T.Range(T.Position(line, col), T.Position(line, col + 1)), "87"[v % 2])]))
             while v not in got:
                 await asyncio.sleep(0.0005)
             waits.append((got[v] - sent) * 1000)
@@ -131,8 +135,8 @@ def through_server(text: str, path: Path, repeat: int) -> None:
 
     waits = asyncio.run(run())
     best, median = min(waits), statistics.median(waits)
-    print(f"  {'didChange -> diagnostics':28s} {best:8.1f} ms {median:8.1f} ms  "
-          f"best = {best / BUDGET_MS:4.2f} x budget")
+    print(f"  {'didChange -> diagnostics':28s} {best:8.1f} ms {median:8.1f} ms "
+          f"{'':11s}  wall = {best / BUDGET_MS:4.2f} x budget")
 
 
 def main() -> None:

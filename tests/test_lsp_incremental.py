@@ -85,3 +85,14 @@ def test_the_index_of_a_reparsed_module_reuses_the_statements_that_did_not_chang
         [(d.name, d.kind, d.span) for d in fresh.defs.values()]
     kept = [k for k, (stmt, part) in new.parts.items() if k in old.parts]
     assert len(kept) == len(new.parts) - 1
+
+
+def test_a_new_line_moves_the_statements_below_it_without_parsing_them_again() -> None:
+    text = SPECS["reach_avoid.tbt"]
+    inc = IncrementalParser()
+    inc.parse(text, "f.tbt")
+    at = text.index("let atGoal")
+    moved = text[:at] + "\n\n" + text[at:]
+    module = inc.parse(moved, "f.tbt")
+    assert inc.shifted == len([s for s in module.stmts if s.span.line > 18]) > 3
+    assert _full(module.stmts) == _full(parse(moved, "f.tbt").stmts)
