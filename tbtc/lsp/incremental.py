@@ -80,20 +80,30 @@ def _parse_piece(key: _Key, file: str) -> tuple[tuple[A.Stmt, ...], tuple[Diagno
         return (), err.diagnostics
 
 
-_FIELDS: dict[type, tuple[str, ...]] = {}
+_SPANNED = ("Node", "Span", "Interval", "Inf")     # annotations of fields that hold spans
+
+
+def _fields(cls: type) -> tuple[tuple[str, bool], ...]:
+    """Each field of a syntax node, and whether it may hold a span (else it is copied)."""
+    got = _FIELDS.get(cls)
+    if got is None:
+        got = _FIELDS[cls] = tuple((f.name, any(w in str(f.type) for w in _SPANNED))
+                                   for f in fields(cls))
+    return got
+
+
+_FIELDS: dict[type, tuple[tuple[str, bool], ...]] = {}
 
 
 def _shift(x, lines: int):
-    """``x`` with every span ``lines`` lines further down (a node, a tuple, a span)."""
-    if isinstance(x, Span):
+    """``x`` with every span ``lines`` lines further down (a node, a tuple, a span, None)."""
+    cls = x.__class__
+    if cls is Span:
         return Span(x.file, x.line + lines, x.column, x.end_line + lines if x.end_line else 0,
                     x.end_column)
-    if isinstance(x, tuple):
-        return tuple(_shift(y, lines) for y in x)
-    cls = type(x)
-    names = _FIELDS.get(cls)
-    if names is None:
-        if not hasattr(cls, "__dataclass_fields__"):
-            return x                  # str, float, enum, None
-        names = _FIELDS[cls] = tuple(f.name for f in fields(cls))
-    return cls(*(_shift(getattr(x, n), lines) for n in names))
+    if cls is tuple:
+        return tuple([_shift(y, lines) for y in x])
+    if x is None:
+        return None
+    return cls(*[_shift(getattr(x, name), lines) if spanned else getattr(x, name)
+                 for name, spanned in _fields(cls)])
