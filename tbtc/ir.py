@@ -183,10 +183,10 @@ class Func(enum.Enum):
 
     @classmethod
     def by_name(cls, name: str) -> "Func | None":
-        for f in cls:
-            if f.fname == name:
-                return f
-        return None
+        return _FUNC_BY_NAME.get(name)
+
+
+_FUNC_BY_NAME: dict[str, Func] = {f.fname: f for f in Func}
 
 
 class Cmp(enum.Enum):
