@@ -1,0 +1,223 @@
+"""Minari datasets as traces, and repaired traces as a new Minari dataset.
+
+An episode of T steps holds T+1 observations (the reset one first) and infos of the same
+length; a *signal map* (the reward wrappers' notion, :mod:`tbtc.rl.signals`) turns step
+k's ``(observation, info, env)`` into the spec's sample k, so the trace has T+1 samples.
+``env`` is ``None`` here: a dataset is read without making its environment.  Without a
+map, a Dict observation space is read key by key (each a number per step).
+
+An *inverse map* ``(observation, sample) -> observation`` writes a repaired sample back
+into its observation.  Every episode written by :class:`MinariWriter` also carries the
+trace tbtc judged (repaired, or as recorded) in ``infos["tbtc"]``, one array per signal,
+and per-episode metadata ``tbtc_status``, ``tbtc_robustness_before``,
+``tbtc_robustness_after``, ``tbtc_cost`` (``get_episode_metadata``).  The dataset is
+written beside its final folder and renamed into place when complete, so a reader finds
+the whole dataset or none.  Only local datasets are read (``MINARI_DATASETS_PATH``, else
+``~/.minari/datasets``); nothing is downloaded.
+"""
+from __future__ import annotations
+
+import os
+import shutil
+import uuid
+from collections.abc import Callable, Iterable, Iterator, Mapping
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from tbtc.engine import Episode, EpisodeResult
+from tbtc.errors import TraceError, UsageError
+from tbtc.rl.signals import SignalMap
+from tbtc.trace import Trace
+
+__all__ = ["open_dataset", "episode_columns", "minari_episodes", "from_minari", "MinariWriter",
+           "InverseMap", "MINARI_HINT"]
+
+InverseMap = Callable[[Any, Mapping[str, float]], Any]
+MINARI_HINT = "pip install 'tbtc[data]'"
+
+
+def _minari():
+    try:
+        import minari
+    except ModuleNotFoundError as exc:
+        raise UsageError(f"Minari datasets need minari ({exc.name} is not installed)", None,
+                         MINARI_HINT) from None
+    return minari
+
+
+def open_dataset(dataset_or_id: Any):
+    """A local :class:`minari.MinariDataset` by id (or the dataset itself)."""
+    minari = _minari()
+    if not isinstance(dataset_or_id, str):
+        return dataset_or_id
+    try:
+        return minari.load_dataset(dataset_or_id, download=False)
+    except (FileNotFoundError, ValueError) as err:
+        root = os.environ.get("MINARI_DATASETS_PATH", "~/.minari/datasets")
+        raise UsageError(f"no local Minari dataset {dataset_or_id!r} ({err})", None,
+                         f"datasets are read from MINARI_DATASETS_PATH (now {root}); "
+                         "tbtc downloads nothing") from None
+
+
+def _at(tree: Any, k: int) -> Any:
+    if isinstance(tree, dict):
+        return {key: _at(v, k) for key, v in tree.items()}
+    if isinstance(tree, tuple):
+        return tuple(_at(v, k) for v in tree)
+    return tree[k]
+
+
+def _stack(items: list) -> Any:
+    first = items[0]
+    if isinstance(first, dict):
+        return {key: _stack([it[key] for it in items]) for key in first}
+    if isinstance(first, tuple):
+        return tuple(_stack([it[i] for it in items]) for i in range(len(first)))
+    return np.stack([np.asarray(it) for it in items])
+
+
+def _dict_signals(obs: Any, info: Mapping[str, Any], env: Any) -> dict[str, float]:
+    if not isinstance(obs, dict):
+        raise UsageError("the observations are not a Dict space, so tbtc cannot name the "
+                         "signals in them", None, "pass a signal map: --signals "
+                         "module:function (a function (obs, info, env) -> {signal: value})")
+    out = {}
+    for key, value in obs.items():
+        arr = np.asarray(value)
+        if arr.size != 1:
+            raise UsageError(f"observation key {key!r} holds {arr.size} values per step, "
+                             "not one signal", None, "pass a signal map: --signals "
+                             "module:function")
+        out[key] = float(arr.reshape(()))
+    return out
+
+
+def episode_columns(episode: Any, signals: SignalMap | None = None) -> dict[str, np.ndarray]:
+    """The columns of one :class:`minari.EpisodeData`: ``signals`` on each of its T+1
+    observations (and infos), stacked into float64 arrays."""
+    signals = signals or _dict_signals
+    n = len(episode.rewards) + 1
+    infos = episode.infos or {}
+    rows = [signals(_at(episode.observations, k), _at(infos, k), None) for k in range(n)]
+    names = list(rows[0])
+    for k, row in enumerate(rows):
+        if list(row) != names:
+            raise TraceError(f"the signal map gave {sorted(row)} at step {k} but {names} at "
+                             "step 0", file=f"episode {episode.id}")
+    return {name: np.array([row[name] for row in rows], dtype=np.float64) for name in names}
+
+
+def minari_episodes(dataset: Any, signals: SignalMap | None = None
+                    ) -> Iterator[tuple[Episode, Any]]:
+    """(episode as compact arrays, the :class:`minari.EpisodeData`), read one at a time."""
+    for k, ep in enumerate(dataset.iterate_episodes()):
+        yield Episode(k, f"episode {ep.id}", episode_columns(ep, signals)), ep
+
+
+def from_minari(dataset_or_id: Any, signals: SignalMap | None = None
+                ) -> Iterator[tuple[int, Trace]]:
+    """Each episode of a local Minari dataset as ``(episode id, Trace)``, one at a time.
+
+    ``signals`` is a signal map ``(obs, info, env) -> {signal: value}``
+    (:mod:`tbtc.rl.signals`); without one, a Dict observation's keys are the signals.
+    """
+    dataset = open_dataset(dataset_or_id)
+    for ep, raw in minari_episodes(dataset, signals):
+        yield raw.id, Trace.from_columns(ep.columns, source=f"{ep.label}")
+
+
+def _write_back(raw: Any, columns: Mapping[str, np.ndarray], inverse: InverseMap) -> Any:
+    names = list(columns)
+    steps = [inverse(_at(raw.observations, k), {n: float(columns[n][k]) for n in names})
+             for k in range(len(raw.rewards) + 1)]
+    return _stack(steps)
+
+
+class MinariWriter:
+    """A new local dataset ``new_id`` written episode by episode, renamed into place by
+    :meth:`close` (:meth:`abort`, or an exception inside ``with``, leaves nothing)."""
+
+    _FIXED = {"dataset_id", "observation_space", "action_space", "env_spec", "data_format",
+              "jpeg_encoding", "minari_version", "total_episodes", "total_steps",
+              "dataset_size"}
+
+    def __init__(self, source: Any, new_id: str, metadata: Mapping[str, object],
+                 inverse: InverseMap | None = None) -> None:
+        minari = _minari()
+        from minari.dataset.minari_dataset import parse_dataset_id
+        from minari.dataset.minari_storage import MinariStorage
+        from minari.namespace import create_namespace, list_local_namespaces
+        from minari.storage import get_dataset_path
+        self._minari, self.new_id, self.inverse = minari, new_id, inverse
+        try:
+            namespace = parse_dataset_id(new_id)[0]
+        except Exception as err:
+            raise UsageError(f"--out minari:{new_id}: not a Minari dataset id ({err})", None,
+                             "e.g. minari:mylab/grid-repaired-v0") from None
+        self.target = Path(get_dataset_path(new_id))
+        if self.target.exists():
+            raise UsageError(f"the Minari dataset {new_id!r} exists already at {self.target}",
+                             None, "name a new one (a new version: -v1) or delete it")
+        if namespace is not None and namespace not in list_local_namespaces():
+            create_namespace(namespace)
+        self.tmp = self.target.parent / f".{self.target.name}.tbtc-{uuid.uuid4().hex[:8]}"
+        (self.tmp / "data").mkdir(parents=True)
+        src = source.storage
+        meta = {k: v for k, v in src.metadata.items() if k not in self._FIXED}
+        self.storage = MinariStorage.new(
+            self.tmp / "data", observation_space=src.observation_space,
+            action_space=src.action_space, env_spec=source.spec.env_spec,
+            data_format=src.metadata.get("data_format", "hdf5"),
+            jpeg_encoding=bool(src.metadata.get("jpeg_encoding", True)))
+        self.storage.update_metadata({**meta, **dict(metadata), "dataset_id": new_id,
+                                      "minari_version": minari.__version__})
+        self.source, self.written = source, 0
+
+    def add(self, pairs: list[tuple[Any, EpisodeResult, Mapping[str, np.ndarray]]]) -> None:
+        """Append episodes: (source EpisodeData, its result, the columns it was judged on)."""
+        from minari.data_collector import EpisodeBuffer
+        seeds = list(self.source.storage.get_episode_metadata([raw.id for raw, _, _ in pairs]))
+        buffers, metas = [], []
+        for (raw, res, original), meta in zip(pairs, seeds):
+            columns = res.columns if res.columns is not None else original
+            obs = raw.observations
+            if res.columns is not None and self.inverse is not None:
+                obs = _write_back(raw, res.columns, self.inverse)
+            infos = dict(raw.infos or {})
+            infos["tbtc"] = {n: np.asarray(c, dtype=np.float64) for n, c in columns.items()}
+            buffers.append(EpisodeBuffer(seed=meta.get("seed"), options=meta.get("options"),
+                                         observations=obs, actions=raw.actions,
+                                         rewards=raw.rewards, terminations=raw.terminations,
+                                         truncations=raw.truncations, infos=infos))
+            metas.append({"tbtc_status": res.status, "tbtc_source_episode": int(raw.id),
+                          "tbtc_robustness_before": float(res.robustness_before),
+                          "tbtc_robustness_after": float(res.robustness_after),
+                          "tbtc_cost": float(res.cost), "tbtc_error": res.error or ""})
+        self.storage.update_episodes(buffers)
+        self.storage.update_episode_metadata(metas, range(self.written,
+                                                          self.written + len(pairs)))
+        self.written += len(pairs)
+
+    def close(self):
+        """Rename the finished dataset into place and return it."""
+        if self.target.exists():
+            self._clash()
+        os.rename(self.tmp, self.target)
+        return self._minari.load_dataset(self.new_id)
+
+    def _clash(self):
+        self.abort()
+        raise UsageError(f"the Minari dataset {self.new_id!r} appeared while tbtc wrote it; "
+                         "nothing was written")
+
+    def abort(self) -> None:
+        shutil.rmtree(self.tmp, ignore_errors=True)
+
+    def __enter__(self) -> "MinariWriter":
+        return self
+
+    def __exit__(self, kind, value, tb) -> None:
+        if kind is not None:
+            self.abort()
