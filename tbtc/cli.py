@@ -29,7 +29,8 @@ from tbtc.milp.compile import compile_model
 from tbtc.model_syntax import parse_model
 from tbtc.online import make_monitor
 from tbtc.plot import plot_segments
-from tbtc.repair_cli import run_repair
+from tbtc.many_cli import engine_options, is_many, run_eval_many, run_repair_many
+from tbtc.repair_cli import repair_options, run_repair
 from tbtc.stream import read_rows
 from tbtc.syntax.diagnostics import render_error
 from tbtc.syntax.parser import parse
@@ -149,6 +150,11 @@ def _num(v: float):
 
 
 def cmd_eval(args) -> int:
+    if is_many(args.trace):
+        return run_eval_many(args, _params(args.define), _include(args))
+    if args.out is not None or args.engine != "local":
+        raise UsageError("--out and --engine are for a folder or minari:ID", None,
+                         "evaluate one trace without them")
     if args.plot is not None:
         check_output(args.plot)
     spec = load(args.spec, _params(args.define), _include(args))
@@ -239,6 +245,8 @@ def cmd_monitor(args) -> int:
 # ------------------------------------------------------------------ repair
 def cmd_repair(args) -> int:
     _input_file(args.spec, "spec")
+    if args.trace.startswith("minari:") or (args.engine == "ray" and Path(args.trace).is_dir()):
+        return run_repair_many(args, _params(args.define), args.include, repair_options(args))
     if not Path(args.trace).is_dir():
         _input_file(args.trace, "trace")
     return run_repair(args, _params(args.define))
@@ -314,7 +322,9 @@ def _build() -> argparse.ArgumentParser:
     e = _command(sub, "eval", "robustness of a trace (CSV, NPZ, JSON, JSON lines)")
     _spec_options(e, "evaluate")
     e.add_argument("trace", metavar="TRACE",
-                   help="the trace: .csv (with a header), .npz, .json, .jsonl or .ndjson")
+                   help="the trace: .csv (with a header), .npz, .json, .jsonl or .ndjson; or "
+                        "a folder of them, or minari:ID (a local Minari dataset): one line "
+                        "per episode, then a summary")
     e.add_argument("--json", action="store_true",
                    help="one JSON object on stdout: tree, length, robustness, satisfied, "
                         "segments")
@@ -328,6 +338,7 @@ def _build() -> argparse.ArgumentParser:
                    help="write a plot of the signals with the leaf segments (.png, .pdf, .svg)")
     e.add_argument("--check", action="store_true",
                    help="exit 3 when the tree is violated (robustness <= 0)")
+    engine_options(e, repair=False)
     _search_path(e)
     e.set_defaults(func=cmd_eval)
 
@@ -347,7 +358,8 @@ def _build() -> argparse.ArgumentParser:
 
     r = _command(sub, "repair", "the closest trace that satisfies the spec (MILP/LP)")
     _spec_options(r, "satisfy")
-    r.add_argument("trace", metavar="TRACE|DIR", help="a trace file, or a folder of them")
+    r.add_argument("trace", metavar="TRACE|DIR", help="a trace file, a folder of them, or "
+                   "minari:ID (a local Minari dataset, repaired into --out minari:NEW_ID)")
     r.add_argument("--model", required=True, metavar="MODEL", help=MODEL_HELP)
     r.add_argument("--out", required=True, metavar="OUT",
                    help="output file in the input's format, or an existing folder to write "
@@ -383,6 +395,7 @@ def _build() -> argparse.ArgumentParser:
                    help="worker processes for a folder (default: one per CPU)")
     r.add_argument("--allow-out-of-bounds", action="store_true",
                    help="accept input values outside the declared signal bounds")
+    engine_options(r, repair=True)
     _search_path(r)
     r.set_defaults(func=cmd_repair)
 

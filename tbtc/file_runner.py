@@ -159,8 +159,10 @@ class _Progress:
 
     WIDTH = 20
 
-    def __init__(self, total: int, stream: TextIO | None, enabled: bool) -> None:
+    def __init__(self, total: int, stream: TextIO | None, enabled: bool,
+                 verb: str = "repairing") -> None:
         self.total, self.stream = total, stream if stream is not None else sys.stderr
+        self.verb = verb
         self.enabled = enabled and total > 0
         isatty = getattr(self.stream, "isatty", None)
         self.tty = bool(isatty and isatty())
@@ -172,7 +174,7 @@ class _Progress:
         frac = done / self.total
         filled = int(frac * self.WIDTH)
         bar = "=" * filled + (">" if filled < self.WIDTH else "") + " " * (self.WIDTH - filled - 1)
-        text = f"repairing {done}/{self.total} [{bar[:self.WIDTH]}] {int(frac * 100)}%"
+        text = f"{self.verb} {done}/{self.total} [{bar[:self.WIDTH]}] {int(frac * 100)}%"
         if self.tty:
             self.stream.write("\r" + text + ("\n" if done == self.total else ""))
         elif int(frac * 10) > self.decile:

@@ -23,7 +23,7 @@ from tbtc.milp.repair import repair
 from tbtc.model_syntax import parse_model
 from tbtc.trace import SUFFIXES, load_trace, write_trace
 
-__all__ = ["run_repair", "RepairWork", "batch_status"]
+__all__ = ["run_repair", "RepairWork", "batch_status", "repair_options"]
 
 
 @dataclass(frozen=True)
@@ -101,10 +101,7 @@ def run_repair(args, params: Mapping[str, float]) -> int:
     pairs = _outputs(inp, out)
     if not inp.is_dir():
         check_output(pairs[0][1])
-    options = {"method": args.method, "metric": args.metric, "solver": args.solver,
-               "time_limit": args.time_limit, "free_start": args.free_start}
-    if args.margin is not None:
-        options["margin"] = args.margin
+    options = repair_options(args)
     work = RepairWork(args.spec, dict(params), args.tree, args.model, options,
                       args.allow_out_of_bounds, tuple(args.include))
     work.setup()                       # bad spec or model: one clear error before any work
@@ -119,6 +116,15 @@ def run_repair(args, params: Mapping[str, float]) -> int:
         return ExitStatus.INTERRUPTED
     print(to_flags(summary.table()))
     return batch_status(summary)
+
+
+def repair_options(args) -> dict[str, object]:
+    """The options of :func:`tbtc.milp.repair.repair` that the command line sets."""
+    options = {"method": args.method, "metric": args.metric, "solver": args.solver,
+               "time_limit": args.time_limit, "free_start": args.free_start}
+    if args.margin is not None:
+        options["margin"] = args.margin
+    return options
 
 
 _WORST = (ExitStatus.INTERNAL, ExitStatus.BAD_INPUT, ExitStatus.USAGE, ExitStatus.NEGATIVE)

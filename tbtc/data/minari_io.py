@@ -56,8 +56,9 @@ def open_dataset(dataset_or_id: Any):
         return minari.load_dataset(dataset_or_id, download=False)
     except (FileNotFoundError, ValueError) as err:
         root = os.environ.get("MINARI_DATASETS_PATH", "~/.minari/datasets")
-        raise UsageError(f"no local Minari dataset {dataset_or_id!r} ({err})", None,
-                         f"datasets are read from MINARI_DATASETS_PATH (now {root}); "
+        why = f" ({err})" if isinstance(err, ValueError) else ""
+        raise UsageError(f"no local Minari dataset {dataset_or_id!r} in {root}{why}", None,
+                         "datasets are read from the folder MINARI_DATASETS_PATH names; "
                          "tbtc downloads nothing") from None
 
 
