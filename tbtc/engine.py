@@ -233,18 +233,30 @@ class RayEngine:
 
     def _get(self, ref, batch: list[Episode], alone, job_ref) -> list[EpisodeResult]:
         ray = self.ray
+        died = (ray.exceptions.WorkerCrashedError, ray.exceptions.NodeDiedError,
+                ray.exceptions.RaySystemError)
         try:
             return ray.get(ref)
-        except (ray.exceptions.WorkerCrashedError, ray.exceptions.RayTaskError,
-                ray.exceptions.NodeDiedError):
+        except ray.exceptions.RayTaskError as err:   # jobs catch their own: the task itself
+            return [_failed(ep, err) for ep in batch]
+        except died:
             results = []
             for ep in batch:               # only the episode that kills its worker fails
                 try:
                     results += ray.get(alone.remote(job_ref, [ep]))
-                except (ray.exceptions.WorkerCrashedError, ray.exceptions.RayTaskError,
-                        ray.exceptions.NodeDiedError):
+                except ray.exceptions.RayTaskError as err:
+                    results.append(_failed(ep, err))
+                except died:
                     results.append(_died(ep))
             return results
+
+
+def _failed(ep: Episode, err: BaseException) -> EpisodeResult:
+    cause = getattr(err, "cause", None) or err
+    first = str(cause).strip().splitlines()[-1] if str(cause).strip() else ""
+    return EpisodeResult(ep.index, ep.label, "failed",
+                         error=f"the Ray task failed: {type(cause).__name__}: {first}",
+                         error_type=type(cause))
 
 
 def make_engine(name: str = "local", jobs: int = 0, address: str | None = None,

@@ -2,6 +2,8 @@
 MINARI_DATASETS_PATH names, and the signal maps that read them (``minari_maps:NAME``)."""
 from __future__ import annotations
 
+import warnings
+
 import numpy as np
 
 NCOL = 10
@@ -52,8 +54,10 @@ def grid_dataset(dataset_id: str, episodes: int, steps: int = 31, seed: int = 0,
             rewards=np.zeros(n), terminations=np.zeros(n, bool),
             truncations=np.r_[np.zeros(n - 1, bool), True],
             infos={"agent_xy": xy[:, ::-1].copy()}))
-    return minari.create_dataset_from_buffers(
-        dataset_id, buffers, observation_space=gym.spaces.Discrete(200),
-        action_space=gym.spaces.Discrete(4), algorithm_name="monotone walk",
-        author="tbtc tests", author_email="tests@tbtc", code_permalink="tests/minari_maps.py",
-        description="grid walks for tbtc's tests")
+    with warnings.catch_warnings():          # minari warns of each metadata field not given
+        warnings.simplefilter("ignore")
+        return minari.create_dataset_from_buffers(
+            dataset_id, buffers, observation_space=gym.spaces.Discrete(200),
+            action_space=gym.spaces.Discrete(4), algorithm_name="monotone walk",
+            author="tbtc tests", author_email="tests@tbtc",
+            code_permalink="tests/minari_maps.py", description="grid walks for tbtc's tests")
