@@ -21,7 +21,8 @@ __all__ = ["HelpFormatter", "to_flags", "positive_float", "positive_int", "whole
 
 # keyword arguments of the library that are options of the command, under the same name
 _OPTIONS = ("allow_out_of_bounds", "free_start", "tree", "method", "metric", "solver", "margin",
-            "time_limit", "jobs", "length", "model", "alternatives", "segments", "include")
+            "time_limit", "jobs", "length", "model", "alternatives", "segments", "include",
+            "engine", "address", "signals")
 _KEYWORD = re.compile(r"\b(" + "|".join(_OPTIONS) + r")=(True\b|\"[^\"]*\"|'[^']*'|[A-Z][A-Z_]*\b"
                       r"|-?\d[\w.+-]*)")
 

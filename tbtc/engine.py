@@ -166,7 +166,7 @@ def _ray():
     try:
         import ray
     except ModuleNotFoundError as exc:
-        raise UsageError(f"--engine ray needs Ray ({exc.name} is not installed)", None,
+        raise UsageError(f'engine="ray" needs Ray ({exc.name} is not installed)', None,
                          RAY_HINT) from None
     return ray
 
@@ -205,8 +205,8 @@ class RayEngine:
                 ray.init(num_cpus=self.jobs, include_dashboard=False, log_to_driver=False)
         except ConnectionError as err:
             raise UsageError(f"cannot reach the Ray cluster at {self.address!r}: {err}", None,
-                             "start one with `ray start --head` and pass the address it "
-                             "prints") from None
+                             "start its head node with `ray start` (head option) and "
+                             "pass the address it prints") from None
         return True
 
     def run(self, job: Job, episodes: Iterable[Episode]) -> Iterator[EpisodeResult]:
@@ -265,7 +265,7 @@ def make_engine(name: str = "local", jobs: int = 0, address: str | None = None,
     if name == "ray":
         return RayEngine(address, jobs, batch)
     if address is not None:
-        raise UsageError("--address names a Ray cluster", None, "add --engine ray")
+        raise UsageError("an address names a Ray cluster", None, 'add engine="ray"')
     return LocalEngine(jobs, batch)
 
 

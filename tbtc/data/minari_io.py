@@ -82,15 +82,16 @@ def _stack(items: list) -> Any:
 def _dict_signals(obs: Any, info: Mapping[str, Any], env: Any) -> dict[str, float]:
     if not isinstance(obs, dict):
         raise UsageError("the observations are not a Dict space, so tbtc cannot name the "
-                         "signals in them", None, "pass a signal map: --signals "
-                         "module:function (a function (obs, info, env) -> {signal: value})")
+                         "signals in them", None, "pass a signal map: "
+                         'signals="MODULE:FUNCTION", a function (obs, info, env) -> '
+                         "{signal: value}")
     out = {}
     for key, value in obs.items():
         arr = np.asarray(value)
         if arr.size != 1:
             raise UsageError(f"observation key {key!r} holds {arr.size} values per step, "
-                             "not one signal", None, "pass a signal map: --signals "
-                             "module:function")
+                             "not one signal", None, "pass a signal map: "
+                             'signals="MODULE:FUNCTION"')
         out[key] = float(arr.reshape(()))
     return out
 
@@ -155,7 +156,7 @@ class MinariWriter:
         try:
             namespace = parse_dataset_id(new_id)[0]
         except Exception as err:
-            raise UsageError(f"--out minari:{new_id}: not a Minari dataset id ({err})", None,
+            raise UsageError(f"{new_id!r} is not a Minari dataset id ({err})", None,
                              "e.g. minari:mylab/grid-repaired-v0") from None
         self.target = Path(get_dataset_path(new_id))
         if self.target.exists():
