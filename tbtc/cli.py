@@ -151,6 +151,9 @@ def _num(v: float):
 
 def cmd_eval(args) -> int:
     if is_many(args.trace):
+        if args.plot is not None or args.segments or args.alternatives:
+            raise UsageError("--plot, --segments and --alternatives are for one trace",
+                             None, "evaluate that episode's trace file alone")
         return run_eval_many(args, _params(args.define), _include(args))
     if args.out is not None or args.engine != "local":
         raise UsageError("--out and --engine are for a folder or minari:ID", None,
