@@ -49,6 +49,7 @@ class Episode:
     index: int
     label: str
     columns: Mapping[str, np.ndarray]
+    error: str | None = None            # the driver could not read it: it fails as it is
 
 
 @dataclass(frozen=True)

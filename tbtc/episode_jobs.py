@@ -25,7 +25,7 @@ import numpy as np
 from tbtc.api import as_spec, as_trace
 from tbtc.check import check_text
 from tbtc.engine import Episode, EpisodeResult
-from tbtc.errors import RepairFailed
+from tbtc.errors import RepairFailed, TraceError
 from tbtc.eval.offline import robustness
 from tbtc.milp.repair import repair
 from tbtc.model_syntax import parse_model
@@ -80,6 +80,9 @@ class EvalJob:
 
     def __call__(self, ep: Episode) -> EpisodeResult:
         t0 = time.perf_counter()
+        if ep.error is not None:
+            return EpisodeResult(ep.index, ep.label, "failed", error=ep.error,
+                                 error_type=TraceError)
         try:
             return self._run(ep, t0)
         except Exception as e:          # one episode's failure must not stop the others

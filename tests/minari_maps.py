@@ -61,3 +61,11 @@ def grid_dataset(dataset_id: str, episodes: int, steps: int = 31, seed: int = 0,
             action_space=gym.spaces.Discrete(4), algorithm_name="monotone walk",
             author="tbtc tests", author_email="tests@tbtc",
             code_permalink="tests/minari_maps.py", description="grid walks for tbtc's tests")
+
+
+def picky_signals(obs, info, env) -> dict[str, float]:
+    """:func:`grid_signals`, except that it refuses the cell 10 (x 0, y 1), which only some
+    walks visit (in ``grid_dataset(..., 5, seed=0)``: episode 2)."""
+    if int(obs) == 10:
+        raise KeyError("cell 10")
+    return grid_signals(obs, info, env)

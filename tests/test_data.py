@@ -58,7 +58,7 @@ def test_without_a_signal_map_a_discrete_observation_is_refused_with_a_hint(data
     grid_dataset("tests/grid-v0", 1)
     with pytest.raises(UsageError) as err:
         list(from_minari("tests/grid-v0"))
-    assert "--signals" in err.value.hint
+    assert "signals=\"MODULE:FUNCTION\"" in err.value.hint
 
 
 def test_a_dataset_that_is_not_local_is_a_usage_error_and_nothing_is_downloaded(

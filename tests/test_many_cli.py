@@ -113,3 +113,18 @@ def test_the_tally_keeps_failures_and_one_number_per_finished_episode() -> None:
     assert t.total == 5 and [r.label for r in t.results] == ["e2"]
     assert np.median(np.frombuffer(t.seconds)) == 2.0
     assert "repaired       4" in t.table() and "  e2: None" in t.table()
+
+
+def test_without_signals_a_discrete_dataset_asks_for_the_flag(grid, capsys) -> None:
+    assert main(["eval", SPEC, grid, "--jobs", "1"]) == 2
+    assert "--signals MODULE:FUNCTION" in capsys.readouterr().err
+
+
+def test_an_episode_the_signal_map_fails_on_fails_alone_and_is_copied(grid, capsys) -> None:
+    import minari
+    assert main(["repair", SPEC, grid, "--model", MAP, "--signals", "minari_maps:picky_signals",
+                 "--out", "minari:tests/picky-v0", "--jobs", "1"]) == 1
+    out = capsys.readouterr().out
+    assert "episode 2: the signal map failed: KeyError" in out and "repaired       3" in out
+    assert "failed         2" in out
+    assert minari.load_dataset("tests/picky-v0").total_episodes == 5

@@ -27,7 +27,7 @@ from typing import Any
 import numpy as np
 
 from tbtc.engine import Episode, EpisodeResult
-from tbtc.errors import TraceError, UsageError
+from tbtc.errors import TbtError, TraceError, UsageError
 from tbtc.rl.signals import SignalMap
 from tbtc.trace import Trace
 
@@ -113,9 +113,21 @@ def episode_columns(episode: Any, signals: SignalMap | None = None) -> dict[str,
 
 def minari_episodes(dataset: Any, signals: SignalMap | None = None
                     ) -> Iterator[tuple[Episode, Any]]:
-    """(episode as compact arrays, the :class:`minari.EpisodeData`), read one at a time."""
+    """(episode as compact arrays, the :class:`minari.EpisodeData`), read one at a time.
+
+    An episode the signal map fails on is sent with its error (it fails alone; the
+    writer copies it as recorded); a missing map is a :class:`UsageError` for all.
+    """
     for k, ep in enumerate(dataset.iterate_episodes()):
-        yield Episode(k, f"episode {ep.id}", episode_columns(ep, signals)), ep
+        label = f"episode {ep.id}"
+        try:
+            episode = Episode(k, label, episode_columns(ep, signals))
+        except UsageError:
+            raise
+        except (TbtError, LookupError, ValueError, TypeError, ArithmeticError) as err:
+            episode = Episode(k, label, {}, f"the signal map failed: {type(err).__name__}: "
+                                            f"{err}")
+        yield episode, ep
 
 
 def from_minari(dataset_or_id: Any, signals: SignalMap | None = None
@@ -127,7 +139,9 @@ def from_minari(dataset_or_id: Any, signals: SignalMap | None = None
     """
     dataset = open_dataset(dataset_or_id)
     for ep, raw in minari_episodes(dataset, signals):
-        yield raw.id, Trace.from_columns(ep.columns, source=f"{ep.label}")
+        if ep.error is not None:
+            raise TraceError(ep.error, file=ep.label)
+        yield raw.id, Trace.from_columns(ep.columns, source=ep.label)
 
 
 def _write_back(raw: Any, columns: Mapping[str, np.ndarray], inverse: InverseMap) -> Any:
