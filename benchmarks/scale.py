@@ -19,7 +19,8 @@ runs; its start-up is printed apart).  Printed per run: the steady rate in episo
 compiling the spec; the wall time includes them), the speed-up over the same engine with 1
 worker, and for Ray the per-episode overhead against the local pool with as many workers
 (the difference of their steady seconds per episode, also as a share of one episode's time
-at ``--jobs 1``).  The results of every run are checked equal to ``--jobs 1``'s, episode by episode.
+at ``--jobs 1``), and the driver's own CPU time per episode (reading, sending, collecting:
+what one driver can feed, whatever the number of workers).  The results of every run are checked equal to ``--jobs 1``'s, episode by episode.
 Last, the driver's peak traced memory (tracemalloc) for Ray at 2 workers on N/4 and N eval
 episodes: flat in N when the driver streams.  Every figure depends on the machine and its
 load; the counts run are printed with them.
@@ -81,12 +82,13 @@ def _key(r) -> tuple:
 def _run(engine, job, source: Callable[[], Iterator], skip: int = 0) -> tuple[float, float,
                                                                                list]:
     """(wall seconds, steady seconds per episode after the first ``skip`` results, keys)."""
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     keys, stamps = [], []
     for _, _, r in stream(engine, job, source()):
         keys.append(_key(r))
         stamps.append(time.perf_counter())
     wall = stamps[-1] - t0
+    _run.driver_cpu = (time.process_time() - c0) / len(stamps)
     if len(stamps) > skip + 1 and skip > 0:
         return wall, (stamps[-1] - stamps[skip - 1]) / (len(stamps) - skip), keys
     return wall, wall / len(stamps), keys
@@ -122,8 +124,9 @@ def bench(name: str, job, source, n: int, ray, batch: int) -> None:
         same = "same as jobs 1" if keys == ref else "DIFFERENT from jobs 1"
         per[label] = steady
         base = per.get(label.replace("2", "1"), steady)
-        line = (f"  {name:<12} {label:<7} {1 / steady:8.1f} episodes/s (wall {wall:6.1f} s) "
-                f"speed-up {base / steady:4.2f}x")
+        line = (f"  {name:<12} {label:<7} {1 / steady:8.1f} episodes/s (wall {wall:6.1f} s, "
+                f"driver CPU {_run.driver_cpu * 1e3:5.2f} ms/episode) speed-up "
+                f"{base / steady:4.2f}x")
         pool = per.get(label.replace("ray", "jobs"))
         if label.startswith("ray") and pool is not None:
             over = steady - pool
@@ -138,7 +141,8 @@ def driver_memory(ray, job, source_of, n: int, batch: int) -> None:
     _start_ray(ray, 2)
     for count in (max(1, n // 4), n):
         tracemalloc.start()
-        _run(RayEngine(jobs=2, batch=batch), job, lambda: source_of(count))
+        done = sum(1 for _ in stream(RayEngine(jobs=2, batch=batch), job, source_of(count)))
+        assert done == count
         peak = tracemalloc.get_traced_memory()[1] / 2 ** 20
         tracemalloc.stop()
         print(f"  driver peak memory, ray 2, {count:>6} grid eval episodes: {peak:6.1f} MiB")
