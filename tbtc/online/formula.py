@@ -30,7 +30,7 @@ from numpy.lib.stride_tricks import sliding_window_view
 from tbtc import ir
 from tbtc.online.buffer import Buffer
 from tbtc.semantics import FORMULAS, IDENTITY, Combine, empty_robustness
-from tbtc.online.compile import compile_atom
+from tbtc.online.compile import LOGIC, compile_atom, connective
 
 __all__ = ["FormulaOp", "combine", "Atom", "Connective", "NextOp", "Window", "UnboundedWindow",
            "BoundedUntil", "UnboundedUntil", "ext", "max_dirty", "reducer"]
@@ -100,21 +100,12 @@ class Atom(FormulaOp):
         self.sig.ensure(k)[k - 1] = self.value(row)
 
 
+_COMBINE = {kind: connective(kind, np.minimum, np.maximum) for kind in LOGIC}
+
+
 def combine(node: ir.Formula, *xs):
     """The boolean connective ``node`` on operand values (floats or arrays)."""
-    match node:
-        case ir.Not():
-            return np.negative(xs[0])
-        case ir.And():
-            return np.minimum(xs[0], xs[1])
-        case ir.Or():
-            return np.maximum(xs[0], xs[1])
-        case ir.Implies():
-            return np.maximum(np.negative(xs[0]), xs[1])
-        case ir.Iff():
-            return np.minimum(np.maximum(np.negative(xs[0]), xs[1]),
-                              np.maximum(np.negative(xs[1]), xs[0]))
-    raise TypeError(f"not a connective: {type(node).__name__}")
+    return _COMBINE[type(node)](*xs)
 
 
 class Connective(FormulaOp):

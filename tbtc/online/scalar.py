@@ -30,14 +30,13 @@ steps (:mod:`tbtc.online.guard`).
 from __future__ import annotations
 
 import math
-import operator
 from collections import deque
 from collections.abc import Callable, Mapping, Sequence
 from itertools import accumulate
 
 from tbtc import ir
 from tbtc.semantics import empty_robustness
-from tbtc.online.compile import compile_atom
+from tbtc.online.compile import LOGIC, compile_atom, connective
 
 __all__ = ["Signal", "Atom", "Connective", "NextOp", "Window", "Until",
            "COMBINE", "sliding"]
@@ -47,11 +46,8 @@ Row = Sequence[float]
 Index = Mapping[str, int]
 Op = Callable[..., float]
 
-COMBINE: dict[type, Callable[..., float]] = {
-    ir.Not: operator.neg, ir.And: min, ir.Or: max,
-    ir.Implies: lambda a, b: max(-a, b),
-    ir.Iff: lambda a, b: min(max(-a, b), max(-b, a)),
-}
+# the connectives on floats: no NaN reaches a temporal operator (tbtc.online.guard)
+COMBINE: dict[type, Callable[..., float]] = {kind: connective(kind, min, max) for kind in LOGIC}
 
 
 def sliding(xs: list[float], w: int, op: Op) -> list[float]:
