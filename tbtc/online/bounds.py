@@ -37,9 +37,8 @@ from tbtc import ir
 from tbtc.online.expr import Box, atom_range
 from tbtc.online.first import FirstUntil, FirstWindow
 from tbtc.online.formula import Connective, FormulaOp, Window, combine
-from tbtc.online.scalar_root import (FirstConnective, FirstUntil as FloatUntil,
-                                     FirstWindow as FloatWindow, Root, RootParallel,
-                                     RootTimeout)
+from tbtc.online.scalar_root import (ConnectiveRoot, ParallelRoot, Root, TimeoutRoot,
+                                     UntilRoot, WindowRoot)
 from tbtc.online.tree import LeafOp, ParallelOp, TimeoutOp, TreeOp
 from tbtc.semantics import empty_robustness
 
@@ -268,7 +267,7 @@ def _float(op: Root, k: int, box: Box) -> Bounds:
 
 
 @_float.register
-def _(op: FloatWindow, k: int, box: Box) -> Bounds:
+def _(op: WindowRoot, k: int, box: Box) -> Bounds:
     if op.settle is not None and k >= op.settle:
         v = op.first(k)
         return v, v
@@ -276,7 +275,7 @@ def _(op: FloatWindow, k: int, box: Box) -> Bounds:
 
 
 @_float.register
-def _(op: FloatUntil, k: int, box: Box) -> Bounds:
+def _(op: UntilRoot, k: int, box: Box) -> Bounds:
     """Final terms stay; any other is at most ψ's value, in J⁺(ψ) (or ρ(ψ, ε) past the end)."""
     if op.settle is not None and k >= op.settle:
         v = op.first(k)
@@ -286,7 +285,7 @@ def _(op: FloatUntil, k: int, box: Box) -> Bounds:
 
 
 @_float.register
-def _(op: FirstConnective, k: int, box: Box) -> Bounds:
+def _(op: ConnectiveRoot, k: int, box: Box) -> Bounds:
     if op.settle is not None and k >= op.settle:
         v = op.first(k)
         return v, v
@@ -296,14 +295,14 @@ def _(op: FirstConnective, k: int, box: Box) -> Bounds:
 
 
 @_float.register
-def _(op: RootParallel, k: int, box: Box) -> Bounds:
+def _(op: ParallelRoot, k: int, box: Box) -> Bounds:
     parts = [_float(c, k, box) for c in op.kids]
     i = len(parts) - op.node.m
     return sorted(p[0] for p in parts)[i], sorted(p[1] for p in parts)[i]
 
 
 @_float.register
-def _(op: RootTimeout, k: int, box: Box) -> Bounds:
+def _(op: TimeoutRoot, k: int, box: Box) -> Bounds:
     if k >= op.node.t:
         return op.out, op.out
     return _float(op.kid, k, box)

@@ -38,8 +38,8 @@ from tbtc import ir
 from tbtc.semantics import empty_robustness
 from tbtc.online.compile import LOGIC, compile_atom, connective
 
-__all__ = ["Signal", "Atom", "Connective", "NextOp", "Window", "Until",
-           "COMBINE", "sliding"]
+__all__ = ["Signal", "AtomSignal", "ConnectiveSignal", "NextSignal", "WindowSignal",
+           "UntilSignal",           "COMBINE", "sliding"]
 
 INF = math.inf
 Row = Sequence[float]
@@ -109,7 +109,7 @@ class Signal:
         return out
 
 
-class Atom(Signal):
+class AtomSignal(Signal):
     """A state formula: one generated float function, every position final at once."""
 
     def __init__(self, node: ir.Formula, index: Index) -> None:
@@ -121,7 +121,7 @@ class Atom(Signal):
         self.end = k
 
 
-class Connective(Signal):
+class ConnectiveSignal(Signal):
     """not/and/or/->/<-> over operands with a temporal operator: pointwise."""
 
     def __init__(self, node: ir.Formula, kids: tuple[Signal, ...]) -> None:
@@ -142,7 +142,7 @@ class Connective(Signal):
         self.end = lo + len(self.mid)
 
 
-class NextOp(Signal):
+class NextSignal(Signal):
     """ρ(X φ)[p] = φ[p + 1]."""
 
     def __init__(self, node: ir.Next, kid: Signal) -> None:
@@ -159,7 +159,7 @@ class NextOp(Signal):
         self.end = len(self.fin) + len(self.mid)
 
 
-class Window(Signal):
+class WindowSignal(Signal):
     """F/G[a,b] φ: ρ[p] = max/min_{a ≤ i ≤ b} φ[p + i].
 
     The position p = q − b that settles with operand position q is the front of a
@@ -217,7 +217,7 @@ def _until_at(phi: list[float], psi: list[float], a: int) -> float:
     return max(map(min, psi[a:], left[a:]))
 
 
-class Until(Signal):
+class UntilSignal(Signal):
     """φ U[a,b] ψ: ρ[p] = max_{a ≤ i ≤ b} min(ψ[p+i], min_{j < i} φ[p+j]), O(b) a position."""
 
     def __init__(self, node: ir.Until, phi: Signal, psi: Signal) -> None:

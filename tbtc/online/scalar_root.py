@@ -31,11 +31,11 @@ from tbtc.dag import memo_walk
 from tbtc.semantics import empty_robustness
 from tbtc.online.compile import is_state
 from tbtc.online.share import Shared
-from tbtc.online.scalar import (COMBINE, Atom, Connective, Index, NextOp, Row,
-                                Signal, Until, Window)
+from tbtc.online.scalar import (COMBINE, AtomSignal, ConnectiveSignal, Index, NextSignal, Row,
+                                Signal, UntilSignal, WindowSignal)
 
-__all__ = ["Root", "FirstWindow", "FirstWindowOfAtom", "FirstUntil", "FirstNested",
-           "FirstConnective", "SignalRoot", "RootParallel", "RootTimeout", "build_root"]
+__all__ = ["Root", "WindowRoot", "WindowOfAtomRoot", "UntilRoot", "NestedRoot",
+           "ConnectiveRoot", "SignalRoot", "ParallelRoot", "TimeoutRoot", "build_root"]
 
 INF = math.inf
 
@@ -68,7 +68,7 @@ class SignalRoot(Root):
         return self.kid.at(0)
 
 
-class FirstWindow(Root):
+class WindowRoot(Root):
     """F/G[a,b] φ (b may be ∞) at position 0: ``acc`` folds the final positions of
     [a, b] as they settle (one per sample), then the operand's tail and ρ(φ, ε)."""
 
@@ -114,11 +114,11 @@ class FirstWindow(Root):
         return acc
 
 
-class FirstWindowOfAtom(FirstWindow):
-    """:class:`FirstWindow` over a state formula, whose positions are final at once: the
+class WindowOfAtomRoot(WindowRoot):
+    """:class:`WindowRoot` over a state formula, whose positions are final at once: the
     atom's function inline and one fold, O(1) time and memory (its values are not kept)."""
 
-    kid: Atom
+    kid: AtomSignal
 
     def step(self, k: int, row: Row) -> float:
         c = self.kid
@@ -135,7 +135,7 @@ class FirstWindowOfAtom(FirstWindow):
             else self.acc
 
 
-class FirstUntil(Root):
+class UntilRoot(Root):
     """φ U[a,b] ψ (b may be ∞) at position 0: ``acc`` is the max of the final terms and
     ``left`` = min φ[0 … done − 1]; the terms on the operands' tails are recomputed, and
     past both tails only the first term can win (min φ only falls)."""
@@ -181,7 +181,7 @@ class FirstUntil(Root):
         return best
 
 
-class FirstNested(Root):
+class NestedRoot(Root):
     """F[a,∞) G[c,∞) φ (or G F): the inner value only improves with i, so the outer
     extremum is its last term — φ[k − 1] (c = 0) or the empty window (c > 0)."""
 
@@ -200,7 +200,7 @@ class FirstNested(Root):
         return self.inner if self.node.arg.lo > 0 else self.kid.at(k - 1)
 
 
-class FirstConnective(Root):
+class ConnectiveRoot(Root):
     """not/and/or/->/<-> of operands read at position 0."""
 
     def __init__(self, node: ir.Formula, kids: tuple[Root, ...]) -> None:
@@ -215,7 +215,7 @@ class FirstConnective(Root):
         return self.f(*[c.first(k) for c in self.kids])
 
 
-class RootParallel(Root):
+class ParallelRoot(Root):
     """par[M]: the M-th largest of the children's values."""
 
     def __init__(self, node: ir.Parallel, kids: tuple[Root, ...]) -> None:
@@ -233,7 +233,7 @@ class RootParallel(Root):
         return self.pick([c.first(k) for c in self.kids])
 
 
-class RootTimeout(Root):
+class TimeoutRoot(Root):
     """timeout[t](T) = T on the first t samples, frozen from then on."""
 
     def __init__(self, node: ir.Timeout, kid: Root) -> None:
@@ -284,14 +284,14 @@ _memo_signal = memo_walk(lambda node, index: _rule(node, index), Shared)
 @_rule.register(ir.Iff)
 def _(node: ir.Formula, index: Index) -> Signal:
     if is_state(node):                   # one generated function for the whole subtree
-        return Atom(node, index)
+        return AtomSignal(node, index)
     kids = (node.arg,) if isinstance(node, ir.Not) else (node.left, node.right)
-    return Connective(node, tuple(_signal(c, index) for c in kids))
+    return ConnectiveSignal(node, tuple(_signal(c, index) for c in kids))
 
 
 @_rule.register
 def _(node: ir.Next, index: Index) -> Signal:
-    return NextOp(node, _signal(node.arg, index))
+    return NextSignal(node, _signal(node.arg, index))
 
 
 @_rule.register(ir.Eventually)
@@ -299,14 +299,14 @@ def _(node: ir.Next, index: Index) -> Signal:
 def _(node: ir.Eventually | ir.Always, index: Index) -> Signal:
     if node.hi is None:
         raise _Unsupported(node)
-    return Window(node, _signal(node.arg, index))
+    return WindowSignal(node, _signal(node.arg, index))
 
 
 @_rule.register
 def _(node: ir.Until, index: Index) -> Signal:
     if node.hi is None:
         raise _Unsupported(node)
-    return Until(node, _signal(node.left, index), _signal(node.right, index))
+    return UntilSignal(node, _signal(node.left, index), _signal(node.right, index))
 
 
 def _unbounded_window(node: ir.Formula) -> bool:
@@ -320,16 +320,16 @@ def _first(node: ir.Formula, index: Index) -> Root:
             inner = node.arg
             if type(inner) is type(node):          # F F = F[a+c,∞), G G = G[a+c,∞)
                 merged = type(node)(node.lo + inner.lo, None, inner.arg)
-                return FirstWindow(merged, _signal(inner.arg, index))
-            return FirstNested(node, _signal(inner.arg, index))
+                return WindowRoot(merged, _signal(inner.arg, index))
+            return NestedRoot(node, _signal(inner.arg, index))
         case ir.Eventually() | ir.Always():
             kid = _signal(node.arg, index)
-            return (FirstWindowOfAtom if isinstance(kid, Atom) else FirstWindow)(node, kid)
+            return (WindowOfAtomRoot if isinstance(kid, AtomSignal) else WindowRoot)(node, kid)
         case ir.Until():
-            return FirstUntil(node, _signal(node.left, index), _signal(node.right, index))
+            return UntilRoot(node, _signal(node.left, index), _signal(node.right, index))
         case ir.Not() | ir.And() | ir.Or() | ir.Implies() | ir.Iff() if not is_state(node):
             parts = (node.arg,) if isinstance(node, ir.Not) else (node.left, node.right)
-            return FirstConnective(node, tuple(_first(c, index) for c in parts))
+            return ConnectiveRoot(node, tuple(_first(c, index) for c in parts))
     return SignalRoot(_signal(node, index))
 
 
@@ -338,9 +338,9 @@ def _root(node: ir.Tree, index: Index) -> Root:
         case ir.Leaf(formula=phi):
             return _first(phi, index)
         case ir.Parallel(children=kids):
-            return RootParallel(node, tuple(_root(c, index) for c in kids))
+            return ParallelRoot(node, tuple(_root(c, index) for c in kids))
         case ir.Timeout(child=kid):
-            return RootTimeout(node, _root(kid, index))
+            return TimeoutRoot(node, _root(kid, index))
     raise _Unsupported(node)
 
 
