@@ -281,7 +281,7 @@ def test_online_bounded_root_settles_after_its_horizon() -> None:
     mon = make_monitor(spec)
     for v in (0.5, 0.75, 0.375):
         mon.update({"x": v})
-    atom = mon._root.kids[1].kid                     # the float x < 1
+    atom = mon._root.children[1].kid                 # the float x < 1
     assert mon._settled and len(atom.fin) == 3
     assert [mon.update({"x": v}) for v in (0.0, 1.0)] == [0.125, 0.125]
     assert len(atom.fin) == 3                        # the tree is not stepped any more

@@ -39,6 +39,7 @@ from tbtc.online.first import FirstUntil, FirstWindow
 from tbtc.online.formula import Connective, FormulaOp, Window, combine
 from tbtc.online.scalar_root import (ConnectiveRoot, ParallelRoot, Root, TimeoutRoot,
                                      UntilRoot, WindowRoot)
+from tbtc.online.share import Shared
 from tbtc.online.tree import LeafOp, ParallelOp, TimeoutOp, TreeOp
 from tbtc.semantics import empty_robustness
 
@@ -86,17 +87,8 @@ def _(node: ir.Formula, box: Box) -> tuple[float, float, float]:
 def _connective(node: ir.Formula, parts: list[tuple[float, float, float]]):
     """Interval arithmetic of a connective: monotone in its operands, anti-monotone under not."""
     e = float(combine(node, *(p[2] for p in parts)))
-    match node:
-        case ir.Not():
-            return (-parts[0][1], -parts[0][0], e)
-        case ir.And() | ir.Or():
-            f = min if isinstance(node, ir.And) else max
-            return (f(parts[0][0], parts[1][0]), f(parts[0][1], parts[1][1]), e)
-    # implies/iff: ρ = combine(a, b) is monotone in (−a, b); try the corners
-    corners = [float(combine(node, a, b)) for a in parts[0][:2] for b in parts[1][:2]]
-    if isinstance(node, ir.Iff):
-        return (-INF, INF, e)
-    return (min(corners), max(corners), e)
+    out = _connective_bounds(node, [p[:2] for p in parts], min, max)
+    return (*(out if out is not None else (-INF, INF)), e)
 
 
 @_static_range.register(ir.Not)
@@ -141,28 +133,52 @@ def _(node: ir.Until, box: Box):
 
 
 # --------------------------------------------------------------------- runtime, position 0
+# One set of rules for both engines: the numpy operators give arrays over their n streams,
+# the float roots of one stream (tbtc.online.scalar_root) floats; np.minimum and
+# np.maximum take either.
+def _settled(op, k: int) -> bool:
+    return op.settle is not None and k >= op.settle
+
+
+def _fill(op, lo: float, hi: float) -> Pair:
+    return (lo, hi) if isinstance(op, Root) else (np.full(op.n, lo), np.full(op.n, hi))
+
+
 @functools.singledispatch
-def _formula(op: FormulaOp, k: int, box: Box) -> Pair:
-    if op.settle is not None and k >= op.settle:
+def _at0(op, k: int, box: Box) -> Pair:
+    """seq, fallback, repeat: nothing is claimed."""
+    return _fill(op, -INF, INF)
+
+
+@_at0.register(FormulaOp)
+@_at0.register(Root)
+def _(op, k: int, box: Box) -> Pair:
+    if _settled(op, k):
         v = op.first(k)
         return v, v
     lo, hi, _ = static_range(op.node, box)
-    return np.full(op.n, lo), np.full(op.n, hi)
+    return _fill(op, lo, hi)
 
 
-@_formula.register
-def _(op: Connective, k: int, box: Box) -> Pair:
-    if op.settle is not None and k >= op.settle:
+@_at0.register
+def _(op: Shared, k: int, box: Box) -> Pair:
+    return _at0(op.op, k, box)
+
+
+@_at0.register(Connective)
+@_at0.register(ConnectiveRoot)
+def _(op, k: int, box: Box) -> Pair:
+    if _settled(op, k):
         v = op.first(k)
         return v, v
-    parts = [_formula(c, k, box) for c in op.children]
+    parts = [_at0(c, k, box) for c in op.children]
     out = _connective_bounds(op.node, parts, np.minimum, np.maximum)
-    return out if out is not None else (np.full(op.n, -INF), np.full(op.n, INF))
+    return out if out is not None else _fill(op, -INF, INF)
 
 
 def _connective_bounds(node: ir.Formula, parts: list, lower, upper):
-    """Interval arithmetic of not/and/or/-> on (lo, hi) pairs — arrays with np.minimum /
-    np.maximum, floats with min / max; None for iff (no useful bound)."""
+    """Interval arithmetic of not/and/or/-> on (lo, hi) pairs (min and max spelt by
+    ``lower``/``upper``); None for iff (no useful bound)."""
     match node:
         case ir.Not():
             return -parts[0][1], -parts[0][0]
@@ -175,28 +191,24 @@ def _connective_bounds(node: ir.Formula, parts: list, lower, upper):
     return None
 
 
-@_formula.register
-def _(op: FirstWindow, k: int, box: Box) -> Pair:
-    """acc holds the final terms; the others, past the end ones included, lie in J⁺ ∪ {e}."""
-    if op.settle is not None and k >= op.settle:
+@_at0.register(FirstWindow)
+@_at0.register(WindowRoot)
+def _(op, k: int, box: Box) -> Pair:
+    """F/G[a,b] (b may be ∞) from position 0, ``acc`` the extremum of the final terms: every
+    other term lies in the operand's static range, or is ρ(∅) past a bounded end."""
+    if _settled(op, k):
         v = op.first(k)
         return v, v
-    return _window_bounds(op.acc.copy(), op.node, op.hi is not None, box, np.minimum,
-                          np.maximum)
-
-
-def _window_bounds(acc, node: ir.Formula, bounded: bool, box: Box, lower, upper):
-    """F/G from position 0 with the final terms' extremum ``acc`` (an array, or a float):
-    every other term lies in the operand's static range, or is ρ(∅) past a bounded end."""
-    lo, hi, e = static_range(node.arg, box)
-    if bounded:
+    acc = np.copy(op.acc)
+    lo, hi, e = static_range(op.node.arg, box)
+    if op.hi is not None:
         lo, hi = min(lo, e), max(hi, e)
-    if isinstance(node, ir.Always):
-        return lower(acc, lo), acc
-    return acc, upper(acc, hi)
+    if isinstance(op.node, ir.Always):
+        return np.minimum(acc, lo), acc
+    return acc, np.maximum(acc, hi)
 
 
-@_formula.register
+@_at0.register
 def _(op: Window, k: int, box: Box) -> Pair:
     """F/G[a,b] at 0: the final operand positions in [a, b] are fixed terms."""
     if op.dirty is not None and k >= op.dirty:
@@ -214,101 +226,49 @@ def _(op: Window, k: int, box: Box) -> Pair:
     return np.minimum(got, lo), got
 
 
-@_formula.register
-def _(op: FirstUntil, k: int, box: Box) -> Pair:
-    _, hi, _ = static_range(op.node.right, box)
-    return op.acc.copy(), np.maximum(op.acc, hi)
+@_at0.register(FirstUntil)
+@_at0.register(UntilRoot)
+def _(op, k: int, box: Box) -> Pair:
+    """Final terms stay; any other is at most ψ's value, in J⁺(ψ) (or ρ(ψ, ε) past the end)."""
+    if _settled(op, k):
+        v = op.first(k)
+        return v, v
+    _, hi, e = static_range(op.node.right, box)
+    if op.node.hi is not None:
+        hi = max(hi, e)
+    return np.copy(op.acc), np.maximum(op.acc, hi)
 
 
-@functools.singledispatch
-def _tree(op: TreeOp, k: int, box: Box) -> Pair:
-    return np.full(op.n, -INF), np.full(op.n, INF)
-
-
-@_tree.register
+@_at0.register
 def _(op: LeafOp, k: int, box: Box) -> Pair:
-    return _formula(op.formula, k, box)
+    return _at0(op.formula, k, box)
 
 
-@_tree.register
-def _(op: ParallelOp, k: int, box: Box) -> Pair:
-    parts = [_tree(c, k, box) for c in op.children]
+@_at0.register(ParallelOp)
+@_at0.register(ParallelRoot)
+def _(op, k: int, box: Box) -> Pair:
+    parts = [_at0(c, k, box) for c in op.children]
     i = len(parts) - op.node.m
     return (np.sort(np.stack([p[0] for p in parts]), axis=0)[i],
             np.sort(np.stack([p[1] for p in parts]), axis=0)[i])
 
 
-@_tree.register
-def _(op: TimeoutOp, k: int, box: Box) -> Pair:
+@_at0.register(TimeoutOp)
+@_at0.register(TimeoutRoot)
+def _(op, k: int, box: Box) -> Pair:
     if k >= op.node.t:
-        return op.out.copy(), op.out.copy()
-    return _tree(op.children[0], k, box)
+        return np.copy(op.out), np.copy(op.out)
+    return _at0(op.children[0], k, box)
 
 
-def root_interval(root: TreeOp, k: int, box: Box) -> Pair:
+def root_interval(root: TreeOp | Root, k: int, box: Box) -> Pair:
     """Bounds, per stream, on ρ(T, [0, m−1]) of every completion of length m > k."""
     with np.errstate(all="ignore"):
-        lo, hi = _tree(root, k, box)
+        lo, hi = _at0(root, k, box)
     return np.where(np.isnan(lo), -INF, lo), np.where(np.isnan(hi), INF, hi)
 
 
-# --------------------------------------------------------------------- one stream, floats
-Bounds = tuple[float, float]
-
-
-@functools.singledispatch
-def _float(op: Root, k: int, box: Box) -> Bounds:
-    """The rules above, for the float roots of :mod:`tbtc.online.scalar_root`."""
-    if op.settle is not None and k >= op.settle:
-        v = op.first(k)
-        return v, v
-    lo, hi, _ = static_range(op.node, box)
-    return lo, hi
-
-
-@_float.register
-def _(op: WindowRoot, k: int, box: Box) -> Bounds:
-    if op.settle is not None and k >= op.settle:
-        v = op.first(k)
-        return v, v
-    return _window_bounds(op.acc, op.node, op.hi is not None, box, min, max)
-
-
-@_float.register
-def _(op: UntilRoot, k: int, box: Box) -> Bounds:
-    """Final terms stay; any other is at most ψ's value, in J⁺(ψ) (or ρ(ψ, ε) past the end)."""
-    if op.settle is not None and k >= op.settle:
-        v = op.first(k)
-        return v, v
-    _, hi, e = static_range(op.node.right, box)
-    return op.acc, max(op.acc, hi if op.b is None else max(hi, e))
-
-
-@_float.register
-def _(op: ConnectiveRoot, k: int, box: Box) -> Bounds:
-    if op.settle is not None and k >= op.settle:
-        v = op.first(k)
-        return v, v
-    parts = [_float(c, k, box) for c in op.kids]
-    out = _connective_bounds(op.node, parts, min, max)
-    return out if out is not None else (-INF, INF)
-
-
-@_float.register
-def _(op: ParallelRoot, k: int, box: Box) -> Bounds:
-    parts = [_float(c, k, box) for c in op.kids]
-    i = len(parts) - op.node.m
-    return sorted(p[0] for p in parts)[i], sorted(p[1] for p in parts)[i]
-
-
-@_float.register
-def _(op: TimeoutRoot, k: int, box: Box) -> Bounds:
-    if k >= op.node.t:
-        return op.out, op.out
-    return _float(op.kid, k, box)
-
-
-def float_interval(root: Root, k: int, box: Box) -> Bounds:
+def float_interval(root: Root, k: int, box: Box) -> tuple[float, float]:
     """:func:`root_interval` of a float root after k samples."""
-    lo, hi = _float(root, k, box)
-    return (-INF if math.isnan(lo) else lo), (INF if math.isnan(hi) else hi)
+    lo, hi = root_interval(root, k, box)
+    return float(lo), float(hi)

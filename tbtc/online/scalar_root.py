@@ -204,22 +204,22 @@ class ConnectiveRoot(Root):
     """not/and/or/->/<-> of operands read at position 0."""
 
     def __init__(self, node: ir.Formula, kids: tuple[Root, ...]) -> None:
-        self.node, self.kids, self.f = node, kids, COMBINE[type(node)]
+        self.node, self.children, self.f = node, kids, COMBINE[type(node)]
         ds = [c.settle for c in kids]
         self.settle = None if None in ds else max(ds)
 
     def step(self, k: int, row: Row) -> float:
-        return self.f(*[c.step(k, row) for c in self.kids])
+        return self.f(*[c.step(k, row) for c in self.children])
 
     def first(self, k: int) -> float:
-        return self.f(*[c.first(k) for c in self.kids])
+        return self.f(*[c.first(k) for c in self.children])
 
 
 class ParallelRoot(Root):
     """par[M]: the M-th largest of the children's values."""
 
     def __init__(self, node: ir.Parallel, kids: tuple[Root, ...]) -> None:
-        self.node, self.kids = node, kids
+        self.node, self.children = node, kids
         ds = [c.settle for c in kids]
         self.settle = None if None in ds else max(ds)
         m, n = node.m, len(kids)
@@ -227,22 +227,22 @@ class ParallelRoot(Root):
             else (lambda vs: sorted(vs)[n - m])
 
     def step(self, k: int, row: Row) -> float:
-        return self.pick([c.step(k, row) for c in self.kids])
+        return self.pick([c.step(k, row) for c in self.children])
 
     def first(self, k: int) -> float:
-        return self.pick([c.first(k) for c in self.kids])
+        return self.pick([c.first(k) for c in self.children])
 
 
 class TimeoutRoot(Root):
     """timeout[t](T) = T on the first t samples, frozen from then on."""
 
     def __init__(self, node: ir.Timeout, kid: Root) -> None:
-        self.node, self.kid, self.out = node, kid, kid.first(0)
+        self.node, self.children, self.out = node, (kid,), kid.first(0)
         self.settle = node.t if kid.settle is None else min(node.t, kid.settle)
 
     def step(self, k: int, row: Row) -> float:
         if k <= self.node.t:
-            self.out = self.kid.step(k, row)
+            self.out = self.children[0].step(k, row)
         return self.out
 
     def first(self, k: int) -> float:
