@@ -34,7 +34,7 @@ from tbtc.online.formula import (Atom, BoundedUntil, Connective, FormulaOp, Next
                                  reducer)
 from tbtc.semantics import empty_robustness
 
-__all__ = ["build_formula", "FirstWindow", "FirstUntil", "FirstBoundedWindow",
+__all__ = ["build_formula", "nested_windows", "FirstWindow", "FirstUntil", "FirstBoundedWindow",
            "FirstBoundedUntil", "FirstNested"]
 
 INF = math.inf
@@ -187,17 +187,30 @@ class FirstNested(FormulaOp):
         return self.children[0].sig.a[k - 1].copy()
 
 
-def _first_unbounded(node: ir.Eventually | ir.Always, n: int) -> FormulaOp | None:
-    """O(1)-per-sample first mode for F/G[a,∞) over an unbounded F/G of a bounded φ."""
+def nested_windows(node: ir.Formula) -> tuple[ir.Formula, bool] | None:
+    """F/G[a,∞) over F/G[c,∞) φ, read at position 0 (by both engines): F F and G G are the
+    one window F/G[a+c,∞) φ, ``(that, False)``; F G and G F are read as their last
+    sample's term (:class:`FirstNested`), ``(node, True)``; anything else ``None``."""
+    if not isinstance(node, (ir.Eventually, ir.Always)) or node.hi is not None:
+        return None
     inner = node.arg
     if not isinstance(inner, (ir.Eventually, ir.Always)) or inner.hi is not None:
         return None
-    child = build_formula(inner.arg, n)
+    if type(inner) is type(node):
+        return type(node)(node.lo + inner.lo, None, inner.arg), False
+    return node, True
+
+
+def _first_unbounded(node: ir.Eventually | ir.Always, n: int) -> FormulaOp | None:
+    """O(1)-per-sample first mode for F/G[a,∞) over an unbounded F/G of a bounded φ."""
+    pair = nested_windows(node)
+    if pair is None:
+        return None
+    child = build_formula(node.arg.arg, n)
     if child.dirty is None:
         return None
-    if type(inner) is type(node):        # F F = F[a+c,∞), G G = G[a+c,∞)
-        return FirstWindow(type(node)(node.lo + inner.lo, None, inner.arg), n, child)
-    return FirstNested(node, n, child)
+    shape, nested = pair
+    return (FirstNested if nested else FirstWindow)(shape, n, child)
 
 
 # --------------------------------------------------------------------- construction

@@ -30,6 +30,7 @@ from tbtc import ir
 from tbtc.dag import memo_walk
 from tbtc.semantics import empty_robustness
 from tbtc.online.compile import is_state
+from tbtc.online.first import nested_windows
 from tbtc.online.share import Shared
 from tbtc.online.scalar import (COMBINE, AtomSignal, ConnectiveSignal, Index, NextSignal, Row,
                                 Signal, UntilSignal, WindowSignal)
@@ -309,19 +310,13 @@ def _(node: ir.Until, index: Index) -> Signal:
     return UntilSignal(node, _signal(node.left, index), _signal(node.right, index))
 
 
-def _unbounded_window(node: ir.Formula) -> bool:
-    return isinstance(node, (ir.Eventually, ir.Always)) and node.hi is None
-
-
 def _first(node: ir.Formula, index: Index) -> Root:
     """The operator for ``node`` read at position 0."""
+    pair = nested_windows(node)
+    if pair is not None:
+        shape, nested = pair
+        return (NestedRoot if nested else WindowRoot)(shape, _signal(node.arg.arg, index))
     match node:
-        case ir.Eventually(hi=None) | ir.Always(hi=None) if _unbounded_window(node.arg):
-            inner = node.arg
-            if type(inner) is type(node):          # F F = F[a+c,∞), G G = G[a+c,∞)
-                merged = type(node)(node.lo + inner.lo, None, inner.arg)
-                return WindowRoot(merged, _signal(inner.arg, index))
-            return NestedRoot(node, _signal(inner.arg, index))
         case ir.Eventually() | ir.Always():
             kid = _signal(node.arg, index)
             return (WindowOfAtomRoot if isinstance(kid, AtomSignal) else WindowRoot)(node, kid)
