@@ -181,8 +181,7 @@ def compile_atom(atom: ir.Formula, n: int,
 
 @functools.lru_cache(maxsize=4096)
 def _compiled(atom: ir.Formula, n: int, index: tuple[tuple[str, int], ...] | None) -> Compiled:
-    key: Key = (lambda name: name) if index is None else dict(index).__getitem__
-    vector = _program(atom, key, NUMPY, None)
+    vector = _vector(atom, index)
     if n > 1:
         def batched(row):
             out = np.empty(n)
@@ -193,4 +192,14 @@ def _compiled(atom: ir.Formula, n: int, index: tuple[tuple[str, int], ...] | Non
     def numpy(row):
         with np.errstate(all="ignore"):
             return float(vector(row))
-    return _program(atom, key, FLOAT, numpy)
+    return _program(atom, _key(index), FLOAT, numpy)
+
+
+def _key(index: tuple[tuple[str, int], ...] | None) -> Key:
+    return (lambda name: name) if index is None else dict(index).__getitem__
+
+
+@functools.lru_cache(maxsize=4096)
+def _vector(atom: ir.Formula, index: tuple[tuple[str, int], ...] | None) -> Compiled:
+    """The numpy spelling, whatever the cohort's size (a batch's cohorts have many)."""
+    return _program(atom, _key(index), NUMPY, None)
