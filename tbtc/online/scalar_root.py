@@ -1,7 +1,10 @@
 """One stream on Python floats at the root: operators read at position 0 only.
 
-The root of a one-stream monitor needs ρ(T, σ^{[0, k−1]}) alone.  Over the signal-mode
-float operators of :mod:`tbtc.online.scalar` (t: the operands' explicit tails)::
+The root of a one-stream monitor needs ρ(T, σ^{[0, k−1]}) alone.  These are the
+algorithms of the numpy first mode (:mod:`tbtc.online.first`, with which they share the
+root shapes, :func:`~tbtc.online.first.nested_windows`, and the interval rules of
+:mod:`tbtc.online.bounds`) on floats, over the signal-mode float operators of
+:mod:`tbtc.online.scalar` (t: the operands' explicit tails)::
 
     F/G[a,b] φ, F/G[a,∞) φ       running extremum of the final positions + tail   O(t)
       φ a state formula          the same, the atom inline, its values not kept   O(1)
