@@ -1,9 +1,9 @@
 """State formulas compiled once over the newest sample: one generated function.
 
 A state formula (predicates under not/and/or/->/<->) is listed children first
-(:func:`tbtc.dag.walk`: a subformula with two parents is one step, and no nesting
-reaches Python's parser limit) and printed as ``def value(row)`` with one assignment a
-node.  The one program has two spellings (:class:`Spelling`):
+(:func:`tbtc.dag.walk`) and printed as one function ``def value(row)``: a subformula
+with two parents is assigned once (``let a1 = a0 and a0`` does not double per
+level), and no expression nests deeper than Python's parser allows.  The one program has two spellings (:class:`Spelling`):
 
 * ``NUMPY``, for a cohort of N > 1 streams: the row holds ``(N,)`` arrays and the steps
   are the ufuncs of :mod:`tbtc.eval.reference` (``ARITH``, ``FUNCS``).
@@ -146,11 +146,19 @@ def _step(node: ir.Node, args: list[str], bind: Callable[[object], str], key: Ke
     return LOGIC[type(node)].format(*args)
 
 
+_NEST = 32      # deeper than this, an expression is assigned (Python's parser stops at ~200)
+
+
 def _program(atom: ir.Formula, key: Key, spelling: Spelling, fallback: Callable | None):
-    """``value(row)``: one assignment per distinct node; with ``fallback``, the rows where
-    float arithmetic raises go to it."""
+    """``value(row)``: a node read once is written inside its parent's expression, one
+    read twice (a shared subformula) or nested deeper than ``_NEST`` is assigned once;
+    with ``fallback``, the rows where float arithmetic raises go to it."""
     order = list(walk(atom))
-    slot = {id(node): i for i, node in enumerate(order)}
+    parents: dict[int, int] = {}
+    for node in order:
+        reads = 2 if isinstance(node, ir.Iff) else 1       # iff writes each operand twice
+        for c in _kids(node):
+            parents[id(c)] = parents.get(id(c), 0) + reads
     scope = dict(spelling.scope, _numpy=fallback)
 
     def bind(value: object) -> str:
@@ -159,9 +167,17 @@ def _program(atom: ir.Formula, key: Key, spelling: Spelling, fallback: Callable 
         return name
 
     pad = " " * (8 if fallback else 4)
-    lines = [f"{pad}v{i} = " + _step(node, [f"v{slot[id(c)]}" for c in _kids(node)],
-                                     bind, key, spelling) for i, node in enumerate(order)]
-    body = "\n".join(lines) + f"\n{pad}return v{len(order) - 1}\n"
+    text: dict[int, tuple[str, int]] = {}         # id → (expression or name, its depth)
+    lines: list[str] = []
+    for node in order:
+        args = [text[id(c)] for c in _kids(node)]
+        expr = _step(node, [a for a, _ in args], bind, key, spelling)
+        depth = 1 + max((d for _, d in args), default=0)
+        if node is not atom and (parents[id(node)] > 1 or depth > _NEST):
+            lines.append(f"{pad}v{len(lines)} = {expr}")
+            expr, depth = f"v{len(lines) - 1}", 0
+        text[id(node)] = (expr, depth)
+    body = "".join(line + "\n" for line in lines) + f"{pad}return {text[id(atom)][0]}\n"
     source = "def value(row):\n" + (
         "    try:\n" + body + "    except (ArithmeticError, ValueError):\n"
         "        return _numpy(row)\n" if fallback else body)
