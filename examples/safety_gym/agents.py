@@ -26,12 +26,13 @@ from typing import Any, SupportsFloat
 import gymnasium as gym
 import numpy as np
 
+from examples.safety_gym import report
 from examples.safety_gym.env import make_env
 from examples.safety_gym.spec import SPEC_PATH, signal_map, signals
 from tbtc.rl import MonitorReward, Potential, PotentialShaping
 
 __all__ = ["PPO_SETTINGS", "GOAL_RADIUS", "EpisodeLog", "relative_signals", "condition_env",
-           "make_ppo", "Progress", "evaluate", "reached_goal"]
+           "make_ppo", "Progress", "evaluate", "reached_goal", "train_record"]
 
 PPO_SETTINGS = dict(n_steps=8192, batch_size=256, n_epochs=10, learning_rate=3e-4, gamma=0.99,
                     target_kl=0.2)
@@ -51,16 +52,45 @@ class EpisodeLog(gym.Wrapper):
 
     FIELDS = ("step", "return", "cost", "length", "success")
 
-    def __init__(self, env: gym.Env, path: Path | None = None) -> None:
+    def __init__(self, env: gym.Env, path: Path | None = None,
+                 state: Mapping[str, Any] | None = None) -> None:
         super().__init__(env)
         self.path = path
         self.steps, self.cost, self.episodes, self.successes = 0, 0.0, 0, 0
         self.recent: list[int] = []
         self._ret = self._cost = 0.0
         self._len = 0
-        if path is not None:
-            with open(path, "w", newline="", encoding="utf-8") as f:
-                csv.writer(f).writerow(self.FIELDS)
+        if state is not None:           # a resumed run: keep what the CSV had by then
+            self.restore(state)
+        elif path is not None:
+            self.write_to(path)
+
+    def write_to(self, path: Path) -> None:
+        """Start ``path`` anew (its header only) and write the episodes from now on there."""
+        self.path = path
+        with open(path, "w", newline="", encoding="utf-8") as f:
+            csv.writer(f).writerow(self.FIELDS)
+
+    def state(self) -> dict[str, Any]:
+        """The counters, as JSON, for :meth:`restore` (a checkpoint between episodes' steps:
+        the episode in progress is not part of it, a resumed run starts a new one)."""
+        return dict(steps=self.steps, cost=self.cost, episodes=self.episodes,
+                    successes=self.successes, recent=list(self.recent))
+
+    def restore(self, state: Mapping[str, Any]) -> None:
+        """The counters of :meth:`state`; the CSV keeps the episodes that ended by then
+        (``step`` ≤ the checkpoint's), those a killed run wrote after it are dropped."""
+        self.steps, self.cost = int(state["steps"]), float(state["cost"])
+        self.episodes, self.successes = int(state["episodes"]), int(state["successes"])
+        self.recent = [int(v) for v in state["recent"]]
+        if self.path is None or not self.path.exists():
+            return
+        with open(self.path, newline="", encoding="utf-8") as f:
+            rows = [r for r in csv.reader(f)][1:]
+        with open(self.path, "w", newline="", encoding="utf-8") as f:
+            w = csv.writer(f)
+            w.writerow(self.FIELDS)
+            w.writerows(r for r in rows if r and int(r[0]) <= self.steps)
 
     def reset(self, **kwargs: Any) -> tuple[Any, dict[str, Any]]:
         self._ret = self._cost = 0.0
@@ -92,9 +122,11 @@ def relative_signals(obs: Any, info: Mapping[str, Any], env: Any) -> dict[str, f
 
 
 def condition_env(condition: str, level: str, hazards: int, potential: Potential | None,
-                  log_path: Path | None, gamma: float) -> tuple[gym.Env, EpisodeLog]:
-    """The training env of a condition and its :class:`EpisodeLog`."""
-    log = EpisodeLog(make_env(level, hazards=hazards), log_path)
+                  log_path: Path | None, gamma: float,
+                  log_state: Mapping[str, Any] | None = None) -> tuple[gym.Env, EpisodeLog]:
+    """The training env of a condition and its :class:`EpisodeLog` (``log_state``: the
+    counters of a checkpoint, :meth:`EpisodeLog.state`)."""
+    log = EpisodeLog(make_env(level, hazards=hazards), log_path, log_state)
     if condition in ("expert", "demo"):
         return log, log
     if condition not in SHAPED:
@@ -128,8 +160,9 @@ class Progress:
     at most every ``every`` seconds (SB3 calls it through a callback every step)."""
 
     def __init__(self, tag: str, total: int, log: EpisodeLog, every: float,
-                 out: Callable[[str], None] = print) -> None:
+                 out: Callable[[str], None] = print, start: int = 0) -> None:
         self.tag, self.total, self.log, self.every, self.out = tag, total, log, every, out
+        self.start = start                  # steps done before (a resumed run)
         self.t0 = self.last = time.perf_counter()
 
     def __call__(self, done: int, force: bool = False) -> None:
@@ -137,7 +170,7 @@ class Progress:
         if not force and now - self.last < self.every:
             return
         self.last = now
-        rate = done / max(now - self.t0, 1e-9)
+        rate = (done - self.start) / max(now - self.t0, 1e-9)
         recent = self.log.recent
         succ = f"{np.mean(recent):.2f}" if recent else "-"
         self.out(f"[{self.tag}] {done}/{self.total} steps, {rate:.0f} steps/s, ETA "
@@ -191,3 +224,23 @@ def evaluate(predict: Callable[[np.ndarray], np.ndarray], level: str, hazards: i
                 out_of_map=sum(r["out_of_map"] for r in rows),
                 truncated=sum(r["truncated"] for r in rows),
                 length_mean=float(np.mean([r["length"] for r in rows])))
+
+
+def train_record(job: Mapping[str, Any], log: EpisodeLog, steps: int, fresh_steps: int,
+                 train_s: float, ev: Mapping[str, Any], wall_s: float, checkpoint: str,
+                 **extra: Any) -> dict[str, Any]:
+    """The result file of a trained run (every train job kind writes this shape): the
+    training counters of ``log`` (cost rate = cost / env steps), the step at which training
+    success reached :data:`report.SUCCESS_LEVEL`, and the evaluation ``ev``.  ``fresh_steps``
+    of the steps ran in this process, in ``train_s`` seconds (less than all of them when the
+    run resumed from a checkpoint)."""
+    name = job["name"]
+    curve = report.read_curve(Path(job["dir"]) / "curves" / f"{name}.csv")
+    return dict(condition=job["condition"], seed=job["seed"], steps=int(steps),
+                command=job["command"], checkpoint=checkpoint, curve=f"curves/{name}.csv",
+                train=dict(cost_total=log.cost, env_steps=log.steps,
+                           cost_rate=log.cost / max(log.steps, 1), episodes=log.episodes,
+                           successes=log.successes, wall_s=train_s,
+                           steps_per_s=fresh_steps / max(train_s, 1e-9),
+                           steps_to_success=report.steps_to_success(curve, job["steps"])),
+                eval=dict(ev), wall_s=wall_s, **extra)

@@ -8,6 +8,7 @@ import importlib.util
 import sys
 from pathlib import Path
 
+from examples.safety_gym import safe_ppo
 from examples.safety_gym.study import FULL, QUICK, run
 
 __all__ = ["main", "safe_ppo_available"]
@@ -15,14 +16,7 @@ __all__ = ["main", "safe_ppo_available"]
 
 def safe_ppo_available() -> tuple[bool, str]:
     """Whether condition (b), OmniSafe's PPOLag, can run here, and why not."""
-    if importlib.util.find_spec("omnisafe") is None:
-        return False, ("OmniSafe is not installed in .venv-sg (pip install --no-deps "
-                       "omnisafe==0.5.0, then pandas 2.0.3, tensorboard, wandb, moviepy, typer, "
-                       "seaborn, gdown)")
-    return False, ("OmniSafe 0.5.0 installs and imports in .venv-sg, but the adapter that trains "
-                   "its PPOLag on make_env's task (termination, layout, [-1, 1] actions, a CMDP "
-                   "registered with omnisafe.envs.core.env_register) and evaluates its actor is "
-                   "not written yet")
+    return safe_ppo.available()
 
 
 def main(argv: list[str] | None = None) -> int:

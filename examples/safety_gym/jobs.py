@@ -1,12 +1,15 @@
 """One job of the study, run in its own process: ``python -m examples.safety_gym.jobs JOB.json``.
 
-A job is a JSON object with ``kind`` (``train``, ``demos``) and its arguments; it writes its
-result (``job["result"]``) last, through a temporary file and a rename, so that a result file
-exists only for a finished job: an interrupted job (Ctrl-C, a kill) leaves none and runs again.
+A job is a JSON object with ``kind`` (``train``, ``safe_ppo``, ``demos``) and its arguments; it
+writes its result (``job["result"]``) last, through a temporary file and a rename, so that a
+result file exists only for a finished job: an interrupted job (Ctrl-C, a kill) leaves none
+and runs again.
 
 - ``train``: PPO of one (condition, seed) (:mod:`examples.safety_gym.agents`), its checkpoint
   (``<name>.zip``), its training episodes (``curves/<name>.csv``), then ``eval_episodes`` test
   episodes of its deterministic policy;
+- ``safe_ppo``: condition (b), OmniSafe's PPOLag (:mod:`examples.safety_gym.safe_ppo`), the
+  same result file;
 - ``demos``: the demo agent's episodes, the repair of the violating ones
   (:mod:`examples.safety_gym.demos`) and the pooled poses of the three potentials
   (``potentials.npz``: repaired, unrepaired, goal_relative).
@@ -23,9 +26,9 @@ from typing import Any
 
 import numpy as np
 
-from examples.safety_gym import report
+from examples.safety_gym import safe_ppo
 from examples.safety_gym.agents import (condition_env, evaluate, make_ppo, Progress,
-                                        progress_callback)
+                                        progress_callback, train_record)
 from examples.safety_gym.demos import (OK, dubins_limits, pooled_poses, record, repair_demo,
                                        summarize_repairs)
 from examples.safety_gym.env import make_env
@@ -82,19 +85,12 @@ def train(job: dict) -> dict:
     progress(model.num_timesteps, force=True)
     model.save(out / f"{name}.zip")
     train_s = time.perf_counter() - t0
-    curve = report.read_curve(out / "curves" / f"{name}.csv")
     ev = evaluate(_predict(model, True), job["level"], job["hazards"], job["eval_episodes"])
     print(f"[{name}] eval over {ev['episodes']} episodes: success {ev['success_rate']:.2f}, "
           f"cost/episode {ev['cost_mean']:.2f} ({time.perf_counter() - t0 - train_s:.0f} s)",
           flush=True)
-    return dict(condition=job["condition"], seed=job["seed"], steps=int(model.num_timesteps),
-                command=job["command"], checkpoint=f"{name}.zip", curve=f"curves/{name}.csv",
-                train=dict(cost_total=log.cost, env_steps=log.steps,
-                           cost_rate=log.cost / max(log.steps, 1), episodes=log.episodes,
-                           successes=log.successes, wall_s=train_s,
-                           steps_per_s=log.steps / max(train_s, 1e-9),
-                           steps_to_success=report.steps_to_success(curve, job["steps"])),
-                eval=ev, wall_s=time.perf_counter() - t0)
+    return train_record(job, log, model.num_timesteps, log.steps, train_s, ev,
+                        time.perf_counter() - t0, f"{name}.zip")
 
 
 def demos(job: dict) -> dict:
@@ -130,7 +126,7 @@ def demos(job: dict) -> dict:
                 wall_s=time.perf_counter() - t0, potentials="potentials.npz")
 
 
-KINDS = {"train": train, "demos": demos}
+KINDS = {"train": train, "safe_ppo": safe_ppo.train, "demos": demos}
 
 
 def run_job(job: dict) -> dict:

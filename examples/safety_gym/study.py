@@ -3,10 +3,11 @@
 ``python -m examples.safety_gym single [--quick] [--seeds 5] [--jobs 2] [--out DIR]``:
 
 1. ``demo_agent``: PPO on the env's reward, no cost penalty (the paper's settings), next to the
-   ``expert`` runs (the same reward, other seeds), which need no demos;
+   ``expert`` runs (the same reward, other seeds) and the ``safe_ppo`` runs, which need no demos;
 2. ``demos``: its episodes, the violating ones repaired (landmark LP, Dubins), the potentials;
-3. one ``train`` job per (condition, seed): tbt, unrepaired, goal_relative (and
-   safe_ppo when OmniSafe is installed, see :mod:`examples.safety_gym.safe_ppo`);
+3. one ``train`` job per (condition, seed): tbt, unrepaired, goal_relative; the
+   ``safe_ppo`` jobs (OmniSafe's PPOLag, :mod:`examples.safety_gym.safe_ppo`, when it is
+   installed) need no demos and run in stage 1;
 4. aggregation: results.json, results.md, learning_curves.png (:mod:`examples.safety_gym.report`).
 
 Every job writes its own result JSON (and checkpoint) under ``--out``; a job whose result
@@ -26,7 +27,7 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
-from examples.safety_gym import report
+from examples.safety_gym import report, safe_ppo
 from examples.safety_gym.agents import PPO_SETTINGS
 from examples.safety_gym.jobs import POTENTIAL_KEYS, interruptible
 
@@ -35,6 +36,7 @@ __all__ = ["Config", "QUICK", "FULL", "plan", "pending", "run_jobs", "run", "ROO
 ROOT = Path(__file__).resolve().parents[2]
 RESULTS = Path(__file__).resolve().parent / "results" / "single"
 TRAINED = ("expert", "tbt", "unrepaired", "goal_relative")
+NO_DEMOS = ("expert", "safe_ppo")           # they start with the demo agent
 
 
 @dataclass
@@ -80,8 +82,8 @@ def plan(cfg: Config, command: str, conditions: tuple[str, ...] = TRAINED) -> li
     runs = [_job(cfg, command, "safe_ppo" if c == "safe_ppo" else "train", f"{c}_s{s}",
                  condition=c, seed=s, steps=cfg.steps, **train)
             for s in range(1, cfg.seeds + 1) for c in conditions]
-    first = [j for j in runs if j["condition"] == "expert"]     # they need no demos
-    return [[demo] + first, [demos], [j for j in runs if j["condition"] != "expert"]]
+    first = [j for j in runs if j["condition"] in NO_DEMOS]
+    return [[demo] + first, [demos], [j for j in runs if j["condition"] not in NO_DEMOS]]
 
 
 def pending(jobs: list[dict]) -> list[dict]:
@@ -152,6 +154,10 @@ def _setup(cfg: Config, not_run: dict[str, str]) -> list[str]:
             f"evaluation: {cfg.eval_episodes} test episodes per model (deterministic policy, the "
             "same layouts for every model); success = the episode ends at the goal without a "
             "vase contact; cost rate = training cost / training env steps",
+            *([] if "safe_ppo" in not_run else
+              [f"safe_ppo: OmniSafe 0.5.0 PPOLag, the same settings mapped onto its config "
+               f"(examples/safety_gym/safe_ppo.py), cost limit {safe_ppo.COST_LIMIT} per "
+               "episode"]),
             *[f"{c}: not run ({why})" for c, why in not_run.items()]]
 
 
@@ -203,9 +209,9 @@ def run(cfg: Config, command: str, safe_ppo: tuple[bool, str], log=print) -> int
     stages = plan(cfg, command, conditions)
     failed: list[str] = []
     try:
-        for k, (label, stage) in enumerate(zip(("demo agent and expert runs", "demos and repair",
-                                                "shaped conditions"),
-                                               stages), 1):
+        labels = ("demo agent, expert and safe_ppo runs", "demos and repair",
+                  "shaped conditions")
+        for k, (label, stage) in enumerate(zip(labels, stages), 1):
             log(f"[{k}/3] {label}: {len(stage)} job(s), {cfg.jobs} at a time")
             if k == 3:
                 stage = _drop_unshaped(cfg, stage, not_run, log)
