@@ -32,7 +32,7 @@ from examples.safety_gym.spec import SPEC_PATH, signal_map, signals
 from tbtc.rl import MonitorReward, Potential, PotentialShaping
 
 __all__ = ["PPO_SETTINGS", "GOAL_RADIUS", "EpisodeLog", "relative_signals", "condition_env",
-           "make_ppo", "Progress", "evaluate", "reached_goal", "train_record"]
+           "make_ppo", "load_ppo", "Progress", "evaluate", "reached_goal", "train_record"]
 
 PPO_SETTINGS = dict(n_steps=8192, batch_size=256, n_epochs=10, learning_rate=3e-4, gamma=0.99,
                     target_kl=0.2)
@@ -146,6 +146,18 @@ def make_ppo(env: gym.Env, seed: int, settings: Mapping[str, Any]) -> Any:
     return PPO("MlpPolicy", env, seed=seed, device="cpu", verbose=0,
                policy_kwargs=dict(net_arch=[256, 256], activation_fn=torch.nn.ReLU),
                **dict(settings))
+
+
+def load_ppo(path: Path, env: gym.Env, seed: int) -> Any:
+    """The PPO model saved at ``path`` (a checkpoint), training on ``env`` from there; its
+    RNGs (torch, numpy, the env's next reset) seeded by ``seed``."""
+    import torch
+    from stable_baselines3 import PPO
+
+    torch.set_num_threads(1)
+    model = PPO.load(path, env=env, device="cpu")
+    model.set_random_seed(seed)
+    return model
 
 
 def _eta(seconds: float) -> str:

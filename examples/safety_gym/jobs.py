@@ -5,9 +5,10 @@ writes its result (``job["result"]``) last, through a temporary file and a renam
 result file exists only for a finished job: an interrupted job (Ctrl-C, a kill) leaves none
 and runs again.
 
-- ``train``: PPO of one (condition, seed) (:mod:`examples.safety_gym.agents`), its checkpoint
+- ``train``: PPO of one (condition, seed) (:mod:`examples.safety_gym.agents`), its model
   (``<name>.zip``), its training episodes (``curves/<name>.csv``), then ``eval_episodes`` test
-  episodes of its deterministic policy;
+  episodes of its deterministic policy; every ``checkpoint_every`` updates (default 1) a
+  checkpoint (:mod:`examples.safety_gym.checkpoint`), from which a killed run resumes;
 - ``safe_ppo``: condition (b), OmniSafe's PPOLag (:mod:`examples.safety_gym.safe_ppo`), the
   same result file;
 - ``demos``: the demo agent's episodes, the repair of the violating ones
@@ -27,8 +28,9 @@ from typing import Any
 import numpy as np
 
 from examples.safety_gym import safe_ppo
-from examples.safety_gym.agents import (condition_env, evaluate, make_ppo, Progress,
+from examples.safety_gym.agents import (condition_env, evaluate, load_ppo, make_ppo, Progress,
                                         progress_callback, train_record)
+from examples.safety_gym.checkpoint import Checkpoint, checkpoint_callback
 from examples.safety_gym.demos import (OK, dubins_limits, pooled_poses, record, repair_demo,
                                        summarize_repairs)
 from examples.safety_gym.env import make_env
@@ -77,11 +79,22 @@ def train(job: dict) -> dict:
     (out / "curves").mkdir(parents=True, exist_ok=True)
     name = job["name"]
     t0 = time.perf_counter()
+    ckpt = Checkpoint(out / "checkpoints", name)
+    ckpt.remove_temporaries()
+    state = ckpt.load()
     env, log = condition_env(job["condition"], job["level"], job["hazards"], _potential(job),
-                             out / "curves" / f"{name}.csv", job["ppo"]["gamma"])
-    model = make_ppo(env, job["seed"], job["ppo"])
-    progress = Progress(name, job["steps"], log, job["progress_every"])
-    model.learn(total_timesteps=job["steps"], callback=progress_callback(progress))
+                             out / "curves" / f"{name}.csv", job["ppo"]["gamma"],
+                             state["log"] if state else None)
+    if state is None:
+        model = make_ppo(env, job["seed"], job["ppo"])
+    else:
+        model = load_ppo(state["model"], env, job["seed"] + state["steps"])
+        print(f"[{name}] resuming from the checkpoint at step {state['steps']}", flush=True)
+    start = int(model.num_timesteps)
+    progress = Progress(name, job["steps"], log, job["progress_every"], start=start)
+    model.learn(total_timesteps=job["steps"] - start, reset_num_timesteps=state is None,
+                callback=[progress_callback(progress),
+                          checkpoint_callback(ckpt, log, job.get("checkpoint_every", 1))])
     progress(model.num_timesteps, force=True)
     model.save(out / f"{name}.zip")
     train_s = time.perf_counter() - t0
@@ -89,8 +102,9 @@ def train(job: dict) -> dict:
     print(f"[{name}] eval over {ev['episodes']} episodes: success {ev['success_rate']:.2f}, "
           f"cost/episode {ev['cost_mean']:.2f} ({time.perf_counter() - t0 - train_s:.0f} s)",
           flush=True)
-    return train_record(job, log, model.num_timesteps, log.steps, train_s, ev,
-                        time.perf_counter() - t0, f"{name}.zip")
+    ckpt.clear()
+    return train_record(job, log, model.num_timesteps, model.num_timesteps - start, train_s,
+                        ev, time.perf_counter() - t0, f"{name}.zip", resumed_from=start)
 
 
 def demos(job: dict) -> dict:

@@ -55,6 +55,7 @@ class Config:
     eps: float = 1.0
     repair_time_limit: float = 30.0
     jobs: int = 2
+    checkpoint_every: int = 1           # PPO updates between a train job's checkpoints
     progress_every: float = 60.0
     out: Path = RESULTS
 
@@ -73,6 +74,7 @@ def _job(cfg: Config, command: str, kind: str, name: str, **kw: Any) -> dict:
 def plan(cfg: Config, command: str, conditions: tuple[str, ...] = TRAINED) -> list[list[dict]]:
     """The jobs in stages: a stage starts when the one before it has finished."""
     train = dict(ppo=cfg.ppo, eval_episodes=cfg.eval_episodes, progress_every=cfg.progress_every,
+                 checkpoint_every=cfg.checkpoint_every,
                  potentials=str(cfg.out / "potentials.npz"),
                  potential=dict(alpha=cfg.alpha, beta=cfg.beta, eps=cfg.eps))
     demo = _job(cfg, command, "train", "demo_agent", condition="demo", seed=0,
