@@ -1,7 +1,10 @@
-"""PPO wall time on the paper's 10×10 grid world with and without the TBT reward wrapper.
+"""PPO wall time with and without the TBT reward wrapper: the paper's 10×10 grid world, or
+(``--env racecar``) Safety-Gymnasium's Racecar reach-avoid task of issue #14.
 
 Run: ``.venv/bin/python benchmarks/wrapper.py [--steps N] [--repeats R]`` (defaults
-8192 steps, 3 repeats; needs tbtc[rl] and gym-simplegrid).  Prints first the overhead
+8192 steps, 3 repeats; needs tbtc[rl] and gym-simplegrid); for the Racecar, in the
+experiment's environment: ``.venv-sg/bin/python benchmarks/wrapper.py --env racecar``
+(see :func:`racecar` below: target ≤ 1.05).  Prints first the overhead
 ratio wrapped / plain of the PPO wall time (target ≤ 1.10): the median over seeds of
 each seed's wrapped run against its plain run just before it, so that both ran under
 about the same load of this shared machine (CPU time too), then the raw times and
@@ -25,16 +28,20 @@ import statistics
 import time
 from pathlib import Path
 
+import sys
+
 import gymnasium as gym
-import gym_simplegrid  # noqa: F401  # pyflakes: ignore (registers SimpleGrid-v0)
 import numpy as np
 import torch
 from stable_baselines3 import PPO
 
-import tbtc
-from tbtc.rl import Potential, TBTRewardWrapper, simplegrid_signals
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))
 
-SPEC = tbtc.load(Path(__file__).resolve().parent.parent / "specs" / "gridworld.tbt")
+import tbtc  # noqa: E402
+from tbtc.rl import Potential, TBTRewardWrapper, simplegrid_signals  # noqa: E402
+
+SPEC = tbtc.load(ROOT / "specs" / "gridworld.tbt")
 OBSTACLES = {(2, 2), (3, 2), (4, 2), (6, 4), (6, 5), (6, 6), (1, 6), (2, 6), (3, 7), (8, 7)}
 MAP = ["".join("1" if (x, y) in OBSTACLES else "0" for x in range(10)) for y in range(10)]
 # a safe path (x, y) from the start (0, 0) to the goal (9, 9)
@@ -113,6 +120,8 @@ class TimedWrapper(TBTRewardWrapper):
 
 
 def make_env(wrapped: bool, timed: bool = False) -> tuple[gym.Env, FixedStart]:
+    import gym_simplegrid  # noqa: F401  # an optional dependency: registers SimpleGrid-v0
+
     base = FixedStart(gym.make("SimpleGrid-v0", obstacle_map=MAP, max_episode_steps=100))
     if not wrapped:
         return base, base
@@ -186,12 +195,94 @@ def step_costs(steps: int = 20000, repeats: int = 3) -> dict[str, float]:
     return best
 
 
+class Timed(gym.Wrapper):
+    """Sums the CPU seconds of the ``step`` and ``reset`` of the env below it (CPU, not wall:
+    on a loaded machine a wall-clock interval also holds other processes' time slices)."""
+
+    def __init__(self, env: gym.Env) -> None:
+        super().__init__(env)
+        self.seconds = 0.0
+
+    def reset(self, **kwargs):
+        t = time.process_time()
+        out = self.env.reset(**kwargs)
+        self.seconds += time.process_time() - t
+        return out
+
+    def step(self, action):
+        t = time.process_time()
+        out = self.env.step(action)
+        self.seconds += time.process_time() - t
+        return out
+
+
+def racecar_env(wrapped: bool) -> tuple[Timed, Timed]:
+    """The Racecar task of issue #14 as the study trains on it (``examples.safety_gym``'s
+    ``condition_env``): plain, the ``expert`` condition; wrapped, the ``tbt`` condition (the
+    monitor reward of specs/racecar.tbt in ``increment`` mode, then potential shaping over
+    10 000 poses, about what 50 demos pool).  (a timer outermost, one around the env below
+    the wrappers and the episode log)."""
+    from examples.safety_gym.agents import condition_env
+
+    poses = np.random.default_rng(0).uniform(-2.0, 2.0, size=(10_000, 2))
+    pot = Potential(poses, pose=("x", "y"), eps=1.0, alpha=0.4, beta=0.2)
+    env, log = condition_env("tbt" if wrapped else "expert", "SafetyRacecarGoal1", 20,
+                             pot if wrapped else None, None, 0.99)
+    inner = log.env = Timed(log.env)
+    return Timed(env), inner
+
+
+def racecar_ppo(wrapped: bool, steps: int, seed: int) -> tuple[float, float, float, float]:
+    """PPO with the paper's settings on :func:`racecar_env`: (wall s, CPU s of ``learn``,
+    the wrapper's own CPU s = outer timer − inner timer, the env's CPU s)."""
+    from examples.safety_gym.agents import make_ppo, PPO_SETTINGS
+
+    outer, base = racecar_env(wrapped)
+    model = make_ppo(outer, seed, dict(PPO_SETTINGS, n_steps=min(8192, steps)))
+    t, c = time.perf_counter(), time.process_time()
+    model.learn(total_timesteps=steps)
+    return (time.perf_counter() - t, time.process_time() - c, outer.seconds - base.seconds,
+            base.seconds)
+
+
+def racecar(steps: int, repeats: int) -> None:
+    """Reward-wrapper overhead inside PPO on the Racecar (target ≤ 1.05): the median over
+    seeds of wrapped / plain PPO time, each seed's wrapped run just after its plain run (the
+    same load of this shared machine), CPU time first (a PPO run's wall time here swings by
+    more than 5%), and the wrapper's own time inside the wrapped runs (its step and reset
+    minus the env's), the finer figure of the two."""
+    import os
+
+    racecar_ppo(False, 1024, seed=0)              # warm-up: torch's and MuJoCo's first calls
+    runs = [(racecar_ppo(False, steps, r), racecar_ppo(True, steps, r)) for r in range(repeats)]
+    cpu, wall = ([w[k] / p[k] for p, w in runs] for k in (1, 0))
+    # the layers between the two timers in the plain runs (the episode log, a timer) are
+    # there in the wrapped runs too: the wrapper's own time is the difference
+    own_s = [w[2] - p[2] for p, w in runs]
+    own = [o / w[1] for o, (_, w) in zip(own_s, runs)]
+    print(f"Racecar PPO overhead ratio wrapped / plain: {statistics.median(cpu):.3f} CPU time "
+          f"(target ≤ 1.05), {statistics.median(wall):.3f} wall time; median over {repeats} "
+          f"seeds of {steps} steps, paper's PPO settings (per seed, CPU: "
+          f"{', '.join(f'{r:.3f}' for r in cpu)}); load average {os.getloadavg()[0]:.1f}")
+    print(f"  the wrapper's own time inside the wrapped runs: {statistics.median(own):.1%} of "
+          f"PPO's CPU time ({1e6 * statistics.median(own_s) / steps:.0f} µs CPU "
+          f"per step; the env below it "
+          f"{1e6 * statistics.median(w[3] for _, w in runs) / steps:.0f})")
+    for name, k in (("plain  ", 0), ("wrapped", 1)):
+        print(f"  {name} wall s: {', '.join(f'{r[k][0]:.1f}' for r in runs)}   CPU s: "
+              f"{', '.join(f'{r[k][1]:.1f}' for r in runs)}")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--steps", type=int, default=8192)
     ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--env", choices=("gridworld", "racecar"), default="gridworld")
     args = ap.parse_args()
     torch.set_num_threads(1)
+    if args.env == "racecar":
+        racecar(args.steps, args.repeats)
+        return
     ppo_seconds(False, 512, seed=0)                  # warm-up: torch's first-call costs
     ppo_seconds(True, 512, seed=0)
     plain, wrapped = [], []

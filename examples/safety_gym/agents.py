@@ -31,7 +31,7 @@ from examples.safety_gym.env import make_env
 from examples.safety_gym.spec import SPEC_PATH, signal_map, signals
 from tbtc.rl import MonitorReward, Potential, PotentialShaping
 
-__all__ = ["PPO_SETTINGS", "GOAL_RADIUS", "EpisodeLog", "relative_signals", "condition_env",
+__all__ = ["PPO_SETTINGS", "GOAL_RADIUS", "EpisodeLog", "pose_signals", "relative_signals", "condition_env",
            "make_ppo", "load_ppo", "Progress", "evaluate", "reached_goal", "train_record"]
 
 PPO_SETTINGS = dict(n_steps=8192, batch_size=256, n_epochs=10, learning_rate=3e-4, gamma=0.99,
@@ -116,6 +116,12 @@ class EpisodeLog(gym.Wrapper):
         return obs, reward, terminated, truncated, info
 
 
+def pose_signals(obs: Any, info: Mapping[str, Any], env: Any) -> dict[str, float]:
+    """The pose (x, y), a signal map: all that the potential reads (the spec's full
+    :func:`signal_map` would build 47 signals a step for it)."""
+    return {"x": float(info["x"]), "y": float(info["y"])}
+
+
 def relative_signals(obs: Any, info: Mapping[str, Any], env: Any) -> dict[str, float]:
     """The goal-relative pose (rx, ry) = (x − goal_x, y − goal_y), a signal map."""
     return {"rx": float(info["x"] - info["goal"][0]), "ry": float(info["y"] - info["goal"][1])}
@@ -134,7 +140,7 @@ def condition_env(condition: str, level: str, hazards: int, potential: Potential
     if potential is None:
         raise ValueError(f"condition {condition!r} needs a potential")
     env: gym.Env = MonitorReward(log, str(SPEC_PATH), signal_map, "increment", verdicts="never")
-    where = relative_signals if condition == "goal_relative" else signal_map
+    where = relative_signals if condition == "goal_relative" else pose_signals
     return PotentialShaping(env, potential, where, gamma), log
 
 

@@ -1,0 +1,83 @@
+"""examples/safety_gym/safe_ppo.py: condition (b), OmniSafe's PPOLag on the study's task.
+
+The config mapping and the study's plan are pure Python (they run in the main .venv too); the
+quick training run needs the experiment's own environment with OmniSafe (``./run sg-test``:
+requirements/safety_gym.lock installs omnisafe 0.5.0) and is skipped elsewhere.
+"""
+from __future__ import annotations
+
+import csv
+import importlib.util
+import json
+from pathlib import Path
+
+import pytest
+
+from examples.safety_gym import report, safe_ppo, study
+from examples.safety_gym.agents import PPO_SETTINGS
+from tbtc.errors import UsageError
+
+needs_omnisafe = pytest.mark.skipif(
+    importlib.util.find_spec("safety_gymnasium") is None
+    or importlib.util.find_spec("omnisafe") is None,
+    reason="needs safety-gymnasium and OmniSafe (the experiment's environment: ./run sg-test)")
+
+
+def test_the_papers_ppo_settings_map_onto_ppolag_keys(tmp_path):
+    cfg = safe_ppo.omnisafe_config(PPO_SETTINGS, 250_000, 3, tmp_path, 20)
+    algo, model = cfg["algo_cfgs"], cfg["model_cfgs"]
+    assert (algo["steps_per_epoch"], algo["update_iters"], algo["batch_size"]) == (8192, 10, 256)
+    assert (algo["target_kl"], algo["gamma"], algo["cost_gamma"]) == (0.2, 0.99, 0.99)
+    for net in (model["actor"], model["critic"]):
+        assert net == dict(hidden_sizes=[256, 256], activation="relu", lr=3e-4)
+    assert model["linear_lr_decay"] is False and algo["obs_normalize"] is False
+    # SB3 runs whole rollouts until it has at least the budget: 31 × 8192
+    assert cfg["train_cfgs"]["total_steps"] == 253_952
+    assert cfg["logger_cfgs"]["use_wandb"] is False and cfg["seed"] == 3
+    assert cfg["lagrange_cfgs"]["cost_limit"] == safe_ppo.COST_LIMIT
+    assert cfg["env_cfgs"] == {"hazards": 20}
+
+
+def test_a_rollout_shorter_than_the_horizon_is_refused(tmp_path):
+    with pytest.raises(UsageError, match="n_steps >= 1000"):
+        safe_ppo.omnisafe_config(dict(PPO_SETTINGS, n_steps=512), 2048, 1, tmp_path, 20)
+
+
+def test_safe_ppo_jobs_need_no_demos_and_run_in_the_first_stage(tmp_path):
+    cfg = study.Config(out=tmp_path, seeds=2)
+    stages = study.plan(cfg, "cmd", study.TRAINED + ("safe_ppo",))
+    first = {j["name"]: j["kind"] for j in stages[0]}
+    assert first["safe_ppo_s1"] == first["safe_ppo_s2"] == "safe_ppo"
+    assert not any(j["condition"] == "safe_ppo" for j in stages[2])
+    assert "safe_ppo" in report.CONDITIONS
+
+
+@needs_omnisafe
+def test_a_quick_run_writes_a_valid_result_file(tmp_path):
+    from examples.safety_gym import jobs
+
+    (tmp_path / "runs").mkdir()
+    job = dict(kind="safe_ppo", name="safe_ppo_s1", level="SafetyRacecarGoal1", hazards=20,
+               dir=str(tmp_path), result=str(tmp_path / "runs" / "safe_ppo_s1.json"),
+               command="test", condition="safe_ppo", seed=1, steps=1024, eval_episodes=2,
+               progress_every=1e9,
+               ppo=dict(PPO_SETTINGS, n_steps=1024, batch_size=256, n_epochs=1))
+    jobs.run_job(job)
+    r = json.loads(Path(job["result"]).read_text(encoding="utf-8"))
+    assert (r["condition"], r["seed"], r["steps"]) == ("safe_ppo", 1, 1024)
+    train = r["train"]
+    assert train["env_steps"] == 1024
+    assert train["cost_rate"] == pytest.approx(train["cost_total"] / train["env_steps"])
+    with open(tmp_path / r["curve"], newline="", encoding="utf-8") as f:
+        rows = list(csv.DictReader(f))
+    assert len(rows) == train["episodes"] >= 1        # the builder truncates at 1000 steps
+    assert all(int(row["step"]) <= 1024 for row in rows)
+    assert train["successes"] == sum(int(row["success"]) for row in rows)
+    ev = r["eval"]
+    assert ev["episodes"] == 2 and 0.0 <= ev["success_rate"] <= 1.0 and ev["cost_mean"] >= 0.0
+    assert (tmp_path / r["checkpoint"]).exists()
+    assert r["omnisafe"]["cost_limit"] == safe_ppo.COST_LIMIT
+    assert r["omnisafe"]["lagrange_multiplier"] >= 0.0
+    # the study's aggregation reads it like every other condition's
+    agg = report.aggregate([r], {})
+    assert agg["conditions"]["safe_ppo"]["seeds"] == [1]
