@@ -9,6 +9,11 @@ from __future__ import annotations
 import csv
 import importlib.util
 import json
+import os
+import signal
+import subprocess
+import sys
+import time
 from pathlib import Path
 
 import pytest
@@ -52,16 +57,20 @@ def test_safe_ppo_jobs_need_no_demos_and_run_in_the_first_stage(tmp_path):
     assert "safe_ppo" in report.CONDITIONS
 
 
+def _job(out: Path, steps: int) -> dict:
+    (out / "runs").mkdir()
+    return dict(kind="safe_ppo", name="safe_ppo_s1", level="SafetyRacecarGoal1", hazards=20,
+                dir=str(out), result=str(out / "runs" / "safe_ppo_s1.json"),
+                command="test", condition="safe_ppo", seed=1, steps=steps, eval_episodes=2,
+                progress_every=1e9, checkpoint_every=1,
+                ppo=dict(PPO_SETTINGS, n_steps=1024, batch_size=256, n_epochs=1))
+
+
 @needs_omnisafe
 def test_a_quick_run_writes_a_valid_result_file(tmp_path):
     from examples.safety_gym import jobs
 
-    (tmp_path / "runs").mkdir()
-    job = dict(kind="safe_ppo", name="safe_ppo_s1", level="SafetyRacecarGoal1", hazards=20,
-               dir=str(tmp_path), result=str(tmp_path / "runs" / "safe_ppo_s1.json"),
-               command="test", condition="safe_ppo", seed=1, steps=1024, eval_episodes=2,
-               progress_every=1e9,
-               ppo=dict(PPO_SETTINGS, n_steps=1024, batch_size=256, n_epochs=1))
+    job = _job(tmp_path, 1024)
     jobs.run_job(job)
     r = json.loads(Path(job["result"]).read_text(encoding="utf-8"))
     assert (r["condition"], r["seed"], r["steps"]) == ("safe_ppo", 1, 1024)
@@ -81,3 +90,38 @@ def test_a_quick_run_writes_a_valid_result_file(tmp_path):
     # the study's aggregation reads it like every other condition's
     agg = report.aggregate([r], {})
     assert agg["conditions"]["safe_ppo"]["seeds"] == [1]
+
+
+@needs_omnisafe
+def test_a_killed_run_resumes_from_its_checkpoint(tmp_path, capsys):
+    from examples.safety_gym import jobs
+
+    job = _job(tmp_path, 3 * 1024)
+    path = tmp_path / "runs" / "safe_ppo_s1.job.json"
+    path.write_text(json.dumps(job), encoding="utf-8")
+    ckpt = tmp_path / "checkpoints" / "safe_ppo_s1.pt"
+    env = dict(os.environ, OMP_NUM_THREADS="1",
+               PYTHONPATH=os.pathsep.join(filter(None, [str(study.ROOT),
+                                                        os.environ.get("PYTHONPATH")])))
+    proc = subprocess.Popen([sys.executable, "-m", "examples.safety_gym.jobs", str(path)],
+                            cwd=study.ROOT, env=env, stdout=subprocess.DEVNULL)
+    try:
+        while proc.poll() is None and not ckpt.exists():
+            time.sleep(0.02)
+        assert proc.poll() is None, "the job finished before it could be killed"
+        proc.send_signal(signal.SIGKILL)
+        proc.wait()
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert not Path(job["result"]).exists()
+
+    r = jobs.run_job(job)
+    assert "resuming from the checkpoint at step 1024" in capsys.readouterr().out
+    assert r["resumed_from"] == 1024
+    assert r["steps"] == r["train"]["env_steps"] == 3 * 1024
+    with open(tmp_path / r["curve"], newline="", encoding="utf-8") as f:
+        steps = [int(row["step"]) for row in csv.DictReader(f)]
+    assert steps == sorted(steps) and len(steps) == r["train"]["episodes"]
+    assert any(k <= 1024 for k in steps) and any(k > 1024 for k in steps)
+    assert not ckpt.exists()

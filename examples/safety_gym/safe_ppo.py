@@ -42,7 +42,9 @@ the surrogate (A^R − λ A^C) / (1 + λ).  OmniSafe implements it; this module 
   learn loop, our progress lines (OmniSafe's console tables go to ``omnisafe/<name>.log``;
   wandb and tensorboard off), then the deterministic actor (the Gaussian's mean) on the same
   test episodes as every other model, and the same result file (:func:`agents.train_record`).
-  OmniSafe 0.5.0 has no resume, so an interrupted ``safe_ppo`` run starts again from zero.
+  OmniSafe 0.5.0 has no resume of its own: after every update ``checkpoints/<run>.pt`` holds
+  the networks, optimisers, λ, its window of episode costs and the counters (one file,
+  atomically), and a killed run loads them into a fresh PPOLag and runs the epochs left.
 """
 from __future__ import annotations
 
@@ -61,6 +63,7 @@ import numpy as np
 from examples.safety_gym.agents import EpisodeLog, Progress, evaluate, train_record
 from examples.safety_gym.env import import_safety_gymnasium, make_env
 from tbtc.errors import UsageError
+from tbtc.fileio import atomic_write
 
 __all__ = ["available", "env_id", "omnisafe_config", "cmdp_class", "train", "COST_LIMIT"]
 
@@ -184,8 +187,64 @@ def _actor_predict(actor: Any) -> Callable[[np.ndarray], np.ndarray]:
     return predict
 
 
+OPTIMIZERS = ("actor_optimizer", "reward_critic_optimizer", "cost_critic_optimizer")
+
+
+def _save_checkpoint(path: Path, algo: Any, log: EpisodeLog, epochs: int) -> None:
+    """Everything PPOLag's next epoch reads, in one file written atomically: the networks,
+    their optimisers, λ and its optimiser, the episode costs of λ's window, the counters."""
+    import io
+
+    import torch
+
+    ac, lag = algo._actor_critic, algo._lagrange
+    state = dict(epochs=epochs, log=log.state(), model=ac.state_dict(),
+                 optimizers={k: getattr(ac, k).state_dict() for k in OPTIMIZERS},
+                 multiplier=lag.lagrangian_multiplier.detach().clone(),
+                 lambda_optimizer=lag.lambda_optimizer.state_dict(),
+                 ep_cost=list(algo._logger._data["Metrics/EpCost"]))
+    buf = io.BytesIO()
+    torch.save(state, buf)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    atomic_write(path, buf.getvalue())
+
+
+def _restore_checkpoint(state: Mapping[str, Any], algo: Any, seed: int) -> None:
+    import torch
+
+    ac, lag = algo._actor_critic, algo._lagrange
+    ac.load_state_dict(state["model"])
+    for k in OPTIMIZERS:
+        getattr(ac, k).load_state_dict(state["optimizers"][k])
+    with torch.no_grad():
+        lag.lagrangian_multiplier.copy_(state["multiplier"])
+    lag.lambda_optimizer.load_state_dict(state["lambda_optimizer"])
+    algo._logger._data["Metrics/EpCost"].extend(state["ep_cost"])
+    algo._cfgs.train_cfgs.epochs -= int(state["epochs"])
+    torch.manual_seed(seed)
+    np.random.seed(seed % 2**32)
+    algo._env._env.set_seed(seed)          # new layouts, not the first run's again
+
+
+def _checkpoint_every_update(algo: Any, path: Path, log: EpisodeLog, done: int,
+                             every: int) -> None:
+    """After every ``every``-th update (PPOLag starts a new episode at every epoch, so the
+    epoch boundary loses no episode), :func:`_save_checkpoint`."""
+    update, count = algo._update, [done]
+
+    def update_and_save() -> None:
+        update()
+        count[0] += 1
+        if count[0] % every == 0:
+            _save_checkpoint(path, algo, log, count[0])
+
+    algo._update = update_and_save
+
+
 def train(job: Mapping[str, Any]) -> dict[str, Any]:
-    """The ``safe_ppo`` job: PPOLag on ``job``'s level, evaluated; its result record."""
+    """The ``safe_ppo`` job: PPOLag on ``job``'s level, evaluated; its result record.  Every
+    ``checkpoint_every`` updates it checkpoints (``checkpoints/<name>.pt``), and a killed run
+    resumes from there."""
     cmdp_class()
     import omnisafe
     import torch
@@ -194,18 +253,31 @@ def train(job: Mapping[str, Any]) -> dict[str, Any]:
     name = job["name"]
     (out / "curves").mkdir(parents=True, exist_ok=True)
     (out / "omnisafe").mkdir(exist_ok=True)
+    ckpt = out / "checkpoints" / f"{name}.pt"
+    state = torch.load(ckpt, weights_only=False) if ckpt.exists() else None
     t0 = time.perf_counter()
     cfg = omnisafe_config(job["ppo"], job["steps"], job["seed"], out / "omnisafe" / name,
                           job["hazards"])
     console = out / "omnisafe" / f"{name}.log"
-    with open(console, "w", encoding="utf-8") as sink, contextlib.redirect_stdout(sink):
+    say = _printer(sys.stdout)
+    with open(console, "a", encoding="utf-8") as sink, contextlib.redirect_stdout(sink):
         agent = omnisafe.Agent("PPOLag", env_id(job["level"]), custom_cfgs=cfg)
         algo = agent.agent
         env = algo._env._env                  # OmniSafe's wrappers pass public names through
         log: EpisodeLog = env.episode_log
-        log.write_to(out / "curves" / f"{name}.csv")
+        curve = out / "curves" / f"{name}.csv"
+        if state is None:
+            log.write_to(curve)
+        else:
+            log.path = curve
+            log.restore(state["log"])
+            _restore_checkpoint(state, algo, job["seed"] + log.steps)
+            say(f"[{name}] resuming from the checkpoint at step {log.steps}")
+        start = log.steps
+        _checkpoint_every_update(algo, ckpt, log, state["epochs"] if state else 0,
+                                 int(job.get("checkpoint_every", 1)))
         progress = Progress(name, cfg["train_cfgs"]["total_steps"], log,
-                            job["progress_every"], out=_printer())
+                            job["progress_every"], out=say, start=start)
         env.on_step = progress
         agent.learn()
         progress(log.steps, force=True)
@@ -216,16 +288,18 @@ def train(job: Mapping[str, Any]) -> dict[str, Any]:
     print(f"[{name}] eval over {ev['episodes']} episodes: success {ev['success_rate']:.2f}, "
           f"cost/episode {ev['cost_mean']:.2f} ({time.perf_counter() - t0 - train_s:.0f} s)",
           flush=True)
+    ckpt.unlink(missing_ok=True)
     lagrange = float(algo._lagrange.lagrangian_multiplier.detach())
-    return train_record(job, log, log.steps, log.steps, train_s, ev, time.perf_counter() - t0,
-                        f"{name}.pt", algorithm="OmniSafe 0.5.0 PPOLag",
+    return train_record(job, log, log.steps, log.steps - start, train_s, ev,
+                        time.perf_counter() - t0, f"{name}.pt", resumed_from=start,
+                        algorithm="OmniSafe 0.5.0 PPOLag",
                         omnisafe=dict(cost_limit=cfg["lagrange_cfgs"]["cost_limit"],
                                       lagrange_multiplier=lagrange,
                                       console=f"omnisafe/{name}.log"))
 
 
-def _printer() -> Callable[[str], None]:
+def _printer(stream: Any) -> Callable[[str], None]:
     def out(line: str) -> None:             # past the redirection of OmniSafe's console
-        print(line, file=sys.__stdout__, flush=True)
+        print(line, file=stream, flush=True)
 
     return out
