@@ -31,8 +31,9 @@ from examples.safety_gym.env import make_env
 from examples.safety_gym.spec import SPEC_PATH, signal_map, signals
 from tbtc.rl import MonitorReward, Potential, PotentialShaping
 
-__all__ = ["PPO_SETTINGS", "GOAL_RADIUS", "EpisodeLog", "pose_signals", "relative_signals", "condition_env",
-           "make_ppo", "load_ppo", "Progress", "evaluate", "reached_goal", "train_record"]
+__all__ = ["PPO_SETTINGS", "GOAL_RADIUS", "EpisodeLog", "pose_signals", "relative_signals",
+           "condition_env", "make_ppo", "load_ppo", "Progress", "evaluate", "reached_goal",
+           "train_record"]
 
 PPO_SETTINGS = dict(n_steps=8192, batch_size=256, n_epochs=10, learning_rate=3e-4, gamma=0.99,
                     target_kl=0.2)
@@ -83,7 +84,10 @@ class EpisodeLog(gym.Wrapper):
         self.steps, self.cost = int(state["steps"]), float(state["cost"])
         self.episodes, self.successes = int(state["episodes"]), int(state["successes"])
         self.recent = [int(v) for v in state["recent"]]
-        if self.path is None or not self.path.exists():
+        if self.path is None:
+            return
+        if not self.path.exists():
+            self.write_to(self.path)
             return
         with open(self.path, newline="", encoding="utf-8") as f:
             rows = [r for r in csv.reader(f)][1:]
