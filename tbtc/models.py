@@ -5,10 +5,51 @@
 ('x', 'y')
 >>> parse_model("integrator:v=0.5,dt=0.1").v
 0.5
+>>> Product(Dubins(1.0, 1.5, 0.1, ("x1", "y1"), "heading1"),
+...         Dubins(1.0, 1.5, 0.1, ("x2", "y2"), "heading2")).signals
+('x1', 'y1', 'x2', 'y2')
 """
 from __future__ import annotations
 
+from collections.abc import Mapping
+
+import numpy as np
+
+from tbtc.errors import UsageError
 from tbtc.milp.dynamics import LTI, Dubins, Dynamics, Grid, SingleIntegrator
+from tbtc.milp.model import Model
 from tbtc.model_syntax import parse_model
 
-__all__ = ["Dynamics", "Grid", "SingleIntegrator", "Dubins", "LTI", "parse_model"]
+__all__ = ["Dynamics", "Grid", "SingleIntegrator", "Dubins", "LTI", "Product", "parse_model"]
+
+
+class Product:
+    """Several agents in one repair: the product of models that govern disjoint signals.
+
+    The product's feasible set is the Cartesian product of its factors' sets: the rows of
+    each factor over its own signals, nothing coupling them (a coupling, such as keeping two
+    robots apart, belongs in the spec, where the LP sees it).  So one LP repairs every
+    agent's trace at once, e.g. two linearized Dubins robots ``(x1, y1)`` and ``(x2, y2)``.
+    A factor's :meth:`~tbtc.milp.dynamics.Grid.domain` (finite states) is not carried over:
+    the product of finite domains is not the per-signal list that repair's domain expects.
+    """
+
+    def __init__(self, *models: Dynamics) -> None:
+        if len(models) < 1:
+            raise UsageError("Product needs at least one model, e.g. Product(Dubins(...), "
+                             "Dubins(...))")
+        seen: dict[str, int] = {}
+        for i, mdl in enumerate(models):
+            for s in mdl.signals:
+                if s in seen:
+                    raise UsageError(f"models {seen[s]} and {i} of the product both govern "
+                                     f"signal {s!r}; give each agent its own signals")
+                seen[s] = i
+        self.models = tuple(models)
+        self.signals = tuple(seen)
+
+    def constrain(self, m: Model, states: Mapping[str, np.ndarray],
+                  original: Mapping[str, np.ndarray], length: int, free_start: bool) -> None:
+        for mdl in self.models:
+            mdl.constrain(m, states, original, length, free_start)
+
