@@ -47,13 +47,16 @@ def reached_goal(info: Mapping[str, Any]) -> bool:
 class EpisodeLog(gym.Wrapper):
     """Counts env steps and cost, and writes one CSV row per finished episode:
     ``step`` (env steps so far), ``return`` (the env's reward), ``cost``, ``length``,
-    ``success`` (ended at the goal without touching a vase)."""
+    ``success`` (ended at the goal without touching a vase; ``success`` decides "at the goal"
+    from the last ``info``, the car's by default)."""
 
     FIELDS = ("step", "return", "cost", "length", "success")
 
-    def __init__(self, env: gym.Env, path: Path | None = None) -> None:
+    def __init__(self, env: gym.Env, path: Path | None = None,
+                 success: Callable[[Mapping[str, Any]], bool] | None = None) -> None:
         super().__init__(env)
         self.path = path
+        self.success = reached_goal if success is None else success
         self.steps, self.cost, self.episodes, self.successes = 0, 0.0, 0, 0
         self.recent: list[int] = []
         self._ret = self._cost = 0.0
@@ -75,7 +78,7 @@ class EpisodeLog(gym.Wrapper):
         self._cost += float(info["cost"])
         self.cost += float(info["cost"])
         if terminated or truncated:
-            ok = int(bool(terminated) and reached_goal(info) and not info.get("collision"))
+            ok = int(bool(terminated) and self.success(info) and not info.get("collision"))
             self.episodes += 1
             self.successes += ok
             self.recent = (self.recent + [ok])[-20:]

@@ -1,5 +1,6 @@
-"""The command line: ``python -m examples.safety_gym single [--quick] [--seeds N] [--jobs N]
-[--out DIR]``: the single-agent study of issue #14 (:mod:`examples.safety_gym.study`)."""
+"""The command line: ``python -m examples.safety_gym single|multi [--quick] [--seeds N]
+[--jobs N] [--out DIR]``: the single-agent study of issue #14 (:mod:`examples.safety_gym.study`)
+or the multi-agent one of issue #15 (:mod:`examples.safety_gym.multi.study`)."""
 from __future__ import annotations
 
 import argparse
@@ -8,6 +9,7 @@ import importlib.util
 import sys
 from pathlib import Path
 
+from examples.safety_gym.multi import study as multi
 from examples.safety_gym.study import FULL, QUICK, run
 
 __all__ = ["main", "safe_ppo_available"]
@@ -38,19 +40,34 @@ def main(argv: list[str] | None = None) -> int:
     s.add_argument("--jobs", type=int, help="runs at a time (default 2)")
     s.add_argument("--out", type=Path, help="where runs, checkpoints and results go (default "
                    "examples/safety_gym/results/single; quick /tmp/sg-single-quick)")
+    m = sub.add_parser("multi", help="the multi-agent study (issue #15): two robots, two goals")
+    m.add_argument("--quick", action="store_true",
+                   help="a smoke run: 1 seed, a few thousand steps, 4 demos and test episodes")
+    m.add_argument("--seeds", type=int, help="seeds per condition (default 5; quick 1)")
+    m.add_argument("--steps", type=int, help="PPO steps per run (default 500000)")
+    m.add_argument("--jobs", type=int, help="runs at a time (default 2)")
+    m.add_argument("--out", type=Path, help="where runs, checkpoints and results go (default "
+                   "examples/safety_gym/results/multi; quick /tmp/sg-multi-quick)")
     a = ap.parse_args(argv)
-    cfg = dataclasses.replace(QUICK if a.quick else FULL)
+    if a.study == "multi":
+        cfg = dataclasses.replace(multi.QUICK if a.quick else multi.FULL)
+    else:
+        cfg = dataclasses.replace(QUICK if a.quick else FULL)
     for name in ("seeds", "steps", "jobs", "out"):
         if getattr(a, name) is not None:
             setattr(cfg, name, getattr(a, name))
     if cfg.seeds < 1 or cfg.jobs < 1 or cfg.steps < 1:
         ap.error("--seeds, --steps and --jobs are whole numbers >= 1")
-    missing = [m for m in ("safety_gymnasium", "mujoco", "stable_baselines3")
-               if importlib.util.find_spec(m) is None]
+    needs = ("stable_baselines3",) if a.study == "multi" else (
+        "safety_gymnasium", "mujoco", "stable_baselines3")
+    missing = [m for m in needs if importlib.util.find_spec(m) is None]
     if missing:                      # before any job starts: one message, no job tracebacks
         print(f"python -m examples.safety_gym: error: {', '.join(missing)} not installed in "
               f"this Python ({sys.executable}); the experiment has its own environment: "
-              "./run sg-setup, then ./run sg-single", file=sys.stderr)
+              f"./run sg-setup, then ./run sg-{a.study}", file=sys.stderr)
         return 2
     cfg.out = cfg.out.resolve()
+    if a.study == "multi":
+        return multi.run(cfg, "python -m examples.safety_gym " + " ".join(argv),
+                         safe_ppo_available())
     return run(cfg, "python -m examples.safety_gym " + " ".join(argv), safe_ppo_available())

@@ -94,7 +94,8 @@ def _spawn(job: dict) -> subprocess.Popen:
     path.write_text(json.dumps(job, indent=1) + "\n", encoding="utf-8")
     env = dict(os.environ, OMP_NUM_THREADS="1", MKL_NUM_THREADS="1",
                PYTHONPATH=os.pathsep.join(filter(None, [str(ROOT), os.environ.get("PYTHONPATH")])))
-    return subprocess.Popen([sys.executable, "-m", "examples.safety_gym.jobs", str(path)],
+    module = job.get("module", "examples.safety_gym.jobs")       # the multi-agent study's own
+    return subprocess.Popen([sys.executable, "-m", module, str(path)],
                             cwd=ROOT, env=env)
 
 

@@ -1,0 +1,113 @@
+"""Repair of the two-robot demos: one landmark LP over both robots' poses.
+
+A violating demo is repaired with ``repair(..., method="landmark")`` under
+``Product(Dubins(v, w, dt, ("x1", "y1"), "heading1"), Dubins(v, w, dt, ("x2", "y2"),
+"heading2"))`` (:class:`tbtc.models.Product`): each robot's recorded heading is fixed, its
+speeds are decided, and the spec couples the two (which robot covers which goal, their
+separation) inside the one LP.  ``v``, ``w`` come from the demos of both robots
+(:func:`examples.safety_gym.demos.dubins_limits`).
+
+As in the single-agent repair (:mod:`examples.safety_gym.demos`), the LP is built for the spec
+with only the obstacles either robot comes within radius + ``PRUNE`` of, then checked against the
+full spec; an obstacle the repaired paths enter is added and the LP solved again.
+"""
+from __future__ import annotations
+
+import time
+from collections.abc import Mapping, Sequence
+from typing import Any
+
+import numpy as np
+
+import tbtc
+from examples.safety_gym.demos import OK, PRUNE, dubins_limits
+from examples.safety_gym.multi.spec import POSE, SPEC_PATH, multi_goal_spec
+from tbtc.milp.repair import repair
+from tbtc.models import Dubins, Product
+
+__all__ = ["joint_dubins", "near_obstacles", "repair_demo", "pooled_joint_poses"]
+
+HAZARD_R, VASE_R = 0.2, 0.25
+_KEEP = ("x1", "y1", "heading1", "x2", "y2", "heading2", "g1_x", "g1_y", "g2_x", "g2_y")
+
+
+def joint_dubins(demos: Sequence[Mapping[str, Sequence[float]]], dt: float) -> Product:
+    """One linearized Dubins model per robot, limits from both robots' recorded motion."""
+    per_robot = [{"x": d[f"x{j}"], "y": d[f"y{j}"], "heading": d[f"heading{j}"]}
+                 for d in demos for j in (1, 2)]
+    v, w = dubins_limits(per_robot, dt)
+    return Product(*(Dubins(v=v, w=w, dt=dt, signals=(f"x{j}", f"y{j}"), heading=f"heading{j}")
+                     for j in (1, 2)))
+
+
+def _count(cols: Mapping[str, Any], prefix: str) -> int:
+    n = 0
+    while f"{prefix}{n}_x" in cols:
+        n += 1
+    return n
+
+
+def near_obstacles(cols: Mapping[str, np.ndarray], margin: float = PRUNE
+                   ) -> tuple[list[int], list[int]]:
+    """Hazards and vases that either robot's path comes within radius + ``margin`` of."""
+    out = []
+    for prefix, r in (("hz", HAZARD_R), ("vs", VASE_R)):
+        keep = []
+        for i in range(_count(cols, prefix)):
+            ox, oy = cols[f"{prefix}{i}_x"][0], cols[f"{prefix}{i}_y"][0]
+            d = min(np.min(np.hypot(np.asarray(cols[f"x{j}"]) - ox, np.asarray(cols[f"y{j}"]) - oy))
+                    for j in (1, 2))
+            if d <= r + margin:
+                keep.append(i)
+        out.append(keep)
+    return out[0], out[1]
+
+
+def _pruned(cols: Mapping[str, np.ndarray], hz: list[int], vs: list[int]) -> dict[str, np.ndarray]:
+    out = {k: cols[k] for k in _KEEP}
+    for prefix, keep in (("hz", hz), ("vs", vs)):
+        for j, i in enumerate(keep):
+            out[f"{prefix}{j}_x"], out[f"{prefix}{j}_y"] = cols[f"{prefix}{i}_x"], cols[f"{prefix}{i}_y"]
+    return out
+
+
+def repair_demo(demo: Mapping[str, Sequence[float]], model: Product, time_limit: float,
+                spec_text: str | None = None, rounds: int = 3) -> dict[str, Any]:
+    """Repair one demo: status, cost, time, ρ before/after, obstacles kept, the new columns."""
+    t0 = time.perf_counter()
+    spec = tbtc.loads(spec_text) if spec_text else tbtc.load(SPEC_PATH)
+    cols = {k: np.asarray(v, dtype=np.float64) for k, v in demo.items()}
+    before = float(spec.robustness(cols))
+    base = dict(length=int(cols["x1"].size), robustness_before=before)
+    if before > 0:
+        return dict(base, status="unchanged", cost=0.0, time_s=time.perf_counter() - t0,
+                    robustness_after=before, obstacles=0, columns=dict(demo))
+    hz, vs = near_obstacles(cols)
+    res = None
+    for _ in range(rounds):
+        left = time_limit - (time.perf_counter() - t0)
+        if left <= 0:
+            break
+        small = tbtc.loads(multi_goal_spec(len(hz), len(vs)))
+        res = repair(small, _pruned(cols, hz, vs), model, method="landmark", time_limit=left)
+        if res.status.value not in OK:
+            break
+        full = dict(cols, **{k: np.asarray(res.trace[k]) for k in POSE})
+        after = float(spec.robustness(full))
+        if after > 0:
+            return dict(base, status="repaired", cost=float(res.cost),
+                        time_s=time.perf_counter() - t0, robustness_after=after,
+                        obstacles=len(hz) + len(vs),
+                        columns={k: np.asarray(v).tolist() for k, v in full.items()})
+        more_hz, more_vs = near_obstacles(full, 0.0)
+        hz, vs = sorted(set(hz) | set(more_hz)), sorted(set(vs) | set(more_vs))
+    status = "failed" if res is None or res.status.value in OK else str(res.status.value)
+    return dict(base, status=status, cost=None, time_s=time.perf_counter() - t0,
+                robustness_after=None, obstacles=len(hz) + len(vs),
+                message="" if res is None else res.message[:300], columns=None)
+
+
+def pooled_joint_poses(traces: Sequence[Mapping[str, Sequence[float]]]) -> np.ndarray:
+    """The (n, 4) joint poses (x1, y1, x2, y2) of every sample of ``traces``."""
+    blocks = [np.stack([np.asarray(t[k], dtype=float) for k in POSE], axis=1) for t in traces]
+    return np.concatenate(blocks) if blocks else np.empty((0, len(POSE)))
