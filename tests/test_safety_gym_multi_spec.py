@@ -115,3 +115,21 @@ def test_doctests_of_the_spec_module():
     from examples.safety_gym.multi import spec
 
     assert doctest.testmod(spec).failed == 0
+
+
+def test_two_of_three_repair_visits_two_goals_the_lp_chooses():
+    from examples.safety_gym.multi.two_of_three import demo, repair_two_of_three, visited
+
+    cols = demo()
+    assert sum(v is not None for v in visited(cols).values()) < 2
+    r = repair_two_of_three(cols)
+    assert r["status"] == "repaired" and r["robustness_before"] < 0 < r["robustness_after"]
+    fixed = r["columns"]
+    assert tbtc.load(TWO_OF_THREE_PATH).robustness(fixed) == pytest.approx(r["robustness_after"])
+    assert sum(v is not None for v in r["visited_after"].values()) >= 2
+    for j in (1, 2):                 # each robot moves along its recorded headings, v ≤ 1.9 m/s
+        th = cols[f"heading{j}"][:-1]
+        dx, dy = np.diff(fixed[f"x{j}"]), np.diff(fixed[f"y{j}"])
+        along = dx * np.cos(th) + dy * np.sin(th)
+        assert np.all(along >= -1e-6) and np.all(along <= 1.9 * 0.02 + 1e-6)
+        np.testing.assert_allclose(-dx * np.sin(th) + dy * np.cos(th), 0.0, atol=1e-6)
