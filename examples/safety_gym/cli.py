@@ -48,14 +48,22 @@ def main(argv: list[str] | None = None) -> int:
     m.add_argument("--jobs", type=int, help="runs at a time (default 2)")
     m.add_argument("--out", type=Path, help="where runs, checkpoints and results go (default "
                    "examples/safety_gym/results/multi; quick /tmp/sg-multi-quick)")
+    m.add_argument("--demo-source", choices=("agent", "scripted"),
+                   help="demos from the PPO demo agent (default) or the scripted controller")
+    m.add_argument("--demo-episodes", type=int, help="demos recorded (default 50)")
+    m.add_argument("--eval-episodes", type=int, help="test episodes per model (default 100)")
     a = ap.parse_args(argv)
     if a.study == "multi":
         cfg = dataclasses.replace(multi.QUICK if a.quick else multi.FULL)
     else:
         cfg = dataclasses.replace(QUICK if a.quick else FULL)
-    for name in ("seeds", "steps", "jobs", "out"):
-        if getattr(a, name) is not None:
+    for name in ("seeds", "steps", "jobs", "out", "demo_source", "demo_episodes",
+                 "eval_episodes"):
+        if getattr(a, name, None) is not None:
             setattr(cfg, name, getattr(a, name))
+    budget = dataclasses.replace(cfg, out=multi.FULL.out, jobs=multi.FULL.jobs)
+    if a.study == "multi" and not a.quick and budget != multi.FULL:
+        cfg.mode = "reduced"             # results.md says it is not the paper's budget
     if cfg.seeds < 1 or cfg.jobs < 1 or cfg.steps < 1:
         ap.error("--seeds, --steps and --jobs are whole numbers >= 1")
     needs = ("stable_baselines3",) if a.study == "multi" else (

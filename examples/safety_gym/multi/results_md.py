@@ -67,6 +67,9 @@ def markdown(results: Mapping[str, Any]) -> str:
     out = [f"# Two Point robots cover two goals, multi-agent ({results['mode']})", ""]
     if quick:
         out += ["**Smoke run** (`--quick`): tiny budgets, not a measurement.", ""]
+    elif results["mode"] != "full":
+        out += ["**Reduced run**: budgets below the paper's (see Set-up); it shows the pipeline "
+                "at work and what these budgets give, not a test of the paper's claim.", ""]
     out += [f"Command: `{results['command']}`", "", "## Results (mean ± 95% CI over seeds)", ""]
     out += report._table(agg)
     c = results["claim"]
