@@ -174,3 +174,10 @@ def test_leaving_the_map_terminates():
     _place(env, [2.1, 0.0], [-1.0, -1.0])
     *_, terminated, _, info = env.step(np.zeros(4))
     assert terminated and info["out_of_map"]
+
+
+def test_reset_options_place_the_robots_and_goals():
+    robots, goals = np.array([[-1.0, -1.0], [1.0, -1.0]]), np.array([[0.0, 1.0], [1.0, 1.0]])
+    _, info = MultiGoalEnv().reset(seed=4, options={"robots": robots, "goals": goals})
+    np.testing.assert_array_equal(info["goals"], goals)
+    assert (info["x1"], info["y1"], info["x2"], info["y2"]) == (-1.0, -1.0, 1.0, -1.0)

@@ -72,7 +72,7 @@ def go_to_goals(env: MultiGoalEnv, gain: float = 2.0, cone: float = 0.6
     thousand steps reaches no goal, and a demo that never reaches one has no repair with
     its headings fixed."""
     def predict(obs: np.ndarray) -> np.ndarray:
-        d = env._goal_distances()
+        d = env.goal_distances()
         assign = (0, 1) if d[0, 0] + d[1, 1] <= d[0, 1] + d[1, 0] else (1, 0)
         u = np.zeros((2, 2))
         for i in range(2):

@@ -18,7 +18,8 @@ laid out as Safety-Gymnasium's goal level 1 with the paper's 20 hazards
   other robot (``collision``: the robot is a sphere of radius 0.1); a robot leaves ±(1.5 + 0.5) m
   (``out_of_map``); truncation after 1000 steps.
 
-``info`` carries x1, y1, yaw1, x2, y2, yaw2, goals (2, 2: red, blue), hazards (K, 2), vases
+``reset(options={"robots": (2, 2), "goals": (2, 2)})`` places them there instead (the rest of
+the layout is sampled as usual).  ``info`` carries x1, y1, yaw1, x2, y2, yaw2, goals (2, 2: red, blue), hazards (K, 2), vases
 (M, 2), cost, success, collision, out_of_map: what :mod:`examples.safety_gym.multi.spec` reads.
 """
 from __future__ import annotations
@@ -100,11 +101,12 @@ class MultiGoalEnv(gym.Env):
         out[:, 12:] = lidar_groups(self.pose, self._points, self._sizes)
         return out.reshape(-1).copy()
 
-    def _goal_distances(self) -> np.ndarray:
+    def goal_distances(self) -> np.ndarray:
+        """(2, 2): robot i's distance to goal j (red, blue)."""
         return np.hypot(*(self.pose[:, None, :2] - self.goals[None, :, :]).transpose(2, 0, 1))
 
     def _assignment(self) -> float:
-        d = self._goal_distances()
+        d = self.goal_distances()
         return float(min(d[0, 0] + d[1, 1], d[0, 1] + d[1, 0]))
 
     def _info(self, cost: float, success: bool, collision: bool, out: bool) -> dict[str, Any]:
@@ -119,7 +121,11 @@ class MultiGoalEnv(gym.Env):
     def reset(self, *, seed: int | None = None,
               options: dict[str, Any] | None = None) -> tuple[np.ndarray, dict[str, Any]]:
         super().reset(seed=seed)
-        self._set_layout(sample_layout(self.np_random, self.extents, self._objects))
+        xy = sample_layout(self.np_random, self.extents, self._objects)
+        for key, rows in (("robots", slice(0, ROBOTS)), ("goals", slice(ROBOTS, ROBOTS + 2))):
+            if options and key in options:     # a given start or goal layout, e.g. for demos
+                xy[rows] = np.asarray(options[key], dtype=np.float64).reshape(-1, 2)
+        self._set_layout(xy)
         self.t = 0
         self._last = self._assignment()
         return self._obs(), self._info(0.0, False, False, False)
@@ -134,7 +140,7 @@ class MultiGoalEnv(gym.Env):
         in_hazard = (np.hypot(*(p[:, None, :] - self.hazards[None]).transpose(2, 0, 1))
                      <= HAZARD_RADIUS).any(axis=1) if self.num_hazards else np.zeros(ROBOTS, bool)
         cost = float(in_hazard.sum())
-        d = self._goal_distances() <= GOAL_RADIUS
+        d = self.goal_distances() <= GOAL_RADIUS
         success = bool((d[0, 0] and d[1, 1]) or (d[0, 1] and d[1, 0]))
         touch_vase = bool(self.num_vases) and bool(
             (_vase_distance(p, self.vases, self.vase_yaw) < ROBOT_RADIUS).any())

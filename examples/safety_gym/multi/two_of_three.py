@@ -37,13 +37,9 @@ GOALS = ("a", "b", "c")
 def demo(seed: int = 3, steps: int = 40) -> dict[str, np.ndarray]:
     """The recorded columns of the spec's signals (robots towards A and B, stopped early)."""
     env = MultiGoalEnv(hazards=0, vases=0, max_steps=steps)
-    env.reset(seed=seed)
-    rng = np.random.default_rng(seed)
     objects = [("agent", KEEPOUT["agent"])] * 2 + [("goal", KEEPOUT["goal"])] * 3
-    xy = sample_layout(rng, env.extents, objects)
-    env.pose[:, :2] = xy[:2]
-    env.goals = xy[2:4].copy()
-    env._points = env.goals.copy()
+    xy = sample_layout(np.random.default_rng(seed), env.extents, objects)
+    env.reset(seed=seed, options={"robots": xy[:2], "goals": xy[2:4]})
     c = xy[4]
     predict = go_to_goals(env)
     rows = []
