@@ -124,7 +124,7 @@ def test_env_spaces_observation_and_info():
     assert obs.shape == (152,) == env.observation_space.shape and OBS_PER_ROBOT == 76
     assert env.action_space.shape == (4,)
     assert info["hazards"].shape == (20, 2) and info["goals"].shape == (2, 2)
-    pose = np.array([[info["x1"], info["y1"], info["yaw1"]], [info["x2"], info["y2"], info["yaw2"]]])
+    pose = np.array([[info[f"{k}{j}"] for k in ("x", "y", "yaw")] for j in (1, 2)])
     per = obs.reshape(2, 76)
     np.testing.assert_allclose(per[:, 12:28], pseudo_lidar(pose, info["goals"][:1]))
     np.testing.assert_allclose(per[:, 44:60], pseudo_lidar(pose, info["hazards"]))

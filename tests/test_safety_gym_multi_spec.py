@@ -54,7 +54,8 @@ def _by_hand(infos):
     def clear(i):
         out = [math.hypot(i["x1"] - i["x2"], i["y1"] - i["y2"]) - SEP]
         for j in (1, 2):
-            out += [math.hypot(i[f"x{j}"] - hx, i[f"y{j}"] - hy) - HAZARD_R for hx, hy in i["hazards"]]
+            out += [math.hypot(i[f"x{j}"] - hx, i[f"y{j}"] - hy) - HAZARD_R
+                    for hx, hy in i["hazards"]]
             out += [math.hypot(i[f"x{j}"] - vx, i[f"y{j}"] - vy) - VASE_R for vx, vy in i["vases"]]
         return min(out)
 

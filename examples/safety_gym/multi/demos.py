@@ -67,7 +67,8 @@ def _pruned(cols: Mapping[str, np.ndarray], hz: list[int], vs: list[int]) -> dic
     out = {k: cols[k] for k in _KEEP}
     for prefix, keep in (("hz", hz), ("vs", vs)):
         for j, i in enumerate(keep):
-            out[f"{prefix}{j}_x"], out[f"{prefix}{j}_y"] = cols[f"{prefix}{i}_x"], cols[f"{prefix}{i}_y"]
+            for axis in "xy":
+                out[f"{prefix}{j}_{axis}"] = cols[f"{prefix}{i}_{axis}"]
     return out
 
 

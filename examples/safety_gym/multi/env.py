@@ -19,8 +19,9 @@ laid out as Safety-Gymnasium's goal level 1 with the paper's 20 hazards
   (``out_of_map``); truncation after 1000 steps.
 
 ``reset(options={"robots": (2, 2), "goals": (2, 2)})`` places them there instead (the rest of
-the layout is sampled as usual).  ``info`` carries x1, y1, yaw1, x2, y2, yaw2, goals (2, 2: red, blue), hazards (K, 2), vases
-(M, 2), cost, success, collision, out_of_map: what :mod:`examples.safety_gym.multi.spec` reads.
+the layout is sampled as usual).  ``info`` carries x1, y1, yaw1, x2, y2, yaw2, goals
+(2, 2: red, blue), hazards (K, 2), vases (M, 2), cost, success, collision, out_of_map: what
+:mod:`examples.safety_gym.multi.spec` reads.
 """
 from __future__ import annotations
 

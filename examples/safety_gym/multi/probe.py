@@ -109,7 +109,8 @@ def _window_stats(model: PointDynamics, poses: np.ndarray, acts: np.ndarray) -> 
     end = np.hypot(*(sim[:, -1, :2] - ref[:, -1, :2]).T)
     travelled = np.hypot(*(ref[:, -1, :2] - ref[:, 0, :2]).T)
     return dict(windows=int(starts.size), horizon_s=WINDOW * model.dt,
-                end_error_median_m=float(np.median(end)), end_error_p90_m=float(np.quantile(end, .9)),
+                end_error_median_m=float(np.median(end)),
+                end_error_p90_m=float(np.quantile(end, .9)),
                 displacement_median_m=float(np.median(travelled)))
 
 
@@ -125,7 +126,8 @@ def _plot(model: PointDynamics, poses: np.ndarray, acts: np.ndarray, path: Path)
     ax[0].plot(ref[:, 0], ref[:, 1], label="safety-gymnasium Point (MuJoCo)")
     ax[0].plot(sim[:, 0], sim[:, 1], "--", label="PointDynamics (numpy), open loop")
     ax[0].set_aspect("equal"), ax[0].set_xlabel("x [m]"), ax[0].set_ylabel("y [m]")
-    ax[0].legend(fontsize=8, loc="lower right"), ax[0].set_title(f"held-out trajectory, {n * model.dt:g} s")
+    ax[0].legend(fontsize=8, loc="lower right")
+    ax[0].set_title(f"held-out trajectory, {n * model.dt:g} s")
     t = np.arange(n + 1) * model.dt
     ax[1].plot(t, np.unwrap(ref[:, 2]), label="MuJoCo θ")
     ax[1].plot(t, np.unwrap(sim[:, 2]), "--", label="numpy θ")

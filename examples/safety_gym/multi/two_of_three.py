@@ -86,7 +86,8 @@ def repair_two_of_three(cols: dict[str, np.ndarray], v: float = 1.9, w: float = 
     return dict(status=res.status.value, cost=None if fixed is None else float(res.cost),
                 time_s=took, robustness_before=float(spec.robustness(cols)),
                 robustness_after=None if fixed is None else float(spec.robustness(fixed)),
-                visited_before=visited(cols), visited_after=None if fixed is None else visited(fixed),
+                visited_before=visited(cols),
+                visited_after=None if fixed is None else visited(fixed),
                 model=f"Product of two Dubins(v={v}, w={w}, dt={dt}, heading=recorded)",
                 columns=fixed)
 
