@@ -49,7 +49,7 @@ def setup(cfg: Any, not_run: Mapping[str, str]) -> list[str]:
             f"PPO (SB3): {ppo}, [256, 256] ReLU, {cfg.steps} steps per run, {cfg.seeds} "
             f"seed(s); {cfg.demo_episodes} demos from "
             + (f"the demo agent ({cfg.demo_steps} steps)" if cfg.demo_source == "agent" else
-               "the scripted controller agents.go_to_goals (quick mode)"),
+               "the scripted controller agents.go_to_goals (--demo-source scripted)"),
             f"potentials: joint pose (x1, y1, x2, y2), α = {cfg.alpha}, β = {cfg.beta}, "
             f"ε = {cfg.eps} m",
             f"evaluation: {cfg.eval_episodes} test episodes per model (deterministic policy, "
@@ -89,7 +89,9 @@ def markdown(results: Mapping[str, Any]) -> str:
     if rep:
         out += ["", "## Demonstrations and repair", "",
                 f"- {rep['demos']} demos, {rep['violating']} violate the spec; statuses "
-                f"{rep['status_counts']}; repair time median {rep['time_median_s']} s",
+                f"{rep['status_counts']}; repair time per violating demo median "
+                f"{rep['time_median_s']:.2f} s, max {rep['time_max_s']:.2f} s ('time limit': no "
+                "repair found within the limit with the recorded headings fixed)",
                 f"- model: {rep['model']}"]
     if results.get("plot"):
         out += ["", f"![learning curves]({results['plot']})"]
