@@ -75,7 +75,11 @@ def _grammar_exprs() -> st.SearchStrategy[str]:
             _seq(_tok("timeout"), _tok("["), e, _tok("]"), _tok("("), e, _tok(")")),
             _seq(_tok("repeat"), _tok("["), e, _tok(","), st.one_of(e, _tok("inf")),
                  _tok("]"), _tok("("), e, _tok(")")),
-            _seq(_tok("leaf"), _tok("("), e, _tok(")")))
+            _seq(_tok("leaf"), _tok("("), e, _tok(")")),
+            _seq(st.sampled_from(["x", "hx", "f"]).flatmap(_tok), _tok("["), e, _tok("]")),
+            _seq(st.sampled_from(["all", "any", "sum", "min", "max"]).flatmap(_tok),
+                 st.sampled_from([" i", "\ni", " # c\n i", "(", " in"]), _tok("in"), e,
+                 st.sampled_from(["..", " .. ", ".", "..."]), e, _tok(":"), e))
     return st.recursive(leaf, grow, max_leaves=12)
 
 
@@ -83,9 +87,11 @@ _HEADS = st.sampled_from(["tbt t =", "let m =", "let m() =", "let m(a, b) =", "c
                           "param p =", ";tbt t ="])
 _STATEMENTS = st.one_of(
     _seq(_HEADS, _grammar_exprs()),
-    _seq(st.just("signal x, y : "), st.sampled_from(["real", "int", "bool"]),
+    _seq(st.sampled_from(["signal x, y : ", "signal hx[3], y : ", "signal x[K + 1] : "]),
+         st.sampled_from(["real", "int", "bool"]),
          st.one_of(st.just(""), _seq(_tok("in"), _tok("["), _grammar_exprs(), _tok(","),
                                      _grammar_exprs(), _tok("]")))),
+    _seq(st.just("const g[2] ="), st.sampled_from(["[1, -2.5]", "[x]", "[]", "3", "[1,]"])),
     st.just('import "lib.tbt";'))
 
 

@@ -15,7 +15,7 @@ from tbtc.ir import Span
 __all__ = [
     "BinKind", "UnKind", "TempKind", "TreeKind",
     "Number", "Name", "Call", "Bool", "Inf", "Interval", "Unary", "Binary", "Temporal",
-    "UntilNode", "TreeCall", "Node",
+    "UntilNode", "TreeCall", "Index", "QuantKind", "Quant", "Array", "Node",
     "Import", "SignalStmt", "ConstStmt", "ParamStmt", "LetStmt", "TbtStmt", "Stmt",
     "Comment", "Module",
 ]
@@ -156,7 +156,51 @@ class TreeCall:
     span: Span | None = _span()
 
 
-Node = Union[Number, Name, Call, Bool, Unary, Binary, Temporal, UntilNode, TreeCall]
+class QuantKind(enum.Enum):
+    """The bounded quantifiers of LANGUAGE.md §10: two over formulas, three over expressions."""
+
+    ALL = "all"
+    ANY = "any"
+    SUM = "sum"
+    MIN = "min"
+    MAX = "max"
+
+    @property
+    def is_formula(self) -> bool:
+        return self in (QuantKind.ALL, QuantKind.ANY)
+
+
+@dataclass(frozen=True, slots=True)
+class Index:
+    """``name[index]``: one element of an indexed signal or const."""
+
+    name: str
+    index: "Node"
+    span: Span | None = _span()
+
+
+@dataclass(frozen=True, slots=True)
+class Quant:
+    """``op var in lo..hi: body``; the body extends as far right as possible."""
+
+    op: QuantKind
+    var: str
+    lo: "Node"
+    hi: "Node"
+    body: "Node"
+    span: Span | None = _span()
+
+
+@dataclass(frozen=True, slots=True)
+class Array:
+    """``[e1, ..., en]``: the value of an indexed const."""
+
+    items: tuple["Node", ...]
+    span: Span | None = _span()
+
+
+Node = Union[Number, Name, Call, Bool, Unary, Binary, Temporal, UntilNode, TreeCall, Index,
+             Quant]
 
 
 # ------------------------------------------------------------------ statements
@@ -173,14 +217,16 @@ class SignalStmt:
     bounds: tuple[Node, Node] | None
     name_spans: tuple[Span | None, ...] = field(default=(), compare=False, repr=False)
     span: Span | None = _span()
+    sizes: tuple[Node | None, ...] = ()      # per name, K of `name[K]`; () when none is indexed
 
 
 @dataclass(frozen=True, slots=True)
 class ConstStmt:
     name: str
-    value: Node
+    value: Node | Array
     name_span: Span | None = _span()
     span: Span | None = _span()
+    size: Node | None = None              # K of `const name[K] = [...]`
 
 
 @dataclass(frozen=True, slots=True)

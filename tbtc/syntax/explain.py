@@ -19,7 +19,8 @@ __all__ = ["explain_unexpected", "KEYWORDS", "OPERATOR_WORDS"]
 
 KEYWORDS = frozenset(
     "signal const param let tbt import real int bool seq fallback par parallel timeout repeat "
-    "leaf not and or implies iff true false inf G F U X always eventually until next in".split())
+    "leaf not and or implies iff true false inf G F U X always eventually until next in all any "
+    "sum".split())
 OPERATOR_WORDS = ("always", "eventually", "until", "next", "not", "and", "or", "implies",
                   "iff", "seq", "fallback", "par", "parallel", "timeout", "repeat", "leaf")
 STATEMENT_WORDS = ("signal", "const", "param", "let", "tbt", "import")

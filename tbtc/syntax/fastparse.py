@@ -27,16 +27,17 @@ __all__ = ["fast_parse", "KEYWORDS", "PUNCTUATION"]
 KEYWORDS = frozenset(
     "import signal real int bool in const param let tbt iff implies or and U until not G "
     "always F eventually X next inf true false seq fallback par parallel timeout repeat "
-    "leaf".split())
+    "leaf all any sum".split())
 """Every anonymous string of the grammar that NAME would match: always a keyword."""
 
-PUNCTUATION = ("<->", "->", "<=", ">=", "==", "!=", ";", ",", ":", "[", "]", "=", "(", ")",
+PUNCTUATION = ("<->", "->", "<=", ">=", "==", "!=", "..", ";", ",", ":", "[", "]", "=", "(", ")",
                "|", "&", "!", "<", ">", "+", "-", "*", "/", "^")
 """The grammar's other anonymous strings, longest first (lark's basic lexer order)."""
 
 _TOKEN = re.compile(
     r"(?P<ws>[ \t\f\r\n]+)|(?P<comment>#[^\n]*)"
-    r"|(?P<NUMBER>(?:\d+\.\d*|\.\d+|\d+)(?:[eE][+-]?\d+)?)"
+    r"|(?P<NUMBER>(?:\d+\.(?!\.)\d*|\.\d+|\d+)(?:[eE][+-]?\d+)?)"
+    r"|(?P<MINMAX>(?:min|max)\b(?=\s*[A-Za-z_]))"
     r"|(?P<NAME>[A-Za-z_][A-Za-z0-9_]*)|(?P<STRING>\"[^\"\n]*\")"
     r"|(?P<punct>" + "|".join(re.escape(p) for p in PUNCTUATION) + ")")
 
@@ -54,6 +55,7 @@ _PREFIX = {"not": A.UnKind.NOT, "X": A.UnKind.NEXT}
 _TEMPORAL = {"G": A.TempKind.ALWAYS, "F": A.TempKind.EVENTUALLY}
 _TREES = {"seq": A.TreeKind.SEQ, "fallback": A.TreeKind.FALLBACK}
 _STMT_NAMED = {"const": A.ConstStmt, "param": A.ParamStmt, "tbt": A.TbtStmt}
+_QUANT = {"all": A.QuantKind.ALL, "any": A.QuantKind.ANY, "sum": A.QuantKind.SUM}
 
 
 _PAUSE_GC_AT = 10_000
@@ -146,6 +148,8 @@ class _Parser:
         if kind == "signal":
             return self.signal(first)
         name = self.take("NAME")
+        if kind == "const" and self.peek() == "[":
+            return self.const_array(first, name)
         if kind == "let":
             formals = self.formals() if self.peek() == "(" else None
         elif kind not in _STMT_NAMED:
@@ -157,11 +161,36 @@ class _Parser:
             return A.LetStmt(name[1], formals, body, self.tok_span(name), where)
         return _STMT_NAMED[kind](name[1], body, self.tok_span(name), where)
 
-    def signal(self, first: Tok) -> A.SignalStmt:
-        names = [self.take("NAME")]
+    def const_array(self, first: Tok, name: Tok) -> A.ConstStmt:
+        self.take("[")
+        size = self.expr()[0]
+        self.take("]")
+        self.take("=")
+        open_ = self.take("[")
+        items = [self.expr()[0]]
         while self.peek() == ",":
             self.i += 1
-            names.append(self.take("NAME"))
+            items.append(self.expr()[0])
+        end = self.end(self.take("]"))
+        return A.ConstStmt(name[1], A.Array(tuple(items), self.span(self.start(open_), end)),
+                           self.tok_span(name), self.span(self.start(first), end), size)
+
+    def sig_name(self) -> tuple[Tok, A.Node | None]:
+        name = self.take("NAME")
+        if self.peek() != "[":
+            return name, None
+        self.i += 1
+        size = self.expr()[0]
+        self.take("]")
+        return name, size
+
+    def signal(self, first: Tok) -> A.SignalStmt:
+        named = [self.sig_name()]
+        while self.peek() == ",":
+            self.i += 1
+            named.append(self.sig_name())
+        names = [t for t, _ in named]
+        sizes = tuple(size for _, size in named)
         self.take(":")
         sigtype = self.toks[self.i]
         if sigtype[0] not in ("real", "int", "bool"):
@@ -177,7 +206,8 @@ class _Parser:
             bounds, end = (lo, hi), self.end(self.take("]"))
         return A.SignalStmt(tuple(t[1] for t in names), sigtype[1], bounds,
                             tuple(self.tok_span(t) for t in names),
-                            self.span(self.start(first), end))
+                            self.span(self.start(first), end),
+                            sizes if any(z is not None for z in sizes) else ())
 
     def formals(self) -> tuple[str, ...]:
         self.take("(")
@@ -290,10 +320,17 @@ class _Parser:
         if kind in ("true", "false"):
             return A.Bool(kind == "true", self.tok_span(tok)), start, self.end(tok)
         if kind == "NAME":
+            if self.peek() == "[":
+                self.i += 1
+                index = self.expr()[0]
+                end = self.end(self.take("]"))
+                return A.Index(tok[1], index, self.span(start, end)), start, end
             if self.peek() != "(":
                 return A.Name(tok[1], self.tok_span(tok)), start, self.end(tok)
             args, end = self.args()
             return A.Call(tok[1], args, self.span(start, end)), start, end
+        if kind in _QUANT or kind == "MINMAX":
+            return self.quantifier(_QUANT.get(kind) or A.QuantKind(tok[1]), start)
         if kind == "(":
             inner = self.expr()
             return inner[0], start, self.end(self.take(")"))
@@ -326,6 +363,19 @@ class _Parser:
             body, end = self.paren_expr()
             return A.TreeCall(A.TreeKind.LEAF, (), (body,), self.span(start, end)), start, end
         raise _Reject
+
+    def quantifier(self, op: A.QuantKind, start: Pos) -> Parsed:
+        """``op var in lo..hi: body``, the body parsed at the loosest level (as far right as
+        it goes: lark resolves the shift/reduce conflicts after it as shifts)."""
+        var = self.take("NAME")
+        self.take("in")
+        lo = self.arith()[0]
+        self.take("..")
+        hi = self.arith()[0]
+        self.take(":")
+        body = self.expr()
+        return (A.Quant(op, var[1], lo, hi, body[0], self.span(start, body[2])), start,
+                body[2])
 
     def args(self) -> tuple[tuple[A.Node, ...], Pos]:
         """``( [expr ("," expr)*] )``: the arguments and the end of the ``)``."""

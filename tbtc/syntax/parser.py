@@ -108,11 +108,16 @@ class _ToAst(Transformer_NonRecursive):
         return A.Import(c[0][1:-1], _sp(self.file, meta))
 
     def signal_stmt(self, meta, c):
-        names, spans = c[0]
-        return A.SignalStmt(names, c[1], c[2], spans, _sp(self.file, meta))
+        names, spans, sizes = c[0]
+        return A.SignalStmt(names, c[1], c[2], spans, _sp(self.file, meta), sizes)
 
     def name_list(self, meta, c):
-        return tuple(str(t) for t in c), tuple(_tok_span(self.file, t) for t in c)
+        sizes = tuple(size for _, size in c)
+        return (tuple(str(t) for t, _ in c), tuple(_tok_span(self.file, t) for t, _ in c),
+                sizes if any(s is not None for s in sizes) else ())
+
+    def sig_name(self, meta, c):
+        return c[0], c[1]
 
     def sigtype(self, meta, c):
         return str(c[0])
@@ -122,6 +127,13 @@ class _ToAst(Transformer_NonRecursive):
 
     def const_stmt(self, meta, c):
         return A.ConstStmt(str(c[0]), c[1], _tok_span(self.file, c[0]), _sp(self.file, meta))
+
+    def const_array(self, meta, c):
+        return A.ConstStmt(str(c[0]), c[2], _tok_span(self.file, c[0]), _sp(self.file, meta),
+                           c[1])
+
+    def array(self, meta, c):
+        return A.Array(tuple(c), _sp(self.file, meta))
 
     def param_stmt(self, meta, c):
         return A.ParamStmt(str(c[0]), c[1], _tok_span(self.file, c[0]), _sp(self.file, meta))
@@ -175,6 +187,28 @@ class _ToAst(Transformer_NonRecursive):
 
     def call(self, meta, c):
         return A.Call(str(c[0]), c[1], _sp(self.file, meta))
+
+    def index(self, meta, c):
+        return A.Index(str(c[0]), c[1], _sp(self.file, meta))
+
+    def _quant(self, op, meta, c):
+        lo, hi = c[1]
+        return A.Quant(op, str(c[0]), lo, hi, c[2], _sp(self.file, meta))
+
+    def q_all(self, meta, c):
+        return self._quant(A.QuantKind.ALL, meta, c)
+
+    def q_any(self, meta, c):
+        return self._quant(A.QuantKind.ANY, meta, c)
+
+    def q_sum(self, meta, c):
+        return self._quant(A.QuantKind.SUM, meta, c)
+
+    def q_minmax(self, meta, c):
+        return self._quant(A.QuantKind(str(c[0])), meta, c[1:])
+
+    def range(self, meta, c):
+        return c[0], c[1]
 
     def args(self, meta, c):
         return tuple(x for x in c if x is not None)
