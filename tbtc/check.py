@@ -35,6 +35,7 @@ from tbtc.syntax import ast as A
 from tbtc.syntax.parser import parse
 from tbtc.deep import deep, paused_gc
 from tbtc.elaborate import Elaborator, Fail, Symbol, suggest
+from tbtc.elaborate_index import array_of, element_name, size_of
 from tbtc.limits import check_tree_size
 
 __all__ = ["check_text", "check_file", "check_module", "read_spec", "search_roots",
@@ -233,8 +234,10 @@ def _lower(prog: _Program, overrides: dict[str, float], file: str) -> ir.Spec:
     for stmt, _ in prog.stmts:
         try:
             match stmt:
-                case A.ConstStmt(name=name, value=value):
+                case A.ConstStmt(name=name, size=None, value=value):
                     elab.define_number(name, elab.number(value, "a const"))
+                case A.ConstStmt(name=name):
+                    elab.define_array(name, array_of(elab, stmt))
                 case A.ParamStmt(name=name, value=value):
                     v = float(overrides[name]) if name in overrides else elab.number(value, "a param")
                     elab.define_number(name, v)
@@ -300,11 +303,21 @@ def _signals(stmt: A.SignalStmt, elab: Elaborator) -> list[ir.SignalDecl]:
             raise Fail(Diagnostic(f"bounds [{_num(lo)}, {_num(hi)}] are reversed",
                                   stmt.bounds[0].span, f"write `in [{_num(hi)}, {_num(lo)}]`"))
     out = []
-    for name, span in zip(stmt.names, stmt.name_spans or [stmt.span] * len(stmt.names)):
-        decl = ir.SignalDecl(name, typ, lo, hi, span)
-        elab.define_signal(decl)
-        out.append(decl)
+    spans = stmt.name_spans or [stmt.span] * len(stmt.names)
+    for name, span, size in zip(stmt.names, spans, stmt.sizes or [None] * len(stmt.names)):
+        elements = [name] if size is None else \
+            [element_name(name, k) for k in range(_sized(elab, size, name))]
+        for element in elements:
+            decl = ir.SignalDecl(element, typ, lo, hi, span)
+            elab.define_signal(decl)
+            out.append(decl)
     return out
+
+
+def _sized(elab: Elaborator, size: A.Node, name: str) -> int:
+    k = size_of(elab, size, name)
+    elab.sizes[name] = k
+    return k
 
 
 def _num(v: float) -> str:

@@ -41,6 +41,10 @@ class Elaborator:
         self.failed: set[str] = set()
         self.steps = 0
         self.over_budget = False
+        self.sizes: dict[str, int] = {}
+        self.arrays: dict[str, tuple[float, ...]] = {}
+        self.quant_factor = 1
+        self.interned: dict[ir.Node, ir.Node] = {}
 
     def canon(self, v: Value) -> Value:
         """The first-seen argument equal to ``v``: macro arguments are hash-consed, so the
@@ -66,6 +70,10 @@ class Elaborator:
 
     def define_signal(self, decl: ir.SignalDecl) -> None:
         self.signals[decl.name] = decl
+
+    def define_array(self, name: str, values: tuple[float, ...]) -> None:
+        self.sizes[name] = len(values)
+        self.arrays[name] = values
 
     def define_tree(self, name: str, tree: ir.Tree) -> None:
         self.trees[name] = tree
@@ -148,6 +156,11 @@ class Elaborator:
                 raise Fail(None)
             raise Fail(self._unknown(node.id, node.span, scope))
         stmt = sym.stmt
+        if node.id in self.sizes:
+            k = self.sizes[node.id]
+            raise Fail(Diagnostic(f"`{node.id}` is indexed ({k} elements); name one of them",
+                                  node.span, f"write `{node.id}[i]` with i in 0..{k - 1}, "
+                                  f"e.g. `all i in 0..{k - 1}: ... {node.id}[i] ...`"))
         match stmt:
             case A.SignalStmt():
                 decl = self.signals.get(node.id)

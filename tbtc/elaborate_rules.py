@@ -6,6 +6,7 @@ from typing import Mapping
 
 from tbtc import ir
 from tbtc.elaborate_base import Fail, Kind, Lowering, Value
+from tbtc.elaborate_index import lower_index, lower_quant
 from tbtc.errors import Diagnostic
 from tbtc.syntax import ast as A
 
@@ -165,6 +166,16 @@ def _(node: A.TreeCall, el, scope):
             lo, hi = el.interval(A.Interval(node.params[0], node.params[1], node.span))
             return Value(Kind.TREE, ir.Repeat(lo, hi, kids[0], None, node.span))
     raise AssertionError(node.kind)
+
+
+@_rule.register
+def _(node: A.Index, el, scope):
+    return lower_index(node, el, scope, _elab)
+
+
+@_rule.register
+def _(node: A.Quant, el, scope):
+    return lower_quant(node, el, scope, _elab)
 
 
 _RULES = dict(_rule.registry)

@@ -37,6 +37,8 @@ def _prec(node) -> int:
             return _P_UNARY
         case A.Unary(op=A.UnKind.NEG):
             return _P_NEG
+        case A.Quant():             # its body extends to the right: parenthesized as an operand
+            return 0
     return _P_ATOM
 
 
@@ -155,6 +157,17 @@ def _(node: A.Call, indent):
 
 
 @_fmt.register
+def _(node: A.Index, indent):
+    return _Doc([f"{node.name}[", _node(node.index, 0, indent), "]"])
+
+
+@_fmt.register
+def _(node: A.Quant, indent):
+    return _Doc([f"{node.op.value} {node.var} in ", _node(node.lo, _P_SUM, indent), "..",
+                 _node(node.hi, _P_SUM, indent), ": ", _node(node.body, 0, indent)])
+
+
+@_fmt.register
 def _(node: A.Unary, indent):
     if node.op is A.UnKind.NEG:
         return _Doc(["-", _node(node.arg, _P_NEG, indent)])
@@ -237,11 +250,16 @@ def _(s: A.Import):
 
 @_stmt.register
 def _(s: A.SignalStmt):
-    return f"signal {', '.join(s.names)} : {s.type}{_bounds(s.bounds)}"
+    names = [n if k is None else f"{n}[{format_node(k)}]"
+             for n, k in zip(s.names, s.sizes or [None] * len(s.names))]
+    return f"signal {', '.join(names)} : {s.type}{_bounds(s.bounds)}"
 
 
 @_stmt.register
 def _(s: A.ConstStmt):
+    if s.size is not None and isinstance(s.value, A.Array):
+        items = ", ".join(format_node(e) for e in s.value.items)
+        return f"const {s.name}[{format_node(s.size)}] = [{items}]"
     return f"const {s.name} = {format_node(s.value)}"
 
 
@@ -338,7 +356,7 @@ def _unlabelled(node, lets, order) -> A.Node:
         case ir.Num(value=v):
             return _num(v)
         case ir.Var(name=n) | ir.BoolVar(name=n):
-            return A.Name(n)
+            return _signal_ref(n)
         case ir.Neg(arg=a):
             return A.Unary(A.UnKind.NEG, r(a))
         case ir.BinOp(op=op, left=a, right=b):
@@ -377,6 +395,36 @@ def _unlabelled(node, lets, order) -> A.Node:
     raise TypeError(f"cannot print {node!r}")
 
 
+def _signal_ref(name: str) -> A.Node:
+    """``hx[3]`` (an element of an indexed signal, tbtc.elaborate_index) or a plain name."""
+    base, bracket, rest = name.partition("[")
+    if not bracket:
+        return A.Name(name)
+    k = int(rest[:-1])
+    return A.Index(base, A.Number(k, str(k)))
+
+
+def _signal_stmts(signals: tuple[ir.SignalDecl, ...]) -> list[A.SignalStmt]:
+    """One statement per signal, the elements of an indexed one folded into ``hx[K]``."""
+    out: list[A.SignalStmt] = []
+    for s in signals:
+        bounds = None
+        if s.lo is not None and s.hi is not None and s.type is not ir.SigType.BOOL:
+            bounds = (_num(s.lo), _num(s.hi))
+        base, bracket, _ = s.name.partition("[")
+        if not bracket:
+            out.append(A.SignalStmt((s.name,), s.type.value, bounds))
+            continue
+        last = out[-1] if out else None
+        if last is not None and last.sizes and last.names == (base,) and \
+                last.type == s.type.value and last.bounds == bounds:
+            k = int(last.sizes[0].value) + 1
+            out[-1] = A.SignalStmt((base,), s.type.value, bounds, sizes=(A.Number(k, str(k)),))
+        else:
+            out.append(A.SignalStmt((base,), s.type.value, bounds, sizes=(A.Number(1, "1"),)))
+    return out
+
+
 def print_node(node: ir.Expr | ir.Formula) -> str:
     """An IR expression or formula as source text.
 
@@ -388,12 +436,7 @@ def print_node(node: ir.Expr | ir.Formula) -> str:
 
 def spec_to_module(spec: ir.Spec) -> A.Module:
     """A surface module whose check gives back ``spec`` (labels become ``let``s)."""
-    stmts: list[A.Stmt] = []
-    for s in spec.signals:
-        bounds = None
-        if s.lo is not None and s.hi is not None and s.type is not ir.SigType.BOOL:
-            bounds = (_num(s.lo), _num(s.hi))
-        stmts.append(A.SignalStmt((s.name,), s.type.value, bounds))
+    stmts: list[A.Stmt] = list(_signal_stmts(spec.signals))
     for name, value in spec.params:
         stmts.append(A.ParamStmt(name, _num(value)))
     lets: dict[str, tuple[object, A.LetStmt]] = {}
