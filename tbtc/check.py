@@ -35,7 +35,7 @@ from tbtc.syntax import ast as A
 from tbtc.syntax.parser import parse
 from tbtc.deep import deep, paused_gc
 from tbtc.elaborate import Elaborator, Fail, Symbol, suggest
-from tbtc.elaborate_index import array_of, element_name, size_of
+from tbtc.elaborate_index import array_of, size_of
 from tbtc.limits import check_tree_size
 
 __all__ = ["check_text", "check_file", "check_module", "read_spec", "search_roots",
@@ -306,7 +306,7 @@ def _signals(stmt: A.SignalStmt, elab: Elaborator) -> list[ir.SignalDecl]:
     spans = stmt.name_spans or [stmt.span] * len(stmt.names)
     for name, span, size in zip(stmt.names, spans, stmt.sizes or [None] * len(stmt.names)):
         elements = [name] if size is None else \
-            [element_name(name, k) for k in range(_sized(elab, size, name))]
+            [ir.element_name(name, k) for k in range(_sized(elab, size, name))]
         for element in elements:
             decl = ir.SignalDecl(element, typ, lo, hi, span)
             elab.define_signal(decl)

@@ -30,15 +30,10 @@ from tbtc.errors import Diagnostic
 from tbtc.limits import MAX_INDEX, MAX_NODES, syntax_size, too_large
 from tbtc.syntax import ast as A
 
-__all__ = ["element_name", "lower_index", "lower_quant", "size_of", "array_of"]
+__all__ = ["lower_index", "lower_quant", "size_of", "array_of"]
 
 Scope = Mapping[str, Value]
 Elab = Callable[[A.Node, Lowering, Scope], Value]
-
-
-def element_name(name: str, k: int) -> str:
-    """The signal (trace column) of element ``k`` of ``name``: ``hx[3]``."""
-    return f"{name}[{k}]"
 
 
 def _whole(el: Lowering, elab: Elab, node: A.Node, scope: Scope, what: str) -> int:
@@ -96,7 +91,7 @@ def lower_index(node: A.Index, el: Lowering, scope: Scope, elab: Elab) -> Value:
                               node.index.span))
     if isinstance(sym.stmt, A.ConstStmt):
         return Value(Kind.EXPR, ir.Num(el.arrays[node.name][k], node.span))
-    decl = el.signals[element_name(node.name, k)]
+    decl = el.signals[ir.element_name(node.name, k)]
     if decl.type is ir.SigType.BOOL:
         return Value(Kind.BOOLSIG, ir.BoolVar(decl.name, node.span))
     return Value(Kind.EXPR, ir.Var(decl.name, node.span))

@@ -27,7 +27,7 @@ __all__ = [
     "BoolConst", "BoolVar", "Compare", "Not", "And", "Or", "Implies", "Iff",
     "Next", "Eventually", "Always", "Until",
     "Leaf", "Sequence", "Fallback", "Parallel", "Timeout", "Repeat",
-    "SignalDecl", "TreeDecl", "Spec",
+    "SignalDecl", "TreeDecl", "Spec", "element_name", "indexed_base",
     "Expr", "Formula", "Tree", "EXPR_TYPES", "FORMULA_TYPES", "TREE_TYPES",
 ]
 
@@ -416,6 +416,22 @@ class SignalDecl:
         if self.lo is None or self.hi is None:
             return None
         return (self.lo, self.hi)
+
+
+def element_name(base: str, k: int) -> str:
+    """The signal (trace column) of element ``k`` of ``signal base[K]`` (LANGUAGE.md §10).
+
+    >>> element_name("hx", 3), indexed_base("hx[3]"), indexed_base("x")
+    ('hx[3]', 'hx', None)
+    """
+    return f"{base}[{k}]"
+
+
+def indexed_base(name: str) -> str | None:
+    """``base`` of an element's name ``base[k]``, None for a plain signal (a name with a
+    bracket comes only from an indexed declaration)."""
+    base, bracket, _ = name.partition("[")
+    return base if bracket else None
 
 
 @dataclass(frozen=True, slots=True)

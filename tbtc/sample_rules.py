@@ -162,12 +162,32 @@ def one_value(cell, rule, allow, index=None):
     return value
 
 
+def _element_of(name):
+    """``hx`` for the element ``hx[3]`` of an indexed signal (LANGUAGE.md §10), else None."""
+    base, bracket, _ = name.partition("[")
+    return base if bracket else None
+
+
+def _element(sample, name, index):
+    """Element ``hx[k]`` of a sample that holds ``hx`` as one sequence of K values."""
+    base = _element_of(name)
+    k = int(name[len(base) + 1:-1])
+    try:
+        return sample[base][k]
+    except (IndexError, TypeError, KeyError):
+        raise SampleError(f"has no element {k}", f"give `{base}` as a sequence of one value "
+                          "per element, or the values by name", base, index) from None
+
+
 def sample_values(sample, rules, allow, index=None):
     """One sample — a mapping name → value, or a sequence in ``rules`` order — as
     checked floats in ``rules`` order."""
     if hasattr(sample, "keys"):
         out = []
         for rule in rules:
+            if rule[0] not in sample and _element_of(rule[0]) in sample:
+                out.append(one_value(_element(sample, rule[0], index), rule, allow, index))
+                continue
             if rule[0] not in sample:
                 have = ", ".join(map(repr, sample.keys())) or "none"
                 raise MissingSignal(f"no value for signal {rule[0]!r} (the sample has: {have})",
@@ -254,4 +274,4 @@ def column_values(values, rule, allow):
 
 # what the generated module holds, in order (tbtc.codegen.python prints their source)
 EMBEDDED = ("_FINITE", "SampleError", "MissingSignal", "describe", "cell_number",
-            "check_value", "one_value", "sample_values", "_numbers", "column_values")
+            "check_value", "_element_of", "_element", "one_value", "sample_values", "_numbers", "column_values")

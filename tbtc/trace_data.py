@@ -13,7 +13,7 @@ from tbtc.errors import TraceError
 from tbtc.sample_rules import SampleError, column_values
 from tbtc.samples import check_columns, trace_error
 
-__all__ = ["Trace", "validate", "SUFFIXES"]
+__all__ = ["Trace", "validate", "split_indexed", "SUFFIXES"]
 
 SUFFIXES = (".csv", ".npz", ".json", ".jsonl", ".ndjson")
 RowOf = Callable[[int], int]
@@ -118,6 +118,50 @@ def _common_length(arrays: Mapping[str, np.ndarray], source: str | None,
     return len(arrays[first])
 
 
+def split_indexed(columns: Mapping[str, Any], signals: Sequence[ir.SignalDecl],
+                  source: str | None = None) -> Mapping[str, Any]:
+    """``columns`` with every 2-D array ``hx`` of shape (n, K) of a ``signal hx[K]`` split
+    into the columns ``hx[0]`` … ``hx[K-1]`` (LANGUAGE.md §10); columns already named
+    ``hx[k]`` (CSV headers as written) are kept as they are.
+
+    >>> hx = [ir.SignalDecl(f"hx[{k}]", ir.SigType.REAL) for k in range(2)]
+    >>> sorted(split_indexed({"hx": [[1, 2], [3, 4]]}, hx))
+    ['hx', 'hx[0]', 'hx[1]']
+    """
+    sizes: dict[str, int] = {}
+    missing: dict[str, str] = {}
+    for decl in signals:
+        base = ir.indexed_base(decl.name)
+        if base is not None:
+            sizes[base] = sizes.get(base, 0) + 1
+            if decl.name not in columns:
+                missing.setdefault(base, decl.name)
+    if not missing:
+        return columns
+    out = dict(columns)
+    for base, first in missing.items():
+        k = sizes[base]
+        if base not in columns:
+            have = ", ".join(map(repr, columns)) or "none"
+            raise TraceError(f"no column for signal {first!r}, and no array {base!r} of shape "
+                             f"(n, {k}); the trace's columns are: {have}", file=source,
+                             column=first, hint=f"give the columns {base}[0] ... "
+                             f"{base}[{k - 1}] or one 2-D array {base}")
+        try:
+            arr = np.asarray(columns[base], dtype=np.float64)
+        except (TypeError, ValueError):
+            arr = None
+        if arr is None or arr.ndim != 2 or arr.shape[1] != k:
+            shape = "not a 2-D array of numbers" if arr is None else f"shape {arr.shape}"
+            raise TraceError(f"has {shape}, expected (n, {k}): one column per element of "
+                             f"`signal {base}[{k}]`", file=source, column=base,
+                             hint=f"give an array of shape (samples, {k}), or the columns "
+                             f"{base}[0] ... {base}[{k - 1}]")
+        for j in range(k):
+            out[ir.element_name(base, j)] = arr[:, j]
+    return out
+
+
 def validate(columns: Mapping[str, Any], signals: Sequence[ir.SignalDecl],
              source: str | None = None, allow_out_of_bounds: bool = False,
              row_of: RowOf = _position) -> Trace:
@@ -140,6 +184,7 @@ def validate(columns: Mapping[str, Any], signals: Sequence[ir.SignalDecl],
     ...     print(e.row, e.column, e.hint.split(" (")[0])
     2 x pass allow_out_of_bounds=True
     """
+    columns = split_indexed(columns, signals, source)
     declared = check_columns(columns, signals, source, allow_out_of_bounds, row_of)
     length = _common_length(declared, source, row_of)
     if not declared:

@@ -138,7 +138,7 @@ def _objects_to_columns(objects: Sequence[Any], rows: Sequence[int], source: str
         names.update(dict.fromkeys(obj))
     for decl in signals:
         for k, (obj, row) in enumerate(zip(objects, rows)):
-            if decl.name not in obj:
+            if decl.name not in obj and ir.indexed_base(decl.name) not in obj:
                 raise TraceError(f"has no value (sample {k})", file=source, row=row,
                                  column=decl.name)
     return {n: [obj.get(n) for obj in objects] for n in names}
