@@ -45,6 +45,7 @@ class Elaborator:
         self.arrays: dict[str, tuple[float, ...]] = {}
         self.quant_factor = 1
         self.interned: dict[ir.Node, ir.Node] = {}
+        self.macro_costs: dict[str, int] = {}
 
     def canon(self, v: Value) -> Value:
         """The first-seen argument equal to ``v``: macro arguments are hash-consed, so the

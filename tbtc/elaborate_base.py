@@ -88,6 +88,7 @@ class Lowering(Protocol):
     arrays: Mapping[str, tuple[float, ...]]    # the numbers of every indexed const
     quant_factor: int                          # product of the enclosing quantifiers' ranges
     interned: dict                             # hash-consing table of quantifier expansions
+    macro_costs: dict[str, int]                # surface nodes of a macro's body, with its calls
 
     def step(self, span) -> None: ...
     def canon(self, v: Value) -> Value: ...

@@ -15,8 +15,10 @@ Their meaning is their expansion, so they lower to the IR every backend already 
 The body is elaborated once per index with the index bound to a number, then the result
 is hash-consed (:func:`tbtc.dag.hash_cons`): the parts that do not depend on the index are
 one node, not b - a + 1 equal ones.  A quantifier whose expansion would pass
-:data:`tbtc.limits.MAX_NODES` (its range times the enclosing ranges times its body's size)
-is refused before anything is built.
+:data:`tbtc.limits.MAX_NODES` (its range times the enclosing ranges times its body's size,
+the bodies of the macros with parameters it calls included: they expand once per index) is
+refused before anything is built, in microseconds rather than after the elaborator's own
+budget of :data:`~tbtc.limits.MAX_NODES` steps (seconds).
 """
 from __future__ import annotations
 
@@ -27,7 +29,7 @@ from tbtc import ir
 from tbtc.dag import hash_cons
 from tbtc.elaborate_base import Fail, Kind, Lowering, Value, const_value
 from tbtc.errors import Diagnostic
-from tbtc.limits import MAX_INDEX, MAX_NODES, syntax_size, too_large
+from tbtc.limits import MAX_INDEX, MAX_NODES, too_large
 from tbtc.syntax import ast as A
 
 __all__ = ["lower_index", "lower_quant", "size_of", "array_of"]
@@ -106,7 +108,7 @@ def lower_quant(node: A.Quant, el: Lowering, scope: Scope, elab: Elab) -> Value:
     if count == 0:
         return _empty(node, lo, hi)
     factor = el.quant_factor * count
-    if factor * syntax_size(node.body, MAX_NODES) > MAX_NODES or factor > MAX_NODES:
+    if factor > MAX_NODES or factor * _cost(node.body, el, MAX_NODES) > MAX_NODES:
         raise Fail(too_large(f"`{node.op.value} {node.var} in {lo}..{hi}` expands to more "
                              f"than {MAX_NODES:,} nodes", MAX_NODES, node.span,
                              "quantify over fewer elements, or nest fewer quantifiers"))
@@ -135,6 +137,35 @@ def lower_quant(node: A.Quant, el: Lowering, scope: Scope, elab: Elab) -> Value:
         func = ir.Func.MIN if node.op is A.QuantKind.MIN else ir.Func.MAX
         out = ir.Call(func, tuple(exprs), node.span)
     return Value(Kind.EXPR, hash_cons(out, el.interned))
+
+
+def _cost(root: object, el: Lowering, cap: int) -> int:
+    """Surface nodes one instance of ``root`` elaborates, counted up to ``cap + 1``: its own
+    and those of every macro with parameters it calls (one without parameters is built once
+    for the whole spec, so it counts as one node)."""
+    count = 0
+    stack: list[object] = [root]
+    while stack and count <= cap:
+        node = stack.pop()
+        count += 1
+        if isinstance(node, A.Call):
+            sym = el.symbols.get(node.name)
+            if sym is not None and isinstance(sym.stmt, A.LetStmt) and sym.stmt.formals:
+                count += _macro_cost(sym.stmt, el, cap)
+        for name in getattr(node, "__dataclass_fields__", ()):
+            v = getattr(node, name)
+            for x in (v if isinstance(v, tuple) else (v,)):
+                if hasattr(x, "__dataclass_fields__") and not isinstance(x, ir.Span):
+                    stack.append(x)
+    return count
+
+
+def _macro_cost(stmt: A.LetStmt, el: Lowering, cap: int) -> int:
+    memo = el.macro_costs
+    if stmt.name not in memo:
+        memo[stmt.name] = 0          # a recursive macro is an error of its own, reported later
+        memo[stmt.name] = _cost(stmt.body, el, cap)
+    return memo[stmt.name]
 
 
 def _empty(node: A.Quant, lo: int, hi: int) -> Value:

@@ -28,7 +28,7 @@ from tbtc.errors import Diagnostic, TbtCheckError
 from tbtc.semantics import tree_children
 
 __all__ = ["MAX_DEPTH", "MAX_NODES", "MAX_TREE_NODES", "too_large", "check_tree_size",
-           "syntax_depth", "syntax_size", "MAX_INDEX", "refuse_for_target", "refuse_code_depth", "refuse_long_messages",
+           "syntax_depth", "MAX_INDEX", "refuse_for_target", "refuse_code_depth", "refuse_long_messages",
            "CODEGEN_DEPTH", "ATOM_NODES", "JSON_NODES"]
 
 MAX_DEPTH = 200_000
@@ -96,22 +96,6 @@ def syntax_depth(root: object) -> tuple[int, object]:
                 if hasattr(x, "__dataclass_fields__") and not isinstance(x, ir.Span):
                     stack.append((x, d + 1))
     return best, deepest
-
-
-def syntax_size(root: object, cap: int) -> int:
-    """Nodes of a surface syntax tree, counted up to ``cap + 1``, without recursion: what one
-    instance of a quantifier's body costs to elaborate, before its macros expand."""
-    count = 0
-    stack: list[object] = [root]
-    while stack and count <= cap:
-        node = stack.pop()
-        count += 1
-        for name in getattr(node, "__dataclass_fields__", ()):
-            v = getattr(node, name)
-            for x in (v if isinstance(v, tuple) else (v,)):
-                if hasattr(x, "__dataclass_fields__") and not isinstance(x, ir.Span):
-                    stack.append(x)
-    return count
 
 
 CODEGEN_DEPTH = 100_000
