@@ -347,3 +347,58 @@ def test_either_trace_module_may_be_imported_first(first):
     code = f"import {first}; from tbtc.trace import load_trace, write_trace; print('ok')"
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
     assert out.returncode == 0 and out.stdout.strip() == "ok", out.stderr
+
+
+# ------------------------------------------------------- indexed signals (LANGUAGE.md §10)
+_HX = [ir.SignalDecl(f"hx[{k}]", ir.SigType.REAL, -5.0, 5.0) for k in range(3)] + \
+    [ir.SignalDecl("x", ir.SigType.REAL)]
+_HX_VALUES = np.array([[0.5, 1.0, -1.5], [2.0, -2.5, 3.0]])
+
+
+def _hx_columns(trace: Trace) -> np.ndarray:
+    return np.stack([trace[f"hx[{k}]"] for k in range(3)], axis=1)
+
+
+@pytest.mark.parametrize("name,write_file", [
+    ("t.csv", lambda p: p.write_text("t,hx[0],hx[1],hx[2],x\n0,0.5,1,-1.5,7\n1,2,-2.5,3,8\n")),
+    ("t.npz", lambda p: np.savez(p, hx=_HX_VALUES, x=np.array([7.0, 8.0]))),
+    ("t.json", lambda p: p.write_text(json.dumps({"hx": _HX_VALUES.tolist(), "x": [7, 8]}))),
+    ("r.json", lambda p: p.write_text(json.dumps(
+        [{"hx": row.tolist(), "x": x} for row, x in zip(_HX_VALUES, [7, 8])]))),
+    ("t.jsonl", lambda p: p.write_text("".join(
+        json.dumps({"hx": row.tolist(), "x": x}) + "\n" for row, x in zip(_HX_VALUES, [7, 8])))),
+])
+def test_an_indexed_signal_is_columns_hx_k_or_one_2d_array(tmp_path, name, write_file):
+    path = tmp_path / name
+    write_file(path)
+    trace = load_trace(path, _HX)
+    assert np.array_equal(_hx_columns(trace), _HX_VALUES) and list(trace["x"]) == [7, 8]
+
+
+@pytest.mark.parametrize("hx,message", [
+    (np.zeros((2, 2)), "has shape (2, 2), expected (n, 3)"),
+    (np.zeros(2), "has shape (2,), expected (n, 3)"),
+    (np.zeros((2, 3, 1)), "has shape (2, 3, 1), expected (n, 3)"),
+])
+def test_an_indexed_array_of_the_wrong_shape_is_an_error_naming_it(tmp_path, hx, message):
+    path = tmp_path / "t.npz"
+    np.savez(path, hx=hx, x=np.zeros(2))
+    with pytest.raises(TraceError) as info:
+        load_trace(path, _HX)
+    assert message in str(info.value) and info.value.column == "hx"
+
+
+def test_a_missing_indexed_signal_names_its_first_element_and_the_array(tmp_path):
+    path = write(tmp_path, "t.csv", "hx[0],hx[2],x\n1,2,3\n")
+    with pytest.raises(TraceError) as info:
+        load_trace(path, _HX)
+    assert info.value.column == "hx[1]"
+    with pytest.raises(TraceError) as info:
+        validate({"x": [1.0]}, _HX)
+    assert info.value.column == "hx[0]" and "no array 'hx' of shape (n, 3)" in str(info.value)
+
+
+def test_an_indexed_array_is_checked_like_its_columns():
+    with pytest.raises(TraceError) as info:
+        validate({"hx": [[0.0, 9.0, 0.0]], "x": [1.0]}, _HX)
+    assert info.value.column == "hx[1]" and info.value.row == 1
