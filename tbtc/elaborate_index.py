@@ -88,15 +88,35 @@ def lower_index(node: A.Index, el: Lowering, scope: Scope, elab: Elab) -> Value:
                               "[...]`"))
     k = _whole(el, elab, node.index, scope, f"the index of `{node.name}`")
     if not 0 <= k < size:
+        bound = [f"{n} = {_num(scope[n])}" for n in _names(node.index) if n in scope]
         raise Fail(Diagnostic(f"index {k} is out of range: `{node.name}` has {size} "
                               f"element{'s' if size != 1 else ''} (0..{size - 1})",
-                              node.index.span))
+                              node.index.span, f"it is {k} where {', '.join(bound)}; "
+                              "check the quantifier's range" if bound else None))
     if isinstance(sym.stmt, A.ConstStmt):
         return Value(Kind.EXPR, ir.Num(el.arrays[node.name][k], node.span))
     decl = el.signals[ir.element_name(node.name, k)]
     if decl.type is ir.SigType.BOOL:
         return Value(Kind.BOOLSIG, ir.BoolVar(decl.name, node.span))
     return Value(Kind.EXPR, ir.Var(decl.name, node.span))
+
+
+def _names(node: object) -> list[str]:
+    """The names an index expression reads, in order (small: no depth concern)."""
+    if isinstance(node, A.Name):
+        return [node.id]
+    out: list[str] = []
+    for name in getattr(node, "__dataclass_fields__", ()):
+        v = getattr(node, name)
+        for x in (v if isinstance(v, tuple) else (v,)):
+            if isinstance(x, (A.Name, A.Binary, A.Unary, A.Call, A.Index)):
+                out += [n for n in _names(x) if n not in out]
+    return out
+
+
+def _num(v: Value) -> str:
+    c = const_value(v.node) if v.kind is Kind.EXPR else None
+    return "?" if c is None else f"{c:g}"
 
 
 def lower_quant(node: A.Quant, el: Lowering, scope: Scope, elab: Elab) -> Value:
@@ -178,4 +198,4 @@ def _empty(node: A.Quant, lo: int, hi: int) -> Value:
             return Value(Kind.EXPR, ir.Num(0.0, node.span))
     raise Fail(Diagnostic(f"`{node.op.value} {node.var} in {lo}..{hi}` ranges over no index, "
                           f"so it has no value", node.span,
-                          f"make the range non-empty ({lo} <= {hi}), or use `sum`"))
+                          "make the range non-empty (a..b with a <= b), or use `sum`"))
