@@ -77,6 +77,35 @@ def test_a_run_into_the_goal_past_the_hazards_satisfies_it():
     assert spec.robustness(_trace(on_hazard)) == pytest.approx(-HAZARD_R)
 
 
+def _written_out(k: int, m: int) -> str:
+    """The same spec with one scalar signal per coordinate and the chain spelled out: what
+    §10's expansion must mean."""
+    text = racecar_spec(k, m)
+    head, _, _ = text.partition("signal hx[")
+    head = head if k else text.partition("signal vx[")[0] if m else text.partition("\nparam")[0]
+    decls = [f"signal hx{i}, hy{i} : real in [-3, 3]" for i in range(k)]
+    decls += [f"signal vx{j}, vy{j} : real in [-3, 3]" for j in range(m)]
+    terms = [f"clear(hx{i}, hy{i}, hazard_radius)" for i in range(k)]
+    terms += [f"clear(vx{j}, vy{j}, vase_radius)" for j in range(m)]
+    return "\n".join([head.rstrip("\n"), *decls, "param goal_radius = 0.3",
+                      "param hazard_radius = 0.2", "param vase_radius = 0.35",
+                      "let clear(ox, oy, r) = hypot(x - ox, y - oy) > r",
+                      "let reachGoal = hypot(x - goal_x, y - goal_y) <= goal_radius",
+                      "let avoidCollision = " + (" and ".join(terms) or "true"),
+                      "tbt main = par[2](F G reachGoal, G avoidCollision)"])
+
+
+@pytest.mark.parametrize("k,m", [(20, 1), (3, 0), (0, 2), (0, 0)])
+def test_the_indexed_spec_is_the_spec_written_out_per_obstacle(k, m):
+    indexed, written = tbtc.loads(racecar_spec(k, m)), tbtc.loads(_written_out(k, m))
+    rename = {f"{a}{i}": f"{a}[{i}]" for a in ("hx", "hy", "vx", "vy") for i in range(k + m)}
+    assert sorted(indexed.signal_names) == sorted(rename.get(n, n) for n in written.signal_names)
+    rng = np.random.default_rng(k + 10 * m)
+    cols = {n: rng.uniform(-2.5, 2.5, 7) for n in written.signal_names}
+    assert indexed.robustness({rename.get(n, n): v for n, v in cols.items()}) == \
+        written.robustness(cols)
+
+
 def test_negative_counts_are_refused():
     with pytest.raises(ValueError, match="≥ 0"):
         racecar_spec(-1, 0)

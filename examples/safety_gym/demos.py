@@ -25,7 +25,7 @@ from typing import Any
 import numpy as np
 
 import tbtc
-from examples.safety_gym.spec import SPEC_PATH, racecar_spec, signals
+from examples.safety_gym.spec import HAZARD_AXES, SPEC_PATH, VASE_AXES, racecar_spec, signals
 from tbtc.milp.repair import repair
 from tbtc.models import Dubins
 
@@ -64,9 +64,9 @@ def dubins_limits(demos: Sequence[Mapping[str, Sequence[float]]], dt: float) -> 
     return 1.25 * speed + 1e-6, 1.05 * turn + 1e-3
 
 
-def _points(cols: Mapping[str, np.ndarray], prefix: str) -> list[int]:
+def _points(cols: Mapping[str, np.ndarray], axes: tuple[str, str]) -> list[int]:
     n = 0
-    while f"{prefix}{n}_x" in cols:
+    while f"{axes[0]}[{n}]" in cols:
         n += 1
     return list(range(n))
 
@@ -76,19 +76,19 @@ def near_obstacles(cols: Mapping[str, np.ndarray], margin: float = PRUNE
     """Indices of the hazards and vases the path comes within radius + ``margin`` of."""
     x, y = np.asarray(cols["x"]), np.asarray(cols["y"])
     out = []
-    for prefix, r in (("hz", HAZARD_R), ("vs", VASE_R)):
-        keep = [i for i in _points(cols, prefix)
-                if np.min(np.hypot(x - cols[f"{prefix}{i}_x"][0],
-                                   y - cols[f"{prefix}{i}_y"][0])) <= r + margin]
+    for (ax, ay), r in ((HAZARD_AXES, HAZARD_R), (VASE_AXES, VASE_R)):
+        keep = [i for i in _points(cols, (ax, ay))
+                if np.min(np.hypot(x - cols[f"{ax}[{i}]"][0],
+                                   y - cols[f"{ay}[{i}]"][0])) <= r + margin]
         out.append(keep)
     return out[0], out[1]
 
 
 def _pruned(cols: Mapping[str, np.ndarray], hz: list[int], vs: list[int]) -> dict[str, np.ndarray]:
     out = {k: cols[k] for k in ("x", "y", "heading", "goal_x", "goal_y")}
-    for prefix, keep in (("hz", hz), ("vs", vs)):
+    for (ax, ay), keep in ((HAZARD_AXES, hz), (VASE_AXES, vs)):
         for j, i in enumerate(keep):
-            out[f"{prefix}{j}_x"], out[f"{prefix}{j}_y"] = cols[f"{prefix}{i}_x"], cols[f"{prefix}{i}_y"]
+            out[f"{ax}[{j}]"], out[f"{ay}[{j}]"] = cols[f"{ax}[{i}]"], cols[f"{ay}[{i}]"]
     return out
 
 
