@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import dataclasses
 import functools
+import math
 import threading
 from typing import Callable, Iterator, TypeVar
 
@@ -127,10 +128,18 @@ def hash_cons(root: ir.Node, table: dict[ir.Node, ir.Node]) -> ir.Node:
 
     A quantifier's expansion (:mod:`tbtc.elaborate_index`) builds its body once per index,
     and the parts that do not depend on the index are equal but distinct objects; after
-    this pass every backend sees (and the MILP encodes) them once.
+    this pass every backend sees (and the MILP encodes) them once.  IR equality takes
+    ``-0.0 == 0.0``, but ``1 / -0.0`` is ``-inf``: a node that holds a negative zero is
+    kept as it is.
     """
     out: dict[int, ir.Node] = {}
+    signed_zero: set[int] = set()
     for node in walk(root):
+        if isinstance(node, ir.Num) and node.value == 0 and math.copysign(1, node.value) < 0 \
+                or any(id(c) in signed_zero for c in children(node)):
+            signed_zero.add(id(node))
+            out[id(node)] = node
+            continue
         changes = {}
         for k in node._keys:
             v = getattr(node, k)

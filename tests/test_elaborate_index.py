@@ -244,3 +244,10 @@ def test_a_too_big_expansion_is_refused_quickly(src):
     message, _, _ = _error(src)
     assert "spec too large" in message
     print(f"refused in {time.perf_counter() - start:.2f} s", file=sys.stderr)
+
+
+def test_sharing_keeps_a_negative_zero_apart_from_zero():
+    spec = tbtc.loads("signal hx[2], x : real\n"
+                      "tbt main = all i in 0..0: x / (-i) < 0 and x / 0 > 0")
+    cols = {"hx[0]": np.zeros(1), "hx[1]": np.zeros(1), "x": np.ones(1)}
+    assert spec.robustness(cols) == math.inf     # -inf < 0 and +inf > 0, both +inf
