@@ -9,15 +9,13 @@ keep a memo of the nodes :func:`shared` reports.
 """
 from __future__ import annotations
 
-import dataclasses
 import functools
-import math
 import threading
 from typing import Callable, Iterator, TypeVar
 
 from tbtc import ir
 
-__all__ = ["children", "shared", "node_fact", "memo_walk", "walk", "hash_cons"]
+__all__ = ["children", "shared", "node_fact", "memo_walk", "walk"]
 
 T = TypeVar("T")
 
@@ -120,35 +118,3 @@ def memo_walk(fn: Callable[..., T], share: Callable[[T], T] | None = None) -> Ca
             if top:
                 _active.memo = None
     return wrapper
-
-
-def hash_cons(root: ir.Node, table: dict[ir.Node, ir.Node]) -> ir.Node:
-    """``root`` with every subterm equal to one in ``table`` replaced by that one (and
-    new ones added): equal subterms become one shared node.  O(distinct nodes).
-
-    A quantifier's expansion (:mod:`tbtc.elaborate_index`) builds its body once per index,
-    and the parts that do not depend on the index are equal but distinct objects; after
-    this pass every backend sees (and the MILP encodes) them once.  IR equality takes
-    ``-0.0 == 0.0``, but ``1 / -0.0`` is ``-inf``: a node that holds a negative zero is
-    kept as it is.
-    """
-    out: dict[int, ir.Node] = {}
-    signed_zero: set[int] = set()
-    for node in walk(root):
-        if isinstance(node, ir.Num) and node.value == 0 and math.copysign(1, node.value) < 0 \
-                or any(id(c) in signed_zero for c in children(node)):
-            signed_zero.add(id(node))
-            out[id(node)] = node
-            continue
-        changes = {}
-        for k in node._keys:
-            v = getattr(node, k)
-            if isinstance(v, ir.Node):
-                if out[id(v)] is not v:
-                    changes[k] = out[id(v)]
-            elif isinstance(v, tuple) and any(isinstance(x, ir.Node) and out[id(x)] is not x
-                                              for x in v):
-                changes[k] = tuple(out[id(x)] if isinstance(x, ir.Node) else x for x in v)
-        new = dataclasses.replace(node, **changes) if changes else node
-        out[id(node)] = table.setdefault(new, new)
-    return out[id(root)]

@@ -44,7 +44,7 @@ class Elaborator:
         self.sizes: dict[str, int] = {}
         self.arrays: dict[str, tuple[float, ...]] = {}
         self.quant_factor = 1
-        self.interned: dict[ir.Node, ir.Node] = {}
+        self.invariant: dict[int, Value | None] = {}
         self.macro_costs: dict[str, int] = {}
 
     def canon(self, v: Value) -> Value:

@@ -87,7 +87,7 @@ class Lowering(Protocol):
     sizes: Mapping[str, int]                   # K of every indexed signal and const
     arrays: Mapping[str, tuple[float, ...]]    # the numbers of every indexed const
     quant_factor: int                          # product of the enclosing quantifiers' ranges
-    interned: dict                             # hash-consing table of quantifier expansions
+    invariant: dict[int, Value | None]         # a quantifier body's parts built once, by id
     macro_costs: dict[str, int]                # surface nodes of a macro's body, with its calls
 
     def step(self, span) -> None: ...

@@ -12,9 +12,10 @@ Their meaning is their expansion, so they lower to the IR every backend already 
   ``min(e[i:=a], …, e[i:=b])``.  An empty range is ``true``, ``false``, ``0``; a ``min``
   or ``max`` over it has no value and is an error.
 
-The body is elaborated once per index with the index bound to a number, then the result
-is hash-consed (:func:`tbtc.dag.hash_cons`): the parts that do not depend on the index are
-one node, not b - a + 1 equal ones.  A quantifier whose expansion would pass
+The body is elaborated once per index with the index bound to a number, except its parts
+that do not name the index (:func:`_invariant`): those are elaborated once, at the first
+index, and the same node is used at every other, so they are one node of the IR (the MILP
+encodes them once), not b - a + 1 equal ones.  A quantifier whose expansion would pass
 :data:`tbtc.limits.MAX_NODES` (its range times the enclosing ranges times its body's size,
 the bodies of the macros with parameters it calls included: they expand once per index) is
 refused before anything is built, in microseconds rather than after the elaborator's own
@@ -26,7 +27,6 @@ import math
 from typing import Callable, Mapping
 
 from tbtc import ir
-from tbtc.dag import hash_cons
 from tbtc.elaborate_base import Fail, Kind, Lowering, Value, const_value
 from tbtc.errors import Diagnostic
 from tbtc.limits import MAX_INDEX, MAX_NODES, too_large
@@ -132,12 +132,13 @@ def lower_quant(node: A.Quant, el: Lowering, scope: Scope, elab: Elab) -> Value:
         raise Fail(too_large(f"`{node.op.value} {node.var} in {lo}..{hi}` expands to more "
                              f"than {MAX_NODES:,} nodes", MAX_NODES, node.span,
                              "quantify over fewer elements, or nest fewer quantifiers"))
-    outer, el.quant_factor = el.quant_factor, factor
+    outer = el.quant_factor, el.invariant
+    el.quant_factor, el.invariant = factor, _invariant(node.body, node.var)
     try:
         parts = [elab(node.body, el, {**scope, node.var: Value(Kind.EXPR, ir.Num(float(k)))})
                  for k in range(lo, hi + 1)]
     finally:
-        el.quant_factor = outer
+        el.quant_factor, el.invariant = outer
     span = node.body.span
     if node.op.is_formula:
         formulas = [el.as_formula(p, span) for p in parts]
@@ -145,7 +146,7 @@ def lower_quant(node: A.Quant, el: Lowering, scope: Scope, elab: Elab) -> Value:
         out: ir.Node = formulas[0]
         for f in formulas[1:]:
             out = join(out, f, node.span)
-        return Value(Kind.FORMULA, hash_cons(out, el.interned))
+        return Value(Kind.FORMULA, out)
     exprs = [el.as_expr(p, span) for p in parts]
     if node.op is A.QuantKind.SUM:
         out = exprs[0]
@@ -156,7 +157,50 @@ def lower_quant(node: A.Quant, el: Lowering, scope: Scope, elab: Elab) -> Value:
     else:
         func = ir.Func.MIN if node.op is A.QuantKind.MIN else ir.Func.MAX
         out = ir.Call(func, tuple(exprs), node.span)
-    return Value(Kind.EXPR, hash_cons(out, el.interned))
+    return Value(Kind.EXPR, out)
+
+
+def _invariant(body: A.Node, var: str) -> dict[int, Value | None]:
+    """The maximal subterms of ``body`` that do not name ``var``, by ``id``, for the
+    elaborator to build once (:func:`tbtc.elaborate_rules.elaborate` memoizes them while
+    this quantifier expands).
+
+    Only a name can bring the index in: a macro's body sees its parameters only, so a call
+    whose arguments do not name ``var`` does not depend on it.  Inside an inner quantifier
+    the inner one's own table applies, so a part that names an inner index is never shared
+    across the outer one's values.
+    """
+    mentions: dict[int, bool] = {}
+    stack: list[tuple[object, bool]] = [(body, False)]
+    while stack:
+        node, done = stack.pop()
+        kids = _subterms(node)
+        if not done:
+            stack.append((node, True))
+            stack.extend((k, False) for k in kids)
+            continue
+        mentions[id(node)] = (isinstance(node, A.Name) and node.id == var) or \
+            (isinstance(node, (A.Call, A.Index)) and node.name == var) or \
+            any(mentions[id(k)] for k in kids)
+    out: dict[int, Value | None] = {}
+    stack2: list[object] = [body]
+    while stack2:
+        node = stack2.pop()
+        if not mentions[id(node)]:
+            out[id(node)] = None
+        else:
+            stack2.extend(_subterms(node))
+    return out
+
+
+def _subterms(node: object) -> list[object]:
+    out = []
+    for name in getattr(node, "__dataclass_fields__", ()):
+        v = getattr(node, name)
+        for x in (v if isinstance(v, tuple) else (v,)):
+            if hasattr(x, "__dataclass_fields__") and not isinstance(x, ir.Span):
+                out.append(x)
+    return out
 
 
 def _cost(root: object, el: Lowering, cap: int) -> int:
@@ -172,11 +216,7 @@ def _cost(root: object, el: Lowering, cap: int) -> int:
             sym = el.symbols.get(node.name)
             if sym is not None and isinstance(sym.stmt, A.LetStmt) and sym.stmt.formals:
                 count += _macro_cost(sym.stmt, el, cap)
-        for name in getattr(node, "__dataclass_fields__", ()):
-            v = getattr(node, name)
-            for x in (v if isinstance(v, tuple) else (v,)):
-                if hasattr(x, "__dataclass_fields__") and not isinstance(x, ir.Span):
-                    stack.append(x)
+        stack.extend(_subterms(node))
     return count
 
 

@@ -29,6 +29,12 @@ def elaborate(el: Lowering, node: A.Node, scope: Scope) -> Value:
 
 def _elab(node, el: Lowering, scope: Scope) -> Value:
     el.step(getattr(node, "span", None))
+    shared = el.invariant
+    if shared and id(node) in shared:     # a quantifier body's part without its index
+        done = shared[id(node)]
+        if done is None:
+            done = shared[id(node)] = _RULES.get(node.__class__, _rule)(node, el, scope)
+        return done
     # the registry read directly: singledispatch's own lookup was a fifth of a check
     return _RULES.get(node.__class__, _rule)(node, el, scope)
 

@@ -251,3 +251,23 @@ def test_sharing_keeps_a_negative_zero_apart_from_zero():
                       "tbt main = all i in 0..0: x / (-i) < 0 and x / 0 > 0")
     cols = {"hx[0]": np.zeros(1), "hx[1]": np.zeros(1), "x": np.ones(1)}
     assert spec.robustness(cols) == math.inf     # -inf < 0 and +inf > 0, both +inf
+
+
+@pytest.mark.parametrize("quantified,expanded", [
+    ("all i in 0..2: any j in 0..i: hx[j] > hy[i]",
+     "(hx[0] > hy[0]) and (hx[0] > hy[1] or hx[1] > hy[1])"
+     " and (hx[0] > hy[2] or hx[1] > hy[2] or hx[2] > hy[2])"),
+    ("all i in 0..1: (any j in 0..2: hx[j] > 0) and hy[i] < (sum j in 0..i: hx[j])",
+     "((hx[0] > 0 or hx[1] > 0 or hx[2] > 0) and hy[0] < hx[0])"
+     " and ((hx[0] > 0 or hx[1] > 0 or hx[2] > 0) and hy[1] < hx[0] + hx[1])"),
+    ("any i in 0..1: G (max j in i..2: hx[j] - hy[i]) > x",
+     "G max(hx[0] - hy[0], hx[1] - hy[0], hx[2] - hy[0]) > x"
+     " or G max(hx[1] - hy[1], hx[2] - hy[1]) > x"),
+])
+def test_nested_quantifiers_equal_their_expansion(quantified, expanded):
+    head = HEAD.format(K=3)
+    q, e = tbtc.loads(head + f"tbt main = {quantified}"), tbtc.loads(head + f"tbt main = {expanded}")
+    assert q.tree("main") == e.tree("main")
+    rng = np.random.default_rng(7)
+    cols = {n: rng.uniform(-2, 2, 6) for n in e.signal_names}
+    assert q.robustness(cols) == e.robustness(cols) == reference(e.tree("main"), cols, 6)
