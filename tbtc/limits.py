@@ -28,7 +28,8 @@ from tbtc.errors import Diagnostic, TbtCheckError
 from tbtc.semantics import tree_children
 
 __all__ = ["MAX_DEPTH", "MAX_NODES", "MAX_TREE_NODES", "too_large", "check_tree_size",
-           "syntax_depth", "MAX_INDEX", "refuse_for_target", "refuse_code_depth", "refuse_long_messages",
+           "syntax_depth", "MAX_INDEX",
+           "refuse_for_target", "refuse_code_depth", "refuse_long_messages",
            "CODEGEN_DEPTH", "ATOM_NODES", "JSON_NODES"]
 
 MAX_DEPTH = 200_000

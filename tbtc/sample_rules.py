@@ -274,4 +274,5 @@ def column_values(values, rule, allow):
 
 # what the generated module holds, in order (tbtc.codegen.python prints their source)
 EMBEDDED = ("_FINITE", "SampleError", "MissingSignal", "describe", "cell_number",
-            "check_value", "_element_of", "_element", "one_value", "sample_values", "_numbers", "column_values")
+            "check_value", "_element_of", "_element",
+            "one_value", "sample_values", "_numbers", "column_values")

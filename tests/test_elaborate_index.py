@@ -210,8 +210,10 @@ def _error(src: str):
     ("signal x : real\nparam K = 2.5\nsignal hx[K] : real\ntbt main = true", "whole number", 3, 11),
     ("signal hx[2] : real\ntbt main = (min i in 1..0: hx[i]) > 0", "ranges over no index", 2, 13),
     ("signal hx[2] : real\ntbt main = all i in 0..x: hx[i] > 0", "unknown name `x`", 2, 24),
-    ("signal hx[2] : real\ntbt main = (sum i in 0..1: hx[i] > 0) > 1", "expected an expression", 2, 28),
-    ("signal hx[2] : real\ntbt main = all i in 0..1: hx[i]", "is a real signal, not a formula", 2, 27),
+    ("signal hx[2] : real\ntbt main = (sum i in 0..1: hx[i] > 0) > 1", "expected an expression",
+     2, 28),
+    ("signal hx[2] : real\ntbt main = all i in 0..1: hx[i]", "is a real signal, not a formula",
+     2, 27),
     ("const g[2] = [1, 2, 3]\ntbt main = true", "has 2 elements but its list has 3", 1, 14),
     ("signal hx[200000] : real\ntbt main = true", "spec too large", 1, 11),
 ])
@@ -266,7 +268,8 @@ def test_sharing_keeps_a_negative_zero_apart_from_zero():
 ])
 def test_nested_quantifiers_equal_their_expansion(quantified, expanded):
     head = HEAD.format(K=3)
-    q, e = tbtc.loads(head + f"tbt main = {quantified}"), tbtc.loads(head + f"tbt main = {expanded}")
+    q = tbtc.loads(head + f"tbt main = {quantified}")
+    e = tbtc.loads(head + f"tbt main = {expanded}")
     assert q.tree("main") == e.tree("main")
     rng = np.random.default_rng(7)
     cols = {n: rng.uniform(-2, 2, 6) for n in e.signal_names}

@@ -103,7 +103,8 @@ def test_fast_parser_builds_the_nodes_and_spans_lark_builds(stmts):
 
 
 _SOUP = st.lists(st.tuples(
-    st.sampled_from(sorted(KEYWORDS) + list(PUNCTUATION) + ["x", "f", "1", ".5", '"a"', "@", "min", "max"]),
+    st.sampled_from(sorted(KEYWORDS) + list(PUNCTUATION) +
+                    ["x", "f", "1", ".5", '"a"', "@", "min", "max"]),
     _WS), max_size=12).map(lambda ts: "".join(t + w for t, w in ts))
 
 
