@@ -29,9 +29,9 @@ OPERATOR_KEYWORDS = frozenset(KEYWORDS - {"import", "signal", "const", "param", 
 
 _TOKEN = re.compile(
     r"(?P<comment>#[^\n]*)|(?P<string>\"[^\"\n]*\")"
-    r"|(?P<number>(?:\d+\.\d*|\.\d+|\d+)(?:[eE][+-]?\d+)?)"
+    r"|(?P<number>(?:\d+\.(?!\.)\d*|\.\d+|\d+)(?:[eE][+-]?\d+)?)"
     r"|(?P<name>[A-Za-z_][A-Za-z0-9_]*)"
-    r"|(?P<operator><->|->|<=|>=|==|!=|[-+*/^<>!&|])"
+    r"|(?P<operator><->|->|<=|>=|==|!=|\.\.|[-+*/^<>!&|])"
     r"|(?P<punct>[()\[\],;:=])|(?P<other>[^ \t\f\r\n])")
 _WORD = re.compile(r"[A-Za-z_][A-Za-z0-9_]*")
 
