@@ -12,7 +12,7 @@ from hypothesis import strategies as st
 from tbtc import ir
 from tbtc.online.compile import compile_atom, is_state
 
-VALUES = st.one_of(st.sampled_from([0.0, -0.0, 1.0, -1.0, 0.5, 2.0, -3.0, 1e300, -1e300]),
+VALUES = st.one_of(st.sampled_from([0.0, -0.0, 1.0, -1.0, 0.5, 2.0, -3.0, 1e300, -1e300, 1.7e308, 9e299]),
                    st.floats(-10, 10, allow_nan=False))
 
 

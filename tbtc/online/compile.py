@@ -70,6 +70,18 @@ def _quiet(f: Callable[..., np.ndarray]) -> Callable[..., np.ndarray]:
     return call
 
 
+def _hypot(quiet: Callable[..., float]) -> Callable[..., float]:
+    """hypot on floats: numpy's (the offline evaluator's, to the last bit), called outside
+    np.errstate where no argument can overflow it (the common case: 3x faster), else ``quiet``."""
+    np_hypot = np.hypot
+
+    def call(*args):
+        if len(args) == 2 and -1e300 < args[0] < 1e300 and -1e300 < args[1] < 1e300:
+            return float(np_hypot(args[0], args[1]))
+        return quiet(*args)
+    return call
+
+
 @dataclass(frozen=True)
 class Spelling:
     """How the steps of a state formula are written: for arrays, or for floats."""
@@ -89,6 +101,7 @@ FLOAT = Spelling({ir.ArithOp.ADD: "({0} + {1})", ir.ArithOp.SUB: "({0} - {1})",
                   ir.ArithOp.POW: "_pow({0}, {1})"},
                  {**{func: _quiet(f) for func, f in FUNCS.items()}, ir.Func.ABS: abs,
                   ir.Func.SQRT: math.sqrt,
+                  ir.Func.HYPOT: _hypot(_quiet(FUNCS[ir.Func.HYPOT])),
                   ir.Func.MIN: lambda *a: functools.reduce(_fmin, a),
                   ir.Func.MAX: lambda *a: functools.reduce(_fmax, a)},
                  {"_fmin": _fmin, "_fmax": _fmax, "_pow": math.pow}, float)
