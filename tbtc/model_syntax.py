@@ -17,10 +17,10 @@ __all__ = ["parse_model"]
 
 _FORMS = {"grid": "grid:MAP[,stay=false][,signals=x+y]",
           "integrator": "integrator:v=SPEED,dt=STEP[,signals=x+y]",
-          "dubins": "dubins:v=SPEED,w=TURN_RATE,dt=STEP[,signals=x+y][,heading=COLUMN]",
+          "dubins": "dubins:v=SPEED,w=TURN_RATE,dt=STEP[,signals=x+y][,heading=COLUMN][,steer=RAD]",
           "lti": "lti:FILE.json|FILE.npz"}
 _PARAMS = {"grid": ({"stay", "signals"}, set()), "integrator": ({"signals"}, {"v", "dt"}),
-           "dubins": ({"signals", "heading"}, {"v", "w", "dt"}), "lti": (set(), set())}
+           "dubins": ({"signals", "heading", "steer"}, {"v", "w", "dt"}), "lti": (set(), set())}
 
 
 def parse_model(text: str, base: Path | None = None) -> Dynamics:

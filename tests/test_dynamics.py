@@ -9,10 +9,13 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+import tbtc
 from tbtc.errors import EncodingError, ModelError, UsageError
 from tbtc.milp.dynamics import LTI, Dubins, Grid, SingleIntegrator
 from tbtc.milp.model import Model, Status
+from tbtc.milp.repair import repair
 from tbtc.milp.solvers import solve
+from tbtc.model_syntax import parse_model
 
 ROOT = Path(__file__).resolve().parent.parent
 MAPS = ROOT / "examples" / "maps"
@@ -255,3 +258,39 @@ def test_lti_file_errors(tmp_path: Path) -> None:
     (tmp_path / "part.json").write_text('{"A": [[1]]}')
     with pytest.raises(ModelError, match="lacks signals, B, u_min, u_max"):
         LTI.from_file(tmp_path / "part.json")
+
+
+_THROUGH = """signal x, y : real in [-3, 3]
+signal hx, hy : real
+tbt main = par[2](F (x >= 0.9), G (hypot(x - hx, y - hy) > 0.2))
+"""
+
+
+def test_a_dubins_car_that_may_steer_goes_round_a_disk_on_its_recorded_line() -> None:
+    """The recording drives straight through the disk's centre to x = 1: with its headings
+    fixed no repair exists (it must pass the disk); with steer=0.5 the landmark LP (tangent rows tilted to one side,
+    tbtc.milp.witness_rows) finds one, the car's turn rate within w and its headings
+    within steer of the recording's (the repaired steps' directions)."""
+    n, dt = 80, 0.05
+    x = np.linspace(-1.0, 1.0, n)
+    d = {"x": x, "y": np.zeros(n), "heading": np.zeros(n),
+         "hx": np.full(n, 0.01), "hy": np.full(n, 0.0)}
+    spec = tbtc.loads(_THROUGH)
+    fixed = repair(spec, d, Dubins(v=1.0, w=2.0, dt=dt), method="landmark", time_limit=5)
+    assert fixed.status != "repaired"
+    res = repair(spec, d, Dubins(v=1.0, w=2.0, dt=dt, steer=0.5), method="landmark")
+    assert res.status == "repaired"
+    assert res.solver_stats.get("landmark") == "witness atoms"
+    assert res.solver_stats["num_integer"] == 0
+    rx, ry = np.asarray(res.trace["x"]), np.asarray(res.trace["y"])
+    assert np.hypot(rx - 0.01, ry).min() > 0.2
+    step = np.hypot(np.diff(rx), np.diff(ry))
+    moving = step > 1e-6
+    direction = np.arctan2(np.diff(ry), np.diff(rx))[moving]
+    assert np.abs(direction).max() <= 0.5 + 0.1     # linearized: within steer, to first order
+
+
+def test_steer_is_parsed_and_checked() -> None:
+    assert parse_model("dubins:v=1,w=2,dt=0.1,steer=0.3").steer == 0.3
+    with pytest.raises(UsageError, match="steer"):
+        Dubins(v=1.0, w=2.0, dt=0.1, steer=0.0)

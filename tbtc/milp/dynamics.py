@@ -278,16 +278,26 @@ class Dubins:
     standing step keeps the previous heading) and then rate-limited to ``w·dt`` per step,
     so the fixed headings always satisfy the turn-rate bound.  The linearization is exactly
     this freezing of θ: a repair cannot turn the car differently from the demonstration.
+
+    ``steer=δ`` (radians, > 0) lets the repair turn: θ_t is decided too, within δ of the
+    fixed θ̄_t and with ``|θ_{t+1} − θ_t| <= w·dt``, and each step is the first-order
+    expansion of ``v cos θ``, ``v sin θ`` around the recording's own step (speed v̄_t, θ̄_t):
+    ``x_{t+1} − x_t = dt (cos θ̄_t v_t − v̄_t sin θ̄_t (θ_t − θ̄_t))`` and the same for y with
+    sin, cos.  Exact for δ → 0; its error in a step is O(v δ² dt), so keep δ small (a few
+    tenths of a radian).  A path around an obstacle on the recorded line needs it.
     """
 
     def __init__(self, v: float, w: float, dt: float, signals: tuple[str, str] = ("x", "y"),
-                 heading: str | None = "heading") -> None:
+                 heading: str | None = "heading", steer: float | None = None) -> None:
         if not (v >= 0 and w >= 0 and dt > 0 and all(map(math.isfinite, (v, w, dt)))):
             raise UsageError(f"dubins needs v >= 0, w >= 0 and dt > 0, got v={v}, w={w}, dt={dt}")
+        if steer is not None and not (0 < steer <= math.pi and math.isfinite(steer)):
+            raise UsageError(f"dubins needs 0 < steer <= pi (radians), got steer={steer}")
         if len(signals) != 2:
             raise UsageError(f"dubins governs two signals (x, y), got {signals!r}")
         self.v, self.w, self.dt = float(v), float(w), float(dt)
         self.signals, self.heading = tuple(signals), heading
+        self.steer = None if steer is None else float(steer)
 
     def headings(self, original: Mapping[str, np.ndarray], length: int) -> np.ndarray:
         """The fixed θ_t, t = 0 .. length-2."""
@@ -326,10 +336,28 @@ class Dubins:
         k = length - 1
         sp = m.add_vars(k, 0, self.v, name="dubins_speed")
         t = np.arange(k)
-        for s, coef in ((xs, np.cos(th)), (ys, np.sin(th))):
-            m.add_rows(np.r_[t, t, t], np.r_[s[1:], s[:-1], sp],
-                       np.r_[np.ones(k), -np.ones(k), -coef * self.dt], np.zeros(k),
-                       np.zeros(k), name="dubins_step")
+        if self.steer is None:
+            for s, coef in ((xs, np.cos(th)), (ys, np.sin(th))):
+                m.add_rows(np.r_[t, t, t], np.r_[s[1:], s[:-1], sp],
+                           np.r_[np.ones(k), -np.ones(k), -coef * self.dt], np.zeros(k),
+                           np.zeros(k), name="dubins_step")
+            return
+        th = np.unwrap(th)              # no 2π jump for the turn rows to see
+        x0, y0 = (np.asarray(original[s], dtype=float)[: length] for s in self.signals)
+        vbar = np.minimum(np.hypot(np.diff(x0), np.diff(y0)) / self.dt, self.v)
+        hd = m.add_vars(k, th - self.steer, th + self.steer, name="dubins_heading")
+        # x_{t+1} - x_t - dt cos θ̄ v_t + dt v̄ sin θ̄ θ_t = dt v̄ sin θ̄ θ̄  (y: sin, -cos)
+        for s, c, d in ((xs, np.cos(th), np.sin(th)), (ys, np.sin(th), -np.cos(th))):
+            rhs = self.dt * vbar * d * th
+            m.add_rows(np.r_[t, t, t, t], np.r_[s[1:], s[:-1], sp, hd],
+                       np.r_[np.ones(k), -np.ones(k), -c * self.dt, self.dt * vbar * d],
+                       rhs, rhs, name="dubins_step")
+        if k > 1:
+            r = np.arange(k - 1)
+            turn = self.w * self.dt
+            m.add_rows(np.r_[r, r], np.r_[hd[1:], hd[:-1]],
+                       np.r_[np.ones(k - 1), -np.ones(k - 1)], np.full(k - 1, -turn),
+                       np.full(k - 1, turn), name="dubins_turn")
 
 
 def _wrap(a: np.ndarray | float) -> np.ndarray:

@@ -10,9 +10,13 @@ one numpy step per expression node over all the atom's samples:
   a valid restriction, since a_k ≤ max;
 * ‖v‖ from below (``hypot(a, b)``, ``sqrt(a^2 + b^2)``): the tangent ⟨u, v⟩ with u the
   unit vector of v on the recorded trace ((1, 0) where it is 0); ⟨u, v⟩ ≤ ‖u‖‖v‖ = ‖v‖
-  (Cauchy–Schwarz), with equality at the recorded point.  So "outside the disk of
-  radius r about c" is the single row u·(p − c) ≥ r + δ, the half-plane tangent to
-  the disk where the recorded position looks at it;
+  (Cauchy–Schwarz) for any unit u, with equality at the recorded point.  So "outside the
+  disk of radius r about c" is the single row u·(p − c) ≥ r + δ, the half-plane tangent
+  to the disk where the recorded position looks at it.  A recorded pass *through* the
+  disk would turn u by ~π within a step there (the samples before the centre pushed back,
+  those after pushed ahead: no path does both), so on such a pass u is tilted towards one
+  side, ``v + r·n`` with n the normal of the pass's direction on the side of its closest
+  approach: the tangents then sweep round that side, a path hugging the disk meets them;
 * ‖v‖ from above: the inscribed K-gon as in :mod:`tbtc.milp.encode_expr`, an LP
   (one variable and K rows per sample, no binary): "inside a disk" is convex.
 
@@ -23,6 +27,7 @@ lowers it per sample with :class:`~tbtc.milp.encode_expr.Builder`.
 """
 from __future__ import annotations
 
+import dataclasses
 import functools
 import math
 from collections.abc import Mapping
@@ -69,6 +74,7 @@ class Context:
     bounded: frozenset[str]                 # state signals with declared bounds
     recorded: Mapping[str, np.ndarray]      # every column, at the samples
     sides: int
+    gap: np.ndarray | None = None           # how far ρ must rise per sample (a hint only)
 
     def value(self, e: ir.Expr) -> np.ndarray:
         return eval_expr(e, self.recorded, self.samples.size)
@@ -80,6 +86,7 @@ class Context:
 def add_at_least(ctx: Context, rho: ir.Expr, lo: float) -> bool | None:
     """Rows ρ ≥ lo at every sample of ``ctx``; False when a sample's ρ reads no variable
     and is below lo, None when ρ cannot be lowered here (nothing was added)."""
+    ctx = dataclasses.replace(ctx, gap=lo - ctx.value(rho))
     rows = lower(rho, ctx, Sense.LOWER)      # on None, a K-gon's rows may stay: t ≥ sides
     if rows is None:                           # with t unbounded above, always feasible
         return None
@@ -218,6 +225,8 @@ def _norm(parts: list[ir.Expr], ctx: Context, sense: Sense) -> Rows | None:
         size = np.hypot(v[0], v[1])
         flat = size == 0
         u = np.where(flat, np.array([[1.0], [0.0]]), v / np.where(flat, 1.0, size))
+        if ctx.gap is not None:
+            _tilt_passes(u, v, size, ctx.samples, size + ctx.gap)
         out = comps[0].scale(u[0]) + comps[1].scale(u[1])
         return Rows(out.terms, out.const, False)
     k, K = ctx.samples.size, ctx.sides
@@ -230,3 +239,30 @@ def _norm(parts: list[ir.Expr], ctx: Context, sense: Sense) -> Rows | None:
         ctx.model.add_rows(np.repeat(np.arange(k), cols.shape[1]), cols.ravel(),
                            vals.ravel(), np.full(k, -INF), -side.const, name="norm")
     return Rows(((t, np.ones(k)),), np.zeros(k), False)
+
+
+def _tilt_passes(u: np.ndarray, v: np.ndarray, size: np.ndarray, samples: np.ndarray,
+                 need: np.ndarray) -> None:
+    """Tilt ``u`` in place on each recorded pass through the disk (see the module): on a
+    run of consecutive samples closer than ``need``, u ∝ v + λ·need·n with λ = 1 − size/need
+    (radial at the rim, n at the centre); samples already far enough keep theirs."""
+    inside = np.isfinite(need) & (size < need)
+    cut = np.flatnonzero((np.diff(samples) != 1) | (inside[1:] != inside[:-1])) + 1
+    for run in np.split(np.arange(size.size), cut):
+        if not inside[run[0]]:
+            continue
+        a, b = max(run[0] - 1, 0), min(run[-1] + 1, size.size - 1)
+        a = a if samples[run[0]] - samples[a] <= 1 else run[0]
+        b = b if samples[b] - samples[run[-1]] <= 1 else run[-1]
+        travel = v[:, b] - v[:, a]
+        length = math.hypot(travel[0], travel[1])
+        if length <= 1e-9 * max(1.0, float(need[run].max())):
+            continue                      # standing in the disk: radial is right
+        n = np.array([-travel[1], travel[0]]) / length
+        close = run[np.argmin(size[run])]
+        side = -1.0 if float(n @ v[:, close]) < 0 else 1.0
+        lam = 1.0 - size[run] / need[run]
+        w = v[:, run] + side * lam * need[run] * n[:, None]
+        norm = np.hypot(w[0], w[1])
+        ok = norm > 0
+        u[:, run[ok]] = w[:, ok] / norm[ok]
