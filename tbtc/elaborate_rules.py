@@ -102,6 +102,8 @@ def _(node: A.Unary, el, scope):
             return Value(Kind.FORMULA, ir.Not(el.as_formula(v, node.arg.span), node.span))
         case A.UnKind.NEXT:
             return Value(Kind.FORMULA, ir.Next(el.as_formula(v, node.arg.span), node.span))
+        case A.UnKind.PREVIOUS:
+            return Value(Kind.FORMULA, ir.Previous(el.as_formula(v, node.arg.span), node.span))
     raise AssertionError(node.op)
 
 
@@ -119,11 +121,15 @@ def _(node: A.Binary, el, scope):
     return Value(Kind.EXPR, ir.BinOp(_ARITH[node.op], a, b, node.span))
 
 
+_TEMPORAL = {A.TempKind.ALWAYS: ir.Always, A.TempKind.EVENTUALLY: ir.Eventually,
+             A.TempKind.HISTORICALLY: ir.Historically, A.TempKind.ONCE: ir.Once}
+
+
 @_rule.register
 def _(node: A.Temporal, el, scope):
     lo, hi = el.interval(node.interval)
     arg = el.as_formula(_elab(node.arg, el, scope), node.arg.span)
-    cls = ir.Always if node.op is A.TempKind.ALWAYS else ir.Eventually
+    cls = _TEMPORAL[node.op]
     return Value(Kind.FORMULA, cls(lo, hi, arg, node.span))
 
 
@@ -133,6 +139,14 @@ def _(node: A.UntilNode, el, scope):
     left = el.as_formula(_elab(node.left, el, scope), node.left.span)
     right = el.as_formula(_elab(node.right, el, scope), node.right.span)
     return Value(Kind.FORMULA, ir.Until(lo, hi, left, right, node.span))
+
+
+@_rule.register
+def _(node: A.SinceNode, el, scope):
+    lo, hi = el.interval(node.interval)
+    left = el.as_formula(_elab(node.left, el, scope), node.left.span)
+    right = el.as_formula(_elab(node.right, el, scope), node.right.span)
+    return Value(Kind.FORMULA, ir.Since(lo, hi, left, right, node.span))
 
 
 @_rule.register

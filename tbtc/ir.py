@@ -25,7 +25,8 @@ __all__ = [
     "Span", "Node", "SigType", "ArithOp", "Func", "Cmp",
     "Num", "Var", "Neg", "BinOp", "Call",
     "BoolConst", "BoolVar", "Compare", "Not", "And", "Or", "Implies", "Iff",
-    "Next", "Eventually", "Always", "Until",
+    "Next", "Eventually", "Always", "Until", "Previous", "Once", "Historically", "Since",
+    "PAST_TYPES",
     "Leaf", "Sequence", "Fallback", "Parallel", "Timeout", "Repeat",
     "SignalDecl", "TreeDecl", "Spec",
     "Expr", "Formula", "Tree", "EXPR_TYPES", "FORMULA_TYPES", "TREE_TYPES",
@@ -334,10 +335,54 @@ class Until(Node):
     span: Span | None = _span()
 
 
+# past-time operators (LANGUAGE.md §11): read positions before the current one, never
+# before the first position of the (segment's) trace
+@_node
+class Previous(Node):
+    """``Y arg``: arg at the position before; −∞ at the first position."""
+
+    arg: "Formula"
+    span: Span | None = _span()
+
+
+@_node
+class Once(Node):
+    """``O[lo, hi] arg``: the max of arg over positions i − hi … i − lo (≥ 0); ``hi is None``
+    looks back to the first position."""
+
+    lo: int
+    hi: int | None
+    arg: "Formula"
+    span: Span | None = _span()
+
+
+@_node
+class Historically(Node):
+    """``H[lo, hi] arg``: the min over the positions of :class:`Once`."""
+
+    lo: int
+    hi: int | None
+    arg: "Formula"
+    span: Span | None = _span()
+
+
+@_node
+class Since(Node):
+    """``left S[lo, hi] right``: max over k ∈ [i − hi, i − lo], k ≥ 0, of
+    min(right at k, left at k + 1 … i)."""
+
+    lo: int
+    hi: int | None
+    left: "Formula"
+    right: "Formula"
+    span: Span | None = _span()
+
+
 Formula = Union[BoolConst, BoolVar, Compare, Not, And, Or, Implies, Iff,
-                Next, Eventually, Always, Until]
+                Next, Eventually, Always, Until, Previous, Once, Historically, Since]
 FORMULA_TYPES = (BoolConst, BoolVar, Compare, Not, And, Or, Implies, Iff,
-                 Next, Eventually, Always, Until)
+                 Next, Eventually, Always, Until, Previous, Once, Historically, Since)
+PAST_TYPES = (Previous, Once, Historically, Since)
 
 
 # --------------------------------------------------------------------- trees

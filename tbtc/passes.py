@@ -83,9 +83,15 @@ def _push(phi: ir.Formula, neg: bool) -> ir.Formula:
         case ir.Eventually() | ir.Always():
             kind = DUAL[type(phi)] if neg else type(phi)
             return kind(phi.lo, phi.hi, _push(phi.arg, neg), phi.span)
-        case ir.Until():
-            until = ir.Until(phi.lo, phi.hi, nnf(phi.left), nnf(phi.right), phi.span)
+        case ir.Until() | ir.Since():
+            until = type(phi)(phi.lo, phi.hi, nnf(phi.left), nnf(phi.right), phi.span)
             return ir.Not(until, phi.span) if neg else until
+        case ir.Once() | ir.Historically():
+            kind = DUAL[type(phi)] if neg else type(phi)
+            return kind(phi.lo, phi.hi, _push(phi.arg, neg), phi.span)
+        case ir.Previous(arg=a):
+            prev = ir.Previous(nnf(a), phi.span)
+            return ir.Not(prev, phi.span) if neg else prev
     raise TypeError(f"not a formula node: {type(phi).__name__}")
 
 
@@ -111,7 +117,7 @@ def _(phi) -> bool:
 @_is_nnf.register
 def _(phi: ir.Not) -> bool:
     return isinstance(phi.arg, (ir.BoolVar, ir.Compare)) or (
-        isinstance(phi.arg, ir.Until) and is_nnf(phi.arg))
+        isinstance(phi.arg, (ir.Until, ir.Since, ir.Previous)) and is_nnf(phi.arg))
 
 
 @_is_nnf.register(ir.Implies)
@@ -123,6 +129,7 @@ def _(phi) -> bool:
 @_is_nnf.register(ir.And)
 @_is_nnf.register(ir.Or)
 @_is_nnf.register(ir.Until)
+@_is_nnf.register(ir.Since)
 def _(phi) -> bool:
     return is_nnf(phi.left) and is_nnf(phi.right)
 
@@ -130,6 +137,9 @@ def _(phi) -> bool:
 @_is_nnf.register(ir.Next)
 @_is_nnf.register(ir.Eventually)
 @_is_nnf.register(ir.Always)
+@_is_nnf.register(ir.Previous)
+@_is_nnf.register(ir.Once)
+@_is_nnf.register(ir.Historically)
 def _(phi) -> bool:
     return is_nnf(phi.arg)
 
@@ -156,10 +166,10 @@ def signals_of(node: ir.Tree | ir.Formula | ir.Expr) -> frozenset[str]:
         case ir.Call(args=args):
             return frozenset().union(*(signals_of(a) for a in args))
         case ir.Neg(arg=a) | ir.Not(arg=a) | ir.Next(arg=a) | ir.Eventually(arg=a) | \
-                ir.Always(arg=a):
+                ir.Always(arg=a) | ir.Previous(arg=a) | ir.Once(arg=a) | ir.Historically(arg=a):
             return signals_of(a)
         case ir.BinOp(left=l, right=r) | ir.Compare(left=l, right=r) | ir.And(left=l, right=r) | \
                 ir.Or(left=l, right=r) | ir.Implies(left=l, right=r) | ir.Iff(left=l, right=r) | \
-                ir.Until(left=l, right=r):
+                ir.Until(left=l, right=r) | ir.Since(left=l, right=r):
             return signals_of(l) | signals_of(r)
     raise TypeError(f"not an IR node: {type(node).__name__}")

@@ -9,7 +9,8 @@ generated code) live here, keyed by IR type:
   in any algebra — numbers, numpy vectors, IR expressions, source text;
 * per formula operator (:data:`FORMULAS`): how it combines its operands
   (:class:`Combine`), its value on the empty trace ρ(φ, ε) from theirs (what
-  every position past the end of a trace contributes), its horizon H(φ) — how
+  every position past the end of a trace contributes, for a formula without
+  past operators; with them, the value at the first position of the empty trace), its horizon H(φ) — how
   many samples past the first it may read, ``math.inf`` when unbounded — and its
   dual under negation, used by negation normal form (:mod:`tbtc.passes`);
 * per tree operator (:data:`TREES`): its value on an empty segment from its
@@ -34,7 +35,7 @@ from tbtc import ir
 from tbtc.dag import node_fact
 
 __all__ = ["Predicate", "PREDICATES", "predicate", "Combine", "IDENTITY", "FormulaRule",
-           "FORMULAS", "DUAL", "TREES", "empty_robustness", "horizon", "formula_children",
+           "FORMULAS", "DUAL", "TREES", "has_past", "past_reach", "empty_robustness", "horizon", "formula_children",
            "tree_empty", "tree_children"]
 
 INF = math.inf
@@ -81,6 +82,8 @@ class Combine(enum.Enum):
     MAX = "max"          # or, F: the greatest
     SHIFT = "shift"      # X: the operand one sample later
     UNTIL = "until"      # max over i of min(ψ at i, φ before i)
+    PREVIOUS = "previous"  # Y: the operand one sample earlier (−∞ at the first)
+    SINCE = "since"      # max over past k of min(ψ at k, φ after k up to now)
     DERIVED = "derived"  # implies, iff: written with the others (nnf removes them)
 
 
@@ -100,6 +103,12 @@ class FormulaRule:
 
 def _window(phi, h: tuple[float, ...]) -> float:
     return INF if phi.hi is None else phi.hi + max(h)
+
+
+def _past_empty(phi, e: tuple[float, ...], none: float, now: float) -> float:
+    """A past window on the empty trace, at its first position: it holds position 0 (whose
+    value is ``now``) when it starts at lag 0, else no position at all (``none``)."""
+    return now if phi.lo == 0 else none
 
 
 def _until_empty(phi: ir.Until, e: tuple[float, float]) -> float:
@@ -127,20 +136,64 @@ FORMULAS: dict[type, FormulaRule] = {
                                _window),
     ir.Always: FormulaRule(Combine.MIN, lambda phi, e: INF if phi.hi is None else e[0], _window),
     ir.Until: FormulaRule(Combine.UNTIL, _until_empty, _window),
+    # past operators read no position after the current one: the horizon is the operands'
+    ir.Previous: FormulaRule(Combine.PREVIOUS, lambda phi, e: -INF, lambda phi, h: h[0]),
+    ir.Once: FormulaRule(Combine.MAX, lambda phi, e: _past_empty(phi, e, -INF, e[0]),
+                         lambda phi, h: h[0]),
+    ir.Historically: FormulaRule(Combine.MIN, lambda phi, e: _past_empty(phi, e, INF, e[0]),
+                                 lambda phi, h: h[0]),
+    ir.Since: FormulaRule(Combine.SINCE, lambda phi, e: _past_empty(phi, e, -INF, e[1]),
+                          lambda phi, h: max(h)),
 }
 
 DUAL: dict[type, type] = {ir.And: ir.Or, ir.Or: ir.And, ir.Eventually: ir.Always,
-                          ir.Always: ir.Eventually}
-"""The operator that ``not`` turns each into (same operands negated, same interval)."""
+                          ir.Always: ir.Eventually, ir.Once: ir.Historically,
+                          ir.Historically: ir.Once}
+"""The operator that ``not`` turns each into (same operands negated, same interval).
+``X`` needs none (the position after the end exists); ``Y``, ``U`` and ``S`` have none in
+the language (``not Y φ`` is +∞ at the first position, ``Y not φ`` −∞), so negation
+normal form keeps ``not`` above them."""
+
+
+@node_fact
+def has_past(phi: ir.Formula) -> bool:
+    """Whether φ has a past-time operator (LANGUAGE.md §11) anywhere inside.
+
+    Without one, ρ(φ, s, i) = ρ(φ, s[i:]): a position is the start of a suffix, every
+    position past the end holds ρ(φ, ε), and backends may read suffixes instead of positions.
+    """
+    return isinstance(phi, ir.PAST_TYPES) or any(has_past(c) for c in formula_children(phi))
+
+
+@node_fact
+def past_reach(phi: ir.Formula) -> int:
+    """A bound on how many positions past the end φ's value may still change: from position
+    m + past_reach(φ) on, it is the same at every position (a grid padded by that many rows
+    past every end reads the rest as its last row).
+
+    0 for atoms; the operands' max for connectives and future operators (they read forward
+    into the constant part); + 1 for Y; + b for a bounded past window [a, b]; + a (+ 1 for
+    since) for an unbounded one, whose running max/min is constant once its operand is.
+    """
+    kids = tuple(past_reach(c) for c in formula_children(phi))
+    base = max(kids, default=0)
+    match phi:
+        case ir.Previous():
+            return base + 1
+        case ir.Once() | ir.Historically() | ir.Since():
+            extra = phi.lo if phi.hi is None else phi.hi
+            return base + extra + (1 if isinstance(phi, ir.Since) and phi.hi is None else 0)
+    return base
 
 
 def formula_children(phi: ir.Formula) -> tuple[ir.Formula, ...]:
     """The formula operands of φ (an atom has none: its expressions are not formulas)."""
     match phi:
-        case ir.Not(arg=a) | ir.Next(arg=a) | ir.Eventually(arg=a) | ir.Always(arg=a):
+        case ir.Not(arg=a) | ir.Next(arg=a) | ir.Eventually(arg=a) | ir.Always(arg=a) | \
+                ir.Previous(arg=a) | ir.Once(arg=a) | ir.Historically(arg=a):
             return (a,)
         case ir.And(left=a, right=b) | ir.Or(left=a, right=b) | ir.Implies(left=a, right=b) | \
-                ir.Iff(left=a, right=b) | ir.Until(left=a, right=b):
+                ir.Iff(left=a, right=b) | ir.Until(left=a, right=b) | ir.Since(left=a, right=b):
             return (a, b)
     return ()
 

@@ -57,10 +57,11 @@ def _grammar_exprs() -> st.SearchStrategy[str]:
     def grow(e: st.SearchStrategy[str]) -> st.SearchStrategy[str]:
         interval = _seq(_tok("["), e, _tok(","), st.one_of(e, _tok("inf")), _tok("]"))
         op = st.sampled_from(["iff", "<->", "implies", "->", "or", "|", "and", "&", "U",
-                              "until", "<", "<=", ">", ">=", "==", "!=", "+", "-", "*", "/",
+                              "until", "S", "since", "<", "<=", ">", ">=", "==", "!=", "+", "-", "*", "/",
                               "^"]).flatmap(_tok)
-        prefix = st.sampled_from(["not", "!", "X", "next", "-"]).flatmap(_tok)
-        temporal = st.sampled_from(["G", "F", "always", "eventually"]).flatmap(_tok)
+        prefix = st.sampled_from(["not", "!", "X", "next", "Y", "previous", "-"]).flatmap(_tok)
+        temporal = st.sampled_from(["G", "F", "always", "eventually", "O", "once", "H",
+                                    "historically"]).flatmap(_tok)
         args = st.lists(e, max_size=3).map(",".join)
         return st.one_of(
             _seq(e, op, e),

@@ -15,7 +15,7 @@ from tbtc.ir import Span
 __all__ = [
     "BinKind", "UnKind", "TempKind", "TreeKind",
     "Number", "Name", "Call", "Bool", "Inf", "Interval", "Unary", "Binary", "Temporal",
-    "UntilNode", "TreeCall", "Node",
+    "UntilNode", "SinceNode", "TreeCall", "Node",
     "Import", "SignalStmt", "ConstStmt", "ParamStmt", "LetStmt", "TbtStmt", "Stmt",
     "Comment", "Module",
 ]
@@ -57,11 +57,14 @@ class UnKind(enum.Enum):
     NEG = "-"
     NOT = "not"
     NEXT = "X"
+    PREVIOUS = "Y"
 
 
 class TempKind(enum.Enum):
     ALWAYS = "G"
     EVENTUALLY = "F"
+    HISTORICALLY = "H"
+    ONCE = "O"
 
 
 class TreeKind(enum.Enum):
@@ -147,6 +150,16 @@ class UntilNode:
 
 
 @dataclass(frozen=True, slots=True)
+class SinceNode:
+    """``left S[a, b] right``: the past twin of :class:`UntilNode` (same precedence)."""
+
+    interval: Interval | None
+    left: "Node"
+    right: "Node"
+    span: Span | None = _span()
+
+
+@dataclass(frozen=True, slots=True)
 class TreeCall:
     """A tree constructor: ``seq(...)``, ``par[M](...)``, ``repeat[a, b](T)``, ..."""
 
@@ -156,7 +169,7 @@ class TreeCall:
     span: Span | None = _span()
 
 
-Node = Union[Number, Name, Call, Bool, Unary, Binary, Temporal, UntilNode, TreeCall]
+Node = Union[Number, Name, Call, Bool, Unary, Binary, Temporal, UntilNode, SinceNode, TreeCall]
 
 
 # ------------------------------------------------------------------ statements

@@ -27,7 +27,7 @@ __all__ = ["fast_parse", "KEYWORDS", "PUNCTUATION"]
 KEYWORDS = frozenset(
     "import signal real int bool in const param let tbt iff implies or and U until not G "
     "always F eventually X next inf true false seq fallback par parallel timeout repeat "
-    "leaf".split())
+    "leaf Y O H S previous once historically since".split())
 """Every anonymous string of the grammar that NAME would match: always a keyword."""
 
 PUNCTUATION = ("<->", "->", "<=", ">=", "==", "!=", ";", ",", ":", "[", "]", "=", "(", ")",
@@ -42,7 +42,8 @@ _TOKEN = re.compile(
 
 # spellings of one token: the parser sees the first
 _SYNONYM = {"<->": "iff", "->": "implies", "|": "or", "&": "and", "!": "not",
-            "until": "U", "always": "G", "eventually": "F", "next": "X", "parallel": "par"}
+            "until": "U", "always": "G", "eventually": "F", "next": "X", "parallel": "par",
+            "since": "S", "historically": "H", "once": "O", "previous": "Y"}
 
 _LOGIC = {"iff": (A.BinKind.IFF, 1, False), "implies": (A.BinKind.IMPLIES, 2, True),
           "or": (A.BinKind.OR, 3, False), "and": (A.BinKind.AND, 4, False)}
@@ -50,8 +51,10 @@ _ARITH = {"+": (A.BinKind.ADD, 1), "-": (A.BinKind.SUB, 1),
           "*": (A.BinKind.MUL, 2), "/": (A.BinKind.DIV, 2)}
 _COMPARE = {"<": A.BinKind.LT, "<=": A.BinKind.LE, ">": A.BinKind.GT, ">=": A.BinKind.GE,
             "==": A.BinKind.EQ, "!=": A.BinKind.NE}
-_PREFIX = {"not": A.UnKind.NOT, "X": A.UnKind.NEXT}
-_TEMPORAL = {"G": A.TempKind.ALWAYS, "F": A.TempKind.EVENTUALLY}
+_PREFIX = {"not": A.UnKind.NOT, "X": A.UnKind.NEXT, "Y": A.UnKind.PREVIOUS}
+_TEMPORAL = {"G": A.TempKind.ALWAYS, "F": A.TempKind.EVENTUALLY, "H": A.TempKind.HISTORICALLY,
+             "O": A.TempKind.ONCE}
+_BINARY_TEMPORAL = {"U": A.UntilNode, "S": A.SinceNode}
 _TREES = {"seq": A.TreeKind.SEQ, "fallback": A.TreeKind.FALLBACK}
 _STMT_NAMED = {"const": A.ConstStmt, "param": A.ParamStmt, "tbt": A.TbtStmt}
 
@@ -204,16 +207,17 @@ class _Parser:
                     left[1], right[2])
 
     def until(self) -> Parsed:
-        # unary (U [interval] unary)*, folded to the right: a U b U c = a U (b U c)
-        operands, intervals = [self.unary()], []
-        while self.peek() == "U":
+        # unary ((U|S) [interval] unary)*, folded to the right: a U b S c = a U (b S c)
+        operands, intervals, kinds = [self.unary()], [], []
+        while self.peek() in _BINARY_TEMPORAL:
+            kinds.append(_BINARY_TEMPORAL[self.peek()])
             self.i += 1
             intervals.append(self.interval() if self.peek() == "[" else None)
             operands.append(self.unary())
         right = operands.pop()
         while operands:
             left = operands.pop()
-            right = (A.UntilNode(intervals.pop(), left[0], right[0],
+            right = (kinds.pop()(intervals.pop(), left[0], right[0],
                                  self.span(left[1], right[2])), left[1], right[2])
         return right
 

@@ -139,6 +139,18 @@ class _ToAst(Transformer_NonRecursive):
     def until(self, meta, c):
         return A.UntilNode(c[1], c[0], c[2], _sp(self.file, meta))
 
+    def since(self, meta, c):
+        return A.SinceNode(c[1], c[0], c[2], _sp(self.file, meta))
+
+    def previous(self, meta, c):
+        return A.Unary(A.UnKind.PREVIOUS, c[0], _sp(self.file, meta))
+
+    def once(self, meta, c):
+        return A.Temporal(A.TempKind.ONCE, c[0], c[1], _sp(self.file, meta))
+
+    def historically(self, meta, c):
+        return A.Temporal(A.TempKind.HISTORICALLY, c[0], c[1], _sp(self.file, meta))
+
     def not_(self, meta, c):
         return A.Unary(A.UnKind.NOT, c[0], _sp(self.file, meta))
 

@@ -31,9 +31,9 @@ def _prec(node) -> int:
     match node:
         case A.Binary(op=op):
             return op.prec
-        case A.UntilNode():
+        case A.UntilNode() | A.SinceNode():
             return _P_UNTIL
-        case A.Temporal() | A.Unary(op=A.UnKind.NOT | A.UnKind.NEXT):
+        case A.Temporal() | A.Unary(op=A.UnKind.NOT | A.UnKind.NEXT | A.UnKind.PREVIOUS):
             return _P_UNARY
         case A.Unary(op=A.UnKind.NEG):
             return _P_NEG
@@ -205,6 +205,12 @@ def _(node: A.UntilNode, indent):
 
 
 @_fmt.register
+def _(node: A.SinceNode, indent):
+    return _Doc([_node(node.left, _P_UNARY, indent), " S", _interval(node.interval), " ",
+                 _node(node.right, _P_UNTIL, indent)])
+
+
+@_fmt.register
 def _(node: A.TreeCall, indent):
     params = ""
     if node.params:
@@ -361,6 +367,14 @@ def _unlabelled(node, lets, order) -> A.Node:
             return A.Temporal(A.TempKind.EVENTUALLY, _iv(lo, hi), r(a))
         case ir.Until(lo=lo, hi=hi, left=a, right=b):
             return A.UntilNode(_iv(lo, hi), r(a), r(b))
+        case ir.Previous(arg=a):
+            return A.Unary(A.UnKind.PREVIOUS, r(a))
+        case ir.Once(lo=lo, hi=hi, arg=a):
+            return A.Temporal(A.TempKind.ONCE, _iv(lo, hi), r(a))
+        case ir.Historically(lo=lo, hi=hi, arg=a):
+            return A.Temporal(A.TempKind.HISTORICALLY, _iv(lo, hi), r(a))
+        case ir.Since(lo=lo, hi=hi, left=a, right=b):
+            return A.SinceNode(_iv(lo, hi), r(a), r(b))
         case ir.Leaf(formula=f):
             return r(f)
         case ir.Sequence(children=cs):
