@@ -17,6 +17,7 @@ from typing import Callable, Sequence
 
 from tbtc import __version__  # noqa: F401
 from tbtc.api import as_trace, load
+from tbtc.api import monitor as make_monitor
 from tbtc.check import check_file, read_spec
 from tbtc.cli_help import (DESCRIPTIONS, EPILOGS, MAIN_EPILOG, MODEL_HELP, HelpFormatter,
                            positive_float, positive_int, to_flags, whole_number)
@@ -27,7 +28,6 @@ from tbtc.exit_status import TABLE, ExitStatus, status_of
 from tbtc.fileio import atomic_write, check_output
 from tbtc.milp.compile import compile_model
 from tbtc.model_syntax import parse_model
-from tbtc.online import make_monitor
 from tbtc.plot import plot_segments
 from tbtc.repair_cli import run_repair
 from tbtc.stream import read_rows

@@ -32,11 +32,12 @@ def walk(node: object) -> Iterator[object]:
             for k in kids:
                 yield from walk(k)
         case ir.Timeout(child=k) | ir.Repeat(child=k) | ir.Not(arg=k) | ir.Next(arg=k) | \
-                ir.Eventually(arg=k) | ir.Always(arg=k) | ir.Neg(arg=k):
+                ir.Eventually(arg=k) | ir.Always(arg=k) | ir.Neg(arg=k) | ir.Previous(arg=k) | \
+                ir.Once(arg=k) | ir.Historically(arg=k):
             yield from walk(k)
         case ir.And(left=a, right=b) | ir.Or(left=a, right=b) | ir.Implies(left=a, right=b) | \
                 ir.Iff(left=a, right=b) | ir.Until(left=a, right=b) | ir.Compare(left=a, right=b) | \
-                ir.BinOp(left=a, right=b):
+                ir.BinOp(left=a, right=b) | ir.Since(left=a, right=b):
             yield from walk(a)
             yield from walk(b)
         case ir.Call(args=args):
@@ -133,7 +134,8 @@ def _contains(kind: type):
 
 @pytest.mark.parametrize("kind", [*ir.FORMULA_TYPES, *ir.EXPR_TYPES])
 def test_every_formula_and_expression_node_is_drawn(kind: type) -> None:
-    assert find(formulas(SIGS), _contains(kind), settings=FOUND) is not None
+    past = kind in ir.PAST_TYPES          # drawn only when asked for (past=True)
+    assert find(formulas(SIGS, past=past), _contains(kind), settings=FOUND) is not None
 
 
 @pytest.mark.parametrize("op", list(ir.Cmp))

@@ -27,6 +27,7 @@ import numpy as np
 from tbtc import ir
 from tbtc.deep import deep_if
 from tbtc.eval.stl import Grid, Signals, grid_robustness, horizon
+from tbtc.semantics import has_past
 from tbtc.eval.windows import clamp_scan, reverse_clamp_scan, revcummax, shift, sliding
 
 __all__ = ["forward", "backward", "points"]
@@ -85,9 +86,10 @@ def _forward(phi: ir.Formula, sig: Signals, D: np.ndarray, memo: dict) -> np.nda
         case ir.Implies(left=l, right=r) if h == INF:
             return np.maximum(_product(ir.Not(l), sig, D, True, memo),
                               _product(r, sig, D, True, memo))
-        case ir.Eventually(lo=a, hi=None, arg=psi):
+        # a suffix of the segment is a trace of its own only without past operators
+        case ir.Eventually(lo=a, hi=None, arg=psi) if not has_past(psi):
             return _product(psi, sig, _delay(np.maximum.accumulate(D, axis=0), a), True, memo)
-        case ir.Always(lo=a, hi=None, arg=psi) if horizon(psi) < INF:
+        case ir.Always(lo=a, hi=None, arg=psi) if horizon(psi) < INF and not has_past(psi):
             return _always_forward(a, psi, sig, D)
     if h < INF:
         return _band_forward(phi, sig, D, min(h, sig.n))
@@ -102,9 +104,9 @@ def _backward(phi: ir.Formula, sig: Signals, W: np.ndarray, memo: dict) -> np.nd
         case ir.Implies(left=l, right=r) if h == INF:
             return np.maximum(_product(ir.Not(l), sig, W, False, memo),
                               _product(r, sig, W, False, memo))
-        case ir.Eventually(lo=a, hi=None, arg=psi):
+        case ir.Eventually(lo=a, hi=None, arg=psi) if not has_past(psi):
             return shift(revcummax(_product(psi, sig, W, False, memo)), a, -INF)
-        case ir.Always(lo=a, hi=None, arg=psi) if horizon(psi) < INF:
+        case ir.Always(lo=a, hi=None, arg=psi) if horizon(psi) < INF and not has_past(psi):
             return _always_backward(a, psi, sig, W)
     if h < INF:
         return _band_backward(phi, sig, W, min(h, sig.n))

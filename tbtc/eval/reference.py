@@ -23,6 +23,14 @@ Formulas on s (s[i:] is the suffix from i, empty when i ≥ m)::
     ρ(φ U[a,b] ψ, s) = max_{i∈[a,b]} min(ρ(ψ, s[i:]), min_{j∈[0,i−1]} ρ(φ, s[j:]))
     unbounded (b = inf): i ranges over [a, m−1] only
 
+Position-wise (§11; ρ(φ, s) = ρ(φ, s, 0), future operators read i + a … i + b, and
+positions i ≥ m follow the same rules, predicates being −∞ there)::
+
+    ρ(Y φ, s, i) = ρ(φ, s, i − 1) for i ≥ 1, −∞ at i = 0
+    ρ(O[a,b] φ, s, i) = max_{k∈[i−b, i−a], k≥0} ρ(φ, s, k)    H: the min
+    ρ(φ S[a,b] ψ, s, i) = max_{k∈[i−b, i−a], k≥0} min(ρ(ψ, s, k), min_{j∈[k+1,i]} ρ(φ, s, j))
+    unbounded (b = inf): k from 0
+
 Trees on [l, u]::
 
     ρ(leaf φ, [l,u]) = ρ(φ, σ^{[l,u]})
@@ -56,7 +64,7 @@ from tbtc.deep import deep_if
 from tbtc.errors import TraceError
 from tbtc.eval.expr import ARITH, FUNCS
 from tbtc.eval.nan import nan_error, predicates
-from tbtc.semantics import predicate
+from tbtc.semantics import formula_children, has_past, predicate
 
 __all__ = ["formula_robustness", "tree_robustness", "robustness"]
 
@@ -91,12 +99,16 @@ class _Context:
                              column=name) from None
 
     def formula(self, phi: ir.Formula, lo: int, hi: int) -> float:
-        """ρ(φ, σ^{[lo,hi]}); every empty sub-trace is the same trace."""
-        if lo > hi:
-            lo, hi = 0, -1
-        key = ("f", id(phi), lo, hi)
+        """ρ(φ, σ^{[lo,hi]}) = ρ(φ, σ^{[lo,hi]}, 0)."""
+        return self.at(phi, lo, hi, lo)
+
+    def at(self, phi: ir.Formula, base: int, hi: int, p: int) -> float:
+        """ρ(φ, σ^{[base,hi]}, p − base); every empty sub-trace is the same trace."""
+        if base > hi:
+            base, hi, p = 0, -1, p - base
+        key = ("f", id(phi), base, hi, p)
         if key not in self.memo:
-            self.memo[key] = float(_formula(phi, self, lo, hi))
+            self.memo[key] = float(_formula(phi, self, base, hi, p))
         return self.memo[key]
 
     def tree(self, tree: ir.Tree, lo: int, hi: int) -> float:
@@ -152,50 +164,53 @@ def _(node: ir.Call, ctx: _Context, k: int) -> np.float64:
 
 
 # --------------------------------------------------------------------- formulas
-# Each rule receives the sub-trace s = σ^{[lo,hi]} as absolute bounds; its length
-# is m = hi − lo + 1 and the suffix s[i:] is σ^{[lo+i, hi]}.
+# LANGUAGE.md §11 reads formulas position-wise: ρ(φ, s, i) is φ at position i of the
+# trace s = σ^{[base, hi]} (length m = hi − base + 1), and ρ(φ, s) = ρ(φ, s, 0).  Each rule
+# gets s as absolute bounds and the position as the absolute p = base + i, which may lie
+# past the end (p > hi, where predicates are −∞); past operators never look before base.
+# Without past operators ρ(φ, s, i) = ρ(φ, s[i:]), the suffix reading of §6.
 _PREDICATE: dict[ir.Cmp, Callable[[np.float64, np.float64], np.float64]] = {
     op: functools.partial(predicate, op, sub=operator.sub, absolute=np.abs, neg=operator.neg)
     for op in ir.Cmp}                     # the rule itself: tbtc.semantics.PREDICATES
 
 
 @functools.singledispatch
-def _formula(node: ir.Formula, ctx: _Context, lo: int, hi: int) -> float:
+def _formula(node: ir.Formula, ctx: _Context, base: int, hi: int, p: int) -> float:
     raise TypeError(f"not a formula node: {type(node).__name__}")
 
 
 @_formula.register
-def _(node: ir.BoolConst, ctx: _Context, lo: int, hi: int) -> float:
+def _(node: ir.BoolConst, ctx: _Context, base: int, hi: int, p: int) -> float:
     return INF if node.value else -INF
 
 
 @_formula.register
-def _(node: ir.BoolVar, ctx: _Context, lo: int, hi: int) -> float:
-    if lo > hi:
+def _(node: ir.BoolVar, ctx: _Context, base: int, hi: int, p: int) -> float:
+    if p > hi:
         return -INF
-    return float(2.0 * np.float64(ctx.column(node.name)[lo]) - 1.0)
+    return float(2.0 * np.float64(ctx.column(node.name)[p]) - 1.0)
 
 
 @_formula.register
-def _(node: ir.Compare, ctx: _Context, lo: int, hi: int) -> float:
-    if lo > hi:
+def _(node: ir.Compare, ctx: _Context, base: int, hi: int, p: int) -> float:
+    if p > hi:
         return -INF
-    return float(_PREDICATE[node.op](_expr(node.left, ctx, lo), _expr(node.right, ctx, lo)))
+    return float(_PREDICATE[node.op](_expr(node.left, ctx, p), _expr(node.right, ctx, p)))
 
 
 @_formula.register
-def _(node: ir.Not, ctx: _Context, lo: int, hi: int) -> float:
-    return -ctx.formula(node.arg, lo, hi)
+def _(node: ir.Not, ctx: _Context, base: int, hi: int, p: int) -> float:
+    return -ctx.at(node.arg, base, hi, p)
 
 
 @_formula.register
-def _(node: ir.And, ctx: _Context, lo: int, hi: int) -> float:
-    return _min([ctx.formula(node.left, lo, hi), ctx.formula(node.right, lo, hi)])
+def _(node: ir.And, ctx: _Context, base: int, hi: int, p: int) -> float:
+    return _min([ctx.at(node.left, base, hi, p), ctx.at(node.right, base, hi, p)])
 
 
 @_formula.register
-def _(node: ir.Or, ctx: _Context, lo: int, hi: int) -> float:
-    return _max([ctx.formula(node.left, lo, hi), ctx.formula(node.right, lo, hi)])
+def _(node: ir.Or, ctx: _Context, base: int, hi: int, p: int) -> float:
+    return _max([ctx.at(node.left, base, hi, p), ctx.at(node.right, base, hi, p)])
 
 
 def _implies(a: float, b: float) -> float:
@@ -204,55 +219,86 @@ def _implies(a: float, b: float) -> float:
 
 
 @_formula.register
-def _(node: ir.Implies, ctx: _Context, lo: int, hi: int) -> float:
-    return _implies(ctx.formula(node.left, lo, hi), ctx.formula(node.right, lo, hi))
+def _(node: ir.Implies, ctx: _Context, base: int, hi: int, p: int) -> float:
+    return _implies(ctx.at(node.left, base, hi, p), ctx.at(node.right, base, hi, p))
 
 
 @_formula.register
-def _(node: ir.Iff, ctx: _Context, lo: int, hi: int) -> float:
-    a, b = ctx.formula(node.left, lo, hi), ctx.formula(node.right, lo, hi)
+def _(node: ir.Iff, ctx: _Context, base: int, hi: int, p: int) -> float:
+    a, b = ctx.at(node.left, base, hi, p), ctx.at(node.right, base, hi, p)
     return _min([_implies(a, b), _implies(b, a)])
 
 
 @_formula.register
-def _(node: ir.Next, ctx: _Context, lo: int, hi: int) -> float:
-    return ctx.formula(node.arg, lo + 1, hi)
+def _(node: ir.Next, ctx: _Context, base: int, hi: int, p: int) -> float:
+    return ctx.at(node.arg, base, hi, p + 1)
 
 
-def _positions(a: int, b: int | None, m: int) -> range:
-    """The i of a temporal operator: [a, b], or [a, m−1] when unbounded.
+def _positions(node, p: int, hi: int) -> range:
+    """The positions k a future operator at p reads: [p + a, p + b], or [p + a, m − 1]
+    (absolute: up to hi) when unbounded.
 
-    Every suffix s[i:] with i ≥ m is the empty trace, so a bounded window keeps
-    only the first of them, max(a, m): the others repeat its term in a max or
-    min (for until, a later i only adds terms to the inner min, which cannot
-    raise it).
+    Without past operators in the operand every position past the end is the empty
+    suffix, so a bounded window keeps only the first of them, max(p + a, hi + 1): the
+    others repeat its term in a max or min (for until, a later k only adds terms to the
+    inner min, which cannot raise it).  With them, positions past the end differ.
     """
+    a, b = node.lo, node.hi
     if b is None:
-        return range(a, m)
-    return range(a, min(b, max(a, m)) + 1)
+        return range(p + a, hi + 1)
+    if any(has_past(c) for c in formula_children(node)):
+        return range(p + a, p + b + 1)
+    return range(p + a, min(p + b, max(p + a, hi + 1)) + 1)
 
 
 @_formula.register
-def _(node: ir.Eventually, ctx: _Context, lo: int, hi: int) -> float:
-    m = hi - lo + 1
-    return _max(ctx.formula(node.arg, lo + i, hi) for i in _positions(node.lo, node.hi, m))
+def _(node: ir.Eventually, ctx: _Context, base: int, hi: int, p: int) -> float:
+    return _max(ctx.at(node.arg, base, hi, k) for k in _positions(node, p, hi))
 
 
 @_formula.register
-def _(node: ir.Always, ctx: _Context, lo: int, hi: int) -> float:
-    m = hi - lo + 1
-    return _min(ctx.formula(node.arg, lo + i, hi) for i in _positions(node.lo, node.hi, m))
+def _(node: ir.Always, ctx: _Context, base: int, hi: int, p: int) -> float:
+    return _min(ctx.at(node.arg, base, hi, k) for k in _positions(node, p, hi))
 
 
 @_formula.register
-def _(node: ir.Until, ctx: _Context, lo: int, hi: int) -> float:
-    m = hi - lo + 1
+def _(node: ir.Until, ctx: _Context, base: int, hi: int, p: int) -> float:
+    def term(k: int) -> float:
+        left = _min(ctx.at(node.left, base, hi, j) for j in range(p, k))
+        return _min([ctx.at(node.right, base, hi, k), left])
 
-    def term(i: int) -> float:
-        left = _min(ctx.formula(node.left, lo + j, hi) for j in range(i))
-        return _min([ctx.formula(node.right, lo + i, hi), left])
+    return _max(term(k) for k in _positions(node, p, hi))
 
-    return _max(term(i) for i in _positions(node.lo, node.hi, m))
+
+def _past(node, base: int, p: int) -> range:
+    """The positions k a past operator at p reads: [p − b, p − a] with k ≥ base (the first
+    position of the trace), or [base, p − a] when unbounded."""
+    first = base if node.hi is None else max(base, p - node.hi)
+    return range(first, p - node.lo + 1)
+
+
+@_formula.register
+def _(node: ir.Previous, ctx: _Context, base: int, hi: int, p: int) -> float:
+    return ctx.at(node.arg, base, hi, p - 1) if p - 1 >= base else -INF
+
+
+@_formula.register
+def _(node: ir.Once, ctx: _Context, base: int, hi: int, p: int) -> float:
+    return _max(ctx.at(node.arg, base, hi, k) for k in _past(node, base, p))
+
+
+@_formula.register
+def _(node: ir.Historically, ctx: _Context, base: int, hi: int, p: int) -> float:
+    return _min(ctx.at(node.arg, base, hi, k) for k in _past(node, base, p))
+
+
+@_formula.register
+def _(node: ir.Since, ctx: _Context, base: int, hi: int, p: int) -> float:
+    def term(k: int) -> float:
+        left = _min(ctx.at(node.left, base, hi, j) for j in range(k + 1, p + 1))
+        return _min([ctx.at(node.right, base, hi, k), left])
+
+    return _max(term(k) for k in _past(node, base, p))
 
 
 # --------------------------------------------------------------------- trees
@@ -352,7 +398,7 @@ def _check_nan(node: ir.Formula | ir.Tree, ctx: _Context) -> None:
     atoms = predicates(node)
     for k in range(ctx.n):
         for atom in atoms:
-            if math.isnan(_formula(atom, ctx, k, ctx.n - 1)):
+            if math.isnan(_formula(atom, ctx, 0, ctx.n - 1, k)):
                 raise nan_error(atom, k)
 
 

@@ -37,13 +37,14 @@ from tbtc.deep import deep_if
 from tbtc.errors import TraceError
 from tbtc.eval.expr import atom_values
 from tbtc.eval.nan import check_vectors, predicates
+from tbtc.eval.past_windows import past_window, previous, since
 from tbtc.eval.windows import reverse_clamp_scan, shift, sliding
-from tbtc.semantics import empty_robustness, horizon
+from tbtc.semantics import empty_robustness, has_past, horizon, past_reach
 
 __all__ = [
     "Signals", "Grid", "empty_robustness", "horizon", "grid_robustness",
     "robustness_signal", "truncated_robustness", "prefix_robustness",
-    "suffix_robustness", "robustness_table",
+    "suffix_robustness", "robustness_table", "position_signal",
 ]
 
 INF = np.inf
@@ -100,8 +101,13 @@ class Signals:
         """r[i] = ρ(φ, σ[i:]) for i ∈ [0, n−1], cached."""
         vec = self._signals.get(phi)
         if vec is None:
-            vec = grid_robustness(phi, Grid.aligned(self, 0, np.array([self.n - 1])))[:, 0] \
-                if self.n else np.empty(0)
+            if not self.n:
+                vec = np.empty(0)
+            elif has_past(phi):        # every suffix is a trace of its own
+                vec = based_robustness(phi, self, np.arange(self.n),
+                                       np.full(self.n, self.n - 1))
+            else:
+                vec = grid_robustness(phi, Grid.aligned(self, 0, np.array([self.n - 1])))[:, 0]
             self._signals[phi] = vec
         return vec
 
@@ -115,9 +121,14 @@ class Grid:
     garbage that only rows before 0 can see, since operators look forward).
     """
 
-    def __init__(self, sig: Signals, pos: np.ndarray, past: np.ndarray | None) -> None:
-        self.sig, self.pos, self.past = sig, pos, past
+    def __init__(self, sig: Signals, pos: np.ndarray, past: np.ndarray | None,
+                 ends: np.ndarray, based: bool = False) -> None:
+        self.sig, self.pos, self.past, self.ends = sig, pos, past, ends
         self.shape = pos.shape
+        # rows are positions of one trace per column, which starts at row 0 and ends at least
+        # past_reach + 1 rows before the last: past operators may run, and what lies past
+        # the last row equals it (LANGUAGE.md §11)
+        self.based = based
         self.shared: frozenset[int] = frozenset()
         self.memo: dict[int, np.ndarray] = {}
 
@@ -127,13 +138,23 @@ class Grid:
         pos = np.arange(first, int(ends.max()) + 1)[:, None]
         past = pos > ends[None, :]
         pos = np.broadcast_to(pos, past.shape)
-        return cls(sig, pos, past if past.any() else None)
+        return cls(sig, pos, past if past.any() else None, ends)
 
     @classmethod
     def skewed(cls, sig: Signals, ends: np.ndarray, rows: int) -> "Grid":
         ends = np.asarray(ends, dtype=np.int64)
         pos = ends[None, :] - rows + 1 + np.arange(rows)[:, None]
-        return cls(sig, pos, None)
+        return cls(sig, pos, None, ends)
+
+    @classmethod
+    def based(cls, sig: Signals, bases: np.ndarray, ends: np.ndarray, rows: int) -> "Grid":
+        """Column c is the trace σ^{[bases[c], ends[c]]} at its positions 0 … rows − 1."""
+        pos = bases[None, :] + np.arange(rows)[:, None]
+        return cls(sig, pos, pos > ends[None, :], ends, based=True)
+
+    def fill(self, phi: ir.Formula, x: np.ndarray) -> float | np.ndarray:
+        """What φ holds past the last row: ρ(φ, ε), or in a based grid the last row."""
+        return x[-1] if self.based else empty_robustness(phi)
 
     def atom(self, phi: ir.BoolVar | ir.Compare) -> np.ndarray:
         vec = self.sig.atom(phi)
@@ -154,7 +175,12 @@ def grid_robustness(phi: ir.Formula, grid: Grid) -> np.ndarray:
     """ρ(φ, σ[p : e_c + 1]) for every grid row p and column c (see :class:`Grid`).
 
     A subformula with several parents (a macro used twice) is evaluated once per
-    call: its array is kept until the call ends (:func:`tbtc.dag.shared`)."""
+    call: its array is kept until the call ends (:func:`tbtc.dag.shared`).  A formula
+    with past operators reads each entry as a trace of its own (:func:`based_robustness`)."""
+    if has_past(phi) and not grid.based:
+        return based_robustness(phi, grid.sig, np.asarray(grid.pos).ravel(),
+                                np.broadcast_to(grid.ends, grid.shape).ravel()
+                                ).reshape(grid.shape)
     grid.shared, grid.memo = shared(phi), {}
     with np.errstate(all="ignore"):
         return deep_if(phi.depth, _sub, phi, grid)
@@ -213,7 +239,8 @@ def _(phi: ir.Iff, grid: Grid) -> np.ndarray:
 
 @_g.register
 def _(phi: ir.Next, grid: Grid) -> np.ndarray:
-    return shift(_sub(phi.arg, grid), 1, empty_robustness(phi.arg))
+    x = _sub(phi.arg, grid)
+    return shift(x, 1, grid.fill(phi.arg, x))
 
 
 @_g.register(ir.Eventually)
@@ -223,7 +250,7 @@ def _(phi, grid: Grid) -> np.ndarray:
     op = np.maximum if is_f else np.minimum
     x = _sub(phi.arg, grid)
     if phi.hi is not None:
-        return sliding(x, phi.lo, phi.hi, empty_robustness(phi.arg), op)
+        return sliding(x, phi.lo, phi.hi, grid.fill(phi.arg, x), op)
     neutral = -INF if is_f else INF          # i ranges over the trace only
     x = grid.masked(x, neutral)
     acc = np.flip(op.accumulate(np.flip(x, 0), axis=0), 0)
@@ -233,20 +260,74 @@ def _(phi, grid: Grid) -> np.ndarray:
 @_g.register
 def _(phi: ir.Until, grid: Grid) -> np.ndarray:
     left, right = _sub(phi.left, grid), _sub(phi.right, grid)
-    e_left, e_right = empty_robustness(phi.left), empty_robustness(phi.right)
-    a = phi.lo
-    R = grid.shape[0]
     if phi.hi is None:
         right = grid.masked(right, -INF)
+    return _until(left, right, phi.lo, phi.hi, grid.fill(phi.left, left),
+                  grid.fill(phi.right, right))
+
+
+def _until(left: np.ndarray, right: np.ndarray, a: int, b: int | None,
+           e_left: float | np.ndarray, e_right: float | np.ndarray) -> np.ndarray:
+    """φ U[a,b] ψ on rows, ``e_left``/``e_right`` the operands past the last row (an
+    unbounded until reads ψ only where it is not masked to −∞)."""
+    R = left.shape[0]
+    if b is None:
         inner = reverse_clamp_scan(right, left)          # φ U[0,∞) ψ
         inner = shift(inner, a, -INF)
     else:
+        w = min(b - a, R)
         a = min(a, R + 1)
-        w = min(phi.hi - phi.lo, R)
         inner = shift(_until_window(left, right, w + 1, e_left, e_right), a, e_right)
     if a == 0:
         return inner
     return np.minimum(sliding(left, 0, a - 1, e_left, np.minimum), inner)
+
+
+# --------------------------------------------------------------------- past operators
+@_g.register
+def _(phi: ir.Previous, grid: Grid) -> np.ndarray:
+    return previous(_sub(phi.arg, grid))
+
+
+@_g.register(ir.Once)
+@_g.register(ir.Historically)
+def _(phi, grid: Grid) -> np.ndarray:
+    op = np.maximum if isinstance(phi, ir.Once) else np.minimum
+    return past_window(_sub(phi.arg, grid), phi.lo, phi.hi, op)
+
+
+@_g.register
+def _(phi: ir.Since, grid: Grid) -> np.ndarray:
+    return since(_sub(phi.left, grid), _sub(phi.right, grid), phi.lo, phi.hi, _until)
+
+
+def based_robustness(phi: ir.Formula, sig: Signals, bases: np.ndarray,
+                     ends: np.ndarray) -> np.ndarray:
+    """v[c] = ρ(φ, σ^{[bases[c], ends[c]]}) (ρ(φ, ε) where the segment is empty or starts
+    before 0), position-wise from each segment's own first position.
+
+    φ reads no position past its horizon H, so an end later than base + H reads as
+    base + H; each column then gets past_reach(φ) + 1 rows past its end.  O(C·(H + P))
+    for C segments, in blocks of columns.
+    """
+    bases = np.asarray(bases, dtype=np.int64)
+    ends = np.asarray(ends, dtype=np.int64)
+    out = np.full(bases.shape, float(empty_robustness(phi)))
+    live = np.nonzero((bases >= 0) & (bases <= ends))[0]
+    if not len(live):
+        return out
+    b, e = bases[live], ends[live]
+    h = horizon(phi)
+    if h != INF:
+        e = np.minimum(e, b + int(h))
+    rows = int((e - b).max()) + 2 + past_reach(phi)
+    step = max(1, _BLOCK // rows)
+    with np.errstate(all="ignore"):
+        for k in range(0, len(live), step):
+            grid = Grid.based(sig, b[k:k + step], e[k:k + step], rows)
+            grid.shared, grid.memo = shared(phi), {}
+            out[live[k:k + step]] = deep_if(phi.depth, _sub, phi, grid)[0]
+    return out
 
 
 def _until_window(left: np.ndarray, right: np.ndarray, length: int,
@@ -308,6 +389,8 @@ def truncated_robustness(phi: ir.Formula, columns: Mapping[str, np.ndarray] | Si
     sig = _signals(phi, columns, length)
     if lower > upper:
         return float(empty_robustness(phi))
+    if has_past(phi):
+        return float(based_robustness(phi, sig, np.array([lower]), np.array([upper]))[0])
     if upper == sig.n - 1:      # the whole suffix: the (cached) robustness signal, O(1) per call
         return float(sig.signal(phi)[lower])
     return float(grid_robustness(phi, Grid.aligned(sig, lower, np.array([upper])))[0, 0])
@@ -355,3 +438,22 @@ def robustness_table(phi: ir.Formula, columns: Mapping[str, np.ndarray] | Signal
 def _blocks(start: int, stop: int, size: int):
     for b in range(start, stop, size):
         yield b, min(stop, b + size)
+
+
+def position_signal(phi: ir.Formula, columns: Mapping[str, np.ndarray] | Signals,
+                    length: int | None = None) -> np.ndarray:
+    """v[i] = ρ(φ, σ, i) for i ∈ [0, n−1]: φ at every position of the whole trace
+    (LANGUAGE.md §11), past operators looking back to position 0.  Without past operators
+    it is :func:`robustness_signal`.  O(n) per operator.
+
+    >>> p = ir.Compare(ir.Cmp.GT, ir.Var("x"), ir.Num(0.0))
+    >>> position_signal(ir.Once(0, 1, p), {"x": np.array([-1.0, 2.0, -3.0])}).tolist()
+    [-1.0, 2.0, 2.0]
+    """
+    sig = _signals(phi, columns, length)
+    if not sig.n or not has_past(phi):
+        return sig.signal(phi).copy()
+    grid = Grid.based(sig, np.array([0]), np.array([sig.n - 1]), sig.n + 1 + past_reach(phi))
+    grid.shared, grid.memo = shared(phi), {}
+    with np.errstate(all="ignore"):
+        return deep_if(phi.depth, _sub, phi, grid)[: sig.n, 0].copy()

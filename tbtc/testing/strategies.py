@@ -150,12 +150,13 @@ def _atoms(signals: Sequence[ir.SignalDecl],
 
 
 def formulas(signals: Sequence[ir.SignalDecl], max_depth: int = 3,
-             nan_prone: bool = False) -> st.SearchStrategy[ir.Formula]:
+             nan_prone: bool = False, past: bool = False) -> st.SearchStrategy[ir.Formula]:
     """STL formulas over ``signals`` of operator depth at most ``max_depth``.
 
     Atoms: comparisons (every operator), bool signals, ``true``/``false``.
     Operators: not, and, or, implies, iff, X, F and G (with and without an
-    interval), until (with and without an interval).  ``nan_prone``: see
+    interval), until (with and without an interval); with ``past=True`` also the
+    past-time Y, O and H (with and without an interval) and since.  ``nan_prone``: see
     :func:`expressions`.
     """
     atoms = _atoms(signals, nan_prone)
@@ -171,6 +172,13 @@ def formulas(signals: Sequence[ir.SignalDecl], max_depth: int = 3,
             st.builds(lambda op, iv, a: op(iv[0], iv[1], a), window, _intervals(), sub),
             st.builds(lambda iv, a, b: ir.Until(iv[0], iv[1], a, b), _intervals(), sub, sub),
         )
+        if past:
+            compound = st.one_of(
+                compound,
+                st.builds(ir.Previous, sub),
+                st.builds(lambda op, iv, a: op(iv[0], iv[1], a),
+                          st.sampled_from([ir.Once, ir.Historically]), _intervals(), sub),
+                st.builds(lambda iv, a, b: ir.Since(iv[0], iv[1], a, b), _intervals(), sub, sub))
         level = st.one_of(atoms, compound)
     return level
 
@@ -192,8 +200,9 @@ def _repeat(sub: st.SearchStrategy[ir.Tree]) -> st.SearchStrategy[ir.Repeat]:
 
 
 def _unlabelled_trees(signals: Sequence[ir.SignalDecl], max_depth: int,
-                      formula_depth: int, nan_prone: bool = False) -> st.SearchStrategy[ir.Tree]:
-    leaves = st.builds(ir.Leaf, formulas(signals, formula_depth, nan_prone))
+                      formula_depth: int, nan_prone: bool = False,
+                      past: bool = False) -> st.SearchStrategy[ir.Tree]:
+    leaves = st.builds(ir.Leaf, formulas(signals, formula_depth, nan_prone, past))
     level: st.SearchStrategy[ir.Tree] = leaves
     for _ in range(max_depth):
         sub = level
@@ -251,16 +260,17 @@ def _labelled(draw: st.DrawFn, trees_: st.SearchStrategy[tuple[ir.Tree, ...]],
 
 
 def trees(signals: Sequence[ir.SignalDecl], max_depth: int = 4, formula_depth: int = 2,
-          labels: bool = False, nan_prone: bool = False) -> st.SearchStrategy[ir.Tree]:
+          labels: bool = False, nan_prone: bool = False,
+          past: bool = False) -> st.SearchStrategy[ir.Tree]:
     """Behaviour trees over ``signals`` of tree depth at most ``max_depth``.
 
     Leaves hold :func:`formulas` of depth ``formula_depth``.  Operators:
     seq (2–3 children), fallback (1–3), par[M] (1 ≤ M ≤ n ≤ 3), timeout[t]
     (t ∈ 1..4) and repeat[a, b] (a ∈ 0..2, b ∈ a..a+2 or inf).  With
     ``labels=True`` some nodes are labelled ``n0``, ``n1``, ... (unique);
-    ``nan_prone``: see :func:`expressions`.
+    ``nan_prone``: see :func:`expressions`; ``past``: see :func:`formulas`.
     """
-    plain = _unlabelled_trees(signals, max_depth, formula_depth, nan_prone)
+    plain = _unlabelled_trees(signals, max_depth, formula_depth, nan_prone, past)
     if not labels:
         return plain
     return _labelled(plain.map(lambda t: (t,))).map(lambda ts: ts[0])

@@ -1,0 +1,136 @@
+"""Past-time operators (LANGUAGE.md §11): every backend against the reference evaluator.
+
+The reference reads formulas position-wise (ρ(φ, s, i)); the laws below check the fast
+offline evaluator (tbtc.eval.stl, tbtc.eval.tree) on random formulas and trees that mix
+past and future operators, including positions past the end and leaves whose past
+operators look back only within their segment.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given, settings, strategies as st
+
+from budget import examples
+from tbtc import ir
+from tbtc.check import check_text
+from tbtc.eval import reference as ref
+from tbtc.eval import stl
+from tbtc.eval.offline import robustness as fast_robustness
+from tbtc.eval.reference import tree_robustness as ref_tree
+from tbtc.syntax.printer import print_spec
+from tbtc.testing import formulas, signals, traces, trees
+
+INF = math.inf
+X = ir.Var("x")
+P = ir.Compare(ir.Cmp.GT, X, ir.Num(0.0))          # x > 0
+Q = ir.Compare(ir.Cmp.GT, X, ir.Num(-3.0))         # x > -3
+COLS = {"x": np.array([1.0, -2.0, 3.0, -4.0, 5.0])}
+
+
+def same(a: float, b: float) -> bool:
+    if math.isinf(a) or math.isinf(b):
+        return a == b
+    return abs(a - b) <= 1e-9 * max(1.0, abs(a), abs(b))
+
+
+def at(phi: ir.Formula, i: int) -> float:
+    """ρ(φ, σ, i) by the reference: G[i, i] reads exactly position i."""
+    return ref.formula_robustness(ir.Always(i, i, phi), COLS, 0, 4)
+
+
+@pytest.mark.parametrize("phi, expected", [
+    (ir.Previous(P), [-INF, 1, -2, 3, -4, 5, -INF]),
+    (ir.Once(0, 1, P), [1, 1, 3, 3, 5, 5, -INF]),
+    (ir.Once(1, 2, P), [-INF, 1, 1, 3, 3, 5, 5]),
+    (ir.Historically(0, None, P), [1, -2, -2, -4, -4, -INF, -INF]),
+    (ir.Historically(2, None, P), [INF, INF, 1, -2, -2, -4, -4]),
+    (ir.Since(0, None, Q, P), [1, 1, 3, -1, 5, -INF, -INF]),
+    (ir.Since(1, 2, Q, P), [-INF, 1, 1, -1, -1, -INF, -INF]),
+])
+def test_past_operators_read_positions_as_section_11_states(phi, expected):
+    assert [at(phi, i) for i in range(7)] == [float(v) for v in expected]
+
+
+def test_a_leaf_looks_back_only_within_its_segment():
+    leaf = ir.Leaf(ir.Once(0, None, P))
+    # on [1, 4] position 0 is sample 1 (x = -2): no earlier sample is seen
+    assert ref_tree(leaf, COLS, 1, 4) == -2.0
+    assert stl.truncated_robustness(leaf.formula, COLS, 1, 4) == -2.0
+    # fallback starts its child anywhere: from 1 the leaf is -2, from 0 it is 1
+    assert fast_robustness(ir.Fallback((leaf,)), COLS) == ref_tree(ir.Fallback((leaf,)), COLS,
+                                                                   0, 4) == 5.0
+
+
+def test_once_is_the_dual_of_historically_under_negation():
+    from tbtc.passes import nnf
+    phi = ir.Not(ir.Once(1, 3, P))
+    assert nnf(phi) == ir.Historically(1, 3, ir.Not(P))
+    assert [at(phi, i) for i in range(7)] == [at(nnf(phi), i) for i in range(7)]
+
+
+_past_cases = signals().flatmap(
+    lambda s: st.tuples(formulas(s, 4, past=True), traces(s, 1, 10)))
+
+
+@settings(max_examples=examples(1000, 150), deadline=None)
+@given(_past_cases)
+def test_position_signal_equals_reference_at_every_position(case):
+    phi, cols = case
+    n = len(next(iter(cols.values())))
+    got = stl.position_signal(phi, cols, n)
+    want = [ref.formula_robustness(ir.Always(i, i, phi), cols, 0, n - 1) for i in range(n)]
+    assert all(same(g, w) for g, w in zip(got, want)), (got, want)
+
+
+@settings(max_examples=examples(1000, 150), deadline=None)
+@given(_past_cases, st.data())
+def test_truncated_and_suffix_families_equal_reference_with_past_operators(case, data):
+    phi, cols = case
+    n = len(next(iter(cols.values())))
+    lo = data.draw(st.integers(0, n - 1))
+    hi = data.draw(st.integers(lo - 1, n - 1))
+    assert same(stl.truncated_robustness(phi, cols, lo, hi, n),
+                ref.formula_robustness(phi, cols, lo, hi))
+    got = stl.suffix_robustness(phi, cols, hi, n) if hi >= 0 else []
+    for l, v in enumerate(got):
+        assert same(v, ref.formula_robustness(phi, cols, l, hi))
+    sig = stl.robustness_signal(phi, cols, n)
+    for l in range(n):
+        assert same(sig[l], ref.formula_robustness(phi, cols, l, n - 1))
+
+
+_tree_cases = signals().flatmap(
+    lambda s: st.tuples(trees(s, 3, 2, past=True), traces(s, 1, 8)))
+
+
+@settings(max_examples=examples(600, 100), deadline=None)
+@given(_tree_cases)
+def test_fast_tree_equals_reference_on_trees_with_past_leaves(case):
+    tree, cols = case
+    n = len(next(iter(cols.values())))
+    assert same(fast_robustness(tree, cols, n), ref_tree(tree, cols, 0, n - 1))
+
+
+@pytest.mark.parametrize("text", [
+    "G (x > 1 -> O[0, 5] x > 0.5)",
+    "H[1, inf] x > 0 and Y Y x > 2",
+    "x > 0 S[0, 3] x > 1 U x > 2 S x < 1",
+    "historically once previous x > 0 since[2, 4] x < 1",
+])
+def test_past_formulas_print_back_to_the_same_spec(text):
+    spec = check_text(f"signal x : real\ntbt main = {text}")
+    assert check_text(print_spec(spec)) == spec
+
+
+def test_the_online_monitor_refuses_past_operators_with_a_message_naming_them():
+    import tbtc
+    from tbtc.errors import UsageError
+    spec = tbtc.loads("signal x : real\nlet ok = x > 0\ntbt main = seq(ok, G (ok -> O[0, 3] x > 1))")
+    with pytest.raises(UsageError, match="past-time operators are not yet supported by the "
+                                         "online monitor") as err:
+        spec.monitor()
+    assert (err.value.span.line, err.value.span.column) == (3, 29)
+    assert tbtc.loads("signal x : real\ntbt main = F x > 0").monitor().update({"x": 1.0}) == 1.0
