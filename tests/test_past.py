@@ -16,12 +16,13 @@ from hypothesis import given, settings, strategies as st
 from budget import examples
 from tbtc import ir
 from tbtc.check import check_text
+from tbtc.codegen import generate_json, generate_python, spec_from_json
 from tbtc.eval import reference as ref
 from tbtc.eval import stl
 from tbtc.eval.offline import robustness as fast_robustness
 from tbtc.eval.reference import tree_robustness as ref_tree
 from tbtc.syntax.printer import print_spec
-from tbtc.testing import formulas, signals, traces, trees
+from tbtc.testing import formulas, signals, spec_and_trace, traces, trees
 
 INF = math.inf
 X = ir.Var("x")
@@ -134,3 +135,31 @@ def test_the_online_monitor_refuses_past_operators_with_a_message_naming_them():
         spec.monitor()
     assert (err.value.span.line, err.value.span.column) == (3, 29)
     assert tbtc.loads("signal x : real\ntbt main = F x > 0").monitor().update({"x": 1.0}) == 1.0
+
+
+# --------------------------------------------------------------------- generated code
+def _module(source: str) -> dict:
+    ns: dict = {"__name__": "generated"}
+    exec(compile(source, "<generated>", "exec"), ns)
+    return ns
+
+
+@settings(max_examples=examples(300, 40), deadline=None)
+@given(spec_and_trace(max_depth=3, max_len=8, past=True))
+def test_generated_robustness_and_monitor_equal_reference_with_past_operators(case):
+    spec, columns = case
+    ns = _module(generate_python(spec))
+    tree = spec.tree("main")
+    n = len(next(iter(columns.values())))
+    assert same(ns["robustness"](columns), ref_tree(tree, columns, 0, n - 1))
+    mon = ns["Monitor"]()
+    for k in range(n):
+        got = mon.update({name: col[k] for name, col in columns.items()})
+        assert same(got, ref_tree(tree, {c: v[: k + 1] for c, v in columns.items()}, 0, k))
+
+
+@settings(max_examples=examples(100, 20), deadline=None)
+@given(spec_and_trace(max_trees=2, labels=True, past=True))
+def test_json_ir_round_trips_past_operators(case):
+    spec, _ = case
+    assert spec_from_json(generate_json(spec)) == spec

@@ -17,7 +17,7 @@ import functools
 from tbtc import ir
 from tbtc.codegen._emitter import TABLE_AT, Emitter
 from tbtc.dag import children, walk
-from tbtc.semantics import predicate
+from tbtc.semantics import has_past, predicate
 
 __all__ = ["emit_formula", "interior_links", "memoized"]
 
@@ -34,7 +34,8 @@ def interior_links(root: ir.Node) -> frozenset[int]:
     for node in walk(root):
         for c in children(node):
             parents[id(c)] = parents.get(id(c), 0) + 1
-            if isinstance(c, (ir.And, ir.Or)) and type(c) is type(node):
+            # a node with past operators reads its operands position-wise (codegen._past)
+            if isinstance(c, (ir.And, ir.Or)) and type(c) is type(node) and not has_past(node):
                 same.add(id(c))
     return frozenset(i for i in same if parents[i] == 1)
 

@@ -61,7 +61,8 @@ CHILDREN: dict[type, tuple[str, ...]] = {
     ir.BoolConst: (), ir.BoolVar: (), ir.Compare: ("left", "right"), ir.Not: ("arg",),
     ir.And: ("left", "right"), ir.Or: ("left", "right"), ir.Implies: ("left", "right"),
     ir.Iff: ("left", "right"), ir.Next: ("arg",), ir.Eventually: ("arg",),
-    ir.Always: ("arg",), ir.Until: ("left", "right"), ir.Leaf: ("formula",),
+    ir.Always: ("arg",), ir.Until: ("left", "right"), ir.Previous: ("arg",), ir.Once: ("arg",),
+    ir.Historically: ("arg",), ir.Since: ("left", "right"), ir.Leaf: ("formula",),
     ir.Sequence: ("*children",), ir.Fallback: ("*children",), ir.Parallel: ("*children",),
     ir.Timeout: ("child",), ir.Repeat: ("child",),
 }

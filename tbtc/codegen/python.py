@@ -47,6 +47,7 @@ from __future__ import annotations
 from tbtc import ir
 from tbtc.codegen._emitter import Emitter, emit_expr
 from tbtc.codegen._formulas import emit_formula, interior_links
+from tbtc.codegen._past import PAST_PRELUDE, emit_past
 from tbtc.codegen._prelude import (PRELUDE, RUNTIME, deep_source, rules_source,
                                    sample_rules_source)
 from tbtc.codegen._trees import emit_tree
@@ -55,6 +56,7 @@ from tbtc.dag import walk
 from tbtc.deep import deep_if
 from tbtc.eval.nan import message_parts, nan_prone, predicates
 from tbtc.limits import refuse_code_depth, refuse_long_messages
+from tbtc.semantics import has_past
 
 __all__ = ["generate_python"]
 
@@ -74,7 +76,8 @@ def _emit(root: ir.Tree) -> tuple[Emitter, str, int | None]:
         elif isinstance(node, ir.FORMULA_TYPES):
             if id(node) not in folded and ("f", node) not in em.names \
                     and node not in em.atomic:
-                name = emit_formula(node, em, folded)
+                name = emit_past(node, em) if has_past(node) else \
+                    emit_formula(node, em, folded)
                 if name is not None:
                     em.names[("f", node)] = name
         elif node not in em.expr:
@@ -126,5 +129,5 @@ def _generate(spec: ir.Spec, name: str, root_node: ir.Tree, exports: tuple[str, 
                + f"    return [{values}]\n")
     body = "\n\n".join(em.defs)
     tables = "".join(f"{t}\n" for t in em.tables)
-    return (header + PRELUDE + "\n\n" + deep_source() + "\n\n" + sample_rules_source() +
+    return (header + PRELUDE + PAST_PRELUDE + "\n\n" + deep_source() + "\n\n" + sample_rules_source() +
             "\n\n" + consts + atom_fn + "\n\n" + body + f"\n\n{tables}ROOT = {root}\n" + RUNTIME)

@@ -279,14 +279,16 @@ def trees(signals: Sequence[ir.SignalDecl], max_depth: int = 4, formula_depth: i
 @st.composite
 def specs(draw: st.DrawFn, signals: Sequence[ir.SignalDecl] | None = None, max_depth: int = 4,
           max_trees: int = 2, labels: bool = False, formula_depth: int = 2,
-          nan_prone: bool = False) -> Spec:
+          nan_prone: bool = False, past: bool = False) -> Spec:
     """A checked :class:`tbtc.Spec` with 1..``max_trees`` trees, the first called ``main``.
 
     ``signals`` defaults to a draw from :func:`signals`.  Labels, when asked for,
-    are unique within the spec; ``nan_prone``: see :func:`expressions`.
+    are unique within the spec; ``nan_prone``: see :func:`expressions`; ``past``: see
+    :func:`formulas`.
     """
     decls = tuple(signals) if signals is not None else draw(_signal_decls())
-    plain = st.lists(_unlabelled_trees(decls, max_depth, formula_depth, nan_prone), min_size=1,
+    plain = st.lists(_unlabelled_trees(decls, max_depth, formula_depth, nan_prone, past),
+                     min_size=1,
                      max_size=max_trees).map(tuple)
     tree_list = draw(_labelled(plain) if labels else plain)
     names = ["main"] + [f"t{k}" for k in range(1, len(tree_list))]
@@ -326,10 +328,10 @@ def traces(draw: st.DrawFn, signals: Sequence[ir.SignalDecl], min_len: int = 1,
 @st.composite
 def spec_and_trace(draw: st.DrawFn, max_depth: int = 4, min_len: int = 0, max_len: int = 12,
                    max_trees: int = 1, labels: bool = False, nan_prone: bool = False,
-                   ) -> tuple[ir.Spec, dict[str, np.ndarray]]:
+                   past: bool = False) -> tuple[ir.Spec, dict[str, np.ndarray]]:
     """``(spec, columns)``: a drawn spec and a trace of its signals, ``min_len..max_len`` long
-    (``nan_prone``: see :func:`expressions`)."""
+    (``nan_prone``: see :func:`expressions`; ``past``: see :func:`formulas`)."""
     decls = draw(_signal_decls())
     spec = draw(specs(decls, max_depth=max_depth, max_trees=max_trees, labels=labels,
-                      nan_prone=nan_prone))
+                      nan_prone=nan_prone, past=past))
     return spec, draw(traces(decls, min_len=min_len, max_len=max_len))
