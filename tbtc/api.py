@@ -25,8 +25,8 @@ from tbtc.online import make_monitor
 from tbtc.semantics import formula_children, has_past, tree_children
 from tbtc.trace import Trace, load_trace, validate
 
-__all__ = ["Spec", "as_spec", "load", "loads", "as_trace", "robustness", "evaluate", "monitor",
-           "repair"]
+__all__ = ["Spec", "as_spec", "load", "loads", "as_trace", "robustness", "robustness_signal",
+           "evaluate", "monitor", "repair"]
 
 TraceLike = Any  # a Mapping name -> 1-D array, a tbtc.Trace, or a path
 
@@ -49,6 +49,10 @@ class Spec(ir.Spec):
     def robustness(self, trace: TraceLike, tree: str | None = None) -> float:
         """ρ of the tree on the whole trace [0, n-1] (LANGUAGE.md §6)."""
         return robustness(self, trace, tree)
+
+    def robustness_signal(self, trace: TraceLike, tree: str | None = None):
+        """ρ at every position i: the tree on the suffix [i, n-1] (LANGUAGE.md §11)."""
+        return robustness_signal(self, trace, tree)
 
     def evaluate(self, trace: TraceLike, tree: str | None = None, segments: bool = True):
         """Robustness, satisfaction and (optionally) the witness segmentation."""
@@ -104,6 +108,19 @@ def robustness(spec: ir.Spec, trace: TraceLike, tree: str | None = None) -> floa
     """ρ of the chosen tree on the whole trace [0, n-1] (LANGUAGE.md §6)."""
     t = as_trace(spec, trace)
     return float(offline.robustness(spec.tree(tree), t, t.length))
+
+
+def robustness_signal(spec: ir.Spec, trace: TraceLike, tree: str | None = None):
+    """The robustness signal (LANGUAGE.md §11): a float array whose entry i is the tree's
+    value on the suffix [i, n-1], or for a tree that is one formula leaf ρ(φ, σ, i).
+
+    >>> import tbtc
+    >>> spec = tbtc.loads("signal x : real\\ntbt main = x > 0 and O[0, 1] x > 2")
+    >>> spec.robustness_signal({"x": [3.0, 1.0, -1.0]}).tolist()
+    [1.0, 1.0, -1.0]
+    """
+    t = as_trace(spec, trace)
+    return offline.robustness_signal(spec.tree(tree), t, t.length)
 
 
 def evaluate(spec: ir.Spec, trace: TraceLike, tree: str | None = None, segments: bool = True,

@@ -23,7 +23,7 @@ from tbtc.cli_help import (DESCRIPTIONS, EPILOGS, MAIN_EPILOG, MODEL_HELP, HelpF
                            positive_float, positive_int, to_flags, whole_number)
 from tbtc.codegen import generate_gym, generate_json, generate_python
 from tbtc.errors import TbtError, TraceError, UsageError
-from tbtc.eval.offline import evaluate
+from tbtc.eval.offline import evaluate, robustness_signal
 from tbtc.exit_status import TABLE, ExitStatus, status_of
 from tbtc.fileio import atomic_write, check_output
 from tbtc.milp.compile import compile_model
@@ -162,12 +162,21 @@ def cmd_eval(args) -> int:
     want_segments = args.segments or args.json or args.plot is not None
     res = evaluate(tree, trace, trace.length, segments=want_segments,
                    alternatives=args.alternatives)
+    signal = robustness_signal(tree, trace, trace.length) \
+        if args.signal or args.plot is not None else None
     if args.plot is not None:
-        plot_segments(spec, trace, res, args.plot, title=f"{Path(args.spec).name}: {tree_name}")
+        plot_segments(spec, trace, res, args.plot, title=f"{Path(args.spec).name}: {tree_name}",
+                      signal=signal)
+    if args.signal and not args.json:
+        print("i,rho")
+        print("\n".join(f"{i},{float(v)!r}" for i, v in enumerate(signal)))
+        return _verdict_status(args, res.robustness)
     if args.json:
         obj = {"tree": tree_name, "length": trace.length, "robustness": _num(res.robustness),
                "satisfied": bool(res.robustness > 0),
                "segments": [_segment_json(s) for s in res.segments]}
+        if args.signal:
+            obj["signal"] = [_num(float(v)) for v in signal]
         if args.alternatives:
             obj["alternatives"] = [[_segment_json(s) for s in alt] for alt in res.alternatives]
         print(json.dumps(obj, allow_nan=False))   # NaN is not JSON; the NaN rule keeps it out
@@ -324,8 +333,13 @@ def _build() -> argparse.ArgumentParser:
                    help="also the K next-best segmentations (default 0)")
     e.add_argument("--allow-out-of-bounds", action="store_true",
                    help="accept values outside the declared signal bounds")
+    e.add_argument("--signal", action="store_true",
+                   help="write the robustness signal instead: rows `i,rho`, rho the tree's "
+                        "value on the suffix [i, n-1] (a formula: its value at position i); "
+                        "with --json, as the list \"signal\"")
     e.add_argument("--plot", metavar="PNG",
-                   help="write a plot of the signals with the leaf segments (.png, .pdf, .svg)")
+                   help="write a plot of the signals with the leaf segments and, below, the "
+                        "robustness signal with its violated stretches (.png, .pdf, .svg)")
     e.add_argument("--check", action="store_true",
                    help="exit 3 when the tree is violated (robustness <= 0)")
     _search_path(e)

@@ -2,7 +2,9 @@
 
 :func:`plot_segments`: the top lane shows every leaf's witness segment as a bar
 (green where the leaf's value there is positive, red otherwise), labelled with
-the leaf's name; below, one axis per signal with the same segments shaded.
+the leaf's name; below, one axis per signal with the same segments shaded; at the
+bottom, when given, the robustness signal (LANGUAGE.md §11) with its violated
+stretches (ρ ≤ 0) shaded red on every axis.
 :func:`plot_heatmap` draws Φ_prox and Φ_safe of a :class:`tbtc.rl.Potential`
 (anything with ``pose``, ``poses``, ``eps``, ``prox``, ``safe``).  matplotlib is
 imported only here (the ``plot`` extra).
@@ -19,7 +21,7 @@ from tbtc import ir
 from tbtc.errors import UsageError
 from tbtc.fileio import atomic_path, check_output
 
-__all__ = ["plot_segments", "plot_heatmap"]
+__all__ = ["plot_segments", "plot_heatmap", "violated_stretches"]
 
 _MAX_SIGNALS = 8
 
@@ -52,17 +54,31 @@ def _save(fig, out: Path, dpi: int) -> None:
         plt.close(fig)
 
 
-def plot_segments(spec: ir.Spec, trace, result, path: str | os.PathLike, title: str = "") -> Path:
-    """Write a PNG (or any format matplotlib knows from the suffix) and return its path."""
+def violated_stretches(signal: np.ndarray) -> list[tuple[int, int]]:
+    """The maximal runs [first, last] of positions where ρ ≤ 0.
+
+    >>> violated_stretches(np.array([1.0, -1.0, 0.0, 2.0, -3.0]))
+    [(1, 2), (4, 4)]
+    """
+    bad = np.concatenate([[False], np.asarray(signal) <= 0, [False]])
+    edges = np.flatnonzero(bad[1:] != bad[:-1])
+    return [(int(a), int(b) - 1) for a, b in zip(edges[::2], edges[1::2])]
+
+
+def plot_segments(spec: ir.Spec, trace, result, path: str | os.PathLike, title: str = "",
+                  signal: np.ndarray | None = None) -> Path:
+    """Write a PNG (or any format matplotlib knows from the suffix) and return its path;
+    ``signal`` (the robustness signal) adds an axis below the signals."""
     plt = _pyplot()
     out = check_output(path)
     names = [s.name for s in spec.signals][:_MAX_SIGNALS]
     leaves = _leaves(result.segments)
     t = np.arange(trace.length)
-    fig, axes = plt.subplots(len(names) + 1, 1, sharex=True, squeeze=False,
-                             figsize=(10, 1.2 + 1.6 * (len(names) + 1)),
+    extra = 0 if signal is None else 1
+    fig, axes = plt.subplots(len(names) + 1 + extra, 1, sharex=True, squeeze=False,
+                             figsize=(10, 1.2 + 1.6 * (len(names) + 1 + extra)),
                              gridspec_kw={"height_ratios": [max(1, len(leaves)) * 0.35 + 0.6]
-                                          + [1.6] * len(names)})
+                                          + [1.6] * (len(names) + extra)})
     lane = axes[0, 0]
     for row, seg in enumerate(leaves):
         color = "#2e7d32" if seg.robustness > 0 else "#c62828"
@@ -83,10 +99,29 @@ def plot_segments(spec: ir.Spec, trace, result, path: str | os.PathLike, title: 
                        alpha=0.12, lw=0)
         ax.set_ylabel(name)
         ax.grid(alpha=0.3)
+    if signal is not None:
+        _signal_axis(axes[-1, 0], t, np.asarray(signal, dtype=float), axes[:, 0])
     axes[-1, 0].set_xlabel("sample")
     fig.tight_layout()
     _save(fig, out, 110)
     return out
+
+
+def _signal_axis(ax, t: np.ndarray, signal: np.ndarray, every) -> None:
+    """ρ over time (±∞ drawn at the finite range's edge), violated stretches in red."""
+    finite = signal[np.isfinite(signal)]
+    top = float(np.abs(finite).max()) if len(finite) else 1.0
+    top = top or 1.0
+    shown = np.clip(signal, -1.05 * top, 1.05 * top)
+    # sample i's value spans [i − ½, i + ½], as the shaded stretches do
+    ax.plot(t, shown, drawstyle="steps-mid" if len(t) < 200 else "default", color="black",
+            lw=1.2)
+    ax.axhline(0.0, color="gray", lw=0.8)
+    for first, last in violated_stretches(signal):
+        for a in every:
+            a.axvspan(first - 0.5, last + 0.5, color="#c62828", alpha=0.15, lw=0)
+    ax.set_ylabel("ρ(suffix)")
+    ax.grid(alpha=0.3)
 
 
 def _raster(potential: Any, grid: tuple[int, int] | None,

@@ -54,9 +54,10 @@ from tbtc import ir
 from tbtc.deep import deep_if
 from tbtc.errors import TraceError
 from tbtc.eval.segments import OPERATOR_NAMES, Segment, Walk, choice_node, choices
-from tbtc.eval.stl import Signals, empty_robustness, truncated_robustness
+from tbtc.eval.stl import Signals, empty_robustness, position_signal, truncated_robustness
+from tbtc.eval.tree import backward, unit
 
-__all__ = ["Evaluation", "Segment", "evaluate", "robustness"]
+__all__ = ["Evaluation", "Segment", "evaluate", "robustness", "robustness_signal"]
 
 
 @dataclass(frozen=True, slots=True)
@@ -150,3 +151,31 @@ def robustness(node: ir.Tree | ir.Formula, columns: Mapping[str, np.ndarray] | S
         return float(deep_if(node.depth, empty_robustness, node))
     with np.errstate(all="ignore"):
         return deep_if(node.depth, truncated_robustness, node, sig, 0, sig.n - 1)
+
+
+def robustness_signal(node: ir.Tree | ir.Formula, columns: Mapping[str, np.ndarray] | Signals,
+                      length: int | None = None) -> np.ndarray:
+    """v[i] for every position i ∈ [0, n−1] (LANGUAGE.md §11): a tree's value on the suffix
+    [i, n−1], and for a formula (or a tree that is one leaf) ρ(φ, σ, i), past operators
+    looking back to position 0.
+
+    One pass, not n evaluations: the tree's suffix family is one backward product of the
+    unit vector at the end boundary (:mod:`tbtc.eval.tree`); a formula's is
+    :func:`tbtc.eval.stl.position_signal`.
+
+    >>> p = ir.Leaf(ir.Compare(ir.Cmp.GT, ir.Var("x"), ir.Num(0.0)))
+    >>> robustness_signal(ir.Fallback((p,)), {"x": np.array([2.0, -1.0, 3.0])}).tolist()
+    [3.0, 3.0, 3.0]
+    >>> robustness_signal(p, {"x": np.array([2.0, -1.0, 3.0])}).tolist()
+    [2.0, -1.0, 3.0]
+    """
+    sig = _prepare(columns, length)
+    sig.check(node)
+    if isinstance(node, ir.Leaf):
+        node = node.formula
+    with np.errstate(all="ignore"):
+        if not isinstance(node, ir.TREE_TYPES):
+            return deep_if(node.depth, position_signal, node, sig)
+        if sig.n == 0:
+            return np.empty(0)
+        return deep_if(node.depth, backward, node, sig, unit(sig.n, sig.n))[: sig.n, 0].copy()
