@@ -35,7 +35,7 @@ from tbtc import ir
 from tbtc.dag import node_fact
 
 __all__ = ["Predicate", "PREDICATES", "predicate", "Combine", "IDENTITY", "FormulaRule",
-           "FORMULAS", "DUAL", "TREES", "has_past", "past_reach", "empty_robustness", "horizon", "formula_children",
+           "FORMULAS", "DUAL", "TREES", "has_past", "past_reach", "tree_has_past", "empty_robustness", "horizon", "formula_children",
            "tree_empty", "tree_children"]
 
 INF = math.inf
@@ -256,3 +256,11 @@ def tree_empty(node: ir.Tree) -> float:
     if rule is None:
         raise TypeError(f"not a tree node: {type(node).__name__}")
     return rule(node, tuple(tree_empty(c) for c in tree_children(node)))
+
+
+@node_fact
+def tree_has_past(node: ir.Tree) -> bool:
+    """Whether a leaf of the tree has a past-time operator (:func:`has_past`)."""
+    if isinstance(node, ir.Leaf):
+        return has_past(node.formula)
+    return any(tree_has_past(c) for c in tree_children(node))

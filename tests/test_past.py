@@ -21,6 +21,8 @@ from tbtc.eval import reference as ref
 from tbtc.eval import stl
 from tbtc.eval.offline import robustness as fast_robustness
 from tbtc.eval.reference import tree_robustness as ref_tree
+from tbtc.milp.encode import encode, solve_exact
+from tbtc.milp.model import Status
 from tbtc.syntax.printer import print_spec
 from tbtc.testing import formulas, signals, spec_and_trace, traces, trees
 
@@ -163,3 +165,40 @@ def test_generated_robustness_and_monitor_equal_reference_with_past_operators(ca
 def test_json_ir_round_trips_past_operators(case):
     spec, _ = case
     assert spec_from_json(generate_json(spec)) == spec
+
+
+# --------------------------------------------------------------------- MILP
+_MILP_SIGNALS = signals(max_real=2, max_int=1, max_bool=1)
+_MILP_CASES = _MILP_SIGNALS.flatmap(lambda s: st.tuples(
+    st.just(s), st.one_of(trees(s, max_depth=2, formula_depth=2, past=True),
+                          formulas(s, max_depth=3, past=True)),
+    traces(s, min_len=1, max_len=5)))
+
+
+@settings(max_examples=examples(300, 40), deadline=None)
+@given(_MILP_CASES)
+def test_milp_robustness_mode_equals_reference_with_past_operators(case):
+    sigs, node, cols = case
+    n = len(next(iter(cols.values())))
+    want = (ref_tree(node, cols, 0, n - 1) if isinstance(node, ir.TREE_TYPES)
+            else ref.formula_robustness(node, cols, 0, n - 1))
+    enc = encode(node, sigs, n, maximize=True)
+    for name, idx in enc.states.items():
+        enc.model.fix(idx, cols[name])
+    sol = solve_exact(enc.model)
+    assert sol.status in (Status.OPTIMAL, Status.INFEASIBLE)
+    got = enc.value(sol.x)
+    if math.isinf(want) or math.isinf(got):
+        assert got == want
+    else:
+        assert got == pytest.approx(want, abs=1e-6)
+
+
+def test_repair_makes_a_past_property_hold():
+    import tbtc
+    spec = tbtc.loads("signal x, y : real in [0, 1]\n"
+                      "tbt main = G (x > 0.5 -> O[0, 2] y > 0.5)")
+    trace = {"x": [0.0, 0.0, 0.0, 1.0, 0.0], "y": [1.0, 0.0, 0.0, 0.0, 0.0]}
+    assert spec.robustness(trace) < 0
+    res = spec.repair(trace, margin=0.25)
+    assert spec.robustness(res.trace) >= 0.25 - 1e-6

@@ -44,7 +44,7 @@ from tbtc.semantics import empty_robustness, has_past, horizon, past_reach
 __all__ = [
     "Signals", "Grid", "empty_robustness", "horizon", "grid_robustness",
     "robustness_signal", "truncated_robustness", "prefix_robustness",
-    "suffix_robustness", "robustness_table", "position_signal",
+    "suffix_robustness", "robustness_table", "position_signal", "position_robustness",
 ]
 
 INF = np.inf
@@ -457,3 +457,20 @@ def position_signal(phi: ir.Formula, columns: Mapping[str, np.ndarray] | Signals
     grid.shared, grid.memo = shared(phi), {}
     with np.errstate(all="ignore"):
         return deep_if(phi.depth, _sub, phi, grid)[: sig.n, 0].copy()
+
+
+def position_robustness(phi: ir.Formula, columns: Mapping[str, np.ndarray] | Signals,
+                        base: int, upper: int, position: int,
+                        length: int | None = None) -> float:
+    """ρ(φ, σ^{[base, upper]}, position − base): φ at one position (≥ base, possibly past
+    upper) of the trace σ_base … σ_upper (LANGUAGE.md §11)."""
+    sig = _signals(phi, columns, length)
+    if not has_past(phi):
+        return truncated_robustness(phi, sig, position, upper)
+    if base > upper:
+        base, upper, position = 0, -1, position - base
+    rows = max(position - base + 1, upper - base + 2 + past_reach(phi))
+    grid = Grid.based(sig, np.array([base]), np.array([upper]), rows)
+    grid.shared, grid.memo = shared(phi), {}
+    with np.errstate(all="ignore"):
+        return float(deep_if(phi.depth, _sub, phi, grid)[position - base, 0])

@@ -38,7 +38,7 @@ from tbtc.milp.automaton import TooLarge, TreeAutomaton, atoms_of
 from tbtc.milp.encode_stl import atom_rho
 from tbtc.milp.finite import propositional_values
 from tbtc.passes import signals_of
-from tbtc.semantics import tree_children
+from tbtc.semantics import tree_children, tree_has_past
 
 __all__ = ["separable_bound", "unsatisfiable_part", "describe_node", "Bound", "MAX_ATOMS",
            "MAX_TERMS"]
@@ -225,7 +225,7 @@ def separable_bound(tree: ir.Tree, decls: Mapping[str, ir.SignalDecl],
     docstring; None when the tree has too many atoms or states, or time ran out."""
     t0 = time.perf_counter()
     n = len(next(iter(columns.values()))) if columns else 0
-    if n == 0:
+    if n == 0 or tree_has_past(tree):     # the automaton reads the future only
         return None
     atoms = atoms_of(tree)
     if len(atoms) > MAX_ATOMS:

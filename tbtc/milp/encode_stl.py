@@ -43,8 +43,9 @@ from tbtc import ir
 from tbtc.eval.expr import eval_expr
 from tbtc.eval.stl import truncated_robustness
 from tbtc.milp.encode_expr import Builder, Lin, Sense
+from tbtc.milp.encode_past import past_term
 from tbtc.passes import negate, nnf, signals_of
-from tbtc.semantics import horizon, predicate
+from tbtc.semantics import has_past, horizon, predicate
 
 __all__ = ["Encoder", "atom_rho", "operands", "FLAT_OR"]
 
@@ -231,6 +232,8 @@ class Encoder(Builder):
 
     def term(self, phi: ir.Formula, p: int, e: int) -> Lin | float:
         """L(φ, p, e) ≤ ρ(φ, σ^{[p, e]}), attainable; ±∞ when static."""
+        if has_past(phi):          # at the first position of σ^{[p, e]} (encode_past)
+            return self.term_at(phi, p, e, p)
         if p > e:
             p, e = 0, -1
         elif p + self.horizon_of(phi) <= e:
@@ -239,6 +242,20 @@ class Encoder(Builder):
         if key not in self._memo:
             self._keep.append(phi)
             self._memo[key] = _term(phi, self, p, e)
+        return self._memo[key]
+
+    def term_at(self, phi: ir.Formula, base: int, e: int, q: int) -> Lin | float:
+        """L(φ, base, e, q) ≤ ρ(φ, σ^{[base, e]}, q − base), attainable (LANGUAGE.md §11)."""
+        if not has_past(phi):
+            return self.term(phi, q, e)
+        if base > e:
+            base, e, q = 0, -1, q - base
+        elif q + self.horizon_of(phi) <= e:
+            e = self.n - 1
+        key = (id(phi), base, e, q)          # four fields: apart from the suffix terms'
+        if key not in self._memo:
+            self._keep.append(phi)
+            self._memo[key] = past_term(phi, self, base, e, q)
         return self._memo[key]
 
     def formula_max(self, options: Sequence[Sequence[tuple[ir.Formula, int, int]]],

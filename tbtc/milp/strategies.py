@@ -32,6 +32,7 @@ from tbtc.milp.paths import PathSolver
 from tbtc.milp.problem import CUSHION, Declined, Outcome, RepairProblem, Status, constrain
 from tbtc.milp.solvers import capabilities
 from tbtc.milp.witness import Infeasible, witness_atoms
+from tbtc.semantics import tree_has_past
 
 __all__ = ["FiniteState", "WitnessLandmark", "Landmarks", "ExactMILP", "full_encoding",
            "solver_stats"]
@@ -54,7 +55,8 @@ class FiniteState:
 
     @staticmethod
     def accepts(p: RepairProblem) -> bool:
-        return p.finite
+        # its automaton reads the future only (LANGUAGE.md §11's past operators: the MILP)
+        return p.finite and not tree_has_past(p.node)
 
     @staticmethod
     def apply(p: RepairProblem) -> Outcome:
@@ -164,6 +166,8 @@ class WitnessLandmark:
     def accepts(p: RepairProblem) -> bool:
         if getattr(p.model, "domain", None) is not None:
             return False          # a domain decides atoms, which only the full encoding knows
+        if tree_has_past(p.node):
+            return False          # witnesses are read on suffixes, not past positions
         return not (p.metric == "l2" and not capabilities(p.solver).MIQP_CAPABLE and any(
             d.type is not ir.SigType.REAL for d in p.signals if d.name in p.governed))
 
