@@ -24,6 +24,7 @@ from tbtc.model_syntax import parse_model
 from tbtc.online import make_monitor
 from tbtc.semantics import formula_children, has_past, tree_children
 from tbtc.trace import Trace, load_trace, validate
+from tbtc.trace_data import check_period
 
 __all__ = ["Spec", "as_spec", "load", "loads", "as_trace", "robustness", "robustness_signal",
            "evaluate", "monitor", "repair"]
@@ -93,7 +94,16 @@ def loads(text: str, params: Mapping[str, float] | None = None,
 
 
 def as_trace(spec: ir.Spec, trace: TraceLike, allow_out_of_bounds: bool = False) -> Trace:
-    """A validated :class:`tbtc.trace.Trace` for the spec's signals."""
+    """A validated :class:`tbtc.trace.Trace` for the spec's signals (and, when the spec has
+    a period, its ``t``/``time`` column stepping by it: LANGUAGE.md §11)."""
+    out = _as_trace(spec, trace, allow_out_of_bounds)
+    period = dict(spec.params).get("period")
+    if period is not None:
+        check_period(out, period)
+    return out
+
+
+def _as_trace(spec: ir.Spec, trace: TraceLike, allow_out_of_bounds: bool) -> Trace:
     if isinstance(trace, (str, PathLike)):
         return load_trace(Path(trace), spec.signals, allow_out_of_bounds=allow_out_of_bounds)
     if isinstance(trace, Trace):

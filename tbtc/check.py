@@ -239,6 +239,17 @@ def _lower(prog: _Program, overrides: dict[str, float], file: str) -> ir.Spec:
                     v = float(overrides[name]) if name in overrides else elab.number(value, "a param")
                     elab.define_number(name, v)
                     params.append((name, v))
+                case A.PeriodStmt():
+                    v = float(overrides["period"]) if "period" in overrides else \
+                        elab.number(stmt.value, "the period") * _PERIOD_UNITS.get(stmt.unit, 0.0)
+                    if stmt.unit not in _PERIOD_UNITS:
+                        raise Fail(Diagnostic(f"unknown time unit `{stmt.unit}`", stmt.span,
+                                              "write `period = 0.1 s` or `period = 100 ms`"))
+                    if not v > 0:
+                        raise Fail(Diagnostic(f"the period must be positive, not {v:g} s",
+                                              stmt.value.span))
+                    elab.period = v
+                    params.append(("period", v))
                 case A.SignalStmt():
                     signals.extend(_signals(stmt, elab))
                 case A.LetStmt(formals=None):
@@ -268,7 +279,13 @@ def _defined_names(stmt: A.Stmt) -> list[tuple[str, ir.Span | None]]:
             return list(zip(names, spans or [stmt.span] * len(names)))
         case A.ConstStmt() | A.ParamStmt() | A.LetStmt() | A.TbtStmt():
             return [(stmt.name, stmt.name_span)]
+        case A.PeriodStmt():
+            return [("period", stmt.span)]
     return []
+
+
+_PERIOD_UNITS = {None: 1.0, "s": 1.0, "ms": 1e-3}
+"""Seconds per unit of the period (no unit: seconds, as ``-D period=...`` gives it)."""
 
 
 def _check_overrides(symbols: dict[str, Symbol], overrides: dict[str, float]) -> None:
@@ -280,7 +297,7 @@ def _check_overrides(symbols: dict[str, Symbol], overrides: dict[str, float]) ->
             listing = f"the spec's params are: {', '.join(known)}" if known else \
                 "the spec declares no params"
             raise UsageError(f"unknown param `{name}` in an override; {listing}", None, hint)
-        if not isinstance(sym.stmt, A.ParamStmt):
+        if not isinstance(sym.stmt, (A.ParamStmt, A.PeriodStmt)):
             raise UsageError(f"`{name}` is not a param and cannot be overridden", sym.span,
                              "declare it with `param` to make it overridable")
         if not isinstance(value, (int, float)) or not math.isfinite(float(value)):

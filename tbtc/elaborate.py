@@ -23,6 +23,10 @@ _KEYWORD_OPS = ("always", "eventually", "until", "next", "not", "and", "or", "im
                 "seq", "fallback", "par", "parallel", "timeout", "repeat", "leaf", "true", "false")
 
 
+_UNITS = {"s": 1.0, "ms": 1e-3}
+"""Seconds per unit of a duration (LANGUAGE.md §11)."""
+
+
 class Elaborator:
     """Resolves names against the module's symbols and builds IR values."""
 
@@ -39,6 +43,7 @@ class Elaborator:
         self.tree_refs: dict[str, ir.Tree] = {}
         self.canonical: dict[Value, Value] = {}
         self.failed: set[str] = set()
+        self.period: float | None = None        # seconds, from `period = ...` (§11)
         self.steps = 0
         self.over_budget = False
 
@@ -83,7 +88,13 @@ class Elaborator:
             raise Fail(Diagnostic(f"{what} evaluates to {c}, not a finite number", node.span))
         return c
 
-    def whole(self, node: A.Node, what: str, least: int = 0) -> int:
+    def whole(self, node: A.Node | A.Timed, what: str, least: int = 0,
+              timed: bool = True) -> int:
+        if isinstance(node, A.Timed):
+            if not timed:
+                raise Fail(Diagnostic(f"{what} counts repetitions, not time", node.span,
+                                      f"remove the unit `{node.unit}`"))
+            return self.samples(node, what, least)
         v = self.number(node, what)
         if abs(v - round(v)) > 1e-9:
             raise Fail(Diagnostic(f"{what} must be a whole number of samples, not {v:g}",
@@ -92,13 +103,35 @@ class Elaborator:
             raise Fail(Diagnostic(f"{what} must be at least {least}, not {round(v)}", node.span))
         return int(round(v))
 
-    def interval(self, iv: A.Interval | None) -> tuple[int, int | None]:
+    def samples(self, node: A.Timed, what: str, least: int = 0) -> int:
+        """A duration as a whole number of periods (LANGUAGE.md §11: never rounded)."""
+        scale = _UNITS.get(node.unit)
+        if scale is None:
+            raise Fail(Diagnostic(f"unknown time unit `{node.unit}`", node.span,
+                                  "write seconds (`s`) or milliseconds (`ms`), e.g. `2.5 s`"))
+        if self.period is None:
+            raise Fail(Diagnostic(f"{what} is a time, but the spec has no period", node.span,
+                                  "add a statement `period = 0.1 s` before it, or count "
+                                  "samples without a unit"))
+        seconds = self.number(node.value, what) * scale
+        k = seconds / self.period
+        if abs(k - round(k)) > 1e-9 * max(1.0, abs(k)):
+            raise Fail(Diagnostic(
+                f"{what} `{seconds:g} s` is {k:g} periods of {self.period:g} s, not a whole "
+                f"number", node.span, f"write a multiple of the period, e.g. "
+                f"{math.floor(k) * self.period:g} s or {math.ceil(k) * self.period:g} s"))
+        if round(k) < least:
+            raise Fail(Diagnostic(f"{what} must be at least {least} samples, not {round(k)}",
+                                  node.span))
+        return int(round(k))
+
+    def interval(self, iv: A.Interval | None, timed: bool = True) -> tuple[int, int | None]:
         if iv is None:
             return 0, None
-        lo = self.whole(iv.lo, "an interval bound")
+        lo = self.whole(iv.lo, "an interval bound", timed=timed)
         if isinstance(iv.hi, A.Inf):
             return lo, None
-        hi = self.whole(iv.hi, "an interval bound")
+        hi = self.whole(iv.hi, "an interval bound", timed=timed)
         if lo > hi:
             raise Fail(Diagnostic(f"interval [{lo}, {hi}] is reversed", iv.span,
                                   f"write [{hi}, {lo}]"))

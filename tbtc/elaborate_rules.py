@@ -176,7 +176,8 @@ def _(node: A.TreeCall, el, scope):
             t = el.whole(node.params[0], "the t of `timeout[t]`", least=1)
             return Value(Kind.TREE, ir.Timeout(t, kids[0], None, node.span))
         case A.TreeKind.REPEAT:
-            lo, hi = el.interval(A.Interval(node.params[0], node.params[1], node.span))
+            lo, hi = el.interval(A.Interval(node.params[0], node.params[1], node.span),
+                                 timed=False)
             return Value(Kind.TREE, ir.Repeat(lo, hi, kids[0], None, node.span))
     raise AssertionError(node.kind)
 

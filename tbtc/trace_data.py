@@ -13,7 +13,7 @@ from tbtc.errors import TraceError
 from tbtc.sample_rules import SampleError, column_values
 from tbtc.samples import check_columns, trace_error
 
-__all__ = ["Trace", "validate", "SUFFIXES"]
+__all__ = ["check_period", "Trace", "validate", "SUFFIXES"]
 
 SUFFIXES = (".csv", ".npz", ".json", ".jsonl", ".ndjson")
 RowOf = Callable[[int], int]
@@ -156,3 +156,33 @@ def validate(columns: Mapping[str, Any], signals: Sequence[ir.SignalDecl],
         if extra.shape == (length,):
             out[name] = extra
     return Trace(out, length, source)
+
+
+TIME_COLUMNS = ("t", "time")
+
+
+def check_period(trace: Trace, period: float) -> None:
+    """A ``t``/``time`` column must step by the spec's period (LANGUAGE.md §11, within 1e-9
+    relative), else a :class:`~tbtc.errors.TraceError` naming the first bad row.
+
+    >>> check_period(Trace.from_columns({"t": [0.0, 0.1, 0.2]}), 0.1)
+    >>> try:
+    ...     check_period(Trace.from_columns({"t": [0.0, 0.1, 0.25]}), 0.1)
+    ... except TraceError as e:
+    ...     print(e.row, e.column)
+    3 t
+    """
+    for name in TIME_COLUMNS:
+        if name not in trace:
+            continue
+        t = np.asarray(trace[name], dtype=np.float64)
+        step = np.diff(t)
+        bad = np.flatnonzero(np.abs(step - period) > 1e-9 * period)
+        if len(bad):
+            k = int(bad[0]) + 1              # the sample that arrives off the period
+            first_row = 2 if str(trace.source or "").lower().endswith(".csv") else 1
+            raise TraceError(f"{name} goes from {t[k - 1]:g} to {t[k]:g} (a step of "
+                             f"{step[k - 1]:g} s), but the spec's period is {period:g} s "
+                             f"(sample {k})", file=trace.source, row=k + first_row,
+                             column=name, hint="resample the trace at the period, or set "
+                             "it with -D period=...")

@@ -55,7 +55,9 @@ def _grammar_exprs() -> st.SearchStrategy[str]:
     leaf = st.sampled_from(["x", "y", "1", "2.5", ".5", "3e2", "1.e-2", "true", "false"]).flatmap(_tok)
 
     def grow(e: st.SearchStrategy[str]) -> st.SearchStrategy[str]:
-        interval = _seq(_tok("["), e, _tok(","), st.one_of(e, _tok("inf")), _tok("]"))
+        unit = st.sampled_from(["", "s", "ms", "x"]).flatmap(_tok)     # a duration's unit
+        interval = _seq(_tok("["), e, unit, _tok(","), st.one_of(_seq(e, unit), _tok("inf")),
+                        _tok("]"))
         op = st.sampled_from(["iff", "<->", "implies", "->", "or", "|", "and", "&", "U",
                               "until", "S", "since", "<", "<=", ">", ">=", "==", "!=", "+", "-", "*", "/",
                               "^"]).flatmap(_tok)
@@ -73,7 +75,7 @@ def _grammar_exprs() -> st.SearchStrategy[str]:
                  _tok(")")),
             _seq(st.sampled_from(["par", "parallel"]).flatmap(_tok), _tok("["), e, _tok("]"),
                  _tok("("), args, _tok(")")),
-            _seq(_tok("timeout"), _tok("["), e, _tok("]"), _tok("("), e, _tok(")")),
+            _seq(_tok("timeout"), _tok("["), e, unit, _tok("]"), _tok("("), e, _tok(")")),
             _seq(_tok("repeat"), _tok("["), e, _tok(","), st.one_of(e, _tok("inf")),
                  _tok("]"), _tok("("), e, _tok(")")),
             _seq(_tok("leaf"), _tok("("), e, _tok(")")))
@@ -87,7 +89,8 @@ _STATEMENTS = st.one_of(
     _seq(st.just("signal x, y : "), st.sampled_from(["real", "int", "bool"]),
          st.one_of(st.just(""), _seq(_tok("in"), _tok("["), _grammar_exprs(), _tok(","),
                                      _grammar_exprs(), _tok("]")))),
-    st.just('import "lib.tbt";'))
+    st.just('import "lib.tbt";'),
+    _seq(_tok("period ="), _grammar_exprs(), st.sampled_from(["", "s", "ms"]).flatmap(_tok)))
 
 
 @settings(max_examples=examples(3000, 400), deadline=None)

@@ -14,7 +14,7 @@ from tbtc.ir import Span
 
 __all__ = [
     "BinKind", "UnKind", "TempKind", "TreeKind",
-    "Number", "Name", "Call", "Bool", "Inf", "Interval", "Unary", "Binary", "Temporal",
+    "Number", "Name", "Call", "Bool", "Inf", "Timed", "Interval", "PeriodStmt", "Unary", "Binary", "Temporal",
     "UntilNode", "SinceNode", "TreeCall", "Node",
     "Import", "SignalStmt", "ConstStmt", "ParamStmt", "LetStmt", "TbtStmt", "Stmt",
     "Comment", "Module",
@@ -112,9 +112,18 @@ class Inf:
 
 
 @dataclass(frozen=True, slots=True)
+class Timed:
+    """``value unit``: a duration in an interval or a timeout (unit ``s`` or ``ms``)."""
+
+    value: "Node"
+    unit: str
+    span: Span | None = _span()
+
+
+@dataclass(frozen=True, slots=True)
 class Interval:
-    lo: "Node"
-    hi: "Node | Inf"
+    lo: "Node | Timed"
+    hi: "Node | Timed | Inf"
     span: Span | None = _span()
 
 
@@ -221,7 +230,16 @@ class TbtStmt:
     span: Span | None = _span()
 
 
-Stmt = Union[Import, SignalStmt, ConstStmt, ParamStmt, LetStmt, TbtStmt]
+@dataclass(frozen=True, slots=True)
+class PeriodStmt:
+    """``period = value [unit]``: the sampling period (a param named ``period``, seconds)."""
+
+    value: Node
+    unit: str | None
+    span: Span | None = _span()
+
+
+Stmt = Union[Import, SignalStmt, ConstStmt, ParamStmt, LetStmt, TbtStmt, PeriodStmt]
 
 
 @dataclass(frozen=True, slots=True)

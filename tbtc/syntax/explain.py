@@ -20,11 +20,11 @@ __all__ = ["explain_unexpected", "KEYWORDS", "OPERATOR_WORDS"]
 KEYWORDS = frozenset(
     "signal const param let tbt import real int bool seq fallback par parallel timeout repeat "
     "leaf not and or implies iff true false inf G F U X always eventually until next in "
-    "Y O H S previous once historically since".split())
+    "Y O H S previous once historically since period".split())
 OPERATOR_WORDS = ("always", "eventually", "until", "next", "previous", "once", "historically",
                   "since", "not", "and", "or", "implies",
                   "iff", "seq", "fallback", "par", "parallel", "timeout", "repeat", "leaf")
-STATEMENT_WORDS = ("signal", "const", "param", "let", "tbt", "import")
+STATEMENT_WORDS = ("signal", "const", "param", "let", "tbt", "import", "period")
 _PARAM_TREES = {"par": "par[M](T1, ..., Tn), e.g. `par[2](a, b, c)`",
                 "parallel": "parallel[M](T1, ..., Tn), e.g. `parallel[2](a, b, c)`",
                 "timeout": "timeout[t](T), e.g. `timeout[50](reach)`",

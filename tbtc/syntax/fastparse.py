@@ -27,7 +27,7 @@ __all__ = ["fast_parse", "KEYWORDS", "PUNCTUATION"]
 KEYWORDS = frozenset(
     "import signal real int bool in const param let tbt iff implies or and U until not G "
     "always F eventually X next inf true false seq fallback par parallel timeout repeat "
-    "leaf Y O H S previous once historically since".split())
+    "leaf Y O H S previous once historically since period".split())
 """Every anonymous string of the grammar that NAME would match: always a keyword."""
 
 PUNCTUATION = ("<->", "->", "<=", ">=", "==", "!=", ";", ",", ":", "[", "]", "=", "(", ")",
@@ -148,6 +148,14 @@ class _Parser:
             return A.Import(path[1][1:-1], self.span(self.start(first), self.end(path)))
         if kind == "signal":
             return self.signal(first)
+        if kind == "period":
+            self.take("=")
+            value, _, end = self.expr()
+            unit = None
+            if self.peek() == "NAME":
+                tok = self.take("NAME")
+                unit, end = tok[1], self.end(tok)
+            return A.PeriodStmt(value, unit, self.span(self.start(first), end))
         name = self.take("NAME")
         if kind == "let":
             formals = self.formals() if self.peek() == "(" else None
@@ -245,17 +253,25 @@ class _Parser:
 
     def interval(self) -> A.Interval:
         first = self.take("[")
-        lo = self.expr()[0]
+        lo = self.time()
         self.take(",")
         hi = self.bound()
         return A.Interval(lo, hi, self.span(self.start(first), self.end(self.take("]"))))
 
-    def bound(self) -> A.Node | A.Inf:
+    def bound(self) -> A.Node | A.Timed | A.Inf:
         if self.peek() == "inf":
             tok = self.toks[self.i]
             self.i += 1
             return A.Inf(self.tok_span(tok))
-        return self.expr()[0]
+        return self.time()
+
+    def time(self) -> A.Node | A.Timed:
+        """``expr [NAME]``: an expression, or a duration with its unit."""
+        value, start, end = self.expr()
+        if self.peek() != "NAME":
+            return value
+        unit = self.take("NAME")
+        return A.Timed(value, unit[1], self.span(start, self.end(unit)))
 
     # ---- expressions: + - < * / < unary minus < ^ (right, its exponent a factor)
     def arith(self, min_prec: int = 1) -> Parsed:
@@ -312,7 +328,7 @@ class _Parser:
             return A.TreeCall(A.TreeKind.PAR, (count,), args, self.span(start, end)), start, end
         if kind == "timeout":
             self.take("[")
-            limit = self.expr()[0]
+            limit = self.time()
             self.take("]")
             body, end = self.paren_expr()
             return (A.TreeCall(A.TreeKind.TIMEOUT, (limit,), (body,), self.span(start, end)),

@@ -24,7 +24,7 @@ from tbtc.syntax.fastparse import fast_parse
 
 __all__ = ["parse", "grammar_text", "lark_parser"]
 
-_STMT_START = re.compile(r'"[^"\n]*"|#[^\n]*|\b(signal|const|param|let|tbt|import)\b')
+_STMT_START = re.compile(r'"[^"\n]*"|#[^\n]*|\b(signal|const|param|let|tbt|import|period)\b')
 _COMMENT = re.compile(r'"[^"\n]*"|(#[^\n]*)')
 
 
@@ -131,6 +131,12 @@ class _ToAst(Transformer_NonRecursive):
 
     def formals(self, meta, c):
         return tuple(str(t) for t in c if t is not None)
+
+    def period_stmt(self, meta, c):
+        return A.PeriodStmt(c[0], None if c[1] is None else str(c[1]), _sp(self.file, meta))
+
+    def timed(self, meta, c):
+        return A.Timed(c[0], str(c[1]), _sp(self.file, meta))
 
     def tbt_stmt(self, meta, c):
         return A.TbtStmt(str(c[0]), c[1], _tok_span(self.file, c[0]), _sp(self.file, meta))

@@ -205,6 +205,11 @@ def _(node: A.UntilNode, indent):
 
 
 @_fmt.register
+def _(node: A.Timed, indent):
+    return _Doc([_node(node.value, 0, indent), f" {node.unit}"])
+
+
+@_fmt.register
 def _(node: A.SinceNode, indent):
     return _Doc([_node(node.left, _P_UNARY, indent), " S", _interval(node.interval), " ",
                  _node(node.right, _P_UNTIL, indent)])
@@ -254,6 +259,11 @@ def _(s: A.ConstStmt):
 @_stmt.register
 def _(s: A.ParamStmt):
     return f"param {s.name} = {format_node(s.value)}"
+
+
+@_stmt.register
+def _(s: A.PeriodStmt):
+    return f"period = {format_node(s.value)}" + (f" {s.unit}" if s.unit else "")
 
 
 @_stmt.register
@@ -409,7 +419,9 @@ def spec_to_module(spec: ir.Spec) -> A.Module:
             bounds = (_num(s.lo), _num(s.hi))
         stmts.append(A.SignalStmt((s.name,), s.type.value, bounds))
     for name, value in spec.params:
-        stmts.append(A.ParamStmt(name, _num(value)))
+        # intervals are samples in the IR: the period only keeps its value (and -D period=)
+        stmts.append(A.PeriodStmt(_num(value), "s") if name == "period" else
+                     A.ParamStmt(name, _num(value)))
     lets: dict[str, tuple[object, A.LetStmt]] = {}
     for decl in spec.tbts:
         order: list[A.LetStmt] = []
