@@ -202,3 +202,63 @@ def test_repair_makes_a_past_property_hold():
     assert spec.robustness(trace) < 0
     res = spec.repair(trace, margin=0.25)
     assert spec.robustness(res.trace) >= 0.25 - 1e-6
+
+
+# --------------------------------------------------------------------- RTAMT
+def _rtamt(text: str, cols: dict[str, np.ndarray]) -> np.ndarray:
+    rtamt = pytest.importorskip("rtamt", reason="rtamt is not installed")
+    spec = rtamt.StlDiscreteTimeOfflineSpecification()
+    for name in (*cols, "out"):
+        spec.declare_var(name, "float")
+    spec.spec = "out = " + text
+    spec.parse()
+    data = {"time": list(range(len(cols["x"])))} | {k: v.tolist() for k, v in cols.items()}
+    return np.array([v for _, v in spec.evaluate(data)], dtype=float)
+
+
+def _past_formula(rng: np.random.Generator, depth: int) -> tuple[str, str]:
+    """A random pure-past formula, as (RTAMT text, tbtc text)."""
+    if depth == 0 or rng.random() < 0.25:
+        name, op, c = rng.choice(["x", "y"]), rng.choice([">", "<"]), rng.integers(-2, 3) / 2
+        atom = f"({name} {op} {c})"
+        return atom, atom
+    kind = rng.integers(0, 6)
+    a, b = _past_formula(rng, depth - 1)
+    lo = int(rng.integers(0, 3))
+    hi = lo + int(rng.integers(0, 4))
+    bounded = rng.random() < 0.7
+    iv = f"[{lo},{hi}]" if bounded else ""
+    if kind == 0:
+        return f"not({a})", f"not ({b})"
+    if kind in (1, 2):
+        c, d = _past_formula(rng, depth - 1)
+        op = "and" if kind == 1 else "or"
+        return f"({a}) {op} ({c})", f"({b}) {op} ({d})"
+    if kind in (3, 4):
+        word = "once" if kind == 3 else "historically"
+        return f"{word}{iv}({a})", f"{word}{iv} ({b})"
+    c, d = _past_formula(rng, depth - 1)
+    return f"({a}) since{iv} ({c})", f"({b}) since{iv} ({d})"
+
+
+@settings(max_examples=examples(300, 40), deadline=None)
+@given(st.integers(0, 10**6))
+def test_rtamt_past_time_monitor_agrees_at_every_position(seed):
+    """RTAMT's discrete-time offline monitor and §11 coincide on once, historically and
+    since (bounded or not), windows cut at position 0 the same way.  They differ on `Y` at
+    the first position, where RTAMT's prev is +∞ and §11's −∞ (no previous sample: a strong
+    previous, so that `O`'s max ∅ = −∞ and `Y` agree); Y is compared from position 1."""
+    rng = np.random.default_rng(seed)
+    theirs_text, ours_text = _past_formula(rng, 3)
+    n = int(rng.integers(2, 25))
+    cols = {"x": np.round(rng.normal(size=n), 1), "y": np.round(rng.normal(size=n), 1)}
+    phi = check_text(f"signal x, y : real\ntbt main = {ours_text}").tree().formula
+    assert np.array_equal(stl.position_signal(phi, cols), _rtamt(theirs_text, cols)), ours_text
+
+
+def test_rtamt_previous_agrees_after_the_first_position():
+    cols = {"x": np.array([0.5, -1.0, 2.0]), "y": np.zeros(3)}
+    ours = stl.position_signal(ir.Previous(ir.Compare(ir.Cmp.GT, X, ir.Num(0.0))), cols)
+    theirs = _rtamt("prev(x > 0)", cols)
+    assert ours[0] == -INF and theirs[0] == INF
+    assert ours[1:].tolist() == theirs[1:].tolist() == [0.5, -1.0]
