@@ -17,15 +17,17 @@ from typing import Any, Iterable, Mapping
 
 from tbtc import ir
 from tbtc.check import check_file, check_text
-from tbtc.errors import TraceError
+from tbtc.errors import TraceError, UsageError
 from tbtc.eval import offline
 from tbtc.milp import repair as milp_repair
 from tbtc.model_syntax import parse_model
 from tbtc.online import make_monitor
+from tbtc.semantics import formula_children, has_past, tree_children
 from tbtc.trace import Trace, load_trace, validate
+from tbtc.trace_data import check_period
 
-__all__ = ["Spec", "as_spec", "load", "loads", "as_trace", "robustness", "evaluate", "monitor",
-           "repair"]
+__all__ = ["Spec", "as_spec", "load", "loads", "as_trace", "robustness", "robustness_signal",
+           "evaluate", "monitor", "repair"]
 
 TraceLike = Any  # a Mapping name -> 1-D array, a tbtc.Trace, or a path
 
@@ -48,6 +50,10 @@ class Spec(ir.Spec):
     def robustness(self, trace: TraceLike, tree: str | None = None) -> float:
         """ρ of the tree on the whole trace [0, n-1] (LANGUAGE.md §6)."""
         return robustness(self, trace, tree)
+
+    def robustness_signal(self, trace: TraceLike, tree: str | None = None):
+        """ρ at every position i: the tree on the suffix [i, n-1] (LANGUAGE.md §11)."""
+        return robustness_signal(self, trace, tree)
 
     def evaluate(self, trace: TraceLike, tree: str | None = None, segments: bool = True):
         """Robustness, satisfaction and (optionally) the witness segmentation."""
@@ -88,7 +94,16 @@ def loads(text: str, params: Mapping[str, float] | None = None,
 
 
 def as_trace(spec: ir.Spec, trace: TraceLike, allow_out_of_bounds: bool = False) -> Trace:
-    """A validated :class:`tbtc.trace.Trace` for the spec's signals."""
+    """A validated :class:`tbtc.trace.Trace` for the spec's signals (and, when the spec has
+    a period, its ``t``/``time`` column stepping by it: LANGUAGE.md §11)."""
+    out = _as_trace(spec, trace, allow_out_of_bounds)
+    period = dict(spec.params).get("period")
+    if period is not None:
+        check_period(out, period)
+    return out
+
+
+def _as_trace(spec: ir.Spec, trace: TraceLike, allow_out_of_bounds: bool) -> Trace:
     if isinstance(trace, (str, PathLike)):
         return load_trace(Path(trace), spec.signals, allow_out_of_bounds=allow_out_of_bounds)
     if isinstance(trace, Trace):
@@ -105,6 +120,19 @@ def robustness(spec: ir.Spec, trace: TraceLike, tree: str | None = None) -> floa
     return float(offline.robustness(spec.tree(tree), t, t.length))
 
 
+def robustness_signal(spec: ir.Spec, trace: TraceLike, tree: str | None = None):
+    """The robustness signal (LANGUAGE.md §11): a float array whose entry i is the tree's
+    value on the suffix [i, n-1], or for a tree that is one formula leaf ρ(φ, σ, i).
+
+    >>> import tbtc
+    >>> spec = tbtc.loads("signal x : real\\ntbt main = x > 0 and O[0, 1] x > 2")
+    >>> spec.robustness_signal({"x": [3.0, 1.0, -1.0]}).tolist()
+    [1.0, 1.0, -1.0]
+    """
+    t = as_trace(spec, trace)
+    return offline.robustness_signal(spec.tree(tree), t, t.length)
+
+
 def evaluate(spec: ir.Spec, trace: TraceLike, tree: str | None = None, segments: bool = True,
              alternatives: int = 0):
     """Robustness, satisfaction and the witness segmentation of the chosen tree."""
@@ -119,9 +147,42 @@ def monitor(spec: ir.Spec, tree: str | None = None, batch: int | None = None,
 
     ``batch=N`` gives one monitor of N independent streams (arrays of shape (N, signals)).
     Samples follow the rules of trace files (LANGUAGE.md §7); a value outside the declared
-    bounds is an error unless ``allow_out_of_bounds``.
+    bounds is an error unless ``allow_out_of_bounds``.  Past-time operators (LANGUAGE.md §11)
+    are not monitored online yet: a tree with one is a :class:`~tbtc.errors.UsageError`.
     """
+    _refuse_past(spec.tree(tree))
     return make_monitor(spec, tree, batch, allow_out_of_bounds)
+
+
+def _first_past(tree: ir.Tree) -> ir.Formula | None:
+    """The first past-time operator of the tree's leaves, in reading order (iterative)."""
+    stack: list = [tree]
+    seen: set[int] = set()
+    while stack:
+        node = stack.pop()
+        if id(node) in seen:
+            continue
+        seen.add(id(node))
+        if isinstance(node, ir.PAST_TYPES):
+            return node
+        if isinstance(node, ir.Leaf):
+            if has_past(node.formula):
+                stack.append(node.formula)
+        elif isinstance(node, ir.TREE_TYPES):
+            stack.extend(reversed(tree_children(node)))
+        else:
+            stack.extend(c for c in reversed(formula_children(node)) if has_past(c))
+    return None
+
+
+def _refuse_past(tree: ir.Tree) -> None:
+    past = _first_past(tree)
+    if past is not None:
+        raise UsageError("past-time operators are not yet supported by the online monitor; "
+                         "use `tbtc eval` (or spec.robustness / spec.robustness_signal) to "
+                         "score a recorded trace", past.span,
+                         "remove the past operator from the monitored tree, or evaluate "
+                         "offline")
 
 
 def repair(spec: ir.Spec, trace: TraceLike, model=None, tree: str | None = None, **options):

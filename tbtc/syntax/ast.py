@@ -14,8 +14,9 @@ from tbtc.ir import Span
 
 __all__ = [
     "BinKind", "UnKind", "TempKind", "TreeKind",
-    "Number", "Name", "Call", "Bool", "Inf", "Interval", "Unary", "Binary", "Temporal",
-    "UntilNode", "TreeCall", "Index", "QuantKind", "Quant", "Array", "Node",
+    "Number", "Name", "Call", "Bool", "Inf", "Timed", "Interval", "PeriodStmt", "Unary",
+    "Binary", "Temporal", "UntilNode", "SinceNode", "TreeCall", "Index", "QuantKind", "Quant",
+    "Array", "Node",
     "Import", "SignalStmt", "ConstStmt", "ParamStmt", "LetStmt", "TbtStmt", "Stmt",
     "Comment", "Module",
 ]
@@ -57,11 +58,14 @@ class UnKind(enum.Enum):
     NEG = "-"
     NOT = "not"
     NEXT = "X"
+    PREVIOUS = "Y"
 
 
 class TempKind(enum.Enum):
     ALWAYS = "G"
     EVENTUALLY = "F"
+    HISTORICALLY = "H"
+    ONCE = "O"
 
 
 class TreeKind(enum.Enum):
@@ -109,9 +113,18 @@ class Inf:
 
 
 @dataclass(frozen=True, slots=True)
+class Timed:
+    """``value unit``: a duration in an interval or a timeout (unit ``s`` or ``ms``)."""
+
+    value: "Node"
+    unit: str
+    span: Span | None = _span()
+
+
+@dataclass(frozen=True, slots=True)
 class Interval:
-    lo: "Node"
-    hi: "Node | Inf"
+    lo: "Node | Timed"
+    hi: "Node | Timed | Inf"
     span: Span | None = _span()
 
 
@@ -140,6 +153,16 @@ class Temporal:
 
 @dataclass(frozen=True, slots=True)
 class UntilNode:
+    interval: Interval | None
+    left: "Node"
+    right: "Node"
+    span: Span | None = _span()
+
+
+@dataclass(frozen=True, slots=True)
+class SinceNode:
+    """``left S[a, b] right``: the past twin of :class:`UntilNode` (same precedence)."""
+
     interval: Interval | None
     left: "Node"
     right: "Node"
@@ -199,8 +222,8 @@ class Array:
     span: Span | None = _span()
 
 
-Node = Union[Number, Name, Call, Bool, Unary, Binary, Temporal, UntilNode, TreeCall, Index,
-             Quant]
+Node = Union[Number, Name, Call, Bool, Unary, Binary, Temporal, UntilNode, SinceNode, TreeCall,
+             Index, Quant]
 
 
 # ------------------------------------------------------------------ statements
@@ -254,7 +277,16 @@ class TbtStmt:
     span: Span | None = _span()
 
 
-Stmt = Union[Import, SignalStmt, ConstStmt, ParamStmt, LetStmt, TbtStmt]
+@dataclass(frozen=True, slots=True)
+class PeriodStmt:
+    """``period = value [unit]``: the sampling period (a param named ``period``, seconds)."""
+
+    value: Node
+    unit: str | None
+    span: Span | None = _span()
+
+
+Stmt = Union[Import, SignalStmt, ConstStmt, ParamStmt, LetStmt, TbtStmt, PeriodStmt]
 
 
 @dataclass(frozen=True, slots=True)

@@ -27,7 +27,7 @@ __all__ = ["fast_parse", "KEYWORDS", "PUNCTUATION"]
 KEYWORDS = frozenset(
     "import signal real int bool in const param let tbt iff implies or and U until not G "
     "always F eventually X next inf true false seq fallback par parallel timeout repeat "
-    "leaf all any sum".split())
+    "leaf all any sum Y O H S previous once historically since period".split())
 """Every anonymous string of the grammar that NAME would match: always a keyword."""
 
 PUNCTUATION = ("<->", "->", "<=", ">=", "==", "!=", "..", ";", ",", ":", "[", "]", "=", "(", ")",
@@ -43,7 +43,8 @@ _TOKEN = re.compile(
 
 # spellings of one token: the parser sees the first
 _SYNONYM = {"<->": "iff", "->": "implies", "|": "or", "&": "and", "!": "not",
-            "until": "U", "always": "G", "eventually": "F", "next": "X", "parallel": "par"}
+            "until": "U", "always": "G", "eventually": "F", "next": "X", "parallel": "par",
+            "since": "S", "historically": "H", "once": "O", "previous": "Y"}
 
 _LOGIC = {"iff": (A.BinKind.IFF, 1, False), "implies": (A.BinKind.IMPLIES, 2, True),
           "or": (A.BinKind.OR, 3, False), "and": (A.BinKind.AND, 4, False)}
@@ -51,8 +52,10 @@ _ARITH = {"+": (A.BinKind.ADD, 1), "-": (A.BinKind.SUB, 1),
           "*": (A.BinKind.MUL, 2), "/": (A.BinKind.DIV, 2)}
 _COMPARE = {"<": A.BinKind.LT, "<=": A.BinKind.LE, ">": A.BinKind.GT, ">=": A.BinKind.GE,
             "==": A.BinKind.EQ, "!=": A.BinKind.NE}
-_PREFIX = {"not": A.UnKind.NOT, "X": A.UnKind.NEXT}
-_TEMPORAL = {"G": A.TempKind.ALWAYS, "F": A.TempKind.EVENTUALLY}
+_PREFIX = {"not": A.UnKind.NOT, "X": A.UnKind.NEXT, "Y": A.UnKind.PREVIOUS}
+_TEMPORAL = {"G": A.TempKind.ALWAYS, "F": A.TempKind.EVENTUALLY, "H": A.TempKind.HISTORICALLY,
+             "O": A.TempKind.ONCE}
+_BINARY_TEMPORAL = {"U": A.UntilNode, "S": A.SinceNode}
 _TREES = {"seq": A.TreeKind.SEQ, "fallback": A.TreeKind.FALLBACK}
 _STMT_NAMED = {"const": A.ConstStmt, "param": A.ParamStmt, "tbt": A.TbtStmt}
 _QUANT = {"all": A.QuantKind.ALL, "any": A.QuantKind.ANY, "sum": A.QuantKind.SUM}
@@ -147,6 +150,14 @@ class _Parser:
             return A.Import(path[1][1:-1], self.span(self.start(first), self.end(path)))
         if kind == "signal":
             return self.signal(first)
+        if kind == "period":
+            self.take("=")
+            value, _, end = self.expr()
+            unit = None
+            if self.peek() == "NAME":
+                tok = self.take("NAME")
+                unit, end = tok[1], self.end(tok)
+            return A.PeriodStmt(value, unit, self.span(self.start(first), end))
         name = self.take("NAME")
         if kind == "const" and self.peek() == "[":
             return self.const_array(first, name)
@@ -234,16 +245,17 @@ class _Parser:
                     left[1], right[2])
 
     def until(self) -> Parsed:
-        # unary (U [interval] unary)*, folded to the right: a U b U c = a U (b U c)
-        operands, intervals = [self.unary()], []
-        while self.peek() == "U":
+        # unary ((U|S) [interval] unary)*, folded to the right: a U b S c = a U (b S c)
+        operands, intervals, kinds = [self.unary()], [], []
+        while self.peek() in _BINARY_TEMPORAL:
+            kinds.append(_BINARY_TEMPORAL[self.peek()])
             self.i += 1
             intervals.append(self.interval() if self.peek() == "[" else None)
             operands.append(self.unary())
         right = operands.pop()
         while operands:
             left = operands.pop()
-            right = (A.UntilNode(intervals.pop(), left[0], right[0],
+            right = (kinds.pop()(intervals.pop(), left[0], right[0],
                                  self.span(left[1], right[2])), left[1], right[2])
         return right
 
@@ -271,17 +283,25 @@ class _Parser:
 
     def interval(self) -> A.Interval:
         first = self.take("[")
-        lo = self.expr()[0]
+        lo = self.time()
         self.take(",")
         hi = self.bound()
         return A.Interval(lo, hi, self.span(self.start(first), self.end(self.take("]"))))
 
-    def bound(self) -> A.Node | A.Inf:
+    def bound(self) -> A.Node | A.Timed | A.Inf:
         if self.peek() == "inf":
             tok = self.toks[self.i]
             self.i += 1
             return A.Inf(self.tok_span(tok))
-        return self.expr()[0]
+        return self.time()
+
+    def time(self) -> A.Node | A.Timed:
+        """``expr [NAME]``: an expression, or a duration with its unit."""
+        value, start, end = self.expr()
+        if self.peek() != "NAME":
+            return value
+        unit = self.take("NAME")
+        return A.Timed(value, unit[1], self.span(start, self.end(unit)))
 
     # ---- expressions: + - < * / < unary minus < ^ (right, its exponent a factor)
     def arith(self, min_prec: int = 1) -> Parsed:
@@ -345,7 +365,7 @@ class _Parser:
             return A.TreeCall(A.TreeKind.PAR, (count,), args, self.span(start, end)), start, end
         if kind == "timeout":
             self.take("[")
-            limit = self.expr()[0]
+            limit = self.time()
             self.take("]")
             body, end = self.paren_expr()
             return (A.TreeCall(A.TreeKind.TIMEOUT, (limit,), (body,), self.span(start, end)),

@@ -31,9 +31,9 @@ def _prec(node) -> int:
     match node:
         case A.Binary(op=op):
             return op.prec
-        case A.UntilNode():
+        case A.UntilNode() | A.SinceNode():
             return _P_UNTIL
-        case A.Temporal() | A.Unary(op=A.UnKind.NOT | A.UnKind.NEXT):
+        case A.Temporal() | A.Unary(op=A.UnKind.NOT | A.UnKind.NEXT | A.UnKind.PREVIOUS):
             return _P_UNARY
         case A.Unary(op=A.UnKind.NEG):
             return _P_NEG
@@ -218,6 +218,17 @@ def _(node: A.UntilNode, indent):
 
 
 @_fmt.register
+def _(node: A.Timed, indent):
+    return _Doc([_node(node.value, 0, indent), f" {node.unit}"])
+
+
+@_fmt.register
+def _(node: A.SinceNode, indent):
+    return _Doc([_node(node.left, _P_UNARY, indent), " S", _interval(node.interval), " ",
+                 _node(node.right, _P_UNTIL, indent)])
+
+
+@_fmt.register
 def _(node: A.TreeCall, indent):
     params = ""
     if node.params:
@@ -266,6 +277,11 @@ def _(s: A.ConstStmt):
 @_stmt.register
 def _(s: A.ParamStmt):
     return f"param {s.name} = {format_node(s.value)}"
+
+
+@_stmt.register
+def _(s: A.PeriodStmt):
+    return f"period = {format_node(s.value)}" + (f" {s.unit}" if s.unit else "")
 
 
 @_stmt.register
@@ -379,6 +395,14 @@ def _unlabelled(node, lets, order) -> A.Node:
             return A.Temporal(A.TempKind.EVENTUALLY, _iv(lo, hi), r(a))
         case ir.Until(lo=lo, hi=hi, left=a, right=b):
             return A.UntilNode(_iv(lo, hi), r(a), r(b))
+        case ir.Previous(arg=a):
+            return A.Unary(A.UnKind.PREVIOUS, r(a))
+        case ir.Once(lo=lo, hi=hi, arg=a):
+            return A.Temporal(A.TempKind.ONCE, _iv(lo, hi), r(a))
+        case ir.Historically(lo=lo, hi=hi, arg=a):
+            return A.Temporal(A.TempKind.HISTORICALLY, _iv(lo, hi), r(a))
+        case ir.Since(lo=lo, hi=hi, left=a, right=b):
+            return A.SinceNode(_iv(lo, hi), r(a), r(b))
         case ir.Leaf(formula=f):
             return r(f)
         case ir.Sequence(children=cs):
@@ -438,7 +462,9 @@ def spec_to_module(spec: ir.Spec) -> A.Module:
     """A surface module whose check gives back ``spec`` (labels become ``let``s)."""
     stmts: list[A.Stmt] = list(_signal_stmts(spec.signals))
     for name, value in spec.params:
-        stmts.append(A.ParamStmt(name, _num(value)))
+        # intervals are samples in the IR: the period only keeps its value (and -D period=)
+        stmts.append(A.PeriodStmt(_num(value), "s") if name == "period" else
+                     A.ParamStmt(name, _num(value)))
     lets: dict[str, tuple[object, A.LetStmt]] = {}
     for decl in spec.tbts:
         order: list[A.LetStmt] = []

@@ -150,12 +150,13 @@ def _atoms(signals: Sequence[ir.SignalDecl],
 
 
 def formulas(signals: Sequence[ir.SignalDecl], max_depth: int = 3,
-             nan_prone: bool = False) -> st.SearchStrategy[ir.Formula]:
+             nan_prone: bool = False, past: bool = False) -> st.SearchStrategy[ir.Formula]:
     """STL formulas over ``signals`` of operator depth at most ``max_depth``.
 
     Atoms: comparisons (every operator), bool signals, ``true``/``false``.
     Operators: not, and, or, implies, iff, X, F and G (with and without an
-    interval), until (with and without an interval).  ``nan_prone``: see
+    interval), until (with and without an interval); with ``past=True`` also the
+    past-time Y, O and H (with and without an interval) and since.  ``nan_prone``: see
     :func:`expressions`.
     """
     atoms = _atoms(signals, nan_prone)
@@ -171,6 +172,13 @@ def formulas(signals: Sequence[ir.SignalDecl], max_depth: int = 3,
             st.builds(lambda op, iv, a: op(iv[0], iv[1], a), window, _intervals(), sub),
             st.builds(lambda iv, a, b: ir.Until(iv[0], iv[1], a, b), _intervals(), sub, sub),
         )
+        if past:
+            compound = st.one_of(
+                compound,
+                st.builds(ir.Previous, sub),
+                st.builds(lambda op, iv, a: op(iv[0], iv[1], a),
+                          st.sampled_from([ir.Once, ir.Historically]), _intervals(), sub),
+                st.builds(lambda iv, a, b: ir.Since(iv[0], iv[1], a, b), _intervals(), sub, sub))
         level = st.one_of(atoms, compound)
     return level
 
@@ -192,8 +200,9 @@ def _repeat(sub: st.SearchStrategy[ir.Tree]) -> st.SearchStrategy[ir.Repeat]:
 
 
 def _unlabelled_trees(signals: Sequence[ir.SignalDecl], max_depth: int,
-                      formula_depth: int, nan_prone: bool = False) -> st.SearchStrategy[ir.Tree]:
-    leaves = st.builds(ir.Leaf, formulas(signals, formula_depth, nan_prone))
+                      formula_depth: int, nan_prone: bool = False,
+                      past: bool = False) -> st.SearchStrategy[ir.Tree]:
+    leaves = st.builds(ir.Leaf, formulas(signals, formula_depth, nan_prone, past))
     level: st.SearchStrategy[ir.Tree] = leaves
     for _ in range(max_depth):
         sub = level
@@ -251,16 +260,17 @@ def _labelled(draw: st.DrawFn, trees_: st.SearchStrategy[tuple[ir.Tree, ...]],
 
 
 def trees(signals: Sequence[ir.SignalDecl], max_depth: int = 4, formula_depth: int = 2,
-          labels: bool = False, nan_prone: bool = False) -> st.SearchStrategy[ir.Tree]:
+          labels: bool = False, nan_prone: bool = False,
+          past: bool = False) -> st.SearchStrategy[ir.Tree]:
     """Behaviour trees over ``signals`` of tree depth at most ``max_depth``.
 
     Leaves hold :func:`formulas` of depth ``formula_depth``.  Operators:
     seq (2–3 children), fallback (1–3), par[M] (1 ≤ M ≤ n ≤ 3), timeout[t]
     (t ∈ 1..4) and repeat[a, b] (a ∈ 0..2, b ∈ a..a+2 or inf).  With
     ``labels=True`` some nodes are labelled ``n0``, ``n1``, ... (unique);
-    ``nan_prone``: see :func:`expressions`.
+    ``nan_prone``: see :func:`expressions`; ``past``: see :func:`formulas`.
     """
-    plain = _unlabelled_trees(signals, max_depth, formula_depth, nan_prone)
+    plain = _unlabelled_trees(signals, max_depth, formula_depth, nan_prone, past)
     if not labels:
         return plain
     return _labelled(plain.map(lambda t: (t,))).map(lambda ts: ts[0])
@@ -269,14 +279,16 @@ def trees(signals: Sequence[ir.SignalDecl], max_depth: int = 4, formula_depth: i
 @st.composite
 def specs(draw: st.DrawFn, signals: Sequence[ir.SignalDecl] | None = None, max_depth: int = 4,
           max_trees: int = 2, labels: bool = False, formula_depth: int = 2,
-          nan_prone: bool = False) -> Spec:
+          nan_prone: bool = False, past: bool = False) -> Spec:
     """A checked :class:`tbtc.Spec` with 1..``max_trees`` trees, the first called ``main``.
 
     ``signals`` defaults to a draw from :func:`signals`.  Labels, when asked for,
-    are unique within the spec; ``nan_prone``: see :func:`expressions`.
+    are unique within the spec; ``nan_prone``: see :func:`expressions`; ``past``: see
+    :func:`formulas`.
     """
     decls = tuple(signals) if signals is not None else draw(_signal_decls())
-    plain = st.lists(_unlabelled_trees(decls, max_depth, formula_depth, nan_prone), min_size=1,
+    plain = st.lists(_unlabelled_trees(decls, max_depth, formula_depth, nan_prone, past),
+                     min_size=1,
                      max_size=max_trees).map(tuple)
     tree_list = draw(_labelled(plain) if labels else plain)
     names = ["main"] + [f"t{k}" for k in range(1, len(tree_list))]
@@ -316,10 +328,10 @@ def traces(draw: st.DrawFn, signals: Sequence[ir.SignalDecl], min_len: int = 1,
 @st.composite
 def spec_and_trace(draw: st.DrawFn, max_depth: int = 4, min_len: int = 0, max_len: int = 12,
                    max_trees: int = 1, labels: bool = False, nan_prone: bool = False,
-                   ) -> tuple[ir.Spec, dict[str, np.ndarray]]:
+                   past: bool = False) -> tuple[ir.Spec, dict[str, np.ndarray]]:
     """``(spec, columns)``: a drawn spec and a trace of its signals, ``min_len..max_len`` long
-    (``nan_prone``: see :func:`expressions`)."""
+    (``nan_prone``: see :func:`expressions`; ``past``: see :func:`formulas`)."""
     decls = draw(_signal_decls())
     spec = draw(specs(decls, max_depth=max_depth, max_trees=max_trees, labels=labels,
-                      nan_prone=nan_prone))
+                      nan_prone=nan_prone, past=past))
     return spec, draw(traces(decls, min_len=min_len, max_len=max_len))
