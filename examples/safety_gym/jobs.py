@@ -107,6 +107,11 @@ def train(job: dict) -> dict:
                         ev, time.perf_counter() - t0, f"{name}.zip", resumed_from=start)
 
 
+# how far (rad) a repair may turn the car from the demo's own heading, the car linearized
+# around the demo (tbtc.models.Dubins(steer=...)): a path round a hazard on the recorded line
+STEER = 0.3
+
+
 def demos(job: dict) -> dict:
     from stable_baselines3 import PPO
 
@@ -118,7 +123,7 @@ def demos(job: dict) -> dict:
     dt = float(task.sim_conf.frameskip_binom_n * task.model.opt.timestep)
     print(f"[demos] {len(raw)} episodes recorded in {time.perf_counter() - t0:.0f} s", flush=True)
     v, w = dubins_limits(raw, dt)
-    model = Dubins(v=v, w=w, dt=dt, heading="heading")
+    model = Dubins(v=v, w=w, dt=dt, heading="heading", steer=STEER)
     records = []
     for i, d in enumerate(raw):
         r = dict(index=i, **repair_demo(d, model, job["repair_time_limit"]))
@@ -133,7 +138,7 @@ def demos(job: dict) -> dict:
                 goal_relative=pooled_poses(good, True))
     np.savez(Path(job["dir"]) / "potentials.npz", **pots)
     summary = summarize_repairs(records, f"Dubins(v={v:.3f} m/s, w={w:.3f} rad/s, dt={dt:g} s, "
-                                         "heading=recorded yaw)")
+                                         f"heading=recorded yaw ± {STEER} rad)")
     print(f"[demos] {summary['status_counts']}; repair time median "
           f"{summary['time_median_s']}, p95 {summary['time_p95_s']}", flush=True)
     return dict(summary, poses={k: int(p.shape[0]) for k, p in pots.items()},
