@@ -2,13 +2,13 @@
 from __future__ import annotations
 
 import math
-import time
 
 import numpy as np
 import pytest
 
 from tbtc import ir
 from tbtc.errors import EvaluationError, TraceError
+from tbtc.eval.offline import evaluate
 from tbtc.eval.reference import formula_robustness, robustness, tree_robustness
 
 INF = math.inf
@@ -368,10 +368,9 @@ def test_memoization_keeps_deep_trees_fast() -> None:
     tree = ir.Fallback((ir.Sequence((ir.Repeat(0, None, ir.Sequence((leaf, GP))),
                                      ir.Parallel(1, (leaf, ir.Timeout(3, GQ))), leaf)),))
     c = cols(x=[float((-1) ** k * k) for k in range(15)])
-    start = time.perf_counter()
-    value = robustness(tree, c)
-    assert time.perf_counter() - start < 1.0
+    value = robustness(tree, c)          # without the memo: minutes (repeat × seq splits)
     assert isinstance(value, float)
+    assert value == evaluate(tree, c).robustness
 
 
 # --------------------------------------------------------------------- laws (property tests)

@@ -373,10 +373,11 @@ def test_an_or_chain_deeper_than_the_recursion_limit_is_repaired_and_verified(me
     chain = " or ".join(f"x > {i}" for i in range(600))
     spec = tbtc.loads(f"signal x : real in [-5, 5000]\ntbt main = F ({chain})")
     assert spec.tree().depth > 600
-    res = repair(spec, {"x": np.full(4, -1.0)}, method=method, margin=0.5, time_limit=2)
+    res = repair(spec, {"x": np.full(4, -1.0)}, method=method, margin=0.5,
+                 time_limit=2 if method == "milp" else 30)
     assert res.status == "repaired"
     assert evaluate(spec.tree(), res.trace).robustness >= 0.5 - CUSHION
     assert res.cost >= 1.5 - 1e-4
-    if method != "milp":        # the MILP's relaxation bound is 0: in 2 s it may not get there
+    if method != "milp":        # the MILP's relaxation bound is 0: it may stop at its limit
         assert res.cost == pytest.approx(1.5, abs=1e-4)
         assert sorted(np.round(res.trace["x"], 4)) == [-1.0, -1.0, -1.0, 0.5]

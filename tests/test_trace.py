@@ -5,7 +5,6 @@ import json
 import os
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
@@ -327,7 +326,8 @@ def test_every_generated_trace_round_trips_in_every_format(
 
 
 # --------------------------------------------------------------------- performance
-def test_a_million_row_csv_loads_in_seconds(tmp_path: Path) -> None:
+def test_a_million_row_csv_loads_whole(tmp_path: Path) -> None:
+    """Every row and value of a 10^6-row file arrives (its speed: benchmarks/frontend.py)."""
     rng = np.random.default_rng(0)
     n = 1_000_000
     data = np.column_stack([np.arange(n) * 0.01, rng.uniform(-5, 5, n), rng.integers(0, 2, n)])
@@ -335,11 +335,10 @@ def test_a_million_row_csv_loads_in_seconds(tmp_path: Path) -> None:
     with open(path, "w") as f:
         f.write("t,x,b\n")
         np.savetxt(f, data, delimiter=",", fmt=["%.2f", "%.6f", "%d"])
-    start = time.perf_counter()
     tr = load_trace(path, [X, B])
-    elapsed = time.perf_counter() - start
     assert tr.length == n and tr.names == ("t", "x", "b")
-    assert elapsed < 5.0, f"loading took {elapsed:.2f}s"
+    assert np.allclose(np.asarray(tr["x"]), np.round(data[:, 1], 6))
+    assert np.array_equal(np.asarray(tr["b"]), data[:, 2])
 
 
 @pytest.mark.parametrize("first", ["tbtc.trace_io", "tbtc.trace"])
