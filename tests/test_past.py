@@ -160,6 +160,20 @@ def test_generated_robustness_and_monitor_equal_reference_with_past_operators(ca
         assert same(got, ref_tree(tree, {c: v[: k + 1] for c, v in columns.items()}, 0, k))
 
 
+@pytest.mark.parametrize("tree", ["x < 5 S[3, 5] true", "seq(x < 5 S[3, 5] true, false)",
+                                  "fallback(x > 2 S[1, 2] x < 0, H[2, 4] x > 0)"])
+def test_generated_monitor_before_a_past_window_opens(tree):
+    """At positions before a since's window [i - b, i - a] reaches 0 it has no k (max ∅):
+    the generated code read the left operand at negative positions (IndexError) there."""
+    spec = check_text(f"signal x : real in [-5, 5]\ntbt main = {tree}\n", "<t>")
+    ns = _module(generate_python(spec))
+    mon = ns["Monitor"]()
+    xs = [1.0, -1.0, 3.0, 0.5, -2.0, 4.0, 1.5]
+    for k, v in enumerate(xs):
+        got = mon.update({"x": v})
+        assert same(got, ref_tree(spec.tree("main"), {"x": np.array(xs[: k + 1])}, 0, k))
+
+
 @settings(max_examples=examples(100, 20), deadline=None)
 @given(spec_and_trace(max_trees=2, labels=True, past=True))
 def test_json_ir_round_trips_past_operators(case):

@@ -31,6 +31,8 @@ def _until_at(left, right, p, first, last):
 
 def _since_at(left, right, p, first, last):
     """max_{k∈[first, last]} min(right(k), min_{j∈[k+1, p]} left(j)), backwards."""
+    if last < first:                 # no k: max ∅ (and no left(j) before position 0)
+        return -INF
     run = _min(left(j) for j in range(last + 1, p + 1))
     best = -INF
     for k in range(last, first - 1, -1):
