@@ -19,7 +19,7 @@ from tbtc.syntax import ast as A
 
 __all__ = ["Elaborator", "Fail", "Symbol", "Value", "Kind", "const_value", "suggest"]
 
-_KEYWORD_OPS = ("always", "eventually", "until", "next", "not", "and", "or", "implies", "iff",
+_KEYWORD_OPS = ("always", "eventually", "until", "release", "next", "not", "and", "or", "implies", "iff",
                 "seq", "fallback", "par", "parallel", "timeout", "repeat", "leaf", "true", "false")
 
 

@@ -132,7 +132,8 @@ def _(node: A.UntilNode, el, scope):
     lo, hi = el.interval(node.interval)
     left = el.as_formula(_elab(node.left, el, scope), node.left.span)
     right = el.as_formula(_elab(node.right, el, scope), node.right.span)
-    return Value(Kind.FORMULA, ir.Until(lo, hi, left, right, node.span))
+    cls = ir.Release if node.release else ir.Until
+    return Value(Kind.FORMULA, cls(lo, hi, left, right, node.span))
 
 
 @_rule.register

@@ -25,7 +25,7 @@ __all__ = [
     "Span", "Node", "SigType", "ArithOp", "Func", "Cmp",
     "Num", "Var", "Neg", "BinOp", "Call",
     "BoolConst", "BoolVar", "Compare", "Not", "And", "Or", "Implies", "Iff",
-    "Next", "Eventually", "Always", "Until",
+    "Next", "Eventually", "Always", "Until", "Release",
     "Leaf", "Sequence", "Fallback", "Parallel", "Timeout", "Repeat",
     "SignalDecl", "TreeDecl", "Spec",
     "Expr", "Formula", "Tree", "EXPR_TYPES", "FORMULA_TYPES", "TREE_TYPES",
@@ -334,10 +334,21 @@ class Until(Node):
     span: Span | None = _span()
 
 
+@_node
+class Release(Node):
+    """``left R[lo, hi] right``, the dual of until: ``not (not left U[lo, hi] not right)``."""
+
+    lo: int
+    hi: int | None
+    left: "Formula"
+    right: "Formula"
+    span: Span | None = _span()
+
+
 Formula = Union[BoolConst, BoolVar, Compare, Not, And, Or, Implies, Iff,
-                Next, Eventually, Always, Until]
+                Next, Eventually, Always, Until, Release]
 FORMULA_TYPES = (BoolConst, BoolVar, Compare, Not, And, Or, Implies, Iff,
-                 Next, Eventually, Always, Until)
+                 Next, Eventually, Always, Until, Release)
 
 
 # --------------------------------------------------------------------- trees

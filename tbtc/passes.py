@@ -21,8 +21,13 @@ trace every predicate is −∞ and its negation +∞, so rewriting ``not (e1 > 
 to ``e1 <= e2`` would change ρ wherever a window reaches past the end of a
 (sub-)trace (``G[0,3] not p`` on two samples).  So ``not`` stays on
 comparisons and on bool signals (ρ = 1 − 2b, +∞ on the empty trace), and on
-``not (φ U ψ)`` (the *release* of the negations, which the IR lacks; its
-operands are in NNF and the encoder treats the pair as one operator).
+``not (φ U ψ)`` (the *release* of the negations; its operands are in NNF and the
+encoder treats the pair as one operator).  So NNF writes release as that pair,
+ρ(φ R ψ) = ρ(not (not φ U not ψ)) by definition, and ρ(not (φ R ψ)) = ρ(not φ U not ψ):
+no backend that reads NNF needs a rule for release.
+
+:func:`core` writes out every operator that :mod:`tbtc.semantics` defines by others
+(release), for backends that read the IR as it is: the same ρ on every trace.
 
 >>> from tbtc import ir
 >>> p = ir.Compare(ir.Cmp.GT, ir.Var("x"), ir.Num(1.0))
@@ -33,13 +38,14 @@ True
 """
 from __future__ import annotations
 
+import dataclasses
 import functools
 
 from tbtc import ir
-from tbtc.dag import node_fact
-from tbtc.semantics import DUAL, horizon
+from tbtc.dag import node_fact, walk
+from tbtc.semantics import DUAL, FORMULAS, horizon
 
-__all__ = ["nnf", "negate", "horizon", "is_nnf", "signals_of"]
+__all__ = ["nnf", "negate", "core", "horizon", "is_nnf", "signals_of"]
 
 # --------------------------------------------------------------------- nnf
 def nnf(phi: ir.Formula) -> ir.Formula:
@@ -83,10 +89,49 @@ def _push(phi: ir.Formula, neg: bool) -> ir.Formula:
         case ir.Eventually() | ir.Always():
             kind = DUAL[type(phi)] if neg else type(phi)
             return kind(phi.lo, phi.hi, _push(phi.arg, neg), phi.span)
-        case ir.Until():
-            until = ir.Until(phi.lo, phi.hi, nnf(phi.left), nnf(phi.right), phi.span)
-            return ir.Not(until, phi.span) if neg else until
+        case ir.Until() | ir.Release():
+            # φ R ψ is kept as not (not φ U not ψ), so under not the operands flip once more
+            flip = (DUAL[type(phi)] if neg else type(phi)) is ir.Release
+            until = ir.Until(phi.lo, phi.hi, _push(phi.left, neg != flip),
+                             _push(phi.right, neg != flip), phi.span)
+            return ir.Not(until, phi.span) if flip else until
     raise TypeError(f"not a formula node: {type(phi).__name__}")
+
+
+# --------------------------------------------------------------------- core
+@functools.lru_cache(maxsize=1024)      # a backend asks once per call; the answer is the root's
+def core(root: ir.Node) -> ir.Node:
+    """``root`` with each operator that has a ``definition`` in :data:`tbtc.semantics.FORMULAS`
+    written out (``φ R ψ`` as ``not (not φ U not ψ)``); the same object when it has none.
+
+    ρ(core(T), s) = ρ(T, s) on every trace s.  Iterative over the DAG (a shared node is
+    rewritten once), so a 10⁵-deep spec needs no deep stack.
+    """
+    nodes = list(walk(root))
+    if not any(_definition(n) for n in nodes):
+        return root
+    out: dict[int, ir.Node] = {}
+    for node in nodes:                       # children before parents
+        changes = {k: _rebuilt(getattr(node, k), out) for k in node._keys}
+        changes = {k: v for k, v in changes.items() if v is not getattr(node, k)}
+        new = dataclasses.replace(node, **changes) if changes else node
+        define = _definition(new)
+        out[id(node)] = define(new) if define else new
+    return out[id(root)]
+
+
+def _definition(node: ir.Node):
+    rule = FORMULAS.get(type(node))
+    return rule.definition if rule is not None else None
+
+
+def _rebuilt(value, out: dict[int, ir.Node]):
+    if isinstance(value, ir.Node):
+        return out.get(id(value), value)
+    if isinstance(value, tuple) and any(isinstance(x, ir.Node) for x in value):
+        new = tuple(out.get(id(x), x) if isinstance(x, ir.Node) else x for x in value)
+        return value if all(a is b for a, b in zip(new, value)) else new
+    return value
 
 
 # --------------------------------------------------------------------- facts
@@ -116,6 +161,7 @@ def _(phi: ir.Not) -> bool:
 
 @_is_nnf.register(ir.Implies)
 @_is_nnf.register(ir.Iff)
+@_is_nnf.register(ir.Release)
 def _(phi) -> bool:
     return False
 
@@ -160,6 +206,6 @@ def signals_of(node: ir.Tree | ir.Formula | ir.Expr) -> frozenset[str]:
             return signals_of(a)
         case ir.BinOp(left=l, right=r) | ir.Compare(left=l, right=r) | ir.And(left=l, right=r) | \
                 ir.Or(left=l, right=r) | ir.Implies(left=l, right=r) | ir.Iff(left=l, right=r) | \
-                ir.Until(left=l, right=r):
+                ir.Until(left=l, right=r) | ir.Release(left=l, right=r):
             return signals_of(l) | signals_of(r)
     raise TypeError(f"not an IR node: {type(node).__name__}")

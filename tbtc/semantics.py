@@ -11,7 +11,9 @@ generated code) live here, keyed by IR type:
   (:class:`Combine`), its value on the empty trace ρ(φ, ε) from theirs (what
   every position past the end of a trace contributes), its horizon H(φ) — how
   many samples past the first it may read, ``math.inf`` when unbounded — and its
-  dual under negation, used by negation normal form (:mod:`tbtc.passes`);
+  dual under negation, used by negation normal form (:mod:`tbtc.passes`); an
+  operator defined by others (release) has its ``definition``, which
+  :func:`tbtc.passes.core` writes out for the backends that have no rule of their own;
 * per tree operator (:data:`TREES`): its value on an empty segment from its
   children's (what ``seq``'s last child and the segment ends of §6 read).
 
@@ -81,7 +83,7 @@ class Combine(enum.Enum):
     MAX = "max"          # or, F: the greatest
     SHIFT = "shift"      # X: the operand one sample later
     UNTIL = "until"      # max over i of min(ψ at i, φ before i)
-    DERIVED = "derived"  # implies, iff: written with the others (nnf removes them)
+    DERIVED = "derived"  # implies, iff, release: written with the others (nnf removes them)
 
 
 IDENTITY: dict[Combine, float] = {Combine.MIN: INF, Combine.MAX: -INF}
@@ -91,11 +93,13 @@ IDENTITY: dict[Combine, float] = {Combine.MIN: INF, Combine.MAX: -INF}
 @dataclass(frozen=True)
 class FormulaRule:
     """One row of :data:`FORMULAS`; ``empty`` and ``horizon`` get the node and its
-    children's values (in :func:`formula_children` order)."""
+    children's values (in :func:`formula_children` order); ``definition``, when
+    set, is the node written with other operators (the same ρ on every trace)."""
 
     combine: Combine
     empty: Callable[[ir.Formula, tuple[float, ...]], float]
     horizon: Callable[[ir.Formula, tuple[float, ...]], float]
+    definition: Callable[[ir.Formula], ir.Formula] | None = None
 
 
 def _window(phi, h: tuple[float, ...]) -> float:
@@ -107,6 +111,16 @@ def _until_empty(phi: ir.Until, e: tuple[float, float]) -> float:
     if phi.hi is None:
         return -INF
     return right if phi.lo == 0 else min(right, left)
+
+
+def _release_empty(phi: ir.Release, e: tuple[float, float]) -> float:
+    return -_until_empty(phi, (-e[0], -e[1]))
+
+
+def _release(phi: ir.Release) -> ir.Formula:
+    """φ R[a,b] ψ = not (not φ U[a,b] not ψ)."""
+    return ir.Not(ir.Until(phi.lo, phi.hi, ir.Not(phi.left, phi.span),
+                           ir.Not(phi.right, phi.span), phi.span), phi.span)
 
 
 _LEAF_H = (lambda phi, h: 0)
@@ -127,10 +141,11 @@ FORMULAS: dict[type, FormulaRule] = {
                                _window),
     ir.Always: FormulaRule(Combine.MIN, lambda phi, e: INF if phi.hi is None else e[0], _window),
     ir.Until: FormulaRule(Combine.UNTIL, _until_empty, _window),
+    ir.Release: FormulaRule(Combine.DERIVED, _release_empty, _window, _release),
 }
 
 DUAL: dict[type, type] = {ir.And: ir.Or, ir.Or: ir.And, ir.Eventually: ir.Always,
-                          ir.Always: ir.Eventually}
+                          ir.Always: ir.Eventually, ir.Until: ir.Release, ir.Release: ir.Until}
 """The operator that ``not`` turns each into (same operands negated, same interval)."""
 
 
@@ -140,7 +155,8 @@ def formula_children(phi: ir.Formula) -> tuple[ir.Formula, ...]:
         case ir.Not(arg=a) | ir.Next(arg=a) | ir.Eventually(arg=a) | ir.Always(arg=a):
             return (a,)
         case ir.And(left=a, right=b) | ir.Or(left=a, right=b) | ir.Implies(left=a, right=b) | \
-                ir.Iff(left=a, right=b) | ir.Until(left=a, right=b):
+                ir.Iff(left=a, right=b) | ir.Until(left=a, right=b) | \
+                ir.Release(left=a, right=b):
             return (a, b)
     return ()
 
@@ -163,7 +179,7 @@ def horizon(phi: ir.Formula) -> float:
     """H(φ): how many samples past the first φ may read, ``math.inf`` when unbounded.
 
     H(atom) = 0, H(X φ) = 1 + H(φ), H(F[a,b] φ) = H(G[a,b] φ) = b + H(φ),
-    H(φ U[a,b] ψ) = b + max(H(φ), H(ψ)), boolean connectives take the max.
+    H(φ U[a,b] ψ) = H(φ R[a,b] ψ) = b + max(H(φ), H(ψ)), boolean connectives take the max.
     So ρ(φ, σ^{[l,u]}) = ρ(φ, σ^{[l, n−1]}) whenever u − l ≥ H(φ): every
     position φ reads, and every window it scans, lies inside the segment.
     """

@@ -57,7 +57,7 @@ def _grammar_exprs() -> st.SearchStrategy[str]:
     def grow(e: st.SearchStrategy[str]) -> st.SearchStrategy[str]:
         interval = _seq(_tok("["), e, _tok(","), st.one_of(e, _tok("inf")), _tok("]"))
         op = st.sampled_from(["iff", "<->", "implies", "->", "or", "|", "and", "&", "U",
-                              "until", "<", "<=", ">", ">=", "==", "!=", "+", "-", "*", "/",
+                              "until", "R", "release", "<", "<=", ">", ">=", "==", "!=", "+", "-", "*", "/",
                               "^"]).flatmap(_tok)
         prefix = st.sampled_from(["not", "!", "X", "next", "-"]).flatmap(_tok)
         temporal = st.sampled_from(["G", "F", "always", "eventually"]).flatmap(_tok)
@@ -65,6 +65,7 @@ def _grammar_exprs() -> st.SearchStrategy[str]:
         return st.one_of(
             _seq(e, op, e),
             _seq(e, _tok("U"), interval, e),
+            _seq(e, _tok("R"), interval, e),
             _seq(prefix, e),
             _seq(temporal, st.one_of(st.just(""), interval), e),
             _seq(_tok("("), e, _tok(")")),

@@ -11,7 +11,7 @@ Schema::
 
     NODE = {"node": the IR class name (Num, Var, Neg, BinOp, Call, BoolConst, BoolVar,
                     Compare, Not, And, Or, Implies, Iff, Next, Eventually, Always, Until,
-                    Leaf, Sequence, Fallback, Parallel, Timeout, Repeat),
+                    Release, Leaf, Sequence, Fallback, Parallel, Timeout, Repeat),
             "fields": {the node's scalar fields, e.g. "op": "+", "lo": 0, "hi": null},
             "children": [ID, ...]     (in the order of CHILDREN[node]),
             "label": str | null       (tree nodes only),
@@ -61,7 +61,8 @@ CHILDREN: dict[type, tuple[str, ...]] = {
     ir.BoolConst: (), ir.BoolVar: (), ir.Compare: ("left", "right"), ir.Not: ("arg",),
     ir.And: ("left", "right"), ir.Or: ("left", "right"), ir.Implies: ("left", "right"),
     ir.Iff: ("left", "right"), ir.Next: ("arg",), ir.Eventually: ("arg",),
-    ir.Always: ("arg",), ir.Until: ("left", "right"), ir.Leaf: ("formula",),
+    ir.Always: ("arg",), ir.Until: ("left", "right"), ir.Release: ("left", "right"),
+    ir.Leaf: ("formula",),
     ir.Sequence: ("*children",), ir.Fallback: ("*children",), ir.Parallel: ("*children",),
     ir.Timeout: ("child",), ir.Repeat: ("child",),
 }

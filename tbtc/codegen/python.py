@@ -55,6 +55,7 @@ from tbtc.dag import walk
 from tbtc.deep import deep_if
 from tbtc.eval.nan import message_parts, nan_prone, predicates
 from tbtc.limits import refuse_code_depth, refuse_long_messages
+from tbtc.passes import core
 
 __all__ = ["generate_python"]
 
@@ -101,7 +102,7 @@ def generate_python(spec: ir.Spec, tree: str | None = None,
     functions would nest deeper than :data:`tbtc.limits.CODEGEN_DEPTH` is refused.
     """
     name = tree or spec.default_tree_name()
-    root_node = spec.tree(name)
+    root_node = core(spec.tree(name))          # release written out: no rule of its own here
     return deep_if(root_node.depth, _generate, spec, name, root_node, exports)
 
 

@@ -55,6 +55,7 @@ from tbtc.deep import deep_if
 from tbtc.errors import TraceError
 from tbtc.eval.segments import OPERATOR_NAMES, Segment, Walk, choice_node, choices
 from tbtc.eval.stl import Signals, empty_robustness, truncated_robustness
+from tbtc.passes import core
 
 __all__ = ["Evaluation", "Segment", "evaluate", "robustness"]
 
@@ -100,6 +101,7 @@ def evaluate(tree: ir.Tree, columns: Mapping[str, np.ndarray] | Signals,
     >>> res.robustness, [(s.node, s.lower, s.upper, s.robustness) for s in res.segments]
     (1.0, [('seq', 0, 1, 1.0), ('seq.0.leaf', 0, 0, 2.0), ('seq.1.leaf', 1, 1, 1.0)])
     """
+    tree = core(tree)                    # release written out: this evaluator has no rule for it
     return deep_if(tree.depth, _evaluate, tree, columns, length, segments, alternatives)
 
 
@@ -142,6 +144,7 @@ def robustness(node: ir.Tree | ir.Formula, columns: Mapping[str, np.ndarray] | S
     >>> robustness(ir.Always(0, None, p), {"x": np.array([3.0, 1.0, 2.0])})
     1.0
     """
+    node = core(node)
     sig = _prepare(columns, length)
     sig.check(node)
     if isinstance(node, ir.TREE_TYPES):

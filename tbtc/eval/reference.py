@@ -255,6 +255,19 @@ def _(node: ir.Until, ctx: _Context, lo: int, hi: int) -> float:
     return _max(term(i) for i in _positions(node.lo, node.hi, m))
 
 
+@_formula.register
+def _(node: ir.Release, ctx: _Context, lo: int, hi: int) -> float:
+    """ρ(φ R ψ) = min over i of max(ρ(ψ) at i, max over j < i of ρ(φ) at j): ψ holds
+    until φ releases it, the dual of until (−ρ(not φ U not ψ) term by term)."""
+    m = hi - lo + 1
+
+    def term(i: int) -> float:
+        left = _max(ctx.formula(node.left, lo + j, hi) for j in range(i))
+        return _max([ctx.formula(node.right, lo + i, hi), left])
+
+    return _min(term(i) for i in _positions(node.lo, node.hi, m))
+
+
 # --------------------------------------------------------------------- trees
 @functools.singledispatch
 def _tree(node: ir.Tree, ctx: _Context, lo: int, hi: int) -> float:

@@ -22,6 +22,7 @@ import numpy as np
 from tbtc import ir
 from tbtc.deep import SHALLOW, call_deep
 from tbtc.errors import TraceError, UsageError
+from tbtc.passes import core
 from tbtc.online.bounds import root_interval
 from tbtc.online.expr import RangeBox
 from tbtc.online.guard import guard
@@ -85,7 +86,7 @@ class BatchMonitor:
                  allow_out_of_bounds: bool = False) -> None:
         if batch < 1:
             raise UsageError(f"batch must be at least 1, got {batch}")
-        self.spec, self.tree, self.n = spec, spec.tree(tree), batch
+        self.spec, self.tree, self.n = spec, core(spec.tree(tree)), batch   # release written out
         self.names = spec.signal_names
         self.allow_out_of_bounds = allow_out_of_bounds
         self._rules = rules(spec.signals)

@@ -37,6 +37,7 @@ from tbtc.online.bounds import float_interval
 from tbtc.online.guard import guard
 from tbtc.online.sample import compile_reader
 from tbtc.online.scalar_root import build_root
+from tbtc.passes import core
 from tbtc.samples import SampleReader
 
 __all__ = ["Monitor", "BatchMonitor", "make_monitor"]
@@ -56,7 +57,7 @@ class Monitor:
 
     def __init__(self, spec: ir.Spec, tree: str | None = None,
                  allow_out_of_bounds: bool = False) -> None:
-        self.spec, self.tree = spec, spec.tree(tree)
+        self.spec, self.tree = spec, core(spec.tree(tree))     # release written out
         self.names = spec.signal_names
         self.allow_out_of_bounds = allow_out_of_bounds
         self._reader = SampleReader(spec.signals, allow_out_of_bounds)

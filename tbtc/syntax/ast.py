@@ -140,10 +140,13 @@ class Temporal:
 
 @dataclass(frozen=True, slots=True)
 class UntilNode:
+    """``left U right``, or ``left R right`` when ``release`` (the same precedence)."""
+
     interval: Interval | None
     left: "Node"
     right: "Node"
     span: Span | None = _span()
+    release: bool = False
 
 
 @dataclass(frozen=True, slots=True)

@@ -19,16 +19,17 @@ __all__ = ["explain_unexpected", "KEYWORDS", "OPERATOR_WORDS"]
 
 KEYWORDS = frozenset(
     "signal const param let tbt import real int bool seq fallback par parallel timeout repeat "
-    "leaf not and or implies iff true false inf G F U X always eventually until next in".split())
-OPERATOR_WORDS = ("always", "eventually", "until", "next", "not", "and", "or", "implies",
-                  "iff", "seq", "fallback", "par", "parallel", "timeout", "repeat", "leaf")
+    "leaf not and or implies iff true false inf G F U R X always eventually until release next "
+    "in".split())
+OPERATOR_WORDS = ("always", "eventually", "until", "release", "next", "not", "and", "or",
+                  "implies", "iff", "seq", "fallback", "par", "parallel", "timeout", "repeat", "leaf")
 STATEMENT_WORDS = ("signal", "const", "param", "let", "tbt", "import")
 _PARAM_TREES = {"par": "par[M](T1, ..., Tn), e.g. `par[2](a, b, c)`",
                 "parallel": "parallel[M](T1, ..., Tn), e.g. `parallel[2](a, b, c)`",
                 "timeout": "timeout[t](T), e.g. `timeout[50](reach)`",
                 "repeat": "repeat[a, b](T), e.g. `repeat[1, inf](T)`"}
-_BINARY = {"and", "&", "or", "|", "implies", "->", "iff", "<->", "U", "until", "<", "<=", ">",
-           ">=", "==", "!=", "+", "-", "*", "/", "^"}
+_BINARY = {"and", "&", "or", "|", "implies", "->", "iff", "<->", "U", "until", "R", "release",
+           "<", "<=", ">", ">=", "==", "!=", "+", "-", "*", "/", "^"}
 _PREFIX = {"not", "!", "G", "always", "F", "eventually", "X", "next"}
 _OPERAND_END = {"NAME", "NUMBER"}
 _NO_OPERAND = {")", ",", "]", "", ";", "="} | _BINARY - {"-"}

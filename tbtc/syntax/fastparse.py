@@ -25,7 +25,8 @@ from tbtc.syntax import ast as A
 __all__ = ["fast_parse", "KEYWORDS", "PUNCTUATION"]
 
 KEYWORDS = frozenset(
-    "import signal real int bool in const param let tbt iff implies or and U until not G "
+    "import signal real int bool in const param let tbt iff implies or and U until R release "
+    "not G "
     "always F eventually X next inf true false seq fallback par parallel timeout repeat "
     "leaf".split())
 """Every anonymous string of the grammar that NAME would match: always a keyword."""
@@ -42,7 +43,7 @@ _TOKEN = re.compile(
 
 # spellings of one token: the parser sees the first
 _SYNONYM = {"<->": "iff", "->": "implies", "|": "or", "&": "and", "!": "not",
-            "until": "U", "always": "G", "eventually": "F", "next": "X", "parallel": "par"}
+            "until": "U", "release": "R", "always": "G", "eventually": "F", "next": "X", "parallel": "par"}
 
 _LOGIC = {"iff": (A.BinKind.IFF, 1, False), "implies": (A.BinKind.IMPLIES, 2, True),
           "or": (A.BinKind.OR, 3, False), "and": (A.BinKind.AND, 4, False)}
@@ -204,9 +205,10 @@ class _Parser:
                     left[1], right[2])
 
     def until(self) -> Parsed:
-        # unary (U [interval] unary)*, folded to the right: a U b U c = a U (b U c)
-        operands, intervals = [self.unary()], []
-        while self.peek() == "U":
+        # unary ((U | R) [interval] unary)*, folded to the right: a U b R c = a U (b R c)
+        operands, intervals, release = [self.unary()], [], []
+        while self.peek() in ("U", "R"):
+            release.append(self.peek() == "R")
             self.i += 1
             intervals.append(self.interval() if self.peek() == "[" else None)
             operands.append(self.unary())
@@ -214,7 +216,8 @@ class _Parser:
         while operands:
             left = operands.pop()
             right = (A.UntilNode(intervals.pop(), left[0], right[0],
-                                 self.span(left[1], right[2])), left[1], right[2])
+                                 self.span(left[1], right[2]), release.pop()),
+                     left[1], right[2])
         return right
 
     def unary(self) -> Parsed:

@@ -139,6 +139,9 @@ class _ToAst(Transformer_NonRecursive):
     def until(self, meta, c):
         return A.UntilNode(c[1], c[0], c[2], _sp(self.file, meta))
 
+    def release(self, meta, c):
+        return A.UntilNode(c[1], c[0], c[2], _sp(self.file, meta), release=True)
+
     def not_(self, meta, c):
         return A.Unary(A.UnKind.NOT, c[0], _sp(self.file, meta))
 

@@ -200,7 +200,8 @@ def _(node: A.Temporal, indent):
 
 @_fmt.register
 def _(node: A.UntilNode, indent):
-    return _Doc([_node(node.left, _P_UNARY, indent), " U", _interval(node.interval), " ",
+    return _Doc([_node(node.left, _P_UNARY, indent), " R" if node.release else " U",
+                 _interval(node.interval), " ",
                  _node(node.right, _P_UNTIL, indent)])
 
 
@@ -361,6 +362,8 @@ def _unlabelled(node, lets, order) -> A.Node:
             return A.Temporal(A.TempKind.EVENTUALLY, _iv(lo, hi), r(a))
         case ir.Until(lo=lo, hi=hi, left=a, right=b):
             return A.UntilNode(_iv(lo, hi), r(a), r(b))
+        case ir.Release(lo=lo, hi=hi, left=a, right=b):
+            return A.UntilNode(_iv(lo, hi), r(a), r(b), release=True)
         case ir.Leaf(formula=f):
             return r(f)
         case ir.Sequence(children=cs):
