@@ -7,7 +7,7 @@
 """
 from __future__ import annotations
 
-from tbtc.api import Spec, evaluate, load, loads, repair, robustness
+from tbtc.api import Spec, evaluate, load, loads, loads_json, repair, robustness
 from tbtc.errors import (
     EncodingError,
     RepairFailed,
@@ -21,7 +21,7 @@ from tbtc.errors import (
 
 __version__ = "0.1.0"
 __all__ = [
-    "__version__", "load", "loads", "robustness", "evaluate", "repair", "Spec",
+    "__version__", "load", "loads", "loads_json", "robustness", "evaluate", "repair", "Spec",
     "TbtError", "TbtSyntaxError", "TbtCheckError", "TraceError", "UsageError",
     "SolverUnavailable", "RepairFailed", "EncodingError",
 ]

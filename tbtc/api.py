@@ -17,6 +17,7 @@ from typing import Any, Iterable, Mapping
 
 from tbtc import ir
 from tbtc.check import check_file, check_text
+from tbtc.codegen.json_ir import spec_from_json
 from tbtc.errors import TraceError
 from tbtc.eval import offline
 from tbtc.milp import repair as milp_repair
@@ -24,7 +25,7 @@ from tbtc.model_syntax import parse_model
 from tbtc.online import make_monitor
 from tbtc.trace import Trace, load_trace, validate
 
-__all__ = ["Spec", "as_spec", "load", "loads", "as_trace", "robustness", "evaluate", "monitor",
+__all__ = ["Spec", "as_spec", "load", "loads", "loads_json", "as_trace", "robustness", "evaluate", "monitor",
            "repair"]
 
 TraceLike = Any  # a Mapping name -> 1-D array, a tbtc.Trace, or a path
@@ -85,6 +86,20 @@ def loads(text: str, params: Mapping[str, float] | None = None,
     """Parse and check .tbt text; imports are relative to, and confined to, the current
     folder and the ``include`` folders."""
     return as_spec(check_text(text, file, params, None, include))
+
+
+def loads_json(text: str) -> Spec:
+    """The spec of a JSON IR document (``tbtc compile --target json``,
+    :func:`tbtc.codegen.generate_json`), with its methods: equal to the spec written.
+
+    >>> import tbtc
+    >>> from tbtc.codegen import generate_json
+    >>> spec = tbtc.loads("signal x : real\\ntbt main = F x > 2")
+    >>> back = tbtc.loads_json(generate_json(spec))
+    >>> back == spec, back.robustness({"x": [0.0, 3.5]})
+    (True, 1.5)
+    """
+    return as_spec(spec_from_json(text))
 
 
 def as_trace(spec: ir.Spec, trace: TraceLike, allow_out_of_bounds: bool = False) -> Trace:

@@ -18,7 +18,9 @@ when s_{t+1} is terminal; a truncated episode's last state keeps its potential.
 
 The functions are plain Python on floats: :mod:`tbtc.rl`'s wrappers call them
 once per stream and step, and :mod:`tbtc.codegen.gym` prints their source into
-the generated module (:func:`source`), so the modes are written once.
+the generated module (:func:`source`), so the modes are written once.  So are the
+``info`` keys a step reports (:data:`INFO_KEYS`, :func:`step_info`): ρ of the prefix,
+the monitor's reward, the env's own reward and the shaping term.
 
 >>> MODES["increment"](-1.0, -float("inf"), False, 0.0, lambda r: min(max(r, -10.0), 10.0))
 9.0
@@ -31,7 +33,15 @@ import inspect
 from collections.abc import Callable
 
 __all__ = ["MODES", "robustness_reward", "increment_reward", "sparse_reward", "env_reward",
-           "shaping", "source"]
+           "shaping", "step_info", "INFO_KEYS", "TBT_ROBUSTNESS", "TBT_REWARD", "ENV_REWARD",
+           "SHAPING_REWARD", "source"]
+
+TBT_ROBUSTNESS = "tbt_robustness"   # ρ of the episode's prefix (at reset and every step)
+TBT_REWARD = "tbt_reward"           # the monitor's reward, MODES[mode](...), before any clip
+ENV_REWARD = "env_reward"           # the environment's own reward r_t
+SHAPING_REWARD = "shaping_reward"   # γ F(s_{t+1}) − F(s_t)
+INFO_KEYS = {"TBT_ROBUSTNESS": TBT_ROBUSTNESS, "TBT_REWARD": TBT_REWARD,
+             "ENV_REWARD": ENV_REWARD, "SHAPING_REWARD": SHAPING_REWARD}
 
 
 def robustness_reward(rho: float, prev: float, done: bool, reward: float,
@@ -67,11 +77,17 @@ def shaping(gamma: float, f: float, f_next: float, terminated: bool) -> float:
     return gamma * (0.0 if terminated else f_next) - f
 
 
+def step_info(rho: float, tbt_reward: float, env_reward: float) -> dict:
+    """The ``info`` entries of a monitor-reward step."""
+    return {TBT_ROBUSTNESS: rho, TBT_REWARD: tbt_reward, ENV_REWARD: env_reward}
+
+
 def source() -> str:
-    """The mode functions, ``MODES`` and ``shaping`` as Python source without type hints
-    (the generated gym module prints it: its modes are these)."""
-    parts = ["# the reward modes: the source of tbtc.reward_modes"]
-    for fn in (*MODES.values(), shaping):
+    """The info keys, the mode functions, ``MODES``, ``shaping`` and ``step_info`` as Python
+    source without type hints (the generated gym module prints it: its modes are these)."""
+    parts = ["# the reward modes: the source of tbtc.reward_modes",
+             "\n".join(f"{name} = {key!r}" for name, key in INFO_KEYS.items())]
+    for fn in (*MODES.values(), shaping, step_info):
         body = inspect.getsource(fn).split(":\n", 1)[1]      # after the annotated signature
         parts.append(f"def {fn.__name__}({', '.join(inspect.signature(fn).parameters)}):\n"
                      f"{body.rstrip()}")

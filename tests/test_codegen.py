@@ -351,3 +351,12 @@ def test_the_json_of_a_long_or_deep_spec_nests_a_few_levels(name):
     with pytest.raises(RecursionError):
         json.loads(old)
     assert spec_from_json(old) == spec
+
+
+def test_loads_json_gives_the_user_facing_spec_with_its_methods():
+    spec = tbtc.loads("signal x : real\ntbt main = x > 0 R[0, 2] F x > 1")
+    back = tbtc.loads_json(generate_json(spec))
+    assert isinstance(back, tbtc.Spec) and back == spec
+    trace = {"x": [0.5, 2.0, -1.0]}
+    assert back.robustness(trace) == spec.robustness(trace)
+    assert back.monitor().update({"x": 0.5}) == spec.monitor().update({"x": 0.5})

@@ -48,3 +48,28 @@ def test_the_generated_module_prints_the_same_functions():
         for args in [(0.5, -math.inf, True, 2.0), (-3.0, 0.25, False, -1.0)]:
             assert ns["MODES"][name](*args, bound) == fn(*args, bound)
     assert ns["shaping"](0.9, 1.0, 2.0, False) == shaping(0.9, 1.0, 2.0, False)
+
+
+@pytest.mark.parametrize("mode", list(MODES))
+def test_the_generated_gym_wrapper_equals_tbt_reward_wrapper_with_the_same_info_keys(mode):
+    pytest.importorskip("gymnasium", reason="the gym target needs gymnasium")
+    from rl_walk import SPEC, Walk, F
+
+    from tbtc.rl import TBTRewardWrapper, xy_signals
+
+    ns: dict = {}
+    exec(compile(generate_gym(SPEC), "<gym>", "exec"), ns)       # noqa: S102 - our own output
+    signal_map, potential = xy_signals(0, 1), (lambda s: F([s["x"], s["y"]]))
+    ours = ns["TBTReward"](Walk(5), signal_map, mode=mode, potential=potential, gamma=0.9,
+                           clip=(-2.0, 2.0))
+    theirs = TBTRewardWrapper(Walk(5), SPEC, signal_map, potential=potential, gamma=0.9,
+                              mode=mode, clip=(-2.0, 2.0))
+    assert ours.reset()[1]["tbt_robustness"] == theirs.reset()[1]["tbt_robustness"]
+    keys = ("tbt_robustness", "tbt_reward", "env_reward", "shaping_reward")
+    for action in [0, 2, 0, 3, 0, 0, 1]:
+        got, want = ours.step(action), theirs.step(action)
+        assert got[1] == pytest.approx(want[1], abs=1e-12) and got[2:4] == want[2:4]
+        assert {k: got[4][k] for k in keys} == pytest.approx({k: want[4][k] for k in keys})
+        assert not {"reward_env", "reward_shaping", "reward_original"} & set(got[4])
+        if got[2] or got[3]:
+            break

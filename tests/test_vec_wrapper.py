@@ -103,3 +103,20 @@ def test_errors_name_the_env():
     bad = VecMonitorReward(_venv(), SPEC, lambda obs, info, env: {"x": 1.0})
     with pytest.raises(TraceError, match="env 0, episode step 0.*no value for signal 'y'"):
         bad.reset()
+
+
+def test_the_vector_wrapper_is_the_scalar_composition_of_the_vector_twins():
+    venv = TBTVecRewardWrapper(_venv(), SPEC, xy_signals(0, 1), potential=POT, mode="robustness")
+    env = TBTRewardWrapper(Walk(3), SPEC, xy_signals(0, 1), potential=POT, mode="robustness")
+
+    def chain(w, inner):
+        names = []
+        while w is not inner:
+            names.append(type(w).__name__.removeprefix("Vec"))
+            w = getattr(w, "venv", None) or w.env
+        return names
+
+    assert chain(venv.venv, venv.monitor_reward.venv) == \
+        chain(env.env, env.monitor_reward.env)
+    assert chain(env.env, env.monitor_reward.env) == ["PotentialShaping", "ClipReward",
+                                                       "MonitorReward"]

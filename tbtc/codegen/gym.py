@@ -38,8 +38,9 @@ class TBTReward(gym.Wrapper):
 
     ``signal_map(obs, info, env)`` returns the sample (signal name -> number) of an
     observation; the reset observation is the trace's first sample.  ``info`` gets
-    ``tbt_robustness`` (unclipped), ``reward_env``, ``reward_shaping`` and
-    ``reward_original`` (the env's own reward).
+    ``tbt_robustness`` (unclipped) at reset and every step, and on a step ``tbt_reward``
+    (the mode's reward before the robustness mode's clip), ``env_reward`` (the env's own)
+    and ``shaping_reward``: the keys of tbtc.rl's wrappers.
     """
 
     def __init__(self, env, signal_map, mode="robustness", potential=None, gamma=0.99,
@@ -80,7 +81,7 @@ class TBTReward(gym.Wrapper):
         sample = self._sample(obs, info)
         rho = self.monitor.update(sample)
         self._prev, self._f, self._started = rho, self._phi(sample), True
-        info = dict(info, tbt_robustness=rho)
+        info = dict(info, **{TBT_ROBUSTNESS: rho})
         return obs, info
 
     def step(self, action):
@@ -89,14 +90,16 @@ class TBTReward(gym.Wrapper):
         obs, reward, terminated, truncated, info = self.env.step(action)
         sample = self._sample(obs, info)
         rho = self.monitor.update(sample)
-        r_env = MODES[self.mode](rho, self._prev, bool(terminated or truncated), reward,
-                                 self._clipped)
+        # as tbtc.rl composes it: the mode's reward (an increment bounds ρ first), then the
+        # robustness mode's clip, then the shaping term
+        bound = self._clipped if self.mode == "increment" else (lambda r: r)
+        r_tbt = MODES[self.mode](rho, self._prev, bool(terminated or truncated), reward, bound)
+        r = self._clipped(r_tbt) if self.mode == "robustness" else r_tbt
         f_next = 0.0 if terminated else self._phi(sample)
         term = shaping(self.gamma, self._f, f_next, terminated)
         self._prev, self._f = rho, f_next
-        info = dict(info, tbt_robustness=rho, reward_env=r_env, reward_shaping=term,
-                    reward_original=float(reward))
-        return obs, r_env + term, terminated, truncated, info
+        info = dict(info, **step_info(rho, r_tbt, float(reward)), **{SHAPING_REWARD: term})
+        return obs, r + term, terminated, truncated, info
 '''
 
 

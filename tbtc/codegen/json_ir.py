@@ -231,7 +231,9 @@ def _parse(text: str) -> Any:
 
 
 def spec_from_json(text: str) -> ir.Spec:
-    """The :class:`ir.Spec` of a ``generate_json`` document (equal to the original)."""
+    """The :class:`ir.Spec` of a ``generate_json`` document (equal to the original): the
+    data.  :func:`tbtc.loads_json` gives the :class:`tbtc.Spec` with its methods (this
+    backend does not import the facade above it)."""
     doc = _parse(text)
     version = doc.get("version") if isinstance(doc, dict) else None
     if version not in (1, SCHEMA_VERSION) or doc.get("format") != "tbtc-ir":

@@ -31,7 +31,7 @@ from typing import Any, SupportsFloat
 import gymnasium as gym
 
 from tbtc.errors import TraceError, UsageError
-from tbtc.reward_modes import MODES
+from tbtc.reward_modes import MODES, TBT_ROBUSTNESS, step_info
 from tbtc.rl.reward import (checked_mode, checked_range, checked_signal_map, checked_verdicts,
                             clipper, load_spec, unbounded)
 from tbtc.rl.signals import SignalMap
@@ -82,7 +82,7 @@ class MonitorReward(gym.Wrapper):
         obs, info = self.env.reset(seed=seed, options=options)
         self.monitor.reset()
         self._rho = rho = self._observe(obs, info)
-        info = dict(info, tbt_robustness=rho)
+        info = dict(info, **{TBT_ROBUSTNESS: rho})
         if self.verdicts != "never":
             info["tbt_verdict"] = self.monitor.verdict
         return obs, info
@@ -97,7 +97,7 @@ class MonitorReward(gym.Wrapper):
         reward = float(reward)
         r = self._reward(rho, self._rho, done, reward, self._bound)
         self._rho = rho
-        info = dict(info, tbt_robustness=rho, tbt_reward=r, env_reward=reward)
+        info = dict(info, **step_info(rho, r, reward))
         if self.verdicts == "step" or (done and self.verdicts == "end"):
             info["tbt_verdict"] = self.monitor.verdict
         return obs, r, terminated, truncated, info

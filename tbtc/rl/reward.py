@@ -18,6 +18,7 @@ import math
 import operator
 import os
 from collections.abc import Callable, Mapping
+from dataclasses import dataclass
 from typing import Any
 
 from tbtc import ir
@@ -26,9 +27,9 @@ from tbtc.errors import TraceError, UsageError
 from tbtc.reward_modes import MODES
 from tbtc.rl.potentials import Potential
 
-__all__ = ["MODES", "VERDICTS", "SamplePotential", "checked_gamma", "checked_mode",
-           "checked_range", "checked_signal_map", "checked_verdicts", "clipper", "load_spec",
-           "unbounded"]
+__all__ = ["MODES", "VERDICTS", "SamplePotential", "Parts", "compose", "checked_gamma",
+           "checked_mode", "checked_range", "checked_signal_map", "checked_verdicts", "clipper",
+           "load_spec", "unbounded"]
 
 VERDICTS = ("end", "step", "never")
 _CACHE = 1 << 16          # poses whose F is kept; a grid world has far fewer cells
@@ -149,3 +150,33 @@ class SamplePotential:
         if not all(map(math.isfinite, key)):
             raise TraceError(f"{where()}: the pose ({pose}) must be finite, got {list(key)}")
         return key
+
+
+# --------------------------------------------------------------------- the composition
+@dataclass(frozen=True)
+class Parts:
+    """The three wrappers a TBT reward wrapper composes: the scalar ones or their vector twins."""
+
+    monitor_reward: Callable[..., Any]
+    clip_reward: Callable[..., Any]
+    potential_shaping: Callable[..., Any]
+
+
+def compose(parts: Parts, env: Any, spec: Any, signal_map: Any, potential: Any, gamma: float,
+            mode: str, tree: str | None, clip: tuple[float, float], verdicts: str,
+            allow_out_of_bounds: bool) -> tuple[Any, Any, Any]:
+    """MonitorReward, then ClipReward (robustness mode), then PotentialShaping (with a
+    potential), innermost first: ``(monitor_reward, shaping or None, outermost)``.
+
+    ``TBTRewardWrapper`` and ``TBTVecRewardWrapper`` are this one composition of their
+    ``parts``, so the two cannot come to differ.
+    """
+    lo, hi = checked_range("clip", clip)
+    gamma = checked_gamma(gamma)
+    inner = parts.monitor_reward(env, spec, signal_map, checked_mode(mode), tree=tree,
+                                 verdicts=verdicts, rho_range=(lo, hi),
+                                 allow_out_of_bounds=allow_out_of_bounds)
+    chain = parts.clip_reward(inner, lo, hi) if mode == "robustness" else inner
+    shaped = None if potential is None else parts.potential_shaping(chain, potential,
+                                                                    signal_map, gamma)
+    return inner, shaped, chain if shaped is None else shaped

@@ -26,7 +26,7 @@ from typing import Any, SupportsFloat
 import gymnasium as gym
 
 from tbtc.errors import UsageError
-from tbtc.reward_modes import shaping
+from tbtc.reward_modes import SHAPING_REWARD, shaping
 from tbtc.rl.potentials import Potential
 from tbtc.rl.reward import SamplePotential, checked_gamma, checked_signal_map
 from tbtc.rl.signals import SignalMap
@@ -72,4 +72,5 @@ class PotentialShaping(gym.Wrapper):
         f_next = 0.0 if terminated else self._phi(obs, info)
         term = shaping(self.gamma, self._f, f_next, terminated)
         self._f = f_next
-        return obs, float(reward) + term, terminated, truncated, dict(info, shaping_reward=term)
+        info = dict(info, **{SHAPING_REWARD: term})
+        return obs, float(reward) + term, terminated, truncated, info

@@ -26,10 +26,11 @@ import numpy as np
 from stable_baselines3.common.vec_env import VecEnv, VecEnvWrapper
 
 from tbtc.errors import TraceError, UsageError
-from tbtc.reward_modes import MODES, shaping
+from tbtc.reward_modes import MODES, SHAPING_REWARD, shaping, step_info
 from tbtc.rl.potentials import Potential
-from tbtc.rl.reward import (SamplePotential, checked_gamma, checked_mode, checked_range,
-                            checked_signal_map, checked_verdicts, clipper, load_spec, unbounded)
+from tbtc.rl.reward import (Parts, SamplePotential, checked_gamma, checked_mode, checked_range,
+                            checked_signal_map, checked_verdicts, clipper, compose, load_spec,
+                            unbounded)
 from tbtc.rl.signals import SignalMap
 from tbtc.samples import SampleReader
 
@@ -140,7 +141,7 @@ class VecMonitorReward(_Streams):
             r_env = float(rewards[i])
             out[i] = r = self._reward(rho[i], float(self._rho[i]), bool(dones[i]), r_env,
                                       self._bound)
-            info.update(tbt_robustness=rho[i], tbt_reward=r, env_reward=r_env)
+            info.update(step_info(rho[i], r, r_env))
             if want[i]:
                 info["tbt_verdict"] = str(verdicts.pop(0))
         self._rho[:] = rho
@@ -193,12 +194,15 @@ class VecPotentialShaping(_Streams):
         for i, info in enumerate(infos):
             terminated = bool(dones[i]) and not info.get("TimeLimit.truncated", False)
             f_next = 0.0 if terminated else self.potential(samples[i], lambda i=i: self._where(i))
-            info["shaping_reward"] = term = shaping(self.gamma, self._f[i], f_next, terminated)
+            info[SHAPING_REWARD] = term = shaping(self.gamma, self._f[i], f_next, terminated)
             out[i] += term
             self._f[i] = f_next
         if dones.any():
             self._restart(obs, np.flatnonzero(dones).tolist())
         return obs, out.astype(np.float32), dones, infos
+
+
+VEC_PARTS = Parts(VecMonitorReward, VecClipReward, VecPotentialShaping)
 
 
 class TBTVecRewardWrapper(VecEnvWrapper):
@@ -210,17 +214,10 @@ class TBTVecRewardWrapper(VecEnvWrapper):
                  gamma: float = 0.99, mode: str = "robustness", tree: str | None = None,
                  clip: tuple[float, float] = (-10.0, 10.0), verdicts: str = "end",
                  allow_out_of_bounds: bool = False) -> None:
-        lo, hi = checked_range("clip", clip)
-        gamma = checked_gamma(gamma)
-        self.monitor_reward = VecMonitorReward(venv, spec, signal_map, checked_mode(mode),
-                                               tree=tree, verdicts=verdicts, rho_range=(lo, hi),
-                                               allow_out_of_bounds=allow_out_of_bounds)
-        chain: VecEnv = self.monitor_reward
-        if mode == "robustness":
-            chain = VecClipReward(chain, lo, hi)
-        self.shaping = None if potential is None else VecPotentialShaping(chain, potential,
-                                                                          signal_map, gamma)
-        super().__init__(chain if self.shaping is None else self.shaping)
+        self.monitor_reward, self.shaping, outer = compose(
+            VEC_PARTS, venv, spec, signal_map, potential, gamma, mode, tree, clip, verdicts,
+            allow_out_of_bounds)
+        super().__init__(outer)
 
     @property
     def monitor(self) -> Any:

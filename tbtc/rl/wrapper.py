@@ -33,7 +33,7 @@ import gymnasium as gym
 from tbtc.online import Monitor
 from tbtc.rl.monitor_reward import MonitorReward
 from tbtc.rl.potentials import Potential
-from tbtc.rl.reward import checked_gamma, checked_mode, checked_range
+from tbtc.rl.reward import Parts, compose
 from tbtc.rl.shaping import PotentialShaping
 from tbtc.rl.signals import SignalMap
 
@@ -42,7 +42,9 @@ try:
 except ImportError:                 # gymnasium < 1.0 (0.28 in Safety-Gymnasium): experimental
     from gymnasium.experimental.wrappers import ClipRewardV0 as ClipReward
 
-__all__ = ["TBTRewardWrapper", "ClipReward"]
+__all__ = ["TBTRewardWrapper", "ClipReward", "PARTS"]
+
+PARTS = Parts(MonitorReward, ClipReward, PotentialShaping)
 
 
 class TBTRewardWrapper(gym.Wrapper):
@@ -60,17 +62,10 @@ class TBTRewardWrapper(gym.Wrapper):
                  gamma: float = 0.99, mode: str = "robustness", tree: str | None = None,
                  clip: tuple[float, float] = (-10.0, 10.0), verdicts: str = "end",
                  allow_out_of_bounds: bool = False) -> None:
-        lo, hi = checked_range("clip", clip)
-        gamma = checked_gamma(gamma)
-        self.monitor_reward = MonitorReward(env, spec, signal_map, checked_mode(mode), tree=tree,
-                                            verdicts=verdicts, rho_range=(lo, hi),
-                                            allow_out_of_bounds=allow_out_of_bounds)
-        chain: gym.Env = self.monitor_reward
-        if mode == "robustness":
-            chain = ClipReward(chain, lo, hi)
-        self.shaping = None if potential is None else PotentialShaping(chain, potential,
-                                                                       signal_map, gamma)
-        super().__init__(chain if self.shaping is None else self.shaping)
+        self.monitor_reward, self.shaping, outer = compose(
+            PARTS, env, spec, signal_map, potential, gamma, mode, tree, clip, verdicts,
+            allow_out_of_bounds)
+        super().__init__(outer)
 
     @property
     def monitor(self) -> Monitor:
