@@ -44,29 +44,39 @@ class Node:
     would take time exponential in the number of macros, and recurse as deep as
     the spec nests.  Here the hash and the depth are computed once from the
     children's (O(1) per node), and equality walks pairs of nodes with an explicit
-    stack, visiting each pair once: O(size of the DAG), no recursion.
+    stack, visiting each pair once: O(size of the DAG), no recursion.  So is
+    ``sugared``: whether an operator written with others (``DEFINED``) stands here
+    or below, which tells a backend in O(1) that :func:`tbtc.passes.core` has
+    nothing to write out.
     """
 
-    __slots__ = ("_hash", "_depth")
+    __slots__ = ("_hash", "_depth", "_sugared")
     _keys: tuple[str, ...] = ()          # the fields that take part in equality
+    DEFINED = False                      # True: tbtc.semantics defines it by other operators
 
     def __post_init__(self) -> None:
         values = tuple(getattr(self, k) for k in self._keys)
-        depth = 0
+        depth, sugared = 0, self.DEFINED
         for v in values:
             if isinstance(v, Node):
-                depth = max(depth, v._depth)
+                depth, sugared = max(depth, v._depth), sugared or v._sugared
             elif isinstance(v, tuple):
                 for x in v:
                     if isinstance(x, Node):
-                        depth = max(depth, x._depth)
+                        depth, sugared = max(depth, x._depth), sugared or x._sugared
         object.__setattr__(self, "_hash", hash((type(self).__name__,) + values))
         object.__setattr__(self, "_depth", depth + 1)
+        object.__setattr__(self, "_sugared", sugared)
 
     @property
     def depth(self) -> int:
         """Nodes on the longest path from here to a leaf (an atom has depth 1)."""
         return self._depth
+
+    @property
+    def sugared(self) -> bool:
+        """Whether a ``DEFINED`` operator (release) is this node or below it."""
+        return self._sugared
 
     def __hash__(self) -> int:
         return self._hash
@@ -338,6 +348,7 @@ class Until(Node):
 class Release(Node):
     """``left R[lo, hi] right``, the dual of until: ``not (not left U[lo, hi] not right)``."""
 
+    DEFINED = True
     lo: int
     hi: int | None
     left: "Formula"

@@ -40,9 +40,10 @@ from __future__ import annotations
 
 import dataclasses
 import functools
+from collections.abc import Callable
 
 from tbtc import ir
-from tbtc.dag import node_fact, walk
+from tbtc.dag import children, node_fact
 from tbtc.semantics import DUAL, FORMULAS, horizon
 
 __all__ = ["nnf", "negate", "core", "horizon", "is_nnf", "signals_of"]
@@ -99,33 +100,41 @@ def _push(phi: ir.Formula, neg: bool) -> ir.Formula:
 
 
 # --------------------------------------------------------------------- core
-@functools.lru_cache(maxsize=1024)      # a backend asks once per call; the answer is the root's
 def core(root: ir.Node) -> ir.Node:
     """``root`` with each operator that has a ``definition`` in :data:`tbtc.semantics.FORMULAS`
     written out (``φ R ψ`` as ``not (not φ U not ψ)``); the same object when it has none.
 
-    ρ(core(T), s) = ρ(T, s) on every trace s.  Iterative over the DAG (a shared node is
-    rewritten once), so a 10⁵-deep spec needs no deep stack.
+    ρ(core(T), s) = ρ(T, s) on every trace s.  O(1) without such an operator
+    (:attr:`tbtc.ir.Node.sugared`); else only the nodes above one are rebuilt, each
+    once (a shared node is one), iteratively: a 10⁵-deep spec needs no deep stack.
     """
-    nodes = list(walk(root))
-    if not any(_definition(n) for n in nodes):
-        return root
+    return _written_out(root) if root.sugared else root
+
+
+@functools.lru_cache(maxsize=256)       # a tree with release is written out once per root
+def _written_out(root: ir.Node) -> ir.Node:
     out: dict[int, ir.Node] = {}
-    for node in nodes:                       # children before parents
-        changes = {k: _rebuilt(getattr(node, k), out) for k in node._keys}
-        changes = {k: v for k, v in changes.items() if v is not getattr(node, k)}
-        new = dataclasses.replace(node, **changes) if changes else node
+    stack: list[tuple[ir.Node, bool]] = [(root, False)]
+    while stack:
+        node, ready = stack.pop()
+        if id(node) in out:
+            continue
+        if not ready:
+            stack.append((node, True))
+            stack.extend((c, False) for c in children(node) if c.sugared and id(c) not in out)
+            continue
+        fields = {f.name: _rebuilt(getattr(node, f.name), out) for f in dataclasses.fields(node)}
+        new = type(node)(**fields)
         define = _definition(new)
         out[id(node)] = define(new) if define else new
     return out[id(root)]
 
 
-def _definition(node: ir.Node):
-    rule = FORMULAS.get(type(node))
-    return rule.definition if rule is not None else None
+def _definition(node: ir.Node) -> Callable[[ir.Formula], ir.Formula] | None:
+    return FORMULAS[type(node)].definition if node.DEFINED else None
 
 
-def _rebuilt(value, out: dict[int, ir.Node]):
+def _rebuilt(value: object, out: dict[int, ir.Node]) -> object:
     if isinstance(value, ir.Node):
         return out.get(id(value), value)
     if isinstance(value, tuple) and any(isinstance(x, ir.Node) for x in value):

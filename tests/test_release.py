@@ -23,7 +23,7 @@ from tbtc.milp.encode import encode, solve_exact
 from tbtc.milp.model import Status
 from tbtc.online import make_monitor
 from tbtc.passes import core, is_nnf, negate, nnf
-from tbtc.semantics import empty_robustness, horizon
+from tbtc.semantics import FORMULAS, empty_robustness, horizon
 from tbtc.syntax.fastparse import fast_parse
 from tbtc.syntax.parser import lark_parser, parse
 from tbtc.syntax.printer import print_spec
@@ -103,6 +103,15 @@ def test_the_table_gives_release_its_empty_value_and_horizon(case):
     h, n = horizon(phi), _n(cols)
     if h < n:       # ρ on [0, h] equals ρ on the whole trace: φ reads no further
         assert formula_robustness(phi, cols, 0, int(h)) == formula_robustness(phi, cols, 0, n - 1)
+
+
+def test_the_ir_flags_exactly_the_operators_the_table_defines_by_others():
+    for cls in ir.FORMULA_TYPES:
+        assert cls.DEFINED == (FORMULAS[cls].definition is not None), cls.__name__
+    p = ir.BoolVar("p")
+    assert ir.Leaf(ir.Not(ir.Release(0, None, p, p))).sugared and not ir.Leaf(p).sugared
+    plain = ir.Leaf(ir.Until(0, None, p, p))
+    assert core(plain) is plain
 
 
 # --------------------------------------------------------------------- the backends
