@@ -26,7 +26,7 @@ import math
 import os
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Iterable, Iterator, Mapping
+from typing import Callable, Iterable, Iterator, Mapping
 
 from tbtc import ir
 from tbtc.errors import Diagnostic, TbtCheckError, TbtError, UsageError
@@ -35,10 +35,11 @@ from tbtc.syntax import ast as A
 from tbtc.syntax.parser import parse
 from tbtc.deep import deep, paused_gc
 from tbtc.elaborate import Elaborator, Fail, Symbol, suggest
+from tbtc.elaborate_index import array_of, size_of
 from tbtc.limits import check_tree_size
 
 __all__ = ["check_text", "check_file", "check_module", "read_spec", "search_roots",
-           "MAX_SPEC_BYTES", "MAX_IMPORT_DEPTH"]
+           "resolve_import", "MAX_SPEC_BYTES", "MAX_IMPORT_DEPTH"]
 
 
 MAX_SPEC_BYTES = 4 << 20          # a spec file, top-level or imported
@@ -105,6 +106,12 @@ def _resolve(written: str, folder: Path, roots: tuple[Path, ...]) -> Path | str:
     if outside:
         return "it is outside the spec's folder and the include folders"
     return "no such file"
+
+
+def resolve_import(written: str, folder: Path, roots: tuple[Path, ...]) -> Path | str:
+    """Where ``import "written"`` in a file of ``folder`` reads, as the check does, or why
+    it reads nothing (the language server follows imports with it)."""
+    return _resolve(written, folder, roots)
 
 
 def _read_import(stmt: A.Import, target: Path, prog: _Program) -> str | None:
@@ -191,11 +198,14 @@ def _shown_path(path: Path) -> str:
 def check_module(module: A.Module, params: Mapping[str, float] | None = None,
                  base: Path | None = None, sources: Mapping[str, str] | None = None,
                  path: Path | None = None,
-                 include: Iterable[str | os.PathLike[str]] = ()) -> ir.Spec:
+                 include: Iterable[str | os.PathLike[str]] = (),
+                 observe: Callable[[Elaborator], None] | None = None) -> ir.Spec:
     """Lower a parsed module (and everything it imports) to a checked :class:`ir.Spec`.
 
     Imports may read inside ``base`` (default: the current folder) and the ``include``
-    folders only.
+    folders only.  ``observe`` is given the elaborator once every statement is lowered,
+    also when some failed (the language server reads folded numbers, the kinds of lets
+    and the trees from it).
     """
     prog = _Program(sources=dict(sources or {}))
     base = base if base is not None else Path.cwd()
@@ -203,10 +213,11 @@ def check_module(module: A.Module, params: Mapping[str, float] | None = None,
     top = Path(os.path.realpath(path)) if path is not None else roots[0] / "<string>"
     _splice(module, top, prog, roots)
     with paused_gc():        # it builds acyclic IR; the collector's passes were a quarter
-        return _lower(prog, dict(params or {}), module.file)
+        return _lower(prog, dict(params or {}), module.file, observe)
 
 
-def _lower(prog: _Program, overrides: dict[str, float], file: str) -> ir.Spec:
+def _lower(prog: _Program, overrides: dict[str, float], file: str,
+           observe: Callable[[Elaborator], None] | None = None) -> ir.Spec:
     diags = prog.diags
     symbols: dict[str, Symbol] = {}
     refused: set[str] = set()
@@ -233,12 +244,25 @@ def _lower(prog: _Program, overrides: dict[str, float], file: str) -> ir.Spec:
     for stmt, _ in prog.stmts:
         try:
             match stmt:
-                case A.ConstStmt(name=name, value=value):
+                case A.ConstStmt(name=name, size=None, value=value):
                     elab.define_number(name, elab.number(value, "a const"))
+                case A.ConstStmt(name=name):
+                    elab.define_array(name, array_of(elab, stmt))
                 case A.ParamStmt(name=name, value=value):
                     v = float(overrides[name]) if name in overrides else elab.number(value, "a param")
                     elab.define_number(name, v)
                     params.append((name, v))
+                case A.PeriodStmt():
+                    v = float(overrides["period"]) if "period" in overrides else \
+                        elab.number(stmt.value, "the period") * _PERIOD_UNITS.get(stmt.unit, 0.0)
+                    if stmt.unit not in _PERIOD_UNITS:
+                        raise Fail(Diagnostic(f"unknown time unit `{stmt.unit}`", stmt.span,
+                                              "write `period = 0.1 s` or `period = 100 ms`"))
+                    if not v > 0:
+                        raise Fail(Diagnostic(f"the period must be positive, not {v:g} s",
+                                              stmt.value.span))
+                    elab.period = v
+                    params.append(("period", v))
                 case A.SignalStmt():
                     signals.extend(_signals(stmt, elab))
                 case A.LetStmt(formals=None):
@@ -255,6 +279,8 @@ def _lower(prog: _Program, overrides: dict[str, float], file: str) -> ir.Spec:
                 elab.failed.add(stmt.name)
             if fail.diag is not None and fail.diag not in diags:
                 diags.append(fail.diag)
+    if observe is not None:
+        observe(elab)
     if diags:
         err = TbtCheckError(diags)
         err.sources = prog.sources  # type: ignore[attr-defined]
@@ -268,7 +294,13 @@ def _defined_names(stmt: A.Stmt) -> list[tuple[str, ir.Span | None]]:
             return list(zip(names, spans or [stmt.span] * len(names)))
         case A.ConstStmt() | A.ParamStmt() | A.LetStmt() | A.TbtStmt():
             return [(stmt.name, stmt.name_span)]
+        case A.PeriodStmt():
+            return [("period", stmt.span)]
     return []
+
+
+_PERIOD_UNITS = {None: 1.0, "s": 1.0, "ms": 1e-3}
+"""Seconds per unit of the period (no unit: seconds, as ``-D period=...`` gives it)."""
 
 
 def _check_overrides(symbols: dict[str, Symbol], overrides: dict[str, float]) -> None:
@@ -280,7 +312,7 @@ def _check_overrides(symbols: dict[str, Symbol], overrides: dict[str, float]) ->
             listing = f"the spec's params are: {', '.join(known)}" if known else \
                 "the spec declares no params"
             raise UsageError(f"unknown param `{name}` in an override; {listing}", None, hint)
-        if not isinstance(sym.stmt, A.ParamStmt):
+        if not isinstance(sym.stmt, (A.ParamStmt, A.PeriodStmt)):
             raise UsageError(f"`{name}` is not a param and cannot be overridden", sym.span,
                              "declare it with `param` to make it overridable")
         if not isinstance(value, (int, float)) or not math.isfinite(float(value)):
@@ -300,11 +332,21 @@ def _signals(stmt: A.SignalStmt, elab: Elaborator) -> list[ir.SignalDecl]:
             raise Fail(Diagnostic(f"bounds [{_num(lo)}, {_num(hi)}] are reversed",
                                   stmt.bounds[0].span, f"write `in [{_num(hi)}, {_num(lo)}]`"))
     out = []
-    for name, span in zip(stmt.names, stmt.name_spans or [stmt.span] * len(stmt.names)):
-        decl = ir.SignalDecl(name, typ, lo, hi, span)
-        elab.define_signal(decl)
-        out.append(decl)
+    spans = stmt.name_spans or [stmt.span] * len(stmt.names)
+    for name, span, size in zip(stmt.names, spans, stmt.sizes or [None] * len(stmt.names)):
+        elements = [name] if size is None else \
+            [ir.element_name(name, k) for k in range(_sized(elab, size, name))]
+        for element in elements:
+            decl = ir.SignalDecl(element, typ, lo, hi, span)
+            elab.define_signal(decl)
+            out.append(decl)
     return out
+
+
+def _sized(elab: Elaborator, size: A.Node, name: str) -> int:
+    k = size_of(elab, size, name)
+    elab.sizes[name] = k
+    return k
 
 
 def _num(v: float) -> str:

@@ -17,19 +17,20 @@ from typing import Callable, Sequence
 
 from tbtc import __version__  # noqa: F401
 from tbtc.api import as_trace, load
+from tbtc.api import monitor as make_monitor
 from tbtc.check import check_file, read_spec
 from tbtc.cli_help import (DESCRIPTIONS, EPILOGS, MAIN_EPILOG, MODEL_HELP, HelpFormatter,
                            positive_float, positive_int, to_flags, whole_number)
 from tbtc.codegen import generate_gym, generate_json, generate_python
 from tbtc.errors import TbtError, TraceError, UsageError
-from tbtc.eval.offline import evaluate
+from tbtc.eval.offline import evaluate, robustness_signal
 from tbtc.exit_status import TABLE, ExitStatus, status_of
 from tbtc.fileio import atomic_write, check_output
 from tbtc.milp.compile import compile_model
 from tbtc.model_syntax import parse_model
-from tbtc.online import make_monitor
 from tbtc.plot import plot_segments
-from tbtc.repair_cli import run_repair
+from tbtc.many_cli import engine_options, is_many, run_eval_many, run_repair_many
+from tbtc.repair_cli import repair_options, run_repair
 from tbtc.stream import read_rows
 from tbtc.syntax.diagnostics import render_error
 from tbtc.syntax.parser import parse
@@ -141,6 +142,23 @@ def cmd_fmt(args) -> int:
     return status
 
 
+# ------------------------------------------------------------------ lsp
+_LSP_DEPENDENCIES = ("pygls", "lsprotocol", "cattrs", "attrs")
+
+
+def cmd_lsp(args) -> int:
+    try:
+        # the server's module loads pygls and lsprotocol (~0.3 s, optional): only `tbtc lsp`
+        from tbtc.lsp.server import serve
+    except ImportError as err:
+        if (err.name or "").split(".")[0] not in _LSP_DEPENDENCIES:
+            raise
+        raise UsageError(f"`tbtc lsp` needs pygls and lsprotocol, and {err.name} is not "
+                         "installed", None, "install the language server's extra: "
+                         "pip install 'tbtc[lsp]'") from None
+    return serve()
+
+
 # ------------------------------------------------------------------ eval
 def _num(v: float):
     if math.isinf(v):
@@ -149,6 +167,14 @@ def _num(v: float):
 
 
 def cmd_eval(args) -> int:
+    if is_many(args.trace):
+        if args.plot is not None or args.segments or args.alternatives:
+            raise UsageError("--plot, --segments and --alternatives are for one trace",
+                             None, "evaluate that episode's trace file alone")
+        return run_eval_many(args, _params(args.define), _include(args))
+    if args.out is not None or args.engine != "local":
+        raise UsageError("--out and --engine are for a folder or minari:ID", None,
+                         "evaluate one trace without them")
     if args.plot is not None:
         check_output(args.plot)
     spec = load(args.spec, _params(args.define), _include(args))
@@ -162,12 +188,21 @@ def cmd_eval(args) -> int:
     want_segments = args.segments or args.json or args.plot is not None
     res = evaluate(tree, trace, trace.length, segments=want_segments,
                    alternatives=args.alternatives)
+    signal = robustness_signal(tree, trace, trace.length) \
+        if args.signal or args.plot is not None else None
     if args.plot is not None:
-        plot_segments(spec, trace, res, args.plot, title=f"{Path(args.spec).name}: {tree_name}")
+        plot_segments(spec, trace, res, args.plot, title=f"{Path(args.spec).name}: {tree_name}",
+                      signal=signal)
+    if args.signal and not args.json:
+        print("i,rho")
+        print("\n".join(f"{i},{float(v)!r}" for i, v in enumerate(signal)))
+        return _verdict_status(args, res.robustness)
     if args.json:
         obj = {"tree": tree_name, "length": trace.length, "robustness": _num(res.robustness),
                "satisfied": bool(res.robustness > 0),
                "segments": [_segment_json(s) for s in res.segments]}
+        if args.signal:
+            obj["signal"] = [_num(float(v)) for v in signal]
         if args.alternatives:
             obj["alternatives"] = [[_segment_json(s) for s in alt] for alt in res.alternatives]
         print(json.dumps(obj, allow_nan=False))   # NaN is not JSON; the NaN rule keeps it out
@@ -239,6 +274,8 @@ def cmd_monitor(args) -> int:
 # ------------------------------------------------------------------ repair
 def cmd_repair(args) -> int:
     _input_file(args.spec, "spec")
+    if args.trace.startswith("minari:") or (args.engine == "ray" and Path(args.trace).is_dir()):
+        return run_repair_many(args, _params(args.define), args.include, repair_options(args))
     if not Path(args.trace).is_dir():
         _input_file(args.trace, "trace")
     return run_repair(args, _params(args.define))
@@ -314,7 +351,9 @@ def _build() -> argparse.ArgumentParser:
     e = _command(sub, "eval", "robustness of a trace (CSV, NPZ, JSON, JSON lines)")
     _spec_options(e, "evaluate")
     e.add_argument("trace", metavar="TRACE",
-                   help="the trace: .csv (with a header), .npz, .json, .jsonl or .ndjson")
+                   help="the trace: .csv (with a header), .npz, .json, .jsonl or .ndjson; or "
+                        "a folder of them, or minari:ID (a local Minari dataset): one line "
+                        "per episode, then a summary")
     e.add_argument("--json", action="store_true",
                    help="one JSON object on stdout: tree, length, robustness, satisfied, "
                         "segments")
@@ -324,10 +363,16 @@ def _build() -> argparse.ArgumentParser:
                    help="also the K next-best segmentations (default 0)")
     e.add_argument("--allow-out-of-bounds", action="store_true",
                    help="accept values outside the declared signal bounds")
+    e.add_argument("--signal", action="store_true",
+                   help="write the robustness signal instead: rows `i,rho`, rho the tree's "
+                        "value on the suffix [i, n-1] (a formula: its value at position i); "
+                        "with --json, as the list \"signal\"")
     e.add_argument("--plot", metavar="PNG",
-                   help="write a plot of the signals with the leaf segments (.png, .pdf, .svg)")
+                   help="write a plot of the signals with the leaf segments and, below, the "
+                        "robustness signal with its violated stretches (.png, .pdf, .svg)")
     e.add_argument("--check", action="store_true",
                    help="exit 3 when the tree is violated (robustness <= 0)")
+    engine_options(e, repair=False)
     _search_path(e)
     e.set_defaults(func=cmd_eval)
 
@@ -347,7 +392,8 @@ def _build() -> argparse.ArgumentParser:
 
     r = _command(sub, "repair", "the closest trace that satisfies the spec (MILP/LP)")
     _spec_options(r, "satisfy")
-    r.add_argument("trace", metavar="TRACE|DIR", help="a trace file, or a folder of them")
+    r.add_argument("trace", metavar="TRACE|DIR", help="a trace file, a folder of them, or "
+                   "minari:ID (a local Minari dataset, repaired into --out minari:NEW_ID)")
     r.add_argument("--model", required=True, metavar="MODEL", help=MODEL_HELP)
     r.add_argument("--out", required=True, metavar="OUT",
                    help="output file in the input's format, or an existing folder to write "
@@ -383,6 +429,7 @@ def _build() -> argparse.ArgumentParser:
                    help="worker processes for a folder (default: one per CPU)")
     r.add_argument("--allow-out-of-bounds", action="store_true",
                    help="accept input values outside the declared signal bounds")
+    engine_options(r, repair=True)
     _search_path(r)
     r.set_defaults(func=cmd_repair)
 
@@ -398,6 +445,9 @@ def _build() -> argparse.ArgumentParser:
     c.add_argument("--model", metavar="MODEL", help="dynamics model (mps, lp), as for repair")
     _search_path(c)
     c.set_defaults(func=cmd_compile)
+
+    s = _command(sub, "lsp", "run the language server on stdin/stdout (for editors)")
+    s.set_defaults(func=cmd_lsp)
     return p
 
 

@@ -21,7 +21,8 @@ __all__ = ["HelpFormatter", "to_flags", "positive_float", "positive_int", "whole
 
 # keyword arguments of the library that are options of the command, under the same name
 _OPTIONS = ("allow_out_of_bounds", "free_start", "tree", "method", "metric", "solver", "margin",
-            "time_limit", "jobs", "length", "model", "alternatives", "segments", "include")
+            "time_limit", "jobs", "length", "model", "alternatives", "segments", "include",
+            "engine", "address", "signals")
 _KEYWORD = re.compile(r"\b(" + "|".join(_OPTIONS) + r")=(True\b|\"[^\"]*\"|'[^']*'|[A-Z][A-Z_]*\b"
                       r"|-?\d[\w.+-]*)")
 
@@ -105,7 +106,7 @@ MODEL_HELP = ("the dynamics the repaired trace follows: grid:MAP, integrator:v=.
 MODELS = """models (--model):
   grid:MAP[,stay=false][,signals=x+y]  a grid world read from the file MAP: rows of 0 (free) and 1 (obstacle), x = column, y = row, origin top-left; each step moves to one of the 4 neighbours, or stays (unless stay=false); signals names the two governed signals (default x+y)
   integrator:v=SPEED,dt=STEP[,signals=x+y]  |p[t+1] - p[t]| <= v*dt on each governed signal (v >= 0, dt > 0)
-  dubins:v=SPEED,w=TURN_RATE,dt=STEP[,signals=x+y][,heading=COLUMN]  a Dubins car that keeps the recording's headings (the column heading=COLUMN, default `heading`, else estimated from the positions, with turn rate <= w) and chooses its speed in [0, v]
+  dubins:v=SPEED,w=TURN_RATE,dt=STEP[,signals=x+y][,heading=COLUMN][,steer=RAD]  a Dubins car that keeps the recording's headings (the column heading=COLUMN, default `heading`, else estimated from the positions, with turn rate <= w) and chooses its speed in [0, v]; with steer=RAD it may also turn up to RAD radians away from them (the car linearized around the recording)
   lti:FILE.json|FILE.npz  x[t+1] = A x[t] + B u[t] with u_min <= u[t] <= u_max, read from {"signals": [n names], "A": n x n, "B": n x m, "u_min": [m], "u_max": [m]}, all finite numbers"""
 
 DESCRIPTIONS = {
@@ -137,6 +138,10 @@ DESCRIPTIONS = {
                "robustness(trace) and a Monitor, numpy only), a gymnasium reward wrapper "
                "(gym), the checked IR as JSON (json), or the robustness-maximising MILP over "
                "--length steps under --model (mps, lp) for any solver.",
+    "lsp": "Run the language server on stdin/stdout, for an editor to start (diagnostics, "
+           "hover, go to definition, references, rename, formatting, completion, symbols, "
+           "semantic tokens; editors/vscode/README.md). Imports may also read the folders "
+           "of TBT_PATH. Needs the lsp extra: pip install 'tbtc[lsp]'.",
 }
 
 EPILOGS = {

@@ -6,6 +6,7 @@ from typing import Mapping
 
 from tbtc import ir
 from tbtc.elaborate_base import Fail, Kind, Lowering, Value
+from tbtc.elaborate_index import lower_index, lower_quant
 from tbtc.errors import Diagnostic
 from tbtc.syntax import ast as A
 
@@ -28,6 +29,12 @@ def elaborate(el: Lowering, node: A.Node, scope: Scope) -> Value:
 
 def _elab(node, el: Lowering, scope: Scope) -> Value:
     el.step(getattr(node, "span", None))
+    shared = el.invariant
+    if shared and id(node) in shared:     # a quantifier body's part without its index
+        done = shared[id(node)]
+        if done is None:
+            done = shared[id(node)] = _RULES.get(node.__class__, _rule)(node, el, scope)
+        return done
     # the registry read directly: singledispatch's own lookup was a fifth of a check
     return _RULES.get(node.__class__, _rule)(node, el, scope)
 
@@ -102,6 +109,8 @@ def _(node: A.Unary, el, scope):
             return Value(Kind.FORMULA, ir.Not(el.as_formula(v, node.arg.span), node.span))
         case A.UnKind.NEXT:
             return Value(Kind.FORMULA, ir.Next(el.as_formula(v, node.arg.span), node.span))
+        case A.UnKind.PREVIOUS:
+            return Value(Kind.FORMULA, ir.Previous(el.as_formula(v, node.arg.span), node.span))
     raise AssertionError(node.op)
 
 
@@ -119,11 +128,15 @@ def _(node: A.Binary, el, scope):
     return Value(Kind.EXPR, ir.BinOp(_ARITH[node.op], a, b, node.span))
 
 
+_TEMPORAL = {A.TempKind.ALWAYS: ir.Always, A.TempKind.EVENTUALLY: ir.Eventually,
+             A.TempKind.HISTORICALLY: ir.Historically, A.TempKind.ONCE: ir.Once}
+
+
 @_rule.register
 def _(node: A.Temporal, el, scope):
     lo, hi = el.interval(node.interval)
     arg = el.as_formula(_elab(node.arg, el, scope), node.arg.span)
-    cls = ir.Always if node.op is A.TempKind.ALWAYS else ir.Eventually
+    cls = _TEMPORAL[node.op]
     return Value(Kind.FORMULA, cls(lo, hi, arg, node.span))
 
 
@@ -134,6 +147,14 @@ def _(node: A.UntilNode, el, scope):
     right = el.as_formula(_elab(node.right, el, scope), node.right.span)
     cls = ir.Release if node.release else ir.Until
     return Value(Kind.FORMULA, cls(lo, hi, left, right, node.span))
+
+
+@_rule.register
+def _(node: A.SinceNode, el, scope):
+    lo, hi = el.interval(node.interval)
+    left = el.as_formula(_elab(node.left, el, scope), node.left.span)
+    right = el.as_formula(_elab(node.right, el, scope), node.right.span)
+    return Value(Kind.FORMULA, ir.Since(lo, hi, left, right, node.span))
 
 
 @_rule.register
@@ -163,9 +184,20 @@ def _(node: A.TreeCall, el, scope):
             t = el.whole(node.params[0], "the t of `timeout[t]`", least=1)
             return Value(Kind.TREE, ir.Timeout(t, kids[0], None, node.span))
         case A.TreeKind.REPEAT:
-            lo, hi = el.interval(A.Interval(node.params[0], node.params[1], node.span))
+            lo, hi = el.interval(A.Interval(node.params[0], node.params[1], node.span),
+                                 timed=False)
             return Value(Kind.TREE, ir.Repeat(lo, hi, kids[0], None, node.span))
     raise AssertionError(node.kind)
+
+
+@_rule.register
+def _(node: A.Index, el, scope):
+    return lower_index(node, el, scope, _elab)
+
+
+@_rule.register
+def _(node: A.Quant, el, scope):
+    return lower_quant(node, el, scope, _elab)
 
 
 _RULES = dict(_rule.registry)

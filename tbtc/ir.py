@@ -25,9 +25,10 @@ __all__ = [
     "Span", "Node", "SigType", "ArithOp", "Func", "Cmp",
     "Num", "Var", "Neg", "BinOp", "Call",
     "BoolConst", "BoolVar", "Compare", "Not", "And", "Or", "Implies", "Iff",
-    "Next", "Eventually", "Always", "Until", "Release",
+    "Next", "Eventually", "Always", "Until", "Release", "Previous", "Once", "Historically",
+    "Since", "PAST_TYPES",
     "Leaf", "Sequence", "Fallback", "Parallel", "Timeout", "Repeat",
-    "SignalDecl", "TreeDecl", "Spec",
+    "SignalDecl", "TreeDecl", "Spec", "element_name", "indexed_base",
     "Expr", "Formula", "Tree", "EXPR_TYPES", "FORMULA_TYPES", "TREE_TYPES",
 ]
 
@@ -193,10 +194,10 @@ class Func(enum.Enum):
 
     @classmethod
     def by_name(cls, name: str) -> "Func | None":
-        for f in cls:
-            if f.fname == name:
-                return f
-        return None
+        return _FUNC_BY_NAME.get(name)
+
+
+_FUNC_BY_NAME: dict[str, Func] = {f.fname: f for f in Func}
 
 
 class Cmp(enum.Enum):
@@ -356,10 +357,54 @@ class Release(Node):
     span: Span | None = _span()
 
 
+# past-time operators (LANGUAGE.md §11): read positions before the current one, never
+# before the first position of the (segment's) trace
+@_node
+class Previous(Node):
+    """``Y arg``: arg at the position before; −∞ at the first position."""
+
+    arg: "Formula"
+    span: Span | None = _span()
+
+
+@_node
+class Once(Node):
+    """``O[lo, hi] arg``: the max of arg over positions i − hi … i − lo (≥ 0); ``hi is None``
+    looks back to the first position."""
+
+    lo: int
+    hi: int | None
+    arg: "Formula"
+    span: Span | None = _span()
+
+
+@_node
+class Historically(Node):
+    """``H[lo, hi] arg``: the min over the positions of :class:`Once`."""
+
+    lo: int
+    hi: int | None
+    arg: "Formula"
+    span: Span | None = _span()
+
+
+@_node
+class Since(Node):
+    """``left S[lo, hi] right``: max over k ∈ [i − hi, i − lo], k ≥ 0, of
+    min(right at k, left at k + 1 … i)."""
+
+    lo: int
+    hi: int | None
+    left: "Formula"
+    right: "Formula"
+    span: Span | None = _span()
+
+
 Formula = Union[BoolConst, BoolVar, Compare, Not, And, Or, Implies, Iff,
-                Next, Eventually, Always, Until, Release]
+                Next, Eventually, Always, Until, Release, Previous, Once, Historically, Since]
 FORMULA_TYPES = (BoolConst, BoolVar, Compare, Not, And, Or, Implies, Iff,
-                 Next, Eventually, Always, Until, Release)
+                 Next, Eventually, Always, Until, Release, Previous, Once, Historically, Since)
+PAST_TYPES = (Previous, Once, Historically, Since)
 
 
 # --------------------------------------------------------------------- trees
@@ -438,6 +483,22 @@ class SignalDecl:
         if self.lo is None or self.hi is None:
             return None
         return (self.lo, self.hi)
+
+
+def element_name(base: str, k: int) -> str:
+    """The signal (trace column) of element ``k`` of ``signal base[K]`` (LANGUAGE.md §10).
+
+    >>> element_name("hx", 3), indexed_base("hx[3]"), indexed_base("x")
+    ('hx[3]', 'hx', None)
+    """
+    return f"{base}[{k}]"
+
+
+def indexed_base(name: str) -> str | None:
+    """``base`` of an element's name ``base[k]``, None for a plain signal (a name with a
+    bracket comes only from an indexed declaration)."""
+    base, bracket, _ = name.partition("[")
+    return base if bracket else None
 
 
 @dataclass(frozen=True, slots=True)

@@ -28,7 +28,8 @@ from tbtc.errors import Diagnostic, TbtCheckError
 from tbtc.semantics import tree_children
 
 __all__ = ["MAX_DEPTH", "MAX_NODES", "MAX_TREE_NODES", "too_large", "check_tree_size",
-           "syntax_depth", "refuse_for_target", "refuse_code_depth", "refuse_long_messages",
+           "syntax_depth", "MAX_INDEX",
+           "refuse_for_target", "refuse_code_depth", "refuse_long_messages",
            "CODEGEN_DEPTH", "ATOM_NODES", "JSON_NODES"]
 
 MAX_DEPTH = 200_000
@@ -39,6 +40,9 @@ MAX_NODES = 1_000_000
 
 MAX_TREE_NODES = 100_000
 """Tree operators and leaves of one ``tbt`` when its shared subtrees are expanded."""
+
+MAX_INDEX = 100_000
+"""Elements of one indexed signal or const (``signal hx[K]``: K trace columns)."""
 
 
 def too_large(what: str, limit: int, span: ir.Span | None, hint: str) -> Diagnostic:

@@ -392,7 +392,8 @@ def test_no_library_message_mentions_a_flag():
     import re
 
     flag = re.compile(r"(^|\s)--[a-z][a-z-]+")
-    skip = {"cli.py", "cli_help.py", "repair_cli.py", "exit_status.py", "__main__.py"}
+    skip = {"cli.py", "cli_help.py", "repair_cli.py", "many_cli.py", "exit_status.py",
+            "__main__.py"}
     for path in (ROOT / "tbtc").rglob("*.py"):
         if path.name in skip:
             continue
@@ -416,3 +417,12 @@ def test_doctests_of_the_cli_modules():
 
     for module in (tbtc.cli_help, tbtc.exit_status, tbtc.fileio, tbtc.codegen.literals):
         assert doctest.testmod(module).failed == 0, module.__name__
+
+
+def test_without_pygls_the_command_says_how_to_install_it_and_fails() -> None:
+    code = "import sys; sys.modules['pygls'] = None; from tbtc.cli import main; " \
+           "sys.exit(main(['lsp']))"
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True,
+                          text=True)
+    assert done.returncode == 2
+    assert "pip install 'tbtc[lsp]'" in done.stderr and "Traceback" not in done.stderr

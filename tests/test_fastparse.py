@@ -55,12 +55,16 @@ def _grammar_exprs() -> st.SearchStrategy[str]:
     leaf = st.sampled_from(["x", "y", "1", "2.5", ".5", "3e2", "1.e-2", "true", "false"]).flatmap(_tok)
 
     def grow(e: st.SearchStrategy[str]) -> st.SearchStrategy[str]:
-        interval = _seq(_tok("["), e, _tok(","), st.one_of(e, _tok("inf")), _tok("]"))
+        unit = st.sampled_from(["", "s", "ms", "x"]).flatmap(_tok)     # a duration's unit
+        interval = _seq(_tok("["), e, unit, _tok(","), st.one_of(_seq(e, unit), _tok("inf")),
+                        _tok("]"))
         op = st.sampled_from(["iff", "<->", "implies", "->", "or", "|", "and", "&", "U",
-                              "until", "R", "release", "<", "<=", ">", ">=", "==", "!=", "+", "-", "*", "/",
+                              "until", "R", "release", "S", "since", "<", "<=", ">", ">=", "==",
+                              "!=", "+", "-", "*", "/",
                               "^"]).flatmap(_tok)
-        prefix = st.sampled_from(["not", "!", "X", "next", "-"]).flatmap(_tok)
-        temporal = st.sampled_from(["G", "F", "always", "eventually"]).flatmap(_tok)
+        prefix = st.sampled_from(["not", "!", "X", "next", "Y", "previous", "-"]).flatmap(_tok)
+        temporal = st.sampled_from(["G", "F", "always", "eventually", "O", "once", "H",
+                                    "historically"]).flatmap(_tok)
         args = st.lists(e, max_size=3).map(",".join)
         return st.one_of(
             _seq(e, op, e),
@@ -73,10 +77,14 @@ def _grammar_exprs() -> st.SearchStrategy[str]:
                  _tok(")")),
             _seq(st.sampled_from(["par", "parallel"]).flatmap(_tok), _tok("["), e, _tok("]"),
                  _tok("("), args, _tok(")")),
-            _seq(_tok("timeout"), _tok("["), e, _tok("]"), _tok("("), e, _tok(")")),
+            _seq(_tok("timeout"), _tok("["), e, unit, _tok("]"), _tok("("), e, _tok(")")),
             _seq(_tok("repeat"), _tok("["), e, _tok(","), st.one_of(e, _tok("inf")),
                  _tok("]"), _tok("("), e, _tok(")")),
-            _seq(_tok("leaf"), _tok("("), e, _tok(")")))
+            _seq(_tok("leaf"), _tok("("), e, _tok(")")),
+            _seq(st.sampled_from(["x", "hx", "f"]).flatmap(_tok), _tok("["), e, _tok("]")),
+            _seq(st.sampled_from(["all", "any", "sum", "min", "max"]).flatmap(_tok),
+                 st.sampled_from([" i", "\ni", " # c\n i", "(", " in"]), _tok("in"), e,
+                 st.sampled_from(["..", " .. ", ".", "..."]), e, _tok(":"), e))
     return st.recursive(leaf, grow, max_leaves=12)
 
 
@@ -84,10 +92,13 @@ _HEADS = st.sampled_from(["tbt t =", "let m =", "let m() =", "let m(a, b) =", "c
                           "param p =", ";tbt t ="])
 _STATEMENTS = st.one_of(
     _seq(_HEADS, _grammar_exprs()),
-    _seq(st.just("signal x, y : "), st.sampled_from(["real", "int", "bool"]),
+    _seq(st.sampled_from(["signal x, y : ", "signal hx[3], y : ", "signal x[K + 1] : "]),
+         st.sampled_from(["real", "int", "bool"]),
          st.one_of(st.just(""), _seq(_tok("in"), _tok("["), _grammar_exprs(), _tok(","),
                                      _grammar_exprs(), _tok("]")))),
-    st.just('import "lib.tbt";'))
+    _seq(st.just("const g[2] ="), st.sampled_from(["[1, -2.5]", "[x]", "[]", "3", "[1,]"])),
+    st.just('import "lib.tbt";'),
+    _seq(_tok("period ="), _grammar_exprs(), st.sampled_from(["", "s", "ms"]).flatmap(_tok)))
 
 
 @settings(max_examples=examples(3000, 400), deadline=None)
@@ -98,7 +109,8 @@ def test_fast_parser_builds_the_nodes_and_spans_lark_builds(stmts):
 
 
 _SOUP = st.lists(st.tuples(
-    st.sampled_from(sorted(KEYWORDS) + list(PUNCTUATION) + ["x", "f", "1", ".5", '"a"', "@"]),
+    st.sampled_from(sorted(KEYWORDS) + list(PUNCTUATION) +
+                    ["x", "f", "1", ".5", '"a"', "@", "min", "max"]),
     _WS), max_size=12).map(lambda ts: "".join(t + w for t, w in ts))
 
 

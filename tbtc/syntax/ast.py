@@ -14,8 +14,9 @@ from tbtc.ir import Span
 
 __all__ = [
     "BinKind", "UnKind", "TempKind", "TreeKind",
-    "Number", "Name", "Call", "Bool", "Inf", "Interval", "Unary", "Binary", "Temporal",
-    "UntilNode", "TreeCall", "Node",
+    "Number", "Name", "Call", "Bool", "Inf", "Timed", "Interval", "PeriodStmt", "Unary",
+    "Binary", "Temporal", "UntilNode", "SinceNode", "TreeCall", "Index", "QuantKind", "Quant",
+    "Array", "Node",
     "Import", "SignalStmt", "ConstStmt", "ParamStmt", "LetStmt", "TbtStmt", "Stmt",
     "Comment", "Module",
 ]
@@ -57,11 +58,14 @@ class UnKind(enum.Enum):
     NEG = "-"
     NOT = "not"
     NEXT = "X"
+    PREVIOUS = "Y"
 
 
 class TempKind(enum.Enum):
     ALWAYS = "G"
     EVENTUALLY = "F"
+    HISTORICALLY = "H"
+    ONCE = "O"
 
 
 class TreeKind(enum.Enum):
@@ -109,9 +113,18 @@ class Inf:
 
 
 @dataclass(frozen=True, slots=True)
+class Timed:
+    """``value unit``: a duration in an interval or a timeout (unit ``s`` or ``ms``)."""
+
+    value: "Node"
+    unit: str
+    span: Span | None = _span()
+
+
+@dataclass(frozen=True, slots=True)
 class Interval:
-    lo: "Node"
-    hi: "Node | Inf"
+    lo: "Node | Timed"
+    hi: "Node | Timed | Inf"
     span: Span | None = _span()
 
 
@@ -150,6 +163,16 @@ class UntilNode:
 
 
 @dataclass(frozen=True, slots=True)
+class SinceNode:
+    """``left S[a, b] right``: the past twin of :class:`UntilNode` (same precedence)."""
+
+    interval: Interval | None
+    left: "Node"
+    right: "Node"
+    span: Span | None = _span()
+
+
+@dataclass(frozen=True, slots=True)
 class TreeCall:
     """A tree constructor: ``seq(...)``, ``par[M](...)``, ``repeat[a, b](T)``, ..."""
 
@@ -159,7 +182,51 @@ class TreeCall:
     span: Span | None = _span()
 
 
-Node = Union[Number, Name, Call, Bool, Unary, Binary, Temporal, UntilNode, TreeCall]
+class QuantKind(enum.Enum):
+    """The bounded quantifiers of LANGUAGE.md §10: two over formulas, three over expressions."""
+
+    ALL = "all"
+    ANY = "any"
+    SUM = "sum"
+    MIN = "min"
+    MAX = "max"
+
+    @property
+    def is_formula(self) -> bool:
+        return self in (QuantKind.ALL, QuantKind.ANY)
+
+
+@dataclass(frozen=True, slots=True)
+class Index:
+    """``name[index]``: one element of an indexed signal or const."""
+
+    name: str
+    index: "Node"
+    span: Span | None = _span()
+
+
+@dataclass(frozen=True, slots=True)
+class Quant:
+    """``op var in lo..hi: body``; the body extends as far right as possible."""
+
+    op: QuantKind
+    var: str
+    lo: "Node"
+    hi: "Node"
+    body: "Node"
+    span: Span | None = _span()
+
+
+@dataclass(frozen=True, slots=True)
+class Array:
+    """``[e1, ..., en]``: the value of an indexed const."""
+
+    items: tuple["Node", ...]
+    span: Span | None = _span()
+
+
+Node = Union[Number, Name, Call, Bool, Unary, Binary, Temporal, UntilNode, SinceNode, TreeCall,
+             Index, Quant]
 
 
 # ------------------------------------------------------------------ statements
@@ -176,14 +243,16 @@ class SignalStmt:
     bounds: tuple[Node, Node] | None
     name_spans: tuple[Span | None, ...] = field(default=(), compare=False, repr=False)
     span: Span | None = _span()
+    sizes: tuple[Node | None, ...] = ()      # per name, K of `name[K]`; () when none is indexed
 
 
 @dataclass(frozen=True, slots=True)
 class ConstStmt:
     name: str
-    value: Node
+    value: Node | Array
     name_span: Span | None = _span()
     span: Span | None = _span()
+    size: Node | None = None              # K of `const name[K] = [...]`
 
 
 @dataclass(frozen=True, slots=True)
@@ -211,7 +280,16 @@ class TbtStmt:
     span: Span | None = _span()
 
 
-Stmt = Union[Import, SignalStmt, ConstStmt, ParamStmt, LetStmt, TbtStmt]
+@dataclass(frozen=True, slots=True)
+class PeriodStmt:
+    """``period = value [unit]``: the sampling period (a param named ``period``, seconds)."""
+
+    value: Node
+    unit: str | None
+    span: Span | None = _span()
+
+
+Stmt = Union[Import, SignalStmt, ConstStmt, ParamStmt, LetStmt, TbtStmt, PeriodStmt]
 
 
 @dataclass(frozen=True, slots=True)

@@ -28,22 +28,24 @@ KEYWORDS = frozenset(
     "import signal real int bool in const param let tbt iff implies or and U until R release "
     "not G "
     "always F eventually X next inf true false seq fallback par parallel timeout repeat "
-    "leaf".split())
+    "leaf all any sum Y O H S previous once historically since period".split())
 """Every anonymous string of the grammar that NAME would match: always a keyword."""
 
-PUNCTUATION = ("<->", "->", "<=", ">=", "==", "!=", ";", ",", ":", "[", "]", "=", "(", ")",
+PUNCTUATION = ("<->", "->", "<=", ">=", "==", "!=", "..", ";", ",", ":", "[", "]", "=", "(", ")",
                "|", "&", "!", "<", ">", "+", "-", "*", "/", "^")
 """The grammar's other anonymous strings, longest first (lark's basic lexer order)."""
 
 _TOKEN = re.compile(
     r"(?P<ws>[ \t\f\r\n]+)|(?P<comment>#[^\n]*)"
-    r"|(?P<NUMBER>(?:\d+\.\d*|\.\d+|\d+)(?:[eE][+-]?\d+)?)"
+    r"|(?P<NUMBER>(?:\d+\.(?!\.)\d*|\.\d+|\d+)(?:[eE][+-]?\d+)?)"
+    r"|(?P<MINMAX>(?:min|max)\b(?=\s*[A-Za-z_]))"
     r"|(?P<NAME>[A-Za-z_][A-Za-z0-9_]*)|(?P<STRING>\"[^\"\n]*\")"
     r"|(?P<punct>" + "|".join(re.escape(p) for p in PUNCTUATION) + ")")
 
 # spellings of one token: the parser sees the first
 _SYNONYM = {"<->": "iff", "->": "implies", "|": "or", "&": "and", "!": "not",
-            "until": "U", "release": "R", "always": "G", "eventually": "F", "next": "X", "parallel": "par"}
+            "until": "U", "release": "R", "always": "G", "eventually": "F", "next": "X",
+            "parallel": "par", "since": "S", "historically": "H", "once": "O", "previous": "Y"}
 
 _LOGIC = {"iff": (A.BinKind.IFF, 1, False), "implies": (A.BinKind.IMPLIES, 2, True),
           "or": (A.BinKind.OR, 3, False), "and": (A.BinKind.AND, 4, False)}
@@ -51,10 +53,14 @@ _ARITH = {"+": (A.BinKind.ADD, 1), "-": (A.BinKind.SUB, 1),
           "*": (A.BinKind.MUL, 2), "/": (A.BinKind.DIV, 2)}
 _COMPARE = {"<": A.BinKind.LT, "<=": A.BinKind.LE, ">": A.BinKind.GT, ">=": A.BinKind.GE,
             "==": A.BinKind.EQ, "!=": A.BinKind.NE}
-_PREFIX = {"not": A.UnKind.NOT, "X": A.UnKind.NEXT}
-_TEMPORAL = {"G": A.TempKind.ALWAYS, "F": A.TempKind.EVENTUALLY}
+_PREFIX = {"not": A.UnKind.NOT, "X": A.UnKind.NEXT, "Y": A.UnKind.PREVIOUS}
+_TEMPORAL = {"G": A.TempKind.ALWAYS, "F": A.TempKind.EVENTUALLY, "H": A.TempKind.HISTORICALLY,
+             "O": A.TempKind.ONCE}
+_BINARY_TEMPORAL = {"U": A.UntilNode, "S": A.SinceNode,
+                    "R": lambda iv, left, right, span: A.UntilNode(iv, left, right, span, True)}
 _TREES = {"seq": A.TreeKind.SEQ, "fallback": A.TreeKind.FALLBACK}
 _STMT_NAMED = {"const": A.ConstStmt, "param": A.ParamStmt, "tbt": A.TbtStmt}
+_QUANT = {"all": A.QuantKind.ALL, "any": A.QuantKind.ANY, "sum": A.QuantKind.SUM}
 
 
 _PAUSE_GC_AT = 10_000
@@ -146,7 +152,17 @@ class _Parser:
             return A.Import(path[1][1:-1], self.span(self.start(first), self.end(path)))
         if kind == "signal":
             return self.signal(first)
+        if kind == "period":
+            self.take("=")
+            value, _, end = self.expr()
+            unit = None
+            if self.peek() == "NAME":
+                tok = self.take("NAME")
+                unit, end = tok[1], self.end(tok)
+            return A.PeriodStmt(value, unit, self.span(self.start(first), end))
         name = self.take("NAME")
+        if kind == "const" and self.peek() == "[":
+            return self.const_array(first, name)
         if kind == "let":
             formals = self.formals() if self.peek() == "(" else None
         elif kind not in _STMT_NAMED:
@@ -158,11 +174,36 @@ class _Parser:
             return A.LetStmt(name[1], formals, body, self.tok_span(name), where)
         return _STMT_NAMED[kind](name[1], body, self.tok_span(name), where)
 
-    def signal(self, first: Tok) -> A.SignalStmt:
-        names = [self.take("NAME")]
+    def const_array(self, first: Tok, name: Tok) -> A.ConstStmt:
+        self.take("[")
+        size = self.expr()[0]
+        self.take("]")
+        self.take("=")
+        open_ = self.take("[")
+        items = [self.expr()[0]]
         while self.peek() == ",":
             self.i += 1
-            names.append(self.take("NAME"))
+            items.append(self.expr()[0])
+        end = self.end(self.take("]"))
+        return A.ConstStmt(name[1], A.Array(tuple(items), self.span(self.start(open_), end)),
+                           self.tok_span(name), self.span(self.start(first), end), size)
+
+    def sig_name(self) -> tuple[Tok, A.Node | None]:
+        name = self.take("NAME")
+        if self.peek() != "[":
+            return name, None
+        self.i += 1
+        size = self.expr()[0]
+        self.take("]")
+        return name, size
+
+    def signal(self, first: Tok) -> A.SignalStmt:
+        named = [self.sig_name()]
+        while self.peek() == ",":
+            self.i += 1
+            named.append(self.sig_name())
+        names = [t for t, _ in named]
+        sizes = tuple(size for _, size in named)
         self.take(":")
         sigtype = self.toks[self.i]
         if sigtype[0] not in ("real", "int", "bool"):
@@ -178,7 +219,8 @@ class _Parser:
             bounds, end = (lo, hi), self.end(self.take("]"))
         return A.SignalStmt(tuple(t[1] for t in names), sigtype[1], bounds,
                             tuple(self.tok_span(t) for t in names),
-                            self.span(self.start(first), end))
+                            self.span(self.start(first), end),
+                            sizes if any(z is not None for z in sizes) else ())
 
     def formals(self) -> tuple[str, ...]:
         self.take("(")
@@ -205,19 +247,18 @@ class _Parser:
                     left[1], right[2])
 
     def until(self) -> Parsed:
-        # unary ((U | R) [interval] unary)*, folded to the right: a U b R c = a U (b R c)
-        operands, intervals, release = [self.unary()], [], []
-        while self.peek() in ("U", "R"):
-            release.append(self.peek() == "R")
+        # unary ((U|S) [interval] unary)*, folded to the right: a U b S c = a U (b S c)
+        operands, intervals, kinds = [self.unary()], [], []
+        while self.peek() in _BINARY_TEMPORAL:
+            kinds.append(_BINARY_TEMPORAL[self.peek()])
             self.i += 1
             intervals.append(self.interval() if self.peek() == "[" else None)
             operands.append(self.unary())
         right = operands.pop()
         while operands:
             left = operands.pop()
-            right = (A.UntilNode(intervals.pop(), left[0], right[0],
-                                 self.span(left[1], right[2]), release.pop()),
-                     left[1], right[2])
+            right = (kinds.pop()(intervals.pop(), left[0], right[0],
+                                 self.span(left[1], right[2])), left[1], right[2])
         return right
 
     def unary(self) -> Parsed:
@@ -244,17 +285,25 @@ class _Parser:
 
     def interval(self) -> A.Interval:
         first = self.take("[")
-        lo = self.expr()[0]
+        lo = self.time()
         self.take(",")
         hi = self.bound()
         return A.Interval(lo, hi, self.span(self.start(first), self.end(self.take("]"))))
 
-    def bound(self) -> A.Node | A.Inf:
+    def bound(self) -> A.Node | A.Timed | A.Inf:
         if self.peek() == "inf":
             tok = self.toks[self.i]
             self.i += 1
             return A.Inf(self.tok_span(tok))
-        return self.expr()[0]
+        return self.time()
+
+    def time(self) -> A.Node | A.Timed:
+        """``expr [NAME]``: an expression, or a duration with its unit."""
+        value, start, end = self.expr()
+        if self.peek() != "NAME":
+            return value
+        unit = self.take("NAME")
+        return A.Timed(value, unit[1], self.span(start, self.end(unit)))
 
     # ---- expressions: + - < * / < unary minus < ^ (right, its exponent a factor)
     def arith(self, min_prec: int = 1) -> Parsed:
@@ -293,10 +342,17 @@ class _Parser:
         if kind in ("true", "false"):
             return A.Bool(kind == "true", self.tok_span(tok)), start, self.end(tok)
         if kind == "NAME":
+            if self.peek() == "[":
+                self.i += 1
+                index = self.expr()[0]
+                end = self.end(self.take("]"))
+                return A.Index(tok[1], index, self.span(start, end)), start, end
             if self.peek() != "(":
                 return A.Name(tok[1], self.tok_span(tok)), start, self.end(tok)
             args, end = self.args()
             return A.Call(tok[1], args, self.span(start, end)), start, end
+        if kind in _QUANT or kind == "MINMAX":
+            return self.quantifier(_QUANT.get(kind) or A.QuantKind(tok[1]), start)
         if kind == "(":
             inner = self.expr()
             return inner[0], start, self.end(self.take(")"))
@@ -311,7 +367,7 @@ class _Parser:
             return A.TreeCall(A.TreeKind.PAR, (count,), args, self.span(start, end)), start, end
         if kind == "timeout":
             self.take("[")
-            limit = self.expr()[0]
+            limit = self.time()
             self.take("]")
             body, end = self.paren_expr()
             return (A.TreeCall(A.TreeKind.TIMEOUT, (limit,), (body,), self.span(start, end)),
@@ -329,6 +385,19 @@ class _Parser:
             body, end = self.paren_expr()
             return A.TreeCall(A.TreeKind.LEAF, (), (body,), self.span(start, end)), start, end
         raise _Reject
+
+    def quantifier(self, op: A.QuantKind, start: Pos) -> Parsed:
+        """``op var in lo..hi: body``, the body parsed at the loosest level (as far right as
+        it goes: lark resolves the shift/reduce conflicts after it as shifts)."""
+        var = self.take("NAME")
+        self.take("in")
+        lo = self.arith()[0]
+        self.take("..")
+        hi = self.arith()[0]
+        self.take(":")
+        body = self.expr()
+        return (A.Quant(op, var[1], lo, hi, body[0], self.span(start, body[2])), start,
+                body[2])
 
     def args(self) -> tuple[tuple[A.Node, ...], Pos]:
         """``( [expr ("," expr)*] )``: the arguments and the end of the ``)``."""

@@ -22,9 +22,9 @@ from tbtc.syntax import ast as A
 from tbtc.syntax.explain import explain_unexpected
 from tbtc.syntax.fastparse import fast_parse
 
-__all__ = ["parse", "grammar_text", "lark_parser"]
+__all__ = ["parse", "grammar_text", "lark_parser", "statement_pieces"]
 
-_STMT_START = re.compile(r'"[^"\n]*"|#[^\n]*|\b(signal|const|param|let|tbt|import)\b')
+_STMT_START = re.compile(r'"[^"\n]*"|#[^\n]*|\b(signal|const|param|let|tbt|import|period)\b')
 _COMMENT = re.compile(r'"[^"\n]*"|(#[^\n]*)')
 
 
@@ -108,11 +108,16 @@ class _ToAst(Transformer_NonRecursive):
         return A.Import(c[0][1:-1], _sp(self.file, meta))
 
     def signal_stmt(self, meta, c):
-        names, spans = c[0]
-        return A.SignalStmt(names, c[1], c[2], spans, _sp(self.file, meta))
+        names, spans, sizes = c[0]
+        return A.SignalStmt(names, c[1], c[2], spans, _sp(self.file, meta), sizes)
 
     def name_list(self, meta, c):
-        return tuple(str(t) for t in c), tuple(_tok_span(self.file, t) for t in c)
+        sizes = tuple(size for _, size in c)
+        return (tuple(str(t) for t, _ in c), tuple(_tok_span(self.file, t) for t, _ in c),
+                sizes if any(s is not None for s in sizes) else ())
+
+    def sig_name(self, meta, c):
+        return c[0], c[1]
 
     def sigtype(self, meta, c):
         return str(c[0])
@@ -123,6 +128,13 @@ class _ToAst(Transformer_NonRecursive):
     def const_stmt(self, meta, c):
         return A.ConstStmt(str(c[0]), c[1], _tok_span(self.file, c[0]), _sp(self.file, meta))
 
+    def const_array(self, meta, c):
+        return A.ConstStmt(str(c[0]), c[2], _tok_span(self.file, c[0]), _sp(self.file, meta),
+                           c[1])
+
+    def array(self, meta, c):
+        return A.Array(tuple(c), _sp(self.file, meta))
+
     def param_stmt(self, meta, c):
         return A.ParamStmt(str(c[0]), c[1], _tok_span(self.file, c[0]), _sp(self.file, meta))
 
@@ -131,6 +143,12 @@ class _ToAst(Transformer_NonRecursive):
 
     def formals(self, meta, c):
         return tuple(str(t) for t in c if t is not None)
+
+    def period_stmt(self, meta, c):
+        return A.PeriodStmt(c[0], None if c[1] is None else str(c[1]), _sp(self.file, meta))
+
+    def timed(self, meta, c):
+        return A.Timed(c[0], str(c[1]), _sp(self.file, meta))
 
     def tbt_stmt(self, meta, c):
         return A.TbtStmt(str(c[0]), c[1], _tok_span(self.file, c[0]), _sp(self.file, meta))
@@ -141,6 +159,17 @@ class _ToAst(Transformer_NonRecursive):
 
     def release(self, meta, c):
         return A.UntilNode(c[1], c[0], c[2], _sp(self.file, meta), release=True)
+    def since(self, meta, c):
+        return A.SinceNode(c[1], c[0], c[2], _sp(self.file, meta))
+
+    def previous(self, meta, c):
+        return A.Unary(A.UnKind.PREVIOUS, c[0], _sp(self.file, meta))
+
+    def once(self, meta, c):
+        return A.Temporal(A.TempKind.ONCE, c[0], c[1], _sp(self.file, meta))
+
+    def historically(self, meta, c):
+        return A.Temporal(A.TempKind.HISTORICALLY, c[0], c[1], _sp(self.file, meta))
 
     def not_(self, meta, c):
         return A.Unary(A.UnKind.NOT, c[0], _sp(self.file, meta))
@@ -178,6 +207,28 @@ class _ToAst(Transformer_NonRecursive):
 
     def call(self, meta, c):
         return A.Call(str(c[0]), c[1], _sp(self.file, meta))
+
+    def index(self, meta, c):
+        return A.Index(str(c[0]), c[1], _sp(self.file, meta))
+
+    def _quant(self, op, meta, c):
+        lo, hi = c[1]
+        return A.Quant(op, str(c[0]), lo, hi, c[2], _sp(self.file, meta))
+
+    def q_all(self, meta, c):
+        return self._quant(A.QuantKind.ALL, meta, c)
+
+    def q_any(self, meta, c):
+        return self._quant(A.QuantKind.ANY, meta, c)
+
+    def q_sum(self, meta, c):
+        return self._quant(A.QuantKind.SUM, meta, c)
+
+    def q_minmax(self, meta, c):
+        return self._quant(A.QuantKind(str(c[0])), meta, c[1:])
+
+    def range(self, meta, c):
+        return c[0], c[1]
 
     def args(self, meta, c):
         return tuple(x for x in c if x is not None)
@@ -263,6 +314,17 @@ def _parse_chunk(text: str, start: int, end: int, where: tuple[int, int], file: 
                                    "split it into macros, or shorten the chain"))
             return []
     return stmts
+
+
+def statement_pieces(text: str) -> list[tuple[int, int]]:
+    """The (start, end) offsets of the pieces :func:`parse` parses one by one: one statement
+    each, but a first piece before any statement (comments, white space).  The language
+    server re-parses only the pieces an edit changed.
+
+    >>> statement_pieces("# c\\nsignal x : real; tbt main = G x > 0")
+    [(0, 4), (4, 21), (21, 39)]
+    """
+    return _chunks(text)
 
 
 def parse(text: str, file: str = "<string>") -> A.Module:
