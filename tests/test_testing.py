@@ -144,7 +144,7 @@ def test_every_comparison_is_drawn(op: ir.Cmp) -> None:
          settings=FOUND)
 
 
-@pytest.mark.parametrize("kind", [ir.Eventually, ir.Always, ir.Until])
+@pytest.mark.parametrize("kind", [ir.Eventually, ir.Always, ir.Until, ir.Release])
 @pytest.mark.parametrize("bounded", [True, False])
 def test_temporal_operators_are_drawn_with_and_without_intervals(kind: type,
                                                                  bounded: bool) -> None:

@@ -39,7 +39,7 @@ from tbtc.eval.expr import atom_values
 from tbtc.eval.nan import check_vectors, predicates
 from tbtc.eval.past_windows import past_window, previous, since
 from tbtc.eval.windows import reverse_clamp_scan, shift, sliding
-from tbtc.semantics import empty_robustness, has_past, horizon, past_reach
+from tbtc.semantics import FORMULAS, empty_robustness, has_past, horizon, past_reach
 
 __all__ = [
     "Signals", "Grid", "empty_robustness", "horizon", "grid_robustness",
@@ -284,6 +284,13 @@ def _until(left: np.ndarray, right: np.ndarray, a: int, b: int | None,
 
 
 # --------------------------------------------------------------------- past operators
+@_g.register
+def _(phi: ir.Release, grid: Grid) -> np.ndarray:
+    # no rule of its own: its definition (tbtc.semantics), not (not φ U not ψ), whose φ and ψ
+    # are the node's own (a shared operand keeps its memo); tbtc.passes.core does the same
+    return _g(FORMULAS[ir.Release].definition(phi), grid)
+
+
 @_g.register
 def _(phi: ir.Previous, grid: Grid) -> np.ndarray:
     return previous(_sub(phi.arg, grid))

@@ -209,6 +209,8 @@ def _(node: ir.Repeat, sig: Signals, W: np.ndarray) -> np.ndarray:
 # --------------------------------------------------------------------- reach and bands
 def band(node: ir.Tree, sig: Signals, L: int, starts: np.ndarray) -> np.ndarray:
     """(K, L): entry [k, d − 1] is ρ(T, [starts[k], starts[k] + d − 1]), −∞ past the trace."""
+    if not len(starts):                           # every start was at n (just above)
+        return np.empty((0, L))
     inside = starts < sig.n
     if not inside.all():                          # a start at n has no non-empty segment
         out = np.full((len(starts), L), -INF)

@@ -155,7 +155,7 @@ def formulas(signals: Sequence[ir.SignalDecl], max_depth: int = 3,
 
     Atoms: comparisons (every operator), bool signals, ``true``/``false``.
     Operators: not, and, or, implies, iff, X, F and G (with and without an
-    interval), until (with and without an interval); with ``past=True`` also the
+    interval), until and release (with and without an interval); with ``past=True`` also the
     past-time Y, O and H (with and without an interval) and since.  ``nan_prone``: see
     :func:`expressions`.
     """
@@ -171,6 +171,7 @@ def formulas(signals: Sequence[ir.SignalDecl], max_depth: int = 3,
             st.builds(ir.Next, sub),
             st.builds(lambda op, iv, a: op(iv[0], iv[1], a), window, _intervals(), sub),
             st.builds(lambda iv, a, b: ir.Until(iv[0], iv[1], a, b), _intervals(), sub, sub),
+            st.builds(lambda iv, a, b: ir.Release(iv[0], iv[1], a, b), _intervals(), sub, sub),
         )
         if past:
             compound = st.one_of(
