@@ -17,6 +17,7 @@ from typing import Any, Iterable, Mapping
 
 from tbtc import ir
 from tbtc.check import check_file, check_text
+from tbtc.codegen.json_ir import spec_from_json
 from tbtc.errors import TraceError, UsageError
 from tbtc.eval import offline
 from tbtc.milp import repair as milp_repair
@@ -26,8 +27,8 @@ from tbtc.semantics import formula_children, has_past, tree_children
 from tbtc.trace import Trace, load_trace, validate
 from tbtc.trace_data import check_period
 
-__all__ = ["Spec", "as_spec", "load", "loads", "as_trace", "robustness", "robustness_signal",
-           "evaluate", "monitor", "repair"]
+__all__ = ["Spec", "as_spec", "load", "loads", "loads_json", "as_trace", "robustness",
+           "robustness_signal", "evaluate", "monitor", "repair"]
 
 TraceLike = Any  # a Mapping name -> 1-D array, a tbtc.Trace, or a path
 
@@ -91,6 +92,20 @@ def loads(text: str, params: Mapping[str, float] | None = None,
     """Parse and check .tbt text; imports are relative to, and confined to, the current
     folder and the ``include`` folders."""
     return as_spec(check_text(text, file, params, None, include))
+
+
+def loads_json(text: str) -> Spec:
+    """The spec of a JSON IR document (``tbtc compile --target json``,
+    :func:`tbtc.codegen.generate_json`), with its methods: equal to the spec written.
+
+    >>> import tbtc
+    >>> from tbtc.codegen import generate_json
+    >>> spec = tbtc.loads("signal x : real\\ntbt main = F x > 2")
+    >>> back = tbtc.loads_json(generate_json(spec))
+    >>> back == spec, back.robustness({"x": [0.0, 3.5]})
+    (True, 1.5)
+    """
+    return as_spec(spec_from_json(text))
 
 
 def as_trace(spec: ir.Spec, trace: TraceLike, allow_out_of_bounds: bool = False) -> Trace:

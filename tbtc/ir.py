@@ -25,8 +25,8 @@ __all__ = [
     "Span", "Node", "SigType", "ArithOp", "Func", "Cmp",
     "Num", "Var", "Neg", "BinOp", "Call",
     "BoolConst", "BoolVar", "Compare", "Not", "And", "Or", "Implies", "Iff",
-    "Next", "Eventually", "Always", "Until", "Previous", "Once", "Historically", "Since",
-    "PAST_TYPES",
+    "Next", "Eventually", "Always", "Until", "Release", "Previous", "Once", "Historically",
+    "Since", "PAST_TYPES",
     "Leaf", "Sequence", "Fallback", "Parallel", "Timeout", "Repeat",
     "SignalDecl", "TreeDecl", "Spec", "element_name", "indexed_base",
     "Expr", "Formula", "Tree", "EXPR_TYPES", "FORMULA_TYPES", "TREE_TYPES",
@@ -45,29 +45,39 @@ class Node:
     would take time exponential in the number of macros, and recurse as deep as
     the spec nests.  Here the hash and the depth are computed once from the
     children's (O(1) per node), and equality walks pairs of nodes with an explicit
-    stack, visiting each pair once: O(size of the DAG), no recursion.
+    stack, visiting each pair once: O(size of the DAG), no recursion.  So is
+    ``sugared``: whether an operator written with others (``DEFINED``) stands here
+    or below, which tells a backend in O(1) that :func:`tbtc.passes.core` has
+    nothing to write out.
     """
 
-    __slots__ = ("_hash", "_depth")
+    __slots__ = ("_hash", "_depth", "_sugared")
     _keys: tuple[str, ...] = ()          # the fields that take part in equality
+    DEFINED = False                      # True: tbtc.semantics defines it by other operators
 
     def __post_init__(self) -> None:
         values = tuple(getattr(self, k) for k in self._keys)
-        depth = 0
+        depth, sugared = 0, self.DEFINED
         for v in values:
             if isinstance(v, Node):
-                depth = max(depth, v._depth)
+                depth, sugared = max(depth, v._depth), sugared or v._sugared
             elif isinstance(v, tuple):
                 for x in v:
                     if isinstance(x, Node):
-                        depth = max(depth, x._depth)
+                        depth, sugared = max(depth, x._depth), sugared or x._sugared
         object.__setattr__(self, "_hash", hash((type(self).__name__,) + values))
         object.__setattr__(self, "_depth", depth + 1)
+        object.__setattr__(self, "_sugared", sugared)
 
     @property
     def depth(self) -> int:
         """Nodes on the longest path from here to a leaf (an atom has depth 1)."""
         return self._depth
+
+    @property
+    def sugared(self) -> bool:
+        """Whether a ``DEFINED`` operator (release) is this node or below it."""
+        return self._sugared
 
     def __hash__(self) -> int:
         return self._hash
@@ -335,6 +345,18 @@ class Until(Node):
     span: Span | None = _span()
 
 
+@_node
+class Release(Node):
+    """``left R[lo, hi] right``, the dual of until: ``not (not left U[lo, hi] not right)``."""
+
+    DEFINED = True
+    lo: int
+    hi: int | None
+    left: "Formula"
+    right: "Formula"
+    span: Span | None = _span()
+
+
 # past-time operators (LANGUAGE.md §11): read positions before the current one, never
 # before the first position of the (segment's) trace
 @_node
@@ -379,9 +401,9 @@ class Since(Node):
 
 
 Formula = Union[BoolConst, BoolVar, Compare, Not, And, Or, Implies, Iff,
-                Next, Eventually, Always, Until, Previous, Once, Historically, Since]
+                Next, Eventually, Always, Until, Release, Previous, Once, Historically, Since]
 FORMULA_TYPES = (BoolConst, BoolVar, Compare, Not, And, Or, Implies, Iff,
-                 Next, Eventually, Always, Until, Previous, Once, Historically, Since)
+                 Next, Eventually, Always, Until, Release, Previous, Once, Historically, Since)
 PAST_TYPES = (Previous, Once, Historically, Since)
 
 

@@ -21,8 +21,13 @@ trace every predicate is −∞ and its negation +∞, so rewriting ``not (e1 > 
 to ``e1 <= e2`` would change ρ wherever a window reaches past the end of a
 (sub-)trace (``G[0,3] not p`` on two samples).  So ``not`` stays on
 comparisons and on bool signals (ρ = 1 − 2b, +∞ on the empty trace), and on
-``not (φ U ψ)`` (the *release* of the negations, which the IR lacks; its
-operands are in NNF and the encoder treats the pair as one operator).
+``not (φ U ψ)`` (the *release* of the negations; its operands are in NNF and the
+encoder treats the pair as one operator).  So NNF writes release as that pair,
+ρ(φ R ψ) = ρ(not (not φ U not ψ)) by definition, and ρ(not (φ R ψ)) = ρ(not φ U not ψ):
+no backend that reads NNF needs a rule for release.
+
+:func:`core` writes out every operator that :mod:`tbtc.semantics` defines by others
+(release), for backends that read the IR as it is: the same ρ on every trace.
 
 >>> from tbtc import ir
 >>> p = ir.Compare(ir.Cmp.GT, ir.Var("x"), ir.Num(1.0))
@@ -33,13 +38,15 @@ True
 """
 from __future__ import annotations
 
+import dataclasses
 import functools
+from collections.abc import Callable
 
 from tbtc import ir
-from tbtc.dag import node_fact
-from tbtc.semantics import DUAL, horizon
+from tbtc.dag import children, node_fact
+from tbtc.semantics import DUAL, FORMULAS, horizon
 
-__all__ = ["nnf", "negate", "horizon", "is_nnf", "signals_of"]
+__all__ = ["nnf", "negate", "core", "horizon", "is_nnf", "signals_of"]
 
 # --------------------------------------------------------------------- nnf
 def nnf(phi: ir.Formula) -> ir.Formula:
@@ -83,9 +90,15 @@ def _push(phi: ir.Formula, neg: bool) -> ir.Formula:
         case ir.Eventually() | ir.Always():
             kind = DUAL[type(phi)] if neg else type(phi)
             return kind(phi.lo, phi.hi, _push(phi.arg, neg), phi.span)
-        case ir.Until() | ir.Since():
-            until = type(phi)(phi.lo, phi.hi, nnf(phi.left), nnf(phi.right), phi.span)
-            return ir.Not(until, phi.span) if neg else until
+        case ir.Until() | ir.Release():
+            # φ R ψ is kept as not (not φ U not ψ), so under not the operands flip once more
+            flip = (DUAL[type(phi)] if neg else type(phi)) is ir.Release
+            until = ir.Until(phi.lo, phi.hi, _push(phi.left, neg != flip),
+                             _push(phi.right, neg != flip), phi.span)
+            return ir.Not(until, phi.span) if flip else until
+        case ir.Since():
+            since = ir.Since(phi.lo, phi.hi, nnf(phi.left), nnf(phi.right), phi.span)
+            return ir.Not(since, phi.span) if neg else since
         case ir.Once() | ir.Historically():
             kind = DUAL[type(phi)] if neg else type(phi)
             return kind(phi.lo, phi.hi, _push(phi.arg, neg), phi.span)
@@ -93,6 +106,50 @@ def _push(phi: ir.Formula, neg: bool) -> ir.Formula:
             prev = ir.Previous(nnf(a), phi.span)
             return ir.Not(prev, phi.span) if neg else prev
     raise TypeError(f"not a formula node: {type(phi).__name__}")
+
+
+# --------------------------------------------------------------------- core
+def core(root: ir.Node) -> ir.Node:
+    """``root`` with each operator that has a ``definition`` in :data:`tbtc.semantics.FORMULAS`
+    written out (``φ R ψ`` as ``not (not φ U not ψ)``); the same object when it has none.
+
+    ρ(core(T), s) = ρ(T, s) on every trace s.  O(1) without such an operator
+    (:attr:`tbtc.ir.Node.sugared`); else only the nodes above one are rebuilt, each
+    once (a shared node is one), iteratively: a 10⁵-deep spec needs no deep stack.
+    """
+    return _written_out(root) if root.sugared else root
+
+
+@functools.lru_cache(maxsize=256)       # a tree with release is written out once per root
+def _written_out(root: ir.Node) -> ir.Node:
+    out: dict[int, ir.Node] = {}
+    stack: list[tuple[ir.Node, bool]] = [(root, False)]
+    while stack:
+        node, ready = stack.pop()
+        if id(node) in out:
+            continue
+        if not ready:
+            stack.append((node, True))
+            stack.extend((c, False) for c in children(node) if c.sugared and id(c) not in out)
+            continue
+        fields = {f.name: _rebuilt(getattr(node, f.name), out) for f in dataclasses.fields(node)}
+        new = type(node)(**fields)
+        define = _definition(new)
+        out[id(node)] = define(new) if define else new
+    return out[id(root)]
+
+
+def _definition(node: ir.Node) -> Callable[[ir.Formula], ir.Formula] | None:
+    return FORMULAS[type(node)].definition if node.DEFINED else None
+
+
+def _rebuilt(value: object, out: dict[int, ir.Node]) -> object:
+    if isinstance(value, ir.Node):
+        return out.get(id(value), value)
+    if isinstance(value, tuple) and any(isinstance(x, ir.Node) for x in value):
+        new = tuple(out.get(id(x), x) if isinstance(x, ir.Node) else x for x in value)
+        return value if all(a is b for a, b in zip(new, value)) else new
+    return value
 
 
 # --------------------------------------------------------------------- facts
@@ -122,6 +179,7 @@ def _(phi: ir.Not) -> bool:
 
 @_is_nnf.register(ir.Implies)
 @_is_nnf.register(ir.Iff)
+@_is_nnf.register(ir.Release)
 def _(phi) -> bool:
     return False
 
@@ -170,6 +228,7 @@ def signals_of(node: ir.Tree | ir.Formula | ir.Expr) -> frozenset[str]:
             return signals_of(a)
         case ir.BinOp(left=l, right=r) | ir.Compare(left=l, right=r) | ir.And(left=l, right=r) | \
                 ir.Or(left=l, right=r) | ir.Implies(left=l, right=r) | ir.Iff(left=l, right=r) | \
-                ir.Until(left=l, right=r) | ir.Since(left=l, right=r):
+                ir.Until(left=l, right=r) | ir.Release(left=l, right=r) | \
+                ir.Since(left=l, right=r):
             return signals_of(l) | signals_of(r)
     raise TypeError(f"not an IR node: {type(node).__name__}")

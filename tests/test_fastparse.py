@@ -59,7 +59,8 @@ def _grammar_exprs() -> st.SearchStrategy[str]:
         interval = _seq(_tok("["), e, unit, _tok(","), st.one_of(_seq(e, unit), _tok("inf")),
                         _tok("]"))
         op = st.sampled_from(["iff", "<->", "implies", "->", "or", "|", "and", "&", "U",
-                              "until", "S", "since", "<", "<=", ">", ">=", "==", "!=", "+", "-", "*", "/",
+                              "until", "R", "release", "S", "since", "<", "<=", ">", ">=", "==",
+                              "!=", "+", "-", "*", "/",
                               "^"]).flatmap(_tok)
         prefix = st.sampled_from(["not", "!", "X", "next", "Y", "previous", "-"]).flatmap(_tok)
         temporal = st.sampled_from(["G", "F", "always", "eventually", "O", "once", "H",
@@ -68,6 +69,7 @@ def _grammar_exprs() -> st.SearchStrategy[str]:
         return st.one_of(
             _seq(e, op, e),
             _seq(e, _tok("U"), interval, e),
+            _seq(e, _tok("R"), interval, e),
             _seq(prefix, e),
             _seq(temporal, st.one_of(st.just(""), interval), e),
             _seq(_tok("("), e, _tok(")")),

@@ -56,6 +56,7 @@ from tbtc.dag import walk
 from tbtc.deep import deep_if
 from tbtc.eval.nan import message_parts, nan_prone, predicates
 from tbtc.limits import refuse_code_depth, refuse_long_messages
+from tbtc.passes import core
 from tbtc.semantics import has_past
 
 __all__ = ["generate_python"]
@@ -104,7 +105,7 @@ def generate_python(spec: ir.Spec, tree: str | None = None,
     functions would nest deeper than :data:`tbtc.limits.CODEGEN_DEPTH` is refused.
     """
     name = tree or spec.default_tree_name()
-    root_node = spec.tree(name)
+    root_node = core(spec.tree(name))          # release written out: no rule of its own here
     return deep_if(root_node.depth, _generate, spec, name, root_node, exports)
 
 

@@ -301,6 +301,17 @@ def _(node: ir.Since, ctx: _Context, base: int, hi: int, p: int) -> float:
     return _max(term(k) for k in _past(node, base, p))
 
 
+@_formula.register
+def _(node: ir.Release, ctx: _Context, base: int, hi: int, p: int) -> float:
+    """ρ(φ R ψ) = min over k of max(ρ(ψ) at k, max over j ∈ [p, k) of ρ(φ) at j): ψ holds
+    until φ releases it, the dual of until (−ρ(not φ U not ψ) term by term)."""
+    def term(k: int) -> float:
+        left = _max(ctx.at(node.left, base, hi, j) for j in range(p, k))
+        return _max([ctx.at(node.right, base, hi, k), left])
+
+    return _min(term(k) for k in _positions(node, p, hi))
+
+
 # --------------------------------------------------------------------- trees
 @functools.singledispatch
 def _tree(node: ir.Tree, ctx: _Context, lo: int, hi: int) -> float:

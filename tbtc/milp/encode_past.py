@@ -81,6 +81,7 @@ def _at(phi: ir.Formula, enc, base: int, e: int, q: int):
 
 @_at.register(ir.Implies)
 @_at.register(ir.Iff)
+@_at.register(ir.Release)
 def _(phi, enc, base: int, e: int, q: int):
     return enc.term_at(nnf(phi), base, e, q)
 

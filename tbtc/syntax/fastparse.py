@@ -25,7 +25,8 @@ from tbtc.syntax import ast as A
 __all__ = ["fast_parse", "KEYWORDS", "PUNCTUATION"]
 
 KEYWORDS = frozenset(
-    "import signal real int bool in const param let tbt iff implies or and U until not G "
+    "import signal real int bool in const param let tbt iff implies or and U until R release "
+    "not G "
     "always F eventually X next inf true false seq fallback par parallel timeout repeat "
     "leaf all any sum Y O H S previous once historically since period".split())
 """Every anonymous string of the grammar that NAME would match: always a keyword."""
@@ -43,8 +44,8 @@ _TOKEN = re.compile(
 
 # spellings of one token: the parser sees the first
 _SYNONYM = {"<->": "iff", "->": "implies", "|": "or", "&": "and", "!": "not",
-            "until": "U", "always": "G", "eventually": "F", "next": "X", "parallel": "par",
-            "since": "S", "historically": "H", "once": "O", "previous": "Y"}
+            "until": "U", "release": "R", "always": "G", "eventually": "F", "next": "X",
+            "parallel": "par", "since": "S", "historically": "H", "once": "O", "previous": "Y"}
 
 _LOGIC = {"iff": (A.BinKind.IFF, 1, False), "implies": (A.BinKind.IMPLIES, 2, True),
           "or": (A.BinKind.OR, 3, False), "and": (A.BinKind.AND, 4, False)}
@@ -55,7 +56,8 @@ _COMPARE = {"<": A.BinKind.LT, "<=": A.BinKind.LE, ">": A.BinKind.GT, ">=": A.Bi
 _PREFIX = {"not": A.UnKind.NOT, "X": A.UnKind.NEXT, "Y": A.UnKind.PREVIOUS}
 _TEMPORAL = {"G": A.TempKind.ALWAYS, "F": A.TempKind.EVENTUALLY, "H": A.TempKind.HISTORICALLY,
              "O": A.TempKind.ONCE}
-_BINARY_TEMPORAL = {"U": A.UntilNode, "S": A.SinceNode}
+_BINARY_TEMPORAL = {"U": A.UntilNode, "S": A.SinceNode,
+                    "R": lambda iv, left, right, span: A.UntilNode(iv, left, right, span, True)}
 _TREES = {"seq": A.TreeKind.SEQ, "fallback": A.TreeKind.FALLBACK}
 _STMT_NAMED = {"const": A.ConstStmt, "param": A.ParamStmt, "tbt": A.TbtStmt}
 _QUANT = {"all": A.QuantKind.ALL, "any": A.QuantKind.ANY, "sum": A.QuantKind.SUM}

@@ -157,6 +157,8 @@ class _ToAst(Transformer_NonRecursive):
     def until(self, meta, c):
         return A.UntilNode(c[1], c[0], c[2], _sp(self.file, meta))
 
+    def release(self, meta, c):
+        return A.UntilNode(c[1], c[0], c[2], _sp(self.file, meta), release=True)
     def since(self, meta, c):
         return A.SinceNode(c[1], c[0], c[2], _sp(self.file, meta))
 
