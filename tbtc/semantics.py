@@ -223,8 +223,53 @@ def _rule(phi: ir.Formula) -> FormulaRule:
 
 @node_fact          # a DAG: each shared node once (tbtc.dag)
 def empty_robustness(phi: ir.Formula) -> float:
-    """ρ(φ, ε): the value on the empty trace (and at every position past the end)."""
+    """ρ(φ, ε): the value on the empty trace (and, without past operators, at every
+    position past the end).  With one, the value depends on the position (``Y true`` is
+    −∞ at 0 and +∞ after), so it is read position by position, as §11 states."""
+    if has_past(phi):
+        return _empty_at(phi, 0, {})
     return _rule(phi).empty(phi, tuple(empty_robustness(c) for c in formula_children(phi)))
+
+
+def _empty_at(phi: ir.Formula, i: int, memo: dict) -> float:
+    """ρ(φ, ε, i): every position is past the end; unbounded future windows stop at the
+    last sample (none), bounded ones read positions past it, past ones look back to 0."""
+    key = (id(phi), i)
+    if key in memo:
+        return memo[key]
+    at = lambda c, j: _empty_at(c, j, memo)  # noqa: E731
+    match phi:
+        case ir.Next(arg=a):
+            v = at(a, i + 1)
+        case ir.Eventually() | ir.Always():
+            big = isinstance(phi, ir.Eventually)
+            js = () if phi.hi is None else range(i + phi.lo, i + phi.hi + 1)
+            vals = [at(phi.arg, j) for j in js]
+            v = (max(vals) if big else min(vals)) if vals else (-INF if big else INF)
+        case ir.Until() | ir.Release():
+            sign = 1.0 if isinstance(phi, ir.Until) else -1.0
+            best = -INF
+            for k in (() if phi.hi is None else range(i + phi.lo, i + phi.hi + 1)):
+                run = min([sign * at(phi.left, j) for j in range(i, k)], default=INF)
+                best = max(best, min(sign * at(phi.right, k), run))
+            v = sign * best
+        case ir.Previous(arg=a):
+            v = at(a, i - 1) if i >= 1 else -INF
+        case ir.Once() | ir.Historically() | ir.Since():
+            ks = range(0 if phi.hi is None else max(0, i - phi.hi), i - phi.lo + 1)
+            if isinstance(phi, ir.Since):
+                v = max((min(at(phi.right, k), min((at(phi.left, j) for j in range(k + 1, i + 1)),
+                                                   default=INF)) for k in ks), default=-INF)
+            elif isinstance(phi, ir.Once):
+                v = max((at(phi.arg, k) for k in ks), default=-INF)
+            else:
+                v = min((at(phi.arg, k) for k in ks), default=INF)
+        case _:
+            kids = formula_children(phi)
+            v = _rule(phi).empty(phi, tuple(at(c, i) for c in kids)) if kids else \
+                _rule(phi).empty(phi, ())
+    memo[key] = v
+    return v
 
 
 @node_fact
