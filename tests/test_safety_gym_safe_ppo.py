@@ -29,7 +29,7 @@ needs_omnisafe = pytest.mark.skipif(
 
 
 def test_the_papers_ppo_settings_map_onto_ppolag_keys(tmp_path):
-    cfg = safe_ppo.omnisafe_config(PPO_SETTINGS, 250_000, 3, tmp_path, 20)
+    cfg = safe_ppo.omnisafe_config(PPO_SETTINGS, 250_000, 3, tmp_path, {"hazards": 20})
     algo, model = cfg["algo_cfgs"], cfg["model_cfgs"]
     assert (algo["steps_per_epoch"], algo["update_iters"], algo["batch_size"]) == (8192, 10, 256)
     assert (algo["target_kl"], algo["gamma"], algo["cost_gamma"]) == (0.2, 0.99, 0.99)
@@ -45,7 +45,7 @@ def test_the_papers_ppo_settings_map_onto_ppolag_keys(tmp_path):
 
 def test_a_rollout_shorter_than_the_horizon_is_refused(tmp_path):
     with pytest.raises(UsageError, match="n_steps >= 1000"):
-        safe_ppo.omnisafe_config(dict(PPO_SETTINGS, n_steps=512), 2048, 1, tmp_path, 20)
+        safe_ppo.omnisafe_config(dict(PPO_SETTINGS, n_steps=512), 2048, 1, tmp_path, {"hazards": 20})
 
 
 def test_safe_ppo_jobs_need_no_demos_and_run_in_the_first_stage(tmp_path):
@@ -125,3 +125,34 @@ def test_a_killed_run_resumes_from_its_checkpoint(tmp_path, capsys):
     assert steps == sorted(steps) and len(steps) == r["train"]["episodes"]
     assert any(k <= 1024 for k in steps) and any(k > 1024 for k in steps)
     assert not ckpt.exists()
+
+
+def test_the_multi_agent_study_runs_safe_ppo_in_its_first_stage_too(tmp_path):
+    import dataclasses
+
+    from examples.safety_gym.multi import study as multi
+
+    cfg = dataclasses.replace(multi.FULL, out=tmp_path, seeds=2)
+    stages = multi.plan(cfg, "cmd", multi.TRAINED + ("safe_ppo",))
+    first = {j["name"]: (j["kind"], j["module"]) for j in stages[0]}
+    assert first["safe_ppo_s2"] == ("safe_ppo", "examples.safety_gym.multi.jobs")
+    assert not any(j["condition"] == "safe_ppo" for j in stages[2])
+
+
+@needs_omnisafe
+def test_a_quick_multi_agent_run_trains_ppolag_on_the_two_robot_env(tmp_path):
+    from examples.safety_gym.multi import jobs as multi_jobs
+
+    (tmp_path / "runs").mkdir()
+    job = dict(kind="safe_ppo", module="examples.safety_gym.multi.jobs", name="safe_ppo_s1",
+               env=dict(hazards=20, vases=1, max_steps=200), dir=str(tmp_path),
+               result=str(tmp_path / "runs" / "safe_ppo_s1.json"), command="test",
+               condition="safe_ppo", seed=1, steps=1024, eval_episodes=2, progress_every=1e9,
+               ppo=dict(PPO_SETTINGS, n_steps=1024, batch_size=256, n_epochs=1))
+    from examples.safety_gym import jobs
+
+    r = jobs.run_job(job, multi_jobs.KINDS)
+    assert (r["condition"], r["steps"]) == ("safe_ppo", 1024)
+    assert r["train"]["env_steps"] == 1024 and r["train"]["episodes"] >= 5   # 200-step cap
+    assert r["eval"]["episodes"] == 2 and r["omnisafe"]["lagrange_multiplier"] >= 0.0
+    assert report.aggregate([r], {})["conditions"]["safe_ppo"]["seeds"] == [1]

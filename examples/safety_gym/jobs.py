@@ -29,15 +29,16 @@ import numpy as np
 
 from examples.safety_gym import safe_ppo
 from examples.safety_gym.agents import (condition_env, evaluate, load_ppo, make_ppo, Progress,
-                                        progress_callback, train_record)
+                                        progress_callback, reached_goal, train_record)
 from examples.safety_gym.checkpoint import Checkpoint, checkpoint_callback
 from examples.safety_gym.demos import (OK, dubins_limits, pooled_poses, record, repair_demo,
                                        summarize_repairs)
 from examples.safety_gym.env import make_env
+from examples.safety_gym.task import Task, register
 from tbtc.models import Dubins
 from tbtc.rl import Potential
 
-__all__ = ["run_job", "write_json", "POTENTIAL_KEYS", "interruptible"]
+__all__ = ["run_job", "main", "train", "write_json", "POTENTIAL_KEYS", "interruptible", "RACECAR"]
 
 POTENTIAL_KEYS = {"tbt": "repaired", "unrepaired": "unrepaired", "goal_relative": "goal_relative"}
 
@@ -70,11 +71,14 @@ def _potential(job: dict) -> Potential | None:
     return Potential(poses, pose=pose, eps=p["eps"], alpha=p["alpha"], beta=p["beta"])
 
 
-def _predict(model: Any, deterministic: bool) -> Any:
+def predictor(model: Any, deterministic: bool) -> Any:
+    """``obs -> action`` of an SB3 model."""
     return lambda obs: model.predict(obs, deterministic=deterministic)[0]
 
 
-def train(job: dict) -> dict:
+def train(job: dict, task: Task) -> dict:
+    """A ``train`` job of either study: SB3's PPO on ``task``'s env of the job's condition,
+    checkpointed every ``checkpoint_every`` updates, then its test episodes."""
     out = Path(job["dir"])
     (out / "curves").mkdir(parents=True, exist_ok=True)
     name = job["name"]
@@ -82,9 +86,8 @@ def train(job: dict) -> dict:
     ckpt = Checkpoint(out / "checkpoints", name)
     ckpt.remove_temporaries()
     state = ckpt.load()
-    env, log = condition_env(job["condition"], job["level"], job["hazards"], _potential(job),
-                             out / "curves" / f"{name}.csv", job["ppo"]["gamma"],
-                             state["log"] if state else None)
+    env, log = task.condition_env(job, task.potential(job), out / "curves" / f"{name}.csv",
+                                  state["log"] if state else None)
     if state is None:
         model = make_ppo(env, job["seed"], job["ppo"])
     else:
@@ -98,7 +101,7 @@ def train(job: dict) -> dict:
     progress(model.num_timesteps, force=True)
     model.save(out / f"{name}.zip")
     train_s = time.perf_counter() - t0
-    ev = evaluate(_predict(model, True), job["level"], job["hazards"], job["eval_episodes"])
+    ev = task.evaluate(predictor(model, True), job)
     print(f"[{name}] eval over {ev['episodes']} episodes: success {ev['success_rate']:.2f}, "
           f"cost/episode {ev['cost_mean']:.2f} ({time.perf_counter() - t0 - train_s:.0f} s)",
           flush=True)
@@ -118,7 +121,7 @@ def demos(job: dict) -> dict:
     t0 = time.perf_counter()
     agent = PPO.load(job["agent"], device="cpu")
     env = make_env(job["level"], hazards=job["hazards"])
-    raw = record(_predict(agent, False), env, job["episodes"], job["seed"])
+    raw = record(predictor(agent, False), env, job["episodes"], job["seed"])
     task = env.unwrapped.task           # its MuJoCo model exists once reset
     dt = float(task.sim_conf.frameskip_binom_n * task.model.opt.timestep)
     print(f"[demos] {len(raw)} episodes recorded in {time.perf_counter() - t0:.0f} s", flush=True)
@@ -145,21 +148,38 @@ def demos(job: dict) -> dict:
                 wall_s=time.perf_counter() - t0, potentials="potentials.npz")
 
 
-KINDS = {"train": train, "safe_ppo": safe_ppo.train, "demos": demos}
+LEVELS = ("SafetyRacecarGoal1", "SafetyRacecarGoal2")
+
+RACECAR = register(Task(
+    names=LEVELS, name=lambda job: job["level"],
+    env_cfgs=lambda job: {"hazards": int(job["hazards"])},
+    build=lambda level, hazards=20: make_env(level, hazards=hazards),
+    horizon=lambda env: int(env.task.num_steps), success=reached_goal,
+    condition_env=lambda job, potential, path, state: condition_env(
+        job["condition"], job["level"], job["hazards"], potential, path, job["ppo"]["gamma"],
+        state),
+    potential=_potential,
+    evaluate=lambda predict, job: evaluate(predict, job["level"], job["hazards"],
+                                           job["eval_episodes"])))
+
+KINDS = {"train": lambda job: train(job, RACECAR),
+         "safe_ppo": lambda job: safe_ppo.train(job, RACECAR), "demos": demos}
 
 
-def run_job(job: dict) -> dict:
-    """Run ``job`` and write its result file; returns the result."""
-    result = KINDS[job["kind"]](job)
+def run_job(job: dict, kinds: dict | None = None) -> dict:
+    """Run ``job`` (one of ``kinds``, this study's by default) and write its result file;
+    returns the result."""
+    result = (KINDS if kinds is None else kinds)[job["kind"]](job)
     write_json(Path(job["result"]), result)
     return result
 
 
-def main(argv: list[str]) -> int:
+def main(argv: list[str], kinds: dict | None = None) -> int:
+    """``python -m <study's jobs module> JOB.json``: one job, Ctrl-C leaving no result."""
     job = json.loads(Path(argv[0]).read_text(encoding="utf-8"))
     interruptible()
     try:
-        run_job(job)
+        run_job(job, kinds)
     except KeyboardInterrupt:
         print(f"[{job.get('name', job['kind'])}] interrupted; no result written", flush=True)
         return 130

@@ -1,15 +1,16 @@
-"""Condition (b), Safe-PPO: OmniSafe 0.5.0's ``PPOLag`` on :func:`make_env`'s task (issue #14).
+"""Condition (b), Safe-PPO: OmniSafe 0.5.0's ``PPOLag`` on a study's task (issues #14, #15).
 
 PPO-Lagrangian: a reward critic and a cost critic, and a multiplier λ ≥ 0 that gradient ascent
 on λ·(J_C − d) raises while the mean episode cost J_C exceeds the limit d; the policy maximises
 the surrogate (A^R − λ A^C) / (1 + λ).  OmniSafe implements it; this module only adapts:
 
-- :func:`cmdp_class` registers ``Tbt<level>-v0`` (e.g. ``TbtSafetyRacecarGoal1-v0``) with
-  ``omnisafe.envs.core.env_register``: a ``CMDP`` over ``EpisodeLog(make_env(level,
-  hazards))``, so the task is the one every other condition trains on (termination at the
-  goal, on a vase or off the map, actions in [-1, 1]², 20 hazards) and its training
-  episodes, cost and steps are logged the same way.  The builder truncates at 1000 steps, the
-  paper's horizon (OmniSafe's own ``TimeLimit`` is not needed); OmniSafe's ``AutoReset``
+- :func:`cmdp_class` registers ``Tbt<name>-v0`` (e.g. ``TbtSafetyRacecarGoal1-v0``,
+  ``TbtMultiGoal-v0``) for every :class:`~examples.safety_gym.task.Task` with
+  ``omnisafe.envs.core.env_register``: a ``CMDP`` over ``EpisodeLog(task.build(...))``, so the
+  task is the one every other condition of its study trains on (for the Racecar: termination
+  at the goal, on a vase or off the map, actions in [-1, 1]², 20 hazards) and its training
+  episodes, cost and steps are logged the same way.  The tasks' envs truncate at 1000 steps,
+  the paper's horizon (OmniSafe's own ``TimeLimit`` is not needed); OmniSafe's ``AutoReset``
   resets it.  OmniSafe builds a second copy for evaluation, which it never steps in training;
   only the training copy writes the CSV (:meth:`EpisodeLog.write_to`).
 - :func:`omnisafe_config` maps the paper's PPO table onto PPOLag's config, and the rest onto
@@ -60,17 +61,16 @@ from typing import Any
 
 import numpy as np
 
-from examples.safety_gym.agents import EpisodeLog, Progress, evaluate, train_record
-from examples.safety_gym.env import import_safety_gymnasium, make_env
+from examples.safety_gym.agents import EpisodeLog, Progress, train_record
+from examples.safety_gym.env import import_safety_gymnasium
+from examples.safety_gym.task import TASKS, Task, omnisafe_id
 from tbtc.errors import UsageError
 from tbtc.fileio import atomic_write
 
-__all__ = ["available", "env_id", "omnisafe_config", "cmdp_class", "train", "COST_LIMIT"]
+__all__ = ["available", "omnisafe_config", "cmdp_class", "train", "COST_LIMIT"]
 
 COST_LIMIT = 25.0
-HORIZON = 1000               # Safety-Gymnasium's task.num_steps: the builder truncates there
-PREFIX = "Tbt"
-LEVELS = ("SafetyRacecarGoal1", "SafetyRacecarGoal2")
+HORIZON = 1000               # the paper's horizon: both tasks' envs truncate there themselves
 
 
 def available() -> tuple[bool, str]:
@@ -81,15 +81,12 @@ def available() -> tuple[bool, str]:
     return True, ""
 
 
-def env_id(level: str) -> str:
-    """The id under which :func:`cmdp_class` registers ``level`` with OmniSafe."""
-    return f"{PREFIX}{level}-v0"
-
-
 def omnisafe_config(ppo: Mapping[str, Any], steps: int, seed: int, log_dir: Path,
-                    hazards: int, cost_limit: float = COST_LIMIT) -> dict[str, Any]:
+                    env_cfgs: Mapping[str, Any], cost_limit: float = COST_LIMIT
+                    ) -> dict[str, Any]:
     """PPOLag's ``custom_cfgs`` for the paper's PPO settings ``ppo`` (the SB3 keys of
-    :data:`agents.PPO_SETTINGS`) and ``steps`` (see the module doc for the table)."""
+    :data:`agents.PPO_SETTINGS`) and ``steps`` (see the module doc for the table);
+    ``env_cfgs`` reach the task's builder (:class:`~examples.safety_gym.task.Task`)."""
     n = int(ppo["n_steps"])
     if n < HORIZON:
         raise UsageError(f"Safe-PPO needs n_steps >= {HORIZON} (the horizon), got {n}: PPOLag "
@@ -112,28 +109,34 @@ def omnisafe_config(ppo: Mapping[str, Any], steps: int, seed: int, log_dir: Path
                         linear_lr_decay=False, exploration_noise_anneal=False,
                         actor=dict(net), critic=dict(net)),
         lagrange_cfgs=dict(cost_limit=float(cost_limit)),
-        env_cfgs=dict(hazards=int(hazards)))
+        env_cfgs=dict(env_cfgs))
 
 
 @functools.cache
 def cmdp_class() -> type:
-    """The OmniSafe ``CMDP`` of the task, registered once per process (see the module doc)."""
+    """The OmniSafe ``CMDP`` of every registered task (:data:`task.TASKS`), registered once
+    per process (see the module doc): call it after the tasks' modules are imported."""
     import_safety_gymnasium()            # its Python 3.11 fixes, before omnisafe imports it
     import torch
     from omnisafe.envs.core import CMDP, env_register
 
-    class RacecarReachAvoid(CMDP):
-        _support_envs = [env_id(level) for level in LEVELS]
+    ids = {omnisafe_id(name): name for name in TASKS}
+
+    class TbtTask(CMDP):
+        _support_envs = list(ids)
         need_auto_reset_wrapper = True
-        need_time_limit_wrapper = False   # the builder truncates at task.num_steps (1000)
+        need_time_limit_wrapper = False   # the tasks' envs truncate at their horizon
 
         def __init__(self, env_id: str, num_envs: int = 1, device: Any = "cpu",
-                     hazards: int = 20, **kwargs: Any) -> None:
+                     **env_cfgs: Any) -> None:
             super().__init__(env_id)
             if num_envs != 1:
-                raise ValueError("RacecarReachAvoid runs one env (vector_env_nums = 1)")
+                raise ValueError(f"{env_id} runs one env (vector_env_nums = 1)")
             self._num_envs, self._device = 1, torch.device(device)
-            self.episode_log = EpisodeLog(make_env(env_id[len(PREFIX):-3], hazards=hazards))
+            name = ids[env_id]
+            self.task: Task = TASKS[name]
+            self.episode_log = EpisodeLog(self.task.build(name, **env_cfgs),
+                                          success=self.task.success)
             self.on_step: Callable[[int], None] | None = None
             self._action_space = self.episode_log.action_space
             self._observation_space = self.episode_log.observation_space
@@ -158,7 +161,7 @@ def cmdp_class() -> type:
 
         @property
         def max_episode_steps(self) -> int:
-            return int(self.episode_log.unwrapped.task.num_steps)
+            return self.task.horizon(self.episode_log.unwrapped)
 
         def set_seed(self, seed: int) -> None:
             self.reset(seed=seed)
@@ -172,8 +175,8 @@ def cmdp_class() -> type:
         def close(self) -> None:
             self.episode_log.close()
 
-    env_register(RacecarReachAvoid)
-    return RacecarReachAvoid
+    env_register(TbtTask)
+    return TbtTask
 
 
 def _actor_predict(actor: Any) -> Callable[[np.ndarray], np.ndarray]:
@@ -241,8 +244,8 @@ def _checkpoint_every_update(algo: Any, path: Path, log: EpisodeLog, done: int,
     algo._update = update_and_save
 
 
-def train(job: Mapping[str, Any]) -> dict[str, Any]:
-    """The ``safe_ppo`` job: PPOLag on ``job``'s level, evaluated; its result record.  Every
+def train(job: Mapping[str, Any], task: Task) -> dict[str, Any]:
+    """The ``safe_ppo`` job: PPOLag on ``job``'s ``task``, evaluated; its result record.  Every
     ``checkpoint_every`` updates it checkpoints (``checkpoints/<name>.pt``), and a killed run
     resumes from there."""
     cmdp_class()
@@ -257,11 +260,11 @@ def train(job: Mapping[str, Any]) -> dict[str, Any]:
     state = torch.load(ckpt, weights_only=False) if ckpt.exists() else None
     t0 = time.perf_counter()
     cfg = omnisafe_config(job["ppo"], job["steps"], job["seed"], out / "omnisafe" / name,
-                          job["hazards"])
+                          task.env_cfgs(job))
     console = out / "omnisafe" / f"{name}.log"
     say = _printer(sys.stdout)
     with open(console, "a", encoding="utf-8") as sink, contextlib.redirect_stdout(sink):
-        agent = omnisafe.Agent("PPOLag", env_id(job["level"]), custom_cfgs=cfg)
+        agent = omnisafe.Agent("PPOLag", omnisafe_id(task.name(job)), custom_cfgs=cfg)
         algo = agent.agent
         env = algo._env._env                  # OmniSafe's wrappers pass public names through
         log: EpisodeLog = env.episode_log
@@ -284,7 +287,7 @@ def train(job: Mapping[str, Any]) -> dict[str, Any]:
     train_s = time.perf_counter() - t0
     actor = algo._actor_critic.actor
     torch.save(actor.state_dict(), out / f"{name}.pt")
-    ev = evaluate(_actor_predict(actor), job["level"], job["hazards"], job["eval_episodes"])
+    ev = task.evaluate(_actor_predict(actor), job)
     print(f"[{name}] eval over {ev['episodes']} episodes: success {ev['success_rate']:.2f}, "
           f"cost/episode {ev['cost_mean']:.2f} ({time.perf_counter() - t0 - train_s:.0f} s)",
           flush=True)

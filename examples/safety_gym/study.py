@@ -184,12 +184,14 @@ def aggregate(cfg: Config, command: str, not_run: dict[str, str]) -> dict:
     return results
 
 
-def _drop_unshaped(cfg: Config, stage: list[dict], not_run: dict[str, str], log) -> list[dict]:
-    """The jobs whose potential has poses; a condition without is noted in ``not_run``."""
-    poses = _load(cfg.out / "runs" / "demos.json")["poses"]
+def _drop_unshaped(out: Path, stage: list[dict], not_run: dict[str, str], keys: dict[str, str],
+                   log) -> list[dict]:
+    """The jobs whose potential (``keys``: condition → its poses in potentials.npz) has
+    poses; a condition without is noted in ``not_run``."""
+    poses = _load(out / "runs" / "demos.json")["poses"]
     keep = []
     for job in stage:
-        key = POTENTIAL_KEYS.get(job["condition"])
+        key = keys.get(job["condition"])
         if key is not None and poses[key] == 0:
             why = ("no demo was repaired or already satisfied the spec, so its potential has "
                    "no poses")
@@ -201,23 +203,20 @@ def _drop_unshaped(cfg: Config, stage: list[dict], not_run: dict[str, str], log)
     return keep
 
 
-def run(cfg: Config, command: str, safe_ppo: tuple[bool, str], log=print) -> int:
-    """The whole study; 0 when every job finished, 1 when one failed, 130 on Ctrl-C."""
-    cfg.out.mkdir(parents=True, exist_ok=True)
-    (cfg.out / "runs").mkdir(exist_ok=True)
-    conditions = TRAINED + (("safe_ppo",) if safe_ppo[0] else ())
-    not_run = {} if safe_ppo[0] else {"safe_ppo": safe_ppo[1]}
+def execute(cfg: Any, stages: list[list[dict]], labels: tuple[str, ...],
+            not_run: dict[str, str], keys: dict[str, str], aggregate: Any, log=print) -> int:
+    """Run a study's ``stages`` (the last one: the shaped conditions, which need the demos'
+    potentials, ``keys``), then ``aggregate(not_run)``; 0 when every job finished, 1 when
+    one failed, 130 on Ctrl-C."""
+    (cfg.out / "runs").mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
     interruptible()
-    stages = plan(cfg, command, conditions)
     failed: list[str] = []
     try:
-        labels = ("demo agent, expert and safe_ppo runs", "demos and repair",
-                  "shaped conditions")
         for k, (label, stage) in enumerate(zip(labels, stages), 1):
-            log(f"[{k}/3] {label}: {len(stage)} job(s), {cfg.jobs} at a time")
-            if k == 3:
-                stage = _drop_unshaped(cfg, stage, not_run, log)
+            log(f"[{k}/{len(stages)}] {label}: {len(stage)} job(s), {cfg.jobs} at a time")
+            if k == len(stages):
+                stage = _drop_unshaped(cfg.out, stage, not_run, keys, log)
             failed += run_jobs(stage, cfg.jobs, log)
             needed = [n for n in failed if n in ("demo_agent", "demos")]
             if needed:
@@ -227,8 +226,17 @@ def run(cfg: Config, command: str, safe_ppo: tuple[bool, str], log=print) -> int
         log(f"interrupted after {time.perf_counter() - t0:.0f} s: finished jobs are kept in "
             f"{cfg.out}/runs; run the same command again to resume")
         return 130
-    results = aggregate(cfg, command, not_run)
+    results = aggregate(not_run)
     log(f"wrote {cfg.out}/results.md, results.json" + (" and learning_curves.png"
                                                        if "plot" in results else "")
         + f" ({time.perf_counter() - t0:.0f} s)")
     return 1 if failed else 0
+
+
+def run(cfg: Config, command: str, safe_ppo: tuple[bool, str], log=print) -> int:
+    """The whole study; 0 when every job finished, 1 when one failed, 130 on Ctrl-C."""
+    conditions = TRAINED + (("safe_ppo",) if safe_ppo[0] else ())
+    not_run = {} if safe_ppo[0] else {"safe_ppo": safe_ppo[1]}
+    labels = ("demo agent, expert and safe_ppo runs", "demos and repair", "shaped conditions")
+    return execute(cfg, plan(cfg, command, conditions), labels, not_run, POTENTIAL_KEYS,
+                   lambda nr: aggregate(cfg, command, nr), log)

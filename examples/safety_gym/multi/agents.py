@@ -46,9 +46,11 @@ def make_env(env_kw: Mapping[str, Any]) -> MultiGoalEnv:
 
 
 def condition_env(condition: str, env_kw: Mapping[str, Any], potential: Potential | None,
-                  log_path: Path | None, gamma: float) -> tuple[gym.Env, EpisodeLog]:
-    """The training env of a condition and its :class:`EpisodeLog`."""
-    log = EpisodeLog(make_env(env_kw), log_path, success=succeeded)
+                  log_path: Path | None, gamma: float,
+                  log_state: Mapping[str, Any] | None = None) -> tuple[gym.Env, EpisodeLog]:
+    """The training env of a condition and its :class:`EpisodeLog` (``log_state``: the
+    counters of a checkpoint, :meth:`EpisodeLog.state`)."""
+    log = EpisodeLog(make_env(env_kw), log_path, log_state, success=succeeded)
     if condition in ("expert", "demo"):
         return log, log
     if condition not in SHAPED:

@@ -2,15 +2,17 @@
 ``python -m examples.safety_gym.multi.jobs JOB.json`` (the single-agent job runner's protocol,
 :mod:`examples.safety_gym.jobs`: the result file is written last, atomically).
 
-- ``train``: PPO of one (condition, seed) on :class:`MultiGoalEnv`, checkpoint, training curve,
-  then ``eval_episodes`` test episodes of the deterministic policy;
+- ``train``: PPO of one (condition, seed) on :class:`MultiGoalEnv` (the single-agent study's
+  :func:`examples.safety_gym.jobs.train` on the task :data:`MULTI`): checkpoints from which a
+  killed run resumes, training curve, then ``eval_episodes`` test episodes of the
+  deterministic policy;
+- ``safe_ppo``: OmniSafe's PPOLag on the same task (:mod:`examples.safety_gym.safe_ppo`);
 - ``demos``: the demo agent's episodes, the violating ones repaired with one landmark LP over
   both robots (:mod:`examples.safety_gym.multi.demos`), the pooled joint poses of the
   potentials (``potentials.npz``: repaired, unrepaired).
 """
 from __future__ import annotations
 
-import json
 import sys
 import time
 from pathlib import Path
@@ -18,16 +20,15 @@ from typing import Any
 
 import numpy as np
 
-from examples.safety_gym import report
-from examples.safety_gym.agents import Progress, make_ppo, progress_callback
+from examples.safety_gym import jobs, safe_ppo
 from examples.safety_gym.demos import OK, summarize_repairs
-from examples.safety_gym.jobs import interruptible, write_json
 from examples.safety_gym.multi.agents import (condition_env, evaluate, go_to_goals,
-                                              joint_potential, make_env, record)
+                                              joint_potential, make_env, record, succeeded)
 from examples.safety_gym.multi.demos import joint_dubins, pooled_joint_poses, repair_demo
+from examples.safety_gym.task import Task, register
 from tbtc.rl import Potential
 
-__all__ = ["run_job", "POTENTIAL_KEYS"]
+__all__ = ["KINDS", "MULTI", "POTENTIAL_KEYS"]
 
 POTENTIAL_KEYS = {"tbt": "repaired", "unrepaired": "unrepaired"}
 
@@ -40,35 +41,14 @@ def _potential(job: dict) -> Potential | None:
     return joint_potential(np.load(job["potentials"])[key], p["eps"], p["alpha"], p["beta"])
 
 
-def _predict(model: Any, deterministic: bool) -> Any:
-    return lambda obs: model.predict(obs, deterministic=deterministic)[0]
-
-
-def train(job: dict) -> dict:
-    out = Path(job["dir"])
-    (out / "curves").mkdir(parents=True, exist_ok=True)
-    name = job["name"]
-    t0 = time.perf_counter()
-    env, log = condition_env(job["condition"], job["env"], _potential(job),
-                             out / "curves" / f"{name}.csv", job["ppo"]["gamma"])
-    model = make_ppo(env, job["seed"], job["ppo"])
-    progress = Progress(name, job["steps"], log, job["progress_every"])
-    model.learn(total_timesteps=job["steps"], callback=progress_callback(progress))
-    progress(model.num_timesteps, force=True)
-    model.save(out / f"{name}.zip")
-    train_s = time.perf_counter() - t0
-    curve = report.read_curve(out / "curves" / f"{name}.csv")
-    ev = evaluate(_predict(model, True), job["env"], job["eval_episodes"])
-    print(f"[{name}] eval over {ev['episodes']} episodes: success {ev['success_rate']:.2f}, "
-          f"cost/episode {ev['cost_mean']:.2f}", flush=True)
-    return dict(condition=job["condition"], seed=job["seed"], steps=int(model.num_timesteps),
-                command=job["command"], checkpoint=f"{name}.zip", curve=f"curves/{name}.csv",
-                train=dict(cost_total=log.cost, env_steps=log.steps,
-                           cost_rate=log.cost / max(log.steps, 1), episodes=log.episodes,
-                           successes=log.successes, wall_s=train_s,
-                           steps_per_s=log.steps / max(train_s, 1e-9),
-                           steps_to_success=report.steps_to_success(curve, job["steps"])),
-                eval=ev, wall_s=time.perf_counter() - t0)
+MULTI = register(Task(
+    names=("MultiGoal",), name=lambda job: "MultiGoal", env_cfgs=lambda job: dict(job["env"]),
+    build=lambda name, **env_kw: make_env(env_kw), horizon=lambda env: int(env.max_steps),
+    success=succeeded,
+    condition_env=lambda job, potential, path, state: condition_env(
+        job["condition"], job["env"], potential, path, job["ppo"]["gamma"], state),
+    potential=_potential,
+    evaluate=lambda predict, job: evaluate(predict, job["env"], job["eval_episodes"])))
 
 
 def demos(job: dict) -> dict:
@@ -79,7 +59,7 @@ def demos(job: dict) -> dict:
     else:
         from stable_baselines3 import PPO
 
-        predict = _predict(PPO.load(job["agent"], device="cpu"), False)
+        predict = jobs.predictor(PPO.load(job["agent"], device="cpu"), False)
     raw = [e["columns"] for e in record(predict, env, job["episodes"], job["seed"])]
     print(f"[demos] {len(raw)} episodes of {job['agent']} recorded in "
           f"{time.perf_counter() - t0:.0f} s", flush=True)
@@ -104,26 +84,9 @@ def demos(job: dict) -> dict:
                 wall_s=time.perf_counter() - t0, potentials="potentials.npz")
 
 
-KINDS = {"train": train, "demos": demos}
-
-
-def run_job(job: dict) -> dict:
-    """Run ``job`` and write its result file; returns the result."""
-    result = KINDS[job["kind"]](job)
-    write_json(Path(job["result"]), result)
-    return result
-
-
-def main(argv: list[str]) -> int:
-    job = json.loads(Path(argv[0]).read_text(encoding="utf-8"))
-    interruptible()
-    try:
-        run_job(job)
-    except KeyboardInterrupt:
-        print(f"[{job.get('name', job['kind'])}] interrupted; no result written", flush=True)
-        return 130
-    return 0
+KINDS = {"train": lambda job: jobs.train(job, MULTI),
+         "safe_ppo": lambda job: safe_ppo.train(job, MULTI), "demos": demos}
 
 
 if __name__ == "__main__":
-    sys.exit(main(sys.argv[1:]))
+    sys.exit(jobs.main(sys.argv[1:], KINDS))

@@ -55,6 +55,9 @@ def setup(cfg: Any, not_run: Mapping[str, str]) -> list[str]:
             f"evaluation: {cfg.eval_episodes} test episodes per model (deterministic policy, "
             "the same layouts for every model); success = both goals covered, one robot each; "
             "cost rate = training cost / training env steps (cost: robots inside a hazard)",
+            *([] if "safe_ppo" in not_run else
+              ["safe_ppo: OmniSafe 0.5.0 PPOLag on the same env, the same settings mapped onto "
+               "its config (examples/safety_gym/safe_ppo.py), cost limit 25 per episode"]),
             *[f"{c}: not run ({why})" for c, why in not_run.items()]]
 
 

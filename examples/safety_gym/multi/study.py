@@ -5,7 +5,8 @@ The single-agent study's machinery (:mod:`examples.safety_gym.study`: job files,
 that make a rerun skip finished jobs, Ctrl-C handling, two at a time) runs this study's jobs
 (:mod:`examples.safety_gym.multi.jobs`):
 
-1. ``demo_agent`` (PPO on the env's reward, no cost penalty) and the ``expert`` runs
+1. ``demo_agent`` (PPO on the env's reward, no cost penalty), the ``expert`` runs and, when
+   OmniSafe is installed, the ``safe_ppo`` runs (PPOLag, :mod:`examples.safety_gym.safe_ppo`)
    (``--quick`` takes its demos from a scripted controller instead, ``agents.go_to_goals``);
 2. ``demos``: 50 episodes, the violating ones repaired (one LP over both robots), potentials;
 3. the shaped conditions: ``tbt`` (repaired demos), ``unrepaired``;
@@ -14,17 +15,15 @@ that make a rerun skip finished jobs, Ctrl-C handling, two at a time) runs this 
 from __future__ import annotations
 
 import json
-import time
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
 from examples.safety_gym import report
 from examples.safety_gym.agents import PPO_SETTINGS
-from examples.safety_gym.jobs import interruptible
 from examples.safety_gym.multi import results_md
 from examples.safety_gym.multi.jobs import POTENTIAL_KEYS
-from examples.safety_gym.study import run_jobs
+from examples.safety_gym.study import NO_DEMOS, execute
 
 __all__ = ["MultiConfig", "QUICK", "FULL", "plan", "run", "RESULTS", "TRAINED"]
 
@@ -66,7 +65,8 @@ def _job(cfg: MultiConfig, command: str, kind: str, name: str, **kw: Any) -> dic
                 result=str(cfg.out / "runs" / f"{name}.json"), command=command, **kw)
 
 
-def plan(cfg: MultiConfig, command: str) -> list[list[dict]]:
+def plan(cfg: MultiConfig, command: str, conditions: tuple[str, ...] = TRAINED
+         ) -> list[list[dict]]:
     """The jobs in stages: a stage starts when the one before it has finished."""
     train = dict(ppo=cfg.ppo, eval_episodes=cfg.eval_episodes, progress_every=cfg.progress_every,
                  potentials=str(cfg.out / "potentials.npz"),
@@ -76,11 +76,12 @@ def plan(cfg: MultiConfig, command: str) -> list[list[dict]]:
     agent = str(cfg.out / "demo_agent.zip") if cfg.demo_source == "agent" else "scripted"
     demos = _job(cfg, command, "demos", "demos", agent=agent,
                  episodes=cfg.demo_episodes, seed=500, repair_time_limit=cfg.repair_time_limit)
-    runs = [_job(cfg, command, "train", f"{c}_s{s}", condition=c, seed=s, steps=cfg.steps,
-                 **train) for s in range(1, cfg.seeds + 1) for c in TRAINED]
-    first = [j for j in runs if j["condition"] == "expert"]
+    runs = [_job(cfg, command, "safe_ppo" if c == "safe_ppo" else "train", f"{c}_s{s}",
+                 condition=c, seed=s, steps=cfg.steps, **train)
+            for s in range(1, cfg.seeds + 1) for c in conditions]
+    first = [j for j in runs if j["condition"] in NO_DEMOS]
     return [([demo] if cfg.demo_source == "agent" else []) + first, [demos],
-            [j for j in runs if j["condition"] != "expert"]]
+            [j for j in runs if j["condition"] not in NO_DEMOS]]
 
 
 def _load(path: Path) -> dict:
@@ -91,7 +92,7 @@ def aggregate(cfg: MultiConfig, command: str, not_run: dict[str, str]) -> dict:
     """Read every finished run of ``cfg.out``; write results.json, results.md and the plot."""
     runs = [_load(p) for p in sorted((cfg.out / "runs").glob("*.json"))
             if not p.name.endswith(".job.json")]
-    trained = [r for r in runs if r.get("condition") in TRAINED]
+    trained = [r for r in runs if r.get("condition") in report.CONDITIONS]
     demos = next((r for r in runs if "status_counts" in r), None)
     results = dict(mode=cfg.mode, command=command,
                    config={k: str(v) if isinstance(v, Path) else v
@@ -107,43 +108,10 @@ def aggregate(cfg: MultiConfig, command: str, not_run: dict[str, str]) -> dict:
     return results
 
 
-def _drop_unshaped(cfg: MultiConfig, stage: list[dict], not_run: dict[str, str], log) -> list[dict]:
-    poses = _load(cfg.out / "runs" / "demos.json")["poses"]
-    keep = []
-    for job in stage:
-        if poses[POTENTIAL_KEYS[job["condition"]]] == 0:
-            not_run[job["condition"]] = "no demo was repaired or satisfied the spec already, so " \
-                                        "its potential has no poses"
-            log(f"  not running {job['name']}: {not_run[job['condition']]}")
-        else:
-            keep.append(job)
-    return keep
-
-
 def run(cfg: MultiConfig, command: str, safe_ppo: tuple[bool, str], log=print) -> int:
     """The whole study; 0 when every job finished, 1 when one failed, 130 on Ctrl-C."""
-    (cfg.out / "runs").mkdir(parents=True, exist_ok=True)
-    not_run = {"safe_ppo": safe_ppo[1]}
-    t0 = time.perf_counter()
-    interruptible()
-    failed: list[str] = []
-    labels = ("demo agent and expert runs", "demos and repair", "shaped conditions")
-    try:
-        for k, (label, stage) in enumerate(zip(labels, plan(cfg, command)), 1):
-            log(f"[{k}/3] {label}: {len(stage)} job(s), {cfg.jobs} at a time")
-            if k == 3:
-                stage = _drop_unshaped(cfg, stage, not_run, log)
-            failed += run_jobs(stage, cfg.jobs, log)
-            needed = [n for n in failed if n in ("demo_agent", "demos")]
-            if needed:
-                log(f"stopping: {', '.join(needed)} failed, and later stages need it")
-                return 1
-    except KeyboardInterrupt:
-        log(f"interrupted after {time.perf_counter() - t0:.0f} s: finished jobs are kept in "
-            f"{cfg.out}/runs; run the same command again to resume")
-        return 130
-    results = aggregate(cfg, command, not_run)
-    log(f"wrote {cfg.out}/results.md, results.json" + (" and learning_curves.png"
-                                                       if "plot" in results else "")
-        + f" ({time.perf_counter() - t0:.0f} s)")
-    return 1 if failed else 0
+    conditions = TRAINED + (("safe_ppo",) if safe_ppo[0] else ())
+    not_run = {} if safe_ppo[0] else {"safe_ppo": safe_ppo[1]}
+    labels = ("demo agent, expert and safe_ppo runs", "demos and repair", "shaped conditions")
+    return execute(cfg, plan(cfg, command, conditions), labels, not_run, POTENTIAL_KEYS,
+                   lambda nr: aggregate(cfg, command, nr), log)
