@@ -18,12 +18,12 @@ from typing import Any, Iterable, Mapping
 from tbtc import ir
 from tbtc.check import check_file, check_text
 from tbtc.codegen.json_ir import spec_from_json
-from tbtc.errors import TraceError, UsageError
+from tbtc.errors import TraceError
 from tbtc.eval import offline
 from tbtc.milp import repair as milp_repair
 from tbtc.model_syntax import parse_model
 from tbtc.online import make_monitor
-from tbtc.semantics import formula_children, has_past, tree_children
+from tbtc.online.past import check_online
 from tbtc.trace import Trace, load_trace, validate
 from tbtc.trace_data import check_period
 
@@ -163,41 +163,11 @@ def monitor(spec: ir.Spec, tree: str | None = None, batch: int | None = None,
     ``batch=N`` gives one monitor of N independent streams (arrays of shape (N, signals)).
     Samples follow the rules of trace files (LANGUAGE.md §7); a value outside the declared
     bounds is an error unless ``allow_out_of_bounds``.  Past-time operators (LANGUAGE.md §11)
-    are not monitored online yet: a tree with one is a :class:`~tbtc.errors.UsageError`.
+    are monitored online in the leaves that start at the stream's first sample; one under
+    fallback, repeat or a seq after its first child is a :class:`~tbtc.errors.UsageError`.
     """
-    _refuse_past(spec.tree(tree))
+    check_online(spec.tree(tree))
     return make_monitor(spec, tree, batch, allow_out_of_bounds)
-
-
-def _first_past(tree: ir.Tree) -> ir.Formula | None:
-    """The first past-time operator of the tree's leaves, in reading order (iterative)."""
-    stack: list = [tree]
-    seen: set[int] = set()
-    while stack:
-        node = stack.pop()
-        if id(node) in seen:
-            continue
-        seen.add(id(node))
-        if isinstance(node, ir.PAST_TYPES):
-            return node
-        if isinstance(node, ir.Leaf):
-            if has_past(node.formula):
-                stack.append(node.formula)
-        elif isinstance(node, ir.TREE_TYPES):
-            stack.extend(reversed(tree_children(node)))
-        else:
-            stack.extend(c for c in reversed(formula_children(node)) if has_past(c))
-    return None
-
-
-def _refuse_past(tree: ir.Tree) -> None:
-    past = _first_past(tree)
-    if past is not None:
-        raise UsageError("past-time operators are not yet supported by the online monitor; "
-                         "use `tbtc eval` (or spec.robustness / spec.robustness_signal) to "
-                         "score a recorded trace", past.span,
-                         "remove the past operator from the monitored tree, or evaluate "
-                         "offline")
 
 
 def repair(spec: ir.Spec, trace: TraceLike, model=None, tree: str | None = None, **options):

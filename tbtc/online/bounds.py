@@ -41,7 +41,8 @@ from tbtc.online.scalar_root import (ConnectiveRoot, ParallelRoot, Root, Timeout
                                      UntilRoot, WindowRoot)
 from tbtc.online.share import Shared
 from tbtc.online.tree import LeafOp, ParallelOp, TimeoutOp, TreeOp
-from tbtc.semantics import empty_robustness
+from tbtc.online.past_bounds import past_range
+from tbtc.semantics import empty_robustness, has_past
 
 __all__ = ["static_range", "root_interval", "float_interval"]
 
@@ -59,11 +60,12 @@ def static_range(node: ir.Formula, box: Box) -> tuple[float, float, float]:
     Memoised per node when the box is a :class:`~tbtc.online.expr.RangeBox` (the
     monitors' box), so a verdict does not redo the interval arithmetic."""
     cache = getattr(box, "ranges", None)
+    rule = past_range if has_past(node) else _static_range    # past: every position's range
     if cache is None:
-        return _static_range(node, box)
+        return rule(node, box)
     hit = cache.get(id(node))
     if hit is None:
-        hit = cache[id(node)] = (_static_range(node, box), node)
+        hit = cache[id(node)] = (rule(node, box), node)
     return hit[0]
 
 

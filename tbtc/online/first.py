@@ -32,7 +32,7 @@ from tbtc.online.share import Shared
 from tbtc.online.formula import (Atom, BoundedUntil, Connective, FormulaOp, NextOp, Row,
                                  UnboundedUntil, UnboundedWindow, Window, ext, max_dirty,
                                  reducer)
-from tbtc.semantics import empty_robustness
+from tbtc.semantics import empty_robustness, has_past
 
 __all__ = ["build_formula", "nested_windows", "FirstWindow", "FirstUntil", "FirstBoundedWindow",
            "FirstBoundedUntil", "FirstNested"]
@@ -217,7 +217,11 @@ def _first_unbounded(node: ir.Eventually | ir.Always, n: int) -> FormulaOp | Non
 def build_formula(node: ir.Formula, n: int, first: bool = False) -> FormulaOp:
     """The incremental operator for ``node``; ``first``: only position 0 is read.
 
-    A subformula with several parents gets one operator (see :mod:`tbtc.online.share`)."""
+    A subformula with several parents gets one operator (see :mod:`tbtc.online.share`);
+    a formula with past operators is read position-wise (:mod:`tbtc.online.past`)."""
+    if has_past(node):
+        from tbtc.online.past import build_past
+        return build_past(node, n, first)
     return _build(node, n, first)
 
 

@@ -31,7 +31,7 @@ from collections.abc import Callable, Sequence
 
 from tbtc import ir
 from tbtc.dag import memo_walk
-from tbtc.semantics import empty_robustness
+from tbtc.semantics import empty_robustness, tree_has_past
 from tbtc.online.compile import is_state
 from tbtc.online.first import nested_windows
 from tbtc.online.share import Shared
@@ -345,6 +345,8 @@ def _root(node: ir.Tree, index: Index) -> Root:
 def build_root(tree: ir.Tree, names: Sequence[str]) -> Root | None:
     """The float root of ``tree`` over rows of floats in ``names`` order (``step(k, row)``
     for k = 1, 2, …), or ``None`` where an operator has no float form (see above)."""
+    if tree_has_past(tree):              # past operators: the numpy engine (online.past)
+        return None
     try:
         return _root(tree, _Index({name: i for i, name in enumerate(names)}))
     except _Unsupported:

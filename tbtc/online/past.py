@@ -1,0 +1,342 @@
+"""Online monitoring of formulas with past-time operators (LANGUAGE.md §11), numpy engine.
+
+A formula without past operators is read by suffixes (:mod:`tbtc.online.formula`):
+position p of its signal is ρ(φ, σ[p:k]) and every position past the end is ρ(φ, ε).
+A past operator looks back to position 0 of the leaf's trace, so an operator here holds
+the *position-wise* signal of its formula on the prefix, ``sig[p] = ρ(φ, σ^{[0,k−1]}, p)``,
+for the k real positions and for the ``ext`` positions past the end that its parents
+read (a bounded future window over a past operator reads past the end, where the past
+operator still sees the real samples).  Positions p ≤ k − ``dirty`` are final (as in
+:mod:`tbtc.online.formula`); each sample recomputes the dirty rows and the ``ext`` rows,
+vectorized over the cohort's streams.  A past-free operand is the suffix operator of
+:mod:`tbtc.online.first` (position-wise = suffix reading without past operators, and
+ρ(φ, ε) past the end); the unbounded future operators, which read real positions only,
+are those of :mod:`tbtc.online.formula`/:mod:`tbtc.online.first` over these signals.
+
+Per sample and stream (d: the operand's dirty, e: ``ext``)::
+
+    Y φ, O/H[a,b] φ        rows d + e, each one reduction over b − a + 1 operand rows
+                            (one strided numpy call; for the usual d = 1, e = 0: one row)
+    O/H[a,∞) φ             a running prefix extremum: O(d + e)
+    φ S[a,∞) ψ             the recursion S[p] = max(ψ[p], min(φ[p], S[p−1])): O(d + e)
+    φ S[a,b] ψ             min(H[0,a−1] φ, shift_a(min(φ S[0,∞) ψ, O[0,b−a] ψ))): the
+                            window of a since is its unbounded recursion cut by a once of
+                            ψ (max and min select, so the identity is exact)
+    X, F/G[a,b], U[a,b]    the rows of :mod:`tbtc.online.formula`, reading past the end
+
+This engine serves one stream too (a cohort of one); the tree operators above a leaf
+read its position 0 (first mode).  Leaves whose segment does not start at the stream's
+first sample (under ``seq`` after its first child, ``fallback``, ``repeat``) would need
+one signal per start; they are refused (:func:`check_online`).
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from tbtc import ir
+from tbtc.errors import UsageError
+from tbtc.online.buffer import Buffer
+from tbtc.online.formula import (Connective, FormulaOp, Row, UnboundedUntil, UnboundedWindow,
+                                 combine, ext as _plain_ext, max_dirty, reducer)
+from tbtc.online.share import Shared
+from tbtc.semantics import empty_robustness, has_past, tree_children
+
+__all__ = ["build_past", "check_online", "first_unmonitored", "PosOp"]
+
+INF = math.inf
+
+
+def _base(op):
+    return op.op if isinstance(op, Shared) else op
+
+
+def rows(op, lo: int, hi: int, k: int) -> np.ndarray:
+    """Positions ``lo … hi − 1`` (lo ≥ 0) of ``op``'s position-wise signal after k samples:
+    a :class:`PosOp`'s own rows, else (a suffix operator) its signal, ρ(φ, ε) from k on."""
+    if isinstance(_base(op), PosOp):
+        return op.sig.a[lo:hi]
+    return _plain_ext(op, lo, hi - 1, k)
+
+
+def _padded(op, lo: int, hi: int, k: int, fill: float) -> np.ndarray:
+    """Positions ``lo … hi − 1`` with those below 0 set to ``fill`` (nothing is before 0)."""
+    out = np.full((max(hi - lo, 0), op.n), fill)
+    if hi > max(lo, 0):
+        out[max(lo, 0) - lo:] = rows(op, max(lo, 0), hi, k)
+    return out
+
+
+def _windows(x: np.ndarray, w: int, ufunc: np.ufunc) -> np.ndarray:
+    """``ufunc`` over each run of ``w`` consecutive rows of ``x`` (len(x) − w + 1 rows)."""
+    count = x.shape[0] - w + 1
+    if w == 1:
+        return x.copy()
+    if count == 1:
+        return ufunc.reduce(x, axis=0)[None]
+    x = np.ascontiguousarray(x)
+    view = np.ndarray((count, w, x.shape[1]), x.dtype, x, 0,
+                      (x.strides[0], x.strides[0], x.strides[1]))
+    return ufunc.reduce(view, axis=1)
+
+
+class PosOp(FormulaOp):
+    """An operator holding rows ``0 … k − 1 + ext`` of its position-wise signal."""
+
+    ext = 0
+
+    def __init__(self, node: ir.Formula, n: int, children: tuple = (), ext: int = 0) -> None:
+        super().__init__(node, n, children)
+        self.ext = ext
+        self.empty = float(empty_robustness(node))
+
+    def step(self, k: int, row: Row) -> None:
+        for c in self.children:
+            c.step(k, row)
+        start = 0 if self.dirty is None else max(0, k - self.dirty)
+        top = k + self.ext
+        self.sig.ensure(top)[start:top] = self.tail(start, top, k)
+
+
+class PosConnective(PosOp):
+    def __init__(self, node, n, children, ext):
+        super().__init__(node, n, children, ext)
+        self.dirty = max_dirty(children)
+
+    def tail(self, start, top, k):
+        return combine(self.node, *(rows(c, start, top, k) for c in self.children))
+
+
+class PosMin(PosConnective):
+    """min of two signals (the parts of a since); ``node`` is the since, for its bounds."""
+
+    def tail(self, start, top, k):
+        return np.minimum(*(rows(c, start, top, k) for c in self.children))
+
+
+class PosNext(PosOp):
+    def __init__(self, node, n, child, ext):
+        super().__init__(node, n, (child,), ext)
+        self.dirty = None if child.dirty is None else child.dirty + 1
+
+    def tail(self, start, top, k):
+        return rows(self.children[0], start + 1, top + 1, k).copy()
+
+
+class PosWindow(PosOp):
+    """F/G[a,b]: ρ[p] = max/min of the operand at p + a … p + b (past the end included)."""
+
+    def __init__(self, node, n, child, ext):
+        super().__init__(node, n, (child,), ext)
+        self.op, _ = reducer(node)
+        self.dirty = None if child.dirty is None else child.dirty + node.hi
+
+    def tail(self, start, top, k):
+        a, b = self.node.lo, self.node.hi
+        return _windows(rows(self.children[0], start + a, top + b, k), b - a + 1, self.op)
+
+
+class PosUntil(PosOp):
+    """φ U[a,b] ψ: ρ[p] = max_{a ≤ i ≤ b} min(ψ[p+i], min_{j < i} φ[p+j])."""
+
+    def __init__(self, node, n, left, right, ext):
+        super().__init__(node, n, (left, right), ext)
+        d = max_dirty((left, right))
+        self.dirty = None if d is None else d + node.hi
+
+    def tail(self, start, top, k):
+        a, b = self.node.lo, self.node.hi
+        m = top - start
+        phi = rows(self.children[0], start, top + b, k)
+        psi = rows(self.children[1], start, top + b, k)
+        best, left = np.full((m, self.n), -INF), np.full((m, self.n), INF)
+        for i in range(b + 1):
+            if i >= a:
+                best = np.maximum(best, np.minimum(psi[i:i + m], left))
+            left = np.minimum(left, phi[i:i + m])
+        return best
+
+
+class PosShift(PosOp):
+    """ρ[p] = operand[p − a] (−∞ for p < a): Y is the shift by 1."""
+
+    def __init__(self, node, n, child, ext, a: int = 1):
+        super().__init__(node, n, (child,), ext)
+        self.a, self.dirty = a, child.dirty
+
+    def tail(self, start, top, k):
+        return _padded(self.children[0], start - self.a, top - self.a, k, -INF)
+
+
+class PosPastWindow(PosOp):
+    """O/H[a,b]: ρ[p] = max/min of the operand at max(0, p − b) … p − a (∅: the identity)."""
+
+    def __init__(self, node, n, child, ext, lo: int, hi: int, ufunc: np.ufunc):
+        super().__init__(node, n, (child,), ext)
+        self.lo, self.hi, self.op = lo, hi, ufunc
+        self.unit = -INF if ufunc is np.maximum else INF
+        self.dirty = child.dirty
+
+    def tail(self, start, top, k):
+        x = _padded(self.children[0], start - self.hi, top - self.lo, k, self.unit)
+        return _windows(x, self.hi - self.lo + 1, self.op)
+
+
+class PosPastPrefix(PosOp):
+    """O/H[a,∞): ρ[p] = max/min of the operand at 0 … p − a, from a running extremum."""
+
+    def __init__(self, node, n, child, ext, ufunc: np.ufunc):
+        super().__init__(node, n, (child,), ext)
+        self.op, self.unit = ufunc, (-INF if ufunc is np.maximum else INF)
+        self.dirty = child.dirty
+        self.pre = Buffer(n)              # pre[q] = extremum of the operand at 0 … q
+
+    def tail(self, start, top, k):
+        a, c = self.node.lo, self.children[0]
+        lo = start - a if start - a > 0 else 0
+        hi = top - a
+        out = np.full((top - start, self.n), self.unit)
+        if hi > lo:
+            pre = self.pre.ensure(hi)
+            run = self.op.accumulate(rows(c, lo, hi, k), axis=0)
+            pre[lo:hi] = run if lo == 0 else self.op(run, pre[lo - 1])
+            out[max(a, start) - start:] = pre[max(a, start) - a:hi]
+        return out
+
+
+class PosSince0(PosOp):
+    """φ S[0,∞) ψ by its recursion S[p] = max(ψ[p], min(φ[p], S[p − 1])), S[−1] = −∞."""
+
+    def __init__(self, node, n, left, right, ext):
+        super().__init__(node, n, (left, right), ext)
+        self.dirty = max_dirty((left, right))
+
+    def tail(self, start, top, k):
+        phi = rows(self.children[0], start, top, k)
+        psi = rows(self.children[1], start, top, k)
+        out = np.empty((top - start, self.n))
+        prev = self.sig.a[start - 1] if start > 0 else np.full(self.n, -INF)
+        for r in range(top - start):
+            prev = out[r] = np.maximum(psi[r], np.minimum(phi[r], prev))
+        return out
+
+
+# --------------------------------------------------------------------- construction
+def _shared(op):
+    return op if isinstance(op, Shared) else Shared(op)
+
+
+def _since(node: ir.Since, n: int, ext: int) -> FormulaOp:
+    """φ S[a,b] ψ = min(H[0,a−1] φ, shift_a(min(φ S ψ, O[0,b−a] ψ))) (unbounded: no once)."""
+    a, b = node.lo, node.hi
+    phi, psi = _build(node.left, n, ext), _build(node.right, n, ext)
+    if a > 0 or b is not None:
+        phi, psi = _shared(phi), _shared(psi)
+    part: PosOp = PosSince0(node, n, phi, psi, ext)
+    if b is not None:
+        part = PosMin(node, n, (part, PosPastWindow(node, n, psi, ext, 0, b - a, np.maximum)),
+                      ext)
+    if a == 0:
+        return part
+    head = PosPastWindow(node, n, phi, ext, 0, a - 1, np.minimum)
+    return PosMin(node, n, (head, PosShift(node, n, part, ext, a)), ext)
+
+
+def _build(node: ir.Formula, n: int, ext: int, first: bool = False) -> FormulaOp:
+    """The operator of ``node`` holding ``ext`` positions past the end; ``first``: the
+    leaf's root (position 0 read only)."""
+    if not has_past(node):
+        from tbtc.online.first import build_formula
+        return build_formula(node, n)
+    match node:
+        case ir.Not() | ir.And() | ir.Or() | ir.Implies() | ir.Iff():
+            kids = (node.arg,) if isinstance(node, ir.Not) else (node.left, node.right)
+            if first:                    # position 0: children may be first-mode roots
+                return Connective(node, n, tuple(_build(c, n, 0, True) for c in kids))
+            return PosConnective(node, n, tuple(_build(c, n, ext) for c in kids), ext)
+        case ir.Next(arg=phi):
+            return PosNext(node, n, _build(phi, n, ext + 1), ext)
+        case ir.Eventually(hi=None) | ir.Always(hi=None):
+            child = _build(node.arg, n, 0)
+            if first and child.dirty is not None:
+                from tbtc.online.first import FirstWindow
+                return FirstWindow(node, n, child)
+            return UnboundedWindow(node, n, child)
+        case ir.Eventually() | ir.Always():
+            return PosWindow(node, n, _build(node.arg, n, ext + node.hi), ext)
+        case ir.Until(hi=None):
+            left, right = _build(node.left, n, 0), _build(node.right, n, 0)
+            if first and max_dirty((left, right)) is not None:
+                from tbtc.online.first import FirstUntil
+                return FirstUntil(node, n, left, right)
+            return UnboundedUntil(node, n, left, right)
+        case ir.Until():
+            return PosUntil(node, n, _build(node.left, n, ext + node.hi),
+                            _build(node.right, n, ext + node.hi), ext)
+        case ir.Previous(arg=phi):
+            return PosShift(node, n, _build(phi, n, ext), ext, 1)
+        case ir.Once() | ir.Historically():
+            ufunc = np.maximum if isinstance(node, ir.Once) else np.minimum
+            child = _build(node.arg, n, ext)
+            if node.hi is None:
+                return PosPastPrefix(node, n, child, ext, ufunc)
+            return PosPastWindow(node, n, child, ext, node.lo, node.hi, ufunc)
+        case ir.Since():
+            return _since(node, n, ext)
+    raise TypeError(f"not a formula node: {type(node).__name__}")
+
+
+def build_past(node: ir.Formula, n: int, first: bool) -> FormulaOp:
+    """The online operator of a leaf formula with past operators, over ``n`` streams.
+    Only a leaf read from the stream's first sample can be monitored (``first``)."""
+    if not first:
+        raise UsageError("past-time operators are monitored online only in leaves that "
+                         "start at the stream's first sample", node.span)
+    return _build(node, n, 0, True)
+
+
+# --------------------------------------------------------------------- which trees
+def first_unmonitored(tree: ir.Tree) -> ir.Formula | None:
+    """The first leaf formula (reading order) with a past operator that the online monitor
+    cannot follow: one whose segment may start after the first sample (under ``seq``
+    after its first child, ``fallback`` or ``repeat``).  Iterative."""
+    stack: list[tuple[ir.Tree, bool]] = [(tree, True)]
+    while stack:
+        node, at0 = stack.pop()
+        if isinstance(node, ir.Leaf):
+            if not at0 and has_past(node.formula):
+                return node.formula
+            continue
+        kids = tree_children(node)
+        if isinstance(node, (ir.Parallel, ir.Timeout)):
+            flags = [at0] * len(kids)
+        elif isinstance(node, ir.Sequence):
+            flags = [at0] + [False] * (len(kids) - 1)
+        else:
+            flags = [False] * len(kids)
+        stack.extend(reversed(list(zip(kids, flags))))
+    return None
+
+
+def check_online(tree: ir.Tree) -> None:
+    """A :class:`~tbtc.errors.UsageError` naming the first past operator that cannot be
+    monitored online (see :func:`first_unmonitored`)."""
+    phi = first_unmonitored(tree)
+    if phi is None:
+        return
+    past = phi
+    stack = [phi]
+    while stack:                             # the first past operator inside, for its span
+        node = stack.pop()
+        if isinstance(node, ir.PAST_TYPES):
+            past = node
+            break
+        from tbtc.semantics import formula_children
+        stack.extend(reversed([c for c in formula_children(node) if has_past(c)]))
+    raise UsageError("past-time operators are monitored online only in leaves that start at "
+                     "the stream's first sample, not under fallback, repeat or a seq after its "
+                     "first child; use `tbtc eval` (or spec.robustness / "
+                     "spec.robustness_signal) to score a recorded trace", past.span,
+                     "move the past property to a leaf at the top of the tree (or under par, "
+                     "timeout or the first child of a seq), or evaluate offline")
