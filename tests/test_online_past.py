@@ -1,0 +1,145 @@
+"""Online monitors of past-time operators (LANGUAGE.md §11, tbtc.online.past): the value is
+the offline value of every prefix, single-stream and batched, and the interval is sound."""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from budget import examples
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from outcome import agree, outcome
+
+import tbtc
+from tbtc import ir
+from tbtc.errors import UsageError
+from tbtc.eval.reference import robustness
+from tbtc.online import make_monitor
+from tbtc.online.past import first_unmonitored
+from tbtc.testing import formulas, signals, trees, traces
+
+
+def _spec(decls, tree: ir.Tree) -> ir.Spec:
+    return ir.Spec(tuple(decls), (ir.TreeDecl("main", tree),))
+
+
+def _leaf_specs(nan_prone: bool = False):
+    """A leaf of a random formula mixing past and future operators."""
+    return signals(max_real=2, max_bool=1).flatmap(lambda s: st.tuples(
+        formulas(s, 3, nan_prone, past=True).map(lambda f: _spec(s, ir.Leaf(f))),
+        traces(s, min_len=0, max_len=10)))
+
+
+# trees whose past leaves all start at the first sample (par, timeout, a seq's first child)
+TREE_SPECS = signals(max_real=2, max_bool=1).flatmap(lambda s: st.tuples(
+    trees(s, max_depth=2, formula_depth=2, past=True).filter(
+        lambda t: first_unmonitored(t) is None).map(lambda t: _spec(s, t)),
+    traces(s, min_len=0, max_len=8)))
+SPECS = st.one_of(_leaf_specs(), _leaf_specs(nan_prone=True), TREE_SPECS)
+
+
+def rows(spec: ir.Spec, cols: dict[str, np.ndarray]) -> np.ndarray:
+    n = len(next(iter(cols.values())))
+    return np.stack([cols[s] for s in spec.signal_names], axis=1).reshape(n, len(spec.signals))
+
+
+def expected(spec: ir.Spec, cols: dict[str, np.ndarray], k: int) -> float:
+    return robustness(spec.tree("main"), {name: v[:k] for name, v in cols.items()}, k)
+
+
+def same(a: float, b: float) -> bool:
+    return a == b or (math.isnan(a) and math.isnan(b))
+
+
+@settings(max_examples=examples(1000, 80), deadline=None)
+@given(SPECS)
+def test_online_equals_offline_on_every_prefix_with_past_operators(case) -> None:
+    """Exactly (==): max and min select, so the online value is the offline one; a NaN
+    predicate is the same error at the same sample."""
+    spec, cols = case
+    mon = make_monitor(spec)
+    assert same(mon.value, expected(spec, cols, 0))
+    for k, row in enumerate(rows(spec, cols), start=1):
+        want = outcome(lambda: expected(spec, cols, k))
+        got = outcome(lambda: mon.update(row))
+        assert agree(got, want, 0.0), (k, got, want)
+        if got[0] == "nan":
+            return
+        lo, hi = mon.interval()
+        assert lo <= got[1] <= hi
+
+
+@settings(max_examples=examples(300, 40), deadline=None)
+@given(signals(max_real=2, max_bool=1).flatmap(lambda s: st.tuples(
+    st.one_of(formulas(s, 3, past=True).map(lambda f: _spec(s, ir.Leaf(f))),
+              trees(s, max_depth=2, formula_depth=2, past=True).filter(
+                  lambda t: first_unmonitored(t) is None).map(lambda t: _spec(s, t))),
+    st.lists(traces(s, min_len=7, max_len=7), min_size=1, max_size=4))))
+def test_online_batched_equals_offline_on_every_prefix_with_past_operators(case) -> None:
+    spec, batch = case
+    mon = make_monitor(spec, batch=len(batch))
+    data = np.stack([rows(spec, c) for c in batch], axis=1)       # (k, N, signals)
+    for k in range(data.shape[0]):
+        got = mon.update(data[k])
+        for j, cols in enumerate(batch):
+            assert same(got[j], expected(spec, cols, k + 1)), (k, j)
+
+
+@settings(max_examples=examples(300, 50), deadline=None)
+@given(signals(max_real=2, max_bool=1).flatmap(lambda s: st.tuples(
+    formulas(s, 3, past=True).map(lambda f: _spec(s, ir.Leaf(f))),
+    traces(s, min_len=0, max_len=7),
+    st.lists(traces(s, min_len=0, max_len=5), min_size=1, max_size=3))))
+def test_online_interval_contains_every_completion_with_past_operators(case) -> None:
+    spec, prefix, completions = case
+    mon = make_monitor(spec)
+    seen = []
+    for row in rows(spec, prefix):
+        mon.update(row)
+        seen.append(mon.interval())
+    lo, hi = mon.interval()
+    for extra in completions:
+        full = {n: np.concatenate([prefix[n], extra[n]]) for n in prefix}
+        r = robustness(spec.tree("main"), full, len(full[spec.signal_names[0]]))
+        assert lo <= r <= hi or math.isnan(r)
+    for (a, b), (c, d) in zip(seen, seen[1:]):
+        assert a <= c and d <= b
+
+
+def test_a_request_without_a_recent_acknowledgement_is_violated_at_once() -> None:
+    spec = tbtc.loads("signal req, ack : bool\ntbt main = G (req -> O[0, 2] ack)")
+    mon = spec.monitor()
+    for req, ack in [(0, 0), (0, 1), (1, 0), (1, 0)]:
+        mon.update({"req": req, "ack": ack})
+    assert mon.verdict == "undecided"
+    mon.update({"req": 1, "ack": 0})            # the ack at sample 1 is 3 samples back
+    assert (mon.value, mon.verdict) == (-1.0, "violated")
+
+
+def test_a_bounded_future_over_a_past_window_settles_after_its_horizon() -> None:
+    spec = tbtc.loads("signal x : real in [-5, 5]\ntbt main = F[0, 3] H[0, 1] x > 0")
+    mon = spec.monitor()
+    for v in [1.0, -1.0, 2.0, 3.0]:
+        mon.update({"x": v})
+    assert mon.interval() == (2.0, 2.0) and mon.verdict == "satisfied"
+
+
+@pytest.mark.parametrize("tree, column", [
+    ("seq(ok, G (ok -> O[0, 3] x > 1))", 29), ("fallback(x > 9, H x > 0)", 28),
+    ("repeat[1, 2](Y x > 0)", 25)])
+def test_past_leaves_that_start_after_the_first_sample_are_refused(tree, column) -> None:
+    spec = tbtc.loads(f"signal x : real\nlet ok = x > 0\ntbt main = {tree}")
+    with pytest.raises(UsageError, match="monitored online only in leaves that start at the "
+                                         "stream's first sample") as err:
+        spec.monitor()
+    assert (err.value.span.line, err.value.span.column) == (3, column)
+
+
+def test_past_leaves_under_par_timeout_and_a_first_seq_child_are_monitored() -> None:
+    spec = tbtc.loads("signal x : real\ntbt main = seq(par[1](H[0, 1] x > 0, timeout[3](O x > 2)), "
+                      "F x > 5)")
+    mon = spec.monitor()
+    xs = [1.0, 3.0, -1.0, 6.0]
+    for k, v in enumerate(xs, start=1):
+        assert mon.update({"x": v}) == spec.robustness({"x": xs[:k]})
