@@ -40,6 +40,20 @@ UNSETTLED = [
     ("seq(x > 1.9, F[0,20] y > 1.9)", "seq(x > 1.9, F[0, 20] y > 1.9)"),
 ]
 HEADER = "signal x, y : real in [-1, 2]\n"
+# past-time formulas (LANGUAGE.md §11): name, tbtc text, RTAMT text of the same value per step
+# (G φ over a prefix is min of φ over its positions: RTAMT's `historically φ` at the newest one)
+PAST = [
+    ("G (x > 0.5 -> O[0,10] y > 0.5)", "G (x > 0.5 -> O[0, 10] y > 0.5)",
+     "historically((x > 0.5) -> once[0:10](y > 0.5))"),
+    ("G H[0,50] x < 2", "G H[0, 50] x < 2", "historically(historically[0:50](x < 2))"),
+    ("G ((x > 0) S[0,50] (y > 0.5))", "G ((x > 0) S[0, 50] (y > 0.5))",
+     "historically((x > 0) since[0:50] (y > 0.5))"),
+]
+# the bare formulas: tbtc's value is ρ at position 0 (final after one sample, then only the
+# input check runs), RTAMT's the formula at the newest position — not the same value
+PAST_BARE = [("H[0,50] x < 2", "H[0, 50] x < 2", "historically[0:50](x < 2)"),
+             ("(x > 0) S[0,50] (y > 0.5)", "(x > 0) S[0, 50] (y > 0.5)",
+              "(x > 0) since[0:50] (y > 0.5)")]
 
 
 def _stats(ts: list[float]) -> tuple[float, float]:
@@ -62,7 +76,10 @@ def tbtc_steps(spec, samples: list[dict]) -> list[float]:
     return out
 
 
-def rtamt_steps(text: str, xs: np.ndarray, ys: np.ndarray) -> list[float] | None:
+def rtamt_steps(text: str, xs: np.ndarray, ys: np.ndarray, past: bool = False,
+                values: list | None = None) -> list[float] | None:
+    """Per-step times of RTAMT's online monitor (``past``: the text is past-time already, not
+    pastified; ``values`` collects its outputs)."""
     try:
         import rtamt
     except ImportError:
@@ -72,7 +89,12 @@ def rtamt_steps(text: str, xs: np.ndarray, ys: np.ndarray) -> list[float] | None
     spec.declare_var("y", "float")
     spec.spec = text
     spec.parse()
-    spec.pastify()          # RTAMT's online monitor needs past-time formulas
+    if not past:
+        spec.pastify()          # RTAMT's online monitor needs past-time formulas
+    if values is not None:
+        for i, (x, y) in enumerate(zip(xs, ys)):
+            values.append(spec.update(i, [("x", float(x)), ("y", float(y))]))
+        return []
     out = []
     for i, (x, y) in enumerate(zip(xs, ys)):
         t = time.perf_counter()
@@ -142,6 +164,8 @@ def main(steps: int = 2000, repeats: int = 3) -> None:
         per = batched(tbtc.loads(HEADER + f"tbt main = {ours}"), data, repeats)
         print(f"  {name:40s} {per:8.1f} / {per / 64:6.2f}")
 
+    past_section(xs, ys, samples, rng, steps, repeats)
+
     print("\nnever settle (tbtc only; RTAMT cannot pastify unbounded future operators), µs:")
     for name, ours in UNSETTLED:
         a = _stats(_best(lambda: tbtc_steps(tbtc.loads(HEADER + f"tbt main = {ours}"),
@@ -167,6 +191,76 @@ def main(steps: int = 2000, repeats: int = 3) -> None:
             mon.update(s)
         print(f"  {name:40s} {med:7.1f} / {p99:7.1f}   {early:7.1f} vs {late:7.1f}   "
               f"final ρ = {mon.value:.3f} ({mon.verdict})")
+
+
+def past_section(xs, ys, samples, rng, steps: int, repeats: int) -> None:
+    """Past-time formulas against RTAMT's online monitor (and Reelay's, where installed:
+    :mod:`benchmarks.reelay_past`), same values checked on the whole run."""
+    print("\npast-time formulas, per-step latency, µs (median / p99), ratio RTAMT/tbtc of "
+          "the median:")
+    for name, ours, theirs in PAST + PAST_BARE:
+        spec = tbtc.loads(HEADER + f"tbt main = {ours}")
+        a = _stats(_best(lambda: tbtc_steps(spec, samples), repeats))
+        r = None
+        if rtamt_steps(theirs, xs[:2], ys[:2], past=True) is not None:
+            r = _stats(_best(lambda: rtamt_steps(theirs, xs, ys, past=True), repeats))
+        same = ""
+        if (name, ours, theirs) in PAST and r is not None:
+            mon, got = make_monitor(spec), []
+            for s in samples:
+                got.append(mon.update(s))
+            want = []
+            rtamt_steps(theirs, xs, ys, past=True, values=want)
+            same = "  same values" if got == [float(v) for v in want] else "  VALUES DIFFER"
+        theirs_t = f"rtamt {r[0]:7.2f} / {r[1]:7.1f}   {r[0] / a[0]:6.1f}x" if r else "rtamt -"
+        print(f"  {name:40s} tbtc {a[0]:6.2f} / {a[1]:6.1f}   {theirs_t}{same}")
+    if reelay_steps(REELAY[0][2], xs[:2], ys[:2]) is None:
+        print("  (reelay not installed: no Reelay column)")
+    for name, ours, text in REELAY:
+        spec = tbtc.loads(HEADER + f"tbt main = {ours}")
+        a = _stats(_best(lambda: tbtc_steps(spec, samples), repeats))
+        r = _best(lambda: reelay_steps(text, xs, ys), repeats) \
+            if reelay_steps(text, xs[:2], ys[:2]) is not None else None
+        if r is None:
+            continue
+        mon, want = make_monitor(spec), []
+        got = [mon.update(s) for s in samples]
+        reelay_steps(text, xs, ys, values=want)
+        same = "  same values" if got == want else "  VALUES DIFFER"
+        b = _stats(r)
+        print(f"  {name:40s} tbtc {a[0]:6.2f} / {a[1]:6.1f}   reelay {b[0]:7.2f} / "
+              f"{b[1]:7.1f}   {b[0] / a[0]:6.1f}x{same}")
+    print("\npast-time formulas, batched, N = 64 (µs per call / µs per sample):")
+    data = rng.uniform(-1, 2, (steps, 64, 2))
+    for name, ours, _ in PAST + PAST_BARE:
+        per = batched(tbtc.loads(HEADER + f"tbt main = {ours}"), data, repeats)
+        print(f"  {name:40s} {per:8.1f} / {per / 64:6.2f}")
+
+
+# Reelay's discrete-time robustness monitor, where the package is installed (it is not a
+# dependency: e.g. ``python -m venv .venv-reelay && .venv-reelay/bin/pip install reelay``, then
+# run with PYTHONPATH=.venv-reelay/lib/python3.11/site-packages); its `{x > c}` is x − c
+REELAY = [(name, ours, theirs.replace("(x > 0.5)", "{x > 0.5}").replace("(y > 0.5)", "{y > 0.5}")
+           .replace("(x < 2)", "{x < 2}").replace("(x > 0)", "{x > 0}"))
+          for name, ours, theirs in PAST]
+
+
+def reelay_steps(text: str, xs: np.ndarray, ys: np.ndarray,
+                 values: list | None = None) -> list[float] | None:
+    try:
+        from reelay.discrete_timed_monitor import discrete_timed_monitor
+    except ImportError:
+        return None
+    mon = discrete_timed_monitor(pattern=text, semantics="robustness", condense=False)
+    out = []
+    for x, y in zip(xs, ys):
+        sample = {"x": float(x), "y": float(y)}
+        t = time.perf_counter()
+        v = mon.update(sample)
+        out.append(time.perf_counter() - t)
+        if values is not None:
+            values.append(v["value"])
+    return out
 
 
 if __name__ == "__main__":

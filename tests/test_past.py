@@ -278,3 +278,38 @@ def test_rtamt_previous_agrees_after_the_first_position():
     theirs = _rtamt("prev(x > 0)", cols)
     assert ours[0] == -INF and theirs[0] == INF
     assert ours[1:].tolist() == theirs[1:].tolist() == [0.5, -1.0]
+
+
+def _rtamt_online(text: str, cols: dict[str, np.ndarray]) -> list[float]:
+    """RTAMT's discrete-time online monitor, one update per sample: φ at the newest position."""
+    rtamt = pytest.importorskip("rtamt", reason="rtamt is not installed")
+    spec = rtamt.StlDiscreteTimeSpecification()
+    for name in cols:
+        spec.declare_var(name, "float")
+    spec.spec = text
+    spec.parse()
+    return [float(spec.update(i, [(name, float(col[i])) for name, col in cols.items()]))
+            for i in range(len(cols["x"]))]
+
+
+@settings(max_examples=examples(200, 30), deadline=None)
+@given(st.integers(0, 10**6))
+def test_rtamt_online_monitor_agrees_with_ours_on_every_prefix(seed):
+    """Both online: our monitor of `G φ` (`F φ`) after k samples is min (max) of φ over the
+    positions 0 … k − 1, which is RTAMT's online `historically φ` (`once φ`) at time k − 1, φ
+    a random pure-past formula as in the offline cross-check above (no `Y`: RTAMT's prev is +∞
+    at the first position, ours −∞)."""
+    rng = np.random.default_rng(seed)
+    theirs_text, ours_text = _past_formula(rng, 3)
+    n = int(rng.integers(1, 25))
+    cols = {"x": np.round(rng.normal(size=n), 1), "y": np.round(rng.normal(size=n), 1)}
+    for ours_op, theirs_op in (("G", "historically"), ("F", "once")):
+        import tbtc
+        spec = tbtc.loads(f"signal x, y : real\ntbt main = {ours_op} ({ours_text})")
+        mon, batch = spec.monitor(), spec.monitor(batch=2)
+        theirs = _rtamt_online(f"{theirs_op}({theirs_text})", cols)
+        for k in range(n):
+            sample = {"x": cols["x"][k], "y": cols["y"][k]}
+            got = mon.update(sample)
+            both = batch.update(np.array([[cols["x"][k], cols["y"][k]]] * 2))
+            assert got == theirs[k] == both[0] == both[1], (ours_text, k)
