@@ -60,12 +60,13 @@ def static_range(node: ir.Formula, box: Box) -> tuple[float, float, float]:
     Memoised per node when the box is a :class:`~tbtc.online.expr.RangeBox` (the
     monitors' box), so a verdict does not redo the interval arithmetic."""
     cache = getattr(box, "ranges", None)
-    rule = past_range if has_past(node) else _static_range    # past: every position's range
+    if has_past(node):              # every position's range (tbtc.online.past_bounds)
+        return past_range(node, box, static_range, _connective_bounds)
     if cache is None:
-        return rule(node, box)
+        return _static_range(node, box)
     hit = cache.get(id(node))
     if hit is None:
-        hit = cache[id(node)] = (rule(node, box), node)
+        hit = cache[id(node)] = (_static_range(node, box), node)
     return hit[0]
 
 

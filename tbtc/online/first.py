@@ -32,7 +32,8 @@ from tbtc.online.share import Shared
 from tbtc.online.formula import (Atom, BoundedUntil, Connective, FormulaOp, NextOp, Row,
                                  UnboundedUntil, UnboundedWindow, Window, ext, max_dirty,
                                  reducer)
-from tbtc.semantics import empty_robustness, has_past
+from tbtc.errors import UsageError
+from tbtc.semantics import empty_robustness
 
 __all__ = ["build_formula", "nested_windows", "FirstWindow", "FirstUntil", "FirstBoundedWindow",
            "FirstBoundedUntil", "FirstNested"]
@@ -218,10 +219,7 @@ def build_formula(node: ir.Formula, n: int, first: bool = False) -> FormulaOp:
     """The incremental operator for ``node``; ``first``: only position 0 is read.
 
     A subformula with several parents gets one operator (see :mod:`tbtc.online.share`);
-    a formula with past operators is read position-wise (:mod:`tbtc.online.past`)."""
-    if has_past(node):
-        from tbtc.online.past import build_past
-        return build_past(node, n, first)
+    a leaf with past operators is built by :func:`tbtc.online.past.build_leaf`."""
     return _build(node, n, first)
 
 
@@ -231,6 +229,16 @@ def _rule(node: ir.Formula, n: int, first: bool = False) -> FormulaOp:
 
 
 _build = memo_walk(_rule, Shared)
+
+
+@_rule.register(ir.Previous)
+@_rule.register(ir.Once)
+@_rule.register(ir.Historically)
+@_rule.register(ir.Since)
+def _(node: ir.Formula, n: int, first: bool = False) -> FormulaOp:
+    # suffix operators cannot look back; the leaves that can are tbtc.online.past's
+    raise UsageError("past-time operators are monitored online only in leaves that start at "
+                     "the stream's first sample", node.span)
 
 
 @_rule.register(ir.BoolConst)

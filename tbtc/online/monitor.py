@@ -37,7 +37,7 @@ from tbtc.online.batch import VERDICTS, BatchMonitor, Cohort, box
 from tbtc.online.bounds import float_interval
 from tbtc.online.guard import guard
 from tbtc.online.sample import compile_reader
-from tbtc.online.scalar_root import build_root
+from tbtc.online.past_float import build_root
 from tbtc.passes import core
 from tbtc.samples import SampleReader
 

@@ -38,12 +38,13 @@ import numpy as np
 from tbtc import ir
 from tbtc.errors import UsageError
 from tbtc.online.buffer import Buffer
+from tbtc.online.first import FirstUntil, FirstWindow, build_formula
 from tbtc.online.formula import (Connective, FormulaOp, Row, UnboundedUntil, UnboundedWindow,
                                  combine, ext as _plain_ext, max_dirty, reducer)
 from tbtc.online.share import Shared
-from tbtc.semantics import empty_robustness, has_past, tree_children
+from tbtc.semantics import empty_robustness, formula_children, has_past, tree_children
 
-__all__ = ["build_past", "check_online", "first_unmonitored", "PosOp"]
+__all__ = ["build_leaf", "build_past", "check_online", "first_unmonitored", "PosOp"]
 
 INF = math.inf
 
@@ -247,7 +248,6 @@ def _build(node: ir.Formula, n: int, ext: int, first: bool = False) -> FormulaOp
     """The operator of ``node`` holding ``ext`` positions past the end; ``first``: the
     leaf's root (position 0 read only)."""
     if not has_past(node):
-        from tbtc.online.first import build_formula
         return build_formula(node, n)
     match node:
         case ir.Not() | ir.And() | ir.Or() | ir.Implies() | ir.Iff():
@@ -260,7 +260,6 @@ def _build(node: ir.Formula, n: int, ext: int, first: bool = False) -> FormulaOp
         case ir.Eventually(hi=None) | ir.Always(hi=None):
             child = _build(node.arg, n, 0)
             if first and child.dirty is not None:
-                from tbtc.online.first import FirstWindow
                 return FirstWindow(node, n, child)
             return UnboundedWindow(node, n, child)
         case ir.Eventually() | ir.Always():
@@ -268,7 +267,6 @@ def _build(node: ir.Formula, n: int, ext: int, first: bool = False) -> FormulaOp
         case ir.Until(hi=None):
             left, right = _build(node.left, n, 0), _build(node.right, n, 0)
             if first and max_dirty((left, right)) is not None:
-                from tbtc.online.first import FirstUntil
                 return FirstUntil(node, n, left, right)
             return UnboundedUntil(node, n, left, right)
         case ir.Until():
@@ -294,6 +292,12 @@ def build_past(node: ir.Formula, n: int, first: bool) -> FormulaOp:
         raise UsageError("past-time operators are monitored online only in leaves that "
                          "start at the stream's first sample", node.span)
     return _build(node, n, 0, True)
+
+
+def build_leaf(node: ir.Formula, n: int, first: bool) -> FormulaOp:
+    """A leaf's operator: position-wise (here) with past operators, else by suffixes
+    (:func:`tbtc.online.first.build_formula`)."""
+    return build_past(node, n, first) if has_past(node) else build_formula(node, n, first)
 
 
 # --------------------------------------------------------------------- which trees
@@ -332,7 +336,6 @@ def check_online(tree: ir.Tree) -> None:
         if isinstance(node, ir.PAST_TYPES):
             past = node
             break
-        from tbtc.semantics import formula_children
         stack.extend(reversed([c for c in formula_children(node) if has_past(c)]))
     raise UsageError("past-time operators are monitored online only in leaves that start at "
                      "the stream's first sample, not under fallback, repeat or a seq after its "

@@ -22,31 +22,29 @@ __all__ = ["past_range"]
 INF = math.inf
 
 
-def _every(node: ir.Formula, box: Box) -> tuple[float, float]:
-    """A range of ρ(node, s, p) at every position p, real or past the end."""
-    from tbtc.online.bounds import _connective_bounds, static_range
-    if not has_past(node):
-        lo, hi, e = static_range(node, box)
-        return min(lo, e), max(hi, e)
-    match node:
-        case ir.Not() | ir.And() | ir.Or() | ir.Implies() | ir.Iff():
-            kids = (node.arg,) if isinstance(node, ir.Not) else (node.left, node.right)
-            out = _connective_bounds(node, [_every(c, box) for c in kids], min, max)
-            return out if out is not None else (-INF, INF)
-        case ir.Next(arg=phi):
-            return _every(phi, box)
-        case ir.Previous(arg=phi) | ir.Once(arg=phi) | ir.Eventually(arg=phi):
-            lo, hi = _every(phi, box)
-            return -INF, hi
-        case ir.Historically(arg=phi) | ir.Always(arg=phi):
-            lo, hi = _every(phi, box)
-            return lo, INF
-        case ir.Since(right=psi) | ir.Until(right=psi):
-            return -INF, _every(psi, box)[1]
-    return -INF, INF
+def past_range(node: ir.Formula, box: Box, static_range, connective_bounds
+               ) -> tuple[float, float, float]:
+    """``(lo, hi, lo)``: ρ(φ, s, p) ∈ [lo, hi] at every position of every trace in the box;
+    ``static_range`` and ``connective_bounds`` are :mod:`tbtc.online.bounds`'s rules."""
 
+    def every(phi: ir.Formula) -> tuple[float, float]:
+        if not has_past(phi):
+            lo, hi, e = static_range(phi, box)
+            return min(lo, e), max(hi, e)
+        match phi:
+            case ir.Not() | ir.And() | ir.Or() | ir.Implies() | ir.Iff():
+                kids = (phi.arg,) if isinstance(phi, ir.Not) else (phi.left, phi.right)
+                out = connective_bounds(phi, [every(c) for c in kids], min, max)
+                return out if out is not None else (-INF, INF)
+            case ir.Next(arg=a):
+                return every(a)
+            case ir.Previous(arg=a) | ir.Once(arg=a) | ir.Eventually(arg=a):
+                return -INF, every(a)[1]
+            case ir.Historically(arg=a) | ir.Always(arg=a):
+                return every(a)[0], INF
+            case ir.Since(right=b) | ir.Until(right=b):
+                return -INF, every(b)[1]
+        return -INF, INF
 
-def past_range(node: ir.Formula, box: Box) -> tuple[float, float, float]:
-    """``(lo, hi, lo)``: ρ(φ, s, p) ∈ [lo, hi] at every position of every trace in the box."""
-    lo, hi = _every(node, box)
+    lo, hi = every(node)
     return lo, hi, lo

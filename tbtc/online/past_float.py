@@ -28,11 +28,12 @@ from collections import deque
 from collections.abc import Sequence
 
 from tbtc import ir
+from tbtc.online import scalar_root as sr
 from tbtc.online.compile import is_state, compile_atom
 from tbtc.online.scalar import COMBINE, ConnectiveSignal, Row, Signal
-from tbtc.semantics import has_past
+from tbtc.semantics import formula_children, has_past, tree_has_past
 
-__all__ = ["build_past_root", "pure_past", "PastSignal"]
+__all__ = ["build_root", "build_past_root", "pure_past", "PastSignal"]
 
 INF = math.inf
 _FUTURE = (ir.Next, ir.Eventually, ir.Always, ir.Until, ir.Release)
@@ -40,7 +41,6 @@ _FUTURE = (ir.Next, ir.Eventually, ir.Always, ir.Until, ir.Release)
 
 def pure_past(phi: ir.Formula) -> bool:
     """Past operators and connectives over state formulas only (iterative)."""
-    from tbtc.semantics import formula_children
     stack = [phi]
     while stack:
         node = stack.pop()
@@ -232,11 +232,10 @@ class _No(Exception):
 
 def _signal(node: ir.Formula, index) -> Signal:
     """A signal read at real positions only."""
-    from tbtc.online.scalar_root import _Unsupported, _signal as plain
     if not has_past(node):
         try:
-            return plain(node, index)
-        except _Unsupported:
+            return sr._signal(node, index)
+        except sr._Unsupported:
             raise _No from None
     if pure_past(node):
         return PastSignal(node, index)
@@ -247,7 +246,6 @@ def _signal(node: ir.Formula, index) -> Signal:
 
 
 def _first(node: ir.Formula, index):
-    from tbtc.online import scalar_root as sr
     if not has_past(node):
         return sr._first(node, index)
     match node:
@@ -262,7 +260,6 @@ def _first(node: ir.Formula, index):
 
 
 def _root(node: ir.Tree, index):
-    from tbtc.online import scalar_root as sr
     match node:
         case ir.Leaf(formula=phi):
             return _first(phi, index)
@@ -275,8 +272,14 @@ def _root(node: ir.Tree, index):
 
 def build_past_root(tree: ir.Tree, names: Sequence[str]):
     """The float root of a tree with past operators, or ``None`` (the numpy engine)."""
-    from tbtc.online.scalar_root import _Index, _Unsupported
     try:
-        return _root(tree, _Index({name: i for i, name in enumerate(names)}))
-    except (_No, _Unsupported):
+        return _root(tree, sr._Index({name: i for i, name in enumerate(names)}))
+    except (_No, sr._Unsupported):
         return None
+
+
+def build_root(tree: ir.Tree, names: Sequence[str]):
+    """:func:`tbtc.online.scalar_root.build_root`, and this module's roots for past operators."""
+    if tree_has_past(tree):
+        return build_past_root(tree, names)
+    return sr.build_root(tree, names)

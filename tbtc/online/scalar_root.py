@@ -345,9 +345,8 @@ def _root(node: ir.Tree, index: Index) -> Root:
 def build_root(tree: ir.Tree, names: Sequence[str]) -> Root | None:
     """The float root of ``tree`` over rows of floats in ``names`` order (``step(k, row)``
     for k = 1, 2, …), or ``None`` where an operator has no float form (see above)."""
-    if tree_has_past(tree):              # past operators: online.past_float, else numpy
-        from tbtc.online.past_float import build_past_root
-        return build_past_root(tree, names)
+    if tree_has_past(tree):              # past operators: tbtc.online.past_float's roots
+        return None
     try:
         return _root(tree, _Index({name: i for i, name in enumerate(names)}))
     except _Unsupported:

@@ -13,7 +13,7 @@ import numpy as np
 
 from tbtc import ir
 from tbtc.online.buffer import Buffer, Table
-from tbtc.online.first import build_formula
+from tbtc.online.past import build_leaf
 from tbtc.online.formula import FormulaOp, Row
 
 __all__ = ["TreeOp", "LeafOp", "ParallelOp", "TimeoutOp", "SequenceOp", "FallbackOp",
@@ -53,7 +53,7 @@ class TreeOp:
 class LeafOp(TreeOp):
     def __init__(self, node: ir.Leaf, n: int, first: bool) -> None:
         super().__init__(node, n, first)
-        self.formula: FormulaOp = build_formula(node.formula, n, first)
+        self.formula: FormulaOp = build_leaf(node.formula, n, first)
 
     def step(self, k: int, row: Row) -> None:
         self.formula.step(k, row)
