@@ -6,8 +6,10 @@ Every measurement runs ``repeats`` times and keeps the run with the best median
 measurement of only H + 1 samples, keeps its own best run.  Prints ratios first
 (RTAMT / tbtc of the per-step latency: median over all steps, tbtc's median over
 the first H + 1 steps against RTAMT's median, p99 over all steps), then the raw
-numbers, the batched per-sample cost at N = 64, formulas that never settle, and the
-paper's trees at horizon 1000.
+numbers, the batched per-sample cost at N = 64, past-time formulas (LANGUAGE.md §11)
+against RTAMT's online monitor and, where the ``reelay`` package imports, Reelay's (values
+checked equal over the whole run), formulas that never settle, and the paper's trees at
+horizon 1000.
 
 What is compared: tbtc's value after k samples is ρ of the prefix at position 0
 (LANGUAGE.md §6); for a bounded formula it is final once the horizon H is in, and

@@ -120,3 +120,23 @@ def test_an_empty_jsonl_file_says_no_samples(tmp_path, capsys):
     f.write_text("")
     assert main(["monitor", GRID, str(f)]) == 1
     assert "no samples" in capsys.readouterr().err
+
+
+def test_past_operators_are_monitored_row_by_row(tmp_path, capsys):
+    spec = tmp_path / "p.tbt"
+    spec.write_text("signal req, ack : bool\ntbt main = G (req -> O[0, 2] ack)\n")
+    trace = tmp_path / "p.csv"
+    trace.write_text("req,ack\n0,1\n1,0\n0,0\n1,0\n")
+    assert main(["monitor", str(spec), str(trace)]) == 0
+    assert capsys.readouterr().out.split() == ["0,1", "1,1", "2,1", "3,-1"]
+
+
+def test_a_past_leaf_after_the_first_sample_is_refused_with_exit_2(tmp_path, capsys):
+    spec = tmp_path / "q.tbt"
+    spec.write_text("signal x : real\ntbt main = seq(x > 0, H x > 0)\n")
+    trace = tmp_path / "q.csv"
+    trace.write_text("x\n1\n2\n")
+    assert main(["monitor", str(spec), str(trace)]) == 2
+    err = capsys.readouterr().err
+    assert "monitored online only in leaves that start at the stream's first sample" in err
+    assert "Traceback" not in err

@@ -56,13 +56,15 @@ def _base(op):
 def rows(op, lo: int, hi: int, k: int) -> np.ndarray:
     """Positions ``lo … hi − 1`` (lo ≥ 0) of ``op``'s position-wise signal after k samples:
     a :class:`PosOp`'s own rows, else (a suffix operator) its signal, ρ(φ, ε) from k on."""
-    if isinstance(_base(op), PosOp):
+    if hi <= k or isinstance(_base(op), PosOp):     # a view: no copy
         return op.sig.a[lo:hi]
     return _plain_ext(op, lo, hi - 1, k)
 
 
 def _padded(op, lo: int, hi: int, k: int, fill: float) -> np.ndarray:
     """Positions ``lo … hi − 1`` with those below 0 set to ``fill`` (nothing is before 0)."""
+    if lo >= 0:
+        return rows(op, lo, hi, k)
     out = np.full((max(hi - lo, 0), op.n), fill)
     if hi > max(lo, 0):
         out[max(lo, 0) - lo:] = rows(op, max(lo, 0), hi, k)
