@@ -143,3 +143,24 @@ def test_past_leaves_under_par_timeout_and_a_first_seq_child_are_monitored() -> 
     xs = [1.0, 3.0, -1.0, 6.0]
     for k, v in enumerate(xs, start=1):
         assert mon.update({"x": v}) == spec.robustness({"x": xs[:k]})
+
+
+def test_masked_updates_and_resets_of_a_batch_follow_each_stream() -> None:
+    """A split cohort copies the past operators' state (deques, running extrema, since)."""
+    spec = tbtc.loads("signal x, y : real\ntbt main = G (x > 0 -> (y > 0 S[1, 3] x > 1)) and "
+                      "F[0, 2] O[1, 2] y > 0")
+    rng = np.random.default_rng(7)
+    data = np.round(rng.normal(size=(12, 3, 2)), 1)
+    mon = spec.monitor(batch=3)
+    seen: list[list[np.ndarray]] = [[], [], []]
+    for k in range(12):
+        mask = np.array([True, k % 2 == 0, k % 3 != 1])
+        if k == 6:
+            mon.reset(np.array([False, False, True]))
+            seen[2] = []
+        got = mon.update(data[k], mask)
+        for j in range(3):
+            if mask[j]:
+                seen[j].append(data[k, j])
+            trace = {"x": np.array([r[0] for r in seen[j]]), "y": np.array([r[1] for r in seen[j]])}
+            assert got[j] == robustness(spec.tree("main"), trace, len(seen[j])), (k, j)

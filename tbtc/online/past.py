@@ -103,39 +103,39 @@ class PosOp(FormulaOp):
 
 
 class PosConnective(PosOp):
-    def __init__(self, node, n, children, ext):
+    def __init__(self, node: ir.Formula, n: int, children: tuple, ext: int) -> None:
         super().__init__(node, n, children, ext)
         self.dirty = max_dirty(children)
 
-    def tail(self, start, top, k):
+    def tail(self, start: int, top: int, k: int) -> np.ndarray:
         return combine(self.node, *(rows(c, start, top, k) for c in self.children))
 
 
 class PosMin(PosConnective):
     """min of two signals (the parts of a since); ``node`` is the since, for its bounds."""
 
-    def tail(self, start, top, k):
+    def tail(self, start: int, top: int, k: int) -> np.ndarray:
         return np.minimum(*(rows(c, start, top, k) for c in self.children))
 
 
 class PosNext(PosOp):
-    def __init__(self, node, n, child, ext):
+    def __init__(self, node: ir.Next, n: int, child, ext: int) -> None:
         super().__init__(node, n, (child,), ext)
         self.dirty = None if child.dirty is None else child.dirty + 1
 
-    def tail(self, start, top, k):
+    def tail(self, start: int, top: int, k: int) -> np.ndarray:
         return rows(self.children[0], start + 1, top + 1, k).copy()
 
 
 class PosWindow(PosOp):
     """F/G[a,b]: ρ[p] = max/min of the operand at p + a … p + b (past the end included)."""
 
-    def __init__(self, node, n, child, ext):
+    def __init__(self, node: ir.Eventually | ir.Always, n: int, child, ext: int) -> None:
         super().__init__(node, n, (child,), ext)
         self.op, _ = reducer(node)
         self.dirty = None if child.dirty is None else child.dirty + node.hi
 
-    def tail(self, start, top, k):
+    def tail(self, start: int, top: int, k: int) -> np.ndarray:
         a, b = self.node.lo, self.node.hi
         return _windows(rows(self.children[0], start + a, top + b, k), b - a + 1, self.op)
 
@@ -143,12 +143,12 @@ class PosWindow(PosOp):
 class PosUntil(PosOp):
     """φ U[a,b] ψ: ρ[p] = max_{a ≤ i ≤ b} min(ψ[p+i], min_{j < i} φ[p+j])."""
 
-    def __init__(self, node, n, left, right, ext):
+    def __init__(self, node: ir.Until, n: int, left, right, ext: int) -> None:
         super().__init__(node, n, (left, right), ext)
         d = max_dirty((left, right))
         self.dirty = None if d is None else d + node.hi
 
-    def tail(self, start, top, k):
+    def tail(self, start: int, top: int, k: int) -> np.ndarray:
         a, b = self.node.lo, self.node.hi
         m = top - start
         phi = rows(self.children[0], start, top + b, k)
@@ -164,24 +164,25 @@ class PosUntil(PosOp):
 class PosShift(PosOp):
     """ρ[p] = operand[p − a] (−∞ for p < a): Y is the shift by 1."""
 
-    def __init__(self, node, n, child, ext, a: int = 1):
+    def __init__(self, node: ir.Formula, n: int, child, ext: int, a: int = 1) -> None:
         super().__init__(node, n, (child,), ext)
         self.a, self.dirty = a, child.dirty
 
-    def tail(self, start, top, k):
+    def tail(self, start: int, top: int, k: int) -> np.ndarray:
         return _padded(self.children[0], start - self.a, top - self.a, k, -INF)
 
 
 class PosPastWindow(PosOp):
     """O/H[a,b]: ρ[p] = max/min of the operand at max(0, p − b) … p − a (∅: the identity)."""
 
-    def __init__(self, node, n, child, ext, lo: int, hi: int, ufunc: np.ufunc):
+    def __init__(self, node: ir.Formula, n: int, child, ext: int, lo: int, hi: int,
+                 ufunc: np.ufunc) -> None:
         super().__init__(node, n, (child,), ext)
         self.lo, self.hi, self.op = lo, hi, ufunc
         self.unit = -INF if ufunc is np.maximum else INF
         self.dirty = child.dirty
 
-    def tail(self, start, top, k):
+    def tail(self, start: int, top: int, k: int) -> np.ndarray:
         x = _padded(self.children[0], start - self.hi, top - self.lo, k, self.unit)
         return _windows(x, self.hi - self.lo + 1, self.op)
 
@@ -189,13 +190,13 @@ class PosPastWindow(PosOp):
 class PosPastPrefix(PosOp):
     """O/H[a,∞): ρ[p] = max/min of the operand at 0 … p − a, from a running extremum."""
 
-    def __init__(self, node, n, child, ext, ufunc: np.ufunc):
+    def __init__(self, node: ir.Formula, n: int, child, ext: int, ufunc: np.ufunc) -> None:
         super().__init__(node, n, (child,), ext)
         self.op, self.unit = ufunc, (-INF if ufunc is np.maximum else INF)
         self.dirty = child.dirty
         self.pre = Buffer(n)              # pre[q] = extremum of the operand at 0 … q
 
-    def tail(self, start, top, k):
+    def tail(self, start: int, top: int, k: int) -> np.ndarray:
         a, c = self.node.lo, self.children[0]
         lo = start - a if start - a > 0 else 0
         hi = top - a
@@ -211,11 +212,11 @@ class PosPastPrefix(PosOp):
 class PosSince0(PosOp):
     """φ S[0,∞) ψ by its recursion S[p] = max(ψ[p], min(φ[p], S[p − 1])), S[−1] = −∞."""
 
-    def __init__(self, node, n, left, right, ext):
+    def __init__(self, node: ir.Since, n: int, left, right, ext: int) -> None:
         super().__init__(node, n, (left, right), ext)
         self.dirty = max_dirty((left, right))
 
-    def tail(self, start, top, k):
+    def tail(self, start: int, top: int, k: int) -> np.ndarray:
         phi = rows(self.children[0], start, top, k)
         psi = rows(self.children[1], start, top, k)
         out = np.empty((top - start, self.n))
