@@ -250,8 +250,8 @@ def _since(node: ir.Since, n: int, ext: int) -> FormulaOp:
 def _build(node: ir.Formula, n: int, ext: int, first: bool = False) -> FormulaOp:
     """The operator of ``node`` holding ``ext`` positions past the end; ``first``: the
     leaf's root (position 0 read only)."""
-    if not has_past(node):
-        return build_formula(node, n)
+    if not has_past(node):                 # at the root: its first-mode operator
+        return build_formula(node, n, first)
     match node:
         case ir.Not() | ir.And() | ir.Or() | ir.Implies() | ir.Iff():
             kids = (node.arg,) if isinstance(node, ir.Not) else (node.left, node.right)
