@@ -128,12 +128,14 @@ def test_past_formulas_print_back_to_the_same_spec(text):
     assert check_text(print_spec(spec)) == spec
 
 
-def test_the_online_monitor_refuses_past_operators_with_a_message_naming_them():
+def test_the_online_monitor_refuses_past_leaves_after_the_first_sample_naming_them():
+    """A leaf under a seq after its first child reads segments that start later: refused
+    (tests/test_online_past.py has the ones that are monitored)."""
     import tbtc
     from tbtc.errors import UsageError
     spec = tbtc.loads("signal x : real\nlet ok = x > 0\ntbt main = seq(ok, G (ok -> O[0, 3] x > 1))")
-    with pytest.raises(UsageError, match="past-time operators are not yet supported by the "
-                                         "online monitor") as err:
+    with pytest.raises(UsageError, match="past-time operators are monitored online only in "
+                                         "leaves that start at the stream's first sample") as err:
         spec.monitor()
     assert (err.value.span.line, err.value.span.column) == (3, 29)
     assert tbtc.loads("signal x : real\ntbt main = F x > 0").monitor().update({"x": 1.0}) == 1.0
@@ -276,3 +278,38 @@ def test_rtamt_previous_agrees_after_the_first_position():
     theirs = _rtamt("prev(x > 0)", cols)
     assert ours[0] == -INF and theirs[0] == INF
     assert ours[1:].tolist() == theirs[1:].tolist() == [0.5, -1.0]
+
+
+def _rtamt_online(text: str, cols: dict[str, np.ndarray]) -> list[float]:
+    """RTAMT's discrete-time online monitor, one update per sample: φ at the newest position."""
+    rtamt = pytest.importorskip("rtamt", reason="rtamt is not installed")
+    spec = rtamt.StlDiscreteTimeSpecification()
+    for name in cols:
+        spec.declare_var(name, "float")
+    spec.spec = text
+    spec.parse()
+    return [float(spec.update(i, [(name, float(col[i])) for name, col in cols.items()]))
+            for i in range(len(cols["x"]))]
+
+
+@settings(max_examples=examples(200, 30), deadline=None)
+@given(st.integers(0, 10**6))
+def test_rtamt_online_monitor_agrees_with_ours_on_every_prefix(seed):
+    """Both online: our monitor of `G φ` (`F φ`) after k samples is min (max) of φ over the
+    positions 0 … k − 1, which is RTAMT's online `historically φ` (`once φ`) at time k − 1, φ
+    a random pure-past formula as in the offline cross-check above (no `Y`: RTAMT's prev is +∞
+    at the first position, ours −∞)."""
+    rng = np.random.default_rng(seed)
+    theirs_text, ours_text = _past_formula(rng, 3)
+    n = int(rng.integers(1, 25))
+    cols = {"x": np.round(rng.normal(size=n), 1), "y": np.round(rng.normal(size=n), 1)}
+    for ours_op, theirs_op in (("G", "historically"), ("F", "once")):
+        import tbtc
+        spec = tbtc.loads(f"signal x, y : real\ntbt main = {ours_op} ({ours_text})")
+        mon, batch = spec.monitor(), spec.monitor(batch=2)
+        theirs = _rtamt_online(f"{theirs_op}({theirs_text})", cols)
+        for k in range(n):
+            sample = {"x": cols["x"][k], "y": cols["y"][k]}
+            got = mon.update(sample)
+            both = batch.update(np.array([[cols["x"][k], cols["y"][k]]] * 2))
+            assert got == theirs[k] == both[0] == both[1], (ours_text, k)

@@ -41,7 +41,8 @@ from tbtc.online.scalar_root import (ConnectiveRoot, ParallelRoot, Root, Timeout
                                      UntilRoot, WindowRoot)
 from tbtc.online.share import Shared
 from tbtc.online.tree import LeafOp, ParallelOp, TimeoutOp, TreeOp
-from tbtc.semantics import empty_robustness
+from tbtc.online.past_bounds import past_range
+from tbtc.semantics import empty_robustness, has_past
 
 __all__ = ["static_range", "root_interval", "float_interval"]
 
@@ -59,6 +60,8 @@ def static_range(node: ir.Formula, box: Box) -> tuple[float, float, float]:
     Memoised per node when the box is a :class:`~tbtc.online.expr.RangeBox` (the
     monitors' box), so a verdict does not redo the interval arithmetic."""
     cache = getattr(box, "ranges", None)
+    if has_past(node):              # every position's range (tbtc.online.past_bounds)
+        return past_range(node, box, static_range, _connective_bounds)
     if cache is None:
         return _static_range(node, box)
     hit = cache.get(id(node))

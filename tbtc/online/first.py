@@ -32,6 +32,7 @@ from tbtc.online.share import Shared
 from tbtc.online.formula import (Atom, BoundedUntil, Connective, FormulaOp, NextOp, Row,
                                  UnboundedUntil, UnboundedWindow, Window, ext, max_dirty,
                                  reducer)
+from tbtc.errors import UsageError
 from tbtc.semantics import empty_robustness
 
 __all__ = ["build_formula", "nested_windows", "FirstWindow", "FirstUntil", "FirstBoundedWindow",
@@ -217,7 +218,8 @@ def _first_unbounded(node: ir.Eventually | ir.Always, n: int) -> FormulaOp | Non
 def build_formula(node: ir.Formula, n: int, first: bool = False) -> FormulaOp:
     """The incremental operator for ``node``; ``first``: only position 0 is read.
 
-    A subformula with several parents gets one operator (see :mod:`tbtc.online.share`)."""
+    A subformula with several parents gets one operator (see :mod:`tbtc.online.share`);
+    a leaf with past operators is built by :func:`tbtc.online.past.build_leaf`."""
     return _build(node, n, first)
 
 
@@ -227,6 +229,16 @@ def _rule(node: ir.Formula, n: int, first: bool = False) -> FormulaOp:
 
 
 _build = memo_walk(_rule, Shared)
+
+
+@_rule.register(ir.Previous)
+@_rule.register(ir.Once)
+@_rule.register(ir.Historically)
+@_rule.register(ir.Since)
+def _(node: ir.Formula, n: int, first: bool = False) -> FormulaOp:
+    # suffix operators cannot look back; the leaves that can are tbtc.online.past's
+    raise UsageError("past-time operators are monitored online only in leaves that start at "
+                     "the stream's first sample", node.span)
 
 
 @_rule.register(ir.BoolConst)
