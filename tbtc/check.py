@@ -134,7 +134,8 @@ def _import_hint(reason: str, roots: tuple[Path, ...]) -> str:
     return "import .tbt files only; rename the file or copy its definitions"
 
 
-def _splice(module: A.Module, top: Path, prog: _Program, roots: tuple[Path, ...]) -> None:
+def _splice(module: A.Module, top: Path, prog: _Program, roots: tuple[Path, ...],
+            parse_file: Callable[[str, str], A.Module] = parse) -> None:
     """Append the statements of ``module`` and of its imports, depth-first, in order.
 
     Iterative (an explicit stack), so a long chain of imports ends in a message
@@ -180,7 +181,7 @@ def _splice(module: A.Module, top: Path, prog: _Program, roots: tuple[Path, ...]
         shown = _shown_path(target)
         prog.sources[shown] = text
         try:
-            sub = parse(text, shown)
+            sub = parse_file(text, shown)
         except TbtError as err:
             prog.diags.extend(err.diagnostics)
             continue
@@ -207,17 +208,49 @@ def check_module(module: A.Module, params: Mapping[str, float] | None = None,
     also when some failed (the language server reads folded numbers, the kinds of lets
     and the trees from it).
     """
-    prog = _Program(sources=dict(sources or {}))
-    base = base if base is not None else Path.cwd()
-    roots = search_roots(base, include)
-    top = Path(os.path.realpath(path)) if path is not None else roots[0] / "<string>"
-    _splice(module, top, prog, roots)
+    prog = program(module, base, sources, path, include)
     with paused_gc():        # it builds acyclic IR; the collector's passes were a quarter
         return _lower(prog, dict(params or {}), module.file, observe)
 
 
+def program(module: A.Module, base: Path | None = None,
+            sources: Mapping[str, str] | None = None, path: Path | None = None,
+            include: Iterable[str | os.PathLike[str]] = (),
+            parse_file: Callable[[str, str], A.Module] = parse) -> _Program:
+    """The statements of ``module`` with those of its imports spliced in (each imported
+    file's text parsed by ``parse_file``), and the diagnostics of the imports."""
+    prog = _Program(sources=dict(sources or {}))
+    base = base if base is not None else Path.cwd()
+    roots = search_roots(base, include)
+    top = Path(os.path.realpath(path)) if path is not None else roots[0] / "<string>"
+    _splice(module, top, prog, roots, parse_file)
+    return prog
+
+
 def _lower(prog: _Program, overrides: dict[str, float], file: str,
            observe: Callable[[Elaborator], None] | None = None) -> ir.Spec:
+    symbols, refused = symbol_table(prog)
+    _check_overrides(symbols, overrides)
+    elab = Elaborator(symbols)
+    elab.failed.update(refused)      # reported where it is defined; its uses stay silent
+    out = Lowered()
+    for stmt, _ in prog.stmts:
+        lower_statement(stmt, elab, overrides, out, prog.diags)
+    return finish(prog, elab, out, file, observe)
+
+
+@dataclass
+class Lowered:
+    """What the statements lowered so far declare, in order."""
+
+    signals: list[ir.SignalDecl] = field(default_factory=list)
+    tbts: list[ir.TreeDecl] = field(default_factory=list)
+    params: list[tuple[str, float]] = field(default_factory=list)
+
+
+def symbol_table(prog: _Program) -> tuple[dict[str, Symbol], set[str]]:
+    """Every name the program defines (the first definition of each), and the names refused
+    (a built-in function's); "defined twice" and the refusals go to ``prog.diags``."""
     diags = prog.diags
     symbols: dict[str, Symbol] = {}
     refused: set[str] = set()
@@ -234,58 +267,64 @@ def _lower(prog: _Program, overrides: dict[str, float], file: str,
                 refused.add(name)
                 continue
             symbols[name] = Symbol(name, stmt, span)
-    _check_overrides(symbols, overrides)
+    return symbols, refused
 
-    elab = Elaborator(symbols)
-    elab.failed.update(refused)      # reported where it is defined; its uses stay silent
-    signals: list[ir.SignalDecl] = []
-    tbts: list[ir.TreeDecl] = []
-    params: list[tuple[str, float]] = []
-    for stmt, _ in prog.stmts:
-        try:
-            match stmt:
-                case A.ConstStmt(name=name, size=None, value=value):
-                    elab.define_number(name, elab.number(value, "a const"))
-                case A.ConstStmt(name=name):
-                    elab.define_array(name, array_of(elab, stmt))
-                case A.ParamStmt(name=name, value=value):
-                    v = float(overrides[name]) if name in overrides else elab.number(value, "a param")
-                    elab.define_number(name, v)
-                    params.append((name, v))
-                case A.PeriodStmt():
-                    v = float(overrides["period"]) if "period" in overrides else \
-                        elab.number(stmt.value, "the period") * _PERIOD_UNITS.get(stmt.unit, 0.0)
-                    if stmt.unit not in _PERIOD_UNITS:
-                        raise Fail(Diagnostic(f"unknown time unit `{stmt.unit}`", stmt.span,
-                                              "write `period = 0.1 s` or `period = 100 ms`"))
-                    if not v > 0:
-                        raise Fail(Diagnostic(f"the period must be positive, not {v:g} s",
-                                              stmt.value.span))
-                    elab.period = v
-                    params.append(("period", v))
-                case A.SignalStmt():
-                    signals.extend(_signals(stmt, elab))
-                case A.LetStmt(formals=None):
-                    elab.value(A.Name(stmt.name, stmt.name_span), {})
-                case A.TbtStmt(name=name, body=body):
-                    tree = elab.as_tree(elab.value(body, {}), body.span)
-                    too_big = check_tree_size(name, tree, stmt.name_span)
-                    if too_big is not None:
-                        raise Fail(too_big)
-                    tbts.append(ir.TreeDecl(name, tree, stmt.name_span))
-                    elab.define_tree(name, tree)
-        except Fail as fail:
-            if isinstance(stmt, A.TbtStmt):      # its users stay silent (Elaborator.name)
-                elab.failed.add(stmt.name)
-            if fail.diag is not None and fail.diag not in diags:
-                diags.append(fail.diag)
+
+def lower_statement(stmt: A.Stmt, elab: Elaborator, overrides: Mapping[str, float],
+                    out: Lowered, diags: list[Diagnostic]) -> bool:
+    """Lower one statement into ``elab`` and ``out``; False when it failed (its diagnostic,
+    unless one equal to it is there already, goes to ``diags``)."""
+    try:
+        match stmt:
+            case A.ConstStmt(name=name, size=None, value=value):
+                elab.define_number(name, elab.number(value, "a const"))
+            case A.ConstStmt(name=name):
+                elab.define_array(name, array_of(elab, stmt))
+            case A.ParamStmt(name=name, value=value):
+                v = float(overrides[name]) if name in overrides else elab.number(value, "a param")
+                elab.define_number(name, v)
+                out.params.append((name, v))
+            case A.PeriodStmt():
+                v = float(overrides["period"]) if "period" in overrides else \
+                    elab.number(stmt.value, "the period") * _PERIOD_UNITS.get(stmt.unit, 0.0)
+                if stmt.unit not in _PERIOD_UNITS:
+                    raise Fail(Diagnostic(f"unknown time unit `{stmt.unit}`", stmt.span,
+                                          "write `period = 0.1 s` or `period = 100 ms`"))
+                if not v > 0:
+                    raise Fail(Diagnostic(f"the period must be positive, not {v:g} s",
+                                          stmt.value.span))
+                elab.period = v
+                out.params.append(("period", v))
+            case A.SignalStmt():
+                out.signals.extend(_signals(stmt, elab))
+            case A.LetStmt(formals=None):
+                elab.value(A.Name(stmt.name, stmt.name_span), {})
+            case A.TbtStmt(name=name, body=body):
+                tree = elab.as_tree(elab.value(body, {}), body.span)
+                too_big = check_tree_size(name, tree, stmt.name_span)
+                if too_big is not None:
+                    raise Fail(too_big)
+                out.tbts.append(ir.TreeDecl(name, tree, stmt.name_span))
+                elab.define_tree(name, tree)
+    except Fail as fail:
+        if isinstance(stmt, A.TbtStmt):      # its users stay silent (Elaborator.name)
+            elab.failed.add(stmt.name)
+        if fail.diag is not None and fail.diag not in diags:
+            diags.append(fail.diag)
+        return False
+    return True
+
+
+def finish(prog: _Program, elab: Elaborator, out: Lowered, file: str,
+           observe: Callable[[Elaborator], None] | None = None) -> ir.Spec:
+    """The spec of the lowered statements, or the check's error with every diagnostic."""
     if observe is not None:
         observe(elab)
-    if diags:
-        err = TbtCheckError(diags)
+    if prog.diags:
+        err = TbtCheckError(prog.diags)
         err.sources = prog.sources  # type: ignore[attr-defined]
         raise err
-    return ir.Spec(tuple(signals), tuple(tbts), tuple(params), file)
+    return ir.Spec(tuple(out.signals), tuple(out.tbts), tuple(out.params), file)
 
 
 def _defined_names(stmt: A.Stmt) -> list[tuple[str, ir.Span | None]]:

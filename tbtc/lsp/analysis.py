@@ -13,12 +13,14 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Iterable
 
-from tbtc.check import MAX_SPEC_BYTES, check_module, resolve_import, search_roots
+from tbtc.check import MAX_SPEC_BYTES, program, resolve_import, search_roots
+from tbtc.deep import deep, paused_gc
 from tbtc.elaborate import Elaborator
 from tbtc.errors import Diagnostic, TbtError
 from tbtc.files import FileRefused, read_bounded
 from tbtc.lsp.incremental import IncrementalParser
 from tbtc.lsp.index import FileIndex, Source, index_module
+from tbtc.lsp.recheck import Rechecker
 from tbtc.span import Span
 from tbtc.syntax import ast as A
 from tbtc.syntax.parser import parse
@@ -54,6 +56,7 @@ class Analysis:
     files: dict[Path, FileIndex] = field(default_factory=dict)   # itself and its imports
     brought_by: dict[Path, A.Import] = field(default_factory=dict)   # by its own imports
     problems: list[Problem] = field(default_factory=list)
+    diagnostics: tuple[Diagnostic, ...] = ()     # the checker's, as `tbtc check` gives them
     elab: Elaborator | None = None
     parsed: bool = True          # False: a syntax error; the index is the last good one
 
@@ -73,6 +76,8 @@ class Workspace:
         self.analyses: dict[Path, Analysis] = {}
         self._parsed: dict[Path, tuple[str, FileIndex | None]] = {}
         self._parsers: dict[Path, IncrementalParser] = {}
+        self._imported: dict[str, IncrementalParser] = {}      # by the file's shown name
+        self._checkers: dict[Path, Rechecker] = {}
 
     # ---- documents
     def open(self, path: Path, text: str) -> None:
@@ -82,6 +87,7 @@ class Workspace:
         self.texts.pop(path, None)
         self.analyses.pop(path, None)
         self._parsers.pop(path, None)
+        self._checkers.pop(path, None)
 
     def text_of(self, path: Path) -> str | None:
         """The editor's text of an open file, else the file's on disk (None: unreadable)."""
@@ -119,31 +125,52 @@ class Workspace:
 
         A statement with a syntax error is left out of the index (the others stay
         answerable) and only the syntax errors are reported, as ``tbtc check`` does."""
+        with paused_gc():       # it builds acyclic trees; the collector would free nothing
+            return self._analyse(path, version)
+
+    def _analyse(self, path: Path, version: int | None) -> Analysis:
         text = self.texts[path]
         source = Source(text)
         shown = str(path)
         parser = self._parsers.setdefault(path, IncrementalParser())
         module, syntax = parser.parse_partial(text, shown)
         old = self.analyses.get(path)
-        index = index_module(module, source, path, old.index.parts if old else None)
+        index = index_module(module, source, path, old.index.parts if old else None,
+                             parser.moved)
         self._parsed[path] = (text, index)
         analysis = Analysis(path, version, index, parsed=not syntax)
         self._follow_imports(analysis)
-        seen: list[Elaborator] = []
         diags: tuple[Diagnostic, ...] = tuple(syntax)
         if not syntax:
-            try:
-                check_module(module, None, path.parent, {shown: text},
-                             path if path.exists() else None, self.include,
-                             observe=seen.append)
-            except TbtError as err:
-                diags = err.diagnostics
-            analysis.elab = seen[0] if seen else None
+            diags, analysis.elab = self._check(path, module, text, parser)
         elif old is not None:
             analysis.elab = old.elab
+        analysis.diagnostics = diags
         analysis.problems = [self._problem(d, analysis, source) for d in diags]
         self.analyses[path] = analysis
         return analysis
+
+    @deep     # elaboration recurses as deep as the spec nests
+    def _check(self, path: Path, module: A.Module, text: str, parser: IncrementalParser
+               ) -> tuple[tuple[Diagnostic, ...], Elaborator | None]:
+        """The diagnostics of ``tbtc check`` on the document, and its elaborator; only
+        what the edit changed is lowered again (:mod:`tbtc.lsp.recheck`)."""
+        keys = dict(parser.keys)
+
+        def parse_file(text: str, shown: str) -> A.Module:
+            sub = self._imported.setdefault(shown, IncrementalParser())
+            got = sub.parse(text, shown)
+            keys.update(sub.keys)
+            return got
+
+        try:
+            prog = program(module, path.parent, {str(path): text},
+                           path if path.exists() else None, self.include, parse_file)
+        except TbtError as err:
+            return err.diagnostics, None
+        checker = self._checkers.setdefault(path, Rechecker())
+        elab, _ = checker.lower(prog, lambda stmt: keys.get(id(stmt)))
+        return tuple(prog.diags), elab
 
     def _follow_imports(self, analysis: Analysis) -> None:
         roots = self.roots(analysis.path)

@@ -9,7 +9,7 @@ line and column, columns in characters, an end column one past the last characte
 from __future__ import annotations
 
 import re
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, fields
 from pathlib import Path
 
 from tbtc.span import Span
@@ -137,16 +137,58 @@ class Occurrence:
         return (self.name, self.formal_of)
 
 
-@dataclass
 class FileIndex:
-    path: Path | None
-    source: Source
-    module: A.Module
-    defs: dict[str, Def] = field(default_factory=dict)
-    formals: dict[tuple[str, str], Def] = field(default_factory=dict)   # (let, name)
-    occurrences: list[Occurrence] = field(default_factory=list)
-    nodes: list[tuple[Span, object, str | None]] = field(default_factory=list)  # node, let
-    parts: dict[int, tuple[A.Stmt, "StmtIndex"]] = field(default_factory=dict)
+    """The index of one file: its definitions, the names it writes and its operators.
+
+    ``parts`` holds each statement's index; one of a statement that only moved is kept as
+    the index it had and the lines it moved by, and is moved when first asked for (so a
+    re-check after a new line at the top does not rebuild what nobody reads)."""
+
+    def __init__(self, path: Path | None, source: Source, module: A.Module) -> None:
+        self.path, self.source, self.module = path, source, module
+        self.parts: dict[int, tuple[A.Stmt, StmtIndex | _Moved]] = {}
+        self._joined: tuple[dict[str, Def], dict[tuple[str, str], Def], list[Occurrence],
+                            list[tuple[Span, object, str | None]]] | None = None
+
+    def part(self, key: int) -> StmtIndex:
+        stmt, part = self.parts[key]
+        if isinstance(part, _Moved):
+            part = part.index()
+            self.parts[key] = (stmt, part)
+        return part
+
+    def _join(self):
+        if self._joined is None:
+            defs: dict[str, Def] = {}
+            formals: dict[tuple[str, str], Def] = {}
+            occurrences: list[Occurrence] = []
+            nodes: list[tuple[Span, object, str | None]] = []
+            for key in self.parts:
+                part = self.part(key)
+                for d in part.defs:
+                    defs.setdefault(d.name, d)
+                for d in part.formals:
+                    formals[(d.owner or "", d.name)] = d
+                occurrences.extend(part.occurrences)
+                nodes.extend(part.nodes)
+            self._joined = defs, formals, occurrences, nodes
+        return self._joined
+
+    @property
+    def defs(self) -> dict[str, Def]:
+        return self._join()[0]
+
+    @property
+    def formals(self) -> dict[tuple[str, str], Def]:     # (let, name)
+        return self._join()[1]
+
+    @property
+    def occurrences(self) -> list[Occurrence]:
+        return self._join()[2]
+
+    @property
+    def nodes(self) -> list[tuple[Span, object, str | None]]:     # node, let
+        return self._join()[3]
 
     def occurrence_at(self, line: int, column: int) -> Occurrence | None:
         for occ in self.occurrences:
@@ -232,24 +274,67 @@ def index_statement(stmt: A.Stmt, source: Source) -> StmtIndex:
 
 
 def index_module(module: A.Module, source: Source, path: Path | None,
-                 known: dict[int, tuple[A.Stmt, StmtIndex]] | None = None) -> FileIndex:
+                 known: dict[int, tuple[A.Stmt, StmtIndex]] | None = None,
+                 moved: dict[int, tuple[A.Stmt, int, dict[int, object]]] | None = None
+                 ) -> FileIndex:
     """The definitions and name occurrences of one parsed file (its imports not followed).
 
     ``known`` holds the statements indexed before (by ``id``): a statement the incremental
-    parser kept is the same object, with the same positions, and is not walked again."""
+    parser kept is the same object, with the same positions, and is not walked again; one
+    it moved (``moved``: the statement it was, by how many lines, and its nodes' new
+    objects) has the old one's index, moved."""
     index = FileIndex(path, source, module)
-    known = known or {}
+    known, moved = known or {}, moved or {}
     for stmt in module.stmts:
         got = known.get(id(stmt))
-        part = got[1] if got is not None and got[0] is stmt else index_statement(stmt, source)
+        part: StmtIndex | _Moved
+        if got is not None and got[0] is stmt:
+            part = got[1]
+        else:
+            was = moved.get(id(stmt))
+            old = known.get(id(was[0])) if was is not None else None
+            part = _Moved(old[1], stmt, was[1], was[2]) if was is not None and \
+                old is not None and old[0] is was[0] else index_statement(stmt, source)
         index.parts[id(stmt)] = (stmt, part)
-        for d in part.defs:
-            index.defs.setdefault(d.name, d)
-        for d in part.formals:
-            index.formals[(d.owner or "", d.name)] = d
-        index.occurrences.extend(part.occurrences)
-        index.nodes.extend(part.nodes)
     return index
+
+
+class _Moved:
+    """The index of a statement that moved by ``lines`` lines, made when first asked for
+    (``nodes``: the moved statement's syntax nodes by the ids of the ones they were)."""
+
+    __slots__ = ("was", "stmt", "lines", "maps")
+
+    def __init__(self, was: StmtIndex | _Moved, stmt: A.Stmt, lines: int,
+                 nodes: dict[int, object]) -> None:
+        if isinstance(was, _Moved):          # moved again before anyone asked
+            self.was, self.lines, self.maps = was.was, was.lines + lines, (*was.maps, nodes)
+        else:
+            self.was, self.lines, self.maps = was, lines, (nodes,)
+        self.stmt = stmt
+
+    def index(self) -> StmtIndex:
+        node = self._node
+        return _moved(self.was, self.stmt, self.lines, node)
+
+    def _node(self, n: object) -> object:
+        for m in self.maps:
+            n = m[id(n)]
+        return n
+
+
+def _moved(part: StmtIndex, stmt: A.Stmt, lines: int, node) -> StmtIndex:
+    """The index of a statement moved by ``lines`` lines (``node``: old node -> new)."""
+    def span(s: Span) -> Span:
+        return Span(s.file, s.line + lines, s.column, s.end_line + lines if s.end_line else 0,
+                    s.end_column)
+
+    return StmtIndex(
+        tuple(Def(d.name, d.kind, span(d.span), stmt, d.owner) for d in part.defs),
+        tuple(Def(d.name, d.kind, span(d.span), stmt, d.owner) for d in part.formals),
+        tuple(Occurrence(o.name, span(o.span), o.is_def, o.formal_of)
+              for o in part.occurrences),
+        tuple((span(s), node(n), owner) for s, n, owner in part.nodes))
 
 
 def _roots(stmt: A.Stmt) -> list[object]:
