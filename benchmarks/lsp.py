@@ -1,21 +1,27 @@
-"""The language server's re-check latency on a generated spec of N lines (default 2,000):
-what an editor waits for between a keystroke and its diagnostics.
+"""The language server's re-check latency on specs of N lines (default 2,000): what an
+editor waits for between a keystroke and its diagnostics.
 
-It prints the best and the median wall time and the best CPU time of each phase of
-:meth:`tbtc.lsp.analysis.Workspace.analyse` (parse, index, check), of the whole re-check
-after an edit inside a line (one statement is parsed again) and after a new line in the
-middle (every statement below moves, so it is parsed again), of the semantic tokens, and
-the ratio of the re-check to the 100 ms budget of issue #18;
-with --server, also the time from didChange to publishDiagnostics through ``tbtc lsp``
-over stdio (needs pygls).
+For each way of writing a spec in benchmarks/lsp_specs.py (blocks of lets and trees, many
+small trees, deep formulas, an imported library, indexed signals with quantifiers and a
+period) it prints the time of :meth:`tbtc.lsp.analysis.Workspace.analyse` from scratch
+(a document just opened: everything parsed and lowered) and after an edit inside a line
+(a number of a statement in the middle changed) and after a new line in the middle (every
+statement below moves): the best, the median and the worst wall time of N runs and the best
+CPU time (the process's: on a shared machine the cost of the work itself), and the ratio
+of the from-scratch time to the re-check's, both measured in this run.  The workspace is
+the server's (the collector's full passes moved to idle time, see ``Workspace.collect``).
+Then, for the first shape, what an editor asks next: the semantic tokens, and the index
+of the statements that moved (built when first asked for); with --server, the time from
+didChange to publishDiagnostics through ``tbtc lsp`` over stdio (needs pygls).
 
-    .venv/bin/python benchmarks/lsp.py                 # 2,000 lines
-    .venv/bin/python benchmarks/lsp.py --lines 500 --server
+    .venv/bin/python benchmarks/lsp.py                 # 2,000 lines, every shape
+    .venv/bin/python benchmarks/lsp.py --lines 500 --shapes blocks --server
 """
 from __future__ import annotations
 
 import argparse
 import asyncio
+import re
 import statistics
 import sys
 import tempfile
@@ -23,76 +29,99 @@ import time
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from tbtc.check import check_module  # noqa: E402
+from lsp_specs import SHAPES  # noqa: E402
 from tbtc.deep import call_deep  # noqa: E402
 from tbtc.lsp.analysis import Workspace  # noqa: E402
 from tbtc.lsp.features import semantic_tokens  # noqa: E402
-from tbtc.lsp.incremental import IncrementalParser  # noqa: E402
-from tbtc.lsp.index import Source, index_module  # noqa: E402
-from tbtc.syntax.parser import parse  # noqa: E402
 
 BUDGET_MS = 100.0
 
 
 def spec(lines: int) -> str:
-    """Signals, a macro, then blocks of a comment, two lets and a tree, as people write."""
-    out = ["signal x, y : real in [-10, 10]", "signal ok : bool", "const lo = 1",
-           "param eps = 0.5", "let near(a, b) = abs(x - a) + abs(y - b) < eps"]
-    i = 0
-    while len(out) < lines - 1:
-        out += [f"# block {i}",
-                f"let p{i} = near({i % 7}, {i % 5}) and G[0, {i % 9 + 1}] (x > lo - {i})",
-                f"let q{i} = F[{i % 3}, {i % 3 + 4}] (p{i} or ok) U[0, 5] y < {i}",
-                f"tbt t{i} = seq(p{i}, fallback(q{i}, leaf(G x > -{i})), timeout[{i % 4 + 2}]"
-                f"(q{i}))"]
-        i += 1
-    out.append("tbt main = par[1](" + ", ".join(f"t{k}" for k in range(0, i, 50)) + ")")
-    return "\n".join(out) + "\n"
+    """The first shape's text (blocks of a comment, two lets and a tree)."""
+    return SHAPES["blocks"](lines)[0]
 
 
-def _times_ms(fn, repeat: int) -> tuple[float, float, float]:
-    """The best and the median wall time and the best CPU time (the process's, the deep
-    thread's included): on a shared machine the CPU time is the cost of the work itself,
-    the median wall time what an editor sees there."""
-    times, cpu = [], []
+def edits(text: str) -> tuple[str, str]:
+    """The text after an edit inside a line (the last digit of a line in the middle that
+    holds a digit), and after a new line in the middle."""
+    middle = text.index("\n", len(text) // 2) + 1
+    m = re.compile(r"\d(?=\D*$)", re.M).search(text, middle)
+    assert m is not None
+    digit = "8" if m.group() != "8" else "7"
+    return (text[:m.start()] + digit + text[m.end():],
+            text[:middle] + "# a new line\n" + text[middle:])
+
+
+def _times(fn, repeat: int) -> tuple[float, float, float, float]:
+    """The best, median and worst wall time and the best CPU time of ``fn``, in ms."""
+    wall, cpu = [], []
     for _ in range(repeat):
         t0, c0 = time.perf_counter(), time.process_time()
         fn()
-        times.append((time.perf_counter() - t0) * 1000)
+        wall.append((time.perf_counter() - t0) * 1000)
         cpu.append((time.process_time() - c0) * 1000)
-    return min(times), statistics.median(times), min(cpu)
+    return min(wall), statistics.median(wall), max(wall), min(cpu)
 
 
-def phases(text: str, path: Path, repeat: int) -> None:
-    ws = Workspace()
-    middle = text.index("\n", len(text) // 2) + 1
-    same_lines = [text, text.replace("y < 7\n", "y < 8\n", 1)]     # one statement changes
-    new_line = [text, text[:middle] + "# a new line\n" + text[middle:]]  # the rest moves
+def _row(name: str, t: tuple[float, float, float, float], extra: str = "") -> None:
+    print(f"  {name:30s} {t[0]:8.1f} {t[1]:8.1f} {t[2]:8.1f} {t[3]:8.1f}{extra}")
+
+
+def shape(name: str, lines: int, folder: Path, repeat: int, first: bool) -> None:
+    text, libs = SHAPES[name](lines)
+    for lib, lib_text in libs.items():
+        (folder / lib).write_text(lib_text)
+    path = folder / f"{name.replace(' ', '_')}.tbt"
+    path.write_text(text)
+    in_line, new_line = edits(text)
+    print(f"{name}: {text.count(chr(10)):,} lines, {len(text):,} characters"
+          + (f", importing {sum(t.count(chr(10)) for t in libs.values()):,} lines"
+             if libs else ""))
+
+    def scratch() -> None:
+        ws = Workspace(freeze_gc=True)
+        ws.open(path, text)
+        ws.analyse(path)
+
+    ws = Workspace(freeze_gc=True)
+    ws.open(path, text)
+    ws.analyse(path)
+    problems = len(ws.analyses[path].problems)
 
     def recheck(versions: list[str], k=[0]) -> None:
         k[0] += 1
         ws.open(path, versions[k[0] % 2])
         ws.analyse(path)
 
-    module = parse(text, str(path))
-    inc = IncrementalParser()
-    rows = [
-        ("parse (whole text)", lambda: call_deep(parse, text, str(path))),
-        ("parse (incremental)", lambda k=[0]: inc.parse(same_lines[k.append(0) or len(k) % 2],
-                                                       str(path))),
-        ("index (whole)", lambda: index_module(module, Source(text), path)),
-        ("check (elaborate)", lambda: check_module(module, None, path.parent, {}, path)),
-        ("re-check, edit in a line", lambda: recheck(same_lines)),
-        ("re-check, new line", lambda: recheck(new_line)),
-        ("semantic tokens", lambda: semantic_tokens(ws.analyses[path])),
-    ]
-    recheck(same_lines)
-    print(f"  {'':28s} {'wall best':>11s} {'median':>11s} {'CPU best':>11s}")
-    for name, fn in rows:
-        best, median, cpu = _times_ms(fn, repeat)
-        ratio = f"  CPU = {cpu / BUDGET_MS:4.2f} x budget" if name.startswith("re-") else ""
-        print(f"  {name:28s} {best:8.1f} ms {median:8.1f} ms {cpu:8.1f} ms{ratio}")
+    base = _times(scratch, repeat)
+    _row("from scratch (open)", base, f"   {problems} problems")
+    for what, after in (("re-check, edit in a line", in_line), ("re-check, new line", new_line)):
+        t = _times(lambda: recheck([text, after]), repeat)
+        lowered = ws._checkers[path].lowered
+        _row(what, t, f"   scratch/this CPU {base[3] / t[3]:5.1f}x, worst {t[2] / BUDGET_MS:4.2f}"
+                      f" x budget, {lowered} statements lowered")
+    if first:
+        a = ws.analyses[path]
+        _row("semantic tokens (whole file)", _times(lambda: semantic_tokens(a), repeat))
+
+        def moved_index() -> None:
+            recheck([text, new_line])
+            ws.analyses[path].index.occurrences
+        both = _times(moved_index, repeat)
+        alone = _times(lambda: recheck([text, new_line]), repeat)
+        _row("index of the moved statements", tuple(max(0.0, x - y) for x, y in
+                                                     zip(both, alone)))  # type: ignore[arg-type]
+
+
+def phases(names: list[str], lines: int, repeat: int) -> None:
+    print(f"  {'':30s} {'best':>8s} {'median':>8s} {'worst':>8s} {'CPU best':>8s}   (ms, "
+          f"{repeat} runs; the budget of issue #18 is {BUDGET_MS:.0f} ms)")
+    with tempfile.TemporaryDirectory() as folder:
+        for k, name in enumerate(names):
+            shape(name, lines, Path(folder).resolve(), repeat, k == 0)
 
 
 def through_server(text: str, path: Path, repeat: int) -> None:
@@ -143,16 +172,17 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--lines", type=int, default=2000)
     ap.add_argument("--repeat", type=int, default=9)
+    ap.add_argument("--shapes", default=",".join(SHAPES),
+                    help=f"comma-separated, of: {', '.join(SHAPES)}")
     ap.add_argument("--server", action="store_true", help="also through `tbtc lsp` over stdio")
     args = ap.parse_args()
-    text = spec(args.lines)
-    with tempfile.TemporaryDirectory() as folder:
-        path = Path(folder).resolve() / "big.tbt"
-        path.write_text(text)
-        print(f"re-check of a {text.count(chr(10)):,}-line spec "
-              f"({len(text):,} characters), {args.repeat} runs:")
-        phases(text, path, args.repeat)
-        if args.server:
+    names = [n.strip() for n in args.shapes.split(",") if n.strip()]
+    call_deep(phases, names, args.lines, args.repeat)
+    if args.server:
+        text = spec(args.lines)
+        with tempfile.TemporaryDirectory() as folder:
+            path = Path(folder).resolve() / "big.tbt"
+            path.write_text(text)
             through_server(text, path, args.repeat)
 
 

@@ -8,6 +8,7 @@ that a rename edits what the editor shows.
 """
 from __future__ import annotations
 
+import gc
 import os
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -70,8 +71,9 @@ def span_path(span: Span) -> Path:
 class Workspace:
     """The open documents and the last analysis of each."""
 
-    def __init__(self, include: Iterable[str] = ()) -> None:
+    def __init__(self, include: Iterable[str] = (), freeze_gc: bool = False) -> None:
         self.include = tuple(include)
+        self.freeze_gc = freeze_gc
         self.texts: dict[Path, str] = {}
         self.analyses: dict[Path, Analysis] = {}
         self._parsed: dict[Path, tuple[str, FileIndex | None]] = {}
@@ -126,7 +128,22 @@ class Workspace:
         A statement with a syntax error is left out of the index (the others stay
         answerable) and only the syntax errors are reported, as ``tbtc check`` does."""
         with paused_gc():       # it builds acyclic trees; the collector would free nothing
-            return self._analyse(path, version)
+            analysis = self._analyse(path, version)
+            if self.freeze_gc:
+                # what the check keeps (syntax trees, IR, the replay records) lives until
+                # an edit replaces it and is freed by reference counting then: frozen, the
+                # collector's full passes skip it (one was 130 ms for a 2,000-line spec,
+                # every few re-checks); :meth:`collect` runs one when the editor is idle
+                gc.freeze()
+        return analysis
+
+    def collect(self) -> None:
+        """A full pass of the cyclic garbage collector, over what :meth:`analyse` froze too
+        (the server calls it when the editor has been idle for a while)."""
+        if self.freeze_gc:
+            gc.unfreeze()
+            gc.collect()
+            gc.freeze()
 
     def _analyse(self, path: Path, version: int | None) -> Analysis:
         text = self.texts[path]

@@ -110,7 +110,10 @@ class _Table(dict):
             self._read(k, v)
             self[k] = default
             return default
-        self._read(k, v)
+        # the elaborator's canonical values (``canonical.setdefault(v, v)``): the entry is
+        # recorded under the key it is stored with, which the next check finds by identity
+        # (the equal key just built would be compared node by node)
+        self._read(v if v == k else k, v)
         return v
 
     def _whole(self, *args):

@@ -28,6 +28,7 @@ from tbtc.lsp.analysis import Analysis, Problem, Range, Workspace
 __all__ = ["build_server", "serve"]
 
 log = logging.getLogger("tbtc.lsp")
+IDLE_S = 3.0          # seconds without a check before the garbage collector's full pass
 R = TypeVar("R")
 
 _KINDS = {"signal": T.SymbolKind.Variable, "const": T.SymbolKind.Constant,
@@ -45,7 +46,8 @@ class TbtServer(LanguageServer):
     def __init__(self) -> None:
         super().__init__("tbtc", __version__)
         env = os.environ.get("TBT_PATH", "")
-        self.ws = Workspace([d for d in env.split(os.pathsep) if d])
+        self.ws = Workspace([d for d in env.split(os.pathsep) if d], freeze_gc=True)
+        self.checks = 0                               # checks so far (the idle collection)
         self.uris: dict[Path, str] = {}
         self.pending: dict[str, int | None] = {}      # uri -> version, changed, not checked
 
@@ -72,6 +74,19 @@ class TbtServer(LanguageServer):
         path = self.path_of(uri)
         self.ws.open(path, self.workspace.get_text_document(uri).source)
         self.publish(self.ws.analyse(path, version))
+        self.checks += 1
+        try:
+            asyncio.get_running_loop().call_later(IDLE_S, self.idle, self.checks)
+        except RuntimeError:                 # no loop (a direct call)
+            pass
+
+    def idle(self, checks: int) -> None:
+        """Collect garbage once no document was checked for :data:`IDLE_S` seconds."""
+        if checks == self.checks:
+            try:
+                self.ws.collect()
+            except Exception:                 # noqa: BLE001 - logged; the server stays up
+                log.exception("collecting garbage failed")
 
     def schedule(self, uri: str, version: int | None) -> None:
         """Check ``uri`` after the messages already read (once for a burst of changes)."""
