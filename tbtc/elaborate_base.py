@@ -42,6 +42,10 @@ class Kind(enum.Enum):
     FORMULA = "a formula"
     TREE = "a tree"
 
+    # a member is its only instance: hashed by identity in C (Enum's own __hash__, in
+    # Python, was most of hashing a Value, which the macro memo and canon do per argument)
+    __hash__ = object.__hash__
+
 
 @dataclass(frozen=True)
 class Value:

@@ -15,10 +15,10 @@ from __future__ import annotations
 from dataclasses import fields, is_dataclass
 
 from tbtc.deep import deep
-from tbtc.errors import Diagnostic, TbtError, TbtSyntaxError
+from tbtc.errors import Diagnostic, TbtSyntaxError
 from tbtc.span import Span
 from tbtc.syntax import ast as A
-from tbtc.syntax.parser import parse, statement_pieces
+from tbtc.syntax.parser import parse_piece, statement_pieces
 
 __all__ = ["IncrementalParser"]
 
@@ -92,10 +92,8 @@ class IncrementalParser:
 
 def _parse_piece(key: _Key, file: str) -> tuple[tuple[A.Stmt, ...], tuple[Diagnostic, ...]]:
     piece, line, col = key
-    try:
-        return parse("\n" * (line - 1) + " " * (col - 1) + piece, file).stmts, ()
-    except TbtError as err:
-        return (), err.diagnostics
+    stmts, diags = parse_piece(piece, line, col, file)
+    return tuple(stmts), tuple(diags)
 
 
 _SPANNED = ("Node", "Span", "Interval", "Inf", "Timed")   # in the annotation: may hold spans

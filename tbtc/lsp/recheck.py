@@ -19,6 +19,10 @@ What is not replayed:
 * A statement that walked a whole table (the "did you mean" of an unknown name) or that
   would now pass the elaborator's node budget.
 
+The reads of ``canonical`` (the hash-consing of macro arguments) are not recorded: it
+answers with the first value equal to the one asked for, so what it answers changes which
+object a node shares, never what any value is.
+
 A statement is known by its text (:meth:`tbtc.lsp.incremental.IncrementalParser.key_of`),
 not its place: a statement that moved because a line was added above it is replayed too.
 The IR it wrote keeps the old lines in its spans; no diagnostic is built from an IR span
@@ -29,6 +33,8 @@ from scratch shows (tests/test_lsp_recheck.py draws edit sequences and compares)
 from __future__ import annotations
 
 from dataclasses import dataclass
+from itertools import repeat
+from operator import is_
 from typing import Callable, Hashable, Mapping
 
 from tbtc import ir
@@ -39,6 +45,7 @@ from tbtc.limits import MAX_NODES
 __all__ = ["Rechecker"]
 
 _MISSING = object()
+_get = dict.get
 _Key = tuple[int, Hashable]                 # (table, entry)
 
 
@@ -70,15 +77,10 @@ class _Table(dict):
 
     def _read(self, k, v) -> None:
         log = self.log
-        if log.on:
+        if log.on and self.tag != _CANON:
             key = (self.tag, k)
             if key not in log.reads and key not in log.written:
                 log.reads[key] = v if self.digest is None or v is _MISSING else self.digest(v)
-
-    def now(self, k):
-        """The entry's value as recorded (its digest), without logging."""
-        v = dict.get(self, k, _MISSING)
-        return v if self.digest is None or v is _MISSING else self.digest(v)
 
     def __getitem__(self, k):
         v = dict.get(self, k, _MISSING)
@@ -110,10 +112,7 @@ class _Table(dict):
             self._read(k, v)
             self[k] = default
             return default
-        # the elaborator's canonical values (``canonical.setdefault(v, v)``): the entry is
-        # recorded under the key it is stored with, which the next check finds by identity
-        # (the equal key just built would be compared node by node)
-        self._read(v if v == k else k, v)
+        self._read(k, v)
         return v
 
     def _whole(self, *args):
@@ -167,8 +166,9 @@ class _Set(_Table):
 
 
 _TABLES = ("symbols", "numbers", "signals", "trees", "lets", "expansions", "tree_refs",
-           "canonical", "sizes", "arrays", "macro_costs", "failed")
-_PERIOD = len(_TABLES)                       # the tag of the period's one entry
+           "canonical", "sizes", "arrays", "macro_costs", "failed", "period")
+_CANON = _TABLES.index("canonical")
+_PERIOD = _TABLES.index("period")           # one entry, None -> the period
 
 
 class _Recording(Elaborator):
@@ -176,49 +176,37 @@ class _Recording(Elaborator):
 
     def __init__(self, symbols: Mapping[str, Symbol], stmt_key: Callable[[object], object]):
         self.log = _Log()
-        self._period: float | None = None
-        self._digests: dict[str, object] | None = None
+        self._when = _Table(self.log, _PERIOD, None, {None: None})
         super().__init__(symbols)
+
         def symbol(s: Symbol) -> object:       # a statement of the same text is the same
             k = stmt_key(s.stmt)
             return s if k is None else (s.name, k)
-        digest = {"symbols": symbol}
         self.tables: list[_Table] = []
-        for tag, name in enumerate(_TABLES):
-            kind = _Set if name == "failed" else _Table
-            table = kind(self.log, tag, digest.get(name), getattr(self, name)
-                         if name != "failed" else dict.fromkeys(self.failed, True))
+        for tag, name in enumerate(_TABLES[:_PERIOD]):
+            if name == "failed":
+                table: _Table = _Set(self.log, tag, None, dict.fromkeys(self.failed, True))
+            else:
+                table = _Table(self.log, tag, symbol if tag == 0 else None, getattr(self, name))
             setattr(self, name, table)
             self.tables.append(table)
+        self.tables.append(self._when)
+        # what a read is compared with: the tables, but each symbol's digest for a symbol
+        # (the symbols are fixed while the statements are lowered)
+        self.lookups: list[dict] = [{k: symbol(v) for k, v in dict.items(self.tables[0])},
+                                    *self.tables[1:]]
 
     @property                                # type: ignore[override]
     def period(self) -> float | None:
-        log = self.log
-        if log.on and (_PERIOD, None) not in log.reads and (_PERIOD, None) not in log.written:
-            log.reads[(_PERIOD, None)] = self._period
-        return self._period
+        return self._when[None]
 
     @period.setter
     def period(self, v: float | None) -> None:
-        if self.log.on:
-            self.log.writes.append((_PERIOD, None, v))
-            self.log.written.add((_PERIOD, None))
-        self._period = v
-
-    def symbol_digests(self) -> dict[str, object]:
-        """Each symbol's digest (the symbols are fixed while the statements are lowered)."""
-        if self._digests is None:
-            digest = self.tables[0].digest
-            assert digest is not None
-            self._digests = {k: digest(v) for k, v in dict.items(self.tables[0])}
-        return self._digests
-
-    def now(self, tag: int, k):
-        return self._period if tag == _PERIOD else self.tables[tag].now(k)
+        self._when[None] = v
 
     def put(self, tag: int, k, v) -> None:
-        if tag == _PERIOD:
-            self._period = v
+        if tag == _CANON:                    # the first of equal values stays
+            dict.setdefault(self.tables[tag], k, v)
         else:
             dict.__setitem__(self.tables[tag], k, v)
 
@@ -227,7 +215,7 @@ class _Recording(Elaborator):
 class _Entry:
     """One statement lowered without failing: what it read, wrote and declared."""
 
-    reads: tuple[tuple[int, tuple[Hashable, ...], tuple[object, ...]], ...]   # by table
+    reads: tuple[tuple[int, ...], tuple[Hashable, ...], tuple[object, ...]]  # table, key, value
     writes: tuple[tuple[int, Hashable, object], ...]
     steps: int
     signals: tuple[ir.SignalDecl, ...]
@@ -236,13 +224,8 @@ class _Entry:
 
 
 def _grouped(reads: dict[_Key, object]
-             ) -> tuple[tuple[int, tuple[Hashable, ...], tuple[object, ...]], ...]:
-    by: dict[int, tuple[list, list]] = {}
-    for (tag, k), v in reads.items():
-        keys, values = by.setdefault(tag, ([], []))
-        keys.append(k)
-        values.append(v)
-    return tuple((tag, tuple(keys), tuple(values)) for tag, (keys, values) in by.items())
+             ) -> tuple[tuple[int, ...], tuple[Hashable, ...], tuple[object, ...]]:
+    return (tuple(t for t, _ in reads), tuple(k for _, k in reads), tuple(reads.values()))
 
 
 def _same(a: object, b: object) -> bool:
@@ -302,18 +285,11 @@ class Rechecker:
     def _valid(entry: _Entry, elab: _Recording) -> bool:
         if elab.steps + entry.steps > MAX_NODES:
             return False
-        get = dict.get
-        for tag, keys, values in entry.reads:
-            if tag == _PERIOD:
-                if not _same(elab.now(tag, None), values[0]):
-                    return False
-                continue
-            table = elab.tables[tag] if tag else elab.symbol_digests()
-            for k, v in zip(keys, values):
-                now = get(table, k, _MISSING)
-                if now is not v and not _same(now, v):
-                    return False
-        return True
+        tags, keys, values = entry.reads
+        # the entries as they are now, looked up and compared at C speed: most are the very
+        # objects recorded (a replayed statement writes the objects it wrote)
+        now = list(map(_get, map(elab.lookups.__getitem__, tags), keys, repeat(_MISSING)))
+        return all(map(is_, now, values)) or all(map(_same, now, values))
 
     @staticmethod
     def _replay(entry: _Entry, elab: _Recording, out: Lowered) -> None:

@@ -22,7 +22,7 @@ from tbtc.syntax import ast as A
 from tbtc.syntax.explain import explain_unexpected
 from tbtc.syntax.fastparse import fast_parse
 
-__all__ = ["parse", "grammar_text", "lark_parser", "statement_pieces"]
+__all__ = ["parse", "parse_piece", "grammar_text", "lark_parser", "statement_pieces"]
 
 _STMT_START = re.compile(r'"[^"\n]*"|#[^\n]*|\b(signal|const|param|let|tbt|import|period)\b')
 _COMMENT = re.compile(r'"[^"\n]*"|(#[^\n]*)')
@@ -325,6 +325,15 @@ def statement_pieces(text: str) -> list[tuple[int, int]]:
     [(0, 4), (4, 21), (21, 39)]
     """
     return _chunks(text)
+
+
+def parse_piece(piece: str, line: int, column: int, file: str = "<string>"
+                ) -> tuple[list[A.Stmt], list[Diagnostic]]:
+    """The statements of one piece of :func:`statement_pieces` that starts at ``line``:
+    ``column`` of ``file``, and its syntax errors: what :func:`parse` makes of it in the
+    whole text, in time of the piece alone."""
+    diags: list[Diagnostic] = []
+    return _parse_chunk(piece, 0, len(piece), (line, column), file, diags), diags
 
 
 def parse(text: str, file: str = "<string>") -> A.Module:
