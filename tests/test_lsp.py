@@ -295,3 +295,47 @@ def test_rename_refuses_a_keyword_a_taken_name_and_a_name_a_parameter_would_capt
                 await asyncio.sleep(0.01)
         editor.run(said())
         assert f"`{new}`" in editor.messages[-1]
+
+
+def test_references_of_a_name_from_an_import_are_found_in_both_files(editor: Editor) -> None:
+    uri = editor.open(editor.folder / "main.tbt", MAIN)
+    editor.diagnostics_of(uri, 1)
+    refs = editor.run(editor.client.text_document_references_async(T.ReferenceParams(
+        context=T.ReferenceContext(include_declaration=True),
+        text_document=T.TextDocumentIdentifier(uri), position=pos(3, 16))))     # high
+    lib = (editor.folder / "lib.tbt").resolve().as_uri()
+    assert sorted((r.uri, r.range.start.line, r.range.start.character) for r in refs) == \
+        sorted([(lib, 3, 4), (uri, 3, 15)])
+
+
+def test_an_edit_above_an_error_moves_it_and_saving_an_import_rechecks_its_importer(
+        editor: Editor) -> None:
+    uri = editor.open(editor.folder / "moved.tbt",
+                      "signal x : real\nlet a = x > 0\ntbt main = seq(a, G zz > 1)\n")
+    [diag] = editor.diagnostics_of(uri, 1)
+    assert (diag.range.start, diag.range.end) == (pos(2, 20), pos(2, 22))
+    editor.change(uri, 2, T.Range(pos(0, 0), pos(0, 0)), "# two lines\n# above\n")
+    [diag] = editor.diagnostics_of(uri, 2)                   # the statements below moved
+    assert (diag.range.start, diag.range.end) == (pos(4, 20), pos(4, 22))
+    assert diag.message.startswith("unknown name `zz`")
+    editor.change(uri, 3, T.Range(pos(4, 20), pos(4, 22)), "x")
+    assert editor.diagnostics_of(uri, 3) == []
+
+    lib = editor.folder / "lib2.tbt"
+    lib.write_text("signal w : real\n")
+    user = editor.open(editor.folder / "uses.tbt", 'import "lib2.tbt"\ntbt main = G w > 0\n')
+    assert editor.diagnostics_of(user, 1) == []
+    lib_uri = editor.open(lib, "signal w : real\n")
+    editor.diagnostics_of(lib_uri, 1)
+    editor.change(lib_uri, 2, T.Range(pos(0, 7), pos(0, 8)), "v")      # w -> v, then saved
+    lib.write_text("signal v : real\n")
+    editor.client.text_document_did_save(T.DidSaveTextDocumentParams(
+        T.TextDocumentIdentifier(lib_uri)))
+
+    async def rechecked() -> list[T.Diagnostic]:
+        while not editor.diagnostics[user].diagnostics:
+            await asyncio.sleep(0.01)
+        return list(editor.diagnostics[user].diagnostics)
+    [diag] = editor.run(rechecked())
+    assert diag.message.startswith("unknown name `w`")
+    assert (diag.range.start, diag.range.end) == (pos(1, 13), pos(1, 14))
