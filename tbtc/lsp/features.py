@@ -299,20 +299,32 @@ def semantic_tokens(a: Analysis) -> list[int]:
     """The protocol's relative encoding: (Δline, Δstart, length, type, modifiers) per token."""
     source = a.index.source
     at = {(o.span.line, o.span.column): o for o in a.index.occurrences}
+    classes: dict[tuple, tuple[int, int] | None] = {}      # a name's class, found once
+    fixed = {kind: (TOKEN_TYPES.index(kind), 0)
+             for kind in ("comment", "string", "number", "operator")}
     data: list[int] = []
     prev_line, prev_start = 0, 0
     for tok in tokens(source.text):
-        if tok.kind in ("comment", "string", "number", "operator"):
-            cls: tuple[str, int] | None = (tok.kind, 0)
-        elif tok.kind == "name":
-            cls = _token_class(a, at.get((tok.line, tok.column)), tok.text)
-        else:
-            cls = None
+        cls = fixed.get(tok.kind)
         if cls is None:
-            continue
-        (line, start) = source.to_lsp(tok.line, tok.column)
-        end = source.to_lsp(tok.line, tok.column + len(tok.text))[1]
+            if tok.kind != "name":
+                continue
+            occ = at.get((tok.line, tok.column))
+            key = (tok.text, occ.key, occ.is_def) if occ is not None else (tok.text,)
+            if key in classes:
+                cls = classes[key]
+            else:
+                got = _token_class(a, occ, tok.text)
+                cls = classes[key] = None if got is None else (TOKEN_TYPES.index(got[0]),
+                                                               got[1])
+            if cls is None:
+                continue
+        if source.ascii:
+            line, start, end = tok.line - 1, tok.column - 1, tok.column - 1 + len(tok.text)
+        else:
+            (line, start) = source.to_lsp(tok.line, tok.column)
+            end = source.to_lsp(tok.line, tok.column + len(tok.text))[1]
         data += [line - prev_line, start - (prev_start if line == prev_line else 0),
-                 end - start, TOKEN_TYPES.index(cls[0]), cls[1]]
+                 end - start, cls[0], cls[1]]
         prev_line, prev_start = line, start
     return data

@@ -174,14 +174,18 @@ _PERIOD = _TABLES.index("period")           # one entry, None -> the period
 class _Recording(Elaborator):
     """An elaborator whose tables log what the statement being lowered does with them."""
 
-    def __init__(self, symbols: Mapping[str, Symbol], stmt_key: Callable[[object], object]):
+    def __init__(self, symbols: Mapping[str, Symbol], stmt_key: Callable[[object], object],
+                 interned: dict[object, object]):
         self.log = _Log()
         self._when = _Table(self.log, _PERIOD, None, {None: None})
         super().__init__(symbols)
 
         def symbol(s: Symbol) -> object:       # a statement of the same text is the same
             k = stmt_key(s.stmt)
-            return s if k is None else (s.name, k)
+            if k is None:
+                return s
+            digest = (s.name, k)               # the same object from check to check
+            return interned.setdefault(digest, digest)
         self.tables: list[_Table] = []
         for tag, name in enumerate(_TABLES[:_PERIOD]):
             if name == "failed":
@@ -242,6 +246,7 @@ class Rechecker:
 
     def __init__(self) -> None:
         self._memo: dict[Hashable, _Entry] = {}
+        self._interned: dict[object, object] = {}     # symbol digests, one object each
         self.replayed = 0                    # statements of the last check replayed
         self.lowered = 0                     # ... and lowered
 
@@ -250,7 +255,7 @@ class Rechecker:
         """Lower ``prog`` as :func:`tbtc.check._lower` does (no param overrides): its
         diagnostics go to ``prog.diags``."""
         symbols, refused = symbol_table(prog)
-        elab = _Recording(symbols, stmt_key)
+        elab = _Recording(symbols, stmt_key, self._interned)
         elab.failed.update(refused)
         out, log, memo, seen = Lowered(), elab.log, {}, {}
         self.replayed = self.lowered = 0
@@ -279,6 +284,8 @@ class Rechecker:
                                    tuple(out.signals[marks[0]:]), tuple(out.tbts[marks[1]:]),
                                    tuple(out.params[marks[2]:]))
         self._memo = memo
+        if len(self._interned) > 4 * len(symbols) + 64:         # renamed ones, dropped
+            self._interned = {d: d for d in elab.lookups[0].values()}
         return elab, out
 
     @staticmethod
