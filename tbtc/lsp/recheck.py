@@ -38,7 +38,7 @@ from operator import is_
 from typing import Callable, Hashable, Mapping
 
 from tbtc import ir
-from tbtc.check import Lowered, _Program, lower_statement, symbol_table
+from tbtc.lowering import Lowered, Program, lower_statement, symbol_table
 from tbtc.elaborate import Elaborator, Symbol
 from tbtc.limits import MAX_NODES
 
@@ -250,7 +250,7 @@ class Rechecker:
         self.replayed = 0                    # statements of the last check replayed
         self.lowered = 0                     # ... and lowered
 
-    def lower(self, prog: _Program, stmt_key: Callable[[object], Hashable | None]
+    def lower(self, prog: Program, stmt_key: Callable[[object], Hashable | None]
               ) -> tuple[Elaborator, Lowered]:
         """Lower ``prog`` as :func:`tbtc.check._lower` does (no param overrides): its
         diagnostics go to ``prog.diags``."""
