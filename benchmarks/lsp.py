@@ -107,13 +107,15 @@ def shape(name: str, lines: int, folder: Path, repeat: int, first: bool) -> None
         a = ws.analyses[path]
         _row("semantic tokens (whole file)", _times(lambda: semantic_tokens(a), repeat))
 
-        def moved_index() -> None:
+        lazy = []
+        for k in range(repeat):                  # after a new line, what a request builds
             recheck([text, new_line])
+            t0, c0 = time.perf_counter(), time.process_time()
             ws.analyses[path].index.occurrences
-        both = _times(moved_index, repeat)
-        alone = _times(lambda: recheck([text, new_line]), repeat)
-        _row("index of the moved statements", tuple(max(0.0, x - y) for x, y in
-                                                     zip(both, alone)))  # type: ignore[arg-type]
+            lazy.append(((time.perf_counter() - t0) * 1000, (time.process_time() - c0) * 1000))
+        walls = sorted(w for w, _ in lazy)
+        _row("index of the moved statements", (walls[0], statistics.median(walls), walls[-1],
+                                               min(c for _, c in lazy)))
 
 
 def phases(names: list[str], lines: int, repeat: int) -> None:

@@ -1,6 +1,6 @@
 """Checking a document again after an edit, lowering only the statements it changed.
 
-:func:`tbtc.check.lower_statement` lowers one statement into the elaborator's tables
+:func:`tbtc.lowering.lower_statement` lowers one statement into the elaborator's tables
 (numbers, signals, trees, lets, macro expansions, ...).  What it writes and whether it
 fails are a function of the statement's text and of what it reads from those tables,
 nothing else: the elaborator reads no clock, no file and no global.  So while it lowers
@@ -17,7 +17,8 @@ What is not replayed:
 * A statement that failed: its diagnostic names places, and it is lowered again each
   time (an editor shows few errors at once).
 * A statement that walked a whole table (the "did you mean" of an unknown name) or that
-  would now pass the elaborator's node budget.
+  would now pass the elaborator's node budget (it counts the nodes of every statement: a
+  replayed one adds what it counted).
 
 The reads of ``canonical`` (the hash-consing of macro arguments) are not recorded: it
 answers with the first value equal to the one asked for, so what it answers changes which
@@ -252,8 +253,8 @@ class Rechecker:
 
     def lower(self, prog: Program, stmt_key: Callable[[object], Hashable | None]
               ) -> tuple[Elaborator, Lowered]:
-        """Lower ``prog`` as :func:`tbtc.check._lower` does (no param overrides): its
-        diagnostics go to ``prog.diags``."""
+        """Lower ``prog`` as :func:`tbtc.check.check_module` does (no param overrides):
+        its diagnostics go to ``prog.diags``."""
         symbols, refused = symbol_table(prog)
         elab = _Recording(symbols, stmt_key, self._interned)
         elab.failed.update(refused)
