@@ -13,10 +13,11 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from budget import examples
-from tbtc.check import check_file
+from tbtc.check import check_file, check_module
 from tbtc.elaborate import Elaborator
 from tbtc.errors import TbtError
 from tbtc.lsp.analysis import Workspace
+from tbtc.syntax.parser import parse
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "benchmarks"))
@@ -48,24 +49,25 @@ def edits(draw, text: str) -> list[str]:
 
 
 def _fresh(path: Path) -> tuple[tuple, Elaborator | None]:
-    """`tbtc check` of the file: its diagnostics and its elaborator."""
+    """`tbtc check` of the file (what check_file does): its diagnostics and its elaborator."""
     seen: list[Elaborator] = []
-    import tbtc.check as C
-    real = C.Elaborator
-
-    class Seen(real):          # type: ignore[misc, valid-type]
-        def __init__(self, symbols):
-            super().__init__(symbols)
-            seen.append(self)
-    C.Elaborator = Seen
+    text = path.read_text()
     try:
-        check_file(path)
+        check_module(parse(text, str(path)), None, path.parent, {str(path): text}, path,
+                     observe=seen.append)
         diags: tuple = ()
     except TbtError as err:
         diags = err.diagnostics
-    finally:
-        C.Elaborator = real
+    assert diags == _check_file(path)
     return diags, seen[0] if seen else None
+
+
+def _check_file(path: Path) -> tuple:
+    try:
+        check_file(path)
+    except TbtError as err:
+        return err.diagnostics
+    return ()
 
 
 def _reads(el: Elaborator | None):
