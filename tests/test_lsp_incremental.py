@@ -96,3 +96,42 @@ def test_a_new_line_moves_the_statements_below_it_without_parsing_them_again() -
     module = inc.parse(moved, "f.tbt")
     assert inc.shifted == len([s for s in module.stmts if s.span.line > 18]) > 3
     assert _full(module.stmts) == _full(parse(moved, "f.tbt").stmts)
+
+
+def _index(ix) -> tuple:
+    """Everything an index answers with, spans and the operator nodes' fields included."""
+    return ([(d.name, d.kind, d.span, _full(d.stmt), d.owner) for d in ix.defs.values()],
+            sorted((k, d.span) for k, d in ix.formals.items()), ix.occurrences,
+            [(s, _full(n), owner) for s, n, owner in ix.nodes])
+
+
+@st.composite
+def sequence(draw) -> tuple[str, list[str]]:
+    """A spec and the texts after each of a few edits of it (new lines above most)."""
+    text = start = SPECS[draw(st.sampled_from(sorted(SPECS)))]
+    out = []
+    for _ in range(draw(st.integers(1, 4))):
+        at = draw(st.integers(0, len(text)))
+        if draw(st.booleans()):
+            text = text[:at] + draw(st.sampled_from(["\n", "\n\n# c\n", *PIECES])) + text[at:]
+        else:
+            text = text[:at] + text[at + draw(st.integers(1, 12)):]
+        out.append(text)
+    return start, out
+
+
+@settings(max_examples=examples(300, 40), deadline=None)
+@given(sequence(), st.lists(st.booleans(), min_size=4, max_size=4))
+def test_the_index_after_edits_is_the_index_of_the_whole_parse(
+        edits: tuple[str, list[str]], asked: list[bool]) -> None:
+    """Moved statements keep their index, moved when first asked for (perhaps after
+    several moves): what it answers is what indexing the whole parse answers."""
+    start, texts = edits
+    inc = IncrementalParser()
+    old = index_module(inc.parse_partial(start, "f.tbt")[0], Source(start), None)
+    for k, (text, ask) in enumerate(zip(texts, asked)):
+        module, _ = inc.parse_partial(text, "f.tbt")
+        new = index_module(module, Source(text), None, old.parts, inc.moved)
+        if ask or k == len(texts) - 1:
+            assert _index(new) == _index(index_module(module, Source(text), None))
+        old = new

@@ -139,3 +139,23 @@ def test_an_edit_lowers_only_the_statements_that_read_what_it_changed() -> None:
         ws.open(path, text[:middle] + "# a new line\n" + text[middle:])   # the rest moves
         ws.analyse(path)
         assert checker.lowered <= 5 and checker.replayed > 250    # q7 and t7 back, ...
+
+
+def test_the_servers_workspace_freezes_what_a_check_keeps_and_collects_when_asked() -> None:
+    import gc
+    text, _ = SHAPES["blocks"](40)
+    with tempfile.TemporaryDirectory() as folder:
+        path = Path(folder).resolve() / "doc.tbt"
+        path.write_text(text)
+        ws = Workspace(freeze_gc=True)
+        try:
+            ws.open(path, text)
+            first = ws.analyse(path).diagnostics
+            assert gc.get_freeze_count() > 0 and gc.isenabled()
+            ws.collect()
+            ws.open(path, text + "tbt bad = G nope > 0\n")
+            [diag] = ws.analyse(path).diagnostics
+            assert first == () and diag.message.startswith("unknown name `nope`")
+            assert gc.get_freeze_count() > 0 and gc.isenabled()
+        finally:
+            gc.unfreeze()
