@@ -285,10 +285,16 @@ class Dubins:
     ``x_{t+1} − x_t = dt (cos θ̄_t v_t − v̄_t sin θ̄_t (θ_t − θ̄_t))`` and the same for y with
     sin, cos.  Exact for δ → 0; its error in a step is O(v δ² dt), so keep δ small (a few
     tenths of a radian).  A path around an obstacle on the recorded line needs it.
+
+    ``reverse=True`` lets the car back up: ``-v <= v_t <= v``, and with ``steer`` v̄_t is the
+    recorded step's signed component along θ̄_t (negative where the recording drives
+    backwards, as a car agent may), so the expansion is around the motion the recording
+    made.  Without it a recording that backs up cannot be followed (v_t ≥ 0).
     """
 
     def __init__(self, v: float, w: float, dt: float, signals: tuple[str, str] = ("x", "y"),
-                 heading: str | None = "heading", steer: float | None = None) -> None:
+                 heading: str | None = "heading", steer: float | None = None,
+                 reverse: bool = False) -> None:
         if not (v >= 0 and w >= 0 and dt > 0 and all(map(math.isfinite, (v, w, dt)))):
             raise UsageError(f"dubins needs v >= 0, w >= 0 and dt > 0, got v={v}, w={w}, dt={dt}")
         if steer is not None and not (0 < steer <= math.pi and math.isfinite(steer)):
@@ -298,6 +304,7 @@ class Dubins:
         self.v, self.w, self.dt = float(v), float(w), float(dt)
         self.signals, self.heading = tuple(signals), heading
         self.steer = None if steer is None else float(steer)
+        self.reverse = bool(reverse)
 
     def headings(self, original: Mapping[str, np.ndarray], length: int) -> np.ndarray:
         """The fixed θ_t, t = 0 .. length-2."""
@@ -334,7 +341,7 @@ class Dubins:
             return
         th = self.headings(original, length)
         k = length - 1
-        sp = m.add_vars(k, 0, self.v, name="dubins_speed")
+        sp = m.add_vars(k, -self.v if self.reverse else 0.0, self.v, name="dubins_speed")
         t = np.arange(k)
         if self.steer is None:
             for s, coef in ((xs, np.cos(th)), (ys, np.sin(th))):
@@ -344,7 +351,11 @@ class Dubins:
             return
         th = np.unwrap(th)              # no 2π jump for the turn rows to see
         x0, y0 = (np.asarray(original[s], dtype=float)[: length] for s in self.signals)
-        vbar = np.minimum(np.hypot(np.diff(x0), np.diff(y0)) / self.dt, self.v)
+        if self.reverse:                # the signed speed along the fixed heading
+            along = np.diff(x0) * np.cos(th) + np.diff(y0) * np.sin(th)
+            vbar = np.clip(along / self.dt, -self.v, self.v)
+        else:
+            vbar = np.minimum(np.hypot(np.diff(x0), np.diff(y0)) / self.dt, self.v)
         hd = m.add_vars(k, th - self.steer, th + self.steer, name="dubins_heading")
         # x_{t+1} - x_t - dt cos θ̄ v_t + dt v̄ sin θ̄ θ_t = dt v̄ sin θ̄ θ̄  (y: sin, -cos)
         for s, c, d in ((xs, np.cos(th), np.sin(th)), (ys, np.sin(th), -np.cos(th))):

@@ -166,7 +166,8 @@ def encode_atoms(atoms: Mapping[int, tuple[ir.Formula, ir.Expr, np.ndarray]],
                  fixed: Mapping[str, np.ndarray] | None = None,
                  sides: int = DEFAULT_SIDES,
                  recorded: Mapping[str, np.ndarray] | None = None,
-                 deadline: float | None = None) -> Encoding:
+                 deadline: float | None = None, elastic: list | None = None,
+                 passes: list | None = None, override: Mapping | None = None) -> Encoding:
     """"ρ ≥ margin" for each atom at each of its samples: a landmark's program, without
     the formulas around the atoms (:func:`tbtc.milp.witness.witness_atoms` finds them).
 
@@ -175,14 +176,18 @@ def encode_atoms(atoms: Mapping[int, tuple[ir.Formula, ir.Expr, np.ndarray]],
     (:mod:`tbtc.milp.witness_rows`: "outside a disk" is one tangent row, no binary);
     otherwise, and for what that cannot lower, atoms are lowered per sample and the
     choices that adds are the ``groups`` (for
-    :func:`~tbtc.milp.encode_landmark.witnesses` to fix).  Raises
+    :func:`~tbtc.milp.encode_landmark.witnesses` to fix).  With ``elastic`` (a list),
+    each row lowered from ``recorded`` gets a slack variable s ≥ 0 (ρ + s ≥ margin),
+    whose index arrays are appended to it for the caller to price.  ``passes`` (a list)
+    collects the recorded passes through disks the rows were tilted on, ``override`` sets
+    their sides (:func:`tbtc.milp.witness_rows.cluster_sides`).  Raises
     :class:`~tbtc.milp.finite.TimeUp` once ``deadline`` (``time.perf_counter()``) passes.
     """
     model = Model("landmark")
     b = Builder(model, signals, length, fixed or {}, sides)
     bounded = frozenset(d.name for d in signals if d.bounds is not None)
     possible = True
-    for phi, rho, samples in atoms.values():
+    for key, (phi, rho, samples) in atoms.items():
         if deadline is not None and time.perf_counter() >= deadline:
             raise TimeUp("the time limit passed while building the landmark's atom rows")
         if not samples.size:
@@ -191,7 +196,7 @@ def encode_atoms(atoms: Mapping[int, tuple[ir.Formula, ir.Expr, np.ndarray]],
         if recorded is not None:
             ctx = Context(model, samples, {k: v[samples] for k, v in b.states.items()},
                           bounded, {k: np.asarray(v)[samples] for k, v in recorded.items()},
-                          sides)
+                          sides, elastic=elastic, key=key, passes=passes, override=override)
             done = add_at_least(ctx, rho, margin)
         if done is None:
             done = _at_least(b, phi, rho, samples, margin, deadline)

@@ -25,6 +25,7 @@ from tbtc import ir
 from tbtc.errors import SolverUnavailable, UsageError
 from tbtc.eval.offline import evaluate
 from tbtc.milp.encode import Encoding, encode, encode_atoms, solve_exact
+from tbtc.milp.convexify import convexified
 from tbtc.milp.encode_landmark import fixings, witnesses
 from tbtc.milp.finite import InstanceTooLarge, TimeUp, TooLarge, finite_repair
 from tbtc.milp.model import Model, Solution, Status as SolverStatus, VarType
@@ -182,27 +183,7 @@ class WitnessLandmark:
                            "infeasible under the dynamics")
         if atoms is None:                 # the segmentation does not fit the encoding
             raise Declined("the witness segmentation does not fit the encoding")
-        try:
-            enc = encode_atoms(atoms, p.signals, p.trace.length, margin=p.level,
-                               fixed=p.fixed, sides=p.sides, recorded=cols, deadline=p.deadline)
-        except TimeUp as why:
-            return Outcome(Status.TIME_LIMIT, tried=1, message=str(why))
-        fix = witnesses(enc.groups, cols)
-        if fix:
-            enc.model.fix(np.fromiter(fix, dtype=np.int64), np.fromiter(fix.values(), dtype=float))
-        constrain(p, enc.model, enc.states)
-        sol = solve_exact(enc.model, p.solver, time_limit=p.left())
-        if not sol.status.has_solution:
-            status = Status.TIME_LIMIT if sol.status is SolverStatus.TIME_LIMIT \
-                else Status.INFEASIBLE
-            return Outcome(status, stats=solver_stats(sol, enc.model), tried=1,
-                           message="the trace's own landmark is infeasible under the dynamics")
-        states = enc.trace(sol.x)
-        out = p.with_columns({k: states[k] for k in p.governed})
-        if not p.verified(out):       # a bug: the full encoding solves this landmark again
-            raise Declined("the witness program's trace did not verify")
-        return Outcome(Status.REPAIRED, out, dict(solver_stats(sol, enc.model),
-                                                  landmark="witness atoms"), tried=1)
+        return convexified(p, atoms)
 
 
 class Landmarks:

@@ -75,6 +75,10 @@ class Context:
     recorded: Mapping[str, np.ndarray]      # every column, at the samples
     sides: int
     gap: np.ndarray | None = None           # how far ρ must rise per sample (a hint only)
+    elastic: list | None = None             # collects a slack variable per row, when given
+    key: object = None                      # the atom's, for ``passes`` and ``override``
+    passes: list | None = None              # collects each tilted pass (see _tilt_passes)
+    override: Mapping | None = None         # pass → side (±1) instead of the pass's own
 
     def value(self, e: ir.Expr) -> np.ndarray:
         return eval_expr(e, self.recorded, self.samples.size)
@@ -102,8 +106,13 @@ def add_at_least(ctx: Context, rho: ir.Expr, lo: float) -> bool | None:
     cols, vals, live = cols[keep], vals[keep], live[keep]
     if cols.shape[0]:
         r = np.repeat(np.arange(cols.shape[0]), cols.shape[1]).reshape(cols.shape)
-        ctx.model.add_rows(r[live], cols[live], vals[live], lo - rows.const[keep], INF,
-                           name="atom")
+        r, c, v = r[live], cols[live], vals[live]
+        if ctx.elastic is not None:           # ρ + s ≥ lo, s ≥ 0 priced by the caller
+            s = ctx.model.add_vars(cols.shape[0], 0.0, INF, name="slack")
+            ctx.elastic.append(s)
+            r, c = np.r_[r, np.arange(s.size)], np.r_[c, s]
+            v = np.r_[v, np.ones(s.size)]
+        ctx.model.add_rows(r, c, v, lo - rows.const[keep], INF, name="atom")
     return True
 
 
@@ -205,15 +214,15 @@ def _(e: ir.Call, ctx: Context, sense: Sense) -> Rows | None:
             c = 180.0 / math.pi if e.func is ir.Func.DEG else math.pi / 180.0
             return _scaled(e.args[0], np.full(ctx.samples.size, c), ctx, sense)
         case ir.Func.HYPOT:
-            return _norm(list(e.args), ctx, sense)
+            return _norm(list(e.args), ctx, sense, id(e))
         case ir.Func.SQRT:
             parts = _squares(e.args[0])
             if parts is not None:
-                return _norm(parts, ctx, sense)
+                return _norm(parts, ctx, sense, id(e))
     return None
 
 
-def _norm(parts: list[ir.Expr], ctx: Context, sense: Sense) -> Rows | None:
+def _norm(parts: list[ir.Expr], ctx: Context, sense: Sense, node: int = 0) -> Rows | None:
     """‖(a, b)‖: the recorded tangent from below, the inscribed K-gon from above."""
     if len(parts) != 2:
         return None
@@ -226,7 +235,10 @@ def _norm(parts: list[ir.Expr], ctx: Context, sense: Sense) -> Rows | None:
         flat = size == 0
         u = np.where(flat, np.array([[1.0], [0.0]]), v / np.where(flat, 1.0, size))
         if ctx.gap is not None:
-            _tilt_passes(u, v, size, ctx.samples, size + ctx.gap)
+            plane = tuple(_signal_of(ctx, c) for c in comps)
+            centre = -np.stack([c.const for c in comps])
+            _tilt_passes(u, v, size, ctx.samples, size + ctx.gap, ctx, (ctx.key, node), plane,
+                         centre)
         out = comps[0].scale(u[0]) + comps[1].scale(u[1])
         return Rows(out.terms, out.const, False)
     k, K = ctx.samples.size, ctx.sides
@@ -241,16 +253,59 @@ def _norm(parts: list[ir.Expr], ctx: Context, sense: Sense) -> Rows | None:
     return Rows(((t, np.ones(k)),), np.zeros(k), False)
 
 
+def _signal_of(ctx: Context, rows: Rows) -> tuple:
+    """Which state signals (with their coefficients' signs) a component reads: passes in
+    the same plane are those of the same signals."""
+    out = []
+    for cols, vals in rows.terms:
+        name = next((k for k, st in ctx.states.items() if np.array_equal(st, cols)), None)
+        out.append((name, float(np.sign(vals[0])) if vals.size else 0.0))
+    return tuple(sorted(out, key=repr))
+
+
+@dataclass(frozen=True, slots=True)
+class Pass:
+    """A recorded run of samples near a disk (closer than twice the distance it must keep):
+    its key (atom, norm, first sample; None for a run that stays clear, which is not
+    tilted), its samples [first, last], the plane it is in, the disk's centre and the
+    distance to keep at the closest sample, the point there, the normal of the run's
+    travel and the side (±1 about it) the tilt takes."""
+
+    key: tuple | None
+    first: int
+    last: int
+    plane: tuple
+    centre: tuple[float, float]
+    need: float
+    point: tuple[float, float]
+    normal: tuple[float, float]
+    side: float
+
+
+def _runs(mask: np.ndarray, samples: np.ndarray) -> list[np.ndarray]:
+    cut = np.flatnonzero((np.diff(samples) != 1) | (mask[1:] != mask[:-1])) + 1
+    return [r for r in np.split(np.arange(mask.size), cut) if mask[r[0]]]
+
+
 def _tilt_passes(u: np.ndarray, v: np.ndarray, size: np.ndarray, samples: np.ndarray,
-                 need: np.ndarray) -> None:
+                 need: np.ndarray, ctx: Context | None = None, key: tuple = (),
+                 plane: tuple = (), centre: np.ndarray | None = None) -> None:
     """Tilt ``u`` in place on each recorded pass through the disk (see the module): on a
     run of consecutive samples closer than ``need``, u ∝ v + λ·need·n with λ = 1 − size/need
-    (radial at the rim, n at the centre); samples already far enough keep theirs."""
-    inside = np.isfinite(need) & (size < need)
-    cut = np.flatnonzero((np.diff(samples) != 1) | (inside[1:] != inside[:-1])) + 1
-    for run in np.split(np.arange(size.size), cut):
-        if not inside[run[0]]:
-            continue
+    (radial at the rim, n at the centre); samples already far enough keep theirs.  The
+    side is the pass's closest approach's unless ``ctx.override`` names one; when
+    ``ctx.passes`` is a list, each pass, and each run within twice ``need`` of the centre
+    that stays clear, is appended to it (a :class:`Pass`)."""
+    finite = np.isfinite(need)
+    inside = finite & (size < need)
+    collect = ctx is not None and ctx.passes is not None and centre is not None
+    if collect:
+        for run in _runs(finite & (size < 2.0 * need) & ~inside, samples):
+            close = run[np.argmin(size[run] - need[run])]
+            ctx.passes.append(Pass(None, int(samples[run[0]]), int(samples[run[-1]]), plane,
+                                   tuple(centre[:, close]), float(need[close]),
+                                   tuple(centre[:, close] + v[:, close]), (0.0, 0.0), 0.0))
+    for run in _runs(inside, samples):
         a, b = max(run[0] - 1, 0), min(run[-1] + 1, size.size - 1)
         a = a if samples[run[0]] - samples[a] <= 1 else run[0]
         b = b if samples[b] - samples[run[-1]] <= 1 else run[-1]
@@ -261,8 +316,45 @@ def _tilt_passes(u: np.ndarray, v: np.ndarray, size: np.ndarray, samples: np.nda
         n = np.array([-travel[1], travel[0]]) / length
         close = run[np.argmin(size[run])]
         side = -1.0 if float(n @ v[:, close]) < 0 else 1.0
+        name = key + (int(samples[run[0]]),)
+        if ctx is not None and ctx.override is not None:
+            side = ctx.override.get(name, side)
+        if collect:
+            ctx.passes.append(Pass(name, int(samples[a]), int(samples[b]), plane,
+                                   tuple(centre[:, close]), float(need[close]),
+                                   tuple(centre[:, close] + v[:, close]), tuple(n), side))
         lam = 1.0 - size[run] / need[run]
         w = v[:, run] + side * lam * need[run] * n[:, None]
         norm = np.hypot(w[0], w[1])
         ok = norm > 0
         u[:, run[ok]] = w[:, ok] / norm[ok]
+
+
+def cluster_sides(passes: list[Pass]) -> dict[tuple, float]:
+    """One side per cluster of disks that no path passes between: disks whose kept
+    distances overlap (centres closer than the sum), near the same samples (runs that
+    overlap in time), in the same plane.  A pass through one of them goes round the
+    whole cluster on the side of its centroid that the pass is on.  Only the passes whose
+    side that changes are returned."""
+    out: dict[tuple, float] = {}
+    for q in passes:
+        if q.key is None:
+            continue
+        members, frontier = [q], [q]
+        while frontier:                      # the cluster: connected overlapping disks
+            a = frontier.pop()
+            for b in passes:
+                if b in members or b.plane != a.plane or b.first > a.last + 1 or \
+                        a.first > b.last + 1:
+                    continue
+                if math.dist(a.centre, b.centre) < a.need + b.need:
+                    members.append(b)
+                    frontier.append(b)
+        if len(members) < 2:
+            continue
+        centroid = np.mean([m.centre for m in members], axis=0)
+        lean = float(np.dot(q.normal, np.subtract(q.point, centroid)))
+        side = -1.0 if lean < 0 else 1.0
+        if side != q.side:
+            out[q.key] = side
+    return out
