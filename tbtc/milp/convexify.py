@@ -39,6 +39,8 @@ ROUNDS = 8
 """Linearizations tried before the landmark is given up (the first is the recording's)."""
 GROWTH = 4.0
 """Factor on the slack's price per elastic round."""
+STALL = 0.02
+"""An elastic round that shrinks the total slack by less than this fraction ends the rounds."""
 
 
 def _needs(atoms: dict, point: dict, level: float, all_of: bool = False) -> dict:
@@ -88,22 +90,25 @@ def _solver_stats(sol, m: Model) -> dict:
                 num_rows=m.num_rows, num_integer=m.num_integer)
 
 
-def convexified(p: RepairProblem, atoms: dict, rounds: int = ROUNDS) -> Outcome:
+def convexified(p: RepairProblem, atoms: dict, rounds: int = ROUNDS, clusters: bool = True,
+                near: bool = True) -> Outcome:
     """The landmark of ``atoms`` (:func:`tbtc.milp.witness.witness_atoms`) repaired by
     sequential convexification (see the module).  REPAIRED with a verified trace,
     INFEASIBLE when no round gave one (the landmark, not the repair, failed: a caller may
     try others), TIME_LIMIT at the deadline; :class:`Declined` when a program without
-    slack solved but its trace did not verify (an encoding bug the full encoding avoids)."""
+    slack solved but its trace did not verify (an encoding bug the full encoding avoids).
+    ``clusters``: one side per cluster of disks; ``near``: rows only for the samples near
+    an atom's level (``rounds=1, clusters=False, near=False``: the one LP at the recording)."""
     n = p.trace.length
     point = p.columns
     need = _needs(atoms, point, p.level)
-    if not need:
-        need = {k: np.ones(s.size, dtype=bool) for k, (_, _, s) in atoms.items()}
-    band = 2.0 * max(float(g.max()) for g in need.values())
-    active = {k: g > -band for k, g in need.items()}
+    band = 2.0 * max(float(g.max()) for g in need.values()) if near and need else np.inf
+    active = {k: np.ones(s.size, dtype=bool) if not need else need[k] > -band
+              for k, (_, _, s) in atoms.items()}
     weight = 10.0 * max(n, 1)
     elastic, spent, stats = False, 0.0, {}
-    passes: list | None = []
+    passes: list | None = [] if clusters else None
+    last_used, grown_last = np.inf, False
     override: dict | None = None
     for k in range(rounds):
         if p.expired():
@@ -143,14 +148,20 @@ def convexified(p: RepairProblem, atoms: dict, rounds: int = ROUNDS) -> Outcome:
         out = p.with_columns({g: states[g] for g in p.governed})
         if p.verified(out):
             return Outcome(Status.REPAIRED, out, stats, tried=1)
+        used = float(sol.x[priced].sum()) if elastic else 0.0
+        if elastic and not grown_last and used > (1.0 - STALL) * last_used:
+            break                       # the violation no longer shrinks: a local optimum
+        last_used = used
         point = dict(point, **{g: np.asarray(out[g]) for g in p.governed})
         grown = _grow(active, _needs(atoms, point, p.level, all_of=True), band)
-        if not grown and (not elastic or float(sol.x[priced].sum()) <= 1e-9):
+        if not grown and (not elastic or used <= 1e-9):
             raise Declined("the witness program's trace did not verify")
+        grown_last = grown
         override = None                 # the iterate's own passes from now on
         weight *= GROWTH
     if p.expired():
         return Outcome(Status.TIME_LIMIT, stats=stats, tried=1, message=(
             "no landmark verified within the time limit (1 tried)"))
     return Outcome(Status.INFEASIBLE, stats=stats, tried=1, message=(
-        f"the trace's own landmark found no verified trace in {rounds} linearizations"))
+        f"the trace's own landmark found no verified trace in {stats.get('rounds', 0)} "
+        f"linearizations (least total violation {last_used:.3g})"))

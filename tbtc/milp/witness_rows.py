@@ -317,17 +317,29 @@ def _tilt_passes(u: np.ndarray, v: np.ndarray, size: np.ndarray, samples: np.nda
         close = run[np.argmin(size[run])]
         side = -1.0 if float(n @ v[:, close]) < 0 else 1.0
         name = key + (int(samples[run[0]]),)
-        if ctx is not None and ctx.override is not None:
-            side = ctx.override.get(name, side)
         if collect:
             ctx.passes.append(Pass(name, int(samples[a]), int(samples[b]), plane,
                                    tuple(centre[:, close]), float(need[close]),
                                    tuple(centre[:, close] + v[:, close]), tuple(n), side))
         lam = 1.0 - size[run] / need[run]
+        if ctx is not None and ctx.override is not None and name in ctx.override:
+            side = ctx.override[name]     # against the pass's own lean: the approach and
+            run = _widen(run, finite & (size < 2.0 * need), samples)   # the leaving tilt too
+            lam = np.clip(2.0 - size[run] / need[run], 0.0, 1.0)
         w = v[:, run] + side * lam * need[run] * n[:, None]
         norm = np.hypot(w[0], w[1])
         ok = norm > 0
         u[:, run[ok]] = w[:, ok] / norm[ok]
+
+
+def _widen(run: np.ndarray, near: np.ndarray, samples: np.ndarray) -> np.ndarray:
+    """The run of consecutive ``near`` samples that holds ``run``."""
+    lo, hi = int(run[0]), int(run[-1])
+    while lo > 0 and near[lo - 1] and samples[lo] - samples[lo - 1] == 1:
+        lo -= 1
+    while hi + 1 < near.size and near[hi + 1] and samples[hi + 1] - samples[hi] == 1:
+        hi += 1
+    return np.arange(lo, hi + 1)
 
 
 def cluster_sides(passes: list[Pass]) -> dict[tuple, float]:
