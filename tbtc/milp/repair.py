@@ -25,8 +25,9 @@ and temporal choices fixed, until the time limit.  The first landmark is built
 without encoding the formulas: the witness walk (:mod:`tbtc.milp.witness`)
 lists the atoms it requires, which become rows (or bounds) next to the
 dynamics, so a 1000-step continuous repair costs about its LP
-(``solver_stats["landmark"] == "witness atoms"``); the full encoding is built
-only when that landmark fails.
+(``solver_stats["landmark"] == "witness atoms"``); when its LP is infeasible it is
+re-solved elastic and re-linearized at each iterate (:mod:`tbtc.milp.convexify`,
+``solver_stats["rounds"]``); the full encoding is built only when that landmark fails.
 
 A model with finitely many states per step (``domain()`` and ``steps()``: the
 grid) is searched without a MILP solver, whatever ``solver`` says: the exact

@@ -16,7 +16,8 @@ one numpy step per expression node over all the atom's samples:
   disk would turn u by ~π within a step there (the samples before the centre pushed back,
   those after pushed ahead: no path does both), so on such a pass u is tilted towards one
   side, ``v + r·n`` with n the normal of the pass's direction on the side of its closest
-  approach: the tangents then sweep round that side, a path hugging the disk meets them;
+  approach: the tangents then sweep round that side, a path hugging the disk meets them
+  (disks that overlap are passed on one side, :func:`cluster_sides`);
 * ‖v‖ from above: the inscribed K-gon as in :mod:`tbtc.milp.encode_expr`, an LP
   (one variable and K rows per sample, no binary): "inside a disk" is convex.
 
