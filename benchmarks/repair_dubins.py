@@ -49,6 +49,7 @@ sys.path.insert(0, str(ROOT))
 import tbtc  # noqa: E402
 import tbtc.milp.problem as problem_module  # noqa: E402
 import tbtc.milp.repair as repair_module  # noqa: E402
+import tbtc.milp.convexify as convexify_module  # noqa: E402
 import tbtc.milp.strategies as strategies_module  # noqa: E402
 from tbtc.eval.offline import evaluate  # noqa: E402
 from tbtc.milp.dynamics import Dubins  # noqa: E402
@@ -136,7 +137,7 @@ class Phases:
         self.t: dict[str, float] = defaultdict(float)
         self.highs = 0.0
         for name in self.NAMES:                # wherever the repair's modules call it
-            for module in (repair_module, strategies_module, problem_module):
+            for module in (repair_module, strategies_module, convexify_module, problem_module):
                 if hasattr(module, name):
                     setattr(module, name, self._wrap(name, getattr(module, name)))
 

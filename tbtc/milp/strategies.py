@@ -24,7 +24,7 @@ import numpy as np
 from tbtc import ir
 from tbtc.errors import SolverUnavailable, UsageError
 from tbtc.eval.offline import evaluate
-from tbtc.milp.encode import Encoding, encode, encode_atoms, solve_exact
+from tbtc.milp.encode import Encoding, encode, solve_exact
 from tbtc.milp.convexify import convexified
 from tbtc.milp.encode_landmark import fixings, witnesses
 from tbtc.milp.finite import InstanceTooLarge, TimeUp, TooLarge, finite_repair
