@@ -44,13 +44,17 @@ def test_a_repaired_demo_satisfies_the_spec_within_both_robots_dynamics(scripted
         cols = {k: np.asarray(v) for k, v in r["columns"].items()}
         assert r["robustness_before"] <= 0 < r["robustness_after"]
         assert spec.robustness(cols) == pytest.approx(r["robustness_after"])
-        for j in (1, 2):
+        for j in (1, 2):               # each step within the linearized, steered Dubins model
             dyn = model.models[j - 1]
-            th = np.asarray(demo[f"heading{j}"])[:-1]
+            th = np.unwrap(np.asarray(demo[f"heading{j}"]))[:-1]
+            x0, y0 = np.asarray(demo[f"x{j}"]), np.asarray(demo[f"y{j}"])
+            vbar = np.clip((np.diff(x0) * np.cos(th) + np.diff(y0) * np.sin(th)) / dyn.dt,
+                           -dyn.v, dyn.v)       # the recording's signed speed (reverse)
             dx, dy = np.diff(cols[f"x{j}"]), np.diff(cols[f"y{j}"])
-            speed = dx * np.cos(th) + dy * np.sin(th)          # along the recorded heading
-            assert np.all(speed >= -1e-6) and np.all(speed <= dyn.v * dyn.dt + 1e-6)
-            np.testing.assert_allclose(-dx * np.sin(th) + dy * np.cos(th), 0.0, atol=1e-6)
+            along = dx * np.cos(th) + dy * np.sin(th)          # dt · v_t, |v_t| <= v
+            assert np.all(np.abs(along) <= dyn.v * dyn.dt + 1e-6)
+            lateral = -dx * np.sin(th) + dy * np.cos(th)       # dt · v̄ · (θ_t − θ̄_t)
+            assert np.all(np.abs(lateral) <= dyn.dt * np.abs(vbar) * dyn.steer + 1e-6)
             assert cols[f"x{j}"][0] == demo[f"x{j}"][0]
             np.testing.assert_array_equal(cols[f"heading{j}"], demo[f"heading{j}"])
     assert repaired >= 1

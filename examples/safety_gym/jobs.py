@@ -111,7 +111,9 @@ def train(job: dict, task: Task) -> dict:
 
 
 # how far (rad) a repair may turn the car from the demo's own heading, the car linearized
-# around the demo (tbtc.models.Dubins(steer=...)): a path round a hazard on the recorded line
+# around the demo (tbtc.models.Dubins(steer=...)): a path round a hazard on the recorded line;
+# reverse: speeds in [-v, v], as the car drives (the demo agent backs up for 30-100% of an
+# episode against its yaw, which a forward-only model cannot follow)
 STEER = 0.3
 
 
@@ -126,7 +128,7 @@ def demos(job: dict) -> dict:
     dt = float(task.sim_conf.frameskip_binom_n * task.model.opt.timestep)
     print(f"[demos] {len(raw)} episodes recorded in {time.perf_counter() - t0:.0f} s", flush=True)
     v, w = dubins_limits(raw, dt)
-    model = Dubins(v=v, w=w, dt=dt, heading="heading", steer=STEER)
+    model = Dubins(v=v, w=w, dt=dt, heading="heading", steer=STEER, reverse=True)
     records = []
     for i, d in enumerate(raw):
         r = dict(index=i, **repair_demo(d, model, job["repair_time_limit"]))
@@ -141,7 +143,7 @@ def demos(job: dict) -> dict:
                 goal_relative=pooled_poses(good, True))
     np.savez(Path(job["dir"]) / "potentials.npz", **pots)
     summary = summarize_repairs(records, f"Dubins(v={v:.3f} m/s, w={w:.3f} rad/s, dt={dt:g} s, "
-                                         f"heading=recorded yaw ± {STEER} rad)")
+                                         f"heading=recorded yaw ± {STEER} rad, reverse)")
     print(f"[demos] {summary['status_counts']}; repair time median "
           f"{summary['time_median_s']}, p95 {summary['time_p95_s']}", flush=True)
     return dict(summary, poses={k: int(p.shape[0]) for k, p in pots.items()},

@@ -31,13 +31,19 @@ HAZARD_R, VASE_R = 0.2, 0.25
 _KEEP = ("x1", "y1", "heading1", "x2", "y2", "heading2", "g1_x", "g1_y", "g2_x", "g2_y")
 
 
+# how far (rad) a repair may turn a robot from its recorded heading (as in the single-agent study)
+STEER = 0.3
+
+
 def joint_dubins(demos: Sequence[Mapping[str, Sequence[float]]], dt: float) -> Product:
-    """One linearized Dubins model per robot, limits from both robots' recorded motion."""
+    """One linearized Dubins model per robot, limits from both robots' recorded motion; each
+    may turn ``STEER`` rad from its recorded heading and drive backwards (the Point robot's
+    velocity command is in [-1, 1])."""
     per_robot = [{"x": d[f"x{j}"], "y": d[f"y{j}"], "heading": d[f"heading{j}"]}
                  for d in demos for j in (1, 2)]
     v, w = dubins_limits(per_robot, dt)
-    return Product(*(Dubins(v=v, w=w, dt=dt, signals=(f"x{j}", f"y{j}"), heading=f"heading{j}")
-                     for j in (1, 2)))
+    return Product(*(Dubins(v=v, w=w, dt=dt, signals=(f"x{j}", f"y{j}"), heading=f"heading{j}",
+                            steer=STEER, reverse=True) for j in (1, 2)))
 
 
 def _count(cols: Mapping[str, Any], prefix: str) -> int:

@@ -24,7 +24,7 @@ from examples.safety_gym import jobs, safe_ppo
 from examples.safety_gym.demos import OK, summarize_repairs
 from examples.safety_gym.multi.agents import (condition_env, evaluate, go_to_goals,
                                               joint_potential, make_env, record, succeeded)
-from examples.safety_gym.multi.demos import joint_dubins, pooled_joint_poses, repair_demo
+from examples.safety_gym.multi.demos import STEER, joint_dubins, pooled_joint_poses, repair_demo
 from examples.safety_gym.task import Task, register
 from tbtc.rl import Potential
 
@@ -78,7 +78,8 @@ def demos(job: dict) -> dict:
     d1 = model.models[0]
     summary = summarize_repairs(records, f"Product of two Dubins(v={d1.v:.3f} m/s, "
                                          f"w={d1.w:.3f} rad/s, dt={d1.dt:g} s, heading=recorded "
-                                         "yaw), one LP over (x1, y1, x2, y2)")
+                                         f"yaw ± {STEER} rad, reverse), one LP over "
+                                         "(x1, y1, x2, y2)")
     print(f"[demos] {summary['status_counts']}", flush=True)
     return dict(summary, source=job["agent"], poses={k: int(p.shape[0]) for k, p in pots.items()},
                 wall_s=time.perf_counter() - t0, potentials="potentials.npz")
