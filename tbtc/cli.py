@@ -255,8 +255,9 @@ def cmd_monitor(args) -> int:
         raise UsageError(f"{source}: cannot read it ({err.strerror})") from None
     k = -1
     with stream:
-        for k, (row, sample) in enumerate(read_rows(stream, fmt, spec.signals, source,
-                                                     args.allow_out_of_bounds)):
+        rows = read_rows(stream, fmt, spec.signals, source, args.allow_out_of_bounds,
+                         dict(spec.params).get("period"))
+        for k, (row, sample) in enumerate(rows):
             value = mon.update(sample)
             if args.verdict:
                 lo, hi = mon.interval()

@@ -124,6 +124,10 @@ class Elaborator:
                                   "samples without a unit"))
         seconds = self.number(node.value, what) * scale
         k = seconds / self.period
+        if not math.isfinite(k):
+            raise Fail(Diagnostic(f"{what} `{seconds:g} s` is more periods of "
+                                  f"{self.period:g} s than a number can hold", node.span,
+                                  "use a longer period, or a shorter time"))
         if abs(k - round(k)) > 1e-9 * max(1.0, abs(k)):
             raise Fail(Diagnostic(
                 f"{what} `{seconds:g} s` is {k:g} periods of {self.period:g} s, not a whole "

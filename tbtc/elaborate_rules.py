@@ -1,6 +1,7 @@
 """One small function per surface node type: how it lowers to the IR."""
 from __future__ import annotations
 
+import math
 from functools import singledispatch
 from typing import Mapping
 
@@ -46,6 +47,12 @@ def _rule(node, el: Lowering, scope: Scope) -> Value:
 
 @_rule.register
 def _(node: A.Number, el, scope):
+    if not math.isfinite(node.value):      # 1e999, or 400 digits: beyond float64
+        text = node.text or repr(node.value)
+        text = text if len(text) <= 24 else f"{text[:20]}… ({len(text)} characters)"
+        raise Fail(Diagnostic(f"the number `{text}` is too large for a 64-bit float",
+                              node.span, "numbers must be below about 1.8e308; write `inf` "
+                              "only as an interval's upper bound"))
     return Value(Kind.EXPR, ir.Num(node.value, node.span))
 
 

@@ -37,7 +37,8 @@ from tbtc import ir
 from tbtc.dag import node_fact
 
 __all__ = ["Predicate", "PREDICATES", "predicate", "Combine", "IDENTITY", "FormulaRule",
-           "FORMULAS", "DUAL", "TREES", "has_past", "past_reach", "tree_has_past", "empty_robustness", "horizon", "formula_children",
+           "FORMULAS", "DUAL", "TREES", "has_past", "past_reach", "read_reach",
+           "tree_has_past", "empty_robustness", "horizon", "formula_children",
            "tree_empty", "tree_children"]
 
 INF = math.inf
@@ -201,6 +202,26 @@ def past_reach(phi: ir.Formula) -> int:
     return base
 
 
+@node_fact
+def read_reach(phi: ir.Formula) -> int:
+    """A bound on how far past max(i, m − 1) evaluating φ at position i reads: a bounded
+    future window adds its upper bound, X adds 1, an unbounded future window stops at the
+    last sample (m − 1) and past operators read backwards, so they add nothing.
+
+    With :func:`past_reach`, a grid needs min(past_reach, read_reach) rows past its last
+    sample: either the rest is constant, or nothing reads it.  That keeps a huge past
+    bound (``H[0, 10¹⁸]``) as cheap as a huge future one.
+    """
+    kids = tuple(read_reach(c) for c in formula_children(phi))
+    base = max(kids, default=0)
+    match phi:
+        case ir.Next():
+            return base + 1
+        case ir.Eventually() | ir.Always() | ir.Until() | ir.Release():
+            return base + (0 if phi.hi is None else phi.hi)
+    return base
+
+
 def formula_children(phi: ir.Formula) -> tuple[ir.Formula, ...]:
     """The formula operands of φ (an atom has none: its expressions are not formulas)."""
     match phi:
@@ -243,20 +264,25 @@ def _empty_at(phi: ir.Formula, i: int, memo: dict) -> float:
             v = at(a, i + 1)
         case ir.Eventually() | ir.Always():
             big = isinstance(phi, ir.Eventually)
-            js = () if phi.hi is None else range(i + phi.lo, i + phi.hi + 1)
+            js = () if phi.hi is None else _window(phi, i, past_reach(phi.arg))
             vals = [at(phi.arg, j) for j in js]
             v = (max(vals) if big else min(vals)) if vals else (-INF if big else INF)
         case ir.Until() | ir.Release():
             sign = 1.0 if isinstance(phi, ir.Until) else -1.0
-            best = -INF
-            for k in (() if phi.hi is None else range(i + phi.lo, i + phi.hi + 1)):
-                run = min([sign * at(phi.left, j) for j in range(i, k)], default=INF)
+            best, run, j = -INF, INF, i
+            ks = () if phi.hi is None else \
+                _window(phi, i, max(past_reach(phi.left), past_reach(phi.right)) + 2)
+            for k in ks:
+                for j in range(j, k):           # run = min of left over [i, k - 1]
+                    run = min(run, sign * at(phi.left, j))
+                j = max(j, k)
                 best = max(best, min(sign * at(phi.right, k), run))
             v = sign * best
         case ir.Previous(arg=a):
             v = at(a, i - 1) if i >= 1 else -INF
         case ir.Once() | ir.Historically() | ir.Since():
             ks = range(0 if phi.hi is None else max(0, i - phi.hi), i - phi.lo + 1)
+            _refuse_positions(phi, len(ks))
             if isinstance(phi, ir.Since):
                 v = max((min(at(phi.right, k), min((at(phi.left, j) for j in range(k + 1, i + 1)),
                                                    default=INF)) for k in ks), default=-INF)
@@ -270,6 +296,29 @@ def _empty_at(phi: ir.Formula, i: int, memo: dict) -> float:
                 _rule(phi).empty(phi, ())
     memo[key] = v
     return v
+
+
+EMPTY_POSITIONS = 100_000
+"""Positions of one window that ρ(φ, ε) may read one by one (past operators inside)."""
+
+
+def _window(phi: ir.Formula, i: int, constant_from: int) -> range:
+    """The positions i + lo … i + hi of a bounded future window on ε, cut where its operands
+    are constant (from ``constant_from`` on, :func:`past_reach`): exact, and short."""
+    end = min(i + phi.hi, max(i + phi.lo, constant_from))
+    _refuse_positions(phi, end - i - phi.lo + 1)
+    return range(i + phi.lo, end + 1)
+
+
+def _refuse_positions(phi: ir.Formula, count: int) -> None:
+    if count > EMPTY_POSITIONS:
+        from tbtc.errors import TbtCheckError        # errors imports nothing of semantics
+        from tbtc.limits import too_large             # limits imports this module
+        raise TbtCheckError([too_large(
+            f"on an empty segment, a window around a past operator spans {count:,} "
+            "positions", EMPTY_POSITIONS, phi.span, "bound the past operators (Y, O, H, S) "
+            "and the windows around them by the trace's length, or leave their intervals "
+            "out")])
 
 
 @node_fact

@@ -222,7 +222,7 @@ def check_period(trace: Trace, period: float) -> None:
             continue
         t = np.asarray(trace[name], dtype=np.float64)
         step = np.diff(t)
-        bad = np.flatnonzero(np.abs(step - period) > 1e-9 * period)
+        bad = np.flatnonzero(~(np.abs(step - period) <= 1e-9 * period))   # NaN is bad too
         if len(bad):
             k = int(bad[0]) + 1              # the sample that arrives off the period
             first_row = 2 if str(trace.source or "").lower().endswith(".csv") else 1

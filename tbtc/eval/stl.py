@@ -34,12 +34,14 @@ import numpy as np
 from tbtc import ir
 from tbtc.dag import shared
 from tbtc.deep import deep_if
-from tbtc.errors import TraceError
+from tbtc.errors import TbtCheckError, TraceError
 from tbtc.eval.expr import atom_values
 from tbtc.eval.nan import check_vectors, predicates
 from tbtc.eval.past_windows import past_window, previous, since
 from tbtc.eval.windows import reverse_clamp_scan, shift, sliding
-from tbtc.semantics import FORMULAS, empty_robustness, has_past, horizon, past_reach
+from tbtc.limits import too_large
+from tbtc.semantics import (FORMULAS, empty_robustness, has_past, horizon, past_reach,
+                            read_reach)
 
 __all__ = [
     "Signals", "Grid", "empty_robustness", "horizon", "grid_robustness",
@@ -308,6 +310,23 @@ def _(phi: ir.Since, grid: Grid) -> np.ndarray:
     return since(_sub(phi.left, grid), _sub(phi.right, grid), phi.lo, phi.hi, _until)
 
 
+MAX_PADDING = 1_000_000
+"""Rows past a trace's end that a grid may hold beyond the trace's own length."""
+
+
+def _padding(phi: ir.Formula, n: int) -> int:
+    """Rows a grid of an n-sample trace needs past its end (see ``read_reach``), or "spec
+    too large" when a past window of a huge bound sits under a future one as huge."""
+    pad = min(past_reach(phi), read_reach(phi))
+    if pad > max(n, MAX_PADDING):
+        raise TbtCheckError([too_large(
+            f"its past operators look {pad:,} positions back, from positions as far past the "
+            f"end of the trace as its future windows read", max(n, MAX_PADDING), phi.span,
+            "bound the past operators (Y, O, H, S) or the future windows around them by the "
+            "trace's length, or leave their intervals out")])
+    return pad
+
+
 def based_robustness(phi: ir.Formula, sig: Signals, bases: np.ndarray,
                      ends: np.ndarray) -> np.ndarray:
     """v[c] = ρ(φ, σ^{[bases[c], ends[c]]}) (ρ(φ, ε) where the segment is empty or starts
@@ -327,7 +346,8 @@ def based_robustness(phi: ir.Formula, sig: Signals, bases: np.ndarray,
     h = horizon(phi)
     if h != INF:
         e = np.minimum(e, b + int(h))
-    rows = int((e - b).max()) + 2 + past_reach(phi)
+    span = int((e - b).max())
+    rows = span + 2 + _padding(phi, span + 1)
     step = max(1, _BLOCK // rows)
     with np.errstate(all="ignore"):
         for k in range(0, len(live), step):
@@ -460,7 +480,7 @@ def position_signal(phi: ir.Formula, columns: Mapping[str, np.ndarray] | Signals
     sig = _signals(phi, columns, length)
     if not sig.n or not has_past(phi):
         return sig.signal(phi).copy()
-    grid = Grid.based(sig, np.array([0]), np.array([sig.n - 1]), sig.n + 1 + past_reach(phi))
+    grid = Grid.based(sig, np.array([0]), np.array([sig.n - 1]), sig.n + 1 + _padding(phi, sig.n))
     grid.shared, grid.memo = shared(phi), {}
     with np.errstate(all="ignore"):
         return deep_if(phi.depth, _sub, phi, grid)[: sig.n, 0].copy()
@@ -476,7 +496,7 @@ def position_robustness(phi: ir.Formula, columns: Mapping[str, np.ndarray] | Sig
         return truncated_robustness(phi, sig, position, upper)
     if base > upper:
         base, upper, position = 0, -1, position - base
-    rows = max(position - base + 1, upper - base + 2 + past_reach(phi))
+    rows = max(position - base + 1, upper - base + 2 + _padding(phi, upper - base + 1))
     grid = Grid.based(sig, np.array([base]), np.array([upper]), rows)
     grid.shared, grid.memo = shared(phi), {}
     with np.errstate(all="ignore"):
