@@ -20,10 +20,12 @@ episode that kills its worker fails ("worker process died").
 from __future__ import annotations
 
 import collections
+import contextlib
 import itertools
 import multiprocessing
 import os
 import signal
+import socket
 from concurrent.futures import ProcessPoolExecutor
 from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass, field
@@ -172,6 +174,49 @@ def _ray():
     return ray
 
 
+_RAY_ADDRESS_HINT = ("start its head node with `ray start` (head option) and pass the address "
+                     "it prints, HOST:PORT")
+PROBE_SECONDS = 5.0
+"""How long the driver waits for a TCP answer from ``--address`` before giving up."""
+
+
+def _probe(address: str) -> None:
+    """A :class:`UsageError` within :data:`PROBE_SECONDS` when nothing listens at ``address``
+    (HOST:PORT or ray://HOST:PORT; ``auto`` is left to Ray): ``ray.init`` itself retries a
+    dead address for a minute, printing warnings all the while."""
+    if address == "auto":
+        return
+    hostport = address.removeprefix("ray://")
+    host, colon, port = hostport.rpartition(":")
+    host = host.strip("[]")
+    if not colon or not host or not port.isdigit() or not 0 < int(port) < 65536:
+        raise UsageError(f"--address {address!r} is not HOST:PORT", None, _RAY_ADDRESS_HINT)
+    try:
+        with socket.create_connection((host, int(port)), timeout=PROBE_SECONDS):
+            pass
+    except OSError as err:
+        why = "no answer" if isinstance(err, TimeoutError) else (err.strerror or str(err))
+        raise UsageError(f"cannot reach the Ray cluster at {address!r}: {why}", None,
+                         _RAY_ADDRESS_HINT) from None
+
+
+_CONNECT_ENV = {"RAY_gcs_server_port_wait_time_s": "5", "RAY_BACKEND_LOG_LEVEL": "error"}
+"""While connecting to ``--address``: give up on a port that answers but is no Ray head
+after ~5 tries a second apart (Ray's default is 20), without a warning each try.  A value
+the user set wins."""
+
+
+@contextlib.contextmanager
+def _quick_connect() -> Iterator[None]:
+    added = {k: v for k, v in _CONNECT_ENV.items() if k not in os.environ}
+    os.environ.update(added)
+    try:
+        yield
+    finally:
+        for k in added:
+            os.environ.pop(k, None)
+
+
 class RayEngine:
     """Ray tasks: on the cluster at ``address``, else a local Ray instance of ``jobs`` CPUs.
 
@@ -199,16 +244,19 @@ class RayEngine:
         ray = self.ray
         if ray.is_initialized():
             return False
+        if self.address:
+            _probe(self.address)
         try:
             if self.address:
-                ray.init(address=self.address, log_to_driver=False)
+                with _quick_connect():
+                    ray.init(address=self.address, log_to_driver=False)
             else:
                 ray.init(num_cpus=self.jobs, include_dashboard=False, log_to_driver=False)
-        except ConnectionError as err:
+        except (ConnectionError, ValueError) as err:     # ValueError: a malformed address
             raise UsageError(f"cannot reach the Ray cluster at {self.address!r}: {err}", None,
-                             "start its head node with `ray start` (head option) and "
-                             "pass the address it prints") from None
+                             _RAY_ADDRESS_HINT) from None
         return True
+
 
     def run(self, job: Job, episodes: Iterable[Episode]) -> Iterator[EpisodeResult]:
         """Each episode's result, in input order."""

@@ -83,7 +83,10 @@ def atomic_path(path: str | os.PathLike[str], suffix: str | None = None) -> Iter
     if target.is_symlink():
         target = target.resolve()                  # replace the file, keep the link
     if target.exists() and not target.is_file() and not target.is_dir():
-        yield target                               # a device or FIFO: no rename over it
+        try:
+            yield target                           # a device or FIFO: no rename over it
+        except OSError as err:                     # /dev/full: "No space left on device"
+            raise UsageError(f"cannot write {str(target)!r}: {_why(err)}") from None
         return
     check_output(target)
     try:

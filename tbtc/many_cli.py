@@ -93,6 +93,10 @@ def load_callable(ref: str | None, what: str):
     except (ImportError, AttributeError) as err:
         raise UsageError(f"{what} {ref!r}: {err}", None,
                          "name an importable module and a function in it") from None
+    except Exception as err:       # the user's module failed while it was imported: its bug
+        raise UsageError(f"{what} {ref!r}: importing {module} raised {type(err).__name__}: "
+                         f"{err}", None, "fix that module; it runs as a Python import "
+                         "does, with your permissions") from None
     if not callable(obj):
         raise UsageError(f"{what} {ref!r} is not a function")
     return obj

@@ -49,7 +49,8 @@ from tbtc import ir
 from tbtc.dag import walk
 from tbtc.deep import call_deep
 from tbtc.errors import UsageError
-from tbtc.limits import refuse_for_target
+from tbtc.codegen.json_check import check_kinds, node_kwargs, param_values, signal_decls
+from tbtc.limits import JSON_NODES, check_tree_size, refuse_for_target
 
 __all__ = ["generate_json", "spec_from_json", "CHILDREN", "SCHEMA_VERSION"]
 
@@ -74,10 +75,6 @@ def _number(v: float | int) -> float | int | str:
     if isinstance(v, float) and not math.isfinite(v):
         return "nan" if math.isnan(v) else ("inf" if v > 0 else "-inf")
     return v
-
-
-def _unnumber(v: Any) -> Any:
-    return float(v) if isinstance(v, str) else v
 
 
 def _span(span: ir.Span | None) -> dict | None:
@@ -160,26 +157,14 @@ def _layout(head: dict, nodes: list[dict], trees: list[dict], indent: int | None
             f"{pad}\"trees\": {dump(trees, None)}\n}}")
 
 
-def _enum_field(cls: type, name: str, v: Any) -> Any:
-    if name == "func":
-        func = ir.Func.by_name(v)
-        if func is None:
-            raise UsageError(f"unknown function {v!r} in a {cls.__name__} node")
-        return func
-    if name == "op":
-        return (ir.ArithOp if cls is ir.BinOp else ir.Cmp)(v)
-    if cls is ir.Num:
-        return float(v)
-    return v
-
-
-def _decode(doc: Any, children: list[Any]) -> Any:
-    """The node of NODE ``doc`` whose children (decoded) are ``children``."""
+def _decode(doc: Any, children: list[Any], where: str = "tbtc-ir node") -> Any:
+    """The node of NODE ``doc`` whose children (decoded) are ``children``, checked
+    (:mod:`tbtc.codegen.json_check`)."""
     try:
         cls = _BY_NAME[doc["node"]]
     except (KeyError, TypeError):
         raise UsageError(f"not a tbtc-ir node: {str(doc)[:80]}") from None
-    kwargs = {k: _enum_field(cls, k, v) for k, v in doc.get("fields", {}).items()}
+    kwargs = node_kwargs(cls, doc.get("fields", {}), where)
     for k in CHILDREN[cls]:
         if k.startswith("*"):
             kwargs[k[1:]], children = tuple(children), []
@@ -187,22 +172,37 @@ def _decode(doc: Any, children: list[Any]) -> Any:
             kwargs[k] = children.pop(0)
         else:
             raise UsageError(f"a tbtc-ir {cls.__name__} node lacks its `{k}`")
-    if isinstance(doc.get("span"), dict):
-        kwargs["span"] = ir.Span(**doc["span"])
+    if children:
+        raise UsageError(f"{where}: a {cls.__name__} node has {len(children)} children too many")
+    check_kinds(cls, kwargs, where)
+    span = doc.get("span")
+    if isinstance(span, dict):
+        try:
+            kwargs["span"] = ir.Span(**span)
+        except TypeError:
+            raise UsageError(f"{where}: `span` must hold file, line, column, end_line and "
+                             "end_column") from None
     if "label" in doc:
+        if doc["label"] is not None and not isinstance(doc["label"], str):
+            raise UsageError(f"{where}: `label` must be a name or null")
         kwargs["label"] = doc["label"]
     return cls(**kwargs)
 
 
 def _decode_table(rows: list) -> list[Any]:
     """Version 2: the node of every row; a child is an earlier row."""
+    if not isinstance(rows, list):
+        raise UsageError("tbtc-ir `nodes` must be a list")
+    if len(rows) > JSON_NODES:
+        raise UsageError(f"spec too large: the tbtc-ir document has {len(rows):,} nodes "
+                         f"(limit {JSON_NODES:,})")
     out: list[Any] = []
     for i, row in enumerate(rows):
         kids = row.get("children", []) if isinstance(row, dict) else None
         if not isinstance(kids, list) or not all(isinstance(c, int) and 0 <= c < i
                                                  for c in kids):
             raise UsageError(f"tbtc-ir node {i}: children must be IDs of earlier nodes")
-        out.append(_decode(row, [out[c] for c in kids]))
+        out.append(_decode(row, [out[c] for c in kids], f"tbtc-ir node {i}"))
     return out
 
 
@@ -226,9 +226,13 @@ def _decode_nested(root: dict) -> Any:
 
 def _parse(text: str) -> Any:
     try:
-        return json.loads(text)
-    except RecursionError:           # a deep version-1 document: json nests per level
-        return call_deep(json.loads, text)
+        try:
+            return json.loads(text)
+        except RecursionError:           # a deep version-1 document: json nests per level
+            return call_deep(json.loads, text)
+    except (json.JSONDecodeError, RecursionError, TypeError, UnicodeDecodeError) as err:
+        raise UsageError(f"not a tbtc-ir document: not valid JSON ({str(err)[:80]})") \
+            from None
 
 
 def spec_from_json(text: str) -> ir.Spec:
@@ -239,12 +243,26 @@ def spec_from_json(text: str) -> ir.Spec:
     version = doc.get("version") if isinstance(doc, dict) else None
     if version not in (1, SCHEMA_VERSION) or doc.get("format") != "tbtc-ir":
         raise UsageError(f"not a tbtc-ir document of version 1 or {SCHEMA_VERSION}")
-    signals = tuple(ir.SignalDecl(s["name"], ir.SigType(s["type"]), _unnumber(s["lo"]),
-                                  _unnumber(s["hi"])) for s in doc["signals"])
-    if version == 1:
-        trees = tuple(ir.TreeDecl(t["name"], _decode_nested(t["root"])) for t in doc["trees"])
-    else:
-        nodes = _decode_table(doc["nodes"])
-        trees = tuple(ir.TreeDecl(t["name"], nodes[t["root"]]) for t in doc["trees"])
-    params = tuple((p["name"], _unnumber(p["value"])) for p in doc["params"])
-    return ir.Spec(signals, trees, params, doc.get("file"))
+    signals, params = signal_decls(doc), param_values(doc)
+    nodes = _decode_table(doc.get("nodes")) if version != 1 else []
+    trees, seen = [], set()
+    for k, t in enumerate(doc.get("trees") if isinstance(doc.get("trees"), list) else ()):
+        name, root = (t.get("name"), t.get("root")) if isinstance(t, dict) else (None, None)
+        if not isinstance(name, str) or not name or name in seen:
+            raise UsageError(f"tbtc-ir tree {k}: `name` must be a new name")
+        seen.add(name)
+        if version == 1:
+            node = _decode_nested(root) if isinstance(root, dict) else None
+        else:
+            ok = isinstance(root, int) and not isinstance(root, bool) and 0 <= root < len(nodes)
+            node = nodes[root] if ok else None
+        if not isinstance(node, ir.TREE_TYPES):
+            raise UsageError(f"tbtc-ir tree {k} ({name}): `root` must be the ID of a tree node")
+        bad = check_tree_size(name, node, None)
+        if bad is not None:
+            raise UsageError(bad.message, None, bad.hint)
+        trees.append(ir.TreeDecl(name, node))
+    if not trees:
+        raise UsageError("a tbtc-ir document needs `trees`, a list of {name, root}")
+    file = doc.get("file")
+    return ir.Spec(signals, tuple(trees), params, file if isinstance(file, str) else None)
