@@ -30,7 +30,7 @@ from tbtc.semantics import tree_children
 __all__ = ["MAX_DEPTH", "MAX_NODES", "MAX_TREE_NODES", "too_large", "check_tree_size",
            "syntax_depth", "MAX_INDEX",
            "refuse_for_target", "refuse_code_depth", "refuse_long_messages",
-           "CODEGEN_DEPTH", "ATOM_NODES", "JSON_NODES"]
+           "CODEGEN_DEPTH", "ATOM_NODES", "JSON_NODES", "MILP_LENGTH", "MILP_SIZE"]
 
 MAX_DEPTH = 200_000
 """Nesting depth of an expression, formula or tree (after macro expansion)."""
@@ -110,6 +110,12 @@ generated module holds that message, written out before any sample is seen."""
 
 JSON_NODES = 1_000_000
 """Rows of the JSON IR's node table (one per distinct node of every tree)."""
+
+MILP_LENGTH = 100_000
+"""Steps of a MILP/LP encoding (``compile --length``, the samples of a repaired trace)."""
+
+MILP_SIZE = 5_000_000
+"""Variables, and constraint rows, of one MILP/LP (a few hundred bytes each in memory)."""
 
 
 def refuse_code_depth(target: str, depth: int, name: str) -> None:

@@ -59,13 +59,15 @@ def read_rows(stream: IO[str], fmt: str, signals: Sequence[ir.SignalDecl],
 
 def _header(line: str, source: str, row: int) -> list[str]:
     header = [h.strip() for h in next(csv.reader([line.lstrip("\ufeff")]))]
+    seen: set[str] = set()
     for k, name in enumerate(header):
         if not name:
             raise TraceError(f"header cell {k + 1} is empty", source, row,
                              hint="the first line names the columns, e.g. t,x,y")
-        if name in header[:k]:
+        if name in seen:
             raise TraceError("appears twice in the header", source, row, name,
                              hint="give every column its own name")
+        seen.add(name)
     return header
 
 
@@ -104,14 +106,15 @@ def _csv_rows(stream, signals, source, reader, clock):
             break
     if header is None:
         return
-    missing = [d.name for d in signals if d.name not in header]
+    index = {name: k for k, name in enumerate(header)}
+    missing = [d.name for d in signals if d.name not in index]
     if missing:
         raise TraceError(f"no column for signal{'s' if len(missing) > 1 else ''} "
                          f"{', '.join(map(repr, missing))}; the header has: "
                          f"{', '.join(map(repr, header))}", source, header_line)
-    where = [header.index(d.name) for d in signals]
+    where = [index[d.name] for d in signals]
     names = [d.name for d in signals]
-    times = [(n, header.index(n)) for n in TIME_COLUMNS if n in header]
+    times = [(n, index[n]) for n in TIME_COLUMNS if n in index]
     for k, (row, line) in enumerate(_numbered(lines, header_line + 1)):
         cells = next(csv.reader([line]))
         if len(cells) != len(header):

@@ -51,17 +51,45 @@ def _text(path: Path, data: bytes) -> str:
 
 def _header(row: list[str], source: str) -> list[str]:
     names = [c.strip() for c in row]
+    seen: set[str] = set()
     for k, name in enumerate(names):
         if not name:
             raise TraceError(f"header cell {k + 1} is empty", file=source, row=1,
                              hint="the first line names the columns, e.g. t,x,y")
-        if name in names[:k]:
+        if name in seen:
             raise TraceError("appears twice in the header", file=source, row=1, column=name,
                              hint="give every column its own name")
+        seen.add(name)
     return names
 
 
-def _read_csv_fast(lines: list[str], names: list[str]) -> dict[str, np.ndarray] | None:
+MAX_SAMPLES = 10_000_000
+"""Rows of one trace file (a trace's memory grows by a few hundred bytes a row)."""
+MAX_CELLS = 50_000_000
+"""Rows times columns of one CSV trace file (8 bytes each once read)."""
+
+
+def _refuse_size(source: str, rows: int, columns: int) -> None:
+    """A TraceError, before parsing, when a file holds more than :data:`MAX_SAMPLES` rows or
+    :data:`MAX_CELLS` cells."""
+    if rows > MAX_SAMPLES or rows * columns > MAX_CELLS:
+        raise TraceError(f"has about {rows:,} rows of {columns:,} columns; at most "
+                         f"{MAX_SAMPLES:,} rows and {MAX_CELLS:,} cells are read", file=source,
+                         hint="split the trace into shorter files (a folder of them is "
+                         "evaluated episode by episode), or drop unused columns")
+
+
+def _refuse_json(source: str, data: bytes) -> None:
+    """A TraceError when a JSON document holds more values than a trace may (a value read
+    as a Python object costs about five times a CSV cell)."""
+    values = data.count(b",") + 1
+    if values > MAX_CELLS // 5:
+        raise TraceError(f"holds about {values:,} values; at most {MAX_CELLS // 5:,} are read "
+                         "from a JSON trace", file=source, hint="write long traces as CSV or "
+                         "NPZ, or split them into shorter files")
+
+
+def _read_csv_fast(lines: Any, names: list[str]) -> dict[str, np.ndarray] | None:
     """The whole file through numpy's C parser, or None when a cell needs a closer look."""
     try:
         with warnings.catch_warnings():
@@ -91,7 +119,8 @@ def _read_csv(path: Path, data: bytes, signals: Sequence[ir.SignalDecl], allow: 
             raise TraceError("the file is empty; a CSV trace starts with a header of "
                              "column names", file=source, hint="e.g. t,x,y")
         names = _header(head, source)
-        fast = _read_csv_fast(text.splitlines(), names)
+        _refuse_size(source, text.count("\n"), len(names))
+        fast = _read_csv_fast(io.StringIO(text), names)
         if fast is not None and len(next(iter(fast.values()))):
             try:
                 return validate(fast, signals, source, allow, lambda i: i + 2)
@@ -146,6 +175,7 @@ def _objects_to_columns(objects: Sequence[Any], rows: Sequence[int], source: str
 
 def _read_json(path: Path, data: bytes, signals: Sequence[ir.SignalDecl], allow: bool) -> Trace:
     source = str(path)
+    _refuse_json(source, data)
     value = _decode(_text(path, data), source)
     if isinstance(value, dict):
         for name, values in value.items():
@@ -164,6 +194,8 @@ def _read_json(path: Path, data: bytes, signals: Sequence[ir.SignalDecl], allow:
 
 def _read_jsonl(path: Path, data: bytes, signals: Sequence[ir.SignalDecl], allow: bool) -> Trace:
     source = str(path)
+    _refuse_json(source, data)
+    _refuse_size(source, data.count(b"\n"), 1)
     objects, lines = [], []
     for number, line in enumerate(_text(path, data).splitlines(), start=1):
         if line.strip():

@@ -47,6 +47,8 @@ import numpy as np
 
 from tbtc import ir
 from tbtc.deep import deep_if
+from tbtc.errors import EncodingError
+from tbtc.limits import MILP_LENGTH, too_large
 from tbtc.eval.reference import tree_robustness
 from tbtc.milp import encode_tree
 from tbtc.milp.encode_expr import DEFAULT_SIDES, Builder, Group, Lin
@@ -123,6 +125,9 @@ def encode(node: ir.Tree | ir.Formula, signals: Sequence[ir.SignalDecl], length:
     without rows or binaries (exact: see :meth:`Encoder.decided`).  Raises :class:`~tbtc.errors.EncodingError`
     for a non-linear predicate or a predicate over a signal without bounds.
     """
+    if length > MILP_LENGTH:
+        raise EncodingError([too_large(f"a MILP over {length:,} steps", MILP_LENGTH, None,
+                                       "repair or compile a shorter trace (split it)")])
     return deep_if(node.depth, _encode, node, signals, length, margin, maximize, fixed, model,
                    sides, domain)
 

@@ -21,9 +21,20 @@ from dataclasses import dataclass, field
 import numpy as np
 import scipy.sparse as sp
 
+from tbtc.errors import EncodingError
+from tbtc.limits import MILP_SIZE, too_large
+
 __all__ = ["VarType", "Model", "Status", "Solution", "INF"]
 
 INF = np.inf
+
+
+def _room(count: int, what: str) -> None:
+    """"spec too large" before a model grows past :data:`~tbtc.limits.MILP_SIZE`."""
+    if count > MILP_SIZE:
+        raise EncodingError([too_large(f"the MILP needs more than {MILP_SIZE:,} {what}",
+                                       MILP_SIZE, None, "repair or compile a shorter trace, "
+                                       "or a spec with fewer atoms")])
 
 
 class VarType(enum.IntEnum):
@@ -104,6 +115,7 @@ class Model:
                  name: str = "x") -> np.ndarray:
         """``n`` new variables; ``lb``/``ub`` scalars or arrays of length n. Returns their indices."""
         n = int(n)
+        _room(self.num_vars + n, "variables")
         if n <= 16 and isinstance(lb, (int, float)) and isinstance(ub, (int, float)):
             return np.array([self.add_var(lb, ub, vtype, name) for _ in range(n)], dtype=np.int64)
         self._join_scalars()
@@ -138,6 +150,8 @@ class Model:
         if lb > ub:
             raise ValueError(f"variable block {name!r}: a lower bound exceeds its upper bound")
         j = self.num_vars
+        if j >= MILP_SIZE:
+            _room(j + 1, "variables")
         self._scalars.append((lb, ub, int(vtype)))
         last = self.var_blocks[-1] if self.var_blocks else None
         if last is not None and last.name == name and last.stop == j:
@@ -188,6 +202,7 @@ class Model:
         lo = np.atleast_1d(np.asarray(lo, dtype=np.float64))
         hi = np.broadcast_to(np.asarray(hi, dtype=np.float64), lo.shape).copy()
         m = lo.shape[0]
+        _room(self.num_rows + m, "constraint rows")
         rows = np.asarray(rows, dtype=np.int64)
         cols = np.asarray(cols, dtype=np.int64)
         vals = np.broadcast_to(np.asarray(vals, dtype=np.float64), rows.shape).copy()

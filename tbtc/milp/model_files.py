@@ -23,11 +23,13 @@ import numpy as np
 from tbtc.errors import ModelError, UsageError
 from tbtc.ir import Span
 
-__all__ = ["read_map", "read_lti", "MAX_BYTES", "MAX_CELLS", "MAX_COEFFICIENT", "LTI_FORM"]
+__all__ = ["read_map", "read_lti", "MAX_BYTES", "MAX_CELLS", "MAX_COEFFICIENT", "MAX_DIMENSION",
+           "LTI_FORM"]
 
 MAX_BYTES = 16 * 2 ** 20
 MAX_CELLS = 10 ** 6
 MAX_COEFFICIENT = 1e15
+MAX_DIMENSION = 1000            # signals, and inputs, of an LTI model
 LTI_FORM = ('write {"signals": ["x", ...], "A": [[...], ...], "B": [[...], ...], '
             '"u_min": [...], "u_max": [...]} with finite numbers')
 _KEYS = ("signals", "A", "B", "u_min", "u_max")
@@ -176,4 +178,10 @@ def read_lti(path: str | Path) -> dict[str, Any]:
             or len(set(signals)) != len(signals)):
         raise ModelError(f"{where}: signals must be a list of distinct signal names, not "
                          f"{signals!r}"[:200], None, LTI_FORM)
-    return {"signals": tuple(signals), **{k: _numbers(data[k], k, where) for k in _KEYS[1:]}}
+    out = {"signals": tuple(signals), **{k: _numbers(data[k], k, where) for k in _KEYS[1:]}}
+    inputs = out["B"].shape[1] if out["B"].ndim == 2 else 0
+    if max(len(signals), inputs) > MAX_DIMENSION:
+        raise ModelError(f"{where} has {len(signals)} signals and {inputs} inputs; at most "
+                         f"{MAX_DIMENSION} of each are read", None, "every input is a "
+                         "variable at every step of the repair: use a smaller model")
+    return out
