@@ -177,7 +177,7 @@ def _ray():
 _RAY_ADDRESS_HINT = ("start its head node with `ray start` (head option) and pass the address "
                      "it prints, HOST:PORT")
 PROBE_SECONDS = 5.0
-"""How long the driver waits for a TCP answer from ``--address`` before giving up."""
+"""How long the driver waits for a TCP answer from the Ray address before giving up."""
 
 
 def _probe(address: str) -> None:
@@ -190,7 +190,7 @@ def _probe(address: str) -> None:
     host, colon, port = hostport.rpartition(":")
     host = host.strip("[]")
     if not colon or not host or not port.isdigit() or not 0 < int(port) < 65536:
-        raise UsageError(f"--address {address!r} is not HOST:PORT", None, _RAY_ADDRESS_HINT)
+        raise UsageError(f"the Ray address {address!r} is not HOST:PORT", None, _RAY_ADDRESS_HINT)
     try:
         with socket.create_connection((host, int(port)), timeout=PROBE_SECONDS):
             pass
@@ -201,7 +201,7 @@ def _probe(address: str) -> None:
 
 
 _CONNECT_ENV = {"RAY_gcs_server_port_wait_time_s": "5", "RAY_BACKEND_LOG_LEVEL": "error"}
-"""While connecting to ``--address``: give up on a port that answers but is no Ray head
+"""While connecting to a Ray address: give up on a port that answers but is no Ray head
 after ~5 tries a second apart (Ray's default is 20), without a warning each try.  A value
 the user set wins."""
 

@@ -112,7 +112,7 @@ JSON_NODES = 1_000_000
 """Rows of the JSON IR's node table (one per distinct node of every tree)."""
 
 MILP_LENGTH = 100_000
-"""Steps of a MILP/LP encoding (``compile --length``, the samples of a repaired trace)."""
+"""Steps of a MILP/LP encoding (the length compiled, the samples of a repaired trace)."""
 
 MILP_SIZE = 5_000_000
 """Variables, and constraint rows, of one MILP/LP (a few hundred bytes each in memory)."""

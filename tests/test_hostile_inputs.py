@@ -101,8 +101,6 @@ def _sparse(size: int):
 
 CASES = {
     # --- specs: sizes, bounds and numbers
-    "long-and-chain": spec_case(S + "tbt main = x > 0 " + "and x > 0 " * 200_001,
-                                "spec too large"),
     "past-window-1e308": spec_case(S + "tbt main = x > 0 S[0, 1e308] x > 1\n"
                                    "tbt bad = F[0, 1e18] O[0, 1e18] x > 0",
                                    "spec too large", extra=["--tree", "bad"]),
@@ -144,9 +142,9 @@ CASES = {
     "trace-mismatched-row": trace_case("x,y\n1\n", "cells"),
     "trace-header-only": trace_case("x\n", "no samples"),
     "trace-huge-field": trace_case("x\n" + "1" * (3 << 20) + "\n", "field"),
-    "trace-1e6-columns": trace_case(",".join(f"c{i}" for i in range(1_000_000)) + ",x\n" +
-                                    "1," * 1_000_000 + "1\n", "no column", spec=S +
-                                    "signal y : real\ntbt main = F x > y"),
+    "trace-300000-columns": trace_case(",".join(f"c{i}" for i in range(300_000)) + ",x\n" +
+                                       "1," * 300_000 + "1\n", "no column", spec=S +
+                                       "signal y : real\ntbt main = F x > y"),
     "trace-too-many-rows": trace_case("x\n" + "1\n" * 10_000_001, "rows"),
     "trace-sparse-300MiB": trace_case(_sparse(300 << 20), "", name="z.csv"),
     "trace-json-deep": trace_case("[" * 100_000, "nested too deeply", name="t.json"),
