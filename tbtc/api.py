@@ -91,6 +91,9 @@ def loads(text: str, params: Mapping[str, float] | None = None,
           file: str = "<string>", include: Iterable[str | PathLike] = ()) -> Spec:
     """Parse and check .tbt text; imports are relative to, and confined to, the current
     folder and the ``include`` folders."""
+    if not isinstance(text, str):
+        raise TypeError(f"tbtc.loads takes the spec's text as a str, not "
+                        f"{type(text).__name__} (decode bytes as UTF-8 first)")
     return as_spec(check_text(text, file, params, None, include))
 
 
@@ -105,6 +108,8 @@ def loads_json(text: str) -> Spec:
     >>> back == spec, back.robustness({"x": [0.0, 3.5]})
     (True, 1.5)
     """
+    if not isinstance(text, (str, bytes, bytearray)):
+        raise TypeError(f"tbtc.loads_json takes a JSON document, not {type(text).__name__}")
     return as_spec(spec_from_json(text))
 
 

@@ -200,10 +200,10 @@ def _probe(address: str) -> None:
                          _RAY_ADDRESS_HINT) from None
 
 
-_CONNECT_ENV = {"RAY_gcs_server_port_wait_time_s": "5", "RAY_BACKEND_LOG_LEVEL": "error"}
+_CONNECT_ENV = {"RAY_gcs_server_port_wait_time_s": "5"}
 """While connecting to a Ray address: give up on a port that answers but is no Ray head
-after ~5 tries a second apart (Ray's default is 20), without a warning each try.  A value
-the user set wins."""
+after ~5 tries a second apart (Ray's default is 20, each with a warning).  A value the user
+set wins."""
 
 
 @contextlib.contextmanager

@@ -354,3 +354,20 @@ def test_a_signal_map_module_that_fails_to_import_is_a_usage_error(
     with pytest.raises(UsageError, match=fragment):
         load_callable("hostile_map:f", "--signals")
     sys.modules.pop("hostile_map", None)
+
+
+@pytest.mark.parametrize("column", [np.ones(3), np.ones((4, 2)), np.array(["a"] * 4)])
+def test_a_batch_sample_of_the_wrong_shape_is_a_trace_error(column) -> None:
+    from tbtc.errors import TraceError
+    from tbtc.online import BatchMonitor
+    spec = tbtc.loads("signal x : real in [0, 10]\nsignal b : bool\ntbt main = F x > 5")
+    monitor = BatchMonitor(spec, "main", 4)
+    with pytest.raises(TraceError):
+        monitor.update({"x": column, "b": np.ones(4)})
+    assert monitor.update({"x": np.full(4, 6.0), "b": np.ones(4)}).tolist() == [1.0] * 4
+
+
+@pytest.mark.parametrize("text", [b"signal x : real\ntbt main = x > 0", None, 5])
+def test_loads_of_what_is_not_text_is_a_clear_type_error(text) -> None:
+    with pytest.raises(TypeError, match="tbtc.loads takes"):
+        tbtc.loads(text)

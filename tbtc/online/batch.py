@@ -162,7 +162,12 @@ class BatchMonitor:
                 if name not in samples:
                     raise TraceError(f"sample {self._where()} has no value for signal "
                                      f"{name!r}", column=name)
-                cols.append(np.broadcast_to(np.asarray(samples[name]), (self.n,)))
+                col = np.asarray(samples[name])
+                if col.ndim > 1 or (col.ndim == 1 and col.shape[0] not in (1, self.n)):
+                    raise TraceError(f"sample {self._where()} of signal {name!r} has shape "
+                                     f"{col.shape}; expected ({self.n},), one value per "
+                                     "stream", column=name)
+                cols.append(np.broadcast_to(col, (self.n,)))
         else:
             block = np.asarray(samples)
             if block.shape != (self.n, len(self.names)):
