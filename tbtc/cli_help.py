@@ -106,7 +106,7 @@ MODEL_HELP = ("the dynamics the repaired trace follows: grid:MAP, integrator:v=.
 MODELS = """models (--model):
   grid:MAP[,stay=false][,signals=x+y]  a grid world read from the file MAP: rows of 0 (free) and 1 (obstacle), x = column, y = row, origin top-left; each step moves to one of the 4 neighbours, or stays (unless stay=false); signals names the two governed signals (default x+y)
   integrator:v=SPEED,dt=STEP[,signals=x+y]  |p[t+1] - p[t]| <= v*dt on each governed signal (v >= 0, dt > 0)
-  dubins:v=SPEED,w=TURN_RATE,dt=STEP[,signals=x+y][,heading=COLUMN][,steer=RAD]  a Dubins car that keeps the recording's headings (the column heading=COLUMN, default `heading`, else estimated from the positions, with turn rate <= w) and chooses its speed in [0, v]; with steer=RAD it may also turn up to RAD radians away from them (the car linearized around the recording)
+  dubins:v=V,w=W,dt=DT[,signals=x+y][,heading=COL][,steer=RAD][,reverse=true]  a Dubins car (speed V, turn rate W, step DT s) that keeps the recording's headings (the column heading=COL, default `heading`, else estimated from the positions, with turn rate <= w) and chooses its speed in [0, v]; with steer=RAD it may also turn up to RAD radians away from them (the car linearized around the recording); with reverse=true its speed is in [-v, v] (it may back up)
   lti:FILE.json|FILE.npz  x[t+1] = A x[t] + B u[t] with u_min <= u[t] <= u_max, read from {"signals": [n names], "A": n x n, "B": n x m, "u_min": [m], "u_max": [m]}, all finite numbers"""
 
 DESCRIPTIONS = {

@@ -35,6 +35,7 @@ from typing import TypeVar
 
 from tbtc import ir
 from tbtc.dag import node_fact
+from tbtc.errors import Diagnostic, TbtCheckError
 
 __all__ = ["Predicate", "PREDICATES", "predicate", "Combine", "IDENTITY", "FormulaRule",
            "FORMULAS", "DUAL", "TREES", "has_past", "past_reach", "read_reach",
@@ -312,13 +313,12 @@ def _window(phi: ir.Formula, i: int, constant_from: int) -> range:
 
 def _refuse_positions(phi: ir.Formula, count: int) -> None:
     if count > EMPTY_POSITIONS:
-        from tbtc.errors import TbtCheckError        # errors imports nothing of semantics
-        from tbtc.limits import too_large             # limits imports this module
-        raise TbtCheckError([too_large(
-            f"on an empty segment, a window around a past operator spans {count:,} "
-            "positions", EMPTY_POSITIONS, phi.span, "bound the past operators (Y, O, H, S) "
-            "and the windows around them by the trace's length, or leave their intervals "
-            "out")])
+        # limits.too_large's wording (limits imports this module, so it is not imported here)
+        raise TbtCheckError([Diagnostic(
+            f"spec too large: on an empty segment, a window around a past operator spans "
+            f"{count:,} positions (limit {EMPTY_POSITIONS:,})", phi.span,
+            "bound the past operators (Y, O, H, S) and the windows around them by the "
+            "trace's length, or leave their intervals out")])
 
 
 @node_fact
