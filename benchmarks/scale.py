@@ -28,9 +28,12 @@ load; the counts run are printed with them.
 from __future__ import annotations
 
 import argparse
+import os
+import resource
+import subprocess
 import sys
 import time
-import tracemalloc
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable, Iterator
 
@@ -79,22 +82,54 @@ def _key(r) -> tuple:
     return (r.index, r.status, nums, cols)
 
 
-def _run(engine, job, source: Callable[[], Iterator], skip: int = 0) -> tuple[float, float,
-                                                                               list]:
-    """(wall seconds, steady seconds per episode after the first ``skip`` results, keys)."""
-    t0, c0 = time.perf_counter(), time.process_time()
-    keys, stamps = [], []
-    for _, _, r in stream(engine, job, source()):
+_TICK = os.sysconf("SC_CLK_TCK") if hasattr(os, "sysconf") else 100
+
+
+def tree_cpu() -> float:
+    """CPU seconds (user + system) of this process and all its descendants: those alive
+    now (the pool's workers, or Ray's gcs_server, raylet and workers: Linux /proc) and
+    those that ended and were waited for (a pool's workers after its shutdown)."""
+    parent, cpu = {}, {}
+    for d in Path("/proc").glob("[0-9]*"):
+        try:
+            f = (d / "stat").read_text().rsplit(")", 1)[1].split()
+        except OSError:
+            continue
+        parent[int(d.name)], cpu[int(d.name)] = int(f[1]), (int(f[11]) + int(f[12])) / _TICK
+    kids = resource.getrusage(resource.RUSAGE_CHILDREN)
+    me, total = os.getpid(), kids.ru_utime + kids.ru_stime
+    for pid in cpu:
+        p = pid
+        while p not in (me, 0, 1) and p in parent:
+            p = parent[p]
+        total += cpu[pid] if p == me else 0.0
+    return total
+
+
+@dataclass
+class Run:
+    wall: float          # steady wall seconds per episode (after the warm-up results)
+    idle: float          # CPU seconds per second that Ray uses when idle (0: no Ray)
+    cpu: float           # steady CPU seconds per episode of the driver and its descendants
+    driver: float        # steady CPU seconds per episode of the driver alone
+
+
+def _run(make, job, source: Callable[[], Iterator], skip: int, idle: float = 0.0
+         ) -> tuple[Run, list]:
+    engine = make()
+    keys = []
+    t0, c0, d0 = time.perf_counter(), tree_cpu(), time.process_time()
+    for k, (_, _, r) in enumerate(stream(engine, job, source()), 1):
         keys.append(_key(r))
-        stamps.append(time.perf_counter())
-    wall = stamps[-1] - t0
-    _run.driver_cpu = (time.process_time() - c0) / len(stamps)
-    if len(stamps) > skip + 1 and skip > 0:
-        return wall, (stamps[-1] - stamps[skip - 1]) / (len(stamps) - skip), keys
-    return wall, wall / len(stamps), keys
+        if k == skip:               # the clocks restart once the workers are warm
+            t0, c0, d0 = time.perf_counter(), tree_cpu(), time.process_time()
+    t1 = time.perf_counter()
+    n = len(keys) - (skip if len(keys) > skip else 0)
+    cpu, driver = (tree_cpu() - c0) / n, (time.process_time() - d0) / n
+    return Run((t1 - t0) / n, idle, cpu, driver), keys
 
 
-def _engines(ray, batch: int):
+def _engines(ray, batch: int | None):
     yield "jobs 1", 1, lambda: LocalEngine(1, batch)
     yield "jobs 2", 2, lambda: LocalEngine(2, batch)
     if ray is not None:
@@ -102,50 +137,118 @@ def _engines(ray, batch: int):
         yield "ray 2", 2, lambda: RayEngine(jobs=2, batch=batch)
 
 
-def _start_ray(ray, cpus: int) -> float:
+def _start_ray(ray, cpus: int) -> tuple[float, float]:
+    """(start-up seconds, CPU seconds per second that the idle instance then uses: its
+    daemons and the driver's Ray threads, measured over 3 s)."""
     if ray.is_initialized():
         ray.shutdown()
     t0 = time.perf_counter()
     ray.init(num_cpus=cpus, include_dashboard=False, log_to_driver=False)
-    return time.perf_counter() - t0
+    up = time.perf_counter() - t0
+    time.sleep(1.0)
+    c0, t0 = tree_cpu(), time.perf_counter()
+    time.sleep(3.0)
+    return up, (tree_cpu() - c0) / (time.perf_counter() - t0)
 
 
-def bench(name: str, job, source, n: int, ray, batch: int) -> None:
-    """Steady rates skip the first 2 batches per worker (process start, spec compile)."""
-    per: dict[str, float] = {}
-    ref = None
-    for label, workers, make in _engines(ray, batch):
-        if label.startswith("ray"):
-            up = _start_ray(ray, workers)
-            print(f"  (ray start-up with {workers} CPU{'s' * (workers > 1)}: {up:.1f} s)")
-        skip = 0 if label == "jobs 1" else 2 * workers * batch
-        wall, steady, keys = _run(make(), job, source, skip)
-        ref = keys if ref is None else ref
-        same = "same as jobs 1" if keys == ref else "DIFFERENT from jobs 1"
-        per[label] = steady
-        base = per.get(label.replace("2", "1"), steady)
-        line = (f"  {name:<12} {label:<7} {1 / steady:8.1f} episodes/s (wall {wall:6.1f} s, "
-                f"driver CPU {_run.driver_cpu * 1e3:5.2f} ms/episode) speed-up "
-                f"{base / steady:4.2f}x")
-        pool = per.get(label.replace("ray", "jobs"))
-        if label.startswith("ray") and pool is not None:
-            over = steady - pool
-            line += (f"  overhead vs pool {over * 1e3:+7.2f} ms/episode "
-                     f"({100 * over / per['jobs 1']:+.1f} % of one episode)")
-        print(line + f"  [{same}]", flush=True)
+def _mmw(values: list[float], fmt: str) -> str:
+    """min / median / worst (the largest) of ``values``."""
+    v = sorted(values)
+    return "/".join(format(x, fmt) for x in (v[0], float(np.median(v)), v[-1]))
 
 
-def driver_memory(ray, job, source_of, n: int, batch: int) -> None:
-    if ray is None:
-        return
-    _start_ray(ray, 2)
-    for count in (max(1, n // 4), n):
-        tracemalloc.start()
-        done = sum(1 for _ in stream(RayEngine(jobs=2, batch=batch), job, source_of(count)))
-        assert done == count
-        peak = tracemalloc.get_traced_memory()[1] / 2 ** 20
-        tracemalloc.stop()
-        print(f"  driver peak memory, ray 2, {count:>6} grid eval episodes: {peak:6.1f} MiB")
+def bench(workloads: dict, ray, batch: int | None, repeat: int) -> None:
+    """Every (engine, workload) ``repeat`` times, interleaved: one round runs each engine
+    on each workload, so a change of the machine's load falls on all of them alike."""
+    runs: dict[tuple[str, str], list[Run]] = {}
+    refs: dict[str, list] = {}
+    ups, idles = [], []
+    for _ in range(repeat):
+        for label, workers, make in _engines(ray, batch):
+            idle = 0.0
+            if label.startswith("ray"):
+                up, idle = _start_ray(ray, workers)
+                ups.append(up)
+                idles.append(idle)
+            for name, (job, source) in workloads.items():
+                skip = 0 if label == "jobs 1" else 4 * workers * (batch or 2)
+                run, keys = _run(make, job, source, skip, idle)
+                ref = refs.setdefault(name, keys)
+                if keys != ref:
+                    print(f"  {name} {label}: results DIFFERENT from jobs 1", flush=True)
+                runs.setdefault((name, label), []).append(run)
+                print(f"  .. {name:<12} {label:<7} {1 / run.wall:8.1f} episodes/s, "
+                      f"CPU {run.cpu * 1e3:6.2f} ms/episode (driver {run.driver * 1e3:5.2f})",
+                      flush=True)
+    if ups:
+        print(f"  ray start-up (not in the rates): {_mmw(ups, '.1f')} s (min/median/worst); "
+              f"an idle instance then uses {_mmw([1e3 * i for i in idles], '.0f')} ms CPU/s")
+    print(f"  every run's results were {'checked equal to' if refs else ''} --jobs 1's, "
+          "episode by episode (a difference is printed above)")
+    print("  episodes/s and CPU ms/episode as min/median/worst over the rounds:")
+    for name in workloads:
+        base = runs[(name, "jobs 1")]
+        work = float(np.median([r.cpu for r in base]))      # one episode's CPU, in process
+        for label, _, _ in _engines(ray, batch):
+            rs = runs[(name, label)]
+            line = (f"  {name:<12} {label:<7} {_mmw([1 / r.wall for r in rs], '7.1f')} /s  CPU "
+                    f"{_mmw([r.cpu * 1e3 for r in rs], '.2f')} ms, driver "
+                    f"{_mmw([r.driver * 1e3 for r in rs], '.2f')} ms")
+            if label.endswith("2"):
+                one = runs[(name, label.replace("2", "1"))]
+                ratio = [a.wall / b.wall for a, b in zip(one, rs)]   # paired by round
+                line += f"; 2 vs 1 worker {_mmw(ratio, '.2f')}x"
+                c1 = float(np.median([r.cpu - r.driver for r in one]))
+                c2 = float(np.median([r.cpu for r in rs]))
+                line += f" (CPU model {2 * c1 / c2:.2f}x)"
+            if label.startswith("ray"):
+                pool = runs[(name, label.replace("ray", "jobs"))]
+                over = [(a.cpu - b.cpu) / work for a, b in zip(rs, pool)]
+                busy = [(a.cpu - a.idle * a.wall - b.cpu) / work for a, b in zip(rs, pool)]
+                line += (f"; overhead vs pool {_mmw([100 * o for o in over], '+.1f')} % CPU, "
+                         f"less the idle instance's {_mmw([100 * o for o in busy], '+.1f')} %")
+            print(line, flush=True)
+
+
+_PEAK = """import os, resource, sys
+sys.argv = ["tbtc", *sys.argv[1:]]
+from tbtc.cli import main
+rc = main(sys.argv[1:])
+print("peak-rss-kib", resource.getrusage(resource.RUSAGE_SELF).ru_maxrss, file=sys.stderr)
+sys.exit(rc)
+"""
+
+
+def driver_memory(counts: list[int], steps: int, engine: list[str]) -> None:
+    """The driver's peak RSS when ``tbtc eval ... minari:ID --out minari:NEW`` streams a
+    local grid dataset of each size through ``engine`` (a fresh process per size)."""
+    import tempfile
+    from examples.gridworld.dataset import grid_dataset_of_walks
+    with tempfile.TemporaryDirectory() as root:
+        env = dict(os.environ, MINARI_DATASETS_PATH=root,
+                   PYTHONPATH=os.pathsep.join([str(ROOT), os.environ.get("PYTHONPATH", "")]))
+        for count in counts:
+            os.environ["MINARI_DATASETS_PATH"] = root
+            t0 = time.perf_counter()
+            grid_dataset_of_walks(f"bench/grid{count}-v0", count, steps, (10, 10))
+            made = time.perf_counter() - t0
+            cmd = [sys.executable, "-c", _PEAK, "eval", str(GRID_SPEC),
+                   f"minari:bench/grid{count}-v0", "--signals",
+                   "examples.gridworld.dataset:grid10_signals", "--out",
+                   f"minari:bench/grid{count}-eval-v0", *engine]
+            t0 = time.perf_counter()
+            out = subprocess.run(cmd, env=env, capture_output=True, text=True)
+            took = time.perf_counter() - t0
+            peak = [ln for ln in out.stderr.splitlines() if ln.startswith("peak-rss-kib")]
+            if not peak:
+                print(f"  driver memory: the run failed ({out.returncode}):\n{out.stderr[-2000:]}")
+                return
+            kib = int(peak[0].split()[1])
+            size = sum(f.stat().st_size for f in Path(root, "bench", f"grid{count}-v0")
+                       .rglob("*") if f.is_file()) / 2 ** 20
+            print(f"  driver peak RSS, tbtc eval {' '.join(engine)}, {count:>6} episodes "
+                  f"({size:.0f} MiB of HDF5, made in {made:.0f} s): {kib / 1024:6.1f} MiB "
+                  f"(run {took:.0f} s)", flush=True)
 
 
 def main() -> None:
@@ -155,7 +258,12 @@ def main() -> None:
                     help="grid episodes to repair (default: --grid)")
     ap.add_argument("--cont", type=int, default=1_000, help="continuous episodes")
     ap.add_argument("--steps", type=int, default=301)
-    ap.add_argument("--batch", type=int, default=8, help="episodes per task")
+    ap.add_argument("--batch", type=int, default=None,
+                    help="episodes per task (default: the engines' own sizing)")
+    ap.add_argument("--repeat", type=int, default=3, help="rounds of every run")
+    ap.add_argument("--memory", type=int, nargs="*", default=None, metavar="N",
+                    help="dataset sizes for the driver's peak RSS (default: N/4 and N of "
+                         "--grid; none: skip)")
     ap.add_argument("--only", nargs="*", default=["grid", "cont"], choices=("grid", "cont"))
     ap.add_argument("--no-ray", action="store_true")
     args = ap.parse_args()
@@ -167,22 +275,27 @@ def main() -> None:
     ray = None if args.no_ray else ray
     n_rep = args.grid if args.grid_repair is None else args.grid_repair
     text = GRID_SPEC.read_text()
-    print(f"steps {args.steps}, batch {args.batch}; grid eval {args.grid}, grid repair "
-          f"{n_rep}, continuous {args.cont}")
+    print(f"steps {args.steps}, batch {args.batch or 'auto'}, {args.repeat} rounds; grid "
+          f"eval {args.grid}, grid repair {n_rep}, continuous {args.cont}; "
+          f"{os.cpu_count()} CPUs, load average {os.getloadavg()[0]:.1f}")
+    work = {}
     if "grid" in args.only:
-        bench("grid eval", EvalJob(text, str(GRID_SPEC)),
-              lambda: grid_episodes(args.grid, args.steps), args.grid, ray, args.batch)
-        bench("grid repair", RepairJob(text, str(GRID_SPEC), model=GRID_MODEL),
-              lambda: grid_episodes(n_rep, args.steps), n_rep, ray, args.batch)
-        driver_memory(ray, EvalJob(text, str(GRID_SPEC)),
-                      lambda c: grid_episodes(c, args.steps), args.grid, args.batch)
+        work["grid eval"] = (EvalJob(text, str(GRID_SPEC)),
+                             lambda: grid_episodes(args.grid, args.steps))
+        work["grid repair"] = (RepairJob(text, str(GRID_SPEC), model=GRID_MODEL),
+                               lambda: grid_episodes(n_rep, args.steps))
     if "cont" in args.only:
-        bench("cont eval", EvalJob(CONT_SPEC), lambda: cont_episodes(args.cont, args.steps),
-              args.cont, ray, args.batch)
-        bench("cont repair", RepairJob(CONT_SPEC, model=CONT_MODEL),
-              lambda: cont_episodes(args.cont, args.steps), args.cont, ray, args.batch)
+        work["cont eval"] = (EvalJob(CONT_SPEC), lambda: cont_episodes(args.cont, args.steps))
+        work["cont repair"] = (RepairJob(CONT_SPEC, model=CONT_MODEL),
+                               lambda: cont_episodes(args.cont, args.steps))
+    bench(work, ray, args.batch, args.repeat)
     if ray is not None and ray.is_initialized():
         ray.shutdown()
+    counts = ([max(1, args.grid // 4), args.grid] if args.memory is None else args.memory)
+    if counts and "grid" in args.only:
+        engine = ["--engine", "ray", "--jobs", "2"] if ray is not None else ["--jobs", "2"]
+        driver_memory(counts, args.steps, engine)
+    print(f"load average at the end {os.getloadavg()[0]:.1f}")
 
 
 if __name__ == "__main__":

@@ -3,9 +3,11 @@
 An episode travels as compact arrays (:class:`Episode`: an index, a label and a dict of
 float64 columns); a *job* is a picklable callable ``job(episode) -> EpisodeResult`` that
 compiles its spec once per worker process (:mod:`tbtc.episode_jobs`).  Episodes are sent
-in batches of ``batch`` (one task or pool submission each, so a task's fixed cost is shared)
-and at most ``window`` batches are in flight, so the driver holds O(window · batch)
-episodes whatever the size of the dataset.  Results come back in input order, which makes
+in batches (one task or pool submission each, so a task's fixed cost is shared): of
+``batch`` episodes when it is given, else sized as the run goes so that a task holds about
+:data:`TASK_SECONDS` of work (from the seconds the episodes so far took; at most
+:data:`MOST_PER_TASK` episodes).  At most ``window`` batches are in flight, so the driver
+holds O(window · batch) episodes whatever the size of the dataset.  Results come back in input order, which makes
 every engine's output identical to the in-process one.
 
 Failures: a job catches its own episode's error (``status == "failed"``, the others go
@@ -90,9 +92,37 @@ def run_batch(job: Job, batch: list[Episode]) -> list[EpisodeResult]:
     return [job(ep) for ep in batch]
 
 
-def _batches(episodes: Iterable[Episode], size: int) -> Iterator[list[Episode]]:
+TASK_SECONDS = 0.25
+MOST_PER_TASK = 512
+
+
+class _Sizer:
+    """Episodes per task: ``fixed``, or (``None``) enough for about :data:`TASK_SECONDS`
+    of work at the mean seconds per episode seen so far (2 until a result is back)."""
+
+    def __init__(self, fixed: int | None) -> None:
+        self.fixed = None if fixed is None else max(1, int(fixed))
+        self.seconds, self.count = 0.0, 0
+
+    def saw(self, results: list[EpisodeResult]) -> list[EpisodeResult]:
+        self.seconds += sum(r.seconds for r in results)
+        self.count += len(results)
+        return results
+
+    @property
+    def size(self) -> int:
+        if self.fixed is not None:
+            return self.fixed
+        if not self.count:
+            return 2
+        per = self.seconds / self.count
+        return MOST_PER_TASK if per <= 0 else max(1, min(MOST_PER_TASK,
+                                                        round(TASK_SECONDS / per)))
+
+
+def _batches(episodes: Iterable[Episode], sizer: _Sizer) -> Iterator[list[Episode]]:
     it = iter(episodes)
-    while batch := list(itertools.islice(it, size)):
+    while batch := list(itertools.islice(it, sizer.size)):
         yield batch
 
 
@@ -101,9 +131,10 @@ class LocalEngine:
 
     name = "local"
 
-    def __init__(self, jobs: int = 1, batch: int = 8, window: int | None = None) -> None:
+    def __init__(self, jobs: int = 1, batch: int | None = None,
+                 window: int | None = None) -> None:
         self.jobs = (os.cpu_count() or 1) if jobs <= 0 else int(jobs)
-        self.batch, self.window = max(1, batch), window or 4 * self.jobs
+        self.batch, self.window = batch, window or 4 * self.jobs
 
     @property
     def workers(self) -> int:
@@ -115,7 +146,8 @@ class LocalEngine:
             for ep in episodes:
                 yield job(ep)
             return
-        source = _batches(episodes, self.batch)
+        sizer = _Sizer(self.batch)
+        source = _batches(episodes, sizer)
         pool = self._pool(self.jobs)
         pending: collections.deque = collections.deque()
         try:
@@ -135,7 +167,7 @@ class LocalEngine:
                     pending = collections.deque(
                         (b, f if f.done() and not f.cancelled() and f.exception() is None
                          else pool.submit(run_batch, job, b)) for b, f in pending)
-                yield from results
+                yield from sizer.saw(results)
         finally:
             _stop(pool)
 
@@ -182,10 +214,10 @@ class RayEngine:
 
     name = "ray"
 
-    def __init__(self, address: str | None = None, jobs: int = 0, batch: int = 8,
+    def __init__(self, address: str | None = None, jobs: int = 0, batch: int | None = None,
                  window: int | None = None, max_retries: int = 3) -> None:
         self.ray = _ray()
-        self.address, self.batch, self.max_retries = address, max(1, batch), max_retries
+        self.address, self.batch, self.max_retries = address, batch, max_retries
         self.jobs = (os.cpu_count() or 1) if jobs <= 0 else int(jobs)
         self._window = window
 
@@ -220,14 +252,15 @@ class RayEngine:
             window = self._window or 4 * self.workers
             job_ref = ray.put(job)         # sent once, not with every task
             pending: collections.deque = collections.deque()
-            source = _batches(episodes, self.batch)
+            sizer = _Sizer(self.batch)
+            source = _batches(episodes, sizer)
             while True:
                 while len(pending) < window and (batch := next(source, None)):
                     pending.append((batch, task.remote(job_ref, batch)))
                 if not pending:
                     return
                 batch, ref = pending.popleft()
-                yield from self._get(ref, batch, alone, job_ref)
+                yield from sizer.saw(self._get(ref, batch, alone, job_ref))
         finally:
             if started:
                 ray.shutdown()
@@ -261,7 +294,7 @@ def _failed(ep: Episode, err: BaseException) -> EpisodeResult:
 
 
 def make_engine(name: str = "local", jobs: int = 0, address: str | None = None,
-                batch: int = 8) -> LocalEngine | RayEngine:
+                batch: int | None = None) -> LocalEngine | RayEngine:
     """The engine called ``name`` (:data:`ENGINES`); ``address`` only for Ray."""
     if name == "ray":
         return RayEngine(address, jobs, batch)

@@ -14,7 +14,8 @@ import numpy as np
 import pytest
 
 from tbtc.cli import main
-from tbtc.engine import Episode, LocalEngine, RayEngine, WORKER_DIED, make_engine, stream
+from tbtc.engine import (MOST_PER_TASK, TASK_SECONDS, WORKER_DIED, Episode, EpisodeResult,
+                         LocalEngine, RayEngine, _Sizer, make_engine, stream)
 from tbtc.episode_jobs import EvalJob, RepairJob
 from tbtc.errors import UsageError
 from minari_maps import grid_walk
@@ -68,6 +69,23 @@ def test_in_process_repair_reports_the_bad_episode_and_repairs_the_others(in_pro
 def test_the_local_pool_gives_the_in_process_results_episode_by_episode(in_process):
     eps, ref = in_process
     _same(list(LocalEngine(2, batch=3).run(_repair_job(), eps)), ref)
+
+
+def test_without_a_batch_size_the_pool_sizes_its_tasks_and_gives_the_same_results(in_process):
+    eps, ref = in_process
+    _same(list(LocalEngine(2).run(_repair_job(), eps)), ref)
+
+
+def test_tasks_grow_to_about_task_seconds_of_work_within_the_bounds() -> None:
+    sizer = _Sizer(None)
+    assert sizer.size == 2                          # nothing measured yet
+    sizer.saw([EpisodeResult(0, "a", "ok", 0.01), EpisodeResult(1, "b", "ok", 0.03)])
+    assert sizer.size == round(TASK_SECONDS / 0.02)
+    sizer.saw([EpisodeResult(2, "c", "ok", 0.0)] * 10_000)
+    assert sizer.size == MOST_PER_TASK
+    sizer.saw([EpisodeResult(3, "d", "ok", 1e4)])
+    assert sizer.size == 1
+    assert _Sizer(5).size == 5
 
 
 def test_a_job_compiles_its_spec_once_per_process() -> None:
@@ -149,6 +167,7 @@ def ray():
 def test_ray_gives_the_in_process_results_episode_by_episode(ray, in_process):
     eps, ref = in_process
     _same(list(RayEngine(batch=3).run(_repair_job(), eps)), ref)
+    _same(list(RayEngine().run(_repair_job(), eps)), ref)          # tasks sized as it goes
 
 
 def test_ray_retries_a_dead_worker_and_fails_only_an_episode_that_always_kills_it(
@@ -171,7 +190,9 @@ def test_ray_repair_of_a_folder_writes_the_files_of_jobs_1(ray, tmp_path, capsys
     common = ["repair", str(SPEC), str(src), "--model", MAP]
     assert main([*common, "--out", str(tmp_path / "a"), "--jobs", "1"]) == 1
     assert main([*common, "--out", str(tmp_path / "b"), "--engine", "ray"]) == 1
-    table = capsys.readouterr().out
+    shown = capsys.readouterr()
+    table = shown.out
+    assert "repairing 5/5 [====================] 100%" in shown.err      # the progress bar
     assert "repaired       4" in table and "failed         1" in table
     a, b = sorted((tmp_path / "a").iterdir()), sorted((tmp_path / "b").iterdir())
     assert [p.name for p in a] == [p.name for p in b] == [f"e{k}.csv" for k in (0, 1, 3, 4)]

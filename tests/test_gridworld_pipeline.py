@@ -6,13 +6,15 @@ import json
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
-MISSING = [m for m in ("gymnasium", "gym_simplegrid", "stable_baselines3", "torch", "matplotlib")
+MISSING = [m for m in ("gymnasium", "gym_simplegrid", "stable_baselines3", "torch", "matplotlib",
+                        "minari")
            if importlib.util.find_spec(m) is None]
 pytestmark = pytest.mark.skipif(bool(MISSING), reason="the grid-world pipeline needs "
-                                f"{', '.join(MISSING)} (pip install 'tbtc[rl]' gym-simplegrid)")
+                                f"{', '.join(MISSING)} (pip install 'tbtc[rl,data]' gym-simplegrid)")
 
 
 @pytest.fixture(scope="module")
@@ -68,3 +70,28 @@ def test_repair_statuses_are_honest(outputs):
             assert rep["status"] != "unchanged"
         if rep["status"] in ("repaired", "unchanged"):
             assert rep["robustness_after"] > 0
+
+
+def test_demos_are_minari_datasets_read_back_through_tbtc_data(outputs):
+    import minari
+
+    from examples.gridworld.dataset import cell_signals, datasets_at
+    from tbtc.data import from_minari
+    r = json.loads((outputs[0] / "results.json").read_text())
+    spec = __import__("tbtc").load(ROOT / "specs" / "gridworld.tbt")
+    with datasets_at(outputs[1] / "datasets"):
+        expert = minari.load_dataset(r["demos"]["dataset"])
+        fixed = minari.load_dataset(r["demos"]["repaired_dataset"])
+        assert expert.total_episodes == fixed.total_episodes == 2
+        for ep in expert.iterate_episodes():     # the cell index is gym-simplegrid's agent_xy
+            xy = ep.infos["agent_xy"]
+            assert np.array_equal(ep.observations, xy[:, 0] * 10 + xy[:, 1])
+        metas = list(fixed.storage.get_episode_metadata(range(2)))
+        per_demo = r["repair"]["per_demo"]
+        assert [m["tbtc_status"] for m in metas] == [d["status"] for d in per_demo]
+        assert fixed.storage.metadata["tbtc_spec"] == (ROOT / "specs" / "gridworld.tbt"
+                                                       ).read_text()
+        for meta, (_, trace) in zip(metas, from_minari(fixed, cell_signals(10))):
+            rho = spec.robustness({n: trace[n] for n in ("x", "y")})
+            if meta["tbtc_status"] in ("repaired", "unchanged"):
+                assert rho > 0 and rho == meta["tbtc_robustness_after"]

@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import argparse
+import importlib.util
 import sys
 from pathlib import Path
 
@@ -60,6 +61,10 @@ def main(argv: list[str] | None = None) -> int:
     if a.no_ablations:
         cfg.ablations = False
     cfg.results, cfg.out = cfg.results.resolve(), cfg.out.resolve()
+    if importlib.util.find_spec("minari") is None:
+        print("error: the grid-world pipeline stores its demonstrations as Minari datasets "
+              "and needs minari; pip install 'tbtc[data]'", file=sys.stderr)
+        return 2
     run(cfg, "python -m examples.gridworld " + " ".join(argv if argv is not None
                                                          else sys.argv[1:]))
     return 0

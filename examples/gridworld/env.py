@@ -18,8 +18,8 @@ import numpy as np
 
 import tbtc
 
-__all__ = ["World", "load_world", "obstacles_of_spec", "read_map", "grid_spec", "make_env",
-           "FixedStartGoal", "episode_trace"]
+__all__ = ["World", "load_world", "obstacles_of_spec", "read_map", "grid_spec", "grid_spec_text",
+           "make_env", "FixedStartGoal", "episode_trace"]
 
 ROOT = Path(__file__).resolve().parents[2]
 SPEC_10 = ROOT / "specs" / "gridworld.tbt"
@@ -74,6 +74,12 @@ def obstacles_of_spec(spec: Any, shape: tuple[int, int], goal: tuple[int, int]) 
 def grid_spec(obstacles: np.ndarray, goal: tuple[int, int]) -> Any:
     """specs/gridworld.tbt for another map: the same tree over that map's size and cells."""
     rows, cols = obstacles.shape
+    return tbtc.loads(grid_spec_text(obstacles, goal), file=f"<grid {rows}x{cols}>")
+
+
+def grid_spec_text(obstacles: np.ndarray, goal: tuple[int, int]) -> str:
+    """The text of :func:`grid_spec`."""
+    rows, cols = obstacles.shape
     cells = " or ".join(f"at({x}, {y})" for y, x in zip(*np.nonzero(obstacles)))
     text = (f"let cell_dist(cx, cy) = abs(x - cx) + abs(y - cy)\n"
             f"let at(cx, cy) = cell_dist(cx, cy) < 0.5\n"
@@ -81,7 +87,7 @@ def grid_spec(obstacles: np.ndarray, goal: tuple[int, int]) -> Any:
             f"let reach = F G at({goal[1]}, {goal[0]})\n"
             f"let safe = G not ({cells or 'false'})\n"
             f"tbt main = par[2](reach, safe)\n")
-    return tbtc.loads(text, file=f"<grid {rows}x{cols}>")
+    return text
 
 
 def load_world(size: int) -> World:

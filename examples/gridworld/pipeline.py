@@ -19,6 +19,8 @@ from typing import Any, Callable, Iterable
 import numpy as np
 
 from examples.gridworld import report
+from examples.gridworld.dataset import (datasets_at, expert_columns, read_traces, spec_text,
+                                        write_demos, write_repaired)
 from examples.gridworld.env import ROOT, SPEC_10, load_world
 from examples.gridworld.repair_step import REPAIRED_OK, repair_available, repair_one
 from examples.gridworld.train import PPO_KWARGS, train_condition, train_expert
@@ -97,6 +99,8 @@ def step_expert(cfg: Config, size: int) -> dict:
                                 demo_policy=cfg.demo_policy)
     from tbtc.trace import write_trace
 
+    with datasets_at(cfg.out / "datasets"):
+        data_id = write_demos(size, load_world(size).shape, demos)
     records = []
     for i, (step, ep) in enumerate(demos):
         tr = ep.trace()
@@ -106,7 +110,7 @@ def step_expert(cfg: Config, size: int) -> dict:
                             env_return=ep.env_return, violates=not ep.robustness > 0,
                             columns={k: v.tolist() for k, v in tr.items()}))
     return dict(size=size, demos=records, curve=curve, log=lines,
-                runtime=time.perf_counter() - t0, dir=str(out / "demos"))
+                runtime=time.perf_counter() - t0, dir=str(out / "demos"), dataset=data_id)
 
 
 def _expert_job(job: dict) -> dict:
@@ -187,9 +191,12 @@ def _run(cfg: Config, command: str, pool, t_start: float) -> dict:
             "and left out of the potentials")
         notes.append(f"Repair was unavailable in this run ({why}); the shaped potentials use "
                      "only the demos that already satisfy the spec.")
-    jobs = [dict(size=s, index=r["index"], columns=r["columns"], method=cfg.repair_method,
+    jobs = [dict(size=s, index=r["index"], columns=cols, method=cfg.repair_method,
                  time_limit=cfg.repair_time_limit)
-            for s in cfg.sizes for r in experts[s]["demos"]]
+            for s in cfg.sizes for r, cols in zip(experts[s]["demos"],
+                                                  expert_columns(cfg.out / "datasets", experts[s],
+                                                                 worlds[s].shape[1]),
+                                                  strict=True)]
     repaired: dict[int, dict[int, dict]] = {s: {} for s in cfg.sizes}
     for job, res in _map(repair_one, jobs, cfg.workers, str, pool):
         repaired[job["size"]][job["index"]] = res
@@ -209,6 +216,11 @@ def _run(cfg: Config, command: str, pool, t_start: float) -> dict:
             if r["columns"] is not None:
                 write_trace({k: np.asarray(v) for k, v in r["columns"].items()},
                             cfg.out / f"grid{s}" / "repaired" / f"demo_{r['index']:02d}.csv")
+        with datasets_at(cfg.out / "datasets"):
+            experts[s]["repaired_dataset"] = write_repaired(
+                s, worlds[s].shape[1], recs, spec_text(worlds[s]),
+                {"method": cfg.repair_method, "time_limit": cfg.repair_time_limit},
+                f"grid:{worlds[s].map_path}" if worlds[s].map_path else "grid (spec cells)")
         repair_summary[s] = summarize_repairs(recs, wall3, available, why)
         rs = repair_summary[s]
         log(f"[3] grid{s}: {rs['status_counts']}; repair time median "
@@ -224,8 +236,9 @@ def _run(cfg: Config, command: str, pool, t_start: float) -> dict:
     heatmaps = []
     coverage: dict[str, dict] = {}
     for s in cfg.sizes:
-        good = [repaired[s][i]["columns"] for i in sorted(repaired[s])
-                if repaired[s][i]["status"] in REPAIRED_OK]
+        with datasets_at(cfg.out / "datasets"):       # the repaired demos, read back
+            back = read_traces(experts[s]["repaired_dataset"], worlds[s].shape[1])
+        good = [cols for meta, cols in back if meta["tbtc_status"] in REPAIRED_OK]
         raw = [r["columns"] for r in experts[s]["demos"]]
         pots[s] = {"repaired": potential_poses(good) if good else None,
                    "unrepaired": potential_poses(raw)}
@@ -338,6 +351,9 @@ def _run(cfg: Config, command: str, pool, t_start: float) -> dict:
                    per_checkpoint=cfg.demos_per_checkpoint, policy=_demo_doc(cfg.demo_policy),
                    expert_time_s=experts[min(cfg.sizes)]["runtime"],
                    dir=_rel(experts[min(cfg.sizes)]["dir"]),
+                   dataset=experts[min(cfg.sizes)]["dataset"],
+                   repaired_dataset=experts[min(cfg.sizes)]["repaired_dataset"],
+                   datasets_path=_rel(cfg.out / "datasets"),
                    per_demo=[{k: v for k, v in r.items() if k != "columns"} for r in d0],
                    expert_curve=experts[min(cfg.sizes)]["curve"]),
         repair=repair_summary[min(cfg.sizes)],

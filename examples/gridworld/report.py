@@ -217,7 +217,12 @@ def _markdown(r: dict) -> str:
               f"({r['demos']['not_reached']} never reach the goal; "
               f"{r['demos']['bumps_total']} bumps into obstacles/walls in all, which "
               "gym-simplegrid blocks, so no trace occupies an obstacle). Expert training "
-              f"took {r['demos']['expert_time_s']:.1f} s. CSVs: `{r['demos']['dir']}`.", "",
+              f"took {r['demos']['expert_time_s']:.1f} s. CSVs: `{r['demos']['dir']}`"
+              + (f"; Minari datasets `{r['demos']['dataset']}` (as recorded) and "
+                 f"`{r['demos']['repaired_dataset']}` (repaired, with each demo's status, "
+                 f"robustness and cost) in `{r['demos']['datasets_path']}`, read back "
+                 "through tbtc.data for the repair and the potentials"
+                 if "dataset" in r["demos"] else "") + ".", "",
               "## Repair (step 3)", "",
               f"Available: {rep['available']}{'' if rep['available'] else ' — ' + rep['why']}."
               f" Method {cfg['repair_method']}, time limit {cfg['repair_time_limit']} s per "

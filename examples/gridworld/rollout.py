@@ -1,7 +1,7 @@
 """Batched episodes of a policy on a world: visited cells, env return, bumps, spec verdict."""
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -17,6 +17,9 @@ class Episode:
     bumps: int                       # moves into an obstacle or off the grid
     reached: bool                    # terminated at the goal
     robustness: float                # ρ of the spec on the episode's trace
+    observations: list[int] = field(default_factory=list)   # the env's, the reset one first
+    actions: list[int] = field(default_factory=list)        # one per step
+    rewards: list[float] = field(default_factory=list)      # one per step
 
     @property
     def success(self) -> bool:
@@ -40,6 +43,9 @@ def run_episodes(policy, world: World, n: int, seed: int, deterministic: bool,
     for i, e in enumerate(envs):
         e.action_space.seed(seed + i)
     cells = [[world.start] for _ in range(n)]
+    seen = [[int(o)] for o in obs]
+    acts: list[list[int]] = [[] for _ in range(n)]
+    rews: list[list[float]] = [[] for _ in range(n)]
     ret, bumps = np.zeros(n), np.zeros(n, dtype=int)
     reached, live = np.zeros(n, dtype=bool), np.ones(n, dtype=bool)
     while live.any():
@@ -51,6 +57,9 @@ def run_episodes(policy, world: World, n: int, seed: int, deterministic: bool,
             o, r, term, trunc, info = envs[i].step(int(actions[i]))
             obs[i] = o
             ret[i] += r
+            seen[i].append(int(o))
+            acts[i].append(int(actions[i]))
+            rews[i].append(float(r))
             bumps[i] += r <= -1.0
             cells[i].append(tuple(int(v) for v in info["agent_xy"]))
             if term or trunc:
@@ -60,7 +69,7 @@ def run_episodes(policy, world: World, n: int, seed: int, deterministic: bool,
         e.close()
     return [Episode(c, float(ret[i]), int(bumps[i]), bool(reached[i]),
                     float(world.spec.robustness({k: v for k, v in episode_trace(c).items()
-                                                 if k != "t"})))
+                                                 if k != "t"})), seen[i], acts[i], rews[i])
             for i, c in enumerate(cells)]
 
 

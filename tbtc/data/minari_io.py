@@ -17,6 +17,7 @@ the whole dataset or none.  Only local datasets are read (``MINARI_DATASETS_PATH
 """
 from __future__ import annotations
 
+import inspect
 import os
 import shutil
 import uuid
@@ -182,11 +183,13 @@ class MinariWriter:
         (self.tmp / "data").mkdir(parents=True)
         src = source.storage
         meta = {k: v for k, v in src.metadata.items() if k not in self._FIXED}
+        extra = {}
+        if "jpeg_encoding" in inspect.signature(MinariStorage.new).parameters:   # >= 0.5.4
+            extra["jpeg_encoding"] = bool(src.metadata.get("jpeg_encoding", True))
         self.storage = MinariStorage.new(
             self.tmp / "data", observation_space=src.observation_space,
             action_space=src.action_space, env_spec=source.spec.env_spec,
-            data_format=src.metadata.get("data_format", "hdf5"),
-            jpeg_encoding=bool(src.metadata.get("jpeg_encoding", True)))
+            data_format=src.metadata.get("data_format", "hdf5"), **extra)
         self.storage.update_metadata({**meta, **dict(metadata), "dataset_id": new_id,
                                       "minari_version": minari.__version__})
         self.source, self.written = source, 0
@@ -207,10 +210,11 @@ class MinariWriter:
                                          observations=obs, actions=raw.actions,
                                          rewards=raw.rewards, terminations=raw.terminations,
                                          truncations=raw.truncations, infos=infos))
-            metas.append({"tbtc_status": res.status, "tbtc_source_episode": int(raw.id),
+            status = str(getattr(res.status, "value", res.status))   # h5py takes a plain str
+            metas.append({"tbtc_status": status, "tbtc_source_episode": int(raw.id),
                           "tbtc_robustness_before": float(res.robustness_before),
                           "tbtc_robustness_after": float(res.robustness_after),
-                          "tbtc_cost": float(res.cost), "tbtc_error": res.error or ""})
+                          "tbtc_cost": float(res.cost), "tbtc_error": str(res.error or "")})
         self.storage.update_episodes(buffers)
         self.storage.update_episode_metadata(metas, range(self.written,
                                                           self.written + len(pairs)))
