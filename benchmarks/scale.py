@@ -43,7 +43,7 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "benchmarks"))
 
-from tbtc.engine import Episode, LocalEngine, RayEngine, stream  # noqa: E402
+from tbtc.engine import Episode, LocalEngine, RayEngine, local_priority, stream  # noqa: E402
 from tbtc.episode_jobs import EvalJob, RepairJob  # noqa: E402
 from repair import demo  # noqa: E402
 
@@ -143,7 +143,8 @@ def _start_ray(ray, cpus: int) -> tuple[float, float]:
     if ray.is_initialized():
         ray.shutdown()
     t0 = time.perf_counter()
-    ray.init(num_cpus=cpus, include_dashboard=False, log_to_driver=False)
+    with local_priority():          # as RayEngine starts a local instance: workers at nice 0
+        ray.init(num_cpus=cpus, include_dashboard=False, log_to_driver=False)
     up = time.perf_counter() - t0
     time.sleep(1.0)
     c0, t0 = tree_cpu(), time.perf_counter()

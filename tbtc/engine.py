@@ -22,6 +22,7 @@ episode that kills its worker fails ("worker process died").
 from __future__ import annotations
 
 import collections
+import contextlib
 import itertools
 import multiprocessing
 import os
@@ -37,7 +38,7 @@ from tbtc.errors import UsageError
 from tbtc.file_runner import _stop
 
 __all__ = ["Episode", "EpisodeResult", "LocalEngine", "RayEngine", "make_engine", "stream", "ENGINES",
-           "WORKER_DIED"]
+           "local_priority", "WORKER_DIED"]
 
 ENGINES = ("local", "ray")
 WORKER_DIED = "worker process died"
@@ -193,6 +194,22 @@ def _ignore_sigint() -> None:
 
 
 RAY_HINT = "pip install 'tbtc[ray]'"
+_NICENESS = "RAY_worker_niceness"
+
+
+@contextlib.contextmanager
+def local_priority() -> Iterator[None]:
+    """Inside, a Ray instance started here runs its workers at this process's priority,
+    as the local pool's are (Ray's own default is nice 15: on a busy machine such workers
+    get a few per cent of a core); ``RAY_worker_niceness`` set by the user wins."""
+    if _NICENESS in os.environ:
+        yield
+        return
+    os.environ[_NICENESS] = "0"
+    try:
+        yield
+    finally:
+        os.environ.pop(_NICENESS, None)
 
 
 def _ray():
@@ -208,7 +225,8 @@ class RayEngine:
     """Ray tasks: on the cluster at ``address``, else a local Ray instance of ``jobs`` CPUs.
 
     A Ray instance already started in this process (``ray.init`` by the caller) is used
-    as it is and left running; one this engine starts is shut down when the run ends.
+    as it is and left running; one this engine starts is shut down when the run ends (a
+    local one runs its workers at this process's priority: :func:`local_priority`).
     A task whose worker dies is retried ``max_retries`` times, then its episodes alone.
     """
 
@@ -235,7 +253,9 @@ class RayEngine:
             if self.address:
                 ray.init(address=self.address, log_to_driver=False)
             else:
-                ray.init(num_cpus=self.jobs, include_dashboard=False, log_to_driver=False)
+                with local_priority():
+                    ray.init(num_cpus=self.jobs, include_dashboard=False,
+                             log_to_driver=False)
         except ConnectionError as err:
             raise UsageError(f"cannot reach the Ray cluster at {self.address!r}: {err}", None,
                              "start its head node with `ray start` (head option) and "

@@ -68,8 +68,9 @@ def engine_options(p: argparse.ArgumentParser, repair: bool) -> None:
                        help="for --out minari:NEW_ID, (obs, sample) -> obs: writes repaired "
                             "signals back into the observations (without it they are kept "
                             "in infos['tbtc'] only)")
-    p.add_argument("--batch", type=positive_int, default=8, metavar="K",
-                   help="episodes per task sent to a worker (default 8)")
+    p.add_argument("--batch", type=positive_int, default=None, metavar="K",
+                   help="episodes per task sent to a worker (default: as many as make "
+                        "about a quarter of a second of work, from the episodes so far)")
 
 
 def is_many(inp: str) -> bool:

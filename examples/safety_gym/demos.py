@@ -38,18 +38,28 @@ HAZARD_R, VASE_R = 0.2, 0.35
 
 
 def record(predict: Callable[[np.ndarray], np.ndarray], env: Any, episodes: int,
-           seed: int) -> list[dict[str, list[float]]]:
-    """``episodes`` episodes of ``predict``: each the columns of the spec's signals."""
+           seed: int, steps: list | None = None) -> list[dict[str, list[float]]]:
+    """``episodes`` episodes of ``predict``: each the columns of the spec's signals.
+
+    ``steps``: a list that gets, per episode, its observations (the reset one first),
+    actions, rewards, terminations and truncations (what a Minari dataset stores).
+    """
     out = []
     for i in range(episodes):
         obs, info = env.reset(seed=seed + i)
         rows = [signals(info)]
+        st = dict(observations=[obs], actions=[], rewards=[], terminations=[], truncations=[])
         while True:
-            obs, _, terminated, truncated, info = env.step(predict(obs))
+            action = predict(obs)
+            obs, reward, terminated, truncated, info = env.step(action)
             rows.append(signals(info))
+            for key, v in zip(st, (obs, action, reward, terminated, truncated)):
+                st[key].append(v)
             if terminated or truncated:
                 break
         out.append({k: [r[k] for r in rows] for k in rows[0]})
+        if steps is not None:
+            steps.append(st)
     return out
 
 

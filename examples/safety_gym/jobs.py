@@ -27,13 +27,14 @@ from typing import Any
 
 import numpy as np
 
-from examples.safety_gym import safe_ppo
+from examples.safety_gym import dataset, safe_ppo
 from examples.safety_gym.agents import (condition_env, evaluate, load_ppo, make_ppo, Progress,
                                         progress_callback, train_record)
 from examples.safety_gym.checkpoint import Checkpoint, checkpoint_callback
 from examples.safety_gym.demos import (OK, dubins_limits, pooled_poses, record, repair_demo,
                                        summarize_repairs)
 from examples.safety_gym.env import make_env
+from examples.safety_gym.spec import SPEC_PATH
 from tbtc.models import Dubins
 from tbtc.rl import Potential
 
@@ -118,7 +119,8 @@ def demos(job: dict) -> dict:
     t0 = time.perf_counter()
     agent = PPO.load(job["agent"], device="cpu")
     env = make_env(job["level"], hazards=job["hazards"])
-    raw = record(_predict(agent, False), env, job["episodes"], job["seed"])
+    steps: list = []
+    raw = record(_predict(agent, False), env, job["episodes"], job["seed"], steps)
     task = env.unwrapped.task           # its MuJoCo model exists once reset
     dt = float(task.sim_conf.frameskip_binom_n * task.model.opt.timestep)
     print(f"[demos] {len(raw)} episodes recorded in {time.perf_counter() - t0:.0f} s", flush=True)
@@ -133,7 +135,14 @@ def demos(job: dict) -> dict:
             print(f"[demos] demo {i:02d} (n={r['length']}, {r['obstacles']} obstacles kept): "
                   f"{r['status']}, cost {cost}, {r['time_s']:.3f} s, ρ "
                   f"{r['robustness_before']:.3f} → {r['robustness_after']}", flush=True)
-    good = [r["columns"] for r in records if r["status"] in OK]
+    stored, why = dataset.available()
+    if stored:
+        good, names = _as_datasets(job, env, raw, steps, records, model)
+        print(f"[demos] Minari datasets {names[0]} and {names[1]} in {job['dir']}/datasets; "
+              "the potentials read them back", flush=True)
+    else:
+        good, names = [r["columns"] for r in records if r["status"] in OK], None
+        print(f"[demos] not stored as Minari datasets: {why}", flush=True)
     pots = dict(repaired=pooled_poses(good, False), unrepaired=pooled_poses(raw, False),
                 goal_relative=pooled_poses(good, True))
     np.savez(Path(job["dir"]) / "potentials.npz", **pots)
@@ -142,7 +151,24 @@ def demos(job: dict) -> dict:
     print(f"[demos] {summary['status_counts']}; repair time median "
           f"{summary['time_median_s']}, p95 {summary['time_p95_s']}", flush=True)
     return dict(summary, poses={k: int(p.shape[0]) for k, p in pots.items()},
-                wall_s=time.perf_counter() - t0, potentials="potentials.npz")
+                wall_s=time.perf_counter() - t0, potentials="potentials.npz",
+                datasets=names and dict(demos=names[0], repaired=names[1], path="datasets"))
+
+
+def _as_datasets(job: dict, env: Any, raw: list, steps: list, records: list,
+                 model: Dubins) -> tuple[list, tuple[str, str]]:
+    """Both datasets written (:mod:`examples.safety_gym.dataset`); the repaired and
+    unchanged demos' columns read back from the repaired one."""
+    with dataset.datasets_at(Path(job["dir"]) / "datasets"):
+        src = dataset.write_demos(dataset.dataset_id(job["level"], "demos"), steps, raw, env,
+                                  [job["seed"] + i for i in range(len(raw))])
+        out = dataset.write_repaired(
+            src, dataset.dataset_id(job["level"], "repaired"), records,
+            SPEC_PATH.read_text(encoding="utf-8"),
+            {"method": "landmark", "time_limit": job["repair_time_limit"], "steer": STEER},
+            repr(model))
+        back = dataset.read_columns(out, dataset.judged_signals)
+    return [cols for meta, cols in back if meta["tbtc_status"] in OK], (src, out)
 
 
 KINDS = {"train": train, "safe_ppo": safe_ppo.train, "demos": demos}
