@@ -1,7 +1,8 @@
 """Many episodes on one machine: the local process pool against Ray, eval and repair.
 
     python benchmarks/scale.py [--grid 10000] [--grid-repair 10000] [--cont 1000]
-                               [--steps 301] [--only grid cont] [--batch 8]
+                               [--steps 301] [--only grid cont] [--batch K] [--repeat 3]
+                               [--memory N1 N2 ...] [--no-ray]
 
 Workloads (generated one episode at a time from a seed, never held whole):
 
@@ -13,17 +14,28 @@ Workloads (generated one episode at a time from a seed, never held whole):
 
 Each is evaluated and repaired by :func:`tbtc.engine.stream` (what ``tbtc eval``/``tbtc
 repair`` of a dataset run) with the local engine at ``--jobs 1`` and ``--jobs 2`` and with
-Ray at 1 and 2 workers (a local instance of that many CPUs, started before the clock
-runs; its start-up is printed apart).  Printed per run: the steady rate in episodes/s
-(after the first two batches per worker, which pay for starting worker processes and
-compiling the spec; the wall time includes them), the speed-up over the same engine with 1
-worker, and for Ray the per-episode overhead against the local pool with as many workers
-(the difference of their steady seconds per episode, also as a share of one episode's time
-at ``--jobs 1``), and the driver's own CPU time per episode (reading, sending, collecting:
-what one driver can feed, whatever the number of workers).  The results of every run are checked equal to ``--jobs 1``'s, episode by episode.
-Last, the driver's peak traced memory (tracemalloc) for Ray at 2 workers on N/4 and N eval
-episodes: flat in N when the driver streams.  Every figure depends on the machine and its
-load; the counts run are printed with them.
+Ray at 1 and 2 workers (a local instance of that many CPUs, started as ``RayEngine`` starts
+one, before the clock runs).  ``--repeat`` rounds run every engine on every workload in
+turn, so a change of the machine's load falls on all of them alike; each figure is printed
+as min/median/worst over the rounds.  Per run, after the warm-up results (4 tasks per
+worker: process start, spec compilation):
+
+* the steady rate in episodes/s (wall), and for 2 workers its ratio to 1 worker's, round
+  by round;
+* the CPU seconds per episode of the driver and all its descendants (pool workers, Ray's
+  daemons and workers: Linux /proc and RUSAGE_CHILDREN), which a loaded machine inflates
+  far less than wall time; from them Ray's overhead against the local pool with as many
+  workers, as a share of one episode's CPU at ``--jobs 1`` (also less the CPU that the
+  idle Ray instance uses anyway, measured for 3 s after its start), and a CPU model of the
+  2-worker speed-up: 2 × (1 worker's CPU per episode outside the driver) / (2 workers'
+  CPU per episode), what two free cores would give when the workers are the bottleneck;
+* the driver's own CPU per episode (reading, sending, collecting: what one driver feeds).
+
+The results of every run are checked equal to ``--jobs 1``'s, episode by episode.  Last,
+the driver's peak RSS when ``tbtc eval SPEC minari:ID --out minari:NEW --engine ray
+--jobs 2`` streams local grid datasets of each ``--memory`` size (a fresh process each):
+flat in N when the driver streams.  Every figure depends on the machine and its load; the
+counts and the load average are printed with them.
 """
 from __future__ import annotations
 
@@ -181,6 +193,9 @@ def bench(workloads: dict, ray, batch: int | None, repeat: int) -> None:
                 print(f"  .. {name:<12} {label:<7} {1 / run.wall:8.1f} episodes/s, "
                       f"CPU {run.cpu * 1e3:6.2f} ms/episode (driver {run.driver * 1e3:5.2f})",
                       flush=True)
+        if ray is not None and ray.is_initialized():   # no idle instance under the next round
+            ray.shutdown()
+            time.sleep(2.0)
     if ups:
         print(f"  ray start-up (not in the rates): {_mmw(ups, '.1f')} s (min/median/worst); "
               f"an idle instance then uses {_mmw([1e3 * i for i in idles], '.0f')} ms CPU/s")

@@ -95,3 +95,24 @@ def test_demos_are_minari_datasets_read_back_through_tbtc_data(outputs):
             rho = spec.robustness({n: trace[n] for n in ("x", "y")})
             if meta["tbtc_status"] in ("repaired", "unchanged"):
                 assert rho > 0 and rho == meta["tbtc_robustness_after"]
+
+
+def test_on_ray_the_pipeline_records_and_repairs_the_same_demos(outputs, tmp_path):
+    pytest.importorskip("ray")
+    from examples.gridworld.cli import main
+
+    r, o = tmp_path / "results", tmp_path / "out"
+    assert main(["--quick", "--seeds", "1", "--steps", "1024", "--expert-steps", "1024",
+                 "--checkpoints", "1", "--demos-per-checkpoint", "2", "--demo-policy", "sampled",
+                 "--eval-episodes", "2", "--repair-time-limit", "5", "--workers", "2",
+                 "--engine", "ray", "--results", str(r), "--out", str(o)]) == 0
+    local = json.loads((outputs[0] / "results.json").read_text())
+    ray = json.loads((r / "results.json").read_text())
+    assert ray["config"]["engine"] == "ray"
+    assert set(ray["summary"]) == set(local["summary"])
+    for key in ("per_demo",):
+        assert ray["demos"][key] == local["demos"][key]
+    strip = [{k: v for k, v in d.items() if k not in ("runtime", "hit_time_limit")}
+             for d in local["repair"]["per_demo"]]
+    assert [{k: v for k, v in d.items() if k not in ("runtime", "hit_time_limit")}
+            for d in ray["repair"]["per_demo"]] == strip

@@ -40,13 +40,19 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--workers", type=int)
     ap.add_argument("--results", type=Path, help="where the small outputs go")
     ap.add_argument("--out", type=Path, help="where demos, repaired demos, models go")
+    ap.add_argument("--engine", choices=("local", "ray"),
+                    help="where the jobs run: local worker processes (--workers, the "
+                         "default) or Ray tasks (--address, else a local Ray instance of "
+                         "--workers CPUs)")
+    ap.add_argument("--address", help="the Ray cluster for --engine ray")
     a = ap.parse_args(argv)
     base = FULL if a.full else QUICK
     cfg = Config(**{k: getattr(base, k) for k in base.__dataclass_fields__})
     if a.sizes:
         cfg.sizes = tuple(a.sizes)
     for name in ("seeds", "checkpoints", "demos_per_checkpoint", "demo_policy", "eval_episodes",
-                 "repair_method", "repair_time_limit", "workers", "results", "out"):
+                 "repair_method", "repair_time_limit", "workers", "results", "out", "engine",
+                 "address"):
         if getattr(a, name) is not None:
             setattr(cfg, name, getattr(a, name))
     for name in ("steps", "expert_steps"):
@@ -58,6 +64,8 @@ def main(argv: list[str] | None = None) -> int:
     missing = [s for s in cfg.sizes if s not in cfg.steps or s not in cfg.expert_steps]
     if missing:
         ap.error(f"no step budget for sizes {missing}: pass --steps and --expert-steps")
+    if cfg.address is not None and cfg.engine != "ray":
+        ap.error("--address names a Ray cluster: add --engine ray")
     if a.no_ablations:
         cfg.ablations = False
     cfg.results, cfg.out = cfg.results.resolve(), cfg.out.resolve()

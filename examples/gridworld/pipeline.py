@@ -50,6 +50,8 @@ class Config:
     metric: str = "euclidean"
     ablations: bool = False
     workers: int = 2
+    engine: str = "local"           # or "ray": the jobs as Ray tasks (ray_jobs.py)
+    address: str | None = None      # the Ray cluster (engine "ray"); None: a local instance
     results: Path = HERE / "results"
     out: Path = HERE / "out" / "quick"
 
@@ -78,6 +80,9 @@ def _map(fn: Callable[[dict], dict], jobs: list[dict], workers: int, label: Call
     if pool is None:
         for job in jobs:
             yield job, fn(job)
+        return
+    if hasattr(pool, "map_jobs"):                  # examples.gridworld.ray_jobs.RayJobs
+        yield from pool.map_jobs(fn, jobs)
         return
     futures = {pool.submit(fn, job): job for job in jobs}
     for fut in as_completed(futures):
@@ -151,8 +156,12 @@ def run(cfg: Config, command: str) -> dict:
     t_start = time.perf_counter()
     cfg.results.mkdir(parents=True, exist_ok=True)
     cfg.out.mkdir(parents=True, exist_ok=True)
-    pool = (ProcessPoolExecutor(cfg.workers, mp_context=get_context("spawn"),
-                                initializer=_init_worker) if cfg.workers > 1 else None)
+    if cfg.engine == "ray":
+        from examples.gridworld.ray_jobs import RayJobs
+        pool = RayJobs(cfg.workers, cfg.address)
+    else:
+        pool = (ProcessPoolExecutor(cfg.workers, mp_context=get_context("spawn"),
+                                    initializer=_init_worker) if cfg.workers > 1 else None)
     try:
         return _run(cfg, command, pool, t_start)
     finally:
