@@ -17,7 +17,7 @@ repair`` of a dataset run) with the local engine at ``--jobs 1`` and ``--jobs 2`
 Ray at 1 and 2 workers (a local instance of that many CPUs, started as ``RayEngine`` starts
 one, before the clock runs).  ``--repeat`` rounds run every engine on every workload in
 turn, so a change of the machine's load falls on all of them alike; each figure is printed
-as min/median/worst over the rounds.  Per run, after the warm-up results (4 tasks per
+as min/median/max over the rounds.  Per run, after the warm-up results (4 tasks per
 worker: process start, spec compilation):
 
 * the steady rate in episodes/s (wall), and for 2 workers its ratio to 1 worker's, round
@@ -165,7 +165,7 @@ def _start_ray(ray, cpus: int) -> tuple[float, float]:
 
 
 def _mmw(values: list[float], fmt: str) -> str:
-    """min / median / worst (the largest) of ``values``."""
+    """min / median / max of ``values``."""
     v = sorted(values)
     return "/".join(format(x, fmt) for x in (v[0], float(np.median(v)), v[-1]))
 
@@ -197,11 +197,11 @@ def bench(workloads: dict, ray, batch: int | None, repeat: int) -> None:
             ray.shutdown()
             time.sleep(2.0)
     if ups:
-        print(f"  ray start-up (not in the rates): {_mmw(ups, '.1f')} s (min/median/worst); "
+        print(f"  ray start-up (not in the rates): {_mmw(ups, '.1f')} s (min/median/max); "
               f"an idle instance then uses {_mmw([1e3 * i for i in idles], '.0f')} ms CPU/s")
     print(f"  every run's results were {'checked equal to' if refs else ''} --jobs 1's, "
           "episode by episode (a difference is printed above)")
-    print("  episodes/s and CPU ms/episode as min/median/worst over the rounds:")
+    print("  episodes/s and CPU ms/episode as min/median/max over the rounds:")
     for name in workloads:
         base = runs[(name, "jobs 1")]
         work = float(np.median([r.cpu for r in base]))      # one episode's CPU, in process
@@ -214,9 +214,10 @@ def bench(workloads: dict, ray, batch: int | None, repeat: int) -> None:
                 one = runs[(name, label.replace("2", "1"))]
                 ratio = [a.wall / b.wall for a, b in zip(one, rs)]   # paired by round
                 line += f"; 2 vs 1 worker {_mmw(ratio, '.2f')}x"
-                c1 = float(np.median([r.cpu - r.driver for r in one]))
-                c2 = float(np.median([r.cpu for r in rs]))
-                line += f" (CPU model {2 * c1 / c2:.2f}x)"
+                if label.startswith("ray"):     # 1 worker: its CPU is outside the driver
+                    c1 = float(np.median([r.cpu - r.driver for r in one]))
+                    c2 = float(np.median([r.cpu for r in rs]))
+                    line += f" (CPU model {2 * c1 / c2:.2f}x)"
             if label.startswith("ray"):
                 pool = runs[(name, label.replace("ray", "jobs"))]
                 over = [(a.cpu - b.cpu) / work for a, b in zip(rs, pool)]
