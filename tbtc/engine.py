@@ -7,8 +7,8 @@ in batches (one task or pool submission each, so a task's fixed cost is shared):
 ``batch`` episodes when it is given, else sized as the run goes so that a task holds about
 :data:`TASK_SECONDS` of work (from the seconds the episodes so far took; at most
 :data:`MOST_PER_TASK` episodes).  At most ``window`` batches are in flight, so the driver
-holds O(window · batch) episodes whatever the size of the dataset.  Results come back in input order, which makes
-every engine's output identical to the in-process one.
+holds O(window · batch) episodes whatever the size of the dataset.  Results come back in
+input order, which makes every engine's output identical to the in-process one.
 
 Failures: a job catches its own episode's error (``status == "failed"``, the others go
 on).  A worker process that dies takes its batch with it; the batch is retried (Ray:

@@ -14,7 +14,8 @@ MISSING = [m for m in ("gymnasium", "gym_simplegrid", "stable_baselines3", "torc
                         "minari")
            if importlib.util.find_spec(m) is None]
 pytestmark = pytest.mark.skipif(bool(MISSING), reason="the grid-world pipeline needs "
-                                f"{', '.join(MISSING)} (pip install 'tbtc[rl,data]' gym-simplegrid)")
+                                f"{', '.join(MISSING)} "
+                                "(pip install 'tbtc[rl,data]' gym-simplegrid)")
 
 
 @pytest.fixture(scope="module")
