@@ -277,7 +277,7 @@ def main() -> None:
     ap.add_argument("--steps", type=int, default=301)
     ap.add_argument("--batch", type=int, default=None,
                     help="episodes per task (default: the engines' own sizing)")
-    ap.add_argument("--repeat", type=int, default=3, help="rounds of every run")
+    ap.add_argument("--repeat", type=int, default=3, help="rounds of every run (0: memory only)")
     ap.add_argument("--memory", type=int, nargs="*", default=None, metavar="N",
                     help="dataset sizes for the driver's peak RSS (default: N/4 and N of "
                          "--grid; none: skip)")
@@ -305,7 +305,8 @@ def main() -> None:
         work["cont eval"] = (EvalJob(CONT_SPEC), lambda: cont_episodes(args.cont, args.steps))
         work["cont repair"] = (RepairJob(CONT_SPEC, model=CONT_MODEL),
                                lambda: cont_episodes(args.cont, args.steps))
-    bench(work, ray, args.batch, args.repeat)
+    if args.repeat > 0:
+        bench(work, ray, args.batch, args.repeat)
     if ray is not None and ray.is_initialized():
         ray.shutdown()
     counts = ([max(1, args.grid // 4), args.grid] if args.memory is None else args.memory)

@@ -119,7 +119,7 @@ def minari_episodes(dataset: Any, signals: SignalMap | None = None
     An episode the signal map fails on is sent with its error (it fails alone; the
     writer copies it as recorded); a missing map is a :class:`UsageError` for all.
     """
-    for k, ep in enumerate(dataset.iterate_episodes()):
+    for k, ep in enumerate(_chunked(dataset)):
         label = f"episode {ep.id}"
         try:
             episode = Episode(k, label, episode_columns(ep, signals))
@@ -129,6 +129,19 @@ def minari_episodes(dataset: Any, signals: SignalMap | None = None
             episode = Episode(k, label, {}, f"the signal map failed: {type(err).__name__}: "
                                             f"{err}")
         yield episode, ep
+
+
+READ_CHUNK = 64
+
+
+def _chunked(dataset: Any, chunk: int = READ_CHUNK) -> Iterator[Any]:
+    """The dataset's episodes, ``chunk`` at a time: minari reads a whole iteration through
+    one open HDF5 file, whose caches grow with every episode it touches (the driver's RSS
+    grew by ~65 KB an episode); a file opened per chunk keeps it flat."""
+    ids = getattr(dataset, "episode_indices", None)
+    ids = np.arange(dataset.total_episodes) if ids is None else np.asarray(ids)
+    for start in range(0, len(ids), chunk):
+        yield from dataset.iterate_episodes(ids[start:start + chunk])
 
 
 def from_minari(dataset_or_id: Any, signals: SignalMap | None = None
