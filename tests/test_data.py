@@ -158,3 +158,13 @@ def test_a_dataset_recorded_by_the_data_collector_is_read(datasets) -> None:
     spec = tbtc.loads("signal x : real\nsignal theta : real\ntbt main = G abs(theta) < 1")
     traces = list(from_minari("tests/cartpole-v0", pole))
     assert traces and all(spec.robustness(tr) > 0 for _, tr in traces)
+
+
+def test_episodes_are_read_in_chunks_in_order(datasets, monkeypatch) -> None:
+    import tbtc.data.minari_io as io
+    ds = grid_dataset("tests/grid-v0", 5)
+    monkeypatch.setattr(io._chunked, "__defaults__", (2,))    # chunks of 2, 2 and 1
+    read = [ep for ep, _ in io.minari_episodes(ds, grid_signals)]
+    assert [ep.index for ep in read] == list(range(5))
+    for ep, raw in zip(read, ds.iterate_episodes(), strict=True):
+        assert np.array_equal(ep.columns["y"] * NCOL + ep.columns["x"], raw.observations)
