@@ -17,6 +17,7 @@ the whole dataset or none.  Only local datasets are read (``MINARI_DATASETS_PATH
 """
 from __future__ import annotations
 
+import inspect
 import os
 import shutil
 import uuid
@@ -118,7 +119,7 @@ def minari_episodes(dataset: Any, signals: SignalMap | None = None
     An episode the signal map fails on is sent with its error (it fails alone; the
     writer copies it as recorded); a missing map is a :class:`UsageError` for all.
     """
-    for k, ep in enumerate(dataset.iterate_episodes()):
+    for k, ep in enumerate(_chunked(dataset)):
         label = f"episode {ep.id}"
         try:
             episode = Episode(k, label, episode_columns(ep, signals))
@@ -128,6 +129,19 @@ def minari_episodes(dataset: Any, signals: SignalMap | None = None
             episode = Episode(k, label, {}, f"the signal map failed: {type(err).__name__}: "
                                             f"{err}")
         yield episode, ep
+
+
+READ_CHUNK = 64
+
+
+def _chunked(dataset: Any, chunk: int = READ_CHUNK) -> Iterator[Any]:
+    """The dataset's episodes, ``chunk`` at a time: minari reads a whole iteration through
+    one open HDF5 file, whose caches grow with every episode it touches (the driver's RSS
+    grew by ~65 KB an episode); a file opened per chunk keeps it flat."""
+    ids = getattr(dataset, "episode_indices", None)
+    ids = np.arange(dataset.total_episodes) if ids is None else np.asarray(ids)
+    for start in range(0, len(ids), chunk):
+        yield from dataset.iterate_episodes(ids[start:start + chunk])
 
 
 def from_minari(dataset_or_id: Any, signals: SignalMap | None = None
@@ -182,11 +196,13 @@ class MinariWriter:
         (self.tmp / "data").mkdir(parents=True)
         src = source.storage
         meta = {k: v for k, v in src.metadata.items() if k not in self._FIXED}
+        extra = {}
+        if "jpeg_encoding" in inspect.signature(MinariStorage.new).parameters:   # >= 0.5.4
+            extra["jpeg_encoding"] = bool(src.metadata.get("jpeg_encoding", True))
         self.storage = MinariStorage.new(
             self.tmp / "data", observation_space=src.observation_space,
             action_space=src.action_space, env_spec=source.spec.env_spec,
-            data_format=src.metadata.get("data_format", "hdf5"),
-            jpeg_encoding=bool(src.metadata.get("jpeg_encoding", True)))
+            data_format=src.metadata.get("data_format", "hdf5"), **extra)
         self.storage.update_metadata({**meta, **dict(metadata), "dataset_id": new_id,
                                       "minari_version": minari.__version__})
         self.source, self.written = source, 0
@@ -207,10 +223,11 @@ class MinariWriter:
                                          observations=obs, actions=raw.actions,
                                          rewards=raw.rewards, terminations=raw.terminations,
                                          truncations=raw.truncations, infos=infos))
-            metas.append({"tbtc_status": res.status, "tbtc_source_episode": int(raw.id),
+            status = str(getattr(res.status, "value", res.status))   # h5py takes a plain str
+            metas.append({"tbtc_status": status, "tbtc_source_episode": int(raw.id),
                           "tbtc_robustness_before": float(res.robustness_before),
                           "tbtc_robustness_after": float(res.robustness_after),
-                          "tbtc_cost": float(res.cost), "tbtc_error": res.error or ""})
+                          "tbtc_cost": float(res.cost), "tbtc_error": str(res.error or "")})
         self.storage.update_episodes(buffers)
         self.storage.update_episode_metadata(metas, range(self.written,
                                                           self.written + len(pairs)))
