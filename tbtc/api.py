@@ -61,9 +61,9 @@ class Spec(ir.Spec):
         return evaluate(self, trace, tree, segments)
 
     def monitor(self, tree: str | None = None, batch: int | None = None,
-                allow_out_of_bounds: bool = False):
+                allow_out_of_bounds: bool = False, **options):
         """An online monitor whose value after each sample is ρ of the prefix (LANGUAGE.md §6)."""
-        return monitor(self, tree, batch, allow_out_of_bounds)
+        return monitor(self, tree, batch, allow_out_of_bounds, **options)
 
     def repair(self, trace: TraceLike, model=None, tree: str | None = None, **options):
         """The closest trace under ``model`` that satisfies the tree (:func:`repair`)."""
@@ -157,16 +157,18 @@ def evaluate(spec: ir.Spec, trace: TraceLike, tree: str | None = None, segments:
 
 
 def monitor(spec: ir.Spec, tree: str | None = None, batch: int | None = None,
-            allow_out_of_bounds: bool = False):
+            allow_out_of_bounds: bool = False, **options):
     """An online monitor: after each ``update(sample)`` its value is ρ of the prefix so far.
 
     ``batch=N`` gives one monitor of N independent streams (arrays of shape (N, signals)).
     Samples follow the rules of trace files (LANGUAGE.md §7); a value outside the declared
     bounds is an error unless ``allow_out_of_bounds``.  Past-time operators (LANGUAGE.md §11)
     are not monitored online yet: a tree with one is a :class:`~tbtc.errors.UsageError`.
+    ``options`` of a one-stream monitor: ``on_gap="error"|"hold"`` (timestamps,
+    ``update(sample, t=...)``) and ``keep_samples`` (:class:`tbtc.online.Monitor`).
     """
     _refuse_past(spec.tree(tree))
-    return make_monitor(spec, tree, batch, allow_out_of_bounds)
+    return make_monitor(spec, tree, batch, allow_out_of_bounds, **options)
 
 
 def _first_past(tree: ir.Tree) -> ir.Formula | None:

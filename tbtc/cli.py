@@ -17,7 +17,6 @@ from typing import Callable, Sequence
 
 from tbtc import __version__  # noqa: F401
 from tbtc.api import as_trace, load
-from tbtc.api import monitor as make_monitor
 from tbtc.check import check_file, read_spec
 from tbtc.cli_help import (DESCRIPTIONS, EPILOGS, MAIN_EPILOG, MODEL_HELP, HelpFormatter,
                            positive_float, positive_int, to_flags, whole_number)
@@ -31,7 +30,7 @@ from tbtc.model_syntax import parse_model
 from tbtc.plot import plot_segments
 from tbtc.many_cli import engine_options, is_many, run_eval_many, run_repair_many
 from tbtc.repair_cli import repair_options, run_repair
-from tbtc.stream import read_rows
+from tbtc.monitor_cli import monitor_options, run_monitor
 from tbtc.syntax.diagnostics import render_error
 from tbtc.syntax.parser import parse
 from tbtc.syntax.printer import format_module
@@ -246,29 +245,12 @@ def _print_segments(segments) -> None:
 # ------------------------------------------------------------------ monitor
 def cmd_monitor(args) -> int:
     spec = load(args.spec, _params(args.define), _include(args))
-    mon = make_monitor(spec, args.tree, allow_out_of_bounds=args.allow_out_of_bounds)
     source = "<stdin>" if args.trace in (None, "-") else _input_file(args.trace, "trace")
-    fmt = args.format or ("jsonl" if source.endswith((".jsonl", ".ndjson")) else "csv")
     try:
         stream = sys.stdin if source == "<stdin>" else open(source, encoding="utf-8", newline="")
     except OSError as err:
         raise UsageError(f"{source}: cannot read it ({err.strerror})") from None
-    k = -1
-    with stream:
-        for k, (row, sample) in enumerate(read_rows(stream, fmt, spec.signals, source,
-                                                     args.allow_out_of_bounds)):
-            value = mon.update(sample)
-            if args.verdict:
-                lo, hi = mon.interval()
-                line = f"{k},{_shown(value)},{mon.verdict},{_shown(lo)},{_shown(hi)}"
-            else:
-                line = f"{k},{_shown(value)}"
-            print(line, flush=True)
-    if k < 0:
-        where = "on stdin" if source == "<stdin>" else f"in {source}"
-        raise TraceError(f"no samples {where}", None, hint="send a header line, then one row "
-                         "per sample" if fmt == "csv" else "send one JSON object per line")
-    return 0
+    return run_monitor(spec, args, source, stream)
 
 
 # ------------------------------------------------------------------ repair
@@ -378,15 +360,7 @@ def _build() -> argparse.ArgumentParser:
 
     m = _command(sub, "monitor", "robustness of the prefix after every row of a live trace")
     _spec_options(m, "monitor")
-    m.add_argument("trace", metavar="TRACE", nargs="?", default="-",
-                   help="CSV or JSON lines file, or - for standard input (default)")
-    m.add_argument("--format", choices=("csv", "jsonl"),
-                   help="input format (default: jsonl for .jsonl/.ndjson files, else csv)")
-    m.add_argument("--verdict", action="store_true",
-                   help="also print the verdict and the interval [lo, hi] of possible final "
-                        "values: k,ρ,verdict,lo,hi")
-    m.add_argument("--allow-out-of-bounds", action="store_true",
-                   help="accept values outside the declared signal bounds")
+    monitor_options(m)
     _search_path(m)
     m.set_defaults(func=cmd_monitor)
 

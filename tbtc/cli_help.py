@@ -122,11 +122,17 @@ DESCRIPTIONS = {
             "robustness is a number or \"inf\"/\"-inf\". A trace is CSV with a header, NPZ, "
             "JSON or JSON lines.",
     "monitor": "Robustness of the prefix after every row of a live trace, one line per row "
-               "as each row arrives. Output, comma-separated, no header: `k,ρ` where k is "
-               "the 0-based sample number and ρ the robustness of samples 0..k; with "
-               "--verdict `k,ρ,verdict,lo,hi`, where verdict is satisfied, violated or "
-               "undecided and [lo, hi] bounds ρ of every continuation of the trace. A bad row "
-               "stops the stream with its row number, after every earlier row is answered.",
+               "as each row arrives. Output, comma-separated, after a header line: `k,ρ` "
+               "(header k,rho) where k is the 0-based sample number and ρ the robustness of "
+               "samples 0..k; `k,t,ρ` when the rows have a t or time column; with --verdict "
+               "`k,ρ,verdict,lo,hi`, where verdict is satisfied, violated or undecided and "
+               "[lo, hi] bounds ρ of every continuation of the trace. --output-format jsonl "
+               "prints one object per row instead: {k, t, rho, verdict, interval}. With the "
+               "spec's period, a time column must step by it: a gap is an error, or with "
+               "--on-gap hold the last sample is repeated at each missing instant; time going "
+               "backwards is an error. --checkpoint FILE saves the monitor every --every N "
+               "samples and at the end, and resumes from FILE. A bad row stops the stream "
+               "with its row number, after every earlier row is answered.",
     "repair": "The closest trace that satisfies the tree with ρ >= margin and follows the "
               "dynamics (--model), found by a MILP (or LP) and checked by the evaluator. "
               "Signals the model does not govern stay as recorded. Given a folder, repairs "

@@ -9,13 +9,16 @@ number, after every earlier row has been answered.  A line longer than
 from __future__ import annotations
 
 import csv
+import json
+import math
 from typing import IO, Iterator, Sequence
 
 from tbtc import ir
 from tbtc.errors import TraceError
 from tbtc.samples import SampleReader, json_values
+from tbtc.trace_data import TIME_COLUMNS
 
-__all__ = ["read_rows", "FORMATS", "MAX_LINE"]
+__all__ = ["read_rows", "read_timed_rows", "FORMATS", "MAX_LINE"]
 
 FORMATS = ("csv", "jsonl")
 MAX_LINE = 1 << 20
@@ -39,6 +42,15 @@ def read_rows(stream: IO[str], fmt: str, signals: Sequence[ir.SignalDecl],
               source: str = "<stdin>", allow_out_of_bounds: bool = False
               ) -> Iterator[tuple[int, dict[str, float]]]:
     """Yield ``(row, {signal: value})`` per data row; ``row`` is the line number in the input."""
+    for row, sample, _ in read_timed_rows(stream, fmt, signals, source, allow_out_of_bounds):
+        yield row, sample
+
+
+def read_timed_rows(stream: IO[str], fmt: str, signals: Sequence[ir.SignalDecl],
+                    source: str = "<stdin>", allow_out_of_bounds: bool = False
+                    ) -> Iterator[tuple[int, dict[str, float], float | None]]:
+    """:func:`read_rows` with each row's time: its ``t`` or ``time`` column (CSV) or key
+    (JSON lines) when that is not a signal's name, else ``None``."""
     reader = SampleReader(signals, allow_out_of_bounds)
     if fmt == "csv":
         yield from _csv_rows(stream, signals, source, reader)
@@ -46,6 +58,21 @@ def read_rows(stream: IO[str], fmt: str, signals: Sequence[ir.SignalDecl],
         yield from _jsonl_rows(stream, signals, source, reader)
     else:  # pragma: no cover - argparse restricts the choices
         raise TraceError(f"unknown format {fmt!r}; use one of {', '.join(FORMATS)}", source)
+
+
+def _time_key(keys, signals) -> str | None:
+    names = {d.name for d in signals}
+    return next((c for c in TIME_COLUMNS if c in keys and c not in names), None)
+
+
+def _time(value, source: str, row: int, column: str) -> float:
+    try:
+        t = float(value)
+    except (TypeError, ValueError):
+        t = math.nan
+    if isinstance(value, bool) or not math.isfinite(t):
+        raise TraceError(f"the time {value!r} is not a finite number", source, row, column)
+    return t
 
 
 def _header(line: str, source: str, row: int) -> list[str]:
@@ -77,13 +104,16 @@ def _csv_rows(stream, signals, source, reader):
                          f"{', '.join(map(repr, header))}", source, header_line)
     where = [header.index(d.name) for d in signals]
     names = [d.name for d in signals]
+    clock = _time_key(header, signals)
+    tj = None if clock is None else header.index(clock)
     for k, (row, line) in enumerate(_numbered(lines, header_line + 1)):
         cells = next(csv.reader([line]))
         if len(cells) != len(header):
             raise TraceError(f"has {len(cells)} cells but the header has {len(header)}",
                              source, row)
         vals = reader.values([cells[j] for j in where], k, source, row)
-        yield row, dict(zip(names, vals))
+        t = None if tj is None else _time(cells[tj].strip(), source, row, clock)
+        yield row, dict(zip(names, vals)), t
 
 
 def _numbered(lines: Iterator[str], first: int) -> Iterator[tuple[int, str]]:
@@ -105,4 +135,6 @@ def _jsonl_rows(stream, signals, source, reader):
                              hint="each line is one object {signal: value}") from None
         if not isinstance(obj, dict):
             raise TraceError("each line must be a JSON object of signal values", source, row)
-        yield row, dict(zip(names, reader.values(obj, k, source, row)))
+        sample = dict(zip(names, reader.values(obj, k, source, row)))
+        clock = _time_key(obj, signals)
+        yield row, sample, None if clock is None else _time(obj[clock], source, row, clock)

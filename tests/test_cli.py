@@ -392,7 +392,8 @@ def test_no_library_message_mentions_a_flag():
     import re
 
     flag = re.compile(r"(^|\s)--[a-z][a-z-]+")
-    skip = {"cli.py", "cli_help.py", "repair_cli.py", "many_cli.py", "exit_status.py",
+    skip = {"cli.py", "cli_help.py", "repair_cli.py", "many_cli.py", "monitor_cli.py",
+            "exit_status.py",
             "__main__.py"}
     for path in (ROOT / "tbtc").rglob("*.py"):
         if path.name in skip:

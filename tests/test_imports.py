@@ -174,4 +174,4 @@ def test_the_cli_takes_include_and_tbt_path(tmp_path: Path) -> None:
     assert done.returncode == 0 and "Traceback" not in done.stderr
     mon = run("monitor", str(top), str(trace), "--include", str(tmp_path / "a"),
               "--include", str(tmp_path / "b"))
-    assert mon.returncode == 0 and mon.stdout.startswith("0,")
+    assert mon.returncode == 0 and mon.stdout.startswith("k,rho\n0,")

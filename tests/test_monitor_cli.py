@@ -20,19 +20,23 @@ BAD = ROOT / "examples" / "traces" / "gridworld_bad.csv"
 
 def test_every_printed_value_is_the_offline_value_of_that_prefix(capsys):
     assert main(["monitor", GRID, str(BAD)]) == 0
-    lines = capsys.readouterr().out.splitlines()
+    header, *lines = capsys.readouterr().out.splitlines()
+    assert header == "k,t,rho"                       # the trace has a t column
     spec = tbtc.load(GRID)
     data = np.genfromtxt(BAD, delimiter=",", names=True)
     assert len(lines) == len(data)
     for k, line in enumerate(lines):
-        idx, value = line.split(",")
+        idx, t, value = line.split(",")
+        assert float(t) == data["t"][k]
         cols = {"x": data["x"][:k + 1], "y": data["y"][:k + 1]}
         assert int(idx) == k and float(value) == pytest.approx(reference(spec.tree(), cols, k + 1))
 
 
 def test_verdicts_never_flip_once_decided(capsys):
     assert main(["monitor", GRID, str(BAD), "--verdict"]) == 0
-    verdicts = [line.split(",")[2] for line in capsys.readouterr().out.splitlines()]
+    header, *lines = capsys.readouterr().out.splitlines()
+    assert header == "k,t,rho,verdict,lo,hi"
+    verdicts = [line.split(",")[3] for line in lines]
     first = next(i for i, v in enumerate(verdicts) if v != "undecided")
     assert set(verdicts[first:]) == {"violated"}
 
@@ -41,7 +45,7 @@ def test_jsonl_input_by_suffix(tmp_path, capsys):
     f = tmp_path / "t.jsonl"
     f.write_text("".join(json.dumps({"x": x, "y": 0}) + "\n" for x in range(3)))
     assert main(["monitor", GRID, str(f)]) == 0
-    assert len(capsys.readouterr().out.splitlines()) == 3
+    assert capsys.readouterr().out.splitlines() == ["k,rho", "0,-17.5", "1,-16.5", "2,-15.5"]
 
 
 def test_a_pipe_gets_each_answer_before_the_next_row_is_sent():
@@ -53,6 +57,8 @@ def test_a_pipe_gets_each_answer_before_the_next_row_is_sent():
         for x in range(4):
             proc.stdin.write(f"{x},0\n")
             proc.stdin.flush()
+            if x == 0:                                       # the header, with the first answer
+                assert proc.stdout.readline().strip() == "k,rho"
             answers.append(proc.stdout.readline().strip())   # would block if not flushed
         proc.stdin.close()
         assert proc.wait(timeout=30) == 0
@@ -67,7 +73,7 @@ def test_a_bad_row_stops_with_exit_1_and_keeps_earlier_lines(tmp_path):
     proc = subprocess.run([sys.executable, "-m", "tbtc.cli", "monitor", GRID, str(f)],
                           capture_output=True, text=True)
     assert proc.returncode == 1
-    assert proc.stdout.splitlines() == ["0,-17.5", "1,-16.5"]
+    assert proc.stdout.splitlines() == ["k,rho", "0,-17.5", "1,-16.5"]
     assert "row 4" in proc.stderr and "'y'" in proc.stderr and "Traceback" not in proc.stderr
 
 
@@ -97,7 +103,7 @@ def test_a_nan_predicate_stops_with_exit_1_after_the_earlier_lines(tmp_path, cap
     trace.write_text("x\n1\n2\n-1\n4\n")
     assert main(["monitor", str(spec), str(trace)]) == 1
     out = capsys.readouterr()
-    assert out.out.splitlines() == ["0,-inf", "1,1"]       # settled, yet sample 2 is checked
+    assert out.out.splitlines() == ["k,rho", "0,-inf", "1,1"]       # settled, yet sample 2 is checked
     assert "sample 2: predicate `log(x) > -1` is NaN" in out.err
 
 

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import copy
 import functools
+import json
 import math
 from collections.abc import Mapping
 
@@ -26,6 +27,7 @@ from tbtc.passes import core
 from tbtc.online.bounds import root_interval
 from tbtc.online.expr import RangeBox
 from tbtc.online.guard import guard
+from tbtc.online.state import check_header, dump, header, load, spec_hash
 from tbtc.online.tree import TreeOp, build_tree
 from tbtc.sample_rules import SampleError, column_values
 from tbtc.samples import rules
@@ -87,6 +89,7 @@ class BatchMonitor:
         if batch < 1:
             raise UsageError(f"batch must be at least 1, got {batch}")
         self.spec, self.tree, self.n = spec, core(spec.tree(tree)), batch   # release written out
+        self.tree_name = tree
         self.names = spec.signal_names
         self.allow_out_of_bounds = allow_out_of_bounds
         self._rules = rules(spec.signals)
@@ -150,6 +153,47 @@ class BatchMonitor:
         for c in self._cohorts:
             value[c.streams[c.live]] = c.root.out[c.live]
         self._value = value
+
+    # ---- saving
+    def state(self) -> dict[str, np.ndarray]:
+        """Every stream's monitor as a dict of numpy arrays (``np.savez`` holds it): the
+        cohorts with their streams and operator state, and per stream its prefix length,
+        interval so far and bounds flag (:mod:`tbtc.online.state`)."""
+        arrays: dict[str, np.ndarray] = {"count": self._count.copy(), "bound": self._bound.copy(),
+                                         "inside": self._inside.copy()}
+        ops: dict = {}
+        for i, c in enumerate(self._cohorts):
+            dump(c, f"c{i}", ops, arrays)
+        meta = {"tree": self.tree_name, "n": self.n, "cohorts": len(self._cohorts)}
+        out = header("batch", call_deep(spec_hash, self.spec, self.tree))
+        out["meta"] = np.array(json.dumps({"batch": meta, "ops": ops}))
+        out.update(arrays)
+        return out
+
+    @classmethod
+    def restore(cls, spec: ir.Spec, state, tree: str | None = None,
+                allow_out_of_bounds: bool = False) -> "BatchMonitor":
+        """A batch monitor of ``spec`` whose streams go on from ``state`` (:meth:`state`)
+        exactly as the saved ones would, each on its own; ``tree``: the saved one's."""
+        try:
+            saved = json.loads(str(state["meta"]))
+            meta = saved["batch"]
+        except (KeyError, TypeError, ValueError):
+            saved, meta = None, {"tree": tree, "n": 1}
+        mon = cls(spec, tree if tree is not None else meta.get("tree"), int(meta["n"]),
+                  allow_out_of_bounds)
+        check_header(state, "batch", call_deep(spec_hash, mon.spec, mon.tree))
+        cohorts = []
+        for i in range(int(meta["cohorts"])):
+            c = Cohort(mon.tree, np.asarray(state[f"a:c{i}.streams"]).astype(np.int64))
+            load(c, f"c{i}", saved["ops"], state)
+            cohorts.append(c)
+        mon._cohorts = cohorts
+        mon._count = np.asarray(state["count"]).astype(np.int64)
+        mon._bound = np.array(state["bound"], dtype=np.float64)
+        mon._inside = np.asarray(state["inside"]).astype(bool)
+        mon._gather()
+        return mon
 
     # ---- input
     def _rows(self, samples, mask: np.ndarray | None) -> np.ndarray:

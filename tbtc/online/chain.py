@@ -337,6 +337,16 @@ class RepeatEnds(Ends):
             self.rows = []                                   # every copy exists
             return
 
+    def _state_shape(self) -> list[int]:
+        """The copies made so far (:mod:`tbtc.online.state`)."""
+        return [len(self.powers), int(self.star is not None)]
+
+    def _restore_shape(self, shape: list[int]) -> None:
+        while len(self.powers) < shape[0]:
+            self.powers.append(build_ends(self.node.child, self.n))
+        if shape[1] and self.star is None:
+            self.star = build_ends(self.node.child, self.n)
+
     def step(self, k: int, row: Row, w: np.ndarray) -> np.ndarray:
         outs = [p.step(k, row, w if j == 0 else self.last[j - 1])
                 for j, p in enumerate(self.powers)]

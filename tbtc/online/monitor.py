@@ -18,13 +18,15 @@ Nothing else runs per sample: the interval is computed only when ``interval()`` 
 ``verdict`` is asked (O(|T|)), and once the root's value is final — bounded STL past
 its horizon, under par/timeout/not/and/or — the tree is no longer stepped, so an
 update is the input check alone.  A :class:`Monitor` keeps its samples (O(k) memory)
-so that ``segments()`` can run the offline evaluator on demand.
+so that ``segments()`` can run the offline evaluator on demand, unless made with
+``keep_samples=False``.  Timestamps: :mod:`tbtc.online.clock`.
 
 N streams at once: :class:`tbtc.online.batch.BatchMonitor`.
 """
 from __future__ import annotations
 
 import functools
+import json
 import math
 from array import array
 
@@ -34,9 +36,12 @@ from tbtc import ir
 from tbtc.deep import SHALLOW, call_deep
 from tbtc.eval.offline import Segment, evaluate
 from tbtc.online.batch import VERDICTS, BatchMonitor, Cohort, box
+from tbtc.errors import TraceError, UsageError
 from tbtc.online.bounds import float_interval
+from tbtc.online.clock import Clock
 from tbtc.online.guard import guard
 from tbtc.online.sample import compile_reader
+from tbtc.online.state import check_header, dump, header, load, spec_hash
 from tbtc.online.scalar_root import build_root
 from tbtc.passes import core
 from tbtc.samples import SampleReader
@@ -57,10 +62,15 @@ class Monitor:
     """
 
     def __init__(self, spec: ir.Spec, tree: str | None = None,
-                 allow_out_of_bounds: bool = False) -> None:
+                 allow_out_of_bounds: bool = False, on_gap: str = "error",
+                 keep_samples: bool = True) -> None:
         self.spec, self.tree = spec, core(spec.tree(tree))     # release written out
+        self.tree_name = tree
         self.names = spec.signal_names
         self.allow_out_of_bounds = allow_out_of_bounds
+        self.period = dict(spec.params).get("period")
+        self.keep_samples = keep_samples
+        self._clock = Clock(self.period, on_gap)
         self._reader = SampleReader(spec.signals, allow_out_of_bounds)
         self._fast = compile_reader(spec.signals)
         self._box = box(spec)
@@ -86,16 +96,23 @@ class Monitor:
             self._settled = self._stop <= 0
         self._samples = array("d")             # row-major, 8 bytes a value
         self._k = 0
+        self._clock.last = None
+        self._last: list[float] | None = None  # the newest sample, for a hold
         self._bound = (-math.inf, math.inf)
         self._inside = True
 
     # ---- public
-    def update(self, sample) -> float:
+    def update(self, sample, t: float | None = None) -> float:
         """Feed one sample (mapping name → value, or 1-D array in ``spec.signals`` order),
         checked by the rules of LANGUAGE.md §7 (:mod:`tbtc.samples`); an out-of-bounds
         value is an error unless ``allow_out_of_bounds``, and then widens ``interval()``
         to the whole line.  A bad value, or a predicate that is NaN on the sample, raises
-        before the monitor changes: the sample is not taken."""
+        before the monitor changes: the sample is not taken.
+
+        ``t`` is the sample's time: it must advance, and with the spec's ``period`` step
+        by it; a gap of whole periods is an error, or with ``on_gap="hold"`` the last
+        sample is repeated at each missing instant (:mod:`tbtc.online.clock`).  Once one
+        sample has a time, every later one needs one."""
         vals = None
         if type(sample) is dict:
             try:
@@ -108,8 +125,19 @@ class Monitor:
             inside = self._reader.inside(vals)
         if self._guard is not None:
             self._guard.floats(vals, self._k)
+        if t is not None:
+            for _ in range(self._clock.advance(t, self._k)):
+                self._take(self._last, True)
+        elif self._clock.last is not None:
+            raise TraceError(f"sample {self._k} has no time, but the samples before it had",
+                             column="t", hint="give every sample its time, update(sample, t=...)")
+        return self._take(vals, inside)
+
+    def _take(self, vals, inside: bool) -> float:
+        self._last = vals
         self._inside = self._inside and inside
-        self._samples.extend(vals)
+        if self.keep_samples:
+            self._samples.extend(vals)
         self._k += 1
         if self._settled:                    # the root's value is final
             return self._value
@@ -124,6 +152,67 @@ class Monitor:
         self._settled = self._k >= self._stop
         self._value = v
         return v
+
+    # ---- saving
+    def state(self) -> dict[str, np.ndarray]:
+        """The monitor as a dict of numpy arrays (``np.savez`` holds it, no pickle):
+        versioned, tagged with a hash of the spec's tree, signals and params
+        (:mod:`tbtc.online.state`).  O(the operators' state); the samples are in it only
+        with ``keep_samples``."""
+        meta = {"tree": self.tree_name, "k": self._k, "value": self._value,
+                "settled": self._settled, "bound": list(self._bound), "inside": self._inside,
+                "time": self._clock.last, "engine": "numpy" if self._root is None else "float",
+                "keep_samples": self.keep_samples}
+        ops: dict = {}
+        arrays: dict[str, np.ndarray] = {}
+        if self._last is not None:
+            arrays["last"] = np.array(self._last, dtype=np.float64)
+        if self.keep_samples:
+            arrays["samples"] = np.frombuffer(self._samples, dtype=np.float64).copy()
+        dump(self._cohort if self._root is None else self._root, "root", ops, arrays)
+        out = header("monitor", self._digest())
+        out["meta"] = np.array(json.dumps({"monitor": meta, "ops": ops}))
+        out.update(arrays)
+        return out
+
+    @classmethod
+    def restore(cls, spec: ir.Spec, state, tree: str | None = None,
+                allow_out_of_bounds: bool = False, on_gap: str = "error",
+                keep_samples: bool | None = None) -> "Monitor":
+        """A monitor of ``spec`` that goes on from ``state`` (:meth:`state`, or ``np.load``
+        of its ``.npz``) exactly as the saved one would; ``tree`` defaults to the saved
+        one's.  A state of another spec or tree is a :class:`~tbtc.errors.UsageError`."""
+        try:
+            saved = json.loads(str(state["meta"]))
+        except (KeyError, TypeError, ValueError):
+            saved = None
+        meta = saved["monitor"] if saved else {}
+        mon = cls(spec, tree if tree is not None else meta.get("tree"), allow_out_of_bounds,
+                  on_gap, meta.get("keep_samples", True) if keep_samples is None
+                  else keep_samples)
+        check_header(state, "monitor", mon._digest())
+        if meta["engine"] != ("numpy" if mon._root is None else "float"):
+            raise UsageError("the state was saved by another engine of this spec",
+                             hint="restore it with the tbtc version that saved it")
+        load(mon._cohort if mon._root is None else mon._root, "root", saved["ops"], state)
+        mon._k, mon._value, mon._settled = int(meta["k"]), float(meta["value"]), meta["settled"]
+        mon._bound, mon._inside = tuple(meta["bound"]), bool(meta["inside"])
+        mon._clock.last = meta["time"]
+        mon._last = np.asarray(state["last"]).tolist() if "last" in state else None
+        if mon.keep_samples and "samples" in state:
+            mon._samples = array("d", np.asarray(state["samples"]).tolist())
+        elif mon.keep_samples and mon._k:
+            raise UsageError("the state holds no samples, so this monitor cannot keep them",
+                             hint="restore it with keep_samples=False")
+        return mon
+
+    def _digest(self) -> str:
+        return call_deep(spec_hash, self.spec, self.tree)
+
+    @property
+    def time(self) -> float | None:
+        """The time of the newest sample (``None``: no sample had one)."""
+        return self._clock.last
 
     @property
     def value(self) -> float:
@@ -159,7 +248,10 @@ class Monitor:
     def segments(self) -> tuple[Segment, ...]:
         """The witness segmentation of the prefix, as :func:`tbtc.eval.offline.evaluate`
         gives it (``segments=True``): the offline evaluator on the kept samples, so
-        O(offline) per call and nothing per update."""
+        O(offline) per call and nothing per update.  Needs ``keep_samples=True``."""
+        if not self.keep_samples:
+            raise UsageError("segments() needs the samples, and this monitor does not keep "
+                             "them", hint="make it with keep_samples=True")
         k = self._k
         # a copy: a live view would stop the array from growing
         data = np.frombuffer(self._samples, dtype=np.float64).copy().reshape(k, len(self.names))
@@ -168,9 +260,13 @@ class Monitor:
 
 
 def make_monitor(spec: ir.Spec, tree: str | None = None, batch: int | None = None,
-                 allow_out_of_bounds: bool = False) -> Monitor | BatchMonitor:
+                 allow_out_of_bounds: bool = False, **options) -> Monitor | BatchMonitor:
     """An online monitor of ``spec.tree(tree)``; with ``batch=N``, N streams at once.
-    Samples outside the declared bounds are an error unless ``allow_out_of_bounds``."""
+    Samples outside the declared bounds are an error unless ``allow_out_of_bounds``;
+    ``options`` (one stream): ``on_gap``, ``keep_samples`` (:class:`Monitor`)."""
     if batch is None:
-        return Monitor(spec, tree, allow_out_of_bounds)
+        return Monitor(spec, tree, allow_out_of_bounds, **options)
+    if options:
+        raise UsageError(f"{', '.join(options)}: options of a one-stream monitor, not of a "
+                         "batch")
     return BatchMonitor(spec, tree, batch, allow_out_of_bounds)

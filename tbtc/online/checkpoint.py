@@ -1,0 +1,46 @@
+"""Checkpoint files of a one-stream monitor: :meth:`Monitor.state` in an ``.npz``, written
+atomically (:func:`tbtc.fileio.atomic_path`), so a crash leaves the old file or the new one.
+
+``extra`` numbers (a command's own counters) travel beside the state as ``extra:NAME``.
+"""
+from __future__ import annotations
+
+import os
+import zipfile
+
+import numpy as np
+
+from tbtc import ir
+from tbtc.errors import UsageError
+from tbtc.fileio import atomic_path
+from tbtc.online.monitor import Monitor
+
+__all__ = ["save_checkpoint", "load_checkpoint"]
+
+
+def save_checkpoint(mon: Monitor, path: str | os.PathLike[str],
+                    extra: dict[str, float] | None = None) -> None:
+    state = mon.state()
+    for name, value in (extra or {}).items():
+        state["extra:" + name] = np.array(value)
+    with atomic_path(path) as tmp, open(tmp, "wb") as f:
+        np.savez(f, **state)
+
+
+def load_checkpoint(spec: ir.Spec, path: str | os.PathLike[str], tree: str | None = None,
+                    **options) -> tuple[Monitor, dict[str, float]] | None:
+    """The monitor saved in ``path`` and its extra numbers, or ``None`` when there is no
+    such file; a file that is not a checkpoint of this spec is a :class:`UsageError`."""
+    if not os.path.exists(path):
+        return None
+    try:
+        with np.load(path, allow_pickle=False) as data:
+            state = {k: data[k] for k in data.files}
+    except (OSError, ValueError, zipfile.BadZipFile, EOFError) as err:
+        raise UsageError(f"{os.fspath(path)}: not a checkpoint ({err})",
+                         hint="remove it to start afresh") from None
+    extra = {k[len("extra:"):]: float(v) for k, v in state.items() if k.startswith("extra:")}
+    try:
+        return Monitor.restore(spec, state, tree, **options), extra
+    except UsageError as err:
+        raise UsageError(f"{os.fspath(path)}: {err.message}", hint=err.hint) from None
