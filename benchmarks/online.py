@@ -1,6 +1,7 @@
 """Per-step latency of tbtc.online against RTAMT's discrete-time online monitor.
 
-Run: ``.venv/bin/python benchmarks/online.py [steps] [repeats]`` (defaults 2000, 3).
+Run: ``.venv/bin/python benchmarks/online.py [steps] [repeats]`` (defaults 2000, 3);
+``benchmarks/online.py memory ...`` is the memory section (:mod:`online_memory`).
 Every measurement runs ``repeats`` times and keeps the run with the best median
 (the machines are shared); tbtc's median over its first H + 1 steps, a separate
 measurement of only H + 1 samples, keeps its own best run.  Prints ratios first
@@ -170,4 +171,8 @@ def main(steps: int = 2000, repeats: int = 3) -> None:
 
 
 if __name__ == "__main__":
-    main(*(int(a) for a in sys.argv[1:3]))
+    if sys.argv[1:2] == ["memory"]:          # the memory section: benchmarks/online_memory.py
+        from online_memory import main as memory
+        memory(sys.argv[2:])
+    else:
+        main(*(int(a) for a in sys.argv[1:3]))

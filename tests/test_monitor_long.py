@@ -294,3 +294,48 @@ def test_a_checkpoint_of_another_spec_is_refused(tmp_path, capsys, period_spec) 
     ckpt.write_text("not a zip")
     code, out, err = _cli(capsys, period_spec, trace, "--checkpoint", ckpt)
     assert code != 0 and "not a checkpoint" in err and "Traceback" not in err
+
+
+# --------------------------------------------------------------------- memory
+@settings(max_examples=examples(500, 60), deadline=None)
+@given(signals(max_real=2, max_bool=1).flatmap(lambda s: st.tuples(
+    specs(s, max_depth=3, max_trees=1), traces(s, min_len=1, max_len=20))))
+def test_positions_no_reader_needs_are_dropped_without_changing_a_value(case) -> None:
+    """With no slack every released position goes at once (``fin`` holds only what is
+    still read), and every prefix's value is still the offline one; a state saved
+    from a trimmed monitor restores."""
+    import tbtc.online.buffer as buffer
+    import tbtc.online.scalar as scalar
+    spec, cols = case
+    old, scalar.SLACK, buffer.SLACK = scalar.SLACK, 0, 0
+    try:
+        mon = make_monitor(spec)
+        data = rows(spec, cols)
+        for k, row in enumerate(data, 1):
+            got = mon.update(row)
+            want = robustness(spec.tree("main"), {n: v[:k] for n, v in cols.items()}, k)
+            assert same(got, want) or abs(got - want) <= 1e-9 * max(1.0, abs(want)), k
+            if k == len(data) // 2:
+                mon = Monitor.restore(spec, through_npz(mon.state()))
+    finally:
+        scalar.SLACK = buffer.SLACK = old
+
+
+@pytest.mark.parametrize("text", [
+    "G[0, 10] x > 0", "F G x > 0.6", "G F[0, 3] x > 0.5", "(x > 0.2) U (F[0, 2] x > 0.9)",
+    "G (x > 0.5 -> F[0, 4] x < 0.3)", "seq(F[0, 5] x > 0.9, G[0, 10] x < 0.99)",
+    "fallback(G[0, 3] x > 0.5, seq(x > 0.2, F x > 0.99))", "seq(x > 0.1, G (F[0, 2] x > 0.3))",
+    "seq(x > 0.1, (x > 0.2) U (x > 0.95))", "seq(x > 0.1, F G x > 0.3)"])
+def test_a_monitor_keeps_state_bounded_by_the_spec(text) -> None:
+    """The operators' lists stay O(horizon + slack) however long the stream (a structural
+    check, not a timing): the fields saved by state() hold a few dozen values, not
+    one per sample."""
+    spec = tbtc.loads(f"signal x : real in [0, 1]\ntbt main = {text}")
+    mon = spec.monitor(keep_samples=False)
+    xs = np.random.default_rng(3).random(3000)
+    sizes = []
+    for k, x in enumerate(xs, 1):
+        mon.update({"x": float(x)})
+        if k % 500 == 0:
+            sizes.append(sum(v.size for key, v in mon.state().items() if key.startswith("a:")))
+    assert max(sizes) < 1000, sizes                  # one value a sample would be 3000

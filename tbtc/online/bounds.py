@@ -217,7 +217,7 @@ def _(op: Window, k: int, box: Box) -> Pair:
     child, a, b = op.children[0], op.node.lo, op.node.hi
     lo, hi, e = static_range(child.node, box)
     lo, hi = min(lo, e), max(hi, e)
-    fixed = child.sig.a[a:max(a, min(b, k - child.dirty) + 1)] if child.dirty is not None \
+    fixed = child.sig.get(a, max(a, min(b, k - child.dirty) + 1)) if child.dirty is not None \
         else child.sig.a[:0]
     if isinstance(op.node, ir.Eventually):
         got = fixed.max(axis=0) if fixed.shape[0] else np.full(op.n, -INF)

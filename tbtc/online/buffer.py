@@ -1,26 +1,69 @@
-"""Growable float64 arrays with a trailing batch axis (amortized O(1) append)."""
+"""Growable float64 arrays with a trailing batch axis (amortized O(1) append).
+
+A :class:`Buffer` holds rows ``base … top − 1`` of a signal indexed by position: its one
+reader may :meth:`~Buffer.release` the positions it will not read again, and once those
+are over half of the rows (and more than :data:`SLACK`) they are dropped, so a buffer
+whose reader keeps a bounded look-back holds O(look-back) rows however long the stream.
+Code that reads a buffer nobody releases may index ``a`` by position (``base`` stays 0);
+:meth:`~Buffer.get`, :meth:`~Buffer.at`, :meth:`~Buffer.put` work either way.
+"""
 from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["Buffer", "Table"]
+__all__ = ["Buffer", "Table", "SLACK"]
+
+SLACK = 32          # released rows kept before a buffer is compacted (tests set 0)
 
 
 class Buffer:
-    """Rows ``0 … len-1`` of shape ``(N,)``; ``a[:k]`` is the valid part."""
+    """Rows of shape ``(N,)`` by position; ``a[p - base]`` is position p."""
 
     def __init__(self, n: int, fill: float = np.nan, capacity: int = 16) -> None:
         self.fill = fill
         self.a = np.full((capacity, n), fill)
+        self.base = 0
+        self.top = 0                 # one past the highest position written
 
     def ensure(self, k: int) -> np.ndarray:
-        """Make room for rows ``0 … k-1`` and return the backing array."""
-        if k > self.a.shape[0]:
-            cap = max(k, 2 * self.a.shape[0])
+        """Make room for positions ``base … k-1`` and return the backing array."""
+        need = k - self.base
+        if need > self.a.shape[0]:
+            cap = max(need, 2 * self.a.shape[0])
             grown = np.full((cap,) + self.a.shape[1:], self.fill)
             grown[: self.a.shape[0]] = self.a
             self.a = grown
+        if k > self.top:
+            self.top = k
         return self.a
+
+    def put(self, lo: int, hi: int, rows) -> None:
+        """Positions ``lo … hi − 1`` (those below ``base`` are dropped, unread)."""
+        a, base = self.ensure(hi), self.base
+        if lo < base:
+            rows = rows[base - lo:]
+            lo = base
+        a[lo - base:hi - base] = rows
+
+    def set(self, p: int, row) -> None:
+        self.ensure(p + 1)[p - self.base] = row
+
+    def get(self, lo: int, hi: int) -> np.ndarray:
+        """Positions ``lo … hi − 1`` (a view; lo ≥ ``base``)."""
+        return self.a[lo - self.base:hi - self.base]
+
+    def at(self, p: int) -> np.ndarray:
+        return self.a[p - self.base]
+
+    def release(self, p: int) -> None:
+        """Positions below ``p`` will not be read again."""
+        dead = min(p, self.top) - self.base
+        if dead > SLACK and 2 * dead > self.top - self.base:
+            keep = self.top - self.base - dead
+            a = self.a
+            a[:keep] = a[dead:dead + keep]
+            a[keep:keep + dead] = self.fill
+            self.base += dead
 
 
 class Table:

@@ -79,17 +79,20 @@ class _Fold(Ends):
         self.acc = np.full(n, -INF)
         self.weights = Buffer(n, -INF)
 
-    def fold(self, k: int, x: np.ndarray) -> np.ndarray:
-        """Fold the final terms into acc; return max(acc, the unsettled tail).  The
-        result is never written in place, so callers may keep it."""
-        W, lo, p = self.weights.a, self.lo, self.done
+    def fold(self, k: int, op: FormulaOp) -> np.ndarray:
+        """Fold the final terms of ``op``'s signal into acc; return max(acc, the unsettled
+        tail).  The result is never written in place, so callers may keep it.  Positions
+        below ``done`` are not read again: released."""
+        W, x, lo, p = self.weights, op.sig, self.lo, self.done
         while p <= k - self.d:
-            self.acc = np.maximum(self.acc, np.minimum(W[p - lo], x[p]))
+            self.acc = np.maximum(self.acc, np.minimum(W.at(p - lo), x.at(p)))
             p += 1
         self.done = p
+        W.release(p - lo)
+        op.release(p)
         if p >= k:
             return self.acc
-        return np.maximum(self.acc, np.minimum(W[p - lo:k - lo], x[p:k]).max(axis=0))
+        return np.maximum(self.acc, np.minimum(W.get(p - lo, k - lo), x.get(p, k)).max(axis=0))
 
 
 class BoundedLeaf(_Fold):
@@ -101,8 +104,8 @@ class BoundedLeaf(_Fold):
 
     def step(self, k: int, row: Row, w: np.ndarray) -> np.ndarray:
         self.formula.step(k, row)
-        self.weights.ensure(k)[k - 1] = w
-        return self.fold(k, self.formula.sig.a)
+        self.weights.set(k - 1, w)
+        return self.fold(k, self.formula)
 
 
 class EventuallyLeaf(_Fold):
@@ -116,10 +119,10 @@ class EventuallyLeaf(_Fold):
     def step(self, k: int, row: Row, w: np.ndarray) -> np.ndarray:
         self.psi.step(k, row)
         self.best = np.maximum(self.best, w)
-        self.weights.ensure(k)[k - 1] = self.best      # W[q] = max_{s ≤ q} w[s]
+        self.weights.set(k - 1, self.best)            # W[q] = max_{s ≤ q} w[s]
         if k <= self.a:
             return np.full(self.n, -INF)
-        return self.fold(k, self.psi.sig.a)
+        return self.fold(k, self.psi)
 
 
 class AlwaysLeaf(Ends):
@@ -140,21 +143,23 @@ class AlwaysLeaf(Ends):
 
     def step(self, k: int, row: Row, w: np.ndarray) -> np.ndarray:
         self.psi.step(k, row)
-        W, x, a, t = self.weights.ensure(k), self.psi.sig.a, self.a, k - 1
-        W[t] = w
+        W, x, a, t = self.weights, self.psi.sig, self.a, k - 1
+        W.set(t, w)
         while self.done <= k - self.d:
             p = self.done
-            self.M = np.minimum(np.maximum(self.M, W[p - a]) if p >= a else self.M, x[p])
+            self.M = np.minimum(np.maximum(self.M, W.at(p - a)) if p >= a else self.M, x.at(p))
             self.done += 1
         best, p0 = self.M, self.done
         if p0 < k:                                      # the unsettled tail p0 … t
-            suf = np.minimum.accumulate(x[p0:k][::-1], axis=0)[::-1]
+            suf = np.minimum.accumulate(x.get(p0, k)[::-1], axis=0)[::-1]
             best = np.minimum(best, suf[0])
             lo = max(p0, a)                             # window starts p = s + a in the tail
             if lo <= t:
-                best = np.maximum(best, np.minimum(W[lo - a:k - a], suf[lo - p0:]).max(axis=0))
+                best = np.maximum(best, np.minimum(W.get(lo - a, k - a), suf[lo - p0:]).max(axis=0))
         if a:
-            best = np.maximum(best, W[max(0, k - a):k].max(axis=0))
+            best = np.maximum(best, W.get(max(0, k - a), k).max(axis=0))
+        W.release(self.done - a)
+        self.psi.release(self.done)
         return best
 
 
@@ -176,13 +181,16 @@ class NestedLeaf(Ends):
     def step(self, k: int, row: Row, w: np.ndarray) -> np.ndarray:
         self.phi.step(k, row)
         self.best = np.maximum(self.best, w)
-        self.running.ensure(k)[k - 1] = self.best
-        self.weights.ensure(k)[k - 1] = w
+        self.running.set(k - 1, self.best)
+        self.weights.set(k - 1, w)
         a, t = self.a, k - 1
-        last = self.inner if self.c > 0 else self.phi.sig.a[t]
-        out = np.minimum(self.running.a[t - a], last) if t >= a else np.full(self.n, -INF)
+        last = self.inner if self.c > 0 else self.phi.sig.at(t)
+        out = np.minimum(self.running.at(t - a), last) if t >= a else np.full(self.n, -INF)
         if self.always and a:                           # G over fewer than a + 1 samples: +∞
-            out = np.maximum(out, self.weights.a[max(0, k - a):k].max(axis=0))
+            out = np.maximum(out, self.weights.get(max(0, k - a), k).max(axis=0))
+        self.running.release(k - a)                     # the next step reads k − a on
+        self.weights.release(k - a)
+        self.phi.release(k)
         return out
 
 
@@ -209,26 +217,30 @@ class UntilLeaf(Ends):
     def _scan(self, before: np.ndarray, p: int, x: np.ndarray) -> np.ndarray:
         """B(p) from B(p − 1) = ``before``; x is φ's signal."""
         a = self.a
-        out = np.minimum(before, x[p - 1]) if p else before
+        out = np.minimum(before, x.at(p - 1)) if p else before
         if p >= a:
-            start = self.weights.a[p - a]
-            out = np.maximum(out, start if a == 0 else np.minimum(start, x[p - a:p].min(axis=0)))
+            start = self.weights.at(p - a)
+            out = np.maximum(out, start if a == 0 else np.minimum(start, x.get(p - a, p).min(axis=0)))
         return out
 
     def step(self, k: int, row: Row, w: np.ndarray) -> np.ndarray:
         self.phi.step(k, row)
         self.psi.step(k, row)
-        self.weights.ensure(k)[k - 1] = w
-        x, y = self.phi.sig.a, self.psi.sig.a
+        self.weights.set(k - 1, w)
+        x, y = self.phi.sig, self.psi.sig
         while self.done <= k - self.d:
             p = self.done
             self.scan = self._scan(self.scan, p, x)
-            self.acc = np.maximum(self.acc, np.minimum(y[p], self.scan))
+            self.acc = np.maximum(self.acc, np.minimum(y.at(p), self.scan))
             self.done += 1
         best, scan = self.acc, self.scan
         for p in range(self.done, k):                  # the unsettled tail
             scan = self._scan(scan, p, x)
-            best = np.maximum(best, np.minimum(y[p], scan))
+            best = np.maximum(best, np.minimum(y.at(p), scan))
+        done = self.done                               # the next scan reads from done − a
+        self.weights.release(done - self.a)
+        self.phi.release(done - max(self.a, 1))
+        self.psi.release(done)
         return best
 
 

@@ -58,21 +58,25 @@ class FirstWindow(FormulaOp):
         self.done = node.lo              # the next position to fold into acc
 
     def step(self, k: int, row: Row) -> None:
+        if self.hi is not None and self.done > self.hi:
+            return                           # every position of [a, b] is folded: final
         child = self.children[0]
         child.step(k, row)
         final = min(k - child.dirty, k - 1)
         if self.hi is not None:
             final = min(final, self.hi)
         if final == self.done:               # the usual case: one position settles
-            self.acc = self.op(self.acc, child.sig.a[final])
+            self.acc = self.op(self.acc, child.sig.at(final))
         elif final > self.done:
-            self.acc = self.op(self.acc, self.op.reduce(child.sig.a[self.done:final + 1], axis=0))
+            self.acc = self.op(self.acc, self.op.reduce(child.sig.get(self.done, final + 1),
+                                                        axis=0))
         self.done = max(self.done, final + 1)
+        child.release(self.done)
 
     def first(self, k: int) -> np.ndarray:
         top = k if self.hi is None else min(k, self.hi + 1)
         out = self.acc if self.done >= top else \
-            self.op(self.acc, self.op.reduce(self.children[0].sig.a[self.done:top], axis=0))
+            self.op(self.acc, self.op.reduce(self.children[0].sig.get(self.done, top), axis=0))
         if self.hi is not None and self.hi >= k:
             out = self.op(out, self.past)
         return out.copy() if out is self.acc else out
@@ -97,8 +101,8 @@ class FirstUntil(FormulaOp):
 
     def _terms(self, lo: int, hi: int) -> tuple[np.ndarray, np.ndarray]:
         """max of the terms i ∈ [lo, hi) with i ≥ a, and min φ[0 … hi−1]."""
-        phi = self.children[0].sig.a[lo:hi]
-        psi = self.children[1].sig.a[lo:hi]
+        phi = self.children[0].sig.get(lo, hi)
+        psi = self.children[1].sig.get(lo, hi)
         before = np.minimum(self.prefix, np.minimum.accumulate(
             np.concatenate([np.full((1, self.n), INF), phi[:-1]]), axis=0))
         terms = np.minimum(psi, before)[max(0, self.node.lo - lo):]
@@ -112,6 +116,8 @@ class FirstUntil(FormulaOp):
         if final >= self.done:
             self.acc, self.prefix = self._terms(self.done, final + 1)
             self.done = final + 1
+        for c in self.children:
+            c.release(self.done)
 
     def first(self, k: int) -> np.ndarray:
         if k <= self.done:
@@ -178,13 +184,14 @@ class FirstNested(FormulaOp):
 
     def step(self, k: int, row: Row) -> None:
         self.children[0].step(k, row)
+        self.children[0].release(k - 1)      # only the newest position is read
 
     def first(self, k: int) -> np.ndarray:
         if k <= self.node.lo:
             return self.none.copy()
         if self.node.arg.lo > 0:
             return self.inner.copy()
-        return self.children[0].sig.a[k - 1].copy()
+        return self.children[0].sig.at(k - 1).copy()
 
 
 def nested_windows(node: ir.Formula) -> tuple[ir.Formula, bool] | None:

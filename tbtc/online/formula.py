@@ -57,12 +57,25 @@ class FormulaOp:
         self.node, self.n, self.children = node, n, children
         self.sig = Buffer(n)
 
+    reach: int = 0          # the tail of position p reads the operands from p + reach on
+    # its signal may drop released positions: it writes and reads ``sig`` through
+    # put/set/get/at (an operator that indexes ``sig.a`` by position keeps this False)
+    releasable: bool = False
+
     def step(self, k: int, row: Row) -> None:
         """Sample k − 1 has arrived: bring the operator to the prefix of length k."""
         for c in self.children:
             c.step(k, row)
         start = 0 if self.dirty is None else max(0, k - self.dirty)
-        self.sig.ensure(k)[start:k] = self.tail(start, k, row)
+        self.sig.put(start, k, self.tail(start, k, row))
+        if self.dirty is not None:          # the next tail starts at k + 1 − dirty
+            for c in self.children:
+                c.release(k + 1 - self.dirty + self.reach)
+
+    def release(self, p: int) -> None:
+        """The one reader of this operator will not read positions below ``p`` again."""
+        if self.releasable:
+            self.sig.release(p)
 
     def tail(self, start: int, k: int, row: Row) -> np.ndarray:
         """Positions ``start … k−1`` of the signal, shape ``(k − start, n)``."""
@@ -80,7 +93,7 @@ def ext(op: FormulaOp, lo: int, hi: int, k: int) -> np.ndarray:
     out = np.full((max(hi - lo + 1, 0), op.n), op.empty)
     top = min(hi + 1, k)
     if top > lo:
-        out[: top - lo] = op.sig.a[lo:top]
+        out[: top - lo] = op.sig.get(lo, top)
     return out
 
 
@@ -91,13 +104,15 @@ def max_dirty(ops: tuple[FormulaOp, ...]) -> int | None:
 
 # --------------------------------------------------------------------- atoms, connectives
 class Atom(FormulaOp):
+    releasable = True
+
     def __init__(self, node: ir.Formula, n: int) -> None:
         super().__init__(node, n)
         self.empty = float(empty_robustness(node))
         self.value = compile_atom(node, n)
 
     def step(self, k: int, row: Row) -> None:
-        self.sig.ensure(k)[k - 1] = self.value(row)
+        self.sig.set(k - 1, self.value(row))
 
 
 _COMBINE = {kind: connective(kind, np.minimum, np.maximum) for kind in LOGIC}
@@ -110,6 +125,8 @@ def combine(node: ir.Formula, *xs):
 
 class Connective(FormulaOp):
     """not, and, or, ->, <->: pointwise; in first mode only position 0."""
+
+    releasable = True
 
     def __init__(self, node: ir.Formula, n: int, children: tuple[FormulaOp, ...]) -> None:
         super().__init__(node, n, children)
@@ -125,7 +142,7 @@ class Connective(FormulaOp):
                 c.step(k, row)
 
     def tail(self, start: int, k: int, row: Row) -> np.ndarray:
-        return combine(self.node, *(c.sig.a[start:k] for c in self.children))
+        return combine(self.node, *(c.sig.get(start, k) for c in self.children))
 
     def first(self, k: int) -> np.ndarray:
         if self.has_sig:
@@ -143,6 +160,8 @@ class Connective(FormulaOp):
 # --------------------------------------------------------------------- temporal, signal mode
 class NextOp(FormulaOp):
     """ρ(X φ)[p] = φ[p + 1]."""
+
+    releasable = True
 
     def __init__(self, node: ir.Next, n: int, child: FormulaOp) -> None:
         super().__init__(node, n, (child,))
@@ -165,18 +184,24 @@ _UFUNC = {Combine.MAX: np.maximum, Combine.MIN: np.minimum}
 class Window(FormulaOp):
     """F/G[a,b]: ρ[p] = max/min_{a ≤ i ≤ b} φ[p + i] (past the end: ρ(φ, ε))."""
 
+    releasable = True
+
     def __init__(self, node: ir.Eventually | ir.Always, n: int, child: FormulaOp) -> None:
         super().__init__(node, n, (child,))
         self.op, _ = reducer(node)
         self.empty = child.empty
         self.dirty = None if child.dirty is None else child.dirty + node.hi
+        self.reach = node.lo
 
     def tail(self, start: int, k: int, row: Row) -> np.ndarray:
         """Positions whose window is inside the prefix (p + b < k: as many as the child's
         dirty) reduce it; the b others are a suffix extremum of the real part combined
         with ρ(φ, ε) — O(d·(b − a) + b) rather than O(d·b·(b − a))."""
         a, b = self.node.lo, self.node.hi
-        x, out = self.children[0].sig.a, np.empty((k - start, self.n))
+        sig = self.children[0].sig
+        x, out = sig.a, np.empty((k - start, self.n))
+        start -= sig.base                              # x is indexed from sig.base
+        k -= sig.base
         full = max(0, k - b - start)                   # rows start … start + full − 1
         if full == 1:
             out[0] = self.op.reduce(x[start + a:start + b + 1], axis=0)
@@ -221,6 +246,8 @@ def _until_empty(node: ir.Until, left: FormulaOp, right: FormulaOp) -> float:
 
 class BoundedUntil(FormulaOp):
     """ρ[p] = max_{a ≤ i ≤ b} min(ψ[p+i], min_{j < i} φ[p+j])."""
+
+    releasable = True
 
     def __init__(self, node: ir.Until, n: int, left: FormulaOp, right: FormulaOp) -> None:
         super().__init__(node, n, (left, right))

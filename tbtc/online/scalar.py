@@ -42,6 +42,7 @@ __all__ = ["Signal", "AtomSignal", "ConnectiveSignal", "NextSignal", "WindowSign
            "UntilSignal",           "COMBINE", "sliding"]
 
 INF = math.inf
+SLACK = 32          # released positions kept before ``fin`` is trimmed (tests set 0)
 Row = Sequence[float]
 Index = Mapping[str, int]
 Op = Callable[..., float]
@@ -80,28 +81,46 @@ class Signal:
     (an empty tail is the shared ``()``: no allocation per sample)."""
 
     d: int = 1
+    # ``fin`` may drop released positions: the operator reads and writes it offset by
+    # ``base`` (one that indexes ``fin`` by position keeps this False)
+    releasable: bool = False
 
     def __init__(self, node: ir.Formula) -> None:
         self.node = node
         self.empty = float(empty_robustness(node))
-        self.fin: list[float] = []
+        self.fin: list[float] = []           # final positions base … nfin − 1
+        self.base = 0
         self.mid: list[float] | tuple[()] = ()
         self.end = 0
+
+    @property
+    def nfin(self) -> int:
+        """The number of final positions (``fin`` holds the newest ``nfin − base``)."""
+        return self.base + len(self.fin)
+
+    def release(self, p: int) -> None:
+        """Positions below ``p`` will not be read again (by the one operator that reads
+        this one): drop them once they are over half of ``fin`` (amortized O(1))."""
+        dead = min(p, self.base + len(self.fin)) - self.base
+        if self.releasable and dead > SLACK and 2 * dead > len(self.fin):
+            del self.fin[:dead]
+            self.base += dead
 
     def step(self, k: int, row: Row) -> None:
         """Sample k − 1 has arrived: bring the operator to the prefix of length k."""
         raise NotImplementedError
 
     def at(self, p: int) -> float:
-        n = len(self.fin)
+        n = self.base + len(self.fin)
         if p < n:
-            return self.fin[p]
+            return self.fin[p - self.base]
         return self.mid[p - n] if p < self.end else self.empty
 
     def values(self, lo: int, hi: int) -> list[float]:
-        """Positions ``lo … hi − 1``."""
-        n = len(self.fin)
-        out = self.fin[lo:hi] if lo < n else []
+        """Positions ``lo … hi − 1`` (lo ≥ ``base``)."""
+        base = self.base
+        n = base + len(self.fin)
+        out = self.fin[lo - base:hi - base] if lo < n else []
         if hi > n:
             out += self.mid[max(lo - n, 0):hi - n]
         if len(out) < hi - lo:
@@ -111,6 +130,8 @@ class Signal:
 
 class AtomSignal(Signal):
     """A state formula: one generated float function, every position final at once."""
+
+    releasable = True
 
     def __init__(self, node: ir.Formula, index: Index) -> None:
         super().__init__(node)
@@ -124,6 +145,8 @@ class AtomSignal(Signal):
 class ConnectiveSignal(Signal):
     """not/and/or/->/<-> over operands with a temporal operator: pointwise."""
 
+    releasable = True
+
     def __init__(self, node: ir.Formula, kids: tuple[Signal, ...]) -> None:
         super().__init__(node)
         self.kids, self.f = kids, COMBINE[type(node)]
@@ -135,15 +158,19 @@ class ConnectiveSignal(Signal):
             c.step(k, row)
         p = k - self.d
         if p >= 0:
-            self.fin.append(self.f(*[c.fin[p] for c in kids]))
-        lo, hi = len(self.fin), max(c.end for c in kids)
+            self.fin.append(self.f(*[c.fin[p - c.base] for c in kids]))
+        lo, hi = self.nfin, max(c.end for c in kids)
         self.mid = _trim(list(map(self.f, *[c.values(lo, hi) for c in kids])),
                          self.empty) if hi > lo else ()
         self.end = lo + len(self.mid)
+        for c in kids:
+            c.release(lo)
 
 
 class NextSignal(Signal):
     """ρ(X φ)[p] = φ[p + 1]."""
+
+    releasable = True
 
     def __init__(self, node: ir.Next, kid: Signal) -> None:
         super().__init__(node)
@@ -153,10 +180,11 @@ class NextSignal(Signal):
         c = self.kid
         c.step(k, row)
         if k >= self.d:
-            self.fin.append(c.fin[k - self.d + 1])
-        lo = len(self.fin) + 1
+            self.fin.append(c.fin[k - self.d + 1 - c.base])
+        lo = self.nfin + 1
         self.mid = c.values(lo, c.end) if c.end > lo else ()
-        self.end = len(self.fin) + len(self.mid)
+        self.end = self.nfin + len(self.mid)
+        c.release(lo)
 
 
 class WindowSignal(Signal):
@@ -166,6 +194,8 @@ class WindowSignal(Signal):
     monotone deque over the operand's final values.  Tail positions whose window ends
     before the operand's ``end`` slide over its values (:func:`sliding`); the others are
     ``empty`` where ρ(φ, ε) absorbs (G and −∞, F and +∞), else suffix extrema."""
+
+    releasable = True
 
     def __init__(self, node: ir.Eventually | ir.Always, kid: Signal) -> None:
         super().__init__(node)
@@ -182,7 +212,7 @@ class WindowSignal(Signal):
         c.step(k, row)
         q = k - c.d
         if q >= 0:
-            x, pos, val = c.fin[q], self.pos, self.val
+            x, pos, val = c.fin[q - c.base], self.pos, self.val
             if self.always:
                 while val and val[-1] >= x:
                     val.pop()
@@ -198,7 +228,7 @@ class WindowSignal(Signal):
                 val.popleft()
             if q >= b:
                 self.fin.append(val[0])
-        lo, g = len(self.fin), c.end
+        lo, g = self.nfin, c.end
         inner = g - b                      # the windows of p < inner end before g
         mid = sliding(c.values(lo + a, g), b - a + 1, self.op) if inner > lo else ()
         start = inner if inner > lo else lo
@@ -208,6 +238,7 @@ class WindowSignal(Signal):
             mid = mid + tail if mid else tail
         self.mid = mid
         self.end = lo + len(mid)
+        c.release(lo + a)            # the window of position lo starts there
 
 
 def _until_at(phi: list[float], psi: list[float], a: int) -> float:
@@ -220,6 +251,8 @@ def _until_at(phi: list[float], psi: list[float], a: int) -> float:
 class UntilSignal(Signal):
     """φ U[a,b] ψ: ρ[p] = max_{a ≤ i ≤ b} min(ψ[p+i], min_{j < i} φ[p+j]), O(b) a position."""
 
+    releasable = True
+
     def __init__(self, node: ir.Until, phi: Signal, psi: Signal) -> None:
         super().__init__(node)
         self.phi, self.psi, self.a, self.b = phi, psi, node.lo, node.hi
@@ -231,8 +264,11 @@ class UntilSignal(Signal):
         psi.step(k, row)
         p = k - self.d
         if p >= 0:
-            self.fin.append(_until_at(phi.fin[p:p + w], psi.fin[p:p + w], a))
-        lo, hi = len(self.fin), max(phi.end, psi.end)
+            self.fin.append(_until_at(phi.fin[p - phi.base:p + w - phi.base],
+                                      psi.fin[p - psi.base:p + w - psi.base], a))
+        lo, hi = self.nfin, max(phi.end, psi.end)
         self.mid = _trim([_until_at(phi.values(q, q + w), psi.values(q, q + w), a)
                           for q in range(lo, hi)], self.empty)
         self.end = lo + len(self.mid)
+        phi.release(lo)
+        psi.release(lo)

@@ -91,9 +91,9 @@ class WindowRoot(Root):
         c.step(k, row)
         fin, done = c.fin, self.done
         hi = k if self.hi is None else self.hi
-        n = len(fin)
+        n = c.base + len(fin)
         if done < n and done < hi:          # position done has settled (one per sample)
-            x, acc = fin[done], self.acc
+            x, acc = fin[done - c.base], self.acc
             self.acc = (x if x < acc else acc) if self.always else (x if x > acc else acc)
             self.done = done = done + 1
         acc = self.acc
@@ -103,6 +103,7 @@ class WindowRoot(Root):
                 acc = self.op(acc, self.op(c.mid[done - n:hi - n]))
             if hi > end and self.absorbs:
                 acc = c.empty
+        c.release(done)
         return acc
 
     def first(self, k: int) -> float:
@@ -110,7 +111,7 @@ class WindowRoot(Root):
         c, acc, done = self.kid, self.acc, self.done
         hi = k if self.hi is None else self.hi
         if done < hi:
-            n, end = len(c.fin), c.end
+            n, end = c.nfin, c.end
             if done < end:
                 acc = self.op(acc, self.op(c.mid[done - n:hi - n]))
             if hi > end and self.absorbs:
@@ -154,15 +155,17 @@ class UntilRoot(Root):
         phi, psi = self.phi, self.psi
         phi.step(k, row)
         psi.step(k, row)
-        pf, sf, i = phi.fin, psi.fin, self.done
-        if i < len(pf) and i < len(sf) and i < self.stop:   # term i has settled (one per sample)
-            left = self.left
+        i = self.done
+        if i < phi.nfin and i < psi.nfin and i < self.stop:  # term i has settled (one per sample)
+            left, x, y = self.left, phi.fin[i - phi.base], psi.fin[i - psi.base]
             if i >= self.a:
-                t = sf[i] if sf[i] < left else left
+                t = y if y < left else left
                 if t > self.acc:
                     self.acc = t
-            self.left = pf[i] if pf[i] < left else left
+            self.left = x if x < left else left
             self.done = i + 1
+        phi.release(self.done)
+        psi.release(self.done)
         return self.first(k)
 
     def first(self, k: int) -> float:
@@ -196,6 +199,7 @@ class NestedRoot(Root):
 
     def step(self, k: int, row: Row) -> float:
         self.kid.step(k, row)
+        self.kid.release(k - 1)             # only the newest position is read
         return self.first(k)
 
     def first(self, k: int) -> float:

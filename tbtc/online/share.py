@@ -23,6 +23,10 @@ class Shared:
             self.value = self.op.step(k, row)
         return self.value
 
+    def release(self, p: int) -> None:
+        """Several operators read a shared one: it keeps every position (one reader
+        cannot know what the others still need)."""
+
     def __getattr__(self, name: str):
         if name in ("op", "k", "value"):       # not set yet (copy, unpickling)
             raise AttributeError(name)

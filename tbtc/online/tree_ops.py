@@ -56,6 +56,8 @@ class LeafOp(TreeOp):
         self.formula: FormulaOp = build_formula(node.formula, n, first)
 
     def step(self, k: int, row: Row) -> None:
+        if self.first and self.formula.settle is not None and k > self.formula.settle:
+            return                       # ρ(φ, σ[0:k]) is final (under a seq: still stepped)
         self.formula.step(k, row)
         self.out = self.compute(k)
 
