@@ -307,7 +307,7 @@ def test_positions_no_reader_needs_are_dropped_without_changing_a_value(case) ->
     import tbtc.online.buffer as buffer
     import tbtc.online.scalar as scalar
     spec, cols = case
-    old, scalar.SLACK, buffer.SLACK = scalar.SLACK, 0, 0
+    old, scalar.SLACK, buffer.SLACK, buffer.EVERY = scalar.SLACK, 0, 0, 1
     try:
         mon = make_monitor(spec)
         data = rows(spec, cols)
@@ -319,6 +319,7 @@ def test_positions_no_reader_needs_are_dropped_without_changing_a_value(case) ->
                 mon = Monitor.restore(spec, through_npz(mon.state()))
     finally:
         scalar.SLACK = buffer.SLACK = old
+        buffer.EVERY = 16
 
 
 @pytest.mark.parametrize("text", [

@@ -14,6 +14,7 @@ import numpy as np
 __all__ = ["Buffer", "Table", "SLACK"]
 
 SLACK = 32          # released rows kept before a buffer is compacted (tests set 0)
+EVERY = 16          # operators release every EVERY-th step (k % EVERY == 0; tests set 1)
 
 
 class Buffer:
@@ -46,7 +47,9 @@ class Buffer:
         a[lo - base:hi - base] = rows
 
     def set(self, p: int, row) -> None:
-        self.ensure(p + 1)[p - self.base] = row
+        if p >= self.top:
+            self.ensure(p + 1)
+        self.a[p - self.base] = row
 
     def get(self, lo: int, hi: int) -> np.ndarray:
         """Positions ``lo … hi − 1`` (a view; lo ≥ ``base``)."""

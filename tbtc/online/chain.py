@@ -44,6 +44,7 @@ import math
 import numpy as np
 
 from tbtc import ir
+from tbtc.online import buffer
 from tbtc.online.buffer import Buffer
 from tbtc.online.first import build_formula
 from tbtc.online.formula import FormulaOp, Row
@@ -84,12 +85,15 @@ class _Fold(Ends):
         tail).  The result is never written in place, so callers may keep it.  Positions
         below ``done`` are not read again: released."""
         W, x, lo, p = self.weights, op.sig, self.lo, self.done
-        while p <= k - self.d:
-            self.acc = np.maximum(self.acc, np.minimum(W.at(p - lo), x.at(p)))
-            p += 1
-        self.done = p
-        W.release(p - lo)
-        op.release(p)
+        if p <= k - self.d:
+            Wa, Wo, xa, xo = W.a, lo + W.base, x.a, x.base
+            while p <= k - self.d:
+                self.acc = np.maximum(self.acc, np.minimum(Wa[p - Wo], xa[p - xo]))
+                p += 1
+            self.done = p
+        if not k % buffer.EVERY:
+            W.release(p - lo)
+            op.release(p)
         if p >= k:
             return self.acc
         return np.maximum(self.acc, np.minimum(W.get(p - lo, k - lo), x.get(p, k)).max(axis=0))
@@ -158,8 +162,9 @@ class AlwaysLeaf(Ends):
                 best = np.maximum(best, np.minimum(W.get(lo - a, k - a), suf[lo - p0:]).max(axis=0))
         if a:
             best = np.maximum(best, W.get(max(0, k - a), k).max(axis=0))
-        W.release(self.done - a)
-        self.psi.release(self.done)
+        if not k % buffer.EVERY:
+            W.release(self.done - a)
+            self.psi.release(self.done)
         return best
 
 
@@ -188,9 +193,10 @@ class NestedLeaf(Ends):
         out = np.minimum(self.running.at(t - a), last) if t >= a else np.full(self.n, -INF)
         if self.always and a:                           # G over fewer than a + 1 samples: +∞
             out = np.maximum(out, self.weights.get(max(0, k - a), k).max(axis=0))
-        self.running.release(k - a)                     # the next step reads k − a on
-        self.weights.release(k - a)
-        self.phi.release(k)
+        if not k % buffer.EVERY:                        # the next step reads k − a on
+            self.running.release(k - a)
+            self.weights.release(k - a)
+            self.phi.release(k)
         return out
 
 
@@ -238,9 +244,10 @@ class UntilLeaf(Ends):
             scan = self._scan(scan, p, x)
             best = np.maximum(best, np.minimum(y.at(p), scan))
         done = self.done                               # the next scan reads from done − a
-        self.weights.release(done - self.a)
-        self.phi.release(done - max(self.a, 1))
-        self.psi.release(done)
+        if not k % buffer.EVERY:
+            self.weights.release(done - self.a)
+            self.phi.release(done - max(self.a, 1))
+            self.psi.release(done)
         return best
 
 

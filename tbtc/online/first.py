@@ -27,6 +27,7 @@ import numpy as np
 
 from tbtc import ir
 from tbtc.dag import memo_walk
+from tbtc.online import buffer
 from tbtc.online.compile import is_state
 from tbtc.online.share import Shared
 from tbtc.online.formula import (Atom, BoundedUntil, Connective, FormulaOp, NextOp, Row,
@@ -71,7 +72,8 @@ class FirstWindow(FormulaOp):
             self.acc = self.op(self.acc, self.op.reduce(child.sig.get(self.done, final + 1),
                                                         axis=0))
         self.done = max(self.done, final + 1)
-        child.release(self.done)
+        if not k % buffer.EVERY:
+            child.release(self.done)
 
     def first(self, k: int) -> np.ndarray:
         top = k if self.hi is None else min(k, self.hi + 1)
@@ -116,8 +118,9 @@ class FirstUntil(FormulaOp):
         if final >= self.done:
             self.acc, self.prefix = self._terms(self.done, final + 1)
             self.done = final + 1
-        for c in self.children:
-            c.release(self.done)
+        if not k % buffer.EVERY:
+            for c in self.children:
+                c.release(self.done)
 
     def first(self, k: int) -> np.ndarray:
         if k <= self.done:
@@ -184,7 +187,8 @@ class FirstNested(FormulaOp):
 
     def step(self, k: int, row: Row) -> None:
         self.children[0].step(k, row)
-        self.children[0].release(k - 1)      # only the newest position is read
+        if not k % buffer.EVERY:
+            self.children[0].release(k - 1)  # only the newest position is read
 
     def first(self, k: int) -> np.ndarray:
         if k <= self.node.lo:

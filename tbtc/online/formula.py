@@ -28,6 +28,7 @@ import numpy as np
 from numpy.lib.stride_tricks import sliding_window_view
 
 from tbtc import ir
+from tbtc.online import buffer
 from tbtc.online.buffer import Buffer
 from tbtc.semantics import FORMULAS, IDENTITY, Combine, empty_robustness
 from tbtc.online.compile import LOGIC, compile_atom, connective
@@ -68,7 +69,7 @@ class FormulaOp:
             c.step(k, row)
         start = 0 if self.dirty is None else max(0, k - self.dirty)
         self.sig.put(start, k, self.tail(start, k, row))
-        if self.dirty is not None:          # the next tail starts at k + 1 − dirty
+        if self.dirty is not None and not k % buffer.EVERY:    # the next tail: k + 1 − dirty
             for c in self.children:
                 c.release(k + 1 - self.dirty + self.reach)
 
@@ -112,7 +113,10 @@ class Atom(FormulaOp):
         self.value = compile_atom(node, n)
 
     def step(self, k: int, row: Row) -> None:
-        self.sig.set(k - 1, self.value(row))
+        sig = self.sig
+        if k > sig.top:
+            sig.ensure(k)
+        sig.a[k - 1 - sig.base] = self.value(row)
 
 
 _COMBINE = {kind: connective(kind, np.minimum, np.maximum) for kind in LOGIC}

@@ -36,6 +36,7 @@ from itertools import accumulate
 
 from tbtc import ir
 from tbtc.semantics import empty_robustness
+from tbtc.online import buffer
 from tbtc.online.compile import LOGIC, compile_atom, connective
 
 __all__ = ["Signal", "AtomSignal", "ConnectiveSignal", "NextSignal", "WindowSignal",
@@ -163,8 +164,9 @@ class ConnectiveSignal(Signal):
         self.mid = _trim(list(map(self.f, *[c.values(lo, hi) for c in kids])),
                          self.empty) if hi > lo else ()
         self.end = lo + len(self.mid)
-        for c in kids:
-            c.release(lo)
+        if not k % buffer.EVERY:
+            for c in kids:
+                c.release(lo)
 
 
 class NextSignal(Signal):
@@ -184,7 +186,8 @@ class NextSignal(Signal):
         lo = self.nfin + 1
         self.mid = c.values(lo, c.end) if c.end > lo else ()
         self.end = self.nfin + len(self.mid)
-        c.release(lo)
+        if not k % buffer.EVERY:
+            c.release(lo)
 
 
 class WindowSignal(Signal):
@@ -238,7 +241,8 @@ class WindowSignal(Signal):
             mid = mid + tail if mid else tail
         self.mid = mid
         self.end = lo + len(mid)
-        c.release(lo + a)            # the window of position lo starts there
+        if not k % buffer.EVERY:
+            c.release(lo + a)        # the window of position lo starts there
 
 
 def _until_at(phi: list[float], psi: list[float], a: int) -> float:
@@ -270,5 +274,6 @@ class UntilSignal(Signal):
         self.mid = _trim([_until_at(phi.values(q, q + w), psi.values(q, q + w), a)
                           for q in range(lo, hi)], self.empty)
         self.end = lo + len(self.mid)
-        phi.release(lo)
-        psi.release(lo)
+        if not k % buffer.EVERY:
+            phi.release(lo)
+            psi.release(lo)

@@ -32,6 +32,7 @@ from collections.abc import Callable, Sequence
 from tbtc import ir
 from tbtc.dag import memo_walk
 from tbtc.semantics import empty_robustness
+from tbtc.online import buffer
 from tbtc.online.compile import is_state
 from tbtc.online.first import nested_windows
 from tbtc.online.share import Shared
@@ -103,7 +104,8 @@ class WindowRoot(Root):
                 acc = self.op(acc, self.op(c.mid[done - n:hi - n]))
             if hi > end and self.absorbs:
                 acc = c.empty
-        c.release(done)
+        if not k % buffer.EVERY:
+            c.release(done)
         return acc
 
     def first(self, k: int) -> float:
@@ -164,8 +166,9 @@ class UntilRoot(Root):
                     self.acc = t
             self.left = x if x < left else left
             self.done = i + 1
-        phi.release(self.done)
-        psi.release(self.done)
+        if not k % buffer.EVERY:
+            phi.release(self.done)
+            psi.release(self.done)
         return self.first(k)
 
     def first(self, k: int) -> float:
@@ -199,7 +202,8 @@ class NestedRoot(Root):
 
     def step(self, k: int, row: Row) -> float:
         self.kid.step(k, row)
-        self.kid.release(k - 1)             # only the newest position is read
+        if not k % buffer.EVERY:
+            self.kid.release(k - 1)         # only the newest position is read
         return self.first(k)
 
     def first(self, k: int) -> float:
