@@ -23,17 +23,18 @@ class Buffer:
     def __init__(self, n: int, fill: float = np.nan, capacity: int = 16) -> None:
         self.fill = fill
         self.a = np.full((capacity, n), fill)
+        self.cap = capacity          # rows of a
         self.base = 0
         self.top = 0                 # one past the highest position written
 
     def ensure(self, k: int) -> np.ndarray:
         """Make room for positions ``base … k-1`` and return the backing array."""
         need = k - self.base
-        if need > self.a.shape[0]:
-            cap = max(need, 2 * self.a.shape[0])
+        if need > self.cap:
+            cap = max(need, 2 * self.cap)
             grown = np.full((cap,) + self.a.shape[1:], self.fill)
-            grown[: self.a.shape[0]] = self.a
-            self.a = grown
+            grown[: self.cap] = self.a
+            self.a, self.cap = grown, cap
         if k > self.top:
             self.top = k
         return self.a
@@ -48,7 +49,9 @@ class Buffer:
 
     def set(self, p: int, row) -> None:
         if p >= self.top:
-            self.ensure(p + 1)
+            if p - self.base >= self.cap:
+                self.ensure(p + 1)
+            self.top = p + 1
         self.a[p - self.base] = row
 
     def get(self, lo: int, hi: int) -> np.ndarray:

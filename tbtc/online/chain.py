@@ -85,18 +85,17 @@ class _Fold(Ends):
         tail).  The result is never written in place, so callers may keep it.  Positions
         below ``done`` are not read again: released."""
         W, x, lo, p = self.weights, op.sig, self.lo, self.done
-        if p <= k - self.d:
-            Wa, Wo, xa, xo = W.a, lo + W.base, x.a, x.base
-            while p <= k - self.d:
-                self.acc = np.maximum(self.acc, np.minimum(Wa[p - Wo], xa[p - xo]))
-                p += 1
-            self.done = p
-        if not k % buffer.EVERY:
+        Wa, Wo, xa, xo = W.a, lo + W.base, x.a, x.base       # row of position p: p − offset
+        while p <= k - self.d:
+            self.acc = np.maximum(self.acc, np.minimum(Wa[p - Wo], xa[p - xo]))
+            p += 1
+        self.done = p
+        out = self.acc if p >= k else \
+            np.maximum(self.acc, np.minimum(Wa[p - Wo:k - Wo], xa[p - xo:k - xo]).max(axis=0))
+        if not k % buffer.EVERY:            # after the reads: a release moves the rows
             W.release(p - lo)
             op.release(p)
-        if p >= k:
-            return self.acc
-        return np.maximum(self.acc, np.minimum(W.get(p - lo, k - lo), x.get(p, k)).max(axis=0))
+        return out
 
 
 class BoundedLeaf(_Fold):

@@ -113,10 +113,7 @@ class Atom(FormulaOp):
         self.value = compile_atom(node, n)
 
     def step(self, k: int, row: Row) -> None:
-        sig = self.sig
-        if k > sig.top:
-            sig.ensure(k)
-        sig.a[k - 1 - sig.base] = self.value(row)
+        self.sig.set(k - 1, self.value(row))
 
 
 _COMBINE = {kind: connective(kind, np.minimum, np.maximum) for kind in LOGIC}

@@ -131,6 +131,10 @@ class Monitor:
         elif self._clock.last is not None:
             raise TraceError(f"sample {self._k} has no time, but the samples before it had",
                              column="t", hint="give every sample its time, update(sample, t=...)")
+        self._last = vals
+        if self._settled and inside and not self.keep_samples:
+            self._k += 1                     # the hot path of a settled root: nothing else
+            return self._value
         return self._take(vals, inside)
 
     def _take(self, vals, inside: bool) -> float:
