@@ -76,6 +76,9 @@ class _Csv:
             self.started = True
             print(",".join(["k"] + (["t"] if t is not None else []) + ["rho"]
                            + (["verdict", "lo", "hi"] if self.verdict else [])))
+        if t is None and not self.verdict:          # the common line, spelt out
+            print(f"{k},{_shown(value)}", flush=True)
+            return
         cells = [str(k)] + ([_time(t)] if t is not None else []) + [_shown(value)]
         if self.verdict:
             lo, hi = mon.interval()
@@ -140,9 +143,10 @@ def run_monitor(spec, args, source: str, stream) -> int:
                 raise TraceError(message, source, row, err.column, hint) from None
             k = mon.length - 1
             since += k + 1 - before
-            low = min(low, value)
-            if track and first is None and mon.verdict == "violated":
-                first = k
+            if track:
+                low = min(low, value)
+                if first is None and mon.verdict == "violated":
+                    first = k
             out.row(k, t, value, mon, k - before)
             if args.checkpoint is not None and since >= args.every:
                 _save(mon, args.checkpoint, first, low)
