@@ -85,6 +85,7 @@ class Signal:
     # ``fin`` may drop released positions: the operator reads and writes it offset by
     # ``base`` (one that indexes ``fin`` by position keeps this False)
     releasable: bool = False
+    base: int = 0                        # positions below base are dropped (releasable only)
 
     def __init__(self, node: ir.Formula) -> None:
         self.node = node
