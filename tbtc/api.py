@@ -61,9 +61,9 @@ class Spec(ir.Spec):
         return evaluate(self, trace, tree, segments)
 
     def monitor(self, tree: str | None = None, batch: int | None = None,
-                allow_out_of_bounds: bool = False):
+                allow_out_of_bounds: bool = False, **options):
         """An online monitor whose value after each sample is ρ of the prefix (LANGUAGE.md §6)."""
-        return monitor(self, tree, batch, allow_out_of_bounds)
+        return monitor(self, tree, batch, allow_out_of_bounds, **options)
 
     def repair(self, trace: TraceLike, model=None, tree: str | None = None, **options):
         """The closest trace under ``model`` that satisfies the tree (:func:`repair`)."""
@@ -162,7 +162,7 @@ def evaluate(spec: ir.Spec, trace: TraceLike, tree: str | None = None, segments:
 
 
 def monitor(spec: ir.Spec, tree: str | None = None, batch: int | None = None,
-            allow_out_of_bounds: bool = False):
+            allow_out_of_bounds: bool = False, **options):
     """An online monitor: after each ``update(sample)`` its value is ρ of the prefix so far.
 
     ``batch=N`` gives one monitor of N independent streams (arrays of shape (N, signals)).
@@ -170,9 +170,11 @@ def monitor(spec: ir.Spec, tree: str | None = None, batch: int | None = None,
     bounds is an error unless ``allow_out_of_bounds``.  Past-time operators (LANGUAGE.md §11)
     are monitored online in the leaves that start at the stream's first sample; one under
     fallback, repeat or a seq after its first child is a :class:`~tbtc.errors.UsageError`.
+    ``options`` of a one-stream monitor: ``on_gap="error"|"hold"`` (timestamps,
+    ``update(sample, t=...)``) and ``keep_samples`` (:class:`tbtc.online.Monitor`).
     """
     check_online(spec.tree(tree))
-    return make_monitor(spec, tree, batch, allow_out_of_bounds)
+    return make_monitor(spec, tree, batch, allow_out_of_bounds, **options)
 
 
 def repair(spec: ir.Spec, trace: TraceLike, model=None, tree: str | None = None, **options):

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import csv
 import json
+import math
 from typing import IO, Iterator, Sequence
 
 from tbtc import ir
@@ -17,7 +18,7 @@ from tbtc.errors import TraceError
 from tbtc.samples import SampleReader, json_values
 from tbtc.trace_data import TIME_COLUMNS
 
-__all__ = ["read_rows", "FORMATS", "MAX_LINE"]
+__all__ = ["read_rows", "read_timed_rows", "FORMATS", "MAX_LINE"]
 
 FORMATS = ("csv", "jsonl")
 MAX_LINE = 1 << 20
@@ -43,18 +44,40 @@ def _lines(stream: IO[str], source: str) -> Iterator[str]:
 
 
 def read_rows(stream: IO[str], fmt: str, signals: Sequence[ir.SignalDecl],
-              source: str = "<stdin>", allow_out_of_bounds: bool = False,
-              period: float | None = None) -> Iterator[tuple[int, dict[str, float]]]:
-    """Yield ``(row, {signal: value})`` per data row; ``row`` is the line number in the input.
-    With the spec's ``period``, a ``t``/``time`` column must step by it (LANGUAGE.md §11)."""
+              source: str = "<stdin>", allow_out_of_bounds: bool = False
+              ) -> Iterator[tuple[int, dict[str, float]]]:
+    """Yield ``(row, {signal: value})`` per data row; ``row`` is the line number in the input."""
+    for row, sample, _ in read_timed_rows(stream, fmt, signals, source, allow_out_of_bounds):
+        yield row, sample
+
+
+def read_timed_rows(stream: IO[str], fmt: str, signals: Sequence[ir.SignalDecl],
+                    source: str = "<stdin>", allow_out_of_bounds: bool = False
+                    ) -> Iterator[tuple[int, dict[str, float], float | None]]:
+    """:func:`read_rows` with each row's time: its ``t`` or ``time`` column (CSV) or key
+    (JSON lines) when that is not a signal's name, else ``None``."""
     reader = SampleReader(signals, allow_out_of_bounds)
-    clock = _Clock(period, source)
     if fmt == "csv":
-        yield from _csv_rows(stream, signals, source, reader, clock)
+        yield from _csv_rows(stream, signals, source, reader)
     elif fmt == "jsonl":
-        yield from _jsonl_rows(stream, signals, source, reader, clock)
+        yield from _jsonl_rows(stream, signals, source, reader)
     else:  # pragma: no cover - argparse restricts the choices
         raise TraceError(f"unknown format {fmt!r}; use one of {', '.join(FORMATS)}", source)
+
+
+def _time_key(keys, signals) -> str | None:
+    names = {d.name for d in signals}
+    return next((c for c in TIME_COLUMNS if c in keys and c not in names), None)
+
+
+def _time(value, source: str, row: int, column: str) -> float:
+    try:
+        t = float(value)
+    except (TypeError, ValueError):
+        t = math.nan
+    if isinstance(value, bool) or not math.isfinite(t):
+        raise TraceError(f"the time {value!r} is not a finite number", source, row, column)
+    return t
 
 
 def _header(line: str, source: str, row: int) -> list[str]:
@@ -71,32 +94,7 @@ def _header(line: str, source: str, row: int) -> list[str]:
     return header
 
 
-class _Clock:
-    """The rule of :func:`tbtc.trace_data.check_period`, one row at a time."""
-
-    def __init__(self, period: float | None, source: str) -> None:
-        self.period, self.source, self.last = period, source, {}
-
-    def tick(self, times: dict[str, object], k: int, row: int) -> None:
-        if self.period is None:
-            return
-        for name, cell in times.items():
-            try:
-                t = float(cell)                       # type: ignore[arg-type]
-            except (TypeError, ValueError):
-                raise TraceError(f"{str(cell)[:40]!r} is not a number (sample {k})",
-                                 self.source, row, name) from None
-            prev = self.last.get(name)
-            self.last[name] = t
-            if prev is not None and not abs(t - prev - self.period) <= 1e-9 * self.period:
-                raise TraceError(f"{name} goes from {prev:g} to {t:g} (a step of "
-                                 f"{t - prev:g} s), but the spec's period is {self.period:g} s "
-                                 f"(sample {k})", self.source, row, name,
-                                 hint="resample the trace at the period, or set it with "
-                                 "-D period=...")
-
-
-def _csv_rows(stream, signals, source, reader, clock):
+def _csv_rows(stream, signals, source, reader):
     lines = _lines(stream, source)
     header_line = 0
     header: list[str] | None = None
@@ -114,15 +112,16 @@ def _csv_rows(stream, signals, source, reader, clock):
                          f"{', '.join(map(repr, header))}", source, header_line)
     where = [index[d.name] for d in signals]
     names = [d.name for d in signals]
-    times = [(n, index[n]) for n in TIME_COLUMNS if n in index]
+    clock = _time_key(index, signals)
+    tj = None if clock is None else index[clock]
     for k, (row, line) in enumerate(_numbered(lines, header_line + 1)):
         cells = next(csv.reader([line]))
         if len(cells) != len(header):
             raise TraceError(f"has {len(cells)} cells but the header has {len(header)}",
                              source, row)
         vals = reader.values([cells[j] for j in where], k, source, row)
-        clock.tick({n: cells[j] for n, j in times}, k, row)
-        yield row, dict(zip(names, vals))
+        t = None if tj is None else _time(cells[tj].strip(), source, row, clock)
+        yield row, dict(zip(names, vals)), t
 
 
 def _numbered(lines: Iterator[str], first: int) -> Iterator[tuple[int, str]]:
@@ -131,7 +130,7 @@ def _numbered(lines: Iterator[str], first: int) -> Iterator[tuple[int, str]]:
             yield row, line
 
 
-def _jsonl_rows(stream, signals, source, reader, clock):
+def _jsonl_rows(stream, signals, source, reader):
     names = [d.name for d in signals]
     for k, (row, line) in enumerate(_numbered(_lines(stream, source), 1)):
         try:
@@ -144,6 +143,6 @@ def _jsonl_rows(stream, signals, source, reader, clock):
                              hint="each line is one object {signal: value}") from None
         if not isinstance(obj, dict):
             raise TraceError("each line must be a JSON object of signal values", source, row)
-        vals = reader.values(obj, k, source, row)
-        clock.tick({n: obj[n] for n in TIME_COLUMNS if n in obj}, k, row)
-        yield row, dict(zip(names, vals))
+        sample = dict(zip(names, reader.values(obj, k, source, row)))
+        clock = _time_key(obj, signals)
+        yield row, sample, None if clock is None else _time(obj[clock], source, row, clock)

@@ -44,6 +44,7 @@ import math
 import numpy as np
 
 from tbtc import ir
+from tbtc.online import buffer
 from tbtc.online.buffer import Buffer
 from tbtc.online.first import build_formula
 from tbtc.online.formula import FormulaOp, Row
@@ -79,17 +80,22 @@ class _Fold(Ends):
         self.acc = np.full(n, -INF)
         self.weights = Buffer(n, -INF)
 
-    def fold(self, k: int, x: np.ndarray) -> np.ndarray:
-        """Fold the final terms into acc; return max(acc, the unsettled tail).  The
-        result is never written in place, so callers may keep it."""
-        W, lo, p = self.weights.a, self.lo, self.done
+    def fold(self, k: int, op: FormulaOp) -> np.ndarray:
+        """Fold the final terms of ``op``'s signal into acc; return max(acc, the unsettled
+        tail).  The result is never written in place, so callers may keep it.  Positions
+        below ``done`` are not read again: released."""
+        W, x, lo, p = self.weights, op.sig, self.lo, self.done
+        Wa, Wo, xa, xo = W.a, lo + W.base, x.a, x.base       # row of position p: p − offset
         while p <= k - self.d:
-            self.acc = np.maximum(self.acc, np.minimum(W[p - lo], x[p]))
+            self.acc = np.maximum(self.acc, np.minimum(Wa[p - Wo], xa[p - xo]))
             p += 1
         self.done = p
-        if p >= k:
-            return self.acc
-        return np.maximum(self.acc, np.minimum(W[p - lo:k - lo], x[p:k]).max(axis=0))
+        out = self.acc if p >= k else \
+            np.maximum(self.acc, np.minimum(Wa[p - Wo:k - Wo], xa[p - xo:k - xo]).max(axis=0))
+        if not k % buffer.EVERY:            # after the reads: a release moves the rows
+            W.release(p - lo)
+            op.release(p)
+        return out
 
 
 class BoundedLeaf(_Fold):
@@ -101,8 +107,8 @@ class BoundedLeaf(_Fold):
 
     def step(self, k: int, row: Row, w: np.ndarray) -> np.ndarray:
         self.formula.step(k, row)
-        self.weights.ensure(k)[k - 1] = w
-        return self.fold(k, self.formula.sig.a)
+        self.weights.set(k - 1, w)
+        return self.fold(k, self.formula)
 
 
 class EventuallyLeaf(_Fold):
@@ -116,10 +122,10 @@ class EventuallyLeaf(_Fold):
     def step(self, k: int, row: Row, w: np.ndarray) -> np.ndarray:
         self.psi.step(k, row)
         self.best = np.maximum(self.best, w)
-        self.weights.ensure(k)[k - 1] = self.best      # W[q] = max_{s ≤ q} w[s]
+        self.weights.set(k - 1, self.best)            # W[q] = max_{s ≤ q} w[s]
         if k <= self.a:
             return np.full(self.n, -INF)
-        return self.fold(k, self.psi.sig.a)
+        return self.fold(k, self.psi)
 
 
 class AlwaysLeaf(Ends):
@@ -140,21 +146,24 @@ class AlwaysLeaf(Ends):
 
     def step(self, k: int, row: Row, w: np.ndarray) -> np.ndarray:
         self.psi.step(k, row)
-        W, x, a, t = self.weights.ensure(k), self.psi.sig.a, self.a, k - 1
-        W[t] = w
+        W, x, a, t = self.weights, self.psi.sig, self.a, k - 1
+        W.set(t, w)
         while self.done <= k - self.d:
             p = self.done
-            self.M = np.minimum(np.maximum(self.M, W[p - a]) if p >= a else self.M, x[p])
+            self.M = np.minimum(np.maximum(self.M, W.at(p - a)) if p >= a else self.M, x.at(p))
             self.done += 1
         best, p0 = self.M, self.done
         if p0 < k:                                      # the unsettled tail p0 … t
-            suf = np.minimum.accumulate(x[p0:k][::-1], axis=0)[::-1]
+            suf = np.minimum.accumulate(x.get(p0, k)[::-1], axis=0)[::-1]
             best = np.minimum(best, suf[0])
             lo = max(p0, a)                             # window starts p = s + a in the tail
             if lo <= t:
-                best = np.maximum(best, np.minimum(W[lo - a:k - a], suf[lo - p0:]).max(axis=0))
+                best = np.maximum(best, np.minimum(W.get(lo - a, k - a), suf[lo - p0:]).max(axis=0))
         if a:
-            best = np.maximum(best, W[max(0, k - a):k].max(axis=0))
+            best = np.maximum(best, W.get(max(0, k - a), k).max(axis=0))
+        if not k % buffer.EVERY:
+            W.release(self.done - a)
+            self.psi.release(self.done)
         return best
 
 
@@ -176,13 +185,17 @@ class NestedLeaf(Ends):
     def step(self, k: int, row: Row, w: np.ndarray) -> np.ndarray:
         self.phi.step(k, row)
         self.best = np.maximum(self.best, w)
-        self.running.ensure(k)[k - 1] = self.best
-        self.weights.ensure(k)[k - 1] = w
+        self.running.set(k - 1, self.best)
+        self.weights.set(k - 1, w)
         a, t = self.a, k - 1
-        last = self.inner if self.c > 0 else self.phi.sig.a[t]
-        out = np.minimum(self.running.a[t - a], last) if t >= a else np.full(self.n, -INF)
+        last = self.inner if self.c > 0 else self.phi.sig.at(t)
+        out = np.minimum(self.running.at(t - a), last) if t >= a else np.full(self.n, -INF)
         if self.always and a:                           # G over fewer than a + 1 samples: +∞
-            out = np.maximum(out, self.weights.a[max(0, k - a):k].max(axis=0))
+            out = np.maximum(out, self.weights.get(max(0, k - a), k).max(axis=0))
+        if not k % buffer.EVERY:                        # the next step reads k − a on
+            self.running.release(k - a)
+            self.weights.release(k - a)
+            self.phi.release(k)
         return out
 
 
@@ -209,26 +222,31 @@ class UntilLeaf(Ends):
     def _scan(self, before: np.ndarray, p: int, x: np.ndarray) -> np.ndarray:
         """B(p) from B(p − 1) = ``before``; x is φ's signal."""
         a = self.a
-        out = np.minimum(before, x[p - 1]) if p else before
+        out = np.minimum(before, x.at(p - 1)) if p else before
         if p >= a:
-            start = self.weights.a[p - a]
-            out = np.maximum(out, start if a == 0 else np.minimum(start, x[p - a:p].min(axis=0)))
+            start = self.weights.at(p - a)
+            out = np.maximum(out, start if a == 0 else np.minimum(start, x.get(p - a, p).min(axis=0)))
         return out
 
     def step(self, k: int, row: Row, w: np.ndarray) -> np.ndarray:
         self.phi.step(k, row)
         self.psi.step(k, row)
-        self.weights.ensure(k)[k - 1] = w
-        x, y = self.phi.sig.a, self.psi.sig.a
+        self.weights.set(k - 1, w)
+        x, y = self.phi.sig, self.psi.sig
         while self.done <= k - self.d:
             p = self.done
             self.scan = self._scan(self.scan, p, x)
-            self.acc = np.maximum(self.acc, np.minimum(y[p], self.scan))
+            self.acc = np.maximum(self.acc, np.minimum(y.at(p), self.scan))
             self.done += 1
         best, scan = self.acc, self.scan
         for p in range(self.done, k):                  # the unsettled tail
             scan = self._scan(scan, p, x)
-            best = np.maximum(best, np.minimum(y[p], scan))
+            best = np.maximum(best, np.minimum(y.at(p), scan))
+        done = self.done                               # the next scan reads from done − a
+        if not k % buffer.EVERY:
+            self.weights.release(done - self.a)
+            self.phi.release(done - max(self.a, 1))
+            self.psi.release(done)
         return best
 
 
@@ -336,6 +354,16 @@ class RepeatEnds(Ends):
                 self.last.append(np.full(self.n, -INF))
             self.rows = []                                   # every copy exists
             return
+
+    def _state_shape(self) -> list[int]:
+        """The copies made so far (:mod:`tbtc.online.state`)."""
+        return [len(self.powers), int(self.star is not None)]
+
+    def _restore_shape(self, shape: list[int]) -> None:
+        while len(self.powers) < shape[0]:
+            self.powers.append(build_ends(self.node.child, self.n))
+        if shape[1] and self.star is None:
+            self.star = build_ends(self.node.child, self.n)
 
     def step(self, k: int, row: Row, w: np.ndarray) -> np.ndarray:
         outs = [p.step(k, row, w if j == 0 else self.last[j - 1])
