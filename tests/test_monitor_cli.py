@@ -134,7 +134,7 @@ def test_past_operators_are_monitored_row_by_row(tmp_path, capsys):
     trace = tmp_path / "p.csv"
     trace.write_text("req,ack\n0,1\n1,0\n0,0\n1,0\n")
     assert main(["monitor", str(spec), str(trace)]) == 0
-    assert capsys.readouterr().out.split() == ["0,1", "1,1", "2,1", "3,-1"]
+    assert capsys.readouterr().out.split() == ["k,rho", "0,1", "1,1", "2,1", "3,-1"]
 
 
 def test_a_past_leaf_after_the_first_sample_is_refused_with_exit_2(tmp_path, capsys):

@@ -164,3 +164,24 @@ def test_masked_updates_and_resets_of_a_batch_follow_each_stream() -> None:
                 seen[j].append(data[k, j])
             trace = {"x": np.array([r[0] for r in seen[j]]), "y": np.array([r[1] for r in seen[j]])}
             assert got[j] == robustness(spec.tree("main"), trace, len(seen[j])), (k, j)
+
+
+@settings(max_examples=examples(300, 40), deadline=None)
+@given(SPECS, st.integers(0, 10))
+def test_a_restored_monitor_of_past_operators_goes_on_exactly_as_the_uninterrupted_one(
+        case, cut) -> None:
+    """Monitor.state()/restore (issue 19) with the past operators' deques, running extrema
+    and shared rows: the restored monitor's values are the live one's on every later prefix."""
+    from tbtc.online import Monitor
+
+    spec, cols = case
+    data = rows(spec, cols)
+    cut = min(cut, len(data))
+    live = make_monitor(spec)
+    for row in data[:cut]:
+        live.update(row)
+    back = Monitor.restore(spec, live.state())
+    for k, row in enumerate(data[cut:], cut + 1):
+        a, b = live.update(row), back.update(row)
+        assert same(a, b), (k, a, b)
+        assert back.interval() == live.interval()

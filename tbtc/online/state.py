@@ -158,6 +158,9 @@ def _decode(kind: str, scalar, arr):
     return {"l": list, "t": tuple, "q": deque}[tag](items)
 
 
+_SHARED = (list, deque, array, np.ndarray)     # mutable containers fields may share
+
+
 def _children(x) -> list:
     if _is_op(x):
         return [x]
@@ -169,6 +172,7 @@ def _children(x) -> list:
 def dump(root, prefix: str, meta: dict, arrays: dict[str, np.ndarray]) -> None:
     """Record the data fields of every operator reachable from ``root``."""
     seen: set[int] = set()
+    owner: dict[int, str] = {}        # a container two fields share is saved once
     stack = [(prefix, root)]
     while stack:
         path, obj = stack.pop()
@@ -186,11 +190,16 @@ def dump(root, prefix: str, meta: dict, arrays: dict[str, np.ndarray]) -> None:
                 kids += [(f"{path}.{name}" + (f"[{i}]" if many else ""), op)
                          for i, op in enumerate(ops)]
                 continue
+            key = f"{path}.{name}"
+            if isinstance(value, _SHARED):
+                if id(value) in owner:         # the same object as an earlier field's
+                    meta[key] = ["r", owner[id(value)]]
+                    continue
+                owner[id(value)] = key
             enc = _encode(value)
             if enc is None:
                 continue
             kind, scalar, arr = enc
-            key = f"{path}.{name}"
             meta[key] = [kind, scalar]
             if arr is not None:
                 arrays["a:" + key] = arr
@@ -198,7 +207,10 @@ def dump(root, prefix: str, meta: dict, arrays: dict[str, np.ndarray]) -> None:
 
 
 def load(root, prefix: str, meta: dict, arrays) -> None:
-    """Set back into a fresh build the fields :func:`dump` recorded (same walk)."""
+    """Set back into a fresh build the fields :func:`dump` recorded (same walk); a field
+    that shared its container with an earlier one shares the restored container again."""
+    restored: dict[str, object] = {}
+    refs: list[tuple[object, str, str]] = []
     seen: set[int] = set()
     stack = [(prefix, root)]
     while stack:
@@ -220,6 +232,15 @@ def load(root, prefix: str, meta: dict, arrays) -> None:
             if key not in meta:
                 continue
             kind, scalar = meta[key]
+            if kind == "r":
+                refs.append((obj, name, scalar))
+                continue
             arr = arrays["a:" + key] if "a:" + key in arrays else None
-            setattr(obj, name, _decode(kind, scalar, arr))
+            restored[key] = _decode(kind, scalar, arr)
+            setattr(obj, name, restored[key])
         stack += reversed(kids)
+    for obj, name, key in refs:
+        if key not in restored:
+            raise UsageError(f"a damaged monitor state: {prefix} refers to {key!r}, which it "
+                             "does not hold", hint="save the state again")
+        setattr(obj, name, restored[key])
