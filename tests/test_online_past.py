@@ -179,9 +179,12 @@ def test_a_restored_monitor_of_past_operators_goes_on_exactly_as_the_uninterrupt
     cut = min(cut, len(data))
     live = make_monitor(spec)
     for row in data[:cut]:
-        live.update(row)
+        if outcome(lambda: live.update(row))[0] == "nan":
+            return                         # a NaN predicate: the monitor stops there
     back = Monitor.restore(spec, live.state())
     for k, row in enumerate(data[cut:], cut + 1):
-        a, b = live.update(row), back.update(row)
-        assert same(a, b), (k, a, b)
+        a, b = outcome(lambda: live.update(row)), outcome(lambda: back.update(row))
+        assert agree(a, b, 0.0), (k, a, b)
+        if a[0] == "nan":
+            return
         assert back.interval() == live.interval()
