@@ -140,14 +140,14 @@ def test_the_multi_agent_study_runs_safe_ppo_in_its_first_stage_too(tmp_path):
 
 
 @needs_omnisafe
-def test_a_quick_multi_agent_run_trains_ppolag_on_the_two_robot_env(tmp_path):
+def test_a_quick_multi_agent_run_trains_ppolag_on_the_two_robot_env(tmp_path, capsys):
     from examples.safety_gym.multi import jobs as multi_jobs
 
     (tmp_path / "runs").mkdir()
     job = dict(kind="safe_ppo", module="examples.safety_gym.multi.jobs", name="safe_ppo_s1",
                env=dict(hazards=20, vases=1, max_steps=200), dir=str(tmp_path),
                result=str(tmp_path / "runs" / "safe_ppo_s1.json"), command="test",
-               condition="safe_ppo", seed=1, steps=1024, eval_episodes=2, progress_every=1e9,
+               condition="safe_ppo", seed=1, steps=1024, eval_episodes=2, progress_every=0.0,
                ppo=dict(PPO_SETTINGS, n_steps=1024, batch_size=256, n_epochs=1))
     from examples.safety_gym import jobs
 
@@ -156,3 +156,7 @@ def test_a_quick_multi_agent_run_trains_ppolag_on_the_two_robot_env(tmp_path):
     assert r["train"]["env_steps"] == 1024 and r["train"]["episodes"] >= 5   # 200-step cap
     assert r["eval"]["episodes"] == 2 and r["omnisafe"]["lagrange_multiplier"] >= 0.0
     assert report.aggregate([r], {})["conditions"]["safe_ppo"]["seeds"] == [1]
+    # progress lines come from inside OmniSafe's learn loop, not only the final one
+    steps = [line for line in capsys.readouterr().out.splitlines()
+             if line.startswith("[safe_ppo_s1]") and "/1024 steps" in line]
+    assert len(steps) > 2, steps

@@ -113,14 +113,14 @@ def omnisafe_config(ppo: Mapping[str, Any], steps: int, seed: int, log_dir: Path
 
 
 @functools.cache
-def cmdp_class() -> type:
-    """The OmniSafe ``CMDP`` of every registered task (:data:`task.TASKS`), registered once
-    per process (see the module doc): call it after the tasks' modules are imported."""
+def cmdp_class(name: str) -> type:
+    """The OmniSafe ``CMDP`` of the registered task ``name`` (:data:`task.TASKS`), registered
+    with OmniSafe once per process as ``Tbt<name>-v0`` (see the module doc)."""
     import_safety_gymnasium()            # its Python 3.11 fixes, before omnisafe imports it
     import torch
     from omnisafe.envs.core import CMDP, env_register
 
-    ids = {omnisafe_id(name): name for name in TASKS}
+    ids = {omnisafe_id(name): name}
 
     class TbtTask(CMDP):
         _support_envs = list(ids)
@@ -142,6 +142,11 @@ def cmdp_class() -> type:
             self._observation_space = self.episode_log.observation_space
             self._metadata: dict[str, Any] = {}
             self.env_spec_log: dict[str, Any] = {}
+
+        def report_to(self, on_step: Callable[[int], None]) -> None:
+            """Call ``on_step(env steps so far)`` after every step (a method, not an
+            attribute: OmniSafe's wrappers pass a read through, an assignment they keep)."""
+            self.on_step = on_step
 
         def _tensor(self, x: Any) -> Any:
             return torch.as_tensor(np.asarray(x, dtype=np.float32), device=self._device)
@@ -175,6 +180,7 @@ def cmdp_class() -> type:
         def close(self) -> None:
             self.episode_log.close()
 
+    TbtTask.__name__ = TbtTask.__qualname__ = f"Tbt{name}"   # OmniSafe keys classes by name
     env_register(TbtTask)
     return TbtTask
 
@@ -248,7 +254,7 @@ def train(job: Mapping[str, Any], task: Task) -> dict[str, Any]:
     """The ``safe_ppo`` job: PPOLag on ``job``'s ``task``, evaluated; its result record.  Every
     ``checkpoint_every`` updates it checkpoints (``checkpoints/<name>.pt``), and a killed run
     resumes from there."""
-    cmdp_class()
+    cmdp_class(task.name(job))
     import omnisafe
     import torch
 
@@ -281,7 +287,7 @@ def train(job: Mapping[str, Any], task: Task) -> dict[str, Any]:
                                  int(job.get("checkpoint_every", 1)))
         progress = Progress(name, cfg["train_cfgs"]["total_steps"], log,
                             job["progress_every"], out=say, start=start)
-        env.on_step = progress
+        env.report_to(progress)
         agent.learn()
         progress(log.steps, force=True)
     train_s = time.perf_counter() - t0
