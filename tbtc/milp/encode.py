@@ -110,7 +110,8 @@ def encode(node: ir.Tree | ir.Formula, signals: Sequence[ir.SignalDecl], length:
            margin: float = DEFAULT_MARGIN, maximize: bool = False,
            fixed: Mapping[str, np.ndarray] | None = None, model: Model | None = None,
            sides: int = DEFAULT_SIDES,
-           domain: Mapping[str, np.ndarray] | None = None) -> Encoding:
+           domain: Mapping[str, np.ndarray] | None = None,
+           deadline: float | None = None) -> Encoding:
     """Encode "ρ(node, [0, n−1]) ≥ margin" (or, with ``maximize``, max r ≤ ρ) into a model.
 
     ``signals`` are the declarations (bounds give big-M and state bounds);
@@ -122,16 +123,22 @@ def encode(node: ir.Tree | ir.Formula, signals: Sequence[ir.SignalDecl], length:
     signals that holds with margin on all of them, or on none, is decided
     without rows or binaries (exact: see :meth:`Encoder.decided`).  Raises :class:`~tbtc.errors.EncodingError`
     for a non-linear predicate or a predicate over a signal without bounds.
+    Past ``deadline`` (``time.perf_counter()`` seconds) the build stops with
+    :class:`~tbtc.milp.finite.TimeUp`.
     """
     return deep_if(node.depth, _encode, node, signals, length, margin, maximize, fixed, model,
-                   sides, domain)
+                   sides, domain, deadline)
 
 
-def _encode(node, signals, length, margin, maximize, fixed, model, sides, domain) -> Encoding:
+def _encode(node, signals, length, margin, maximize, fixed, model, sides, domain,
+            deadline=None) -> Encoding:
     tree = node if isinstance(node, ir.TREE_TYPES) else ir.Leaf(node)
     model = Model("tbt") if model is None else model
     enc = Encoder(model, signals, length, fixed or {}, sides,
                   margin=None if maximize else margin, domain=domain)
+    enc.deadline = deadline
+    if deadline is not None and time.perf_counter() >= deadline:
+        raise TimeUp("the time limit passed before the tree was encoded")
     if length == 0:
         rho = tree_robustness(tree, {}, 0, -1)
         return Encoding(model, enc.states, 0, None if maximize else margin, None, INF,

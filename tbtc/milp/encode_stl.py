@@ -35,6 +35,7 @@ from __future__ import annotations
 
 import functools
 import math
+import time
 from collections.abc import Callable, Mapping, Sequence
 
 import numpy as np
@@ -85,6 +86,8 @@ class Encoder(Builder):
         self.merged: dict[int, tuple[int, ...]] = {}
         self.forbidden: list[int] = []
         self.choices: list[tuple[tuple[int, ...], int | None, int]] = []   # Σ z = y, ≥ M·y
+        self.deadline: float | None = None    # ``time.perf_counter()``; polled in :meth:`term`
+        self._polls = 0
 
     # the term structure below feeds :meth:`active_atoms` and its kin, which only a
     # satisfaction encoding (margin given) has; a robustness encoding skips recording it
@@ -240,9 +243,19 @@ class Encoder(Builder):
             e = self.n - 1
         key = (id(phi), p, e)
         if key not in self._memo:
+            self._poll()
             self._keep.append(phi)
             self._memo[key] = _term(phi, self, p, e)
         return self._memo[key]
+
+    def _poll(self) -> None:
+        """Raise :class:`~tbtc.milp.finite.TimeUp` once the deadline passed (checked every
+        64 new terms: a term is microseconds, a build of millions of them is not)."""
+        self._polls += 1
+        if self.deadline is not None and not self._polls & 63 and \
+                time.perf_counter() >= self.deadline:
+            from tbtc.milp.finite import TimeUp      # finite imports this module
+            raise TimeUp("the time limit passed while encoding the tree")
 
     def term_at(self, phi: ir.Formula, base: int, e: int, q: int) -> Lin | float:
         """L(φ, base, e, q) ≤ ρ(φ, σ^{[base, e]}, q − base), attainable (LANGUAGE.md §11)."""
@@ -254,6 +267,7 @@ class Encoder(Builder):
             e = self.n - 1
         key = (id(phi), base, e, q)          # four fields: apart from the suffix terms'
         if key not in self._memo:
+            self._poll()
             self._keep.append(phi)
             self._memo[key] = past_term(phi, self, base, e, q)
         return self._memo[key]

@@ -87,13 +87,22 @@ class FiniteState:
 
 
 def full_encoding(p: RepairProblem) -> Encoding:
-    """The satisfaction encoding of the tree at the problem's level, with the dynamics."""
+    """The satisfaction encoding of the tree at the problem's level, with the dynamics;
+    :class:`TimeUp` once the problem's deadline passes during the build."""
     domain = getattr(p.model, "domain", None)
     enc = encode(p.node, p.signals, p.trace.length, margin=p.level, fixed=p.fixed,
-                 sides=p.sides, domain=domain() if domain is not None else None)
+                 sides=p.sides, domain=domain() if domain is not None else None,
+                 deadline=p.deadline)
     if enc.static is None:
         constrain(p, enc.model, enc.states)
+    if p.expired():
+        raise TimeUp("the time limit passed while the dynamics rows were added")
     return enc
+
+
+def _timed_out(why: TimeUp, tried: int = 0, stats: dict | None = None) -> Outcome:
+    return Outcome(Status.TIME_LIMIT, stats=dict(stats or {}, stopped=str(why)), tried=tried,
+                   message=f"no verified trace within the time limit ({why})")
 
 
 def _check_solver(enc: Encoding, p: RepairProblem, landmark: bool) -> None:
@@ -140,7 +149,12 @@ class ExactMILP:
 
     @staticmethod
     def apply(p: RepairProblem, enc: Encoding | None = None) -> Outcome:
-        enc = enc or full_encoding(p)
+        if p.expired():
+            return _timed_out(TimeUp("before the full encoding was built"))
+        try:
+            enc = enc or full_encoding(p)
+        except TimeUp as why:
+            return _timed_out(why)
         if enc.static is not None:
             return Outcome(Status.INFEASIBLE, message=f"ρ = {enc.static:g} on the empty trace")
         _check_solver(enc, p, landmark=False)
@@ -206,7 +220,10 @@ class Landmarks:
         if p.expired():
             return Outcome(Status.TIME_LIMIT, tried=tried, message=(
                 f"no landmark verified within the time limit ({tried} tried)"))
-        enc = full_encoding(p)
+        try:
+            enc = full_encoding(p)
+        except TimeUp as why:
+            return _timed_out(why, tried)
         if enc.static is not None:
             return Outcome(Status.INFEASIBLE, message=f"ρ = {enc.static:g} on the empty trace")
         cols = p.columns
