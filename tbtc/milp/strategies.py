@@ -32,11 +32,17 @@ from tbtc.milp.model import Model, Solution, Status as SolverStatus, VarType
 from tbtc.milp.paths import PathSolver
 from tbtc.milp.problem import CUSHION, Declined, Outcome, RepairProblem, Status, constrain
 from tbtc.milp.solvers import capabilities
+from tbtc.milp.window import windowed
 from tbtc.milp.witness import Infeasible, witness_atoms
 from tbtc.semantics import tree_has_past
 
 __all__ = ["FiniteState", "WitnessLandmark", "Landmarks", "ExactMILP", "full_encoding",
            "solver_stats"]
+
+
+WINDOWS = True
+"""Whether the witness landmark is first solved on windows round its violations
+(:mod:`tbtc.milp.window`); False: the full program only (the benchmarks' "before")."""
 
 
 def solver_stats(sol: Solution, m: Model) -> dict:
@@ -197,6 +203,10 @@ class WitnessLandmark:
                            "infeasible under the dynamics")
         if atoms is None:                 # the segmentation does not fit the encoding
             raise Declined("the witness segmentation does not fit the encoding")
+        if WINDOWS:
+            out = windowed(p, atoms)
+            if out is not None:
+                return out
         return convexified(p, atoms)
 
 
