@@ -77,8 +77,9 @@ def windows(bad: np.ndarray, pad: int, n: int) -> list[tuple[int, int]]:
 
 
 def follows(p: RepairProblem, cols: dict) -> bool:
-    """Whether the governed columns ``cols`` follow ``p.model`` at every step: an LP with the
-    samples fixed and only the model's own variables free (no model: always)."""
+    """Whether the governed columns ``cols`` follow ``p.model`` (as the repair's rows have it,
+    linearized around the recording) at every step: an LP with the samples fixed and only
+    the model's own variables free (no model: always)."""
     if p.model is None or p.trace.length < 2:
         return True
     m = Model("follows")
@@ -87,8 +88,8 @@ def follows(p: RepairProblem, cols: dict) -> bool:
     for s in p.governed:
         v = np.asarray(cols[s], dtype=float)
         states[s] = m.add_vars(n, v, v, name=s)
-    full = dict(p.columns, **{s: np.asarray(cols[s], dtype=float) for s in p.governed})
-    p.model.constrain(m, states, full, n, True)
+    # the model as the repair sees it: linearized around the recording (Dubins' v̄, θ̄)
+    p.model.constrain(m, states, p.columns, n, True)
     if m.num_rows == 0:
         return True
     sol = solve_exact(m, p.solver, time_limit=p.left())
