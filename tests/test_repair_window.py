@@ -101,3 +101,33 @@ def test_windowed_repairs_satisfy_the_spec_and_the_model_and_cost_no_less(cx, cy
             _check(spec, d, win, lambda c: follows(base, c))
     if win.status == "repaired" == full.status:
         assert win.cost >= full.cost - 1e-6 * max(1.0, full.cost)
+
+
+@settings(max_examples=examples(60, 25), deadline=None,
+          suppress_health_check=[HealthCheck.too_slow])
+@given(seed=st.integers(0, 2**31 - 1), n=st.integers(3, 60), noise=st.floats(0.0, 0.05),
+       kind=st.sampled_from(["integrator", "steer", "steer-reverse"]))
+def test_the_fast_model_check_agrees_with_the_lp(seed, n, noise, kind):
+    """:func:`follows` reads integrator and steered Dubins steps off directly; the LP (the
+    model's own rows, the samples fixed) is the definition it must agree with."""
+    import tbtc.milp.window as window
+    rng = np.random.default_rng(seed)
+    th = np.cumsum(rng.uniform(-0.05, 0.05, n))
+    sp = rng.uniform(-0.3 if kind == "steer-reverse" else 0.0, 1.0, n)
+    x = np.concatenate([[0.0], np.cumsum(sp[:-1] * np.cos(th[:-1]) * 0.1)])
+    y = np.concatenate([[0.0], np.cumsum(sp[:-1] * np.sin(th[:-1]) * 0.1)])
+    d = {"x": x, "y": y, "heading": th}
+    model = SingleIntegrator(v=1.0, dt=0.1) if kind == "integrator" else \
+        Dubins(v=1.0, w=1.0, dt=0.1, steer=0.2, reverse=kind == "steer-reverse")
+    spec = _spec(0.0, 0.0, 0.1)
+    p = repair.__globals__["_problem"](spec, d, model, None, "l1", "highs", None, MARGIN,
+                                       False, 8, 8, 0.0)
+    cols = {"x": x + rng.normal(0, noise, n), "y": y + rng.normal(0, noise, n)}
+    fast = window._follows(model, cols, p.columns)
+    saved = window._follows
+    window._follows = lambda *a: None
+    try:
+        slow = follows(p, cols)
+    finally:
+        window._follows = saved
+    assert fast == slow

@@ -33,9 +33,11 @@ from dataclasses import dataclass
 import numpy as np
 
 from tbtc.milp.convexify import _needs, convexified
+from tbtc.milp.dynamics import Dubins, SingleIntegrator
 from tbtc.milp.encode import solve_exact
 from tbtc.milp.model import Model
 from tbtc.milp.problem import Declined, Outcome, RepairProblem, Status
+from tbtc.models import Product
 from tbtc.trace import Trace
 
 __all__ = ["windowed", "windows", "follows", "PAD", "EDGE"]
@@ -45,6 +47,8 @@ PAD = 16
 EDGE = 1
 """Samples at each inner end of a window pinned to the recording (ties the model's own
 variables, such as a steered heading, to the recording across the boundary)."""
+TOL = 1e-6
+"""Feasibility tolerance of :func:`follows` (a solver's rows hold to about 1e-7)."""
 
 
 @dataclass
@@ -82,6 +86,9 @@ def follows(p: RepairProblem, cols: dict) -> bool:
     the model's own variables free (no model: always)."""
     if p.model is None or p.trace.length < 2:
         return True
+    fast = _follows(p.model, cols, p.columns)
+    if fast is not None:
+        return fast
     m = Model("follows")
     n = p.trace.length
     states = {}
@@ -94,6 +101,52 @@ def follows(p: RepairProblem, cols: dict) -> bool:
         return True
     sol = solve_exact(m, p.solver, time_limit=p.left())
     return sol.status.has_solution
+
+
+def _follows(model, cols: dict, original: dict) -> bool | None:
+    """:func:`follows` without a solver for the models whose steps can be read off (None:
+    ask the LP).  Dubins with ``steer``: each step's speed and heading solve a 2×2 system;
+    the turn-rate chain is checked by propagating the interval of reachable headings."""
+    if isinstance(model, Product):
+        found = [_follows(m, cols, original) for m in model.models]
+        return None if None in found else all(found)
+    if isinstance(model, SingleIntegrator):
+        step = model.v * model.dt * (1 + TOL) + TOL
+        return all(np.abs(np.diff(np.asarray(cols[s], float))).max(initial=0.0) <= step
+                   for s in model.signals)
+    if not isinstance(model, Dubins) or model.steer is None:
+        return None
+    n = len(np.asarray(cols[model.signals[0]]))
+    th = np.unwrap(model.headings(original, n))
+    x0, y0 = (np.asarray(original[s], dtype=float)[:n] for s in model.signals)
+    c, s = np.cos(th), np.sin(th)
+    if model.reverse:
+        vbar = np.clip((np.diff(x0) * c + np.diff(y0) * s) / model.dt, -model.v, model.v)
+    else:
+        vbar = np.minimum(np.hypot(np.diff(x0), np.diff(y0)) / model.dt, model.v)
+    dx, dy = (np.diff(np.asarray(cols[k], dtype=float)) for k in model.signals)
+    v = (c * dx + s * dy) / model.dt
+    lateral = (-s * dx + c * dy) / model.dt
+    lo_v = -model.v if model.reverse else 0.0
+    if (v < lo_v - TOL).any() or (v > model.v + TOL).any():
+        return False
+    moving = np.abs(vbar) > 1e-12
+    if (~moving & (np.abs(lateral) > TOL)).any():
+        return False
+    with np.errstate(divide="ignore", invalid="ignore"):
+        dth = np.where(moving, lateral / np.where(moving, vbar, 1.0), 0.0)
+    slack = TOL / np.maximum(np.abs(vbar), TOL)
+    lo = np.maximum(np.where(moving, th + dth - slack, -np.inf), th - model.steer - TOL)
+    hi = np.minimum(np.where(moving, th + dth + slack, np.inf), th + model.steer + TOL)
+    if (lo > hi).any():
+        return False
+    turn = model.w * model.dt + TOL
+    a, b = lo[0], hi[0]
+    for t in range(1, lo.size):         # reachable headings at t, within the turn rate
+        a, b = max(a - turn, lo[t]), min(b + turn, hi[t])
+        if a > b:
+            return False
+    return True
 
 
 def _atoms_in(atoms: dict, a: int, b: int) -> dict:
