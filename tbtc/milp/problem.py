@@ -94,11 +94,6 @@ class RepairProblem:
         """Seconds to the deadline (at least 1 ms), None without one."""
         return None if self.deadline is None else max(self.deadline - time.perf_counter(), 1e-3)
 
-    def pinned(self) -> tuple[int, int]:
-        """Samples at the trace's head and tail fixed to the recording besides the model's
-        own start (a window of the trace, :mod:`tbtc.milp.window`; here none)."""
-        return (0, 0)
-
     def expired(self) -> bool:
         return self.deadline is not None and time.perf_counter() >= self.deadline
 
@@ -189,11 +184,4 @@ def constrain(p: RepairProblem, model: Model, states: Mapping[str, np.ndarray]) 
     elif not p.free_start:
         for s in p.governed:
             model.fix(governed[s][:1], original[s][:1])
-    head, tail = p.pinned()
-    for s in p.governed:
-        v = np.asarray(original[s], dtype=float)
-        if head:
-            model.fix(np.asarray(governed[s])[:head], v[:head])
-        if tail:
-            model.fix(np.asarray(governed[s])[-tail:], v[-tail:])
     set_distance(model, governed, original, p.metric)

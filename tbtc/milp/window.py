@@ -5,12 +5,14 @@ bit), but the landmark LP (:mod:`tbtc.milp.convexify`) has variables and dynamic
 every sample.  :func:`windowed` solves it on *windows* instead: the samples where one of the
 landmark's atoms is below the level at the recording, each padded by ``pad`` samples on
 both sides, overlapping windows merged.  Inside a window the samples are variables under the
-dynamics; the first and last :data:`EDGE` samples of a window (or just its first sample at
-the trace's start, unless ``free_start``) are pinned to the recording, so the steps into and
-out of the window are dynamics rows between a variable and a recorded sample; samples outside
-every window are the recording, not variables.  Windows are independent programs (the atoms
-are per sample, the distance is a sum over samples, the dynamics only link neighbours), so
-each is solved on its own, by the same convexification, and their traces are spliced in.
+dynamics; a window's first sample (unless it starts the trace and the start is free) and its
+last :data:`EDGE` samples (unless it ends the trace) are pinned to the recording, so the steps
+into and out of the window are dynamics rows between a variable and a recorded sample;
+samples outside every window are the recording, not variables.  The windows do not interact
+(the atoms are per sample, the distance is a sum over samples, the dynamics only link
+neighbours), so they are one program over their samples concatenated, the dynamics rows on
+each window apart (:class:`_Pieces`), solved by the same convexification; its trace is spliced
+into the recording.
 
 What the product promises for the result is what the full repair promises:
 
@@ -22,8 +24,8 @@ What the product promises for the result is what the full repair promises:
   full program.
 
 When a window's program fails, or the splice does not verify or follow the model, the pad
-doubles, until the windows cover the trace; then :func:`windowed` returns None and the caller
-solves the full program (the method before windows).  A windowed repair is an upper bound on
+doubles, until the windows cover :data:`COVER` of the trace; then :func:`windowed` returns
+None and the caller solves the full program (the method before windows).  A windowed repair is an upper bound on
 the full landmark's cost: its feasible set is the full one's with samples fixed.
 """
 from __future__ import annotations
@@ -43,42 +45,56 @@ from tbtc.trace import Trace
 __all__ = ["windowed", "windows", "follows", "PAD", "EDGE"]
 
 PAD = 16
-"""Samples added on each side of a violating stretch in the first round (doubled per round)."""
+"""The least samples added on each side of a violating sample in the first round (more
+for a larger shortfall, :func:`_reach`; doubled per round)."""
 EDGE = 1
 """Samples at each inner end of a window pinned to the recording (ties the model's own
 variables, such as a steered heading, to the recording across the boundary)."""
+COVER = 0.75
+"""Windows covering this fraction of the trace give way to the full program."""
 TOL = 1e-6
 """Feasibility tolerance of :func:`follows` (a solver's rows hold to about 1e-7)."""
 
 
 @dataclass
 class _Window(RepairProblem):
-    """The sub-problem of one window: its trace is the window's slice; ``pin`` samples at
-    its head and tail are the recording; it is verified by the window's atoms (the whole
-    trace is verified once every window is in)."""
+    """The windows' sub-problem: its trace is their samples (``index`` in the trace), its
+    model :class:`_Pieces`; it is verified by the windows' atoms (the whole trace is
+    verified, by the offline evaluator, once their trace is spliced in)."""
 
-    pin: tuple[int, int] = (0, 0)
     atoms: dict | None = None
+    index: np.ndarray | None = None
 
     def verified(self, out: Trace) -> bool:
         need = _needs(self.atoms, {k: out[k] for k in out.names}, self.margin, all_of=True)
         return all(not (g > 0).any() for g in need.values())
 
-    def pinned(self) -> tuple[int, int]:
-        return self.pin
 
-
-def windows(bad: np.ndarray, pad: int, n: int) -> list[tuple[int, int]]:
-    """The merged intervals [a, b] (inclusive) of ``bad`` samples ± ``pad``, within [0, n)."""
+def windows(bad: np.ndarray, pad, n: int) -> list[tuple[int, int]]:
+    """The merged intervals [a, b] (inclusive) of ``bad`` samples ± ``pad`` (one number, or
+    one per bad sample), within [0, n)."""
+    bad = np.asarray(bad, dtype=np.int64)
+    pads = np.broadcast_to(np.asarray(pad, dtype=np.int64), bad.shape)
+    order = np.argsort(bad, kind="stable")
     out: list[list[int]] = []
-    for t in np.unique(bad):
-        a, b = max(int(t) - pad, 0), min(int(t) + pad, n - 1)
+    for t, r in zip(bad[order].tolist(), pads[order].tolist()):
+        a, b = max(t - r, 0), min(t + r, n - 1)
         if out and a <= out[-1][1] + 1:
             out[-1][1] = max(out[-1][1], b)
         else:
             out.append([a, b])
     return [(a, b) for a, b in out]
 
+
+def _reach(p: RepairProblem, bad: np.ndarray, gap: np.ndarray) -> np.ndarray:
+    """The first pad of each bad sample: at least :data:`PAD`, and the samples the recording
+    takes to travel the sample's shortfall (ρ of a distance atom is a length), so that a
+    window is long enough to move the path that far at the recording's pace."""
+    rec = np.stack([np.asarray(p.trace[s], dtype=float) for s in p.governed])
+    step = float(np.median(np.abs(np.diff(rec, axis=1)).max(axis=0))) if rec.shape[1] > 1 else 0
+    if not step > 0 or not np.isfinite(gap).all():
+        return np.full(bad.shape, PAD)
+    return np.maximum(PAD, np.ceil(gap / step)).astype(np.int64)
 
 def follows(p: RepairProblem, cols: dict) -> bool:
     """Whether the governed columns ``cols`` follow ``p.model`` (as the repair's rows have it,
@@ -149,76 +165,87 @@ def _follows(model, cols: dict, original: dict) -> bool | None:
     return True
 
 
-def _atoms_in(atoms: dict, a: int, b: int) -> dict:
-    out = {}
-    for k, (phi, rho, s) in atoms.items():
-        s = np.asarray(s)
-        inside = s[(s >= a) & (s <= b)] - a
-        if inside.size:
-            out[k] = (phi, rho, inside)
-    return out
+class _Pieces:
+    """The model on a concatenation of windows: its rows on each piece separately (no step
+    joins two pieces), every piece's first sample the recording (unless it starts the trace
+    and the start is free) and its last :data:`EDGE` samples too (unless it ends the trace)."""
+
+    def __init__(self, model, spans: list[tuple[int, int]], n: int, free_start: bool) -> None:
+        self.model, self.spans, self.n, self.free = model, spans, n, free_start
+        self.signals = tuple(model.signals)
+
+    def constrain(self, m: Model, states, original, length: int, free_start: bool) -> None:
+        at = 0
+        for a, b in self.spans:
+            k = b - a + 1
+            piece = slice(at, at + k)
+            sub = {s: np.asarray(states[s])[piece] for s in self.signals}
+            rec = {c: np.asarray(v)[piece] for c, v in original.items()}
+            self.model.constrain(m, sub, rec, k, a == 0 and self.free)
+            if b < self.n - 1:
+                for s in self.signals:
+                    m.fix(sub[s][-EDGE:], np.asarray(rec[s], dtype=float)[-EDGE:])
+            at += k
 
 
-def _window(p: RepairProblem, atoms: dict, a: int, b: int, base: dict) -> Outcome:
-    """Repair samples a..b of ``base`` (the rest fixed) with the window's atoms."""
-    n = p.trace.length
+def _pieces(p: RepairProblem, atoms: dict, spans: list[tuple[int, int]]) -> _Window:
+    """The windows as one problem: their samples concatenated, the atoms' samples renumbered."""
+    index = np.concatenate([np.arange(a, b + 1) for a, b in spans])
+    where = np.full(p.trace.length, -1)
+    where[index] = np.arange(index.size)
+    sub = {}
+    for k, (phi, rho, smp) in atoms.items():
+        at = where[np.asarray(smp)]
+        at = at[at >= 0]
+        if at.size:
+            sub[k] = (phi, rho, at)
     tr = p.trace
-    sliced = Trace({k: (np.asarray(base[k]) if k in base else np.asarray(tr[k]))[a:b + 1]
-                    for k in tr.names}, b - a + 1, tr.source)
-    head = 0 if (a == 0 and p.free_start) else (1 if a == 0 else EDGE)
-    tail = 0 if b == n - 1 else EDGE
-    sub = _atoms_in(atoms, a, b)
-    w = _Window(p.node, p.signals, sliced, p.governed, p.model, p.metric, p.solver, p.margin,
-                a == 0 and p.free_start, p.sides, p.alternatives, p.deadline, p.started,
-                pin=(head, tail), atoms=sub)
-    if not sub:
-        return Outcome(Status.REPAIRED, sliced, {}, tried=0)
-    return convexified(w, sub)
+    cut = Trace({k: np.asarray(tr[k])[index] for k in tr.names}, index.size, tr.source)
+    free = p.free_start and spans[0][0] == 0
+    w = _Window(p.node, p.signals, cut, p.governed, _Pieces(p.model, spans, tr.length, free),
+                p.metric, p.solver, p.margin, True, p.sides, p.alternatives, p.deadline,
+                p.started, atoms=sub)
+    w.index = index
+    return w
 
 
 def windowed(p: RepairProblem, atoms: dict) -> Outcome | None:
     """The landmark of ``atoms`` repaired on windows round its violations (see the module):
     REPAIRED with a verified trace that follows the model, TIME_LIMIT at the deadline, None
-    when the windows grew to the whole trace (or the recording breaks the model, or nothing
-    is violated): solve the full program."""
+    when the windows grew to about the trace (or the recording breaks the model, or nothing
+    is violated, or there is no model): solve the full program."""
     n = p.trace.length
     cols = p.columns
     gaps = _needs(atoms, cols, p.level, all_of=True)
     bad = np.concatenate([np.asarray(atoms[k][2])[g > 0] for k, g in gaps.items()]) \
         if gaps else np.empty(0, dtype=np.int64)
-    if bad.size == 0 or n < 4 * (PAD + EDGE):
+    gap = np.concatenate([g[g > 0] for g in gaps.values()]) if gaps else np.empty(0)
+    if p.model is None or bad.size == 0 or n < 4 * (PAD + EDGE):
         return None
     if not follows(p, cols):
         return None
-    pad, rounds, stats = PAD, 0, {}
+    pad, rounds, stats = _reach(p, bad, gap), 0, {}
     while True:
         spans = windows(bad, pad, n)
-        if sum(b - a + 1 for a, b in spans) >= n // 2:
-            return None                  # as large as the trace: the full program
+        size = sum(b - a + 1 for a, b in spans)
+        if size >= COVER * n:
+            return None                  # about the trace: the full program
         rounds += 1
-        base = {s: np.array(cols[s], dtype=float) for s in p.governed}
-        ok = True
-        for a, b in spans:
-            try:
-                out = _window(p, atoms, a, b, base)
-            except Declined:            # the window's program solved but did not verify
-                ok = False
-                break
-            stats = dict(out.stats, windows=len(spans), window_samples=sum(
-                b - a + 1 for a, b in spans), window_rounds=rounds, window_pad=pad)
-            if out.status is Status.TIME_LIMIT or p.expired():
-                return Outcome(Status.TIME_LIMIT, stats=stats, tried=1, message=(
-                    "no landmark verified within the time limit (1 tried, windowed)"))
-            if out.status is not Status.REPAIRED:
-                ok = False
-                break
+        w = _pieces(p, atoms, spans)
+        try:
+            out = convexified(w, w.atoms)
+        except Declined:                # the program solved but its trace did not verify
+            out = Outcome(Status.INFEASIBLE)
+        stats = dict(out.stats, windows=len(spans), window_samples=size,
+                     window_rounds=rounds, window_pad=int(pad.max()))
+        if out.status is Status.TIME_LIMIT or p.expired():
+            return Outcome(Status.TIME_LIMIT, stats=stats, tried=1, message=(
+                "no landmark verified within the time limit (1 tried, windowed)"))
+        if out.status is Status.REPAIRED:
+            base = {s: np.array(cols[s], dtype=float) for s in p.governed}
             for s in p.governed:
-                base[s][a:b + 1] = np.asarray(out.trace[s], dtype=float)
-        if ok:
+                base[s][w.index] = np.asarray(out.trace[s], dtype=float)
             full = p.with_columns(base)
             if p.verified(full) and follows(p, base):
                 return Outcome(Status.REPAIRED, full, stats, tried=1)
-        if p.expired():
-            return Outcome(Status.TIME_LIMIT, stats=stats, tried=1, message=(
-                "no landmark verified within the time limit (1 tried, windowed)"))
         pad *= 2
