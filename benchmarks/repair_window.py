@@ -98,7 +98,8 @@ def main() -> None:
                 tm = np.median([r[0] for r in runs[True]])
                 tp = np.median([r[0] for r in runs[False]])
                 ratio = [w / max(f, 1e-12) for w, f in both]
-                print(f"  windowed {len(used)} of {a.demos} (median {np.median(used) if used else 0:.0f} "
+                mid = np.median(used) if used else 0
+                print(f"  windowed {len(used)} of {a.demos} (median {mid:.0f} "
                       f"samples in windows); median time peer / tbtc {tp / tm:.2f}×; cost tbtc / "
                       f"peer over {len(both)} both repaired: median "
                       f"{np.median(ratio) if ratio else float('nan'):.4f}, max "

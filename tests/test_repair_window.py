@@ -4,7 +4,6 @@ step, changes nothing outside its windows, and costs at least the full program's
 from __future__ import annotations
 
 import numpy as np
-import pytest
 from budget import examples
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
@@ -12,7 +11,7 @@ from hypothesis import strategies as st
 import tbtc
 import tbtc.milp.strategies as strategies
 from tbtc.eval.reference import robustness as reference
-from tbtc.milp.repair import repair
+from tbtc.milp.repair import _problem, repair
 from tbtc.milp.window import follows, windows
 from tbtc.models import Dubins, SingleIntegrator
 
@@ -96,7 +95,7 @@ def test_windowed_repairs_satisfy_the_spec_and_the_model_and_cost_no_less(cx, cy
         if integrator:
             _check(spec, d, win, lambda c: _integrator_ok(c, dt))
         else:
-            base = repair.__globals__["_problem"](spec, d, model, None, "l1", "highs", None,
+            base = _problem(spec, d, model, None, "l1", "highs", None,
                                                   MARGIN, False, 8, 8, 0.0)
             _check(spec, d, win, lambda c: follows(base, c))
     if win.status == "repaired" == full.status:
@@ -120,7 +119,7 @@ def test_the_fast_model_check_agrees_with_the_lp(seed, n, noise, kind):
     model = SingleIntegrator(v=1.0, dt=0.1) if kind == "integrator" else \
         Dubins(v=1.0, w=1.0, dt=0.1, steer=0.2, reverse=kind == "steer-reverse")
     spec = _spec(0.0, 0.0, 0.1)
-    p = repair.__globals__["_problem"](spec, d, model, None, "l1", "highs", None, MARGIN,
+    p = _problem(spec, d, model, None, "l1", "highs", None, MARGIN,
                                        False, 8, 8, 0.0)
     cols = {"x": x + rng.normal(0, noise, n), "y": y + rng.normal(0, noise, n)}
     fast = window._follows(model, cols, p.columns)

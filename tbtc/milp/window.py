@@ -25,8 +25,8 @@ What the product promises for the result is what the full repair promises:
 
 When a window's program fails, or the splice does not verify or follow the model, the pad
 doubles, until the windows cover :data:`COVER` of the trace; then :func:`windowed` returns
-None and the caller solves the full program (the method before windows).  A windowed repair is an upper bound on
-the full landmark's cost: its feasible set is the full one's with samples fixed.
+None and the caller solves the full program (the method before windows).  A windowed repair
+is an upper bound on the full landmark's cost: its feasible set is the full one's with samples fixed.
 """
 from __future__ import annotations
 
@@ -48,8 +48,8 @@ PAD = 16
 """The least samples added on each side of a violating sample in the first round (more
 for a larger shortfall, :func:`_reach`; doubled per round)."""
 EDGE = 1
-"""Samples at each inner end of a window pinned to the recording (ties the model's own
-variables, such as a steered heading, to the recording across the boundary)."""
+"""Samples at a window's inner end pinned to the recording (1: its last; more would ask the
+recording to follow the model between pinned samples, which :func:`follows` checks anyway)."""
 COVER = 0.75
 """Windows covering this fraction of the trace give way to the full program."""
 TOL = 1e-6
