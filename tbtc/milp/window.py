@@ -17,16 +17,18 @@ into the recording.
 What the product promises for the result is what the full repair promises:
 
 * the spliced trace reaches ρ ≥ margin per the offline evaluator, on the whole trace;
-* it follows the dynamics at every step: checked on the whole trace by a feasibility LP
-  (the governed samples fixed, the model's own variables free — Dubins' speeds and headings),
-  :func:`follows`.  A recording that does not follow the model is not windowed at all (the
+* it follows the dynamics at every step, as the repair's rows have it: checked on the whole
+  trace by :func:`follows` (a feasibility LP, the governed samples fixed and the model's own
+  variables free — Dubins' speeds and headings —, or for the integrator and the steered
+  Dubins car the same read off each step without a solver).  A recording that does not follow the model is not windowed at all (the
   full repair changes those steps too, so a window would have to cover them): it goes to the
   full program.
 
 When a window's program fails, or the splice does not verify or follow the model, the pad
 doubles, until the windows cover :data:`COVER` of the trace; then :func:`windowed` returns
 None and the caller solves the full program (the method before windows).  A windowed repair
-is an upper bound on the full landmark's cost: its feasible set is the full one's with samples fixed.
+is an upper bound on the full landmark's cost: its feasible set is the full one's with
+samples fixed (at the same linearization).
 """
 from __future__ import annotations
 
