@@ -20,9 +20,9 @@ What the product promises for the result is what the full repair promises:
 * it follows the dynamics at every step, as the repair's rows have it: checked on the whole
   trace by :func:`follows` (a feasibility LP, the governed samples fixed and the model's own
   variables free — Dubins' speeds and headings —, or for the integrator and the
-  steered Dubins car the same read off each step without a solver).  A recording that does not follow the model is not windowed at all (the
-  full repair changes those steps too, so a window would have to cover them): it goes to the
-  full program.
+  steered Dubins car the same read off each step without a solver).  A recording that does
+  not follow the model is not windowed at all (the full repair changes those steps too, so
+  a window would have to cover them): it goes to the full program.
 
 When a window's program fails, or the splice does not verify or follow the model, the pad
 doubles, until the windows cover :data:`COVER` of the trace; then :func:`windowed` returns
