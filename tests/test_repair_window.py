@@ -105,7 +105,7 @@ def test_windowed_repairs_satisfy_the_spec_and_the_model_and_cost_no_less(cx, cy
 @settings(max_examples=examples(60, 25), deadline=None,
           suppress_health_check=[HealthCheck.too_slow])
 @given(seed=st.integers(0, 2**31 - 1), n=st.integers(3, 60), noise=st.floats(0.0, 0.05),
-       kind=st.sampled_from(["integrator", "steer", "steer-reverse"]))
+       kind=st.sampled_from(["integrator", "fixed", "steer", "steer-reverse"]))
 def test_the_fast_model_check_agrees_with_the_lp(seed, n, noise, kind):
     """:func:`follows` reads integrator and steered Dubins steps off directly; the LP (the
     model's own rows, the samples fixed) is the definition it must agree with."""
@@ -117,7 +117,8 @@ def test_the_fast_model_check_agrees_with_the_lp(seed, n, noise, kind):
     y = np.concatenate([[0.0], np.cumsum(sp[:-1] * np.sin(th[:-1]) * 0.1)])
     d = {"x": x, "y": y, "heading": th}
     model = SingleIntegrator(v=1.0, dt=0.1) if kind == "integrator" else \
-        Dubins(v=1.0, w=1.0, dt=0.1, steer=0.2, reverse=kind == "steer-reverse")
+        Dubins(v=1.0, w=1.0, dt=0.1, steer=None if kind == "fixed" else 0.2,
+               reverse=kind == "steer-reverse")
     spec = _spec(0.0, 0.0, 0.1)
     p = _problem(spec, d, model, None, "l1", "highs", None, MARGIN,
                                        False, 8, 8, 0.0)

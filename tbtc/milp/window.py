@@ -25,8 +25,9 @@ What the product promises for the result is what the full repair promises:
   a window would have to cover them): it goes to the full program.
 
 When a window's program fails, or the splice does not verify or follow the model, the pad
-doubles, until the windows cover :data:`COVER` of the trace; then :func:`windowed` returns
-None and the caller solves the full program (the method before windows).  A windowed repair
+doubles, while the windows' samples over the rounds stay within :data:`WORK` of the trace's;
+then :func:`windowed` returns None and the caller solves the full program (the method before
+windows).  A windowed repair
 is an upper bound on the full landmark's cost: its feasible set is the full one's with
 samples fixed (at the same linearization).
 """
@@ -52,8 +53,14 @@ for a larger shortfall, :func:`_reach`; doubled per round)."""
 EDGE = 1
 """Samples at a window's inner end pinned to the recording (1: its last; more would ask the
 recording to follow the model between pinned samples, which :func:`follows` checks anyway)."""
-COVER = 0.75
-"""Windows covering this fraction of the trace give way to the full program."""
+ROUNDS = 1
+"""Linearizations per window: an LP at the windows that is infeasible mostly says they are
+too short (their pinned ends hold the path), so the windows widen rather than go elastic
+(the full program, last, has every round of :data:`tbtc.milp.convexify.ROUNDS`)."""
+WORK = 0.5
+"""The windows' samples, summed over the rounds tried, stay within this fraction of the
+trace's; a round that would pass it gives way to the full program (a failed round costs
+its LP, so windows never cost more than about half a full program)."""
 TOL = 1e-6
 """Feasibility tolerance of :func:`follows` (a solver's rows hold to about 1e-7)."""
 
@@ -132,7 +139,7 @@ def _follows(model, cols: dict, original: dict) -> bool | None:
         step = model.v * model.dt * (1 + TOL) + TOL
         return all(np.abs(np.diff(np.asarray(cols[s], float))).max(initial=0.0) <= step
                    for s in model.signals)
-    if not isinstance(model, Dubins) or model.steer is None:
+    if not isinstance(model, Dubins):
         return None
     n = len(np.asarray(cols[model.signals[0]]))
     th = np.unwrap(model.headings(original, n))
@@ -148,6 +155,8 @@ def _follows(model, cols: dict, original: dict) -> bool | None:
     lo_v = -model.v if model.reverse else 0.0
     if (v < lo_v - TOL).any() or (v > model.v + TOL).any():
         return False
+    if model.steer is None:            # the headings are data: each step along its own
+        return not (np.abs(lateral) > TOL).any()
     moving = np.abs(vbar) > 1e-12
     if (~moving & (np.abs(lateral) > TOL)).any():
         return False
@@ -226,16 +235,17 @@ def windowed(p: RepairProblem, atoms: dict) -> Outcome | None:
         return None
     if not follows(p, cols):
         return None
-    pad, rounds, stats = _reach(p, bad, gap), 0, {}
+    pad, rounds, spent = _reach(p, bad, gap), 0, 0
     while True:
         spans = windows(bad, pad, n)
         size = sum(b - a + 1 for a, b in spans)
-        if size >= COVER * n:
-            return None                  # about the trace: the full program
+        spent += size
+        if spent > WORK * n:
+            return None                  # about the trace, or enough tried: the full program
         rounds += 1
         w = _pieces(p, atoms, spans)
         try:
-            out = convexified(w, w.atoms)
+            out = convexified(w, w.atoms, rounds=ROUNDS)
         except Declined:                # the program solved but its trace did not verify
             out = Outcome(Status.INFEASIBLE)
         stats = dict(out.stats, windows=len(spans), window_samples=size,
