@@ -9,9 +9,9 @@ the curve, every fourth one on it (the demo passes through it), the others 0.3�
 The recording follows its model by construction (the integrator: steps under v·dt; the
 steered Dubins car, ``steer=0.3, reverse=True``: its heading column is the direction of each
 step), which is what a windowed repair (:mod:`tbtc.milp.window`) needs.  Each demo is
-repaired with ``method="landmark"`` twice in the same run: windows on (tbtc) and off (the
-full program, the peer).  Printed per configuration: counts by status, min / median / p95 /
-max time of each, the ratio peer / tbtc of the median times, and the cost ratio tbtc / peer
+repaired with ``method="landmark"`` twice in the same run: windows on (tbtc,
+``tbtc.milp.strategies.WINDOWS = True``) and off (the default: the full program, the peer).
+Printed per configuration: counts by status, min / median / p95 / max time of each, the ratio peer / tbtc of the median times, and the cost ratio tbtc / peer
 over the demos both repaired (≥ 1: a windowed repair is an upper bound on the full one).
 """
 from __future__ import annotations
@@ -87,7 +87,7 @@ def main() -> None:
                                           time_limit=a.time_limit)
                         runs[win].append((time.perf_counter() - t0, str(res.status), res.cost,
                                           res.solver_stats.get("window_samples")))
-                strategies.WINDOWS = True
+                strategies.WINDOWS = False
                 print(f"{kind} n={n} K={k}: {a.demos} demos")
                 for win, label in ((True, "tbtc"), (False, "peer")):
                     t = np.array([r[0] for r in runs[win]])

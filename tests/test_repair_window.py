@@ -28,13 +28,14 @@ def _line(n: int) -> dict:
 
 
 def _both(spec, d, model):
-    strategies.WINDOWS = True
+    saved = strategies.WINDOWS
     try:
+        strategies.WINDOWS = True
         win = repair(spec, d, model, method="landmark", margin=MARGIN, time_limit=30)
         strategies.WINDOWS = False
         full = repair(spec, d, model, method="landmark", margin=MARGIN, time_limit=30)
     finally:
-        strategies.WINDOWS = True
+        strategies.WINDOWS = saved
     return win, full
 
 
@@ -70,7 +71,7 @@ def test_a_recording_off_the_model_is_not_windowed():
     spec, d = _spec(0.0, 0.05, 0.25), _line(240)
     d["x"][200] += 0.2                             # one jump the integrator cannot make
     model = SingleIntegrator(v=1.0, dt=0.03)
-    win = repair(spec, d, model, method="landmark", margin=MARGIN, time_limit=30)
+    win, _ = _both(spec, d, model)
     assert win.status == "repaired" and "windows" not in win.solver_stats
     _check(spec, d, win, lambda c: _integrator_ok(c, 0.03))
 

@@ -40,9 +40,11 @@ __all__ = ["FiniteState", "WitnessLandmark", "Landmarks", "ExactMILP", "full_enc
            "solver_stats"]
 
 
-WINDOWS = True
+WINDOWS = False
 """Whether the witness landmark is first solved on windows round its violations
-(:mod:`tbtc.milp.window`); False: the full program only (the benchmarks' "before")."""
+(:mod:`tbtc.milp.window`).  Off by default: measured faster on integrator demos (1.5–2×,
+benchmarks/repair_window.py) but slower on steered Dubins demos, whose windows rarely
+solve in one linearization, and not applicable to the Racecar recordings (off the model)."""
 
 
 def solver_stats(sol: Solution, m: Model) -> dict:
