@@ -11,8 +11,8 @@ steered Dubins car, ``steer=0.3, reverse=True``: its heading column is the direc
 step), which is what a windowed repair (:mod:`tbtc.milp.window`) needs.  Each demo is
 repaired with ``method="landmark"`` twice in the same run: windows on (tbtc,
 ``tbtc.milp.strategies.WINDOWS = True``) and off (the default: the full program, the peer).
-Printed per configuration: counts by status, min / median / p95 / max time of each, the ratio peer / tbtc of the median times, and the cost ratio tbtc / peer
-over the demos both repaired (≥ 1: a windowed repair is an upper bound on the full one).
+Printed per configuration: counts by status, min / median / p95 / max time of each, the
+ratio peer / tbtc of the median times, and the cost ratio tbtc / peer over the demos both repaired (≥ 1: a windowed repair is an upper bound on the full one).
 """
 from __future__ import annotations
 
