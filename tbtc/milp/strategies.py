@@ -32,11 +32,19 @@ from tbtc.milp.model import Model, Solution, Status as SolverStatus, VarType
 from tbtc.milp.paths import PathSolver
 from tbtc.milp.problem import CUSHION, Declined, Outcome, RepairProblem, Status, constrain
 from tbtc.milp.solvers import capabilities
+from tbtc.milp.window import windowed
 from tbtc.milp.witness import Infeasible, witness_atoms
 from tbtc.semantics import tree_has_past
 
 __all__ = ["FiniteState", "WitnessLandmark", "Landmarks", "ExactMILP", "full_encoding",
            "solver_stats"]
+
+
+WINDOWS = False
+"""Whether the witness landmark is first solved on windows round its violations
+(:mod:`tbtc.milp.window`).  Off by default: measured faster on integrator demos (1.5–2×,
+benchmarks/repair_window.py) but slower on steered Dubins demos, whose windows rarely
+solve in one linearization, and not applicable to the Racecar recordings (off the model)."""
 
 
 def solver_stats(sol: Solution, m: Model) -> dict:
@@ -87,13 +95,22 @@ class FiniteState:
 
 
 def full_encoding(p: RepairProblem) -> Encoding:
-    """The satisfaction encoding of the tree at the problem's level, with the dynamics."""
+    """The satisfaction encoding of the tree at the problem's level, with the dynamics;
+    :class:`TimeUp` once the problem's deadline passes during the build."""
     domain = getattr(p.model, "domain", None)
     enc = encode(p.node, p.signals, p.trace.length, margin=p.level, fixed=p.fixed,
-                 sides=p.sides, domain=domain() if domain is not None else None)
+                 sides=p.sides, domain=domain() if domain is not None else None,
+                 deadline=p.deadline)
     if enc.static is None:
         constrain(p, enc.model, enc.states)
+    if p.expired():
+        raise TimeUp("the time limit passed while the dynamics rows were added")
     return enc
+
+
+def _timed_out(why: TimeUp, tried: int = 0, stats: dict | None = None) -> Outcome:
+    return Outcome(Status.TIME_LIMIT, stats=dict(stats or {}, stopped=str(why)), tried=tried,
+                   message=f"no verified trace within the time limit ({why})")
 
 
 def _check_solver(enc: Encoding, p: RepairProblem, landmark: bool) -> None:
@@ -140,7 +157,12 @@ class ExactMILP:
 
     @staticmethod
     def apply(p: RepairProblem, enc: Encoding | None = None) -> Outcome:
-        enc = enc or full_encoding(p)
+        if p.expired():
+            return _timed_out(TimeUp("before the full encoding was built"))
+        try:
+            enc = enc or full_encoding(p)
+        except TimeUp as why:
+            return _timed_out(why)
         if enc.static is not None:
             return Outcome(Status.INFEASIBLE, message=f"ρ = {enc.static:g} on the empty trace")
         _check_solver(enc, p, landmark=False)
@@ -183,6 +205,10 @@ class WitnessLandmark:
                            "infeasible under the dynamics")
         if atoms is None:                 # the segmentation does not fit the encoding
             raise Declined("the witness segmentation does not fit the encoding")
+        if WINDOWS:
+            out = windowed(p, atoms)
+            if out is not None:
+                return out
         return convexified(p, atoms)
 
 
@@ -206,7 +232,10 @@ class Landmarks:
         if p.expired():
             return Outcome(Status.TIME_LIMIT, tried=tried, message=(
                 f"no landmark verified within the time limit ({tried} tried)"))
-        enc = full_encoding(p)
+        try:
+            enc = full_encoding(p)
+        except TimeUp as why:
+            return _timed_out(why, tried)
         if enc.static is not None:
             return Outcome(Status.INFEASIBLE, message=f"ρ = {enc.static:g} on the empty trace")
         cols = p.columns
