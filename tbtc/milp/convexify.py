@@ -28,7 +28,7 @@ import numpy as np
 from tbtc.eval.expr import eval_expr
 from tbtc.milp.encode import encode_atoms, solve_exact
 from tbtc.milp.encode_landmark import witnesses
-from tbtc.milp.finite import TimeUp
+from tbtc.milp.deadline import TimeUp
 from tbtc.milp.model import Model, Status as SolverStatus
 from tbtc.milp.problem import Declined, Outcome, RepairProblem, Status, constrain
 from tbtc.milp.witness_rows import cluster_sides

@@ -53,7 +53,7 @@ from tbtc.eval.reference import tree_robustness
 from tbtc.milp import encode_tree
 from tbtc.milp.encode_expr import DEFAULT_SIDES, Builder, Group, Lin
 from tbtc.milp.encode_stl import Encoder
-from tbtc.milp.finite import TimeUp
+from tbtc.milp.deadline import TimeUp
 from tbtc.milp.witness_rows import Context, add_at_least
 from tbtc.milp.model import Model, Solution, Status, VarType
 from tbtc.milp.solvers import solve

@@ -43,6 +43,7 @@ import numpy as np
 from tbtc import ir
 from tbtc.eval.expr import eval_expr
 from tbtc.eval.stl import truncated_robustness
+from tbtc.milp.deadline import TimeUp
 from tbtc.milp.encode_expr import Builder, Lin, Sense
 from tbtc.milp.encode_past import past_term
 from tbtc.passes import negate, nnf, signals_of
@@ -249,12 +250,11 @@ class Encoder(Builder):
         return self._memo[key]
 
     def _poll(self) -> None:
-        """Raise :class:`~tbtc.milp.finite.TimeUp` once the deadline passed (checked every
+        """Raise :class:`~tbtc.milp.deadline.TimeUp` once the deadline passed (checked every
         64 new terms: a term is microseconds, a build of millions of them is not)."""
         self._polls += 1
         if self.deadline is not None and not self._polls & 63 and \
                 time.perf_counter() >= self.deadline:
-            from tbtc.milp.finite import TimeUp      # finite imports this module
             raise TimeUp("the time limit passed while encoding the tree")
 
     def term_at(self, phi: ir.Formula, base: int, e: int, q: int) -> Lin | float:

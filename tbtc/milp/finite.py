@@ -33,6 +33,7 @@ import numpy as np
 from tbtc import ir
 from tbtc.eval.expr import eval_expr
 from tbtc.milp.automaton import TooLarge, TreeAutomaton, atoms_of
+from tbtc.milp.deadline import TimeUp
 from tbtc.milp.encode_stl import atom_rho
 from tbtc.passes import signals_of
 
@@ -48,10 +49,6 @@ MAX_BYTES = 1 << 30
 class InstanceTooLarge(TooLarge):
     """The trace × cells × states product is over the memory budget (no method can help:
     the MILP of such an instance is larger still)."""
-
-
-class TimeUp(Exception):
-    """The deadline passed during the search (no partial path is a repair)."""
 
 
 @dataclass(frozen=True)

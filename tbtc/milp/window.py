@@ -42,7 +42,6 @@ from tbtc.milp.dynamics import Dubins, SingleIntegrator
 from tbtc.milp.encode import solve_exact
 from tbtc.milp.model import Model
 from tbtc.milp.problem import Declined, Outcome, RepairProblem, Status
-from tbtc.models import Product
 from tbtc.trace import Trace
 
 __all__ = ["windowed", "windows", "follows", "PAD", "EDGE"]
@@ -132,8 +131,9 @@ def _follows(model, cols: dict, original: dict) -> bool | None:
     """:func:`follows` without a solver for the models whose steps can be read off (None:
     ask the LP).  Dubins with ``steer``: each step's speed and heading solve a 2×2 system;
     the turn-rate chain is checked by propagating the interval of reachable headings."""
-    if isinstance(model, Product):
-        found = [_follows(m, cols, original) for m in model.models]
+    parts = getattr(model, "models", None)      # a tbtc.models.Product (read, not imported:
+    if isinstance(parts, tuple):                # the facade sits above the backends)
+        found = [_follows(m, cols, original) for m in parts]
         return None if None in found else all(found)
     if isinstance(model, SingleIntegrator):
         step = model.v * model.dt * (1 + TOL) + TOL
