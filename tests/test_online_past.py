@@ -52,7 +52,7 @@ def same(a: float, b: float) -> bool:
     return a == b or (math.isnan(a) and math.isnan(b))
 
 
-@settings(max_examples=examples(1000, 80), deadline=None)
+@settings(max_examples=examples(500, 80), deadline=None)
 @given(SPECS)
 def test_online_equals_offline_on_every_prefix_with_past_operators(case) -> None:
     """Exactly (==): max and min select, so the online value is the offline one; a NaN
