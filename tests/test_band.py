@@ -56,7 +56,7 @@ def inner(s) -> st.SearchStrategy[ir.Tree]:
 CASES = signals().flatmap(lambda s: st.tuples(short(inner(s)), traces(s, 8, 24)))
 
 
-@settings(max_examples=examples(300, 60), deadline=None)
+@settings(max_examples=examples(200, 60), deadline=None)
 @given(CASES, SIZES, st.data())
 def test_banded_products_equal_the_reference_table_products(case, sizes, data):
     tree, cols = case

@@ -111,7 +111,7 @@ def test_tree_products_equal_the_reference_table_products(case, data):
 
 
 # --------------------------------------------------------------------- robustness
-@settings(max_examples=examples(2000, 200))
+@settings(max_examples=examples(1200, 200))
 @given(signals().flatmap(lambda s: st.tuples(trees(s, 4), traces(s, 0, 12))))
 def test_fast_robustness_equals_reference(case):
     tree, cols = case

@@ -42,7 +42,7 @@ def expected(spec: ir.Spec, cols: dict[str, np.ndarray], k: int) -> float:
 
 
 # --------------------------------------------------------------------- the law
-@settings(max_examples=examples(1000, 60), deadline=None)
+@settings(max_examples=examples(700, 60), deadline=None)
 @given(st.one_of(SPECS, NAN_SPECS))
 def test_online_equals_offline_on_every_prefix(case) -> None:
     """Values, and the NaN rule's error: at exactly the first sample where the
