@@ -30,6 +30,7 @@ from collections.abc import Sequence
 from tbtc import ir
 from tbtc.online import scalar_root as sr
 from tbtc.online.compile import is_state, compile_atom
+from tbtc.online.past_fused import FoldPastRoot
 from tbtc.online.scalar import COMBINE, ConnectiveSignal, Row, Signal
 from tbtc.semantics import formula_children, has_past, tree_has_past
 
@@ -250,6 +251,8 @@ def _first(node: ir.Formula, index):
         return sr._first(node, index)
     match node:
         case ir.Eventually(hi=None) | ir.Always(hi=None) if sr.nested_windows(node) is None:
+            if pure_past(node.arg):             # one generated function per sample
+                return FoldPastRoot(node, index)
             return sr.WindowRoot(node, _signal(node.arg, index))
         case ir.Not() | ir.And() | ir.Or() | ir.Implies() | ir.Iff() if not pure_past(node):
             kids = (node.arg,) if isinstance(node, ir.Not) else (node.left, node.right)

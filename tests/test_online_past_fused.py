@@ -1,0 +1,97 @@
+"""The generated step of ``G φ`` / ``F φ`` over a pure-past φ (tbtc.online.past_fused): on
+every prefix the monitor's value is the reference evaluator's, exactly, the interval holds it,
+a NaN predicate is the same error at the same sample, and a restored monitor goes on as the
+live one does."""
+from __future__ import annotations
+
+import numpy as np
+from budget import examples
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from outcome import agree, outcome
+
+from tbtc import ir
+from tbtc.eval.reference import robustness
+from tbtc.online import Monitor, make_monitor
+from tbtc.online.past_fused import FoldPastRoot
+from tbtc.testing import formulas, signals, traces
+
+_LO = st.integers(0, 3)
+_IV = _LO.flatmap(lambda lo: st.tuples(st.just(lo), st.none() | st.integers(lo, lo + 4)))
+
+
+def pure_past(atoms: st.SearchStrategy[ir.Formula]) -> st.SearchStrategy[ir.Formula]:
+    """Past operators and connectives over atoms, at least one past operator at the top."""
+    def extend(sub):
+        binary = st.sampled_from([ir.And, ir.Or, ir.Implies, ir.Iff])
+        return st.one_of(
+            st.builds(ir.Not, sub),
+            st.builds(lambda op, a, b: op(a, b), binary, sub, sub),
+            st.builds(ir.Previous, sub),
+            st.builds(lambda op, iv, a: op(iv[0], iv[1], a),
+                      st.sampled_from([ir.Once, ir.Historically]), _IV, sub),
+            st.builds(lambda iv, a, b: ir.Since(iv[0], iv[1], a, b), _IV, sub, sub))
+    past = st.recursive(atoms, extend, max_leaves=6)
+    top = st.one_of(
+        st.builds(ir.Previous, past),
+        st.builds(lambda op, iv, a: op(iv[0], iv[1], a),
+                  st.sampled_from([ir.Once, ir.Historically]), _IV, past),
+        st.builds(lambda iv, a, b: ir.Since(iv[0], iv[1], a, b), _IV, past, past))
+    return st.one_of(top, st.builds(ir.Implies, atoms, top))    # G (request -> O ack)
+
+
+def _case(nan_prone: bool):
+    return signals(max_real=2, max_bool=1).flatmap(lambda s: st.tuples(
+        st.builds(lambda op, lo, phi: ir.Spec(tuple(s), (ir.TreeDecl("main", ir.Leaf(
+            op(lo, None, phi))),)), st.sampled_from([ir.Always, ir.Eventually]),
+            st.integers(0, 2), pure_past(formulas(s, 0, nan_prone))),
+        traces(s, min_len=0, max_len=14)))
+
+
+CASES = st.one_of(_case(False), _case(True))
+
+
+def _rows(spec: ir.Spec, cols: dict[str, np.ndarray]) -> np.ndarray:
+    n = len(next(iter(cols.values())))
+    return np.stack([cols[s] for s in spec.signal_names], axis=1).reshape(n, len(spec.signals))
+
+
+def _want(spec: ir.Spec, cols: dict[str, np.ndarray], k: int) -> float:
+    return robustness(spec.tree("main"), {name: v[:k] for name, v in cols.items()}, k)
+
+
+@settings(max_examples=examples(400, 80), deadline=None)
+@given(CASES)
+def test_the_generated_past_step_equals_the_reference_on_every_prefix(case) -> None:
+    spec, cols = case
+    mon = make_monitor(spec)
+    assert isinstance(mon._root, FoldPastRoot)
+    assert mon.value == _want(spec, cols, 0)
+    for k, row in enumerate(_rows(spec, cols), start=1):
+        sample = dict(zip(spec.signal_names, row.tolist()))
+        want = outcome(lambda: _want(spec, cols, k))
+        got = outcome(lambda: mon.update(sample))
+        assert agree(got, want, 0.0), (k, got, want, mon._root.source)
+        if got[0] == "nan":
+            return
+        lo, hi = mon.interval()
+        assert lo <= got[1] <= hi
+
+
+@settings(max_examples=examples(200, 40), deadline=None)
+@given(CASES, st.integers(0, 14))
+def test_a_restored_generated_past_step_goes_on_as_the_live_one(case, cut) -> None:
+    spec, cols = case
+    data = _rows(spec, cols)
+    cut = min(cut, len(data))
+    live = make_monitor(spec, keep_samples=False)
+    for row in data[:cut]:
+        if outcome(lambda: live.update(row))[0] == "nan":
+            return
+    back = Monitor.restore(spec, live.state())
+    for k, row in enumerate(data[cut:], cut + 1):
+        a, b = outcome(lambda: live.update(row)), outcome(lambda: back.update(row))
+        assert agree(a, b, 0.0), (k, a, b)
+        if a[0] == "nan":
+            return
+        assert back.interval() == live.interval()
