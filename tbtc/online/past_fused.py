@@ -43,7 +43,22 @@ _LOGIC = {ir.And: ("min", False), ir.Or: ("max", False), ir.Implies: ("max", Tru
 
 
 class PastState:
-    """The fields of one generated step: ``f<i>`` floats, ``q<i>`` deques."""
+    """The fields of one generated step: ``f`` its floats, ``q<i>`` its deques.  The step
+    holds these very containers, so setting a field (a restore, :mod:`tbtc.online.state`)
+    refills the container in place."""
+
+    def __init__(self) -> None:
+        self.f: list[float] = []
+
+    def __setattr__(self, name: str, value) -> None:
+        old = self.__dict__.get(name)
+        if type(old) is deque and isinstance(value, deque):
+            old.clear()
+            old.extend(value)
+        elif type(old) is list and isinstance(value, list):
+            old[:] = value
+        else:
+            object.__setattr__(self, name, value)
 
 
 class _Writer:
@@ -51,9 +66,8 @@ class _Writer:
 
     def __init__(self, index) -> None:
         self.index, self.state = index, PastState()
-        self.scope: dict = {"_INF": INF, "S": self.state}
+        self.scope: dict = {"_INF": INF, "_f": self.state.f}
         self.lines: list[str] = []
-        self.loads: list[str] = []
         self.names: dict[int, str] = {}
 
     def bind(self, value) -> str:
@@ -62,11 +76,13 @@ class _Writer:
         return name
 
     def field(self, kind: str, init) -> str:
-        """A state field: ``q`` a deque (loaded into a local at the top), ``f`` a float."""
-        name = f"{kind}{len(vars(self.state))}"
-        setattr(self.state, name, init)
-        if kind == "q":
-            self.loads.append(f"    {name} = S.{name}")
+        """A state field: ``q`` a new deque (``init``: ignored), ``f`` a float ``init``."""
+        if kind == "f":
+            self.state.f.append(init)
+            return f"_f[{len(self.state.f) - 1}]"
+        name = f"q{len(vars(self.state))}"
+        setattr(self.state, name, deque())
+        self.scope[name] = getattr(self.state, name)
         return name
 
     def emit(self, text: str) -> None:
@@ -109,8 +125,8 @@ class _Writer:
                 self.emit(f"{out} = l{out} if l{out} < r{out} else r{out}")
             case ir.Previous():
                 last = self.field("f", -INF)
-                self.emit(f"{out} = S.{last}")
-                self.emit(f"S.{last} = {args[0]}")
+                self.emit(f"{out} = {last}")
+                self.emit(f"{last} = {args[0]}")
             case ir.Once() | ir.Historically():
                 self._window(node, args[0], out, isinstance(node, ir.Once))
             case ir.Since():
@@ -158,21 +174,21 @@ class _Writer:
         if node.hi is None:
             acc = self.field("f", -INF if is_max else INF)
             cmp = ">" if is_max else "<"
-            self.emit(pad + f"{out} = S.{acc}")
+            self.emit(pad + f"{out} = {acc}")
             self.emit(pad + f"if {x} {cmp} {out}:")
-            self.emit(pad + f"    S.{acc} = {out} = {x}")
+            self.emit(pad + f"    {acc} = {out} = {x}")
         else:
             self._push(x, "p" if not a else f"(p - {a})", node.hi - a + 1, is_max, out, pad)
 
     def _since(self, node: ir.Since, x: str, y: str, out: str) -> None:
         a, b = node.lo, node.hi
         s = self.field("f", -INF)
-        self.emit(f"{out} = S.{s}")
+        self.emit(f"{out} = {s}")
         self.emit(f"if {x} < {out}:")
         self.emit(f"    {out} = {x}")
         self.emit(f"if {y} > {out}:")
         self.emit(f"    {out} = {y}")
-        self.emit(f"S.{s} = {out}")
+        self.emit(f"{s} = {out}")
         if b is not None:
             self._push(y, "p", b - a + 1, True, f"o{out}")
             self.emit(f"if o{out} < {out}:")
@@ -191,20 +207,23 @@ class FoldPastRoot(WindowRoot):
     def __init__(self, node: ir.Eventually | ir.Always, index) -> None:
         self.node, self.hi, self.settle = node, None, None
         self.always = isinstance(node, ir.Always)
-        self.acc = INF if self.always else -INF
         w = _Writer(index)
+        acc = w.field("f", INF if self.always else -INF)        # _f[0]: the root's value
         v = w.value(node.arg)
-        w.scope["R"] = self
         self.state = w.state
         cmp = "<" if self.always else ">"
-        fold = [f"    acc = R.acc", f"    if {v} {cmp} acc:", f"        R.acc = acc = {v}",
-                "    return acc"]
+        fold = [f"    if {v} {cmp} {acc}:", f"        {acc} = {v}", f"        return {v}",
+                f"    return {acc}"]
         if node.lo:
-            fold = [f"    if p < {node.lo}:", "        return R.acc"] + fold
-        source = "def step(k, row):\n    p = k - 1\n" + "\n".join(w.loads + w.lines + fold) + "\n"
+            fold = [f"    if p < {node.lo}:", f"        return {acc}"] + fold
+        source = "def step(k, row):\n    p = k - 1\n" + "\n".join(w.lines + fold) + "\n"
         exec(compile(source, "<tbtc.online.past_fused>", "exec"), w.scope)  # noqa: S102 - ours
         self.step = w.scope["step"]
         self.source = source
 
+    @property
+    def acc(self) -> float:
+        return self.state.f[0]
+
     def first(self, k: int) -> float:
-        return self.acc
+        return self.state.f[0]
