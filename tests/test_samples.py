@@ -248,10 +248,16 @@ def test_the_column_rule_equals_the_per_sample_rule_on_every_cell(cells, rule, a
     assert first_error is None and got.tolist() == expected
 
 
+# the fast path converts numpy float64 (an element of an array) and float-sized ints itself
+_FAST_CELLS = st.one_of(_CELLS, st.floats(allow_nan=True, allow_infinity=True).map(np.float64),
+                        st.integers(-2 ** 1030, 2 ** 1030), st.sampled_from([0, 1, 9, 10]))
+
+
 @settings(max_examples=examples(300), deadline=None)
-@given(st.fixed_dictionaries({"r": _CELLS, "n": _CELLS, "b": _CELLS}))
+@given(st.fixed_dictionaries({"r": _FAST_CELLS, "n": _FAST_CELLS, "b": _FAST_CELLS}))
 def test_the_monitor_fast_path_accepts_only_what_the_rule_accepts(sample) -> None:
     fast = compile_reader(SPEC.signals)(sample)
     if fast is None:
         return
-    assert fast == SampleReader(SPEC.signals).values(sample)
+    want = SampleReader(SPEC.signals).values(sample)
+    assert fast == want and all(type(v) is float for v in fast)

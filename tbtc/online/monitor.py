@@ -113,8 +113,32 @@ class Monitor:
         by it; a gap of whole periods is an error, or with ``on_gap="hold"`` the last
         sample is repeated at each missing instant (:mod:`tbtc.online.clock`).  Once one
         sample has a time, every later one needs one."""
-        vals = None
-        if type(sample) is dict:
+        if type(sample) is dict and t is None:
+            # the hot path: a dict of plain numbers, no time, a float root (one call
+            # reads and checks the sample; anything else is the careful path below)
+            try:
+                vals = self._fast(sample)
+            except KeyError:
+                vals = None
+            if vals is not None and self._clock.last is None and self._root is not None:
+                if self._guard is not None:
+                    self._guard.floats(vals, self._k)
+                self._last = vals
+                if self.keep_samples:
+                    self._samples.extend(vals)
+                self._k = k = self._k + 1
+                if self._settled:
+                    return self._value
+                self._value = v = self._root.step(k, vals)
+                self._settled = k >= self._stop
+                return v
+            return self._careful(sample, t, vals)
+        return self._careful(sample, t, None)
+
+    def _careful(self, sample, t: float | None, vals: list[float] | None) -> float:
+        """:meth:`update` of any sample (``vals``: the fast path's reading of it, if any):
+        the rules' own check, times, the numpy engine."""
+        if vals is None and type(sample) is dict:
             try:
                 vals = self._fast(sample)
             except KeyError:
@@ -133,7 +157,7 @@ class Monitor:
                              column="t", hint="give every sample its time, update(sample, t=...)")
         self._last = vals
         if self._settled and inside and not self.keep_samples:
-            self._k += 1                     # the hot path of a settled root: nothing else
+            self._k += 1                     # a settled root: nothing else
             return self._value
         return self._take(vals, inside)
 
