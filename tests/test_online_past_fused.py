@@ -4,16 +4,22 @@ a NaN predicate is the same error at the same sample, and a restored monitor goe
 live one does."""
 from __future__ import annotations
 
+import math
+
 import numpy as np
+import pytest
 from budget import examples
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from outcome import agree, outcome
 
+import tbtc
 from tbtc import ir
+from tbtc.errors import TraceError
 from tbtc.eval.reference import robustness
 from tbtc.online import Monitor, make_monitor
 from tbtc.online.past_fused import FoldPastRoot
+from tbtc.samples import SampleReader
 from tbtc.testing import formulas, signals, traces
 
 _LO = st.integers(0, 3)
@@ -95,3 +101,24 @@ def test_a_restored_generated_past_step_goes_on_as_the_live_one(case, cut) -> No
         if a[0] == "nan":
             return
         assert back.interval() == live.interval()
+
+
+@pytest.mark.parametrize("bad", [{"x": 0.5}, {"x": math.nan, "y": 0.0}, {"x": "abc", "y": 0.0},
+                                 {"x": np.float64(math.inf), "y": 0.0}, {"x": True, "y": 0.0},
+                                 {"x": 0.5, "y": 10 ** 400}, {"x": 3.5, "y": 0.0}])
+def test_a_bad_sample_is_refused_with_the_rules_message_and_the_state_kept(bad) -> None:
+    """The hot path of Monitor.update reads a dict of numbers; anything else is the careful
+    path's error, before anything steps."""
+    spec = tbtc.loads("signal x, y : real in [-1, 2]\ntbt main = G (x > 0.5 -> O[0, 3] y > 0.5)")
+    mon, good = make_monitor(spec), [{"x": 1.0, "y": 0.0}, {"x": np.float64(0.25), "y": 1}]
+    for s in good:
+        mon.update(s)
+    value, k = mon.value, mon.length
+    with pytest.raises(TraceError) as want:
+        SampleReader(spec.signals).values(bad, k)
+    with pytest.raises(TraceError) as got:
+        mon.update(bad)
+    assert str(got.value) == str(want.value)
+    assert (mon.value, mon.length) == (value, k)
+    cols = {"x": np.array([1.0, 0.25, 1.5]), "y": np.array([0.0, 1.0, 0.0])}
+    assert mon.update({"x": 1.5, "y": 0.0}) == _want(spec, cols, 3)

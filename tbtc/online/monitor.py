@@ -7,7 +7,8 @@ completion of the prefix (see :mod:`tbtc.online.bounds`).
 Cost per update: the operator tree's own step (see :mod:`tbtc.online.formula`,
 :mod:`tbtc.online.first`, :mod:`tbtc.online.tree`, :mod:`tbtc.online.chain`) plus
 O(signals) input checks (one compiled call for a ``dict`` sample,
-:mod:`tbtc.online.sample`).  A one-stream monitor of a leaf, par or timeout over STL
+:mod:`tbtc.online.sample`); a ``dict`` of plain numbers without a time, on a float root, takes
+a hot path written out in :meth:`Monitor.update` (any other sample: ``_careful``).  A one-stream monitor of a leaf, par or timeout over STL
 whose unbounded F/G/U (if any) sit at the root runs on Python floats, with no numpy call
 per sample (:mod:`tbtc.online.scalar`, :mod:`tbtc.online.scalar_root`: the numpy
 operators' algorithms on floats, 1.6–4× faster at one stream); any other tree steps the

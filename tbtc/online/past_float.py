@@ -20,6 +20,9 @@ see the real samples), so this path takes only the trees that read its real posi
 a leaf formula (or par/timeout of them) whose pure-past subformulas sit under connectives
 and an unbounded F/G at the top (``G (req -> O[0, 5] ack)``), or at the top themselves.
 Any other tree with past operators runs on the numpy engine (:mod:`tbtc.online.past`).
+An unbounded F/G over a pure-past formula (``G (req -> O[0, 5] ack)``) is printed as one
+generated function instead (:mod:`tbtc.online.past_fused`: the same comparisons, no call per
+operator, O(windows) memory).
 """
 from __future__ import annotations
 
