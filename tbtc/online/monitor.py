@@ -190,7 +190,7 @@ class Monitor:
         with ``keep_samples``."""
         meta = {"tree": self.tree_name, "k": self._k, "value": self._value,
                 "settled": self._settled, "bound": list(self._bound), "inside": self._inside,
-                "time": self._clock.last, "engine": "numpy" if self._root is None else "float",
+                "time": self._clock.last, "engine": self._engine(),
                 "keep_samples": self.keep_samples}
         ops: dict = {}
         arrays: dict[str, np.ndarray] = {}
@@ -220,7 +220,7 @@ class Monitor:
                   on_gap, meta.get("keep_samples", True) if keep_samples is None
                   else keep_samples)
         check_header(state, "monitor", mon._digest())
-        if meta["engine"] != ("numpy" if mon._root is None else "float"):
+        if meta["engine"] != mon._engine():
             raise UsageError("the state was saved by another engine of this spec",
                              hint="restore it with the tbtc version that saved it")
         load(mon._cohort if mon._root is None else mon._root, "root", saved["ops"], state)
@@ -234,6 +234,10 @@ class Monitor:
             raise UsageError("the state holds no samples, so this monitor cannot keep them",
                              hint="restore it with keep_samples=False")
         return mon
+
+    def _engine(self) -> str:
+        """The engine's name in a state: "numpy", "float", or a float root's own layout."""
+        return "numpy" if self._root is None else getattr(self._root, "engine", "float")
 
     def _digest(self) -> str:
         return call_deep(spec_hash, self.spec, self.tree)

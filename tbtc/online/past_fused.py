@@ -204,6 +204,8 @@ class FoldPastRoot(WindowRoot):
     φ at positions a … k − 1, each final when its sample arrives (see the module
     docstring).  A :class:`~tbtc.online.scalar_root.WindowRoot` to the interval rules."""
 
+    engine = "float, generated past step"      # its state's fields are not past_float's
+
     def __init__(self, node: ir.Eventually | ir.Always, index) -> None:
         self.node, self.hi, self.settle = node, None, None
         self.always = isinstance(node, ir.Always)
