@@ -7,7 +7,8 @@ completion of the prefix (see :mod:`tbtc.online.bounds`).
 Cost per update: the operator tree's own step (see :mod:`tbtc.online.formula`,
 :mod:`tbtc.online.first`, :mod:`tbtc.online.tree`, :mod:`tbtc.online.chain`) plus
 O(signals) input checks (one compiled call for a ``dict`` sample,
-:mod:`tbtc.online.sample`).  A one-stream monitor of a leaf, par or timeout over STL
+:mod:`tbtc.online.sample`); a ``dict`` of plain numbers without a time, on a float root, takes
+a hot path written out in :meth:`Monitor.update` (any other sample: ``_careful``).  A one-stream monitor of a leaf, par or timeout over STL
 whose unbounded F/G/U (if any) sit at the root runs on Python floats, with no numpy call
 per sample (:mod:`tbtc.online.scalar`, :mod:`tbtc.online.scalar_root`: the numpy
 operators' algorithms on floats, 1.6–4× faster at one stream); any other tree steps the
@@ -113,8 +114,32 @@ class Monitor:
         by it; a gap of whole periods is an error, or with ``on_gap="hold"`` the last
         sample is repeated at each missing instant (:mod:`tbtc.online.clock`).  Once one
         sample has a time, every later one needs one."""
-        vals = None
-        if type(sample) is dict:
+        if type(sample) is dict and t is None:
+            # the hot path: a dict of plain numbers, no time, a float root (one call
+            # reads and checks the sample; anything else is the careful path below)
+            try:
+                vals = self._fast(sample)
+            except KeyError:
+                vals = None
+            if vals is not None and self._clock.last is None and self._root is not None:
+                if self._guard is not None:
+                    self._guard.floats(vals, self._k)
+                self._last = vals
+                if self.keep_samples:
+                    self._samples.extend(vals)
+                self._k = k = self._k + 1
+                if self._settled:
+                    return self._value
+                self._value = v = self._root.step(k, vals)
+                self._settled = k >= self._stop
+                return v
+            return self._careful(sample, t, vals)
+        return self._careful(sample, t, None)
+
+    def _careful(self, sample, t: float | None, vals: list[float] | None) -> float:
+        """:meth:`update` of any sample (``vals``: the fast path's reading of it, if any):
+        the rules' own check, times, the numpy engine."""
+        if vals is None and type(sample) is dict:
             try:
                 vals = self._fast(sample)
             except KeyError:
@@ -133,7 +158,7 @@ class Monitor:
                              column="t", hint="give every sample its time, update(sample, t=...)")
         self._last = vals
         if self._settled and inside and not self.keep_samples:
-            self._k += 1                     # the hot path of a settled root: nothing else
+            self._k += 1                     # a settled root: nothing else
             return self._value
         return self._take(vals, inside)
 
@@ -165,7 +190,7 @@ class Monitor:
         with ``keep_samples``."""
         meta = {"tree": self.tree_name, "k": self._k, "value": self._value,
                 "settled": self._settled, "bound": list(self._bound), "inside": self._inside,
-                "time": self._clock.last, "engine": "numpy" if self._root is None else "float",
+                "time": self._clock.last, "engine": self._engine(),
                 "keep_samples": self.keep_samples}
         ops: dict = {}
         arrays: dict[str, np.ndarray] = {}
@@ -195,7 +220,7 @@ class Monitor:
                   on_gap, meta.get("keep_samples", True) if keep_samples is None
                   else keep_samples)
         check_header(state, "monitor", mon._digest())
-        if meta["engine"] != ("numpy" if mon._root is None else "float"):
+        if meta["engine"] != mon._engine():
             raise UsageError("the state was saved by another engine of this spec",
                              hint="restore it with the tbtc version that saved it")
         load(mon._cohort if mon._root is None else mon._root, "root", saved["ops"], state)
@@ -209,6 +234,10 @@ class Monitor:
             raise UsageError("the state holds no samples, so this monitor cannot keep them",
                              hint="restore it with keep_samples=False")
         return mon
+
+    def _engine(self) -> str:
+        """The engine's name in a state: "numpy", "float", or a float root's own layout."""
+        return "numpy" if self._root is None else getattr(self._root, "engine", "float")
 
     def _digest(self) -> str:
         return call_deep(spec_hash, self.spec, self.tree)

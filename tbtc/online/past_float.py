@@ -20,6 +20,9 @@ see the real samples), so this path takes only the trees that read its real posi
 a leaf formula (or par/timeout of them) whose pure-past subformulas sit under connectives
 and an unbounded F/G at the top (``G (req -> O[0, 5] ack)``), or at the top themselves.
 Any other tree with past operators runs on the numpy engine (:mod:`tbtc.online.past`).
+An unbounded F/G over a pure-past formula (``G (req -> O[0, 5] ack)``) is printed as one
+generated function instead (:mod:`tbtc.online.past_fused`: the same comparisons, no call per
+operator, O(windows) memory).
 """
 from __future__ import annotations
 
@@ -30,6 +33,7 @@ from collections.abc import Sequence
 from tbtc import ir
 from tbtc.online import scalar_root as sr
 from tbtc.online.compile import is_state, compile_atom
+from tbtc.online.past_fused import FoldPastRoot
 from tbtc.online.scalar import COMBINE, ConnectiveSignal, Row, Signal
 from tbtc.semantics import formula_children, has_past, tree_has_past
 
@@ -250,6 +254,8 @@ def _first(node: ir.Formula, index):
         return sr._first(node, index)
     match node:
         case ir.Eventually(hi=None) | ir.Always(hi=None) if sr.nested_windows(node) is None:
+            if pure_past(node.arg):             # one generated function per sample
+                return FoldPastRoot(node, index)
             return sr.WindowRoot(node, _signal(node.arg, index))
         case ir.Not() | ir.And() | ir.Or() | ir.Implies() | ir.Iff() if not pure_past(node):
             kids = (node.arg,) if isinstance(node, ir.Not) else (node.left, node.right)
