@@ -18,9 +18,6 @@ written), so a run's demos stay in its output folder:
 """
 from __future__ import annotations
 
-import contextlib
-import os
-import shutil
 import warnings
 from collections.abc import Callable, Iterable, Iterator
 from functools import partial
@@ -28,6 +25,8 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+
+from tbtc.data import datasets_at, remove_dataset
 
 __all__ = ["dataset_id", "cell_signals", "cell_inverse", "grid10_signals", "grid10_cell",
            "datasets_at", "write_episodes", "read_traces", "grid_dataset_of_walks",
@@ -70,20 +69,6 @@ def grid10_cell(obs: Any, sample: dict[str, float]) -> int:
     return _inverse(10, obs, sample)
 
 
-@contextlib.contextmanager
-def datasets_at(root: Path | str) -> Iterator[Path]:
-    """``MINARI_DATASETS_PATH`` set to ``root`` inside the block (and restored after)."""
-    old = os.environ.get("MINARI_DATASETS_PATH")
-    os.environ["MINARI_DATASETS_PATH"] = str(root)
-    try:
-        yield Path(root)
-    finally:
-        if old is None:
-            os.environ.pop("MINARI_DATASETS_PATH", None)
-        else:
-            os.environ["MINARI_DATASETS_PATH"] = old
-
-
 def _buffer(obs, actions, rewards, reached: bool, agent_xy, seed: int | None):
     from minari.data_collector import EpisodeBuffer
     n = len(actions)
@@ -106,9 +91,8 @@ def write_episodes(new_id: str, episodes: Iterable[tuple], shape: tuple[int, int
     ``replace``: delete a dataset of that id first (a pipeline re-run)."""
     import gymnasium as gym
     import minari
-    from minari.storage import get_dataset_path
-    if replace and get_dataset_path(new_id).exists():
-        shutil.rmtree(get_dataset_path(new_id))
+    if replace:
+        remove_dataset(new_id)
     it = iter(episodes)
     first = [_buffer(*ep) for ep in _take(it, chunk)]
     if not first:
@@ -197,13 +181,11 @@ def write_repaired(size: int, ncols: int, records: list[dict], spec_text: str,
     """The expert dataset of ``size`` with the repair step's ``records`` (one per demo, in
     order) as the dataset :func:`dataset_id` ``(size, "repaired")``; returns its id."""
     import minari
-    from minari.storage import get_dataset_path
 
     from tbtc.data import to_minari
     from tbtc.engine import EpisodeResult
     new_id = dataset_id(size, "repaired")
-    if get_dataset_path(new_id).exists():
-        shutil.rmtree(get_dataset_path(new_id))
+    remove_dataset(new_id)
     results = []
     for r in records:
         changed = r["status"] == "repaired" and r["columns"] is not None

@@ -15,16 +15,14 @@ demos job keeps its JSON records only.
 """
 from __future__ import annotations
 
-import contextlib
 import importlib.util
-import os
-import shutil
 import warnings
-from collections.abc import Iterator, Mapping, Sequence
-from pathlib import Path
+from collections.abc import Mapping, Sequence
 from typing import Any
 
 import numpy as np
+
+from tbtc.data import datasets_at, remove_dataset
 
 __all__ = ["available", "dataset_id", "info_signals", "judged_signals", "datasets_at",
            "write_demos", "write_repaired", "read_columns"]
@@ -55,26 +53,6 @@ def judged_signals(obs: Any, info: Mapping[str, Any], env: Any) -> dict[str, flo
     return {k: float(np.asarray(v).reshape(())) for k, v in info["tbtc"].items()}
 
 
-@contextlib.contextmanager
-def datasets_at(root: Path | str) -> Iterator[Path]:
-    """``MINARI_DATASETS_PATH`` set to ``root`` inside the block (and restored after)."""
-    old = os.environ.get("MINARI_DATASETS_PATH")
-    os.environ["MINARI_DATASETS_PATH"] = str(root)
-    try:
-        yield Path(root)
-    finally:
-        if old is None:
-            os.environ.pop("MINARI_DATASETS_PATH", None)
-        else:
-            os.environ["MINARI_DATASETS_PATH"] = old
-
-
-def _fresh(new_id: str) -> None:
-    from minari.storage import get_dataset_path
-    if get_dataset_path(new_id).exists():          # a re-run of the demos job replaces it
-        shutil.rmtree(get_dataset_path(new_id))
-
-
 def write_demos(new_id: str, steps: Sequence[Mapping[str, Any]],
                 columns: Sequence[Mapping[str, Sequence[float]]], env: Any,
                 seeds: Sequence[int]) -> str:
@@ -82,7 +60,7 @@ def write_demos(new_id: str, steps: Sequence[Mapping[str, Any]],
     ``new_id``; returns it."""
     import minari
     from minari.data_collector import EpisodeBuffer
-    _fresh(new_id)
+    remove_dataset(new_id)          # a re-run of the demos job replaces it
     buffers = []
     for st, cols, seed in zip(steps, columns, seeds, strict=True):
         n = len(st["actions"])
@@ -117,7 +95,7 @@ def write_repaired(source_id: str, new_id: str, records: Sequence[Mapping[str, A
 
     from tbtc.data import to_minari
     from tbtc.engine import EpisodeResult
-    _fresh(new_id)
+    remove_dataset(new_id)          # a re-run of the demos job replaces it
     results = []
     for k, r in enumerate(records):
         changed = r["status"] == "repaired"

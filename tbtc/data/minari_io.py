@@ -17,6 +17,7 @@ the whole dataset or none.  Only local datasets are read (``MINARI_DATASETS_PATH
 """
 from __future__ import annotations
 
+import contextlib
 import inspect
 import os
 import shutil
@@ -33,7 +34,7 @@ from tbtc.rl.signals import SignalMap
 from tbtc.trace import Trace
 
 __all__ = ["open_dataset", "episode_columns", "minari_episodes", "from_minari", "MinariWriter",
-           "InverseMap", "MINARI_HINT"]
+           "InverseMap", "MINARI_HINT", "datasets_at", "remove_dataset"]
 
 InverseMap = Callable[[Any, Mapping[str, float]], Any]
 MINARI_HINT = "pip install 'tbtc[data]'"
@@ -61,6 +62,28 @@ def open_dataset(dataset_or_id: Any):
         raise UsageError(f"no local Minari dataset {dataset_or_id!r} in {root}{why}", None,
                          "datasets are read from the folder MINARI_DATASETS_PATH names; "
                          "tbtc downloads nothing") from None
+
+
+@contextlib.contextmanager
+def datasets_at(root: Path | str) -> Iterator[Path]:
+    """``MINARI_DATASETS_PATH`` set to ``root`` inside the block (and restored after)."""
+    old = os.environ.get("MINARI_DATASETS_PATH")
+    os.environ["MINARI_DATASETS_PATH"] = str(root)
+    try:
+        yield Path(root)
+    finally:
+        if old is None:
+            os.environ.pop("MINARI_DATASETS_PATH", None)
+        else:
+            os.environ["MINARI_DATASETS_PATH"] = old
+
+
+def remove_dataset(dataset_id: str) -> None:
+    """Delete the local dataset ``dataset_id`` if there is one (a re-run replacing it)."""
+    _minari()
+    from minari.storage import get_dataset_path
+    if get_dataset_path(dataset_id).exists():
+        shutil.rmtree(get_dataset_path(dataset_id))
 
 
 def _at(tree: Any, k: int) -> Any:
