@@ -164,8 +164,10 @@ def _setup(cfg: Config, not_run: dict[str, str]) -> list[str]:
             *[f"{c}: not run ({why})" for c, why in not_run.items()]]
 
 
-def aggregate(cfg: Config, command: str, not_run: dict[str, str]) -> dict:
-    """Read every finished run of ``cfg.out`` and write the results files there."""
+def collect(cfg: Any, command: str, not_run: dict[str, str], setup: list[str]
+            ) -> tuple[dict, list[dict]]:
+    """Every finished run of ``cfg.out``: the results (without the plot) and the trained
+    runs among them."""
     runs = [_load(p) for p in sorted((cfg.out / "runs").glob("*.json"))
             if not p.name.endswith(".job.json")]
     trained = [r for r in runs if r.get("condition") in report.CONDITIONS]
@@ -175,11 +177,21 @@ def aggregate(cfg: Config, command: str, not_run: dict[str, str]) -> dict:
                            for k, v in asdict(cfg).items()},
                    aggregate=report.aggregate(trained, not_run),
                    runs={f"{r['condition']}_s{r['seed']}": r for r in trained},
-                   repair={k: v for k, v in demos.items()} if demos else None,
-                   setup=_setup(cfg, not_run))
-    plot = cfg.out / "learning_curves.png"
-    if trained and report.plot_curves(trained, cfg.out, plot):
-        results["plot"] = plot.name
+                   repair=demos, setup=setup)
+    return results, trained
+
+
+def add_plot(results: dict, trained: list[dict], out: Path) -> None:
+    """The learning curves of ``trained`` in ``out``, named in ``results`` when drawn."""
+    path = out / "learning_curves.png"
+    if trained and report.plot_curves(trained, out, path):
+        results["plot"] = path.name
+
+
+def aggregate(cfg: Config, command: str, not_run: dict[str, str]) -> dict:
+    """Read every finished run of ``cfg.out`` and write the results files there."""
+    results, trained = collect(cfg, command, not_run, _setup(cfg, not_run))
+    add_plot(results, trained, cfg.out)
     report.write_results(results, cfg.out)
     return results
 
@@ -203,17 +215,25 @@ def _drop_unshaped(out: Path, stage: list[dict], not_run: dict[str, str], keys: 
     return keep
 
 
-def execute(cfg: Any, stages: list[list[dict]], labels: tuple[str, ...],
-            not_run: dict[str, str], keys: dict[str, str], aggregate: Any, log=print) -> int:
-    """Run a study's ``stages`` (the last one: the shaped conditions, which need the demos'
-    potentials, ``keys``), then ``aggregate(not_run)``; 0 when every job finished, 1 when
-    one failed, 130 on Ctrl-C."""
+LABELS = ("demo agent, expert and safe_ppo runs", "demos and repair", "shaped conditions")
+
+
+def execute(cfg: Any, command: str, safe_ppo: tuple[bool, str], trained: tuple[str, ...],
+            plan: Any, keys: dict[str, str], aggregate: Any, log=print) -> int:
+    """Run a study: the stages of ``plan(cfg, command, conditions)`` for the ``trained``
+    conditions and safe_ppo where ``safe_ppo`` (installed, why not) has it (the last stage:
+    the shaped conditions, which need the demos' potentials, ``keys``), then
+    ``aggregate(cfg, command, not_run)``; 0 when every job finished, 1 when one failed,
+    130 on Ctrl-C."""
+    conditions = trained + (("safe_ppo",) if safe_ppo[0] else ())
+    not_run = {} if safe_ppo[0] else {"safe_ppo": safe_ppo[1]}
+    stages = plan(cfg, command, conditions)
     (cfg.out / "runs").mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
     interruptible()
     failed: list[str] = []
     try:
-        for k, (label, stage) in enumerate(zip(labels, stages), 1):
+        for k, (label, stage) in enumerate(zip(LABELS, stages), 1):
             log(f"[{k}/{len(stages)}] {label}: {len(stage)} job(s), {cfg.jobs} at a time")
             if k == len(stages):
                 stage = _drop_unshaped(cfg.out, stage, not_run, keys, log)
@@ -226,7 +246,7 @@ def execute(cfg: Any, stages: list[list[dict]], labels: tuple[str, ...],
         log(f"interrupted after {time.perf_counter() - t0:.0f} s: finished jobs are kept in "
             f"{cfg.out}/runs; run the same command again to resume")
         return 130
-    results = aggregate(not_run)
+    results = aggregate(cfg, command, not_run)
     log(f"wrote {cfg.out}/results.md, results.json" + (" and learning_curves.png"
                                                        if "plot" in results else "")
         + f" ({time.perf_counter() - t0:.0f} s)")
@@ -235,8 +255,4 @@ def execute(cfg: Any, stages: list[list[dict]], labels: tuple[str, ...],
 
 def run(cfg: Config, command: str, safe_ppo: tuple[bool, str], log=print) -> int:
     """The whole study; 0 when every job finished, 1 when one failed, 130 on Ctrl-C."""
-    conditions = TRAINED + (("safe_ppo",) if safe_ppo[0] else ())
-    not_run = {} if safe_ppo[0] else {"safe_ppo": safe_ppo[1]}
-    labels = ("demo agent, expert and safe_ppo runs", "demos and repair", "shaped conditions")
-    return execute(cfg, plan(cfg, command, conditions), labels, not_run, POTENTIAL_KEYS,
-                   lambda nr: aggregate(cfg, command, nr), log)
+    return execute(cfg, command, safe_ppo, TRAINED, plan, POTENTIAL_KEYS, aggregate, log)

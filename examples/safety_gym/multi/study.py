@@ -14,16 +14,14 @@ that make a rerun skip finished jobs, Ctrl-C handling, two at a time) runs this 
 """
 from __future__ import annotations
 
-import json
-from dataclasses import asdict, dataclass, field
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from examples.safety_gym import report
 from examples.safety_gym.agents import PPO_SETTINGS
 from examples.safety_gym.multi import results_md
 from examples.safety_gym.multi.jobs import POTENTIAL_KEYS
-from examples.safety_gym.study import NO_DEMOS, execute
+from examples.safety_gym.study import NO_DEMOS, add_plot, collect, execute
 
 __all__ = ["MultiConfig", "QUICK", "FULL", "plan", "run", "RESULTS", "TRAINED"]
 
@@ -84,34 +82,15 @@ def plan(cfg: MultiConfig, command: str, conditions: tuple[str, ...] = TRAINED
             [j for j in runs if j["condition"] not in NO_DEMOS]]
 
 
-def _load(path: Path) -> dict:
-    return json.loads(path.read_text(encoding="utf-8"))
-
-
 def aggregate(cfg: MultiConfig, command: str, not_run: dict[str, str]) -> dict:
     """Read every finished run of ``cfg.out``; write results.json, results.md and the plot."""
-    runs = [_load(p) for p in sorted((cfg.out / "runs").glob("*.json"))
-            if not p.name.endswith(".job.json")]
-    trained = [r for r in runs if r.get("condition") in report.CONDITIONS]
-    demos = next((r for r in runs if "status_counts" in r), None)
-    results = dict(mode=cfg.mode, command=command,
-                   config={k: str(v) if isinstance(v, Path) else v
-                           for k, v in asdict(cfg).items()},
-                   aggregate=report.aggregate(trained, not_run),
-                   runs={f"{r['condition']}_s{r['seed']}": r for r in trained},
-                   repair=demos, setup=results_md.setup(cfg, not_run))
+    results, trained = collect(cfg, command, not_run, results_md.setup(cfg, not_run))
     results["claim"] = results_md.claim(results["aggregate"])
-    plot = cfg.out / "learning_curves.png"
-    if trained and report.plot_curves(trained, cfg.out, plot):
-        results["plot"] = plot.name
+    add_plot(results, trained, cfg.out)
     results_md.write(results, cfg.out)
     return results
 
 
 def run(cfg: MultiConfig, command: str, safe_ppo: tuple[bool, str], log=print) -> int:
     """The whole study; 0 when every job finished, 1 when one failed, 130 on Ctrl-C."""
-    conditions = TRAINED + (("safe_ppo",) if safe_ppo[0] else ())
-    not_run = {} if safe_ppo[0] else {"safe_ppo": safe_ppo[1]}
-    labels = ("demo agent, expert and safe_ppo runs", "demos and repair", "shaped conditions")
-    return execute(cfg, plan(cfg, command, conditions), labels, not_run, POTENTIAL_KEYS,
-                   lambda nr: aggregate(cfg, command, nr), log)
+    return execute(cfg, command, safe_ppo, TRAINED, plan, POTENTIAL_KEYS, aggregate, log)
