@@ -20,7 +20,8 @@ import math
 import sys
 
 from tbtc.api import monitor as make_monitor
-from tbtc.errors import TraceError, UsageError
+from tbtc.cli_help import positive_int
+from tbtc.errors import TraceError
 from tbtc.online.checkpoint import load_checkpoint, save_checkpoint
 from tbtc.online.clock import GAP_RULES
 from tbtc.stream import FORMATS, read_timed_rows
@@ -48,7 +49,7 @@ def monitor_options(m: argparse.ArgumentParser) -> None:
     m.add_argument("--checkpoint", metavar="FILE",
                    help="save the monitor to FILE (.npz, atomically) every --every samples and "
                         "at the end; resume from FILE when it exists")
-    m.add_argument("--every", metavar="N", type=int, default=1000,
+    m.add_argument("--every", metavar="N", type=positive_int, default=1000,
                    help="samples between checkpoints (default 1000)")
     m.add_argument("--allow-out-of-bounds", action="store_true",
                    help="accept values outside the declared signal bounds")
@@ -106,8 +107,6 @@ class _Jsonl:
 
 
 def run_monitor(spec, args, source: str, stream) -> int:
-    if args.every < 1:
-        raise UsageError(f"--every must be at least 1, got {args.every}")
     options = dict(allow_out_of_bounds=args.allow_out_of_bounds, on_gap=args.on_gap,
                    keep_samples=False)
     first, low, resumed = None, math.inf, None
