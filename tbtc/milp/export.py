@@ -10,8 +10,6 @@ from __future__ import annotations
 import re
 from pathlib import Path
 
-import numpy as np
-
 from tbtc.errors import SolverUnavailable, UsageError
 from tbtc.fileio import atomic_path, check_output
 from tbtc.milp.model import Model
@@ -63,15 +61,7 @@ def write_model(model: Model, path: str | Path, fmt: str | None = None) -> Path:
     lp.row_names_ = _names(model.row_blocks, model.num_rows, "r")
     h = _quiet_highs(highspy)
     h.setOptionValue("output_flag", False)
-    h.passModel(lp)
-    if model.quadratic is not None:
-        import scipy.sparse as sp
-
-        q = model.quadratic.tocsc()
-        q.sum_duplicates()
-        lower = sp.tril(q).tocsc()
-        h.passHessian(model.num_vars, lower.nnz, highspy.HessianFormat.kTriangular,
-                      lower.indptr.astype(np.int32), lower.indices.astype(np.int32), lower.data)
+    HighsSolver._pass(h, highspy, model, lp)
     with atomic_path(path, suffix=f".{fmt}") as tmp:     # HiGHS reads the format from it
         if h.writeModel(str(tmp)) == highspy.HighsStatus.kError:
             raise UsageError(f"HiGHS could not write {str(path)!r}")

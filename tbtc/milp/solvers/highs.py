@@ -83,14 +83,7 @@ class HighsSolver(SolverAdapter):
             h.setOptionValue("mip_rel_gap", float(mip_gap))
         if threads is not None:
             h.setOptionValue("threads", int(threads))
-        h.passModel(self._lp(model, highspy, integrality=mip))
-        if model.quadratic is not None:
-            q = model.quadratic.tocsc()
-            q.sum_duplicates()
-            lower = sp.tril(q).tocsc()
-            h.passHessian(model.num_vars, lower.nnz, highspy.HessianFormat.kTriangular,
-                          lower.indptr.astype(np.int32), lower.indices.astype(np.int32),
-                          lower.data)
+        self._pass(h, highspy, model, self._lp(model, highspy, integrality=mip))
         t0 = time.perf_counter()
         _run(h)
         if h.getModelStatus() == highspy.HighsModelStatus.kUnboundedOrInfeasible:
@@ -99,6 +92,19 @@ class HighsSolver(SolverAdapter):
             _run(h)
         runtime = time.perf_counter() - t0
         return self._solution(h, highspy, mip, runtime)
+
+    @staticmethod
+    def _pass(h, highspy, model: Model, lp) -> None:
+        """Pass ``lp`` (:meth:`_lp`) to ``h``, and the model's quadratic term as HiGHS's
+        lower-triangular Hessian when there is one."""
+        h.passModel(lp)
+        if model.quadratic is not None:
+            q = model.quadratic.tocsc()
+            q.sum_duplicates()
+            lower = sp.tril(q).tocsc()
+            h.passHessian(model.num_vars, lower.nnz, highspy.HessianFormat.kTriangular,
+                          lower.indptr.astype(np.int32), lower.indices.astype(np.int32),
+                          lower.data)
 
     @staticmethod
     def _lp(model: Model, highspy, integrality: bool = True):
