@@ -19,6 +19,7 @@ episode's reset observation, as the scalar wrappers do on ``reset()``.
 """
 from __future__ import annotations
 
+from abc import abstractmethod
 from collections.abc import Callable, Mapping
 from typing import Any
 
@@ -67,6 +68,16 @@ class _Streams(VecEnvWrapper):
         self._steps[idx] = 0
         return [self._sample(int(i), _take(obs, int(i)), infos[i]) for i in idx]
 
+    @abstractmethod
+    def _restart(self, obs: Any, idx: np.ndarray) -> None:
+        """Restart the streams ``idx`` at their reset observations."""
+
+    def reset(self) -> Any:
+        obs = self.venv.reset()
+        self._restart(obs, np.arange(self.num_envs))
+        self._started = True
+        return obs
+
     def _inner_step(self) -> tuple[Any, np.ndarray, np.ndarray, list[dict]]:
         if not self._started:
             raise UsageError("call reset() before step(): the wrapped episodes start at the "
@@ -112,8 +123,7 @@ class VecMonitorReward(_Streams):
             rows.append(self._reader.values(sample, source=self._where(i)))
         return np.array(rows, dtype=np.float64).reshape(len(rows), len(self.tbt_spec.signals))
 
-    def _start(self, obs: Any, idx: np.ndarray) -> None:
-        """Restart the streams ``idx`` at their reset observations."""
+    def _restart(self, obs: Any, idx: np.ndarray) -> None:
         rows = self._rows(self._reset_samples(obs, idx), idx)
         mask = np.zeros(self.num_envs, dtype=bool)
         mask[idx] = True
@@ -122,12 +132,6 @@ class VecMonitorReward(_Streams):
         self.monitor.reset(mask)
         self.monitor.update(full, mask)
         self._rho[idx] = self.monitor.value[idx]
-
-    def reset(self) -> Any:
-        obs = self.venv.reset()
-        self._start(obs, np.arange(self.num_envs))
-        self._started = True
-        return obs
 
     def step_wait(self) -> tuple[Any, np.ndarray, np.ndarray, list[dict]]:
         obs, rewards, dones, infos = self._inner_step()
@@ -146,7 +150,7 @@ class VecMonitorReward(_Streams):
                 info["tbt_verdict"] = str(verdicts.pop(0))
         self._rho[:] = rho
         if dones.any():
-            self._start(obs, np.flatnonzero(dones))
+            self._restart(obs, np.flatnonzero(dones))
         return obs, out.astype(np.float32), dones, infos
 
 
@@ -180,12 +184,6 @@ class VecPotentialShaping(_Streams):
     def _restart(self, obs: Any, idx: Any) -> None:
         for i, sample in zip(idx, self._reset_samples(obs, idx)):
             self._f[i] = self.potential(sample, lambda i=i: self._where(i))
-
-    def reset(self) -> Any:
-        obs = self.venv.reset()
-        self._restart(obs, range(self.num_envs))
-        self._started = True
-        return obs
 
     def step_wait(self) -> tuple[Any, np.ndarray, np.ndarray, list[dict]]:
         obs, rewards, dones, infos = self._inner_step()
