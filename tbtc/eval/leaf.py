@@ -72,45 +72,32 @@ def _product(phi: ir.Formula, sig: Signals, V: np.ndarray, fwd: bool, memo: dict
     and the vector itself so that its id stays its own."""
     key = (id(phi), id(V))
     if key not in memo:
-        memo[key] = (V, (_forward if fwd else _backward)(phi, sig, V, memo))
+        memo[key] = (V, _directed(phi, sig, V, fwd, memo))
     return memo[key][1]
 
 
-def _forward(phi: ir.Formula, sig: Signals, D: np.ndarray, memo: dict) -> np.ndarray:
+def _directed(phi: ir.Formula, sig: Signals, V: np.ndarray, fwd: bool, memo: dict
+              ) -> np.ndarray:
     h = horizon(phi)
     match phi:
         # max distributes over min: split a disjunction when a side is unbounded (a bounded
         # one is cheaper as one band than as one band per disjunct: a 10⁵-term `or` chain)
         case ir.Or(left=l, right=r) if h == INF:
-            return np.maximum(_product(l, sig, D, True, memo), _product(r, sig, D, True, memo))
+            return np.maximum(_product(l, sig, V, fwd, memo), _product(r, sig, V, fwd, memo))
         case ir.Implies(left=l, right=r) if h == INF:
-            return np.maximum(_product(ir.Not(l), sig, D, True, memo),
-                              _product(r, sig, D, True, memo))
+            return np.maximum(_product(ir.Not(l), sig, V, fwd, memo),
+                              _product(r, sig, V, fwd, memo))
         # a suffix of the segment is a trace of its own only without past operators
         case ir.Eventually(lo=a, hi=None, arg=psi) if not has_past(psi):
-            return _product(psi, sig, _delay(np.maximum.accumulate(D, axis=0), a), True, memo)
+            if fwd:
+                return _product(psi, sig, _delay(np.maximum.accumulate(V, axis=0), a), True,
+                                memo)
+            return shift(revcummax(_product(psi, sig, V, False, memo)), a, -INF)
         case ir.Always(lo=a, hi=None, arg=psi) if horizon(psi) < INF and not has_past(psi):
-            return _always_forward(a, psi, sig, D)
+            return (_always_forward if fwd else _always_backward)(a, psi, sig, V)
     if h < INF:
-        return _band_forward(phi, sig, D, min(h, sig.n))
-    return _table_forward(phi, sig, D)
-
-
-def _backward(phi: ir.Formula, sig: Signals, W: np.ndarray, memo: dict) -> np.ndarray:
-    h = horizon(phi)
-    match phi:
-        case ir.Or(left=l, right=r) if h == INF:
-            return np.maximum(_product(l, sig, W, False, memo), _product(r, sig, W, False, memo))
-        case ir.Implies(left=l, right=r) if h == INF:
-            return np.maximum(_product(ir.Not(l), sig, W, False, memo),
-                              _product(r, sig, W, False, memo))
-        case ir.Eventually(lo=a, hi=None, arg=psi) if not has_past(psi):
-            return shift(revcummax(_product(psi, sig, W, False, memo)), a, -INF)
-        case ir.Always(lo=a, hi=None, arg=psi) if horizon(psi) < INF and not has_past(psi):
-            return _always_backward(a, psi, sig, W)
-    if h < INF:
-        return _band_backward(phi, sig, W, min(h, sig.n))
-    return _table_backward(phi, sig, W)
+        return (_band_forward if fwd else _band_backward)(phi, sig, V, min(h, sig.n))
+    return (_table_forward if fwd else _table_backward)(phi, sig, V)
 
 
 # --------------------------------------------------------------------- bounded formulas
