@@ -143,6 +143,17 @@ def _settled(op, k: int) -> bool:
     return op.settle is not None and k >= op.settle
 
 
+def _final(rule):
+    """``rule``, or position 0's value itself once ``op`` has settled."""
+    @functools.wraps(rule)
+    def at0(op, k: int, box: Box) -> Pair:
+        if _settled(op, k):
+            v = op.first(k)
+            return v, v
+        return rule(op, k, box)
+    return at0
+
+
 def _fill(op, lo: float, hi: float) -> Pair:
     return (lo, hi) if isinstance(op, Root) else (np.full(op.n, lo), np.full(op.n, hi))
 
@@ -155,10 +166,8 @@ def _at0(op, k: int, box: Box) -> Pair:
 
 @_at0.register(FormulaOp)
 @_at0.register(Root)
+@_final
 def _(op, k: int, box: Box) -> Pair:
-    if _settled(op, k):
-        v = op.first(k)
-        return v, v
     lo, hi, _ = static_range(op.node, box)
     return _fill(op, lo, hi)
 
@@ -170,10 +179,8 @@ def _(op: Shared, k: int, box: Box) -> Pair:
 
 @_at0.register(Connective)
 @_at0.register(ConnectiveRoot)
+@_final
 def _(op, k: int, box: Box) -> Pair:
-    if _settled(op, k):
-        v = op.first(k)
-        return v, v
     parts = [_at0(c, k, box) for c in op.children]
     out = _connective_bounds(op.node, parts, np.minimum, np.maximum)
     return out if out is not None else _fill(op, -INF, INF)
@@ -196,12 +203,10 @@ def _connective_bounds(node: ir.Formula, parts: list, lower, upper):
 
 @_at0.register(FirstWindow)
 @_at0.register(WindowRoot)
+@_final
 def _(op, k: int, box: Box) -> Pair:
     """F/G[a,b] (b may be ∞) from position 0, ``acc`` the extremum of the final terms: every
     other term lies in the operand's static range, or is ρ(∅) past a bounded end."""
-    if _settled(op, k):
-        v = op.first(k)
-        return v, v
     acc = np.copy(op.acc)
     lo, hi, e = static_range(op.node.arg, box)
     if op.hi is not None:
@@ -231,11 +236,9 @@ def _(op: Window, k: int, box: Box) -> Pair:
 
 @_at0.register(FirstUntil)
 @_at0.register(UntilRoot)
+@_final
 def _(op, k: int, box: Box) -> Pair:
     """Final terms stay; any other is at most ψ's value, in J⁺(ψ) (or ρ(ψ, ε) past the end)."""
-    if _settled(op, k):
-        v = op.first(k)
-        return v, v
     _, hi, e = static_range(op.node.right, box)
     if op.node.hi is not None:
         hi = max(hi, e)
