@@ -19,7 +19,7 @@ from tbtc import __version__  # noqa: F401
 from tbtc.api import as_trace, load
 from tbtc.check import check_file, read_spec
 from tbtc.cli_help import (DESCRIPTIONS, EPILOGS, MAIN_EPILOG, MODEL_HELP, HelpFormatter,
-                           positive_float, positive_int, to_flags, whole_number)
+                           positive_float, positive_int, shown, to_flags, whole_number)
 from tbtc.codegen import generate_gym, generate_json, generate_python
 from tbtc.errors import TbtError, TraceError, UsageError
 from tbtc.eval.offline import evaluate, robustness_signal
@@ -49,8 +49,8 @@ def _report(err: TbtError) -> int:
     diags = tuple(dataclasses.replace(d, message=to_flags(d.message),
                                       hint=to_flags(d.hint) if d.hint else d.hint)
                   for d in err.diagnostics)
-    shown = TbtError(diags)
-    print(render_error(shown, getattr(err, "sources", {})), file=sys.stderr)
+    flagged = TbtError(diags)
+    print(render_error(flagged, getattr(err, "sources", {})), file=sys.stderr)
     return status_of(err)
 
 
@@ -207,7 +207,7 @@ def cmd_eval(args) -> int:
         print(json.dumps(obj, allow_nan=False))   # NaN is not JSON; the NaN rule keeps it out
         return _verdict_status(args, res.robustness)
     verdict = "satisfied" if res.robustness > 0 else "violated"
-    print(f"{tree_name}: robustness {_shown(res.robustness)} ({verdict}) on {trace.length} "
+    print(f"{tree_name}: robustness {shown(res.robustness)} ({verdict}) on {trace.length} "
           f"samples")
     if args.segments:
         _print_segments(res.segments)
@@ -229,12 +229,8 @@ def _segment_json(s) -> dict:
             "robustness": _num(s.robustness)}
 
 
-def _shown(v: float) -> str:
-    return "inf" if v == math.inf else "-inf" if v == -math.inf else f"{v:.6g}"
-
-
 def _print_segments(segments) -> None:
-    rows = [(s.node, f"[{s.lower}, {s.upper}]", _shown(s.robustness)) for s in segments]
+    rows = [(s.node, f"[{s.lower}, {s.upper}]", shown(s.robustness)) for s in segments]
     widths = [max([len(h)] + [len(r[i]) for r in rows]) for i, h in
               enumerate(("node", "segment", "robustness"))]
     print(f"{'node':<{widths[0]}}  {'segment':<{widths[1]}}  {'robustness':>{widths[2]}}")

@@ -1,4 +1,5 @@
-"""What ``tbtc --help`` says, the option types that check values, and library phrases as flags.
+"""What ``tbtc --help`` says, the option types that check values, how the commands print a
+number (:func:`shown`), and library phrases as flags.
 
 The library speaks Python in its messages (``pass method="landmark"``); :func:`to_flags`
 rewrites the keyword arguments that are also options of the command into flags
@@ -16,8 +17,8 @@ import textwrap
 
 from tbtc.exit_status import TABLE
 
-__all__ = ["HelpFormatter", "to_flags", "positive_float", "positive_int", "whole_number", "DESCRIPTIONS",
-           "EPILOGS", "MODEL_HELP", "MODELS", "MAIN_EPILOG"]
+__all__ = ["HelpFormatter", "to_flags", "positive_float", "positive_int", "whole_number", "shown",
+           "DESCRIPTIONS", "EPILOGS", "MODEL_HELP", "MODELS", "MAIN_EPILOG"]
 
 # keyword arguments of the library that are options of the command, under the same name
 _OPTIONS = ("allow_out_of_bounds", "free_start", "tree", "method", "metric", "solver", "margin",
@@ -95,6 +96,11 @@ def whole_number(text: str) -> int:
     if v < 0:
         raise argparse.ArgumentTypeError(f"{text} must be a whole number >= 0; write e.g. 2")
     return v
+
+
+def shown(v: float) -> str:
+    """A robustness as the commands print it: six significant digits, ``inf``/``-inf``."""
+    return "inf" if v == math.inf else "-inf" if v == -math.inf else f"{v:.6g}"
 
 
 # ------------------------------------------------------------------ texts

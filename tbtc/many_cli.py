@@ -27,7 +27,7 @@ from pathlib import Path
 import numpy as np
 
 from tbtc.check import read_spec
-from tbtc.cli_help import positive_int, to_flags
+from tbtc.cli_help import positive_int, shown, to_flags
 from tbtc.data.minari_io import MinariWriter, minari_episodes, open_dataset
 from tbtc.data.repair_set import repair_metadata
 from tbtc.engine import ENGINES, Episode, EpisodeResult, make_engine, stream
@@ -173,10 +173,6 @@ def _source(args, spec, failed: list) -> tuple[Iterator[tuple[Episode, object]],
     return _folder(inp, spec, args.allow_out_of_bounds, failed), n, None
 
 
-def _shown(v: float) -> str:
-    return "inf" if v == math.inf else "-inf" if v == -math.inf else f"{v:.6g}"
-
-
 def run_eval_many(args, params, include) -> int:
     """``tbtc eval SPEC minari:ID|DIR [--out minari:NEW_ID]``: a line per episode, the table."""
     job = _spec_job(EvalJob, args, params, include)
@@ -239,7 +235,7 @@ def _eval_line(args, res: EpisodeResult) -> None:
         obj = {"episode": res.label, "status": res.status}
         if res.status != "failed":
             rho = res.robustness_before
-            obj.update(robustness=rho if math.isfinite(rho) else _shown(rho),
+            obj.update(robustness=rho if math.isfinite(rho) else shown(rho),
                        satisfied=res.status == "satisfied")
         else:
             obj["error"] = res.error
@@ -247,7 +243,7 @@ def _eval_line(args, res: EpisodeResult) -> None:
     elif res.status == "failed":
         print(f"{res.label}: failed: {to_flags(res.error or '')}")
     else:
-        print(f"{res.label}: robustness {_shown(res.robustness_before)} ({res.status})")
+        print(f"{res.label}: robustness {shown(res.robustness_before)} ({res.status})")
 
 
 def run_repair_many(args, params, include, options) -> int:

@@ -20,7 +20,7 @@ import math
 import sys
 
 from tbtc.api import monitor as make_monitor
-from tbtc.cli_help import positive_int
+from tbtc.cli_help import positive_int, shown
 from tbtc.errors import TraceError
 from tbtc.online.checkpoint import load_checkpoint, save_checkpoint
 from tbtc.online.clock import GAP_RULES
@@ -59,10 +59,6 @@ def _num(v: float):
     return v if math.isfinite(v) else ("inf" if v > 0 else "-inf")
 
 
-def _shown(v: float) -> str:
-    return "inf" if v == math.inf else "-inf" if v == -math.inf else f"{v:.6g}"
-
-
 def _time(t: float) -> str:
     """The shortest text that reads back as ``t`` (``17``, not ``17.0``)."""
     return str(int(t)) if t.is_integer() and abs(t) < 1e15 else repr(t)
@@ -78,18 +74,18 @@ class _Csv:
             print(",".join(["k"] + (["t"] if t is not None else []) + ["rho"]
                            + (["verdict", "lo", "hi"] if self.verdict else [])))
         if t is None and not self.verdict:          # the common line, spelt out
-            print(f"{k},{_shown(value)}", flush=True)
+            print(f"{k},{shown(value)}", flush=True)
             return
-        cells = [str(k)] + ([_time(t)] if t is not None else []) + [_shown(value)]
+        cells = [str(k)] + ([_time(t)] if t is not None else []) + [shown(value)]
         if self.verdict:
             lo, hi = mon.interval()
-            cells += [mon.verdict, _shown(lo), _shown(hi)]
+            cells += [mon.verdict, shown(lo), shown(hi)]
         print(",".join(cells), flush=True)
 
     def summary(self, s: dict) -> None:
         first = "none" if s["first_violation"] is None else s["first_violation"]
         print(f"summary: {s['samples']} samples, verdict {s['verdict']}, first violated "
-              f"sample {first}, min rho {_shown(s['min_rho'])}", file=sys.stderr)
+              f"sample {first}, min rho {shown(s['min_rho'])}", file=sys.stderr)
 
 
 class _Jsonl:
