@@ -115,6 +115,16 @@ def _band_columns(d: int, e0: int, e1: int) -> tuple[int, int]:
     return c0, e0 + c0 + 1 - d
 
 
+def _band_runs(phi: ir.Formula, sig: Signals, h: int):
+    """Per block and segment length d in [1, h], the cnt > 0 segments [s0 + c, end − 1 + c]
+    (c < cnt) that start at ≥ 0: (end, s0, cnt, their ρ as a column)."""
+    for e0, e1, g in _band(phi, sig, h):
+        for d in range(1, h + 1):
+            c0, s0 = _band_columns(d, e0, e1)
+            if e1 - e0 - c0 > 0:
+                yield e0 + c0 + 1, s0, e1 - e0 - c0, g[h - d, c0:, None]
+
+
 def _band_forward(phi: ir.Formula, sig: Signals, D: np.ndarray, h: int) -> np.ndarray:
     n = sig.n
     out = np.full(D.shape, -INF)
@@ -126,14 +136,9 @@ def _band_forward(phi: ir.Formula, sig: Signals, D: np.ndarray, h: int) -> np.nd
         out[h + 1:] = run[: n - h]
     if h == 0:
         return out
-    for e0, e1, g in _band(phi, sig, h):
-        for d in range(1, h + 1):
-            c0, s0 = _band_columns(d, e0, e1)
-            cnt = e1 - e0 - c0
-            if cnt <= 0:
-                continue
-            seg = out[e0 + c0 + 1:e1 + 1]
-            np.maximum(seg, np.minimum(D[s0:s0 + cnt], g[h - d, c0:, None]), out=seg)
+    for end, s0, cnt, rho in _band_runs(phi, sig, h):
+        seg = out[end:end + cnt]
+        np.maximum(seg, np.minimum(D[s0:s0 + cnt], rho), out=seg)
     return out
 
 
@@ -147,14 +152,9 @@ def _band_backward(phi: ir.Formula, sig: Signals, W: np.ndarray, h: int) -> np.n
         out[: n - h] = np.minimum(r[: n - h, None], revcummax(W)[h + 1:])
     if h == 0:
         return out
-    for e0, e1, g in _band(phi, sig, h):
-        for d in range(1, h + 1):
-            c0, s0 = _band_columns(d, e0, e1)
-            cnt = e1 - e0 - c0
-            if cnt <= 0:
-                continue
-            seg = out[s0:s0 + cnt]
-            np.maximum(seg, np.minimum(g[h - d, c0:, None], W[e0 + c0 + 1:e1 + 1]), out=seg)
+    for end, s0, cnt, rho in _band_runs(phi, sig, h):
+        seg = out[s0:s0 + cnt]
+        np.maximum(seg, np.minimum(rho, W[end:end + cnt]), out=seg)
     return out
 
 
