@@ -35,7 +35,7 @@ from tbtc.episode_jobs import EvalJob, RepairJob
 from tbtc.errors import TbtError, UsageError
 from tbtc.exit_status import ExitStatus
 from tbtc.file_runner import _Progress, check_tasks
-from tbtc.repair_cli import batch_status
+from tbtc.repair_cli import batch_status, trace_files
 from tbtc.trace import SUFFIXES, Trace, load_trace, write_trace
 
 __all__ = ["engine_options", "is_many", "run_eval_many", "run_repair_many", "Tally",
@@ -148,11 +148,7 @@ def _engine(args):
 
 
 def _folder(inp: Path, spec, allow: bool, failed: list) -> Iterator[tuple[Episode, object]]:
-    files = sorted(p for p in inp.iterdir() if p.is_file() and p.suffix.lower() in SUFFIXES)
-    if not files:
-        raise UsageError(f"{inp} holds no trace files", None,
-                         f"trace files end in {', '.join(SUFFIXES)}")
-    for k, f in enumerate(files):
+    for k, f in enumerate(trace_files(inp)):
         try:
             trace = load_trace(f, spec.signals, allow_out_of_bounds=allow)
         except TbtError as err:         # a bad file fails alone, before any worker sees it

@@ -77,12 +77,18 @@ class RepairWork:
 _CACHE: dict[RepairWork, tuple] = {}
 
 
+def trace_files(folder: Path) -> list[Path]:
+    """The trace files of ``folder``, by name; a :class:`UsageError` when it holds none."""
+    files = sorted(p for p in folder.iterdir() if p.is_file() and p.suffix.lower() in SUFFIXES)
+    if not files:
+        raise UsageError(f"{folder} holds no trace files", None,
+                         f"trace files end in {', '.join(SUFFIXES)}")
+    return files
+
+
 def _outputs(inp: Path, out: Path) -> list[tuple[Path, Path]]:
     if inp.is_dir():
-        files = sorted(p for p in inp.iterdir() if p.is_file() and p.suffix.lower() in SUFFIXES)
-        if not files:
-            raise UsageError(f"{inp} holds no trace files", None,
-                             f"trace files end in {', '.join(SUFFIXES)}")
+        files = trace_files(inp)
         if out.exists() and not out.is_dir():
             raise UsageError(f"--out {out} must be a folder when repairing the folder {inp}")
         return [(f, out / f.name) for f in files]
