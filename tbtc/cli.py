@@ -19,7 +19,8 @@ from tbtc import __version__  # noqa: F401
 from tbtc.api import as_trace, load
 from tbtc.check import check_file, read_spec
 from tbtc.cli_help import (DESCRIPTIONS, EPILOGS, MAIN_EPILOG, MODEL_HELP, HelpFormatter,
-                           positive_float, positive_int, shown, to_flags, whole_number)
+                           json_number, positive_float, positive_int, shown, to_flags,
+                           whole_number)
 from tbtc.codegen import generate_gym, generate_json, generate_python
 from tbtc.errors import TbtError, TraceError, UsageError
 from tbtc.eval.offline import evaluate, robustness_signal
@@ -159,12 +160,6 @@ def cmd_lsp(args) -> int:
 
 
 # ------------------------------------------------------------------ eval
-def _num(v: float):
-    if math.isinf(v):
-        return "inf" if v > 0 else "-inf"
-    return float(v)
-
-
 def cmd_eval(args) -> int:
     if is_many(args.trace):
         if args.plot is not None or args.segments or args.alternatives:
@@ -197,11 +192,11 @@ def cmd_eval(args) -> int:
         print("\n".join(f"{i},{float(v)!r}" for i, v in enumerate(signal)))
         return _verdict_status(args, res.robustness)
     if args.json:
-        obj = {"tree": tree_name, "length": trace.length, "robustness": _num(res.robustness),
+        obj = {"tree": tree_name, "length": trace.length, "robustness": json_number(res.robustness),
                "satisfied": bool(res.robustness > 0),
                "segments": [_segment_json(s) for s in res.segments]}
         if args.signal:
-            obj["signal"] = [_num(float(v)) for v in signal]
+            obj["signal"] = [json_number(v) for v in signal]
         if args.alternatives:
             obj["alternatives"] = [[_segment_json(s) for s in alt] for alt in res.alternatives]
         print(json.dumps(obj, allow_nan=False))   # NaN is not JSON; the NaN rule keeps it out
@@ -226,7 +221,7 @@ def _verdict_status(args, robustness: float) -> int:
 
 def _segment_json(s) -> dict:
     return {"node": s.node, "lower": int(s.lower), "upper": int(s.upper),
-            "robustness": _num(s.robustness)}
+            "robustness": json_number(s.robustness)}
 
 
 def _print_segments(segments) -> None:

@@ -1,5 +1,5 @@
 """What ``tbtc --help`` says, the option types that check values, how the commands print a
-number (:func:`shown`), and library phrases as flags.
+number (:func:`shown`, :func:`json_number`), and library phrases as flags.
 
 The library speaks Python in its messages (``pass method="landmark"``); :func:`to_flags`
 rewrites the keyword arguments that are also options of the command into flags
@@ -18,7 +18,7 @@ import textwrap
 from tbtc.exit_status import TABLE
 
 __all__ = ["HelpFormatter", "to_flags", "positive_float", "positive_int", "whole_number", "shown",
-           "DESCRIPTIONS", "EPILOGS", "MODEL_HELP", "MODELS", "MAIN_EPILOG"]
+           "json_number", "DESCRIPTIONS", "EPILOGS", "MODEL_HELP", "MODELS", "MAIN_EPILOG"]
 
 # keyword arguments of the library that are options of the command, under the same name
 _OPTIONS = ("allow_out_of_bounds", "free_start", "tree", "method", "metric", "solver", "margin",
@@ -101,6 +101,11 @@ def whole_number(text: str) -> int:
 def shown(v: float) -> str:
     """A robustness as the commands print it: six significant digits, ``inf``/``-inf``."""
     return "inf" if v == math.inf else "-inf" if v == -math.inf else f"{v:.6g}"
+
+
+def json_number(v: float) -> float | str:
+    """A robustness in JSON output: the number, or "inf"/"-inf" (JSON has no infinities)."""
+    return float(v) if math.isfinite(v) else shown(v)
 
 
 # ------------------------------------------------------------------ texts

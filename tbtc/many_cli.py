@@ -16,7 +16,6 @@ from __future__ import annotations
 import argparse
 import importlib
 import json
-import math
 import os
 import sys
 from array import array
@@ -27,7 +26,7 @@ from pathlib import Path
 import numpy as np
 
 from tbtc.check import read_spec
-from tbtc.cli_help import positive_int, shown, to_flags
+from tbtc.cli_help import json_number, positive_int, shown, to_flags
 from tbtc.data.minari_io import MinariWriter, minari_episodes, open_dataset
 from tbtc.data.repair_set import repair_metadata
 from tbtc.engine import ENGINES, Episode, EpisodeResult, make_engine, stream
@@ -231,7 +230,7 @@ def _eval_line(args, res: EpisodeResult) -> None:
         obj = {"episode": res.label, "status": res.status}
         if res.status != "failed":
             rho = res.robustness_before
-            obj.update(robustness=rho if math.isfinite(rho) else shown(rho),
+            obj.update(robustness=json_number(rho),
                        satisfied=res.status == "satisfied")
         else:
             obj["error"] = res.error

@@ -20,7 +20,7 @@ import math
 import sys
 
 from tbtc.api import monitor as make_monitor
-from tbtc.cli_help import positive_int, shown
+from tbtc.cli_help import json_number, positive_int, shown
 from tbtc.errors import TraceError
 from tbtc.online.checkpoint import load_checkpoint, save_checkpoint
 from tbtc.online.clock import GAP_RULES
@@ -55,10 +55,6 @@ def monitor_options(m: argparse.ArgumentParser) -> None:
                    help="accept values outside the declared signal bounds")
 
 
-def _num(v: float):
-    return v if math.isfinite(v) else ("inf" if v > 0 else "-inf")
-
-
 def _time(t: float) -> str:
     """The shortest text that reads back as ``t`` (``17``, not ``17.0``)."""
     return str(int(t)) if t.is_integer() and abs(t) < 1e15 else repr(t)
@@ -91,14 +87,14 @@ class _Csv:
 class _Jsonl:
     def row(self, k: int, t: float | None, value: float, mon, held: int) -> None:
         lo, hi = mon.interval()
-        obj = {"k": k, "t": t, "rho": _num(value), "verdict": mon.verdict,
-               "interval": [_num(lo), _num(hi)]}
+        obj = {"k": k, "t": t, "rho": json_number(value), "verdict": mon.verdict,
+               "interval": [json_number(lo), json_number(hi)]}
         if held:
             obj["held"] = held
         print(json.dumps(obj, allow_nan=False), flush=True)
 
     def summary(self, s: dict) -> None:
-        print(json.dumps({"summary": dict(s, min_rho=_num(s["min_rho"]))}, allow_nan=False),
+        print(json.dumps({"summary": dict(s, min_rho=json_number(s["min_rho"]))}, allow_nan=False),
               flush=True)
 
 
