@@ -129,32 +129,32 @@ class FirstUntil(FormulaOp):
         return self._terms(self.done, k)[0]
 
 
-class FirstBoundedWindow(Window):
-    """F/G[a,b] at position 0 over a child that never settles: a reduction over the
-    child's positions a … b, O(b − a) per sample."""
-
-    has_sig = False
-
-    def step(self, k: int, row: Row) -> None:
-        self.children[0].step(k, row)
-
-    def first(self, k: int) -> np.ndarray:
-        e = ext(self.children[0], self.node.lo, self.node.hi, k)
-        return self.op.reduce(e, axis=0)
-
-    @property
-    def settle(self) -> int | None:
-        return self.dirty
-
-
-class FirstBoundedUntil(BoundedUntil):
-    """φ U[a,b] ψ at position 0 only: O(b) per sample, final after d + b samples."""
+class _AtZero:
+    """A bounded operator read at position 0 only: no signal of its own (its children
+    step), final after ``dirty`` samples."""
 
     has_sig = False
 
     def step(self, k: int, row: Row) -> None:
         for c in self.children:
             c.step(k, row)
+
+    @property
+    def settle(self) -> int | None:
+        return self.dirty
+
+
+class FirstBoundedWindow(_AtZero, Window):
+    """F/G[a,b] at position 0 over a child that never settles: a reduction over the
+    child's positions a … b, O(b − a) per sample."""
+
+    def first(self, k: int) -> np.ndarray:
+        e = ext(self.children[0], self.node.lo, self.node.hi, k)
+        return self.op.reduce(e, axis=0)
+
+
+class FirstBoundedUntil(_AtZero, BoundedUntil):
+    """φ U[a,b] ψ at position 0 only: O(b) per sample, final after d + b samples."""
 
     def first(self, k: int) -> np.ndarray:
         a, b = self.node.lo, self.node.hi
@@ -163,10 +163,6 @@ class FirstBoundedUntil(BoundedUntil):
         left = np.minimum.accumulate(np.concatenate([np.full((1, self.n), INF), phi[:-1]]),
                                      axis=0)
         return np.minimum(psi, left)[a:].max(axis=0)
-
-    @property
-    def settle(self) -> int | None:
-        return self.dirty
 
 
 class FirstNested(FormulaOp):
