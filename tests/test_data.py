@@ -7,6 +7,7 @@ downloaded.
 from __future__ import annotations
 
 import functools
+import os
 from pathlib import Path
 
 import numpy as np
@@ -17,7 +18,8 @@ minari = pytest.importorskip("minari")
 import tbtc  # noqa: E402
 from minari_maps import NCOL, grid_cell, grid_dataset, grid_signals  # noqa: E402
 from tbtc import __version__  # noqa: E402
-from tbtc.data import MinariWriter, from_minari, open_dataset, to_minari  # noqa: E402
+from tbtc.data import (MinariWriter, datasets_at, from_minari, open_dataset,  # noqa: E402
+                       remove_dataset, to_minari)
 from tbtc.engine import EpisodeResult  # noqa: E402
 from tbtc.episode_jobs import spec_hash  # noqa: E402
 from tbtc.errors import UsageError  # noqa: E402
@@ -168,3 +170,22 @@ def test_episodes_are_read_in_chunks_in_order(datasets, monkeypatch) -> None:
     assert [ep.index for ep in read] == list(range(5))
     for ep, raw in zip(read, ds.iterate_episodes(), strict=True):
         assert np.array_equal(ep.columns["y"] * NCOL + ep.columns["x"], raw.observations)
+
+
+def test_datasets_at_names_the_folder_inside_the_block_and_restores_it(tmp_path, monkeypatch):
+    monkeypatch.delenv("MINARI_DATASETS_PATH", raising=False)
+    with datasets_at(tmp_path / "a") as root:
+        assert root == tmp_path / "a" and os.environ["MINARI_DATASETS_PATH"] == str(root)
+    assert "MINARI_DATASETS_PATH" not in os.environ
+    monkeypatch.setenv("MINARI_DATASETS_PATH", str(tmp_path / "b"))
+    with pytest.raises(RuntimeError), datasets_at(tmp_path / "a"):
+        raise RuntimeError
+    assert os.environ["MINARI_DATASETS_PATH"] == str(tmp_path / "b")
+
+
+def test_remove_dataset_deletes_a_local_dataset_and_ignores_a_missing_one(datasets) -> None:
+    grid_dataset("tests/grid-v0", 1)
+    remove_dataset("tests/grid-v0")
+    remove_dataset("tests/grid-v0")
+    with pytest.raises(UsageError, match="no local Minari dataset"):
+        open_dataset("tests/grid-v0")
