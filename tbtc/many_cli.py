@@ -16,7 +16,6 @@ from __future__ import annotations
 import argparse
 import importlib
 import json
-import math
 import os
 import sys
 from array import array
@@ -27,7 +26,7 @@ from pathlib import Path
 import numpy as np
 
 from tbtc.check import read_spec
-from tbtc.cli_help import positive_int, to_flags
+from tbtc.cli_help import json_number, positive_int, shown, to_flags
 from tbtc.data.minari_io import MinariWriter, minari_episodes, open_dataset
 from tbtc.data.repair_set import repair_metadata
 from tbtc.engine import ENGINES, Episode, EpisodeResult, make_engine, stream
@@ -35,7 +34,7 @@ from tbtc.episode_jobs import EvalJob, RepairJob
 from tbtc.errors import TbtError, UsageError
 from tbtc.exit_status import ExitStatus
 from tbtc.file_runner import _Progress, check_tasks
-from tbtc.repair_cli import batch_status
+from tbtc.repair_cli import batch_status, trace_files
 from tbtc.trace import SUFFIXES, Trace, load_trace, write_trace
 
 __all__ = ["engine_options", "is_many", "run_eval_many", "run_repair_many", "Tally",
@@ -148,11 +147,7 @@ def _engine(args):
 
 
 def _folder(inp: Path, spec, allow: bool, failed: list) -> Iterator[tuple[Episode, object]]:
-    files = sorted(p for p in inp.iterdir() if p.is_file() and p.suffix.lower() in SUFFIXES)
-    if not files:
-        raise UsageError(f"{inp} holds no trace files", None,
-                         f"trace files end in {', '.join(SUFFIXES)}")
-    for k, f in enumerate(files):
+    for k, f in enumerate(trace_files(inp)):
         try:
             trace = load_trace(f, spec.signals, allow_out_of_bounds=allow)
         except TbtError as err:         # a bad file fails alone, before any worker sees it
@@ -171,10 +166,6 @@ def _source(args, spec, failed: list) -> tuple[Iterator[tuple[Episode, object]],
     inp = Path(args.trace)
     n = sum(1 for p in inp.iterdir() if p.is_file() and p.suffix.lower() in SUFFIXES)
     return _folder(inp, spec, args.allow_out_of_bounds, failed), n, None
-
-
-def _shown(v: float) -> str:
-    return "inf" if v == math.inf else "-inf" if v == -math.inf else f"{v:.6g}"
 
 
 def run_eval_many(args, params, include) -> int:
@@ -239,7 +230,7 @@ def _eval_line(args, res: EpisodeResult) -> None:
         obj = {"episode": res.label, "status": res.status}
         if res.status != "failed":
             rho = res.robustness_before
-            obj.update(robustness=rho if math.isfinite(rho) else _shown(rho),
+            obj.update(robustness=json_number(rho),
                        satisfied=res.status == "satisfied")
         else:
             obj["error"] = res.error
@@ -247,7 +238,7 @@ def _eval_line(args, res: EpisodeResult) -> None:
     elif res.status == "failed":
         print(f"{res.label}: failed: {to_flags(res.error or '')}")
     else:
-        print(f"{res.label}: robustness {_shown(res.robustness_before)} ({res.status})")
+        print(f"{res.label}: robustness {shown(res.robustness_before)} ({res.status})")
 
 
 def run_repair_many(args, params, include, options) -> int:

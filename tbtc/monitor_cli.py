@@ -20,7 +20,8 @@ import math
 import sys
 
 from tbtc.api import monitor as make_monitor
-from tbtc.errors import TraceError, UsageError
+from tbtc.cli_help import json_number, positive_int, shown
+from tbtc.errors import TraceError
 from tbtc.online.checkpoint import load_checkpoint, save_checkpoint
 from tbtc.online.clock import GAP_RULES
 from tbtc.stream import FORMATS, read_timed_rows
@@ -48,18 +49,10 @@ def monitor_options(m: argparse.ArgumentParser) -> None:
     m.add_argument("--checkpoint", metavar="FILE",
                    help="save the monitor to FILE (.npz, atomically) every --every samples and "
                         "at the end; resume from FILE when it exists")
-    m.add_argument("--every", metavar="N", type=int, default=1000,
+    m.add_argument("--every", metavar="N", type=positive_int, default=1000,
                    help="samples between checkpoints (default 1000)")
     m.add_argument("--allow-out-of-bounds", action="store_true",
                    help="accept values outside the declared signal bounds")
-
-
-def _num(v: float):
-    return v if math.isfinite(v) else ("inf" if v > 0 else "-inf")
-
-
-def _shown(v: float) -> str:
-    return "inf" if v == math.inf else "-inf" if v == -math.inf else f"{v:.6g}"
 
 
 def _time(t: float) -> str:
@@ -77,37 +70,35 @@ class _Csv:
             print(",".join(["k"] + (["t"] if t is not None else []) + ["rho"]
                            + (["verdict", "lo", "hi"] if self.verdict else [])))
         if t is None and not self.verdict:          # the common line, spelt out
-            print(f"{k},{_shown(value)}", flush=True)
+            print(f"{k},{shown(value)}", flush=True)
             return
-        cells = [str(k)] + ([_time(t)] if t is not None else []) + [_shown(value)]
+        cells = [str(k)] + ([_time(t)] if t is not None else []) + [shown(value)]
         if self.verdict:
             lo, hi = mon.interval()
-            cells += [mon.verdict, _shown(lo), _shown(hi)]
+            cells += [mon.verdict, shown(lo), shown(hi)]
         print(",".join(cells), flush=True)
 
     def summary(self, s: dict) -> None:
         first = "none" if s["first_violation"] is None else s["first_violation"]
         print(f"summary: {s['samples']} samples, verdict {s['verdict']}, first violated "
-              f"sample {first}, min rho {_shown(s['min_rho'])}", file=sys.stderr)
+              f"sample {first}, min rho {shown(s['min_rho'])}", file=sys.stderr)
 
 
 class _Jsonl:
     def row(self, k: int, t: float | None, value: float, mon, held: int) -> None:
         lo, hi = mon.interval()
-        obj = {"k": k, "t": t, "rho": _num(value), "verdict": mon.verdict,
-               "interval": [_num(lo), _num(hi)]}
+        obj = {"k": k, "t": t, "rho": json_number(value), "verdict": mon.verdict,
+               "interval": [json_number(lo), json_number(hi)]}
         if held:
             obj["held"] = held
         print(json.dumps(obj, allow_nan=False), flush=True)
 
     def summary(self, s: dict) -> None:
-        print(json.dumps({"summary": dict(s, min_rho=_num(s["min_rho"]))}, allow_nan=False),
+        print(json.dumps({"summary": dict(s, min_rho=json_number(s["min_rho"]))}, allow_nan=False),
               flush=True)
 
 
 def run_monitor(spec, args, source: str, stream) -> int:
-    if args.every < 1:
-        raise UsageError(f"--every must be at least 1, got {args.every}")
     options = dict(allow_out_of_bounds=args.allow_out_of_bounds, on_gap=args.on_gap,
                    keep_samples=False)
     first, low, resumed = None, math.inf, None

@@ -72,45 +72,32 @@ def _product(phi: ir.Formula, sig: Signals, V: np.ndarray, fwd: bool, memo: dict
     and the vector itself so that its id stays its own."""
     key = (id(phi), id(V))
     if key not in memo:
-        memo[key] = (V, (_forward if fwd else _backward)(phi, sig, V, memo))
+        memo[key] = (V, _directed(phi, sig, V, fwd, memo))
     return memo[key][1]
 
 
-def _forward(phi: ir.Formula, sig: Signals, D: np.ndarray, memo: dict) -> np.ndarray:
+def _directed(phi: ir.Formula, sig: Signals, V: np.ndarray, fwd: bool, memo: dict
+              ) -> np.ndarray:
     h = horizon(phi)
     match phi:
         # max distributes over min: split a disjunction when a side is unbounded (a bounded
         # one is cheaper as one band than as one band per disjunct: a 10⁵-term `or` chain)
         case ir.Or(left=l, right=r) if h == INF:
-            return np.maximum(_product(l, sig, D, True, memo), _product(r, sig, D, True, memo))
+            return np.maximum(_product(l, sig, V, fwd, memo), _product(r, sig, V, fwd, memo))
         case ir.Implies(left=l, right=r) if h == INF:
-            return np.maximum(_product(ir.Not(l), sig, D, True, memo),
-                              _product(r, sig, D, True, memo))
+            return np.maximum(_product(ir.Not(l), sig, V, fwd, memo),
+                              _product(r, sig, V, fwd, memo))
         # a suffix of the segment is a trace of its own only without past operators
         case ir.Eventually(lo=a, hi=None, arg=psi) if not has_past(psi):
-            return _product(psi, sig, _delay(np.maximum.accumulate(D, axis=0), a), True, memo)
+            if fwd:
+                return _product(psi, sig, _delay(np.maximum.accumulate(V, axis=0), a), True,
+                                memo)
+            return shift(revcummax(_product(psi, sig, V, False, memo)), a, -INF)
         case ir.Always(lo=a, hi=None, arg=psi) if horizon(psi) < INF and not has_past(psi):
-            return _always_forward(a, psi, sig, D)
+            return (_always_forward if fwd else _always_backward)(a, psi, sig, V)
     if h < INF:
-        return _band_forward(phi, sig, D, min(h, sig.n))
-    return _table_forward(phi, sig, D)
-
-
-def _backward(phi: ir.Formula, sig: Signals, W: np.ndarray, memo: dict) -> np.ndarray:
-    h = horizon(phi)
-    match phi:
-        case ir.Or(left=l, right=r) if h == INF:
-            return np.maximum(_product(l, sig, W, False, memo), _product(r, sig, W, False, memo))
-        case ir.Implies(left=l, right=r) if h == INF:
-            return np.maximum(_product(ir.Not(l), sig, W, False, memo),
-                              _product(r, sig, W, False, memo))
-        case ir.Eventually(lo=a, hi=None, arg=psi) if not has_past(psi):
-            return shift(revcummax(_product(psi, sig, W, False, memo)), a, -INF)
-        case ir.Always(lo=a, hi=None, arg=psi) if horizon(psi) < INF and not has_past(psi):
-            return _always_backward(a, psi, sig, W)
-    if h < INF:
-        return _band_backward(phi, sig, W, min(h, sig.n))
-    return _table_backward(phi, sig, W)
+        return (_band_forward if fwd else _band_backward)(phi, sig, V, min(h, sig.n))
+    return (_table_forward if fwd else _table_backward)(phi, sig, V)
 
 
 # --------------------------------------------------------------------- bounded formulas
@@ -128,6 +115,16 @@ def _band_columns(d: int, e0: int, e1: int) -> tuple[int, int]:
     return c0, e0 + c0 + 1 - d
 
 
+def _band_runs(phi: ir.Formula, sig: Signals, h: int):
+    """Per block and segment length d in [1, h], the cnt > 0 segments [s0 + c, end − 1 + c]
+    (c < cnt) that start at ≥ 0: (end, s0, cnt, their ρ as a column)."""
+    for e0, e1, g in _band(phi, sig, h):
+        for d in range(1, h + 1):
+            c0, s0 = _band_columns(d, e0, e1)
+            if e1 - e0 - c0 > 0:
+                yield e0 + c0 + 1, s0, e1 - e0 - c0, g[h - d, c0:, None]
+
+
 def _band_forward(phi: ir.Formula, sig: Signals, D: np.ndarray, h: int) -> np.ndarray:
     n = sig.n
     out = np.full(D.shape, -INF)
@@ -139,14 +136,9 @@ def _band_forward(phi: ir.Formula, sig: Signals, D: np.ndarray, h: int) -> np.nd
         out[h + 1:] = run[: n - h]
     if h == 0:
         return out
-    for e0, e1, g in _band(phi, sig, h):
-        for d in range(1, h + 1):
-            c0, s0 = _band_columns(d, e0, e1)
-            cnt = e1 - e0 - c0
-            if cnt <= 0:
-                continue
-            seg = out[e0 + c0 + 1:e1 + 1]
-            np.maximum(seg, np.minimum(D[s0:s0 + cnt], g[h - d, c0:, None]), out=seg)
+    for end, s0, cnt, rho in _band_runs(phi, sig, h):
+        seg = out[end:end + cnt]
+        np.maximum(seg, np.minimum(D[s0:s0 + cnt], rho), out=seg)
     return out
 
 
@@ -160,14 +152,9 @@ def _band_backward(phi: ir.Formula, sig: Signals, W: np.ndarray, h: int) -> np.n
         out[: n - h] = np.minimum(r[: n - h, None], revcummax(W)[h + 1:])
     if h == 0:
         return out
-    for e0, e1, g in _band(phi, sig, h):
-        for d in range(1, h + 1):
-            c0, s0 = _band_columns(d, e0, e1)
-            cnt = e1 - e0 - c0
-            if cnt <= 0:
-                continue
-            seg = out[s0:s0 + cnt]
-            np.maximum(seg, np.minimum(g[h - d, c0:, None], W[e0 + c0 + 1:e1 + 1]), out=seg)
+    for end, s0, cnt, rho in _band_runs(phi, sig, h):
+        seg = out[s0:s0 + cnt]
+        np.maximum(seg, np.minimum(rho, W[end:end + cnt]), out=seg)
     return out
 
 
