@@ -272,14 +272,18 @@ class RayEngine:
     as it is and left running; one this engine starts is shut down when the run ends (a
     local one runs its workers at this process's priority: :func:`local_priority`).
     A task whose worker dies is retried ``max_retries`` times, then its episodes alone.
+    ``log_to_driver``: what the workers print shows in this process's output (for jobs whose
+    progress lines are the user's view of a long run; off by default, as tables go there).
     """
 
     name = "ray"
 
     def __init__(self, address: str | None = None, jobs: int = 0, batch: int | None = None,
-                 window: int | None = None, max_retries: int = 3) -> None:
+                 window: int | None = None, max_retries: int = 3,
+                 log_to_driver: bool = False) -> None:
         self.ray = _ray()
         self.address, self.batch, self.max_retries = address, batch, max_retries
+        self.log_to_driver = log_to_driver
         self.jobs = (os.cpu_count() or 1) if jobs <= 0 else int(jobs)
         self._window = window
 
@@ -298,11 +302,11 @@ class RayEngine:
         try:
             if self.address:
                 with _quick_connect():
-                    ray.init(address=self.address, log_to_driver=False)
+                    ray.init(address=self.address, log_to_driver=self.log_to_driver)
             else:
                 with local_priority():
                     ray.init(num_cpus=self.jobs, include_dashboard=False,
-                             log_to_driver=False)
+                             log_to_driver=self.log_to_driver)
         except (ConnectionError, ValueError) as err:     # ValueError: a malformed address
             raise UsageError(f"cannot reach the Ray cluster at {self.address!r}: {err}", None,
                              _RAY_ADDRESS_HINT) from None
