@@ -55,5 +55,5 @@ def test_a_second_run_skips_every_finished_job(tiny):
     cfg, _, _ = tiny
     lines: list[str] = []
     assert study.run(cfg, "test", (False, "not under test"), lines.append) == 0
-    assert not any(line.startswith("  start") for line in lines), lines
+    assert not any(line.startswith("  queued") for line in lines), lines
     assert sum("skipping" in line for line in lines) == 3

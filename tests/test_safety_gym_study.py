@@ -120,10 +120,10 @@ def test_jobs_with_a_result_file_are_skipped(tmp_path, monkeypatch):
     assert study.pending(jobs) == jobs[:1]
     Path(jobs[0]["result"]).write_text("{}")
 
-    def no_spawn(job):
-        raise AssertionError(f"{job['name']} ran although its result exists")
+    def no_run(todo, *args):
+        raise AssertionError(f"{[j['name'] for j in todo]} ran although their results exist")
 
-    monkeypatch.setattr(study, "_spawn", no_spawn)
+    monkeypatch.setattr(study.runner, "run_jobs", no_run)
     lines: list[str] = []
     assert study.run_jobs(jobs, 2, lines.append) == []
     assert lines == [f"  skipping {len(jobs)} finished job(s) (their result files exist)"]

@@ -34,6 +34,7 @@ from examples.safety_gym.checkpoint import Checkpoint, checkpoint_callback
 from examples.safety_gym.demos import (OK, dubins_limits, pooled_poses, record, repair_demo,
                                        summarize_repairs)
 from examples.safety_gym.env import make_env
+from examples.safety_gym.runner import die_with_parent
 from examples.safety_gym.spec import SPEC_PATH
 from examples.safety_gym.task import Task, register
 from tbtc.models import Dubins
@@ -207,6 +208,7 @@ def main(argv: list[str], kinds: dict | None = None) -> int:
     job = json.loads(Path(argv[0]).read_text(encoding="utf-8"))
     interruptible()
     try:
+        die_with_parent()           # a job started by a worker ends with it (runner.py)
         run_job(job, kinds)
     except KeyboardInterrupt:
         print(f"[{job.get('name', job['kind'])}] interrupted; no result written", flush=True)

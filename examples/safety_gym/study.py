@@ -1,6 +1,7 @@
-"""The single-agent study of issue #14 as resumable jobs, run two at a time.
+"""The single-agent study of issue #14 as resumable jobs, run two at a time (or on Ray).
 
-``python -m examples.safety_gym single [--quick] [--seeds 5] [--jobs 2] [--out DIR]``:
+``python -m examples.safety_gym single [--quick] [--seeds 5] [--jobs 2] [--out DIR]
+[--engine local|ray] [--address ADDR]``:
 
 1. ``demo_agent``: PPO on the env's reward, no cost penalty (the paper's settings), next to the
    ``expert`` runs (the same reward, other seeds) and the ``safe_ppo`` runs, which need no demos;
@@ -13,27 +14,24 @@
 Every job writes its own result JSON (and checkpoint) under ``--out``; a job whose result
 exists is skipped, so an interrupted study (Ctrl-C) resumes where it stopped when the same
 command runs again.  Jobs run as subprocesses (``python -m examples.safety_gym.jobs``) with one
-torch thread each (spawned, not forked: MuJoCo and torch state stay per process).
+torch thread each (spawned, not forked: MuJoCo and torch state stay per process), started by
+the workers of tbtc's engine ``--engine`` (:mod:`examples.safety_gym.runner`).
 """
 from __future__ import annotations
 
 import json
-import os
-import signal
-import subprocess
-import sys
 import time
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
-from examples.safety_gym import report, safe_ppo
+from examples.safety_gym import report, runner, safe_ppo
 from examples.safety_gym.agents import PPO_SETTINGS
 from examples.safety_gym.jobs import POTENTIAL_KEYS, interruptible
 
 __all__ = ["Config", "QUICK", "FULL", "plan", "pending", "run_jobs", "run", "ROOT", "RESULTS"]
 
-ROOT = Path(__file__).resolve().parents[2]
+ROOT = runner.ROOT
 RESULTS = Path(__file__).resolve().parent / "results" / "single"
 TRAINED = ("expert", "tbt", "unrepaired", "goal_relative")
 NO_DEMOS = ("expert", "safe_ppo")           # they start with the demo agent
@@ -55,6 +53,8 @@ class Config:
     eps: float = 1.0
     repair_time_limit: float = 30.0
     jobs: int = 2
+    engine: str = "local"               # or "ray" (examples/safety_gym/runner.py)
+    address: str | None = None          # the Ray cluster; None: a local Ray instance
     checkpoint_every: int = 1           # PPO updates between a train job's checkpoints
     progress_every: float = 60.0
     out: Path = RESULTS
@@ -93,18 +93,10 @@ def pending(jobs: list[dict]) -> list[dict]:
     return [j for j in jobs if not Path(j["result"]).exists()]
 
 
-def _spawn(job: dict) -> subprocess.Popen:
-    path = Path(job["result"]).with_suffix(".job.json")
-    path.write_text(json.dumps(job, indent=1) + "\n", encoding="utf-8")
-    env = dict(os.environ, OMP_NUM_THREADS="1", MKL_NUM_THREADS="1",
-               PYTHONPATH=os.pathsep.join(filter(None, [str(ROOT), os.environ.get("PYTHONPATH")])))
-    module = job.get("module", "examples.safety_gym.jobs")       # the multi-agent study's own
-    return subprocess.Popen([sys.executable, "-m", module, str(path)],
-                            cwd=ROOT, env=env)
-
-
-def run_jobs(jobs: list[dict], parallel: int, log=print) -> list[str]:
-    """Run the pending ``jobs``, ``parallel`` at a time; the names of the failed ones.
+def run_jobs(jobs: list[dict], parallel: int, log=print, engine: str = "local",
+             address: str | None = None) -> list[str]:
+    """Run the pending ``jobs`` through the engine ``engine`` (:mod:`examples.safety_gym.runner`:
+    ``parallel`` at a time, or on the Ray cluster at ``address``); the names of the failed ones.
 
     Ctrl-C (KeyboardInterrupt) stops the running ones (their results are not written) and
     re-raises: the finished jobs' results stay.
@@ -112,35 +104,7 @@ def run_jobs(jobs: list[dict], parallel: int, log=print) -> list[str]:
     todo = pending(jobs)
     if len(todo) < len(jobs):
         log(f"  skipping {len(jobs) - len(todo)} finished job(s) (their result files exist)")
-    running: dict[str, tuple[subprocess.Popen, float]] = {}
-    failed: list[str] = []
-    try:
-        while todo or running:
-            while todo and len(running) < parallel:
-                job = todo.pop(0)
-                log(f"  start {job['name']}")
-                running[job["name"]] = (_spawn(job), time.perf_counter())
-            time.sleep(0.5)
-            for name, (proc, t0) in list(running.items()):
-                if proc.poll() is None:
-                    continue
-                del running[name]
-                took = time.perf_counter() - t0
-                if proc.returncode == 0:
-                    log(f"  done  {name} in {took:.0f} s")
-                else:
-                    failed.append(name)
-                    log(f"  FAILED {name} (exit {proc.returncode}) after {took:.0f} s")
-    except KeyboardInterrupt:
-        for proc, _ in running.values():
-            proc.send_signal(signal.SIGINT)
-        for proc, _ in running.values():
-            try:
-                proc.wait(timeout=30)
-            except subprocess.TimeoutExpired:
-                proc.kill()
-        raise
-    return failed
+    return runner.run_jobs(todo, parallel, log, engine, address) if todo else []
 
 
 def _load(path: Path) -> dict:
@@ -214,10 +178,11 @@ def execute(cfg: Any, stages: list[list[dict]], labels: tuple[str, ...],
     failed: list[str] = []
     try:
         for k, (label, stage) in enumerate(zip(labels, stages), 1):
-            log(f"[{k}/{len(stages)}] {label}: {len(stage)} job(s), {cfg.jobs} at a time")
+            log(f"[{k}/{len(stages)}] {label}: {len(stage)} job(s), "
+                + runner.where(cfg.engine, cfg.jobs, cfg.address))
             if k == len(stages):
                 stage = _drop_unshaped(cfg.out, stage, not_run, keys, log)
-            failed += run_jobs(stage, cfg.jobs, log)
+            failed += run_jobs(stage, cfg.jobs, log, cfg.engine, cfg.address)
             needed = [n for n in failed if n in ("demo_agent", "demos")]
             if needed:
                 log(f"stopping: {', '.join(needed)} failed, and later stages need it")

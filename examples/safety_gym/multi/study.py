@@ -48,6 +48,8 @@ class MultiConfig:
     eps: float = 1.0
     repair_time_limit: float = 30.0
     jobs: int = 2
+    engine: str = "local"           # or "ray" (examples/safety_gym/runner.py)
+    address: str | None = None      # the Ray cluster; None: a local Ray instance
     progress_every: float = 60.0
     out: Path = RESULTS
 
