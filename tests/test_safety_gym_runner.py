@@ -71,6 +71,19 @@ def ray(fake_module):
     ray.shutdown()
 
 
+def test_an_address_where_nothing_answers_is_one_error_line(tmp_path, capsys, monkeypatch):
+    ray = pytest.importorskip("ray", reason="Ray is not installed in this Python")
+    if ray.is_initialized():
+        pytest.skip("a Ray instance runs in this process: the engine would use it")
+    monkeypatch.setattr(importlib.util, "find_spec", _fake_find_spec(
+        {"safety_gymnasium", "mujoco", "stable_baselines3"}, set()))
+    assert cli.main(["single", "--quick", "--engine", "ray", "--address", "127.0.0.1:1",
+                     "--out", str(tmp_path / "out")]) == 2
+    err = capsys.readouterr().err
+    assert "cannot reach the Ray cluster at '127.0.0.1:1'" in err and "ray start" in err
+    assert "Traceback" not in err and len(err.strip().splitlines()) == 1
+
+
 def _jobs(out: Path, module: str, fail: str | None = None) -> list[dict]:
     (out / "runs").mkdir(parents=True, exist_ok=True)
     return [dict(kind="fake", module=module, name=name, seed=seed, fail=name == fail,
