@@ -27,6 +27,7 @@ import signal
 import socket
 import subprocess
 import sys
+import threading
 import time
 from collections.abc import Callable, Iterator, Mapping
 from dataclasses import dataclass
@@ -137,8 +138,13 @@ def run_jobs(todo: list[dict], jobs: int, log: Callable[[str], None] = print,
         job_file(job).write_text(json.dumps(job, indent=1) + "\n", encoding="utf-8")
     work = JobProcess({j["name"]: (j.get("module", DEFAULT_MODULE), str(job_file(j)))
                        for j in todo})
+    on_term = signal.getsignal(signal.SIGTERM)
 
     def queued() -> Iterator[Episode]:
+        # read once the engine has started: ray.init puts a handler of its own on SIGTERM
+        # (a stack dump, then exit); the study's (stop the jobs, keep the results) goes back
+        if on_term is not None and threading.current_thread() is threading.main_thread():
+            signal.signal(signal.SIGTERM, on_term)
         for i, job in enumerate(todo):
             log(f"  queued {job['name']}")
             yield Episode(i, job["name"], {})
