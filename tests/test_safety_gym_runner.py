@@ -159,6 +159,40 @@ def test_a_job_ends_with_the_worker_that_started_it(fake_module, tmp_path):
     assert not Path(job["result"]).exists()      # interrupted: no result
 
 
+DRIVER = """
+import sys
+from examples.safety_gym import jobs, study
+jobs.interruptible()
+try:
+    study.run_jobs([{job!r}], 1, print, "ray")
+except KeyboardInterrupt:
+    print("interrupted", flush=True)
+    sys.exit(130)
+"""
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="PR_SET_PDEATHSIG is Linux's")
+def test_sigterm_stops_a_ray_study_and_its_jobs_without_results(fake_module, tmp_path):
+    pytest.importorskip("ray", reason="Ray is not installed in this Python")
+    job = _jobs(tmp_path, fake_module)[0]
+    job.update(wait=str(tmp_path / "wait"), pid=str(tmp_path / "pid"))
+    Path(job["wait"]).touch()
+    driver = subprocess.Popen([sys.executable, "-c", DRIVER.format(job=job)], cwd=runner.ROOT,
+                              stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    end = time.monotonic() + 120
+    while not Path(job["pid"]).exists() and time.monotonic() < end and driver.poll() is None:
+        time.sleep(0.1)
+    pid = int(Path(job["pid"]).read_text())
+    driver.send_signal(signal.SIGTERM)      # the study's handler, not Ray's stack dump
+    out, _ = driver.communicate(timeout=120)
+    assert driver.returncode == 130 and "interrupted" in out, out
+    assert "SIGTERM received" not in out
+    while _alive(pid) and time.monotonic() < end:
+        time.sleep(0.05)
+    assert not _alive(pid)
+    assert not Path(job["result"]).exists()
+
+
 def _alive(pid: int) -> bool:
     try:
         os.kill(pid, 0)
