@@ -12,7 +12,9 @@ of the scripted two-robot controller (issue #15), one LP over both robots under
 studies do (``repair_demo``: the spec pruned to the obstacles near the path,
 ``repair(method="landmark")``, checked against the full spec), with ``--time-limit`` seconds.
 
-Printed per case: per-demo status and time, the time distribution (min/median/p95/max) and
+Printed per case: per-demo status, wall time and process CPU time (HiGHS's threads included:
+on a shared machine the wall time is mostly other processes' load), the time distribution
+(min/median/p90/p95/max, CPU median/p90/max, and over the repaired demos alone) and
 counts by status, for tbtc's landmark (sequential convexification,
 :mod:`tbtc.milp.convexify`) and, in the same run on the same demos and model, the peer: the
 one LP linearized at the recording that the witness landmark solved before (then, as both
@@ -64,13 +66,14 @@ def _multi(steer: float | None, reverse: bool):
 def _run(demos, model, repair_demo, limit: float, label: str) -> dict[int, dict]:
     out = {}
     for i, d in enumerate(demos):
+        c0 = time.process_time()
         r = repair_demo(d, model, limit)
         if r["status"] == "unchanged":
             continue
-        out[i] = r
+        out[i] = dict(r, cpu_s=time.process_time() - c0)
         print(f"  [{label}] demo {i:02d} n={r['length']:4d} {r['status']:<10} "
-              f"{r['time_s']:6.3f} s" + (f"  cost {r['cost']:.3f}" if r["cost"] is not None
-                                         else ""), flush=True)
+              f"{r['time_s']:6.3f} s (CPU {out[i]['cpu_s']:6.3f} s)"
+              + (f"  cost {r['cost']:.3f}" if r["cost"] is not None else ""), flush=True)
     return out
 
 
@@ -80,10 +83,15 @@ def _summary(label: str, runs: dict[int, dict]) -> float:
     if t.size == 0:
         print(f"{label}: no violating demo")
         return float("nan")
+    cpu = np.array([r["cpu_s"] for r in runs.values()])
+    fixed = np.array([r["time_s"] for r in runs.values() if r["status"] == "repaired"])
     print(f"{label}: {t.size} violating demos; time min {t.min():.3f} / median "
-          f"{np.median(t):.3f} / p95 {np.percentile(t, 95):.3f} / max {t.max():.3f} s; "
-          f"{dict(counts)}; repaired ≤ 0.3 s: "
-          f"{sum(1 for r in runs.values() if r['status'] == 'repaired' and r['time_s'] <= 0.3)}")
+          f"{np.median(t):.3f} / p90 {np.percentile(t, 90):.3f} / p95 "
+          f"{np.percentile(t, 95):.3f} / max {t.max():.3f} s (CPU median "
+          f"{np.median(cpu):.3f} / p90 {np.percentile(cpu, 90):.3f} / max {cpu.max():.3f} s); "
+          f"{dict(counts)}; repaired ≤ 0.3 s: {int((fixed <= 0.3).sum())}"
+          + (f"; repaired only: median {np.median(fixed):.3f} / p90 "
+             f"{np.percentile(fixed, 90):.3f} / max {fixed.max():.3f} s" if fixed.size else ""))
     return float(np.median(t))
 
 

@@ -110,6 +110,7 @@ def convexified(p: RepairProblem, atoms: dict, rounds: int = ROUNDS, clusters: b
     passes: list | None = [] if clusters else None
     last_used, grown_last = np.inf, False
     override: dict | None = None
+    basis, shape = None, None
     for k in range(rounds):
         if p.expired():
             break
@@ -132,7 +133,10 @@ def convexified(p: RepairProblem, atoms: dict, rounds: int = ROUNDS, clusters: b
             enc.model.fix(np.fromiter(fix, dtype=np.int64), np.fromiter(fix.values(), dtype=float))
         constrain(p, enc.model, enc.states)
         priced = _price(enc.model, slack, weight) if elastic else None
+        if basis is not None and shape == (enc.model.num_vars, enc.model.num_rows):
+            enc.model.start = basis     # the last round's rows, re-linearized: warm start
         sol = solve_exact(enc.model, p.solver, time_limit=p.left())
+        basis, shape = sol.basis, (enc.model.num_vars, enc.model.num_rows)
         spent += sol.runtime
         stats = dict(_solver_stats(sol, enc.model), landmark="witness atoms", rounds=k + 1,
                      solve_time_total=spent)

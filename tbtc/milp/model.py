@@ -69,6 +69,7 @@ class Solution:
     solver: str
     runtime: float = 0.0
     stats: dict = field(default_factory=dict)   # mip_gap, nodes, iterations, ...
+    basis: object = None    # the solver's final LP basis (HiGHS), for Model.start; or None
 
 
 @dataclass(frozen=True)
@@ -100,6 +101,10 @@ class Model:
         self.quadratic: sp.coo_matrix | None = None
         self._cache: dict[str, object] = {}
         self._scalars: list[tuple[float, float, int]] = []   # add_var's, not yet in _lb …
+        self.start: object = None
+        """A :attr:`Solution.basis` of a model with the same variables and rows (other
+        coefficients, bounds or costs) to warm-start this LP from; a solver that does not
+        know it, or a basis of another shape, is ignored."""
 
     def __copy__(self) -> "Model":
         """A copy that shares the arrays but not the lists, so either may grow or be fixed."""

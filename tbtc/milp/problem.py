@@ -161,9 +161,20 @@ def set_distance(m: Model, states: Mapping[str, np.ndarray],
         m.set_quadratic(idx, idx, np.full(idx.size, 2.0))
         m.set_objective(idx, -2.0 * v.ravel(), float((v ** 2).sum()))
         return
-    # |x − v| ≤ d as d − x ≥ −v and d + x ≥ v; linf shares one d per step
-    d = m.add_vars(k * n if metric == "l1" else n, 0.0, np.inf, name="distance")
-    dd = d.reshape(k, n) if metric == "l1" else np.broadcast_to(d, (k, n))
+    if metric == "l1":
+        # x − v = p − q with p, q ≥ 0 priced 1: one equality row per sample where d ≥ |x − v|
+        # takes two, and the dual simplex 30–40 % fewer iterations on a 1000-step landmark
+        # (benchmarks/README.md, repair_racecar.py)
+        pq = m.add_vars(2 * k * n, 0.0, np.inf, name="distance")
+        r = np.arange(k * n)
+        m.add_rows(np.r_[r, r, r], np.r_[x.ravel(), pq[: k * n], pq[k * n:]],
+                   np.r_[np.ones(k * n), -np.ones(k * n), np.ones(k * n)], v.ravel(),
+                   v.ravel(), name="distance")
+        m.set_objective(pq, np.ones(pq.size))
+        return
+    # linf: |x − v| ≤ d as d − x ≥ −v and d + x ≥ v, one d per step
+    d = m.add_vars(n, 0.0, np.inf, name="distance")
+    dd = np.broadcast_to(d, (k, n))
     rows = np.repeat(np.arange(2 * k * n), 2)
     cols = np.stack([np.concatenate([dd.ravel(), dd.ravel()]),
                      np.concatenate([x.ravel(), x.ravel()])], axis=1).ravel()

@@ -1,6 +1,7 @@
 """HiGHS through highspy: the whole model is passed at once as a column-wise sparse matrix."""
 from __future__ import annotations
 
+import dataclasses
 import time
 
 import numpy as np
@@ -11,6 +12,9 @@ from tbtc.milp.solvers.base import SolverAdapter
 from tbtc.milp.model import Model, Solution, Status, VarType
 
 __all__ = ["HighsSolver"]
+
+DEVEX = 1
+"""HiGHS's ``simplex_dual_edge_weight_strategy`` for Devex."""
 
 
 def _quiet_highs(highspy):
@@ -83,7 +87,17 @@ class HighsSolver(SolverAdapter):
             h.setOptionValue("mip_rel_gap", float(mip_gap))
         if threads is not None:
             h.setOptionValue("threads", int(threads))
+        if not mip and model.quadratic is None:
+            # Devex pricing in the dual simplex: a landmark LP (thousands of cheap iterations
+            # on a banded matrix) solves in 20–30 % less time than with the default steepest
+            # edge (benchmarks/README.md, repair_racecar.py)
+            h.setOptionValue("simplex_dual_edge_weight_strategy", DEVEX)
         h.passModel(self._lp(model, highspy, integrality=mip))
+        lp = not mip and model.quadratic is None
+        start = getattr(model, "start", None)
+        if lp and start is not None and len(start.col_status) == model.num_vars and \
+                len(start.row_status) == model.num_rows:
+            h.setBasis(start)
         if model.quadratic is not None:
             q = model.quadratic.tocsc()
             q.sum_duplicates()
@@ -98,7 +112,12 @@ class HighsSolver(SolverAdapter):
             h.setOptionValue("presolve", "off")
             _run(h)
         runtime = time.perf_counter() - t0
-        return self._solution(h, highspy, mip, runtime)
+        sol = self._solution(h, highspy, mip, runtime)
+        if lp and sol.x is not None:
+            basis = h.getBasis()
+            if basis.valid:
+                sol = dataclasses.replace(sol, basis=basis)
+        return sol
 
     @staticmethod
     def _lp(model: Model, highspy, integrality: bool = True):
