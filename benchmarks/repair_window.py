@@ -10,7 +10,8 @@ The recording follows its model by construction (the integrator: steps under v·
 steered Dubins car, ``steer=0.3, reverse=True``: its heading column is the direction of each
 step), which is what a windowed repair (:mod:`tbtc.milp.window`) needs.  Each demo is
 repaired with ``method="landmark"`` twice in the same run: windows on (tbtc,
-``tbtc.milp.strategies.WINDOWS = True``) and off (the default: the full program, the peer).
+``tbtc.milp.strategies.WINDOWS = True``, the default for the integrator) and off (the full
+program, the peer; the default for the Dubins car).
 Printed per configuration: counts by status, min / median / p95 / max time of each, the
 ratio peer / tbtc of the median times, and the cost ratio tbtc / peer over the demos both repaired (≥ 1: a windowed repair is an upper bound on the full one).
 """
@@ -87,7 +88,7 @@ def main() -> None:
                                           time_limit=a.time_limit)
                         runs[win].append((time.perf_counter() - t0, str(res.status), res.cost,
                                           res.solver_stats.get("window_samples")))
-                strategies.WINDOWS = False
+                strategies.WINDOWS = None
                 print(f"{kind} n={n} K={k}: {a.demos} demos")
                 for win, label in ((True, "tbtc"), (False, "peer")):
                     t = np.array([r[0] for r in runs[win]])

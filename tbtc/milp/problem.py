@@ -19,7 +19,7 @@ from tbtc import ir
 from tbtc.errors import UsageError
 from tbtc.eval.offline import evaluate
 from tbtc.milp.dynamics import Dynamics
-from tbtc.milp.model import Model
+from tbtc.milp.model import Model, VarType
 from tbtc.trace import Trace
 
 __all__ = ["Status", "RepairProblem", "Outcome", "Declined", "distance", "set_distance",
@@ -161,10 +161,11 @@ def set_distance(m: Model, states: Mapping[str, np.ndarray],
         m.set_quadratic(idx, idx, np.full(idx.size, 2.0))
         m.set_objective(idx, -2.0 * v.ravel(), float((v ** 2).sum()))
         return
-    if metric == "l1":
+    if metric == "l1" and not (m.vtypes()[x.ravel()] != VarType.CONTINUOUS).any():
         # x − v = p − q with p, q ≥ 0 priced 1: one equality row per sample where d ≥ |x − v|
         # takes two, and the dual simplex 30–40 % fewer iterations on a 1000-step landmark
-        # (benchmarks/README.md, repair_racecar.py)
+        # (benchmarks/README.md, repair_racecar.py); integer signals keep the d rows, which
+        # HiGHS's branch and bound does better with on the grid (benchmarks/repair.py)
         pq = m.add_vars(2 * k * n, 0.0, np.inf, name="distance")
         r = np.arange(k * n)
         m.add_rows(np.r_[r, r, r], np.r_[x.ravel(), pq[: k * n], pq[k * n:]],
@@ -172,9 +173,9 @@ def set_distance(m: Model, states: Mapping[str, np.ndarray],
                    v.ravel(), name="distance")
         m.set_objective(pq, np.ones(pq.size))
         return
-    # linf: |x − v| ≤ d as d − x ≥ −v and d + x ≥ v, one d per step
-    d = m.add_vars(n, 0.0, np.inf, name="distance")
-    dd = np.broadcast_to(d, (k, n))
+    # |x − v| ≤ d as d − x ≥ −v and d + x ≥ v; linf shares one d per step
+    d = m.add_vars(k * n if metric == "l1" else n, 0.0, np.inf, name="distance")
+    dd = d.reshape(k, n) if metric == "l1" else np.broadcast_to(d, (k, n))
     rows = np.repeat(np.arange(2 * k * n), 2)
     cols = np.stack([np.concatenate([dd.ravel(), dd.ravel()]),
                      np.concatenate([x.ravel(), x.ravel()])], axis=1).ravel()

@@ -28,8 +28,9 @@ dynamics, so a 1000-step continuous repair costs about its LP
 (``solver_stats["landmark"] == "witness atoms"``); when its LP is infeasible it is
 re-solved elastic and re-linearized at each iterate (:mod:`tbtc.milp.convexify`,
 ``solver_stats["rounds"]``); the full encoding is built only when that landmark fails.
-With ``tbtc.milp.strategies.WINDOWS`` on (off by default) and a recording that follows
-the model, that landmark is first solved on windows round its violations, the other
+For a single integrator (``tbtc.milp.strategies.WINDOWS``: where windows measured faster)
+and a recording that follows the model, that landmark is first solved on windows round its
+violations, the other
 samples kept as recorded (:mod:`tbtc.milp.window`, ``solver_stats["windows"]``): an upper
 bound on the full landmark's cost.  Every phase
 polls the deadline (the full encoding's build too), and HiGHS gets the time left.

@@ -26,6 +26,7 @@ from tbtc.errors import SolverUnavailable, UsageError
 from tbtc.eval.offline import evaluate
 from tbtc.milp.encode import Encoding, encode, solve_exact
 from tbtc.milp.convexify import convexified
+from tbtc.milp.dynamics import SingleIntegrator
 from tbtc.milp.encode_landmark import fixings, witnesses
 from tbtc.milp.finite import InstanceTooLarge, TimeUp, TooLarge, finite_repair
 from tbtc.milp.model import Model, Solution, Status as SolverStatus, VarType
@@ -40,11 +41,18 @@ __all__ = ["FiniteState", "WitnessLandmark", "Landmarks", "ExactMILP", "full_enc
            "solver_stats"]
 
 
-WINDOWS = False
+WINDOWS: bool | None = None
 """Whether the witness landmark is first solved on windows round its violations
-(:mod:`tbtc.milp.window`).  Off by default: measured faster on integrator demos (1.5–2×,
-benchmarks/repair_window.py) but slower on steered Dubins demos, whose windows rarely
-solve in one linearization, and not applicable to the Racecar recordings (off the model)."""
+(:mod:`tbtc.milp.window`).  ``None`` (the default): for the model where windows measured
+faster, :class:`~tbtc.milp.dynamics.SingleIntegrator` (1.6–2.3× at equal cost on 1000- and
+2000-step demos, benchmarks/repair_window.py), not for the steered Dubins car (0.75×: its
+windows rarely solve in one linearization, so the full program runs after them; the Racecar
+recordings do not follow the model at all) nor for models not measured.  ``True`` /
+``False``: always / never."""
+
+
+def _windows(p: RepairProblem) -> bool:
+    return isinstance(p.model, SingleIntegrator) if WINDOWS is None else bool(WINDOWS)
 
 
 def solver_stats(sol: Solution, m: Model) -> dict:
@@ -205,7 +213,7 @@ class WitnessLandmark:
                            "infeasible under the dynamics")
         if atoms is None:                 # the segmentation does not fit the encoding
             raise Declined("the witness segmentation does not fit the encoding")
-        if WINDOWS:
+        if _windows(p):
             out = windowed(p, atoms)
             if out is not None:
                 return out
