@@ -22,7 +22,8 @@ specs/gridworld.tbt with tbtc's Grid model in three ways, interleaved:
 Every demo's MILP cost must agree across the three (checked, unless one hits the time
 limit); landmark costs may differ (paths and pruned leave the abs choices inside
 predicates free, so they are never worse).  Ratios first (median time of each way over
-``paths``), then medians and p95; absolute times on a shared machine are noise.
+``paths``), then medians and p95, of the wall time and of the process CPU time (HiGHS's
+threads included); absolute wall times on a shared machine are noise.
 """
 from __future__ import annotations
 
@@ -86,23 +87,27 @@ def main() -> None:
     print(f"grid repair: {args.demos} demos × {args.steps} steps, {args.map}, HiGHS for the peers")
     for method in args.method:
         times: dict[str, list[float]] = {name: [] for name in args.only}
+        cpu: dict[str, list[float]] = {name: [] for name in args.only}
         costs: dict[str, list] = {name: [] for name in args.only}
         limited = dict.fromkeys(args.only, 0)
         for d in demos:                 # interleaved, so that a load change hits all alike
             for name in args.only:
-                t0 = time.perf_counter()
+                t0, c0 = time.perf_counter(), time.process_time()
                 res = repair(spec, d, ways[name], method=method, time_limit=args.time_limit)
                 times[name].append(time.perf_counter() - t0)
+                cpu[name].append(time.process_time() - c0)
                 costs[name].append(round(res.cost, 6) if res.ok else res.status)
                 limited[name] += res.solver_stats.get("status_solver") == "feasible" or \
                     res.status == "time limit"
         ref = np.median(times[args.only[0]])
         print(f"\nmethod={method}")
-        print(f"{'way':<8}{'ratio':>8}{'median s':>10}{'p95 s':>9}{'limit':>7}")
+        print(f"{'way':<8}{'ratio':>8}{'median s':>10}{'p95 s':>9}{'CPU med s':>11}"
+              f"{'CPU p95 s':>11}{'limit':>7}")
         for name in args.only:
-            t = np.array(times[name])
+            t, c = np.array(times[name]), np.array(cpu[name])
             print(f"{name:<8}{np.median(t) / ref:>8.1f}{np.median(t):>10.4f}"
-                  f"{np.percentile(t, 95):>9.4f}{limited[name]:>7}")
+                  f"{np.percentile(t, 95):>9.4f}{np.median(c):>11.4f}"
+                  f"{np.percentile(c, 95):>11.4f}{limited[name]:>7}")
         first = costs[args.only[0]]
         if method == "milp" and not any(limited.values()):
             for name in args.only[1:]:
