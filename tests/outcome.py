@@ -8,7 +8,7 @@ from collections.abc import Callable
 
 from tbtc.errors import EvaluationError
 
-__all__ = ["outcome", "agree"]
+__all__ = ["outcome", "agree", "check_restore"]
 
 Outcome = tuple
 
@@ -38,3 +38,20 @@ def agree(a: Outcome, b: Outcome, rel: float = 0.0) -> bool:
     if math.isinf(x) or math.isinf(y):
         return x == y
     return abs(x - y) <= rel * max(1.0, abs(x), abs(y))
+
+
+def check_restore(spec, data, cut: int, live) -> None:
+    """Feed ``data[:cut]`` to the monitor ``live``, restore a copy from its state, and assert
+    the two give the same outcome and interval on every later row (a NaN predicate, which
+    ends a stream, ends the check)."""
+    from tbtc.online import Monitor
+    for row in data[:cut]:
+        if outcome(lambda: live.update(row))[0] == "nan":
+            return                         # a NaN predicate: the monitor stops there
+    back = Monitor.restore(spec, live.state())
+    for k, row in enumerate(data[cut:], cut + 1):
+        a, b = outcome(lambda: live.update(row)), outcome(lambda: back.update(row))
+        assert agree(a, b, 0.0), (k, a, b)
+        if a[0] == "nan":
+            return
+        assert back.interval() == live.interval()

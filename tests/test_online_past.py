@@ -9,7 +9,7 @@ import pytest
 from budget import examples
 from hypothesis import given, settings
 from hypothesis import strategies as st
-from outcome import agree, outcome
+from outcome import agree, check_restore, outcome
 
 import tbtc
 from tbtc import ir
@@ -172,19 +172,8 @@ def test_a_restored_monitor_of_past_operators_goes_on_exactly_as_the_uninterrupt
         case, cut) -> None:
     """Monitor.state()/restore (issue 19) with the past operators' deques, running extrema
     and shared rows: the restored monitor's values are the live one's on every later prefix."""
-    from tbtc.online import Monitor
 
     spec, cols = case
     data = rows(spec, cols)
     cut = min(cut, len(data))
-    live = make_monitor(spec)
-    for row in data[:cut]:
-        if outcome(lambda: live.update(row))[0] == "nan":
-            return                         # a NaN predicate: the monitor stops there
-    back = Monitor.restore(spec, live.state())
-    for k, row in enumerate(data[cut:], cut + 1):
-        a, b = outcome(lambda: live.update(row)), outcome(lambda: back.update(row))
-        assert agree(a, b, 0.0), (k, a, b)
-        if a[0] == "nan":
-            return
-        assert back.interval() == live.interval()
+    check_restore(spec, data, cut, make_monitor(spec))

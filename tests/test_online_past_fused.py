@@ -11,13 +11,13 @@ import pytest
 from budget import examples
 from hypothesis import given, settings
 from hypothesis import strategies as st
-from outcome import agree, outcome
+from outcome import agree, check_restore, outcome
 
 import tbtc
 from tbtc import ir
 from tbtc.errors import TraceError
 from tbtc.eval.reference import robustness
-from tbtc.online import Monitor, make_monitor
+from tbtc.online import make_monitor
 from tbtc.online.past_fused import FoldPastRoot
 from tbtc.samples import SampleReader
 from tbtc.testing import formulas, signals, traces
@@ -90,17 +90,7 @@ def test_a_restored_generated_past_step_goes_on_as_the_live_one(case, cut) -> No
     spec, cols = case
     data = _rows(spec, cols)
     cut = min(cut, len(data))
-    live = make_monitor(spec, keep_samples=False)
-    for row in data[:cut]:
-        if outcome(lambda: live.update(row))[0] == "nan":
-            return
-    back = Monitor.restore(spec, live.state())
-    for k, row in enumerate(data[cut:], cut + 1):
-        a, b = outcome(lambda: live.update(row)), outcome(lambda: back.update(row))
-        assert agree(a, b, 0.0), (k, a, b)
-        if a[0] == "nan":
-            return
-        assert back.interval() == live.interval()
+    check_restore(spec, data, cut, make_monitor(spec, keep_samples=False))
 
 
 @pytest.mark.parametrize("bad", [{"x": 0.5}, {"x": math.nan, "y": 0.0}, {"x": "abc", "y": 0.0},
