@@ -68,10 +68,12 @@ def trace_error(err: SampleError, source: str | None = None, row: int | None = N
 
 def check_columns(columns: Mapping[str, Any], signals: Sequence[ir.SignalDecl],
                   source: str | None = None, allow_out_of_bounds: bool = False,
-                  row_of: RowOf | None = None) -> dict[str, np.ndarray]:
+                  row_of: RowOf | None = None, first: int = 0) -> dict[str, np.ndarray]:
     """Every declared signal's column, checked, as float64 (extra columns untouched).
 
-    ``row_of`` maps a sample index to the row named in errors (default: index + 1).
+    ``row_of`` maps a sample index to the row named in errors (default: index + 1);
+    ``first`` is the index of the first sample, which errors add to the index they name
+    (the columns are a piece of a longer trace).
 
     >>> x = ir.SignalDecl("x", ir.SigType.INT, 0.0, 9.0)
     >>> check_columns({"x": [1, 2.0]}, [x])["x"].tolist()
@@ -94,6 +96,8 @@ def check_columns(columns: Mapping[str, Any], signals: Sequence[ir.SignalDecl],
             out[decl.name] = column_values(columns[decl.name], rule, allow_out_of_bounds)
         except SampleError as err:
             row = row_of(err.index) if err.index is not None else None
+            if err.index is not None:
+                err.index += first
             raise trace_error(err, source, row) from None
     return out
 

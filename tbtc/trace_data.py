@@ -13,7 +13,7 @@ from tbtc.errors import TraceError
 from tbtc.sample_rules import SampleError, column_values
 from tbtc.samples import check_columns, trace_error
 
-__all__ = ["check_period", "Trace", "validate", "split_indexed", "SUFFIXES"]
+__all__ = ["check_period", "Trace", "validate", "validated_columns", "split_indexed", "SUFFIXES"]
 
 SUFFIXES = (".csv", ".npz", ".json", ".jsonl", ".ndjson")
 RowOf = Callable[[int], int]
@@ -184,8 +184,19 @@ def validate(columns: Mapping[str, Any], signals: Sequence[ir.SignalDecl],
     ...     print(e.row, e.column, e.hint.split(" (")[0])
     2 x pass allow_out_of_bounds=True
     """
+    return Trace(*validated_columns(columns, signals, source, allow_out_of_bounds, row_of),
+                 source)
+
+
+def validated_columns(columns: Mapping[str, Any], signals: Sequence[ir.SignalDecl],
+                      source: str | None = None, allow_out_of_bounds: bool = False,
+                      row_of: RowOf = _position, first: int = 0
+                      ) -> tuple[dict[str, np.ndarray], int]:
+    """The columns and length of :func:`validate`'s trace, not yet copied into one: a CSV
+    file is validated a piece at a time (:mod:`tbtc.trace_csv`), ``first`` being the index
+    of the piece's first sample (see :func:`~tbtc.samples.check_columns`)."""
     columns = split_indexed(columns, signals, source)
-    declared = check_columns(columns, signals, source, allow_out_of_bounds, row_of)
+    declared = check_columns(columns, signals, source, allow_out_of_bounds, row_of, first)
     length = _common_length(declared, source, row_of)
     if not declared:
         length = max((len(v) for v in columns.values()), default=0)
@@ -200,7 +211,7 @@ def validate(columns: Mapping[str, Any], signals: Sequence[ir.SignalDecl],
             continue
         if extra.shape == (length,):
             out[name] = extra
-    return Trace(out, length, source)
+    return out, length
 
 
 TIME_COLUMNS = ("t", "time")

@@ -13,11 +13,9 @@ A trace file with no samples is an error ("has no samples").
 """
 from __future__ import annotations
 
-import csv
 import io
 import json
 import os
-import warnings
 import zipfile
 import zlib
 from collections.abc import Callable, Mapping, Sequence
@@ -31,6 +29,7 @@ from tbtc.errors import TraceError
 from tbtc.files import FileRefused, read_bounded, size_text
 from tbtc.samples import json_values
 from tbtc.fileio import atomic_path
+from tbtc.trace_csv import MAX_CELLS, no_samples, read_csv, refuse_size
 from tbtc.trace_data import SUFFIXES, Trace, _common_length, _position, validate
 
 __all__ = ["load_trace", "write_trace", "MAX_TRACE_BYTES"]
@@ -49,36 +48,6 @@ def _text(path: Path, data: bytes) -> str:
                          row=line, hint="save the trace as UTF-8") from None
 
 
-def _header(row: list[str], source: str) -> list[str]:
-    names = [c.strip() for c in row]
-    seen: set[str] = set()
-    for k, name in enumerate(names):
-        if not name:
-            raise TraceError(f"header cell {k + 1} is empty", file=source, row=1,
-                             hint="the first line names the columns, e.g. t,x,y")
-        if name in seen:
-            raise TraceError("appears twice in the header", file=source, row=1, column=name,
-                             hint="give every column its own name")
-        seen.add(name)
-    return names
-
-
-MAX_SAMPLES = 10_000_000
-"""Rows of one trace file (a trace's memory grows by a few hundred bytes a row)."""
-MAX_CELLS = 50_000_000
-"""Rows times columns of one CSV trace file (8 bytes each once read)."""
-
-
-def _refuse_size(source: str, rows: int, columns: int) -> None:
-    """A TraceError, before parsing, when a file holds more than :data:`MAX_SAMPLES` rows or
-    :data:`MAX_CELLS` cells."""
-    if rows > MAX_SAMPLES or rows * columns > MAX_CELLS:
-        raise TraceError(f"has about {rows:,} rows of {columns:,} columns; at most "
-                         f"{MAX_SAMPLES:,} rows and {MAX_CELLS:,} cells are read", file=source,
-                         hint="split the trace into shorter files (a folder of them is "
-                         "evaluated episode by episode), or drop unused columns")
-
-
 def _refuse_json(source: str, data: bytes) -> None:
     """A TraceError when a JSON document holds more values than a trace may (a value read
     as a Python object costs about five times a CSV cell)."""
@@ -87,60 +56,6 @@ def _refuse_json(source: str, data: bytes) -> None:
         raise TraceError(f"holds about {values:,} values; at most {MAX_CELLS // 5:,} are read "
                          "from a JSON trace", file=source, hint="write long traces as CSV or "
                          "NPZ, or split them into shorter files")
-
-
-def _read_csv_fast(lines: Any, names: list[str]) -> dict[str, np.ndarray] | None:
-    """The whole file through numpy's C parser, or None when a cell needs a closer look."""
-    try:
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")
-            data = np.loadtxt(lines, delimiter=",", skiprows=1, dtype=np.float64,
-                              comments=None, ndmin=2)
-    except ValueError:
-        return None
-    if data.shape[0] and data.shape[1] != len(names):
-        return None
-    data = data.reshape(-1, len(names))
-    return {name: data[:, k] for k, name in enumerate(names)}
-
-
-def _no_samples(source: str) -> TraceError:
-    return TraceError("has no samples", file=source,
-                      hint="a trace file needs at least one sample after its header")
-
-
-def _read_csv(path: Path, data: bytes, signals: Sequence[ir.SignalDecl], allow: bool) -> Trace:
-    source = str(path)
-    text = _text(path, data)
-    reader = csv.reader(io.StringIO(text, newline=""))
-    try:
-        head = next((r for r in reader if r), None)
-        if head is None:
-            raise TraceError("the file is empty; a CSV trace starts with a header of "
-                             "column names", file=source, hint="e.g. t,x,y")
-        names = _header(head, source)
-        _refuse_size(source, text.count("\n"), len(names))
-        fast = _read_csv_fast(io.StringIO(text), names)
-        if fast is not None and len(next(iter(fast.values()))):
-            try:
-                return validate(fast, signals, source, allow, lambda i: i + 2)
-            except TraceError:
-                pass        # re-read slowly to name the exact line
-        lines, rows = [], []
-        for row in reader:
-            if not row:
-                continue
-            if len(row) != len(names):
-                raise TraceError(f"has {len(row)} cells but the header has {len(names)} "
-                                 "columns", file=source, row=reader.line_num)
-            lines.append(reader.line_num)
-            rows.append(row)
-    except csv.Error as err:
-        raise TraceError(f"is not valid CSV: {err}", file=source, row=reader.line_num) from None
-    if not rows:
-        raise _no_samples(source)
-    cells = dict(zip(names, map(list, zip(*rows))))
-    return validate(cells, signals, source, allow, lambda i: lines[i])
 
 
 def _decode(text: str, source: str, line: int = 1) -> Any:
@@ -158,7 +73,7 @@ def _objects_to_columns(objects: Sequence[Any], rows: Sequence[int], source: str
                         signals: Sequence[ir.SignalDecl]) -> dict[str, list[Any]]:
     """Rows of ``{name: value}`` as columns; a declared signal absent from a row is an error."""
     if not objects:
-        raise _no_samples(source)
+        raise no_samples(source)
     names: dict[str, None] = {}
     for obj, row in zip(objects, rows):
         if not isinstance(obj, dict):
@@ -183,7 +98,7 @@ def _read_json(path: Path, data: bytes, signals: Sequence[ir.SignalDecl], allow:
                 raise TraceError(f"expected a list of numbers, got {type(values).__name__}",
                                  file=source, column=name)
         if not any(value.values()):
-            raise _no_samples(source)
+            raise no_samples(source)
         return validate(value, signals, source, allow)
     if isinstance(value, list):
         rows = list(range(1, len(value) + 1))
@@ -195,7 +110,7 @@ def _read_json(path: Path, data: bytes, signals: Sequence[ir.SignalDecl], allow:
 def _read_jsonl(path: Path, data: bytes, signals: Sequence[ir.SignalDecl], allow: bool) -> Trace:
     source = str(path)
     _refuse_json(source, data)
-    _refuse_size(source, data.count(b"\n"), 1)
+    refuse_size(source, data.count(b"\n"), 1)
     objects, lines = [], []
     for number, line in enumerate(_text(path, data).splitlines(), start=1):
         if line.strip():
@@ -243,12 +158,12 @@ def _read_npz(path: Path, data: bytes, signals: Sequence[ir.SignalDecl], allow: 
     except (OSError, EOFError, zipfile.BadZipFile, zlib.error, NotImplementedError) as exc:
         raise TraceError(f"cannot read the NPZ archive: {exc}", file=source) from None
     if columns and not any(np.size(c) for c in columns.values()):
-        raise _no_samples(source)
+        raise no_samples(source)
     return validate(columns, signals, source, allow)
 
 
 _READERS: dict[str, Callable[[Path, bytes, Sequence[ir.SignalDecl], bool], Trace]] = {
-    ".csv": _read_csv, ".npz": _read_npz, ".json": _read_json,
+    ".csv": read_csv, ".npz": _read_npz, ".json": _read_json,
     ".jsonl": _read_jsonl, ".ndjson": _read_jsonl,
 }
 

@@ -146,6 +146,8 @@ CASES = {
                                        "1," * 300_000 + "1\n", "no column", spec=S +
                                        "signal y : real\ntbt main = F x > y"),
     "trace-too-many-rows": trace_case("x\n" + "1\n" * 10_000_001, "rows"),
+    "trace-bad-last-of-1e7-rows": trace_case("x\n" + "1\n" * 9_999_998 + "abc\n",
+                                             "row 10000000", "(sample 9999998)"),
     "trace-sparse-300MiB": trace_case(_sparse(300 << 20), "", name="z.csv"),
     "trace-json-deep": trace_case("[" * 100_000, "nested too deeply", name="t.json"),
     "trace-json-many-values": trace_case("[" + "1," * 12_000_000 + "1]", "values",
@@ -256,6 +258,51 @@ def test_bad_documents_do_not_kill_the_language_server(tmp_path: Path) -> None:
     assert rc == 0, err[-2000:]
     assert '"id": 9' in out.replace('"id":9', '"id": 9'), out[-2000:]
     assert "Traceback" not in err, err[-2000:]
+
+
+LSP_START = [_frame({"jsonrpc": "2.0", "id": 1, "method": "initialize",
+                     "params": {"capabilities": {}}}),
+             _frame({"jsonrpc": "2.0", "method": "initialized", "params": {}})]
+LSP_END = [_frame({"jsonrpc": "2.0", "id": 9, "method": "shutdown"}),
+           _frame({"jsonrpc": "2.0", "method": "exit"})]
+
+
+def _answered(out: str, msg_id: int) -> bool:
+    return f'"id": {msg_id}' in out.replace(f'"id":{msg_id}', f'"id": {msg_id}')
+
+
+@pytest.mark.skipif(importlib.util.find_spec("pygls") is None, reason="needs the lsp extra")
+def test_a_frame_claiming_1e11_bytes_is_not_read_into_memory(tmp_path: Path) -> None:
+    """The claimed body is what follows the header, so the requests after it are part of it:
+    the input ends inside it, and the server stops with its message (it never allocates
+    10¹¹ bytes, under a 2 GiB cap)."""
+    hostile = b"Content-Length: 100000000000\r\n\r\n"
+    rc, out, err = tbtc_cli(tmp_path, ["lsp"], stdin=b"".join([*LSP_START, hostile, *LSP_END]))
+    assert_refused(rc, err, "100,000,000,000 bytes", "at most 64 MiB", "the input ended")
+    assert _answered(out, 1), out[-2000:]
+
+
+@pytest.mark.skipif(importlib.util.find_spec("pygls") is None, reason="needs the lsp extra")
+def test_a_message_over_the_limit_is_dropped_and_the_server_keeps_serving(tmp_path: Path
+                                                                         ) -> None:
+    from tbtc.lsp.frames import MAX_MESSAGE
+    size = MAX_MESSAGE + 1
+    big = b"Content-Length: %d\r\n\r\n" % size + b" " * size
+    rc, out, err = tbtc_cli(tmp_path, ["lsp"], stdin=b"".join([*LSP_START, big, *LSP_END]))
+    assert rc == 0 and "Traceback" not in err, err[-2000:]
+    assert f"message of {size:,} bytes" in out and "window/showMessage" in out, out[-2000:]
+    assert _answered(out, 9), out[-2000:]
+
+
+@pytest.mark.skipif(importlib.util.find_spec("pygls") is None, reason="needs the lsp extra")
+@pytest.mark.parametrize("stdin, fragment", [
+    (b"\x00" * (1 << 17), "not the Language Server Protocol"),        # /dev/zero
+    (b"Content-Length: 100\r\n\r\n{\"a\":", "ended 5 bytes into a message of 100"),
+])
+def test_an_input_that_is_not_lsp_stops_the_server_with_one_message(
+        stdin: bytes, fragment: str, tmp_path: Path) -> None:
+    rc, _, err = tbtc_cli(tmp_path, ["lsp"], stdin=stdin)
+    assert_refused(rc, err, fragment)
 
 
 # ------------------------------------------------------------------ the Python API

@@ -5,7 +5,9 @@ stderr) and answered with nothing, so the server never dies on a document.  Text
 incremental (pygls applies the edits).  A change re-checks the document once the changes
 already received are applied: a burst of keystrokes costs one check, of the last text
 (the check is scheduled on the event loop, which runs it when no message is waiting).
-A save re-checks the open documents that import the file.
+A save re-checks the open documents that import the file.  A message larger than
+:data:`~tbtc.lsp.frames.MAX_MESSAGE` is dropped unread and the editor told
+(:mod:`tbtc.lsp.frames`).
 """
 from __future__ import annotations
 
@@ -22,8 +24,10 @@ from pygls.lsp.server import LanguageServer
 from pygls.uris import from_fs_path, to_fs_path
 
 from tbtc import __version__
+from tbtc.errors import TbtError
 from tbtc.lsp import features as F
 from tbtc.lsp.analysis import Analysis, Problem, Range, Workspace
+from tbtc.lsp.frames import REFUSED, BoundedInput, refusal
 
 __all__ = ["build_server", "serve"]
 
@@ -162,6 +166,12 @@ def build_server() -> TbtServer:
     server = TbtServer()
     feature = server.feature
 
+    @feature(REFUSED)
+    @_guard
+    def refused(ls: TbtServer, params: Any) -> None:
+        ls.window_show_message(T.ShowMessageParams(T.MessageType.Error,
+                                                   "tbtc: " + refusal(int(params.bytes))))
+
     @feature(T.TEXT_DOCUMENT_DID_OPEN)
     @_guard
     def did_open(ls: TbtServer, params: T.DidOpenTextDocumentParams) -> None:
@@ -273,5 +283,9 @@ def serve() -> int:
     """Run the server on stdin/stdout until the editor says exit."""
     logging.basicConfig(stream=sys.stderr, level=logging.WARNING,
                         format="tbtc lsp: %(levelname)s: %(message)s")
-    build_server().start_io()
+    stdin = BoundedInput(sys.stdin.buffer)
+    build_server().start_io(stdin)                     # type: ignore[arg-type]
+    if stdin.failure:
+        raise TbtError(stdin.failure, None, "`tbtc lsp` is started by an editor, which "
+                       "speaks the Language Server Protocol on its stdin")
     return 0
