@@ -7,9 +7,10 @@ whatever its cells hold, and a bad cell in the last row of a 10⁷-row file is r
 after one pass, not after holding every cell as a Python string.
 
 A piece goes through numpy's C parser; one that it cannot read, or whose values break a
-rule, is read again cell by cell (:mod:`csv`, then :func:`tbtc.trace_data.validated_columns`),
-which names the exact line and cell, so every message is the one that the cell-by-cell
-reading of the whole file gives.  A file with a quote character or a lone carriage return
+rule, is parsed again in parts of :data:`SMALL` characters, and a part that fails is read
+cell by cell (:mod:`csv`, then :func:`tbtc.trace_data.validated_columns`), which names the
+exact line and cell, so every message is the one that the cell-by-cell reading of the
+whole file gives.  A file with a quote character or a lone carriage return
 (where lines and CSV rows may differ) is read cell by cell throughout, :data:`BATCH` rows
 at a time.
 """
@@ -28,7 +29,7 @@ from tbtc.errors import TraceError
 from tbtc.trace_data import Trace, validated_columns
 
 __all__ = ["read_csv", "refuse_size", "no_samples", "MAX_SAMPLES", "MAX_CELLS", "PIECE",
-           "BATCH"]
+           "SMALL", "BATCH"]
 
 MAX_SAMPLES = 10_000_000
 """Rows of one trace file (a trace's memory grows by a few hundred bytes a row)."""
@@ -36,6 +37,8 @@ MAX_CELLS = 50_000_000
 """Rows times columns of one CSV trace file (8 bytes each once read)."""
 PIECE = 1 << 20
 """Bytes of a CSV file parsed at once (more when one line is longer)."""
+SMALL = 1 << 14
+"""Characters of the part of a piece read cell by cell when numpy's parser cannot read it."""
 BATCH = 1 << 16
 """Rows of a CSV file checked at once when it is read cell by cell."""
 
@@ -151,8 +154,9 @@ class _Reader:
                                                 lines.__getitem__, self.table.length)
             self.table.add(columns, length)
 
-    def piece(self, first: int, text: str) -> None:
-        """One piece without quotes: numpy's parser, else (or when a rule is broken) csv."""
+    def piece(self, first: int, text: str, whole: bool = True) -> None:
+        """One piece without quotes: numpy's parser; else (or when a rule is broken) the
+        piece again in :data:`SMALL` parts, and a small part cell by cell (:mod:`csv`)."""
         fast = _parse(text, len(self.names))
         if fast is not None and len(fast):
             try:
@@ -164,8 +168,23 @@ class _Reader:
             else:
                 self.table.add(columns, length)
                 return
-        if fast is None or len(fast):
-            self.cell_by_cell(csv.reader(io.StringIO(text, newline="")), first - 1)
+        if fast is not None and not len(fast):
+            return                  # blank lines
+        if whole and len(text) > SMALL:
+            for part_first, part in _parts(first, text):
+                self.piece(part_first, part, False)
+            return
+        self.cell_by_cell(csv.reader(io.StringIO(text, newline="")), first - 1)
+
+
+def _parts(first: int, text: str) -> Iterator[tuple[int, str]]:
+    """``text`` in parts of about :data:`SMALL` characters, each ending after a newline."""
+    pos = 0
+    while pos < len(text):
+        end = text.find("\n", pos + SMALL - 1) + 1 or len(text)
+        yield first, text[pos:end]
+        first += text.count("\n", pos, end)
+        pos = end
 
 
 def _parse(text: str, width: int) -> np.ndarray | None:

@@ -327,7 +327,7 @@ def test_every_generated_trace_round_trips_in_every_format(
 
 # --------------------------------------------------------------------- performance
 def test_a_million_row_csv_loads_whole(tmp_path: Path) -> None:
-    """Every row and value of a 10^6-row file arrives (its speed: benchmarks/frontend.py)."""
+    """Every row and value of a 10^6-row file arrives (its speed: benchmarks/trace_csv.py)."""
     rng = np.random.default_rng(0)
     n = 1_000_000
     data = np.column_stack([np.arange(n) * 0.01, rng.uniform(-5, 5, n), rng.integers(0, 2, n)])

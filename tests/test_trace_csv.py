@@ -69,14 +69,17 @@ def csv_texts(draw, columns: tuple[str, ...]) -> str:
 
 
 @settings(deadline=None, max_examples=300)
-@given(csv_texts(("t", "x", "label")), st.integers(1, 12), st.integers(1, 3))
-def test_reading_in_pieces_is_reading_the_whole_file(text: str, piece: int, batch: int) -> None:
+@given(csv_texts(("t", "x", "label")), st.integers(1, 24), st.integers(1, 12),
+       st.integers(1, 3))
+def test_reading_in_pieces_is_reading_the_whole_file(text: str, piece: int, small: int,
+                                                     batch: int) -> None:
     """One declared signal: the same trace, or the same first error (its row and message);
     with short rows, blank-looking lines and quotes in play, both fail or both succeed."""
     with tempfile.TemporaryDirectory() as d, pytest.MonkeyPatch.context() as mp:
         path = Path(d) / "t.csv"
         path.write_bytes(text.encode())
         mp.setattr(trace_csv, "PIECE", piece)
+        mp.setattr(trace_csv, "SMALL", small)
         mp.setattr(trace_csv, "BATCH", batch)
         got = outcome(lambda: load_trace(path, [X]))
         want = outcome(lambda: reference(text, [X], str(path)))
@@ -104,7 +107,8 @@ def test_reading_three_signals_in_pieces_agrees_on_success(text: str, piece: int
 
 
 def test_a_bad_cell_in_a_late_piece_names_its_row_and_sample(tmp_path: Path, monkeypatch) -> None:
-    monkeypatch.setattr(trace_csv, "PIECE", 64)
+    monkeypatch.setattr(trace_csv, "PIECE", 256)
+    monkeypatch.setattr(trace_csv, "SMALL", 32)
     path = tmp_path / "t.csv"
     path.write_text("t,x\n" + "".join(f"{i},1\n" for i in range(500)) + "500,abc\n")
     with pytest.raises(TraceError) as info:
