@@ -42,12 +42,18 @@ RECURSION_LIMIT = 2_000_000
 STACK_BYTES = 1 << 30
 """The deep thread's stack: ~ 2 KiB of C stack per frame at the deepest nesting allowed."""
 
+SMALLER_STACKS = (1 << 28, 1 << 26)
+"""Stacks tried when the address space is capped below :data:`STACK_BYTES` (``ulimit -v``),
+each with a recursion limit of one frame per 2 KiB: a spec nested deeper then ends in
+"spec too large" (a RecursionError), never in a crash."""
+
 _state = threading.local()
 _lock = threading.Lock()
 _jobs: "queue.SimpleQueue[tuple[Callable, tuple, dict, dict, threading.Event]]" = queue.SimpleQueue()
 _worker: threading.Thread | None = None
 _running = 0              # calls in progress; the recursion limit is raised while any is
 _saved_limit = 0
+_frames = RECURSION_LIMIT  # the limit the deep thread's stack holds
 
 
 def _raise_limit() -> None:
@@ -55,7 +61,7 @@ def _raise_limit() -> None:
     with _lock:
         if _running == 0:
             _saved_limit = sys.getrecursionlimit()
-            sys.setrecursionlimit(max(_saved_limit, RECURSION_LIMIT))
+            sys.setrecursionlimit(max(_saved_limit, _frames))
         _running += 1
 
 
@@ -85,16 +91,23 @@ def _serve() -> None:
 
 
 def _start() -> None:
-    global _worker
+    global _worker, _frames
     with _lock:
         if _worker is not None and _worker.is_alive():
             return
-        old = threading.stack_size(STACK_BYTES)   # process-wide: set only around the start
-        try:
-            _worker = threading.Thread(target=_serve, name="tbtc-deep", daemon=True)
-            _worker.start()
-        finally:
-            threading.stack_size(old)
+        for stack in (STACK_BYTES, *SMALLER_STACKS):
+            old = threading.stack_size(stack)     # process-wide: set only around the start
+            try:
+                worker = threading.Thread(target=_serve, name="tbtc-deep", daemon=True)
+                worker.start()
+            except RuntimeError:                  # "can't start new thread": no address space
+                continue
+            finally:
+                threading.stack_size(old)
+            _worker = worker
+            _frames = RECURSION_LIMIT if stack == STACK_BYTES else stack // 2048
+            return
+        raise MemoryError("cannot reserve a stack for the deep-walk thread")
 
 
 def call_deep(fn: Callable[..., T], *args, **kwargs) -> T:

@@ -212,6 +212,21 @@ def test_a_hostile_command_ends_in_one_paragraph(name: str, tmp_path: Path) -> N
     assert_refused(rc, err, *fragments)
 
 
+@pytest.mark.parametrize("spec", [SPEC, S + "tbt main = F " + "not " * 150_000 + "x > 0"])
+def test_an_address_space_below_the_deep_threads_stack_is_not_a_crash(spec: str,
+                                                                      tmp_path: Path) -> None:
+    """Under ``ulimit -v`` of 800 MiB the deep thread's 1 GiB stack cannot be reserved: a
+    smaller one is, with a recursion limit it holds (a spec nested deeper than that limit
+    is "spec too large", not a crash)."""
+    rc, out, err = tbtc_cli(tmp_path, ["eval", "@s.tbt", "@t.csv"], {"s.tbt": spec,
+                                                                    "t.csv": TRACE},
+                            memory=800 << 20)
+    if rc:
+        assert_refused(rc, err, "spec too large")
+    else:
+        assert "robustness" in out, err[-2000:]
+
+
 @pytest.mark.skipif(importlib.util.find_spec("ray") is None, reason="ray is not installed")
 @pytest.mark.parametrize("address, fragment", [("127.0.0.1:1", "cannot reach"),
                                                ("::::garbage", "HOST:PORT"),
