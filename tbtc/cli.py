@@ -28,7 +28,8 @@ from tbtc.fileio import atomic_write, check_output
 from tbtc.milp.compile import compile_model
 from tbtc.model_syntax import parse_model
 from tbtc.plot import plot_segments
-from tbtc.many_cli import engine_options, is_many, run_eval_many, run_repair_many
+from tbtc.many_cli import engine_options, is_many, minari_only, run_eval_many, \
+    run_repair_many
 from tbtc.repair_cli import repair_options, run_repair
 from tbtc.monitor_cli import monitor_options, run_monitor
 from tbtc.syntax.diagnostics import render_error
@@ -174,6 +175,7 @@ def cmd_eval(args) -> int:
     if args.out is not None or args.engine != "local":
         raise UsageError("--out and --engine are for a folder or minari:ID", None,
                          "evaluate one trace without them")
+    minari_only(args)
     if args.plot is not None:
         check_output(args.plot)
     spec = load(args.spec, _params(args.define), _include(args))
@@ -258,6 +260,7 @@ def cmd_repair(args) -> int:
     _input_file(args.spec, "spec")
     if args.trace.startswith("minari:") or (args.engine == "ray" and Path(args.trace).is_dir()):
         return run_repair_many(args, _params(args.define), args.include, repair_options(args))
+    minari_only(args)
     if not Path(args.trace).is_dir():
         _input_file(args.trace, "trace")
     return run_repair(args, _params(args.define))

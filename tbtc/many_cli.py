@@ -38,7 +38,7 @@ from tbtc.file_runner import _Progress, check_tasks
 from tbtc.repair_cli import batch_status
 from tbtc.trace import SUFFIXES, Trace, load_trace, write_trace
 
-__all__ = ["engine_options", "is_many", "run_eval_many", "run_repair_many", "Tally",
+__all__ = ["engine_options", "is_many", "minari_only", "run_eval_many", "run_repair_many", "Tally",
            "load_callable"]
 
 MINARI = "minari:"
@@ -75,6 +75,15 @@ def engine_options(p: argparse.ArgumentParser, repair: bool) -> None:
 
 def is_many(inp: str) -> bool:
     return inp.startswith(MINARI) or Path(inp).is_dir()
+
+
+def minari_only(args: argparse.Namespace) -> None:
+    """--signals and --inverse map a Minari dataset's observations: an error for files."""
+    for flag in ("signals", "inverse"):
+        if getattr(args, flag, None) is not None:
+            raise UsageError(f"--{flag} maps the observations of a minari:ID dataset; the "
+                             f"trace files of {args.trace!r} have their signals as columns",
+                             None, f"drop --{flag}, or name the columns as the spec's signals")
 
 
 def load_callable(ref: str | None, what: str):
@@ -168,6 +177,7 @@ def _source(args, spec, failed: list) -> tuple[Iterator[tuple[Episode, object]],
         dataset = open_dataset(args.trace[len(MINARI):])
         signals = load_callable(args.signals, "--signals")
         return minari_episodes(dataset, signals), dataset.total_episodes, dataset
+    minari_only(args)
     inp = Path(args.trace)
     n = sum(1 for p in inp.iterdir() if p.is_file() and p.suffix.lower() in SUFFIXES)
     return _folder(inp, spec, args.allow_out_of_bounds, failed), n, None

@@ -209,8 +209,12 @@ def _first_line(pieces: Pieces, source: str) -> tuple[list[str], Pieces]:
         while pos < len(text):
             end = text.find("\n", pos) + 1 or len(text)
             if text[pos:end].strip("\r\n"):
-                names = _header(next(csv.reader([text[pos:end]])), source)
-                return names, _chain((line + 1, text[end:]), pieces)
+                try:
+                    head = next(csv.reader([text[pos:end]]))
+                except csv.Error as err:
+                    raise TraceError(f"is not valid CSV: {err}", file=source, row=line) \
+                        from None
+                return _header(head, source), _chain((line + 1, text[end:]), pieces)
             pos, line = end, line + 1
     raise TraceError("the file is empty; a CSV trace starts with a header of column names",
                      file=source, hint="e.g. t,x,y")

@@ -200,6 +200,10 @@ CASES = {
         "m.json": json.dumps({"signals": ["x", "y"], "A": [[1, 0], [0, 1]],
                               "B": [[0.5] * 200_000, [0] * 200_000], "u_min": [-1] * 200_000,
                               "u_max": [1] * 200_000})}, ("inputs",)),
+    "signals-for-a-folder": (["eval", "@s.tbt", "@d", "--signals", "nosuchmodule:f"],
+                             {"s.tbt": SPEC, "d/a.csv": TRACE}, ("--signals maps",)),
+    "inverse-for-a-file": (["repair", GRID, DEMO, "--model", f"grid:{MAP}", "--out", "@o.csv",
+                            "--inverse", "os:system"], {}, ("--inverse maps",)),
     "dubins-nan": (["repair", GRID, DEMO, "--model", "dubins:v=1,w=nan,dt=1", "--out", "@o.csv"],
                    {}, ("dubins",)),
 }

@@ -124,3 +124,10 @@ def test_a_text_column_in_one_piece_is_dropped_from_the_whole_trace(tmp_path: Pa
     path.write_text("x,label\n" + "1,2\n" * 40 + "1,stop\n" + "1,3\n" * 40)
     tr = load_trace(path, [X])
     assert tr.names == ("x",) and tr.length == 81
+
+
+def test_a_header_line_longer_than_a_csv_field_is_an_error(tmp_path: Path) -> None:
+    path = tmp_path / "t.csv"
+    path.write_text("x" * 200_000 + "\n1\n")
+    with pytest.raises(TraceError, match="not valid CSV: field larger"):
+        load_trace(path, [X])
