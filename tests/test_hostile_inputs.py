@@ -121,6 +121,9 @@ CASES = {
     "tree-ladder": spec_case(S + "let t0 = x > 0\n" + "".join(
         f"let t{i + 1} = seq(t{i}, t{i})\n" for i in range(60)) + "tbt main = t60",
         "spec too large"),
+    "fullwidth-digit": spec_case(S + "tbt main = F[0, \uff11] x > 0", "unexpected character"),
+    "arabic-indic-digit": spec_case(S + "const c = \u0663\ntbt main = F x > c",
+                                    "unexpected character"),
     "nul-byte": spec_case(S + "tbt main = x > 0\x00", "unexpected character"),
     "utf16-spec": spec_case((S + "tbt main = x > 0").encode("utf-16"), "not UTF-8"),
     # --- files the spec names or is

@@ -40,7 +40,7 @@ _TOKEN = re.compile(
     r"|(?P<NUMBER>(?:\d+\.(?!\.)\d*|\.\d+|\d+)(?:[eE][+-]?\d+)?)"
     r"|(?P<MINMAX>(?:min|max)\b(?=\s*[A-Za-z_]))"
     r"|(?P<NAME>[A-Za-z_][A-Za-z0-9_]*)|(?P<STRING>\"[^\"\n]*\")"
-    r"|(?P<punct>" + "|".join(re.escape(p) for p in PUNCTUATION) + ")")
+    r"|(?P<punct>" + "|".join(re.escape(p) for p in PUNCTUATION) + ")", re.ASCII)
 
 # spellings of one token: the parser sees the first
 _SYNONYM = {"<->": "iff", "->": "implies", "|": "or", "&": "and", "!": "not",
