@@ -28,8 +28,8 @@ from tbtc import ir
 from tbtc.errors import TraceError
 from tbtc.trace_data import Trace, validated_columns
 
-__all__ = ["read_csv", "refuse_size", "no_samples", "MAX_SAMPLES", "MAX_CELLS", "PIECE",
-           "SMALL", "BATCH"]
+__all__ = ["read_csv", "pieces", "refuse_size", "no_samples", "MAX_SAMPLES", "MAX_CELLS",
+           "PIECE", "SMALL", "BATCH"]
 
 MAX_SAMPLES = 10_000_000
 """Rows of one trace file (a trace's memory grows by a few hundred bytes a row)."""
@@ -76,7 +76,7 @@ def _header(row: list[str], source: str) -> list[str]:
     return names
 
 
-def _pieces(data: bytes, source: str) -> Pieces:
+def pieces(data: bytes, source: str) -> Pieces:
     """``(line number of its first line, text)`` of consecutive pieces of ``data``."""
     pos, line, size = (len(_BOM) if data.startswith(_BOM) else 0), 1, len(data)
     while pos < size:
@@ -202,9 +202,9 @@ def _parse(text: str, width: int) -> np.ndarray | None:
     return data.reshape(-1, width)
 
 
-def _first_line(pieces: Pieces, source: str) -> tuple[list[str], Pieces]:
+def _first_line(chunks: Pieces, source: str) -> tuple[list[str], Pieces]:
     """The header (the first line that is not blank) and the pieces after it."""
-    for line, text in pieces:
+    for line, text in chunks:
         pos = 0
         while pos < len(text):
             end = text.find("\n", pos) + 1 or len(text)
@@ -214,7 +214,7 @@ def _first_line(pieces: Pieces, source: str) -> tuple[list[str], Pieces]:
                 except csv.Error as err:
                     raise TraceError(f"is not valid CSV: {err}", file=source, row=line) \
                         from None
-                return _header(head, source), _chain((line + 1, text[end:]), pieces)
+                return _header(head, source), _chain((line + 1, text[end:]), chunks)
             pos, line = end, line + 1
     raise TraceError("the file is empty; a CSV trace starts with a header of column names",
                      file=source, hint="e.g. t,x,y")
@@ -231,9 +231,9 @@ def read_csv(path: Path, data: bytes, signals: Sequence[ir.SignalDecl], allow: b
     source = str(path)
     lines = data.count(b"\n")
     returns = data.count(b"\r")
-    pieces = _pieces(data, source)
+    chunks = pieces(data, source)
     if b'"' in data or returns != data.count(b"\r\n"):
-        rows = csv.reader(line for _, text in pieces for line in io.StringIO(text, newline=""))
+        rows = csv.reader(line for _, text in chunks for line in io.StringIO(text, newline=""))
         try:
             head = next((r for r in rows if r), None)
         except csv.Error as err:
@@ -247,9 +247,9 @@ def read_csv(path: Path, data: bytes, signals: Sequence[ir.SignalDecl], allow: b
         reader = _Reader(source, names, signals, allow, lines + returns + 1)
         reader.cell_by_cell(rows, 0)
         return reader.table.trace(source)
-    names, pieces = _first_line(pieces, source)
+    names, chunks = _first_line(chunks, source)
     refuse_size(source, lines, len(names))
     reader = _Reader(source, names, signals, allow, lines + 1)
-    for first, text in pieces:
+    for first, text in chunks:
         reader.piece(first, text)
     return reader.table.trace(source)

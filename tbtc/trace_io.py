@@ -29,8 +29,10 @@ from tbtc.errors import TraceError
 from tbtc.files import FileRefused, read_bounded, size_text
 from tbtc.samples import json_values
 from tbtc.fileio import atomic_path
-from tbtc.trace_csv import MAX_CELLS, no_samples, read_csv, refuse_size
-from tbtc.trace_data import SUFFIXES, Trace, _common_length, _position, validate
+from tbtc import trace_csv
+from tbtc.trace_csv import MAX_CELLS, no_samples, pieces, read_csv, refuse_size
+from tbtc.trace_data import SUFFIXES, Trace, _common_length, _position, validate, \
+    validated_columns
 
 __all__ = ["load_trace", "write_trace", "MAX_TRACE_BYTES"]
 
@@ -70,8 +72,10 @@ def _decode(text: str, source: str, line: int = 1) -> Any:
 
 
 def _objects_to_columns(objects: Sequence[Any], rows: Sequence[int], source: str,
-                        signals: Sequence[ir.SignalDecl]) -> dict[str, list[Any]]:
-    """Rows of ``{name: value}`` as columns; a declared signal absent from a row is an error."""
+                        signals: Sequence[ir.SignalDecl], first: int = 0
+                        ) -> dict[str, list[Any]]:
+    """Rows of ``{name: value}`` as columns; a declared signal absent from a row is an error
+    (``first``: the index of the first row's sample)."""
     if not objects:
         raise no_samples(source)
     names: dict[str, None] = {}
@@ -83,7 +87,7 @@ def _objects_to_columns(objects: Sequence[Any], rows: Sequence[int], source: str
     for decl in signals:
         for k, (obj, row) in enumerate(zip(objects, rows)):
             if decl.name not in obj and ir.indexed_base(decl.name) not in obj:
-                raise TraceError(f"has no value (sample {k})", file=source, row=row,
+                raise TraceError(f"has no value (sample {first + k})", file=source, row=row,
                                  column=decl.name)
     return {n: [obj.get(n) for obj in objects] for n in names}
 
@@ -108,16 +112,47 @@ def _read_json(path: Path, data: bytes, signals: Sequence[ir.SignalDecl], allow:
 
 
 def _read_jsonl(path: Path, data: bytes, signals: Sequence[ir.SignalDecl], allow: bool) -> Trace:
+    """JSON lines, :data:`~tbtc.trace_csv.BATCH` objects at a time: each batch is checked and
+    kept as float64 columns before the next is decoded (an object costs ~300 bytes, a
+    cell 8), so a bad value in the last of 10⁷ lines is found without holding them all."""
     source = str(path)
     _refuse_json(source, data)
     refuse_size(source, data.count(b"\n"), 1)
-    objects, lines = [], []
-    for number, line in enumerate(_text(path, data).splitlines(), start=1):
-        if line.strip():
-            objects.append(_decode(line, source, number))
-            lines.append(number)
-    columns = _objects_to_columns(objects, lines, source, signals)
-    return validate(columns, signals, source, allow, lambda i: lines[i])
+    parts: dict[str, list[np.ndarray]] = {}
+    dropped: set[str] = set()
+    length, number = 0, 0
+    objects: list[Any] = []
+    lines: list[int] = []
+
+    def keep() -> None:          # as validate: an undeclared key is NaN where it is absent,
+        nonlocal length          # and dropped when one of its values is not a number
+        columns = _objects_to_columns(objects, lines, source, signals, length)
+        checked, n = validated_columns(columns, signals, source, allow, lines.__getitem__,
+                                       length)
+        for name in [*columns, *(c for c in checked if c not in columns)]:
+            if name not in checked:
+                dropped.add(name)
+                parts.pop(name, None)
+            elif name not in dropped:
+                parts.setdefault(name, [np.full(length, np.nan)]).append(checked[name])
+        for name, cols in parts.items():
+            if name not in checked:
+                cols.append(np.full(n, np.nan))
+        length += n
+        objects.clear()
+        lines.clear()
+
+    for _, text in pieces(data, source):
+        for line in text.splitlines():
+            number += 1
+            if line.strip():
+                objects.append(_decode(line, source, number))
+                lines.append(number)
+                if len(objects) == trace_csv.BATCH:
+                    keep()
+    if objects or not length:
+        keep()
+    return Trace({name: np.concatenate(cols) for name, cols in parts.items()}, length, source)
 
 
 def _npz_columns(path: Path, data: bytes) -> dict[str, np.ndarray]:

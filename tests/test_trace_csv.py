@@ -131,3 +131,33 @@ def test_a_header_line_longer_than_a_csv_field_is_an_error(tmp_path: Path) -> No
     path.write_text("x" * 200_000 + "\n1\n")
     with pytest.raises(TraceError, match="not valid CSV: field larger"):
         load_trace(path, [X])
+
+
+JSON_VALUES = st.sampled_from(["1", "2.5", "-3", "true", '"abc"', "null", '"4"', "1e999", "[1]"])
+
+
+@settings(deadline=None, max_examples=200)
+@given(st.lists(st.dictionaries(st.sampled_from(["x", "t", "label"]), JSON_VALUES, min_size=1,
+                                max_size=3), max_size=10),
+       st.integers(1, 3), st.sampled_from(["\n", "\r\n", "\n\n"]))
+def test_json_lines_read_in_batches_are_the_whole_file(objects, batch: int, end: str) -> None:
+    """JSON lines are checked :data:`~tbtc.trace_csv.BATCH` objects at a time: the same trace
+    as checking all of them at once, or both an error, in batches one no later in the file
+    (all at once, a missing key anywhere is named before a bad value)."""
+    import json as json_module
+
+    lines = [json_module.dumps(o).replace('"<', "").replace('>"', "") for o in
+             ({k: f"<{v}>" for k, v in obj.items()} for obj in objects)]
+    text = end.join(lines) + end
+    with tempfile.TemporaryDirectory() as d, pytest.MonkeyPatch.context() as mp:
+        path = Path(d) / "t.jsonl"
+        path.write_text(text)
+        mp.setattr(trace_csv, "BATCH", batch)
+        got = outcome(lambda: load_trace(path, [X]))
+        mp.setattr(trace_csv, "BATCH", 10 ** 6)
+        want = outcome(lambda: load_trace(path, [X]))
+    assert isinstance(got, TraceError) == isinstance(want, TraceError), (got, want)
+    if isinstance(want, TraceError):
+        assert (got.row or 0) <= (want.row or 0), (got, want)
+    else:
+        assert_same(got, want)
