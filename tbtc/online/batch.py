@@ -28,6 +28,7 @@ from tbtc.online.bounds import root_interval
 from tbtc.online.expr import RangeBox
 from tbtc.online.guard import guard
 from tbtc.online.state import check_header, dump, header, load, spec_hash
+from tbtc.online.streams import column, groups, join, read
 from tbtc.online.tree import TreeOp, build_tree
 from tbtc.sample_rules import SampleError, column_values
 from tbtc.samples import rules
@@ -103,7 +104,8 @@ class BatchMonitor:
         self._bound = np.full((2, self.n), [[-math.inf], [math.inf]])
         self._inside = np.ones(self.n, dtype=bool)
         if self.tree.depth > SHALLOW:         # as Monitor: a deep tree steps on the deep thread
-            for name in ("reset", "update", "interval"):
+            for name in ("reset", "update", "interval", "stream_states", "restore_stream",
+                         "_take_streams"):
                 setattr(self, name, functools.partial(call_deep, getattr(self, name)))
         self.reset()
 
@@ -112,15 +114,17 @@ class BatchMonitor:
         """Restart the streams where ``mask`` is true (all of them by default)."""
         mask = self._mask(mask, "reset")
         streams = np.flatnonzero(mask)
-        if streams.size == 0:
-            return
+        if streams.size:
+            self._install(mask, [Cohort(self.tree, streams)], 0, (-math.inf, math.inf), True)
+
+    def _install(self, mask: np.ndarray, cohorts: list[Cohort], count, bound, inside) -> None:
+        """The masked streams leave their cohorts and go on in ``cohorts``."""
         for c in self._cohorts:
             c.live &= ~mask[c.streams]
-        self._cohorts = [c for c in self._cohorts if c.live.any()]
-        self._cohorts.append(Cohort(self.tree, streams))
-        self._count[streams] = 0
-        self._bound[0, streams], self._bound[1, streams] = -math.inf, math.inf
-        self._inside[streams] = True
+        self._cohorts = [c for c in self._cohorts if c.live.any()] + cohorts
+        self._count[mask] = count
+        self._bound[0, mask], self._bound[1, mask] = bound
+        self._inside[mask] = inside
         self._gather()
 
     def _mask(self, mask: np.ndarray | None, what: str) -> np.ndarray:
@@ -194,6 +198,82 @@ class BatchMonitor:
         mon._inside = np.asarray(state["inside"]).astype(bool)
         mon._gather()
         return mon
+
+    # ---- one stream at a time (tbtc.online.streams)
+    def stream_states(self, streams=None) -> list[dict[str, np.ndarray]]:
+        """The state of each of ``streams`` (indices; all by default) on its own, for
+        :meth:`from_streams` and :meth:`restore_stream`: O(that stream's state), the same
+        format as :meth:`state` with kind "stream"."""
+        digest = call_deep(spec_hash, self.spec, self.tree)
+        dumped: dict[int, tuple[dict, dict]] = {}
+        out = []
+        for i in range(self.n) if streams is None else streams:
+            i = self._index(i)
+            c, j = next((c, int(np.flatnonzero(c.live & (c.streams == i))[0]))
+                        for c in self._cohorts if (c.live & (c.streams == i)).any())
+            if id(c) not in dumped:
+                dumped[id(c)] = ({}, {})
+                dump(c, "c", *dumped[id(c)])
+            ops, arrays = column(*dumped[id(c)], c.streams.size, j)
+            state = header("stream", digest)
+            state["meta"] = np.array(json.dumps({"stream": {"tree": self.tree_name},
+                                                 "ops": ops}))
+            state.update(arrays, count=np.array(self._count[i]), inside=np.array(self._inside[i]),
+                         bound=self._bound[:, i].copy())
+            out.append(state)
+        return out
+
+    def stream_state(self, stream: int) -> dict[str, np.ndarray]:
+        """One stream's state on its own (:meth:`stream_states`)."""
+        return self.stream_states([stream])[0]
+
+    def restore_stream(self, stream: int, state) -> None:
+        """Stream ``stream`` goes on from ``state`` (:meth:`stream_state` of a batch of the
+        same spec and tree, of any size) exactly as the saved stream would; the other
+        streams are unaffected."""
+        i = self._index(stream)
+        col = read(state, call_deep(spec_hash, self.spec, self.tree), "")
+        mask = np.zeros(self.n, dtype=bool)
+        mask[i] = True
+        self._install(mask, [self._cohort([i], [col])], col[2], col[3], col[4])
+
+    @classmethod
+    def from_streams(cls, spec: ir.Spec, states, tree: str | None = None,
+                     allow_out_of_bounds: bool = False) -> "BatchMonitor":
+        """A batch whose stream j goes on from ``states[j]`` (:meth:`stream_state`, of one
+        batch or of several); streams saved at the same point share a vectorized tree."""
+        states = list(states)
+        if not states:
+            raise UsageError("from_streams needs at least one stream state")
+        if tree is None:
+            try:
+                tree = json.loads(str(states[0]["meta"]))["stream"]["tree"]
+            except (KeyError, TypeError, ValueError):
+                pass                            # check_header says what is wrong
+        mon = cls(spec, tree, len(states), allow_out_of_bounds)
+        mon._take_streams(states)
+        return mon
+
+    def _take_streams(self, states: list) -> None:
+        digest = call_deep(spec_hash, self.spec, self.tree)
+        cols = [read(s, digest, f"stream state {j}: ") for j, s in enumerate(states)]
+        cohorts = [self._cohort(idx, [cols[j] for j in idx]) for idx in groups(cols)]
+        self._cohorts = []
+        self._install(np.ones(self.n, dtype=bool), cohorts, [c[2] for c in cols],
+                      np.array([c[3] for c in cols]).T, [c[4] for c in cols])
+
+    def _index(self, stream) -> int:
+        if isinstance(stream, (bool, np.bool_)) or not isinstance(stream, (int, np.integer)) \
+                or not 0 <= stream < self.n:
+            raise UsageError(f"stream {stream!r} is not one of this batch's (0 … {self.n - 1})")
+        return int(stream)
+
+    def _cohort(self, streams: list[int], cols: list[tuple]) -> Cohort:
+        ops, arrays = join([(col[0], col[1]) for col in cols])
+        c = Cohort(self.tree, np.array(streams, dtype=np.int64))
+        load(c, "c", ops, arrays)
+        c.streams, c.live = np.array(streams, dtype=np.int64), np.ones(len(streams), dtype=bool)
+        return c
 
     # ---- input
     def _rows(self, samples, mask: np.ndarray | None) -> np.ndarray:

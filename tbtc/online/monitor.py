@@ -190,7 +190,7 @@ class Monitor:
             saved = json.loads(str(state["meta"]))
         except (KeyError, TypeError, ValueError):
             saved = None
-        meta = saved["monitor"] if saved else {}
+        meta = saved.get("monitor", {}) if isinstance(saved, dict) else {}
         mon = cls(spec, tree if tree is not None else meta.get("tree"), allow_out_of_bounds,
                   on_gap, meta.get("keep_samples", True) if keep_samples is None
                   else keep_samples)

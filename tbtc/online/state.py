@@ -3,8 +3,9 @@
 The format is a ``dict[str, numpy.ndarray]`` that ``np.savez`` holds and ``np.load`` reads
 back with ``allow_pickle=False``: ``format`` and ``version`` (:data:`VERSION`), ``spec`` (a
 hash of the monitored tree, its signals and params: :func:`spec_hash`), ``kind``
-("monitor" or "batch"), ``meta`` (JSON text: every scalar, and the kind of every array),
-and one array per array-valued field.  No code is stored, so loading runs none.
+("monitor", "batch", or "stream": one stream of a batch, :mod:`tbtc.online.streams`),
+``meta`` (JSON text: every scalar, and the kind of every array), and one array per
+array-valued field.  No code is stored, so loading runs none.
 
 Operators need no code of their own to take part: :func:`dump` walks the operator graph
 from a root (every object of a ``tbtc.online`` class reached through attributes, lists and
@@ -37,7 +38,10 @@ VERSION = 1
 
 
 def spec_hash(spec: ir.Spec, tree: ir.Tree) -> str:
-    """SHA-256 of the tree (as the monitor runs it), the signals and the params."""
+    """SHA-256 of the tree as the monitor runs it, the signals and the params — not of the
+    text: spans and labels (the names of the ``let`` macros, which name segments only)
+    are left out, so a spec reformatted, commented or with its macros written out or
+    renamed keeps its hash, and any change to what is computed changes it."""
     memo: dict[int, str] = {}
 
     def digest(x) -> str:
@@ -47,7 +51,7 @@ def spec_hash(spec: ir.Spec, tree: ir.Tree) -> str:
         if dataclasses.is_dataclass(x) and not isinstance(x, type):
             parts = [type(x).__name__] + [f"{f.name}={digest(getattr(x, f.name))}"
                                           for f in dataclasses.fields(x)
-                                          if f.name not in ("span", "spans")]
+                                          if f.name not in ("span", "spans", "label")]
         elif isinstance(x, (tuple, list)):
             parts = ["("] + [digest(v) for v in x]
         elif isinstance(x, enum.Enum):
@@ -59,6 +63,9 @@ def spec_hash(spec: ir.Spec, tree: ir.Tree) -> str:
         return out
 
     return digest((tree, tuple(spec.signals), tuple(spec.params)))
+
+
+_KINDS = {"monitor": "a monitor", "batch": "a batch", "stream": "one stream of a batch"}
 
 
 def header(kind: str, spec_digest: str) -> dict[str, np.ndarray]:
@@ -80,9 +87,10 @@ def check_header(state, kind: str, spec_digest: str) -> None:
         raise UsageError(f"the state has format version {version}; this tbtc reads version "
                          f"{VERSION}", hint="save it again with this version of tbtc")
     if got_kind != kind:
-        raise UsageError(f"the state is of a {got_kind}, not of a {kind}",
-                         hint="Monitor.restore takes Monitor.state(), BatchMonitor.restore "
-                         "BatchMonitor.state()")
+        raise UsageError(f"the state is of {_KINDS.get(got_kind, repr(got_kind))}, not of "
+                         f"{_KINDS[kind]}", hint="Monitor.restore takes Monitor.state(); "
+                         "BatchMonitor.restore, BatchMonitor.state(); BatchMonitor.from_streams "
+                         "and restore_stream, BatchMonitor.stream_state(i)")
     if digest != spec_digest:
         raise UsageError(f"the state was saved by a monitor of another spec or tree (hash "
                          f"{digest[:12]}…), not of this one ({spec_digest[:12]}…)",
@@ -169,19 +177,18 @@ def _children(x) -> list:
     return []
 
 
-def dump(root, prefix: str, meta: dict, arrays: dict[str, np.ndarray]) -> None:
-    """Record the data fields of every operator reachable from ``root``."""
+def _fields(root, prefix: str, enter):
+    """``(key, operator, name, value)`` of every data field reachable from ``root``, in the
+    order of the walk (see the module's doc); ``enter(path, operator)`` runs on each
+    operator before its fields are read, so it may reshape the operator."""
     seen: set[int] = set()
-    owner: dict[int, str] = {}        # a container two fields share is saved once
     stack = [(prefix, root)]
     while stack:
         path, obj = stack.pop()
         if id(obj) in seen:
             continue
         seen.add(id(obj))
-        shape = getattr(obj, "_state_shape", None)
-        if shape is not None:
-            meta[path + "#shape"] = shape()
+        enter(path, obj)
         kids = []
         for name, value in sorted(vars(obj).items()):
             ops = _children(value)
@@ -189,21 +196,32 @@ def dump(root, prefix: str, meta: dict, arrays: dict[str, np.ndarray]) -> None:
                 many = not _is_op(value)
                 kids += [(f"{path}.{name}" + (f"[{i}]" if many else ""), op)
                          for i, op in enumerate(ops)]
+            else:
+                yield f"{path}.{name}", obj, name, value
+        stack += reversed(kids)
+
+
+def dump(root, prefix: str, meta: dict, arrays: dict[str, np.ndarray]) -> None:
+    """Record the data fields of every operator reachable from ``root``."""
+    owner: dict[int, str] = {}        # a container two fields share is saved once
+
+    def enter(path: str, obj) -> None:
+        shape = getattr(obj, "_state_shape", None)
+        if shape is not None:
+            meta[path + "#shape"] = shape()
+
+    for key, _, _, value in _fields(root, prefix, enter):
+        if isinstance(value, _SHARED):
+            if id(value) in owner:             # the same object as an earlier field's
+                meta[key] = ["r", owner[id(value)]]
                 continue
-            key = f"{path}.{name}"
-            if isinstance(value, _SHARED):
-                if id(value) in owner:         # the same object as an earlier field's
-                    meta[key] = ["r", owner[id(value)]]
-                    continue
-                owner[id(value)] = key
-            enc = _encode(value)
-            if enc is None:
-                continue
+            owner[id(value)] = key
+        enc = _encode(value)
+        if enc is not None:
             kind, scalar, arr = enc
             meta[key] = [kind, scalar]
             if arr is not None:
                 arrays["a:" + key] = arr
-        stack += reversed(kids)
 
 
 def load(root, prefix: str, meta: dict, arrays) -> None:
@@ -211,34 +229,21 @@ def load(root, prefix: str, meta: dict, arrays) -> None:
     that shared its container with an earlier one shares the restored container again."""
     restored: dict[str, object] = {}
     refs: list[tuple[object, str, str]] = []
-    seen: set[int] = set()
-    stack = [(prefix, root)]
-    while stack:
-        path, obj = stack.pop()
-        if id(obj) in seen:
-            continue
-        seen.add(id(obj))
+
+    def enter(path: str, obj) -> None:
         if path + "#shape" in meta:
             obj._restore_shape(meta[path + "#shape"])
-        kids = []
-        for name, value in sorted(vars(obj).items()):
-            ops = _children(value)
-            if ops:
-                many = not _is_op(value)
-                kids += [(f"{path}.{name}" + (f"[{i}]" if many else ""), op)
-                         for i, op in enumerate(ops)]
-                continue
-            key = f"{path}.{name}"
-            if key not in meta:
-                continue
-            kind, scalar = meta[key]
-            if kind == "r":
-                refs.append((obj, name, scalar))
-                continue
-            arr = arrays["a:" + key] if "a:" + key in arrays else None
-            restored[key] = _decode(kind, scalar, arr)
-            setattr(obj, name, restored[key])
-        stack += reversed(kids)
+
+    for key, obj, name, _ in _fields(root, prefix, enter):
+        if key not in meta:
+            continue
+        kind, scalar = meta[key]
+        if kind == "r":
+            refs.append((obj, name, scalar))
+            continue
+        arr = arrays["a:" + key] if "a:" + key in arrays else None
+        restored[key] = _decode(kind, scalar, arr)
+        setattr(obj, name, restored[key])
     for obj, name, key in refs:
         if key not in restored:
             raise UsageError(f"a damaged monitor state: {prefix} refers to {key!r}, which it "
