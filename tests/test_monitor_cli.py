@@ -146,3 +146,29 @@ def test_a_past_leaf_after_the_first_sample_is_refused_with_exit_2(tmp_path, cap
     err = capsys.readouterr().err
     assert "monitored online only in leaves that start at the stream's first sample" in err
     assert "Traceback" not in err
+
+
+@pytest.mark.parametrize("what", ["a text file", "an npz of other arrays", "a zip of other files"])
+def test_a_checkpoint_path_holding_another_file_is_refused_and_left_alone(
+        tmp_path, capsys, what) -> None:
+    """``--checkpoint README.md`` says plainly what is wrong, and does not overwrite it."""
+    import zipfile
+    spec, trace = tmp_path / "s.tbt", tmp_path / "t.csv"
+    spec.write_text("signal x : real in [0, 1]\ntbt main = G[0, 3] x > 0.5\n")
+    trace.write_text("x\n0.25\n")
+    path = tmp_path / "README.md"
+    if what == "a text file":
+        path.write_text("# a project\n")
+    elif what == "an npz of other arrays":
+        with open(path, "wb") as f:
+            np.savez(f, weights=np.zeros(3))
+    else:
+        with zipfile.ZipFile(path, "w") as z:
+            z.writestr("notes.txt", "hello")
+    before = path.read_bytes()
+    code = main(["monitor", str(spec), str(trace), "--checkpoint", str(path)])
+    out, err = capsys.readouterr()
+    assert code == 2 and out == "" and path.read_bytes() == before
+    assert err.startswith(f"tbtc: error: {path} is not a tbtc monitor state file (a checkpoint is "
+                          "the .npz file that --checkpoint writes)"), err
+    assert "pickle" not in err and "Traceback" not in err

@@ -293,7 +293,7 @@ def test_a_checkpoint_of_another_spec_is_refused(tmp_path, capsys, period_spec) 
     assert f"{ckpt}: the state was saved by a monitor of another spec or tree" in err
     ckpt.write_text("not a zip")
     code, out, err = _cli(capsys, period_spec, trace, "--checkpoint", ckpt)
-    assert code != 0 and "not a checkpoint" in err and "Traceback" not in err
+    assert code == 2 and f"{ckpt} is not a tbtc monitor state file" in err
 
 
 # --------------------------------------------------------------------- memory

@@ -14,6 +14,7 @@ from tbtc import ir
 from tbtc.errors import UsageError
 from tbtc.fileio import atomic_path
 from tbtc.online.monitor import Monitor
+from tbtc.online.state import FORMAT
 
 __all__ = ["save_checkpoint", "load_checkpoint"]
 
@@ -33,14 +34,22 @@ def load_checkpoint(spec: ir.Spec, path: str | os.PathLike[str], tree: str | Non
     such file; a file that is not a checkpoint of this spec is a :class:`UsageError`."""
     if not os.path.exists(path):
         return None
+    name = os.fspath(path)
+    foreign = UsageError(f"{name} is not a tbtc monitor state file (a checkpoint is the .npz "
+                         "file that --checkpoint writes); it is left as it is",
+                         hint="give --checkpoint a file of its own: one that does not exist "
+                         "yet is made")
     try:
+        if not zipfile.is_zipfile(path):
+            raise ValueError
         with np.load(path, allow_pickle=False) as data:
             state = {k: data[k] for k in data.files}
-    except (OSError, ValueError, zipfile.BadZipFile, EOFError) as err:
-        raise UsageError(f"{os.fspath(path)}: not a checkpoint ({err})",
-                         hint="remove it to start afresh") from None
+        if str(state["format"]) != FORMAT:
+            raise ValueError
+    except (OSError, ValueError, KeyError, zipfile.BadZipFile, EOFError):
+        raise foreign from None
     extra = {k[len("extra:"):]: float(v) for k, v in state.items() if k.startswith("extra:")}
     try:
         return Monitor.restore(spec, state, tree, **options), extra
     except UsageError as err:
-        raise UsageError(f"{os.fspath(path)}: {err.message}", hint=err.hint) from None
+        raise UsageError(f"{name}: {err.message}", hint=err.hint) from None
