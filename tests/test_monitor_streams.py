@@ -112,7 +112,8 @@ def test_streams_restored_one_by_one_go_on_as_the_uninterrupted_ones(case, cut, 
 def test_operators_hold_their_streams_on_the_last_axis(case) -> None:
     """The rule a stream state rests on (tbtc.online.streams): column j of a cohort's
     dump is what a one-stream cohort of that stream dumps — the same fields, ``n`` apart,
-    and every array cut to its last axis (a one-stream cohort's row dicts hold floats)."""
+    and every numpy array (alone, in a list, in row dicts) cut to its last axis (a
+    one-stream cohort's row dicts hold floats); lists of numbers are one for all."""
     spec, batch, _ = case
     tree, names = core(spec.tree("main")), spec.signal_names
     three, one = Cohort(tree, np.arange(3)), Cohort(tree, np.arange(1))
@@ -133,7 +134,9 @@ def test_operators_hold_their_streams_on_the_last_axis(case) -> None:
         else:
             assert m3[key] == m1[key], key
     for key, arr in a3.items():
-        cut = arr[..., 1] if m1[key[2:]][0].startswith("ld:") else arr[..., 1:2]
+        kind = m1[key[2:]][0]
+        cut = arr[..., 1] if kind.startswith("ld:") else arr[..., 1:2] \
+            if kind in ("a", "la") else arr           # a list of numbers: one for all
         if key not in ("a:c.streams", "a:c.live"):
             assert cut.shape == a1[key].shape and \
                 np.array_equal(cut, a1[key], equal_nan=True), key

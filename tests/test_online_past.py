@@ -188,3 +188,56 @@ def test_a_restored_monitor_of_past_operators_goes_on_exactly_as_the_uninterrupt
         if a[0] == "nan":
             return
         assert back.interval() == live.interval()
+
+
+# ------------------------------------------------------------- memory of the numpy engine
+# past formulas under an unbounded G or F, so that the root keeps stepping and releasing
+STEPPING = signals(max_real=2, max_bool=1).flatmap(lambda s: st.tuples(
+    st.tuples(formulas(s, 3, past=True), st.sampled_from([ir.Always, ir.Eventually])).map(
+        lambda fo: _spec(s, ir.Leaf(fo[1](0, None, fo[0])))),
+    traces(s, min_len=2, max_len=16)))
+
+
+@settings(max_examples=examples(300, 40), deadline=None)
+@given(st.one_of(STEPPING, _leaf_specs(), TREE_SPECS))
+def test_batched_past_operators_drop_what_no_reader_needs_without_changing_a_value(
+        case) -> None:
+    """With no slack every released row goes at once (PosOp readers release by their
+    reach, the two readers of a since's operands through their taps), and every prefix
+    of every stream still has exactly its offline value."""
+    import tbtc.online.buffer as buffer
+    spec, cols = case
+    data = rows(spec, cols)
+    streams = [np.roll(data, j, axis=0) for j in range(3)]
+    old, buffer.SLACK, buffer.EVERY = buffer.SLACK, 0, 1
+    try:
+        mon = make_monitor(spec, batch=3)
+        for k in range(1, len(data) + 1):
+            got = mon.update(np.stack([s[k - 1] for s in streams]))
+            for j, s in enumerate(streams):
+                trace = {name: s[:k, i] for i, name in enumerate(spec.signal_names)}
+                assert same(got[j], robustness(spec.tree("main"), trace, k)), (k, j)
+    finally:
+        buffer.SLACK, buffer.EVERY = old, 16
+
+
+@pytest.mark.parametrize("body", [
+    "O[0, 5] y > 0.5", "H[2, 4] y > 0.1", "(y > 0.2) S[1, 3] (x > 0.5)",
+    "(y > 0.2) S[0, 3] (x > 0.5)", "(y > 0.2) S[2, inf] (x > 0.5)", "Y Y y > 0.5",
+    "O y > 0.99", "H y > 0.01", "F[0, 2] O[1, 2] y > 0.5"])
+def test_batched_past_operators_keep_state_bounded_by_their_window(body) -> None:
+    """Under G (so the root keeps stepping) a batch of past operators holds O(window)
+    rows however long the stream (a structural check on state(), not a timing), and
+    each stream's value is that of its one-stream monitor (the float engine) throughout."""
+    spec = tbtc.loads(f"signal x, y : real in [0, 1]\ntbt main = G (x > 0.5 -> {body})")
+    mon = spec.monitor(batch=3)
+    alone = [spec.monitor(keep_samples=False) for _ in range(3)]
+    rng = np.random.default_rng(5)
+    sizes = []
+    for k in range(1, 3001):
+        block = rng.random((3, 2))
+        got = mon.update(block).tolist()
+        assert got == [m.update(row) for m, row in zip(alone, block)], k
+        if k % 500 == 0:
+            sizes.append(sum(v.size for key, v in mon.state().items() if key.startswith("a:")))
+    assert max(sizes) < 3000 and sizes[-1] <= sizes[0], sizes   # a row a sample: 9000

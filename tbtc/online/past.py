@@ -37,11 +37,12 @@ import numpy as np
 
 from tbtc import ir
 from tbtc.errors import UsageError
+from tbtc.online import buffer
 from tbtc.online.buffer import Buffer
 from tbtc.online.first import FirstUntil, FirstWindow, build_formula
 from tbtc.online.formula import (Connective, FormulaOp, Row, UnboundedUntil, UnboundedWindow,
                                  combine, ext as _plain_ext, max_dirty, reducer)
-from tbtc.online.share import Shared
+from tbtc.online.share import Shared, taps
 from tbtc.semantics import empty_robustness, formula_children, has_past, tree_children
 
 __all__ = ["build_leaf", "build_past", "check_online", "first_unmonitored", "PosOp"]
@@ -57,7 +58,7 @@ def rows(op, lo: int, hi: int, k: int) -> np.ndarray:
     """Positions ``lo … hi − 1`` (lo ≥ 0) of ``op``'s position-wise signal after k samples:
     a :class:`PosOp`'s own rows, else (a suffix operator) its signal, ρ(φ, ε) from k on."""
     if hi <= k or isinstance(_base(op), PosOp):     # a view: no copy
-        return op.sig.a[lo:hi]
+        return op.sig.get(lo, hi)
     return _plain_ext(op, lo, hi - 1, k)
 
 
@@ -85,9 +86,13 @@ def _windows(x: np.ndarray, w: int, ufunc: np.ufunc) -> np.ndarray:
 
 
 class PosOp(FormulaOp):
-    """An operator holding rows ``0 … k − 1 + ext`` of its position-wise signal."""
+    """An operator holding rows ``0 … k − 1 + ext`` of its position-wise signal; the rows
+    below ``k − dirty + reach`` that no reader will read again are dropped, as in
+    :meth:`tbtc.online.formula.FormulaOp.step` (``reach``: where the tail of position p
+    starts reading its operands, p + reach)."""
 
     ext = 0
+    releasable = True
 
     def __init__(self, node: ir.Formula, n: int, children: tuple = (), ext: int = 0) -> None:
         super().__init__(node, n, children)
@@ -99,7 +104,14 @@ class PosOp(FormulaOp):
             c.step(k, row)
         start = 0 if self.dirty is None else max(0, k - self.dirty)
         top = k + self.ext
-        self.sig.ensure(top)[start:top] = self.tail(start, top, k)
+        self.sig.put(start, top, self.tail(start, top, k))
+        if self.dirty is not None and not k % buffer.EVERY:    # the next tail: k + 1 − dirty
+            self.trim(k + 1 - self.dirty)
+            for c in self.children:
+                c.release(k + 1 - self.dirty + self.reach)
+
+    def trim(self, start: int) -> None:
+        """Drop what the operator itself no longer reads, the next tail being from ``start``."""
 
 
 class PosConnective(PosOp):
@@ -122,6 +134,7 @@ class PosNext(PosOp):
     def __init__(self, node: ir.Next, n: int, child, ext: int) -> None:
         super().__init__(node, n, (child,), ext)
         self.dirty = None if child.dirty is None else child.dirty + 1
+        self.reach = 1
 
     def tail(self, start: int, top: int, k: int) -> np.ndarray:
         return rows(self.children[0], start + 1, top + 1, k).copy()
@@ -134,6 +147,7 @@ class PosWindow(PosOp):
         super().__init__(node, n, (child,), ext)
         self.op, _ = reducer(node)
         self.dirty = None if child.dirty is None else child.dirty + node.hi
+        self.reach = node.lo
 
     def tail(self, start: int, top: int, k: int) -> np.ndarray:
         a, b = self.node.lo, self.node.hi
@@ -166,7 +180,7 @@ class PosShift(PosOp):
 
     def __init__(self, node: ir.Formula, n: int, child, ext: int, a: int = 1) -> None:
         super().__init__(node, n, (child,), ext)
-        self.a, self.dirty = a, child.dirty
+        self.a, self.dirty, self.reach = a, child.dirty, -a
 
     def tail(self, start: int, top: int, k: int) -> np.ndarray:
         return _padded(self.children[0], start - self.a, top - self.a, k, -INF)
@@ -180,7 +194,7 @@ class PosPastWindow(PosOp):
         super().__init__(node, n, (child,), ext)
         self.lo, self.hi, self.op = lo, hi, ufunc
         self.unit = -INF if ufunc is np.maximum else INF
-        self.dirty = child.dirty
+        self.dirty, self.reach = child.dirty, -hi
 
     def tail(self, start: int, top: int, k: int) -> np.ndarray:
         x = _padded(self.children[0], start - self.hi, top - self.lo, k, self.unit)
@@ -193,8 +207,11 @@ class PosPastPrefix(PosOp):
     def __init__(self, node: ir.Formula, n: int, child, ext: int, ufunc: np.ufunc) -> None:
         super().__init__(node, n, (child,), ext)
         self.op, self.unit = ufunc, (-INF if ufunc is np.maximum else INF)
-        self.dirty = child.dirty
+        self.dirty, self.reach = child.dirty, -node.lo
         self.pre = Buffer(n)              # pre[q] = extremum of the operand at 0 … q
+
+    def trim(self, start: int) -> None:
+        self.pre.release(start - self.node.lo - 1)
 
     def tail(self, start: int, top: int, k: int) -> np.ndarray:
         a, c = self.node.lo, self.children[0]
@@ -202,10 +219,10 @@ class PosPastPrefix(PosOp):
         hi = top - a
         out = np.full((top - start, self.n), self.unit)
         if hi > lo:
-            pre = self.pre.ensure(hi)
+            pre = self.pre
             run = self.op.accumulate(rows(c, lo, hi, k), axis=0)
-            pre[lo:hi] = run if lo == 0 else self.op(run, pre[lo - 1])
-            out[max(a, start) - start:] = pre[max(a, start) - a:hi]
+            pre.put(lo, hi, run if lo == 0 else self.op(run, pre.at(lo - 1)))
+            out[max(a, start) - start:] = pre.get(max(a, start) - a, hi)
         return out
 
 
@@ -216,34 +233,33 @@ class PosSince0(PosOp):
         super().__init__(node, n, (left, right), ext)
         self.dirty = max_dirty((left, right))
 
+    def release(self, p: int) -> None:
+        self.sig.release(p - 1)          # its own tail reads the row before its start
+
     def tail(self, start: int, top: int, k: int) -> np.ndarray:
         phi = rows(self.children[0], start, top, k)
         psi = rows(self.children[1], start, top, k)
         out = np.empty((top - start, self.n))
-        prev = self.sig.a[start - 1] if start > 0 else np.full(self.n, -INF)
+        prev = self.sig.at(start - 1) if start > 0 else np.full(self.n, -INF)
         for r in range(top - start):
             prev = out[r] = np.maximum(psi[r], np.minimum(phi[r], prev))
         return out
 
 
 # --------------------------------------------------------------------- construction
-def _shared(op):
-    return op if isinstance(op, Shared) else Shared(op)
-
-
 def _since(node: ir.Since, n: int, ext: int) -> FormulaOp:
-    """φ S[a,b] ψ = min(H[0,a−1] φ, shift_a(min(φ S ψ, O[0,b−a] ψ))) (unbounded: no once)."""
+    """φ S[a,b] ψ = min(H[0,a−1] φ, shift_a(min(φ S ψ, O[0,b−a] ψ))) (unbounded: no once);
+    φ and ψ step once for their two readers, and keep what either still reads."""
     a, b = node.lo, node.hi
-    phi, psi = _build(node.left, n, ext), _build(node.right, n, ext)
-    if a > 0 or b is not None:
-        phi, psi = _shared(phi), _shared(psi)
-    part: PosOp = PosSince0(node, n, phi, psi, ext)
+    phi = taps(_build(node.left, n, ext), 2 if a > 0 else 1)
+    psi = taps(_build(node.right, n, ext), 2 if b is not None else 1)
+    part: PosOp = PosSince0(node, n, phi[0], psi[0], ext)
     if b is not None:
-        part = PosMin(node, n, (part, PosPastWindow(node, n, psi, ext, 0, b - a, np.maximum)),
-                      ext)
+        part = PosMin(node, n, (part, PosPastWindow(node, n, psi[1], ext, 0, b - a,
+                                                    np.maximum)), ext)
     if a == 0:
         return part
-    head = PosPastWindow(node, n, phi, ext, 0, a - 1, np.minimum)
+    head = PosPastWindow(node, n, phi[1], ext, 0, a - 1, np.minimum)
     return PosMin(node, n, (head, PosShift(node, n, part, ext, a)), ext)
 
 
