@@ -1,8 +1,11 @@
-"""Memory of one-stream monitors on long streams: RSS and tracemalloc, per-sample time.
+"""Memory of monitors on long streams: RSS and tracemalloc, per-sample time.
 
-Run: ``.venv/bin/python benchmarks/online.py memory [N ...] [--peer PATH] [--big]``
-(default N: 1e5 and 1e6 for the float-engine specs, 1e4 and 1e5 for the numpy-engine
-ones, whose step is ~100× slower; ``--big`` adds 1e7, resp. 1e6 — minutes).
+Run: ``.venv/bin/python benchmarks/online.py memory [N ...] [--peer PATH] [--big]
+[--spec TEXT]`` (default N: 1e5 and 1e6 for the float-engine specs, 1e4 and 1e5 for the
+numpy-engine ones, whose step is ~100× slower; ``--big`` adds 1e7, resp. 1e6 — minutes;
+``--spec``: only the specs whose name contains TEXT).  One-stream monitors, but for the
+row of past operators in a batch of :data:`BATCH` streams (the numpy engine of
+:mod:`tbtc.online.past`; one stream runs them on floats), whose µs are per step of the batch.
 
 Each (spec, N) runs in a fresh interpreter, three times: twice timed (the faster run: µs per
 sample, building the sample dict included, and RSS growth from sample 10⁴ to N, read from
@@ -32,7 +35,10 @@ SPECS = {   # name: (spec text or path, float engine?)
     "seq(F[0,5] x > 9, G[0,10] y < 0.99)":
         (HEADER + "tbt main = seq(F[0, 5] x > 9, G[0, 10] y < 0.99)", False),
     "specs/shipdeck.tbt": (str(ROOT / "specs" / "shipdeck.tbt"), False),
+    "batch: G(x>.5 -> (y>.2) S[1,3] O[0,4] x>.9)": (
+        HEADER + "tbt main = G (x > 0.5 -> (y > 0.2) S[1, 3] (O[0, 4] x > 0.9))", False),
 }
+BATCH = 8
 WARM = 10_000
 
 
@@ -45,6 +51,7 @@ def _rss() -> int:
 
 
 def _feed(mon, spec, n: int, at_warm) -> None:
+    from tbtc.online import Monitor
     names = spec.signal_names
     rng = np.random.default_rng(0)
     ship = None
@@ -57,6 +64,8 @@ def _feed(mon, spec, n: int, at_warm) -> None:
         m = min(1000, n - k)
         if ship is not None:
             rows = [ship[(k + i) % 1000] for i in range(m)]
+        elif not isinstance(mon, Monitor):            # a batch: one (BATCH, signals) block a step
+            rows = list(rng.random((m, BATCH, len(names))))
         else:
             rows = [dict(zip(names, r)) for r in rng.random((m, len(names))).tolist()]
         if k == WARM:
@@ -71,8 +80,12 @@ def child(name: str, n: int, traced: bool) -> dict:
     from tbtc.online import make_monitor
     text, _ = SPECS[name]
     spec = tbtc.load(text) if text.endswith(".tbt") else tbtc.loads(text)
+    if name.startswith("batch:"):
+        mon = make_monitor(spec, batch=BATCH)
+    else:
+        mon = None
     try:
-        mon = make_monitor(spec, keep_samples=False)
+        mon = mon or make_monitor(spec, keep_samples=False)
     except TypeError:                        # a peer without the option keeps its samples
         mon = make_monitor(spec)
     out: dict = {"tbtc": tbtc.__file__}
@@ -85,7 +98,7 @@ def child(name: str, n: int, traced: bool) -> dict:
     _feed(mon, spec, n, lambda: out.__setitem__("rss0", _rss()))
     out["us"] = (time.perf_counter() - t0) / n * 1e6
     out["rss"], out["growth"] = _rss(), _rss() - out.get("rss0", _rss())
-    out["value"] = mon.value
+    out["value"] = float(np.min(mon.value))
     return out
 
 
@@ -101,20 +114,23 @@ def _run(name: str, n: int, traced: bool, path: str | None) -> dict:
 def main(argv: list[str]) -> None:
     peer = argv[argv.index("--peer") + 1] if "--peer" in argv else None
     big = "--big" in argv
-    sizes = [int(float(a)) for a in argv if a[0].isdigit() and a != peer]
-    print(f"memory of one-stream monitors (keep_samples=False), fresh process per row; "
+    only = argv[argv.index("--spec") + 1] if "--spec" in argv else ""
+    sizes = [int(float(a)) for a in argv if a[0].isdigit() and a not in (peer, only)]
+    print(f"memory of monitors (keep_samples=False), fresh process per row; "
           f"growth = RSS at N − RSS at {WARM}, traced = tracemalloc peak after {WARM}:")
-    print(f"  {'spec':38s} {'N':>9s} {'RSS MB':>7s} {'growth MB':>9s} {'traced MB':>9s} "
+    print(f"  {'spec':44s} {'N':>9s} {'RSS MB':>7s} {'growth MB':>9s} {'traced MB':>9s} "
           f"{'µs/sample':>9s}" + ("   peer µs  peer growth MB  peer/ours" if peer else ""))
     repeats = 2                     # the machines are shared: the faster of two timed runs
     for name, (_, fast) in SPECS.items():
+        if only not in name:
+            continue
         ns = sizes or ([10**5, 10**6] + ([10**7] if big else []) if fast else
                        [10**4, 10**5] + ([10**6] if big else []))
         for n in ns:
             ours = min((_run(name, n, False, None) for _ in range(repeats)),
                        key=lambda r: r["us"])
             traced = _run(name, n, True, None)
-            line = (f"  {name:38s} {n:9.0e} {ours['rss'] / 2**20:7.1f} "
+            line = (f"  {name:44s} {n:9.0e} {ours['rss'] / 2**20:7.1f} "
                     f"{ours['growth'] / 2**20:9.2f} {traced['peak'] / 2**20:9.2f} "
                     f"{ours['us']:9.2f}")
             if peer:

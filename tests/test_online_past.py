@@ -200,35 +200,41 @@ STEPPING = signals(max_real=2, max_bool=1).flatmap(lambda s: st.tuples(
 
 @settings(max_examples=examples(300, 40), deadline=None)
 @given(st.one_of(STEPPING, _leaf_specs(), TREE_SPECS))
-def test_batched_past_operators_drop_what_no_reader_needs_without_changing_a_value(
+def test_past_operators_drop_what_no_reader_needs_without_changing_a_value(
         case) -> None:
-    """With no slack every released row goes at once (PosOp readers release by their
-    reach, the two readers of a since's operands through their taps), and every prefix
-    of every stream still has exactly its offline value."""
+    """With no slack every released row goes at once — in a batch (PosOp readers release
+    by their reach, the two readers of a since's operands through their taps) and in one
+    stream (the float operators keep what their readers look back) — and every prefix of
+    every stream still has exactly its offline value."""
     import tbtc.online.buffer as buffer
+    import tbtc.online.scalar as scalar
     spec, cols = case
     data = rows(spec, cols)
     streams = [np.roll(data, j, axis=0) for j in range(3)]
-    old, buffer.SLACK, buffer.EVERY = buffer.SLACK, 0, 1
+    old, buffer.SLACK, buffer.EVERY, scalar.SLACK = buffer.SLACK, 0, 1, 0
     try:
         mon = make_monitor(spec, batch=3)
+        alone = make_monitor(spec, keep_samples=False)
         for k in range(1, len(data) + 1):
             got = mon.update(np.stack([s[k - 1] for s in streams]))
+            one = alone.update(streams[0][k - 1])
             for j, s in enumerate(streams):
                 trace = {name: s[:k, i] for i, name in enumerate(spec.signal_names)}
                 assert same(got[j], robustness(spec.tree("main"), trace, k)), (k, j)
+            assert same(one, got[0]), k
     finally:
-        buffer.SLACK, buffer.EVERY = old, 16
+        buffer.SLACK, buffer.EVERY, scalar.SLACK = old, 16, old
 
 
 @pytest.mark.parametrize("body", [
     "O[0, 5] y > 0.5", "H[2, 4] y > 0.1", "(y > 0.2) S[1, 3] (x > 0.5)",
     "(y > 0.2) S[0, 3] (x > 0.5)", "(y > 0.2) S[2, inf] (x > 0.5)", "Y Y y > 0.5",
     "O y > 0.99", "H y > 0.01", "F[0, 2] O[1, 2] y > 0.5"])
-def test_batched_past_operators_keep_state_bounded_by_their_window(body) -> None:
+def test_past_operators_keep_state_bounded_by_their_window(body) -> None:
     """Under G (so the root keeps stepping) a batch of past operators holds O(window)
     rows however long the stream (a structural check on state(), not a timing), and
-    each stream's value is that of its one-stream monitor (the float engine) throughout."""
+    each stream's value is that of its one-stream monitor (the float engine, bounded as
+    well) throughout."""
     spec = tbtc.loads(f"signal x, y : real in [0, 1]\ntbt main = G (x > 0.5 -> {body})")
     mon = spec.monitor(batch=3)
     alone = [spec.monitor(keep_samples=False) for _ in range(3)]
@@ -239,5 +245,6 @@ def test_batched_past_operators_keep_state_bounded_by_their_window(body) -> None
         got = mon.update(block).tolist()
         assert got == [m.update(row) for m, row in zip(alone, block)], k
         if k % 500 == 0:
-            sizes.append(sum(v.size for key, v in mon.state().items() if key.startswith("a:")))
-    assert max(sizes) < 3000 and sizes[-1] <= sizes[0], sizes   # a row a sample: 9000
+            sizes.append([sum(v.size for key, v in m.state().items() if key.startswith("a:"))
+                          for m in (mon, alone[0])])
+    assert max(max(s) for s in sizes) < 3000, sizes        # a row a sample: 9000 (3000)

@@ -28,6 +28,7 @@ from collections import deque
 from collections.abc import Sequence
 
 from tbtc import ir
+from tbtc.online import scalar as _scalar
 from tbtc.online import scalar_root as sr
 from tbtc.online.compile import is_state, compile_atom
 from tbtc.online.scalar import COMBINE, ConnectiveSignal, Row, Signal
@@ -52,17 +53,34 @@ def pure_past(phi: ir.Formula) -> bool:
 
 
 class _Op:
-    """Value at the newest position p (``push``, once per sample), all of them in ``vals``."""
+    """Value at the newest position p (``push``, once per sample); ``vals`` holds those at
+    positions ``base …``, the newest ``keep`` at least (what its readers look back: a
+    reader at p − a sets it to a + 1), and drops the older ones as it goes (amortized
+    O(1)), but for the root, which its signal's reader releases (:class:`PastSignal`)."""
 
     def __init__(self) -> None:
         self.vals: list[float] = []
+        self.base, self.keep, self.held = 0, 1, False
 
     def push(self, p: int, row: Row) -> float:
-        if len(self.vals) > p:                  # shared: already pushed for p
-            return self.vals[p]
+        vals = self.vals
+        if self.base + len(vals) > p:           # shared: already pushed for p
+            return vals[p - self.base]
         v = self.value(p, row)
-        self.vals.append(v)
+        vals.append(v)
+        if not self.held and len(vals) > 2 * self.keep + _scalar.SLACK:
+            dead = len(vals) - self.keep
+            del vals[:dead]
+            self.base += dead
         return v
+
+    def at(self, q: int) -> float:
+        return self.vals[q - self.base]
+
+    def reads(self, kid: "_Op", a: int) -> "_Op":
+        """``kid``, which this operator reads ``a`` positions back."""
+        kid.keep = max(kid.keep, a + 1)
+        return kid
 
 
 class _Atom(_Op):
@@ -113,11 +131,11 @@ class _Window:
 class _Shift(_Op):
     def __init__(self, kid: _Op, a: int) -> None:
         super().__init__()
-        self.kid, self.a = kid, a
+        self.kid, self.a = self.reads(kid, a), a
 
     def value(self, p: int, row: Row) -> float:
         self.kid.push(p, row)
-        return self.kid.vals[p - self.a] if p >= self.a else -INF
+        return self.kid.at(p - self.a) if p >= self.a else -INF
 
 
 class _PastWindow(_Op):
@@ -125,7 +143,7 @@ class _PastWindow(_Op):
 
     def __init__(self, kid: _Op, a: int, b: int, is_max: bool) -> None:
         super().__init__()
-        self.kid, self.a = kid, a
+        self.kid, self.a = self.reads(kid, a), a
         self.win = _Window(b - a + 1, is_max)
 
     def value(self, p: int, row: Row) -> float:
@@ -133,7 +151,7 @@ class _PastWindow(_Op):
         q = p - self.a
         if q < 0:
             return self.win.at(q)
-        self.win.push(q, self.kid.vals[q])
+        self.win.push(q, self.kid.at(q))
         return self.win.at(q)
 
 
@@ -142,14 +160,14 @@ class _Prefix(_Op):
 
     def __init__(self, kid: _Op, a: int, is_max: bool) -> None:
         super().__init__()
-        self.kid, self.a, self.is_max = kid, a, is_max
+        self.kid, self.a, self.is_max = self.reads(kid, a), a, is_max
         self.acc = -INF if is_max else INF
 
     def value(self, p: int, row: Row) -> float:
         self.kid.push(p, row)
         q = p - self.a
         if q >= 0:
-            x, acc = self.kid.vals[q], self.acc
+            x, acc = self.kid.at(q), self.acc
             self.acc = (x if x > acc else acc) if self.is_max else (x if x < acc else acc)
         return self.acc
 
@@ -163,7 +181,7 @@ class _Since(_Op):
         self.s = -INF                                      # φ S[0,∞) ψ at p − 1
         self.once = None if b is None else _Window(b - a + 1, True)
         self.head = _Window(a, False) if a > 0 else None   # H[0,a−1] φ
-        self.part: list[float] = []
+        self.part: list[float] = []                       # the newest a + 1 at least
 
     def value(self, p: int, row: Row) -> float:
         x, y = self.phi.push(p, row), self.psi.push(p, row)
@@ -176,11 +194,14 @@ class _Since(_Op):
             s = o if o < s else s
         if self.head is None:
             return s
-        self.part.append(s)
+        part = self.part
+        part.append(s)
+        if len(part) > 2 * self.a + 2 + _scalar.SLACK:
+            del part[:len(part) - self.a - 1]
         self.head.push(p, x)
         if p < self.a:
             return -INF
-        h, s = self.head.at(p), self.part[p - self.a]
+        h, s = self.head.at(p), part[-1 - self.a]
         return h if h < s else s
 
 
@@ -215,14 +236,26 @@ class PastSignal(Signal):
     """A pure-past formula as a signal of the float engine: every real position final at once
     (``d = 1``); nothing is claimed past the end (see the module docstring)."""
 
+    releasable = True
+
     def __init__(self, node: ir.Formula, index) -> None:
         super().__init__(node)
         self.op = _op(node, index, {})
+        self.op.held = True                    # released by the reader of this signal
         self.fin = self.op.vals                # the operator's own list: no copy
 
     def step(self, k: int, row: Row) -> None:
         self.op.push(k - 1, row)
         self.end = k
+
+    def release(self, p: int) -> None:
+        op = self.op                           # the operator's own readers look back too
+        op_p = min(p, op.base + len(op.vals) - op.keep)
+        dead = op_p - op.base
+        if dead > _scalar.SLACK and 2 * dead > len(op.vals):
+            del op.vals[:dead]
+            op.base += dead
+        self.base = op.base
 
 
 # --------------------------------------------------------------------- construction
