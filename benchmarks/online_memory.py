@@ -35,6 +35,8 @@ SPECS = {   # name: (spec text or path, float engine?)
     "seq(F[0,5] x > 9, G[0,10] y < 0.99)":
         (HEADER + "tbt main = seq(F[0, 5] x > 9, G[0, 10] y < 0.99)", False),
     "specs/shipdeck.tbt": (str(ROOT / "specs" / "shipdeck.tbt"), False),
+    "G (x > 0.5 -> O[0,3] y > 0.5)": (HEADER + "tbt main = G (x > 0.5 -> O[0, 3] y > 0.5)",
+                                       True),
     "batch: G(x>.5 -> (y>.2) S[1,3] O[0,4] x>.9)": (
         HEADER + "tbt main = G (x > 0.5 -> (y > 0.2) S[1, 3] (O[0, 4] x > 0.9))", False),
 }
