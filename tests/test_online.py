@@ -335,3 +335,32 @@ def test_online_allowed_out_of_bounds_sample_gives_the_whole_line() -> None:
     mon.update({"x": 0.75})
     mon.update({"x": 5.0})
     assert mon.value == 0.25 and mon.interval() == (-math.inf, math.inf)
+
+
+CELLS = st.one_of(st.floats(allow_nan=True, allow_infinity=True, width=64),
+                  st.sampled_from([0.0, 1.0, -1.0, 2.0, 0.5, math.inf, -math.inf, math.nan]))
+
+
+@settings(max_examples=examples(300, 40), deadline=None)
+@given(st.sampled_from(["signal x, y : real", "signal x : real in [0, 1]\nsignal y : real",
+                        "signal x, y : real in [-1, 1]"]),
+       st.booleans(), st.integers(1, 4).flatmap(
+           lambda n: st.lists(st.lists(CELLS, min_size=2, max_size=2), min_size=n,
+                              max_size=n)))
+def test_online_batched_block_check_takes_what_the_column_check_takes(decl, allow, block):
+    """The whole-block input check of a float64 batch (real signals) accepts exactly what the
+    column-by-column check accepts, with the same rows, and a bad cell gives its message."""
+    spec = tbtc.loads(decl + "\ntbt main = G (x > 0.5 -> O[0, 3] y > 0.5)")
+    fast = make_monitor(spec, batch=len(block), allow_out_of_bounds=allow)
+    slow = make_monitor(spec, batch=len(block), allow_out_of_bounds=allow)
+
+    def run(mon, sample):
+        try:
+            return ("rows", mon._rows(sample, None).tolist())
+        except TraceError as err:
+            return ("error", str(err))
+
+    arr = np.array(block, dtype=np.float64)
+    got, want = run(fast, arr), run(slow, arr.astype(object))   # object dtype: column by column
+    assert got == want or (got[0] == want[0] == "rows" and np.array_equal(
+        np.array(got[1]), np.array(want[1]), equal_nan=True))

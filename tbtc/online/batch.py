@@ -99,6 +99,7 @@ class BatchMonitor:
         lo = [s.bounds[0] if s.bounds else -math.inf for s in spec.signals]
         hi = [s.bounds[1] if s.bounds else math.inf for s in spec.signals]
         self._lo, self._hi = np.array(lo), np.array(hi)
+        self._real = all(r[1] == "real" for r in self._rules)   # the fast input check's case
         self._cohorts: list[Cohort] = []
         self._count = np.zeros(self.n, dtype=np.int64)
         self._bound = np.full((2, self.n), [[-math.inf], [math.inf]])
@@ -280,6 +281,15 @@ class BatchMonitor:
         """The ``(N, n_signals)`` rows, every column checked by the rules of LANGUAGE.md §7
         (:func:`tbtc.sample_rules.column_values`); masked-out streams' rows become 0
         unchecked."""
+        if mask is None and self._real and type(samples) is np.ndarray \
+                and samples.dtype == np.float64 and samples.shape == (self.n, len(self.names)):
+            # a whole float64 block of real signals: one check of every cell at once; a bad
+            # cell goes the column-by-column way below, for its message
+            fine = np.isfinite(samples)
+            if not self.allow_out_of_bounds:
+                fine &= (samples >= self._lo) & (samples <= self._hi)
+            if fine.all():
+                return samples.copy()
         if isinstance(samples, Mapping):
             cols = []
             for name in self.names:
