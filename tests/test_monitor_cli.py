@@ -170,5 +170,5 @@ def test_a_checkpoint_path_holding_another_file_is_refused_and_left_alone(
     out, err = capsys.readouterr()
     assert code == 2 and out == "" and path.read_bytes() == before
     assert err.startswith(f"tbtc: error: {path} is not a tbtc monitor state file (a checkpoint is "
-                          "the .npz file that --checkpoint writes)"), err
+                          "the .npz file of a monitor's state that `tbtc monitor` writes)"), err
     assert "pickle" not in err and "Traceback" not in err

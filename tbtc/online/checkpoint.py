@@ -36,9 +36,9 @@ def load_checkpoint(spec: ir.Spec, path: str | os.PathLike[str], tree: str | Non
         return None
     name = os.fspath(path)
     foreign = UsageError(f"{name} is not a tbtc monitor state file (a checkpoint is the .npz "
-                         "file that --checkpoint writes); it is left as it is",
-                         hint="give --checkpoint a file of its own: one that does not exist "
-                         "yet is made")
+                         "file of a monitor's state that `tbtc monitor` writes); it is left as "
+                         "it is", hint="give the checkpoint a file of its own: one that does "
+                         "not exist yet is made")
     try:
         if not zipfile.is_zipfile(path):
             raise ValueError
