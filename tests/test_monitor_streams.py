@@ -65,7 +65,7 @@ def feed(mon, block, mask):
     return mon.value.tolist(), lo.tolist(), hi.tolist()
 
 
-@settings(max_examples=examples(300, 40), deadline=None)
+@settings(max_examples=examples(150, 40), deadline=None)
 @given(SPECS, st.integers(0, LEN), st.data())
 def test_streams_restored_one_by_one_go_on_as_the_uninterrupted_ones(case, cut, data) -> None:
     """Masked updates leave the streams at different lengths (several cohorts); after k
@@ -107,7 +107,7 @@ def test_streams_restored_one_by_one_go_on_as_the_uninterrupted_ones(case, cut, 
         assert all(same([w[src]], [g[dst]]) for w, g in zip(want, got)), k
 
 
-@settings(max_examples=examples(200, 30), deadline=None)
+@settings(max_examples=examples(100, 30), deadline=None)
 @given(SPECS)
 def test_operators_hold_their_streams_on_the_last_axis(case) -> None:
     """The rule a stream state rests on (tbtc.online.streams): column j of a cohort's

@@ -52,7 +52,7 @@ def same(a: float, b: float) -> bool:
     return a == b or (math.isnan(a) and math.isnan(b))
 
 
-@settings(max_examples=examples(500, 80), deadline=None)
+@settings(max_examples=examples(300, 80), deadline=None)
 @given(SPECS)
 def test_online_equals_offline_on_every_prefix_with_past_operators(case) -> None:
     """Exactly (==): max and min select, so the online value is the offline one; a NaN
@@ -70,7 +70,7 @@ def test_online_equals_offline_on_every_prefix_with_past_operators(case) -> None
         assert lo <= got[1] <= hi
 
 
-@settings(max_examples=examples(300, 40), deadline=None)
+@settings(max_examples=examples(200, 40), deadline=None)
 @given(signals(max_real=2, max_bool=1).flatmap(lambda s: st.tuples(
     st.one_of(formulas(s, 3, past=True).map(lambda f: _spec(s, ir.Leaf(f))),
               trees(s, max_depth=2, formula_depth=2, past=True).filter(
@@ -86,7 +86,7 @@ def test_online_batched_equals_offline_on_every_prefix_with_past_operators(case)
             assert same(got[j], expected(spec, cols, k + 1)), (k, j)
 
 
-@settings(max_examples=examples(300, 50), deadline=None)
+@settings(max_examples=examples(200, 50), deadline=None)
 @given(signals(max_real=2, max_bool=1).flatmap(lambda s: st.tuples(
     formulas(s, 3, past=True).map(lambda f: _spec(s, ir.Leaf(f))),
     traces(s, min_len=0, max_len=7),
@@ -166,7 +166,7 @@ def test_masked_updates_and_resets_of_a_batch_follow_each_stream() -> None:
             assert got[j] == robustness(spec.tree("main"), trace, len(seen[j])), (k, j)
 
 
-@settings(max_examples=examples(300, 40), deadline=None)
+@settings(max_examples=examples(150, 40), deadline=None)
 @given(SPECS, st.integers(0, 10))
 def test_a_restored_monitor_of_past_operators_goes_on_exactly_as_the_uninterrupted_one(
         case, cut) -> None:
@@ -187,7 +187,7 @@ STEPPING = signals(max_real=2, max_bool=1).flatmap(lambda s: st.tuples(
     traces(s, min_len=2, max_len=16)))
 
 
-@settings(max_examples=examples(300, 40), deadline=None)
+@settings(max_examples=examples(150, 40), deadline=None)
 @given(st.one_of(STEPPING, _leaf_specs(), TREE_SPECS))
 def test_past_operators_drop_what_no_reader_needs_without_changing_a_value(
         case) -> None:

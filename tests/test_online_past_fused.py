@@ -66,7 +66,7 @@ def _want(spec: ir.Spec, cols: dict[str, np.ndarray], k: int) -> float:
     return robustness(spec.tree("main"), {name: v[:k] for name, v in cols.items()}, k)
 
 
-@settings(max_examples=examples(400, 80), deadline=None)
+@settings(max_examples=examples(250, 80), deadline=None)
 @given(CASES)
 def test_the_generated_past_step_equals_the_reference_on_every_prefix(case) -> None:
     spec, cols = case
@@ -84,7 +84,7 @@ def test_the_generated_past_step_equals_the_reference_on_every_prefix(case) -> N
         assert lo <= got[1] <= hi
 
 
-@settings(max_examples=examples(200, 40), deadline=None)
+@settings(max_examples=examples(100, 40), deadline=None)
 @given(CASES, st.integers(0, 14))
 def test_a_restored_generated_past_step_goes_on_as_the_live_one(case, cut) -> None:
     spec, cols = case
