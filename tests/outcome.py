@@ -8,7 +8,7 @@ from collections.abc import Callable
 
 from tbtc.errors import EvaluationError
 
-__all__ = ["outcome", "agree", "check_restore"]
+__all__ = ["outcome", "agree", "check_restore", "through_npz"]
 
 Outcome = tuple
 
@@ -55,3 +55,15 @@ def check_restore(spec, data, cut: int, live) -> None:
         if a[0] == "nan":
             return
         assert back.interval() == live.interval()
+
+
+def through_npz(state: dict) -> dict:
+    """What ``np.savez`` then ``np.load(allow_pickle=False)`` gives back."""
+    import io
+
+    import numpy as np
+    buf = io.BytesIO()
+    np.savez(buf, **state)
+    buf.seek(0)
+    with np.load(buf, allow_pickle=False) as data:
+        return {k: data[k] for k in data.files}

@@ -1,10 +1,10 @@
 """Monitors of long-running systems: timestamps and the period, saved and restored state."""
 from __future__ import annotations
 
-import io
 import math
 
 import numpy as np
+from outcome import through_npz
 import pytest
 from budget import examples
 from hypothesis import given, settings
@@ -25,15 +25,6 @@ PERIOD = tbtc.loads("period = 0.1 s\nsignal x : real in [0, 1]\n"
 def rows(spec, cols) -> np.ndarray:
     n = len(next(iter(cols.values())))
     return np.stack([cols[s] for s in spec.signal_names], axis=1).reshape(n, len(spec.signals))
-
-
-def through_npz(state: dict) -> dict:
-    """What ``np.savez`` then ``np.load(allow_pickle=False)`` gives back."""
-    buf = io.BytesIO()
-    np.savez(buf, **state)
-    buf.seek(0)
-    with np.load(buf, allow_pickle=False) as data:
-        return {k: data[k] for k in data.files}
 
 
 def same(a: float, b: float) -> bool:

@@ -2,10 +2,10 @@
 restore_stream, from_streams: tbtc.online.streams), and what a state's spec hash covers."""
 from __future__ import annotations
 
-import io
 import math
 
 import numpy as np
+from outcome import through_npz
 import pytest
 from budget import examples
 from hypothesis import given, settings
@@ -45,14 +45,6 @@ SPECS = st.one_of(
 
 def rows(spec, cols) -> np.ndarray:
     return np.stack([cols[s] for s in spec.signal_names], axis=1).reshape(LEN, -1)
-
-
-def through_npz(state: dict) -> dict:
-    buf = io.BytesIO()
-    np.savez(buf, **state)
-    buf.seek(0)
-    with np.load(buf, allow_pickle=False) as data:
-        return {k: data[k] for k in data.files}
 
 
 def same(a, b) -> bool:
