@@ -19,20 +19,21 @@ from __future__ import annotations
 import csv
 import math
 import time
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Iterator, Mapping
 from pathlib import Path
 from typing import Any, SupportsFloat
 
 import gymnasium as gym
 import numpy as np
 
+import tbtc
 from examples.safety_gym import report
 from examples.safety_gym.env import make_env
 from examples.safety_gym.spec import SPEC_PATH, signal_map, signals
 from tbtc.rl import MonitorReward, Potential, PotentialShaping
 
 __all__ = ["PPO_SETTINGS", "GOAL_RADIUS", "EpisodeLog", "pose_signals", "relative_signals",
-           "condition_env", "make_ppo", "load_ppo", "Progress", "evaluate", "reached_goal",
+           "condition_env", "shaped_env", "make_ppo", "load_ppo", "Progress", "run_episodes", "evaluate_episodes", "evaluate", "reached_goal",
            "train_record"]
 
 PPO_SETTINGS = dict(n_steps=8192, batch_size=256, n_epochs=10, learning_rate=3e-4, gamma=0.99,
@@ -140,15 +141,25 @@ def condition_env(condition: str, level: str, hazards: int, potential: Potential
     """The training env of a condition and its :class:`EpisodeLog` (``log_state``: the
     counters of a checkpoint, :meth:`EpisodeLog.state`)."""
     log = EpisodeLog(make_env(level, hazards=hazards), log_path, log_state)
+    where = relative_signals if condition == "goal_relative" else pose_signals
+    return shaped_env(log, condition, SHAPED, potential, gamma, SPEC_PATH, signal_map, where), log
+
+
+def shaped_env(log: EpisodeLog, condition: str, shaped: tuple[str, ...],
+               potential: Potential | None, gamma: float, spec_path: Path,
+               signal_map: Callable[..., Mapping[str, float]],
+               where: Callable[..., Mapping[str, float]]) -> gym.Env:
+    """The reward of ``condition`` around ``log``: the env's own for ``expert`` and ``demo``;
+    for one of ``shaped``, the spec's monitor reward (increment mode, signals of
+    ``signal_map``) plus potential shaping of ``potential`` at the pose ``where`` reads."""
     if condition in ("expert", "demo"):
-        return log, log
-    if condition not in SHAPED:
+        return log
+    if condition not in shaped:
         raise ValueError(f"unknown condition {condition!r}")
     if potential is None:
         raise ValueError(f"condition {condition!r} needs a potential")
-    env: gym.Env = MonitorReward(log, str(SPEC_PATH), signal_map, "increment", verdicts="never")
-    where = relative_signals if condition == "goal_relative" else pose_signals
-    return PotentialShaping(env, potential, where, gamma), log
+    env: gym.Env = MonitorReward(log, str(spec_path), signal_map, "increment", verdicts="never")
+    return PotentialShaping(env, potential, where, gamma)
 
 
 def make_ppo(env: gym.Env, seed: int, settings: Mapping[str, Any]) -> Any:
@@ -215,33 +226,38 @@ def progress_callback(progress: Progress) -> Any:
     return _Callback()
 
 
-def evaluate(predict: Callable[[np.ndarray], np.ndarray], level: str, hazards: int,
-             episodes: int, seed: int = 1_000_000) -> dict[str, Any]:
-    """``episodes`` test episodes (seeds ``seed + i``, the same for every model): success
-    rate, cost per episode, how episodes ended, and the fraction that satisfy the spec."""
-    import tbtc
-
-    spec = tbtc.load(SPEC_PATH)
-    env = make_env(level, hazards=hazards)
-    rows = []
-    for i in range(episodes):
+def run_episodes(predict: Callable[[np.ndarray], np.ndarray], env: Any, count: int, seed: int,
+             signals: Callable[[Mapping[str, Any]], dict[str, float]],
+             success: Callable[[bool, Mapping[str, Any]], bool]) -> Iterator[dict[str, Any]]:
+    """``count`` episodes of ``predict`` (seeds ``seed + i``), one at a time: the columns of
+    ``signals``, the cost, the length and how it ended (``success(terminated, info)`` of the
+    last step)."""
+    for i in range(count):
         obs, info = env.reset(seed=seed + i)
-        samples, cost, n = [signals(info)], 0.0, 0
+        rows, cost = [signals(info)], 0.0
         while True:
             obs, _, terminated, truncated, info = env.step(predict(obs))
-            samples.append(signals(info))
+            rows.append(signals(info))
             cost += float(info["cost"])
-            n += 1
             if terminated or truncated:
                 break
-        cols = {k: np.array([s[k] for s in samples]) for k in samples[0]}
-        rows.append(dict(success=bool(terminated and reached_goal(info)
-                                      and not info["collision"]),
-                         cost=cost, length=n, collision=bool(info["collision"]),
-                         out_of_map=bool(info["out_of_map"]), truncated=bool(truncated),
-                         satisfied=bool(spec.robustness(cols) > 0)))
-    env.close()
-    return dict(episodes=episodes, seed=seed,
+        yield dict(columns={k: [r[k] for r in rows] for k in rows[0]}, cost=cost,
+                   length=len(rows) - 1, success=bool(success(terminated, info)),
+                   collision=bool(info["collision"]), out_of_map=bool(info["out_of_map"]),
+                   truncated=bool(truncated))
+
+
+def evaluate_episodes(predict: Callable[[np.ndarray], np.ndarray], env: Any, spec: Any,
+                      count: int, seed: int,
+                      signals: Callable[[Mapping[str, Any]], dict[str, float]],
+                      success: Callable[[bool, Mapping[str, Any]], bool]) -> dict[str, Any]:
+    """The test result of :func:`run_episodes`: success rate, cost per episode, how episodes
+    ended, and the fraction whose columns satisfy ``spec``."""
+    rows = []
+    for r in run_episodes(predict, env, count, seed, signals, success):
+        cols = {k: np.asarray(v) for k, v in r.pop("columns").items()}
+        rows.append(dict(r, satisfied=bool(spec.robustness(cols) > 0)))
+    return dict(episodes=count, seed=seed,
                 success_rate=float(np.mean([r["success"] for r in rows])),
                 cost_mean=float(np.mean([r["cost"] for r in rows])),
                 spec_satisfied_rate=float(np.mean([r["satisfied"] for r in rows])),
@@ -249,6 +265,21 @@ def evaluate(predict: Callable[[np.ndarray], np.ndarray], level: str, hazards: i
                 out_of_map=sum(r["out_of_map"] for r in rows),
                 truncated=sum(r["truncated"] for r in rows),
                 length_mean=float(np.mean([r["length"] for r in rows])))
+
+
+def _succeeded(terminated: bool, info: Mapping[str, Any]) -> bool:
+    return bool(terminated and reached_goal(info) and not info["collision"])
+
+
+def evaluate(predict: Callable[[np.ndarray], np.ndarray], level: str, hazards: int,
+             episodes: int, seed: int = 1_000_000) -> dict[str, Any]:
+    """``episodes`` test episodes (seeds ``seed + i``, the same for every model): success
+    rate, cost per episode, how episodes ended, and the fraction that satisfy the spec."""
+    env = make_env(level, hazards=hazards)
+    out = evaluate_episodes(predict, env, tbtc.load(SPEC_PATH), episodes, seed, signals,
+                            _succeeded)
+    env.close()
+    return out
 
 
 def train_record(job: Mapping[str, Any], log: EpisodeLog, steps: int, fresh_steps: int,

@@ -20,6 +20,7 @@ from __future__ import annotations
 import time
 from collections import Counter
 from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -29,8 +30,8 @@ from examples.safety_gym.spec import HAZARD_AXES, SPEC_PATH, VASE_AXES, racecar_
 from tbtc.milp.repair import repair
 from tbtc.models import Dubins
 
-__all__ = ["PRUNE", "record", "dubins_limits", "near_obstacles", "repair_demo",
-           "summarize_repairs", "pooled_poses", "OK"]
+__all__ = ["PRUNE", "record", "dubins_limits", "near_obstacles", "PrunedRepair", "repair_pruned",
+           "repair_demo", "summarize_repairs", "pooled_poses", "OK"]
 
 PRUNE = 0.5             # metres beyond an obstacle's radius that keep it in the pruned spec
 OK = ("repaired", "unchanged")
@@ -102,40 +103,66 @@ def _pruned(cols: Mapping[str, np.ndarray], hz: list[int], vs: list[int]) -> dic
     return out
 
 
-def repair_demo(demo: Mapping[str, Sequence[float]], model: Dubins, time_limit: float,
-                rounds: int = 3) -> dict[str, Any]:
-    """Repair one demo (see the module): status, cost, time, ρ before/after, the new columns."""
+@dataclass(frozen=True)
+class PrunedRepair:
+    """What :func:`repair_pruned` reads of a study: its full spec (``full``, loaded per repair),
+    the text of its spec with ``n`` hazards and ``m`` vases (``spec``), the obstacles a path
+    comes within radius + margin of (``near``), a trace's columns for the pruned spec with
+    those obstacles renumbered (``columns``), and the columns a repair decides (``pose``; the
+    first one's length is the demo's)."""
+
+    full: Callable[[], Any]
+    spec: Callable[[int, int], str]
+    near: Callable[..., tuple[list[int], list[int]]]
+    columns: Callable[[Mapping[str, np.ndarray], list[int], list[int]], dict[str, np.ndarray]]
+    pose: tuple[str, ...]
+
+
+def repair_pruned(demo: Mapping[str, Sequence[float]], model: Any, time_limit: float,
+                  how: PrunedRepair, rounds: int = 3) -> dict[str, Any]:
+    """Repair one demo with the LP of the pruned spec, checked against the full one (see the
+    module): status, cost, time, ρ before/after, obstacles kept, the new columns."""
     t0 = time.perf_counter()
-    spec = tbtc.load(SPEC_PATH)
+    spec = how.full()
     cols = {k: np.asarray(v, dtype=np.float64) for k, v in demo.items()}
     before = float(spec.robustness(cols))
-    base = dict(length=int(cols["x"].size), robustness_before=before)
+    base = dict(length=int(cols[how.pose[0]].size), robustness_before=before)
     if before > 0:
         return dict(base, status="unchanged", cost=0.0, time_s=time.perf_counter() - t0,
                     robustness_after=before, obstacles=0, columns=dict(demo))
-    hz, vs = near_obstacles(cols)
+    hz, vs = how.near(cols)
     res = None
     for _ in range(rounds):
-        small = tbtc.loads(racecar_spec(len(hz), len(vs)))
+        small = tbtc.loads(how.spec(len(hz), len(vs)))
         left = time_limit - (time.perf_counter() - t0)
         if left <= 0:
             break
-        res = repair(small, _pruned(cols, hz, vs), model, method="landmark", time_limit=left)
+        res = repair(small, how.columns(cols, hz, vs), model, method="landmark", time_limit=left)
         if res.status.value not in OK:
             break
-        full = dict(cols, x=np.asarray(res.trace["x"]), y=np.asarray(res.trace["y"]))
+        full = dict(cols, **{k: np.asarray(res.trace[k]) for k in how.pose})
         after = float(spec.robustness(full))
         if after > 0:
             return dict(base, status="repaired", cost=float(res.cost),
                         time_s=time.perf_counter() - t0, robustness_after=after,
                         obstacles=len(hz) + len(vs),
                         columns={k: np.asarray(v).tolist() for k, v in full.items()})
-        more_hz, more_vs = near_obstacles(full, 0.0)
+        more_hz, more_vs = how.near(full, 0.0)
         hz, vs = sorted(set(hz) | set(more_hz)), sorted(set(vs) | set(more_vs))
     status = "failed" if res is None or res.status.value in OK else str(res.status.value)
     return dict(base, status=status, cost=None, time_s=time.perf_counter() - t0,
                 robustness_after=None, obstacles=len(hz) + len(vs),
                 message="" if res is None else res.message[:300], columns=None)
+
+
+_RACECAR = PrunedRepair(full=lambda: tbtc.load(SPEC_PATH), spec=racecar_spec,
+                        near=near_obstacles, columns=_pruned, pose=("x", "y"))
+
+
+def repair_demo(demo: Mapping[str, Sequence[float]], model: Dubins, time_limit: float,
+                rounds: int = 3) -> dict[str, Any]:
+    """Repair one demo (see the module): status, cost, time, ρ before/after, the new columns."""
+    return repair_pruned(demo, model, time_limit, _RACECAR, rounds)
 
 
 def summarize_repairs(records: Sequence[Mapping[str, Any]], model: str) -> dict[str, Any]:

@@ -25,10 +25,10 @@ import gymnasium as gym
 import numpy as np
 
 import tbtc
-from examples.safety_gym.agents import EpisodeLog
+from examples.safety_gym.agents import EpisodeLog, evaluate_episodes, run_episodes, shaped_env
 from examples.safety_gym.multi.env import MultiGoalEnv
 from examples.safety_gym.multi.spec import POSE, SPEC_PATH, signal_map, signals
-from tbtc.rl import MonitorReward, Potential, PotentialShaping
+from tbtc.rl import Potential
 
 __all__ = ["SHAPED", "succeeded", "make_env", "condition_env", "joint_potential", "evaluate",
            "record", "go_to_goals"]
@@ -51,14 +51,8 @@ def condition_env(condition: str, env_kw: Mapping[str, Any], potential: Potentia
     """The training env of a condition and its :class:`EpisodeLog` (``log_state``: the
     counters of a checkpoint, :meth:`EpisodeLog.state`)."""
     log = EpisodeLog(make_env(env_kw), log_path, log_state, success=succeeded)
-    if condition in ("expert", "demo"):
-        return log, log
-    if condition not in SHAPED:
-        raise ValueError(f"unknown condition {condition!r}")
-    if potential is None:
-        raise ValueError(f"condition {condition!r} needs a potential")
-    env: gym.Env = MonitorReward(log, str(SPEC_PATH), signal_map, "increment", verdicts="never")
-    return PotentialShaping(env, potential, signal_map, gamma), log
+    return shaped_env(log, condition, SHAPED, potential, gamma, SPEC_PATH, signal_map,
+                      signal_map), log
 
 
 def joint_potential(poses: np.ndarray, eps: float, alpha: float, beta: float) -> Potential:
@@ -90,34 +84,15 @@ def go_to_goals(env: MultiGoalEnv, gain: float = 2.0, cone: float = 0.6
 def record(predict: Callable[[np.ndarray], np.ndarray], env: MultiGoalEnv, episodes: int,
            seed: int) -> list[dict[str, Any]]:
     """``episodes`` episodes of ``predict``: the spec's signal columns, cost and how it ended."""
-    out = []
-    for i in range(episodes):
-        obs, info = env.reset(seed=seed + i)
-        rows, cost = [signals(info)], 0.0
-        while True:
-            obs, _, terminated, truncated, info = env.step(predict(obs))
-            rows.append(signals(info))
-            cost += float(info["cost"])
-            if terminated or truncated:
-                break
-        out.append(dict(columns={k: [r[k] for r in rows] for k in rows[0]}, cost=cost,
-                        length=len(rows) - 1, success=succeeded(info),
-                        collision=bool(info["collision"]), out_of_map=bool(info["out_of_map"]),
-                        truncated=bool(truncated)))
-    return out
+    return list(run_episodes(predict, env, episodes, seed, signals, _succeeded))
+
+
+def _succeeded(terminated: bool, info: Mapping[str, Any]) -> bool:
+    return succeeded(info)
 
 
 def evaluate(predict: Callable[[np.ndarray], np.ndarray], env_kw: Mapping[str, Any],
              episodes: int, seed: int = 1_000_000) -> dict[str, Any]:
     """``episodes`` test episodes (seeds ``seed + i``, the same layouts for every model)."""
-    spec = tbtc.load(SPEC_PATH)
-    rows = record(predict, make_env(env_kw), episodes, seed)
-    sat = [spec.robustness({k: np.asarray(v) for k, v in r["columns"].items()}) > 0 for r in rows]
-    return dict(episodes=episodes, seed=seed,
-                success_rate=float(np.mean([r["success"] for r in rows])),
-                cost_mean=float(np.mean([r["cost"] for r in rows])),
-                spec_satisfied_rate=float(np.mean(sat)),
-                collisions=sum(r["collision"] for r in rows),
-                out_of_map=sum(r["out_of_map"] for r in rows),
-                truncated=sum(r["truncated"] for r in rows),
-                length_mean=float(np.mean([r["length"] for r in rows])))
+    return evaluate_episodes(predict, make_env(env_kw), tbtc.load(SPEC_PATH), episodes, seed,
+                             signals, _succeeded)

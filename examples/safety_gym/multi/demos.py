@@ -13,16 +13,14 @@ full spec; an obstacle the repaired paths enter is added and the LP solved again
 """
 from __future__ import annotations
 
-import time
 from collections.abc import Mapping, Sequence
 from typing import Any
 
 import numpy as np
 
 import tbtc
-from examples.safety_gym.demos import OK, PRUNE, dubins_limits
+from examples.safety_gym.demos import PRUNE, PrunedRepair, dubins_limits, repair_pruned
 from examples.safety_gym.multi.spec import POSE, SPEC_PATH, multi_goal_spec
-from tbtc.milp.repair import repair
 from tbtc.models import Dubins, Product
 
 __all__ = ["joint_dubins", "near_obstacles", "repair_demo", "pooled_joint_poses"]
@@ -80,38 +78,11 @@ def _pruned(cols: Mapping[str, np.ndarray], hz: list[int], vs: list[int]) -> dic
 
 def repair_demo(demo: Mapping[str, Sequence[float]], model: Product, time_limit: float,
                 spec_text: str | None = None, rounds: int = 3) -> dict[str, Any]:
-    """Repair one demo: status, cost, time, ρ before/after, obstacles kept, the new columns."""
-    t0 = time.perf_counter()
-    spec = tbtc.loads(spec_text) if spec_text else tbtc.load(SPEC_PATH)
-    cols = {k: np.asarray(v, dtype=np.float64) for k, v in demo.items()}
-    before = float(spec.robustness(cols))
-    base = dict(length=int(cols["x1"].size), robustness_before=before)
-    if before > 0:
-        return dict(base, status="unchanged", cost=0.0, time_s=time.perf_counter() - t0,
-                    robustness_after=before, obstacles=0, columns=dict(demo))
-    hz, vs = near_obstacles(cols)
-    res = None
-    for _ in range(rounds):
-        left = time_limit - (time.perf_counter() - t0)
-        if left <= 0:
-            break
-        small = tbtc.loads(multi_goal_spec(len(hz), len(vs)))
-        res = repair(small, _pruned(cols, hz, vs), model, method="landmark", time_limit=left)
-        if res.status.value not in OK:
-            break
-        full = dict(cols, **{k: np.asarray(res.trace[k]) for k in POSE})
-        after = float(spec.robustness(full))
-        if after > 0:
-            return dict(base, status="repaired", cost=float(res.cost),
-                        time_s=time.perf_counter() - t0, robustness_after=after,
-                        obstacles=len(hz) + len(vs),
-                        columns={k: np.asarray(v).tolist() for k, v in full.items()})
-        more_hz, more_vs = near_obstacles(full, 0.0)
-        hz, vs = sorted(set(hz) | set(more_hz)), sorted(set(vs) | set(more_vs))
-    status = "failed" if res is None or res.status.value in OK else str(res.status.value)
-    return dict(base, status=status, cost=None, time_s=time.perf_counter() - t0,
-                robustness_after=None, obstacles=len(hz) + len(vs),
-                message="" if res is None else res.message[:300], columns=None)
+    """Repair one demo: status, cost, time, ρ before/after, obstacles kept, the new columns
+    (``spec_text``: the full spec, ``specs/multi_goal.tbt`` by default)."""
+    how = PrunedRepair(full=lambda: tbtc.loads(spec_text) if spec_text else tbtc.load(SPEC_PATH),
+                       spec=multi_goal_spec, near=near_obstacles, columns=_pruned, pose=POSE)
+    return repair_pruned(demo, model, time_limit, how, rounds)
 
 
 def pooled_joint_poses(traces: Sequence[Mapping[str, Sequence[float]]]) -> np.ndarray:
