@@ -124,10 +124,11 @@ def _sync(path: Path) -> None:
 
 
 def atomic_write(path: str | os.PathLike[str], data: str | bytes,
-                 encoding: str = "utf-8") -> None:
-    """Write ``data`` (text in ``encoding``, or bytes) to ``path`` atomically."""
+                 encoding: str = "utf-8", suffix: str | None = None) -> None:
+    """Write ``data`` (text in ``encoding``, or bytes) to ``path`` atomically (``suffix``:
+    the temporary file's, as in :func:`atomic_path`)."""
     raw = data.encode(encoding) if isinstance(data, str) else data
-    with atomic_path(path) as tmp:
+    with atomic_path(path, suffix) as tmp:
         with open(tmp, "wb") as f:
             f.write(raw)
 

@@ -18,7 +18,6 @@ and runs again.
 from __future__ import annotations
 
 import json
-import os
 import signal
 import sys
 import time
@@ -37,6 +36,7 @@ from examples.safety_gym.env import make_env
 from examples.safety_gym.runner import die_with_parent
 from examples.safety_gym.spec import SPEC_PATH
 from examples.safety_gym.task import Task, register
+from tbtc.fileio import atomic_write
 from tbtc.models import Dubins
 from tbtc.rl import Potential
 
@@ -46,10 +46,9 @@ POTENTIAL_KEYS = {"tbt": "repaired", "unrepaired": "unrepaired", "goal_relative"
 
 
 def write_json(path: Path, data: Any) -> None:
-    """``data`` as JSON at ``path``, atomically (a rename of a finished temporary file)."""
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(json.dumps(data, indent=1, default=float) + "\n", encoding="utf-8")
-    os.replace(tmp, path)
+    """``data`` as JSON at ``path``, atomically (:func:`tbtc.fileio.atomic_write`); the
+    temporary file ends in ``.tmp``, so that a glob of ``runs/*.json`` never reads one."""
+    atomic_write(path, json.dumps(data, indent=1, default=float) + "\n", suffix=".tmp")
 
 
 def _interrupt(signum: int, frame: Any) -> None:
