@@ -14,7 +14,6 @@ from __future__ import annotations
 
 import copy
 import functools
-import json
 import math
 from collections.abc import Mapping
 
@@ -27,7 +26,7 @@ from tbtc.passes import core
 from tbtc.online.bounds import root_interval
 from tbtc.online.expr import RangeBox
 from tbtc.online.guard import guard
-from tbtc.online.state import check_header, dump, header, load, spec_hash
+from tbtc.online.state import check_header, dump, load, pack, spec_hash, unpack
 from tbtc.online.streams import column, groups, join, read
 from tbtc.online.tree import TreeOp, build_tree
 from tbtc.sample_rules import SampleError, column_values
@@ -170,28 +169,21 @@ class BatchMonitor:
         for i, c in enumerate(self._cohorts):
             dump(c, f"c{i}", ops, arrays)
         meta = {"tree": self.tree_name, "n": self.n, "cohorts": len(self._cohorts)}
-        out = header("batch", call_deep(spec_hash, self.spec, self.tree))
-        out["meta"] = np.array(json.dumps({"batch": meta, "ops": ops}))
-        out.update(arrays)
-        return out
+        return pack("batch", call_deep(spec_hash, self.spec, self.tree), meta, ops, arrays)
 
     @classmethod
     def restore(cls, spec: ir.Spec, state, tree: str | None = None,
                 allow_out_of_bounds: bool = False) -> "BatchMonitor":
         """A batch monitor of ``spec`` whose streams go on from ``state`` (:meth:`state`)
         exactly as the saved ones would, each on its own; ``tree``: the saved one's."""
-        try:
-            saved = json.loads(str(state["meta"]))
-            meta = saved["batch"]
-        except (KeyError, TypeError, ValueError):
-            saved, meta = None, {"tree": tree, "n": 1}
+        meta, ops = unpack(state, "batch") or ({"tree": tree, "n": 1}, {})
         mon = cls(spec, tree if tree is not None else meta.get("tree"), int(meta["n"]),
                   allow_out_of_bounds)
         check_header(state, "batch", call_deep(spec_hash, mon.spec, mon.tree))
         cohorts = []
         for i in range(int(meta["cohorts"])):
             c = Cohort(mon.tree, np.asarray(state[f"a:c{i}.streams"]).astype(np.int64))
-            load(c, f"c{i}", saved["ops"], state)
+            load(c, f"c{i}", ops, state)
             cohorts.append(c)
         mon._cohorts = cohorts
         mon._count = np.asarray(state["count"]).astype(np.int64)
@@ -216,10 +208,8 @@ class BatchMonitor:
                 dumped[id(c)] = ({}, {})
                 dump(c, "c", *dumped[id(c)])
             ops, arrays = column(*dumped[id(c)], c.streams.size, j)
-            state = header("stream", digest)
-            state["meta"] = np.array(json.dumps({"stream": {"tree": self.tree_name},
-                                                 "ops": ops}))
-            state.update(arrays, count=np.array(self._count[i]), inside=np.array(self._inside[i]),
+            state = pack("stream", digest, {"tree": self.tree_name}, ops, arrays)
+            state.update(count=np.array(self._count[i]), inside=np.array(self._inside[i]),
                          bound=self._bound[:, i].copy())
             out.append(state)
         return out
@@ -246,11 +236,8 @@ class BatchMonitor:
         states = list(states)
         if not states:
             raise UsageError("from_streams needs at least one stream state")
-        if tree is None:
-            try:
-                tree = json.loads(str(states[0]["meta"]))["stream"]["tree"]
-            except (KeyError, TypeError, ValueError):
-                pass                            # check_header says what is wrong
+        if tree is None:                        # no meta: check_header says what is wrong
+            tree = (unpack(states[0], "stream") or ({}, {}))[0].get("tree")
         mon = cls(spec, tree, len(states), allow_out_of_bounds)
         mon._take_streams(states)
         return mon

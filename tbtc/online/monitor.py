@@ -27,7 +27,6 @@ N streams at once: :class:`tbtc.online.batch.BatchMonitor`.
 from __future__ import annotations
 
 import functools
-import json
 import math
 from array import array
 
@@ -43,7 +42,7 @@ from tbtc.online.clock import Clock
 from tbtc.online.guard import guard
 from tbtc.online.sample import compile_reader
 from tbtc.online.past_float import build_root
-from tbtc.online.state import check_header, dump, header, load, spec_hash
+from tbtc.online.state import check_header, dump, load, pack, spec_hash, unpack
 from tbtc.passes import core
 from tbtc.samples import SampleReader
 
@@ -199,10 +198,7 @@ class Monitor:
         if self.keep_samples:
             arrays["samples"] = np.frombuffer(self._samples, dtype=np.float64).copy()
         dump(self._cohort if self._root is None else self._root, "root", ops, arrays)
-        out = header("monitor", self._digest())
-        out["meta"] = np.array(json.dumps({"monitor": meta, "ops": ops}))
-        out.update(arrays)
-        return out
+        return pack("monitor", self._digest(), meta, ops, arrays)
 
     @classmethod
     def restore(cls, spec: ir.Spec, state, tree: str | None = None,
@@ -211,11 +207,7 @@ class Monitor:
         """A monitor of ``spec`` that goes on from ``state`` (:meth:`state`, or ``np.load``
         of its ``.npz``) exactly as the saved one would; ``tree`` defaults to the saved
         one's.  A state of another spec or tree is a :class:`~tbtc.errors.UsageError`."""
-        try:
-            saved = json.loads(str(state["meta"]))
-        except (KeyError, TypeError, ValueError):
-            saved = None
-        meta = saved.get("monitor", {}) if isinstance(saved, dict) else {}
+        meta, ops = unpack(state, "monitor") or ({}, {})
         mon = cls(spec, tree if tree is not None else meta.get("tree"), allow_out_of_bounds,
                   on_gap, meta.get("keep_samples", True) if keep_samples is None
                   else keep_samples)
@@ -223,7 +215,7 @@ class Monitor:
         if meta["engine"] != mon._engine():
             raise UsageError("the state was saved by another engine of this spec",
                              hint="restore it with the tbtc version that saved it")
-        load(mon._cohort if mon._root is None else mon._root, "root", saved["ops"], state)
+        load(mon._cohort if mon._root is None else mon._root, "root", ops, state)
         mon._k, mon._value, mon._settled = int(meta["k"]), float(meta["value"]), meta["settled"]
         mon._bound, mon._inside = tuple(meta["bound"]), bool(meta["inside"])
         mon._clock.last = meta["time"]

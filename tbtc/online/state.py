@@ -31,7 +31,8 @@ import numpy as np
 from tbtc import ir
 from tbtc.errors import UsageError
 
-__all__ = ["VERSION", "FORMAT", "spec_hash", "dump", "load", "header", "check_header"]
+__all__ = ["VERSION", "FORMAT", "spec_hash", "dump", "load", "header", "check_header", "pack",
+           "unpack"]
 
 FORMAT = "tbtc-monitor-state"
 VERSION = 1
@@ -71,6 +72,27 @@ _KINDS = {"monitor": "a monitor", "batch": "a batch", "stream": "one stream of a
 def header(kind: str, spec_digest: str) -> dict[str, np.ndarray]:
     return {"format": np.array(FORMAT), "version": np.array(VERSION),
             "kind": np.array(kind), "spec": np.array(spec_digest)}
+
+
+def pack(kind: str, spec_digest: str, meta: dict, ops: dict,
+         arrays: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+    """A state of ``kind``: its header, then ``meta`` (the ``kind``'s own scalars) and ``ops``
+    (the operator fields :func:`dump` recorded) as one JSON text, then ``arrays``."""
+    out = header(kind, spec_digest)
+    out["meta"] = np.array(json.dumps({kind: meta, "ops": ops}))
+    out.update(arrays)
+    return out
+
+
+def unpack(state, kind: str) -> tuple[dict, dict] | None:
+    """(the ``kind``'s scalars, the operator fields) of a state that :func:`pack` made, or
+    None where ``state`` holds no such JSON (:func:`check_header` then says what it is)."""
+    try:
+        saved = json.loads(str(state["meta"]))
+        meta, ops = saved[kind], saved["ops"]
+    except (KeyError, TypeError, ValueError):
+        return None
+    return (meta, ops) if isinstance(meta, dict) and isinstance(ops, dict) else None
 
 
 def check_header(state, kind: str, spec_digest: str) -> None:
