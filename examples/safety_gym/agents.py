@@ -33,8 +33,8 @@ from examples.safety_gym.spec import SPEC_PATH, signal_map, signals
 from tbtc.rl import MonitorReward, Potential, PotentialShaping
 
 __all__ = ["PPO_SETTINGS", "GOAL_RADIUS", "EpisodeLog", "pose_signals", "relative_signals",
-           "condition_env", "shaped_env", "make_ppo", "load_ppo", "Progress", "run_episodes", "evaluate_episodes", "evaluate", "reached_goal",
-           "train_record"]
+           "condition_env", "shaped_env", "make_ppo", "load_ppo", "Progress", "run_episodes",
+           "evaluate_episodes", "evaluate", "reached_goal", "train_record"]
 
 PPO_SETTINGS = dict(n_steps=8192, batch_size=256, n_epochs=10, learning_rate=3e-4, gamma=0.99,
                     target_kl=0.2)
