@@ -165,6 +165,16 @@ def _suffix_band_min(psi: ir.Formula, sig: Signals, h: int):
         yield e0, e1, np.minimum.accumulate(g[::-1], axis=0)
 
 
+def _window_runs(a: int, h: int, e0: int, e1: int, s: np.ndarray):
+    """Per dd in [1, h] (b2 = b1 + a + dd), the cnt > 0 runs of block [e0, e1) of
+    :func:`_suffix_band_min` whose b1 is ≥ 0: (end, s0 = b1, cnt, S[dd − 1] as a column), as
+    :func:`_band_runs` for segments of length a + dd."""
+    for dd in range(1, h + 1):
+        c0, s0 = _band_columns(a + dd, e0, e1)
+        if e1 - e0 - c0 > 0:
+            yield e0 + c0 + 1, s0, e1 - e0 - c0, s[dd - 1, c0:, None]
+
+
 def _always_forward(a: int, psi: ir.Formula, sig: Signals, D: np.ndarray) -> np.ndarray:
     n = sig.n
     out = np.full(D.shape, -INF)
@@ -184,14 +194,9 @@ def _always_forward(a: int, psi: ir.Formula, sig: Signals, D: np.ndarray) -> np.
     for e0, e1, s in _suffix_band_min(psi, sig, h):
         b2 = slice(e0 + 1, e1 + 1)
         part[b2] = np.minimum(part[b2], s[h - 1, :, None])
-        for dd in range(1, h + 1):       # b1 = b2 − a − dd: all of the window in the band
-            c0 = max(0, a + dd - 1 - e0)
-            cnt = e1 - e0 - c0
-            if cnt <= 0:
-                continue
-            s0 = e0 + c0 + 1 - a - dd
-            seg = part[e0 + c0 + 1:e1 + 1]
-            np.maximum(seg, np.minimum(D[s0:s0 + cnt], s[dd - 1, c0:, None]), out=seg)
+        for end, s0, cnt, rho in _window_runs(a, h, e0, e1, s):   # all of the window in the band
+            seg = part[end:end + cnt]
+            np.maximum(seg, np.minimum(D[s0:s0 + cnt], rho), out=seg)
     return np.maximum(out, part)
 
 
@@ -216,14 +221,9 @@ def _always_backward(a: int, psi: ir.Formula, sig: Signals, W: np.ndarray) -> np
     y = reverse_clamp_scan(np.minimum(r, wt[1:n + 1]), np.broadcast_to(r, (n, W.shape[1])))
     out = np.maximum(out, shift(np.concatenate([y, np.full((1, W.shape[1]), -INF)]), a, -INF))
     for e0, e1, s in band_parts:
-        for dd in range(1, h + 1):       # b2 = b1 + a + dd
-            c0 = max(0, a + dd - 1 - e0)
-            cnt = e1 - e0 - c0
-            if cnt <= 0:
-                continue
-            s0 = e0 + c0 + 1 - a - dd
+        for end, s0, cnt, rho in _window_runs(a, h, e0, e1, s):
             seg = out[s0:s0 + cnt]
-            np.maximum(seg, np.minimum(s[dd - 1, c0:, None], W[e0 + c0 + 1:e1 + 1]), out=seg)
+            np.maximum(seg, np.minimum(rho, W[end:end + cnt]), out=seg)
     return out
 
 
