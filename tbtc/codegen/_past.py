@@ -12,7 +12,7 @@ from __future__ import annotations
 
 from tbtc import ir
 from tbtc.codegen._emitter import Emitter
-from tbtc.semantics import has_past
+from tbtc.semantics import formula_children, has_past
 
 __all__ = ["emit_past", "PAST_PRELUDE"]
 
@@ -52,20 +52,9 @@ def _at(em: Emitter, child: ir.Formula, k: str) -> str:
 
 def _calls(em: Emitter, node: ir.Formula) -> list[str]:
     from_kids = []
-    for c in _kids(node):
+    for c in formula_children(node):
         from_kids.append(em.names[("p", c)] if has_past(c) else em.fn(c))
     return from_kids
-
-
-def _kids(node: ir.Formula) -> tuple[ir.Formula, ...]:
-    match node:
-        case ir.Not(arg=a) | ir.Next(arg=a) | ir.Eventually(arg=a) | ir.Always(arg=a) | \
-                ir.Previous(arg=a) | ir.Once(arg=a) | ir.Historically(arg=a):
-            return (a,)
-        case ir.And(left=a, right=b) | ir.Or(left=a, right=b) | ir.Implies(left=a, right=b) | \
-                ir.Iff(left=a, right=b) | ir.Until(left=a, right=b) | ir.Since(left=a, right=b):
-            return (a, b)
-    raise TypeError(f"not a formula node with operands: {type(node).__name__}")
 
 
 def _first_past(node) -> str:
@@ -73,7 +62,7 @@ def _first_past(node) -> str:
 
 
 def _body(node: ir.Formula, em: Emitter) -> str:
-    a = lambda k, i=0: _at(em, _kids(node)[i], k)  # noqa: E731
+    a = lambda k, i=0: _at(em, formula_children(node)[i], k)  # noqa: E731
     match node:
         case ir.Not():
             return f"-{a('p')}"
