@@ -17,6 +17,7 @@ checks that both parsers build the same nodes with the same spans.
 from __future__ import annotations
 
 import re
+from collections.abc import Callable
 
 from tbtc.deep import call_deep, in_deep_thread, paused_gc
 from tbtc.ir import Span
@@ -49,8 +50,8 @@ _SYNONYM = {"<->": "iff", "->": "implies", "|": "or", "&": "and", "!": "not",
 
 _LOGIC = {"iff": (A.BinKind.IFF, 1, False), "implies": (A.BinKind.IMPLIES, 2, True),
           "or": (A.BinKind.OR, 3, False), "and": (A.BinKind.AND, 4, False)}
-_ARITH = {"+": (A.BinKind.ADD, 1), "-": (A.BinKind.SUB, 1),
-          "*": (A.BinKind.MUL, 2), "/": (A.BinKind.DIV, 2)}
+_ARITH = {"+": (A.BinKind.ADD, 1, False), "-": (A.BinKind.SUB, 1, False),
+          "*": (A.BinKind.MUL, 2, False), "/": (A.BinKind.DIV, 2, False)}
 _COMPARE = {"<": A.BinKind.LT, "<=": A.BinKind.LE, ">": A.BinKind.GT, ">=": A.BinKind.GE,
             "==": A.BinKind.EQ, "!=": A.BinKind.NE}
 _PREFIX = {"not": A.UnKind.NOT, "X": A.UnKind.NEXT, "Y": A.UnKind.PREVIOUS}
@@ -234,15 +235,20 @@ class _Parser:
         return tuple(names)
 
     # ---- formulas: iff < implies (right) < or < and, over until-level operands
-    def expr(self, min_prec: int = 1) -> Parsed:
-        left = self.until()
+    def expr(self) -> Parsed:
+        return self._climb(_LOGIC, self.until, 1)
+
+    def _climb(self, table: dict, operand: Callable[[], Parsed], min_prec: int) -> Parsed:
+        """``operand`` (op ``operand``)* by precedence climbing over the operators of
+        ``table`` (token -> (kind, precedence, right-associative)) of precedence ≥ min_prec."""
+        left = operand()
         while True:
-            op = _LOGIC.get(self.peek())
+            op = table.get(self.peek())
             if op is None or op[1] < min_prec:
                 return left
             kind, prec, right_assoc = op
             self.i += 1
-            right = self.expr(prec if right_assoc else prec + 1)
+            right = self._climb(table, operand, prec if right_assoc else prec + 1)
             left = (A.Binary(kind, left[0], right[0], self.span(left[1], right[2])),
                     left[1], right[2])
 
@@ -306,16 +312,8 @@ class _Parser:
         return A.Timed(value, unit[1], self.span(start, self.end(unit)))
 
     # ---- expressions: + - < * / < unary minus < ^ (right, its exponent a factor)
-    def arith(self, min_prec: int = 1) -> Parsed:
-        left = self.factor()
-        while True:
-            op = _ARITH.get(self.peek())
-            if op is None or op[1] < min_prec:
-                return left
-            self.i += 1
-            right = self.arith(op[1] + 1)
-            left = (A.Binary(op[0], left[0], right[0], self.span(left[1], right[2])),
-                    left[1], right[2])
+    def arith(self) -> Parsed:
+        return self._climb(_ARITH, self.factor, 1)
 
     def factor(self) -> Parsed:
         tok = self.toks[self.i]
