@@ -28,25 +28,23 @@ def main(argv: list[str] | None = None) -> int:
                                  description="Safety-Gymnasium Racecar reach-avoid (issue #14)")
     sub = ap.add_subparsers(dest="study", required=True)
     s = sub.add_parser("single", help="the single-agent study: demos → repair → PPO conditions")
-    s.add_argument("--quick", action="store_true",
-                   help="a smoke run: 1 seed, a few thousand steps, 5 demos and test episodes")
-    s.add_argument("--seeds", type=int, help="seeds per condition (default 5; quick 1)")
-    s.add_argument("--steps", type=int, help="PPO steps per run (default 250000)")
-    s.add_argument("--jobs", type=int, help="runs at a time (default 2)")
-    s.add_argument("--out", type=Path, help="where runs, checkpoints and results go (default "
-                   "examples/safety_gym/results/single; quick /tmp/sg-single-quick)")
     m = sub.add_parser("multi", help="the multi-agent study (issue #15): two robots, two goals")
-    m.add_argument("--quick", action="store_true",
-                   help="a smoke run: 1 seed, a few thousand steps, 4 demos and test episodes")
-    m.add_argument("--seeds", type=int, help="seeds per condition (default 5; quick 1)")
-    m.add_argument("--steps", type=int, help="PPO steps per run (default 500000)")
-    m.add_argument("--jobs", type=int, help="runs at a time (default 2)")
-    m.add_argument("--out", type=Path, help="where runs, checkpoints and results go (default "
-                   "examples/safety_gym/results/multi; quick /tmp/sg-multi-quick)")
+    for p, full, quick in ((s, FULL, QUICK), (m, multi.FULL, multi.QUICK)):
+        p.add_argument("--quick", action="store_true",
+                       help=f"a smoke run: {quick.seeds} seed, a few thousand steps, "
+                            f"{quick.demo_episodes} demos and test episodes")
+        p.add_argument("--seeds", type=int,
+                       help=f"seeds per condition (default {full.seeds}; quick {quick.seeds})")
+        p.add_argument("--steps", type=int, help=f"PPO steps per run (default {full.steps})")
+        p.add_argument("--jobs", type=int, help=f"runs at a time (default {full.jobs})")
+        p.add_argument("--out", type=Path, help="where runs, checkpoints and results go (default "
+                       f"{full.out.relative_to(runner.ROOT)}; quick {quick.out})")
     m.add_argument("--demo-source", choices=("agent", "scripted"),
                    help="demos from the PPO demo agent (default) or the scripted controller")
-    m.add_argument("--demo-episodes", type=int, help="demos recorded (default 50)")
-    m.add_argument("--eval-episodes", type=int, help="test episodes per model (default 100)")
+    m.add_argument("--demo-episodes", type=int,
+                   help=f"demos recorded (default {multi.FULL.demo_episodes})")
+    m.add_argument("--eval-episodes", type=int,
+                   help=f"test episodes per model (default {multi.FULL.eval_episodes})")
     for p in (s, m):
         p.add_argument("--engine", choices=runner.ENGINES,
                        help="where the jobs run: local worker processes (--jobs at a time, the "
