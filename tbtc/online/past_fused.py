@@ -1,27 +1,31 @@
-"""One stream of ``G φ`` / ``F φ`` over a pure-past φ as one generated function per sample.
+"""One stream of pure-past formulas as one generated function per sample.
 
-``G (req -> O[0, 5] ack)`` is the usual past-time property: a running extremum (the root,
-position 0 read over a prefix) of a pure-past formula (:mod:`tbtc.online.past_float`) whose
-value at the newest position is final at once.  :mod:`tbtc.online.past_float` steps it as a
-chain of objects, one method call per operator and sample; here the chain is printed once
-as straight-line Python (the way :mod:`tbtc.online.compile` prints state formulas), so a
-sample costs the arithmetic and the deque operations alone::
+A *pure-past* formula (past operators and connectives over state formulas, no future
+operator inside) has, at every real position p, a value that depends on samples 0 … p
+only: it is final the moment sample p arrives.  Its step — the value at the newest
+position — is printed once as straight-line Python (the way :mod:`tbtc.online.compile`
+prints state formulas), so a sample costs the arithmetic and the deque operations alone,
+no call per operator::
 
     state formula     its generated float function (a comparison of signals and numbers
                       is written inline: float subtraction cannot raise)
-    not/and/or/...    ``b if b < a else a`` — ``min(a, b)``'s own choice, as
-                      :data:`tbtc.online.scalar.COMBINE` makes it
+    not/and/or/...    :data:`tbtc.online.compile.LOGIC`, min and max written as ``min(a,
+                      b)``'s own choice, ``b if b < a else a`` (as
+                      :data:`tbtc.online.scalar.COMBINE` computes them)
     Y φ               the value kept from the sample before (−∞ at position 0)
-    O/H[a,b] φ        a monotone deque of (value, position) over φ delayed by a: at most one
-                      position leaves the window per sample, so an ``if``, not a loop
+    O/H[a,b] φ        a monotone deque (Lemire) of (value, position) over φ delayed by a:
+                      at most one position leaves the window per sample, so an ``if``
     O/H[a,∞) φ        a running extremum of φ delayed by a
-    φ S[a,b] ψ        :class:`tbtc.online.past_float._Since`'s recursion, its part kept a
-                      positions (a delay line, not the whole history)
+    φ S[a,b] ψ        min(H[0,a−1] φ, (min(φ S ψ, O[0,b−a] ψ)) a positions back), the
+                      recursion S[p] = max(ψ[p], min(φ[p], S[p−1])) cut by a once (max and
+                      min select, so the identity is exact); its part kept a positions
 
-The comparisons are those of :mod:`tbtc.online.past_float`, in the same order, so every
-value is the same float.  The state lives in one :class:`PastState` (floats and deques),
-read from it every sample, so :mod:`tbtc.online.state` saves and restores it as any
-operator's.  Memory: O(window lengths), not O(samples).
+Two uses: :class:`FoldPastRoot`, ``G φ`` / ``F φ`` over a pure-past φ (``G (req -> O[0, 5]
+ack)``, the usual past-time property) with the fold of the root written into the same
+function, and :func:`past_step`, the step alone, for the signal of
+:class:`tbtc.online.past_float.PastSignal`.  The state lives in one :class:`PastState`
+(floats and deques), read from it every sample, so :mod:`tbtc.online.state` saves and
+restores it as any operator's.  Memory: O(window lengths), not O(samples).
 """
 from __future__ import annotations
 
@@ -29,17 +33,23 @@ import math
 from collections import deque
 
 from tbtc import ir
-from tbtc.online.compile import _PREDICATE, compile_atom, is_state
+from tbtc.online.compile import _PREDICATE, LOGIC, compile_atom, is_state
 from tbtc.online.scalar_root import WindowRoot
 from tbtc.semantics import formula_children
 
-__all__ = ["PastState", "FoldPastRoot"]
+__all__ = ["PastState", "FoldPastRoot", "past_step"]
 
 INF = math.inf
 # min(a, b) and max(a, b) as CPython picks: the first argument unless the second is smaller
 # (larger); the past operators' own comparisons are written out where they are used
-_CHOOSE = {"min": "{b} if {b} < {a} else {a}", "max": "{b} if {b} > {a} else {a}"}
-_LOGIC = {ir.And: ("min", False), ir.Or: ("max", False), ir.Implies: ("max", True)}
+_CHOOSE = {"_fmin": "({b} if {b} < {a} else {a})", "_fmax": "({b} if {b} > {a} else {a})"}
+
+
+class _Text(str):
+    """Source text; ``-x`` of it is the text of its negation."""
+
+    def __neg__(self) -> "_Text":
+        return _Text(f"-{self}")
 
 
 class PastState:
@@ -109,20 +119,8 @@ class _Writer:
             self.emit(f"{out} = {self._atom(node)}")
             return out
         match node:
-            case ir.Not():
-                self.emit(f"{out} = -{args[0]}")
-            case ir.And() | ir.Or() | ir.Implies():
-                how, neg = _LOGIC[type(node)]
-                a = args[0]
-                if neg:
-                    self.emit(f"n{out} = -{a}")
-                    a = f"n{out}"
-                self.emit(f"{out} = " + _CHOOSE[how].format(a=a, b=args[1]))
-            case ir.Iff():
-                x, y = args
-                self.emit(f"l{out} = {x} if {x} > -{y} else -{y}")   # max(-y, x)
-                self.emit(f"r{out} = {y} if {y} > -{x} else -{x}")   # max(-x, y)
-                self.emit(f"{out} = l{out} if l{out} < r{out} else r{out}")
+            case ir.Not() | ir.And() | ir.Or() | ir.Implies() | ir.Iff():
+                self.emit(f"{out} = {self._connective(node, args, out)}")
             case ir.Previous():
                 last = self.field("f", -INF)
                 self.emit(f"{out} = {last}")
@@ -134,6 +132,26 @@ class _Writer:
             case _:
                 raise TypeError(f"not a pure-past node: {type(node).__name__}")
         return out
+
+    def _connective(self, node: ir.Formula, args: list[str], out: str) -> str:
+        """:data:`~tbtc.online.compile.LOGIC`'s text of the connective, its ``_fmin`` and
+        ``_fmax`` written as :data:`_CHOOSE` (an operand that is not a local is assigned
+        first: the choice reads each operand twice)."""
+        temps: list[str] = []
+
+        def local(x: str) -> str:
+            if x.isidentifier():
+                return x
+            temps.append(f"{out}_{len(temps)}")
+            self.emit(f"{temps[-1]} = {x}")
+            return temps[-1]
+
+        def choose(how: str):
+            return lambda a, b: _Text(_CHOOSE[how].format(a=local(a), b=local(b)))
+        text = LOGIC[type(node)].format(*(f"_{i}" for i in range(len(args))))
+        scope = {"_fmin": choose("_fmin"), "_fmax": choose("_fmax")}
+        scope.update((f"_{i}", _Text(a)) for i, a in enumerate(args))
+        return eval(text, scope)                    # noqa: S307 - our own table, our names
 
     def _atom(self, node: ir.Formula) -> str:
         match node:
@@ -153,7 +171,7 @@ class _Writer:
 
     def _push(self, x: str, at: str, w: int, is_max: bool, out: str, pad: str = "") -> None:
         """Push value ``x`` at position ``at`` into a monotone window of w positions (its
-        extremum in ``out``): :class:`tbtc.online.past_float._Window`'s comparisons."""
+        extremum in ``out``): a monotone deque, at most one position leaving per sample."""
         vals, pos = self.field("q", deque()), self.field("q", deque())
         cmp = "<=" if is_max else ">="
         for text in (f"while {vals} and {vals}[-1] {cmp} {x}:", f"    {vals}.pop()",
@@ -199,12 +217,28 @@ class _Writer:
             self.emit(f"{out} = -_INF if p < {a} else h{out} if h{out} < {part} else {part}")
 
 
+def _compiled(w: _Writer, tail: list[str]):
+    """The function ``step(k, row)`` of the writer's lines and then ``tail``, and its text."""
+    source = "def step(k, row):\n    p = k - 1\n" + "\n".join(w.lines + tail) + "\n"
+    exec(compile(source, "<tbtc.online.past_fused>", "exec"), w.scope)  # noqa: S102 - ours
+    return w.scope["step"], source
+
+
+def past_step(node: ir.Formula, index):
+    """``(step, state, source)``: ``step(k, row)`` is the pure-past ``node``'s value at
+    position k − 1 once sample k − 1 (``row``, floats read at ``index[name]``) has arrived,
+    called once per k = 1, 2, …; ``state`` its :class:`PastState`."""
+    w = _Writer(index)
+    step, source = _compiled(w, [f"    return {w.value(node)}"])
+    return step, w.state, source
+
+
 class FoldPastRoot(WindowRoot):
     """``G[a,∞) φ`` / ``F[a,∞) φ`` over a pure-past φ at position 0: the extremum ``acc`` of
     φ at positions a … k − 1, each final when its sample arrives (see the module
     docstring).  A :class:`~tbtc.online.scalar_root.WindowRoot` to the interval rules."""
 
-    engine = "float, generated past step"      # its state's fields are not past_float's
+    engine = "float, generated past step"      # its state's fields are not WindowRoot's
 
     def __init__(self, node: ir.Eventually | ir.Always, index) -> None:
         self.node, self.hi, self.settle = node, None, None
@@ -218,10 +252,7 @@ class FoldPastRoot(WindowRoot):
                 f"    return {acc}"]
         if node.lo:
             fold = [f"    if p < {node.lo}:", f"        return {acc}"] + fold
-        source = "def step(k, row):\n    p = k - 1\n" + "\n".join(w.lines + fold) + "\n"
-        exec(compile(source, "<tbtc.online.past_fused>", "exec"), w.scope)  # noqa: S102 - ours
-        self.step = w.scope["step"]
-        self.source = source
+        self.step, self.source = _compiled(w, fold)
 
     @property
     def acc(self) -> float:
