@@ -18,7 +18,7 @@ from tbtc import ir
 from tbtc.errors import TraceError
 from tbtc.eval.reference import robustness
 from tbtc.online import make_monitor
-from tbtc.online.past_fused import FoldPastRoot
+from tbtc.online.past_fused import FoldPastRoot, PastStep, past_step
 from tbtc.samples import SampleReader
 from tbtc.testing import formulas, signals, traces
 
@@ -112,3 +112,35 @@ def test_a_bad_sample_is_refused_with_the_rules_message_and_the_state_kept(bad) 
     assert (mon.value, mon.length) == (value, k)
     cols = {"x": np.array([1.0, 0.25, 1.5]), "y": np.array([0.0, 1.0, 0.0])}
     assert mon.update({"x": 1.5, "y": 0.0}) == _want(spec, cols, 3)
+
+
+# ------------------------------------------- one table, two spellings: floats and numpy arrays
+STEP_CASES = signals(max_real=2, max_bool=1).flatmap(lambda s: st.tuples(
+    st.just(tuple(s)), pure_past(formulas(s, 0)), traces(s, min_len=1, max_len=12)))
+
+
+@settings(max_examples=examples(100, 30), deadline=None)
+@given(STEP_CASES)
+def test_the_float_and_numpy_steps_of_one_table_equal_the_reference_at_each_new_position(
+        case) -> None:
+    """The step printed from STEPS for floats (past_step, one stream) and for arrays
+    (PastStep, a cohort of three streams and one of one) gives, as each sample arrives, the
+    reference's value of the formula at that newest position, exactly."""
+    sigs, phi, cols = case
+    names = [s.name for s in sigs]
+    data = np.stack([np.asarray(cols[n], dtype=np.float64) for n in names], axis=1)
+    streams = [np.roll(data, j, axis=0) for j in range(3)]
+    one, _, source = past_step(phi, {n: i for i, n in enumerate(names)})
+    batch, single = PastStep(phi, 3), PastStep(phi, 1)
+    for k in range(1, len(data) + 1):
+        want = [outcome(lambda s=s: robustness(ir.Eventually(k - 1, k - 1, phi),
+                                               {n: s[:k, i] for i, n in enumerate(names)}, k))
+                for s in streams]
+        if any(w[0] != "value" or math.isnan(w[1]) for w in want):
+            return                                   # the NaN rule: the monitor's guard
+        got = one(k, streams[0][k - 1].tolist())
+        batch.step(k, {n: np.array([s[k - 1, i] for s in streams]) for i, n in enumerate(names)})
+        single.step(k, dict(zip(names, streams[0][k - 1].tolist())))
+        assert got == want[0][1], (k, got, want[0], source)
+        assert batch.sig.at(k - 1).tolist() == [w[1] for w in want], (k, batch.source)
+        assert single.sig.at(k - 1).tolist() == [want[0][1]], (k, single.source)

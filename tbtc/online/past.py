@@ -42,6 +42,7 @@ from tbtc.online.buffer import Buffer
 from tbtc.online.first import FirstUntil, FirstWindow, build_formula
 from tbtc.online.formula import (Connective, FormulaOp, Row, UnboundedUntil, UnboundedWindow,
                                  combine, ext as _plain_ext, max_dirty, reducer)
+from tbtc.online.past_fused import PastStep, pure_past
 from tbtc.online.share import Shared, taps
 from tbtc.semantics import empty_robustness, formula_children, has_past, tree_children
 
@@ -268,6 +269,8 @@ def _build(node: ir.Formula, n: int, ext: int, first: bool = False) -> FormulaOp
     leaf's root (position 0 read only)."""
     if not has_past(node):                 # at the root: its first-mode operator
         return build_formula(node, n, first)
+    if ext == 0 and pure_past(node):       # read at real positions: one generated step
+        return PastStep(node, n)
     match node:
         case ir.Not() | ir.And() | ir.Or() | ir.Implies() | ir.Iff():
             kids = (node.arg,) if isinstance(node, ir.Not) else (node.left, node.right)

@@ -16,33 +16,15 @@ ack)``) folds the root into the same generated function
 """
 from __future__ import annotations
 
-import math
 from collections.abc import Sequence
 
 from tbtc import ir
 from tbtc.online import scalar_root as sr
-from tbtc.online.compile import is_state
-from tbtc.online.past_fused import FoldPastRoot, past_step
+from tbtc.online.past_fused import FoldPastRoot, past_step, pure_past
 from tbtc.online.scalar import ConnectiveSignal, Row, Signal
-from tbtc.semantics import formula_children, has_past, tree_has_past
+from tbtc.semantics import has_past, tree_has_past
 
 __all__ = ["build_root", "build_past_root", "pure_past", "PastSignal"]
-
-INF = math.inf
-_FUTURE = (ir.Next, ir.Eventually, ir.Always, ir.Until, ir.Release)
-
-
-def pure_past(phi: ir.Formula) -> bool:
-    """Past operators and connectives over state formulas only (iterative)."""
-    stack = [phi]
-    while stack:
-        node = stack.pop()
-        if isinstance(node, _FUTURE):
-            return False
-        if not is_state(node):
-            stack.extend(formula_children(node))
-    return True
-
 
 class PastSignal(Signal):
     """A pure-past formula as a signal of the float engine: every real position final at once

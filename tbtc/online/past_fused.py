@@ -1,48 +1,64 @@
-"""One stream of pure-past formulas as one generated function per sample.
+"""Pure-past formulas as one generated step per sample, for one stream and for a batch.
 
 A *pure-past* formula (past operators and connectives over state formulas, no future
 operator inside) has, at every real position p, a value that depends on samples 0 … p
 only: it is final the moment sample p arrives.  Its step — the value at the newest
-position — is printed once as straight-line Python (the way :mod:`tbtc.online.compile`
-prints state formulas), so a sample costs the arithmetic and the deque operations alone,
-no call per operator::
+position — is written once per operator, :data:`STEPS` (keyed by IR type), and printed
+as straight-line Python (as :mod:`tbtc.online.compile` prints state formulas) in two
+spellings: Python floats for one stream (:class:`_Float`), numpy arrays over a cohort's
+streams for a batch (:class:`_Numpy`).  A sample costs the arithmetic and the state
+updates alone, no call per operator::
 
-    state formula     its generated float function (a comparison of signals and numbers
-                      is written inline: float subtraction cannot raise)
+    state formula     its generated function (floats: a comparison of signals and numbers
+                      inline, float subtraction cannot raise)
     not/and/or/...    :data:`tbtc.online.compile.LOGIC`, min and max written as ``min(a,
-                      b)``'s own choice, ``b if b < a else a`` (as
-                      :data:`tbtc.online.scalar.COMBINE` computes them)
+                      b)``'s own choice, ``b if b < a else a`` (floats), ``np.minimum``
     Y φ               the value kept from the sample before (−∞ at position 0)
-    O/H[a,b] φ        a monotone deque (Lemire) of (value, position) over φ delayed by a:
-                      at most one position leaves the window per sample, so an ``if``
+    O/H[a,b] φ        the extremum of φ delayed by a over the last b − a + 1 positions:
+                      floats a monotone deque (Lemire; one position leaves per sample, so
+                      an ``if``), arrays a ring of rows reduced (O(b − a) per stream)
     O/H[a,∞) φ        a running extremum of φ delayed by a
     φ S[a,b] ψ        min(H[0,a−1] φ, (min(φ S ψ, O[0,b−a] ψ)) a positions back), the
                       recursion S[p] = max(ψ[p], min(φ[p], S[p−1])) cut by a once (max and
                       min select, so the identity is exact); its part kept a positions
 
-Two uses: :class:`FoldPastRoot`, ``G φ`` / ``F φ`` over a pure-past φ (``G (req -> O[0, 5]
+Uses: :class:`FoldPastRoot`, ``G φ`` / ``F φ`` over a pure-past φ (``G (req -> O[0, 5]
 ack)``, the usual past-time property) with the fold of the root written into the same
-function, and :func:`past_step`, the step alone, for the signal of
-:class:`tbtc.online.past_float.PastSignal`.  The state lives in one :class:`PastState`
-(floats and deques), read from it every sample, so :mod:`tbtc.online.state` saves and
-restores it as any operator's.  Memory: O(window lengths), not O(samples).
+function; :func:`past_step`, the float step alone (:class:`tbtc.online.past_float.PastSignal`);
+:class:`PastStep`, the numpy step as an operator of :mod:`tbtc.online.past`.  The float
+state lives in one :class:`PastState` (floats and deques), the numpy state in the
+operator's own arrays (streams on the last axis), so :mod:`tbtc.online.state` saves and
+restores either as any operator's.  Memory: O(window lengths), not O(samples).
 """
 from __future__ import annotations
 
 import math
 from collections import deque
 
+import numpy as np
+
 from tbtc import ir
 from tbtc.online.compile import _PREDICATE, LOGIC, compile_atom, is_state
+from tbtc.online.formula import FormulaOp, Row
 from tbtc.online.scalar_root import WindowRoot
-from tbtc.semantics import formula_children
+from tbtc.semantics import empty_robustness, formula_children
 
-__all__ = ["PastState", "FoldPastRoot", "past_step"]
+__all__ = ["PastState", "FoldPastRoot", "PastStep", "STEPS", "past_step", "pure_past"]
 
 INF = math.inf
-# min(a, b) and max(a, b) as CPython picks: the first argument unless the second is smaller
-# (larger); the past operators' own comparisons are written out where they are used
-_CHOOSE = {"_fmin": "({b} if {b} < {a} else {a})", "_fmax": "({b} if {b} > {a} else {a})"}
+_FUTURE = (ir.Next, ir.Eventually, ir.Always, ir.Until, ir.Release)
+
+
+def pure_past(phi: ir.Formula) -> bool:
+    """Past operators and connectives over state formulas only (iterative)."""
+    stack = [phi]
+    while stack:
+        node = stack.pop()
+        if isinstance(node, _FUTURE):
+            return False
+        if not is_state(node):
+            stack.extend(formula_children(node))
+    return True
 
 
 class _Text(str):
@@ -72,27 +88,17 @@ class PastState:
 
 
 class _Writer:
-    """Prints the step of a pure-past formula, node by node, children first."""
+    """Prints the step of a pure-past formula, node by node, children first; the
+    spelling's own primitives (a subclass) write min and max, state fields and windows."""
 
-    def __init__(self, index) -> None:
-        self.index, self.state = index, PastState()
-        self.scope: dict = {"_INF": INF, "_f": self.state.f}
+    def __init__(self) -> None:
+        self.scope: dict = {"_INF": INF}
         self.lines: list[str] = []
         self.names: dict[int, str] = {}
 
     def bind(self, value) -> str:
         name = f"_c{len(self.scope)}"
         self.scope[name] = value
-        return name
-
-    def field(self, kind: str, init) -> str:
-        """A state field: ``q`` a new deque (``init``: ignored), ``f`` a float ``init``."""
-        if kind == "f":
-            self.state.f.append(init)
-            return f"_f[{len(self.state.f) - 1}]"
-        name = f"q{len(vars(self.state))}"
-        setattr(self.state, name, deque())
-        self.scope[name] = getattr(self.state, name)
         return name
 
     def emit(self, text: str) -> None:
@@ -116,27 +122,17 @@ class _Writer:
     def _node(self, node: ir.Formula, args: list[str]) -> str:
         out = f"v{len(self.names)}"
         if is_state(node):
-            self.emit(f"{out} = {self._atom(node)}")
-            return out
-        match node:
-            case ir.Not() | ir.And() | ir.Or() | ir.Implies() | ir.Iff():
-                self.emit(f"{out} = {self._connective(node, args, out)}")
-            case ir.Previous():
-                last = self.field("f", -INF)
-                self.emit(f"{out} = {last}")
-                self.emit(f"{last} = {args[0]}")
-            case ir.Once() | ir.Historically():
-                self._window(node, args[0], out, isinstance(node, ir.Once))
-            case ir.Since():
-                self._since(node, args[0], args[1], out)
-            case _:
-                raise TypeError(f"not a pure-past node: {type(node).__name__}")
+            self.emit(f"{out} = {self.atom(node)}")
+        elif type(node) in STEPS:
+            STEPS[type(node)](self, node, args, out)
+        else:
+            raise TypeError(f"not a pure-past node: {type(node).__name__}")
         return out
 
-    def _connective(self, node: ir.Formula, args: list[str], out: str) -> str:
+    def connective(self, node: ir.Formula, args: list[str], out: str) -> str:
         """:data:`~tbtc.online.compile.LOGIC`'s text of the connective, its ``_fmin`` and
-        ``_fmax`` written as :data:`_CHOOSE` (an operand that is not a local is assigned
-        first: the choice reads each operand twice)."""
+        ``_fmax`` written by :meth:`choose` (an operand that is not a local is assigned
+        first: a float choice reads each operand twice)."""
         temps: list[str] = []
 
         def local(x: str) -> str:
@@ -147,13 +143,52 @@ class _Writer:
             return temps[-1]
 
         def choose(how: str):
-            return lambda a, b: _Text(_CHOOSE[how].format(a=local(a), b=local(b)))
+            return lambda a, b: _Text(self.choose(how, local(a), local(b)))
         text = LOGIC[type(node)].format(*(f"_{i}" for i in range(len(args))))
         scope = {"_fmin": choose("_fmin"), "_fmax": choose("_fmax")}
         scope.update((f"_{i}", _Text(a)) for i, a in enumerate(args))
         return eval(text, scope)                    # noqa: S307 - our own table, our names
 
-    def _atom(self, node: ir.Formula) -> str:
+    # the spelling's primitives
+    def atom(self, node: ir.Formula) -> str:
+        """An expression of the state formula's value on the row."""
+        raise NotImplementedError
+
+    def choose(self, how: str, a: str, b: str) -> str:
+        """An expression of ``min(a, b)`` (how: ``_fmin``) or ``max(a, b)`` (``_fmax``)."""
+        raise NotImplementedError
+
+    def narrow(self, out: str, x: str, is_max: bool, pad: str = "", also: str = "") -> None:
+        """``out = max(out, x)`` (or min), and ``also`` set to it where given."""
+        raise NotImplementedError
+
+    def field(self, init: float) -> str:
+        """A new state field (one value per stream), ``init`` at first: its name."""
+        raise NotImplementedError
+
+    def store(self, name: str, x: str, pad: str = "") -> None:
+        """Set field ``name`` to the value ``x`` (which may be a view, or a float)."""
+        raise NotImplementedError
+
+    def delay(self, x: str, a: int, out: str) -> str:
+        """``x`` a positions back, in ``out`` (valid when p ≥ a)."""
+        raise NotImplementedError
+
+    def window(self, x: str, at: str, w: int, is_max: bool, out: str, pad: str = "") -> None:
+        """Push value ``x`` at position ``at``; ``out`` = the extremum of the values at
+        positions ``at − w + 1 … at`` (those pushed; the identity for none)."""
+        raise NotImplementedError
+
+
+class _Float(_Writer):
+    """Python floats, one stream: fields in a :class:`PastState` bound by name."""
+
+    def __init__(self, index) -> None:
+        super().__init__()
+        self.index, self.state = index, PastState()
+        self.scope["_f"] = self.state.f
+
+    def atom(self, node: ir.Formula) -> str:
         match node:
             case ir.Compare(left=ir.Var() | ir.Num() as l, right=ir.Var() | ir.Num() as r):
                 return _PREDICATE[node.op].format(self._leaf(l), self._leaf(r))
@@ -162,17 +197,35 @@ class _Writer:
     def _leaf(self, e: ir.Var | ir.Num) -> str:
         return f"row[{self.index[e.name]}]" if isinstance(e, ir.Var) else self.bind(float(e.value))
 
-    def _delay(self, x: str, a: int, out: str) -> str:
-        """``x`` a positions back, in ``out`` (valid when p ≥ a): a deque of a + 1 values."""
-        line = self.field("q", deque())
+    def choose(self, how: str, a: str, b: str) -> str:
+        # min(a, b) and max(a, b) as CPython picks: a unless b is smaller (larger)
+        return f"({b} if {b} {'<' if how == '_fmin' else '>'} {a} else {a})"
+
+    def narrow(self, out: str, x: str, is_max: bool, pad: str = "", also: str = "") -> None:
+        self.emit(pad + f"if {x} {'>' if is_max else '<'} {out}:")
+        self.emit(pad + f"    {also + ' = ' if also else ''}{out} = {x}")
+
+    def field(self, init: float) -> str:
+        self.state.f.append(init)
+        return f"_f[{len(self.state.f) - 1}]"
+
+    def store(self, name: str, x: str, pad: str = "") -> None:
+        self.emit(pad + f"{name} = {x}")
+
+    def _deque(self) -> str:
+        name = f"q{len(vars(self.state))}"
+        setattr(self.state, name, deque())
+        self.scope[name] = getattr(self.state, name)
+        return name
+
+    def delay(self, x: str, a: int, out: str) -> str:
+        line = self._deque()                        # a + 1 values once p ≥ a
         self.emit(f"{line}.append({x})")
         self.emit(f"{out} = {line}.popleft() if p >= {a} else 0.0")
         return out
 
-    def _push(self, x: str, at: str, w: int, is_max: bool, out: str, pad: str = "") -> None:
-        """Push value ``x`` at position ``at`` into a monotone window of w positions (its
-        extremum in ``out``): a monotone deque, at most one position leaving per sample."""
-        vals, pos = self.field("q", deque()), self.field("q", deque())
+    def window(self, x: str, at: str, w: int, is_max: bool, out: str, pad: str = "") -> None:
+        vals, pos = self._deque(), self._deque()    # a monotone deque of (value, position)
         cmp = "<=" if is_max else ">="
         for text in (f"while {vals} and {vals}[-1] {cmp} {x}:", f"    {vals}.pop()",
                      f"    {pos}.pop()", f"{vals}.append({x})", f"{pos}.append({at})",
@@ -180,46 +233,109 @@ class _Writer:
                      f"    {vals}.popleft()", f"{out} = {vals}[0]"):
             self.emit(pad + text)
 
-    def _window(self, node: ir.Once | ir.Historically, x: str, out: str, is_max: bool) -> None:
-        a, ident = node.lo, "-_INF" if is_max else "_INF"
-        pad = ""
-        if a:
-            x = self._delay(x, a, f"d{out}")
-            self.emit(f"if p < {a}:")
-            self.emit(f"    {out} = {ident}")
-            self.emit("else:")
-            pad = "    "
-        if node.hi is None:
-            acc = self.field("f", -INF if is_max else INF)
-            cmp = ">" if is_max else "<"
-            self.emit(pad + f"{out} = {acc}")
-            self.emit(pad + f"if {x} {cmp} {out}:")
-            self.emit(pad + f"    {acc} = {out} = {x}")
-        else:
-            self._push(x, "p" if not a else f"(p - {a})", node.hi - a + 1, is_max, out, pad)
 
-    def _since(self, node: ir.Since, x: str, y: str, out: str) -> None:
-        a, b = node.lo, node.hi
-        s = self.field("f", -INF)
-        self.emit(f"{out} = {s}")
-        self.emit(f"if {x} < {out}:")
-        self.emit(f"    {out} = {x}")
-        self.emit(f"if {y} > {out}:")
-        self.emit(f"    {out} = {y}")
-        self.emit(f"{s} = {out}")
-        if b is not None:
-            self._push(y, "p", b - a + 1, True, f"o{out}")
-            self.emit(f"if o{out} < {out}:")
-            self.emit(f"    {out} = o{out}")
-        if a:
-            self._push(x, "p", a, False, f"h{out}")            # H[0, a − 1] φ
-            part = self._delay(out, a, f"s{out}")
-            self.emit(f"{out} = -_INF if p < {a} else h{out} if h{out} < {part} else {part}")
+class _Numpy(_Writer):
+    """numpy arrays over ``n`` streams: fields are the operator's arrays, read through the
+    step's third argument ``s`` (so a copy of the operator steps its own)."""
+
+    def __init__(self, op: "PastStep", n: int) -> None:
+        super().__init__()
+        self.op, self.n = op, n
+        self.scope.update(_min=np.minimum, _max=np.maximum, _own=_own,
+                          _rmax=np.maximum.reduce, _rmin=np.minimum.reduce)
+        self.count = 0
+
+    def _array(self, shape: tuple[int, ...], init: float) -> str:
+        name = f"f{self.count}"
+        self.count += 1
+        setattr(self.op, name, np.full(shape, init))
+        return f"s.{name}"
+
+    def atom(self, node: ir.Formula) -> str:
+        return f"{self.bind(compile_atom(node, self.n))}(row)"
+
+    def choose(self, how: str, a: str, b: str) -> str:
+        return f"{'_min' if how == '_fmin' else '_max'}({a}, {b})"
+
+    def narrow(self, out: str, x: str, is_max: bool, pad: str = "", also: str = "") -> None:
+        self.emit(pad + f"{also + ' = ' if also else ''}{out} = "
+                  f"{'_max' if is_max else '_min'}({out}, {x})")
+
+    def field(self, init: float) -> str:
+        return self._array((self.n,), init)
+
+    def store(self, name: str, x: str, pad: str = "") -> None:
+        self.emit(pad + f"{name} = _own({x})")
+
+    def delay(self, x: str, a: int, out: str) -> str:
+        ring = self._array((a + 1, self.n), -INF)   # position q in row q mod (a + 1)
+        self.emit(f"{ring}[p % {a + 1}] = {x}")
+        self.emit(f"{out} = {ring}[(p - {a}) % {a + 1}]")
+        return out
+
+    def window(self, x: str, at: str, w: int, is_max: bool, out: str, pad: str = "") -> None:
+        ring = self._array((w, self.n), -INF if is_max else INF)
+        self.emit(pad + f"{ring}[{at} % {w}] = {x}")
+        self.emit(pad + f"{out} = {'_rmax' if is_max else '_rmin'}({ring}, 0)")
 
 
-def _compiled(w: _Writer, tail: list[str]):
-    """The function ``step(k, row)`` of the writer's lines and then ``tail``, and its text."""
-    source = "def step(k, row):\n    p = k - 1\n" + "\n".join(w.lines + tail) + "\n"
+def _own(x) -> np.ndarray:
+    """A field's own copy of a value (a ring's row is a view; at n = 1 an atom is a float)."""
+    return np.array(x, dtype=np.float64, ndmin=1)
+
+
+# ----------------------------------------------------------------- the steps, per operator
+def _connective(w: _Writer, node: ir.Formula, args: list[str], out: str) -> None:
+    w.emit(f"{out} = {w.connective(node, args, out)}")
+
+
+def _previous(w: _Writer, node: ir.Previous, args: list[str], out: str) -> None:
+    last = w.field(-INF)
+    w.emit(f"{out} = {last}")
+    w.store(last, args[0])
+
+
+def _past_window(w: _Writer, node: ir.Once | ir.Historically, args: list[str], out: str) -> None:
+    a, x, is_max = node.lo, args[0], isinstance(node, ir.Once)
+    pad = ""
+    if a:
+        x = w.delay(x, a, f"d{out}")
+        w.emit(f"if p < {a}:")
+        w.emit(f"    {out} = {'-_INF' if is_max else '_INF'}")
+        w.emit("else:")
+        pad = "    "
+    if node.hi is None:
+        acc = w.field(-INF if is_max else INF)
+        w.emit(pad + f"{out} = {acc}")
+        w.narrow(out, x, is_max, pad, also=acc)
+    else:
+        w.window(x, "p" if not a else f"(p - {a})", node.hi - a + 1, is_max, out, pad)
+
+
+def _since(w: _Writer, node: ir.Since, args: list[str], out: str) -> None:
+    (a, b), (x, y) = (node.lo, node.hi), args
+    s = w.field(-INF)                                 # φ S[0,∞) ψ at p − 1
+    w.emit(f"{out} = {s}")
+    w.narrow(out, x, False)
+    w.narrow(out, y, True)
+    w.store(s, out)
+    if b is not None:
+        w.window(y, "p", b - a + 1, True, f"o{out}")   # O[0, b − a] ψ
+        w.narrow(out, f"o{out}", False)
+    if a:
+        w.window(x, "p", a, False, f"h{out}")          # H[0, a − 1] φ
+        part = w.delay(out, a, f"s{out}")
+        w.emit(f"{out} = -_INF if p < {a} else {w.choose('_fmin', part, f'h{out}')}")
+
+
+STEPS = {ir.Not: _connective, ir.And: _connective, ir.Or: _connective,
+         ir.Implies: _connective, ir.Iff: _connective, ir.Previous: _previous,
+         ir.Once: _past_window, ir.Historically: _past_window, ir.Since: _since}
+
+
+def _compiled(w: _Writer, tail: list[str], args: str = "k, row"):
+    """The function ``step(args)`` of the writer's lines and then ``tail``, and its text."""
+    source = f"def step({args}):\n    p = k - 1\n" + "\n".join(w.lines + tail) + "\n"
     exec(compile(source, "<tbtc.online.past_fused>", "exec"), w.scope)  # noqa: S102 - ours
     return w.scope["step"], source
 
@@ -228,7 +344,7 @@ def past_step(node: ir.Formula, index):
     """``(step, state, source)``: ``step(k, row)`` is the pure-past ``node``'s value at
     position k − 1 once sample k − 1 (``row``, floats read at ``index[name]``) has arrived,
     called once per k = 1, 2, …; ``state`` its :class:`PastState`."""
-    w = _Writer(index)
+    w = _Float(index)
     step, source = _compiled(w, [f"    return {w.value(node)}"])
     return step, w.state, source
 
@@ -243,8 +359,8 @@ class FoldPastRoot(WindowRoot):
     def __init__(self, node: ir.Eventually | ir.Always, index) -> None:
         self.node, self.hi, self.settle = node, None, None
         self.always = isinstance(node, ir.Always)
-        w = _Writer(index)
-        acc = w.field("f", INF if self.always else -INF)        # _f[0]: the root's value
+        w = _Float(index)
+        acc = w.field(INF if self.always else -INF)        # _f[0]: the root's value
         v = w.value(node.arg)
         self.state = w.state
         cmp = "<" if self.always else ">"
@@ -260,3 +376,20 @@ class FoldPastRoot(WindowRoot):
 
     def first(self, k: int) -> float:
         return self.state.f[0]
+
+
+class PastStep(FormulaOp):
+    """A pure-past formula over a cohort of ``n`` streams (an operator of
+    :mod:`tbtc.online.past` where no reader looks past the end): each position final when
+    its sample arrives (``dirty`` 1), the generated numpy step's value."""
+
+    releasable = True
+
+    def __init__(self, node: ir.Formula, n: int) -> None:
+        super().__init__(node, n)
+        self.empty = float(empty_robustness(node))
+        w = _Numpy(self, n)
+        self._step, self.source = _compiled(w, [f"    return {w.value(node)}"], "k, row, s")
+
+    def step(self, k: int, row: Row) -> None:
+        self.sig.set(k - 1, self._step(k, row, self))
