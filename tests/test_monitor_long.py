@@ -1,7 +1,9 @@
 """Monitors of long-running systems: timestamps and the period, saved and restored state."""
 from __future__ import annotations
 
+import json
 import math
+import re
 
 import numpy as np
 from outcome import through_npz
@@ -112,6 +114,22 @@ def test_a_state_is_versioned_and_tied_to_its_spec() -> None:
     with pytest.raises(UsageError, match="of a monitor, not of a batch"):
         BatchMonitor.restore(spec, state)
     assert Monitor.restore(spec, state).update({"x": 2.0}) == mon.update({"x": 2.0})
+
+
+@pytest.mark.parametrize("batch", [None, 2])
+def test_a_state_lacking_an_operator_field_is_refused_not_half_restored(batch) -> None:
+    """A state whose operators are laid out otherwise (another build's: here one data field
+    dropped from it) is an error naming the field, not a monitor going on with it fresh."""
+    spec = tbtc.loads("signal x, y : real\ntbt main = G (x > 0 -> O[0, 3] y > 0)")
+    mon = spec.monitor(batch=batch)
+    mon.update({"x": 1.0, "y": 0.5} if batch is None else np.array([[1.0, 0.5], [0.5, -1.0]]))
+    state = mon.state()
+    saved = json.loads(str(state["meta"]))
+    key = next(k for k, v in saved["ops"].items() if v[0] != "r")
+    del saved["ops"][key]
+    state = dict(state, meta=np.array(json.dumps(saved)))
+    with pytest.raises(UsageError, match=f"holds no '{re.escape(key)}'"):
+        (Monitor if batch is None else BatchMonitor).restore(spec, state)
 
 
 def test_a_state_without_its_samples_cannot_feed_segments() -> None:

@@ -23,6 +23,8 @@ Per sample and stream (d: the operand's dirty, e: ``ext``)::
                             window of a since is its unbounded recursion cut by a once of
                             ψ (max and min select, so the identity is exact)
     X, F/G[a,b], U[a,b]    the rows of :mod:`tbtc.online.formula`, reading past the end
+    pure-past, no reader   one generated step at the newest position, final at once
+    past the end           (:class:`tbtc.online.past_fused.PastStep`)
 
 This engine serves one stream too (a cohort of one); the tree operators above a leaf
 read its position 0 (first mode).  Leaves whose segment does not start at the stream's

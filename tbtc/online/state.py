@@ -234,8 +234,12 @@ def load(root, prefix: str, meta: dict, arrays) -> None:
         if path + "#shape" in meta:
             obj._restore_shape(meta[path + "#shape"])
 
-    for key, obj, name, _ in _fields(root, prefix, enter):
+    for key, obj, name, value in _fields(root, prefix, enter):
         if key not in meta:
+            if _encode(value) is not None:     # data that the saved operators did not hold
+                raise UsageError(f"the state does not fit this monitor: {prefix} holds no "
+                                 f"{key!r} (saved by another tbtc version?)",
+                                 hint="restore it with the tbtc version that saved it")
             continue
         kind, scalar = meta[key]
         if kind == "r":
