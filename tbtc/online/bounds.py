@@ -37,6 +37,7 @@ from tbtc import ir
 from tbtc.online.expr import Box, atom_range
 from tbtc.online.first import FirstUntil, FirstWindow
 from tbtc.online.formula import Connective, FormulaOp, Window, combine
+from tbtc.online.past_fused import FoldPastRoot
 from tbtc.online.scalar_root import (ConnectiveRoot, ParallelRoot, Root, TimeoutRoot,
                                      UntilRoot, WindowRoot)
 from tbtc.online.share import Shared
@@ -203,6 +204,7 @@ def _connective_bounds(node: ir.Formula, parts: list, lower, upper):
 
 @_at0.register(FirstWindow)
 @_at0.register(WindowRoot)
+@_at0.register(FoldPastRoot)
 @_final
 def _(op, k: int, box: Box) -> Pair:
     """F/G[a,b] (b may be ∞) from position 0, ``acc`` the extremum of the final terms: every

@@ -23,8 +23,8 @@ updates alone, no call per operator::
                       min select, so the identity is exact); its part kept a positions
 
 Uses: :class:`FoldPastRoot`, ``G φ`` / ``F φ`` over a pure-past φ (``G (req -> O[0, 5]
-ack)``, the usual past-time property) with the fold of the root written into the same
-function; :func:`past_step`, the float step alone (:class:`tbtc.online.past_float.PastSignal`);
+ack)``, the usual past-time property) or ``G/F[a,b]`` over a state formula at the root, with
+the fold of the root written into the same function; :func:`past_step`, the float step alone (:class:`tbtc.online.past_float.PastSignal`);
 :class:`PastStep`, the numpy step as an operator of :mod:`tbtc.online.past`.  The float
 state lives in one :class:`PastState` (floats and deques), the numpy state in the
 operator's own arrays (streams on the last axis), so :mod:`tbtc.online.state` saves and
@@ -40,7 +40,6 @@ import numpy as np
 from tbtc import ir
 from tbtc.online.compile import _PREDICATE, LOGIC, compile_atom, is_state
 from tbtc.online.formula import FormulaOp, Row
-from tbtc.online.scalar_root import WindowRoot
 from tbtc.semantics import empty_robustness, formula_children
 
 __all__ = ["PastState", "FoldPastRoot", "PastStep", "STEPS", "past_step", "pure_past"]
@@ -88,8 +87,14 @@ class PastState:
 
 
 class _Writer:
-    """Prints the step of a pure-past formula, node by node, children first; the
-    spelling's own primitives (a subclass) write min and max, state fields and windows."""
+    """Prints the step of a pure-past formula, node by node, children first.  A spelling
+    (subclass) writes the primitives the steps use: ``atom(node)`` (an expression of a
+    state formula's value), ``choose(how, a, b)`` (of min(a, b), how ``_fmin``, or max),
+    ``narrow(out, x, is_max, pad, also)`` (out = max(out, x) or min, ``also`` set too),
+    ``field(init)`` (a new state field, one value per stream: its name), ``store(name, x)``
+    (x may be a view, or a float), ``delay(x, a, out)`` (x a positions back, valid when
+    p ≥ a) and ``window(x, at, w, is_max, out, pad)`` (push x at position ``at``; ``out`` the
+    extremum of those pushed at ``at − w + 1 … at``, the identity for none)."""
 
     def __init__(self) -> None:
         self.scope: dict = {"_INF": INF}
@@ -148,36 +153,6 @@ class _Writer:
         scope = {"_fmin": choose("_fmin"), "_fmax": choose("_fmax")}
         scope.update((f"_{i}", _Text(a)) for i, a in enumerate(args))
         return eval(text, scope)                    # noqa: S307 - our own table, our names
-
-    # the spelling's primitives
-    def atom(self, node: ir.Formula) -> str:
-        """An expression of the state formula's value on the row."""
-        raise NotImplementedError
-
-    def choose(self, how: str, a: str, b: str) -> str:
-        """An expression of ``min(a, b)`` (how: ``_fmin``) or ``max(a, b)`` (``_fmax``)."""
-        raise NotImplementedError
-
-    def narrow(self, out: str, x: str, is_max: bool, pad: str = "", also: str = "") -> None:
-        """``out = max(out, x)`` (or min), and ``also`` set to it where given."""
-        raise NotImplementedError
-
-    def field(self, init: float) -> str:
-        """A new state field (one value per stream), ``init`` at first: its name."""
-        raise NotImplementedError
-
-    def store(self, name: str, x: str, pad: str = "") -> None:
-        """Set field ``name`` to the value ``x`` (which may be a view, or a float)."""
-        raise NotImplementedError
-
-    def delay(self, x: str, a: int, out: str) -> str:
-        """``x`` a positions back, in ``out`` (valid when p ≥ a)."""
-        raise NotImplementedError
-
-    def window(self, x: str, at: str, w: int, is_max: bool, out: str, pad: str = "") -> None:
-        """Push value ``x`` at position ``at``; ``out`` = the extremum of the values at
-        positions ``at − w + 1 … at`` (those pushed; the identity for none)."""
-        raise NotImplementedError
 
 
 class _Float(_Writer):
@@ -349,33 +324,41 @@ def past_step(node: ir.Formula, index):
     return step, w.state, source
 
 
-class FoldPastRoot(WindowRoot):
-    """``G[a,∞) φ`` / ``F[a,∞) φ`` over a pure-past φ at position 0: the extremum ``acc`` of
-    φ at positions a … k − 1, each final when its sample arrives (see the module
-    docstring).  A :class:`~tbtc.online.scalar_root.WindowRoot` to the interval rules."""
+class FoldPastRoot:
+    """``G[a,b] φ`` / ``F[a,b] φ`` at position 0 over a φ final when its sample arrives — a
+    pure-past φ (b = ∞), or a state formula (b finite too: past a bounded end it is
+    ρ(φ, ε) = ±∞, which absorbs the window or is its identity): the extremum ``acc`` of φ at
+    positions a … min(b, k − 1), one generated function (see the module docstring); the
+    interval rules are :class:`~tbtc.online.scalar_root.WindowRoot`'s."""
 
     engine = "float, generated past step"      # its state's fields are not WindowRoot's
 
     def __init__(self, node: ir.Eventually | ir.Always, index) -> None:
-        self.node, self.hi, self.settle = node, None, None
-        self.always = isinstance(node, ir.Always)
+        b = node.hi
+        if b is not None and not is_state(node.arg):
+            raise TypeError("a bounded fold needs a state formula (past the end: ρ(φ, ε))")
+        self.node, self.always = node, isinstance(node, ir.Always)
+        self.hi = self.settle = None if b is None else b + 1    # final once position b is in
+        e = float(empty_robustness(node.arg))
+        self.empty = e if b is not None and e == (-INF if self.always else INF) else None
         w = _Float(index)
         acc = w.field(INF if self.always else -INF)        # _f[0]: the root's value
         v = w.value(node.arg)
         self.state = w.state
-        cmp = "<" if self.always else ">"
-        fold = [f"    if {v} {cmp} {acc}:", f"        {acc} = {v}", f"        return {v}",
-                f"    return {acc}"]
-        if node.lo:
-            fold = [f"    if p < {node.lo}:", f"        return {acc}"] + fold
-        self.step, self.source = _compiled(w, fold)
+        ret = acc if self.empty is None else f"({acc} if k >= {self.hi} else {w.bind(e)})"
+        fold = [f"    if p < {node.lo}:", f"        return {ret}"] if node.lo else []
+        if b is not None:                      # stepped on past b: a sibling has not settled
+            fold += [f"    if p > {b}:", f"        return {acc}"]
+        fold += [f"    if {v} {'<' if self.always else '>'} {acc}:", f"        {acc} = {v}"]
+        fold += [f"        return {v}"] if self.empty is None else []
+        self.step, self.source = _compiled(w, fold + [f"    return {ret}"])
 
     @property
     def acc(self) -> float:
         return self.state.f[0]
 
     def first(self, k: int) -> float:
-        return self.state.f[0]
+        return self.empty if self.empty is not None and k < self.hi else self.state.f[0]
 
 
 class PastStep(FormulaOp):

@@ -7,7 +7,8 @@ root shapes, :func:`~tbtc.online.first.nested_windows`, and the interval rules o
 :mod:`tbtc.online.scalar` (t: the operands' explicit tails)::
 
     F/G[a,b] φ, F/G[a,∞) φ       running extremum of the final positions + tail   O(t)
-      φ a state formula          the same, the atom inline, its values not kept   O(1)
+      φ a state formula          one generated fold, the atom inline, its values  O(1)
+                                 not kept (:class:`~tbtc.online.past_fused.FoldPastRoot`)
     φ U[a,b] ψ, φ U[a,∞) ψ       running max of the final terms + tail            O(t)
     F[a,∞) G[c,∞) φ, G F         the last sample's term                           O(1)
     F F, G G                     one window F/G[a+c,∞)                            O(t)
@@ -35,11 +36,12 @@ from tbtc.online import buffer
 from tbtc.semantics import empty_robustness, tree_has_past
 from tbtc.online.compile import is_state
 from tbtc.online.first import nested_windows
+from tbtc.online.past_fused import FoldPastRoot
 from tbtc.online.share import Shared
 from tbtc.online.scalar import (COMBINE, AtomSignal, ConnectiveSignal, Index, NextSignal, Row,
                                 Signal, UntilSignal, WindowSignal)
 
-__all__ = ["Root", "WindowRoot", "WindowOfAtomRoot", "UntilRoot", "NestedRoot",
+__all__ = ["Root", "WindowRoot", "UntilRoot", "NestedRoot",
            "ConnectiveRoot", "SignalRoot", "ParallelRoot", "TimeoutRoot", "build_root"]
 
 INF = math.inf
@@ -119,27 +121,6 @@ class WindowRoot(Root):
             if hi > end and self.absorbs:
                 acc = c.empty
         return acc
-
-
-class WindowOfAtomRoot(WindowRoot):
-    """:class:`WindowRoot` over a state formula, whose positions are final at once: the
-    atom's function inline and one fold, O(1) time and memory (its values are not kept)."""
-
-    kid: AtomSignal
-
-    def step(self, k: int, row: Row) -> float:
-        c = self.kid
-        v = c.value(row)
-        acc = self.acc
-        if self.done == k - 1 and (self.hi is None or k <= self.hi):   # k − 1 ∈ [a, b]
-            acc = (v if v < acc else acc) if self.always else (v if v > acc else acc)
-            self.acc, self.done = acc, k
-        return c.empty if self.hi is not None and self.hi > k and self.absorbs else acc
-
-    def first(self, k: int) -> float:
-        """Every position below k is folded; those of [a, b] at k or later are past the end."""
-        return self.kid.empty if self.hi is not None and self.hi > k and self.absorbs \
-            else self.acc
 
 
 class UntilRoot(Root):
@@ -328,9 +309,10 @@ def _first(node: ir.Formula, index: Index) -> Root:
         shape, nested = pair
         return (NestedRoot if nested else WindowRoot)(shape, _signal(node.arg.arg, index))
     match node:
+        case ir.Eventually() | ir.Always() if is_state(node.arg):   # one generated fold
+            return FoldPastRoot(node, index)
         case ir.Eventually() | ir.Always():
-            kid = _signal(node.arg, index)
-            return (WindowOfAtomRoot if isinstance(kid, AtomSignal) else WindowRoot)(node, kid)
+            return WindowRoot(node, _signal(node.arg, index))
         case ir.Until():
             return UntilRoot(node, _signal(node.left, index), _signal(node.right, index))
         case ir.Not() | ir.And() | ir.Or() | ir.Implies() | ir.Iff() if not is_state(node):
