@@ -189,7 +189,7 @@ def run_eval_many(args, params, include) -> int:
     pairs, n, dataset = _source(args, spec, failed)
     tally = Tally(("satisfied", "violated", "failed"))
     bar = _Progress(n, None, True, verb="evaluating")
-    results = stream(_engine(args), job, pairs)
+    results = stream(_engine(args), job, pairs, n)
     if args.out is not None:
         meta = repair_metadata(job.text, {}, tree=args.tree, source_dataset=dataset.spec.
                                dataset_id, spec_file=str(args.spec))
@@ -260,7 +260,7 @@ def run_repair_many(args, params, include, options) -> int:
     pairs, n, dataset = _source(args, spec, failed)
     tally = Tally(("repaired", "unchanged", "failed"))
     bar = _Progress(n, None, True)
-    results = stream(_engine(args), job, pairs)
+    results = stream(_engine(args), job, pairs, n)
     try:
         if dataset is not None:
             inverse = load_callable(args.inverse, "--inverse")

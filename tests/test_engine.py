@@ -14,8 +14,8 @@ import numpy as np
 import pytest
 
 from tbtc.cli import main
-from tbtc.engine import (MOST_PER_TASK, TASK_SECONDS, WORKER_DIED, Episode, EpisodeResult,
-                         LocalEngine, RayEngine, _Sizer, make_engine, stream)
+from tbtc.engine import (LEAST_TASK_SECONDS, MOST_PER_TASK, TASK_SECONDS, WORKER_DIED, Chunker,
+                         Episode, EpisodeResult, LocalEngine, RayEngine, make_engine, stream)
 from tbtc.episode_jobs import EvalJob, RepairJob
 from tbtc.errors import UsageError
 from minari_maps import grid_walk
@@ -77,7 +77,7 @@ def test_without_a_batch_size_the_pool_sizes_its_tasks_and_gives_the_same_result
 
 
 def test_tasks_grow_to_about_task_seconds_of_work_within_the_bounds() -> None:
-    sizer = _Sizer(None)
+    sizer = Chunker(None)
     assert sizer.size == 2                          # nothing measured yet
     sizer.saw([EpisodeResult(0, "a", "ok", 0.01), EpisodeResult(1, "b", "ok", 0.03)])
     assert sizer.size == round(TASK_SECONDS / 0.02)
@@ -85,7 +85,7 @@ def test_tasks_grow_to_about_task_seconds_of_work_within_the_bounds() -> None:
     assert sizer.size == MOST_PER_TASK
     sizer.saw([EpisodeResult(3, "d", "ok", 1e4)])
     assert sizer.size == 1
-    assert _Sizer(5).size == 5
+    assert Chunker(5).size == 5
 
 
 def test_a_job_compiles_its_spec_once_per_process() -> None:
