@@ -58,6 +58,7 @@ sys.path.insert(0, str(ROOT / "benchmarks"))
 from tbtc.engine import Episode, LocalEngine, RayEngine, local_priority, stream  # noqa: E402
 from tbtc.episode_jobs import EvalJob, RepairJob  # noqa: E402
 from repair import demo  # noqa: E402
+from task_clocks import Attribution, Clocks, summary  # noqa: E402
 
 GRID_SPEC = ROOT / "specs" / "gridworld.tbt"
 GRID_MODEL = f"grid:{ROOT / 'examples' / 'maps' / 'grid10.txt'}"
@@ -124,29 +125,31 @@ class Run:
     idle: float          # CPU seconds per second that Ray uses when idle (0: no Ray)
     cpu: float           # steady CPU seconds per episode of the driver and its descendants
     driver: float        # steady CPU seconds per episode of the driver alone
+    clocks: Attribution  # the steady interval's worker time, from the tasks' own clocks
 
 
-def _run(make, job, source: Callable[[], Iterator], skip: int, idle: float = 0.0
-         ) -> tuple[Run, list]:
-    engine = make()
+def _run(make, workers: int, job, source: Callable[[], Iterator], total: int, skip: int,
+         idle: float = 0.0) -> tuple[Run, list]:
+    clocks = Clocks()
+    engine = make(clocks)
     keys = []
-    t0, c0, d0 = time.perf_counter(), tree_cpu(), time.process_time()
-    for k, (_, _, r) in enumerate(stream(engine, job, source()), 1):
+    t0, c0, d0, w0 = time.perf_counter(), tree_cpu(), time.process_time(), time.time()
+    for k, (_, _, r) in enumerate(stream(engine, job, source(), total), 1):
         keys.append(_key(r))
         if k == skip:               # the clocks restart once the workers are warm
-            t0, c0, d0 = time.perf_counter(), tree_cpu(), time.process_time()
-    t1 = time.perf_counter()
+            t0, c0, d0, w0 = time.perf_counter(), tree_cpu(), time.process_time(), time.time()
+    t1, w1 = time.perf_counter(), time.time()
     n = len(keys) - (skip if len(keys) > skip else 0)
     cpu, driver = (tree_cpu() - c0) / n, (time.process_time() - d0) / n
-    return Run((t1 - t0) / n, idle, cpu, driver), keys
+    return Run((t1 - t0) / n, idle, cpu, driver, clocks.attribute(w0, w1, workers)), keys
 
 
 def _engines(ray, batch: int | None):
-    yield "jobs 1", 1, lambda: LocalEngine(1, batch)
-    yield "jobs 2", 2, lambda: LocalEngine(2, batch)
+    yield "jobs 1", 1, lambda obs: LocalEngine(1, batch, observe=obs)
+    yield "jobs 2", 2, lambda obs: LocalEngine(2, batch, observe=obs)
     if ray is not None:
-        yield "ray 1", 1, lambda: RayEngine(jobs=1, batch=batch)
-        yield "ray 2", 2, lambda: RayEngine(jobs=2, batch=batch)
+        yield "ray 1", 1, lambda obs: RayEngine(jobs=1, batch=batch, observe=obs)
+        yield "ray 2", 2, lambda obs: RayEngine(jobs=2, batch=batch, observe=obs)
 
 
 def _start_ray(ray, cpus: int) -> tuple[float, float]:
@@ -183,15 +186,16 @@ def bench(workloads: dict, ray, batch: int | None, repeat: int) -> None:
                 up, idle = _start_ray(ray, workers)
                 ups.append(up)
                 idles.append(idle)
-            for name, (job, source) in workloads.items():
+            for name, (job, source, total) in workloads.items():
                 skip = 0 if label == "jobs 1" else 4 * workers * (batch or 2)
-                run, keys = _run(make, job, source, skip, idle)
+                run, keys = _run(make, workers, job, source, total, skip, idle)
                 ref = refs.setdefault(name, keys)
                 if keys != ref:
                     print(f"  {name} {label}: results DIFFERENT from jobs 1", flush=True)
                 runs.setdefault((name, label), []).append(run)
                 print(f"  .. {name:<12} {label:<7} {1 / run.wall:8.1f} episodes/s, "
-                      f"CPU {run.cpu * 1e3:6.2f} ms/episode (driver {run.driver * 1e3:5.2f})",
+                      f"CPU {run.cpu * 1e3:6.2f} ms/episode (driver {run.driver * 1e3:5.2f}); "
+                      f"overhead {100 * run.clocks.overhead:+.1f} % of the task bodies",
                       flush=True)
         if ray is not None and ray.is_initialized():   # no idle instance under the next round
             ray.shutdown()
@@ -224,6 +228,35 @@ def bench(workloads: dict, ray, batch: int | None, repeat: int) -> None:
                 busy = [(a.cpu - a.idle * a.wall - b.cpu) / work for a, b in zip(rs, pool)]
                 line += (f"; overhead vs pool {_mmw([100 * o for o in over], '+.1f')} % CPU, "
                          f"less the idle instance's {_mmw([100 * o for o in busy], '+.1f')} %")
+            print(line, flush=True)
+    attributed(workloads, runs, ray, batch)
+
+
+def attributed(workloads: dict, runs: dict, ray, batch: int | None) -> None:
+    """Each engine's overhead from its tasks' clocks, median (worst) over the rounds."""
+    print("  overhead from the tasks' own clocks: W x wall - task bodies, as % of the "
+          "bodies (median (worst) over the rounds); split into the gaps between a worker's "
+          "tasks and its idle ends (before its first task, after its last);\n  body ms and "
+          "its CPU share per episode, episodes per task, the driver's submit and wait ms "
+          "per episode (median):")
+    for name in workloads:
+        for label, _, _ in _engines(ray, batch):
+            cs = [r.clocks for r in runs[(name, label)]]
+
+            def med(f, fmt=".2f"):
+                return format(float(np.median([f(c) for c in cs])), fmt)
+            line = (f"  {name:<12} {label:<7} overhead {summary([c.overhead for c in cs])} %: "
+                    f"between tasks {summary([c.between for c in cs])}, ends "
+                    f"{summary([c.ends for c in cs])}; gap {med(lambda c: c.gap_ms)} ms, body "
+                    f"{med(lambda c: c.body_ms)} ms (CPU {med(lambda c: 100 * c.cpu_share, '.0f')}"
+                    f" %), {med(lambda c: c.per_task, '.1f')}/task, submit "
+                    f"{med(lambda c: c.submit_ms, '.3f')} wait {med(lambda c: c.wait_ms, '.2f')}")
+            if label.startswith("ray"):
+                pool = [r.clocks for r in runs[(name, label.replace("ray", "jobs"))]]
+                diff = [a.overhead - b.overhead for a, b in zip(cs, pool)]
+                body = [a.body_ms / b.body_ms for a, b in zip(cs, pool)]
+                line += (f"; - pool's {summary(diff)} points, body / pool's "
+                         f"{summary(body, '.2f', 1.0)}")
             print(line, flush=True)
 
 
@@ -298,13 +331,14 @@ def main() -> None:
     work = {}
     if "grid" in args.only:
         work["grid eval"] = (EvalJob(text, str(GRID_SPEC)),
-                             lambda: grid_episodes(args.grid, args.steps))
+                             lambda: grid_episodes(args.grid, args.steps), args.grid)
         work["grid repair"] = (RepairJob(text, str(GRID_SPEC), model=GRID_MODEL),
-                               lambda: grid_episodes(n_rep, args.steps))
+                               lambda: grid_episodes(n_rep, args.steps), n_rep)
     if "cont" in args.only:
-        work["cont eval"] = (EvalJob(CONT_SPEC), lambda: cont_episodes(args.cont, args.steps))
+        work["cont eval"] = (EvalJob(CONT_SPEC), lambda: cont_episodes(args.cont, args.steps),
+                             args.cont)
         work["cont repair"] = (RepairJob(CONT_SPEC, model=CONT_MODEL),
-                               lambda: cont_episodes(args.cont, args.steps))
+                               lambda: cont_episodes(args.cont, args.steps), args.cont)
     if args.repeat > 0:
         bench(work, ray, args.batch, args.repeat)
     if ray is not None and ray.is_initialized():

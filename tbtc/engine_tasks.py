@@ -3,19 +3,24 @@
 
 A *task* is one chunk of episodes run by one worker (:func:`run_batch`); its size comes
 from :class:`Chunker`: fixed, or about :data:`TASK_SECONDS` of work at the mean seconds
-per episode seen so far, and, when the number of episodes is known, at most the episodes
+per episode seen so far and, when the number of episodes is known, at most the episodes
 not yet sent over :data:`CHUNKS_PER_WORKER` per worker, but not under
-:data:`LEAST_TASK_SECONDS` of work (so the last chunks shrink and the workers finish
-together, and a task's fixed cost stays small against its work).  Each task reports its clocks (:class:`TaskTiming`), taken in
-the worker around its body and in the driver around its submission and its wait, which
-attribute an engine's overhead: worker time not spent in task bodies.
+:data:`LEAST_TASK_SECONDS` of work.  So each worker gets several chunks, the last chunks
+shrink and the workers finish together, and a task's fixed cost (a round trip between
+the driver and the worker: ~1 ms on a quiet machine, 10-40 ms on a loaded one) stays
+small against its work.  Each task reports its clocks (:class:`TaskTiming`), taken in the
+worker around its body and in the driver around its submission and its wait: an
+engine's overhead is the worker time not spent in task bodies.
 
->>> ch = Chunker(None, workers=2, total=40)
+>>> ch = Chunker(None, workers=2, total=400)
 >>> ch.size                     # nothing measured yet
 2
 >>> _ = ch.saw([EpisodeResult(0, "a", "ok", 0.01)] * 2)
->>> ch.size                     # 0.25 s of work would be 25: capped at 40 / (4 * 2)
-5
+>>> ch.size                     # 1 s of work would be 100: at most 400 / (4 * 2) ...
+50
+>>> ch.sent = 380
+>>> ch.size                     # ... and at the end 0.1 s of work, not 20 / (4 * 2)
+10
 """
 from __future__ import annotations
 
@@ -127,8 +132,8 @@ def in_process(job: Job, episodes: Iterable[Episode], observe: Observer | None
         yield results[0]
 
 
-TASK_SECONDS = 0.25
-LEAST_TASK_SECONDS = 0.025
+TASK_SECONDS = 1.0
+LEAST_TASK_SECONDS = 0.1
 MOST_PER_TASK = 512
 CHUNKS_PER_WORKER = 4
 

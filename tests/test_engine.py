@@ -88,6 +88,36 @@ def test_tasks_grow_to_about_task_seconds_of_work_within_the_bounds() -> None:
     assert Chunker(5).size == 5
 
 
+def test_with_the_count_known_the_chunks_shrink_to_the_end_and_cover_every_episode() -> None:
+    chunker = Chunker(None, workers=2, total=1000)
+    sizes = []
+    for chunk in chunker.chunks(range(1000)):
+        sizes.append(len(chunk))
+        chunker.saw([EpisodeResult(0, "a", "ok", 0.001)] * len(chunk))
+    assert sum(sizes) == 1000 and sizes[0] == 2                 # nothing measured at first
+    steady = sizes[1:]
+    assert steady == sorted(steady, reverse=True)
+    assert steady[0] == -(-998 // 8) < min(MOST_PER_TASK, round(TASK_SECONDS / 0.001))
+    assert min(steady[:-1]) == round(LEAST_TASK_SECONDS / 0.001)    # the floor, but the last
+    assert len(sizes) >= 4 * 2                                  # several chunks per worker
+
+
+def _check_clocks(clocks: list, n: int, workers: int) -> None:
+    assert sum(t.episodes for t in clocks) == n
+    assert len({t.worker for t in clocks}) <= workers
+    assert all(t.body >= 0 and t.cpu >= 0 and t.submit >= 0 and t.wait >= 0 for t in clocks)
+
+
+def test_every_engine_reports_its_tasks_clocks_and_the_same_results(in_process) -> None:
+    eps, ref = in_process
+    one: list = []
+    _same(list(LocalEngine(1, observe=one.append).run(_repair_job(), eps)), ref)
+    assert [t.episodes for t in one] == [1] * len(eps)
+    two: list = []
+    _same(list(LocalEngine(2, observe=two.append).run(_repair_job(), eps, len(eps))), ref)
+    _check_clocks(two, len(eps), 2)
+
+
 def test_a_job_compiles_its_spec_once_per_process() -> None:
     job = EvalJob(SPEC.read_text(), str(SPEC))
     assert job.setup() is job.setup()
@@ -168,6 +198,9 @@ def test_ray_gives_the_in_process_results_episode_by_episode(ray, in_process):
     eps, ref = in_process
     _same(list(RayEngine(batch=3).run(_repair_job(), eps)), ref)
     _same(list(RayEngine().run(_repair_job(), eps)), ref)          # tasks sized as it goes
+    clocks: list = []
+    _same(list(RayEngine(observe=clocks.append).run(_repair_job(), eps, len(eps))), ref)
+    _check_clocks(clocks, len(eps), 2)
 
 
 def test_ray_retries_a_dead_worker_and_fails_only_an_episode_that_always_kills_it(
