@@ -2,7 +2,7 @@
 
     python benchmarks/scale.py [--grid 10000] [--grid-repair 10000] [--cont 1000]
                                [--steps 301] [--only grid cont] [--batch K] [--repeat 3]
-                               [--memory N1 N2 ...] [--no-ray]
+                               [--memory N1 N2 ...] [--no-ray] [--old]
 
 Workloads (generated one episode at a time from a seed, never held whole):
 
@@ -29,7 +29,18 @@ worker: process start, spec compilation):
   idle Ray instance uses anyway, measured for 3 s after its start), and a CPU model of the
   2-worker speed-up: 2 × (1 worker's CPU per episode outside the driver) / (2 workers'
   CPU per episode), what two free cores would give when the workers are the bottleneck;
-* the driver's own CPU per episode (reading, sending, collecting: what one driver feeds).
+* the driver's own CPU per episode (reading, sending, collecting: what one driver feeds);
+* the overhead from the tasks' own clocks (:mod:`task_clocks`): of the ``W × wall``
+  seconds of the steady interval, those not spent inside task bodies (timed in the
+  workers), as a share of the bodies; split into the gaps between a worker's consecutive
+  tasks (a task's cost around its body) and its idle ends (before its first task, after
+  its last: the tail), with the body per episode and its CPU share (below 100 %: the
+  worker was preempted), episodes per task and the driver's seconds submitting and
+  waiting; for Ray, the difference to the pool's overhead and its body time over the
+  pool's (1 worker: against ``--jobs 1``, in process).  A loaded machine slows bodies and
+  gaps alike, so this share moves far less than a ratio of wall-clock totals.  ``--old``
+  also runs the pool and Ray under the chunking before (tasks of about 0.25 s, the count
+  of episodes not used), in the same rounds.
 
 The results of every run are checked equal to ``--jobs 1``'s, episode by episode.  Last,
 the driver's peak RSS when ``tbtc eval SPEC minari:ID --out minari:NEW --engine ray
@@ -40,6 +51,7 @@ counts and the load average are printed with them.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import os
 import resource
 import subprocess
@@ -55,6 +67,7 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "benchmarks"))
 
+from tbtc import engine_tasks  # noqa: E402
 from tbtc.engine import Episode, LocalEngine, RayEngine, local_priority, stream  # noqa: E402
 from tbtc.episode_jobs import EvalJob, RepairJob  # noqa: E402
 from repair import demo  # noqa: E402
@@ -128,28 +141,48 @@ class Run:
     clocks: Attribution  # the steady interval's worker time, from the tasks' own clocks
 
 
+OLD_TASK_SECONDS = 0.25
+"""``--old``: the chunking before the tasks' clocks were read: about 0.25 s of work per
+task, the count of episodes not used (no shrinking at the end)."""
+
+
+@contextlib.contextmanager
+def _chunking(old: bool) -> Iterator[None]:
+    seconds = engine_tasks.TASK_SECONDS
+    engine_tasks.TASK_SECONDS = OLD_TASK_SECONDS if old else seconds
+    try:
+        yield
+    finally:
+        engine_tasks.TASK_SECONDS = seconds
+
+
 def _run(make, workers: int, job, source: Callable[[], Iterator], total: int, skip: int,
-         idle: float = 0.0) -> tuple[Run, list]:
+         idle: float = 0.0, old: bool = False) -> tuple[Run, list]:
     clocks = Clocks()
     engine = make(clocks)
     keys = []
     t0, c0, d0, w0 = time.perf_counter(), tree_cpu(), time.process_time(), time.time()
-    for k, (_, _, r) in enumerate(stream(engine, job, source(), total), 1):
-        keys.append(_key(r))
-        if k == skip:               # the clocks restart once the workers are warm
-            t0, c0, d0, w0 = time.perf_counter(), tree_cpu(), time.process_time(), time.time()
+    with _chunking(old):
+        for k, (_, _, r) in enumerate(stream(engine, job, source(), None if old else total), 1):
+            keys.append(_key(r))
+            if k == skip:               # the clocks restart once the workers are warm
+                t0, c0, d0, w0 = (time.perf_counter(), tree_cpu(), time.process_time(),
+                                  time.time())
     t1, w1 = time.perf_counter(), time.time()
     n = len(keys) - (skip if len(keys) > skip else 0)
     cpu, driver = (tree_cpu() - c0) / n, (time.process_time() - d0) / n
     return Run((t1 - t0) / n, idle, cpu, driver, clocks.attribute(w0, w1, workers)), keys
 
 
-def _engines(ray, batch: int | None):
+def _engines(ray, batch: int | None, old: bool = False):
+    """(label, workers, make(observer)); ``old``: also the pool and Ray under the old
+    chunking (labels "old jobs 2", "old ray 1", ...)."""
     yield "jobs 1", 1, lambda obs: LocalEngine(1, batch, observe=obs)
-    yield "jobs 2", 2, lambda obs: LocalEngine(2, batch, observe=obs)
-    if ray is not None:
-        yield "ray 1", 1, lambda obs: RayEngine(jobs=1, batch=batch, observe=obs)
-        yield "ray 2", 2, lambda obs: RayEngine(jobs=2, batch=batch, observe=obs)
+    for prefix in ("", "old ")[:1 + old]:
+        yield f"{prefix}jobs 2", 2, lambda obs: LocalEngine(2, batch, observe=obs)
+        if ray is not None:
+            yield f"{prefix}ray 1", 1, lambda obs: RayEngine(jobs=1, batch=batch, observe=obs)
+            yield f"{prefix}ray 2", 2, lambda obs: RayEngine(jobs=2, batch=batch, observe=obs)
 
 
 def _start_ray(ray, cpus: int) -> tuple[float, float]:
@@ -173,27 +206,28 @@ def _mmw(values: list[float], fmt: str) -> str:
     return "/".join(format(x, fmt) for x in (v[0], float(np.median(v)), v[-1]))
 
 
-def bench(workloads: dict, ray, batch: int | None, repeat: int) -> None:
+def bench(workloads: dict, ray, batch: int | None, repeat: int, old: bool = False) -> None:
     """Every (engine, workload) ``repeat`` times, interleaved: one round runs each engine
     on each workload, so a change of the machine's load falls on all of them alike."""
     runs: dict[tuple[str, str], list[Run]] = {}
     refs: dict[str, list] = {}
     ups, idles = [], []
     for _ in range(repeat):
-        for label, workers, make in _engines(ray, batch):
+        for label, workers, make in _engines(ray, batch, old):
             idle = 0.0
-            if label.startswith("ray"):
+            if "ray" in label:
                 up, idle = _start_ray(ray, workers)
                 ups.append(up)
                 idles.append(idle)
             for name, (job, source, total) in workloads.items():
                 skip = 0 if label == "jobs 1" else 4 * workers * (batch or 2)
-                run, keys = _run(make, workers, job, source, total, skip, idle)
+                run, keys = _run(make, workers, job, source, total, skip, idle,
+                                 label.startswith("old"))
                 ref = refs.setdefault(name, keys)
                 if keys != ref:
                     print(f"  {name} {label}: results DIFFERENT from jobs 1", flush=True)
                 runs.setdefault((name, label), []).append(run)
-                print(f"  .. {name:<12} {label:<7} {1 / run.wall:8.1f} episodes/s, "
+                print(f"  .. {name:<12} {label:<10} {1 / run.wall:8.1f} episodes/s, "
                       f"CPU {run.cpu * 1e3:6.2f} ms/episode (driver {run.driver * 1e3:5.2f}); "
                       f"overhead {100 * run.clocks.overhead:+.1f} % of the task bodies",
                       flush=True)
@@ -229,10 +263,10 @@ def bench(workloads: dict, ray, batch: int | None, repeat: int) -> None:
                 line += (f"; overhead vs pool {_mmw([100 * o for o in over], '+.1f')} % CPU, "
                          f"less the idle instance's {_mmw([100 * o for o in busy], '+.1f')} %")
             print(line, flush=True)
-    attributed(workloads, runs, ray, batch)
+    attributed(workloads, runs, ray, batch, old)
 
 
-def attributed(workloads: dict, runs: dict, ray, batch: int | None) -> None:
+def attributed(workloads: dict, runs: dict, ray, batch: int | None, old: bool) -> None:
     """Each engine's overhead from its tasks' clocks, median (worst) over the rounds."""
     print("  overhead from the tasks' own clocks: W x wall - task bodies, as % of the "
           "bodies (median (worst) over the rounds); split into the gaps between a worker's "
@@ -240,19 +274,20 @@ def attributed(workloads: dict, runs: dict, ray, batch: int | None) -> None:
           "its CPU share per episode, episodes per task, the driver's submit and wait ms "
           "per episode (median):")
     for name in workloads:
-        for label, _, _ in _engines(ray, batch):
+        for label, _, _ in _engines(ray, batch, old):
             cs = [r.clocks for r in runs[(name, label)]]
 
             def med(f, fmt=".2f"):
                 return format(float(np.median([f(c) for c in cs])), fmt)
-            line = (f"  {name:<12} {label:<7} overhead {summary([c.overhead for c in cs])} %: "
+            line = (f"  {name:<12} {label:<10} overhead {summary([c.overhead for c in cs])} %: "
                     f"between tasks {summary([c.between for c in cs])}, ends "
                     f"{summary([c.ends for c in cs])}; gap {med(lambda c: c.gap_ms)} ms, body "
                     f"{med(lambda c: c.body_ms)} ms (CPU {med(lambda c: 100 * c.cpu_share, '.0f')}"
                     f" %), {med(lambda c: c.per_task, '.1f')}/task, submit "
                     f"{med(lambda c: c.submit_ms, '.3f')} wait {med(lambda c: c.wait_ms, '.2f')}")
-            if label.startswith("ray"):
-                pool = [r.clocks for r in runs[(name, label.replace("ray", "jobs"))]]
+            if "ray" in label:
+                peer = label.replace("ray", "jobs")    # 1 worker: in process, no chunks
+                pool = [r.clocks for r in runs.get((name, peer), runs[(name, "jobs 1")])]
                 diff = [a.overhead - b.overhead for a, b in zip(cs, pool)]
                 body = [a.body_ms / b.body_ms for a, b in zip(cs, pool)]
                 line += (f"; - pool's {summary(diff)} points, body / pool's "
@@ -316,6 +351,9 @@ def main() -> None:
                          "--grid; none: skip)")
     ap.add_argument("--only", nargs="*", default=["grid", "cont"], choices=("grid", "cont"))
     ap.add_argument("--no-ray", action="store_true")
+    ap.add_argument("--old", action="store_true",
+                    help="also the pool and Ray under the old chunking (0.25 s tasks, the "
+                         "count not used), in the same rounds")
     args = ap.parse_args()
     try:
         import ray
@@ -340,7 +378,7 @@ def main() -> None:
         work["cont repair"] = (RepairJob(CONT_SPEC, model=CONT_MODEL),
                                lambda: cont_episodes(args.cont, args.steps), args.cont)
     if args.repeat > 0:
-        bench(work, ray, args.batch, args.repeat)
+        bench(work, ray, args.batch, args.repeat, args.old)
     if ray is not None and ray.is_initialized():
         ray.shutdown()
     counts = ([max(1, args.grid // 4), args.grid] if args.memory is None else args.memory)

@@ -69,7 +69,8 @@ def engine_options(p: argparse.ArgumentParser, repair: bool) -> None:
                             "in infos['tbtc'] only)")
     p.add_argument("--batch", type=positive_int, default=None, metavar="K",
                    help="episodes per task sent to a worker (default: as many as make "
-                        "about a quarter of a second of work, from the episodes so far)")
+                        "about a second of work, from the episodes so far, fewer for the "
+                        "last tasks)")
 
 
 def is_many(inp: str) -> bool:
