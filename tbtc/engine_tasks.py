@@ -12,14 +12,14 @@ small against its work.  Each task reports its clocks (:class:`TaskTiming`), tak
 worker around its body and in the driver around its submission and its wait: an
 engine's overhead is the worker time not spent in task bodies.
 
->>> ch = Chunker(None, workers=2, total=400)
+>>> ch = Chunker(None, workers=2, total=200)
 >>> ch.size                     # nothing measured yet
 2
 >>> _ = ch.saw([EpisodeResult(0, "a", "ok", 0.01)] * 2)
->>> ch.size                     # 1 s of work would be 100: at most 400 / (4 * 2) ...
+>>> ch.size                     # 1 s of work would be 100: at most 200 / (2 * 2) ...
 50
->>> ch.sent = 380
->>> ch.size                     # ... and at the end 0.1 s of work, not 20 / (4 * 2)
+>>> ch.sent = 180
+>>> ch.size                     # ... and at the end 0.1 s of work, not 20 / (2 * 2)
 10
 """
 from __future__ import annotations
@@ -135,7 +135,7 @@ def in_process(job: Job, episodes: Iterable[Episode], observe: Observer | None
 TASK_SECONDS = 1.0
 LEAST_TASK_SECONDS = 0.1
 MOST_PER_TASK = 512
-CHUNKS_PER_WORKER = 4
+CHUNKS_PER_WORKER = 2
 
 
 class Chunker:

@@ -14,8 +14,9 @@ import numpy as np
 import pytest
 
 from tbtc.cli import main
-from tbtc.engine import (LEAST_TASK_SECONDS, MOST_PER_TASK, TASK_SECONDS, WORKER_DIED, Chunker,
-                         Episode, EpisodeResult, LocalEngine, RayEngine, make_engine, stream)
+from tbtc.engine import (CHUNKS_PER_WORKER, LEAST_TASK_SECONDS, MOST_PER_TASK, TASK_SECONDS,
+                         WORKER_DIED, Chunker, Episode, EpisodeResult, LocalEngine, RayEngine,
+                         make_engine, stream)
 from tbtc.episode_jobs import EvalJob, RepairJob
 from tbtc.errors import UsageError
 from minari_maps import grid_walk
@@ -97,9 +98,10 @@ def test_with_the_count_known_the_chunks_shrink_to_the_end_and_cover_every_episo
     assert sum(sizes) == 1000 and sizes[0] == 2                 # nothing measured at first
     steady = sizes[1:]
     assert steady == sorted(steady, reverse=True)
-    assert steady[0] == -(-998 // 8) < min(MOST_PER_TASK, round(TASK_SECONDS / 0.001))
+    assert steady[0] == -(-998 // (2 * CHUNKS_PER_WORKER)) < min(MOST_PER_TASK,
+                                                                round(TASK_SECONDS / 0.001))
     assert min(steady[:-1]) == round(LEAST_TASK_SECONDS / 0.001)    # the floor, but the last
-    assert len(sizes) >= 4 * 2                                  # several chunks per worker
+    assert len(sizes) >= 2 * CHUNKS_PER_WORKER                  # several chunks per worker
 
 
 def _check_clocks(clocks: list, n: int, workers: int) -> None:
