@@ -7,8 +7,8 @@ per episode seen so far and, when the number of episodes is known, at most the e
 not yet sent over :data:`CHUNKS_PER_WORKER` per worker, but not under
 :data:`LEAST_TASK_SECONDS` of work.  So each worker gets several chunks, the last chunks
 shrink and the workers finish together, and a task's fixed cost (a round trip between
-the driver and the worker: ~1 ms on a quiet machine, 10-40 ms on a loaded one) stays
-small against its work.  Each task reports its clocks (:class:`TaskTiming`), taken in the
+the driver and the worker: a few ms on a quiet machine, 15-40 ms on a loaded one, see
+benchmarks/README.md) stays small against its work.  Each task reports its clocks (:class:`TaskTiming`), taken in the
 worker around its body and in the driver around its submission and its wait: an
 engine's overhead is the worker time not spent in task bodies.
 
