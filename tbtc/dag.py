@@ -4,8 +4,15 @@ A macro used twice is one node with two parents (:mod:`tbtc.elaborate`), so a
 walk that recurses into every child visits a node once per *path* to it —
 2^k times at the bottom of ``let a{i} = a{i-1} and a{i-1}`` for k lines.  Walks
 that compute one value per node therefore either go through :func:`node_fact`
-(a cache keyed by the node: O(1) per lookup since hashes are fixed at birth) or
-keep a memo of the nodes :func:`shared` reports.
+(a cache keyed by the node object, :func:`by_node`) or keep a memo of the nodes
+:func:`shared` reports.
+
+Those caches are keyed by identity, not by equality.  Equal nodes are not one object
+(``Num(1.0)`` written twice, or the same spec loaded again), and a dict keyed by the
+node compares a distinct equal node with :func:`tbtc.ir._same`, a walk of the whole
+subtree, on every lookup: a 1000-step repair of a Racecar demo spent ~10 ms per demo
+there (tens of ms under cProfile), most of it on specs loaded afresh per demo.  By
+identity a lookup is O(1) and a fact is computed once per node object.
 """
 from __future__ import annotations
 
@@ -15,7 +22,7 @@ from typing import Callable, Iterator, TypeVar
 
 from tbtc import ir
 
-__all__ = ["children", "shared", "node_fact", "memo_walk", "walk"]
+__all__ = ["children", "shared", "node_fact", "by_node", "memo_walk", "walk"]
 
 T = TypeVar("T")
 
@@ -50,13 +57,41 @@ def walk(root: ir.Node) -> Iterator[ir.Node]:
         stack.extend((c, False) for c in children(node) if id(c) not in seen)
 
 
-@functools.lru_cache(maxsize=1024)
+def by_node(maxsize: int) -> Callable[[Callable[[ir.Node], T]], Callable[[ir.Node], T]]:
+    """Decorator: ``fn(node)`` cached by the node object (its ``id``, the node kept alive
+    by the entry, so the id stays its own), at most ``maxsize`` entries, the oldest
+    dropped first.  For pure functions of a node's structure this returns what an
+    equality-keyed cache would, without comparing nodes; ``fn.cache_clear()`` empties it.
+    """
+    def decorate(fn: Callable[[ir.Node], T]) -> Callable[[ir.Node], T]:
+        cache: dict[int, tuple[ir.Node, T]] = {}
+
+        @functools.wraps(fn)
+        def cached(node: ir.Node) -> T:
+            hit = cache.get(id(node))
+            if hit is not None:
+                return hit[1]
+            value = fn(node)
+            if len(cache) >= maxsize:
+                try:
+                    del cache[next(iter(cache))]
+                except (KeyError, RuntimeError, StopIteration):    # another thread's doing
+                    pass
+            cache[id(node)] = (node, value)
+            return value
+        cached.cache_clear = cache.clear  # type: ignore[attr-defined]
+        return cached
+    return decorate
+
+
+@by_node(1024)
 def shared(root: ir.Node) -> frozenset[int]:
     """``id``s of the nodes under ``root`` reached through two or more parents.
 
     A walk that memoizes these (and only these) does O(distinct nodes) work and
     keeps no more results alive than there are shared nodes.  The cache holds
-    ``root``, so the ids stay those of live nodes.
+    ``root``, so the ids stay those of live nodes; it is keyed by ``root`` itself
+    (:func:`by_node`): the ids of an equal but distinct root's nodes would be no use.
     """
     parents: dict[int, int] = {}
     out: set[int] = set()
@@ -81,7 +116,7 @@ def node_fact(fn: Callable[[ir.Node], T]) -> Callable[[ir.Node], T]:
     The function's recursive calls must go through the decorated name, so each
     distinct node is computed once (children first, hence O(1) each).
     """
-    return functools.lru_cache(maxsize=_FACTS)(fn)  # type: ignore[return-value]
+    return by_node(_FACTS)(fn)
 
 
 def memo_walk(fn: Callable[..., T], share: Callable[[T], T] | None = None) -> Callable[..., T]:

@@ -1,0 +1,71 @@
+"""tbtc.dag: the node caches are keyed by the node object, never by comparing nodes."""
+from __future__ import annotations
+
+import numpy as np
+
+import tbtc
+from tbtc import ir
+from tbtc.dag import by_node, shared, walk
+from tbtc.eval.offline import evaluate
+from tbtc.semantics import empty_robustness, has_past
+
+SPEC = """
+signal x : real in [-10, 10]
+signal y : real in [-10, 10]
+let d = sqrt((x - 1)^2 + (y - 2)^2)
+tbt main = seq(F[0, 3] d < 1, G (d > 0.5 and d < 9))
+"""
+
+
+def _count_same(monkeypatch) -> list[int]:
+    calls = [0]
+    real = ir._same
+
+    def counted(a, b):
+        calls[0] += 1
+        return real(a, b)
+    monkeypatch.setattr(ir, "_same", counted)
+    return calls
+
+
+def test_facts_of_a_spec_loaded_again_compare_no_nodes(monkeypatch):
+    first, again = tbtc.loads(SPEC), tbtc.loads(SPEC)
+    cols = {"x": np.array([0.0, 1.0, 1.2, 3.0]), "y": np.array([0.0, 2.0, 2.1, 2.5])}
+    want = evaluate(first.tree("main"), cols).robustness
+    calls = _count_same(monkeypatch)
+    assert evaluate(again.tree("main"), cols).robustness == want
+    assert calls[0] == 0
+
+
+def test_shared_ids_are_the_roots_own_nodes():
+    # a macro used twice is one node; an equal root loaded again has its own nodes
+    text = "signal x : real in [0, 1]\nlet a = x > 0.5 and x < 0.9\ntbt main = a or F a"
+    roots = [tbtc.loads(text).tree("main").formula for _ in range(2)]
+    for root in roots:
+        ids = {id(n) for n in walk(root)}
+        assert shared(root) and shared(root) <= ids
+
+
+def test_by_node_returns_what_the_function_does_and_drops_the_oldest():
+    seen = []
+
+    @by_node(2)
+    def depth(node: ir.Node) -> int:
+        seen.append(node)
+        return node.depth
+
+    nums = [ir.Num(1.0) for _ in range(3)]          # equal, distinct
+    assert [depth(n) for n in nums] == [1, 1, 1] and len(seen) == 3
+    assert depth(nums[2]) == 1 and len(seen) == 3     # cached
+    assert depth(nums[0]) == 1 and len(seen) == 4     # dropped when the third came
+    depth.cache_clear()
+    assert depth(nums[2]) == 1 and len(seen) == 5
+
+
+def test_node_facts_agree_on_equal_nodes():
+    a, b = (tbtc.loads(SPEC).tree("main") for _ in range(2))
+    for x, y in zip(walk(a), walk(b)):
+        assert x == y and x is not y
+        if isinstance(x, ir.FORMULA_TYPES):
+            assert has_past(x) == has_past(y)
+            assert empty_robustness(x) == empty_robustness(y)
