@@ -374,7 +374,8 @@ def _build() -> argparse.ArgumentParser:
                         "until --time-limit, with the proven bound printed. milp: search "
                         "every discrete choice (optimal up to the solver's gap; minutes on "
                         "long continuous demos). landmark: fix the choices from the recorded "
-                        "trace's witness segmentations, an LP, fast and possibly costlier "
+                        "trace's witness segmentations, an LP, fast and possibly costlier; "
+                        "status 'stalled' when its LP, re-linearized, stops making progress "
                         "(default auto)"),
     r.add_argument("--metric", choices=("l1", "linf", "l2"), default="l1",
                    help="the distance to the recording: l1 = sum of |change| over samples and "

@@ -9,7 +9,7 @@ The same cause gives the same status in every subcommand:
  2    USAGE       a bad option or option value; an input file that is missing or
                   unreadable; an output that cannot be written; a solver not installed
  3    NEGATIVE    the answer is no: ``eval --check`` found a violated tree; ``repair``
-                  found no repaired trace (infeasible, time limit) for some input
+                  found no repaired trace (infeasible, time limit, stalled) for some input
  4    INTERNAL    a bug in tbtc (please report it); ``TBTC_DEBUG=1`` shows the traceback
 130   INTERRUPTED stopped by Ctrl-C (SIGINT); no partial output file is left
 ====  ==========  ====================================================================
@@ -53,6 +53,6 @@ TABLE = """exit status:
   2    usage: a bad option or value, a missing or unreadable input file, an
        output that cannot be written, a solver that is not installed
   3    the answer is no: eval --check found a violated tree; repair found no
-       repaired trace (infeasible, time limit) for some input
+       repaired trace (infeasible, time limit, stalled) for some input
   4    internal error: a bug in tbtc (TBTC_DEBUG=1 shows the traceback)
   130  interrupted (Ctrl-C); no partial output file is left"""

@@ -3,6 +3,7 @@ Dubins, and every repaired trace checked by the reference evaluator."""
 from __future__ import annotations
 
 import numpy as np
+import pytest
 from budget import examples
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
@@ -119,3 +120,71 @@ def test_a_repaired_trace_satisfies_the_spec_per_the_reference_evaluator(scene):
     for k in cols:
         if k not in model.signals:
             np.testing.assert_array_equal(cols[k], np.asarray(d[k], dtype=float))
+
+
+def _solves(monkeypatch) -> list[str]:
+    """Every LP/MILP solve, in order: "convexify" for the landmark's rounds, "full" after."""
+    import tbtc.milp.convexify as convexify_module
+    import tbtc.milp.strategies as strategies_module
+
+    calls: list[str] = []
+    for module, tag in ((convexify_module, "convexify"), (strategies_module, "full")):
+        real = module.solve_exact
+
+        def counted(*args, _real=real, _tag=tag, **kwargs):
+            calls.append(_tag)
+            return _real(*args, **kwargs)
+        monkeypatch.setattr(module, "solve_exact", counted)
+    return calls
+
+
+def _blocked() -> tuple:
+    """A disk on a straight recording that the car, its headings fixed, cannot leave: the
+    elastic landmark's violation stops shrinking, whatever the linearization."""
+    return tbtc.loads(_field(1)), _columns(30, [(0.0, 0.0)]), Dubins(v=2.0, w=3.0, dt=0.1)
+
+
+def test_a_repair_that_stalls_ends_stalled_and_solves_nothing_after_the_stall(monkeypatch):
+    """Without the full encoding's budget (FALLBACK = 0) the round whose violation did not
+    shrink is the last solve: status "stalled", its reason in the stats and the message."""
+    import tbtc.milp.repair as repair_module
+
+    monkeypatch.setattr(repair_module, "FALLBACK", 0.0)
+    calls = _solves(monkeypatch)
+    spec, d, model = _blocked()
+    res = repair(spec, d, model, method="landmark", time_limit=600)
+    assert res.status == "stalled" and not res.ok
+    assert res.solver_stats["stalled"] == "no progress"
+    assert "stopped shrinking" in res.message and res.trace is not None
+    violation = res.solver_stats["violation"]
+    assert violation[-1] > (1 - 0.02) * violation[-2]            # the stall, as stated
+    assert calls == ["convexify"] * res.solver_stats["rounds"]   # nothing after it
+    with pytest.raises(tbtc.RepairFailed, match="stalled"):
+        res.raise_for_status()
+
+
+def test_after_a_stall_the_full_encoding_gets_its_share_of_the_limit_only(monkeypatch):
+    """With the default budget the full encoding's landmarks run after the stall (and only
+    then), on a deadline FALLBACK of the limit away, not at the end of the limit."""
+    import time
+
+    import tbtc.milp.repair as repair_module
+    import tbtc.milp.strategies as strategies_module
+
+    calls = _solves(monkeypatch)
+    budgets = []
+    real = strategies_module.Landmarks.apply
+
+    def landmarks(p, skip_first=False):
+        budgets.append(p.deadline - time.perf_counter())
+        return real(p, skip_first=skip_first)
+    monkeypatch.setattr(repair_module.Landmarks, "apply", staticmethod(landmarks))
+    spec, d, model = _blocked()
+    res = repair(spec, d, model, method="landmark", time_limit=4.0)
+    assert res.status in ("stalled", "infeasible")     # the full encoding may prove it
+    assert len(budgets) == 1 and budgets[0] <= repair_module.FALLBACK * 4.0
+    first_full = calls.index("full")
+    assert set(calls[:first_full]) == {"convexify"} and set(calls[first_full:]) == {"full"}
+    if res.status == "stalled":
+        assert "nor did the full encoding's landmarks in their 25 % of the time limit" in \
+            res.message

@@ -17,7 +17,12 @@ then infeasible although the landmark is not.  :func:`convexified` therefore ite
 
 Linearized at a point that satisfies an atom, its row keeps that point feasible (a tangent
 at a point outside the disk holds at the point), so once the iterate is clear the rounds stop
-at a verified trace.  Every solution is checked by the offline evaluator: nothing is claimed
+at a verified trace.  They also stop, STALLED, when the elastic program's total violation
+(Σ s) shrinks by less than :data:`STALL` in a round that added no rows (the iterate is at
+a local optimum of the violation, or cycles: a cycle has a round that does not shrink it),
+or when :data:`ROUNDS` linearizations are spent; ``stats["stalled"]`` says which and
+``stats["violation"]`` lists Σ s per elastic round.  The caller does not then spend the
+time limit on the full encoding (:func:`tbtc.milp.repair.repair`).  Every solution is checked by the offline evaluator: nothing is claimed
 that it does not confirm.  Rows are only added for the samples an atom needs; the rest of
 the landmark (its atoms and samples) is what :func:`tbtc.milp.witness.witness_atoms` chose.
 """
@@ -94,8 +99,9 @@ def convexified(p: RepairProblem, atoms: dict, rounds: int = ROUNDS, clusters: b
                 near: bool = True) -> Outcome:
     """The landmark of ``atoms`` (:func:`tbtc.milp.witness.witness_atoms`) repaired by
     sequential convexification (see the module).  REPAIRED with a verified trace,
-    INFEASIBLE when no round gave one (the landmark, not the repair, failed: a caller may
-    try others), TIME_LIMIT at the deadline; :class:`Declined` when a program without
+    STALLED when the rounds stopped without one (the landmark, not the repair, failed),
+    INFEASIBLE when even the elastic program has no solution (nothing follows the
+    dynamics), TIME_LIMIT at the deadline; :class:`Declined` when a program without
     slack solved but its trace did not verify (an encoding bug the full encoding avoids).
     ``clusters``: one side per cluster of disks; ``near``: rows only for the samples near
     an atom's level (``rounds=1, clusters=False, near=False``: the one LP at the recording)."""
@@ -108,7 +114,7 @@ def convexified(p: RepairProblem, atoms: dict, rounds: int = ROUNDS, clusters: b
     weight = 10.0 * max(n, 1)
     elastic, spent, stats = False, 0.0, {}
     passes: list | None = [] if clusters else None
-    last_used, grown_last = np.inf, False
+    last_used, grown_last, violation, stalled = np.inf, False, [], "rounds"
     override: dict | None = None
     basis, shape = None, None
     for k in range(rounds):
@@ -139,10 +145,11 @@ def convexified(p: RepairProblem, atoms: dict, rounds: int = ROUNDS, clusters: b
         basis, shape = sol.basis, (enc.model.num_vars, enc.model.num_rows)
         spent += sol.runtime
         stats = dict(_solver_stats(sol, enc.model), landmark="witness atoms", rounds=k + 1,
-                     solve_time_total=spent)
+                     solve_time_total=spent, violation=violation)
         if not sol.status.has_solution:
             if sol.status is SolverStatus.TIME_LIMIT:
-                break
+                return Outcome(Status.TIME_LIMIT, stats=stats, tried=1, message=(
+                    "no landmark verified within the time limit (1 tried)"))
             if elastic:          # no trace under the dynamics at all, even with slack
                 return Outcome(Status.INFEASIBLE, stats=stats, tried=1, message=(
                     "the trace's own landmark is infeasible under the dynamics"))
@@ -153,8 +160,11 @@ def convexified(p: RepairProblem, atoms: dict, rounds: int = ROUNDS, clusters: b
         if p.verified(out):
             return Outcome(Status.REPAIRED, out, stats, tried=1)
         used = float(sol.x[priced].sum()) if elastic else 0.0
+        if elastic:
+            violation.append(used)
         if elastic and not grown_last and used > (1.0 - STALL) * last_used:
-            break                       # the violation no longer shrinks: a local optimum
+            stalled = "no progress"
+            break                       # a local optimum of the violation, or a cycle
         last_used = used
         point = dict(point, **{g: np.asarray(out[g]) for g in p.governed})
         grown = _grow(active, _needs(atoms, point, p.level, all_of=True), band)
@@ -166,6 +176,20 @@ def convexified(p: RepairProblem, atoms: dict, rounds: int = ROUNDS, clusters: b
     if p.expired():
         return Outcome(Status.TIME_LIMIT, stats=stats, tried=1, message=(
             "no landmark verified within the time limit (1 tried)"))
-    return Outcome(Status.INFEASIBLE, stats=stats, tried=1, message=(
-        f"the trace's own landmark found no verified trace in {stats.get('rounds', 0)} "
-        f"linearizations (least total violation {last_used:.3g})"))
+    stats["stalled"] = stalled
+    return Outcome(Status.STALLED, stats=stats, tried=1, message=_why_stalled(
+        stalled, violation, last_used, stats.get("rounds", 0)))
+
+
+def _why_stalled(kind: str, violation: list[float], before: float, rounds: int) -> str:
+    """The STALLED message: why the rounds stopped, with the violation's course (``before``:
+    the last round's, to which the stalled one is compared)."""
+    if not violation:
+        why = f"the LP at the recording is infeasible and {rounds} round(s) left no elastic one"
+    elif kind == "no progress":
+        why = (f"its total violation stopped shrinking ({before:.3g} → "
+               f"{violation[-1]:.3g} in round {rounds}, less than {100 * STALL:g} %)")
+    else:
+        why = (f"its {rounds} linearizations were spent (total violation {violation[0]:.3g} "
+               f"→ {violation[-1]:.3g})")
+    return f"the landmark LP's re-linearization stalled: {why}; no verified trace"

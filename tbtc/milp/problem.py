@@ -37,6 +37,7 @@ class Status(str, enum.Enum):
     REPAIRED = "repaired"         # a verified trace; proven optimal unless stats say a gap
     INFEASIBLE = "infeasible"     # no trace under the model reaches the margin
     TIME_LIMIT = "time limit"     # no verified trace within the time limit
+    STALLED = "stalled"           # the landmark's re-linearization stopped making progress
     FAILED = "failed"             # the solver erred or its trace did not verify (a bug)
 
     def __str__(self) -> str:

@@ -27,7 +27,8 @@ lists the atoms it requires, which become rows (or bounds) next to the
 dynamics, so a 1000-step continuous repair costs about its LP
 (``solver_stats["landmark"] == "witness atoms"``); when its LP is infeasible it is
 re-solved elastic and re-linearized at each iterate (:mod:`tbtc.milp.convexify`,
-``solver_stats["rounds"]``); the full encoding is built only when that landmark fails.
+``solver_stats["rounds"]``); the full encoding is built only when that landmark fails, and
+when its rounds stalled (``"stalled"``, below) it gets :data:`FALLBACK` of the time limit.
 For a single integrator (``tbtc.milp.strategies.WINDOWS``: where windows measured faster)
 and a recording that follows the model, that landmark is first solved on windows round its
 violations, the other
@@ -49,8 +50,11 @@ off a grid's cells or moves is repaired even when it satisfies the tree),
 ``"repaired"`` (a trace that the offline evaluator confirmed has
 ρ ≥ margin; integer and bool signals rounded first), ``"infeasible"``,
 ``"time limit"`` (no verified trace in time; a trace found before the limit is
-"repaired" with ``optimal`` False and its ``gap`` to the proven bound) and ``"failed"`` (the solver erred, or its
-trace did not verify — a bug: the message says which).  A spec the encoding
+"repaired" with ``optimal`` False and its ``gap`` to the proven bound), ``"stalled"``
+(``method="landmark"``: the landmark's re-linearization stopped making progress and the
+full encoding's landmarks found nothing in their budget; the message says why, and
+``solver_stats["stalled"]`` is ``"no progress"`` or ``"rounds"``) and ``"failed"`` (the
+solver erred, or its trace did not verify — a bug: the message says which).  A spec the encoding
 cannot express raises :class:`~tbtc.errors.EncodingError`, a solver that
 cannot take the model :class:`~tbtc.errors.SolverUnavailable`.  Only
 "unchanged" and "repaired" carry a new trace; otherwise ``trace`` is the input.
@@ -85,6 +89,13 @@ __all__ = ["repair", "RepairResult", "RepairProblem", "Status", "Dynamics", "MET
 METHODS = ("auto", "milp", "landmark")
 AUTO_BUDGET = 0.1
 """Seconds the default method gives the MILP after a landmark, without a time limit."""
+FALLBACK = 0.25
+"""The share of the time limit that the full encoding's landmarks get once the witness
+landmark's re-linearization stalled (:mod:`tbtc.milp.convexify`).  They rarely help there:
+measured, they repaired none of the 24 stalled Racecar demos of
+benchmarks/repair_racecar.py even with a 12 s limit, and 1 of 13 stalled random disk
+fields (a partly fixed MILP that used the whole 10 s limit); given the whole limit they
+made every stalled demo cost the whole limit."""
 _set_distance = set_distance          # the names the tests and benchmarks have used
 
 
@@ -322,8 +333,28 @@ def _landmark_chain(p: RepairProblem) -> Outcome:
             if out.status is Status.TIME_LIMIT or p.expired():
                 return Outcome(Status.TIME_LIMIT, stats=out.stats, tried=out.tried, message=(
                     f"no landmark verified within the time limit ({out.tried} tried)"))
+            if out.status is Status.STALLED:
+                return _after_stall(p, out)
             skip = True
     return Landmarks.apply(p, skip_first=skip)
+
+
+def _after_stall(p: RepairProblem, stalled: Outcome) -> Outcome:
+    """The full encoding's landmarks after the witness landmark stalled, for
+    :data:`FALLBACK` of the time limit (without one, to their end); STALLED when they
+    found nothing in that budget, with the convexification's reason."""
+    if FALLBACK <= 0:
+        return stalled
+    budget = None if p.deadline is None else min(
+        p.deadline, time.perf_counter() + FALLBACK * (p.deadline - p.started))
+    out = Landmarks.apply(replace(p, deadline=budget), skip_first=True)
+    out.tried = max(out.tried, stalled.tried)
+    if out.status is not Status.TIME_LIMIT or p.expired():
+        return out
+    return Outcome(Status.STALLED, stats=dict(stalled.stats, fallback=out.stats),
+                   tried=out.tried, message=(
+                       f"{stalled.message}; nor did the full encoding's landmarks in "
+                       f"their {100 * FALLBACK:g} % of the time limit ({out.tried} tried)"))
 
 
 def _auto_chain(p: RepairProblem, bound: float = 0.0) -> Outcome:
