@@ -18,7 +18,8 @@ on a shared machine the wall time is mostly other processes' load), the time dis
 counts by status, for tbtc's landmark (sequential convexification,
 :mod:`tbtc.milp.convexify`) and, in the same run on the same demos and model, the peer: the
 one LP linearized at the recording that the witness landmark solved before (then, as both
-do when their landmark fails, the full encoding's landmarks until the time limit).  The ratio
+do when their landmark stalls, the full encoding's landmarks for a quarter of the time limit,
+``tbtc.milp.repair.FALLBACK``).  The ratio
 is peer / tbtc of the median time over the demos.
 """
 from __future__ import annotations

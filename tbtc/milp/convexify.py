@@ -178,14 +178,17 @@ def convexified(p: RepairProblem, atoms: dict, rounds: int = ROUNDS, clusters: b
             "no landmark verified within the time limit (1 tried)"))
     stats["stalled"] = stalled
     return Outcome(Status.STALLED, stats=stats, tried=1, message=_why_stalled(
-        stalled, violation, last_used, stats.get("rounds", 0)))
+        stalled, violation, last_used, stats.get("rounds", 0), elastic))
 
 
-def _why_stalled(kind: str, violation: list[float], before: float, rounds: int) -> str:
+def _why_stalled(kind: str, violation: list[float], before: float, rounds: int,
+                 elastic: bool) -> str:
     """The STALLED message: why the rounds stopped, with the violation's course (``before``:
     the last round's, to which the stalled one is compared)."""
     if not violation:
-        why = f"the LP at the recording is infeasible and {rounds} round(s) left no elastic one"
+        why = (f"the LP at the recording is infeasible and its {rounds} round(s) left none "
+               "to solve it elastic" if elastic else
+               f"its {rounds} linearization(s) were spent, none verified")
     elif kind == "no progress":
         why = (f"its total violation stopped shrinking ({before:.3g} → "
                f"{violation[-1]:.3g} in round {rounds}, less than {100 * STALL:g} %)")
