@@ -91,11 +91,10 @@ AUTO_BUDGET = 0.1
 """Seconds the default method gives the MILP after a landmark, without a time limit."""
 FALLBACK = 0.25
 """The share of the time limit that the full encoding's landmarks get once the witness
-landmark's re-linearization stalled (:mod:`tbtc.milp.convexify`).  They rarely help there:
-measured, they repaired none of the 24 stalled Racecar demos of
-benchmarks/repair_racecar.py even with a 12 s limit, and 1 of 13 stalled random disk
-fields (a partly fixed MILP that used the whole 10 s limit); given the whole limit they
-made every stalled demo cost the whole limit."""
+landmark's re-linearization stalled (:mod:`tbtc.milp.convexify`).  They rarely help there
+(benchmarks/README.md, "Stalls"): none of 25 stalled Racecar demos repaired even with a
+12 s limit, 1 of 13 stalled random disk fields (a partly fixed MILP), with this share of a
+10 s limit as with all of it; with all of it most stalled demos cost the whole limit."""
 _set_distance = set_distance          # the names the tests and benchmarks have used
 
 
