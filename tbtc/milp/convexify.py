@@ -18,13 +18,15 @@ then infeasible although the landmark is not.  :func:`convexified` therefore ite
 Linearized at a point that satisfies an atom, its row keeps that point feasible (a tangent
 at a point outside the disk holds at the point), so once the iterate is clear the rounds stop
 at a verified trace.  They also stop, STALLED, when the elastic program's total violation
-(Σ s) shrinks by less than :data:`STALL` in a round that added no rows (the iterate is at
-a local optimum of the violation, or cycles: a cycle has a round that does not shrink it),
+(Σ s) shrinks by less than :data:`STALL` from a round to the next on the same samples (the
+iterate is at a local optimum of the violation, or cycles: a cycle has a round that does
+not shrink it),
 or when :data:`ROUNDS` linearizations are spent; ``stats["stalled"]`` says which and
-``stats["violation"]`` lists Σ s per elastic round.  The caller does not then spend the
-time limit on the full encoding (:func:`tbtc.milp.repair.repair`).  Every solution is checked by the offline evaluator: nothing is claimed
-that it does not confirm.  Rows are only added for the samples an atom needs; the rest of
-the landmark (its atoms and samples) is what :func:`tbtc.milp.witness.witness_atoms` chose.
+``stats["violation"]`` lists Σ s per elastic round; the full encoding then gets only a
+share of the time limit (:data:`tbtc.milp.repair.FALLBACK`).  Every solution is checked by
+the offline evaluator: nothing is claimed that it does not confirm.  Rows are only added for
+the samples an atom needs; the rest of the landmark (its atoms and samples) is what
+:func:`tbtc.milp.witness.witness_atoms` chose.
 """
 from __future__ import annotations
 
