@@ -1,5 +1,6 @@
 """The landmark's sequential convexification (tbtc.milp.convexify): clustered disks, reverse
-Dubins, and every repaired trace checked by the reference evaluator."""
+Dubins, stalls (status "stalled", the full encoding's budget after one), and every repaired
+trace checked by the reference evaluator."""
 from __future__ import annotations
 
 import numpy as np
