@@ -23,7 +23,6 @@ from tbtc.eval import offline
 from tbtc.milp import repair as milp_repair
 from tbtc.model_syntax import parse_model
 from tbtc.online import make_monitor
-from tbtc.online.past import check_online
 from tbtc.trace import Trace, load_trace, validate
 from tbtc.trace_data import check_period
 
@@ -168,12 +167,11 @@ def monitor(spec: ir.Spec, tree: str | None = None, batch: int | None = None,
     ``batch=N`` gives one monitor of N independent streams (arrays of shape (N, signals)).
     Samples follow the rules of trace files (LANGUAGE.md §7); a value outside the declared
     bounds is an error unless ``allow_out_of_bounds``.  Past-time operators (LANGUAGE.md §11)
-    are monitored online in the leaves that start at the stream's first sample; one under
-    fallback, repeat or a seq after its first child is a :class:`~tbtc.errors.UsageError`.
+    are monitored anywhere in the tree (a leaf that may start later has a history per start,
+    :mod:`tbtc.online.clipped`).
     ``options`` of a one-stream monitor: ``on_gap="error"|"hold"`` (timestamps,
     ``update(sample, t=...)``) and ``keep_samples`` (:class:`tbtc.online.Monitor`).
     """
-    check_online(spec.tree(tree))
     return make_monitor(spec, tree, batch, allow_out_of_bounds, **options)
 
 

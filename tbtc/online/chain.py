@@ -46,10 +46,11 @@ import numpy as np
 from tbtc import ir
 from tbtc.online import buffer
 from tbtc.online.buffer import Buffer
+from tbtc.online.clipped import PastLeafEnds
 from tbtc.online.first import build_formula
 from tbtc.online.formula import FormulaOp, Row
 from tbtc.online.tree_ops import build_all
-from tbtc.semantics import tree_empty
+from tbtc.semantics import has_past, tree_empty
 
 __all__ = ["Ends", "build_ends"]
 
@@ -392,6 +393,8 @@ def build_ends(node: ir.Tree, n: int) -> Ends:
             return FallbackEnds(node, n)
         case ir.Repeat():
             return RepeatEnds(node, n)
+        case ir.Leaf(formula=phi) if has_past(phi):
+            return PastLeafEnds(node, n)             # a history per start
         case ir.Leaf(formula=ir.Eventually(hi=None) | ir.Always(hi=None)):
             found = _unbounded_leaf(node, n)
             if found is not None:

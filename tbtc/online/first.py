@@ -33,7 +33,6 @@ from tbtc.online.share import Shared
 from tbtc.online.formula import (Atom, BoundedUntil, Connective, FormulaOp, NextOp, Row,
                                  UnboundedUntil, UnboundedWindow, Window, ext, max_dirty,
                                  reducer)
-from tbtc.errors import UsageError
 from tbtc.semantics import empty_robustness
 
 __all__ = ["build_formula", "nested_windows", "FirstWindow", "FirstUntil", "FirstBoundedWindow",
@@ -243,9 +242,10 @@ _build = memo_walk(_rule, Shared)
 @_rule.register(ir.Historically)
 @_rule.register(ir.Since)
 def _(node: ir.Formula, n: int, first: bool = False) -> FormulaOp:
-    # suffix operators cannot look back; the leaves that can are tbtc.online.past's
-    raise UsageError("past-time operators are monitored online only in leaves that start at "
-                     "the stream's first sample", node.span)
+    # suffix operators cannot look back: a leaf with past operators is built by
+    # tbtc.online.past (from the first sample) or tbtc.online.clipped (from every start)
+    raise TypeError(f"{type(node).__name__} is a past operator: build its leaf with "
+                    "tbtc.online.past")
 
 
 @_rule.register(ir.BoolConst)

@@ -25,9 +25,9 @@ Per sample and stream (d: the operand's dirty, e: ``ext``)::
     X, F/G[a,b], U[a,b]    the rows of :mod:`tbtc.online.formula`, reading past the end
 
 This engine serves one stream too (a cohort of one); the tree operators above a leaf
-read its position 0 (first mode).  Leaves whose segment does not start at the stream's
-first sample (under ``seq`` after its first child, ``fallback``, ``repeat``) would need
-one signal per start; they are refused (:func:`check_online`).
+read its position 0 (first mode).  A leaf whose segment may start after the stream's
+first sample (under ``seq`` after its first child, ``fallback``, ``repeat``) has one of
+these operators per start, fed from that start on (:mod:`tbtc.online.clipped`).
 """
 from __future__ import annotations
 
@@ -36,16 +36,15 @@ import math
 import numpy as np
 
 from tbtc import ir
-from tbtc.errors import UsageError
 from tbtc.online import buffer
 from tbtc.online.buffer import Buffer
 from tbtc.online.first import FirstUntil, FirstWindow, build_formula
 from tbtc.online.formula import (Connective, FormulaOp, Row, UnboundedUntil, UnboundedWindow,
                                  combine, ext as _plain_ext, max_dirty, reducer)
 from tbtc.online.share import Shared, taps
-from tbtc.semantics import empty_robustness, formula_children, has_past, tree_children
+from tbtc.semantics import empty_robustness, has_past
 
-__all__ = ["build_leaf", "build_past", "check_online", "first_unmonitored", "PosOp"]
+__all__ = ["build_leaf", "build_past", "PosOp"]
 
 INF = math.inf
 
@@ -305,11 +304,11 @@ def _build(node: ir.Formula, n: int, ext: int, first: bool = False) -> FormulaOp
 
 
 def build_past(node: ir.Formula, n: int, first: bool) -> FormulaOp:
-    """The online operator of a leaf formula with past operators, over ``n`` streams.
-    Only a leaf read from the stream's first sample can be monitored (``first``)."""
+    """The first-mode operator of a leaf formula with past operators, over ``n`` streams:
+    ρ(φ, σ^{[0, k−1]}) of a segment that starts at the stream's first sample.  Leaves
+    read from every start are :mod:`tbtc.online.clipped`'s (one of these per start)."""
     if not first:
-        raise UsageError("past-time operators are monitored online only in leaves that "
-                         "start at the stream's first sample", node.span)
+        raise TypeError("a past leaf read from every start is tbtc.online.clipped's")
     return _build(node, n, 0, True)
 
 
@@ -317,48 +316,3 @@ def build_leaf(node: ir.Formula, n: int, first: bool) -> FormulaOp:
     """A leaf's operator: position-wise (here) with past operators, else by suffixes
     (:func:`tbtc.online.first.build_formula`)."""
     return build_past(node, n, first) if has_past(node) else build_formula(node, n, first)
-
-
-# --------------------------------------------------------------------- which trees
-def first_unmonitored(tree: ir.Tree) -> ir.Formula | None:
-    """The first leaf formula (reading order) with a past operator that the online monitor
-    cannot follow: one whose segment may start after the first sample (under ``seq``
-    after its first child, ``fallback`` or ``repeat``).  Iterative."""
-    stack: list[tuple[ir.Tree, bool]] = [(tree, True)]
-    while stack:
-        node, at0 = stack.pop()
-        if isinstance(node, ir.Leaf):
-            if not at0 and has_past(node.formula):
-                return node.formula
-            continue
-        kids = tree_children(node)
-        if isinstance(node, (ir.Parallel, ir.Timeout)):
-            flags = [at0] * len(kids)
-        elif isinstance(node, ir.Sequence):
-            flags = [at0] + [False] * (len(kids) - 1)
-        else:
-            flags = [False] * len(kids)
-        stack.extend(reversed(list(zip(kids, flags))))
-    return None
-
-
-def check_online(tree: ir.Tree) -> None:
-    """A :class:`~tbtc.errors.UsageError` naming the first past operator that cannot be
-    monitored online (see :func:`first_unmonitored`)."""
-    phi = first_unmonitored(tree)
-    if phi is None:
-        return
-    past = phi
-    stack = [phi]
-    while stack:                             # the first past operator inside, for its span
-        node = stack.pop()
-        if isinstance(node, ir.PAST_TYPES):
-            past = node
-            break
-        stack.extend(reversed([c for c in formula_children(node) if has_past(c)]))
-    raise UsageError("past-time operators are monitored online only in leaves that start at "
-                     "the stream's first sample, not under fallback, repeat or a seq after its "
-                     "first child; use `tbtc eval` (or spec.robustness / "
-                     "spec.robustness_signal) to score a recorded trace", past.span,
-                     "move the past property to a leaf at the top of the tree (or under par, "
-                     "timeout or the first child of a seq), or evaluate offline")

@@ -13,11 +13,13 @@ import numpy as np
 
 from tbtc import ir
 from tbtc.online.buffer import Buffer, Table
+from tbtc.online.clipped import Starts
 from tbtc.online.past import build_leaf
 from tbtc.online.formula import FormulaOp, Row
+from tbtc.semantics import empty_robustness, has_past
 
-__all__ = ["TreeOp", "LeafOp", "ParallelOp", "TimeoutOp", "SequenceOp", "FallbackOp",
-           "RepeatOp", "History", "build_all"]
+__all__ = ["TreeOp", "LeafOp", "PastLeafOp", "ParallelOp", "TimeoutOp", "SequenceOp",
+           "FallbackOp", "RepeatOp", "History", "build_all"]
 
 INF = math.inf
 
@@ -73,6 +75,32 @@ class LeafOp(TreeOp):
     @property
     def settle(self) -> int | None:
         return self.formula.settle if self.first else None
+
+
+class PastLeafOp(TreeOp):
+    """All mode of a leaf with past operators: out[s] = ρ(φ, σ^{[s, k−1]}) from the start's
+    own first-mode operator (:mod:`tbtc.online.clipped`) while it is open, and its final
+    value, kept, once it has closed.  O(k) values, as any all-mode operator."""
+
+    def __init__(self, node: ir.Leaf, n: int) -> None:
+        super().__init__(node, n, False)
+        self.starts = Starts(node.formula, n)
+        self.final = Buffer(n)                  # the closed starts' values
+        self.empty = float(empty_robustness(node.formula))
+
+    def step(self, k: int, row: Row) -> None:
+        done = self.starts.first
+        closed, open_ = self.starts.step(k, row)
+        for i, v in enumerate(closed):
+            self.final.set(done + i, v)
+        self.out = np.empty((k + 1, self.n))
+        self.out[:self.starts.first] = self.final.get(0, self.starts.first)
+        if open_:
+            self.out[self.starts.first:k] = np.stack(open_)
+        self.out[k] = self.empty
+
+    def compute(self, k: int) -> np.ndarray:
+        return np.full((1, self.n), self.empty)  # k = 0: the empty segment only
 
 
 class ParallelOp(TreeOp):
@@ -206,6 +234,8 @@ def build_all(node: ir.Tree, n: int) -> TreeOp:
 
 @build_all.register
 def _(node: ir.Leaf, n: int) -> TreeOp:
+    if has_past(node.formula):           # a history per start (tbtc.online.clipped)
+        return PastLeafOp(node, n).start()
     return LeafOp(node, n, False).start()
 
 

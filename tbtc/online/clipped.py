@@ -1,0 +1,123 @@
+"""Past-time leaves whose segment may start after the stream's first sample (LANGUAGE.md §11).
+
+Under a ``fallback``, a ``repeat`` or a ``seq`` after its first child, a leaf φ is read on
+the segments [s, t] for every start s, and a past operator of φ looks back only to s
+(never before its segment's position 0): each start has a history of its own.  So each
+open start s has its own *first-mode* operator of φ (:func:`tbtc.online.past.build_past`,
+the one a leaf at the root uses), fed the samples from s on; its value after sample t is
+ρ(φ, σ^{[s, t]}), exactly as for a stream that began at s.  Once that value is final
+(after ``settle`` samples of its own: φ's future horizon, its past operators' windows
+included) the start is *closed*: its value is handed to the reader, which folds it into
+one running value (:class:`PastLeafEnds`) or keeps it (the all-mode leaf of
+:mod:`tbtc.online.tree_ops`), and its operator is dropped.
+
+Per sample and stream, with S the settle of φ's first-mode operator and C(φ) the cost
+of one of its steps (:mod:`tbtc.online.past`)::
+
+    φ with bounded future operators (S finite)   S + 1 open starts: O(S · C(φ)) time,
+                                                 O(S · state(φ)) memory, whatever the
+                                                 past windows (O/H/S[a,∞) included: a
+                                                 start's operator lives S samples)
+    φ with an unbounded F/G/U above a past one   every start stays open: O(k · C(φ))
+                                                 time and O(k · state(φ)) memory after
+                                                 k samples (each start's history differs)
+
+plus, for each new start, one copy of a never-stepped operator (no recompilation).  The
+values are those of the first-mode operator on each segment, so they equal the offline
+evaluator's exactly (max and min select).
+"""
+from __future__ import annotations
+
+import copy
+import dataclasses
+import math
+
+import numpy as np
+
+from tbtc import ir
+from tbtc.online.formula import FormulaOp, Row
+from tbtc.online.past import build_past
+from tbtc.semantics import tree_empty
+
+__all__ = ["Starts", "PastLeafEnds"]
+
+INF = math.inf
+
+
+def _structure(root: ir.Formula) -> dict[int, object]:
+    """A deepcopy memo holding every IR node under ``root`` as itself: the copies of an
+    operator share the (frozen) spec nodes and copy only their data.  Iterative."""
+    memo: dict[int, object] = {}
+    stack: list = [root]
+    while stack:
+        x = stack.pop()
+        if id(x) in memo:
+            continue
+        if dataclasses.is_dataclass(x) and not isinstance(x, type):
+            memo[id(x)] = x
+            stack.extend(getattr(x, f.name) for f in dataclasses.fields(x))
+        elif isinstance(x, tuple):
+            stack.extend(x)
+    return memo
+
+
+class Starts:
+    """The open starts of a leaf φ with past operators, over ``n`` streams: ``ops[i]`` is
+    the first-mode operator of the segment that starts at sample ``first + i``."""
+
+    def __init__(self, formula: ir.Formula, n: int) -> None:
+        self.n = n
+        self.blank = build_past(formula, n, True)      # never stepped: copied per start
+        self.keep = _structure(formula)
+        self.settle = self.blank.settle
+        self.ops: list[FormulaOp] = []
+        self.first = 0
+
+    def _state_shape(self) -> list[int]:
+        """The open starts (:mod:`tbtc.online.state`)."""
+        return [len(self.ops)]
+
+    def _restore_shape(self, shape: list[int]) -> None:
+        self.ops = [self._fresh() for _ in range(shape[0])]
+
+    def _fresh(self) -> FormulaOp:
+        return copy.deepcopy(self.blank, dict(self.keep))
+
+    def step(self, k: int, row: Row) -> tuple[list[np.ndarray], list[np.ndarray]]:
+        """Sample k − 1 has arrived (a new start s = k − 1 opens): the values of the starts
+        that close now (final, oldest first) and of those still open, ρ(φ, σ^{[s, k−1]})."""
+        self.ops.append(self._fresh())
+        values = []
+        for i, op in enumerate(self.ops):
+            local = k - self.first - i                 # samples since its start
+            op.step(local, row)
+            values.append(op.first(local))
+        closed = 0
+        if self.settle is not None:
+            closed = sum(1 for i in range(len(self.ops)) if k - self.first - i >= self.settle)
+        del self.ops[:closed]
+        self.first += closed
+        return values[:closed], values[closed:]
+
+
+class PastLeafEnds:
+    """The ends stream (:class:`tbtc.online.chain.Ends`) of a leaf with past operators:
+    E[t] = max_{s ≤ t} min(w[s], ρ(φ, σ^{[s, t]})); a closed start's term is final, so it
+    folds into ``acc`` and only the open starts are recomputed (see the module doc)."""
+
+    def __init__(self, node: ir.Leaf, n: int) -> None:
+        self.node, self.n = node, n
+        self.empty = float(tree_empty(node))
+        self.starts = Starts(node.formula, n)
+        self.acc = np.full(n, -INF)
+        self.weights: list[np.ndarray] = []            # w[s] of each open start
+
+    def step(self, k: int, row: Row, w: np.ndarray) -> np.ndarray:
+        self.weights.append(np.array(w, dtype=np.float64))
+        closed, open_ = self.starts.step(k, row)
+        for v in closed:
+            self.acc = np.maximum(self.acc, np.minimum(self.weights.pop(0), v))
+        if not open_:
+            return self.acc.copy()
+        return np.maximum(self.acc, np.minimum(np.stack(self.weights), np.stack(open_))
+                          .max(axis=0))
