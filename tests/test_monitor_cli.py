@@ -137,15 +137,14 @@ def test_past_operators_are_monitored_row_by_row(tmp_path, capsys):
     assert capsys.readouterr().out.split() == ["k,rho", "0,1", "1,1", "2,1", "3,-1"]
 
 
-def test_a_past_leaf_after_the_first_sample_is_refused_with_exit_2(tmp_path, capsys):
+def test_a_past_leaf_after_the_first_sample_is_monitored_row_by_row(tmp_path, capsys):
+    """H x > 0 under a seq after its first child looks back only to its own start."""
     spec = tmp_path / "q.tbt"
     spec.write_text("signal x : real\ntbt main = seq(x > 0, H x > 0)\n")
     trace = tmp_path / "q.csv"
-    trace.write_text("x\n1\n2\n")
-    assert main(["monitor", str(spec), str(trace)]) == 2
-    err = capsys.readouterr().err
-    assert "monitored online only in leaves that start at the stream's first sample" in err
-    assert "Traceback" not in err
+    trace.write_text("x\n1\n2\n-1\n")
+    assert main(["monitor", str(spec), str(trace)]) == 0
+    assert capsys.readouterr().out.split() == ["k,rho", "0,-inf", "1,1", "2,1"]
 
 
 @pytest.mark.parametrize("what", ["a text file", "an npz of other arrays", "a zip of other files"])

@@ -16,7 +16,6 @@ from tbtc import ir
 from tbtc.errors import UsageError
 from tbtc.online import BatchMonitor, Monitor
 from tbtc.online.batch import Cohort
-from tbtc.online.past import first_unmonitored
 from tbtc.online.state import dump
 from tbtc.passes import core
 from tbtc.testing import formulas, signals, specs, traces, trees
@@ -39,8 +38,8 @@ def _cases(spec_of):
 SPECS = st.one_of(
     _cases(lambda s: specs(s, max_depth=3, max_trees=1)),
     _cases(lambda s: formulas(s, 3, past=True).map(lambda f: _spec(s, ir.Leaf(f)))),
-    _cases(lambda s: trees(s, max_depth=2, formula_depth=2, past=True).filter(
-        lambda t: first_unmonitored(t) is None).map(lambda t: _spec(s, t))))
+    _cases(lambda s: trees(s, max_depth=2, formula_depth=2, past=True).map(
+        lambda t: _spec(s, t))))
 
 
 def rows(spec, cols) -> np.ndarray:

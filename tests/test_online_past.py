@@ -13,10 +13,8 @@ from outcome import agree, check_restore, outcome
 
 import tbtc
 from tbtc import ir
-from tbtc.errors import UsageError
 from tbtc.eval.reference import robustness
 from tbtc.online import make_monitor
-from tbtc.online.past import first_unmonitored
 from tbtc.testing import formulas, signals, trees, traces
 
 
@@ -31,10 +29,9 @@ def _leaf_specs(nan_prone: bool = False):
         traces(s, min_len=0, max_len=10)))
 
 
-# trees whose past leaves all start at the first sample (par, timeout, a seq's first child)
+# trees with past leaves anywhere (those that may start later: tests/test_online_clipped.py)
 TREE_SPECS = signals(max_real=2, max_bool=1).flatmap(lambda s: st.tuples(
-    trees(s, max_depth=2, formula_depth=2, past=True).filter(
-        lambda t: first_unmonitored(t) is None).map(lambda t: _spec(s, t)),
+    trees(s, max_depth=2, formula_depth=2, past=True).map(lambda t: _spec(s, t)),
     traces(s, min_len=0, max_len=8)))
 SPECS = st.one_of(_leaf_specs(), _leaf_specs(nan_prone=True), TREE_SPECS)
 
@@ -73,8 +70,7 @@ def test_online_equals_offline_on_every_prefix_with_past_operators(case) -> None
 @settings(max_examples=examples(200, 40), deadline=None)
 @given(signals(max_real=2, max_bool=1).flatmap(lambda s: st.tuples(
     st.one_of(formulas(s, 3, past=True).map(lambda f: _spec(s, ir.Leaf(f))),
-              trees(s, max_depth=2, formula_depth=2, past=True).filter(
-                  lambda t: first_unmonitored(t) is None).map(lambda t: _spec(s, t))),
+              trees(s, max_depth=2, formula_depth=2, past=True).map(lambda t: _spec(s, t))),
     st.lists(traces(s, min_len=7, max_len=7), min_size=1, max_size=4))))
 def test_online_batched_equals_offline_on_every_prefix_with_past_operators(case) -> None:
     spec, batch = case
@@ -123,17 +119,6 @@ def test_a_bounded_future_over_a_past_window_settles_after_its_horizon() -> None
     for v in [1.0, -1.0, 2.0, 3.0]:
         mon.update({"x": v})
     assert mon.interval() == (2.0, 2.0) and mon.verdict == "satisfied"
-
-
-@pytest.mark.parametrize("tree, column", [
-    ("seq(ok, G (ok -> O[0, 3] x > 1))", 29), ("fallback(x > 9, H x > 0)", 28),
-    ("repeat[1, 2](Y x > 0)", 25)])
-def test_past_leaves_that_start_after_the_first_sample_are_refused(tree, column) -> None:
-    spec = tbtc.loads(f"signal x : real\nlet ok = x > 0\ntbt main = {tree}")
-    with pytest.raises(UsageError, match="monitored online only in leaves that start at the "
-                                         "stream's first sample") as err:
-        spec.monitor()
-    assert (err.value.span.line, err.value.span.column) == (3, column)
 
 
 def test_past_leaves_under_par_timeout_and_a_first_seq_child_are_monitored() -> None:

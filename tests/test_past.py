@@ -128,17 +128,15 @@ def test_past_formulas_print_back_to_the_same_spec(text):
     assert check_text(print_spec(spec)) == spec
 
 
-def test_the_online_monitor_refuses_past_leaves_after_the_first_sample_naming_them():
-    """A leaf under a seq after its first child reads segments that start later: refused
-    (tests/test_online_past.py has the ones that are monitored)."""
+def test_the_online_monitor_follows_past_leaves_after_the_first_sample():
+    """A leaf under a seq after its first child reads segments that start later, each with
+    its own history (tests/test_online_clipped.py has the property tests)."""
     import tbtc
-    from tbtc.errors import UsageError
     spec = tbtc.loads("signal x : real\nlet ok = x > 0\ntbt main = seq(ok, G (ok -> O[0, 3] x > 1))")
-    with pytest.raises(UsageError, match="past-time operators are monitored online only in "
-                                         "leaves that start at the stream's first sample") as err:
-        spec.monitor()
-    assert (err.value.span.line, err.value.span.column) == (3, 29)
-    assert tbtc.loads("signal x : real\ntbt main = F x > 0").monitor().update({"x": 1.0}) == 1.0
+    mon = spec.monitor()
+    xs = [1.0, 2.0, -1.0, 3.0]
+    assert [mon.update({"x": v}) for v in xs] == [spec.robustness({"x": xs[:k]})
+                                                  for k in range(1, 5)]
 
 
 # --------------------------------------------------------------------- generated code
