@@ -35,11 +35,13 @@ import math
 import numpy as np
 
 from tbtc import ir
+from tbtc.online.buffer import Buffer
 from tbtc.online.formula import FormulaOp, Row
-from tbtc.online.past import build_past
+from tbtc.online.past import PosOp, build_past, build_positions, rows
+from tbtc.online.share import Shared
 from tbtc.semantics import tree_empty
 
-__all__ = ["Starts", "PastLeafEnds"]
+__all__ = ["Ring", "Starts", "open_starts", "PastLeafEnds"]
 
 INF = math.inf
 
@@ -61,13 +63,59 @@ def _structure(root: ir.Formula) -> dict[int, object]:
     return memo
 
 
+class Ring:
+    """The open starts of a leaf φ without unbounded future operators, in one operator of
+    φ over n·D columns (D = its ``dirty``, column i·D + b: stream i, block b): the segment
+    that starts at s is block s mod D, whose past operators look back to s at most
+    (:attr:`tbtc.online.past.PosOp.origin`); its value is row s of the operator, final
+    once s ≤ k − D, when the block is free for the start s + D.  One vectorized step per
+    sample, O(D) rows per operator."""
+
+    def __init__(self, engine: FormulaOp, n: int) -> None:
+        self.n, self.blocks = n, engine.dirty
+        self.engine = engine
+        origin = np.zeros(n * self.blocks, dtype=np.int64)    # the engine's, shared
+        for op in _operators(engine):
+            if isinstance(op, PosOp):
+                op.origin = origin
+
+    def step(self, k: int, row: Row) -> tuple[np.ndarray, np.ndarray]:
+        """As :meth:`Starts.step`, as arrays of shape (starts, n)."""
+        d, n, s = self.blocks, self.n, k - 1
+        self.engine.origin.reshape(n, d)[:, s % d] = s
+        self.engine.step(k, {name: np.repeat(np.asarray(v, dtype=np.float64).reshape(-1), d)
+                             for name, v in row.items()})
+        lo = max(0, k - d)                             # k − d: closes now
+        starts = np.arange(lo, k)
+        vals = rows(self.engine, lo, k, k).reshape(k - lo, n, d)[np.arange(k - lo), :, starts % d]
+        self.engine.release(lo + 1)
+        closed = 1 if k >= d else 0
+        return vals[:closed], vals[closed:]
+
+
+def _operators(root) -> list:
+    """Every operator under ``root`` (through shared wrappers), each once.  Iterative."""
+    seen, out, stack = set(), [], [root]
+    while stack:
+        op = stack.pop()
+        if isinstance(op, Shared):                     # or a Tap: the operator itself
+            op = op.op
+        if id(op) in seen:
+            continue
+        seen.add(id(op))
+        out.append(op)
+        stack.extend(op.children)
+    return out
+
+
 class Starts:
-    """The open starts of a leaf φ with past operators, over ``n`` streams: ``ops[i]`` is
-    the first-mode operator of the segment that starts at sample ``first + i``."""
+    """The open starts of a leaf φ with an unbounded future operator above a past one, over
+    ``n`` streams: ``ops[i]`` is the first-mode operator of the segment that starts at
+    sample ``first + i``, copied from a never-stepped one when the start opens."""
 
     def __init__(self, formula: ir.Formula, n: int) -> None:
         self.n = n
-        self.blank = build_past(formula, n, True)      # never stepped: copied per start
+        self.blank = build_past(formula, n, True)
         self.keep = _structure(formula)
         self.settle = self.blank.settle
         self.ops: list[FormulaOp] = []
@@ -83,21 +131,29 @@ class Starts:
     def _fresh(self) -> FormulaOp:
         return copy.deepcopy(self.blank, dict(self.keep))
 
-    def step(self, k: int, row: Row) -> tuple[list[np.ndarray], list[np.ndarray]]:
-        """Sample k − 1 has arrived (a new start s = k − 1 opens): the values of the starts
-        that close now (final, oldest first) and of those still open, ρ(φ, σ^{[s, k−1]})."""
+    def step(self, k: int, row: Row) -> tuple[np.ndarray, np.ndarray]:
+        """Sample k − 1 has arrived (a new start s = k − 1 opens): ρ(φ, σ^{[s, k−1]}) of the
+        starts that close now (final, oldest first) and of those still open, each of shape
+        (starts, n)."""
         self.ops.append(self._fresh())
-        values = []
+        values = np.empty((len(self.ops), self.n))
         for i, op in enumerate(self.ops):
             local = k - self.first - i                 # samples since its start
             op.step(local, row)
-            values.append(op.first(local))
+            values[i] = op.first(local)
         closed = 0
         if self.settle is not None:
             closed = sum(1 for i in range(len(self.ops)) if k - self.first - i >= self.settle)
         del self.ops[:closed]
         self.first += closed
         return values[:closed], values[closed:]
+
+
+def open_starts(formula: ir.Formula, n: int) -> Ring | Starts:
+    """A :class:`Ring` for ``formula``, or :class:`Starts` where an unbounded future
+    operator keeps a start's value changing for ever (no finite ``dirty``)."""
+    d = build_positions(formula, 1).dirty
+    return Starts(formula, n) if d is None else Ring(build_positions(formula, n * d), n)
 
 
 class PastLeafEnds:
@@ -108,16 +164,20 @@ class PastLeafEnds:
     def __init__(self, node: ir.Leaf, n: int) -> None:
         self.node, self.n = node, n
         self.empty = float(tree_empty(node))
-        self.starts = Starts(node.formula, n)
+        self.starts = open_starts(node.formula, n)
         self.acc = np.full(n, -INF)
-        self.weights: list[np.ndarray] = []            # w[s] of each open start
+        self.weights = Buffer(n, -INF)                 # w[s] of the open starts
+        self.done = 0                                  # starts closed so far
 
     def step(self, k: int, row: Row, w: np.ndarray) -> np.ndarray:
-        self.weights.append(np.array(w, dtype=np.float64))
+        W, done = self.weights, self.done
+        W.set(k - 1, w)
         closed, open_ = self.starts.step(k, row)
-        for v in closed:
-            self.acc = np.maximum(self.acc, np.minimum(self.weights.pop(0), v))
-        if not open_:
-            return self.acc.copy()
-        return np.maximum(self.acc, np.minimum(np.stack(self.weights), np.stack(open_))
-                          .max(axis=0))
+        c = closed.shape[0]
+        if c:
+            self.acc = np.maximum(self.acc, np.minimum(W.get(done, done + c), closed).max(axis=0))
+            self.done = done = done + c
+        out = np.maximum(self.acc, np.minimum(W.get(done, k), open_).max(axis=0)) \
+            if open_.shape[0] else self.acc.copy()
+        W.release(done)
+        return out

@@ -44,7 +44,7 @@ from tbtc.online.formula import (Connective, FormulaOp, Row, UnboundedUntil, Unb
 from tbtc.online.share import Shared, taps
 from tbtc.semantics import empty_robustness, has_past
 
-__all__ = ["build_leaf", "build_past", "PosOp"]
+__all__ = ["build_leaf", "build_past", "build_positions", "rows", "PosOp"]
 
 INF = math.inf
 
@@ -71,6 +71,14 @@ def _padded(op, lo: int, hi: int, k: int, fill: float) -> np.ndarray:
     return out
 
 
+def _clip(x: np.ndarray, lo: int, origin: np.ndarray | None, fill: float) -> np.ndarray:
+    """Rows ``lo …`` of a signal with the positions before each column's ``origin`` (its
+    segment's first position, :mod:`tbtc.online.clipped`) set to ``fill``."""
+    if origin is None or origin.max() <= lo:
+        return x
+    return np.where(np.arange(lo, lo + x.shape[0])[:, None] < origin, fill, x)
+
+
 def _windows(x: np.ndarray, w: int, ufunc: np.ufunc) -> np.ndarray:
     """``ufunc`` over each run of ``w`` consecutive rows of ``x`` (len(x) − w + 1 rows)."""
     count = x.shape[0] - w + 1
@@ -92,6 +100,9 @@ class PosOp(FormulaOp):
 
     ext = 0
     releasable = True
+    # per column, the position a past operator looks back to at most (None: 0, the stream's
+    # first sample); set on the operators of a leaf read from several starts at once
+    origin: np.ndarray | None = None
 
     def __init__(self, node: ir.Formula, n: int, children: tuple = (), ext: int = 0) -> None:
         super().__init__(node, n, children)
@@ -182,7 +193,8 @@ class PosShift(PosOp):
         self.a, self.dirty, self.reach = a, child.dirty, -a
 
     def tail(self, start: int, top: int, k: int) -> np.ndarray:
-        return _padded(self.children[0], start - self.a, top - self.a, k, -INF)
+        lo = start - self.a
+        return _clip(_padded(self.children[0], lo, top - self.a, k, -INF), lo, self.origin, -INF)
 
 
 class PosPastWindow(PosOp):
@@ -196,7 +208,9 @@ class PosPastWindow(PosOp):
         self.dirty, self.reach = child.dirty, -hi
 
     def tail(self, start: int, top: int, k: int) -> np.ndarray:
-        x = _padded(self.children[0], start - self.hi, top - self.lo, k, self.unit)
+        lo = start - self.hi
+        x = _clip(_padded(self.children[0], lo, top - self.lo, k, self.unit), lo, self.origin,
+                  self.unit)
         return _windows(x, self.hi - self.lo + 1, self.op)
 
 
@@ -218,9 +232,14 @@ class PosPastPrefix(PosOp):
         hi = top - a
         out = np.full((top - start, self.n), self.unit)
         if hi > lo:
-            pre = self.pre
-            run = self.op.accumulate(rows(c, lo, hi, k), axis=0)
-            pre.put(lo, hi, run if lo == 0 else self.op(run, pre.at(lo - 1)))
+            pre, origin = self.pre, self.origin
+            run = self.op.accumulate(_clip(rows(c, lo, hi, k), lo, origin, self.unit), axis=0)
+            if lo:
+                before = pre.at(lo - 1)
+                if origin is not None:           # a column whose segment starts at lo on
+                    before = np.where(lo - 1 < origin, self.unit, before)
+                run = self.op(run, before)
+            pre.put(lo, hi, run)
             out[max(a, start) - start:] = pre.get(max(a, start) - a, hi)
         return out
 
@@ -236,10 +255,13 @@ class PosSince0(PosOp):
         self.sig.release(p - 1)          # its own tail reads the row before its start
 
     def tail(self, start: int, top: int, k: int) -> np.ndarray:
-        phi = rows(self.children[0], start, top, k)
-        psi = rows(self.children[1], start, top, k)
+        origin = self.origin
+        phi = _clip(rows(self.children[0], start, top, k), start, origin, -INF)
+        psi = _clip(rows(self.children[1], start, top, k), start, origin, -INF)
         out = np.empty((top - start, self.n))
         prev = self.sig.at(start - 1) if start > 0 else np.full(self.n, -INF)
+        if origin is not None and start > 0:     # S[origin − 1] = −∞
+            prev = np.where(start - 1 < origin, -INF, prev)
         for r in range(top - start):
             prev = out[r] = np.maximum(psi[r], np.minimum(phi[r], prev))
         return out
@@ -310,6 +332,12 @@ def build_past(node: ir.Formula, n: int, first: bool) -> FormulaOp:
     if not first:
         raise TypeError("a past leaf read from every start is tbtc.online.clipped's")
     return _build(node, n, 0, True)
+
+
+def build_positions(node: ir.Formula, n: int) -> FormulaOp:
+    """The position-wise operator of a formula with past operators over ``n`` columns:
+    every position of its signal, those past the end that nothing reads left out."""
+    return _build(node, n, 0)
 
 
 def build_leaf(node: ir.Formula, n: int, first: bool) -> FormulaOp:

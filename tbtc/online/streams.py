@@ -7,7 +7,10 @@ everything else (positions, counts, shapes, list lengths) is one value for all o
 Hence the state of column j of a cohort, :func:`column`, is the state of a one-stream
 cohort: ``n`` = 1, every array cut to ``[..., j:j+1]`` (the rows of a one-stream
 ``seq``/``repeat`` hold floats, so their ``ld`` arrays lose the axis instead), every other
-field as it is.  Columns whose other fields and array shapes are equal — streams restored
+field as it is.  One exception: the operator of a past leaf read from several starts at once
+(:class:`tbtc.online.clipped.Ring`, its field ``blocks`` = D) has D columns per stream, stream
+j's being ``j·D … j·D + D − 1``, so under its ``engine`` the cut is D columns wide and ``n``
+counts columns.  Columns whose other fields and array shapes are equal — streams restored
 at the same prefix length, mostly — are joined back into one cohort, :func:`join`, so a
 fleet resumed from per-stream states steps as few vectorized trees as it can.
 """
@@ -33,10 +36,19 @@ def _per_stream(kind: str) -> bool:
     return kind in ("a", "la") or kind.startswith("ld:")
 
 
+def _width(ops: dict):
+    """Columns per stream of the field at a key: D under a :class:`~tbtc.online.clipped.Ring`'s
+    ``engine`` (its ``blocks``), else 1."""
+    rings = [(key[:-len("blocks")] + "engine.", value[1]) for key, value in ops.items()
+             if key.endswith(".blocks") and value[0] == "i"]
+    return lambda key: next((d for path, d in rings if key.startswith(path)), 1)
+
+
 def column(ops: dict, arrays, n: int, j: int) -> tuple[dict, dict[str, np.ndarray]]:
     """Stream ``j`` of a dumped cohort of ``n`` streams (:func:`tbtc.online.state.dump`):
     its operator fields and arrays, as a one-stream cohort would have dumped them."""
-    meta = {key: (["i", 1] if key.endswith(".n") and value[0] == "i" else value)
+    width = _width(ops)
+    meta = {key: (["i", width(key)] if key.endswith(".n") and value[0] == "i" else value)
             for key, value in ops.items()}
     out = {}
     for name, arr in arrays.items():
@@ -46,7 +58,8 @@ def column(ops: dict, arrays, n: int, j: int) -> tuple[dict, dict[str, np.ndarra
         elif kind.startswith("ld:"):
             out[name] = np.array(arr[..., j])
         else:
-            out[name] = np.array(arr[..., j:j + 1])
+            d = width(name[2:])
+            out[name] = np.array(arr[..., j * d:(j + 1) * d])
     return meta, out
 
 
@@ -70,7 +83,9 @@ def join(columns: list[tuple[dict, dict]]) -> tuple[dict, dict[str, np.ndarray]]
     m = len(columns)
     if m == 1:
         return ops, first
-    meta = {k: (["i", m] if k.endswith(".n") and v[0] == "i" else v) for k, v in ops.items()}
+    width = _width(ops)
+    meta = {k: (["i", m * width(k)] if k.endswith(".n") and v[0] == "i" else v)
+            for k, v in ops.items()}
     out = {}
     for name in first:
         parts = [arrays[name] for _, arrays in columns]

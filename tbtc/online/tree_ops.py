@@ -13,7 +13,7 @@ import numpy as np
 
 from tbtc import ir
 from tbtc.online.buffer import Buffer, Table
-from tbtc.online.clipped import Starts
+from tbtc.online.clipped import open_starts
 from tbtc.online.past import build_leaf
 from tbtc.online.formula import FormulaOp, Row
 from tbtc.semantics import empty_robustness, has_past
@@ -78,25 +78,25 @@ class LeafOp(TreeOp):
 
 
 class PastLeafOp(TreeOp):
-    """All mode of a leaf with past operators: out[s] = ρ(φ, σ^{[s, k−1]}) from the start's
-    own first-mode operator (:mod:`tbtc.online.clipped`) while it is open, and its final
-    value, kept, once it has closed.  O(k) values, as any all-mode operator."""
+    """All mode of a leaf with past operators: out[s] = ρ(φ, σ^{[s, k−1]}), the open starts'
+    values (:mod:`tbtc.online.clipped`) and the closed ones' final values, kept.  O(k)
+    values, as any all-mode operator."""
 
     def __init__(self, node: ir.Leaf, n: int) -> None:
         super().__init__(node, n, False)
-        self.starts = Starts(node.formula, n)
+        self.starts = open_starts(node.formula, n)
         self.final = Buffer(n)                  # the closed starts' values
+        self.done = 0
         self.empty = float(empty_robustness(node.formula))
 
     def step(self, k: int, row: Row) -> None:
-        done = self.starts.first
         closed, open_ = self.starts.step(k, row)
-        for i, v in enumerate(closed):
-            self.final.set(done + i, v)
+        done = self.done + closed.shape[0]
+        self.final.put(self.done, done, closed)
+        self.done = done
         self.out = np.empty((k + 1, self.n))
-        self.out[:self.starts.first] = self.final.get(0, self.starts.first)
-        if open_:
-            self.out[self.starts.first:k] = np.stack(open_)
+        self.out[:done] = self.final.get(0, done)
+        self.out[done:k] = open_
         self.out[k] = self.empty
 
     def compute(self, k: int) -> np.ndarray:
