@@ -1,30 +1,34 @@
 """Past-time leaves whose segment may start after the stream's first sample (LANGUAGE.md §11).
 
 Under a ``fallback``, a ``repeat`` or a ``seq`` after its first child, a leaf φ is read on
-the segments [s, t] for every start s, and a past operator of φ looks back only to s
-(never before its segment's position 0): each start has a history of its own.  So each
-open start s has its own *first-mode* operator of φ (:func:`tbtc.online.past.build_past`,
-the one a leaf at the root uses), fed the samples from s on; its value after sample t is
-ρ(φ, σ^{[s, t]}), exactly as for a stream that began at s.  Once that value is final
-(after ``settle`` samples of its own: φ's future horizon, its past operators' windows
-included) the start is *closed*: its value is handed to the reader, which folds it into
-one running value (:class:`PastLeafEnds`) or keeps it (the all-mode leaf of
-:mod:`tbtc.online.tree_ops`), and its operator is dropped.
+the segments [s, t] for every start s, and a past operator of φ looks back only to s (never
+before its segment's position 0): each start has a history of its own.  A start is *open*
+until ρ(φ, σ^{[s, t]}) is final (once t ≥ s + d − 1, d the leaf's ``dirty``: its future
+horizon, past windows included); then its value is handed to the reader, which folds it
+into one running value (:class:`PastLeafEnds`, in a chain) or keeps it
+(:class:`tbtc.online.tree_ops.PastLeafOp`, in all mode), and the start is dropped.
 
-Per sample and stream, with S the settle of φ's first-mode operator and C(φ) the cost
-of one of its steps (:mod:`tbtc.online.past`)::
+* φ with bounded future operators (d finite): :class:`Ring`, one position-wise operator of
+  φ (:func:`tbtc.online.past.build_positions`) over d column blocks per stream; block
+  s mod d is the segment from s, whose past operators (Y, O, H, S, bounded or not) treat
+  the positions before s as outside the trace (:attr:`tbtc.online.past.PosOp.origin`),
+  while future operators and atoms, which never look back, are the same in every block.
+  Position p < s of a block is never read for the segment from s, so a block is reused
+  as soon as its start has closed.
+* φ with an unbounded F/G/U above a past operator (d = ∞): :class:`Starts`, one first-mode
+  operator per start (the one a leaf at the root uses, :func:`tbtc.online.past.build_past`),
+  fed from that start on; no start ever closes.
 
-    φ with bounded future operators (S finite)   S + 1 open starts: O(S · C(φ)) time,
-                                                 O(S · state(φ)) memory, whatever the
-                                                 past windows (O/H/S[a,∞) included: a
-                                                 start's operator lives S samples)
-    φ with an unbounded F/G/U above a past one   every start stays open: O(k · C(φ))
-                                                 time and O(k · state(φ)) memory after
-                                                 k samples (each start's history differs)
+Per sample and stream (C(φ): one step of φ's position-wise operators, O(d) rows each)::
 
-plus, for each new start, one copy of a never-stepped operator (no recompilation).  The
-values are those of the first-mode operator on each segment, so they equal the offline
-evaluator's exactly (max and min select).
+    d finite     one step over d blocks: O(d · C(φ)) numbers, one numpy call per operator;
+                 memory O(d · state(φ)), whatever the past windows (O/H/S[a,∞) included)
+    d = ∞        k first-mode steps after k samples: O(k · C(φ)) time and O(k · state(φ))
+                 memory (each start's history differs for ever), plus one copy of a
+                 never-stepped operator per new start
+
+Both give, for each start, the value of φ on a trace that begins there, so the monitor's
+values equal the offline evaluator's exactly (max and min select).
 """
 from __future__ import annotations
 
