@@ -17,6 +17,7 @@ from tbtc.errors import UsageError
 from tbtc.online import BatchMonitor, Monitor
 from tbtc.online.batch import Cohort
 from tbtc.online.state import dump
+from tbtc.online.streams import columns_per_stream
 from tbtc.passes import core
 from tbtc.testing import formulas, signals, specs, traces, trees
 
@@ -104,7 +105,8 @@ def test_operators_hold_their_streams_on_the_last_axis(case) -> None:
     """The rule a stream state rests on (tbtc.online.streams): column j of a cohort's
     dump is what a one-stream cohort of that stream dumps — the same fields, ``n`` apart,
     and every numpy array (alone, in a list, in row dicts) cut to its last axis (a
-    one-stream cohort's row dicts hold floats); lists of numbers are one for all."""
+    one-stream cohort's row dicts hold floats; a past leaf's ring of D starts, D columns
+    a stream); lists of numbers are one for all."""
     spec, batch, _ = case
     tree, names = core(spec.tree("main")), spec.signal_names
     three, one = Cohort(tree, np.arange(3)), Cohort(tree, np.arange(1))
@@ -117,16 +119,19 @@ def test_operators_hold_their_streams_on_the_last_axis(case) -> None:
     dump(three, "c", m3, a3)
     dump(one, "c", m1, a1)
     assert set(m3) == set(m1) and set(a3) == set(a1)
+    width = columns_per_stream(m1)
     for key in m3:
         if key.endswith(".n"):
-            assert (m3[key], m1[key]) == (["i", 3], ["i", 1]), key
+            d = width(key)
+            assert (m3[key], m1[key]) == (["i", 3 * d], ["i", d]), key
         elif str(m3[key][0]) == "a" or str(m3[key][0]).startswith(("la", "ld:")):
             assert m3[key][0] == m1[key][0], key        # arrays: compared below
         else:
             assert m3[key] == m1[key], key
     for key, arr in a3.items():
         kind = m1[key[2:]][0]
-        cut = arr[..., 1] if kind.startswith("ld:") else arr[..., 1:2] \
+        d = width(key[2:])
+        cut = arr[..., 1] if kind.startswith("ld:") else arr[..., d:2 * d] \
             if kind in ("a", "la") else arr           # a list of numbers: one for all
         if key not in ("a:c.streams", "a:c.live"):
             assert cut.shape == a1[key].shape and \

@@ -23,7 +23,7 @@ import numpy as np
 from tbtc.errors import UsageError
 from tbtc.online.state import check_header
 
-__all__ = ["column", "groups", "join", "read", "structure"]
+__all__ = ["column", "columns_per_stream", "groups", "join", "read", "structure"]
 
 
 def _one_row_dicts(kind: str, n: int) -> bool:
@@ -36,7 +36,7 @@ def _per_stream(kind: str) -> bool:
     return kind in ("a", "la") or kind.startswith("ld:")
 
 
-def _width(ops: dict):
+def columns_per_stream(ops: dict):
     """Columns per stream of the field at a key: D under a :class:`~tbtc.online.clipped.Ring`'s
     ``engine`` (its ``blocks``), else 1."""
     rings = [(key[:-len("blocks")] + "engine.", value[1]) for key, value in ops.items()
@@ -47,7 +47,7 @@ def _width(ops: dict):
 def column(ops: dict, arrays, n: int, j: int) -> tuple[dict, dict[str, np.ndarray]]:
     """Stream ``j`` of a dumped cohort of ``n`` streams (:func:`tbtc.online.state.dump`):
     its operator fields and arrays, as a one-stream cohort would have dumped them."""
-    width = _width(ops)
+    width = columns_per_stream(ops)
     meta = {key: (["i", width(key)] if key.endswith(".n") and value[0] == "i" else value)
             for key, value in ops.items()}
     out = {}
@@ -83,7 +83,7 @@ def join(columns: list[tuple[dict, dict]]) -> tuple[dict, dict[str, np.ndarray]]
     m = len(columns)
     if m == 1:
         return ops, first
-    width = _width(ops)
+    width = columns_per_stream(ops)
     meta = {k: (["i", m * width(k)] if k.endswith(".n") and v[0] == "i" else v)
             for k, v in ops.items()}
     out = {}
