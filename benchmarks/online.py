@@ -9,7 +9,8 @@ measurement of only H + 1 samples, keeps its own best run.  Prints ratios first
 the first H + 1 steps against RTAMT's median, p99 over all steps), then the raw
 numbers, the batched per-sample cost at N = 64, past-time formulas (LANGUAGE.md §11)
 against RTAMT's online monitor and, where the ``reelay`` package imports, Reelay's (values
-checked equal over the whole run), formulas that never settle, and the paper's trees at
+checked equal over the whole run), past leaves after a tree's first sample against their
+future twins, formulas that never settle, and the paper's trees at
 horizon 1000.
 
 What is compared: tbtc's value after k samples is ρ of the prefix at position 0
@@ -168,6 +169,7 @@ def main(steps: int = 2000, repeats: int = 3) -> None:
         print(f"  {name:40s} {per:8.1f} / {per / 64:6.2f}")
 
     past_section(xs, ys, samples, rng, steps, repeats)
+    past_later_section(samples, repeats)
 
     print("\nnever settle (tbtc only; RTAMT cannot pastify unbounded future operators), µs:")
     for name, ours in UNSETTLED:
@@ -238,6 +240,28 @@ def past_section(xs, ys, samples, rng, steps: int, repeats: int) -> None:
     for name, ours, _ in PAST + PAST_BARE:
         per = batched(tbtc.loads(HEADER + f"tbt main = {ours}"), data, repeats)
         print(f"  {name:40s} {per:8.1f} / {per / 64:6.2f}")
+
+
+# past leaves that may start later (a history per start, tbtc.online.clipped): the tree, and
+# its peer, the same tree with a past-free leaf of the same shape there
+PAST_LATER = [
+    ("seq(x > 1.9, F[0,5] O[0,3] y > 1.9)", "seq(x > 1.9, F[0, 5] O[0, 3] y > 1.9)",
+     "seq(x > 1.9, F[0, 5] F[0, 3] y > 1.9)"),
+    ("fallback(x > 1.9, G[0,10] (y > .5 -> O[0,10] x > .5))",
+     "fallback(x > 1.9, G[0, 10] (y > 0.5 -> O[0, 10] x > 0.5))",
+     "fallback(x > 1.9, G[0, 10] (y > 0.5 -> F[0, 10] x > 0.5))"),
+    ("repeat[1,inf](F[0,2] (y > .3 S x > .6))", "repeat[1, inf](F[0, 2] (y > 0.3 S x > 0.6))",
+     "repeat[1, inf](F[0, 2] (y > 0.3 U[0, 2] x > 0.6))"),
+]
+
+
+def past_later_section(samples, repeats: int) -> None:
+    print("\npast leaves after the first sample, µs per step (median), ratio to the same tree "
+          "with a past-free leaf of the same shape (its future twin):")
+    for name, ours, peer in PAST_LATER:
+        a, b = (_stats(_best(lambda: tbtc_steps(tbtc.loads(HEADER + f"tbt main = {t}"),
+                                                samples), repeats))[0] for t in (ours, peer))
+        print(f"  {name:56s} {a:7.1f}   twin {b:7.1f}   {a / b:5.2f}x")
 
 
 # Reelay's discrete-time robustness monitor, where the package is installed (it is not a
