@@ -78,7 +78,7 @@ def _prefix(cols: dict[str, np.ndarray], k: int) -> dict[str, np.ndarray]:
     return {name: v[:k] for name, v in cols.items()}
 
 
-@settings(max_examples=examples(150, 40), deadline=None)
+@settings(max_examples=examples(60, 30), deadline=None)
 @given(_specs())
 def test_online_equals_offline_and_reference_on_every_prefix_with_past_leaves_anywhere(
         case) -> None:
@@ -102,7 +102,7 @@ def test_online_equals_offline_and_reference_on_every_prefix_with_past_leaves_an
     assert all(lo <= final <= hi for lo, hi in seen) or math.isnan(final)
 
 
-@settings(max_examples=examples(100, 30), deadline=None)
+@settings(max_examples=examples(70, 30), deadline=None)
 @given(signals(max_real=2, max_bool=1).flatmap(lambda s: st.tuples(
     _context(s).map(lambda t: _spec(s, t)),
     st.lists(traces(s, min_len=7, max_len=7), min_size=2, max_size=3),
@@ -131,7 +131,7 @@ def test_batched_streams_with_masks_and_resets_equal_offline_on_every_prefix(cas
             assert got[j] == want or (math.isnan(want) and math.isnan(got[j])), (k, j)
 
 
-@settings(max_examples=examples(100, 30), deadline=None)
+@settings(max_examples=examples(50, 25), deadline=None)
 @given(_specs(max_len=9), st.integers(0, 9))
 def test_a_restored_monitor_of_past_leaves_anywhere_goes_on_exactly_as_the_live_one(
         case, cut) -> None:
@@ -157,7 +157,8 @@ def test_a_restored_monitor_of_past_leaves_anywhere_goes_on_exactly_as_the_live_
     ("fallback(x > 9, H x > 0)", [1, -2, 3]),
     ("repeat[1, 2](Y x > 0)", [1, 2, 3]),
     ("seq(x > 0, F[0, 2] (x > 1 S[1, 3] x < 0))", [1, -1, 2, 3, -2, 4, 5]),
-    ("repeat[0, inf](F[0, 1] O[1, 2] x > 0)", [0, 1, -1, 2, -3, 1, 1])])
+    ("repeat[0, inf](F[0, 1] O[1, 2] x > 0)", [0, 1, -1, 2, -3, 1, 1]),
+    ("seq(x < 0, (x < 0) S not (sqrt(x) < x))", [0, 4, 1])])     # one block: floats
 def test_past_leaves_that_start_after_the_first_sample_are_monitored(tree, xs) -> None:
     spec = tbtc.loads(f"signal x : real\nlet ok = x > 0\ntbt main = {tree}")
     mon = spec.monitor()

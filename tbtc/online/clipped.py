@@ -87,8 +87,10 @@ class Ring:
         """As :meth:`Starts.step`, as arrays of shape (starts, n)."""
         d, n, s = self.blocks, self.n, k - 1
         self.engine.origin.reshape(n, d)[:, s % d] = s
-        self.engine.step(k, {name: np.repeat(np.asarray(v, dtype=np.float64).reshape(-1), d)
-                             for name, v in row.items()})
+        if d > 1:                                      # the cohort's row for each block
+            row = {name: np.repeat(np.asarray(v, dtype=np.float64).reshape(-1), d)
+                   for name, v in row.items()}
+        self.engine.step(k, row)
         lo = max(0, k - d)                             # k − d: closes now
         starts = np.arange(lo, k)
         vals = rows(self.engine, lo, k, k).reshape(k - lo, n, d)[np.arange(k - lo), :, starts % d]
