@@ -47,8 +47,14 @@ def later_past(tree: ir.Tree) -> bool:
 
 
 def _context(s, nan_prone: bool = False):
-    """A past formula as a leaf under a random seq/fallback/repeat/par/timeout context."""
-    leaf = formulas(s, 3, nan_prone, past=True).map(ir.Leaf)
+    """A past formula as a leaf under a random seq/fallback/repeat/par/timeout context; a
+    third of the leaves are F/G[a,∞) over one (a bounded head per start and the stream's
+    window, when its past windows are bounded)."""
+    leaf = st.one_of(
+        formulas(s, 3, nan_prone, past=True).map(ir.Leaf),
+        st.tuples(formulas(s, 2, nan_prone, past=True), st.integers(0, 2),
+                  st.sampled_from([ir.Always, ir.Eventually])).map(
+            lambda f: ir.Leaf(f[2](f[1], None, f[0]))))
     other = trees(s, max_depth=1, formula_depth=2, past=True)
     return st.one_of(
         st.tuples(other, leaf).map(lambda p: ir.Sequence(p)),
@@ -152,13 +158,43 @@ def test_a_restored_monitor_of_past_leaves_anywhere_goes_on_exactly_as_the_live_
         assert live.update(row).tolist() == back.update(row).tolist()
 
 
+@settings(max_examples=examples(40, 20), deadline=None)
+@given(_specs(max_len=10))
+def test_open_starts_drop_what_no_reader_needs_without_changing_a_value(case) -> None:
+    """With no slack every released row goes at once (the ring's rows, the weights of the
+    starts already folded, the heads of F/G[a,∞) leaves), in a batch of two streams, and
+    every prefix of each still has exactly its reference value."""
+    import tbtc.online.buffer as buffer
+    spec, cols = case
+    data = rows(spec, cols)
+    pair = [data, np.roll(data, 1, axis=0)]
+    old, buffer.SLACK, buffer.EVERY = buffer.SLACK, 0, 1
+    try:
+        mon = make_monitor(spec, batch=2)
+        for k in range(1, len(data) + 1):
+            got = outcome(lambda: mon.update(np.stack([d[k - 1] for d in pair]))[0])
+            trace = {name: pair[0][:k, i] for i, name in enumerate(spec.signal_names)}
+            want = outcome(lambda: robustness(spec.tree("main"), trace, k))
+            if want[0] == "nan" or got[0] == "nan":
+                return                       # the NaN rule: other tests check its sample
+            got = mon.value
+            for j in range(2):
+                trace = {name: pair[j][:k, i] for i, name in enumerate(spec.signal_names)}
+                want = robustness(spec.tree("main"), trace, k)
+                assert got[j] == want or (math.isnan(want) and math.isnan(got[j])), (k, j)
+    finally:
+        buffer.SLACK, buffer.EVERY = old, 16
+
+
 @pytest.mark.parametrize("tree, xs", [
     ("seq(ok, G (ok -> O[0, 3] x > 1))", [1, 2, -1, 3, 0.5, 2]),
     ("fallback(x > 9, H x > 0)", [1, -2, 3]),
     ("repeat[1, 2](Y x > 0)", [1, 2, 3]),
     ("seq(x > 0, F[0, 2] (x > 1 S[1, 3] x < 0))", [1, -1, 2, 3, -2, 4, 5]),
     ("repeat[0, inf](F[0, 1] O[1, 2] x > 0)", [0, 1, -1, 2, -3, 1, 1]),
-    ("seq(x < 0, (x < 0) S not (sqrt(x) < x))", [0, 4, 1])])     # one block: floats
+    ("seq(x < 0, (x < 0) S not (sqrt(x) < x))", [0, 4, 1]),      # one block: floats
+    ("fallback(x > 5, G[1, inf] (x > 0 -> Y x < 3))", [1, 2, 4, -1, 2, 6, 1, 2]),
+    ("repeat[1, 2](F (x > 2 and O[0, 2] x < 0))", [1, -1, 3, 1, 1, 3, -2, 1, 1, 3])])
 def test_past_leaves_that_start_after_the_first_sample_are_monitored(tree, xs) -> None:
     spec = tbtc.loads(f"signal x : real\nlet ok = x > 0\ntbt main = {tree}")
     mon = spec.monitor()

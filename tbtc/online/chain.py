@@ -46,7 +46,8 @@ import numpy as np
 from tbtc import ir
 from tbtc.online import buffer
 from tbtc.online.buffer import Buffer
-from tbtc.online.clipped import PastLeafEnds
+from tbtc.online.clipped import ClippedAlways, ClippedEventually, PastLeafEnds, unbounded_split
+from tbtc.online.past import build_positions
 from tbtc.online.first import build_formula
 from tbtc.online.formula import FormulaOp, Row
 from tbtc.online.tree_ops import build_all
@@ -382,6 +383,19 @@ class RepeatEnds(Ends):
         return best
 
 
+def _past_leaf(node: ir.Leaf, n: int) -> Ends:
+    """A leaf with past operators (:mod:`tbtc.online.clipped`): F/G[a,∞) ψ as a bounded head
+    per start and the stream's F/G[c,∞) leaf, else a history per open start."""
+    split = unbounded_split(node.formula)
+    if split is None:
+        return PastLeafEnds(node, n)
+    c, psi = split
+    f = node.formula
+    kind, wrap = (EventuallyLeaf, ClippedEventually) if isinstance(f, ir.Eventually) else \
+        (AlwaysLeaf, ClippedAlways)
+    return wrap(node, n, c, kind(ir.Leaf(type(f)(c, None, psi)), n, build_positions(psi, n)))
+
+
 def build_ends(node: ir.Tree, n: int) -> Ends:
     """The cheapest ends operator for ``node`` (see the module docstring)."""
     match node:
@@ -394,7 +408,7 @@ def build_ends(node: ir.Tree, n: int) -> Ends:
         case ir.Repeat():
             return RepeatEnds(node, n)
         case ir.Leaf(formula=phi) if has_past(phi):
-            return PastLeafEnds(node, n)             # a history per start
+            return _past_leaf(node, n)               # a history per start
         case ir.Leaf(formula=ir.Eventually(hi=None) | ir.Always(hi=None)):
             found = _unbounded_leaf(node, n)
             if found is not None:

@@ -43,9 +43,10 @@ from tbtc.online.buffer import Buffer
 from tbtc.online.formula import FormulaOp, Row
 from tbtc.online.past import PosOp, build_past, build_positions, rows
 from tbtc.online.share import Shared
-from tbtc.semantics import tree_empty
+from tbtc.semantics import formula_children, tree_empty
 
-__all__ = ["Ring", "Starts", "open_starts", "PastLeafEnds"]
+__all__ = ["Ring", "Starts", "open_starts", "PastLeafEnds", "clip_reach", "unbounded_split",
+           "ClippedEventually", "ClippedAlways"]
 
 INF = math.inf
 
@@ -69,32 +70,41 @@ def _structure(root: ir.Formula) -> dict[int, object]:
 
 class Ring:
     """The open starts of a leaf φ without unbounded future operators, in one operator of
-    φ over n·D columns (D = its ``dirty``, column i·D + b: stream i, block b): the segment
+    φ over n·D columns (D ≥ its ``dirty``, column i·D + b: stream i, block b): the segment
     that starts at s is block s mod D, whose past operators look back to s at most
     (:attr:`tbtc.online.past.PosOp.origin`); its value is row s of the operator, final
-    once s ≤ k − D, when the block is free for the start s + D.  One vectorized step per
+    once s ≤ k − dirty; the block is free for the start s + D.  One vectorized step per
     sample, O(D) rows per operator."""
 
-    def __init__(self, engine: FormulaOp, n: int) -> None:
-        self.n, self.blocks = n, engine.dirty
+    def __init__(self, engine: FormulaOp, n: int, blocks: int | None = None) -> None:
+        self.n, self.blocks = n, engine.dirty if blocks is None else blocks
         self.engine = engine
-        origin = np.zeros(n * self.blocks, dtype=np.int64)    # the engine's, shared
+        origin = np.zeros(engine.n, dtype=np.int64)    # the engine's, shared
         for op in _operators(engine):
             if isinstance(op, PosOp):
                 op.origin = origin
 
-    def step(self, k: int, row: Row) -> tuple[np.ndarray, np.ndarray]:
-        """As :meth:`Starts.step`, as arrays of shape (starts, n)."""
-        d, n, s = self.blocks, self.n, k - 1
-        self.engine.origin.reshape(n, d)[:, s % d] = s
+    def advance(self, k: int, row: Row) -> None:
+        """Sample k − 1 has arrived: block (k − 1) mod D starts there, every block steps."""
+        d, s = self.blocks, k - 1
+        self.engine.origin.reshape(self.n, d)[:, s % d] = s
         if d > 1:                                      # the cohort's row for each block
             row = {name: np.repeat(np.asarray(v, dtype=np.float64).reshape(-1), d)
                    for name, v in row.items()}
         self.engine.step(k, row)
+        self.engine.release(max(0, k - d))             # this step reads from k − D on
+
+    def blocks_of(self, lo: int, k: int) -> np.ndarray:
+        """Rows lo … k − 1 of every block, shape (k − lo, n, D); lo ≥ k − D."""
+        return rows(self.engine, lo, k, k).reshape(k - lo, self.n, self.blocks)
+
+    def step(self, k: int, row: Row) -> tuple[np.ndarray, np.ndarray]:
+        """As :meth:`Starts.step`, as arrays of shape (starts, n)."""
+        self.advance(k, row)
+        d = self.blocks
         lo = max(0, k - d)                             # k − d: closes now
         starts = np.arange(lo, k)
-        vals = rows(self.engine, lo, k, k).reshape(k - lo, n, d)[np.arange(k - lo), :, starts % d]
-        self.engine.release(lo + 1)
+        vals = self.blocks_of(lo, k)[np.arange(k - lo), :, starts % d]
         closed = 1 if k >= d else 0
         return vals[:closed], vals[closed:]
 
@@ -187,3 +197,103 @@ class PastLeafEnds:
             if open_.shape[0] else self.acc.copy()
         W.release(done)
         return out
+
+
+# --------------------------------------------------------------------- F/G[a,∞) over past
+def clip_reach(phi: ir.Formula) -> int | None:
+    """A bound r on how far a position's value depends on the segment's start: at p ≥ s + r
+    the value from a segment that starts at s is the stream's (from 0).  +1 for Y, + b
+    for O/H/S[a,b]; the operands' max for the others, which read forward (``None``: an
+    unbounded past window, whose value may depend on the start for ever)."""
+    kids = [clip_reach(c) for c in formula_children(phi)]
+    if None in kids:
+        return None
+    base = max(kids, default=0)
+    match phi:
+        case ir.Previous():
+            return base + 1
+        case ir.Once() | ir.Historically() | ir.Since():
+            return None if phi.hi is None else base + phi.hi
+    return base
+
+
+def unbounded_split(phi: ir.Formula) -> tuple[int, ir.Formula] | None:
+    """``(c, ψ)`` for a leaf F/G[a,∞) ψ whose ψ has bounded future operators and a finite
+    clip reach R (c = max(a, R, 1)): from a start s, the positions p ≥ s + c of ψ are the
+    stream's, so ρ = op(A_s, op_{s+c ≤ p ≤ t} ψ_0[p]) with A_s the positions before, a
+    bounded window (:class:`ClippedEventually`, :class:`ClippedAlways`); else ``None``."""
+    if not isinstance(phi, (ir.Eventually, ir.Always)) or phi.hi is not None:
+        return None
+    reach = clip_reach(phi.arg)
+    if reach is None or build_positions(phi.arg, 1).dirty is None:
+        return None
+    return max(phi.lo, reach, 1), phi.arg
+
+
+class _Head:
+    """A_s = op of ψ_s[p] over the real p ∈ [s + a, s + c − 1] (ψ_s: ψ from start s), for
+    the open starts s ∈ [k − D, k − 1], D = c − 1 + d(ψ): A_s is final once s = k − D.
+    One :class:`Ring` of ψ with D blocks; O(D²) numbers per sample and stream."""
+
+    def __init__(self, psi: ir.Formula, n: int, a: int, c: int, ufunc: np.ufunc) -> None:
+        self.D = c - 1 + build_positions(psi, 1).dirty
+        self.ring = Ring(build_positions(psi, n * self.D), n, self.D)
+        self.a, self.c, self.op = a, c, ufunc
+        self.unit = -INF if ufunc is np.maximum else INF
+
+    def step(self, k: int, row: Row) -> tuple[int, np.ndarray]:
+        """(lo, A_s for s = lo … k − 1), lo = max(0, k − D)."""
+        self.ring.advance(k, row)
+        lo = max(0, k - self.D)
+        starts = np.arange(lo, k)
+        blocks = self.ring.blocks_of(lo, k)[:, :, starts % self.D]       # (p, n, s)
+        p = starts[:, None]
+        inside = (p >= starts + self.a) & (p <= starts + self.c - 1)     # (p, s)
+        vals = self.op.reduce(np.where(inside[:, None, :], blocks, self.unit), axis=0)
+        return lo, vals.T
+
+
+class ClippedEventually:
+    """The ends stream of a leaf F[a,∞) ψ (:func:`unbounded_split`): max distributes over
+    min, so E = max(max_s min(w[s], A_s), ``tail``), the tail being the chain's F[c,∞) leaf
+    over the stream's ψ; a final A_s folds into ``acc``.  O(D²) + the tail's O(d)."""
+
+    def __init__(self, node: ir.Leaf, n: int, c: int, tail) -> None:
+        self.node, self.n, self.tail = node, n, tail
+        self.empty = float(tree_empty(node))
+        self.head = _Head(node.formula.arg, n, node.formula.lo, c, np.maximum)
+        self.acc = np.full(n, -INF)
+        self.weights = Buffer(n, -INF)
+
+    def step(self, k: int, row: Row, w: np.ndarray) -> np.ndarray:
+        W = self.weights
+        W.set(k - 1, w)
+        lo, vals = self.head.step(k, row)
+        if k >= self.head.D:                             # start lo is final now
+            self.acc = np.maximum(self.acc, np.minimum(W.at(lo), vals[0]))
+            lo, vals = lo + 1, vals[1:]
+        out = np.maximum(self.acc, np.minimum(W.get(lo, k), vals).max(axis=0)) \
+            if vals.shape[0] else self.acc
+        W.release(lo)
+        return np.maximum(out, self.tail.step(k, row, w))
+
+
+class ClippedAlways:
+    """The ends stream of a leaf G[a,∞) ψ (:func:`unbounded_split`): ρ from s is
+    min(A_s, min_{s+c ≤ p ≤ t} ψ_0[p]), which is the chain's G[c,∞) leaf over the stream's
+    ψ (``tail``) on the weights w'[s] = min(w[s], A_s): rewritten for the open starts at
+    every sample, final by the time the tail folds them.  O(D²) + the tail's O(d + c)."""
+
+    def __init__(self, node: ir.Leaf, n: int, c: int, tail) -> None:
+        self.node, self.n, self.tail = node, n, tail
+        self.empty = float(tree_empty(node))
+        self.head = _Head(node.formula.arg, n, node.formula.lo, c, np.minimum)
+        self.raw = Buffer(n, -INF)                       # w of the open starts
+
+    def step(self, k: int, row: Row, w: np.ndarray) -> np.ndarray:
+        self.raw.set(k - 1, w)
+        lo, vals = self.head.step(k, row)
+        if k - 1 > lo:
+            self.tail.weights.put(lo, k - 1, np.minimum(self.raw.get(lo, k - 1), vals[:-1]))
+        self.raw.release(lo)
+        return self.tail.step(k, row, np.minimum(w, vals[-1]))
