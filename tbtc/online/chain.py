@@ -23,6 +23,9 @@ Because max distributes over min, sequences and fallbacks compose as streams
                    max_{s ≤ p − a} min(w[s], min φ[s … p − 1])             O(d · a)
     leaf F G φ, G F φ: the last sample's term (LANGUAGE.md §6 on finite
                    segments), F F and G G merged into one window         O(1), G F O(a)
+    leaf with past operators: a history per start (:mod:`tbtc.online.clipped`): the open
+                   starts of a bounded leaf side by side, O(d); F/G[a,∞) over bounded
+                   past windows, a head per start and the leaves above, O((c + d)²)
     repeat[a,b]:   one copy of T per count j, T^j on w_j[s] = Q_{j−1}[s − 1]; b = ∞:
                    a last copy fed back on its own output                O(b · T)
     anything else: the all-mode operator of :mod:`tbtc.online.tree_ops`, then

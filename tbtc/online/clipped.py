@@ -15,14 +15,21 @@ into one running value (:class:`PastLeafEnds`, in a chain) or keeps it
   while future operators and atoms, which never look back, are the same in every block.
   Position p < s of a block is never read for the segment from s, so a block is reused
   as soon as its start has closed.
-* φ with an unbounded F/G/U above a past operator (d = ∞): :class:`Starts`, one first-mode
-  operator per start (the one a leaf at the root uses, :func:`tbtc.online.past.build_past`),
-  fed from that start on; no start ever closes.
+* φ = F/G[a,∞) ψ, ψ of bounded future operators and bounded past windows (clip reach R,
+  :func:`clip_reach`): from a start s, ψ's positions p ≥ s + c (c = max(a, R, 1)) are the
+  stream's, so ρ = op(A_s, op_{s+c ≤ p ≤ t} ψ[p]) — a head A_s over c positions, kept per
+  start in a :class:`Ring` of ψ until final, and the chain's own F/G[c,∞) leaf over the
+  stream's ψ (:class:`ClippedEventually`, :class:`ClippedAlways`).
+* any other φ with an unbounded F/G/U above a past operator (d = ∞): :class:`Starts`, one
+  first-mode operator per start (the one a leaf at the root uses,
+  :func:`tbtc.online.past.build_past`), fed from that start on; no start ever closes.
 
 Per sample and stream (C(φ): one step of φ's position-wise operators, O(d) rows each)::
 
     d finite     one step over d blocks: O(d · C(φ)) numbers, one numpy call per operator;
                  memory O(d · state(φ)), whatever the past windows (O/H/S[a,∞) included)
+    F/G[a,∞) ψ   D = c − 1 + d(ψ) blocks of ψ, O(D · C(ψ) + D²), memory O(D · state(ψ)),
+                 + the chain's F/G[c,∞) leaf over ψ (O(d(ψ) + c))
     d = ∞        k first-mode steps after k samples: O(k · C(φ)) time and O(k · state(φ))
                  memory (each start's history differs for ever), plus one copy of a
                  never-stepped operator per new start

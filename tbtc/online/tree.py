@@ -8,7 +8,8 @@ After k samples a tree operator holds, for every stream of its cohort, either
 
 What each operator asks of its children (LANGUAGE.md §6)::
 
-    leaf φ            the formula's prefix signal: ρ(φ, σ^{[s,k−1]}) = sig[s]
+    leaf φ            the formula's prefix signal: ρ(φ, σ^{[s,k−1]}) = sig[s]; with past
+                      operators a history per start (:mod:`tbtc.online.clipped`)
     par[M]            the children in the same mode, M-th largest    O(c) first, O(c·k) all
     timeout[t]        the child, each start frozen once its t samples are in  O(1) / O(k)
     seq(T1, T2)       ρ = max_{i ≥ s} min(ρ(T1, [s,i]), ρ(T2, [i+1,k−1])):
