@@ -40,6 +40,8 @@ SPECS = {   # name: (spec text or path, float engine?)
     # past leaves that may start later: a ring of open starts (tbtc.online.clipped)
     "fallback(x > .9, G[0,5] (y > .5 -> O[0,3] x > .5))": (
         HEADER + "tbt main = fallback(x > 0.9, G[0, 5] (y > 0.5 -> O[0, 3] x > 0.5))", False),
+    "seq(x > .9, G (y > .5 -> O[0,3] x > .5))": (
+        HEADER + "tbt main = seq(x > 0.9, G (y > 0.5 -> O[0, 3] x > 0.5))", False),
     "repeat[1,inf](F[0,2] (y > .3 S x > .6))": (
         HEADER + "tbt main = repeat[1, inf](F[0, 2] (y > 0.3 S x > 0.6))", False),
     "batch: G(x>.5 -> (y>.2) S[1,3] O[0,4] x>.9)": (

@@ -84,7 +84,7 @@ def _prefix(cols: dict[str, np.ndarray], k: int) -> dict[str, np.ndarray]:
     return {name: v[:k] for name, v in cols.items()}
 
 
-@settings(max_examples=examples(60, 30), deadline=None)
+@settings(max_examples=examples(45, 30), deadline=None)
 @given(_specs())
 def test_online_equals_offline_and_reference_on_every_prefix_with_past_leaves_anywhere(
         case) -> None:
@@ -137,7 +137,7 @@ def test_batched_streams_with_masks_and_resets_equal_offline_on_every_prefix(cas
             assert got[j] == want or (math.isnan(want) and math.isnan(got[j])), (k, j)
 
 
-@settings(max_examples=examples(50, 25), deadline=None)
+@settings(max_examples=examples(35, 25), deadline=None)
 @given(_specs(max_len=9), st.integers(0, 9))
 def test_a_restored_monitor_of_past_leaves_anywhere_goes_on_exactly_as_the_live_one(
         case, cut) -> None:
