@@ -28,7 +28,7 @@ from tbtc.errors import Diagnostic, TbtCheckError
 from tbtc.semantics import tree_children
 
 __all__ = ["MAX_DEPTH", "MAX_NODES", "MAX_TREE_NODES", "too_large", "check_tree_size",
-           "syntax_depth", "MAX_INDEX",
+           "syntax_depth", "MAX_INDEX", "MAX_OPEN_STARTS",
            "refuse_for_target", "refuse_code_depth", "refuse_long_messages",
            "CODEGEN_DEPTH", "ATOM_NODES", "JSON_NODES", "MILP_LENGTH", "MILP_SIZE"]
 
@@ -43,6 +43,10 @@ MAX_TREE_NODES = 100_000
 
 MAX_INDEX = 100_000
 """Elements of one indexed signal or const (``signal hx[K]``: K trace columns)."""
+
+MAX_OPEN_STARTS = 2_048
+"""Starts that a past leaf under fallback, repeat or a later seq child keeps open side by
+side online (:mod:`tbtc.online.clipped`): its horizon; each open start holds that many rows."""
 
 
 def too_large(what: str, limit: int, span: ir.Span | None, hint: str) -> Diagnostic:

@@ -231,3 +231,13 @@ def test_bounded_past_leaves_under_fallback_and_repeat_keep_bounded_state(tree) 
             sizes.append([sum(v.size for key, v in m.state().items() if key.startswith("a:"))
                           for m in (mon, batch)])
     assert sizes[-1][0] <= sizes[0][0] + 64 and sizes[-1][1] <= sizes[0][1] + 128, sizes
+
+
+def test_a_later_past_leaf_with_a_huge_future_window_is_too_large_online() -> None:
+    """Its open starts would each hold as many rows: "spec too large" at the leaf, in
+    seconds (a past window as huge under G falls back to a copy per start instead)."""
+    spec = tbtc.loads("signal x, y : real\ntbt main = seq(x > 0, F[0, 100000] O[0, 3] y > 0)")
+    with pytest.raises(tbtc.TbtCheckError, match="spec too large: a leaf with past") as err:
+        spec.monitor()
+    assert (err.value.span.line, err.value.span.column) == (2, 23)
+    assert spec.robustness({"x": [1.0, 2.0], "y": [0.5, -1.0]}) == -1.0

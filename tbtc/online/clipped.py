@@ -46,6 +46,9 @@ import math
 import numpy as np
 
 from tbtc import ir
+from tbtc.dag import node_fact
+from tbtc.errors import TbtCheckError
+from tbtc.limits import MAX_OPEN_STARTS, too_large
 from tbtc.online.buffer import Buffer
 from tbtc.online.formula import FormulaOp, Row
 from tbtc.online.past import PosOp, build_past, build_positions, rows
@@ -174,9 +177,18 @@ class Starts:
 
 def open_starts(formula: ir.Formula, n: int) -> Ring | Starts:
     """A :class:`Ring` for ``formula``, or :class:`Starts` where an unbounded future
-    operator keeps a start's value changing for ever (no finite ``dirty``)."""
+    operator keeps a start's value changing for ever (no finite ``dirty``); "spec too
+    large" for a ring of more than :data:`~tbtc.limits.MAX_OPEN_STARTS` blocks."""
     d = build_positions(formula, 1).dirty
-    return Starts(formula, n) if d is None else Ring(build_positions(formula, n * d), n)
+    if d is None:
+        return Starts(formula, n)
+    if d > MAX_OPEN_STARTS:
+        raise TbtCheckError([too_large(
+            f"a leaf with past operators that may start after the stream's first sample "
+            f"keeps {d:,} starts open online, each with as many rows", MAX_OPEN_STARTS,
+            formula.span, "shorten its future windows, or evaluate the recorded trace "
+            "offline (`tbtc eval`, spec.robustness)")])
+    return Ring(build_positions(formula, n * d), n)
 
 
 class PastLeafEnds:
@@ -207,6 +219,7 @@ class PastLeafEnds:
 
 
 # --------------------------------------------------------------------- F/G[a,∞) over past
+@node_fact
 def clip_reach(phi: ir.Formula) -> int | None:
     """A bound r on how far a position's value depends on the segment's start: at p ≥ s + r
     the value from a segment that starts at s is the stream's (from 0).  +1 for Y, + b
@@ -231,8 +244,8 @@ def unbounded_split(phi: ir.Formula) -> tuple[int, ir.Formula] | None:
     bounded window (:class:`ClippedEventually`, :class:`ClippedAlways`); else ``None``."""
     if not isinstance(phi, (ir.Eventually, ir.Always)) or phi.hi is not None:
         return None
-    reach = clip_reach(phi.arg)
-    if reach is None or build_positions(phi.arg, 1).dirty is None:
+    reach, d = clip_reach(phi.arg), build_positions(phi.arg, 1).dirty
+    if reach is None or d is None or max(phi.lo, reach, 1) - 1 + d > MAX_OPEN_STARTS:
         return None
     return max(phi.lo, reach, 1), phi.arg
 
