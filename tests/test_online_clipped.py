@@ -17,33 +17,11 @@ from tbtc import ir
 from tbtc.eval.offline import evaluate
 from tbtc.eval.reference import robustness
 from tbtc.online import BatchMonitor, make_monitor
-from tbtc.semantics import has_past, tree_children
 from tbtc.testing import formulas, signals, traces, trees
 
 
 def _spec(decls, tree: ir.Tree) -> ir.Spec:
     return ir.Spec(tuple(decls), (ir.TreeDecl("main", tree),))
-
-
-def later_past(tree: ir.Tree) -> bool:
-    """Whether a leaf with a past operator may start after the stream's first sample (under
-    fallback, repeat, or a seq after its first child): the leaves this module serves."""
-    stack: list[tuple[ir.Tree, bool]] = [(tree, True)]
-    while stack:
-        node, at0 = stack.pop()
-        if isinstance(node, ir.Leaf):
-            if not at0 and has_past(node.formula):
-                return True
-            continue
-        kids = tree_children(node)
-        if isinstance(node, (ir.Parallel, ir.Timeout)):
-            flags = [at0] * len(kids)
-        elif isinstance(node, ir.Sequence):
-            flags = [at0] + [False] * (len(kids) - 1)
-        else:
-            flags = [False] * len(kids)
-        stack.extend(zip(kids, flags))
-    return False
 
 
 def _context(s, nan_prone: bool = False):
@@ -70,7 +48,8 @@ def _context(s, nan_prone: bool = False):
 def _specs(max_len: int = 8):
     return signals(max_real=2, max_bool=1).flatmap(lambda s: st.tuples(
         st.one_of(_context(s), _context(s, nan_prone=True),
-                  trees(s, max_depth=2, formula_depth=2, past=True).filter(later_past))
+                  st.tuples(*[trees(s, max_depth=2, formula_depth=2, past=True)] * 2).map(
+                      lambda p: ir.Sequence(p)))     # random trees, the second one later
         .map(lambda t: _spec(s, t)),
         traces(s, min_len=0, max_len=max_len)))
 
