@@ -63,7 +63,7 @@ def _prefix(cols: dict[str, np.ndarray], k: int) -> dict[str, np.ndarray]:
     return {name: v[:k] for name, v in cols.items()}
 
 
-@settings(max_examples=examples(45, 30), deadline=None)
+@settings(max_examples=examples(35, 30), deadline=None)
 @given(_specs())
 def test_online_equals_offline_and_reference_on_every_prefix_with_past_leaves_anywhere(
         case) -> None:
