@@ -23,6 +23,9 @@ Because max distributes over min, sequences and fallbacks compose as streams
                    max_{s ≤ p − a} min(w[s], min φ[s … p − 1])             O(d · a)
     leaf F G φ, G F φ: the last sample's term (LANGUAGE.md §6 on finite
                    segments), F F and G G merged into one window         O(1), G F O(a)
+    leaf with past operators: a history per start (:mod:`tbtc.online.clipped`): the open
+                   starts of a bounded leaf side by side, O(d); F/G[a,∞) over bounded
+                   past windows, a head per start and the leaves above, O((c + d)²)
     repeat[a,b]:   one copy of T per count j, T^j on w_j[s] = Q_{j−1}[s − 1]; b = ∞:
                    a last copy fed back on its own output                O(b · T)
     anything else: the all-mode operator of :mod:`tbtc.online.tree_ops`, then
@@ -46,10 +49,12 @@ import numpy as np
 from tbtc import ir
 from tbtc.online import buffer
 from tbtc.online.buffer import Buffer
+from tbtc.online.clipped import ClippedAlways, ClippedEventually, PastLeafEnds, unbounded_split
+from tbtc.online.past import build_positions
 from tbtc.online.first import build_formula
 from tbtc.online.formula import FormulaOp, Row
 from tbtc.online.tree_ops import build_all
-from tbtc.semantics import tree_empty
+from tbtc.semantics import has_past, tree_empty
 
 __all__ = ["Ends", "build_ends"]
 
@@ -381,6 +386,19 @@ class RepeatEnds(Ends):
         return best
 
 
+def _past_leaf(node: ir.Leaf, n: int) -> Ends:
+    """A leaf with past operators (:mod:`tbtc.online.clipped`): F/G[a,∞) ψ as a bounded head
+    per start and the stream's F/G[c,∞) leaf, else a history per open start."""
+    split = unbounded_split(node.formula)
+    if split is None:
+        return PastLeafEnds(node, n)
+    c, psi = split
+    f = node.formula
+    kind, wrap = (EventuallyLeaf, ClippedEventually) if isinstance(f, ir.Eventually) else \
+        (AlwaysLeaf, ClippedAlways)
+    return wrap(node, n, c, kind(ir.Leaf(type(f)(c, None, psi)), n, build_positions(psi, n)))
+
+
 def build_ends(node: ir.Tree, n: int) -> Ends:
     """The cheapest ends operator for ``node`` (see the module docstring)."""
     match node:
@@ -392,6 +410,8 @@ def build_ends(node: ir.Tree, n: int) -> Ends:
             return FallbackEnds(node, n)
         case ir.Repeat():
             return RepeatEnds(node, n)
+        case ir.Leaf(formula=phi) if has_past(phi):
+            return _past_leaf(node, n)               # a history per start
         case ir.Leaf(formula=ir.Eventually(hi=None) | ir.Always(hi=None)):
             found = _unbounded_leaf(node, n)
             if found is not None:

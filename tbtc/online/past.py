@@ -27,9 +27,9 @@ Per sample and stream (d: the operand's dirty, e: ``ext``)::
     past the end           (:class:`tbtc.online.past_fused.PastStep`)
 
 This engine serves one stream too (a cohort of one); the tree operators above a leaf
-read its position 0 (first mode).  Leaves whose segment does not start at the stream's
-first sample (under ``seq`` after its first child, ``fallback``, ``repeat``) would need
-one signal per start; they are refused (:func:`check_online`).
+read its position 0 (first mode).  A leaf whose segment may start after the stream's
+first sample (under ``seq`` after its first child, ``fallback``, ``repeat``) has one of
+these operators per start, fed from that start on (:mod:`tbtc.online.clipped`).
 """
 from __future__ import annotations
 
@@ -38,7 +38,6 @@ import math
 import numpy as np
 
 from tbtc import ir
-from tbtc.errors import UsageError
 from tbtc.online import buffer
 from tbtc.online.buffer import Buffer
 from tbtc.online.first import FirstUntil, FirstWindow, build_formula
@@ -46,9 +45,9 @@ from tbtc.online.formula import (Connective, FormulaOp, Row, UnboundedUntil, Unb
                                  combine, ext as _plain_ext, max_dirty, reducer)
 from tbtc.online.past_fused import PastStep, pure_past
 from tbtc.online.share import Shared, taps
-from tbtc.semantics import empty_robustness, formula_children, has_past, tree_children
+from tbtc.semantics import empty_robustness, has_past
 
-__all__ = ["build_leaf", "build_past", "check_online", "first_unmonitored", "PosOp"]
+__all__ = ["build_leaf", "build_past", "build_positions", "rows", "PosOp"]
 
 INF = math.inf
 
@@ -75,6 +74,14 @@ def _padded(op, lo: int, hi: int, k: int, fill: float) -> np.ndarray:
     return out
 
 
+def _clip(x: np.ndarray, lo: int, origin: np.ndarray | None, fill: float) -> np.ndarray:
+    """Rows ``lo …`` of a signal with the positions before each column's ``origin`` (its
+    segment's first position, :mod:`tbtc.online.clipped`) set to ``fill``."""
+    if origin is None or origin.max() <= lo:
+        return x
+    return np.where(np.arange(lo, lo + x.shape[0])[:, None] < origin, fill, x)
+
+
 def _windows(x: np.ndarray, w: int, ufunc: np.ufunc) -> np.ndarray:
     """``ufunc`` over each run of ``w`` consecutive rows of ``x`` (len(x) − w + 1 rows)."""
     count = x.shape[0] - w + 1
@@ -96,6 +103,9 @@ class PosOp(FormulaOp):
 
     ext = 0
     releasable = True
+    # per column, the position a past operator looks back to at most (None: 0, the stream's
+    # first sample); set on the operators of a leaf read from several starts at once
+    origin: np.ndarray | None = None
 
     def __init__(self, node: ir.Formula, n: int, children: tuple = (), ext: int = 0) -> None:
         super().__init__(node, n, children)
@@ -186,7 +196,8 @@ class PosShift(PosOp):
         self.a, self.dirty, self.reach = a, child.dirty, -a
 
     def tail(self, start: int, top: int, k: int) -> np.ndarray:
-        return _padded(self.children[0], start - self.a, top - self.a, k, -INF)
+        lo = start - self.a
+        return _clip(_padded(self.children[0], lo, top - self.a, k, -INF), lo, self.origin, -INF)
 
 
 class PosPastWindow(PosOp):
@@ -200,7 +211,9 @@ class PosPastWindow(PosOp):
         self.dirty, self.reach = child.dirty, -hi
 
     def tail(self, start: int, top: int, k: int) -> np.ndarray:
-        x = _padded(self.children[0], start - self.hi, top - self.lo, k, self.unit)
+        lo = start - self.hi
+        x = _clip(_padded(self.children[0], lo, top - self.lo, k, self.unit), lo, self.origin,
+                  self.unit)
         return _windows(x, self.hi - self.lo + 1, self.op)
 
 
@@ -222,9 +235,14 @@ class PosPastPrefix(PosOp):
         hi = top - a
         out = np.full((top - start, self.n), self.unit)
         if hi > lo:
-            pre = self.pre
-            run = self.op.accumulate(rows(c, lo, hi, k), axis=0)
-            pre.put(lo, hi, run if lo == 0 else self.op(run, pre.at(lo - 1)))
+            pre, origin = self.pre, self.origin
+            run = self.op.accumulate(_clip(rows(c, lo, hi, k), lo, origin, self.unit), axis=0)
+            if lo:
+                before = pre.at(lo - 1)
+                if origin is not None:           # a column whose segment starts at lo on
+                    before = np.where(lo - 1 < origin, self.unit, before)
+                run = self.op(run, before)
+            pre.put(lo, hi, run)
             out[max(a, start) - start:] = pre.get(max(a, start) - a, hi)
         return out
 
@@ -240,10 +258,13 @@ class PosSince0(PosOp):
         self.sig.release(p - 1)          # its own tail reads the row before its start
 
     def tail(self, start: int, top: int, k: int) -> np.ndarray:
-        phi = rows(self.children[0], start, top, k)
-        psi = rows(self.children[1], start, top, k)
+        origin = self.origin
+        phi = _clip(rows(self.children[0], start, top, k), start, origin, -INF)
+        psi = _clip(rows(self.children[1], start, top, k), start, origin, -INF)
         out = np.empty((top - start, self.n))
         prev = self.sig.at(start - 1) if start > 0 else np.full(self.n, -INF)
+        if origin is not None and start > 0:     # S[origin − 1] = −∞
+            prev = np.where(start - 1 < origin, -INF, prev)
         for r in range(top - start):
             prev = out[r] = np.maximum(psi[r], np.minimum(phi[r], prev))
         return out
@@ -310,60 +331,21 @@ def _build(node: ir.Formula, n: int, ext: int, first: bool = False) -> FormulaOp
 
 
 def build_past(node: ir.Formula, n: int, first: bool) -> FormulaOp:
-    """The online operator of a leaf formula with past operators, over ``n`` streams.
-    Only a leaf read from the stream's first sample can be monitored (``first``)."""
+    """The first-mode operator of a leaf formula with past operators, over ``n`` streams:
+    ρ(φ, σ^{[0, k−1]}) of a segment that starts at the stream's first sample.  Leaves
+    read from every start are :mod:`tbtc.online.clipped`'s (one of these per start)."""
     if not first:
-        raise UsageError("past-time operators are monitored online only in leaves that "
-                         "start at the stream's first sample", node.span)
+        raise TypeError("a past leaf read from every start is tbtc.online.clipped's")
     return _build(node, n, 0, True)
+
+
+def build_positions(node: ir.Formula, n: int) -> FormulaOp:
+    """The position-wise operator of a formula with past operators over ``n`` columns:
+    every position of its signal, those past the end that nothing reads left out."""
+    return _build(node, n, 0)
 
 
 def build_leaf(node: ir.Formula, n: int, first: bool) -> FormulaOp:
     """A leaf's operator: position-wise (here) with past operators, else by suffixes
     (:func:`tbtc.online.first.build_formula`)."""
     return build_past(node, n, first) if has_past(node) else build_formula(node, n, first)
-
-
-# --------------------------------------------------------------------- which trees
-def first_unmonitored(tree: ir.Tree) -> ir.Formula | None:
-    """The first leaf formula (reading order) with a past operator that the online monitor
-    cannot follow: one whose segment may start after the first sample (under ``seq``
-    after its first child, ``fallback`` or ``repeat``).  Iterative."""
-    stack: list[tuple[ir.Tree, bool]] = [(tree, True)]
-    while stack:
-        node, at0 = stack.pop()
-        if isinstance(node, ir.Leaf):
-            if not at0 and has_past(node.formula):
-                return node.formula
-            continue
-        kids = tree_children(node)
-        if isinstance(node, (ir.Parallel, ir.Timeout)):
-            flags = [at0] * len(kids)
-        elif isinstance(node, ir.Sequence):
-            flags = [at0] + [False] * (len(kids) - 1)
-        else:
-            flags = [False] * len(kids)
-        stack.extend(reversed(list(zip(kids, flags))))
-    return None
-
-
-def check_online(tree: ir.Tree) -> None:
-    """A :class:`~tbtc.errors.UsageError` naming the first past operator that cannot be
-    monitored online (see :func:`first_unmonitored`)."""
-    phi = first_unmonitored(tree)
-    if phi is None:
-        return
-    past = phi
-    stack = [phi]
-    while stack:                             # the first past operator inside, for its span
-        node = stack.pop()
-        if isinstance(node, ir.PAST_TYPES):
-            past = node
-            break
-        stack.extend(reversed([c for c in formula_children(node) if has_past(c)]))
-    raise UsageError("past-time operators are monitored online only in leaves that start at "
-                     "the stream's first sample, not under fallback, repeat or a seq after its "
-                     "first child; use `tbtc eval` (or spec.robustness / "
-                     "spec.robustness_signal) to score a recorded trace", past.span,
-                     "move the past property to a leaf at the top of the tree (or under par, "
-                     "timeout or the first child of a seq), or evaluate offline")
