@@ -271,12 +271,12 @@ class PosSince0(PosOp):
 
 
 # --------------------------------------------------------------------- construction
-def _since(node: ir.Since, n: int, ext: int) -> FormulaOp:
+def _since(node: ir.Since, n: int, ext: int, fuse: bool) -> FormulaOp:
     """φ S[a,b] ψ = min(H[0,a−1] φ, shift_a(min(φ S ψ, O[0,b−a] ψ))) (unbounded: no once);
     φ and ψ step once for their two readers, and keep what either still reads."""
     a, b = node.lo, node.hi
-    phi = taps(_build(node.left, n, ext), 2 if a > 0 else 1)
-    psi = taps(_build(node.right, n, ext), 2 if b is not None else 1)
+    phi = taps(_build(node.left, n, ext, fuse=fuse), 2 if a > 0 else 1)
+    psi = taps(_build(node.right, n, ext, fuse=fuse), 2 if b is not None else 1)
     part: PosOp = PosSince0(node, n, phi[0], psi[0], ext)
     if b is not None:
         part = PosMin(node, n, (part, PosPastWindow(node, n, psi[1], ext, 0, b - a,
@@ -287,46 +287,51 @@ def _since(node: ir.Since, n: int, ext: int) -> FormulaOp:
     return PosMin(node, n, (head, PosShift(node, n, part, ext, a)), ext)
 
 
-def _build(node: ir.Formula, n: int, ext: int, first: bool = False) -> FormulaOp:
+def _build(node: ir.Formula, n: int, ext: int, first: bool = False,
+           fuse: bool = True) -> FormulaOp:
     """The operator of ``node`` holding ``ext`` positions past the end; ``first``: the
-    leaf's root (position 0 read only)."""
+    leaf's root (position 0 read only); ``fuse``: a pure-past subformula read at real
+    positions only is one :class:`~tbtc.online.past_fused.PastStep` (which looks back to
+    sample 0: not for operators whose columns start later, ``PosOp.origin``)."""
     if not has_past(node):                 # at the root: its first-mode operator
         return build_formula(node, n, first)
-    if ext == 0 and pure_past(node):       # read at real positions: one generated step
+    if fuse and ext == 0 and pure_past(node):   # read at real positions: one generated step
         return PastStep(node, n)
     match node:
         case ir.Not() | ir.And() | ir.Or() | ir.Implies() | ir.Iff():
             kids = (node.arg,) if isinstance(node, ir.Not) else (node.left, node.right)
             if first:                    # position 0: children may be first-mode roots
-                return Connective(node, n, tuple(_build(c, n, 0, True) for c in kids))
-            return PosConnective(node, n, tuple(_build(c, n, ext) for c in kids), ext)
+                return Connective(node, n, tuple(_build(c, n, 0, True, fuse) for c in kids))
+            return PosConnective(node, n, tuple(_build(c, n, ext, fuse=fuse) for c in kids),
+                                 ext)
         case ir.Next(arg=phi):
-            return PosNext(node, n, _build(phi, n, ext + 1), ext)
+            return PosNext(node, n, _build(phi, n, ext + 1, fuse=fuse), ext)
         case ir.Eventually(hi=None) | ir.Always(hi=None):
-            child = _build(node.arg, n, 0)
+            child = _build(node.arg, n, 0, fuse=fuse)
             if first and child.dirty is not None:
                 return FirstWindow(node, n, child)
             return UnboundedWindow(node, n, child)
         case ir.Eventually() | ir.Always():
-            return PosWindow(node, n, _build(node.arg, n, ext + node.hi), ext)
+            return PosWindow(node, n, _build(node.arg, n, ext + node.hi, fuse=fuse), ext)
         case ir.Until(hi=None):
-            left, right = _build(node.left, n, 0), _build(node.right, n, 0)
+            left = _build(node.left, n, 0, fuse=fuse)
+            right = _build(node.right, n, 0, fuse=fuse)
             if first and max_dirty((left, right)) is not None:
                 return FirstUntil(node, n, left, right)
             return UnboundedUntil(node, n, left, right)
         case ir.Until():
-            return PosUntil(node, n, _build(node.left, n, ext + node.hi),
-                            _build(node.right, n, ext + node.hi), ext)
+            return PosUntil(node, n, _build(node.left, n, ext + node.hi, fuse=fuse),
+                            _build(node.right, n, ext + node.hi, fuse=fuse), ext)
         case ir.Previous(arg=phi):
-            return PosShift(node, n, _build(phi, n, ext), ext, 1)
+            return PosShift(node, n, _build(phi, n, ext, fuse=fuse), ext, 1)
         case ir.Once() | ir.Historically():
             ufunc = np.maximum if isinstance(node, ir.Once) else np.minimum
-            child = _build(node.arg, n, ext)
+            child = _build(node.arg, n, ext, fuse=fuse)
             if node.hi is None:
                 return PosPastPrefix(node, n, child, ext, ufunc)
             return PosPastWindow(node, n, child, ext, node.lo, node.hi, ufunc)
         case ir.Since():
-            return _since(node, n, ext)
+            return _since(node, n, ext, fuse)
     raise TypeError(f"not a formula node: {type(node).__name__}")
 
 
@@ -341,8 +346,9 @@ def build_past(node: ir.Formula, n: int, first: bool) -> FormulaOp:
 
 def build_positions(node: ir.Formula, n: int) -> FormulaOp:
     """The position-wise operator of a formula with past operators over ``n`` columns:
-    every position of its signal, those past the end that nothing reads left out."""
-    return _build(node, n, 0)
+    every position of its signal, those past the end that nothing reads left out; its
+    past operators can look back to a later origin per column (no fused steps)."""
+    return _build(node, n, 0, fuse=False)
 
 
 def build_leaf(node: ir.Formula, n: int, first: bool) -> FormulaOp:
