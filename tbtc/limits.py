@@ -28,7 +28,7 @@ from tbtc.errors import Diagnostic, TbtCheckError
 from tbtc.semantics import tree_children
 
 __all__ = ["MAX_DEPTH", "MAX_NODES", "MAX_TREE_NODES", "too_large", "check_tree_size",
-           "syntax_depth", "MAX_INDEX", "MAX_OPEN_STARTS",
+           "syntax_depth", "MAX_INDEX", "MAX_OPEN_STARTS", "MAX_PAST_LOOKAHEAD",
            "refuse_for_target", "refuse_code_depth", "refuse_long_messages",
            "CODEGEN_DEPTH", "ATOM_NODES", "JSON_NODES", "MILP_LENGTH", "MILP_SIZE"]
 
@@ -47,6 +47,11 @@ MAX_INDEX = 100_000
 MAX_OPEN_STARTS = 2_048
 """Starts that a past leaf under fallback, repeat or a later seq child keeps open side by
 side online (:mod:`tbtc.online.clipped`): its horizon; each open start holds that many rows."""
+
+MAX_PAST_LOOKAHEAD = 100_000
+"""Positions past the newest sample that a past operator holds online for a bounded future
+window above it (``F[0, b] O[0, 3] y > 0``: b + 1): each sample recomputes that many rows
+(:mod:`tbtc.online.past`)."""
 
 
 def too_large(what: str, limit: int, span: ir.Span | None, hint: str) -> Diagnostic:

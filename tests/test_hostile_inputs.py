@@ -106,6 +106,9 @@ CASES = {
                                    "spec too large", extra=["--tree", "bad"]),
     "past-window-under-seq": spec_case(S + "tbt main = seq(x > 0, F[0, 1e18] H[0, 1e18] x > 0)",
                                        "spec too large"),
+    "past-under-a-huge-future-window-online": trace_case(
+        TRACE, "spec too large", spec=S + "tbt main = F[0, 1e18] O[0, 3] x > 0",
+        command="monitor"),
     "tiny-period-overflows-a-bound": spec_case(
         S + "period = 1e-300 s\ntbt main = timeout[1e10 s](x > 0)", "than a number can hold"),
     "period-zero": spec_case(S + "period = 0 s\ntbt main = F[0 s, 1 s] x > 0", "positive"),

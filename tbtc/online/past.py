@@ -38,6 +38,8 @@ import math
 import numpy as np
 
 from tbtc import ir
+from tbtc.errors import TbtCheckError
+from tbtc.limits import MAX_PAST_LOOKAHEAD, too_large
 from tbtc.online import buffer
 from tbtc.online.buffer import Buffer
 from tbtc.online.first import FirstUntil, FirstWindow, build_formula
@@ -295,6 +297,12 @@ def _build(node: ir.Formula, n: int, ext: int, first: bool = False,
     sample 0: not for operators whose columns start later, ``PosOp.origin``)."""
     if not has_past(node):                 # at the root: its first-mode operator
         return build_formula(node, n, first)
+    if ext > MAX_PAST_LOOKAHEAD:
+        raise TbtCheckError([too_large(
+            f"a past-time operator under bounded future windows would recompute {ext:,} "
+            "positions past the newest sample at every sample online", MAX_PAST_LOOKAHEAD,
+            node.span, "shorten the future windows above it, or evaluate the recorded "
+            "trace offline (`tbtc eval`, spec.robustness)")])
     if fuse and ext == 0 and pure_past(node):   # read at real positions: one generated step
         return PastStep(node, n)
     match node:
