@@ -240,7 +240,7 @@ class _Numpy(_Writer):
         return self._array((self.n,), init)
 
     def store(self, name: str, x: str, pad: str = "") -> None:
-        self.emit(pad + f"{name} = _own({x})")
+        self.emit(pad + f"{name} = _own({x}, {self.n})")
 
     def delay(self, x: str, a: int, out: str) -> str:
         ring = self._array((a + 1, self.n), -INF)   # position q in row q mod (a + 1)
@@ -254,9 +254,11 @@ class _Numpy(_Writer):
         self.emit(pad + f"{out} = {'_rmax' if is_max else '_rmin'}({ring}, 0)")
 
 
-def _own(x) -> np.ndarray:
-    """A field's own copy of a value (a ring's row is a view; at n = 1 an atom is a float)."""
-    return np.array(x, dtype=np.float64, ndmin=1)
+def _own(x, n: int) -> np.ndarray:
+    """A field's own copy of a value, one per stream (a ring's row is a view; at n = 1 an
+    atom is a float, and a constant is one for all): fields keep streams on their last axis,
+    the rule a stream's state rests on (:mod:`tbtc.online.streams`)."""
+    return np.full(n, x, dtype=np.float64)
 
 
 # ----------------------------------------------------------------- the steps, per operator
