@@ -22,7 +22,7 @@ from tbtc.cli_help import (DESCRIPTIONS, EPILOGS, MAIN_EPILOG, MODEL_HELP, HelpF
                            json_number, positive_float, positive_int, shown, to_flags,
                            whole_number)
 from tbtc.codegen import generate_gym, generate_json, generate_python
-from tbtc.errors import TbtError, TraceError, UsageError
+from tbtc.errors import TbtError, TraceError, UsageError, optional_import
 from tbtc.eval.offline import evaluate, robustness_signal
 from tbtc.exit_status import TABLE, ExitStatus, status_of
 from tbtc.fileio import atomic_write, check_output
@@ -148,16 +148,11 @@ _LSP_DEPENDENCIES = ("pygls", "lsprotocol", "cattrs", "attrs")
 
 
 def cmd_lsp(args) -> int:
-    try:
-        # the server's module loads pygls and lsprotocol (~0.3 s, optional): only `tbtc lsp`
-        from tbtc.lsp.server import serve
-    except ImportError as err:
-        if (err.name or "").split(".")[0] not in _LSP_DEPENDENCIES:
-            raise
-        raise UsageError(f"`tbtc lsp` needs pygls and lsprotocol, and {err.name} is not "
-                         "installed", None, "install the language server's extra: "
-                         "pip install 'tbtc[lsp]'") from None
-    return serve()
+    # the server's module loads pygls and lsprotocol (~0.3 s, optional): only `tbtc lsp`
+    server = optional_import("tbtc.lsp.server", "`tbtc lsp` needs pygls and lsprotocol",
+                             "install the language server's extra: pip install 'tbtc[lsp]'",
+                             roots=_LSP_DEPENDENCIES)
+    return server.serve()
 
 
 # ------------------------------------------------------------------ eval

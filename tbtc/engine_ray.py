@@ -16,7 +16,7 @@ from typing import Iterable, Iterator
 
 from tbtc.engine_tasks import (Chunker, Episode, EpisodeResult, Job, Observer, TaskTiming,
                                _died, run_batch)
-from tbtc.errors import UsageError
+from tbtc.errors import UsageError, optional_import
 
 __all__ = ["RayEngine", "local_priority", "RAY_HINT", "PROBE_SECONDS"]
 
@@ -37,15 +37,6 @@ def local_priority() -> Iterator[None]:
         yield
     finally:
         os.environ.pop(_NICENESS, None)
-
-
-def _ray():
-    try:
-        import ray
-    except ModuleNotFoundError as exc:
-        raise UsageError(f'engine="ray" needs Ray ({exc.name} is not installed)', None,
-                         RAY_HINT) from None
-    return ray
 
 
 _RAY_ADDRESS_HINT = ("start its head node with `ray start` (head option) and pass the address "
@@ -108,7 +99,7 @@ class RayEngine:
     def __init__(self, address: str | None = None, jobs: int = 0, batch: int | None = None,
                  window: int | None = None, max_retries: int = 3,
                  log_to_driver: bool = False, observe: Observer | None = None) -> None:
-        self.ray = _ray()
+        self.ray = optional_import("ray", 'engine="ray" needs Ray', RAY_HINT)
         self.observe = observe
         self.address, self.batch, self.max_retries = address, batch, max_retries
         self.log_to_driver = log_to_driver

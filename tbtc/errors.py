@@ -5,7 +5,9 @@ optional hint) so that several problems in one file are reported together.
 """
 from __future__ import annotations
 
+import importlib
 from dataclasses import dataclass, field
+from types import ModuleType
 from typing import Iterable
 
 from tbtc.span import Span
@@ -22,6 +24,7 @@ __all__ = [
     "RepairFailed",
     "EncodingError",
     "ModelError",
+    "optional_import",
 ]
 
 
@@ -128,3 +131,16 @@ class SolverUnavailable(TbtError):
 
 class RepairFailed(TbtError):
     """No repaired trace could be found and verified."""
+
+
+def optional_import(module: str, needs: str, hint: str, error: type[TbtError] = UsageError,
+                    roots: tuple[str, ...] = ()) -> ModuleType:
+    """Import an optional dependency: when ``module`` (or, if given, one of ``roots``: the
+    packages a module of tbtc's own needs) is missing, ``error`` says "NEEDS (X is not installed)" with ``hint``;
+    any other import failure is a bug and propagates."""
+    try:
+        return importlib.import_module(module)
+    except ImportError as exc:
+        if (exc.name or "").split(".")[0] not in (roots or (module.split(".")[0],)):
+            raise
+        raise error(f"{needs} ({exc.name} is not installed)", None, hint) from None

@@ -29,7 +29,7 @@ from typing import Any
 import numpy as np
 
 from tbtc.engine import Episode, EpisodeResult
-from tbtc.errors import TbtError, TraceError, UsageError
+from tbtc.errors import TbtError, TraceError, UsageError, optional_import
 from tbtc.rl.signals import SignalMap
 from tbtc.trace import Trace
 
@@ -41,12 +41,7 @@ MINARI_HINT = "pip install 'tbtc[data]'"
 
 
 def _minari():
-    try:
-        import minari
-    except ModuleNotFoundError as exc:
-        raise UsageError(f"Minari datasets need minari ({exc.name} is not installed)", None,
-                         MINARI_HINT) from None
-    return minari
+    return optional_import("minari", "Minari datasets need minari", MINARI_HINT)
 
 
 def open_dataset(dataset_or_id: Any):

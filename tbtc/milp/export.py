@@ -10,7 +10,7 @@ from __future__ import annotations
 import re
 from pathlib import Path
 
-from tbtc.errors import SolverUnavailable, UsageError
+from tbtc.errors import SolverUnavailable, UsageError, optional_import
 from tbtc.fileio import atomic_path, check_output
 from tbtc.milp.model import Model
 from tbtc.milp.solvers.highs import HighsSolver, _quiet_highs
@@ -50,11 +50,8 @@ def write_model(model: Model, path: str | Path, fmt: str | None = None) -> Path:
     if fmt not in FORMATS:
         raise UsageError(f"unknown model format {fmt!r}", None, "use mps or lp")
     check_output(path)
-    try:
-        import highspy
-    except ImportError:
-        raise SolverUnavailable("writing MPS/LP files needs HiGHS", None,
-                                "pip install highspy") from None
+    highspy = optional_import("highspy", "writing MPS/LP files needs HiGHS",
+                              "pip install highspy", SolverUnavailable)
     lp = HighsSolver._lp(model, highspy)
     lp.model_name_ = _UNSAFE.sub("_", model.name) or "tbtc"
     lp.col_names_ = _names(model.var_blocks, model.num_vars, "x")

@@ -14,10 +14,9 @@ twins ``VecMonitorReward``, ``VecPotentialShaping``, ``VecClipReward``,
 """
 from __future__ import annotations
 
-import importlib
 from typing import Any
 
-from tbtc.errors import UsageError
+from tbtc.errors import optional_import
 from tbtc.reward_modes import MODES
 from tbtc.rl.potentials import Potential
 from tbtc.rl.signals import simplegrid_signals, xy_signals
@@ -37,10 +36,6 @@ def __getattr__(name: str) -> Any:
     if name not in _LAZY:
         raise AttributeError(f"module 'tbtc.rl' has no attribute {name!r}")
     module, package = _LAZY[name]
-    try:
-        return getattr(importlib.import_module(module), name)
-    except ModuleNotFoundError as exc:
-        if (exc.name or "").split(".")[0] not in ("gymnasium", "stable_baselines3", "torch"):
-            raise
-        raise UsageError(f"tbtc.rl.{name} needs {package} ({exc.name} is not installed): "
-                         "pip install 'tbtc[rl]'") from exc
+    return getattr(optional_import(module, f"tbtc.rl.{name} needs {package}",
+                                   "pip install 'tbtc[rl]'",
+                                   roots=("gymnasium", "stable_baselines3", "torch")), name)

@@ -14,7 +14,7 @@ from typing import Any, ClassVar
 import numpy as np
 import scipy.sparse as sp
 
-from tbtc.errors import SolverUnavailable
+from tbtc.errors import SolverUnavailable, optional_import
 from tbtc.milp.solvers.base import SolverAdapter
 from tbtc.milp.model import Model, Solution, Status, VarType
 
@@ -71,10 +71,8 @@ class GurobiSolver(SolverAdapter):
 
     def solve(self, model: Model, time_limit: float | None = None, mip_gap: float | None = None,
               threads: int | None = None, verbose: bool = False) -> Solution:
-        try:
-            import gurobipy as gp
-        except ImportError:
-            raise SolverUnavailable("gurobipy is not installed", None, _INSTALL_HINT) from None
+        gp = optional_import("gurobipy", "a Gurobi solve needs gurobipy", _INSTALL_HINT,
+                             SolverUnavailable)
         if model.num_vars == 0:
             return Solution(Status.OPTIMAL, np.zeros(0), model.objective_constant, self.NAME)
         try:

@@ -7,7 +7,7 @@ import time
 import numpy as np
 import scipy.sparse as sp
 
-from tbtc.errors import SolverUnavailable
+from tbtc.errors import SolverUnavailable, optional_import
 from tbtc.milp.solvers.base import SolverAdapter
 from tbtc.milp.model import Model, Solution, Status, VarType
 
@@ -65,11 +65,8 @@ class HighsSolver(SolverAdapter):
 
     def solve(self, model: Model, time_limit: float | None = None, mip_gap: float | None = None,
               threads: int | None = None, verbose: bool = False) -> Solution:
-        try:
-            import highspy
-        except ImportError:
-            raise SolverUnavailable("HiGHS is not installed", None,
-                                    "pip install highspy") from None
+        highspy = optional_import("highspy", "a HiGHS solve needs highspy", "pip install highspy",
+                                  SolverUnavailable)
         mip = model.has_free_integers
         if model.quadratic is not None and mip:
             raise SolverUnavailable("HiGHS cannot solve a mixed-integer quadratic program", None,
