@@ -51,13 +51,6 @@ class TooLarge(Exception):
     """The automaton of a tree exceeds a state or branching budget."""
 
 
-def is_atom(phi: ir.Formula) -> bool:
-    match phi:
-        case ir.BoolVar() | ir.Compare() | ir.Not(arg=ir.BoolVar() | ir.Compare()):
-            return True
-    return False
-
-
 def holds_on_empty(phi: ir.Formula) -> bool:
     """Whether ρ(φ) ≥ δ on the empty trace, for NNF φ and any finite δ (LANGUAGE.md §6:
     predicates −∞ and their negations +∞; unbounded windows range over nothing)."""
@@ -467,10 +460,6 @@ class TreeAutomaton:
                     hi = None            # k pieces need k samples: a bound never reached
                 return _RepeatMachine(lo, hi, self._build(k))
         raise TypeError(f"not a tree node: {type(node).__name__}")
-
-    @property
-    def accepts_empty(self) -> bool:
-        return self.root.empty
 
     def explore(self, letters: Iterable[int]) -> tuple[list[dict[int, tuple[int, ...]]],
                                                          list[bool]]:
