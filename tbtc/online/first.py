@@ -33,6 +33,7 @@ from tbtc.online.share import Shared
 from tbtc.online.formula import (Atom, BoundedUntil, Connective, FormulaOp, NextOp, Row,
                                  UnboundedUntil, UnboundedWindow, Window, ext, max_dirty,
                                  reducer)
+from tbtc.online.future import ARRAYS, until_terms, window_first
 from tbtc.semantics import empty_robustness
 
 __all__ = ["build_formula", "nested_windows", "FirstWindow", "FirstUntil", "FirstBoundedWindow",
@@ -56,6 +57,7 @@ class FirstWindow(FormulaOp):
         self.empty = empty_robustness(node)
         self.acc = np.full(n, unit)
         self.past = np.full(n, child.empty)
+        self.absorbs = child.empty == -unit
         self.done = node.lo              # the next position to fold into acc
 
     def step(self, k: int, row: Row) -> None:
@@ -66,22 +68,18 @@ class FirstWindow(FormulaOp):
         final = min(k - child.dirty, k - 1)
         if self.hi is not None:
             final = min(final, self.hi)
-        if final == self.done:               # the usual case: one position settles
-            self.acc = self.op(self.acc, child.sig.at(final))
-        elif final > self.done:
-            self.acc = self.op(self.acc, self.op.reduce(child.sig.get(self.done, final + 1),
-                                                        axis=0))
-        self.done = max(self.done, final + 1)
+        if final >= self.done:               # the usual case: one position settles
+            self.acc = window_first(ARRAYS, self.acc, child, self.done, final + 1, k, self.op,
+                                    False, None)
+            self.done = final + 1
         if not k % buffer.EVERY:
             child.release(self.done)
 
     def first(self, k: int) -> np.ndarray:
-        top = k if self.hi is None else min(k, self.hi + 1)
-        out = self.acc if self.done >= top else \
-            self.op(self.acc, self.op.reduce(self.children[0].sig.get(self.done, top), axis=0))
-        if self.hi is not None and self.hi >= k:
-            out = self.op(out, self.past)
-        return out.copy() if out is self.acc else out
+        out = window_first(ARRAYS, self.acc, self.children[0], self.done,
+                           k if self.hi is None else self.hi + 1, k, self.op, self.absorbs,
+                           self.past)
+        return out.copy() if out is self.acc or out is self.past else out
 
     @property
     def settle(self) -> int | None:
@@ -103,13 +101,8 @@ class FirstUntil(FormulaOp):
 
     def _terms(self, lo: int, hi: int) -> tuple[np.ndarray, np.ndarray]:
         """max of the terms i ∈ [lo, hi) with i ≥ a, and min φ[0 … hi−1]."""
-        phi = self.children[0].sig.get(lo, hi)
-        psi = self.children[1].sig.get(lo, hi)
-        before = np.minimum(self.prefix, np.minimum.accumulate(
-            np.concatenate([np.full((1, self.n), INF), phi[:-1]]), axis=0))
-        terms = np.minimum(psi, before)[max(0, self.node.lo - lo):]
-        best = terms.max(axis=0) if terms.shape[0] else np.full(self.n, -INF)
-        return np.maximum(self.acc, best), np.minimum(self.prefix, phi.min(axis=0))
+        return until_terms(ARRAYS, self.acc, self.prefix, self.children[0].sig.get(lo, hi),
+                           self.children[1].sig.get(lo, hi), max(0, self.node.lo - lo))
 
     def step(self, k: int, row: Row) -> None:
         for c in self.children:
@@ -123,9 +116,8 @@ class FirstUntil(FormulaOp):
                 c.release(self.done)
 
     def first(self, k: int) -> np.ndarray:
-        if k <= self.done:
-            return self.acc.copy()
-        return self._terms(self.done, k)[0]
+        out = self._terms(self.done, k)[0] if k > self.done else self.acc
+        return out.copy() if out is self.acc else out
 
 
 class _AtZero:
@@ -148,20 +140,19 @@ class FirstBoundedWindow(_AtZero, Window):
     child's positions a … b, O(b − a) per sample."""
 
     def first(self, k: int) -> np.ndarray:
-        e = ext(self.children[0], self.node.lo, self.node.hi, k)
-        return self.op.reduce(e, axis=0)
+        child, unit = self.children[0], reducer(self.node)[1]
+        return window_first(ARRAYS, np.full(self.n, unit), child, self.node.lo,
+                            self.node.hi + 1, k, self.op, self.absorbing,
+                            np.full(self.n, child.empty))
 
 
 class FirstBoundedUntil(_AtZero, BoundedUntil):
     """φ U[a,b] ψ at position 0 only: O(b) per sample, final after d + b samples."""
 
     def first(self, k: int) -> np.ndarray:
-        a, b = self.node.lo, self.node.hi
-        phi = ext(self.children[0], 0, b, k)
-        psi = ext(self.children[1], 0, b, k)
-        left = np.minimum.accumulate(np.concatenate([np.full((1, self.n), INF), phi[:-1]]),
-                                     axis=0)
-        return np.minimum(psi, left)[a:].max(axis=0)
+        b, unit = self.node.hi, np.full(self.n, INF)
+        return until_terms(ARRAYS, -unit, unit, ext(self.children[0], 0, b, k),
+                           ext(self.children[1], 0, b, k), self.node.lo)[0]
 
 
 class FirstNested(FormulaOp):

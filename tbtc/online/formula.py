@@ -32,6 +32,7 @@ from tbtc.online import buffer
 from tbtc.online.buffer import Buffer
 from tbtc.semantics import FORMULAS, IDENTITY, Combine, empty_robustness
 from tbtc.online.compile import LOGIC, compile_atom, connective
+from tbtc.online.future import ARRAYS, next_rows, until_rows, window_rows
 
 __all__ = ["FormulaOp", "combine", "Atom", "Connective", "NextOp", "Window", "UnboundedWindow",
            "BoundedUntil", "UnboundedUntil", "ext", "max_dirty", "reducer"]
@@ -91,11 +92,7 @@ class FormulaOp:
 
 def ext(op: FormulaOp, lo: int, hi: int, k: int) -> np.ndarray:
     """Positions ``lo … hi`` of ``op``'s signal, those ≥ k being the empty suffix."""
-    out = np.full((max(hi - lo + 1, 0), op.n), op.empty)
-    top = min(hi + 1, k)
-    if top > lo:
-        out[: top - lo] = op.sig.get(lo, top)
-    return out
+    return ARRAYS.padded(op, lo, hi + 1, k)
 
 
 def max_dirty(ops: tuple[FormulaOp, ...]) -> int | None:
@@ -170,7 +167,8 @@ class NextOp(FormulaOp):
         self.dirty = None if child.dirty is None else child.dirty + 1
 
     def tail(self, start: int, k: int, row: Row) -> np.ndarray:
-        return ext(self.children[0], start + 1, k, k)
+        return _rows(k - start, self.n, self.empty, next_rows(ARRAYS, self.children[0], start, k),
+                     ARRAYS.none)
 
 
 def reducer(node: ir.Eventually | ir.Always) -> tuple[np.ufunc, float]:
@@ -189,36 +187,30 @@ class Window(FormulaOp):
 
     def __init__(self, node: ir.Eventually | ir.Always, n: int, child: FormulaOp) -> None:
         super().__init__(node, n, (child,))
-        self.op, _ = reducer(node)
+        self.op, unit = reducer(node)
         self.empty = child.empty
         self.dirty = None if child.dirty is None else child.dirty + node.hi
         self.reach = node.lo
+        self.absorbing = child.empty == -unit           # ρ(φ, ε) absorbs the window
 
     def tail(self, start: int, k: int, row: Row) -> np.ndarray:
-        """Positions whose window is inside the prefix (p + b < k: as many as the child's
-        dirty) reduce it; the b others are a suffix extremum of the real part combined
-        with ρ(φ, ε) — O(d·(b − a) + b) rather than O(d·b·(b − a))."""
-        a, b = self.node.lo, self.node.hi
-        sig = self.children[0].sig
-        x, out = sig.a, np.empty((k - start, self.n))
-        start -= sig.base                              # x is indexed from sig.base
-        k -= sig.base
-        full = max(0, k - b - start)                   # rows start … start + full − 1
-        if full == 1:
-            out[0] = self.op.reduce(x[start + a:start + b + 1], axis=0)
-        elif full:
-            e = x[start + a:k]                         # contiguous rows of the buffer
-            # the (full, w, n) sliding view, built directly: sliding_window_view costs ~20 µs
-            out[:full] = self.op.reduce(np.ndarray(
-                (full, b - a + 1, self.n), e.dtype, e, 0,
-                (e.strides[0], e.strides[0], e.strides[1])), axis=1)
-        p0 = start + full                              # windows reaching past the end
-        real = max(0, k - a - p0)                      # rows whose window meets the prefix
-        if real:
-            suffix = self.op.accumulate(x[p0 + a:k][::-1], axis=0)[::-1]
-            out[full:full + real] = self.op(suffix, self.empty)
-        out[full + real:] = self.empty
-        return out
+        """:func:`~tbtc.online.future.window_rows` (its first row the position that settles):
+        O(d·(b − a) + b) rather than O(d·b·(b − a))."""
+        inner, outer = window_rows(ARRAYS, self.children[0], start, k, self.node.lo,
+                                   self.node.hi, self.op, self.absorbing)
+        return _rows(k - start, self.n, self.empty, inner, outer)
+
+
+def _rows(count: int, n: int, empty: float, inner: np.ndarray, outer: np.ndarray):
+    """``count`` rows: ``inner``, ``outer``, then ``empty``."""
+    out = np.empty((count, n))
+    i, j = len(inner), len(inner) + len(outer)
+    if i:
+        out[:i] = inner
+    if j > i:
+        out[i:j] = outer
+    out[j:] = empty
+    return out
 
 
 class UnboundedWindow(FormulaOp):
@@ -231,12 +223,9 @@ class UnboundedWindow(FormulaOp):
         self.op, self.empty = reducer(node)
 
     def tail(self, start: int, k: int, row: Row) -> np.ndarray:
-        a = self.node.lo
-        out = np.full((k, self.n), self.empty)
-        if a < k:
-            x = self.children[0].sig.a[a:k]
-            out[: k - a] = self.op.accumulate(x[::-1], axis=0)[::-1]
-        return out
+        inner, outer = window_rows(ARRAYS, self.children[0], 0, k, self.node.lo, None, self.op,
+                                   False)
+        return _rows(k, self.n, self.empty, inner, outer)
 
 
 def _until_empty(node: ir.Until, left: FormulaOp, right: FormulaOp) -> float:
@@ -257,17 +246,8 @@ class BoundedUntil(FormulaOp):
         self.dirty = None if d is None else d + node.hi
 
     def tail(self, start: int, k: int, row: Row) -> np.ndarray:
-        a, b = self.node.lo, self.node.hi
-        rows = k - start
-        phi = ext(self.children[0], start, k - 1 + b, k)
-        psi = ext(self.children[1], start, k - 1 + b, k)
-        best = np.full((rows, self.n), -INF)
-        left = np.full((rows, self.n), INF)
-        for i in range(b + 1):
-            if i >= a:
-                best = np.maximum(best, np.minimum(psi[i:i + rows], left))
-            left = np.minimum(left, phi[i:i + rows])
-        return best
+        left, right = self.children
+        return until_rows(ARRAYS, left, right, start, k - start, k, self.node.lo, self.node.hi)
 
 
 def until_scan(phi: np.ndarray, psi: np.ndarray) -> np.ndarray:

@@ -42,7 +42,8 @@ from tbtc.online.compile import _PREDICATE, LOGIC, compile_atom, is_state
 from tbtc.online.formula import FormulaOp, Row
 from tbtc.semantics import empty_robustness, formula_children
 
-__all__ = ["PastState", "FoldPastRoot", "PastStep", "STEPS", "past_step", "pure_past"]
+__all__ = ["PastState", "FoldPastRoot", "PastStep", "STEPS", "past_step", "pure_past",
+           "window_step"]
 
 INF = math.inf
 _FUTURE = (ir.Next, ir.Eventually, ir.Always, ir.Until, ir.Release)
@@ -310,9 +311,9 @@ STEPS = {ir.Not: _connective, ir.And: _connective, ir.Or: _connective,
          ir.Once: _past_window, ir.Historically: _past_window, ir.Since: _since}
 
 
-def _compiled(w: _Writer, tail: list[str], args: str = "k, row"):
+def _compiled(w: _Writer, tail: list[str], args: str = "k, row", head: str = "    p = k - 1\n"):
     """The function ``step(args)`` of the writer's lines and then ``tail``, and its text."""
-    source = f"def step({args}):\n    p = k - 1\n" + "\n".join(w.lines + tail) + "\n"
+    source = f"def step({args}):\n{head}" + "\n".join(w.lines + tail) + "\n"
     exec(compile(source, "<tbtc.online.past_fused>", "exec"), w.scope)  # noqa: S102 - ours
     return w.scope["step"], source
 
@@ -324,6 +325,17 @@ def past_step(node: ir.Formula, index):
     w = _Float(index)
     step, source = _compiled(w, [f"    return {w.value(node)}"])
     return step, w.state, source
+
+
+def window_step(width: int, is_max: bool):
+    """``(step, state)``: ``step(p, x)`` pushes x at position p (p = 0, 1, …) and returns
+    the extremum of those pushed at p − width + 1 … p — O/H[0, width − 1]'s step on a
+    stream of final values, as :data:`STEPS` writes it (the settling position of a future
+    window, :mod:`tbtc.online.future`); ``state`` its :class:`PastState`."""
+    w = _Float({})
+    w.window("x", "p", width, is_max, "out")
+    step, _ = _compiled(w, ["    return out"], "p, x", "")
+    return step, w.state
 
 
 class FoldPastRoot:

@@ -36,6 +36,7 @@ from tbtc.online import buffer
 from tbtc.semantics import empty_robustness, tree_has_past
 from tbtc.online.compile import is_state
 from tbtc.online.first import nested_windows
+from tbtc.online.future import FLOATS, until_terms, window_first
 from tbtc.online.past_fused import FoldPastRoot
 from tbtc.online.share import Shared
 from tbtc.online.scalar import (COMBINE, AtomSignal, ConnectiveSignal, Index, NextSignal, Row,
@@ -92,35 +93,21 @@ class WindowRoot(Root):
     def step(self, k: int, row: Row) -> float:
         c = self.kid
         c.step(k, row)
-        fin, done = c.fin, self.done
-        hi = k if self.hi is None else self.hi
-        n = c.base + len(fin)
-        if done < n and done < hi:          # position done has settled (one per sample)
-            x, acc = fin[done - c.base], self.acc
+        done = self.done
+        if done < c.base + len(c.fin) and (self.hi is None or done < self.hi):
+            x, acc = c.fin[done - c.base], self.acc     # position done has settled (one
             self.acc = (x if x < acc else acc) if self.always else (x if x > acc else acc)
-            self.done = done = done + 1
-        acc = self.acc
-        if done < hi:                       # as in first(), inlined: this is the hot path
-            end = c.end
-            if done < end:
-                acc = self.op(acc, self.op(c.mid[done - n:hi - n]))
-            if hi > end and self.absorbs:
-                acc = c.empty
+            self.done = done = done + 1                 # per sample): the fold's one term
         if not k % buffer.EVERY:
             c.release(done)
-        return acc
+        return window_first(FLOATS, self.acc, c, done, k if self.hi is None else self.hi,
+                            c.end, self.op, self.absorbs, c.empty)
 
     def first(self, k: int) -> float:
         """acc, then positions done … hi − 1: the operand's tail, then ρ(φ, ε)."""
-        c, acc, done = self.kid, self.acc, self.done
-        hi = k if self.hi is None else self.hi
-        if done < hi:
-            n, end = c.nfin, c.end
-            if done < end:
-                acc = self.op(acc, self.op(c.mid[done - n:hi - n]))
-            if hi > end and self.absorbs:
-                acc = c.empty
-        return acc
+        return window_first(FLOATS, self.acc, self.kid, self.done,
+                            k if self.hi is None else self.hi, self.kid.end, self.op,
+                            self.absorbs, self.kid.empty)
 
 
 class UntilRoot(Root):
@@ -158,12 +145,11 @@ class UntilRoot(Root):
         best, left, i = self.acc, self.left, self.done
         if i > top:
             return best
-        g = max(phi.end, psi.end)
-        while i <= top and i < g:
-            if i >= a:
-                best = max(best, min(psi.at(i), left))
-            left = min(left, phi.at(i))
-            i += 1
+        g = min(max(phi.end, psi.end), top + 1)        # the terms on the operands' tails
+        if i < g:
+            best, left = until_terms(FLOATS, best, left, phi.values(i, g), psi.values(i, g),
+                                     a - i if a > i else 0)
+            i = g
         j = max(i, a)
         if j <= top:
             if j > i:

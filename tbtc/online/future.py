@@ -1,0 +1,204 @@
+"""The future operators' per-sample meaning, written once for both online engines.
+
+An operator in signal mode holds, after k samples, its final positions, then an explicit
+*tail* of positions that may still change, then ρ(φ, ε) (its ``empty``) from ``end`` on
+(:mod:`tbtc.online.scalar`: ``fin``/``mid``; :mod:`tbtc.online.formula`: every position
+below k in one buffer, ``end`` = k).  What the operators compute on those values is the
+same in both engines; only how a run of consecutive positions is held differs — a list of
+floats for one stream, an array of rows ``(positions, streams)`` for a cohort.  A *lane*
+(:data:`FLOATS`, :data:`ARRAYS`) spells the few primitives the definitions use, and the
+engines' operators call the definitions here, their combine rule ``op`` being ``min`` /
+``max`` (floats) or ``np.minimum`` / ``np.maximum``::
+
+    window_rows     F/G[a,b] φ and F/G[a,∞) φ at positions lo, lo + 1, …: windows inside
+                    the operand's explicit values (slid), then those that reach past its
+                    end (suffix extrema, or ρ(φ, ε) where that absorbs them)
+    window_first    F/G[a,b] φ at position 0: the running extremum ``acc`` of the positions
+                    folded so far, then the operand's explicit values up to b, then ρ(φ, ε)
+    until_terms     φ U ψ's terms min(ψ[i], min_{j < i} φ[j]) over a run of i, folded into
+                    the best term so far and φ's running minimum (root mode, both engines;
+                    one position of the float signal mode)
+
+The position of F/G[a,b] φ that settles with operand position q = p + b is the past step
+O/H[0, b − a] on the operand's final stream, which the float engine takes from
+:mod:`tbtc.online.past_fused` (:func:`~tbtc.online.past_fused.window_step`); the numpy
+engine reads it in :func:`window_rows` with the tail (its first row).  min and max select
+one of their arguments, so every spelling gives the reference's values exactly.
+"""
+from __future__ import annotations
+
+import math
+from itertools import accumulate
+
+import numpy as np
+
+__all__ = ["FLOATS", "ARRAYS", "sliding", "next_rows", "window_rows", "window_first",
+           "until_terms", "until_rows"]
+
+INF = math.inf
+
+
+def sliding(xs: list[float], w: int, op) -> list[float]:
+    """``[op(xs[i:i + w]) for i in range(len(xs) − w + 1)]``: slices for short windows,
+    else van Herk/Gil-Werman (block prefix and suffix extrema: O(len), three passes)."""
+    count = len(xs) - w + 1
+    if w == 1:
+        return xs
+    if count * w <= 8 * (count + w):
+        return [op(xs[i:i + w]) for i in range(count)]
+    pre: list[float] = []
+    suf: list[float] = []
+    for s in range(0, len(xs), w):
+        block = xs[s:s + w]
+        pre += accumulate(block, op)
+        back = list(accumulate(reversed(block), op))
+        back.reverse()
+        suf += back
+    return list(map(op, suf[:count], pre[w - 1:]))
+
+
+class _Floats:
+    """One stream: a run of positions is a list of floats (``()`` when empty), ``op`` the
+    builtin ``min`` or ``max``; ``get`` reads a :class:`~tbtc.online.scalar.Signal`."""
+
+    none = ()
+    min, max = min, max
+
+    @staticmethod
+    def get(kid, lo: int, hi: int) -> list[float]:
+        return kid.values(lo, hi)
+
+    @staticmethod
+    def padded(kid, lo: int, hi: int, end: int) -> list[float]:
+        return kid.values(lo, hi)
+
+    @staticmethod
+    def full(count: int, x: float, kid) -> list[float]:
+        return [x] * count
+
+    @staticmethod
+    def reduce(xs, op):
+        return op(xs)
+
+    sliding = staticmethod(sliding)
+
+    @staticmethod
+    def suffix(xs: list[float], op) -> list[float]:
+        out = list(accumulate(reversed(xs), op))
+        out.reverse()
+        return out
+
+    @staticmethod
+    def running(xs: list[float], op, start) -> list[float]:
+        return list(accumulate(xs, op, initial=start))
+
+    @staticmethod
+    def pointwise(op, xs: list[float], ys: list[float]) -> list[float]:
+        return list(map(op, xs, ys))
+
+
+class _Arrays:
+    """A cohort: a run of positions is an array of rows ``(positions, n)``, ``op`` a ufunc;
+    ``get`` reads a :class:`~tbtc.online.formula.FormulaOp`'s buffer (a view)."""
+
+    none = np.empty((0, 0))
+    min, max = np.minimum, np.maximum
+
+    @staticmethod
+    def get(kid, lo: int, hi: int) -> np.ndarray:
+        return kid.sig.get(lo, hi)
+
+    @staticmethod
+    def padded(kid, lo: int, hi: int, end: int) -> np.ndarray:
+        """Positions lo … hi − 1, those from ``end`` on ρ(φ, ε) (a new array)."""
+        out = np.full((max(hi - lo, 0), kid.n), kid.empty)
+        top = min(hi, end)
+        if top > lo:
+            out[:top - lo] = kid.sig.get(lo, top)
+        return out
+
+    @staticmethod
+    def full(count: int, x: float, kid) -> np.ndarray:
+        return np.full((count, kid.n), x)
+
+    @staticmethod
+    def reduce(xs: np.ndarray, op) -> np.ndarray:
+        return xs[0] if len(xs) == 1 else op.reduce(xs, axis=0)
+
+    @staticmethod
+    def sliding(xs: np.ndarray, w: int, op) -> np.ndarray:
+        count = xs.shape[0] - w + 1
+        if count == 1:
+            return op.reduce(xs, axis=0, keepdims=True)
+        # the (count, w, n) sliding view, built directly: sliding_window_view costs ~20 µs
+        return op.reduce(np.ndarray((count, w, xs.shape[1]), xs.dtype, xs, 0,
+                                    (xs.strides[0], xs.strides[0], xs.strides[1])), axis=1)
+
+    @staticmethod
+    def suffix(xs: np.ndarray, op) -> np.ndarray:
+        return op.accumulate(xs[::-1], axis=0)[::-1]
+
+    @staticmethod
+    def running(xs: np.ndarray, op, start: np.ndarray) -> np.ndarray:
+        return op.accumulate(np.concatenate([start[None], xs]), axis=0)
+
+    @staticmethod
+    def pointwise(op, xs: np.ndarray, ys: np.ndarray) -> np.ndarray:
+        return op(xs, ys)
+
+
+FLOATS, ARRAYS = _Floats(), _Arrays()
+
+
+def window_rows(lane, kid, lo: int, end: int, a: int, b: int | None, op, absorbing: bool):
+    """F/G[a,b] φ (``b`` None: ∞) at positions lo, lo + 1, … over the operand ``kid``,
+    explicit below ``end``, ρ(φ, ε) from there: ``(inner, outer)``, the windows that end
+    before ``end`` (slid over its values), then those that reach past it (suffix extrema of
+    its values; none where ρ(φ, ε) absorbs the window).  Every later position is ρ(φ, ε),
+    the operator's value on an empty window too."""
+    cut = lo if b is None or end - b <= lo else end - b    # windows of p < cut end inside
+    inner = lane.sliding(lane.get(kid, lo + a, end), b - a + 1, op) if cut > lo else lane.none
+    if absorbing or end - a <= cut:
+        return inner, lane.none
+    return inner, lane.suffix(lane.get(kid, cut + a, end), op)
+
+
+def next_rows(lane, kid, lo: int, end: int):
+    """X φ at positions lo, lo + 1, …: φ one position on, explicit below ``end`` − 1."""
+    return lane.get(kid, lo + 1, end) if end > lo + 1 else lane.none
+
+
+def window_first(lane, acc, kid, done: int, hi: int, end: int, op, absorbs: bool, empty):
+    """F/G[a,b] φ at position 0: ``acc`` (the extremum of the positions a … done − 1), then
+    positions done … hi − 1 of the operand — its explicit values below ``end``, then
+    ``empty`` = ρ(φ, ε), which either absorbs the window (``absorbs``) or is its identity."""
+    if done < hi:
+        if done < end:
+            acc = op(acc, lane.reduce(lane.get(kid, done, hi if hi < end else end), op))
+        if hi > end and absorbs:
+            return empty
+    return acc
+
+
+def until_terms(lane, best, left, phi, psi, skip: int):
+    """φ U ψ's terms i over a run of positions (``phi``, ``psi`` their values, as long):
+    each min(ψ[i], min φ before i), φ's minimum before the run being ``left``; the first
+    ``skip`` terms lie before a and only lower ``left``.  ``(best, left)``: the larger of
+    ``best`` and the run's terms, φ's minimum through the run."""
+    lefts = lane.running(phi, lane.min, left)        # lefts[i]: min φ before i, i ≤ len
+    if len(psi) > skip:
+        terms = lane.pointwise(lane.min, psi[skip:], lefts[skip:len(psi)])
+        best = lane.max(best, lane.reduce(terms, lane.max))
+    return best, lefts[-1]
+
+
+def until_rows(lane, phi, psi, lo: int, count: int, end: int, a: int, b: int):
+    """φ U[a,b] ψ at positions lo … lo + count − 1, explicit below ``end``: for each
+    i ≤ b the term min(ψ[p + i], min φ[p … p + i − 1]) of every position at once."""
+    x, y = lane.padded(phi, lo, lo + count + b, end), lane.padded(psi, lo, lo + count + b, end)
+    best, left = lane.full(count, -INF, phi), lane.full(count, INF, phi)
+    for i in range(b + 1):
+        if i >= a:
+            best = lane.pointwise(lane.max, best, lane.pointwise(lane.min, y[i:i + count], left))
+        left = lane.pointwise(lane.min, left, x[i:i + count])
+    return best

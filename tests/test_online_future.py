@@ -1,0 +1,175 @@
+"""tbtc.online.future: each future operator's definition, spelt for floats and for arrays,
+equals the operator's definition on an operand explicit below ``end`` and ρ(φ, ε) past it;
+the settling step of a float window (past_fused.window_step) equals its numpy step and the
+extremum of the last positions."""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from budget import examples
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from tbtc import ir
+from tbtc.online.formula import FormulaOp
+from tbtc.online.future import (ARRAYS, FLOATS, next_rows, until_rows, until_terms,
+                                window_first, window_rows)
+from tbtc.online.past_fused import PastStep, window_step
+from tbtc.online.scalar import Signal
+
+INF = math.inf
+VALUES = st.integers(-4, 4).map(lambda v: v / 2)
+STREAMS = 3
+
+
+def operand(draw) -> tuple[list[float], float, int]:
+    """Values of an operand's positions 0 … end − 1, its ρ(φ, ε), and end."""
+    vals = draw(st.lists(VALUES, max_size=14))
+    return vals, draw(st.sampled_from([-INF, INF])), len(vals)
+
+
+def as_signal(vals: list[float], empty: float) -> Signal:
+    s = Signal(ir.BoolConst(True))
+    s.fin, s.empty, s.end = list(vals), empty, len(vals)
+    return s
+
+
+def as_op(vals: list[float], empty: float, end: int = 0) -> FormulaOp:
+    """The same operand in STREAMS streams, stream j's values shifted by j (so a mix-up
+    of streams shows), written up to ``end`` (with ρ(φ, ε) past its values: a numpy
+    operand holds every position below k)."""
+    op = FormulaOp(ir.BoolConst(True), STREAMS)
+    op.empty = empty
+    rows = np.array(vals, dtype=np.float64).reshape(-1, 1) + np.arange(STREAMS)
+    rows = np.concatenate([rows, np.full((max(end - len(vals), 0), STREAMS), empty)])
+    op.sig.put(0, len(rows), rows)
+    return op
+
+
+def rows_of(inner, outer, count: int, fill: float, streams: int) -> list[list[float]]:
+    """Streams × positions of ``(inner, outer)`` padded with ``fill`` to ``count``."""
+    parts = [np.asarray(x, dtype=np.float64).reshape(len(x), streams) for x in (inner, outer)
+             if len(x)]
+    got = np.concatenate(parts) if parts else np.empty((0, streams))
+    out = np.full((count, streams), fill)
+    out[:len(got)] = got
+    return out.T.tolist()
+
+
+def at(vals: list[float], empty: float, i: int, shift: int = 0) -> float:
+    return vals[i] + shift if i < len(vals) else empty
+
+
+@st.composite
+def windows(draw):
+    case = operand(draw)
+    a = draw(st.integers(0, 3))
+    b = draw(st.one_of(st.none(), st.integers(a, a + 5)))
+    return case, a, b, draw(st.booleans()), draw(st.integers(0, 6))
+
+
+@settings(max_examples=examples(400, 80), deadline=None)
+@given(windows())
+def test_window_rows_are_the_window_extremum_at_every_position(c) -> None:
+    (vals, empty, end), a, b, is_max, lo = c
+    op, unit = (max, -INF) if is_max else (min, INF)
+    fill = unit if b is None else empty                 # the operator's ρ(φ, ε)
+    absorbing = b is not None and empty == -unit
+    count = end + (b or 0) + 2
+    for lane, kid, ops, streams in ((FLOATS, as_signal(vals, empty), op, 1),
+                                    (ARRAYS, as_op(vals, empty),
+                                     np.maximum if is_max else np.minimum, STREAMS)):
+        inner, outer = window_rows(lane, kid, lo, end, a, b, ops, absorbing)
+        got = rows_of(inner, outer, count, fill, streams)
+        for j in range(streams):
+            want = [op([at(vals, empty, i, j) for i in range(p + a, end)], default=unit)
+                    if b is None else op(at(vals, empty, i, j) for i in range(p + a, p + b + 1))
+                    for p in range(lo, lo + count)]
+            assert got[j] == want
+
+
+@settings(max_examples=examples(400, 80), deadline=None)
+@given(windows(), st.integers(0, 8))
+def test_window_first_is_the_extremum_of_the_window_at_zero(c, done) -> None:
+    (vals, empty, end), a, b, is_max, _ = c
+    op, unit = (max, -INF) if is_max else (min, INF)
+    hi = end + 2 if b is None else b + 1
+    done = min(a + done, hi)
+    for lane, kid, ops, streams in ((FLOATS, as_signal(vals, empty), op, 1),
+                                    (ARRAYS, as_op(vals, empty),
+                                     np.maximum if is_max else np.minimum, STREAMS)):
+        for j in range(streams):
+            acc = op([at(vals, empty, i, j) for i in range(a, done)], default=unit)
+            start = acc if lane is FLOATS else np.full(STREAMS, acc)
+            got = window_first(lane, start, kid, done, hi, end, ops, empty == -unit,
+                               empty if lane is FLOATS else np.full(STREAMS, empty))
+            got = got if lane is FLOATS else got[j]
+            assert got == op([at(vals, empty, i, j) for i in range(a, hi)], default=unit)
+
+
+@st.composite
+def untils(draw):
+    phi, psi = operand(draw), operand(draw)
+    a = draw(st.integers(0, 3))
+    return phi, psi, a, draw(st.integers(a, a + 4)), draw(st.integers(0, 5))
+
+
+def until_at(phi, psi, p: int, a: int, b: int, j: int = 0) -> float:
+    """ρ(φ U[a,b] ψ) at p, by its definition."""
+    return max(min([at(*psi[:2], p + i, j)] + [at(*phi[:2], p + q, j) for q in range(i)])
+               for i in range(a, b + 1))
+
+
+@settings(max_examples=examples(400, 80), deadline=None)
+@given(untils())
+def test_until_rows_and_terms_are_the_definition(c) -> None:
+    phi, psi, a, b, lo = c
+    end = max(phi[2], psi[2])
+    count = end + 2
+    for lane, make, streams in ((FLOATS, as_signal, 1),
+                                (ARRAYS, lambda v, e: as_op(v, e, end), STREAMS)):
+        x, y = make(*phi[:2]), make(*psi[:2])
+        got = rows_of(until_rows(lane, x, y, lo, count, end, a, b), (), count, -INF, streams)
+        for j in range(streams):
+            assert got[j] == [until_at(phi, psi, p, a, b, j) for p in range(lo, lo + count)]
+        # the terms of position 0 in two runs: 0 … lo − 1, then lo … b
+        unit = INF if lane is FLOATS else np.full(STREAMS, INF)
+        cut = min(lo, b + 1)
+        best, left = until_terms(lane, -unit, unit, lane.padded(x, 0, cut, end),
+                                 lane.padded(y, 0, cut, end), a)
+        best, left = until_terms(lane, best, left, lane.padded(x, cut, b + 1, end),
+                                 lane.padded(y, cut, b + 1, end), max(a - cut, 0))
+        for j in range(streams):
+            assert (best if lane is FLOATS else best[j]) == until_at(phi, psi, 0, a, b, j)
+            want = min([at(*phi[:2], q, j) for q in range(b + 1)])
+            assert (left if lane is FLOATS else left[j]) == want
+
+
+@settings(max_examples=examples(200, 50), deadline=None)
+@given(st.builds(lambda v, e: (v, e, len(v)), st.lists(VALUES, max_size=10),
+                 st.sampled_from([-INF, INF])),
+       st.integers(0, 4))
+def test_next_rows_are_the_operand_one_on(case, lo) -> None:
+    vals, empty, end = case
+    for lane, make, streams in ((FLOATS, as_signal, 1), (ARRAYS, as_op, STREAMS)):
+        got = rows_of(next_rows(lane, make(vals, empty), lo, end), (), end + 2, empty,
+                      streams)
+        for j in range(streams):
+            assert got[j] == [at(vals, empty, p + 1, j) for p in range(lo, lo + end + 2)]
+
+
+@settings(max_examples=examples(300, 60), deadline=None)
+@given(st.lists(VALUES, min_size=1, max_size=30), st.integers(1, 6), st.booleans())
+def test_the_window_step_equals_the_numpy_step_and_the_last_extremum(xs, width, is_max) -> None:
+    """A future window's settling step (floats) is O/H[0, width − 1] on the final stream: the
+    numpy step of the same table (PastStep) and the extremum of the last ``width``."""
+    step, _ = window_step(width, is_max)
+    node = (ir.Once if is_max else ir.Historically)(0, width - 1, ir.Compare(
+        ir.Cmp.GE, ir.Var("x"), ir.Num(0.0)))
+    numpy_step = PastStep(node, 1)
+    op = max if is_max else min
+    for p, x in enumerate(xs):
+        numpy_step.step(p + 1, {"x": np.array([x])})
+        want = op(xs[max(0, p - width + 1):p + 1])
+        assert step(p, x) == want == float(numpy_step.sig.at(p)[0])
