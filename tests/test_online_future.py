@@ -4,14 +4,19 @@ the settling step of a float window (past_fused.window_step) equals its numpy st
 extremum of the last positions."""
 from __future__ import annotations
 
+import json
 import math
 
 import numpy as np
+import pytest
 from budget import examples
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+import tbtc
 from tbtc import ir
+from tbtc.errors import UsageError
+from tbtc.online import make_monitor
 from tbtc.online.formula import FormulaOp
 from tbtc.online.future import (ARRAYS, FLOATS, next_rows, until_rows, until_terms,
                                 window_first, window_rows)
@@ -173,3 +178,28 @@ def test_the_window_step_equals_the_numpy_step_and_the_last_extremum(xs, width, 
         numpy_step.step(p + 1, {"x": np.array([x])})
         want = op(xs[max(0, p - width + 1):p + 1])
         assert step(p, x) == want == float(numpy_step.sig.at(p)[0])
+
+
+def test_a_state_of_the_hand_written_float_window_is_refused_not_misread() -> None:
+    """Before its settling step was generated, a float window held its deque as ``pos`` and
+    ``val``: such a state (made here by renaming the fields of today's) is refused with the
+    message that says so, not restored into the generated step."""
+    spec = tbtc.loads("signal x, y : real in [-1, 2]\n"
+                      "tbt main = F[0, 100] G[0, 20] (x > 0 and y < 1)")
+    mon = make_monitor(spec)
+    for i in range(30):
+        mon.update({"x": (i % 7) / 3 - 1, "y": (i % 5) / 2 - 1})
+    state = dict(mon.state())
+    saved = json.loads(str(state["meta"]))
+    ops = saved["ops"]
+    for key in [key for key in ops if ".window." in key]:
+        del ops[key]
+        state.pop("a:" + key, None)
+    for name in ("pos", "val"):
+        ops[f"root.kid.{name}"] = ["qf", None]
+        state[f"a:root.kid.{name}"] = np.zeros(3)
+    state["meta"] = np.array(json.dumps(saved))
+    with pytest.raises(UsageError, match="does not fit this monitor"):
+        type(mon).restore(spec, state)
+    assert type(mon).restore(spec, mon.state()).update({"x": 0.5, "y": 0.0}) == \
+        mon.update({"x": 0.5, "y": 0.0})

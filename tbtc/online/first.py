@@ -33,7 +33,7 @@ from tbtc.online.share import Shared
 from tbtc.online.formula import (Atom, BoundedUntil, Connective, FormulaOp, NextOp, Row,
                                  UnboundedUntil, UnboundedWindow, Window, ext, max_dirty,
                                  reducer)
-from tbtc.online.future import ARRAYS, until_terms, window_first
+from tbtc.online.future import ARRAYS, nested_first, until_terms, window_first
 from tbtc.semantics import empty_robustness
 
 __all__ = ["build_formula", "nested_windows", "FirstWindow", "FirstUntil", "FirstBoundedWindow",
@@ -156,12 +156,8 @@ class FirstBoundedUntil(_AtZero, BoundedUntil):
 
 
 class FirstNested(FormulaOp):
-    """F[a,∞) G[c,∞) φ (or G F dually) at position 0, φ of finite ``dirty``: O(1).
-
-    The inner value min_{i+c ≤ p < k} φ[p] only grows with i, so the outer max is
-    its last term i = k − 1: φ[k − 1] when c = 0, the empty window (+∞) when c > 0,
-    and the empty outer range (−∞) while k ≤ a.
-    """
+    """F[a,∞) G[c,∞) φ (or G F dually) at position 0, φ of finite ``dirty``: O(1), the
+    last sample's term (:func:`~tbtc.online.future.nested_first`)."""
 
     has_sig = False
     dirty = None
@@ -178,11 +174,8 @@ class FirstNested(FormulaOp):
             self.children[0].release(k - 1)  # only the newest position is read
 
     def first(self, k: int) -> np.ndarray:
-        if k <= self.node.lo:
-            return self.none.copy()
-        if self.node.arg.lo > 0:
-            return self.inner.copy()
-        return self.children[0].sig.at(k - 1).copy()
+        return np.array(nested_first(self.node, self.children[0], k, self.none,
+                                     self.inner))
 
 
 def nested_windows(node: ir.Formula) -> tuple[ir.Formula, bool] | None:

@@ -83,6 +83,13 @@ class FormulaOp:
         """Positions ``start … k−1`` of the signal, shape ``(k − start, n)``."""
         raise NotImplementedError
 
+    def values(self, lo: int, hi: int) -> np.ndarray:
+        """Positions ``lo … hi − 1`` of the signal (a view; lo ≥ its ``base``)."""
+        return self.sig.get(lo, hi)
+
+    def at(self, p: int) -> np.ndarray:
+        return self.sig.at(p)
+
     def first(self, k: int) -> np.ndarray:
         """ρ(φ, σ[0:k]) for every stream, shape ``(n,)``."""
         if k == 0:

@@ -13,11 +13,15 @@ engines' operators call the definitions here, their combine rule ``op`` being ``
     window_rows     F/G[a,b] φ and F/G[a,∞) φ at positions lo, lo + 1, …: windows inside
                     the operand's explicit values (slid), then those that reach past its
                     end (suffix extrema, or ρ(φ, ε) where that absorbs them)
+    next_rows       X φ at positions lo, lo + 1, …: the operand one position on
     window_first    F/G[a,b] φ at position 0: the running extremum ``acc`` of the positions
                     folded so far, then the operand's explicit values up to b, then ρ(φ, ε)
+    nested_first    F[a,∞) G[c,∞) φ and G F at position 0: the last sample's term
     until_terms     φ U ψ's terms min(ψ[i], min_{j < i} φ[j]) over a run of i, folded into
                     the best term so far and φ's running minimum (root mode, both engines;
                     one position of the float signal mode)
+    until_rows      φ U[a,b] ψ at positions lo … lo + count − 1: every term i of every
+                    position at once (the tail of both signal modes)
 
 The position of F/G[a,b] φ that settles with operand position q = p + b is the past step
 O/H[0, b − a] on the operand's final stream, which the float engine takes from
@@ -33,7 +37,7 @@ from itertools import accumulate
 import numpy as np
 
 __all__ = ["FLOATS", "ARRAYS", "sliding", "next_rows", "window_rows", "window_first",
-           "until_terms", "until_rows"]
+           "nested_first", "until_terms", "until_rows"]
 
 INF = math.inf
 
@@ -59,14 +63,10 @@ def sliding(xs: list[float], w: int, op) -> list[float]:
 
 class _Floats:
     """One stream: a run of positions is a list of floats (``()`` when empty), ``op`` the
-    builtin ``min`` or ``max``; ``get`` reads a :class:`~tbtc.online.scalar.Signal`."""
+    builtin ``min`` or ``max``; an operand is a :class:`~tbtc.online.scalar.Signal`."""
 
     none = ()
     min, max = min, max
-
-    @staticmethod
-    def get(kid, lo: int, hi: int) -> list[float]:
-        return kid.values(lo, hi)
 
     @staticmethod
     def padded(kid, lo: int, hi: int, end: int) -> list[float]:
@@ -93,20 +93,22 @@ class _Floats:
         return list(accumulate(xs, op, initial=start))
 
     @staticmethod
-    def pointwise(op, xs: list[float], ys: list[float]) -> list[float]:
-        return list(map(op, xs, ys))
+    def term(best: list[float], y: list[float], left: list[float]) -> list[float]:
+        """max(best, min(y, left)), position by position."""
+        return list(map(max, best, map(min, y, left)))
+
+    @staticmethod
+    def lower(left: list[float], x: list[float]) -> list[float]:
+        return list(map(min, left, x))
 
 
 class _Arrays:
     """A cohort: a run of positions is an array of rows ``(positions, n)``, ``op`` a ufunc;
-    ``get`` reads a :class:`~tbtc.online.formula.FormulaOp`'s buffer (a view)."""
+    an operand is a :class:`~tbtc.online.formula.FormulaOp` (``values``: a view of its
+    buffer)."""
 
     none = np.empty((0, 0))
     min, max = np.minimum, np.maximum
-
-    @staticmethod
-    def get(kid, lo: int, hi: int) -> np.ndarray:
-        return kid.sig.get(lo, hi)
 
     @staticmethod
     def padded(kid, lo: int, hi: int, end: int) -> np.ndarray:
@@ -143,8 +145,10 @@ class _Arrays:
         return op.accumulate(np.concatenate([start[None], xs]), axis=0)
 
     @staticmethod
-    def pointwise(op, xs: np.ndarray, ys: np.ndarray) -> np.ndarray:
-        return op(xs, ys)
+    def term(best: np.ndarray, y: np.ndarray, left: np.ndarray) -> np.ndarray:
+        return np.maximum(best, np.minimum(y, left))
+
+    lower = np.minimum
 
 
 FLOATS, ARRAYS = _Floats(), _Arrays()
@@ -157,15 +161,15 @@ def window_rows(lane, kid, lo: int, end: int, a: int, b: int | None, op, absorbi
     its values; none where ρ(φ, ε) absorbs the window).  Every later position is ρ(φ, ε),
     the operator's value on an empty window too."""
     cut = lo if b is None or end - b <= lo else end - b    # windows of p < cut end inside
-    inner = lane.sliding(lane.get(kid, lo + a, end), b - a + 1, op) if cut > lo else lane.none
+    inner = lane.sliding(kid.values(lo + a, end), b - a + 1, op) if cut > lo else lane.none
     if absorbing or end - a <= cut:
         return inner, lane.none
-    return inner, lane.suffix(lane.get(kid, cut + a, end), op)
+    return inner, lane.suffix(kid.values(cut + a, end), op)
 
 
 def next_rows(lane, kid, lo: int, end: int):
     """X φ at positions lo, lo + 1, …: φ one position on, explicit below ``end`` − 1."""
-    return lane.get(kid, lo + 1, end) if end > lo + 1 else lane.none
+    return kid.values(lo + 1, end) if end > lo + 1 else lane.none
 
 
 def window_first(lane, acc, kid, done: int, hi: int, end: int, op, absorbs: bool, empty):
@@ -174,10 +178,19 @@ def window_first(lane, acc, kid, done: int, hi: int, end: int, op, absorbs: bool
     ``empty`` = ρ(φ, ε), which either absorbs the window (``absorbs``) or is its identity."""
     if done < hi:
         if done < end:
-            acc = op(acc, lane.reduce(lane.get(kid, done, hi if hi < end else end), op))
+            acc = op(acc, lane.reduce(kid.values(done, hi if hi < end else end), op))
         if hi > end and absorbs:
             return empty
     return acc
+
+
+def nested_first(node, kid, k: int, none, inner):
+    """F[a,∞) G[c,∞) φ (or G F) at position 0, ``kid`` φ: the inner value only improves
+    with i, so the outer extremum is its last term — φ[k − 1] (c = 0) or the empty window
+    ``inner`` (c > 0) — and ``none``, the empty outer range, while k ≤ a."""
+    if k <= node.lo:
+        return none
+    return inner if node.arg.lo > 0 else kid.at(k - 1)
 
 
 def until_terms(lane, best, left, phi, psi, skip: int):
@@ -187,7 +200,7 @@ def until_terms(lane, best, left, phi, psi, skip: int):
     ``best`` and the run's terms, φ's minimum through the run."""
     lefts = lane.running(phi, lane.min, left)        # lefts[i]: min φ before i, i ≤ len
     if len(psi) > skip:
-        terms = lane.pointwise(lane.min, psi[skip:], lefts[skip:len(psi)])
+        terms = lane.lower(psi[skip:], lefts[skip:len(psi)])
         best = lane.max(best, lane.reduce(terms, lane.max))
     return best, lefts[-1]
 
@@ -197,8 +210,9 @@ def until_rows(lane, phi, psi, lo: int, count: int, end: int, a: int, b: int):
     i ≤ b the term min(ψ[p + i], min φ[p … p + i − 1]) of every position at once."""
     x, y = lane.padded(phi, lo, lo + count + b, end), lane.padded(psi, lo, lo + count + b, end)
     best, left = lane.full(count, -INF, phi), lane.full(count, INF, phi)
+    term, lower = lane.term, lane.lower
     for i in range(b + 1):
         if i >= a:
-            best = lane.pointwise(lane.max, best, lane.pointwise(lane.min, y[i:i + count], left))
-        left = lane.pointwise(lane.min, left, x[i:i + count])
+            best = term(best, y[i:i + count], left)
+        left = lower(left, x[i:i + count])
     return best

@@ -2,8 +2,11 @@
 
 A numpy call costs about a microsecond whatever its size, so a one-stream monitor that
 steps the vectorized operators of :mod:`tbtc.online.formula` pays that a few times per
-operator and sample; here the same operators run on plain floats and lists.  The roots
-that read position 0 only, and the construction, are in :mod:`tbtc.online.scalar_root`.
+operator and sample; here the same operators run on plain floats and lists: each future
+operator's step is the one of :mod:`tbtc.online.future` that the numpy operators call,
+spelt for lists of floats (``FLOATS``); the classes here keep which positions are final.
+The roots that read position 0 only, and the construction, are in
+:mod:`tbtc.online.scalar_root`.
 
 After k samples an operator holds ``fin[p] = ρ(φ, σ[p:k])`` for the final positions
 p ≤ k − d (d: its ``dirty``, as in :mod:`tbtc.online.formula`), then the explicit tail
@@ -17,7 +20,8 @@ tails, t ≤ d − 1)::
     not/and/or/->/<->                  O(t)
     X φ                                O(t)
     F/G[a,b] φ                         O(1) amortized for the position that settles (a
-                                       monotone deque, Lemire), O(t + b − a) for the tail:
+                                       monotone deque, Lemire: the generated O/H[0,b−a]
+                                       step of past_fused), O(t + b − a) for the tail:
                                        windows inside the operand's tail by van Herk/
                                        Gil-Werman, then suffix extrema up to its end
     φ U[a,b] ψ                         O(b) for the position that settles, O(t · b) tail
@@ -103,6 +107,8 @@ class Signal:
         """Positions ``lo … hi − 1`` (lo ≥ ``base``)."""
         base = self.base
         n = base + len(self.fin)
+        if lo >= n and hi <= self.end:
+            return self.mid[lo - n:hi - n]          # inside the tail (a root's usual read)
         out = self.fin[lo - base:hi - base] if lo < n else []
         if hi > n:
             out += self.mid[max(lo - n, 0):hi - n]
@@ -166,7 +172,7 @@ class NextSignal(Signal):
         if k >= self.d:
             self.fin.append(c.fin[k - self.d + 1 - c.base])
         lo = self.nfin
-        self.mid = next_rows(FLOATS, c, lo, c.end)
+        self.mid = next_rows(FLOATS, c, lo, c.end) if c.end > lo + 1 else ()
         self.end = lo + len(self.mid)
         if not k % buffer.EVERY:
             c.release(lo + 1)
@@ -189,6 +195,7 @@ class WindowSignal(Signal):
         self.always = isinstance(node, ir.Always)
         self.op: Op = min if self.always else max
         self.absorbing = kid.empty == (-INF if self.always else INF)
+        self.reach = node.hi if self.absorbing else node.lo    # window_rows's first read
         self.push, self.window = window_step(node.hi - node.lo + 1, not self.always)
 
     def step(self, k: int, row: Row) -> None:
@@ -200,8 +207,12 @@ class WindowSignal(Signal):
             if q >= b:
                 self.fin.append(x)
         lo = self.nfin
-        inner, outer = window_rows(FLOATS, c, lo, c.end, self.a, b, self.op, self.absorbing)
-        self.mid = inner + outer if inner and outer else inner or outer
+        if c.end - self.reach > lo:        # else every window of the tail is ρ(φ, ε)
+            inner, outer = window_rows(FLOATS, c, lo, c.end, self.a, b, self.op,
+                                       self.absorbing)
+            self.mid = inner + outer if inner and outer else inner or outer
+        else:
+            self.mid = ()
         self.end = lo + len(self.mid)
         if not k % buffer.EVERY:
             c.release(lo + self.a)        # the window of position lo starts there

@@ -36,7 +36,7 @@ from tbtc.online import buffer
 from tbtc.semantics import empty_robustness, tree_has_past
 from tbtc.online.compile import is_state
 from tbtc.online.first import nested_windows
-from tbtc.online.future import FLOATS, until_terms, window_first
+from tbtc.online.future import FLOATS, nested_first, until_terms, window_first
 from tbtc.online.past_fused import FoldPastRoot
 from tbtc.online.share import Shared
 from tbtc.online.scalar import (COMBINE, AtomSignal, ConnectiveSignal, Index, NextSignal, Row,
@@ -100,8 +100,11 @@ class WindowRoot(Root):
             self.done = done = done + 1                 # per sample): the fold's one term
         if not k % buffer.EVERY:
             c.release(done)
-        return window_first(FLOATS, self.acc, c, done, k if self.hi is None else self.hi,
-                            c.end, self.op, self.absorbs, c.empty)
+        hi = k if self.hi is None else self.hi
+        if done < hi and (done < c.end or self.absorbs):   # else acc is the value
+            return window_first(FLOATS, self.acc, c, done, hi, c.end, self.op, self.absorbs,
+                                c.empty)
+        return self.acc
 
     def first(self, k: int) -> float:
         """acc, then positions done … hi − 1: the operand's tail, then ρ(φ, ε)."""
@@ -145,8 +148,9 @@ class UntilRoot(Root):
         best, left, i = self.acc, self.left, self.done
         if i > top:
             return best
-        g = min(max(phi.end, psi.end), top + 1)        # the terms on the operands' tails
-        if i < g:
+        g = max(phi.end, psi.end)
+        if i < g:                                      # the terms on the operands' tails
+            g = g if g <= top else top + 1
             best, left = until_terms(FLOATS, best, left, phi.values(i, g), psi.values(i, g),
                                      a - i if a > i else 0)
             i = g
@@ -159,8 +163,7 @@ class UntilRoot(Root):
 
 
 class NestedRoot(Root):
-    """F[a,∞) G[c,∞) φ (or G F): the inner value only improves with i, so the outer
-    extremum is its last term — φ[k − 1] (c = 0) or the empty window (c > 0)."""
+    """F[a,∞) G[c,∞) φ (or G F): :func:`~tbtc.online.future.nested_first`."""
 
     def __init__(self, node: ir.Eventually | ir.Always, kid: Signal) -> None:
         self.node, self.kid = node, kid
@@ -174,9 +177,7 @@ class NestedRoot(Root):
         return self.first(k)
 
     def first(self, k: int) -> float:
-        if k <= self.node.lo:
-            return self.none
-        return self.inner if self.node.arg.lo > 0 else self.kid.at(k - 1)
+        return nested_first(self.node, self.kid, k, self.none, self.inner)
 
 
 class ConnectiveRoot(Root):
