@@ -17,11 +17,14 @@ import tbtc
 from tbtc import ir
 from tbtc.errors import UsageError
 from tbtc.online import make_monitor
+from tbtc.online.first import build_formula
 from tbtc.online.formula import FormulaOp
 from tbtc.online.future import (ARRAYS, FLOATS, next_rows, until_rows, until_terms,
                                 window_first, window_rows)
 from tbtc.online.past_fused import PastStep, window_step
 from tbtc.online.scalar import Signal
+from tbtc.online.scalar_root import _signal
+from test_online_scalar import NAMES, bounded, samples, suffix
 
 INF = math.inf
 VALUES = st.integers(-4, 4).map(lambda v: v / 2)
@@ -203,3 +206,23 @@ def test_a_state_of_the_hand_written_float_window_is_refused_not_misread() -> No
         type(mon).restore(spec, state)
     assert type(mon).restore(spec, mon.state()).update({"x": 0.5, "y": 0.0}) == \
         mon.update({"x": 0.5, "y": 0.0})
+
+
+@settings(max_examples=examples(300, 60), deadline=None)
+@given(bounded(), samples(10))
+def test_float_and_numpy_signals_of_one_formula_agree_with_offline_on_every_prefix(phi,
+                                                                                  rows) -> None:
+    """The two engines, each over the definitions here: at every prefix, every position of
+    the float signal (one stream) and of the numpy one (three streams: the samples rolled)
+    equals the offline value of that suffix."""
+    names = {n: j for j, n in enumerate(NAMES)}
+    one = _signal(phi, names)
+    batch = build_formula(phi, STREAMS)
+    streams = [rows[j:] + rows[:j] for j in range(STREAMS)]
+    for k in range(1, len(rows) + 1):
+        one.step(k, rows[k - 1])
+        batch.step(k, {n: np.array([s[k - 1][j] for s in streams]) for n, j in names.items()})
+        for p in range(k):
+            want = [suffix(phi, s, p, k) for s in streams]
+            assert one.at(p) == want[0]
+            assert batch.sig.at(p).tolist() == want, (phi, k, p)

@@ -61,93 +61,58 @@ def sliding(xs: list[float], w: int, op) -> list[float]:
     return list(map(op, suf[:count], pre[w - 1:]))
 
 
+def _suffix(xs: list[float], op) -> list[float]:
+    out = list(accumulate(reversed(xs), op))
+    out.reverse()
+    return out
+
+
+def _padded(kid, lo: int, hi: int, end: int) -> np.ndarray:
+    """Positions lo … hi − 1 of a numpy operand, those from ``end`` on ρ(φ, ε) (a copy)."""
+    out = np.full((max(hi - lo, 0), kid.n), kid.empty)
+    top = min(hi, end)
+    if top > lo:
+        out[:top - lo] = kid.values(lo, top)
+    return out
+
+
+def _slide(xs: np.ndarray, w: int, op) -> np.ndarray:
+    count = xs.shape[0] - w + 1
+    if count == 1:
+        return op.reduce(xs, axis=0, keepdims=True)
+    # the (count, w, n) sliding view, built directly: sliding_window_view costs ~20 µs
+    return op.reduce(np.ndarray((count, w, xs.shape[1]), xs.dtype, xs, 0,
+                                (xs.strides[0], xs.strides[0], xs.strides[1])), axis=1)
+
+
 class _Floats:
     """One stream: a run of positions is a list of floats (``()`` when empty), ``op`` the
-    builtin ``min`` or ``max``; an operand is a :class:`~tbtc.online.scalar.Signal`."""
+    builtin ``min`` or ``max``; an operand is a :class:`~tbtc.online.scalar.Signal`.  The
+    primitives, as a table (``term``: max(best, min(y, left)) position by position)."""
 
-    none = ()
-    min, max = min, max
-
-    @staticmethod
-    def padded(kid, lo: int, hi: int, end: int) -> list[float]:
-        return kid.values(lo, hi)
-
-    @staticmethod
-    def full(count: int, x: float, kid) -> list[float]:
-        return [x] * count
-
-    @staticmethod
-    def reduce(xs, op):
-        return op(xs)
-
-    sliding = staticmethod(sliding)
-
-    @staticmethod
-    def suffix(xs: list[float], op) -> list[float]:
-        out = list(accumulate(reversed(xs), op))
-        out.reverse()
-        return out
-
-    @staticmethod
-    def running(xs: list[float], op, start) -> list[float]:
-        return list(accumulate(xs, op, initial=start))
-
-    @staticmethod
-    def term(best: list[float], y: list[float], left: list[float]) -> list[float]:
-        """max(best, min(y, left)), position by position."""
-        return list(map(max, best, map(min, y, left)))
-
-    @staticmethod
-    def lower(left: list[float], x: list[float]) -> list[float]:
-        return list(map(min, left, x))
+    none, min, max = (), min, max
+    padded = staticmethod(lambda kid, lo, hi, end: kid.values(lo, hi))
+    full = staticmethod(lambda count, x, kid: [x] * count)
+    reduce = staticmethod(lambda xs, op: op(xs))
+    sliding, suffix = staticmethod(sliding), staticmethod(_suffix)
+    running = staticmethod(lambda xs, op, start: list(accumulate(xs, op, initial=start)))
+    term = staticmethod(lambda best, y, left: list(map(max, best, map(min, y, left))))
+    lower = staticmethod(lambda left, x: list(map(min, left, x)))
 
 
 class _Arrays:
     """A cohort: a run of positions is an array of rows ``(positions, n)``, ``op`` a ufunc;
     an operand is a :class:`~tbtc.online.formula.FormulaOp` (``values``: a view of its
-    buffer)."""
+    buffer).  The same primitives."""
 
-    none = np.empty((0, 0))
-    min, max = np.minimum, np.maximum
-
-    @staticmethod
-    def padded(kid, lo: int, hi: int, end: int) -> np.ndarray:
-        """Positions lo … hi − 1, those from ``end`` on ρ(φ, ε) (a new array)."""
-        out = np.full((max(hi - lo, 0), kid.n), kid.empty)
-        top = min(hi, end)
-        if top > lo:
-            out[:top - lo] = kid.sig.get(lo, top)
-        return out
-
-    @staticmethod
-    def full(count: int, x: float, kid) -> np.ndarray:
-        return np.full((count, kid.n), x)
-
-    @staticmethod
-    def reduce(xs: np.ndarray, op) -> np.ndarray:
-        return xs[0] if len(xs) == 1 else op.reduce(xs, axis=0)
-
-    @staticmethod
-    def sliding(xs: np.ndarray, w: int, op) -> np.ndarray:
-        count = xs.shape[0] - w + 1
-        if count == 1:
-            return op.reduce(xs, axis=0, keepdims=True)
-        # the (count, w, n) sliding view, built directly: sliding_window_view costs ~20 µs
-        return op.reduce(np.ndarray((count, w, xs.shape[1]), xs.dtype, xs, 0,
-                                    (xs.strides[0], xs.strides[0], xs.strides[1])), axis=1)
-
-    @staticmethod
-    def suffix(xs: np.ndarray, op) -> np.ndarray:
-        return op.accumulate(xs[::-1], axis=0)[::-1]
-
-    @staticmethod
-    def running(xs: np.ndarray, op, start: np.ndarray) -> np.ndarray:
-        return op.accumulate(np.concatenate([start[None], xs]), axis=0)
-
-    @staticmethod
-    def term(best: np.ndarray, y: np.ndarray, left: np.ndarray) -> np.ndarray:
-        return np.maximum(best, np.minimum(y, left))
-
+    none, min, max = np.empty((0, 0)), np.minimum, np.maximum
+    padded, sliding = staticmethod(_padded), staticmethod(_slide)
+    full = staticmethod(lambda count, x, kid: np.full((count, kid.n), x))
+    reduce = staticmethod(lambda xs, op: xs[0] if len(xs) == 1 else op.reduce(xs, axis=0))
+    suffix = staticmethod(lambda xs, op: op.accumulate(xs[::-1], axis=0)[::-1])
+    running = staticmethod(lambda xs, op, start: op.accumulate(np.concatenate([start[None], xs]),
+                                                               axis=0))
+    term = staticmethod(lambda best, y, left: np.maximum(best, np.minimum(y, left)))
     lower = np.minimum
 
 
