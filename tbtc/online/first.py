@@ -68,7 +68,7 @@ class FirstWindow(FormulaOp):
         final = min(k - child.dirty, k - 1)
         if self.hi is not None:
             final = min(final, self.hi)
-        if final >= self.done:               # the usual case: one position settles
+        if final >= self.done:               # done … final have settled (usually one)
             self.acc = window_first(ARRAYS, self.acc, child, self.done, final + 1, k, self.op,
                                     False, None)
             self.done = final + 1

@@ -312,7 +312,7 @@ STEPS = {ir.Not: _connective, ir.And: _connective, ir.Or: _connective,
 
 
 def _compiled(w: _Writer, tail: list[str], args: str = "k, row", head: str = "    p = k - 1\n"):
-    """The function ``step(args)`` of the writer's lines and then ``tail``, and its text."""
+    """The function ``step(args)`` of ``head``, the writer's lines and ``tail``, and its text."""
     source = f"def step({args}):\n{head}" + "\n".join(w.lines + tail) + "\n"
     exec(compile(source, "<tbtc.online.past_fused>", "exec"), w.scope)  # noqa: S102 - ours
     return w.scope["step"], source
