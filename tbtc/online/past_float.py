@@ -78,21 +78,10 @@ def _first(node: ir.Formula, index):
     raise _No
 
 
-def _root(node: ir.Tree, index):
-    match node:
-        case ir.Leaf(formula=phi):
-            return _first(phi, index)
-        case ir.Parallel(children=kids):
-            return sr.ParallelRoot(node, tuple(_root(c, index) for c in kids))
-        case ir.Timeout(child=kid):
-            return sr.TimeoutRoot(node, _root(kid, index))
-    raise _No
-
-
 def build_past_root(tree: ir.Tree, names: Sequence[str]):
     """The float root of a tree with past operators, or ``None`` (the numpy engine)."""
     try:
-        root = _root(tree, sr._Index({name: i for i, name in enumerate(names)}))
+        root = sr._root(tree, sr._Index({name: i for i, name in enumerate(names)}), _first)
     except (_No, sr._Unsupported):
         return None
     root.engine = FoldPastRoot.engine       # a state's layout: the generated past steps'

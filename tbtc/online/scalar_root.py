@@ -308,14 +308,15 @@ def _first(node: ir.Formula, index: Index) -> Root:
     return SignalRoot(_signal(node, index))
 
 
-def _root(node: ir.Tree, index: Index) -> Root:
+def _root(node: ir.Tree, index: Index, first=_first) -> Root:
+    """The root of ``node``, its leaves' operators made by ``first``."""
     match node:
         case ir.Leaf(formula=phi):
-            return _first(phi, index)
+            return first(phi, index)
         case ir.Parallel(children=kids):
-            return ParallelRoot(node, tuple(_root(c, index) for c in kids))
+            return ParallelRoot(node, tuple(_root(c, index, first) for c in kids))
         case ir.Timeout(child=kid):
-            return TimeoutRoot(node, _root(kid, index))
+            return TimeoutRoot(node, _root(kid, index, first))
     raise _Unsupported(node)
 
 
