@@ -36,6 +36,7 @@ from tbtc.online import buffer
 from tbtc.semantics import empty_robustness, tree_has_past
 from tbtc.online.compile import is_state
 from tbtc.online.first import nested_windows
+from tbtc.online.future import FLOATS, nested_first, until_terms, window_first
 from tbtc.online.past_fused import FoldPastRoot
 from tbtc.online.share import Shared
 from tbtc.online.scalar import (COMBINE, AtomSignal, ConnectiveSignal, Index, NextSignal, Row,
@@ -92,35 +93,24 @@ class WindowRoot(Root):
     def step(self, k: int, row: Row) -> float:
         c = self.kid
         c.step(k, row)
-        fin, done = c.fin, self.done
-        hi = k if self.hi is None else self.hi
-        n = c.base + len(fin)
-        if done < n and done < hi:          # position done has settled (one per sample)
-            x, acc = fin[done - c.base], self.acc
+        done = self.done
+        if done < c.base + len(c.fin) and (self.hi is None or done < self.hi):
+            x, acc = c.fin[done - c.base], self.acc     # position done has settled (one
             self.acc = (x if x < acc else acc) if self.always else (x if x > acc else acc)
-            self.done = done = done + 1
-        acc = self.acc
-        if done < hi:                       # as in first(), inlined: this is the hot path
-            end = c.end
-            if done < end:
-                acc = self.op(acc, self.op(c.mid[done - n:hi - n]))
-            if hi > end and self.absorbs:
-                acc = c.empty
+            self.done = done = done + 1                 # per sample): the fold's one term
         if not k % buffer.EVERY:
             c.release(done)
-        return acc
+        hi = k if self.hi is None else self.hi
+        if done < hi and (done < c.end or self.absorbs):   # else acc is the value
+            return window_first(FLOATS, self.acc, c, done, hi, c.end, self.op, self.absorbs,
+                                c.empty)
+        return self.acc
 
     def first(self, k: int) -> float:
         """acc, then positions done … hi − 1: the operand's tail, then ρ(φ, ε)."""
-        c, acc, done = self.kid, self.acc, self.done
-        hi = k if self.hi is None else self.hi
-        if done < hi:
-            n, end = c.nfin, c.end
-            if done < end:
-                acc = self.op(acc, self.op(c.mid[done - n:hi - n]))
-            if hi > end and self.absorbs:
-                acc = c.empty
-        return acc
+        return window_first(FLOATS, self.acc, self.kid, self.done,
+                            k if self.hi is None else self.hi, self.kid.end, self.op,
+                            self.absorbs, self.kid.empty)
 
 
 class UntilRoot(Root):
@@ -159,11 +149,11 @@ class UntilRoot(Root):
         if i > top:
             return best
         g = max(phi.end, psi.end)
-        while i <= top and i < g:
-            if i >= a:
-                best = max(best, min(psi.at(i), left))
-            left = min(left, phi.at(i))
-            i += 1
+        if i < g:                                      # the terms on the operands' tails
+            g = g if g <= top else top + 1
+            best, left = until_terms(FLOATS, best, left, phi.values(i, g), psi.values(i, g),
+                                     a - i if a > i else 0)
+            i = g
         j = max(i, a)
         if j <= top:
             if j > i:
@@ -173,8 +163,7 @@ class UntilRoot(Root):
 
 
 class NestedRoot(Root):
-    """F[a,∞) G[c,∞) φ (or G F): the inner value only improves with i, so the outer
-    extremum is its last term — φ[k − 1] (c = 0) or the empty window (c > 0)."""
+    """F[a,∞) G[c,∞) φ (or G F): :func:`~tbtc.online.future.nested_first`."""
 
     def __init__(self, node: ir.Eventually | ir.Always, kid: Signal) -> None:
         self.node, self.kid = node, kid
@@ -188,9 +177,7 @@ class NestedRoot(Root):
         return self.first(k)
 
     def first(self, k: int) -> float:
-        if k <= self.node.lo:
-            return self.none
-        return self.inner if self.node.arg.lo > 0 else self.kid.at(k - 1)
+        return nested_first(self.node, self.kid, k, self.none, self.inner)
 
 
 class ConnectiveRoot(Root):
@@ -321,14 +308,15 @@ def _first(node: ir.Formula, index: Index) -> Root:
     return SignalRoot(_signal(node, index))
 
 
-def _root(node: ir.Tree, index: Index) -> Root:
+def _root(node: ir.Tree, index: Index, first=_first) -> Root:
+    """The root of ``node``, its leaves' operators made by ``first``."""
     match node:
         case ir.Leaf(formula=phi):
-            return _first(phi, index)
+            return first(phi, index)
         case ir.Parallel(children=kids):
-            return ParallelRoot(node, tuple(_root(c, index) for c in kids))
+            return ParallelRoot(node, tuple(_root(c, index, first) for c in kids))
         case ir.Timeout(child=kid):
-            return TimeoutRoot(node, _root(kid, index))
+            return TimeoutRoot(node, _root(kid, index, first))
     raise _Unsupported(node)
 
 

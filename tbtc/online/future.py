@@ -1,0 +1,183 @@
+"""The future operators' per-sample meaning, written once for both online engines.
+
+An operator in signal mode holds, after k samples, its final positions, then an explicit
+*tail* of positions that may still change, then ρ(φ, ε) (its ``empty``) from ``end`` on
+(:mod:`tbtc.online.scalar`: ``fin``/``mid``; :mod:`tbtc.online.formula`: every position
+below k in one buffer, ``end`` = k).  What the operators compute on those values is the
+same in both engines; only how a run of consecutive positions is held differs — a list of
+floats for one stream, an array of rows ``(positions, streams)`` for a cohort.  A *lane*
+(:data:`FLOATS`, :data:`ARRAYS`) spells the few primitives the definitions use, and the
+engines' operators call the definitions here, their combine rule ``op`` being ``min`` /
+``max`` (floats) or ``np.minimum`` / ``np.maximum``::
+
+    window_rows     F/G[a,b] φ and F/G[a,∞) φ at positions lo, lo + 1, …: windows inside
+                    the operand's explicit values (slid), then those that reach past its
+                    end (suffix extrema, or ρ(φ, ε) where that absorbs them)
+    next_rows       X φ at positions lo, lo + 1, …: the operand one position on
+    window_first    F/G[a,b] φ at position 0: the running extremum ``acc`` of the positions
+                    folded so far, then the operand's explicit values up to b, then ρ(φ, ε)
+    nested_first    F[a,∞) G[c,∞) φ and G F at position 0: the last sample's term
+    until_terms     φ U ψ's terms min(ψ[i], min_{j < i} φ[j]) over a run of i, folded into
+                    the best term so far and φ's running minimum (root mode, both engines;
+                    one position of the float signal mode)
+    until_rows      φ U[a,b] ψ at positions lo … lo + count − 1: every term i of every
+                    position at once (the tail of both signal modes)
+
+The position of F/G[a,b] φ that settles with operand position q = p + b is the past step
+O/H[0, b − a] on the operand's final stream, which the float engine takes from
+:mod:`tbtc.online.past_fused` (:func:`~tbtc.online.past_fused.window_step`); the numpy
+engine reads it in :func:`window_rows` with the tail (its first row).  min and max select
+one of their arguments, so every spelling gives the reference's values exactly.
+"""
+from __future__ import annotations
+
+import math
+from itertools import accumulate
+
+import numpy as np
+
+__all__ = ["FLOATS", "ARRAYS", "sliding", "next_rows", "window_rows", "window_first",
+           "nested_first", "until_terms", "until_rows"]
+
+INF = math.inf
+
+
+def sliding(xs: list[float], w: int, op) -> list[float]:
+    """``[op(xs[i:i + w]) for i in range(len(xs) − w + 1)]``: slices for short windows,
+    else van Herk/Gil-Werman (block prefix and suffix extrema: O(len), three passes)."""
+    count = len(xs) - w + 1
+    if w == 1:
+        return xs
+    if count * w <= 8 * (count + w):
+        return [op(xs[i:i + w]) for i in range(count)]
+    pre: list[float] = []
+    suf: list[float] = []
+    for s in range(0, len(xs), w):
+        block = xs[s:s + w]
+        pre += accumulate(block, op)
+        back = list(accumulate(reversed(block), op))
+        back.reverse()
+        suf += back
+    return list(map(op, suf[:count], pre[w - 1:]))
+
+
+def _suffix(xs: list[float], op) -> list[float]:
+    out = list(accumulate(reversed(xs), op))
+    out.reverse()
+    return out
+
+
+def _padded(kid, lo: int, hi: int, end: int) -> np.ndarray:
+    """Positions lo … hi − 1 of a numpy operand, those from ``end`` on ρ(φ, ε) (a copy)."""
+    out = np.full((max(hi - lo, 0), kid.n), kid.empty)
+    top = min(hi, end)
+    if top > lo:
+        out[:top - lo] = kid.values(lo, top)
+    return out
+
+
+def _slide(xs: np.ndarray, w: int, op) -> np.ndarray:
+    count = xs.shape[0] - w + 1
+    if count == 1:
+        return op.reduce(xs, axis=0, keepdims=True)
+    # the (count, w, n) sliding view, built directly: sliding_window_view costs ~20 µs
+    return op.reduce(np.ndarray((count, w, xs.shape[1]), xs.dtype, xs, 0,
+                                (xs.strides[0], xs.strides[0], xs.strides[1])), axis=1)
+
+
+class _Floats:
+    """One stream: a run of positions is a list of floats (``()`` when empty), ``op`` the
+    builtin ``min`` or ``max``; an operand is a :class:`~tbtc.online.scalar.Signal`.  The
+    primitives, as a table (``term``: max(best, min(y, left)) position by position)."""
+
+    none, min, max = (), min, max
+    padded = staticmethod(lambda kid, lo, hi, end: kid.values(lo, hi))
+    full = staticmethod(lambda count, x, kid: [x] * count)
+    reduce = staticmethod(lambda xs, op: op(xs))
+    sliding, suffix = staticmethod(sliding), staticmethod(_suffix)
+    running = staticmethod(lambda xs, op, start: list(accumulate(xs, op, initial=start)))
+    term = staticmethod(lambda best, y, left: list(map(max, best, map(min, y, left))))
+    lower = staticmethod(lambda left, x: list(map(min, left, x)))
+
+
+class _Arrays:
+    """A cohort: a run of positions is an array of rows ``(positions, n)``, ``op`` a ufunc;
+    an operand is a :class:`~tbtc.online.formula.FormulaOp` (``values``: a view of its
+    buffer).  The same primitives."""
+
+    none, min, max = np.empty((0, 0)), np.minimum, np.maximum
+    padded, sliding = staticmethod(_padded), staticmethod(_slide)
+    full = staticmethod(lambda count, x, kid: np.full((count, kid.n), x))
+    reduce = staticmethod(lambda xs, op: xs[0] if len(xs) == 1 else op.reduce(xs, axis=0))
+    suffix = staticmethod(lambda xs, op: op.accumulate(xs[::-1], axis=0)[::-1])
+    running = staticmethod(lambda xs, op, start: op.accumulate(np.concatenate([start[None], xs]),
+                                                               axis=0))
+    term = staticmethod(lambda best, y, left: np.maximum(best, np.minimum(y, left)))
+    lower = np.minimum
+
+
+FLOATS, ARRAYS = _Floats(), _Arrays()
+
+
+def window_rows(lane, kid, lo: int, end: int, a: int, b: int | None, op, absorbing: bool):
+    """F/G[a,b] φ (``b`` None: ∞) at positions lo, lo + 1, … over the operand ``kid``,
+    explicit below ``end``, ρ(φ, ε) from there: ``(inner, outer)``, the windows that end
+    before ``end`` (slid over its values), then those that reach past it (suffix extrema of
+    its values; none where ρ(φ, ε) absorbs the window).  Every later position is ρ(φ, ε),
+    the operator's value on an empty window too."""
+    cut = lo if b is None or end - b <= lo else end - b    # windows of p < cut end inside
+    inner = lane.sliding(kid.values(lo + a, end), b - a + 1, op) if cut > lo else lane.none
+    if absorbing or end - a <= cut:
+        return inner, lane.none
+    return inner, lane.suffix(kid.values(cut + a, end), op)
+
+
+def next_rows(lane, kid, lo: int, end: int):
+    """X φ at positions lo, lo + 1, …: φ one position on, explicit below ``end`` − 1."""
+    return kid.values(lo + 1, end) if end > lo + 1 else lane.none
+
+
+def window_first(lane, acc, kid, done: int, hi: int, end: int, op, absorbs: bool, empty):
+    """F/G[a,b] φ at position 0: ``acc`` (the extremum of the positions a … done − 1), then
+    positions done … hi − 1 of the operand — its explicit values below ``end``, then
+    ``empty`` = ρ(φ, ε), which either absorbs the window (``absorbs``) or is its identity."""
+    if done < hi:
+        if done < end:
+            acc = op(acc, lane.reduce(kid.values(done, hi if hi < end else end), op))
+        if hi > end and absorbs:
+            return empty
+    return acc
+
+
+def nested_first(node, kid, k: int, none, inner):
+    """F[a,∞) G[c,∞) φ (or G F) at position 0, ``kid`` φ: the inner value only improves
+    with i, so the outer extremum is its last term — φ[k − 1] (c = 0) or the empty window
+    ``inner`` (c > 0) — and ``none``, the empty outer range, while k ≤ a."""
+    if k <= node.lo:
+        return none
+    return inner if node.arg.lo > 0 else kid.at(k - 1)
+
+
+def until_terms(lane, best, left, phi, psi, skip: int):
+    """φ U ψ's terms i over a run of positions (``phi``, ``psi`` their values, as long):
+    each min(ψ[i], min φ before i), φ's minimum before the run being ``left``; the first
+    ``skip`` terms lie before a and only lower ``left``.  ``(best, left)``: the larger of
+    ``best`` and the run's terms, φ's minimum through the run."""
+    lefts = lane.running(phi, lane.min, left)        # lefts[i]: min φ before i, i ≤ len
+    if len(psi) > skip:
+        terms = lane.lower(psi[skip:], lefts[skip:len(psi)])
+        best = lane.max(best, lane.reduce(terms, lane.max))
+    return best, lefts[-1]
+
+
+def until_rows(lane, phi, psi, lo: int, count: int, end: int, a: int, b: int):
+    """φ U[a,b] ψ at positions lo … lo + count − 1, explicit below ``end``: for each
+    i ≤ b the term min(ψ[p + i], min φ[p … p + i − 1]) of every position at once."""
+    x, y = lane.padded(phi, lo, lo + count + b, end), lane.padded(psi, lo, lo + count + b, end)
+    best, left = lane.full(count, -INF, phi), lane.full(count, INF, phi)
+    term, lower = lane.term, lane.lower
+    for i in range(b + 1):
+        if i >= a:
+            best = term(best, y[i:i + count], left)
+        left = lower(left, x[i:i + count])
+    return best
