@@ -1,6 +1,6 @@
 """The landmark's sequential convexification (tbtc.milp.convexify): clustered disks, reverse
-Dubins, stalls (status "stalled", the full encoding's budget after one), and every repaired
-trace checked by the reference evaluator."""
+Dubins, stalls (status "stalled", the full encoding's budget after one; more in
+test_repair_stuck.py), and every repaired trace checked by the reference evaluator."""
 from __future__ import annotations
 
 import numpy as np
@@ -146,8 +146,9 @@ def _blocked() -> tuple:
 
 
 def test_a_repair_that_stalls_ends_stalled_and_solves_nothing_after_the_stall(monkeypatch):
-    """Without the full encoding's budget (FALLBACK = 0) the round whose violation did not
-    shrink is the last solve: status "stalled", its reason in the stats and the message."""
+    """Without the full encoding's budget (FALLBACK = 0) the rounds whose violation did not
+    shrink (the recording's, then those with its pass on the other side) are the last
+    solves: status "stalled", its reason in the stats and the message."""
     import tbtc.milp.repair as repair_module
 
     monkeypatch.setattr(repair_module, "FALLBACK", 0.0)
@@ -159,7 +160,9 @@ def test_a_repair_that_stalls_ends_stalled_and_solves_nothing_after_the_stall(mo
     assert "stopped shrinking" in res.message and res.trace is not None
     violation = res.solver_stats["violation"]
     assert violation[-1] > (1 - 0.02) * violation[-2]            # the stall, as stated
-    assert calls == ["convexify"] * res.solver_stats["rounds"]   # nothing after it
+    assert res.solver_stats["flips"] >= 1           # the pass went round its other side too
+    assert calls == ["convexify"] * (res.solver_stats["rounds"] +
+                                     res.solver_stats["flip_rounds"])   # nothing after it
     with pytest.raises(tbtc.RepairFailed, match="stalled"):
         res.raise_for_status()
 

@@ -37,10 +37,11 @@ from tbtc.milp.encode import encode_atoms, solve_exact
 from tbtc.milp.encode_landmark import witnesses
 from tbtc.milp.deadline import TimeUp
 from tbtc.milp.model import Model, Status as SolverStatus
+from tbtc.milp.necessary import refuted
 from tbtc.milp.problem import Declined, Outcome, RepairProblem, Status, constrain
 from tbtc.milp.witness_rows import cluster_sides
 
-__all__ = ["convexified", "ROUNDS"]
+__all__ = ["convexified", "ROUNDS", "FLIPS"]
 
 ROUNDS = 8
 """Linearizations tried before the landmark is given up (the first is the recording's)."""
@@ -48,6 +49,10 @@ GROWTH = 4.0
 """Factor on the slack's price per elastic round."""
 STALL = 0.02
 """An elastic round that shrinks the total slack by less than this fraction ends the rounds."""
+FAST = 0.25
+"""A round that shrinks it by more than this fraction earns another, up to 2 × ROUNDS."""
+FLIPS = 4
+"""Restarts after a stall, each with one recorded pass through a disk on its other side."""
 
 
 def _needs(atoms: dict, point: dict, level: float, all_of: bool = False) -> dict:
@@ -98,15 +103,67 @@ def _solver_stats(sol, m: Model) -> dict:
 
 
 def convexified(p: RepairProblem, atoms: dict, rounds: int = ROUNDS, clusters: bool = True,
-                near: bool = True) -> Outcome:
+                near: bool = True, flips: int | None = None, refute: bool = True) -> Outcome:
     """The landmark of ``atoms`` (:func:`tbtc.milp.witness.witness_atoms`) repaired by
     sequential convexification (see the module).  REPAIRED with a verified trace,
     STALLED when the rounds stopped without one (the landmark, not the repair, failed),
     INFEASIBLE when even the elastic program has no solution (nothing follows the
-    dynamics), TIME_LIMIT at the deadline; :class:`Declined` when a program without
-    slack solved but its trace did not verify (an encoding bug the full encoding avoids).
-    ``clusters``: one side per cluster of disks; ``near``: rows only for the samples near
-    an atom's level (``rounds=1, clusters=False, near=False``: the one LP at the recording)."""
+    dynamics) or, with ``refute``, :func:`tbtc.milp.necessary.refuted` proves the tree
+    unsatisfiable (``stats["refuted"]``), TIME_LIMIT at the deadline; :class:`Declined` when a program
+    without slack solved but its trace did not verify (an encoding bug the full encoding
+    avoids).  ``clusters``: one side per cluster of disks, and after a stall up to ``flips``
+    (default :data:`FLIPS`) restarts with one recorded pass on its other side; ``near``: rows only for the
+    samples near an atom's level (``rounds=1, clusters=False, near=False``: the one LP at
+    the recording)."""
+    out, point, passes, sides = _rounds(p, atoms, rounds, clusters, near)
+    if out.status is not Status.STALLED:
+        return out
+    why = refuted(p, {g: np.asarray(point[g]) for g in p.governed}) if refute else None
+    if why is not None:
+        return Outcome(Status.INFEASIBLE, stats=dict(out.stats, refuted=True), tried=1,
+                       message=why)
+    tried, spent = 0, 0
+    for key, side in _flips(atoms, point, p.level, passes, sides)[:FLIPS if flips is None
+                                                                  else flips]:
+        if p.expired():
+            break
+        tried += 1
+        try:
+            again = _rounds(p, atoms, rounds, clusters, near, {key: side})[0]
+        except Declined:
+            continue
+        spent += again.stats.get("rounds", 0)
+        if again.status is not Status.STALLED:
+            again.stats.update(flips=tried, flipped=key[-1], flip_rounds=spent)
+            return again
+    out.stats.update(flips=tried, flip_rounds=spent)
+    if tried:
+        out.message += (f"; nor when {tried} of the recorded passes through a disk went round "
+                        "its other side")
+    return out
+
+
+def _flips(atoms: dict, point: dict, level: float, passes: list, sides: dict) -> list:
+    """The recorded passes to put on their other side, with that side: those whose atom
+    the stalled iterate still violates around them, the most violated first."""
+    need = _needs(atoms, point, level, all_of=True)
+    out = []
+    for q in passes:
+        if q.key is None or q.key[0] not in need:
+            continue
+        span = q.last - q.first + 1
+        s = atoms[q.key[0]][2]
+        near = (s >= q.first - span) & (s <= q.last + span)
+        short = float(np.clip(need[q.key[0]][near], 0.0, np.inf).sum())
+        if short > 0:
+            out.append((short, q.first, q.key, -sides.get(q.key, q.side)))
+    return [(key, side) for _, _, key, side in sorted(out, key=lambda o: (-o[0], o[1]))]
+
+
+def _rounds(p: RepairProblem, atoms: dict, rounds: int, clusters: bool, near: bool,
+            flip: dict | None = None) -> tuple[Outcome, dict, list, dict]:
+    """The rounds of :func:`convexified` (``flip``: recorded passes → the side to take):
+    the outcome, the last iterate, the recorded passes and the sides given them."""
     n = p.trace.length
     point = p.columns
     need = _needs(atoms, point, p.level)
@@ -116,10 +173,15 @@ def convexified(p: RepairProblem, atoms: dict, rounds: int = ROUNDS, clusters: b
     weight = 10.0 * max(n, 1)
     elastic, spent, stats = False, 0.0, {}
     passes: list | None = [] if clusters else None
+    recorded: list = []
     last_used, grown_last, violation, stalled = np.inf, False, [], "rounds"
     override: dict | None = None
+    sides: dict = {}
     basis, shape = None, None
-    for k in range(rounds):
+    k = -1
+    while k + 1 < rounds or (k + 1 < 2 * rounds and len(violation) > 1 and
+                             violation[-1] < (1.0 - FAST) * violation[-2]):
+        k += 1
         if p.expired():
             break
         slack: list | None = [] if elastic else None
@@ -128,14 +190,16 @@ def convexified(p: RepairProblem, atoms: dict, rounds: int = ROUNDS, clusters: b
                                sides=p.sides, recorded=point, deadline=p.deadline,
                                elastic=slack, passes=passes, override=override)
             if passes:                  # the recording's passes: one side per cluster
-                override, passes = cluster_sides(passes), None
+                recorded = passes
+                override = sides = {**cluster_sides(passes), **(flip or {})}
                 if override:
                     enc = encode_atoms(_subset(atoms, active), p.signals, n, margin=p.level, fixed=p.fixed,
                                        sides=p.sides, recorded=point, deadline=p.deadline,
                                        elastic=slack, override=override)
             passes = None
         except TimeUp as why:
-            return Outcome(Status.TIME_LIMIT, stats=stats, tried=1, message=str(why))
+            return Outcome(Status.TIME_LIMIT, stats=stats, tried=1, message=str(why)), \
+                point, recorded, sides
         fix = witnesses(enc.groups, point)
         if fix:
             enc.model.fix(np.fromiter(fix, dtype=np.int64), np.fromiter(fix.values(), dtype=float))
@@ -151,24 +215,25 @@ def convexified(p: RepairProblem, atoms: dict, rounds: int = ROUNDS, clusters: b
         if not sol.status.has_solution:
             if sol.status is SolverStatus.TIME_LIMIT:
                 return Outcome(Status.TIME_LIMIT, stats=stats, tried=1, message=(
-                    "no landmark verified within the time limit (1 tried)"))
+                    "no landmark verified within the time limit (1 tried)")), point, recorded, sides
             if elastic:          # no trace under the dynamics at all, even with slack
                 return Outcome(Status.INFEASIBLE, stats=stats, tried=1, message=(
-                    "the trace's own landmark is infeasible under the dynamics"))
+                    "the trace's own landmark is infeasible under the dynamics")), \
+                    point, recorded, sides
             elastic = True
             continue
         states = enc.trace(sol.x)
         out = p.with_columns({g: states[g] for g in p.governed})
         if p.verified(out):
-            return Outcome(Status.REPAIRED, out, stats, tried=1)
+            return Outcome(Status.REPAIRED, out, stats, tried=1), point, recorded, sides
         used = float(sol.x[priced].sum()) if elastic else 0.0
         if elastic:
             violation.append(used)
+        point = dict(point, **{g: np.asarray(out[g]) for g in p.governed})
         if elastic and not grown_last and used > (1.0 - STALL) * last_used:
             stalled = "no progress"
             break                       # a local optimum of the violation, or a cycle
         last_used = used
-        point = dict(point, **{g: np.asarray(out[g]) for g in p.governed})
         grown = _grow(active, _needs(atoms, point, p.level, all_of=True), band)
         if not grown and (not elastic or used <= 1e-9):
             raise Declined("the witness program's trace did not verify")
@@ -177,10 +242,10 @@ def convexified(p: RepairProblem, atoms: dict, rounds: int = ROUNDS, clusters: b
         weight *= GROWTH
     if p.expired():
         return Outcome(Status.TIME_LIMIT, stats=stats, tried=1, message=(
-            "no landmark verified within the time limit (1 tried)"))
+            "no landmark verified within the time limit (1 tried)")), point, recorded, sides
     stats["stalled"] = stalled
     return Outcome(Status.STALLED, stats=stats, tried=1, message=_why_stalled(
-        stalled, violation, last_used, stats.get("rounds", 0), elastic))
+        stalled, violation, last_used, stats.get("rounds", 0), elastic)), point, recorded, sides
 
 
 def _why_stalled(kind: str, violation: list[float], before: float, rounds: int,

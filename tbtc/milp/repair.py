@@ -74,6 +74,7 @@ from tbtc import ir
 from tbtc.deep import deep_if
 from tbtc.errors import RepairFailed, SolverUnavailable, UsageError
 from tbtc.eval.offline import evaluate
+from tbtc.milp.automaton import atoms_of
 from tbtc.milp.bound import describe_node, separable_bound, unsatisfiable_part
 from tbtc.milp.dynamics import Dynamics
 from tbtc.milp.encode import DEFAULT_MARGIN, DEFAULT_SIDES
@@ -95,6 +96,10 @@ landmark's re-linearization stalled (:mod:`tbtc.milp.convexify`).  They rarely h
 (benchmarks/README.md, "Stalls"): none of 25 stalled Racecar demos repaired even with a
 12 s limit, 1 of 13 stalled random disk fields (a partly fixed MILP), with this share of a
 10 s limit as with all of it; with all of it most stalled demos cost the whole limit."""
+ENCODE_SECONDS = 5e-4
+"""Seconds the full encoding takes to build per predicate and sample, about (measured on
+the Racecar demos, 0.33–2.8 s for 500–5000 of them; benchmarks/README.md, "Stuck"): past
+its budget after a stall, it is skipped rather than cut short while it builds."""
 _set_distance = set_distance          # the names the tests and benchmarks have used
 
 
@@ -334,6 +339,8 @@ def _landmark_chain(p: RepairProblem) -> Outcome:
                     f"no landmark verified within the time limit ({out.tried} tried)"))
             if out.status is Status.STALLED:
                 return _after_stall(p, out)
+            if out.status is Status.INFEASIBLE and out.stats.get("refuted"):
+                return out                 # proven: no landmark can do better
             skip = True
     return Landmarks.apply(p, skip_first=skip)
 
@@ -346,6 +353,13 @@ def _after_stall(p: RepairProblem, stalled: Outcome) -> Outcome:
         return stalled
     budget = None if p.deadline is None else min(
         p.deadline, time.perf_counter() + FALLBACK * (p.deadline - p.started))
+    size = p.trace.length * _predicates(p.node)
+    if budget is not None and size * ENCODE_SECONDS > budget - time.perf_counter():
+        return Outcome(Status.STALLED, stats=dict(stalled.stats, fallback="skipped"),
+                       tried=stalled.tried, message=(
+                           f"{stalled.message}; the full encoding was not tried: its "
+                           f"{size:,} predicate samples would take longer to build than "
+                           f"its {100 * FALLBACK:g} % of the time limit"))
     out = Landmarks.apply(replace(p, deadline=budget), skip_first=True)
     out.tried = max(out.tried, stalled.tried)
     if out.status is not Status.TIME_LIMIT or p.expired():
@@ -356,14 +370,28 @@ def _after_stall(p: RepairProblem, stalled: Outcome) -> Outcome:
                        f"their {100 * FALLBACK:g} % of the time limit ({out.tried} tried)"))
 
 
+def _predicates(node: ir.Tree) -> int:
+    """How many predicates (comparisons, bool signals) the tree's atoms hold."""
+    def count(phi) -> int:
+        match phi:
+            case ir.Compare() | ir.BoolVar():
+                return 1
+            case ir.Not(arg=a):
+                return count(a)
+            case ir.And(left=a, right=b) | ir.Or(left=a, right=b):
+                return count(a) + count(b)
+        return 0
+    return sum(count(a) for a in atoms_of(node))
+
+
 def _auto_chain(p: RepairProblem, bound: float = 0.0) -> Outcome:
     """A verified landmark in LP time, then the MILP improving on it until the time limit
     (without one, for a short budget: 3× the landmark's time, at least 0.1 s), whose
     proven bound says how far from the optimum the answer can be."""
     first = _landmark_chain(p)
     if first.status is not Status.REPAIRED:
-        if p.expired():
-            return first
+        if p.expired() or first.stats.get("refuted"):
+            return first                   # out of time, or proven unsatisfiable
         return ExactMILP.apply(p)          # landmarks prove nothing: search every choice
     cost = p.cost(first.trace)
     if p.expired() or cost <= bound + 1e-6 * max(1.0, abs(bound)):   # proven optimal

@@ -245,7 +245,7 @@ def windowed(p: RepairProblem, atoms: dict) -> Outcome | None:
         rounds += 1
         w = _pieces(p, atoms, spans)
         try:
-            out = convexified(w, w.atoms, rounds=ROUNDS)
+            out = convexified(w, w.atoms, rounds=ROUNDS, flips=0, refute=False)
         except Declined:                # the program solved but its trace did not verify
             out = Outcome(Status.INFEASIBLE)
         stats = dict(out.stats, windows=len(spans), window_samples=size,

@@ -80,6 +80,7 @@ class Context:
     key: object = None                      # the atom's, for ``passes`` and ``override``
     passes: list | None = None              # collects each tilted pass (see _tilt_passes)
     override: Mapping | None = None         # pass → side (±1) instead of the pass's own
+    polygons: bool = True                   # False: a norm from above is not lowered (None)
 
     def value(self, e: ir.Expr) -> np.ndarray:
         return eval_expr(e, self.recorded, self.samples.size)
@@ -88,11 +89,15 @@ class Context:
         return bool(signals_of(e) & self.states.keys())
 
 
-def add_at_least(ctx: Context, rho: ir.Expr, lo: float) -> bool | None:
+def add_at_least(ctx: Context, rho: ir.Expr, lo: float, sense: Sense = Sense.LOWER
+                 ) -> bool | None:
     """Rows ρ ≥ lo at every sample of ``ctx``; False when a sample's ρ reads no variable
-    and is below lo, None when ρ cannot be lowered here (nothing was added)."""
-    ctx = dataclasses.replace(ctx, gap=lo - ctx.value(rho))
-    rows = lower(rho, ctx, Sense.LOWER)      # on None, a K-gon's rows may stay: t ≥ sides
+    and is below lo, None when ρ cannot be lowered here (nothing was added).  With
+    ``sense=Sense.UPPER`` the rows bound ρ from above instead: implied by ρ ≥ lo (a
+    relaxation; no pass is tilted)."""
+    if sense is Sense.LOWER:
+        ctx = dataclasses.replace(ctx, gap=lo - ctx.value(rho))
+    rows = lower(rho, ctx, sense)            # on None, a K-gon's rows may stay: t ≥ sides
     if rows is None:                           # with t unbounded above, always feasible
         return None
     k = ctx.samples.size
@@ -242,6 +247,8 @@ def _norm(parts: list[ir.Expr], ctx: Context, sense: Sense, node: int = 0) -> Ro
                          centre)
         out = comps[0].scale(u[0]) + comps[1].scale(u[1])
         return Rows(out.terms, out.const, False)
+    if not ctx.polygons:
+        return None
     k, K = ctx.samples.size, ctx.sides
     t = ctx.model.add_vars(k, 0.0, INF, name="norm")
     inv = 1.0 / math.cos(math.pi / K)
