@@ -46,7 +46,7 @@ from tbtc.semantics import tree_has_past
 
 __all__ = ["necessary_atoms", "refuted", "CUTS", "MAX_STATES"]
 
-CUTS = 4
+CUTS = 3
 """Cutting-plane rounds (LPs) at most."""
 MAX_STATES = 4000
 """Automaton states past which no proof is tried."""
