@@ -44,7 +44,7 @@ from tbtc.milp.problem import RepairProblem
 from tbtc.milp.witness_rows import Context, add_at_least
 from tbtc.semantics import tree_has_past
 
-__all__ = ["necessary_atoms", "refuted", "CUTS", "MAX_STATES"]
+__all__ = ["necessary_atoms", "refuted", "predicates", "CUTS", "MAX_STATES"]
 
 CUTS = 3
 """Cutting-plane rounds (LPs) at most."""
@@ -86,6 +86,20 @@ def necessary_atoms(tree: ir.Tree, n: int) -> tuple[list[ir.Formula], np.ndarray
         if on.any():
             need[t] = table[lab[on]].all(axis=0)
     return atoms, need
+
+
+def predicates(node: ir.Tree) -> int:
+    """How many predicates (comparisons, bool signals) the tree's atoms hold."""
+    def count(phi: ir.Formula) -> int:
+        match phi:
+            case ir.Compare() | ir.BoolVar():
+                return 1
+            case ir.Not(arg=a):
+                return count(a)
+            case ir.And(left=a, right=b) | ir.Or(left=a, right=b):
+                return count(a) + count(b)
+        return 0
+    return sum(count(a) for a in atoms_of(node))
 
 
 def _literals(phi: ir.Formula) -> list[ir.Formula]:

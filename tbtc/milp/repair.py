@@ -31,9 +31,8 @@ re-solved elastic and re-linearized at each iterate (:mod:`tbtc.milp.convexify`,
 when its rounds stalled (``"stalled"``, below) it gets :data:`FALLBACK` of the time limit.
 For a single integrator (``tbtc.milp.strategies.WINDOWS``: where windows measured faster)
 and a recording that follows the model, that landmark is first solved on windows round its
-violations, the other
-samples kept as recorded (:mod:`tbtc.milp.window`, ``solver_stats["windows"]``): an upper
-bound on the full landmark's cost.  Every phase
+violations, the other samples kept as recorded (:mod:`tbtc.milp.window`,
+``solver_stats["windows"]``): an upper bound on the full landmark's cost.  Every phase
 polls the deadline (the full encoding's build too), and HiGHS gets the time left.
 
 A model with finitely many states per step (``domain()`` and ``steps()``: the
@@ -51,8 +50,9 @@ off a grid's cells or moves is repaired even when it satisfies the tree),
 ρ ≥ margin; integer and bool signals rounded first), ``"infeasible"``,
 ``"time limit"`` (no verified trace in time; a trace found before the limit is
 "repaired" with ``optimal`` False and its ``gap`` to the proven bound), ``"stalled"``
-(``method="landmark"``: the landmark's re-linearization stopped making progress and the
-full encoding's landmarks found nothing in their budget; the message says why, and
+(``method="landmark"``: the landmark's re-linearization stopped making progress, nothing
+proved the tree unsatisfiable (:mod:`tbtc.milp.necessary`) and the full encoding's landmarks
+found nothing in their budget or were skipped; the message says why, and
 ``solver_stats["stalled"]`` is ``"no progress"`` or ``"rounds"``) and ``"failed"`` (the
 solver erred, or its trace did not verify — a bug: the message says which).  A spec the encoding
 cannot express raises :class:`~tbtc.errors.EncodingError`, a solver that
@@ -74,9 +74,9 @@ from tbtc import ir
 from tbtc.deep import deep_if
 from tbtc.errors import RepairFailed, SolverUnavailable, UsageError
 from tbtc.eval.offline import evaluate
-from tbtc.milp.automaton import atoms_of
 from tbtc.milp.bound import describe_node, separable_bound, unsatisfiable_part
 from tbtc.milp.dynamics import Dynamics
+from tbtc.milp.necessary import predicates
 from tbtc.milp.encode import DEFAULT_MARGIN, DEFAULT_SIDES
 from tbtc.milp.problem import (CUSHION, METRICS, Declined, Outcome, RepairProblem, Status,
                                constrain, distance, set_distance)
@@ -97,9 +97,8 @@ landmark's re-linearization stalled (:mod:`tbtc.milp.convexify`).  They rarely h
 12 s limit, 1 of 13 stalled random disk fields (a partly fixed MILP), with this share of a
 10 s limit as with all of it; with all of it most stalled demos cost the whole limit."""
 ENCODE_SECONDS = 5e-4
-"""Seconds the full encoding takes to build per predicate and sample, about (measured on
-the Racecar demos, 0.33–2.8 s for 500–5000 of them; benchmarks/README.md, "Stuck"): past
-its budget after a stall, it is skipped rather than cut short while it builds."""
+"""About the full encoding's build time per predicate and sample (benchmarks/README.md,
+"Stuck"); after a stall it is skipped when that exceeds its budget, not cut short."""
 _set_distance = set_distance          # the names the tests and benchmarks have used
 
 
@@ -353,7 +352,7 @@ def _after_stall(p: RepairProblem, stalled: Outcome) -> Outcome:
         return stalled
     budget = None if p.deadline is None else min(
         p.deadline, time.perf_counter() + FALLBACK * (p.deadline - p.started))
-    size = p.trace.length * _predicates(p.node)
+    size = p.trace.length * predicates(p.node)
     if budget is not None and size * ENCODE_SECONDS > budget - time.perf_counter():
         return Outcome(Status.STALLED, stats=dict(stalled.stats, fallback="skipped"),
                        tried=stalled.tried, message=(
@@ -368,20 +367,6 @@ def _after_stall(p: RepairProblem, stalled: Outcome) -> Outcome:
                    tried=out.tried, message=(
                        f"{stalled.message}; nor did the full encoding's landmarks in "
                        f"their {100 * FALLBACK:g} % of the time limit ({out.tried} tried)"))
-
-
-def _predicates(node: ir.Tree) -> int:
-    """How many predicates (comparisons, bool signals) the tree's atoms hold."""
-    def count(phi) -> int:
-        match phi:
-            case ir.Compare() | ir.BoolVar():
-                return 1
-            case ir.Not(arg=a):
-                return count(a)
-            case ir.And(left=a, right=b) | ir.Or(left=a, right=b):
-                return count(a) + count(b)
-        return 0
-    return sum(count(a) for a in atoms_of(node))
 
 
 def _auto_chain(p: RepairProblem, bound: float = 0.0) -> Outcome:
