@@ -30,6 +30,8 @@ the samples an atom needs; the rest of the landmark (its atoms and samples) is w
 """
 from __future__ import annotations
 
+import time
+
 import numpy as np
 
 from tbtc.eval.expr import eval_expr
@@ -112,12 +114,15 @@ def convexified(p: RepairProblem, atoms: dict, rounds: int = ROUNDS, clusters: b
     unsatisfiable (``stats["refuted"]``), TIME_LIMIT at the deadline; :class:`Declined` when a program
     without slack solved but its trace did not verify (an encoding bug the full encoding
     avoids).  ``clusters``: one side per cluster of disks, and after a stall up to ``flips``
-    (default :data:`FLIPS`) restarts with one recorded pass on its other side; ``near``: rows only for the
+    (default :data:`FLIPS`) restarts, each while the time left is at least what the first
+    rounds took, with one recorded pass on its other side; ``near``: rows only for the
     samples near an atom's level (``rounds=1, clusters=False, near=False``: the one LP at
     the recording)."""
+    t0 = time.perf_counter()
     out, point, passes, sides = _rounds(p, atoms, rounds, clusters, near)
     if out.status is not Status.STALLED:
         return out
+    took = time.perf_counter() - t0
     why = refuted(p, {g: np.asarray(point[g]) for g in p.governed}) if refute else None
     if why is not None:
         return Outcome(Status.INFEASIBLE, stats=dict(out.stats, refuted=True), tried=1,
@@ -125,8 +130,8 @@ def convexified(p: RepairProblem, atoms: dict, rounds: int = ROUNDS, clusters: b
     tried, spent = 0, 0
     for key, side in _flips(atoms, point, p.level, passes, sides)[:FLIPS if flips is None
                                                                   else flips]:
-        if p.expired():
-            break
+        if p.deadline is not None and p.deadline - time.perf_counter() < took:
+            break                       # a restart would not finish: stalled, not out of time
         tried += 1
         try:
             again = _rounds(p, atoms, rounds, clusters, near, {key: side})[0]
