@@ -1,6 +1,7 @@
 """Landmark repair across random disk fields: how many stall, and what becomes of them.
 
     python benchmarks/repair_fields.py [--fields 60] [--seed 7] [--time-limit 10] [--tbtc DIR]
+                                       [--no-peer]
 
 The fields are those of ``tests/test_repair_convexify.py`` (its ``_field`` spec and straight
 ``_columns`` recording, 1 to 8 disks of radius 0.2 with centres in [-1, 1] × [-0.4, 0.4],
@@ -10,12 +11,16 @@ on a recording that backs up, and a product of two cars, in turn.  Each is repai
 ``method="landmark"`` and the time limit; printed: statuses, wall and CPU time (median / p90 /
 max) over all fields and over the repaired ones, and how the landmark ended (its
 ``solver_stats``: stalled, flipped, refuted).  Every repaired trace is checked with the
-reference evaluator (a failure stops the run).  ``--tbtc DIR`` repairs with the tbtc of
-another checkout (before/after in one sitting; the fields are this checkout's).
+reference evaluator (a failure stops the run).  The peer, in the same run on the same
+fields: the same tbtc with the stall work of issue #14 off (no proof of infeasibility, no
+flips, no extra rounds, the full encoding never skipped), with the ratio of the median CPU
+times.  ``--tbtc DIR`` repairs with the tbtc of another checkout (before/after in one
+sitting, ``--no-peer``; the fields are this checkout's).
 """
 from __future__ import annotations
 
 import argparse
+import functools
 import sys
 import time
 from collections import Counter
@@ -63,24 +68,15 @@ def _stats(label: str, t: np.ndarray, c: np.ndarray) -> str:
             f" / max {c.max():.3f} s")
 
 
-def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--fields", type=int, default=60)
-    ap.add_argument("--seed", type=int, default=7)
-    ap.add_argument("--time-limit", type=float, default=10.0)
-    ap.add_argument("--tbtc", type=Path, default=HERE, help="the checkout whose tbtc repairs")
-    a = ap.parse_args()
-    sys.path[:0] = [str(a.tbtc.resolve()), str(HERE / "tests")]
+def _run(scenes, limit: float, label: str) -> list:
     from tbtc.eval.reference import robustness as reference
     from tbtc.milp.encode import DEFAULT_MARGIN
     from tbtc.milp.repair import repair
 
-    rng = np.random.default_rng(a.seed)
     rows = []
-    for i in range(a.fields):
-        spec, d, model, kind = _scene(rng, i)
+    for i, (spec, d, model, kind) in enumerate(scenes):
         c0, t0 = time.process_time(), time.perf_counter()
-        res = repair(spec, d, model, method="landmark", time_limit=a.time_limit)
+        res = repair(spec, d, model, method="landmark", time_limit=limit)
         wall, cpu = time.perf_counter() - t0, time.process_time() - c0
         st = res.solver_stats
         how = ("refuted" if st.get("refuted") else f"flipped {st['flips']}" if
@@ -90,16 +86,51 @@ def main() -> None:
             cols = {k: np.asarray(res.trace[k]) for k in res.trace.names}
             assert reference(spec.tree(), cols) >= DEFAULT_MARGIN, (i, kind)
         rows.append((str(res.status), wall, cpu, how))
-        print(f"  field {i:02d} {kind:<10} n={len(d['x']):3d} {str(res.status):<10} "
+        print(f"  [{label}] field {i:02d} {kind:<10} n={len(d['x']):3d} {str(res.status):<10} "
               f"{wall:6.3f} s (CPU {cpu:6.3f} s) {how}", flush=True)
+    return rows
+
+
+def _summary(label: str, rows: list) -> float:
     t = np.array([r[1] for r in rows])
     c = np.array([r[2] for r in rows])
     ok = np.array([r[0] == "repaired" for r in rows])
-    print(f"{a.fields} fields, seed {a.seed}, time limit {a.time_limit:g} s: "
-          f"{dict(Counter(r[0] for r in rows))}; how: {dict(Counter(r[3] for r in rows if r[3]))}")
-    print(_stats("all", t, c))
-    print(_stats("repaired", t[ok], c[ok]))
-    print(f"sum wall {t.sum():.1f} s, CPU {c.sum():.1f} s")
+    print(f"{label}: {dict(Counter(r[0] for r in rows))}; how: "
+          f"{dict(Counter(r[3] for r in rows if r[3]))}")
+    print("  " + _stats("all", t, c))
+    print("  " + _stats("repaired", t[ok], c[ok]))
+    print(f"  sum wall {t.sum():.1f} s, CPU {c.sum():.1f} s")
+    return float(np.median(c))
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--fields", type=int, default=60)
+    ap.add_argument("--seed", type=int, default=7)
+    ap.add_argument("--time-limit", type=float, default=10.0)
+    ap.add_argument("--tbtc", type=Path, default=HERE, help="the checkout whose tbtc repairs")
+    ap.add_argument("--no-peer", action="store_true")
+    a = ap.parse_args()
+    sys.path[:0] = [str(a.tbtc.resolve()), str(HERE / "tests")]
+    rng = np.random.default_rng(a.seed)
+    scenes = [_scene(rng, i) for i in range(a.fields)]
+    print(f"{a.fields} fields, seed {a.seed}, time limit {a.time_limit:g} s")
+    mine = _summary("tbtc", _run(scenes, a.time_limit, "tbtc"))
+    if a.no_peer:
+        return
+    import tbtc.milp.convexify as convexify
+    import tbtc.milp.repair as repair_module
+    import tbtc.milp.strategies as strategies
+
+    saved = strategies.convexified, convexify.FAST, repair_module.ENCODE_SECONDS
+    strategies.convexified = functools.partial(convexify.convexified, flips=0, refute=False)
+    convexify.FAST, repair_module.ENCODE_SECONDS = 1.0, 0.0
+    try:
+        theirs = _summary("peer (no proof, flips, extra rounds, skip)",
+                          _run(scenes, a.time_limit, "peer"))
+    finally:
+        strategies.convexified, convexify.FAST, repair_module.ENCODE_SECONDS = saved
+    print(f"median CPU ratio peer / tbtc = {theirs / mine:.2f}×")
 
 
 if __name__ == "__main__":
