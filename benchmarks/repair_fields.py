@@ -112,10 +112,11 @@ def main() -> None:
     ap.add_argument("--no-peer", action="store_true")
     a = ap.parse_args()
     sys.path[:0] = [str(a.tbtc.resolve()), str(HERE / "tests")]
-    rng = np.random.default_rng(a.seed)
-    scenes = [_scene(rng, i) for i in range(a.fields)]
+    def scenes() -> list:               # drawn afresh per run: no spec caches shared
+        rng = np.random.default_rng(a.seed)
+        return [_scene(rng, i) for i in range(a.fields)]
     print(f"{a.fields} fields, seed {a.seed}, time limit {a.time_limit:g} s")
-    mine = _summary("tbtc", _run(scenes, a.time_limit, "tbtc"))
+    mine = _summary("tbtc", _run(scenes(), a.time_limit, "tbtc"))
     if a.no_peer:
         return
     import tbtc.milp.convexify as convexify
@@ -127,7 +128,7 @@ def main() -> None:
     convexify.FAST, repair_module.ENCODE_SECONDS = 1.0, 0.0
     try:
         theirs = _summary("peer (no proof, flips, extra rounds, skip)",
-                          _run(scenes, a.time_limit, "peer"))
+                          _run(scenes(), a.time_limit, "peer"))
     finally:
         strategies.convexified, convexify.FAST, repair_module.ENCODE_SECONDS = saved
     print(f"median CPU ratio peer / tbtc = {theirs / mine:.2f}×")

@@ -102,7 +102,7 @@ def test_a_refutation_is_confirmed_by_the_full_milp(centres, goal, v, n):
     exact = repair(spec, d, model, method="milp", time_limit=30)
     if why is not None:
         assert exact.status == "infeasible", why
-        assert "no trace under the model satisfies" in why
+        assert "no trace under the model, within the signals' declared bounds" in why
     if exact.status == "repaired":
         assert why is None
     res = repair(spec, d, model, method="landmark", time_limit=30)

@@ -18,7 +18,8 @@ module tells the second case cheaply and soundly:
    dropped, which only relaxes further;
 3. the LP of the dynamics (start as recorded unless free) and those rows, by Kelley's
    cutting planes: a solution whose atoms fall short gets the tangents at itself, for at
-   most :data:`CUTS` rounds.  Infeasible: no trace under the model satisfies the tree.
+   most :data:`CUTS` rounds.  Infeasible: no trace under the model (within the declared
+   bounds, as every program here) satisfies the tree.
 
 Every step only enlarges the feasible set, so an infeasible LP is a proof (up to the LP
 solver's tolerances; the rows ask for half the margin, to leave room for them); a feasible
@@ -28,6 +29,7 @@ more than :data:`~tbtc.milp.bound.MAX_ATOMS` atoms or a larger automaton than
 """
 from __future__ import annotations
 
+import time
 from collections.abc import Mapping
 
 import numpy as np
@@ -44,18 +46,23 @@ from tbtc.milp.problem import RepairProblem
 from tbtc.milp.witness_rows import Context, add_at_least
 from tbtc.semantics import tree_has_past
 
-__all__ = ["necessary_atoms", "refuted", "predicates", "CUTS", "MAX_STATES"]
+__all__ = ["necessary_atoms", "refuted", "predicates", "CUTS", "MAX_STATES", "MAX_WORK"]
 
 CUTS = 3
 """Cutting-plane rounds (LPs) at most."""
 MAX_STATES = 4000
 """Automaton states past which no proof is tried."""
+MAX_WORK = 20_000_000
+"""Transitions × samples past which the necessary atoms are not computed."""
 
 
-def necessary_atoms(tree: ir.Tree, n: int) -> tuple[list[ir.Formula], np.ndarray] | None:
+def necessary_atoms(tree: ir.Tree, n: int, deadline: float | None = None
+                    ) -> tuple[list[ir.Formula], np.ndarray] | None:
     """The tree's atoms and ``need[t, j]``: whether atom j holds at sample t on every
     trace of ``n`` samples that satisfies the tree (all True where none does); None when
-    the automaton is out of reach (past operators, too many atoms or states)."""
+    the automaton is out of reach (past operators, too many atoms or states, more than
+    :data:`MAX_WORK` transitions × samples) or ``deadline`` (``time.perf_counter()``)
+    passed."""
     if n == 0 or tree_has_past(tree):
         return None
     atoms = atoms_of(tree)
@@ -70,16 +77,20 @@ def necessary_atoms(tree: ir.Tree, n: int) -> tuple[list[ir.Formula], np.ndarray
     except TooLarge:
         return None
     moves = [(q, r, a) for q, out in enumerate(edges) for a, rs in out.items() for r in rs]
+    if len(moves) * n > MAX_WORK:
+        return None
     src, dst, lab = np.array(moves, dtype=np.int64).reshape(-1, 3).T
     states = len(edges)
     ahead = np.zeros((n + 1, states), dtype=bool)      # reachable after t letters
     ahead[0, 0] = True
-    for t in range(n):
-        np.logical_or.at(ahead[t + 1], dst, ahead[t, src])
     behind = np.zeros((n + 1, states), dtype=bool)     # accepts after the n − t letters left
     behind[n] = np.asarray(accepting, dtype=bool)
-    for t in range(n - 1, -1, -1):
-        np.logical_or.at(behind[t], src, behind[t + 1, dst])
+    for t in range(n):
+        if t % 256 == 0 and deadline is not None and time.perf_counter() > deadline:
+            return None
+        np.logical_or.at(ahead[t + 1], dst, ahead[t, src])
+        u = n - 1 - t
+        np.logical_or.at(behind[u], src, behind[u + 1, dst])
     need = np.ones((n, len(atoms)), dtype=bool)
     for t in range(n):
         on = ahead[t, src] & behind[t + 1, dst]
@@ -119,7 +130,7 @@ def refuted(p: RepairProblem, near: Mapping[str, np.ndarray] | None = None) -> s
     trace under the model (a stalled landmark's last iterate), the first point to cut at;
     when it meets every necessary atom's relaxation, nothing is solved (it is feasible)."""
     n = p.trace.length
-    found = necessary_atoms(p.node, n)
+    found = necessary_atoms(p.node, n, p.deadline)
     if found is None or p.expired():
         return None
     atoms, need = found
@@ -183,7 +194,8 @@ def _dynamics(p: RepairProblem, enc) -> None:
 def _message(p: RepairProblem, needs: list) -> str:
     where = "; ".join(f"{_where(lit)} at {_samples(s)}" for lit, s in needs)
     start = "" if p.free_start else " from the recorded start"
-    return (f"no trace under the model satisfies {describe_node(p.node)} with ρ ≥ "
+    return (f"no trace under the model, within the signals' declared bounds, satisfies "
+            f"{describe_node(p.node)} with ρ ≥ "
             f"{p.margin:g}: every way of satisfying it needs {where}, and the dynamics"
             f"{start} cannot meet even a convex relaxation of that (an infeasible LP)")
 
