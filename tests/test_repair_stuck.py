@@ -74,28 +74,31 @@ def test_necessary_atoms_hold_on_every_trace_that_satisfies_the_tree(tree, n):
             assert holds == need[t, j] or not exact, (tree, n, t, ATOMS[k])
 
 
-def _reach(centres, goal, v: float, n: int, dt: float = 0.1):
+def _reach(centres, goal, v: float, n: int, dt: float = 0.1, steer: float | None = None):
     k = len(centres)
     text = (f"const K = {k}\nsignal x, y : real in [-4, 4]\nsignal hx[K], hy[K] : real\n"
             f"tbt main = par[2](F G (hypot(x - {goal[0]}, y - {goal[1]}) <= 0.3), "
             "G (all i in 0..K - 1: hypot(x - hx[i], y - hy[i]) > 0.2))\n")
-    d = {"x": -1.0 + 0.05 * np.arange(n), "y": np.zeros(n)}      # follows the model
-    for i, (cx, cy) in enumerate(centres):
+    d = {"x": -1.0 + 0.05 * np.arange(n), "y": np.zeros(n), "heading": np.zeros(n)}
+    for i, (cx, cy) in enumerate(centres):            # the recording follows either model
         d[f"hx[{i}]"], d[f"hy[{i}]"] = np.full(n, cx), np.full(n, cy)
-    return tbtc.loads(text), d, SingleIntegrator(v=v, dt=dt)
+    model = SingleIntegrator(v=v, dt=dt) if steer is None else Dubins(
+        v=v, w=3.0, dt=dt, steer=steer, reverse=True)
+    return tbtc.loads(text), d, model
 
 
-@settings(max_examples=examples(30, 10), deadline=None,
+@settings(max_examples=examples(40, 16), deadline=None,
           suppress_health_check=[HealthCheck.too_slow])
 @given(st.lists(st.tuples(st.floats(-1.0, 1.0), st.floats(-0.5, 0.5)), min_size=1,
                 max_size=2),
        st.tuples(st.floats(-1.5, 1.0), st.floats(-1.0, 1.0)), st.floats(0.5, 3.0),
-       st.integers(4, 7))
-def test_a_refutation_is_confirmed_by_the_full_milp(centres, goal, v, n):
-    """A goal the integrator may or may not reach in n steps, past disks: whenever
-    :func:`refuted` proves the tree unsatisfiable, the full MILP finds no trace either; and
-    whenever the MILP repairs the trace, nothing was refuted."""
-    spec, d, model = _reach(centres, goal, v, n)
+       st.integers(4, 7), st.sampled_from([None, 0.2, 0.6]))
+def test_a_refutation_is_confirmed_by_the_full_milp(centres, goal, v, n, steer):
+    """A goal the integrator (or the reversing Dubins car, its heading within ``steer`` of
+    the recording's) may or may not reach in n steps, past disks: whenever :func:`refuted`
+    proves the tree unsatisfiable, the full MILP finds no trace either; and whenever the
+    MILP repairs the trace, nothing was refuted."""
+    spec, d, model = _reach(centres, goal, v, n, steer=steer)
     p = _problem(spec, d, model, None, "l1", "highs", 30.0, DEFAULT_MARGIN, False,
                  DEFAULT_SIDES, 8, time.perf_counter())
     why = refuted(p)
