@@ -31,9 +31,8 @@ re-solved elastic and re-linearized at each iterate (:mod:`tbtc.milp.convexify`,
 when its rounds stalled (``"stalled"``, below) it gets :data:`FALLBACK` of the time limit.
 For a single integrator (``tbtc.milp.strategies.WINDOWS``: where windows measured faster)
 and a recording that follows the model, that landmark is first solved on windows round its
-violations, the other
-samples kept as recorded (:mod:`tbtc.milp.window`, ``solver_stats["windows"]``): an upper
-bound on the full landmark's cost.  Every phase
+violations, the other samples kept as recorded (:mod:`tbtc.milp.window`,
+``solver_stats["windows"]``): an upper bound on the full landmark's cost.  Every phase
 polls the deadline (the full encoding's build too), and HiGHS gets the time left.
 
 A model with finitely many states per step (``domain()`` and ``steps()``: the
@@ -51,8 +50,9 @@ off a grid's cells or moves is repaired even when it satisfies the tree),
 ρ ≥ margin; integer and bool signals rounded first), ``"infeasible"``,
 ``"time limit"`` (no verified trace in time; a trace found before the limit is
 "repaired" with ``optimal`` False and its ``gap`` to the proven bound), ``"stalled"``
-(``method="landmark"``: the landmark's re-linearization stopped making progress and the
-full encoding's landmarks found nothing in their budget; the message says why, and
+(``method="landmark"``: the landmark's re-linearization stopped making progress, nothing
+proved the tree unsatisfiable (:mod:`tbtc.milp.necessary`) and the full encoding's landmarks
+found nothing in their budget or were skipped; the message says why, and
 ``solver_stats["stalled"]`` is ``"no progress"`` or ``"rounds"``) and ``"failed"`` (the
 solver erred, or its trace did not verify — a bug: the message says which).  A spec the encoding
 cannot express raises :class:`~tbtc.errors.EncodingError`, a solver that
@@ -76,6 +76,7 @@ from tbtc.errors import RepairFailed, SolverUnavailable, UsageError
 from tbtc.eval.offline import evaluate
 from tbtc.milp.bound import describe_node, separable_bound, unsatisfiable_part
 from tbtc.milp.dynamics import Dynamics
+from tbtc.milp.necessary import predicates
 from tbtc.milp.encode import DEFAULT_MARGIN, DEFAULT_SIDES
 from tbtc.milp.problem import (CUSHION, METRICS, Declined, Outcome, RepairProblem, Status,
                                constrain, distance, set_distance)
@@ -95,6 +96,9 @@ landmark's re-linearization stalled (:mod:`tbtc.milp.convexify`).  They rarely h
 (benchmarks/README.md, "Stalls"): none of 25 stalled Racecar demos repaired even with a
 12 s limit, 1 of 13 stalled random disk fields (a partly fixed MILP), with this share of a
 10 s limit as with all of it; with all of it most stalled demos cost the whole limit."""
+ENCODE_SECONDS = 5e-4
+"""About the full encoding's build time per predicate and sample (benchmarks/README.md,
+"Stuck"); after a stall it is skipped when that exceeds its budget, not cut short."""
 _set_distance = set_distance          # the names the tests and benchmarks have used
 
 
@@ -334,6 +338,8 @@ def _landmark_chain(p: RepairProblem) -> Outcome:
                     f"no landmark verified within the time limit ({out.tried} tried)"))
             if out.status is Status.STALLED:
                 return _after_stall(p, out)
+            if out.status is Status.INFEASIBLE and out.stats.get("refuted"):
+                return out                 # proven: no landmark can do better
             skip = True
     return Landmarks.apply(p, skip_first=skip)
 
@@ -346,6 +352,13 @@ def _after_stall(p: RepairProblem, stalled: Outcome) -> Outcome:
         return stalled
     budget = None if p.deadline is None else min(
         p.deadline, time.perf_counter() + FALLBACK * (p.deadline - p.started))
+    size = p.trace.length * predicates(p.node)
+    if budget is not None and size * ENCODE_SECONDS > budget - time.perf_counter():
+        return Outcome(Status.STALLED, stats=dict(stalled.stats, fallback="skipped"),
+                       tried=stalled.tried, message=(
+                           f"{stalled.message}; the full encoding was not tried: its "
+                           f"{size:,} predicate samples would take longer to build than "
+                           f"its {100 * FALLBACK:g} % of the time limit"))
     out = Landmarks.apply(replace(p, deadline=budget), skip_first=True)
     out.tried = max(out.tried, stalled.tried)
     if out.status is not Status.TIME_LIMIT or p.expired():
@@ -362,8 +375,8 @@ def _auto_chain(p: RepairProblem, bound: float = 0.0) -> Outcome:
     proven bound says how far from the optimum the answer can be."""
     first = _landmark_chain(p)
     if first.status is not Status.REPAIRED:
-        if p.expired():
-            return first
+        if p.expired() or first.stats.get("refuted"):
+            return first                   # out of time, or proven unsatisfiable
         return ExactMILP.apply(p)          # landmarks prove nothing: search every choice
     cost = p.cost(first.trace)
     if p.expired() or cost <= bound + 1e-6 * max(1.0, abs(bound)):   # proven optimal
