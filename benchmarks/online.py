@@ -42,6 +42,9 @@ UNSETTLED = [
     ("G (x > 0.5 -> F[0,10] y > 0.5)", "G (x > 0.5 -> F[0, 10] y > 0.5)"),
     ("F (x > 1.9 and G[0,5] y < 0)", "F (x > 1.9 and G[0, 5] y < 0)"),
     ("seq(x > 1.9, F[0,20] y > 1.9)", "seq(x > 1.9, F[0, 20] y > 1.9)"),
+    ("G F[0,20] x > 0.5", "G F[0, 20] x > 0.5"),
+    ("G ((x > 0) U[0,20] (y > 0.5))", "G ((x > 0) U[0, 20] (y > 0.5))"),
+    ("G ((x > 0) U[0,200] (y > 0.5))", "G ((x > 0) U[0, 200] (y > 0.5))"),
 ]
 HEADER = "signal x, y : real in [-1, 2]\n"
 # past-time formulas (LANGUAGE.md §11): name, tbtc text, RTAMT text of the same value per step

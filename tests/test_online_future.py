@@ -19,8 +19,8 @@ from tbtc.errors import UsageError
 from tbtc.online import make_monitor
 from tbtc.online.first import build_formula
 from tbtc.online.formula import FormulaOp
-from tbtc.online.future import (ARRAYS, FLOATS, next_rows, until_rows, until_terms,
-                                window_first, window_rows)
+from tbtc.online.future import (ARRAYS, FLOATS, next_rows, until_fold, until_rows, until_tail,
+                                until_terms, window_first, window_rows)
 from tbtc.online.past_fused import PastStep, window_step
 from tbtc.online.scalar import Signal
 from tbtc.online.scalar_root import _signal
@@ -152,6 +152,35 @@ def test_until_rows_and_terms_are_the_definition(c) -> None:
             assert (best if lane is FLOATS else best[j]) == until_at(phi, psi, 0, a, b, j)
             want = min([at(*phi[:2], q, j) for q in range(b + 1)])
             assert (left if lane is FLOATS else left[j]) == want
+
+
+@settings(max_examples=examples(400, 80), deadline=None)
+@given(untils(), st.integers(0, 14))
+def test_until_fold_then_tail_is_the_definition(c, fin) -> None:
+    """The running terms of the open positions, folded over the operand positions below
+    ``fin`` (those that settle on the way), then continued over the rest and ρ(·, ε),
+    give every position its value."""
+    phi, psi, a, b, _ = c
+    end = max(phi[2], psi[2])
+    fin = min(fin, end)
+    pad = (lambda vals, empty: vals + [empty] * (end - len(vals)))
+    for lane, streams in ((FLOATS, 1), (ARRAYS, STREAMS)):
+        row = (lambda v, q: v[q]) if lane is FLOATS else \
+            (lambda v, q: np.full(STREAMS, v[q]) + np.arange(STREAMS))
+        x, y = pad(*phi[:2]), pad(*psi[:2])
+        best = left = [] if lane is FLOATS else np.empty((0, STREAMS))
+        settled, lo = [], 0
+        for q in range(fin):
+            best, left, done = until_fold(lane, best, left, lo, q, row(x, q), row(y, q), a, b)
+            settled += list(done)
+            lo += len(done)
+        assert lo == max(0, fin - b)
+        xs = [row(x, q) for q in range(fin, end)]
+        ys = [row(y, q) for q in range(fin, end)]
+        tail = until_tail(lane, best, left, lo, fin, end, xs, ys, a, b, phi[1], psi[1])
+        got = np.asarray(settled + list(tail), dtype=np.float64).reshape(-1, streams).T.tolist()
+        for j in range(streams):
+            assert got[j] == [until_at(phi, psi, p, a, b, j) for p in range(end)]
 
 
 @settings(max_examples=examples(200, 50), deadline=None)

@@ -32,7 +32,7 @@ from tbtc.online import buffer
 from tbtc.online.buffer import Buffer
 from tbtc.semantics import FORMULAS, IDENTITY, Combine, empty_robustness
 from tbtc.online.compile import LOGIC, compile_atom, connective
-from tbtc.online.future import ARRAYS, next_rows, until_rows, window_rows
+from tbtc.online.future import ARRAYS, next_rows, until_fold, until_rows, until_tail, window_rows
 
 __all__ = ["FormulaOp", "combine", "Atom", "Connective", "NextOp", "Window", "UnboundedWindow",
            "BoundedUntil", "UnboundedUntil", "ext", "max_dirty", "reducer"]
@@ -242,7 +242,12 @@ def _until_empty(node: ir.Until, left: FormulaOp, right: FormulaOp) -> float:
 
 
 class BoundedUntil(FormulaOp):
-    """ρ[p] = max_{a ≤ i ≤ b} min(ψ[p+i], min_{j < i} φ[p+j])."""
+    """ρ[p] = max_{a ≤ i ≤ b} min(ψ[p+i], min_{j < i} φ[p+j]).
+
+    Over operands that settle, the open positions keep their running terms
+    (:func:`~tbtc.online.future.until_fold`, O(b) a sample) and the tail continues them
+    (:func:`~tbtc.online.future.until_tail`); over operands whose tails are longer than
+    the window (or never settle) the tail is every term of every position (``until_rows``)."""
 
     releasable = True
 
@@ -251,6 +256,36 @@ class BoundedUntil(FormulaOp):
         self.empty = _until_empty(node, left, right)
         d = max_dirty((left, right))
         self.dirty = None if d is None else d + node.hi
+        self.best = np.empty((0, n))         # the open positions' running terms
+        self.left = np.empty((0, n))
+        self.folded = 0                      # the operand positions below are folded in
+
+    def step(self, k: int, row: Row) -> None:
+        if self.dirty is None:
+            return super().step(k, row)
+        phi, psi = self.children
+        phi.step(k, row)
+        psi.step(k, row)
+        a, b = self.node.lo, self.node.hi
+        lo = max(0, self.folded - b)         # the first open position
+        fin = max(0, k + b - self.dirty + 1)  # the operands' final positions
+        while self.folded < fin:             # one operand position a sample
+            q = self.folded
+            self.best, self.left, done = until_fold(ARRAYS, self.best, self.left, lo, q,
+                                                    phi.at(q), psi.at(q), a, b)
+            lo += len(done)
+            if len(done):
+                self.sig.put(lo - len(done), lo, done)
+            self.folded = q + 1
+        if k - fin > b + 1:
+            rows = until_rows(ARRAYS, phi, psi, lo, k - lo, k, a, b)
+        else:
+            rows = until_tail(ARRAYS, self.best, self.left, lo, fin, k, phi.values(fin, k),
+                              psi.values(fin, k), a, b, phi.empty, psi.empty)
+        self.sig.put(lo, k, rows)
+        if not k % buffer.EVERY:
+            phi.release(lo)
+            psi.release(lo)
 
     def tail(self, start: int, k: int, row: Row) -> np.ndarray:
         left, right = self.children

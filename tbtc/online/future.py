@@ -21,7 +21,13 @@ engines' operators call the definitions here, their combine rule ``op`` being ``
                     the best term so far and φ's running minimum (root mode, both engines;
                     one position of the float signal mode)
     until_rows      φ U[a,b] ψ at positions lo … lo + count − 1: every term i of every
-                    position at once (the tail of both signal modes)
+                    position at once (the tail of both signal modes where the operands'
+                    own tails are longer than the window)
+    until_fold      φ U[a,b] ψ's open positions (those not yet final) as running terms:
+                    one final operand position folded into all of them, O(b); the
+                    positions whose last term it was settle
+    until_tail      the open positions' values on the prefix: their running terms
+                    continued over the operands' tails and ρ(·, ε), O(t · b + b)
 
 The position of F/G[a,b] φ that settles with operand position q = p + b is the past step
 O/H[0, b − a] on the operand's final stream, which the float engine takes from
@@ -37,7 +43,7 @@ from itertools import accumulate
 import numpy as np
 
 __all__ = ["FLOATS", "ARRAYS", "sliding", "next_rows", "window_rows", "window_first",
-           "nested_first", "until_terms", "until_rows"]
+           "nested_first", "until_terms", "until_rows", "until_fold", "until_tail"]
 
 INF = math.inf
 
@@ -98,6 +104,25 @@ class _Floats:
     running = staticmethod(lambda xs, op, start: list(accumulate(xs, op, initial=start)))
     term = staticmethod(lambda best, y, left: list(map(max, best, map(min, y, left))))
     lower = staticmethod(lambda left, x: list(map(min, left, x)))
+    grow = staticmethod(lambda xs, v, count: xs + [v] * count)      # a copy, as ARRAYS'
+
+    @staticmethod
+    def term_at(best, y, left, lo: int, hi: int) -> None:
+        """best[j] = max(best[j], min(y, left[j])) for lo ≤ j < hi, in place (y: one value)."""
+        if hi > lo:
+            best[lo:hi] = [b if b > (t := y if y < m else m) else t
+                           for b, m in zip(best[lo:hi], left[lo:hi])]
+
+    @staticmethod
+    def lower_at(left, x, lo: int, hi: int) -> None:
+        """left[j] = min(left[j], x) for lo ≤ j < hi, in place."""
+        if hi > lo:
+            left[lo:hi] = [m if m < x else x for m in left[lo:hi]]
+
+    @staticmethod
+    def drop(xs, count: int):
+        del xs[:count]
+        return xs
 
 
 class _Arrays:
@@ -114,6 +139,19 @@ class _Arrays:
                                                                axis=0))
     term = staticmethod(lambda best, y, left: np.maximum(best, np.minimum(y, left)))
     lower = np.minimum
+    grow = staticmethod(lambda xs, v, count: np.concatenate([xs, np.full((count,) + xs.shape[1:],
+                                                                         v)]))
+    drop = staticmethod(lambda xs, count: xs[count:])
+
+    @staticmethod
+    def term_at(best, y, left, lo: int, hi: int) -> None:
+        if hi > lo:
+            np.maximum(best[lo:hi], np.minimum(y, left[lo:hi]), out=best[lo:hi])
+
+    @staticmethod
+    def lower_at(left, x, lo: int, hi: int) -> None:
+        if hi > lo:
+            np.minimum(left[lo:hi], x, out=left[lo:hi])
 
 
 FLOATS, ARRAYS = _Floats(), _Arrays()
@@ -180,4 +218,42 @@ def until_rows(lane, phi, psi, lo: int, count: int, end: int, a: int, b: int):
         if i >= a:
             best = term(best, y[i:i + count], left)
         left = lower(left, x[i:i + count])
+    return best
+
+
+def until_fold(lane, best, left, lo: int, q: int, x, y, a: int, b: int):
+    """φ U[a,b] ψ's open positions lo, lo + 1, …, q − 1 as running terms — ``best[j]`` the
+    max of position lo + j's terms so far, ``left[j]`` min φ over the positions it has
+    folded, every one of them lo + j … q − 1 — with the final operand position q (φ x,
+    ψ y) folded in: position q joins, the term min(ψ[q], min φ[p … q − 1]) counts for the
+    positions p with q − p ≥ a, then φ[q] lowers them all.  ``(best, left, settled)``:
+    the positions p ≤ q − b have seen their last term and leave, ``settled`` their values."""
+    best, left = lane.grow(best, -INF, 1), lane.grow(left, INF, 1)
+    j = q - lo
+    lane.term_at(best, y, left, 0, j - a + 1)
+    lane.lower_at(left, x, 0, j + 1)
+    s = q - b - lo + 1
+    if s <= 0:
+        return best, left, lane.none
+    settled = best[:s]
+    return lane.drop(best, s), lane.drop(left, s), settled
+
+
+def until_tail(lane, best, left, lo: int, fin: int, end: int, phi, psi, a: int, b: int,
+               phi_empty: float, psi_empty: float):
+    """φ U[a,b] ψ at its open positions lo … end − 1 on the prefix: the running terms
+    ``best``, ``left`` of :func:`until_fold` (over the final operand positions, below
+    ``fin``; positions fin … end − 1 have none yet) continued over the operands' values
+    ``phi``, ``psi`` at fin … end − 1 (their tails), then over ρ(·, ε) from ``end`` on,
+    where only the first term with i ≥ a can count (min φ only falls).  A copy."""
+    best, left = lane.grow(best, -INF, end - fin), lane.grow(left, INF, end - fin)
+    for q in range(fin, end):
+        j = q - lo
+        j0 = j - b if j > b else 0
+        lane.term_at(best, psi[q - fin], left, j0, j - a + 1)
+        lane.lower_at(left, phi[q - fin], j0, j + 1)
+    j0, n = max(0, end - b - lo), end - lo          # positions with a term past the end
+    j1 = min(max(j0, end - a - lo + 1), n)         # those reaching it at i ≥ a: ψ(ε), left
+    lane.term_at(best, psi_empty, left, j0, j1)
+    lane.term_at(best, min(psi_empty, phi_empty), left, j1, n)   # the rest: i = a, past it
     return best

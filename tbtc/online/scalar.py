@@ -24,7 +24,8 @@ tails, t ≤ d − 1)::
                                        step of past_fused), O(t + b − a) for the tail:
                                        windows inside the operand's tail by van Herk/
                                        Gil-Werman, then suffix extrema up to its end
-    φ U[a,b] ψ                         O(b) for the position that settles, O(t · b) tail
+    φ U[a,b] ψ                         O(b): one final operand position into the running
+                                       terms of the open positions; O(t · b) tail
 
 min and max of floats select one of their arguments, so every value equals the offline
 evaluator's exactly (==; a zero may differ in sign).  Python's comparisons do not
@@ -40,7 +41,8 @@ from tbtc import ir
 from tbtc.semantics import empty_robustness
 from tbtc.online import buffer
 from tbtc.online.compile import LOGIC, compile_atom, connective
-from tbtc.online.future import FLOATS, next_rows, sliding, until_rows, until_terms, window_rows
+from tbtc.online.future import (FLOATS, next_rows, sliding, until_fold, until_rows, until_tail,
+                                window_rows)
 from tbtc.online.past_fused import window_step
 
 __all__ = ["Signal", "AtomSignal", "ConnectiveSignal", "NextSignal", "WindowSignal",
@@ -219,7 +221,12 @@ class WindowSignal(Signal):
 
 
 class UntilSignal(Signal):
-    """φ U[a,b] ψ: ρ[p] = max_{a ≤ i ≤ b} min(ψ[p+i], min_{j < i} φ[p+j]), O(b) a position."""
+    """φ U[a,b] ψ: ρ[p] = max_{a ≤ i ≤ b} min(ψ[p+i], min_{j < i} φ[p+j]).
+
+    The open positions keep their running terms over the operands' final positions
+    (:func:`~tbtc.online.future.until_fold`: O(b) a sample); the tail continues them over
+    the operands' tails (:func:`~tbtc.online.future.until_tail`), or, where those are
+    longer than the window, is every term of every position (``until_rows``)."""
 
     releasable = True
 
@@ -227,18 +234,31 @@ class UntilSignal(Signal):
         super().__init__(node)
         self.phi, self.psi, self.a, self.b = phi, psi, node.lo, node.hi
         self.d = max(phi.d, psi.d) + node.hi
+        self.best: list[float] = []        # the open positions nfin … folded − 1
+        self.left: list[float] = []
+        self.folded = 0                    # the operand positions below are folded in
 
     def step(self, k: int, row: Row) -> None:
-        phi, psi, a, w = self.phi, self.psi, self.a, self.b + 1
+        phi, psi, a, b = self.phi, self.psi, self.a, self.b
         phi.step(k, row)
         psi.step(k, row)
-        p = k - self.d
-        if p >= 0:                         # the position that settles: one term window
-            self.fin.append(until_terms(FLOATS, -INF, INF, phi.fin[p - phi.base:p + w - phi.base],
-                                        psi.fin[p - psi.base:p + w - psi.base], a)[0])
+        fin = min(phi.nfin, psi.nfin)
+        while self.folded < fin:           # one operand position a sample
+            q = self.folded
+            self.best, self.left, done = until_fold(FLOATS, self.best, self.left, self.nfin, q,
+                                                    phi.fin[q - phi.base], psi.fin[q - psi.base],
+                                                    a, b)
+            self.fin += done
+            self.folded = q + 1
         lo, hi = self.nfin, max(phi.end, psi.end)
-        self.mid = _trim(until_rows(FLOATS, phi, psi, lo, hi - lo, hi, a, self.b),
-                         self.empty) if hi > lo else ()
+        if hi <= lo:
+            self.mid = ()
+        elif hi - fin > b + 1:             # long operand tails: every term of every position
+            self.mid = _trim(until_rows(FLOATS, phi, psi, lo, hi - lo, hi, a, b), self.empty)
+        else:
+            self.mid = _trim(until_tail(FLOATS, self.best, self.left, lo, fin, hi,
+                                        phi.values(fin, hi), psi.values(fin, hi), a, b,
+                                        phi.empty, psi.empty), self.empty)
         self.end = lo + len(self.mid)
         if not k % buffer.EVERY:
             phi.release(lo)
