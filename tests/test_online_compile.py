@@ -81,3 +81,20 @@ def test_online_bool_atom_is_two_b_minus_one() -> None:
     atom = ir.BoolVar("b")
     assert compile_atom(atom, 1)({"b": 1.0}) == 1.0
     assert compile_atom(atom, 3)({"b": np.array([0.0, 1.0, 0.0])}).tolist() == [-1.0, 1.0, -1.0]
+
+
+MAGNITUDES = st.builds(lambda m, e: m * 10.0 ** e, st.floats(-10, 10, allow_nan=False),
+                       st.integers(-300, 300))
+
+
+@settings(max_examples=examples(2000, 300), deadline=None)
+@given(MAGNITUDES, MAGNITUDES, MAGNITUDES)
+def test_online_float_hypot_is_numpys_to_the_last_bit(x, y, z) -> None:
+    """The float path's hypot (libm's through ctypes where it loads) equals np.hypot
+    exactly, as the offline evaluator computes it; three arguments fold left to right."""
+    for args in ((ir.Var("x"), ir.Var("y")), (ir.Var("x"), ir.Var("y"), ir.Var("z"))):
+        atom = ir.Compare(ir.Cmp.GT, ir.Call(ir.Func.HYPOT, args), ir.Num(0.0))
+        got = float(compile_atom(atom, 1)({"x": x, "y": y, "z": z}))
+        with np.errstate(all="ignore"):
+            want = np.hypot(x, y) if len(args) == 2 else np.hypot(np.hypot(x, y), z)
+        assert got == float(want), (args, x, y, z, got, want)

@@ -20,6 +20,8 @@ the operands' ρ); :func:`connective` makes the callables of the temporal engine
 """
 from __future__ import annotations
 
+import ctypes
+import ctypes.util
 import functools
 import math
 from collections.abc import Callable, Mapping
@@ -70,9 +72,32 @@ def _quiet(f: Callable[..., np.ndarray]) -> Callable[..., np.ndarray]:
     return call
 
 
+def _libm_hypot() -> Callable[[float, float], float] | None:
+    """The C library's ``hypot`` through ctypes, or ``None``.  numpy's hypot on float64 calls
+    that same function, so it gives the offline evaluator's values to the last bit (checked
+    here on probes against ``np.hypot``; ``None`` where they differ or no libm loads) at a
+    third of the cost of a numpy call on two floats, and sets no floating-point flags."""
+    try:
+        f = ctypes.CDLL(ctypes.util.find_library("m")).hypot
+        f.restype, f.argtypes = ctypes.c_double, (ctypes.c_double, ctypes.c_double)
+    except (OSError, AttributeError, TypeError):
+        return None
+    rng = np.random.default_rng(0)
+    probes = np.concatenate([rng.standard_normal((256, 2)) * 10.0 ** rng.integers(-8, 8, (256, 2)),
+                             [[0.0, -0.0], [3.0, 4.0], [1e308, 1e308], [5e-324, 1e-310],
+                              [math.inf, 1.0], [-math.inf, -math.inf], [1e-200, 1e200]]])
+    with np.errstate(all="ignore"):
+        want = np.hypot(probes[:, 0], probes[:, 1])
+    return f if all(f(a, b) == w for (a, b), w in zip(probes.tolist(), want.tolist())) else None
+
+
 def _hypot(quiet: Callable[..., float]) -> Callable[..., float]:
-    """hypot on floats: numpy's (the offline evaluator's, to the last bit), called outside
+    """hypot on floats with numpy's values (the offline evaluator's, to the last bit): libm's
+    own function where it loads (:func:`_libm_hypot`), else numpy's, called outside
     np.errstate where no argument can overflow it (the common case: 3x faster), else ``quiet``."""
+    libm = _libm_hypot()
+    if libm is not None:
+        return lambda *args: libm(*args) if len(args) == 2 else quiet(*args)
     np_hypot = np.hypot
 
     def call(*args):
