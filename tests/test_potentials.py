@@ -50,6 +50,9 @@ def test_batched_queries_equal_single_queries(demo, query):
         singles = [f(q) for q in query]
         assert all(isinstance(s, float) for s in singles)
         np.testing.assert_array_equal(batched, singles)
+    fast = [pot.at_pose(tuple(q)) for q in query.tolist()]      # the wrappers' path
+    assert all(isinstance(v, float) for v in fast)
+    np.testing.assert_array_equal(pot(query), fast)
 
 
 def test_phi_values_on_a_grid_demo():

@@ -33,6 +33,7 @@ default ``vase_radius``.
 from __future__ import annotations
 
 import argparse
+import functools
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
@@ -50,8 +51,9 @@ BOUND = 3.0                     # |coordinate| ≤ 3 m: Goal2's map (2.5 m) and 
 HAZARD_AXES, VASE_AXES = ("hx", "hy"), ("vx", "vy")
 
 
-def _names(axes: tuple[str, str], count: int) -> list[str]:
-    return [f"{axis}[{i}]" for i in range(count) for axis in axes]
+@functools.lru_cache(maxsize=64)
+def _names(axes: tuple[str, str], count: int) -> tuple[str, ...]:
+    return tuple(f"{axis}[{i}]" for i in range(count) for axis in axes)
 
 
 def racecar_spec(hazards: int = HAZARDS, vases: int = VASES) -> str:

@@ -166,6 +166,12 @@ class Potential:
         return self._out(self.alpha * np.exp(-d) + self.beta * np.where(d > self.eps, -1.0, 0.0),
                          single)
 
+    def at_pose(self, pose: tuple[float, ...]) -> float:
+        """F at one pose already known to be ``len(pose)`` finite floats (the reward wrappers'
+        checked samples): the value of ``self(pose)`` without its checks and array shapes."""
+        d = self._tree.query(pose, k=1, p=self._p)[0]
+        return float(self.alpha * np.exp(-d) + self.beta * (-1.0 if d > self.eps else 0.0))
+
     def __repr__(self) -> str:
         return (f"Potential({self.poses.shape[0]} poses over {self.pose}, metric={self.metric!r}"
                 f", eps={self.eps}, alpha={self.alpha}, beta={self.beta})")

@@ -131,7 +131,7 @@ class SamplePotential:
             key = self._key(sample, where)
             if len(self._cache) >= _CACHE:
                 self._cache.clear()
-            value = self._cache[key] = float(self.potential(key))
+            value = self._cache[key] = self.potential.at_pose(key)
         return value
 
     def _key(self, sample: Mapping[str, Any], where: Callable[[], str]) -> tuple[float, ...]:
