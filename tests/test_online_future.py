@@ -19,8 +19,8 @@ from tbtc.errors import UsageError
 from tbtc.online import make_monitor
 from tbtc.online.first import build_formula
 from tbtc.online.formula import FormulaOp
-from tbtc.online.future import (ARRAYS, FLOATS, next_rows, until_fold, until_rows, until_tail,
-                                until_terms, window_first, window_rows)
+from tbtc.online.future import (ARRAYS, FLOATS, next_rows, suffix_push, until_fold, until_rows,
+                                until_tail, until_terms, window_first, window_rows)
 from tbtc.online.past_fused import PastStep, window_step
 from tbtc.online.scalar import Signal
 from tbtc.online.scalar_root import _signal
@@ -95,6 +95,21 @@ def test_window_rows_are_the_window_extremum_at_every_position(c) -> None:
                     if b is None else op(at(vals, empty, i, j) for i in range(p + a, p + b + 1))
                     for p in range(lo, lo + count)]
             assert got[j] == want
+
+
+@settings(max_examples=examples(400, 80), deadline=None)
+@given(st.lists(VALUES, min_size=1, max_size=20), st.integers(1, 8), st.booleans(),
+       st.lists(VALUES, min_size=1, max_size=10))
+def test_suffix_push_is_the_windows_one_sample_on(vals, w, is_max, more) -> None:
+    """Sliding the windows that reach past the end by one final value each time equals
+    recomputing them: op of the values from each window's start to the end."""
+    op = max if is_max else min
+    w = min(w, len(vals))
+    xs = [op(vals[p:]) for p in range(len(vals) - w, len(vals))]
+    for x in more:
+        vals.append(x)
+        suffix_push(xs, x, is_max)
+        assert xs == [op(vals[p:]) for p in range(len(vals) - w, len(vals))]
 
 
 @settings(max_examples=examples(400, 80), deadline=None)

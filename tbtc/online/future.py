@@ -14,6 +14,9 @@ engines' operators call the definitions here, their combine rule ``op`` being ``
                     the operand's explicit values (slid), then those that reach past its
                     end (suffix extrema, or ρ(φ, ε) where that absorbs them)
     next_rows       X φ at positions lo, lo + 1, …: the operand one position on
+    suffix_push     the same windows one sample on, over an operand whose values are all
+                    final: the first dropped, the new value folded into the changed
+                    end of the run (it is monotone: a bisection), O(log b) + what changed
     window_first    F/G[a,b] φ at position 0: the running extremum ``acc`` of the positions
                     folded so far, then the operand's explicit values up to b, then ρ(φ, ε)
     nested_first    F[a,∞) G[c,∞) φ and G F at position 0: the last sample's term
@@ -38,12 +41,15 @@ one of their arguments, so every spelling gives the reference's values exactly.
 from __future__ import annotations
 
 import math
+from bisect import bisect_right
 from itertools import accumulate
+from operator import neg
 
 import numpy as np
 
 __all__ = ["FLOATS", "ARRAYS", "sliding", "next_rows", "window_rows", "window_first",
-           "nested_first", "until_terms", "until_rows", "until_fold", "until_tail"]
+           "nested_first", "until_terms", "until_rows", "until_fold", "until_tail",
+           "suffix_push"]
 
 INF = math.inf
 
@@ -168,6 +174,20 @@ def window_rows(lane, kid, lo: int, end: int, a: int, b: int | None, op, absorbi
     if absorbing or end - a <= cut:
         return inner, lane.none
     return inner, lane.suffix(kid.values(cut + a, end), op)
+
+
+def suffix_push(xs: list[float], x: float, is_max: bool) -> None:
+    """``xs`` the windows that reach past the end (:func:`window_rows`'s ``outer``: the
+    extrema of the operand's values from each position's window start to the end), one
+    final operand value ``x`` later, in place: the first window has left the run, x is
+    folded into the others and is the new last one.  ``xs`` is monotone (non-increasing
+    for max, non-decreasing for min), so the windows that x changes are a suffix, found by
+    bisection: O(log len) comparisons and a slice of the changed ones (floats)."""
+    del xs[:1]
+    i = bisect_right(xs, -x, key=neg) if is_max else bisect_right(xs, x)
+    if i < len(xs):
+        xs[i:] = [x] * (len(xs) - i)
+    xs.append(x)
 
 
 def next_rows(lane, kid, lo: int, end: int):

@@ -41,8 +41,8 @@ from tbtc import ir
 from tbtc.semantics import empty_robustness
 from tbtc.online import buffer
 from tbtc.online.compile import LOGIC, compile_atom, connective
-from tbtc.online.future import (FLOATS, next_rows, sliding, until_fold, until_rows, until_tail,
-                                window_rows)
+from tbtc.online.future import (FLOATS, next_rows, sliding, suffix_push, until_fold, until_rows,
+                                until_tail, window_rows)
 from tbtc.online.past_fused import window_step
 
 __all__ = ["Signal", "AtomSignal", "ConnectiveSignal", "NextSignal", "WindowSignal",
@@ -62,6 +62,17 @@ def _trim(xs: list[float], empty: float) -> list[float] | tuple[()]:
     while xs and xs[-1] == empty:
         xs.pop()
     return xs or ()
+
+
+def _absorbs(f: Callable[..., float], n: int, i: int, empty: float) -> bool:
+    """Whether operand i at ``empty`` fixes the connective ``f`` of n operands: one value
+    whatever the others (±∞ or finite) are."""
+    others = [(-INF,), (INF,), (0.0,)]
+    rows = [[]]
+    for j in range(n):
+        rows = [r + [empty] for r in rows] if j == i else \
+            [r + [v] for r in rows for (v,) in others]
+    return len({f(*r) for r in rows}) == 1
 
 
 class Signal:
@@ -142,6 +153,9 @@ class ConnectiveSignal(Signal):
         super().__init__(node)
         self.kids, self.f = kids, COMBINE[type(node)]
         self.d = max(c.d for c in kids)
+        # the operands whose ρ(·, ε) decides the connective (−∞ under and, +∞ under or):
+        # from their end on the value is ρ(·, ε) whatever the others hold, so the tail stops
+        self.cuts = tuple(c for i, c in enumerate(kids) if _absorbs(self.f, len(kids), i, c.empty))
 
     def step(self, k: int, row: Row) -> None:
         kids = self.kids
@@ -151,6 +165,8 @@ class ConnectiveSignal(Signal):
         if p >= 0:
             self.fin.append(self.f(*[c.fin[p - c.base] for c in kids]))
         lo, hi = self.nfin, max(c.end for c in kids)
+        for c in self.cuts:
+            hi = min(hi, c.end)
         self.mid = _trim(list(map(self.f, *[c.values(lo, hi) for c in kids])),
                          self.empty) if hi > lo else ()
         self.end = lo + len(self.mid)
@@ -199,6 +215,7 @@ class WindowSignal(Signal):
         self.absorbing = kid.empty == (-INF if self.always else INF)
         self.reach = node.hi if self.absorbing else node.lo    # window_rows's first read
         self.push, self.window = window_step(node.hi - node.lo + 1, not self.always)
+        self.slid = -1                     # the operand end ``mid`` was slid to (-1: none)
 
     def step(self, k: int, row: Row) -> None:
         c, b = self.kid, self.b
@@ -208,13 +225,18 @@ class WindowSignal(Signal):
             x = self.push(q, c.fin[q - c.base])
             if q >= b:
                 self.fin.append(x)
-        lo = self.nfin
-        if c.end - self.reach > lo:        # else every window of the tail is ρ(φ, ε)
-            inner, outer = window_rows(FLOATS, c, lo, c.end, self.a, b, self.op,
-                                       self.absorbing)
-            self.mid = inner + outer if inner and outer else inner or outer
+        lo, end = self.nfin, c.end
+        if end - self.reach > lo:          # else every window of the tail is ρ(φ, ε)
+            if self.slid == end - 1 and end == c.nfin and self.end - len(self.mid) == lo - 1:
+                suffix_push(self.mid, c.fin[end - 1 - c.base], not self.always)
+            else:
+                inner, outer = window_rows(FLOATS, c, lo, end, self.a, b, self.op,
+                                           self.absorbing)
+                self.mid = inner + outer if inner and outer else list(inner or outer)
+            # an operand with no tail of its own: the next sample only slides the windows
+            self.slid = end if end == c.nfin and not self.absorbing else -1
         else:
-            self.mid = ()
+            self.mid, self.slid = (), -1
         self.end = lo + len(self.mid)
         if not k % buffer.EVERY:
             c.release(lo + self.a)        # the window of position lo starts there
