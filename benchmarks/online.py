@@ -85,6 +85,18 @@ def tbtc_steps(spec, samples: list[dict]) -> list[float]:
     return out
 
 
+def numpy_steps(spec, samples: list[dict]) -> list[float]:
+    """Per-step times of the numpy engine on one stream (a batch of N = 1)."""
+    mon = make_monitor(spec, batch=1)
+    rows = [np.array([[s[n] for n in ("x", "y")]]) for s in samples]
+    out = []
+    for r in rows:
+        t = time.perf_counter()
+        mon.update(r)
+        out.append(time.perf_counter() - t)
+    return out
+
+
 def rtamt_steps(text: str, xs: np.ndarray, ys: np.ndarray, past: bool = False,
                 values: list | None = None) -> list[float] | None:
     """Per-step times of RTAMT's online monitor (``past``: the text is past-time already, not
@@ -176,11 +188,15 @@ def main(steps: int = 2000, repeats: int = 3) -> None:
     past_section(xs, ys, samples, rng, steps, repeats)
     past_later_section(samples, repeats)
 
-    print("\nnever settle (tbtc only; RTAMT cannot pastify unbounded future operators), µs:")
+    print("\nnever settle (tbtc only; RTAMT cannot pastify unbounded future operators), µs; "
+          "the one-stream float engine against the numpy engine at N = 1 (the plain method "
+          "it replaces; > 1: the float engine is faster):")
     for name, ours in UNSETTLED:
-        a = _stats(_best(lambda: tbtc_steps(tbtc.loads(HEADER + f"tbt main = {ours}"),
-                                            samples), repeats))
-        print(f"  {name:40s} median {a[0]:6.1f}   p99 {a[1]:7.1f}")
+        spec = tbtc.loads(HEADER + f"tbt main = {ours}")
+        a = _stats(_best(lambda: tbtc_steps(spec, samples), repeats))
+        one = _stats(_best(lambda: numpy_steps(spec, samples), repeats))
+        print(f"  {name:40s} median {a[0]:6.1f}   p99 {a[1]:7.1f}   numpy N=1 median "
+              f"{one[0]:6.1f}   ratio {one[0] / a[0]:5.2f}")
 
     grid = tbtc.loads("signal x, y : real in [0, 10]\nlet reach = abs(x - 9) + abs(y - 9) <= 0.5\n"
                       "let avoid = abs(x - 5) + abs(y - 5) >= 1\n"
