@@ -17,15 +17,19 @@ window's min/max or is its neutral element.  Per sample (t: the operands' explic
 tails, t ≤ d − 1)::
 
     atoms (one generated function)     O(1)
-    not/and/or/->/<->                  O(t)
+    not/and/or/->/<->                  O(t); the tail stops at an operand whose ρ(·, ε)
+                                       decides the connective (−∞ under and, +∞ under or)
     X φ                                O(t)
     F/G[a,b] φ                         O(1) amortized for the position that settles (a
                                        monotone deque, Lemire: the generated O/H[0,b−a]
                                        step of past_fused), O(t + b − a) for the tail:
                                        windows inside the operand's tail by van Herk/
-                                       Gil-Werman, then suffix extrema up to its end
+                                       Gil-Werman, then suffix extrema up to its end; over
+                                       an operand with no tail (t = 0) the windows slide
+                                       one value on: O(log b) + those that change
     φ U[a,b] ψ                         O(b): one final operand position into the running
-                                       terms of the open positions; O(t · b) tail
+                                       terms of the open positions; O(t · b + b) tail
+                                       (every term of every position where t > b + 1)
 
 min and max of floats select one of their arguments, so every value equals the offline
 evaluator's exactly (==; a zero may differ in sign).  Python's comparisons do not
