@@ -77,11 +77,16 @@ def _libm_hypot() -> Callable[[float, float], float] | None:
     that same function, so it gives the offline evaluator's values to the last bit (checked
     here on probes against ``np.hypot``; ``None`` where they differ or no libm loads) at a
     third of the cost of a numpy call on two floats, and sets no floating-point flags."""
-    try:
-        f = ctypes.CDLL(ctypes.util.find_library("m")).hypot
-        f.restype, f.argtypes = ctypes.c_double, (ctypes.c_double, ctypes.c_double)
-    except (OSError, AttributeError, TypeError):
+    f = None
+    for load in (lambda: ctypes.CDLL(None), lambda: ctypes.CDLL(ctypes.util.find_library("m"))):
+        try:                # the process's own symbols first: no library search, no subprocess
+            f = load().hypot
+            break
+        except (OSError, AttributeError, TypeError):
+            continue
+    if f is None:
         return None
+    f.restype, f.argtypes = ctypes.c_double, (ctypes.c_double, ctypes.c_double)
     rng = np.random.default_rng(0)
     probes = np.concatenate([rng.standard_normal((256, 2)) * 10.0 ** rng.integers(-8, 8, (256, 2)),
                              [[0.0, -0.0], [3.0, 4.0], [1e308, 1e308], [5e-324, 1e-310],
