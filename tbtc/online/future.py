@@ -264,16 +264,42 @@ def until_tail(lane, best, left, lo: int, fin: int, end: int, phi, psi, a: int, 
     """φ U[a,b] ψ at its open positions lo … end − 1 on the prefix: the running terms
     ``best``, ``left`` of :func:`until_fold` (over the final operand positions, below
     ``fin``; positions fin … end − 1 have none yet) continued over the operands' values
-    ``phi``, ``psi`` at fin … end − 1 (their tails), then over ρ(·, ε) from ``end`` on,
-    where only the first term with i ≥ a can count (min φ only falls).  A copy."""
+    ``phi``, ``psi`` at fin … end − 1 (their tails, t of them), then over ρ(·, ε) from
+    ``end`` on, where only the first term with i ≥ a can count (min φ only falls).  A copy.
+
+    An *inner* position p (p ≤ fin − a, p < fin, its window reaching end − 1) counts every
+    tail term, each min(ψ[q], left_p, min φ[fin … q − 1]); min with left_p distributes
+    over the max, so its value is max(best_p, min(left_p, K)), K the tail's own best term
+    (and the term past the end): one pass for all of them.  The others — at most t − 1
+    before, a + t after — go term by term: O(b + t · (t + a)), not O(t · b)."""
+    n = end - lo
     best, left = lane.grow(best, -INF, end - fin), lane.grow(left, INF, end - fin)
+    i0 = min(max(0, end - 1 - b - lo), n)                # the inner positions: i0 … i1 − 1
+    i1 = max(i0, min(fin - a + 1, fin) - lo)
+
+    def terms(y, j0: int, j1: int) -> None:             # term_at on [j0, j1) less the inner
+        lane.term_at(best, y, left, j0, min(j1, i0))
+        lane.term_at(best, y, left, max(j0, i1), j1)
+
+    def lows(x, j0: int, j1: int) -> None:
+        lane.lower_at(left, x, j0, min(j1, i0))
+        lane.lower_at(left, x, max(j0, i1), j1)
+
+    tail, low = -INF, INF                                # K over the tail, min φ of it
     for q in range(fin, end):
-        j = q - lo
+        j, x, y = q - lo, phi[q - fin], psi[q - fin]
         j0 = j - b if j > b else 0
-        lane.term_at(best, psi[q - fin], left, j0, j - a + 1)
-        lane.lower_at(left, phi[q - fin], j0, j + 1)
-    j0, n = max(0, end - b - lo), end - lo          # positions with a term past the end
-    j1 = min(max(j0, end - a - lo + 1), n)         # those reaching it at i ≥ a: ψ(ε), left
-    lane.term_at(best, psi_empty, left, j0, j1)
-    lane.term_at(best, min(psi_empty, phi_empty), left, j1, n)   # the rest: i = a, past it
+        terms(y, j0, j - a + 1)
+        lows(x, j0, j + 1)
+        tail, low = lane.max(tail, lane.min(y, low)), lane.min(low, x)
+    j0 = max(0, end - b - lo)                            # positions with a term past the end
+    j1 = min(max(j0, end - a - lo + 1), n)               # those reaching it at i ≥ a: ψ(ε), left
+    terms(psi_empty, j0, j1)
+    terms(min(psi_empty, phi_empty), j1, n)              # the rest: i = a, past it
+    if i1 > i0:                                          # inner: the window ending at end − 1
+        k = end - 1 - b - lo                             # has no term past the end
+        if i0 <= k < i1:
+            lane.term_at(best, tail, left, k, k + 1)
+            i0 = k + 1
+        lane.term_at(best, lane.max(tail, lane.min(psi_empty, low)), left, i0, i1)
     return best

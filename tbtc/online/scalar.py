@@ -28,8 +28,8 @@ tails, t ≤ d − 1)::
                                        an operand with no tail (t = 0) the windows slide
                                        one value on: O(log b) + those that change
     φ U[a,b] ψ                         O(b): one final operand position into the running
-                                       terms of the open positions; O(t · b + b) tail
-                                       (every term of every position where t > b + 1)
+                                       terms of the open positions; O(b + t · (t + a))
+                                       tail (every term of every position where t > b + 1)
 
 min and max of floats select one of their arguments, so every value equals the offline
 evaluator's exactly (==; a zero may differ in sign).  Python's comparisons do not
