@@ -75,26 +75,23 @@ def _best(run, repeats: int) -> list[float]:
     return min((run() for _ in range(repeats)), key=statistics.median)
 
 
-def tbtc_steps(spec, samples: list[dict]) -> list[float]:
-    mon = make_monitor(spec)
+def _timed_updates(mon, inputs) -> list[float]:
     out = []
-    for s in samples:
+    for x in inputs:
         t = time.perf_counter()
-        mon.update(s)
+        mon.update(x)
         out.append(time.perf_counter() - t)
     return out
+
+
+def tbtc_steps(spec, samples: list[dict]) -> list[float]:
+    return _timed_updates(make_monitor(spec), samples)
 
 
 def numpy_steps(spec, samples: list[dict]) -> list[float]:
     """Per-step times of the numpy engine on one stream (a batch of N = 1)."""
-    mon = make_monitor(spec, batch=1)
-    rows = [np.array([[s[n] for n in ("x", "y")]]) for s in samples]
-    out = []
-    for r in rows:
-        t = time.perf_counter()
-        mon.update(r)
-        out.append(time.perf_counter() - t)
-    return out
+    return _timed_updates(make_monitor(spec, batch=1),
+                          [np.array([[s[n] for n in ("x", "y")]]) for s in samples])
 
 
 def rtamt_steps(text: str, xs: np.ndarray, ys: np.ndarray, past: bool = False,
