@@ -45,21 +45,23 @@ from tbtc.models import Dubins, Product  # noqa: E402
 DATA = ROOT / "benchmarks" / "data"
 
 
-def _single(steer: float | None, reverse: bool):
+def _single(steer: float | None, reverse: bool, exact: bool = False):
     from examples.safety_gym import demos as md
 
     demos, meta = load(DATA / "racecar_demos.npz")
     v, w = md.dubins_limits(demos, meta["dt"])
-    model = Dubins(v=v, w=w, dt=meta["dt"], heading="heading", steer=steer, reverse=reverse)
+    model = Dubins(v=v, w=w, dt=meta["dt"], heading="heading", steer=steer, reverse=reverse,
+                   exact=exact)
     return demos, model, md.repair_demo
 
 
-def _multi(steer: float | None, reverse: bool):
+def _multi(steer: float | None, reverse: bool, exact: bool = False):
     from examples.safety_gym.multi import demos as md
 
     demos, meta = load(DATA / "multi_demos.npz")
     base = md.joint_dubins(demos, meta["dt"])
-    model = Product(*(Dubins(m.v, m.w, m.dt, m.signals, m.heading, steer=steer, reverse=reverse)
+    model = Product(*(Dubins(m.v, m.w, m.dt, m.signals, m.heading, steer=steer, reverse=reverse,
+                             exact=exact)
                       for m in base.models))
     return demos, model, md.repair_demo
 
@@ -103,14 +105,17 @@ def main() -> None:
     ap.add_argument("--steer", type=float, default=0.3, help="radians; 0: fixed headings")
     ap.add_argument("--no-reverse", action="store_true", help="speeds >= 0 only")
     ap.add_argument("--no-peer", action="store_true")
+    ap.add_argument("--exact", action="store_true",
+                    help="Dubins(exact=True): repair under the car, not its linearization")
     ap.add_argument("--demos", type=int, default=None, help="only the first N demos")
     a = ap.parse_args()
     steer = a.steer or None
     for case in a.case:
         demos, model, repair_demo = (_single if case == "single" else _multi)(
-            steer, not a.no_reverse)
+            steer, not a.no_reverse, a.exact)
         demos = demos[: a.demos]
         print(f"== {case}: {len(demos)} demos, steer {steer}, reverse {not a.no_reverse}, "
+              f"exact {a.exact}, "
               f"time limit {a.time_limit} s")
         t0 = time.perf_counter()
         ours = _run(demos, model, repair_demo, a.time_limit, "tbtc")

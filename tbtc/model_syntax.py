@@ -17,10 +17,10 @@ __all__ = ["parse_model"]
 
 _FORMS = {"grid": "grid:MAP[,stay=false][,signals=x+y]",
           "integrator": "integrator:v=SPEED,dt=STEP[,signals=x+y]",
-          "dubins": "dubins:v=SPEED,w=TURN_RATE,dt=STEP[,signals=x+y][,heading=COLUMN][,steer=RAD][,reverse=true]",
+          "dubins": "dubins:v=SPEED,w=TURN_RATE,dt=STEP[,signals=x+y][,heading=COLUMN][,steer=RAD][,reverse=true][,exact=true]",
           "lti": "lti:FILE.json|FILE.npz"}
 _PARAMS = {"grid": ({"stay", "signals"}, set()), "integrator": ({"signals"}, {"v", "dt"}),
-           "dubins": ({"signals", "heading", "steer", "reverse"}, {"v", "w", "dt"}), "lti": (set(), set())}
+           "dubins": ({"signals", "heading", "steer", "reverse", "exact"}, {"v", "w", "dt"}), "lti": (set(), set())}
 
 
 def parse_model(text: str, base: Path | None = None) -> Dynamics:
@@ -74,12 +74,13 @@ def parse_model(text: str, base: Path | None = None) -> Dynamics:
         return LTI.from_file(path)  # type: ignore[arg-type]
     if "heading" in params:
         kw["heading"] = params.pop("heading")
-    if "reverse" in params:
-        rev = params.pop("reverse").lower()
-        if rev not in ("true", "false"):
-            raise UsageError(f"dubins model: reverse={rev!r} is not true or false", None,
-                             f"write {form}")
-        kw["reverse"] = rev == "true"
+    for flag in ("reverse", "exact"):
+        if flag in params:
+            val = params.pop(flag).lower()
+            if val not in ("true", "false"):
+                raise UsageError(f"dubins model: {flag}={val!r} is not true or false", None,
+                                 f"write {form}")
+            kw[flag] = val == "true"
     for key, value in params.items():
         try:
             kw[key] = float(value)

@@ -47,6 +47,23 @@ class Product:
                 seen[s] = i
         self.models = tuple(models)
         self.signals = tuple(seen)
+        self.exact = any(getattr(mdl, "exact", False) for mdl in self.models)
+
+    def project(self, found: Mapping[str, np.ndarray],
+                original: Mapping[str, np.ndarray]) -> dict[str, np.ndarray]:
+        """Each ``exact`` factor's rollout of its own signals (:meth:`Dubins.project`)."""
+        out = dict(found)
+        for mdl in self.models:
+            if getattr(mdl, "exact", False):
+                out.update(mdl.project(found, original))
+        return out
+
+    def around(self, point: Mapping[str, np.ndarray] | None, trust: float = 1.0,
+               floor: float | None = None) -> "Product":
+        """The product with each ``exact`` factor linearized around ``point``
+        (:meth:`Dubins.around`)."""
+        return Product(*(mdl.around(point, trust, floor) if getattr(mdl, "exact", False) else mdl
+                         for mdl in self.models))
 
     def constrain(self, m: Model, states: Mapping[str, np.ndarray],
                   original: Mapping[str, np.ndarray], length: int, free_start: bool) -> None:

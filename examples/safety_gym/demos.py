@@ -140,7 +140,10 @@ def repair_pruned(demo: Mapping[str, Sequence[float]], model: Any, time_limit: f
         res = repair(small, how.columns(cols, hz, vs), model, method="landmark", time_limit=left)
         if res.status.value not in OK:
             break
-        full = dict(cols, **{k: np.asarray(res.trace[k]) for k in how.pose})
+        given = how.columns(cols, hz, vs)   # the pose, and what an exact model writes
+        full = dict(cols, **{k: np.asarray(res.trace[k]) for k in res.trace.names
+                             if k in how.pose or (k in cols and k in given and
+                                                  not np.array_equal(res.trace[k], given[k]))})
         after = float(spec.robustness(full))
         if after > 0:
             return dict(base, status="repaired", cost=float(res.cost),

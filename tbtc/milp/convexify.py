@@ -31,6 +31,7 @@ the samples an atom needs; the rest of the landmark (its atoms and samples) is w
 from __future__ import annotations
 
 import time
+from dataclasses import replace
 
 import numpy as np
 
@@ -38,10 +39,12 @@ from tbtc.eval.expr import eval_expr
 from tbtc.milp.encode import encode_atoms, solve_exact
 from tbtc.milp.encode_landmark import witnesses
 from tbtc.milp.deadline import TimeUp
+from tbtc.milp.dynamics import EXPANSION_SPEED
 from tbtc.milp.model import Model, Status as SolverStatus
 from tbtc.milp.necessary import refuted
 from tbtc.milp.problem import Declined, Outcome, RepairProblem, Status, constrain
 from tbtc.milp.witness_rows import cluster_sides
+from tbtc.trace import Trace
 
 __all__ = ["convexified", "ROUNDS", "FLIPS"]
 
@@ -55,6 +58,8 @@ FAST = 0.25
 """A round that shrinks it by more than this fraction earns another, up to 2 × ROUNDS."""
 FLIPS = 4
 """Restarts after a stall, each with one recorded pass through a disk on its other side."""
+EXACT_ROUNDS = 4
+"""An ``exact`` model's rounds go on, up to this many × ROUNDS, while each rollout's ρ rises."""
 
 
 def _needs(atoms: dict, point: dict, level: float, all_of: bool = False) -> dict:
@@ -123,7 +128,15 @@ def convexified(p: RepairProblem, atoms: dict, rounds: int = ROUNDS, clusters: b
     if out.status is not Status.STALLED:
         return out
     took = time.perf_counter() - t0
-    why = refuted(p, {g: np.asarray(point[g]) for g in p.governed}) if refute else None
+    exact = getattr(p.model, "exact", False)     # refuted() reads the linearized model
+    why = refuted(p, {g: np.asarray(point[g]) for g in p.governed}) \
+        if refute and not exact else None
+    if exact and (p.deadline is None or p.deadline - time.perf_counter() >= took):
+        moving = replace(p, model=p.model.around(None, 1.0, EXPANSION_SPEED))
+        again = _rounds(moving, atoms, rounds, clusters, near)[0]
+        if again.status is not Status.STALLED:
+            again.stats.update(expansion_speed=EXPANSION_SPEED)
+            return again
     if why is not None:
         return Outcome(Status.INFEASIBLE, stats=dict(out.stats, refuted=True), tried=1,
                        message=why)
@@ -171,6 +184,10 @@ def _rounds(p: RepairProblem, atoms: dict, rounds: int, clusters: bool, near: bo
     the outcome, the last iterate, the recorded passes and the sides given them."""
     n = p.trace.length
     point = p.columns
+    exact = getattr(p.model, "exact", False)
+    q = p                               # exact: p with its model linearized around the point
+    trust, rollout, backoff = 1.0, [], 0.0   # exact: the step's trust region, the
+    # rollouts' ρ, what the LP's level adds to the margin for the linearization's error
     need = _needs(atoms, point, p.level)
     band = 2.0 * max(float(g.max()) for g in need.values()) if near and need else np.inf
     active = {k: np.ones(s.size, dtype=bool) if not need else need[k] > -band
@@ -185,20 +202,22 @@ def _rounds(p: RepairProblem, atoms: dict, rounds: int, clusters: bool, near: bo
     basis, shape = None, None
     k = -1
     while k + 1 < rounds or (k + 1 < 2 * rounds and len(violation) > 1 and
-                             violation[-1] < (1.0 - FAST) * violation[-2]):
+                             violation[-1] < (1.0 - FAST) * violation[-2]) or \
+            (exact and k + 1 < EXACT_ROUNDS * rounds and len(rollout) > 1 and
+             rollout[-1] > rollout[-2]):
         k += 1
         if p.expired():
             break
         slack: list | None = [] if elastic else None
         try:
-            enc = encode_atoms(_subset(atoms, active), p.signals, n, margin=p.level, fixed=p.fixed,
+            enc = encode_atoms(_subset(atoms, active), p.signals, n, margin=q.level, fixed=p.fixed,
                                sides=p.sides, recorded=point, deadline=p.deadline,
                                elastic=slack, passes=passes, override=override)
             if passes:                  # the recording's passes: one side per cluster
                 recorded = passes
                 override = sides = {**cluster_sides(passes), **(flip or {})}
                 if override:
-                    enc = encode_atoms(_subset(atoms, active), p.signals, n, margin=p.level, fixed=p.fixed,
+                    enc = encode_atoms(_subset(atoms, active), p.signals, n, margin=q.level, fixed=p.fixed,
                                        sides=p.sides, recorded=point, deadline=p.deadline,
                                        elastic=slack, override=override)
             passes = None
@@ -208,7 +227,7 @@ def _rounds(p: RepairProblem, atoms: dict, rounds: int, clusters: bool, near: bo
         fix = witnesses(enc.groups, point)
         if fix:
             enc.model.fix(np.fromiter(fix, dtype=np.int64), np.fromiter(fix.values(), dtype=float))
-        constrain(p, enc.model, enc.states)
+        constrain(q, enc.model, enc.states)
         priced = _price(enc.model, slack, weight) if elastic else None
         if basis is not None and shape == (enc.model.num_vars, enc.model.num_rows):
             enc.model.start = basis     # the last round's rows, re-linearized: warm start
@@ -228,19 +247,27 @@ def _rounds(p: RepairProblem, atoms: dict, rounds: int, clusters: bool, near: bo
             elastic = True
             continue
         states = enc.trace(sol.x)
-        out = p.with_columns({g: states[g] for g in p.governed})
+        out = q.with_columns({g: states[g] for g in p.governed})
         if p.verified(out):
             return Outcome(Status.REPAIRED, out, stats, tried=1), point, recorded, sides
         used = float(sol.x[priced].sum()) if elastic else 0.0
         if elastic:
             violation.append(used)
-        point = dict(point, **{g: np.asarray(out[g]) for g in p.governed})
+        point = dict(point, **{g: np.asarray(out[g]) for g in (out.names if exact
+                                                                else p.governed)})
+        if exact:                       # the next LP expands the car around its rollout
+            rollout.append(p.robustness(out))
+            lp = Trace({**p.columns, **{g: states[g] for g in p.governed}}, n)
+            if p.verified(lp):          # the LP met the tree, its rollout did not: the
+                trust *= 0.5            # linearization's error did; a smaller step, and a
+                backoff += max(p.robustness(lp) - rollout[-1], 0.0)   # level above it
+            q = replace(p, model=p.model.around(point, trust), margin=p.margin + backoff)
         if elastic and not grown_last and used > (1.0 - STALL) * last_used:
             stalled = "no progress"
             break                       # a local optimum of the violation, or a cycle
         last_used = used
         grown = _grow(active, _needs(atoms, point, p.level, all_of=True), band)
-        if not grown and (not elastic or used <= 1e-9):
+        if not grown and (not elastic or used <= 1e-9) and not exact:
             raise Declined("the witness program's trace did not verify")
         grown_last = grown
         override = None                 # the iterate's own passes from now on

@@ -290,11 +290,21 @@ class Dubins:
     recorded step's signed component along θ̄_t (negative where the recording drives
     backwards, as a car agent may), so the expansion is around the motion the recording
     made.  Without it a recording that backs up cannot be followed (v_t ≥ 0).
+
+    ``exact=True`` (with ``steer``) repairs under the car itself, not its linearization:
+    a repaired trace is a rollout ``x_{t+1} = x_t + v_t cos θ_t dt`` (and y) of speeds and
+    headings within the bounds, ``|θ_{t+1} − θ_t| <= w·dt``, the first heading within δ of
+    the recorded one, and the trace's heading column holds the θ_t (wrapped to (−π, π]).  Each
+    LP linearizes around a point, first the recording; :meth:`project` rolls its solution's
+    controls out exactly, and the rollout is what repair verifies.  The landmark's rounds
+    (:mod:`tbtc.milp.convexify`) re-linearize around each rollout (:meth:`around`),
+    sequential convex programming with δ as the trust region, so the car may turn away from
+    the recording a little each round.  The heading column is required.
     """
 
     def __init__(self, v: float, w: float, dt: float, signals: tuple[str, str] = ("x", "y"),
                  heading: str | None = "heading", steer: float | None = None,
-                 reverse: bool = False) -> None:
+                 reverse: bool = False, exact: bool = False) -> None:
         if not (v >= 0 and w >= 0 and dt > 0 and all(map(math.isfinite, (v, w, dt)))):
             raise UsageError(f"dubins needs v >= 0, w >= 0 and dt > 0, got v={v}, w={w}, dt={dt}")
         if steer is not None and not (0 < steer <= math.pi and math.isfinite(steer)):
@@ -303,8 +313,15 @@ class Dubins:
             raise UsageError(f"dubins governs two signals (x, y), got {signals!r}")
         self.v, self.w, self.dt = float(v), float(w), float(dt)
         self.signals, self.heading = tuple(signals), heading
+        if exact and (steer is None or heading is None):
+            raise UsageError("dubins exact=true needs steer=RAD (how far each LP may turn from "
+                             "its linearization point) and a heading column (heading=COLUMN): "
+                             "the repaired trace carries the car's headings")
         self.steer = None if steer is None else float(steer)
         self.reverse = bool(reverse)
+        self.exact = bool(exact)
+        self._around: tuple[np.ndarray, np.ndarray] | None = None   # (θ̄, v̄): None, recorded
+        self._trust, self._floor = 1.0, 0.0
 
     def headings(self, original: Mapping[str, np.ndarray], length: int) -> np.ndarray:
         """The fixed θ_t, t = 0 .. length-2."""
@@ -335,6 +352,11 @@ class Dubins:
     def constrain(self, m: Model, states: Mapping[str, np.ndarray],
                   original: Mapping[str, np.ndarray], length: int, free_start: bool) -> None:
         xs, ys = _columns(self.signals, states, length, "the dubins model")
+        if self.exact and self.heading not in original:
+            raise EncodingError(f"dubins exact=true reads and writes the heading column "
+                                f"{self.heading!r}, which the trace lacks", None,
+                                "add the recorded heading (radians) as a column, or repair "
+                                "without exact=true")
         if not free_start:
             _fix_start(m, [xs, ys], self.signals, original, "dubins")
         if length < 2:
@@ -349,14 +371,19 @@ class Dubins:
                            np.r_[np.ones(k), -np.ones(k), -coef * self.dt], np.zeros(k),
                            np.zeros(k), name="dubins_step")
             return
-        th = np.unwrap(th)              # no 2π jump for the turn rows to see
-        x0, y0 = (np.asarray(original[s], dtype=float)[: length] for s in self.signals)
-        if self.reverse:                # the signed speed along the fixed heading
-            along = np.diff(x0) * np.cos(th) + np.diff(y0) * np.sin(th)
-            vbar = np.clip(along / self.dt, -self.v, self.v)
-        else:
-            vbar = np.minimum(np.hypot(np.diff(x0), np.diff(y0)) / self.dt, self.v)
-        hd = m.add_vars(k, th - self.steer, th + self.steer, name="dubins_heading")
+        th, vbar = self.linearization(original, length, th)
+        lo, hi = th - self.steer * self._trust, th + self.steer * self._trust
+        if self._around is not None:    # the first heading stays within δ of the recorded
+            first = float(np.unwrap(self.headings(original, length))[0]) if k else 0.0
+            first += 2 * np.pi * round((th[0] - first) / (2 * np.pi))
+            lo[0], hi[0] = max(lo[0], first - self.steer), min(hi[0], first + self.steer)
+            if lo[0] > hi[0]:
+                lo[0] = hi[0] = first
+        hd = m.add_vars(k, lo, hi, name="dubins_heading")
+        if self._around is not None and self._trust < 1.0:   # the speeds' trust region too
+            span = self._trust * self.v
+            m.set_bounds(sp, np.maximum(vbar - span, -self.v if self.reverse else 0.0),
+                         np.minimum(vbar + span, self.v))
         # x_{t+1} - x_t - dt cos θ̄ v_t + dt v̄ sin θ̄ θ_t = dt v̄ sin θ̄ θ̄  (y: sin, -cos)
         for s, c, d in ((xs, np.cos(th), np.sin(th)), (ys, np.sin(th), -np.cos(th))):
             rhs = self.dt * vbar * d * th
@@ -369,6 +396,107 @@ class Dubins:
             m.add_rows(np.r_[r, r], np.r_[hd[1:], hd[:-1]],
                        np.r_[np.ones(k - 1), -np.ones(k - 1)], np.full(k - 1, -turn),
                        np.full(k - 1, turn), name="dubins_turn")
+
+
+    def linearization(self, original: Mapping[str, np.ndarray], length: int,
+                      th: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """(θ̄_t, v̄_t), t = 0 .. length-2, the point each step is expanded around: the
+        recording's (unwrapped headings; speed, signed along θ̄ with ``reverse``), or the one
+        :meth:`around` set."""
+        if self._around is not None:
+            th, vbar = self._around[0].copy(), self._around[1].copy()
+        else:
+            th = np.unwrap(self.headings(original, length) if th is None else th)
+            x0, y0 = (np.asarray(original[s], dtype=float)[: length] for s in self.signals)
+            if self.reverse:            # the signed speed along the fixed heading
+                along = np.diff(x0) * np.cos(th) + np.diff(y0) * np.sin(th)
+                vbar = np.clip(along / self.dt, -self.v, self.v)
+            else:
+                vbar = np.minimum(np.hypot(np.diff(x0), np.diff(y0)) / self.dt, self.v)
+        if self._floor > 0:             # a standing car's expansion cannot turn it
+            floor = self._floor * self.v
+            vbar = np.where(np.abs(vbar) < floor, np.where(vbar < 0, -floor, floor), vbar)
+        return th, vbar
+
+    def project(self, found: Mapping[str, np.ndarray],
+                original: Mapping[str, np.ndarray]) -> dict[str, np.ndarray]:
+        """``exact``: the rollout of the controls of an LP solution's positions ``found``.
+
+        The steps of the linearization (:meth:`linearization`) give each step's speed
+        ``v_t = (Δx cos θ̄ + Δy sin θ̄)/dt`` and heading ``θ_t = θ̄ + (−Δx sin θ̄ + Δy cos θ̄)/(v̄ dt)``
+        (θ̄ where v̄ = 0: there the step's sideways part is 0 and θ_t is not seen); they are
+        clamped to the bounds (the LP met them up to its tolerance), the turn rate enforced in
+        order, and rolled out from ``found``'s first sample.  The columns: the positions and
+        the heading column (the last sample keeps the last step's heading).  Without
+        ``exact`` the found columns are returned as they are."""
+        if not self.exact:
+            return dict(found)
+        xs, ys = (np.asarray(found[s], dtype=float) for s in self.signals)
+        n = xs.size
+        if n < 2:
+            return dict(found)
+        th_bar, v_bar = self.linearization(original, n)
+        c, s_ = np.cos(th_bar), np.sin(th_bar)
+        dx, dy = np.diff(xs), np.diff(ys)
+        v = np.clip((dx * c + dy * s_) / self.dt, -self.v if self.reverse else 0.0, self.v)
+        lateral = (-dx * s_ + dy * c) / self.dt
+        moving = np.abs(v_bar) > 1e-12
+        th = th_bar + np.divide(lateral, v_bar, out=np.zeros_like(lateral), where=moving)
+        th = np.clip(th, th_bar - self.steer, th_bar + self.steer)
+        rx, ry, th = _track(xs, ys, th, self.v, -self.v if self.reverse else 0.0,
+                            self.w * self.dt, self.dt)
+        out = dict(found, **{self.signals[0]: rx, self.signals[1]: ry})
+        out[self.heading] = _wrap(np.r_[th, th[-1]])
+        return out
+
+    def around(self, point: Mapping[str, np.ndarray] | None, trust: float = 1.0,
+               floor: float | None = None) -> "Dubins":
+        """This model linearized around ``point``, a rollout of it (:meth:`project`: its
+        positions and heading column; None: where it is now), for the next round of
+        sequential convexification: each heading within ``trust``·δ of the point's, with
+        ``trust`` < 1 each speed within ``trust``·v of its, and each step expanded around a
+        speed of at least ``floor``·v (None: as before)."""
+        new = Dubins.__new__(Dubins)
+        new.__dict__.update(self.__dict__)
+        if point is not None:
+            length = np.asarray(point[self.signals[0]]).size
+            th = np.unwrap(np.asarray(point[self.heading], dtype=float)[: length])[:-1]
+            x0, y0 = (np.asarray(point[s], dtype=float)[: length] for s in self.signals)
+            along = (np.diff(x0) * np.cos(th) + np.diff(y0) * np.sin(th)) / self.dt
+            new._around = (th, np.clip(along, -self.v if self.reverse else 0.0, self.v))
+        new._trust = float(trust)
+        if floor is not None:
+            new._floor = float(floor)
+        return new
+
+
+EXPANSION_SPEED = 0.25
+"""``exact``: the least speed (× v) a step is expanded around once the rounds stalled
+(:mod:`tbtc.milp.convexify`).  At speed 0 the first-order step has no sideways term, so an
+LP linearized at a standing car could never turn it; the rollout (:meth:`Dubins.project`),
+not the expansion, is what repair verifies.  Not from the first round: on the Racecar demos
+it cost more repairs than it gained there (benchmarks/README.md, "exact")."""
+
+
+def _track(xs: np.ndarray, ys: np.ndarray, th: np.ndarray, vmax: float, vmin: float,
+           turn: float, dt: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The car's rollout that follows the positions (xs, ys) of an LP solution whose
+    headings were ``th``: step by step, the heading is ``th[t]`` moved by at most ``turn``
+    from the last (the first kept), the speed the one within [vmin, vmax] that brings the
+    car closest to the next LP position along it.  Each step's error is the linearization's
+    at that step; it does not add up along the trace as an open-loop rollout's would."""
+    n = xs.size
+    rx, ry, hd = np.empty(n), np.empty(n), np.empty(n - 1)
+    rx[0], ry[0] = xs[0], ys[0]
+    cos, sin, lo, hi = math.cos, math.sin, vmin * dt, vmax * dt
+    prev = float(th[0])
+    for t in range(n - 1):
+        a = float(th[t]) if t == 0 else prev + min(max(float(th[t]) - prev, -turn), turn)
+        c, s = cos(a), sin(a)
+        step = min(max((float(xs[t + 1]) - rx[t]) * c + (float(ys[t + 1]) - ry[t]) * s, lo), hi)
+        rx[t + 1], ry[t + 1] = rx[t] + step * c, ry[t] + step * s
+        hd[t] = prev = a
+    return rx, ry, hd
 
 
 def _wrap(a: np.ndarray | float) -> np.ndarray:

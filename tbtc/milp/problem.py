@@ -99,8 +99,12 @@ class RepairProblem:
         return self.deadline is not None and time.perf_counter() >= self.deadline
 
     def with_columns(self, found: Mapping[str, np.ndarray]) -> Trace:
-        """The recording with the governed columns of a solution in place."""
+        """The recording with the governed columns of a solution in place; under an
+        ``exact`` model (:class:`~tbtc.milp.dynamics.Dubins`), the model's rollout of the
+        solution (:meth:`~tbtc.milp.dynamics.Dubins.project`) with the columns it writes."""
         tr = self.trace
+        if getattr(self.model, "exact", False):
+            found = self.model.project(found, self.columns)
         return Trace({k: (np.asarray(found[k]) if k in found else tr[k]) for k in tr.names},
                      tr.length, tr.source)
 
