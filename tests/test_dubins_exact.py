@@ -144,3 +144,23 @@ def test_model_strings_take_exact():
     assert parse_model("dubins:v=1,w=2,dt=0.1,steer=0.3,exact=false").exact is False
     with pytest.raises(UsageError, match="exact='maybe' is not true or false"):
         parse_model("dubins:v=1,w=2,dt=0.1,steer=0.3,exact=maybe")
+
+
+def test_the_full_milp_under_exact_never_claims_a_bug_or_a_proof():
+    """The MILP is linearized around the recording: for the standing car it has no solution,
+    which says nothing about the car itself (stalled, not infeasible); a solution whose
+    rollout misses the margin is not an encoding bug (not failed)."""
+    n = 30
+    d = {"x": np.zeros(n), "y": np.zeros(n), "heading": np.zeros(n)}
+    spec = tbtc.loads(SPEC)
+    res = repair(spec, d, Dubins(V, W, DT, steer=0.3, exact=True), method="milp",
+                 time_limit=20)
+    assert res.status == "stalled" and "proves nothing" in res.message
+    moving = {"x": np.linspace(0, 2.9, n), "y": np.zeros(n), "heading": np.zeros(n)}
+    model = Dubins(V, W, DT, steer=0.3, exact=True)
+    out = repair(spec, moving, model, method="milp", time_limit=20)
+    assert out.status in ("repaired", "stalled"), out.message
+    if out.status == "repaired":
+        cols = {k: np.asarray(out.trace[k]) for k in out.trace.names}
+        _is_rollout(cols, model, 0.0)
+        assert reference(spec.tree(), cols) >= DEFAULT_MARGIN

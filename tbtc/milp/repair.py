@@ -53,7 +53,9 @@ off a grid's cells or moves is repaired even when it satisfies the tree),
 (``method="landmark"``: the landmark's re-linearization stopped making progress, nothing
 proved the tree unsatisfiable (:mod:`tbtc.milp.necessary`) and the full encoding's landmarks
 found nothing in their budget or were skipped; the message says why, and
-``solver_stats["stalled"]`` is ``"no progress"`` or ``"rounds"``) and ``"failed"`` (the
+``solver_stats["stalled"]`` is ``"no progress"`` or ``"rounds"``; under an ``exact`` Dubins car
+also a program linearized around the recording whose rollout missed the margin, or which had
+no solution: neither proves anything for the car) and ``"failed"`` (the
 solver erred, or its trace did not verify — a bug: the message says which).  A spec the encoding
 cannot express raises :class:`~tbtc.errors.EncodingError`, a solver that
 cannot take the model :class:`~tbtc.errors.SolverUnavailable`.  Only

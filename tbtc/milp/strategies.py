@@ -140,18 +140,24 @@ def _check_solver(enc: Encoding, p: RepairProblem, landmark: bool) -> None:
             "(an LP/QP), or solver=\"gurobi\"")
 
 
-def _attempt(p: RepairProblem, enc: Encoding, m: Model) -> tuple[Solution, object, str]:
-    """Solve ``m`` within the time left; (solution, verified trace or None, why not)."""
+def _attempt(p: RepairProblem, enc: Encoding, m: Model) -> tuple[Solution, object, str, bool]:
+    """Solve ``m`` within the time left; (solution, verified trace or None, why not, whether
+    that is a bug).  Under an ``exact`` model the trace is the car's rollout of the solution,
+    which the linearization around the recording need not bring to the margin: not a bug."""
     sol = solve_exact(m, p.solver, time_limit=p.left())
     if not sol.status.has_solution:
-        return sol, None, ""
+        return sol, None, "", False
     states = enc.trace(sol.x)
     out = p.with_columns({k: states[k] for k in p.governed})
     rho = p.robustness(out)
     if rho >= p.margin:
-        return sol, out, ""
+        return sol, out, "", False
+    if getattr(p.model, "exact", False):
+        return sol, None, (f"the car's rollout of the solver's trace has ρ = {rho:g} < margin "
+                           f"{p.margin:g}: this program is the car linearized around the "
+                           "recording (exact=true); the landmark's rounds re-linearize it"), False
     return sol, None, (f"the solver's trace has ρ = {rho:g} < margin {p.margin:g} per the "
-                       "offline evaluator (an encoding bug: please report it)")
+                       "offline evaluator (an encoding bug: please report it)"), True
 
 
 class ExactMILP:
@@ -174,11 +180,18 @@ class ExactMILP:
         if enc.static is not None:
             return Outcome(Status.INFEASIBLE, message=f"ρ = {enc.static:g} on the empty trace")
         _check_solver(enc, p, landmark=False)
-        sol, out, why = _attempt(p, enc, enc.model)
+        sol, out, why, bug = _attempt(p, enc, enc.model)
         stats = solver_stats(sol, enc.model)
         bound = sol.stats.get("bound")
         if out is not None:
             return Outcome(Status.REPAIRED, out, stats, bound=bound)
+        if why and not bug:
+            return Outcome(Status.STALLED, stats=stats, message=why, bound=bound)
+        if sol.status is SolverStatus.INFEASIBLE and getattr(p.model, "exact", False):
+            return Outcome(Status.STALLED, stats=stats, message=(
+                "the car linearized around the recording admits no trace that satisfies the "
+                "tree, which proves nothing for the car itself (exact=true); "
+                "method=\"landmark\" re-linearizes around each rollout"))
         status = {SolverStatus.INFEASIBLE: Status.INFEASIBLE,
                   SolverStatus.TIME_LIMIT: Status.TIME_LIMIT}.get(sol.status, Status.FAILED)
         message = why or {Status.INFEASIBLE: _infeasible_message(p),
@@ -254,7 +267,7 @@ class Landmarks:
         ev = evaluate(p.node, cols, segments=True, alternatives=p.alternatives)
         segmentations = [ev.segments, *ev.alternatives]
         seen: set[frozenset] = set()
-        last, bug, timed_out = None, "", False
+        last, bug, unverified, timed_out = None, "", "", False
         for full in (True, False) if paths is None else (False,):
             witness = witnesses(enc.groups, cols, expressions=full)
             for segs in segmentations:
@@ -289,14 +302,20 @@ class Landmarks:
                 if fix:
                     m.fix(np.fromiter(fix, dtype=np.int64), np.fromiter(fix.values(), dtype=float))
                 tried += 1
-                sol, out, why = _attempt(p, enc, m)
-                last, bug = solver_stats(sol, m), bug or why
+                sol, out, why, is_bug = _attempt(p, enc, m)
+                last = solver_stats(sol, m)
+                if is_bug:
+                    bug = bug or why
+                else:
+                    unverified = unverified or why
                 timed_out = timed_out or sol.status is SolverStatus.TIME_LIMIT
                 if out is not None:
                     return Outcome(Status.REPAIRED, out, last, tried)
         if not bug and (timed_out or p.expired()):
             return Outcome(Status.TIME_LIMIT, stats=last or {}, tried=tried, message=(
                 f"no landmark verified within the time limit ({tried} tried)"))
+        if not bug and unverified:
+            return Outcome(Status.STALLED, stats=last or {}, tried=tried, message=unverified)
         status = Status.FAILED if bug else Status.INFEASIBLE
         return Outcome(status, stats=last or {}, tried=tried, message=bug or (
             f"none of the {tried} landmarks gave a feasible program; method=\"milp\" searches "
