@@ -241,9 +241,11 @@ def _rounds(p: RepairProblem, atoms: dict, rounds: int, clusters: bool, near: bo
                 return Outcome(Status.TIME_LIMIT, stats=stats, tried=1, message=(
                     "no landmark verified within the time limit (1 tried)")), point, recorded, sides
             if elastic:          # no trace under the dynamics at all, even with slack
-                return Outcome(Status.INFEASIBLE, stats=stats, tried=1, message=(
-                    "the trace's own landmark is infeasible under the dynamics")), \
-                    point, recorded, sides
+                return Outcome(Status.STALLED if exact else Status.INFEASIBLE, stats=stats,
+                               tried=1, message=(
+                                   "the trace's own landmark is infeasible under the dynamics"
+                                   + (" linearized around the rollout (exact=true)" if exact
+                                      else ""))), point, recorded, sides
             elastic = True
             continue
         states = enc.trace(sol.x)

@@ -316,7 +316,9 @@ class Landmarks:
                 f"no landmark verified within the time limit ({tried} tried)"))
         if not bug and unverified:
             return Outcome(Status.STALLED, stats=last or {}, tried=tried, message=unverified)
-        status = Status.FAILED if bug else Status.INFEASIBLE
+        exact = getattr(p.model, "exact", False)   # its programs: the car linearized
+        status = Status.FAILED if bug else Status.STALLED if exact else Status.INFEASIBLE
         return Outcome(status, stats=last or {}, tried=tried, message=bug or (
             f"none of the {tried} landmarks gave a feasible program; method=\"milp\" searches "
-            "every choice"))
+            "every choice" + ("; linearized around the recording, which proves nothing for "
+                              "the car itself (exact=true)" if exact else "")))
