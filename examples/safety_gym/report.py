@@ -247,9 +247,11 @@ def plot_curves(runs: Sequence[Mapping[str, Any]], root: Path, path: Path, bins:
             ys = np.asarray(ys)
             mean = ys.mean(axis=0)
             line, = ax.plot(ends, mean, label=f"{cond} (n={len(mine)})")
-            if len(ys) > 1:
-                half = np.array([ci95(col)[1] for col in ys.T])
-                ax.fill_between(ends, mean - half, mean + half, color=line.get_color(),
+            if len(ys) > 1:             # the band clipped to what the metric can be: a
+                half = np.array([ci95(col)[1] for col in ys.T])   # rate in [0, 1], cost ≥ 0
+                top = 1.0 if key == "success" else np.inf
+                ax.fill_between(ends, np.clip(mean - half, 0.0, top),
+                                np.clip(mean + half, 0.0, top), color=line.get_color(),
                                 alpha=0.2)
             drawn = True
     for ax, label in zip(axes, ("training success rate", "training cost / episode")):
