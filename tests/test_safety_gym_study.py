@@ -64,8 +64,8 @@ def test_the_verdict_follows_the_intervals_and_a_quick_run_says_it_is_a_smoke_ru
     runs = ([_run("tbt", s, v, 0.01) for s, v in ((1, 1.0), (2, 0.98), (3, 0.99))]
             + [_run("expert", s, v, 0.05) for s, v in ((1, 0.2), (2, 0.25), (3, 0.22))])
     lines = report.verdict(report.aggregate(runs, {}), quick=False)
-    assert any("tbt vs expert" in ln and "eval success rate higher than" in ln
-               and "training cost rate lower than" in ln for ln in lines)
+    assert any("tbt vs expert" in ln and "eval success rate higher than expert's" in ln
+               and "training cost rate lower than expert's" in ln for ln in lines)
     assert not any("SMOKE" in ln for ln in lines)
     assert report.verdict(report.aggregate(runs, {}), quick=True)[0].startswith("SMOKE RUN")
 

@@ -154,8 +154,9 @@ def verdict(agg: Mapping[str, Any], quick: bool) -> list[str]:
                      "paper's claims.")
     if "tbt" not in conds:
         return lines + ["The proposed method (tbt) did not run: no verdict."]
-    words = {1: "higher than", -1: "lower than", 0: "not distinguishable from (CIs overlap)"}
     for other in (c for c in conds if c != "tbt"):
+        words = {1: f"higher than {other}'s", -1: f"lower than {other}'s",
+                 0: f"not distinguishable from {other}'s (CIs overlap)"}
         parts = []
         for key, label, _ in METRICS:
             d = differ(conds["tbt"][key], conds[other][key])
