@@ -333,7 +333,7 @@ class Dubins:
             if bad.size:
                 raise EncodingError(f"heading {self.heading!r} turns by {turn[bad[0]]:.4g} rad "
                                     f"at step {bad[0]}, more than w·dt = {limit:.4g}", None,
-                                    "raise w" if getattr(self, "exact", False) else
+                                    "raise w" if self.exact else
                                     "raise w, or drop the heading column to estimate it")
             return th[:-1]
         if self.heading is not None and self.heading != "heading":
