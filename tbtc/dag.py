@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import functools
 import threading
+from collections import OrderedDict
 from typing import Callable, Iterator, TypeVar
 
 from tbtc import ir
@@ -64,7 +65,9 @@ def by_node(maxsize: int) -> Callable[[Callable[[ir.Node], T]], Callable[[ir.Nod
     equality-keyed cache would, without comparing nodes; ``fn.cache_clear()`` empties it.
     """
     def decorate(fn: Callable[[ir.Node], T]) -> Callable[[ir.Node], T]:
-        cache: dict[int, tuple[ir.Node, T]] = {}
+        # an OrderedDict: popping the oldest is O(1); a dict's next(iter(d)) would walk
+        # past the slots its earlier deletions left, O(maxsize) each time
+        cache: OrderedDict[int, tuple[ir.Node, T]] = OrderedDict()
 
         @functools.wraps(fn)
         def cached(node: ir.Node) -> T:
@@ -74,8 +77,8 @@ def by_node(maxsize: int) -> Callable[[Callable[[ir.Node], T]], Callable[[ir.Nod
             value = fn(node)
             if len(cache) >= maxsize:
                 try:
-                    del cache[next(iter(cache))]
-                except (KeyError, RuntimeError, StopIteration):    # another thread's doing
+                    cache.popitem(last=False)
+                except KeyError:                                   # another thread's doing
                     pass
             cache[id(node)] = (node, value)
             return value

@@ -37,6 +37,9 @@ def _span() -> Span | None:
     return field(default=None, compare=False, repr=False)  # type: ignore[return-value]
 
 
+_SMALL = 4      # depth up to which Node.__eq__ recurses: 4 levels, no blow-up on a DAG
+
+
 class Node:
     """The base of expression, formula and tree nodes: a hash and a depth fixed at birth.
 
@@ -87,7 +90,17 @@ class Node:
             return True
         if other.__class__ is not self.__class__:
             return NotImplemented
-        return self._hash == other._hash and _same(self, other)  # type: ignore[attr-defined]
+        if self._hash != other._hash:  # type: ignore[attr-defined]
+            return False
+        if self._depth <= _SMALL:
+            # an atom's few nodes field by field: ~10x faster than the pair walk, and a
+            # 10^5-term chain of a few distinct atoms compares them at every cache hit
+            for k in self._keys:
+                a, b = getattr(self, k), getattr(other, k)
+                if a is not b and not a == b:
+                    return False
+            return True
+        return _same(self, other)
 
     def _short_repr(self) -> str:
         return f"{type(self).__name__}(... {self._depth} levels deep, shared or long ...)"

@@ -223,17 +223,19 @@ def read_reach(phi: ir.Formula) -> int:
     return base
 
 
+_UNARY = (ir.Not, ir.Next, ir.Eventually, ir.Always, ir.Previous, ir.Once, ir.Historically)
+_BINARY = (ir.And, ir.Or, ir.Implies, ir.Iff, ir.Until, ir.Release, ir.Since)
+# a dict by exact type, not a match over 14 class patterns: walks of 10^5-node specs call it
+# per node, several times
+_CHILDREN: dict[type, Callable[[ir.Formula], tuple[ir.Formula, ...]]] = {
+    **{t: (lambda phi: (phi.arg,)) for t in _UNARY},
+    **{t: (lambda phi: (phi.left, phi.right)) for t in _BINARY}}
+
+
 def formula_children(phi: ir.Formula) -> tuple[ir.Formula, ...]:
     """The formula operands of φ (an atom has none: its expressions are not formulas)."""
-    match phi:
-        case ir.Not(arg=a) | ir.Next(arg=a) | ir.Eventually(arg=a) | ir.Always(arg=a) | \
-                ir.Previous(arg=a) | ir.Once(arg=a) | ir.Historically(arg=a):
-            return (a,)
-        case ir.And(left=a, right=b) | ir.Or(left=a, right=b) | ir.Implies(left=a, right=b) | \
-                ir.Iff(left=a, right=b) | ir.Until(left=a, right=b) | \
-                ir.Release(left=a, right=b) | ir.Since(left=a, right=b):
-            return (a, b)
-    return ()
+    kids = _CHILDREN.get(type(phi))
+    return () if kids is None else kids(phi)
 
 
 def _rule(phi: ir.Formula) -> FormulaRule:

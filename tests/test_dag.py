@@ -1,13 +1,19 @@
 """tbtc.dag: the node caches are keyed by the node object, never by comparing nodes."""
 from __future__ import annotations
 
+import pickle
+
 import numpy as np
+from budget import examples
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 import tbtc
 from tbtc import ir
 from tbtc.dag import by_node, shared, walk
 from tbtc.eval.offline import evaluate
 from tbtc.semantics import empty_robustness, has_past
+from tbtc.testing import formulas, signals
 
 SPEC = """
 signal x : real in [-10, 10]
@@ -18,14 +24,31 @@ tbt main = seq(F[0, 3] d < 1, G (d > 0.5 and d < 9))
 
 
 def _count_same(monkeypatch) -> list[int]:
+    """Comparisons of two distinct nodes (every node type's ``__eq__``)."""
     calls = [0]
-    real = ir._same
+    real = ir.Node.__eq__
 
     def counted(a, b):
-        calls[0] += 1
+        if a is not b:
+            calls[0] += 1
         return real(a, b)
-    monkeypatch.setattr(ir, "_same", counted)
+    for cls in (*ir.EXPR_TYPES, *ir.FORMULA_TYPES, *ir.TREE_TYPES):
+        monkeypatch.setattr(cls, "__eq__", counted)
     return calls
+
+
+@settings(max_examples=examples(300, 60))
+@given(st.data())
+def test_equality_of_shallow_nodes_is_the_pair_walks(data):
+    # Node.__eq__ compares nodes of depth <= ir._SMALL field by field, deeper ones with
+    # the pair walk ir._same: both give the same answer, on equal-but-distinct copies too
+    sigs = data.draw(signals())
+    a, b = (data.draw(formulas(sigs, max_depth=3)) for _ in range(2))
+    nodes = [n for root in (a, b, pickle.loads(pickle.dumps(a))) for n in walk(root)]
+    for x in nodes:
+        for y in nodes:
+            if type(x) is type(y):
+                assert (x == y) == ir._same(x, y)
 
 
 def test_facts_of_a_spec_loaded_again_compare_no_nodes(monkeypatch):

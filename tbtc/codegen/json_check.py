@@ -9,6 +9,7 @@ Every failure is a one-line :class:`~tbtc.errors.UsageError` naming the row.
 """
 from __future__ import annotations
 
+import functools
 import math
 from typing import Any
 
@@ -43,11 +44,16 @@ def _finite(where: str, name: str, v: Any) -> float:
     return float(v)
 
 
+@functools.cache
+def _types(cls: type) -> dict[str, str]:
+    return {f: t for f, t in cls.__annotations__.items() if f not in ("span", "label")}
+
+
 def node_kwargs(cls: type, fields: Any, where: str) -> dict[str, Any]:
     """The keyword arguments of ``cls`` that a row's ``fields`` give, checked."""
     if not isinstance(fields, dict):
         raise UsageError(f"{where}: `fields` must be an object")
-    types = {f: t for f, t in cls.__annotations__.items() if f not in ("span", "label")}
+    types = _types(cls)
     out: dict[str, Any] = {}
     for name, v in fields.items():
         kind = types.get(name)

@@ -77,24 +77,28 @@ def _number(v: float | int) -> float | int | str:
     return v
 
 
+_SPAN = tuple(f.name for f in dataclasses.fields(ir.Span))
+# per node type, the fields a row writes under "fields": not children, span or label
+_PLAIN = {cls: tuple(f.name for f in dataclasses.fields(cls)
+                     if f.name not in {k.lstrip("*") for k in kids} | {"span", "label"})
+          for cls, kids in CHILDREN.items()}
+
+
 def _span(span: ir.Span | None) -> dict | None:
-    return None if span is None else dataclasses.asdict(span)
+    return None if span is None else {k: getattr(span, k) for k in _SPAN}
 
 
 def _encode(node: Any, ids: dict[int, int]) -> dict:
     """The NODE of ``node``, whose children have their IDs in ``ids`` already."""
     kids = CHILDREN[type(node)]
-    names = {k.lstrip("*") for k in kids} | {"span", "label"}
     out: dict[str, Any] = {"node": type(node).__name__, "fields": {}}
-    for f in dataclasses.fields(node):
-        if f.name in names:
-            continue
-        v = getattr(node, f.name)
+    for name in _PLAIN[type(node)]:
+        v = getattr(node, name)
         if isinstance(v, ir.Func):
             v = v.fname
         elif isinstance(v, enum.Enum):
             v = v.value
-        out["fields"][f.name] = _number(v)
+        out["fields"][name] = _number(v)
     out["children"] = [ids[id(c)] for k in kids
                        for c in _values(getattr(node, k.lstrip("*")), k)]
     if isinstance(node, ir.TREE_TYPES):

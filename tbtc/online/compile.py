@@ -240,17 +240,18 @@ def compile_atom(atom: ir.Formula, n: int,
 
 @functools.lru_cache(maxsize=4096)
 def _compiled(atom: ir.Formula, n: int, index: tuple[tuple[str, int], ...] | None) -> Compiled:
-    vector = _vector(atom, index)
     if n > 1:
+        vector = _vector(atom, index)
+
         def batched(row):
             out = np.empty(n)
             out[:] = vector(row)
             return out
         return batched
 
-    def numpy(row):
+    def numpy(row):         # generated on the first row that needs it: most never do
         with np.errstate(all="ignore"):
-            return float(vector(row))
+            return float(_vector(atom, index)(row))
     return _program(atom, _key(index), FLOAT, numpy)
 
 
