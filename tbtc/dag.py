@@ -58,10 +58,16 @@ def walk(root: ir.Node) -> Iterator[ir.Node]:
         stack.extend((c, False) for c in children(node) if id(c) not in seen)
 
 
+_computing = threading.local()     # how many by_node functions are computing, this thread
+
+
 def by_node(maxsize: int) -> Callable[[Callable[[ir.Node], T]], Callable[[ir.Node], T]]:
     """Decorator: ``fn(node)`` cached by the node object (its ``id``, the node kept alive
-    by the entry, so the id stays its own), at most ``maxsize`` entries, the oldest
-    dropped first.  For pure functions of a node's structure this returns what an
+    by the entry, so the id stays its own), the oldest entries dropped down to
+    ``maxsize`` whenever no cached function is computing in this thread.  Not before:
+    a fact of a spec larger than ``maxsize`` whose nodes ask another fact of the same
+    nodes would find the first ones dropped and compute them again (4x the work on a
+    10^5-term chain).  For pure functions of a node's structure this returns what an
     equality-keyed cache would, without comparing nodes; ``fn.cache_clear()`` empties it.
     """
     def decorate(fn: Callable[[ir.Node], T]) -> Callable[[ir.Node], T]:
@@ -74,13 +80,19 @@ def by_node(maxsize: int) -> Callable[[Callable[[ir.Node], T]], Callable[[ir.Nod
             hit = cache.get(id(node))
             if hit is not None:
                 return hit[1]
-            value = fn(node)
-            if len(cache) >= maxsize:
-                try:
-                    cache.popitem(last=False)
-                except KeyError:                                   # another thread's doing
-                    pass
+            depth = getattr(_computing, "depth", 0)
+            _computing.depth = depth + 1
+            try:
+                value = fn(node)
+            finally:
+                _computing.depth = depth
             cache[id(node)] = (node, value)
+            if depth == 0:
+                try:
+                    while len(cache) > maxsize:
+                        cache.popitem(last=False)
+                except KeyError:                    # another thread's doing
+                    pass
             return value
         cached.cache_clear = cache.clear  # type: ignore[attr-defined]
         return cached

@@ -251,9 +251,16 @@ def test_a_tiny_study_runs_through_ray_and_resumes(ray, tmp_path):
                               ppo=dict(study.QUICK.ppo, n_steps=128, batch_size=64, n_epochs=1),
                               repair_time_limit=2.0, progress_every=1e9)
     lines: list[str] = []
-    assert study.run(cfg, "test", (False, "not under test"), lines.append) == 0, lines
+    # two of the trained conditions, one in the first stage and one after the demos:
+    # every stage's jobs go through Ray (tests/test_safety_gym_single.py runs all four)
+    conditions = ("expert", "unrepaired")
+
+    def run() -> int:
+        return study.execute(cfg, "test", (False, "not under test"), conditions, study.plan,
+                             study.POTENTIAL_KEYS, study.aggregate, lines.append)
+    assert run() == 0, lines
     results = json.loads((tmp_path / "results.json").read_text())
-    assert {"expert", "unrepaired"} <= set(results["aggregate"]["conditions"])
+    assert set(results["aggregate"]["conditions"]) == set(conditions)
     lines.clear()
-    assert study.run(cfg, "test", (False, "not under test"), lines.append) == 0
+    assert run() == 0
     assert not any(line.startswith("  queued") for line in lines), lines
