@@ -10,7 +10,7 @@ from hypothesis import strategies as st
 
 import tbtc
 from tbtc import ir
-from tbtc.dag import by_node, shared, walk
+from tbtc.dag import by_node, children, shared, walk
 from tbtc.eval.offline import evaluate
 from tbtc.semantics import empty_robustness, has_past
 from tbtc.testing import formulas, signals
@@ -83,6 +83,35 @@ def test_by_node_returns_what_the_function_does_and_drops_the_oldest():
     assert depth(nums[0]) == 1 and len(seen) == 4     # dropped when the third came
     depth.cache_clear()
     assert depth(nums[2]) == 1 and len(seen) == 5
+
+
+def test_a_fact_over_more_nodes_than_the_cap_computes_each_node_once():
+    # f asks g of the same node (g walks the whole subtree, as has_past does) and f of
+    # its children: while f computes, neither cache drops an entry, so g of a deep node
+    # is not computed twice; afterwards, at most the cap is kept (the newest entries)
+    counts = {"f": 0, "g": 0}
+
+    @by_node(4)
+    def g(node: ir.Node) -> int:
+        counts["g"] += 1
+        return max([node.depth, *(g(c) for c in children(node))])
+
+    @by_node(4)
+    def f(node: ir.Node) -> int:
+        counts["f"] += 1
+        return g(node) + sum(f(c) for c in children(node))
+
+    atom = ir.Compare(ir.Cmp.GT, ir.Var("x"), ir.Num(0.0))
+    chain = atom
+    for _ in range(20):
+        chain = ir.Not(chain)
+    g(atom)                                           # g's oldest entry, before f starts
+    assert f(chain) == sum(range(3, 23)) + 2 + 1 + 1  # the nots' depths, the atom's, x, 0
+    assert counts["g"] == 23 and counts["f"] == 23    # 21 formula nodes, x, 0: once each
+    f(chain)
+    assert counts["f"] == 23                          # the root is among the kept newest
+    f(atom)
+    assert counts["f"] == 26                          # dropped: the atom, x and 0 again
 
 
 def test_node_facts_agree_on_equal_nodes():
