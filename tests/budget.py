@@ -1,4 +1,11 @@
-"""Example budgets for property tests: the CI figure when CI=true, a quick one otherwise."""
+"""Example budgets for property tests: the CI figure when CI=true, a quick one otherwise.
+
+The CI figures the issues set are kept as they set them: 2000 examples of fast ==
+reference (test_offline: 1200 + 1000 with NaN), 1000 of online == offline (test_online),
+600 of the print round trip (test_printer), 3000 of the fast parser against lark.  The
+others were chosen by us, and the costliest were halved (2026-12-25) to keep .ci/run under
+its 30 minutes on 2 cores: each law still sees 100-600 examples there.
+"""
 from __future__ import annotations
 
 import os

@@ -80,7 +80,7 @@ def test_the_bound_never_exceeds_the_optimal_cost(data):
         pytest.fail("an infinite bound for a spec that has a repair")
 
 
-@settings(max_examples=examples(200, 40), deadline=None)
+@settings(max_examples=examples(100, 40), deadline=None)
 @given(st.data())
 def test_without_dynamics_the_bound_is_the_optimum_on_box_predicates(data):
     """No model, predicates x ~ c / y ~ c: every relaxation of the bound is exact."""

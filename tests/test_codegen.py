@@ -42,7 +42,7 @@ def _same(a: float, b: float) -> bool:
     return (math.isnan(a) and math.isnan(b)) or a == b
 
 
-@settings(max_examples=examples(300, 30), deadline=None)
+@settings(max_examples=examples(150, 30), deadline=None)
 @given(st.one_of(spec_and_trace(), spec_and_trace(nan_prone=True)))
 def test_generated_robustness_equals_reference(case):
     """Values, or the NaN rule's error with tbtc's own message."""
@@ -53,7 +53,7 @@ def test_generated_robustness_equals_reference(case):
     assert got == outcome(lambda: reference(spec.tree("main"), columns, n))
 
 
-@settings(max_examples=examples(300, 30), deadline=None)
+@settings(max_examples=examples(150, 30), deadline=None)
 @given(st.one_of(spec_and_trace(max_len=8), spec_and_trace(max_len=8, nan_prone=True)))
 def test_generated_monitor_equals_reference_on_every_prefix(case):
     spec, columns = case

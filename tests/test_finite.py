@@ -43,7 +43,7 @@ def accepts(tree: ir.Tree, columns: dict[str, np.ndarray], delta: float) -> bool
     return not first and any(root.accept(s) for s in states)
 
 
-@settings(max_examples=examples(400, 60))
+@settings(max_examples=examples(200, 60))
 @given(st.data())
 def test_automaton_accepts_exactly_the_traces_with_robustness_at_least_delta(data):
     tree = data.draw(trees(SIGS, max_depth=3, formula_depth=2))

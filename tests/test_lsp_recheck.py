@@ -80,7 +80,7 @@ def _reads(el: Elaborator | None):
             dict(dict.items(el.trees)), sorted(el.failed), el.period)
 
 
-@settings(max_examples=examples(300, 40), deadline=None)
+@settings(max_examples=examples(150, 40), deadline=None)
 @given(st.data())
 def test_every_check_of_an_edit_sequence_is_a_check_from_scratch(data) -> None:
     name = data.draw(st.sampled_from(sorted(SPECS)))

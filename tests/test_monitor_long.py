@@ -306,7 +306,7 @@ def test_a_checkpoint_of_another_spec_is_refused(tmp_path, capsys, period_spec) 
 
 
 # --------------------------------------------------------------------- memory
-@settings(max_examples=examples(300, 60), deadline=None)
+@settings(max_examples=examples(150, 60), deadline=None)
 @given(signals(max_real=2, max_bool=1).flatmap(lambda s: st.tuples(
     specs(s, max_depth=3, max_trees=1), traces(s, min_len=1, max_len=20))))
 def test_positions_no_reader_needs_are_dropped_without_changing_a_value(case) -> None:

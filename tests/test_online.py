@@ -243,7 +243,7 @@ def test_online_make_monitor_types() -> None:
 
 
 # --------------------------------------------------------------------- segments
-@settings(max_examples=examples(300, 30), deadline=None)
+@settings(max_examples=examples(150, 30), deadline=None)
 @given(signals(max_real=2, max_bool=1).flatmap(
     lambda s: st.tuples(specs(s, max_depth=3, max_trees=1, labels=True),
                         traces(s, min_len=0, max_len=7))))

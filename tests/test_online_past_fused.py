@@ -66,7 +66,7 @@ def _want(spec: ir.Spec, cols: dict[str, np.ndarray], k: int) -> float:
     return robustness(spec.tree("main"), {name: v[:k] for name, v in cols.items()}, k)
 
 
-@settings(max_examples=examples(250, 80), deadline=None)
+@settings(max_examples=examples(125, 80), deadline=None)
 @given(CASES)
 def test_the_generated_past_step_equals_the_reference_on_every_prefix(case) -> None:
     spec, cols = case

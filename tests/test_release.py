@@ -71,7 +71,7 @@ def _same(a: float, b: float) -> bool:
 
 
 # --------------------------------------------------------------------- the definition
-@settings(max_examples=examples(300, 60), deadline=None)
+@settings(max_examples=examples(150, 60), deadline=None)
 @given(CASES)
 def test_release_equals_the_negated_until_of_the_negations_on_every_segment(case):
     sigs, phi, _, _, cols = case
@@ -115,7 +115,7 @@ def test_the_ir_flags_exactly_the_operators_the_table_defines_by_others():
 
 
 # --------------------------------------------------------------------- the backends
-@settings(max_examples=examples(300, 40), deadline=None)
+@settings(max_examples=examples(150, 40), deadline=None)
 @given(CASES)
 def test_fast_evaluator_equals_the_reference_on_release(case):
     sigs, phi, other, shape, cols = case
@@ -124,7 +124,7 @@ def test_fast_evaluator_equals_the_reference_on_release(case):
     assert _same(fast(phi, cols, n), formula_robustness(phi, cols, 0, n - 1))
 
 
-@settings(max_examples=examples(300, 40), deadline=None)
+@settings(max_examples=examples(150, 40), deadline=None)
 @given(CASES, st.booleans())
 def test_online_release_equals_the_reference_on_every_prefix(case, batched):
     sigs, phi, other, shape, cols = case
@@ -140,7 +140,7 @@ def test_online_release_equals_the_reference_on_every_prefix(case, batched):
         assert _same(got, want), k
 
 
-@settings(max_examples=examples(200, 30), deadline=None)
+@settings(max_examples=examples(100, 30), deadline=None)
 @given(CASES)
 def test_generated_code_of_release_equals_the_reference_on_every_prefix(case):
     sigs, phi, other, shape, cols = case

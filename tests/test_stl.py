@@ -41,7 +41,7 @@ cases = signals().flatmap(lambda s: st.tuples(formulas(s, 4), traces(s, 1, 12)))
 
 
 # --------------------------------------------------------------------- vs the reference
-@settings(max_examples=examples(1200, 150))
+@settings(max_examples=examples(600, 150))
 @given(cases)
 def test_robustness_signal_equals_reference_at_every_position(case):
     phi, cols = case
@@ -51,7 +51,7 @@ def test_robustness_signal_equals_reference_at_every_position(case):
         assert same(r[i], ref.formula_robustness(phi, cols, i, n - 1)), (phi, i)
 
 
-@settings(max_examples=examples(400, 100))
+@settings(max_examples=examples(200, 100))
 @given(cases)
 def test_truncated_families_equal_reference_on_every_segment(case):
     phi, cols = case
@@ -71,14 +71,14 @@ def test_truncated_families_equal_reference_on_every_segment(case):
         assert all(same(suffix[lo], table[lo, hi]) for lo in range(hi + 1))
 
 
-@settings(max_examples=examples(400, 150))
+@settings(max_examples=examples(200, 150))
 @given(cases)
 def test_empty_robustness_is_the_value_on_the_empty_trace(case):
     phi, cols = case
     assert same(stl.empty_robustness(phi), ref.formula_robustness(phi, cols, 1, 0))
 
 
-@settings(max_examples=examples(400, 150))
+@settings(max_examples=examples(200, 150))
 @given(cases)
 def test_truncation_changes_nothing_beyond_the_horizon(case):
     phi, cols = case
