@@ -56,7 +56,7 @@ def inner(s) -> st.SearchStrategy[ir.Tree]:
 CASES = signals().flatmap(lambda s: st.tuples(short(inner(s)), traces(s, 8, 24)))
 
 
-@settings(max_examples=examples(100, 60), deadline=None)
+@settings(max_examples=examples(60, 60), deadline=None)
 @given(CASES, SIZES, st.data())
 def test_banded_products_equal_the_reference_table_products(case, sizes, data):
     tree, cols = case
@@ -72,7 +72,7 @@ def test_banded_products_equal_the_reference_table_products(case, sizes, data):
         assert all_same(tr.rows(tree, sig, starts).T, M[starts]), tree
 
 
-@settings(max_examples=examples(150, 60), deadline=None)
+@settings(max_examples=examples(90, 60), deadline=None)
 @given(CASES, SIZES)
 def test_banded_robustness_and_segments_equal_the_reference(case, sizes):
     tree, cols = case

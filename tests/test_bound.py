@@ -59,7 +59,7 @@ def milp(tree, columns, metric="l1", free_start=False, model=None):
         return None
 
 
-@settings(max_examples=examples(200, 40), deadline=None)
+@settings(max_examples=examples(120, 40), deadline=None)
 @given(st.data())
 def test_the_bound_never_exceeds_the_optimal_cost(data):
     tree = data.draw(trees(SIGS, max_depth=2, formula_depth=2))

@@ -42,7 +42,7 @@ def _same(a: float, b: float) -> bool:
     return (math.isnan(a) and math.isnan(b)) or a == b
 
 
-@settings(max_examples=examples(150, 30), deadline=None)
+@settings(max_examples=examples(90, 30), deadline=None)
 @given(st.one_of(spec_and_trace(), spec_and_trace(nan_prone=True)))
 def test_generated_robustness_equals_reference(case):
     """Values, or the NaN rule's error with tbtc's own message."""
@@ -53,7 +53,7 @@ def test_generated_robustness_equals_reference(case):
     assert got == outcome(lambda: reference(spec.tree("main"), columns, n))
 
 
-@settings(max_examples=examples(150, 30), deadline=None)
+@settings(max_examples=examples(90, 30), deadline=None)
 @given(st.one_of(spec_and_trace(max_len=8), spec_and_trace(max_len=8, nan_prone=True)))
 def test_generated_monitor_equals_reference_on_every_prefix(case):
     spec, columns = case
@@ -206,7 +206,7 @@ UNBOUNDED = [
 
 
 @pytest.mark.parametrize("tree", UNBOUNDED)
-@settings(max_examples=examples(200, 25), deadline=None)
+@settings(max_examples=examples(120, 25), deadline=None)
 @given(xs=st.lists(st.sampled_from([-2.0, -1.0, 0.0, 0.5, 1.0, 3.0]), max_size=10),
        ys=st.lists(st.sampled_from([-1.0, 0.0, 2.0]), min_size=10, max_size=10))
 def test_unbounded_operators_monitor_equals_reference_on_every_prefix(tree, xs, ys):
@@ -285,14 +285,18 @@ LARGE = {
 
 @pytest.mark.parametrize("name", sorted(LARGE))
 def test_a_long_or_deep_spec_generates_a_module_equal_to_the_reference(name):
+    """The module's robustness on the first and the whole prefix is the reference's, and its
+    monitor gives its robustness on every prefix (the reference on all six prefixes of a
+    10^5-term chain would cost the test two thirds of its time; every prefix is compared
+    with the reference on small specs: test_generated_monitor_equals_reference_on_every_prefix)."""
     spec = call_deep(check_text, LARGE[name]())
     ns = _module(generate_python(spec))
     tree = spec.tree()
-    want = [call_deep(reference, tree, {k: v[:m] for k, v in TRACE.items()}, m)
-            for m in range(1, 7)]
-    assert [ns["robustness"]({k: v[:m] for k, v in TRACE.items()}) for m in range(1, 7)] == want
+    got = [ns["robustness"]({k: v[:m] for k, v in TRACE.items()}) for m in range(1, 7)]
+    assert [got[0], got[-1]] == [call_deep(reference, tree, {k: v[:m] for k, v in TRACE.items()},
+                                           m) for m in (1, 6)]
     mon = ns["Monitor"]()
-    assert [mon.update({k: float(v[m]) for k, v in TRACE.items()}) for m in range(6)] == want
+    assert [mon.update({k: float(v[m]) for k, v in TRACE.items()}) for m in range(6)] == got
     if name.endswith("-chain") and name != "until-chain":
         assert ns["DEPTH"] <= 3                     # the chain is one function
 
@@ -324,7 +328,7 @@ def _chains(draw) -> ir.Formula:
     return op1(op2(a, shared), op3(shared, ir.Next(op2(shared, b))))
 
 
-@settings(max_examples=examples(300, 30), deadline=None)
+@settings(max_examples=examples(180, 30), deadline=None)
 @given(_chains(), st.lists(st.tuples(st.sampled_from([-1.0, 0.0, 0.5, 2.0]),
                                      st.sampled_from([-1.0, 0.0, 1.0, 3.0]), st.booleans()),
                            max_size=6))

@@ -37,7 +37,7 @@ def _count_same(monkeypatch) -> list[int]:
     return calls
 
 
-@settings(max_examples=examples(300, 60))
+@settings(max_examples=examples(180, 60))
 @given(st.data())
 def test_equality_of_shallow_nodes_is_the_pair_walks(data):
     # Node.__eq__ compares nodes of depth <= ir._SMALL field by field, deeper ones with

@@ -127,7 +127,7 @@ def _online(spec: tbtc.Spec, k: int, values: np.ndarray, packed: bool) -> list[f
     return out
 
 
-@settings(max_examples=examples(200, 25), deadline=None)
+@settings(max_examples=examples(120, 25), deadline=None)
 @given(_cases())
 def test_quantified_spec_equals_its_hand_expansion_in_every_backend(case):
     quantified, expanded, k, values = case

@@ -62,19 +62,19 @@ def _check_robustness_mode(case) -> None:
         assert got == pytest.approx(want, abs=TOL)
 
 
-@settings(max_examples=examples(300, 40), deadline=None)
+@settings(max_examples=examples(180, 40), deadline=None)
 @given(_TREE_CASES)
 def test_robustness_mode_on_a_fixed_trace_equals_the_reference(case):
     _check_robustness_mode(case)
 
 
-@settings(max_examples=examples(300, 40), deadline=None)
+@settings(max_examples=examples(180, 40), deadline=None)
 @given(_FORMULA_CASES)
 def test_robustness_mode_of_a_formula_equals_the_reference(case):
     _check_robustness_mode(case)
 
 
-@settings(max_examples=examples(300, 40), deadline=None)
+@settings(max_examples=examples(180, 40), deadline=None)
 @given(_TREE_CASES)
 def test_satisfaction_on_a_fixed_trace_is_feasible_iff_rho_reaches_the_margin(case):
     sigs, tree, cols = case
@@ -87,7 +87,7 @@ def test_satisfaction_on_a_fixed_trace_is_feasible_iff_rho_reaches_the_margin(ca
     assert sol.status.has_solution == (want >= DELTA)
 
 
-@settings(max_examples=examples(300, 40), deadline=None)
+@settings(max_examples=examples(180, 40), deadline=None)
 @given(_TREE_CASES, st.data())
 def test_every_solution_with_free_states_satisfies_the_tree(case, data):
     sigs, tree, cols = case

@@ -7,6 +7,7 @@ evaluator, the monitor on every prefix, a closed form).
 """
 from __future__ import annotations
 
+import json
 import math
 import resource
 import subprocess
@@ -23,8 +24,6 @@ from tbtc.deep import call_deep
 from tbtc.eval.offline import robustness
 from tbtc.eval.reference import robustness as reference
 from tbtc.online import make_monitor
-from tbtc.syntax.parser import parse
-from tbtc.syntax.printer import format_module
 
 LONG = 100_000 if IN_CI else 5_000       # terms of a chain
 DEEP = 10_000 if IN_CI else 2_000        # levels of nesting
@@ -109,46 +108,56 @@ def _finishes_cleanly(res: subprocess.CompletedProcess) -> None:
 
 @pytest.mark.parametrize("name", sorted(SPECS))
 def test_every_command_finishes_on_a_large_spec(name, tmp_path):
+    """Each command in its own process; fmt's text checks to the same IR, and eval, the
+    monitor's last row and the generated module give the reference's value."""
+    text = SPECS[name]()
     spec = tmp_path / "big.tbt"
-    spec.write_text(SPECS[name]())
+    spec.write_text(text)
     trace = tmp_path / "t.csv"
     trace.write_text("x,y\n" + "".join(f"{a},{b}\n" for a, b in zip(TRACE["x"], TRACE["y"])))
     out = tmp_path / "m.py"
     deadline = 240 if IN_CI else 60
-    for args in (["check", str(spec)], ["fmt", str(spec)], ["eval", str(spec), str(trace)],
-                 ["monitor", str(spec), str(trace)]):
-        _finishes_cleanly(_cli(args, deadline))
+    runs = {cmd: _cli([cmd, *flags, str(spec), *more], deadline) for cmd, flags, more in
+            (("check", [], []), ("fmt", [], []), ("eval", ["--json"], [str(trace)]),
+             ("monitor", [], [str(trace)]))}
+    for res in runs.values():
+        _finishes_cleanly(res)
     for target, path in (("json", tmp_path / "ir.json"), ("python", out)):
         res = _cli(["compile", str(spec), "--target", target, "-o", str(path)], deadline)
         if name in NAN_MESSAGE_TOO_LONG and target == "python":
             assert res.returncode == 1 and "spec too large: the python target writes the NaN " \
                 "message" in res.stderr, res.stderr[-2000:]
-            return
+            out = None
+            break
         assert res.returncode == 0, res.stderr[-2000:]     # the generators nest no deeper
-    ns: dict = {"__name__": "generated"}
-    exec(compile(out.read_text(encoding="utf-8"), str(out), "exec"), ns)  # noqa: S102
-    want = call_deep(reference, check_text(SPECS[name]()).tree(), TRACE)
-    assert ns["robustness"](TRACE) == pytest.approx(want, nan_ok=True)
+    checked = check_text(text)
+    if runs["fmt"].returncode == 0:
+        assert check_text(runs["fmt"].stdout) == checked    # format, then check: the same IR
+    want = call_deep(reference, checked.tree(), TRACE)
+    if runs["eval"].returncode == 0:
+        value = json.loads(runs["eval"].stdout)["robustness"]     # ±inf as a string
+        assert float(value) == pytest.approx(want, nan_ok=True)
+    if runs["monitor"].returncode == 0:
+        last = runs["monitor"].stdout.strip().splitlines()[-1]
+        assert float(last.split(",")[1]) == pytest.approx(want, nan_ok=True)
+    if out is not None:
+        ns: dict = {"__name__": "generated"}
+        exec(compile(out.read_text(encoding="utf-8"), str(out), "exec"), ns)  # noqa: S102
+        assert ns["robustness"](TRACE) == pytest.approx(want, nan_ok=True)
 
 
 @pytest.mark.parametrize("name", sorted(SPECS))
 def test_fast_equals_reference_and_monitor_on_every_prefix(name):
+    """The reference on every prefix; the monitor on every one of them, the fast evaluator
+    on the whole trace (its prefixes are hypothesis's, on small specs: test_offline)."""
     spec = check_text(SPECS[name]())
     tree = spec.tree()
     want = [call_deep(reference, tree, {k: v[:m] for k, v in TRACE.items()}) for m in
             range(1, 7)]
-    got = [robustness(tree, {k: v[:m] for k, v in TRACE.items()}) for m in range(1, 7)]
     mon = make_monitor(spec)
     online = [mon.update({k: float(v[m]) for k, v in TRACE.items()}) for m in range(6)]
-    assert got == pytest.approx(want, nan_ok=True)
+    assert robustness(tree, TRACE) == pytest.approx(want[-1], nan_ok=True)
     assert online == pytest.approx(want, nan_ok=True)
-
-
-@pytest.mark.parametrize("name", sorted(SPECS))
-def test_format_then_check_gives_back_the_same_ir(name):
-    text = SPECS[name]()
-    again = format_module(parse(text))
-    assert check_text(again) == check_text(text)
 
 
 def test_a_doubling_formula_is_one_node_per_line():

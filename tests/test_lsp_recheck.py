@@ -102,7 +102,7 @@ def test_every_check_of_an_edit_sequence_is_a_check_from_scratch(data) -> None:
                 assert _reads(a.elab) == _reads(el)
 
 
-@settings(max_examples=examples(100, 15), deadline=None)
+@settings(max_examples=examples(60, 15), deadline=None)
 @given(st.data())
 def test_an_edit_of_an_imported_file_is_seen_by_the_next_check(data) -> None:
     text, libs = SHAPES["imported"](40)

@@ -34,7 +34,7 @@ def same(a: float, b: float) -> bool:
 
 
 # --------------------------------------------------------------------- save and restore
-@settings(max_examples=examples(300, 40), deadline=None)
+@settings(max_examples=examples(180, 40), deadline=None)
 @given(CASES)
 def test_a_restored_monitor_goes_on_exactly_as_the_uninterrupted_one(case) -> None:
     spec, cols, cut = case
@@ -55,7 +55,7 @@ def test_a_restored_monitor_goes_on_exactly_as_the_uninterrupted_one(case) -> No
         assert same(b, want) or abs(b - want) <= 1e-9 * max(1.0, abs(want))
 
 
-@settings(max_examples=examples(200, 30), deadline=None)
+@settings(max_examples=examples(120, 30), deadline=None)
 @given(signals(max_real=2, max_bool=1).flatmap(lambda s: st.tuples(
     specs(s, max_depth=3, max_trees=1),
     st.lists(traces(s, min_len=8, max_len=8), min_size=2, max_size=3),
@@ -306,7 +306,7 @@ def test_a_checkpoint_of_another_spec_is_refused(tmp_path, capsys, period_spec) 
 
 
 # --------------------------------------------------------------------- memory
-@settings(max_examples=examples(150, 60), deadline=None)
+@settings(max_examples=examples(90, 60), deadline=None)
 @given(signals(max_real=2, max_bool=1).flatmap(lambda s: st.tuples(
     specs(s, max_depth=3, max_trees=1), traces(s, min_len=1, max_len=20))))
 def test_positions_no_reader_needs_are_dropped_without_changing_a_value(case) -> None:

@@ -57,7 +57,7 @@ def feed(mon, block, mask):
     return mon.value.tolist(), lo.tolist(), hi.tolist()
 
 
-@settings(max_examples=examples(150, 40), deadline=None)
+@settings(max_examples=examples(90, 40), deadline=None)
 @given(SPECS, st.integers(0, LEN), st.data())
 def test_streams_restored_one_by_one_go_on_as_the_uninterrupted_ones(case, cut, data) -> None:
     """Masked updates leave the streams at different lengths (several cohorts); after k

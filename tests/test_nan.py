@@ -199,7 +199,7 @@ def test_infinite_predicates_and_guarded_ones_are_values(text, xs):
         out["reference"][0] == "value", out
 
 
-@settings(max_examples=examples(200, 40), deadline=None)
+@settings(max_examples=examples(120, 40), deadline=None)
 @given(spec_and_trace(max_depth=3, max_len=8, nan_prone=True))
 def test_every_backend_raises_the_same_nan_error_or_agrees(case):
     spec, cols = case

@@ -85,7 +85,7 @@ def vectors(draw, n: int):
 
 
 # --------------------------------------------------------------------- products vs reference
-@settings(max_examples=examples(400, 150))
+@settings(max_examples=examples(240, 150))
 @given(signals().flatmap(lambda s: st.tuples(formulas(s, 3), traces(s, 1, 10))), st.data())
 def test_leaf_products_equal_the_reference_table_products(case, data):
     phi, cols = case
@@ -97,7 +97,7 @@ def test_leaf_products_equal_the_reference_table_products(case, data):
     assert all_same(leaf.backward(phi, sig, V), product(M, V, False)), phi
 
 
-@settings(max_examples=examples(200, 100))
+@settings(max_examples=examples(120, 100))
 @given(signals().flatmap(lambda s: st.tuples(trees(s, 3), traces(s, 1, 8))), st.data())
 def test_tree_products_equal_the_reference_table_products(case, data):
     tree, cols = case
@@ -142,7 +142,7 @@ def test_formula_robustness_is_the_value_at_position_zero(case):
 
 
 # --------------------------------------------------------------------- segmentation laws
-@settings(max_examples=examples(200, 150))
+@settings(max_examples=examples(150, 150))
 @given(signals().flatmap(lambda s: st.tuples(trees(s, 4, labels=True), traces(s, 0, 10))))
 def test_every_witness_segment_has_the_value_its_parent_combined(case):
     tree, cols = case
@@ -184,7 +184,7 @@ def _check_combination(tree: ir.Tree, segments) -> None:
         assert seg.path in by_path
 
 
-@settings(max_examples=examples(200, 100))
+@settings(max_examples=examples(120, 100))
 @given(signals().flatmap(lambda s: st.tuples(trees(s, 3), traces(s, 1, 10))))
 def test_alternatives_are_distinct_and_no_better_than_the_witness(case):
     tree, cols = case

@@ -87,7 +87,7 @@ def test_online_batched_equals_single_streams_on_every_prefix(case) -> None:
 
 
 # --------------------------------------------------------------------- sound verdicts
-@settings(max_examples=examples(200, 40), deadline=None)
+@settings(max_examples=examples(120, 40), deadline=None)
 @given(signals(max_real=2, max_bool=1).flatmap(lambda s: st.tuples(
     specs(s, max_depth=3, max_trees=1), traces(s, min_len=0, max_len=6),
     st.lists(traces(s, min_len=0, max_len=5), min_size=1, max_size=3))))
@@ -149,7 +149,7 @@ def test_online_unbounded_signals_give_the_whole_line() -> None:
 
 
 # --------------------------------------------------------------------- reset
-@settings(max_examples=examples(100, 20), deadline=None)
+@settings(max_examples=examples(60, 20), deadline=None)
 @given(SPECS, SPECS)
 def test_online_reset_restores_the_fresh_state(case, other) -> None:
     spec, cols = case

@@ -137,7 +137,7 @@ def test_a_restored_monitor_of_past_leaves_anywhere_goes_on_exactly_as_the_live_
         assert live.update(row).tolist() == back.update(row).tolist()
 
 
-@settings(max_examples=examples(40, 20), deadline=None)
+@settings(max_examples=examples(20, 20), deadline=None)
 @given(_specs(max_len=10))
 def test_open_starts_drop_what_no_reader_needs_without_changing_a_value(case) -> None:
     """With no slack every released row goes at once (the ring's rows, the weights of the

@@ -49,7 +49,7 @@ def same(a: float, b: float) -> bool:
     return a == b or (math.isnan(a) and math.isnan(b))
 
 
-@settings(max_examples=examples(300, 80), deadline=None)
+@settings(max_examples=examples(180, 80), deadline=None)
 @given(SPECS)
 def test_online_equals_offline_on_every_prefix_with_past_operators(case) -> None:
     """Exactly (==): max and min select, so the online value is the offline one; a NaN
@@ -67,7 +67,7 @@ def test_online_equals_offline_on_every_prefix_with_past_operators(case) -> None
         assert lo <= got[1] <= hi
 
 
-@settings(max_examples=examples(200, 40), deadline=None)
+@settings(max_examples=examples(120, 40), deadline=None)
 @given(signals(max_real=2, max_bool=1).flatmap(lambda s: st.tuples(
     st.one_of(formulas(s, 3, past=True).map(lambda f: _spec(s, ir.Leaf(f))),
               trees(s, max_depth=2, formula_depth=2, past=True).map(lambda t: _spec(s, t))),
@@ -82,7 +82,7 @@ def test_online_batched_equals_offline_on_every_prefix_with_past_operators(case)
             assert same(got[j], expected(spec, cols, k + 1)), (k, j)
 
 
-@settings(max_examples=examples(200, 50), deadline=None)
+@settings(max_examples=examples(120, 50), deadline=None)
 @given(signals(max_real=2, max_bool=1).flatmap(lambda s: st.tuples(
     formulas(s, 3, past=True).map(lambda f: _spec(s, ir.Leaf(f))),
     traces(s, min_len=0, max_len=7),

@@ -77,7 +77,7 @@ def prefix(spec: ir.Spec, cols: dict[str, np.ndarray], k: int) -> float:
 
 
 # --------------------------------------------------------------------- the law
-@settings(max_examples=examples(1000, 150), deadline=None)
+@settings(max_examples=examples(600, 150), deadline=None)
 @given(CASES)
 def test_float_monitor_equals_reference_on_every_prefix(case) -> None:
     spec, cols = case

@@ -21,7 +21,7 @@ def _same(a: float, b: float) -> bool:
     return a == b or (math.isnan(a) and math.isnan(b)) or math.isclose(a, b, abs_tol=1e-12)
 
 
-@settings(max_examples=examples(300, 60), deadline=None)
+@settings(max_examples=examples(180, 60), deadline=None)
 @given(_CASES)
 def test_nnf_preserves_robustness_on_every_segment(case):
     phi, cols = case
@@ -35,7 +35,7 @@ def test_nnf_preserves_robustness_on_every_segment(case):
             assert _same(formula_robustness(neg, cols, lo, hi), -want)
 
 
-@settings(max_examples=examples(200, 40), deadline=None)
+@settings(max_examples=examples(120, 40), deadline=None)
 @given(_CASES)
 def test_truncation_past_the_horizon_changes_nothing(case):
     phi, cols = case

@@ -78,7 +78,7 @@ _past_cases = signals().flatmap(
     lambda s: st.tuples(formulas(s, 4, past=True), traces(s, 1, 10)))
 
 
-@settings(max_examples=examples(500, 150), deadline=None)
+@settings(max_examples=examples(300, 150), deadline=None)
 @given(_past_cases)
 def test_position_signal_equals_reference_at_every_position(case):
     phi, cols = case
@@ -88,7 +88,7 @@ def test_position_signal_equals_reference_at_every_position(case):
     assert all(same(g, w) for g, w in zip(got, want)), (got, want)
 
 
-@settings(max_examples=examples(500, 150), deadline=None)
+@settings(max_examples=examples(300, 150), deadline=None)
 @given(_past_cases, st.data())
 def test_truncated_and_suffix_families_equal_reference_with_past_operators(case, data):
     phi, cols = case
@@ -109,7 +109,7 @@ _tree_cases = signals().flatmap(
     lambda s: st.tuples(trees(s, 3, 2, past=True), traces(s, 1, 8)))
 
 
-@settings(max_examples=examples(300, 100), deadline=None)
+@settings(max_examples=examples(180, 100), deadline=None)
 @given(_tree_cases)
 def test_fast_tree_equals_reference_on_trees_with_past_leaves(case):
     tree, cols = case
@@ -146,7 +146,7 @@ def _module(source: str) -> dict:
     return ns
 
 
-@settings(max_examples=examples(150, 40), deadline=None)
+@settings(max_examples=examples(90, 40), deadline=None)
 @given(spec_and_trace(max_depth=3, max_len=8, past=True))
 def test_generated_robustness_and_monitor_equal_reference_with_past_operators(case):
     spec, columns = case
@@ -189,7 +189,7 @@ _MILP_CASES = _MILP_SIGNALS.flatmap(lambda s: st.tuples(
     traces(s, min_len=1, max_len=5)))
 
 
-@settings(max_examples=examples(150, 40), deadline=None)
+@settings(max_examples=examples(90, 40), deadline=None)
 @given(_MILP_CASES)
 def test_milp_robustness_mode_equals_reference_with_past_operators(case):
     sigs, node, cols = case

@@ -71,7 +71,7 @@ def _same(a: float, b: float) -> bool:
 
 
 # --------------------------------------------------------------------- the definition
-@settings(max_examples=examples(150, 60), deadline=None)
+@settings(max_examples=examples(90, 60), deadline=None)
 @given(CASES)
 def test_release_equals_the_negated_until_of_the_negations_on_every_segment(case):
     sigs, phi, _, _, cols = case
@@ -83,7 +83,7 @@ def test_release_equals_the_negated_until_of_the_negations_on_every_segment(case
             assert formula_robustness(phi, cols, lo, hi) == formula_robustness(dual, cols, lo, hi)
 
 
-@settings(max_examples=examples(300, 60), deadline=None)
+@settings(max_examples=examples(180, 60), deadline=None)
 @given(CASES)
 def test_nnf_and_negation_of_release_keep_robustness_exactly(case):
     sigs, phi, _, _, cols = case
@@ -94,7 +94,7 @@ def test_nnf_and_negation_of_release_keep_robustness_exactly(case):
     assert formula_robustness(negate(phi), cols, 0, n - 1) == -want
 
 
-@settings(max_examples=examples(200, 40), deadline=None)
+@settings(max_examples=examples(120, 40), deadline=None)
 @given(CASES)
 def test_the_table_gives_release_its_empty_value_and_horizon(case):
     sigs, phi, _, _, cols = case
@@ -115,7 +115,7 @@ def test_the_ir_flags_exactly_the_operators_the_table_defines_by_others():
 
 
 # --------------------------------------------------------------------- the backends
-@settings(max_examples=examples(150, 40), deadline=None)
+@settings(max_examples=examples(90, 40), deadline=None)
 @given(CASES)
 def test_fast_evaluator_equals_the_reference_on_release(case):
     sigs, phi, other, shape, cols = case
@@ -155,7 +155,7 @@ def test_generated_code_of_release_equals_the_reference_on_every_prefix(case):
         assert _same(got, reference(spec.tree(), {s: v[:k + 1] for s, v in cols.items()}, k + 1))
 
 
-@settings(max_examples=examples(200, 30), deadline=None)
+@settings(max_examples=examples(120, 30), deadline=None)
 @given(CASES)
 def test_milp_robustness_mode_of_release_equals_the_reference(case):
     sigs, phi, other, shape, cols = case

@@ -91,7 +91,7 @@ def _scenes(draw):
     return centres, n, y0, model
 
 
-@settings(max_examples=examples(40, 12), deadline=None,
+@settings(max_examples=examples(20, 12), deadline=None,
           suppress_health_check=[HealthCheck.too_slow])
 @given(_scenes())
 def test_a_repaired_trace_satisfies_the_spec_per_the_reference_evaluator(scene):

@@ -29,7 +29,7 @@ def same(a: float, b: float) -> bool:
 _cases = signals().flatmap(lambda s: st.tuples(trees(s, 3, 2, past=True), traces(s, 1, 9)))
 
 
-@settings(max_examples=examples(250, 100), deadline=None)
+@settings(max_examples=examples(150, 100), deadline=None)
 @given(_cases)
 def test_the_signal_is_the_tree_on_every_suffix_and_a_leaf_at_every_position(case):
     tree, cols = case

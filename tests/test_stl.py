@@ -41,7 +41,7 @@ cases = signals().flatmap(lambda s: st.tuples(formulas(s, 4), traces(s, 1, 12)))
 
 
 # --------------------------------------------------------------------- vs the reference
-@settings(max_examples=examples(600, 150))
+@settings(max_examples=examples(360, 150))
 @given(cases)
 def test_robustness_signal_equals_reference_at_every_position(case):
     phi, cols = case

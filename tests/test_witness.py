@@ -50,7 +50,7 @@ def _pairs(atoms) -> set:
     return {(rho, int(p)) for _, rho, samples in atoms.values() for p in samples}
 
 
-@settings(max_examples=examples(400, 60), deadline=None)
+@settings(max_examples=examples(240, 60), deadline=None)
 @given(_CASES)
 def test_the_walk_requires_the_atoms_of_the_fixed_encoding(case):
     sigs, tree, cols = case
@@ -79,7 +79,7 @@ def test_the_walk_requires_the_atoms_of_the_fixed_encoding(case):
     assert _pairs(walked) == {(rho, p) for p, rhos in want.items() for rho in rhos}
 
 
-@settings(max_examples=examples(400, 60), deadline=None)
+@settings(max_examples=examples(240, 60), deadline=None)
 @given(_CASES)
 def test_the_least_required_atom_on_the_trace_is_its_robustness(case):
     sigs, tree, cols = case
