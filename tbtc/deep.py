@@ -9,6 +9,12 @@ a larger change than the limit warrants, so the deep cases run here instead: on
 one worker thread whose stack is reserved large (address space only: the pages a
 walk does not touch cost nothing) with the recursion limit raised while it runs.
 
+The cyclic garbage collector is paused while a call runs there (:func:`paused_gc`):
+a deep spec's walks allocate by the hundred thousand beside a heap of acyclic nodes
+as large, and the collector's full passes over that heap were over half of the
+first fast evaluation of a 10⁵-term chain (6.3 s, 2.9 s without them), freeing
+nothing; reference counting frees as usual.
+
 Ordinary specs never pay for the thread: the entry points call :func:`deep_if`
 with the depth of what they walk (``ir.Node.depth`` is O(1)), and only a depth
 over :data:`SHALLOW` moves the work to the thread.  The depth a spec may have
@@ -83,7 +89,8 @@ def _serve() -> None:
     while True:
         fn, args, kwargs, box, done = _jobs.get()
         try:
-            box["value"] = fn(*args, **kwargs)
+            with paused_gc():    # a deep spec is a big heap of acyclic nodes: each pass of the
+                box["value"] = fn(*args, **kwargs)   # collector walked it, freeing nothing
         except BaseException as err:      # noqa: BLE001 - handed to the caller as is
             box["error"] = err
         finally:

@@ -7,6 +7,7 @@ evaluator, the monitor on every prefix, a closed form).
 """
 from __future__ import annotations
 
+import gc
 import json
 import math
 import resource
@@ -231,3 +232,20 @@ def test_ir_equality_of_shared_dags_is_linear():
     for _ in range(200):
         c = ir.And(c, c)
     assert a == c and hash(a) == hash(c) and not math.isnan(a.depth)
+
+
+def test_the_collector_is_paused_on_the_deep_thread_and_back_after_it_even_on_an_error():
+    assert gc.isenabled()
+    assert call_deep(gc.isenabled) is False
+
+    def fails():
+        raise ValueError("inside")
+    with pytest.raises(ValueError, match="inside"):
+        call_deep(fails)
+    assert gc.isenabled()
+    gc.disable()                    # a caller's own choice is kept
+    try:
+        call_deep(gc.isenabled)
+        assert not gc.isenabled()
+    finally:
+        gc.enable()

@@ -146,14 +146,17 @@ def robustness(node: ir.Tree | ir.Formula, columns: Mapping[str, np.ndarray] | S
     1.0
     """
     node = core(node)
-    sig = _prepare(columns, length)
-    sig.check(node)
+    return deep_if(node.depth, _robustness, node, _prepare(columns, length))
+
+
+def _robustness(node: ir.Tree | ir.Formula, sig: Signals) -> float:
+    sig.check(node)                      # on the deep thread too: a walk of every node
     if isinstance(node, ir.TREE_TYPES):
         return evaluate(node, sig).robustness
     if sig.n == 0:
-        return float(deep_if(node.depth, empty_robustness, node))
+        return float(empty_robustness(node))
     with np.errstate(all="ignore"):
-        return deep_if(node.depth, truncated_robustness, node, sig, 0, sig.n - 1)
+        return truncated_robustness(node, sig, 0, sig.n - 1)
 
 
 def robustness_signal(node: ir.Tree | ir.Formula, columns: Mapping[str, np.ndarray] | Signals,
@@ -173,13 +176,16 @@ def robustness_signal(node: ir.Tree | ir.Formula, columns: Mapping[str, np.ndarr
     [2.0, -1.0, 3.0]
     """
     node = core(node)
-    sig = _prepare(columns, length)
+    return deep_if(node.depth, _robustness_signal, node, _prepare(columns, length))
+
+
+def _robustness_signal(node: ir.Tree | ir.Formula, sig: Signals) -> np.ndarray:
     sig.check(node)
     if isinstance(node, ir.Leaf):
         node = node.formula
     with np.errstate(all="ignore"):
         if not isinstance(node, ir.TREE_TYPES):
-            return deep_if(node.depth, position_signal, node, sig)
+            return position_signal(node, sig)
         if sig.n == 0:
             return np.empty(0)
-        return deep_if(node.depth, backward, node, sig, unit(sig.n, sig.n))[: sig.n, 0].copy()
+        return backward(node, sig, unit(sig.n, sig.n))[: sig.n, 0].copy()

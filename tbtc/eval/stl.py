@@ -41,7 +41,7 @@ from tbtc.eval.past_windows import past_window, previous, since
 from tbtc.eval.windows import reverse_clamp_scan, shift, sliding
 from tbtc.limits import too_large
 from tbtc.semantics import (FORMULAS, empty_robustness, has_past, horizon, past_reach,
-                            read_reach)
+                            read_reach, tree_children)
 
 __all__ = [
     "Signals", "Grid", "empty_robustness", "horizon", "grid_robustness",
@@ -91,6 +91,14 @@ class Signals:
         check_vectors(pending)
         self._atoms.update(pending)
         self._checked[id(node)] = node
+        stack = [node] if isinstance(node, ir.TREE_TYPES) else []
+        while stack:                     # its leaves' formulas are checked with it: the
+            t = stack.pop()              # leaf evaluators ask again (a walk of the formula)
+            if isinstance(t, ir.Leaf):
+                self._checked[id(t.formula)] = t.formula
+            else:
+                stack.extend(c for c in tree_children(t) if id(c) not in self._checked)
+                self._checked[id(t)] = t
 
     def window(self, lo: int, hi: int) -> "Signals":
         """Samples lo … hi − 1 as a trace of their own: segments inside it read only those
@@ -133,6 +141,7 @@ class Grid:
         self.based = based
         self.shared: frozenset[int] = frozenset()
         self.memo: dict[int, np.ndarray] = {}
+        self._index: np.ndarray | None = None
 
     @classmethod
     def aligned(cls, sig: Signals, first: int, ends: np.ndarray) -> "Grid":
@@ -160,7 +169,9 @@ class Grid:
 
     def atom(self, phi: ir.BoolVar | ir.Compare) -> np.ndarray:
         vec = self.sig.atom(phi)
-        out = vec[np.clip(self.pos, 0, max(self.sig.n - 1, 0))]
+        if self._index is None:          # the same samples for every atom (a 10^5-atom
+            self._index = np.clip(self.pos, 0, max(self.sig.n - 1, 0))   # chain: once)
+        out = vec[self._index]
         if self.past is not None:
             out[self.past] = -INF
         return out
