@@ -50,6 +50,19 @@ def test_online_float_atoms_equal_numpy_atoms(op, left, right, x, y) -> None:
     assert agree(got, float(want[0])), (atom, x, y, got, want)
 
 
+def test_a_half_power_is_numpys_square_root_on_floats_too() -> None:
+    # numpy's power reads a constant exponent of 0.5 as sqrt: (-inf)^0.5 is NaN there and
+    # (-0)^0.5 is -0, where libm's pow gives +inf and +0 (found by the law above at x = 0)
+    log_x = ir.Call(ir.Func.LOG, (ir.Var("x"),))
+    for base, x, want in ((log_x, 0.0, math.nan), (ir.Var("x"), -0.0, -0.0)):
+        atom = ir.Compare(ir.Cmp.LT, ir.Num(0.0), ir.BinOp(ir.ArithOp.POW, base, ir.Num(0.5)))
+        got = compile_atom(atom, 1)({"x": x, "y": 0.0})
+        with np.errstate(all="ignore"):
+            vec = compile_atom(atom, 2)({"x": np.array([x, x]), "y": np.zeros(2)})
+        assert agree(got, float(vec[0])) and agree(got, want)
+        assert math.copysign(1.0, got) == math.copysign(1.0, float(vec[0]))
+
+
 def _states() -> st.SearchStrategy[ir.Formula]:
     atoms = st.one_of(st.builds(ir.Compare, st.sampled_from(list(ir.Cmp)), _exprs(), _exprs()),
                       st.builds(ir.BoolConst, st.booleans()), st.just(ir.BoolVar("b")))

@@ -65,6 +65,13 @@ def _fmax(a: float, b: float) -> float:
     return a if a > b else b if b >= a else math.nan
 
 
+def _fpow(a: float, b: float) -> float:
+    """a ^ b on floats as numpy's power computes it for a constant exponent: b = 0.5 is
+    its square root ((−∞)^0.5 is NaN and (−0)^0.5 is −0 there, +∞ and +0 in libm's pow);
+    where math raises (a negative base, an overflow) the caller falls back to numpy."""
+    return math.sqrt(a) if b == 0.5 else math.pow(a, b)
+
+
 def _quiet(f: Callable[..., np.ndarray]) -> Callable[..., np.ndarray]:
     def call(*args):
         with np.errstate(all="ignore"):
@@ -134,7 +141,7 @@ FLOAT = Spelling({ir.ArithOp.ADD: "({0} + {1})", ir.ArithOp.SUB: "({0} - {1})",
                   ir.Func.HYPOT: _hypot(_quiet(FUNCS[ir.Func.HYPOT])),
                   ir.Func.MIN: lambda *a: functools.reduce(_fmin, a),
                   ir.Func.MAX: lambda *a: functools.reduce(_fmax, a)},
-                 {"_fmin": _fmin, "_fmax": _fmax, "_pow": math.pow}, float)
+                 {"_fmin": _fmin, "_fmax": _fmax, "_pow": _fpow}, float)
 # ρ(e1 ~ e2) as a format string of {0} = e1, {1} = e2 (the rule: tbtc.semantics); on
 # arrays - and abs are np.subtract and np.abs
 _PREDICATE = {op: predicate(op, "{0}", "{1}", sub=lambda a, b: f"({a} - {b})",
